@@ -21,8 +21,19 @@ from pathlib import Path
 
 import casadi as ca
 
-#: Compiler flags: -O2 and no fast-math, so NaN/inf survive for divergence detection.
-CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fPIC", "-shared")
+#: Compiler flags: no fast-math, so NaN/inf survive for divergence detection;
+#: -fno-semantic-interposition lets the generated helpers (casadi_sq, ...) inline instead of
+#: going through the PLT.
+CFLAGS = (
+    "-O3",
+    "-march=native",
+    "-fno-math-errno",
+    "-fno-semantic-interposition",
+    "-fPIC",
+    "-shared",
+)
+#: Flags any C compiler takes: the retry when :data:`CFLAGS` are rejected.
+PORTABLE_CFLAGS = ("-O2", "-fPIC", "-shared")
 _warned = False
 
 
@@ -42,7 +53,11 @@ def c_compiler() -> str | None:
 
 def compiled(f: ca.Function) -> ca.Function:
     """``f`` as a compiled, disk-cached external function (or ``f`` itself, with a warning,
-    where no C compiler works)."""
+    where no C compiler works).
+
+    Tries :data:`CFLAGS` first and, should the compiler reject them, the plain
+    :data:`PORTABLE_CFLAGS`; each build is cached under its own key.
+    """
     cc = c_compiler()
     if cc is None:
         return _fallback(f, "no C compiler found")
@@ -51,21 +66,37 @@ def compiled(f: ca.Function) -> ca.Function:
         gen = ca.CodeGenerator(name, {"with_header": False})
         gen.add(f)
         gen.generate(tmp + os.sep)
-        source = Path(tmp, name).read_bytes()
-        key = hashlib.sha256(source + " ".join((cc, *CFLAGS, ca.__version__)).encode()).hexdigest()[
-            :24
-        ]
-        library = cache_dir() / f"{f.name()}-{key}.so"
-        if not library.exists():
-            library.parent.mkdir(parents=True, exist_ok=True)
-            partial = library.with_suffix(f".{os.getpid()}.tmp")
-            cmd = [cc, *CFLAGS, "-o", str(partial), str(Path(tmp, name)), "-lm"]
-            result = subprocess.run(cmd, capture_output=True, text=True)
-            if result.returncode != 0:
-                partial.unlink(missing_ok=True)
-                return _fallback(f, f"{cc} failed: {result.stderr.strip()[:200]}")
-            os.replace(partial, library)  # atomic: concurrent processes see all or nothing
-    return ca.external(f.name(), str(library))
+        source = Path(tmp, name)
+        errors = []
+        for flags in (CFLAGS, PORTABLE_CFLAGS):
+            library = cache_dir() / f"{f.name()}-{_key(source.read_bytes(), cc, flags)}.so"
+            if library.exists():
+                return ca.external(f.name(), str(library))
+            error = _build(cc, flags, source, library)
+            if error is None:
+                return ca.external(f.name(), str(library))
+            errors.append(error)
+    return _fallback(f, f"{cc} failed: {errors[-1][:200]}")
+
+
+def _key(source: bytes, cc: str, flags: tuple[str, ...]) -> str:
+    """Cache key: the generated code, the compiler command, CasADi's version and the
+    processor (``-march=native`` code runs only where it was built)."""
+    text = " ".join((cc, *flags, ca.__version__, _processor()))
+    return hashlib.sha256(source + text.encode()).hexdigest()[:24]
+
+
+def _build(cc: str, flags: tuple[str, ...], source: Path, library: Path) -> str | None:
+    """Compile ``source`` to ``library``; the compiler's message on failure, else None."""
+    library.parent.mkdir(parents=True, exist_ok=True)
+    partial = library.with_suffix(f".{os.getpid()}.tmp")
+    cmd = [cc, *flags, "-o", str(partial), str(source), "-lm"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        partial.unlink(missing_ok=True)
+        return result.stderr.strip() or f"exit status {result.returncode}"
+    os.replace(partial, library)  # atomic: concurrent processes see all or nothing
+    return None
 
 
 def _processor() -> str:

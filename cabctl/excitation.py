@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import numbers
 from abc import ABC, abstractmethod
@@ -179,19 +180,35 @@ def _ramp(t: np.ndarray, ramp_s: float) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (1.0 - np.cos(np.pi * tau)), 0.5 * np.pi / ramp_s * np.sin(np.pi * tau)
 
 
-def _oscillation(t, amplitudes, phases, theta, dtheta, ramp_s):
-    """``A_i r(t) sin(theta(t) + phi_i)`` and its exact time derivative, shape (n, 4)."""
-    phases = np.asarray(phases, dtype=float)
-    sin_t, cos_t = np.sin(theta)[:, None], np.cos(theta)[:, None]
-    # A_i sin/cos(theta + phi_i) by the addition theorem: two transcendentals per time
-    a = np.asarray(amplitudes, dtype=float)
-    a_cos, a_sin = a * np.cos(phases), a * np.sin(phases)
-    s = sin_t * a_cos + cos_t * a_sin
-    c = cos_t * a_cos - sin_t * a_sin
-    if ramp_s == 0.0:
-        return s, np.asarray(dtheta)[:, None] * c
+def _oscillation_basis(t, theta, dtheta, ramp_s) -> np.ndarray:
+    """The four signals every ``A_i r(t) sin(theta(t) + phi_i)`` is made of, shape (n, 4).
+
+    By the addition theorem the displacement is ``a_c r sin(theta) + a_s r cos(theta)`` and
+    its exact derivative ``a_c (r' sin + r theta' cos) + a_s (r' cos - r theta' sin)`` with
+    ``a_c = A_i cos(phi_i)``, ``a_s = A_i sin(phi_i)`` (:func:`_phasors`): columns
+    ``[r sin, r cos, r' sin + r theta' cos, r' cos - r theta' sin]``, two transcendentals
+    per time whatever the number of mounts.
+    """
+    basis = np.empty((t.size, 4))
+    sin_t, cos_t = np.sin(theta, out=basis[:, 0]), np.cos(theta, out=basis[:, 1])
+    if ramp_s == 0.0:  # r = 1, r' = 0
+        np.multiply(dtheta, cos_t, out=basis[:, 2])
+        np.multiply(dtheta, sin_t, out=basis[:, 3])
+        np.negative(basis[:, 3], out=basis[:, 3])
+        return basis
     r, dr = _ramp(t, ramp_s)
-    return r[:, None] * s, dr[:, None] * s + (r * dtheta)[:, None] * c
+    rate = r * dtheta
+    basis[:, 2] = dr * sin_t + rate * cos_t
+    basis[:, 3] = dr * cos_t - rate * sin_t
+    basis[:, 0] *= r
+    basis[:, 1] *= r
+    return basis
+
+
+def _phasors(amplitudes, phases) -> np.ndarray:
+    """``[A_i cos(phi_i); A_i sin(phi_i)]``, shape (2, 4): the weights of the basis."""
+    a, phi = np.asarray(amplitudes, dtype=float), np.asarray(phases, dtype=float)
+    return np.vstack([a * np.cos(phi), a * np.sin(phi)])
 
 
 def _jsonable(value):
@@ -310,6 +327,13 @@ class Excitation(ABC):
         """``(t, axis, displacement (n, 4), velocity (n, 4), label)``: every excitation
         here moves the four frame points along one axis."""
 
+    def for_horizon(self, t_end: float, params: CabParams | None = None) -> Excitation:
+        """An excitation equal to this one for all times up to ``t_end`` [s] whose samples
+        depend on each time alone, so a horizon may be sampled in pieces (the simulation
+        engine samples chunk by chunk). Itself, except for a road whose length follows
+        the sampled span (:meth:`RoadExcitation.for_horizon`)."""
+        return self
+
     @property
     @abstractmethod
     def duration_hint(self) -> float | None:
@@ -346,9 +370,43 @@ class Excitation(ABC):
         return f"{self.kind}:" + ",".join(parts)
 
 
+class _Oscillation(Excitation):
+    """Frame motion ``A_i r(t) sin(theta(t) + phi_i)`` along one axis (sine, sweep):
+    sampled as four basis signals (:func:`_oscillation_basis`) times per-mount weights."""
+
+    def _oscillation(self, t: np.ndarray):
+        """``(theta, theta', A_i, phi_i, label)`` at the checked times ``t``."""
+        raise NotImplementedError
+
+    def _sampled(self, t):
+        t = _check_times(t)
+        theta, rate, amplitudes, phases, label = self._oscillation(t)
+        return (
+            t,
+            _oscillation_basis(t, theta, rate, self.ramp_s),
+            _phasors(amplitudes, phases),
+            label,
+        )
+
+    def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
+        """Frame motion at the times ``t`` [s] (``params`` is not needed)."""
+        t, basis, weights, label = self._sampled(t)
+        return t, self.axis, basis[:, :2] @ weights, basis[:, 2:] @ weights, label
+
+    def inputs(self, t: np.ndarray, params: CabParams | None = None) -> np.ndarray:
+        """The model's 24 frame inputs (:meth:`Excitation.inputs`) as one product of the
+        (n, 4) basis and a (4, 24) weight matrix: no per-mount temporaries."""
+        t, basis, weights, _ = self._sampled(t)
+        j = AXES.index(self.axis)
+        to_inputs = np.zeros((4, 24))
+        to_inputs[:2, j:12:3] = weights  # displacement of mount i, axis j: column 3 i + j
+        to_inputs[2:, 12 + j :: 3] = weights  # velocity
+        return basis @ to_inputs
+
+
 # --------------------------------------------------------------------------------- Sine
 @dataclass(frozen=True)
-class Sine(Excitation):
+class Sine(_Oscillation):
     """Sinusoidal frame motion ``A_i r(t) sin(2 pi f t + phase_rad + phi_i)``.
 
     Parameters
@@ -459,20 +517,10 @@ class Sine(Excitation):
         """None: a steady sine has no natural length."""
         return None
 
-    def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
-        """Frame motion at the times ``t`` [s] (``params`` is not needed)."""
-        t = _check_times(t)
+    def _oscillation(self, t: np.ndarray):
         omega = 2.0 * np.pi * self.frequency_hz
-        d, v = _oscillation(
-            t,
-            self.amplitudes,
-            self.mount_phases,
-            omega * t,
-            np.full_like(t, omega),
-            self.ramp_s,
-        )
         label = f"sine {self.pattern}, {1e3 * self.amplitude_m:g} mm, {self.frequency_hz:g} Hz"
-        return t, self.axis, d, v, label
+        return omega * t, omega, self.amplitudes, self.mount_phases, label
 
     def describe(self) -> dict:
         """JSON-ready description, with the resolved per-mount amplitudes and phases."""
@@ -484,7 +532,7 @@ class Sine(Excitation):
 
 # -------------------------------------------------------------------------------- Sweep
 @dataclass(frozen=True)
-class Sweep(Excitation):
+class Sweep(_Oscillation):
     """Chirp: sine of constant amplitude whose frequency runs from ``f_start`` to ``f_end``.
 
     ``f_end > f_start`` is an up-sweep (a vehicle accelerating over a periodic road
@@ -569,23 +617,14 @@ class Sweep(Excitation):
         outside = f0 * np.minimum(t, 0.0) + f1 * np.maximum(t - T, 0.0)
         return 2.0 * np.pi * (chirp + outside)
 
-    def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
-        """Frame motion at the times ``t`` [s] (``params`` is not needed)."""
-        t = _check_times(t)
-        amps = self.amplitude_m * np.asarray(PATTERNS[self.pattern])
-        d, v = _oscillation(
-            t,
-            amps,
-            np.zeros(4),
-            self.phase(t),
-            2.0 * np.pi * self.instantaneous_frequency(t),
-            self.ramp_s,
-        )
+    def _oscillation(self, t: np.ndarray):
+        amplitudes = self.amplitude_m * np.asarray(PATTERNS[self.pattern], dtype=float)
         label = (
             f"{self.law} sweep {self.pattern}, {1e3 * self.amplitude_m:g} mm, "
             f"{self.f_start_hz:g} → {self.f_end_hz:g} Hz in {self.duration_s:g} s"
         )
-        return t, self.axis, d, v, label
+        rate = 2.0 * np.pi * self.instantaneous_frequency(t)
+        return self.phase(t), rate, amplitudes, np.zeros(4), label
 
 
 # --------------------------------------------------------------------------------- Bump
@@ -985,26 +1024,26 @@ class RoadExcitation(Excitation):
         right = c * left.height + math.sqrt(1.0 - c * c) * other.height
         return left, dataclasses.replace(left, height=right)
 
+    def for_horizon(self, t_end: float, params: CabParams | None = None) -> RoadExcitation:
+        """With ``length_m=None``: this road with the length that sampling up to ``t_end``
+        picks fixed, so that pieces of the horizon sample the same road (see Length)."""
+        if self.length_m is not None:
+            return self
+        base = wheelbase(_require_params(params, "RoadExcitation"))
+        return dataclasses.replace(self, length_m=self._covering_length(base, t_end))
+
+    def _covering_length(self, base: float, t_max: float) -> float:
+        """Whole kilometres of road covering the trip ``wheelbase + v t_max`` [m]."""
+        trip = base + self.speed_m_s * max(float(t_max), 0.0)
+        return DEFAULT_ROAD_UNIT_M * max(1, math.ceil(trip / DEFAULT_ROAD_UNIT_M))
+
     def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
         """Frame motion at the times ``t`` [s]; ``params`` gives the wheelbase."""
         t = _check_times(t)
         base = wheelbase(_require_params(params, "RoadExcitation"))
         v = self.speed_m_s
-        length = self.length_m
-        if length is None:
-            trip = base + v * max(float(t.max()), 0.0)
-            length = DEFAULT_ROAD_UNIT_M * max(1, math.ceil(trip / DEFAULT_ROAD_UNIT_M))
-        left, right = self.profiles(length)
-        heights = np.column_stack([left.height, right.height])
-        disp, vel = frame_response(heights, left.dx_m, v, self.chassis_hz, self.chassis_damping)
-        x = np.append(left.x, left.length_m)
-        spline = CubicHermiteSpline(
-            x,
-            np.vstack([disp, disp[:1]]),
-            np.vstack([vel, vel[:1]]) / v,
-            axis=0,
-            extrapolate="periodic",
-        )
+        length = self.length_m or self._covering_length(base, t.max())
+        spline = _frame_spline(self, length)
         front = base + v * t
         rear = front - base
         d = np.column_stack([spline(front), spline(rear)])  # FL, FR, RL, RR
@@ -1012,6 +1051,25 @@ class RoadExcitation(Excitation):
         filt = "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
         label = f"ISO 8608 class {self.road_class} road at {3.6 * v:g} km/h ({filt})"
         return t, "z", d, dv, label
+
+
+@functools.lru_cache(maxsize=4)
+def _frame_spline(road: RoadExcitation, length: float) -> CubicHermiteSpline:
+    """Periodic spline of the left/right frame displacement over the road distance [m]
+    (slopes: velocity / speed); cached, since a simulation samples it chunk by chunk."""
+    left, right = road.profiles(length)
+    heights = np.column_stack([left.height, right.height])
+    disp, vel = frame_response(
+        heights, left.dx_m, road.speed_m_s, road.chassis_hz, road.chassis_damping
+    )
+    x = np.append(left.x, left.length_m)
+    return CubicHermiteSpline(
+        x,
+        np.vstack([disp, disp[:1]]),
+        np.vstack([vel, vel[:1]]) / road.speed_m_s,
+        axis=0,
+        extrapolate="periodic",
+    )
 
 
 # ------------------------------------------------------------------------ CLI specs

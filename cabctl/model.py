@@ -62,11 +62,9 @@ def angle_rates(angles, omega):
     theta, psi = angles[0], angles[1]
     wx, wy, wz = omega[0], omega[1], omega[2]
     s, c = ca.sin(theta), ca.cos(theta)
-    return ca.vertcat(
-        wx + (wy * s + wz * c) * ca.tan(psi),
-        wy * c - wz * s,
-        (wy * s + wz * c) / ca.cos(psi),
-    )
+    phi_dot = (wy * s + wz * c) / ca.cos(psi)
+    # tan(psi) as sin/cos: the same sin(psi), cos(psi) as the rotation, no extra tan
+    return ca.vertcat(wx + phi_dot * ca.sin(psi), wy * c - wz * s, phi_dot)
 
 
 def _excess(u, limit):
@@ -196,7 +194,7 @@ class CabModel:
         J_inv = ca.DM(np.linalg.inv(p.inertia_matrix))
         moment_body = R.T @ moment + wrench[3:]
         omega_dot = J_inv @ (moment_body - ca.cross(omega, J @ omega))
-        acc = force / p.mass
+        acc = force * (1.0 / p.mass)  # a product: compiled code divides by constants
         xdot = ca.vertcat(vel, angle_rates(angles, omega), acc, omega_dot)
 
         seat = ca.DM(p.seat)

@@ -16,7 +16,6 @@ states.
 
 from __future__ import annotations
 
-import itertools
 import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ import numpy as np
 
 from cabctl.compile import compiled
 from cabctl.errors import ParameterError, check_number
+from cabctl.excitation import Excitation
 from cabctl.model import PITCH_LIMIT, SENSORS, STATES, CabModel
 from cabctl.params import MOUNT_NAMES, CabParams
 from controllers.base import DamperActuator, Passive, Sensors, Step
@@ -214,6 +214,9 @@ class Engine:
         self.chunk_steps = int(chunk_steps)
         self.model = CabModel(params, bump_stops=bump_stops)
         self.output_names = self.model.output_names
+        # outputs that repeat a state (position, angles) are not recorded twice
+        self.recorded_outputs = tuple(n for n in self.output_names if n not in STATES)
+        self._recorded = [self.output_names.index(n) for n in self.recorded_outputs]
         self.n_states = 12 + 4 + 1 + int(self.controller.n_states)
         self.signal_names = tuple(self.controller.signal_names)
         self._compile = compile
@@ -290,10 +293,12 @@ class Engine:
         )
 
     def _control_step(self) -> ca.Function:
-        """(s, frames, theta) -> (s_next, record), record columns ``[x; y; signals; k]``."""
+        """(s, frames, theta) -> (s_next, record), record columns
+        ``[x; y (the :attr:`recorded_outputs`); signals; k]``."""
         s, frames, theta = self._symbols()
         s_next, samples = self._integrate(s, frames, theta)
-        record = ca.horzcat(*(ca.vertcat(x, y, sig, k) for x, y, sig, k in samples))
+        kept = self._recorded
+        record = ca.horzcat(*(ca.vertcat(x, y[kept], sig, k) for x, y, sig, k in samples))
         return ca.Function(
             "cab_step",
             [s, frames, theta],
@@ -381,41 +386,59 @@ class Engine:
         half = (2 * m * steps)[:, None] + np.arange(2 * m + 1)[None, :]
         return np.minimum(half.ravel(), 2 * m * n_control) * (self.dt / 2)
 
-    def run_blocks(self, x0, blocks, theta, n_control: int, z0=None):
-        """Integrate ``n_control`` control steps.
+    def run(self, x0, excitation, theta, n_control: int, z0=None):
+        """Integrate ``n_control`` control steps under ``excitation``.
 
-        ``blocks`` is the frame motion in the chunk input layout at :meth:`block_times`.
-        Returns the record, shape (m n_control + 1, n_rec): one row per sub-step, at its
-        start -- the state, the outputs, the controller's signals, the applied k_z -- and a
-        last row with the final state and k_z, whose outputs the caller fills in. Arrays
-        are handed to the compiled function through CasADi buffers, without copies.
+        The frame motion is sampled chunk by chunk at :meth:`block_times`
+        (:func:`chunk_sampler`), so the inputs never take more memory than one chunk.
+        Returns ``(record, frame)``. ``record``, shape (m n_control + 1, n_rec), has one
+        row per sub-step, at its start -- the state, the :attr:`recorded_outputs`, the
+        controller's signals, the applied k_z -- and a last row with the final state and
+        k_z, whose outputs the caller fills in; ``frame``, shape (m n_control + 1, 24), the
+        frame inputs at the same times. Arrays are handed to the compiled function
+        through CasADi buffers, without copies.
         """
         m, n_chunk = self.substeps, self.chunk_steps
         n_pad = self.padded(n_control)
+        width, rows = (2 * m + 1) * n_chunk, m * n_chunk
+        frames_of = chunk_sampler(excitation, self.block_times(n_control), width, self.params)
         s_in = initial_augmented_state(x0, self.controller, self.params, z0)
         s_out = np.empty_like(s_in)
         theta = np.ascontiguousarray(theta, dtype=float)
-        n_rec = self.chunk.size_out(1)[0]
-        record = np.empty((n_pad * m + 1, n_rec))  # + 1: room for the final point
+        record = np.empty((n_pad * m + 1, self.chunk.size_out(1)[0]))  # + 1: the final point
+        frame = np.empty((n_pad * m + 1, 24))
         buf, evaluate = self.chunk.buffer()
         buf.set_arg(2, memoryview(theta))
         buf.set_res(0, memoryview(s_out))
-        width, rows = (2 * m + 1) * n_chunk, m * n_chunk
         for c in range(n_pad // n_chunk):
+            frames = frames_of(c)
             buf.set_arg(0, memoryview(s_in))
-            buf.set_arg(1, memoryview(blocks[c * width : (c + 1) * width]))
+            buf.set_arg(1, memoryview(frames))
             buf.set_res(1, memoryview(record[c * rows : (c + 1) * rows]))
             evaluate()
-            self._check(record[c * rows : (c + 1) * rows, :12], start=c * rows)
+            self._check(record[c * rows : (c + 1) * rows, :12], s_out[:12], start=c * rows)
             s_in[:] = s_out
+            # the frame at the sub-step starts: every other row of each step's block
+            per_step = frames.reshape(n_chunk, 2 * m + 1, 24)
+            frame[c * rows : (c + 1) * rows].reshape(n_chunk, m, 24)[:] = per_step[:, : 2 * m : 2]
+            last = n_control - 1 - c * n_chunk  # the horizon's last step, if in this chunk
+            if 0 <= last < n_chunk:
+                frame[n_control * m] = per_step[last, -1]  # at its end time
         n = n_control * m
         if n_pad == n_control:  # the final state is the last chunk's output
             record[n, :12] = s_out[:12]
         record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
-        return record[: n + 1]
+        return record[: n + 1], frame[: n + 1]
 
-    def _check(self, states: np.ndarray, start: int) -> None:
-        """Raise SimulationError at the first non-finite state or pitch past the limit."""
+    def _check(self, states: np.ndarray, final: np.ndarray, start: int) -> None:
+        """Raise SimulationError at the first non-finite state or pitch past the limit.
+
+        ``states`` are a chunk's recorded states, ``final`` its end state. A non-finite
+        state stays non-finite (RK4 adds to it), so a finite ``final`` and the pitch column
+        within bounds clear the chunk without scanning every entry.
+        """
+        if np.isfinite(final).all() and np.abs(states[:, 4]).max() <= PITCH_LIMIT:
+            return
         x = states.T
         bad = ~np.isfinite(x) | (np.abs(x[4]) > PITCH_LIMIT)[None, :]
         if bad.any():
@@ -524,24 +547,24 @@ def simulate(
     state0 = _initial_state(x0)
     n_control = math.ceil(t_end / engine.control_period - 1e-9)
     n_steps = n_control * engine.substeps
-    m = engine.substeps
-    blocks = sample_frame(excitation, engine.block_times(n_control), params)
-    theta = controller.parameters(params)
-    record = engine.run_blocks(state0, blocks, theta, n_control, controller.initial_state(params))
-    n_y, n_sig = len(engine.output_names), len(engine.signal_names)
+    theta, z0 = controller.parameters(params), controller.initial_state(params)
+    record, frame = engine.run(state0, excitation, theta, n_control, z0)
+    n_y, n_sig = len(engine.recorded_outputs), len(engine.signal_names)
     x, y, k = record[:, :12], record[:, 12 : 12 + n_y], record[:, -4:]
     signals = record[:, 12 + n_y : 12 + n_y + n_sig]
     signals[-1] = signals[-2]  # the final point's control step never ran: hold the last
-    per_step = blocks.reshape(-1, 2 * m + 1, 24)
-    frame = np.vstack(
-        [per_step[:n_control, : 2 * m : 2].reshape(-1, 24), per_step[n_control - 1, -1]]
-    )
-    y[-1] = np.asarray(engine.model.output(x[-1], k[-1], frame[-1], np.zeros(6))).ravel()
+    y_final = engine.model.output(x[-1], k[-1], frame[-1], np.zeros(6))
+    y[-1] = np.asarray(y_final).ravel()[engine._recorded]
+    recorded = {name: y[:, i] for i, name in enumerate(engine.recorded_outputs)}
+    outputs = {
+        name: x[:, STATES.index(name)] if name in STATES else recorded[name]
+        for name in engine.output_names
+    }
     return SimulationResult(
         t=np.arange(n_steps + 1) * engine.dt,
         x=x,
         k_z=k,
-        outputs={name: y[:, i] for i, name in enumerate(engine.output_names)},
+        outputs=outputs,
         frame=frame,
         signals={name: signals[:, i] for i, name in enumerate(engine.signal_names)},
         info={
@@ -552,6 +575,24 @@ def simulate(
             "excitation": excitation.describe() if hasattr(excitation, "describe") else None,
         },
     )
+
+
+def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
+    """``frames_of(c)``: the frame inputs at ``times[c width : (c + 1) width]``, (width, 24).
+
+    A :class:`cabctl.excitation.Excitation` is sampled chunk by chunk, fixed for the horizon
+    first (:meth:`~cabctl.excitation.Excitation.for_horizon`: a road of horizon-dependent
+    length stays one road); any other object with ``sample(t, params)`` is sampled over the
+    whole horizon at once and cut, since its samples may depend on the span asked for.
+    """
+    if excitation is None:
+        still = np.zeros((width, 24))
+        return lambda c: still
+    if isinstance(excitation, Excitation):
+        source = excitation.for_horizon(float(times.max()), params)
+        return lambda c: source.inputs(times[c * width : (c + 1) * width], params)
+    frames = sample_frame(excitation, times, params)
+    return lambda c: frames[c * width : (c + 1) * width]
 
 
 def sample_frame(excitation, t: np.ndarray, params: CabParams) -> np.ndarray:
@@ -619,8 +660,9 @@ def sweep(
     """Many simulations of one cab in parallel, keeping per-run metrics only.
 
     The compiled metrics step accumulates running peaks and sums of squares in the graph,
-    so no histories are stored; the runs are split into ``threads`` blocks evaluated on
-    their own threads, one CasADi buffer per run (the buffers release the GIL). Controllers
+    so no histories are stored; ``threads`` threads each run every ``threads``-th run to
+    its end on their own CasADi buffer (it releases the GIL), sampling per-run
+    excitations over the whole horizon as :func:`simulate` does. Controllers
     must share one structure; their numeric parameters (``k_z`` for :class:`Passive`) vary
     per run without recompiling.
 
@@ -656,53 +698,49 @@ def sweep(
     engine = get_engine(params, ctrl_list[0], dt, control_period, bump_stops, True)
     m, n_chunk = engine.substeps, engine.chunk_steps
     n_control = math.ceil(t_end / engine.control_period - 1e-9)
-    n_chunks = -(-n_control // n_chunk)
-    shared = exc_list is None
-    runs = 1 if shared else n_runs
-    state0 = _initial_state(x0)
-    s_in = np.vstack([initial_augmented_state(state0, c, params) for c in ctrl_list])
-    s_out = np.empty_like(s_in)
-    acc_in = np.zeros((n_runs, len(_ACCUMULATORS)))
-    acc_out = np.empty_like(acc_in)
-    theta = np.vstack([c.parameters(params) for c in ctrl_list])
+    n_chunks = engine.padded(n_control) // n_chunk
     width = (2 * m + 1) * n_chunk
-    frames = np.empty((runs * width, 24))
-    active = np.ones(n_chunk)
-    # one buffer per run over its rows of the arrays (no copies); each thread evaluates a
-    # contiguous block of runs -- CasADi releases the GIL while a buffer evaluates
-    threads = max(1, min(int(check_number("threads", threads, "-", minimum=1)), n_runs))
-    buffers = []
-    for r in range(n_runs):
-        buf, evaluate = engine.metrics_chunk.buffer()
-        run_frames = frames if shared else frames[r * width : (r + 1) * width]
-        for i, array in enumerate((s_in[r], acc_in[r], run_frames, active, theta[r])):
-            buf.set_arg(i, memoryview(array))
-        buf.set_res(0, memoryview(s_out[r]))
-        buf.set_res(1, memoryview(acc_out[r]))
-        buffers.append((buf, evaluate))
-    edges = np.linspace(0, n_runs, threads + 1).round().astype(int)
-    blocks = [buffers[lo:hi] for lo, hi in itertools.pairwise(edges)]
-
-    def run_block(block) -> None:
-        for _, evaluate in block:
-            evaluate()
-
     times = engine.block_times(n_control)
+    # 1 for a real control step, 0 for the padding of the last chunk
+    active = (np.arange(n_chunks * n_chunk) < n_control).astype(float).reshape(n_chunks, -1)
+    shared = exc_list is None
+    # every run sees its excitation sampled over the whole horizon at once, as in simulate
+    # (a road's length follows the horizon, so chunk-wise sampling could change the road)
+    shared_frames = sample_frame(excitations, times, params) if shared else None
+    state0 = _initial_state(x0)
+    s0 = np.vstack([initial_augmented_state(state0, c, params) for c in ctrl_list])
+    theta = np.vstack([c.parameters(params) for c in ctrl_list])
+    acc_final = np.empty((n_runs, len(_ACCUMULATORS)))
+    threads = max(1, min(int(check_number("threads", threads, "-", minimum=1)), n_runs))
+
+    def run_all(first: int) -> None:
+        """Runs ``first, first + threads, ...``, each to the end, on one CasADi buffer
+        (it releases the GIL while it evaluates, so the threads run in parallel)."""
+        buf, evaluate = engine.metrics_chunk.buffer()
+        s_in, acc_in = np.empty(s0.shape[1]), np.empty(acc_final.shape[1])
+        s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
+        for i, array in ((0, s_in), (1, acc_in)):
+            buf.set_arg(i, memoryview(array))
+        buf.set_res(0, memoryview(s_out))
+        buf.set_res(1, memoryview(acc_out))
+        for r in range(first, n_runs, threads):
+            frames = shared_frames if shared else sample_frame(exc_list[r], times, params)
+            s_in[:], acc_in[:] = s0[r], 0.0
+            buf.set_arg(4, memoryview(theta[r]))
+            for c in range(n_chunks):
+                buf.set_arg(2, memoryview(frames[c * width : (c + 1) * width]))
+                buf.set_arg(3, memoryview(active[c]))
+                evaluate()
+                s_in[:], acc_in[:] = s_out, acc_out
+            acc_final[r] = acc_in
+
     with ThreadPoolExecutor(max_workers=threads) as pool:
-        for c in range(n_chunks):
-            steps = min(n_chunk, n_control - c * n_chunk)
-            active[:] = np.arange(n_chunk) < steps
-            t_rows = times[c * width : (c + 1) * width]
-            for r, exc in enumerate([excitations] if shared else exc_list):
-                frames[r * width : (r + 1) * width] = sample_frame(exc, t_rows, params)
-            list(pool.map(run_block, blocks))
-            s_in[:] = s_out
-            acc_in[:] = acc_out
+        list(pool.map(run_all, range(threads)))  # list(): re-raises a thread's exception
     n_samples = n_control * m
-    metrics = {name: acc_in[:, i].copy() for i, name in enumerate(SWEEP_METRICS[:4])}
-    for axis, column in zip("xyz", acc_in[:, 4:].T, strict=True):
+    metrics = {name: acc_final[:, i].copy() for i, name in enumerate(SWEEP_METRICS[:4])}
+    for axis, column in zip("xyz", acc_final[:, 4:].T, strict=True):
         metrics[f"seat_rms_{axis}_m_s2"] = np.sqrt(column / n_samples)
-    diverged = ~np.isfinite(acc_in).all(axis=1) | (metrics["peak_pitch_rad"] > PITCH_LIMIT)
+    diverged = ~np.isfinite(acc_final).all(axis=1) | (metrics["peak_pitch_rad"] > PITCH_LIMIT)
     for values in metrics.values():
         values[diverged] = np.nan
     return SweepResult(

@@ -141,10 +141,9 @@ class AirSpring:
     def force(self, u, static_load: float):
         """Axial support force [N] at extension ``u`` [m] for preload ``static_load`` [N]."""
         area, volume = self.effective_area, self.volume
-        pressure = self.static_pressure(static_load) * (volume / (volume + area * u)) ** (
-            self.polytropic_index
-        )
-        return area * (pressure - self.ambient_pressure)
+        # (V0 / V)**n written as (V / V0)**-n: no division
+        ratio = _power(1.0 + (area / volume) * u, -self.polytropic_index)
+        return area * (self.static_pressure(static_load) * ratio - self.ambient_pressure)
 
     def potential(self, u, static_load: float):
         """Elastic energy ``-integral_0^u F ds`` [J] at extension ``u`` [m].
@@ -186,6 +185,17 @@ def _casadi_log(value):
     import casadi
 
     return casadi.log(value)
+
+
+def _power(base, exponent: float):
+    """``base**exponent`` for ``base > 0``; symbolically as ``exp(exponent log(base))``,
+    which compiles to cheaper C than libm's general ``pow`` (the bellows' power is the
+    single most expensive operation of the simulation step) and agrees to round-off."""
+    if _is_symbolic(base):
+        import casadi
+
+        return casadi.exp(exponent * casadi.log(base))
+    return base**exponent
 
 
 Spring = LinearSpring | CubicSpring | AirSpring

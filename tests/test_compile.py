@@ -43,3 +43,25 @@ def test_falls_back_to_the_virtual_machine_with_one_warning(tmp_path, monkeypatc
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert cc.compiled(f) is f  # warned once only
+
+
+def test_rejected_tuned_flags_retry_with_portable_ones(tmp_path, monkeypatch):
+    monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
+    monkeypatch.setattr(cc, "CFLAGS", ("-O3", "--no-such-flag-for-cabctl", "-fPIC", "-shared"))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # compiled, so no virtual-machine warning
+        g = cc.compiled(small_function())
+    assert g.is_a("External")
+    assert len(list(tmp_path.glob("*.so"))) == 1
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_cache_key_names_the_processor(tmp_path, monkeypatch):
+    """-march=native code must not be loaded on another processor sharing the cache."""
+    monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
+    cc.compiled(small_function())
+    monkeypatch.setattr(cc, "_processor", lambda: "some other processor")
+    cc.compiled(small_function())
+    assert len(list(tmp_path.glob("*.so"))) == 2

@@ -511,8 +511,36 @@ def test_duration_hints():
     ids=["sine", "sine-y", "sweep", "bump", "road"],
 )
 def test_model_inputs_equal_the_sampled_motion(exc):
-    """The engine's fast path (n, 24) is exactly the sampled (n, 4, 3) motion, flattened."""
+    """The engine's fast path (n, 24) is the sampled (n, 4, 3) motion, flattened, to
+    round-off (the sine and sweep path is one matrix product, whose summation order is
+    the BLAS kernel's: 1e-18 m is 1e-15 of the 1 mm amplitudes)."""
     t = np.linspace(0.0, 3.0, 301)
     motion = exc.sample(t, CabParams.default())
     expected = np.hstack([motion.displacement.reshape(301, 12), motion.velocity.reshape(301, 12)])
-    np.testing.assert_array_equal(exc.inputs(t, CabParams.default()), expected)
+    np.testing.assert_allclose(exc.inputs(t, CabParams.default()), expected, rtol=1e-15, atol=1e-18)
+
+
+@pytest.mark.parametrize("name", list(EXCITATIONS))
+def test_fixed_for_the_horizon_sampling_in_pieces_equals_sampling_at_once(name):
+    """The engine samples ``for_horizon(T)`` chunk by chunk: every piece must equal the
+    whole-horizon sample, so a simulation sees one excitation (bit for bit)."""
+    t_end = 4.0
+    t = np.linspace(0.0, t_end, 4001)
+    whole = EXCITATIONS[name].inputs(t, P)
+    fixed = EXCITATIONS[name].for_horizon(t_end, P)
+    pieces = np.vstack([fixed.inputs(piece, P) for piece in np.array_split(t, 7)])
+    np.testing.assert_array_equal(pieces, whole)
+
+
+def test_a_road_fixed_for_a_long_horizon_is_one_road():
+    """Past 1 km of trip the default road length follows the span sampled (documented);
+    ``for_horizon`` pins the length the whole horizon picks, so its first second equals
+    the whole horizon's first second -- while sampling that second alone differs."""
+    road = RoadExcitation("C", speed_m_s=30.0, seed=5)
+    t = np.linspace(0.0, 60.0, 6001)  # 1.8 km
+    whole = road.inputs(t, P)
+    fixed = road.for_horizon(60.0, P)
+    assert fixed.length_m == 2000.0 and road.for_horizon(10.0, P).length_m == 1000.0
+    np.testing.assert_array_equal(fixed.inputs(t[:101], P), whole[:101])
+    assert np.abs(road.inputs(t[:101], P) - whole[:101]).max() > 1e-3
+    assert fixed.for_horizon(600.0, P) is fixed  # a set length stays

@@ -236,6 +236,24 @@ def test_sweep_metrics_equal_single_simulations():
     assert per_run.metrics["peak_roll_rad"][1] < per_run.metrics["peak_roll_rad"][0]
 
 
+def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
+    """A road whose length follows the horizon (length_m=None) must be the same road in a
+    sweep as in simulate: 3 s at 400 m/s is a 1.2 km trip, past the 1 km unit, so a road
+    sampled chunk by chunk would change within the run (the regression this guards)."""
+    from cabctl.excitation import RoadExcitation
+    from cabctl.simulation import SWEEP_METRICS, sweep
+
+    cab = CabParams.default()
+    road = RoadExcitation(road_class="B", speed_m_s=400.0, seed=3)
+    laws = [Passive(damping=k) for k in (2000.0, 5000.0)]
+    result = sweep(cab, [road, road], laws, t_end=3.0)
+    for i, law in enumerate(laws):
+        single = simulate(cab, road, law, t_end=3.0).summary()
+        for name in SWEEP_METRICS:
+            tol = 1e-3 if name.startswith("seat_rms") else 1e-12
+            assert result.metrics[name][i] == pytest.approx(single[name], rel=tol), name
+
+
 def test_sweep_flags_a_diverged_run_and_keeps_the_others():
     from cabctl.simulation import sweep
 
