@@ -22,13 +22,14 @@ from pathlib import Path
 import casadi as ca
 
 #: Compiler flags: no fast-math, so NaN/inf survive for divergence detection;
-#: -fno-semantic-interposition lets the generated helpers (casadi_sq, ...) inline instead of
-#: going through the PLT.
+#: -fno-semantic-interposition lets the generated helpers (casadi_sq, ...) inline, and
+#: -fno-plt calls libm (exp, log, sincos) without the PLT detour (each about 5 % of a step).
 CFLAGS = (
     "-O3",
     "-march=native",
     "-fno-math-errno",
     "-fno-semantic-interposition",
+    "-fno-plt",
     "-fPIC",
     "-shared",
 )
@@ -89,7 +90,10 @@ def _key(source: bytes, cc: str, flags: tuple[str, ...]) -> str:
 def _build(cc: str, flags: tuple[str, ...], source: Path, library: Path) -> str | None:
     """Compile ``source`` to ``library``; the compiler's message on failure, else None."""
     library.parent.mkdir(parents=True, exist_ok=True)
-    partial = library.with_suffix(f".{os.getpid()}.tmp")
+    # a name of its own per build: threads and processes may build the same library at once
+    handle, name = tempfile.mkstemp(suffix=".tmp", prefix=library.stem + ".", dir=library.parent)
+    os.close(handle)
+    partial = Path(name)
     cmd = [cc, *flags, "-o", str(partial), str(source), "-lm"]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:

@@ -68,8 +68,12 @@ def angle_rates(angles, omega):
 
 
 def _excess(u, limit):
-    """How far ``u`` is beyond ``+-limit`` (0 inside): ``max(u - l, 0) - max(-u - l, 0)``."""
-    return ca.fmax(u - limit, 0) - ca.fmax(-u - limit, 0)
+    """How far ``u`` is beyond ``+-limit`` (0 inside): ``max(u - l, 0) - max(-u - l, 0)``.
+
+    Written with comparisons, which compile to branch-free selects, rather than ``fmax``,
+    which C compilers must call from libm for its NaN rules (8 calls per right-hand side).
+    """
+    return ca.if_else(u > limit, u - limit, 0) + ca.if_else(u < -limit, u + limit, 0)
 
 
 @dataclass(frozen=True)

@@ -713,10 +713,12 @@ def sweep(
     acc_final = np.empty((n_runs, len(_ACCUMULATORS)))
     threads = max(1, min(int(check_number("threads", threads, "-", minimum=1)), n_runs))
 
+    chunk = engine.metrics_chunk  # built (or loaded) once, before the threads start
+
     def run_all(first: int) -> None:
         """Runs ``first, first + threads, ...``, each to the end, on one CasADi buffer
         (it releases the GIL while it evaluates, so the threads run in parallel)."""
-        buf, evaluate = engine.metrics_chunk.buffer()
+        buf, evaluate = chunk.buffer()
         s_in, acc_in = np.empty(s0.shape[1]), np.empty(acc_final.shape[1])
         s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
         for i, array in ((0, s_in), (1, acc_in)):

@@ -65,3 +65,16 @@ def test_cache_key_names_the_processor(tmp_path, monkeypatch):
     monkeypatch.setattr(cc, "_processor", lambda: "some other processor")
     cc.compiled(small_function())
     assert len(list(tmp_path.glob("*.so"))) == 2
+
+
+def test_threads_building_the_same_library_at_once(tmp_path, monkeypatch):
+    """Concurrent builds of one library (threads of one process) each get their own
+    partial file; all succeed and one library is left."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        built = list(pool.map(lambda _: cc.compiled(small_function()), range(4)))
+    assert all(g.is_a("External") for g in built)
+    assert len(list(tmp_path.glob("*.so"))) == 1
+    assert not list(tmp_path.glob("*.tmp"))
