@@ -181,27 +181,25 @@ def _ramp(t: np.ndarray, ramp_s: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _oscillation_basis(t, theta, dtheta, ramp_s) -> np.ndarray:
-    """The four signals every ``A_i r(t) sin(theta(t) + phi_i)`` is made of, shape (n, 4).
+    """The four signals every ``A_i r(t) sin(theta(t) + phi_i)`` is made of, shape (4, n).
 
     By the addition theorem the displacement is ``a_c r sin(theta) + a_s r cos(theta)`` and
     its exact derivative ``a_c (r' sin + r theta' cos) + a_s (r' cos - r theta' sin)`` with
-    ``a_c = A_i cos(phi_i)``, ``a_s = A_i sin(phi_i)`` (:func:`_phasors`): columns
+    ``a_c = A_i cos(phi_i)``, ``a_s = A_i sin(phi_i)`` (:func:`_phasors`): rows
     ``[r sin, r cos, r' sin + r theta' cos, r' cos - r theta' sin]``, two transcendentals
     per time whatever the number of mounts.
     """
-    basis = np.empty((t.size, 4))
-    sin_t, cos_t = np.sin(theta, out=basis[:, 0]), np.cos(theta, out=basis[:, 1])
+    basis = np.empty((4, t.size))
+    sin_t, cos_t = np.sin(theta, out=basis[0]), np.cos(theta, out=basis[1])
     if ramp_s == 0.0:  # r = 1, r' = 0
-        np.multiply(dtheta, cos_t, out=basis[:, 2])
-        np.multiply(dtheta, sin_t, out=basis[:, 3])
-        np.negative(basis[:, 3], out=basis[:, 3])
+        np.multiply(dtheta, cos_t, out=basis[2])
+        np.multiply(-dtheta, sin_t, out=basis[3])
         return basis
     r, dr = _ramp(t, ramp_s)
     rate = r * dtheta
-    basis[:, 2] = dr * sin_t + rate * cos_t
-    basis[:, 3] = dr * cos_t - rate * sin_t
-    basis[:, 0] *= r
-    basis[:, 1] *= r
+    basis[2] = dr * sin_t + rate * cos_t
+    basis[3] = dr * cos_t - rate * sin_t
+    basis[:2] *= r
     return basis
 
 
@@ -391,17 +389,17 @@ class _Oscillation(Excitation):
     def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
         """Frame motion at the times ``t`` [s] (``params`` is not needed)."""
         t, basis, weights, label = self._sampled(t)
-        return t, self.axis, basis[:, :2] @ weights, basis[:, 2:] @ weights, label
+        return t, self.axis, basis[:2].T @ weights, basis[2:].T @ weights, label
 
     def inputs(self, t: np.ndarray, params: CabParams | None = None) -> np.ndarray:
         """The model's 24 frame inputs (:meth:`Excitation.inputs`) as one product of the
-        (n, 4) basis and a (4, 24) weight matrix: no per-mount temporaries."""
+        basis (n, 4) and a (4, 24) weight matrix: no per-mount temporaries."""
         t, basis, weights, _ = self._sampled(t)
         j = AXES.index(self.axis)
         to_inputs = np.zeros((4, 24))
         to_inputs[:2, j:12:3] = weights  # displacement of mount i, axis j: column 3 i + j
         to_inputs[2:, 12 + j :: 3] = weights  # velocity
-        return basis @ to_inputs
+        return basis.T @ to_inputs
 
 
 # --------------------------------------------------------------------------------- Sine

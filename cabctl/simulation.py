@@ -222,6 +222,7 @@ class Engine:
         self._compile = compile
         self._record_chunk = None
         self._metrics_chunk = None
+        self._final_output = None
 
     @property
     def chunk(self) -> ca.Function:
@@ -393,10 +394,10 @@ class Engine:
         (:func:`chunk_sampler`), so the inputs never take more memory than one chunk.
         Returns ``(record, frame)``. ``record``, shape (m n_control + 1, n_rec), has one
         row per sub-step, at its start -- the state, the :attr:`recorded_outputs`, the
-        controller's signals, the applied k_z -- and a last row with the final state and
-        k_z, whose outputs the caller fills in; ``frame``, shape (m n_control + 1, 24), the
-        frame inputs at the same times. Arrays are handed to the compiled function
-        through CasADi buffers, without copies.
+        controller's signals, the applied k_z -- and a last row with the final state, its
+        outputs and the last k_z (the signals there are left to the caller); ``frame``,
+        shape (m n_control + 1, 24), the frame inputs at the same times. Arrays are handed
+        to the compiled function through CasADi buffers, without copies.
         """
         m, n_chunk = self.substeps, self.chunk_steps
         n_pad = self.padded(n_control)
@@ -428,7 +429,21 @@ class Engine:
         if n_pad == n_control:  # the final state is the last chunk's output
             record[n, :12] = s_out[:12]
         record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
+        self._final_outputs(record[n], frame[n])
         return record[: n + 1], frame[: n + 1]
+
+    def _final_outputs(self, row: np.ndarray, frame: np.ndarray) -> None:
+        """Fill the outputs of a record ``row`` from its state and k_z (in place)."""
+        if self._final_output is None:
+            x, k, f = self.model.x_sym, self.model.k_sym, self.model.frame_sym
+            y = self.model.output(x, k, f, ca.DM.zeros(6))[self._recorded]
+            self._final_output = ca.Function("cab_final_output", [x, k, f], [y])
+        buf, evaluate = self._final_output.buffer()  # one per call: threads may share self
+        n_y = len(self.recorded_outputs)
+        for i, array in enumerate((row[:12], row[-4:], frame)):
+            buf.set_arg(i, memoryview(array))
+        buf.set_res(0, memoryview(row[12 : 12 + n_y]))
+        evaluate()
 
     def _check(self, states: np.ndarray, final: np.ndarray, start: int) -> None:
         """Raise SimulationError at the first non-finite state or pitch past the limit.
@@ -553,8 +568,6 @@ def simulate(
     x, y, k = record[:, :12], record[:, 12 : 12 + n_y], record[:, -4:]
     signals = record[:, 12 + n_y : 12 + n_y + n_sig]
     signals[-1] = signals[-2]  # the final point's control step never ran: hold the last
-    y_final = engine.model.output(x[-1], k[-1], frame[-1], np.zeros(6))
-    y[-1] = np.asarray(y_final).ravel()[engine._recorded]
     recorded = {name: y[:, i] for i, name in enumerate(engine.recorded_outputs)}
     outputs = {
         name: x[:, STATES.index(name)] if name in STATES else recorded[name]
