@@ -56,9 +56,9 @@ class NumpyCab:
         self.J_inv = np.linalg.inv(self.J)
         self.springs = [m.spring for m in params.mounts]
 
-    def __call__(self, x, k_z, frame) -> np.ndarray:
-        """``dx/dt`` for state ``x`` (12), damping ``k_z`` (4) [N s/m], frame (24)."""
-        p = self.p
+    def _mounts(self, x, frame):
+        """Per-mount geometry: rotation, lever arms, attachment points and velocities,
+        frame point motion, element axes, strokes and stroke rates."""
         pos, ang, vel, omega = x[0:3], x[3:6], x[6:9], x[9:12]
         R = rotation_matrix(*ang)
         g = np.reshape(frame[:12], (4, 3))
@@ -71,6 +71,19 @@ class NumpyCab:
         n = d / length[:, None]
         u = length - self.L
         u_dot = np.einsum("ij,ij->i", n, E_dot - g_dot)
+        return R, arm, E, E_dot, g, g_dot, n, u, u_dot
+
+    def mount_motion(self, x, frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stroke [m], stroke rate [m/s] and absolute vertical velocity of the cab
+        attachment point [m/s] per mount (the sensors of :mod:`controllers.base`)."""
+        _, _, _, E_dot, _, _, _, u, u_dot = self._mounts(x, frame)
+        return u, u_dot, E_dot[:, 2]
+
+    def __call__(self, x, k_z, frame) -> np.ndarray:
+        """``dx/dt`` for state ``x`` (12), damping ``k_z`` (4) [N s/m], frame (24)."""
+        p = self.p
+        ang, vel, omega = x[3:6], x[6:9], x[9:12]
+        R, arm, E, E_dot, g, g_dot, n, u, u_dot = self._mounts(x, frame)
         elastic = np.array(
             [s.force(ui, f0) for s, ui, f0 in zip(self.springs, u, self.F0, strict=True)]
         )

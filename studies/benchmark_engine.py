@@ -4,10 +4,12 @@ Times, in one run on this machine: (1) the baseline a user would write -- scipy'
 ``solve_ivp`` (RK45) on a vectorized numpy right-hand side of the same equations
 (:class:`cabctl.reference.NumpyCab`), restarted at every 5 ms control step with the damper
 command recomputed in Python; (2) :func:`cabctl.simulate` (controller + RK4 fused, compiled,
-whole horizon in a few calls); (3) a 200-run :func:`cabctl.simulation.sweep` on two threads;
-(4) the first simulation in a fresh process with the compiled library cached, and with an
-empty cache (compile cost). Prints the medians and the ratios; writes ``benchmark.json`` and
-``benchmark.png``.
+whole horizon in a few calls); both for the passive cab and in closed loop with on-off
+skyhook (an ideal valve, so both sides hold each command over its control period); (3) a
+200-run :func:`cabctl.simulation.sweep` on two threads; (4) the first simulation in a fresh
+process with the compiled library cached, and with an empty cache (compile cost). Checks
+that baseline and engine agree (peak roll), prints the medians and the ratios; writes
+``benchmark.json`` and ``benchmark.png``.
 
 Run: ``python studies/benchmark_engine.py [--out DIR] [--quick]``.
 """
@@ -31,19 +33,29 @@ from cabctl import CabParams
 from cabctl.excitation import Sine
 from cabctl.reference import NumpyCab
 from cabctl.simulation import DEFAULT_CONTROL_PERIOD, Passive, sample_frame, simulate, sweep
+from controllers import DamperActuator, SkyhookOnOff
+from controllers.base import bounds
 
 EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
+#: The closed-loop case: on-off skyhook with an ideal valve.
+SKYHOOK = SkyhookOnOff(actuator=DamperActuator(time_constant_s=0.0))
 
 
-def baseline_solve_ivp(params: CabParams, t_end: float) -> np.ndarray:
-    """RK45 restarted every control period, numpy right-hand side, Python controller."""
+def baseline_solve_ivp(params: CabParams, t_end: float, skyhook: bool = False) -> float:
+    """RK45 restarted every control period, numpy right-hand side, the law in Python;
+    returns the peak roll [rad] at the control instants."""
     rhs = NumpyCab(params)
+    k_min, k_max = bounds(params)
     period = DEFAULT_CONTROL_PERIOD
     x = np.zeros(12)
-    k = np.array(params.damping)
+    k_command = np.clip(params.damping, k_min, k_max)
+    peak_roll = 0.0
     for i in range(round(t_end / period)):
         t0 = i * period
-        k_command = k  # the passive law, evaluated in Python at every control step
+        if skyhook:  # Karnopp: k_max where v_abs * v_rel > 0, else k_min
+            frame0 = sample_frame(EXCITATION, np.array([t0]), params)[0]
+            _, stroke_rate, mount_velocity = rhs.mount_motion(x, frame0)
+            k_command = np.where(mount_velocity * stroke_rate > 0, k_max, k_min)
 
         def f(t, state, k_command=k_command):
             frame = sample_frame(EXCITATION, np.array([t]), params)[0]
@@ -51,7 +63,8 @@ def baseline_solve_ivp(params: CabParams, t_end: float) -> np.ndarray:
 
         sol = solve_ivp(f, (t0, t0 + period), x, method="RK45", rtol=1e-6, atol=1e-9)
         x = sol.y[:, -1]
-    return x
+        peak_roll = max(peak_roll, abs(x[3]))
+    return peak_roll
 
 
 def median_time(func, repeats: int) -> float:
@@ -90,13 +103,29 @@ def main(argv=None) -> dict:
     params = CabParams.default()
     t_end = 10.0
     t_base = 0.5 if quick else 10.0  # the baseline horizon; its time is scaled to 10 s
-    repeats = 2 if quick else 5
+    repeats = 2 if quick else 11
     n_sweep = 20 if quick else 200
 
-    simulate(params, EXCITATION, t_end=t_end)  # compile (or load) once
-    engine_s = median_time(lambda: simulate(params, EXCITATION, t_end=t_end), repeats)
-    base_s = median_time(lambda: baseline_solve_ivp(params, t_base), 1 if quick else 3)
-    base_s *= t_end / t_base
+    m = round(DEFAULT_CONTROL_PERIOD / 1e-3)  # sub-steps per control step
+    cases = {}
+    for name, law in (("passive", None), ("skyhook", SKYHOOK)):
+        simulate(params, EXCITATION, law, t_end=t_end)  # compile (or load) once
+        engine_s = median_time(lambda law=law: simulate(params, EXCITATION, law, t_end), repeats)
+        base_runs = []
+        for _ in range(1 if quick else 3):
+            start = time.perf_counter()
+            base_peak = baseline_solve_ivp(params, t_base, skyhook=law is not None)
+            base_runs.append(time.perf_counter() - start)
+        base_s = float(np.median(base_runs)) * t_end / t_base
+        roll = simulate(params, EXCITATION, law, t_end=t_base).outputs["theta"]
+        engine_peak = float(np.abs(roll[m::m]).max())  # at the control instants, as above
+        cases[name] = {
+            "baseline_solve_ivp_rk45_s": base_s,
+            "engine_simulate_s": engine_s,
+            "speedup_vs_solve_ivp": base_s / engine_s,
+            "peak_roll_rad": {"baseline": base_peak, "engine": engine_peak},
+            "peak_roll_relative_difference": abs(engine_peak - base_peak) / base_peak,
+        }
     controllers = [Passive(damping=k) for k in np.linspace(500.0, 8000.0, n_sweep)]
     sweep(params, EXCITATION, controllers, t_end=t_end)  # build the threaded map once
     sweep_s = median_time(lambda: sweep(params, EXCITATION, controllers, t_end=t_end), repeats)
@@ -108,10 +137,10 @@ def main(argv=None) -> dict:
         "machine": {"cpus": os.cpu_count()},
         "horizon_s": t_end,
         "quick": quick,
-        "baseline_solve_ivp_rk45_s": base_s,
+        "repeats": repeats,
         "baseline_horizon_simulated_s": t_base,
-        "engine_simulate_s": engine_s,
-        "speedup_vs_solve_ivp": base_s / engine_s,
+        **cases["passive"],
+        "closed_loop_skyhook": cases["skyhook"],
         "sweep_runs": n_sweep,
         "sweep_s": sweep_s,
         "sweep_sims_per_s": n_sweep / sweep_s,
@@ -119,10 +148,25 @@ def main(argv=None) -> dict:
         "new_process_first_simulation_empty_cache_s": cold_first,
         "compile_cost_s": cold_first - cached_first,
     }
-    print(f"10 s of closed-loop simulation, default cab, {EXCITATION.to_spec()}")
-    print(f"  solve_ivp RK45, numpy rhs, restarted per 5 ms step : {base_s * 1e3:9.1f} ms")
-    print(f"  cabctl.simulate (fused, compiled)                  : {engine_s * 1e3:9.1f} ms")
-    print(f"  speed-up                                            : {base_s / engine_s:9.0f} x")
+    print(f"10 s of simulation, default cab, {EXCITATION.to_spec()}, median of {repeats}")
+    for name, case in cases.items():
+        print(f"  {name}:")
+        print(
+            f"    solve_ivp RK45, numpy rhs, restarted per 5 ms step : "
+            f"{case['baseline_solve_ivp_rk45_s'] * 1e3:9.1f} ms"
+        )
+        print(
+            f"    cabctl.simulate (fused, compiled)                  : "
+            f"{case['engine_simulate_s'] * 1e3:9.1f} ms"
+        )
+        print(
+            f"    speed-up                                            : "
+            f"{case['speedup_vs_solve_ivp']:9.0f} x"
+        )
+        print(
+            f"    peak roll, engine vs baseline                      : "
+            f"{100 * case['peak_roll_relative_difference']:9.2f} % apart"
+        )
     print(
         f"  sweep of {n_sweep} runs, 2 threads                      : "
         f"{n_sweep / sweep_s:9.0f} sims/s"
@@ -135,19 +179,22 @@ def main(argv=None) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "benchmark.json").write_text(json.dumps(result, indent=2))
-    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    fig = Figure(figsize=(9, 4.5), layout="constrained")
     ax = fig.add_subplot()
-    labels = [
-        "solve_ivp RK45\n(restarted, numpy)",
-        "cabctl.simulate\n(fused, compiled)",
-        "sweep, per run\n(2 threads)",
-    ]
-    values = [base_s * 1e3, engine_s * 1e3, sweep_s / n_sweep * 1e3]
-    bars = ax.bar(labels, values, color=["0.6", "tab:blue", "tab:green"])
+    labels, values, colors = [], [], []
+    for name, case in cases.items():
+        labels += [f"solve_ivp RK45\n{name}", f"cabctl.simulate\n{name}"]
+        values += [case["baseline_solve_ivp_rk45_s"] * 1e3, case["engine_simulate_s"] * 1e3]
+        colors += ["0.6", "tab:blue"]
+    labels.append("sweep, per run\n(2 threads)")
+    values.append(sweep_s / n_sweep * 1e3)
+    colors.append("tab:green")
+    bars = ax.bar(labels, values, color=colors)
     ax.bar_label(bars, labels=[f"{v:.1f} ms" for v in values])
     ax.set_yscale("log")
     ax.set_ylabel("wall time per 10 s simulation [ms]")
-    ax.set_title(f"Engine speed, median of {repeats} (speed-up {base_s / engine_s:.0f}x)")
+    speedups = ", ".join(f"{n} {c['speedup_vs_solve_ivp']:.0f}x" for n, c in cases.items())
+    ax.set_title(f"Engine speed, median of {repeats} (speed-up: {speedups})")
     fig.savefig(out / "benchmark.png", dpi=110)
     return result
 

@@ -84,6 +84,22 @@ def test_rhs_equals_the_numpy_implementation(cab):
         np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
 
 
+def test_mount_sensors_equal_the_numpy_implementation():
+    """The controllers' stroke, stroke rate and attachment-point velocity (CasADi) equal
+    NumpyCab.mount_motion, which the closed-loop benchmark baseline uses."""
+    cab = CabParams.default()
+    model, ref = CabModel(cab), NumpyCab(cab)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        x = np.concatenate(
+            [rng.normal(0, 0.03, 3), rng.uniform(-0.4, 0.4, 3), rng.normal(0, 0.5, 6)]
+        )
+        frame = np.concatenate([rng.normal(0, 0.02, 12), rng.normal(0, 0.3, 12)])
+        sensed = np.asarray(model.sensors(x, np.zeros(4), frame, np.zeros(6))).ravel()
+        for got, want in zip(np.split(sensed[:12], 3), ref.mount_motion(x, frame), strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+
+
 def test_energy_rate_is_the_damper_power():
     """dE/dt along the model = power of dampers and bushing dampers (frame at rest):
     zero when undamped, the (negative) damper power otherwise. Symbolic, exact."""
