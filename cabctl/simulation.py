@@ -36,6 +36,9 @@ DEFAULT_DT = 1e-3
 DEFAULT_CONTROL_PERIOD = 5e-3
 #: Control steps per compiled call.
 CHUNK_STEPS = 200
+#: Chunks of frame inputs sampled in one go (10 s at the defaults): one sampling call
+#: instead of ten, while a long run's inputs stay bounded.
+SAMPLED_CHUNKS = 10
 
 
 #: Per-run metrics of :func:`sweep`, as in :meth:`SimulationResult.summary`.
@@ -593,19 +596,31 @@ def simulate(
 def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
     """``frames_of(c)``: the frame inputs at ``times[c width : (c + 1) width]``, (width, 24).
 
-    A :class:`cabctl.excitation.Excitation` is sampled chunk by chunk, fixed for the horizon
-    first (:meth:`~cabctl.excitation.Excitation.for_horizon`: a road of horizon-dependent
-    length stays one road); any other object with ``sample(t, params)`` is sampled over the
-    whole horizon at once and cut, since its samples may depend on the span asked for.
+    A :class:`cabctl.excitation.Excitation` is fixed for the horizon first
+    (:meth:`~cabctl.excitation.Excitation.for_horizon`: a road of horizon-dependent length
+    stays one road), then sampled :data:`SAMPLED_CHUNKS` chunks at a time, so the inputs of
+    a long run never take more memory than that; any other object with
+    ``sample(t, params)`` is sampled over the whole horizon at once and cut, since its
+    samples may depend on the span asked for. Call with ``c`` in increasing order.
     """
     if excitation is None:
         still = np.zeros((width, 24))
         return lambda c: still
-    if isinstance(excitation, Excitation):
-        source = excitation.for_horizon(float(times.max()), params)
-        return lambda c: source.inputs(times[c * width : (c + 1) * width], params)
-    frames = sample_frame(excitation, times, params)
-    return lambda c: frames[c * width : (c + 1) * width]
+    if not isinstance(excitation, Excitation):
+        frames = sample_frame(excitation, times, params)
+        return lambda c: frames[c * width : (c + 1) * width]
+    source = excitation.for_horizon(float(times.max()), params)
+    span = SAMPLED_CHUNKS * width
+    held: dict[int, np.ndarray] = {}  # the block of chunks sampled last
+
+    def frames_of(c: int) -> np.ndarray:
+        block, first = divmod(c * width, span)
+        if block not in held:
+            held.clear()
+            held[block] = source.inputs(times[block * span : (block + 1) * span], params)
+        return held[block][first : first + width]
+
+    return frames_of
 
 
 def sample_frame(excitation, t: np.ndarray, params: CabParams) -> np.ndarray:

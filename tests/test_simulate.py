@@ -216,6 +216,35 @@ def test_a_second_process_pays_no_compile_time(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.so"))) == 1
 
 
+class _Foreign:
+    """A user's excitation (not a cabctl Excitation): sampled over the whole horizon."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def sample(self, t, params):
+        return self.inner.sample(t, params)
+
+
+def test_blockwise_sampling_equals_whole_horizon_sampling(monkeypatch):
+    """The engine samples cabctl excitations a few chunks at a time; a run spanning
+    several sampling blocks (2 chunks each here, 5 chunks) equals the run fed the whole
+    horizon at once (a foreign object), states and frame, to round-off."""
+    import cabctl.simulation as sim
+    from cabctl.excitation import RoadExcitation
+
+    monkeypatch.setattr(sim, "SAMPLED_CHUNKS", 2)
+    cab = CabParams.default()
+    for exc in (
+        Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion", ramp_s=0.3),
+        RoadExcitation("C", speed_m_s=20.0, seed=7),
+    ):
+        blockwise = simulate(cab, exc, t_end=4.6)
+        whole = simulate(cab, _Foreign(exc), t_end=4.6)
+        np.testing.assert_allclose(blockwise.frame, whole.frame, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(blockwise.x, whole.x, rtol=1e-9, atol=1e-12)
+
+
 def test_sweep_metrics_equal_single_simulations():
     """The in-graph running peaks equal the histories' peaks exactly; the RMS differs only
     by the final sample that a history has and the sweep's sums leave out (< 1e-3)."""
