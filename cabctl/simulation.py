@@ -226,6 +226,7 @@ class Engine:
         self._record_chunk = None
         self._metrics_chunk = None
         self._final_output = None
+        self._block_times: dict[int, np.ndarray] = {}
 
     @property
     def chunk(self) -> ca.Function:
@@ -385,10 +386,17 @@ class Engine:
         """Times of the rows of the chunk input: per control step its 2 m + 1 RK4 stage
         times (the half-step grid, both ends included), for ``n_control`` steps padded to
         whole chunks by holding the final time [s]."""
-        m = self.substeps
-        steps = np.arange(self.padded(n_control))
-        half = (2 * m * steps)[:, None] + np.arange(2 * m + 1)[None, :]
-        return np.minimum(half.ravel(), 2 * m * n_control) * (self.dt / 2)
+        times = self._block_times.get(n_control)
+        if times is None:  # cached (read-only) for the few horizons in use
+            m = self.substeps
+            steps = np.arange(self.padded(n_control))
+            half = (2 * m * steps)[:, None] + np.arange(2 * m + 1)[None, :]
+            times = np.minimum(half.ravel(), 2 * m * n_control) * (self.dt / 2)
+            times.setflags(write=False)
+            if len(self._block_times) >= 4:
+                self._block_times = {}  # replaced, not emptied: safe for other threads
+            self._block_times[n_control] = times
+        return times
 
     def run(self, x0, excitation, theta, n_control: int, z0=None):
         """Integrate ``n_control`` control steps under ``excitation``.

@@ -7,9 +7,10 @@ command recomputed in Python; (2) :func:`cabctl.simulate` (controller + RK4 fuse
 whole horizon in a few calls); both for the passive cab and in closed loop with on-off
 skyhook (an ideal valve, so both sides hold each command over its control period); (3) a
 200-run :func:`cabctl.simulation.sweep` on two threads; (4) the first simulation in a fresh
-process with the compiled library cached, and with an empty cache (compile cost). Checks
-that baseline and engine agree (peak roll), prints the medians and the ratios; writes
-``benchmark.json`` and ``benchmark.png``.
+process with the compiled library cached, and with an empty cache (compile cost). Engine
+and baseline are timed in alternation (three rounds), so both see the same machine, whose
+speed drifts. Checks that baseline and engine agree (peak roll), prints the medians and the
+ratios; writes ``benchmark.json`` and ``benchmark.png``.
 
 Run: ``python studies/benchmark_engine.py [--out DIR] [--quick]``.
 """
@@ -110,12 +111,16 @@ def main(argv=None) -> dict:
     cases = {}
     for name, law in (("passive", None), ("skyhook", SKYHOOK)):
         simulate(params, EXCITATION, law, t_end=t_end)  # compile (or load) once
-        engine_s = median_time(lambda law=law: simulate(params, EXCITATION, law, t_end), repeats)
-        base_runs = []
+        # interleaved, so that engine and baseline see the same (varying) machine
+        engine_runs, base_runs = [], []
         for _ in range(1 if quick else 3):
+            engine_runs.append(
+                median_time(lambda law=law: simulate(params, EXCITATION, law, t_end), repeats)
+            )
             start = time.perf_counter()
             base_peak = baseline_solve_ivp(params, t_base, skyhook=law is not None)
             base_runs.append(time.perf_counter() - start)
+        engine_s = float(np.median(engine_runs))
         base_s = float(np.median(base_runs)) * t_end / t_base
         roll = simulate(params, EXCITATION, law, t_end=t_base).outputs["theta"]
         engine_peak = float(np.abs(roll[m::m]).max())  # at the control instants, as above
@@ -148,7 +153,7 @@ def main(argv=None) -> dict:
         "new_process_first_simulation_empty_cache_s": cold_first,
         "compile_cost_s": cold_first - cached_first,
     }
-    print(f"10 s of simulation, default cab, {EXCITATION.to_spec()}, median of {repeats}")
+    print(f"10 s of simulation, default cab, {EXCITATION.to_spec()}")
     for name, case in cases.items():
         print(f"  {name}:")
         print(
@@ -194,7 +199,7 @@ def main(argv=None) -> dict:
     ax.set_yscale("log")
     ax.set_ylabel("wall time per 10 s simulation [ms]")
     speedups = ", ".join(f"{n} {c['speedup_vs_solve_ivp']:.0f}x" for n, c in cases.items())
-    ax.set_title(f"Engine speed, median of {repeats} (speed-up: {speedups})")
+    ax.set_title(f"Engine speed, medians (speed-up: {speedups})")
     fig.savefig(out / "benchmark.png", dpi=110)
     return result
 
