@@ -327,9 +327,9 @@ class Excitation(ABC):
 
     def for_horizon(self, t_end: float, params: CabParams | None = None) -> Excitation:
         """An excitation equal to this one for all times up to ``t_end`` [s] whose samples
-        depend on each time alone, so a horizon may be sampled in pieces (the simulation
-        engine samples chunk by chunk). Itself, except for a road whose length follows
-        the sampled span (:meth:`RoadExcitation.for_horizon`)."""
+        depend on each time alone, so a horizon may be sampled in pieces (as the simulation
+        engine does). Itself, except for a road whose length follows the sampled span
+        (:meth:`RoadExcitation.for_horizon`)."""
         return self
 
     @property
@@ -372,9 +372,9 @@ class _Oscillation(Excitation):
     """Frame motion ``A_i r(t) sin(theta(t) + phi_i)`` along one axis (sine, sweep):
     sampled as four basis signals (:func:`_oscillation_basis`) times per-mount weights."""
 
+    @abstractmethod
     def _oscillation(self, t: np.ndarray):
         """``(theta, theta', A_i, phi_i, label)`` at the checked times ``t``."""
-        raise NotImplementedError
 
     def _sampled(self, t):
         t = _check_times(t)

@@ -198,7 +198,7 @@ class CabModel:
         J_inv = ca.DM(np.linalg.inv(p.inertia_matrix))
         moment_body = R.T @ moment + wrench[3:]
         omega_dot = J_inv @ (moment_body - ca.cross(omega, J @ omega))
-        acc = force * (1.0 / p.mass)  # a product: compiled code divides by constants
+        acc = force * (1.0 / p.mass)  # C keeps x / constant a division; a product is cheaper
         xdot = ca.vertcat(vel, angle_rates(angles, omega), acc, omega_dot)
 
         seat = ca.DM(p.seat)

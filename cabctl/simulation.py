@@ -401,8 +401,8 @@ class Engine:
     def run(self, x0, excitation, theta, n_control: int, z0=None):
         """Integrate ``n_control`` control steps under ``excitation``.
 
-        The frame motion is sampled chunk by chunk at :meth:`block_times`
-        (:func:`chunk_sampler`), so the inputs never take more memory than one chunk.
+        The frame motion is sampled at :meth:`block_times`, :data:`SAMPLED_CHUNKS` chunks
+        at a time (:func:`chunk_sampler`), so a long run's inputs stay bounded.
         Returns ``(record, frame)``. ``record``, shape (m n_control + 1, n_rec), has one
         row per sub-step, at its start -- the state, the :attr:`recorded_outputs`, the
         controller's signals, the applied k_z -- and a last row with the final state, its
