@@ -428,7 +428,10 @@ class Engine:
             buf.set_arg(1, memoryview(frames))
             buf.set_res(1, memoryview(record[c * rows : (c + 1) * rows]))
             evaluate()
-            self._check(record[c * rows : (c + 1) * rows, :12], s_out[:12], start=c * rows)
+            # only the horizon counts: the padding after it may do as it likes
+            end = min((c + 1) * rows, n_control * m)
+            final = s_out[:12] if end == (c + 1) * rows else record[end, :12]
+            self._check(record[c * rows : end, :12], final, start=c * rows)
             s_in[:] = s_out
             # the frame at the sub-step starts: every other row of each step's block
             per_step = frames.reshape(n_chunk, 2 * m + 1, 24)
@@ -439,6 +442,7 @@ class Engine:
         n = n_control * m
         if n_pad == n_control:  # the final state is the last chunk's output
             record[n, :12] = s_out[:12]
+        self._check(record[n : n + 1, :12], record[n, :12], start=n)  # its pitch too
         record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
         self._final_outputs(record[n], frame[n])
         return record[: n + 1], frame[: n + 1]

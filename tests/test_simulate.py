@@ -159,6 +159,18 @@ def test_divergence_raises_with_time_and_state():
         simulate(cab, x0={"z": -0.3}, t_end=1.0)
 
 
+def test_divergence_after_the_horizon_is_not_an_error():
+    """The last chunk runs on past t_end (padding to whole chunks); what the cab does
+    there is not the run's. Tipping at 40 rad/s from 57 deg pitch (no end stops) passes
+    the 80 deg limit at 13 ms: a 10 ms run is fine, a 20 ms run names that time."""
+    cab = CabParams.default()
+    tipping = {"psi": 1.0, "omega_y": 40.0}
+    result = simulate(cab, x0=tipping, t_end=0.01, bump_stops=False)
+    assert result.t[-1] == pytest.approx(0.01) and np.abs(result.x[:, 4]).max() < 1.396
+    with pytest.raises(SimulationError, match=r"t = 0\.0130 s: pitch"):
+        simulate(cab, x0=tipping, t_end=0.02, bump_stops=False)
+
+
 def test_result_api(tmp_path):
     pd = pytest.importorskip("pandas")
     cab = CabParams.default()
