@@ -368,6 +368,10 @@ class Excitation(ABC):
         return f"{self.kind}:" + ",".join(parts)
 
 
+#: Rows per block of the basis-times-weights product in :meth:`_Oscillation.inputs`.
+_PRODUCT_ROWS = 2048
+
+
 class _Oscillation(Excitation):
     """Frame motion ``A_i r(t) sin(theta(t) + phi_i)`` along one axis (sine, sweep):
     sampled as four basis signals (:func:`_oscillation_basis`) times per-mount weights."""
@@ -392,14 +396,23 @@ class _Oscillation(Excitation):
         return t, self.axis, basis[:2].T @ weights, basis[2:].T @ weights, label
 
     def inputs(self, t: np.ndarray, params: CabParams | None = None) -> np.ndarray:
-        """The model's 24 frame inputs (:meth:`Excitation.inputs`) as one product of the
-        basis (n, 4) and a (4, 24) weight matrix: no per-mount temporaries."""
+        """The model's 24 frame inputs (:meth:`Excitation.inputs`) as the product of the
+        basis (n, 4) and a (4, 24) weight matrix: no per-mount temporaries.
+
+        The product runs in blocks of :data:`_PRODUCT_ROWS` rows: each stays in cache and
+        on the calling thread (a bigger one wakes OpenBLAS's threads, which then compete
+        with a sweep's threads for the cores: half the sweep's throughput).
+        """
         t, basis, weights, _ = self._sampled(t)
         j = AXES.index(self.axis)
         to_inputs = np.zeros((4, 24))
         to_inputs[:2, j:12:3] = weights  # displacement of mount i, axis j: column 3 i + j
         to_inputs[2:, 12 + j :: 3] = weights  # velocity
-        return basis.T @ to_inputs
+        out = np.empty((t.size, 24))
+        for a in range(0, t.size, _PRODUCT_ROWS):
+            b = a + _PRODUCT_ROWS
+            np.matmul(basis[:, a:b].T, to_inputs, out=out[a:b])
+        return out
 
 
 # --------------------------------------------------------------------------------- Sine

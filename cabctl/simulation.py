@@ -619,8 +619,7 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
         still = np.zeros((width, 24))
         return lambda c: still
     if not isinstance(excitation, Excitation):
-        frames = sample_frame(excitation, times, params)
-        return lambda c: frames[c * width : (c + 1) * width]
+        return _cut(sample_frame(excitation, times, params), width)
     source = excitation.for_horizon(float(times.max()), params)
     span = SAMPLED_CHUNKS * width
     held: dict[int, np.ndarray] = {}  # the block of chunks sampled last
@@ -633,6 +632,11 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
         return held[block][first : first + width]
 
     return frames_of
+
+
+def _cut(frames: np.ndarray, width: int):
+    """``frames_of(c)``: chunk ``c`` of frame inputs sampled for the whole horizon."""
+    return lambda c: frames[c * width : (c + 1) * width]
 
 
 def sample_frame(excitation, t: np.ndarray, params: CabParams) -> np.ndarray:
@@ -702,7 +706,7 @@ def sweep(
     The compiled metrics step accumulates running peaks and sums of squares in the graph,
     so no histories are stored; ``threads`` threads each run every ``threads``-th run to
     its end on their own CasADi buffer (it releases the GIL), sampling per-run
-    excitations over the whole horizon as :func:`simulate` does. Controllers
+    excitations block-wise as :func:`simulate` does. Controllers
     must share one structure; their numeric parameters (``k_z`` for :class:`Passive`) vary
     per run without recompiling.
 
@@ -744,8 +748,8 @@ def sweep(
     # 1 for a real control step, 0 for the padding of the last chunk
     active = (np.arange(n_chunks * n_chunk) < n_control).astype(float).reshape(n_chunks, -1)
     shared = exc_list is None
-    # every run sees its excitation sampled over the whole horizon at once, as in simulate
-    # (a road's length follows the horizon, so chunk-wise sampling could change the road)
+    # a shared excitation is sampled once for all runs; a run's own one block-wise, as in
+    # simulate (chunk_sampler: one road per run even where its length follows the horizon)
     shared_frames = sample_frame(excitations, times, params) if shared else None
     state0 = _initial_state(x0)
     s0 = np.vstack([initial_augmented_state(state0, c, params) for c in ctrl_list])
@@ -766,11 +770,14 @@ def sweep(
         buf.set_res(0, memoryview(s_out))
         buf.set_res(1, memoryview(acc_out))
         for r in range(first, n_runs, threads):
-            frames = shared_frames if shared else sample_frame(exc_list[r], times, params)
+            if shared:
+                frames_of = _cut(shared_frames, width)
+            else:
+                frames_of = chunk_sampler(exc_list[r], times, width, params)
             s_in[:], acc_in[:] = s0[r], 0.0
             buf.set_arg(4, memoryview(theta[r]))
             for c in range(n_chunks):
-                buf.set_arg(2, memoryview(frames[c * width : (c + 1) * width]))
+                buf.set_arg(2, memoryview(frames_of(c)))
                 buf.set_arg(3, memoryview(active[c]))
                 evaluate()
                 s_in[:], acc_in[:] = s_out, acc_out
