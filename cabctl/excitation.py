@@ -203,6 +203,23 @@ def _oscillation_basis(t, theta, dtheta, ramp_s) -> np.ndarray:
     return basis
 
 
+def _inputs_out(out, n: int) -> np.ndarray:
+    """The (n, 24) array that :meth:`Excitation.inputs` fills: ``out`` checked, or new."""
+    if out is None:
+        return np.empty((n, 24))
+    if not (
+        isinstance(out, np.ndarray)
+        and out.shape == (n, 24)
+        and out.dtype == np.float64
+        and out.flags.c_contiguous
+        and out.flags.writeable
+    ):
+        raise ParameterError(
+            f"out: expected a writeable C-contiguous float64 array of shape {(n, 24)} [m, m/s]"
+        )
+    return out
+
+
 def _phasors(amplitudes, phases) -> np.ndarray:
     """``[A_i cos(phi_i); A_i sin(phi_i)]``, shape (2, 4): the weights of the basis."""
     a, phi = np.asarray(amplitudes, dtype=float), np.asarray(phases, dtype=float)
@@ -310,12 +327,19 @@ class Excitation(ABC):
         t, axis, displacement, velocity, label = self._axis_motion(t, params)
         return _motion(t, axis, displacement, velocity, label)
 
-    def inputs(self, t: np.ndarray, params: CabParams | None = None) -> np.ndarray:
+    def inputs(
+        self, t: np.ndarray, params: CabParams | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         """The same motion as the model's 24 frame inputs, shape (n, 24): displacement then
-        velocity, mount by mount, axes x, y, z (what the simulation engine consumes)."""
+        velocity, mount by mount, axes x, y, z (what the simulation engine consumes).
+
+        ``out``, an (n, 24) float array, is filled and returned instead of a new array (the
+        engine reuses one buffer for its blocks of samples).
+        """
         t, axis, displacement, velocity, _ = self._axis_motion(t, params)
         j = AXES.index(axis)
-        out = np.zeros((t.size, 24))
+        out = _inputs_out(out, t.size)
+        out[:] = 0.0
         out[:, j:12:3] = displacement
         out[:, 12 + j :: 3] = velocity
         return out
@@ -395,7 +419,9 @@ class _Oscillation(Excitation):
         t, basis, weights, label = self._sampled(t)
         return t, self.axis, basis[:2].T @ weights, basis[2:].T @ weights, label
 
-    def inputs(self, t: np.ndarray, params: CabParams | None = None) -> np.ndarray:
+    def inputs(
+        self, t: np.ndarray, params: CabParams | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         """The model's 24 frame inputs (:meth:`Excitation.inputs`) as the product of the
         basis (n, 4) and a (4, 24) weight matrix: no per-mount temporaries.
 
@@ -408,7 +434,7 @@ class _Oscillation(Excitation):
         to_inputs = np.zeros((4, 24))
         to_inputs[:2, j:12:3] = weights  # displacement of mount i, axis j: column 3 i + j
         to_inputs[2:, 12 + j :: 3] = weights  # velocity
-        out = np.empty((t.size, 24))
+        out = _inputs_out(out, t.size)
         for a in range(0, t.size, _PRODUCT_ROWS):
             b = a + _PRODUCT_ROWS
             np.matmul(basis[:, a:b].T, to_inputs, out=out[a:b])

@@ -17,6 +17,7 @@ states.
 from __future__ import annotations
 
 import math
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -227,6 +228,7 @@ class Engine:
         self._metrics_chunk = None
         self._final_output = None
         self._block_times: dict[int, np.ndarray] = {}
+        self._buffers = threading.local()
 
     @property
     def chunk(self) -> ca.Function:
@@ -413,7 +415,9 @@ class Engine:
         m, n_chunk = self.substeps, self.chunk_steps
         n_pad = self.padded(n_control)
         width, rows = (2 * m + 1) * n_chunk, m * n_chunk
-        frames_of = chunk_sampler(excitation, self.block_times(n_control), width, self.params)
+        frames_of = chunk_sampler(
+            excitation, self.block_times(n_control), width, self.params, self._sample_buffer()
+        )
         s_in = initial_augmented_state(x0, self.controller, self.params, z0)
         s_out = np.empty_like(s_in)
         theta = np.ascontiguousarray(theta, dtype=float)
@@ -446,6 +450,14 @@ class Engine:
         record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
         self._final_outputs(record[n], frame[n])
         return record[: n + 1], frame[: n + 1]
+
+    def _sample_buffer(self) -> np.ndarray:
+        """This thread's buffer for a block of sampled inputs (kept between runs)."""
+        rows = SAMPLED_CHUNKS * (2 * self.substeps + 1) * self.chunk_steps
+        buffer = getattr(self._buffers, "samples", None)
+        if buffer is None:
+            buffer = self._buffers.samples = np.empty((rows, 24))
+        return buffer
 
     def _final_outputs(self, row: np.ndarray, frame: np.ndarray) -> None:
         """Fill the outputs of a record ``row`` from its state and k_z (in place)."""
@@ -605,7 +617,7 @@ def simulate(
     )
 
 
-def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
+def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams, buffer=None):
     """``frames_of(c)``: the frame inputs at ``times[c width : (c + 1) width]``, (width, 24).
 
     A :class:`cabctl.excitation.Excitation` is fixed for the horizon first
@@ -614,6 +626,8 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
     a long run never take more memory than that; any other object with
     ``sample(t, params)`` is sampled over the whole horizon at once and cut, since its
     samples may depend on the span asked for. Call with ``c`` in increasing order.
+    ``buffer``, a (SAMPLED_CHUNKS width, 24) array, is reused for the blocks instead of
+    allocating one per block (a fresh multi-megabyte array per call costs page faults).
     """
     if excitation is None:
         still = np.zeros((width, 24))
@@ -628,7 +642,9 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams):
         block, first = divmod(c * width, span)
         if block not in held:
             held.clear()
-            held[block] = source.inputs(times[block * span : (block + 1) * span], params)
+            t = times[block * span : (block + 1) * span]
+            out = None if buffer is None else buffer[: len(t)]
+            held[block] = source.inputs(t, params, out=out)
         return held[block][first : first + width]
 
     return frames_of
@@ -763,6 +779,7 @@ def sweep(
         """Runs ``first, first + threads, ...``, each to the end, on one CasADi buffer
         (it releases the GIL while it evaluates, so the threads run in parallel)."""
         buf, evaluate = chunk.buffer()
+        buffer = None if shared else engine._sample_buffer()
         s_in, acc_in = np.empty(s0.shape[1]), np.empty(acc_final.shape[1])
         s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
         for i, array in ((0, s_in), (1, acc_in)):
@@ -773,7 +790,7 @@ def sweep(
             if shared:
                 frames_of = _cut(shared_frames, width)
             else:
-                frames_of = chunk_sampler(exc_list[r], times, width, params)
+                frames_of = chunk_sampler(exc_list[r], times, width, params, buffer)
             s_in[:], acc_in[:] = s0[r], 0.0
             buf.set_arg(4, memoryview(theta[r]))
             for c in range(n_chunks):

@@ -33,7 +33,14 @@ from scipy.integrate import solve_ivp
 from cabctl import CabParams
 from cabctl.excitation import Sine
 from cabctl.reference import NumpyCab
-from cabctl.simulation import DEFAULT_CONTROL_PERIOD, Passive, sample_frame, simulate, sweep
+from cabctl.simulation import (
+    DEFAULT_CONTROL_PERIOD,
+    DEFAULT_DT,
+    Passive,
+    sample_frame,
+    simulate,
+    sweep,
+)
 from controllers import DamperActuator, SkyhookOnOff
 from controllers.base import bounds
 
@@ -107,7 +114,7 @@ def main(argv=None) -> dict:
     repeats = 2 if quick else 11
     n_sweep = 20 if quick else 200
 
-    m = round(DEFAULT_CONTROL_PERIOD / 1e-3)  # sub-steps per control step
+    m = round(DEFAULT_CONTROL_PERIOD / DEFAULT_DT)  # sub-steps per control step
     cases = {}
     for name, law in (("passive", None), ("skyhook", SKYHOOK)):
         simulate(params, EXCITATION, law, t_end=t_end)  # compile (or load) once

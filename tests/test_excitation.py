@@ -544,3 +544,20 @@ def test_a_road_fixed_for_a_long_horizon_is_one_road():
     np.testing.assert_array_equal(fixed.inputs(t[:101], P), whole[:101])
     assert np.abs(road.inputs(t[:101], P) - whole[:101]).max() > 1e-3
     assert fixed.for_horizon(600.0, P) is fixed  # a set length stays
+
+
+@pytest.mark.parametrize(
+    "name", ["sine per mount", "sweep log down ramp", "bump cosine", "road chassis"]
+)
+def test_inputs_into_a_given_array(name):
+    """``inputs(t, params, out=a)`` fills and returns ``a`` (stale contents overwritten)
+    with the values a fresh call returns; a wrong array is refused naming the field."""
+    exc = EXCITATIONS[name]
+    t = np.linspace(0.0, 2.0, 501)
+    buffer = np.full((501, 24), np.nan)
+    got = exc.inputs(t, P, out=buffer)
+    assert got is buffer
+    np.testing.assert_array_equal(got, exc.inputs(t, P))
+    for bad in (np.empty((500, 24)), np.empty((501, 24), dtype=np.float32), np.empty((24, 501)).T):
+        with pytest.raises(ParameterError, match="out: expected a writeable C-contiguous"):
+            exc.inputs(t, P, out=bad)

@@ -257,6 +257,17 @@ def test_blockwise_sampling_equals_whole_horizon_sampling(monkeypatch):
         np.testing.assert_allclose(blockwise.x, whole.x, rtol=1e-9, atol=1e-12)
 
 
+def test_reused_sample_buffer_does_not_leak_between_runs():
+    """The engine keeps one buffer per thread for sampled inputs: a run after a run with
+    another excitation (and another horizon) equals the same run done first."""
+    cab = CabParams.default()
+    first = simulate(cab, Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion"), t_end=1.0)
+    simulate(cab, Sine(amplitude_m=0.01, frequency_hz=2.0), t_end=2.5)
+    again = simulate(cab, Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion"), t_end=1.0)
+    np.testing.assert_array_equal(again.x, first.x)
+    np.testing.assert_array_equal(again.frame, first.frame)
+
+
 def test_sweep_metrics_equal_single_simulations():
     """The in-graph running peaks equal the histories' peaks exactly; the RMS differs only
     by the final sample that a history has and the sweep's sums leave out (< 1e-3)."""
