@@ -522,14 +522,15 @@ def test_model_inputs_equal_the_sampled_motion(exc):
 
 @pytest.mark.parametrize("name", list(EXCITATIONS))
 def test_fixed_for_the_horizon_sampling_in_pieces_equals_sampling_at_once(name):
-    """The engine samples ``for_horizon(T)`` chunk by chunk: every piece must equal the
-    whole-horizon sample, so a simulation sees one excitation (bit for bit)."""
+    """The engine samples ``for_horizon(T)`` in pieces: every piece must equal the
+    whole-horizon sample, so a simulation sees one excitation (to 1e-18 m: the sine and
+    sweep product may round differently on pieces of other sizes, nothing more)."""
     t_end = 4.0
     t = np.linspace(0.0, t_end, 4001)
     whole = EXCITATIONS[name].inputs(t, P)
     fixed = EXCITATIONS[name].for_horizon(t_end, P)
     pieces = np.vstack([fixed.inputs(piece, P) for piece in np.array_split(t, 7)])
-    np.testing.assert_array_equal(pieces, whole)
+    np.testing.assert_allclose(pieces, whole, rtol=0, atol=1e-18)
 
 
 def test_a_road_fixed_for_a_long_horizon_is_one_road():
