@@ -455,7 +455,7 @@ class Engine:
         """This thread's buffer for a block of sampled inputs (kept between runs)."""
         rows = SAMPLED_CHUNKS * (2 * self.substeps + 1) * self.chunk_steps
         buffer = getattr(self._buffers, "samples", None)
-        if buffer is None:
+        if buffer is None or len(buffer) != rows:
             buffer = self._buffers.samples = np.empty((rows, 24))
         return buffer
 
