@@ -9,6 +9,11 @@ derivative of the displacement (closed form, or the derivative of the interpolan
 simulation driven by both sees a consistent base motion. ``displacement.reshape(n, 12)``
 is in the order of :func:`cabctl.linear.frame_input_names`.
 
+The simulation engine calls ``exc.inputs(t, params)`` instead: the same motion as the
+model's 24 frame inputs, shape ``(n, 24)``, optionally into a given array. It samples a run
+in pieces, after ``exc.for_horizon(t_end, params)`` has fixed whatever depends on the span
+sampled (a road's default length), so every piece belongs to one excitation.
+
 Kinds
 -----
 :class:`Sine`
