@@ -83,6 +83,14 @@ def _per_mount(name: str, value, unit: str, params: CabParams, default=None) -> 
     return values
 
 
+def _hook_theta(name: str, damping, min_stroke_rate: float, params: CabParams) -> np.ndarray:
+    """``[hook damping per mount (4) [N s/m], min_stroke_rate [m/s]]`` of a continuous
+    skyhook or groundhook law, checked."""
+    c = _per_mount(name, damping, "N s/m", params)
+    floor = check_number("min_stroke_rate", min_stroke_rate, "m/s", positive=True)
+    return np.concatenate([c, [floor]])
+
+
 def _tuple(value):
     """A hashable copy of a number or a per-mount sequence (frozen dataclasses compare)."""
     if value is None or np.ndim(value) == 0:
@@ -182,9 +190,7 @@ class SkyhookContinuous(ControlLaw):
 
     def parameters(self, params: CabParams) -> np.ndarray:
         """``theta = [c_sky (4) [N s/m], min_stroke_rate [m/s]]``."""
-        c = _per_mount("c_sky", self.c_sky, "N s/m", params)
-        floor = check_number("min_stroke_rate", self.min_stroke_rate, "m/s", positive=True)
-        return np.concatenate([c, [floor]])
+        return _hook_theta("c_sky", self.c_sky, self.min_stroke_rate, params)
 
     def symbolic_step(self, z, sensors: Sensors, theta, params: CabParams, period) -> Step:
         k_min, k_max = (ca.DM(b) for b in bounds(params))
@@ -236,9 +242,7 @@ class Groundhook(ControlLaw):
 
     def parameters(self, params: CabParams) -> np.ndarray:
         """``theta = [c_ground (4) [N s/m], min_stroke_rate [m/s]]``."""
-        c = _per_mount("c_ground", self.c_ground, "N s/m", params)
-        floor = check_number("min_stroke_rate", self.min_stroke_rate, "m/s", positive=True)
-        return np.concatenate([c, [floor]])
+        return _hook_theta("c_ground", self.c_ground, self.min_stroke_rate, params)
 
     def symbolic_step(self, z, sensors: Sensors, theta, params: CabParams, period) -> Step:
         k_min, k_max = (ca.DM(b) for b in bounds(params))
