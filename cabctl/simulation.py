@@ -4,9 +4,10 @@ One *control step* (``control_period``, default 5 ms) is a single symbolic funct
 controller maps the measured state and frame motion to ``k_z`` per mount, then ``m`` RK4
 sub-steps of ``dt`` (default 1 ms) integrate the cab with the frame motion sampled at every
 RK4 stage time (the half-step grid), recording the state, the named outputs and the applied
-``k_z`` after every sub-step. ``mapaccum`` chains ``chunk_steps`` control steps into one
-function, compiled with the system C compiler and cached on disk (:mod:`cabctl.compile`);
-the horizon is a handful of calls of that function, with no Python in the time loop.
+``k_z`` after every sub-step. ``chunk_steps`` control steps are chained into one function,
+compiled with the system C compiler as a C loop over the step and cached on disk
+(:func:`cabctl.compile.compiled_chain`); the horizon is a handful of calls of that
+function, with no Python in the time loop.
 
 Controllers written with CasADi operations fuse into the step; the protocol is documented in
 :mod:`controllers.base`. Semi-active commands pass through the damper actuator (bounds, valve
@@ -24,7 +25,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from cabctl.compile import compiled
+from cabctl.compile import chain, compiled_chain
 from cabctl.errors import ParameterError, check_number
 from cabctl.excitation import Excitation
 from cabctl.model import PITCH_LIMIT, SENSORS, STATES, CabModel
@@ -235,8 +236,7 @@ class Engine:
         """``chunk_steps`` control steps recording histories: (s, frames, theta) ->
         (s, record); built, compiled and cached on first use."""
         if self._record_chunk is None:
-            chunk = self._chunk(self._control_step())
-            self._record_chunk = compiled(chunk) if self._compile else chunk
+            self._record_chunk = self._chain(self._control_step(), {0: 0}, (2,), "cab_chunk")
         return self._record_chunk
 
     @property
@@ -344,40 +344,16 @@ class Engine:
         """``chunk_steps`` metrics steps: (s, acc, frames, active, theta) -> (s, acc),
         compiled and cached like :attr:`chunk`."""
         if self._metrics_chunk is None:
-            step = self._metrics_step()
-            n = self.chunk_steps
-            acc_steps = step.mapaccum("cab_metric_steps", n, [0, 1], [0, 1])
-            s = ca.MX.sym("s", step.size_in(0))
-            acc = ca.MX.sym("acc", step.size_in(1))
-            frames = ca.MX.sym("frames", 24, step.size_in(2)[1] * n)
-            active = ca.MX.sym("active", 1, n)
-            theta = ca.MX.sym("theta", step.size_in(4))
-            s_all, acc_all = acc_steps(s, acc, frames, active, ca.repmat(theta, 1, n))
-            chunk = ca.Function(
-                "cab_metrics_chunk",
-                [s, acc, frames, active, theta],
-                [s_all[:, -1], acc_all[:, -1]],
-                ["s", "acc", "frames", "active", "theta"],
-                ["s_next", "acc_next"],
+            self._metrics_chunk = self._chain(
+                self._metrics_step(), {0: 0, 1: 1}, (4,), "cab_metrics_chunk"
             )
-            self._metrics_chunk = compiled(chunk) if self._compile else chunk
         return self._metrics_chunk
 
-    def _chunk(self, step: ca.Function) -> ca.Function:
-        """``chunk_steps`` control steps in one function: (s, frames, theta) -> (s, record)."""
-        n = self.chunk_steps
-        acc = step.mapaccum("cab_steps", n)
-        s = ca.MX.sym("s", step.size_in(0))
-        frames = ca.MX.sym("frames", 24, step.size_in(1)[1] * n)
-        theta = ca.MX.sym("theta", step.size_in(2))
-        s_all, record = acc(s, frames, ca.repmat(theta, 1, n))
-        return ca.Function(
-            "cab_chunk",
-            [s, frames, theta],
-            [s_all[:, -1], record],
-            ["s", "frames", "theta"],
-            ["s_next", "record"],
-        )
+    def _chain(self, step: ca.Function, carried, constant, name: str) -> ca.Function:
+        """``chunk_steps`` of ``step`` in one function (:func:`cabctl.compile.chain`):
+        compiled as a C loop, or for CasADi's virtual machine."""
+        make = compiled_chain if self._compile else chain
+        return make(step, self.chunk_steps, carried, constant, name)
 
     # ---------------------------------------------------------------------- running
     def padded(self, n_control: int) -> int:
