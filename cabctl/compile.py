@@ -19,6 +19,7 @@ The cache folder is ``$CABCTL_CACHE`` or ``~/.cache/cabctl``.
 from __future__ import annotations
 
 import hashlib
+import numbers
 import os
 import shutil
 import subprocess
@@ -122,7 +123,7 @@ def compiled_chain(step: ca.Function, n: int, carried: dict[int, int], constant=
 
 
 def _check_chain(step: ca.Function, n: int, carried: dict[int, int], constant) -> None:
-    if not (isinstance(n, int) and n >= 1):
+    if not (isinstance(n, numbers.Integral) and n >= 1):
         raise ValueError(f"n = {n!r}: the number of steps must be a whole number >= 1")
     for i, j in carried.items():
         if step.sparsity_in(i) != step.sparsity_out(j):
