@@ -118,6 +118,8 @@ def compiled_chain(step: ca.Function, n: int, carried: dict[int, int], constant=
     :func:`chain` itself."""
     name = name or f"{step.name()}_chain"
     _check_chain(step, n, carried, constant)
+    if name == step.name():
+        raise ValueError(f"name = {name!r}: the chain needs a name other than its step's")
     source = _generated(step) + _chain_driver(step, n, carried, constant, name)
     return _compiled_source(name, source, fallback=lambda: chain(step, n, carried, constant, name))
 

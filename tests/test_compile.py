@@ -155,3 +155,9 @@ def test_compiled_chain_falls_back_to_mapaccum(tmp_path, monkeypatch):
 def test_chain_rejects_bad_structure(n, carried, constant, match):
     with pytest.raises(ValueError, match=match):
         cc.chain(damped_step(), n, carried, constant)
+
+
+def test_compiled_chain_needs_its_own_name():
+    step = damped_step()
+    with pytest.raises(ValueError, match="other than its step's"):
+        cc.compiled_chain(step, 3, {0: 0, 1: 2}, constant=(3,), name=step.name())
