@@ -225,6 +225,7 @@ class Engine:
         self.n_states = 12 + 4 + 1 + int(self.controller.n_states)
         self.signal_names = tuple(self.controller.signal_names)
         self._compile = compile
+        self._step = None
         self._record_chunk = None
         self._metrics_chunk = None
         self._final_output = None
@@ -236,8 +237,16 @@ class Engine:
         """``chunk_steps`` control steps recording histories: (s, frames, theta) ->
         (s, record); built, compiled and cached on first use."""
         if self._record_chunk is None:
-            self._record_chunk = self._chain(self._control_step(), {0: 0}, (2,), "cab_chunk")
+            self._record_chunk = self._chain(self.step, {0: 0}, (2,), "cab_chunk")
         return self._record_chunk
+
+    @property
+    def step(self) -> ca.Function:
+        """One control step, symbolic (uncompiled): (s, frames, theta) -> (s_next, record),
+        record columns ``[x; y (the :attr:`recorded_outputs`); signals; k]`` per sub-step."""
+        if self._step is None:
+            self._step = self._control_step()
+        return self._step
 
     @property
     def compiled(self) -> bool:

@@ -7,7 +7,8 @@ command recomputed in Python; (2) :func:`cabctl.simulate` (controller + RK4 fuse
 whole horizon in a few calls); both for the passive cab and in closed loop with on-off
 skyhook (an ideal valve, so both sides hold each command over its control period); (3) a
 200-run :func:`cabctl.simulation.sweep` on two threads; (4) the first simulation in a fresh
-process with the compiled library cached, and with an empty cache (compile cost). Engine
+process with the compiled library cached, and with an empty cache (compile cost); (5) the
+compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``. Engine
 and baseline are timed in alternation (three rounds), so both see the same machine, whose
 speed drifts. Checks that baseline and engine agree (peak roll), prints the medians and the
 ratios; writes ``benchmark.json`` and ``benchmark.png``.
@@ -31,12 +32,15 @@ from matplotlib.figure import Figure
 from scipy.integrate import solve_ivp
 
 from cabctl import CabParams
+from cabctl.compile import chain, compiled
 from cabctl.excitation import Sine
 from cabctl.reference import NumpyCab
 from cabctl.simulation import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
     Passive,
+    get_engine,
+    initial_augmented_state,
     sample_frame,
     simulate,
     sweep,
@@ -94,6 +98,40 @@ print(time.perf_counter() - start)
 """
 
 
+class ChunkCalls:
+    """The compiled calls alone of a closed-loop (skyhook) run of ``t_end``: inputs sampled
+    once, record allocated once, so only the calls are timed."""
+
+    def __init__(self, params: CabParams, t_end: float):
+        engine = get_engine(params, SKYHOOK)
+        n_control = round(t_end / engine.control_period)
+        self.n_chunks = engine.padded(n_control) // engine.chunk_steps
+        self.frames = EXCITATION.inputs(engine.block_times(n_control), params)
+        self.width = self.frames.shape[0] // self.n_chunks
+        self.rows = engine.substeps * engine.chunk_steps
+        self.record = np.empty((self.n_chunks * self.rows, engine.chunk.size_out(1)[0]))
+        self.s0 = initial_augmented_state(
+            np.zeros(12), SKYHOOK, params, SKYHOOK.initial_state(params)
+        )
+        self.theta = np.ascontiguousarray(SKYHOOK.parameters(params), dtype=float)
+
+    def seconds(self, chunk) -> float:
+        """Wall time of the calls of ``chunk`` (the engine's signature) [s]."""
+        s_in, s_out = self.s0.copy(), np.empty_like(self.s0)
+        buf, evaluate = chunk.buffer()
+        buf.set_arg(0, memoryview(s_in))
+        buf.set_arg(2, memoryview(self.theta))
+        buf.set_res(0, memoryview(s_out))
+        w, r = self.width, self.rows
+        start = time.perf_counter()
+        for c in range(self.n_chunks):
+            buf.set_arg(1, memoryview(self.frames[c * w : (c + 1) * w]))
+            buf.set_res(1, memoryview(self.record[c * r : (c + 1) * r]))
+            evaluate()
+            s_in[:] = s_out
+        return time.perf_counter() - start
+
+
 def first_run_in_new_process(cache: str) -> float:
     env = {**os.environ, "CABCTL_CACHE": cache}
     out = subprocess.run(
@@ -138,6 +176,19 @@ def main(argv=None) -> dict:
             "peak_roll_rad": {"baseline": base_peak, "engine": engine_peak},
             "peak_roll_relative_difference": abs(engine_peak - base_peak) / base_peak,
         }
+    # the chunk as a C loop over the step (the engine's) against CasADi's mapaccum
+    engine = get_engine(params, SKYHOOK)
+    loop = engine.chunk
+    nested = compiled(chain(engine.step, engine.chunk_steps, {0: 0}, (2,), "cab_chunk_mapaccum"))
+    calls, timer = {"c_loop": [], "mapaccum": []}, ChunkCalls(params, t_end)
+    for _ in range(3 * repeats):
+        calls["c_loop"].append(timer.seconds(loop))
+        calls["mapaccum"].append(timer.seconds(nested))
+    loop_s, nested_s = (float(np.median(v)) for v in calls.values())
+    timer.seconds(loop)
+    loop_record = timer.record.copy()
+    timer.seconds(nested)
+    identical = bool(np.array_equal(loop_record, timer.record))  # same operations, same order
     controllers = [Passive(damping=k) for k in np.linspace(500.0, 8000.0, n_sweep)]
     sweep(params, EXCITATION, controllers, t_end=t_end)  # build the threaded map once
     sweep_s = median_time(lambda: sweep(params, EXCITATION, controllers, t_end=t_end), repeats)
@@ -153,6 +204,8 @@ def main(argv=None) -> dict:
         "baseline_horizon_simulated_s": t_base,
         **cases["passive"],
         "closed_loop_skyhook": cases["skyhook"],
+        "compiled_calls_s": {"c_loop": loop_s, "mapaccum": nested_s},
+        "compiled_calls_identical": identical,
         "sweep_runs": n_sweep,
         "sweep_s": sweep_s,
         "sweep_sims_per_s": n_sweep / sweep_s,
@@ -179,6 +232,11 @@ def main(argv=None) -> dict:
             f"    peak roll, engine vs baseline                      : "
             f"{100 * case['peak_roll_relative_difference']:9.2f} % apart"
         )
+    print(
+        f"  compiled calls alone, skyhook: C loop / mapaccum    : "
+        f"{loop_s * 1e3:.2f} ms / {nested_s * 1e3:.2f} ms ({nested_s / loop_s:.2f} x), "
+        f"{'identical' if identical else 'DIFFERENT'} records"
+    )
     print(
         f"  sweep of {n_sweep} runs, 2 threads                      : "
         f"{n_sweep / sweep_s:9.0f} sims/s"

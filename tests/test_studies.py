@@ -15,8 +15,10 @@ STUDIES = sorted((Path(__file__).parent.parent / "studies").glob("*.py"))
 def check_benchmark(out: Path) -> None:
     """The speed comparison is between equal computations: peak roll of the solve_ivp
     baseline and the engine agree to 1e-4 passive (both integrate accurately) and to 2 %
-    with skyhook (the engine applies each command one 1 ms sub-step later)."""
+    with skyhook (the engine applies each command one 1 ms sub-step later). The chunk as a
+    C loop and as CasADi's mapaccum record the same history to the last bit."""
     summary = json.loads((out / "benchmark.json").read_text())
+    assert summary["compiled_calls_identical"] is True
     assert summary["peak_roll_relative_difference"] < 1e-4
     assert summary["closed_loop_skyhook"]["peak_roll_relative_difference"] < 0.02
 
