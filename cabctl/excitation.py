@@ -50,16 +50,17 @@ import math
 import numbers
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from matplotlib.figure import Figure
-from scipy import signal
-from scipy.interpolate import CubicHermiteSpline
 
 from cabctl.errors import ParameterError, check_number, check_vector, reject_unknown_keys
 from cabctl.params import MOUNT_NAMES, CabParams
 from cabctl.plotting import new_figure
+
+if TYPE_CHECKING:  # matplotlib and scipy.interpolate load when first needed (import time)
+    from matplotlib.figure import Figure
+    from scipy.interpolate import CubicHermiteSpline
 
 #: Axes of the frame motion, in the order of the last array dimension.
 AXES = ("x", "y", "z")
@@ -911,7 +912,8 @@ def chassis_transfer(frequency_hz, chassis_hz: float, chassis_damping: float) ->
     zeta = check_number("chassis_damping", chassis_damping, "-", positive=True)
     w = 2.0 * np.pi * f_n
     omega = 2.0 * np.pi * np.atleast_1d(np.asarray(frequency_hz, dtype=float))
-    _, h = signal.freqs([2.0 * zeta * w, w**2], [1.0, 2.0 * zeta * w, w**2], worN=omega)
+    s = 1j * omega
+    h = (2.0 * zeta * w * s + w**2) / (s**2 + 2.0 * zeta * w * s + w**2)
     return h.reshape(np.shape(frequency_hz))
 
 
@@ -987,7 +989,7 @@ class RoadExcitation(Excitation):
       ``chassis_hz``, damping ratio ``chassis_damping``): a quarter-vehicle without tyre
       and wheel hop, frame pitch and flex ignored. Because the generated road is periodic
       and the speed constant, the filter is applied as its exact **steady-state** response
-      per Fourier harmonic (:func:`frame_response`, ``scipy.signal.freqs``) instead of a
+      per Fourier harmonic (:func:`frame_response`, :func:`chassis_transfer`) instead of a
       time-stepping ``lsim``: no start-up transient (the truck has been driving on this
       road forever), no time-step error, any sample spacing, and the same answer as
       ``lsim`` once its transient has decayed (tested). The frame velocity is the filter's
@@ -1099,6 +1101,8 @@ class RoadExcitation(Excitation):
 def _frame_spline(road: RoadExcitation, length: float) -> CubicHermiteSpline:
     """Periodic spline of the left/right frame displacement over the road distance [m]
     (slopes: velocity / speed); cached, since a simulation samples it chunk by chunk."""
+    from scipy.interpolate import CubicHermiteSpline
+
     left, right = road.profiles(length)
     heights = np.column_stack([left.height, right.height])
     disp, vel = frame_response(

@@ -26,12 +26,15 @@ the horizontal bushings act on the X and Y displacement of the attachment point.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from cabctl.kinematics import DOF, RATES, point_jacobian, rigid_body_mass_matrix
 from cabctl.params import MOUNT_NAMES, CabParams
+
+if TYPE_CHECKING:  # python-control loads when a state space is built
+    import control
 
 #: Generalized-force inputs, one per coordinate of ``q``.
 FORCE_INPUTS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
@@ -298,6 +301,8 @@ def to_state_space(
         for d, i in zip(dofs, idx, strict=True)
     ]
     disp_in, vel_in = frame_input_names(frame_axes)
+    import control
+
     return control.ss(
         A,
         B,

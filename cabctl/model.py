@@ -25,14 +25,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import casadi as ca
-import control
 import numpy as np
 
 from cabctl.kinematics import DOF, RATES
 from cabctl.linear import AXES, FORCE_INPUTS, frame_input_names
 from cabctl.params import MOUNT_NAMES, CabParams
+
+if TYPE_CHECKING:  # python-control loads when a state space is built
+    import control
 
 #: State names, in order.
 STATES = (*DOF, *RATES)
@@ -329,6 +332,8 @@ class CabModel:
             for i, n in enumerate(self.output_names)
             if not n.startswith(("mount_force", "damper_power"))
         ]
+        import control
+
         return control.ss(
             A,
             B,

@@ -6,8 +6,12 @@ window or needs a display; save them with ``fig.savefig(path)``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.figure import Figure
+
+if TYPE_CHECKING:  # matplotlib loads with the first figure, not with cabctl
+    from matplotlib.figure import Figure
 
 #: Colour of each dominant motion, used in every figure.
 MOTION_COLOURS = {
@@ -25,6 +29,8 @@ MODEL_NAMES = {"general": "general (with preload)", "eq10": "Eq. 10"}
 
 def new_figure(width: float = 9.0, height: float = 6.0) -> Figure:
     """A figure with the project's default size [in] and layout engine."""
+    from matplotlib.figure import Figure
+
     return Figure(figsize=(width, height), layout="constrained")
 
 

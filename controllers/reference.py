@@ -47,7 +47,6 @@ from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 
 from cabctl.errors import ParameterError, check_number
 from cabctl.kinematics import point_jacobian, rigid_body_mass_matrix
@@ -494,6 +493,8 @@ class LyapunovBangBang(ControlLaw):
                 f"is not asymptotically stable (largest real part of a pole {growth:.3g} "
                 "[1/s]), so A^T P + P A = -Q has no positive definite solution"
             )
+        from scipy.linalg import solve_continuous_lyapunov  # scipy.linalg: 0.15 s to import
+
         P = solve_continuous_lyapunov(A.T, -Q)
         return LyapunovDesign(A=A, B=B, Q=Q, P=0.5 * (P + P.T))
 
