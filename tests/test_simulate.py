@@ -228,6 +228,26 @@ def test_a_second_process_pays_no_compile_time(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.so"))) == 1
 
 
+def test_a_new_process_simulates_without_loading_the_analysis_libraries():
+    """``import cabctl`` and a simulation leave python-control, scipy.signal,
+    scipy.interpolate, scipy.linalg and matplotlib unloaded (together about 1 s of import
+    time a CLI call or a worker process would pay for nothing)."""
+    code = textwrap.dedent(
+        """
+        import sys
+        from cabctl import CabParams, simulate
+        from cabctl.excitation import Sine
+        simulate(CabParams.default(), Sine(amplitude_m=0.005, frequency_hz=1.0), t_end=0.1)
+        heavy = ("control", "matplotlib", "scipy.signal", "scipy.interpolate", "scipy.linalg")
+        print(",".join(m for m in heavy if m in sys.modules))
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    assert out.stdout.strip() == ""
+
+
 class _Foreign:
     """A user's excitation (not a cabctl Excitation): sampled over the whole horizon."""
 
