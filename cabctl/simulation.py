@@ -43,6 +43,12 @@ CHUNK_STEPS = 200
 SAMPLED_CHUNKS = 10
 
 
+#: How a chunk chains its steps (:func:`cabctl.compile.chain`): ``(carried, constant)``.
+#: The history step (s, frames, theta): s carried, theta constant, frames per step.
+RECORD_CHAIN = ({0: 0}, (2,))
+#: The metrics step (s, acc, frames, active, theta): s and acc carried, theta constant.
+METRICS_CHAIN = ({0: 0, 1: 1}, (4,))
+
 #: Per-run metrics of :func:`sweep`, as in :meth:`SimulationResult.summary`.
 SWEEP_METRICS = (
     "peak_roll_rad",
@@ -237,7 +243,7 @@ class Engine:
         """``chunk_steps`` control steps recording histories: (s, frames, theta) ->
         (s, record); built, compiled and cached on first use."""
         if self._record_chunk is None:
-            self._record_chunk = self._chain(self.step, {0: 0}, (2,), "cab_chunk")
+            self._record_chunk = self._chain(self.step, *RECORD_CHAIN, "cab_chunk")
         return self._record_chunk
 
     @property
@@ -354,7 +360,7 @@ class Engine:
         compiled and cached like :attr:`chunk`."""
         if self._metrics_chunk is None:
             self._metrics_chunk = self._chain(
-                self._metrics_step(), {0: 0, 1: 1}, (4,), "cab_metrics_chunk"
+                self._metrics_step(), *METRICS_CHAIN, "cab_metrics_chunk"
             )
         return self._metrics_chunk
 

@@ -38,6 +38,7 @@ from cabctl.reference import NumpyCab
 from cabctl.simulation import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
+    RECORD_CHAIN,
     Passive,
     get_engine,
     initial_augmented_state,
@@ -179,7 +180,7 @@ def main(argv=None) -> dict:
     # the chunk as a C loop over the step (the engine's) against CasADi's mapaccum
     engine = get_engine(params, SKYHOOK)
     loop = engine.chunk
-    nested = compiled(chain(engine.step, engine.chunk_steps, {0: 0}, (2,), "cab_chunk_mapaccum"))
+    nested = compiled(chain(engine.step, engine.chunk_steps, *RECORD_CHAIN, "cab_chunk_mapaccum"))
     calls, timer = {"c_loop": [], "mapaccum": []}, ChunkCalls(params, t_end)
     for _ in range(3 * repeats):
         calls["c_loop"].append(timer.seconds(loop))
