@@ -67,6 +67,31 @@ def check_vector(field: str, value, unit: str, length: int = 3) -> tuple[float, 
     return tuple(check_number(f"{field}[{i}]", v, unit) for i, v in enumerate(items))
 
 
+def check_choice(field: str, value, choices) -> str:
+    """Return the canonical spelling of ``value`` among ``choices`` (case-insensitive).
+
+    Raises
+    ------
+    ParameterError
+        ``value`` is not a string or not one of ``choices``; the message lists them and
+        suggests the closest.
+    """
+    choices = tuple(choices)
+    if isinstance(value, str):
+        for choice in choices:
+            if value.strip().lower() == choice.lower():
+                return choice
+        close = difflib.get_close_matches(
+            value.strip().lower(), [c.lower() for c in choices], n=1, cutoff=0.5
+        )
+    else:
+        close = []
+    hint = ""
+    if close:
+        hint = f"; did you mean {next(c for c in choices if c.lower() == close[0])!r}?"
+    raise ParameterError(f"{field} = {value!r}: must be one of {', '.join(choices)}{hint}")
+
+
 def reject_unknown_keys(keys: Iterable[str], allowed: Iterable[str], where: str) -> None:
     """Raise ParameterError for the first key not in ``allowed``, suggesting the closest."""
     allowed = sorted(allowed)

@@ -1,6 +1,7 @@
 """Small-motion rigid-body kinematics of the cab.
 
-Generalized coordinates ``q = (x, y, z, theta, psi, phi)``: CG displacement [m] in the fixed
+Generalized coordinates ``q = (x, y, z, theta, psi, phi)``
+(:data:`cabctl.signals.DOF`): CG displacement [m] in the fixed
 frame and the small rotations about X (roll theta), Y (pitch psi), Z (yaw phi) [rad]. A cab
 point at ``r`` (body frame, relative to the CG) moves by ``t + alpha x r`` to first order.
 """
@@ -8,22 +9,6 @@ point at ``r`` (body frame, relative to the CG) moves by ``t + alpha x r`` to fi
 from __future__ import annotations
 
 import numpy as np
-
-#: Generalized coordinates, in the order of every 6-vector in cabctl.
-DOF = ("x", "y", "z", "theta", "psi", "phi")
-#: Their rates (in the linear model omega_x = d theta/dt, omega_y = d psi/dt, ...).
-RATES = ("v_x", "v_y", "v_z", "omega_x", "omega_y", "omega_z")
-#: Plain-language name of each coordinate's motion.
-MOTION = {
-    "x": "longitudinal",
-    "y": "lateral",
-    "z": "heave",
-    "theta": "roll",
-    "psi": "pitch",
-    "phi": "yaw",
-}
-#: Unit of each coordinate.
-DOF_UNIT = {"x": "m", "y": "m", "z": "m", "theta": "rad", "psi": "rad", "phi": "rad"}
 
 
 def skew(r) -> np.ndarray:

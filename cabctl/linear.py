@@ -30,16 +30,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cabctl.kinematics import DOF, RATES, point_jacobian, rigid_body_mass_matrix
-from cabctl.params import MOUNT_NAMES, CabParams
+from cabctl.kinematics import point_jacobian, rigid_body_mass_matrix
+from cabctl.params import CabParams
+from cabctl.signals import AXES, DOF, FORCE_INPUTS, MOUNT_NAMES, RATES, frame_input_names
 
 if TYPE_CHECKING:  # python-control loads when a state space is built
     import control
 
-#: Generalized-force inputs, one per coordinate of ``q``.
-FORCE_INPUTS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
-#: Frame-motion axes.
-AXES = ("x", "y", "z")
 #: The four Eq. 10 blocks: their coordinates and the frame-motion axes that drive them.
 BLOCKS = {
     "vertical": (("z",), ("z",)),
@@ -50,13 +47,6 @@ BLOCKS = {
 
 _VERTICAL = np.array([0.0, 0.0, 1.0])
 _HORIZONTAL = np.diag([1.0, 1.0, 0.0])
-
-
-def frame_input_names(axes=AXES) -> tuple[list[str], list[str]]:
-    """Names of the frame displacement and velocity inputs for the given axes."""
-    disp = [f"frame_{a}_{m}" for m in MOUNT_NAMES for a in AXES if a in axes]
-    vel = [f"frame_v{a}_{m}" for m in MOUNT_NAMES for a in AXES if a in axes]
-    return disp, vel
 
 
 @dataclass(frozen=True)

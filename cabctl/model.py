@@ -9,7 +9,7 @@ fixed frame ``(v_x, v_y, v_z)`` [m/s]; body angular rates ``(omega_x, omega_y, o
 
 Inputs: the damping coefficient of each mount ``k_z`` (4) [N s/m] (semi-active dampers);
 the frame motion at the four frame points, displacement ``g`` (12) [m] then velocity ``g'``
-(12) [m/s], mount by mount, axes x, y, z (:func:`cabctl.linear.frame_input_names`); and an
+(12) [m/s], mount by mount, axes x, y, z (:func:`cabctl.signals.frame_input_names`); and an
 external wrench (6): force at the CG in the fixed frame [N], moment in the body frame [N m].
 
 Each mount is an axial element between the cab point ``E_i = p + R r_i`` and the frame point
@@ -30,21 +30,21 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from cabctl.kinematics import DOF, RATES
-from cabctl.linear import AXES, FORCE_INPUTS, frame_input_names
-from cabctl.params import MOUNT_NAMES, CabParams
+from cabctl.params import CabParams
+from cabctl.signals import (
+    AXES,
+    DOF,
+    FORCE_INPUTS,
+    FRAME_INPUTS,
+    MOUNT_NAMES,
+    STATES,
+)
 
 if TYPE_CHECKING:  # python-control loads when a state space is built
     import control
 
-#: State names, in order.
-STATES = (*DOF, *RATES)
-#: Names of the 24 frame-motion inputs (displacements, then velocities).
-FRAME_INPUTS = tuple(name for names in frame_input_names() for name in names)
 #: Index ranges of the state vector.
 POSITION, ANGLES, VELOCITY, RATE = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
-#: The sensor groups of :attr:`CabModel.sensors`, 4 values (one per mount) each.
-SENSORS = ("stroke", "stroke_rate", "mount_velocity", "mount_acceleration", "frame_velocity")
 #: Pitch beyond which the Tait-Bryan angles are no longer trusted [rad] (80 deg).
 PITCH_LIMIT = np.radians(80.0)
 

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cabctl.kinematics import DOF, MOTION
 from cabctl.linear import SecondOrderModel, second_order
 from cabctl.params import CabParams
+from cabctl.signals import DOF, MOTION
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from cabctl.errors import (
     check_number,
     check_vector,
 )
+from cabctl.signals import MOUNT_NAMES
 from cabctl.springs import (
     AirSpring,
     CubicSpring,
@@ -42,8 +43,6 @@ from cabctl.springs import (
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
 
-#: Mount names, in the order of every per-mount array.
-MOUNT_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
 
 #: Sign of (x, y) of each mount's position: front x > 0, left y > 0.
 _QUADRANTS = {

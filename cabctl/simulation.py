@@ -28,8 +28,9 @@ import numpy as np
 from cabctl.compile import chain, compiled_chain
 from cabctl.errors import ParameterError, check_number
 from cabctl.excitation import Excitation
-from cabctl.model import PITCH_LIMIT, SENSORS, STATES, CabModel
+from cabctl.model import PITCH_LIMIT, CabModel
 from cabctl.params import MOUNT_NAMES, CabParams
+from cabctl.signals import SENSORS, STATES
 from controllers.base import DamperActuator, Passive, Sensors, Step
 
 #: Default integration step [s].

@@ -40,10 +40,10 @@ import casadi as ca
 import numpy as np
 
 from cabctl.errors import ParameterError, check_number
-from cabctl.kinematics import DOF
 from cabctl.linear import general_model, natural_frequencies
 from cabctl.model import STATES, CabModel
 from cabctl.params import CabParams
+from cabctl.signals import DOF
 from controllers.base import ControlLaw, DamperActuator, Sensors, Step, bounds
 
 #: The watched subsystems and their coordinates.

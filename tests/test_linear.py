@@ -11,7 +11,7 @@ import pytest
 from conftest import mixed_cab
 
 from cabctl import CabParams, linear
-from cabctl.kinematics import DOF
+from cabctl.signals import DOF
 
 # A symmetric cab whose y0, z0 and x0 all differ, so a z0/y0 mix-up cannot hide.
 M, JX, JY, JZ = 1100.0, 1400.0, 1200.0, 1500.0
