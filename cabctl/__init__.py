@@ -1,21 +1,42 @@
-"""cabctl: control design for semi-active damping of suspended truck cabs."""
+"""cabctl: control design for semi-active damping of suspended truck cabs.
 
-from cabctl.errors import ParameterError
-from cabctl.params import MOUNT_NAMES, CabParams, Mount
-from cabctl.simulation import SimulationError, SimulationResult, simulate, sweep
-from cabctl.springs import AirSpring, CubicSpring, LinearSpring
+The names below load their modules on first use, so ``import cabctl`` stays light and the
+control laws of :mod:`controllers` can be imported before or after it.
+"""
 
-__all__ = [
-    "MOUNT_NAMES",
-    "AirSpring",
-    "CabParams",
-    "CubicSpring",
-    "LinearSpring",
-    "Mount",
-    "ParameterError",
-    "SimulationError",
-    "SimulationResult",
-    "simulate",
-    "sweep",
-]
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
+
+#: Public name -> the module that defines it.
+_EXPORTS = {
+    "MOUNT_NAMES": "cabctl.signals",
+    "STATES": "cabctl.signals",
+    "ParameterError": "cabctl.errors",
+    "SimulationError": "cabctl.errors",
+    "CabParams": "cabctl.params",
+    "Mount": "cabctl.params",
+    "AirSpring": "cabctl.springs",
+    "CubicSpring": "cabctl.springs",
+    "LinearSpring": "cabctl.springs",
+    "SimulationResult": "cabctl.result",
+    "simulate": "cabctl.simulation",
+    "SweepResult": "cabctl.sweep",
+    "sweep": "cabctl.sweep",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'cabctl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

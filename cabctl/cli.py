@@ -17,9 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cabctl.errors import ParameterError, check_number
+from cabctl.errors import ParameterError, SimulationError, check_number
 from cabctl.params import CabParams
-from cabctl.simulation import SimulationError
 
 
 class UsageError(Exception):
@@ -232,7 +231,8 @@ def _parse_x0(items) -> dict[str, float]:
 
 def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
     from cabctl.excitation import parse_excitation
-    from cabctl.simulation import Passive, simulate
+    from cabctl.simulation import simulate
+    from controllers import Passive
 
     p = _load_params(args)
     excitation = None if args.excitation == "none" else parse_excitation(args.excitation)
@@ -243,7 +243,7 @@ def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
     controller = None
     if args.damping is not None:
         controller = Passive(
-            damping=check_number("--damping", args.damping, "N s/m", nonnegative=True)
+            k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True)
         )
     result = simulate(p, excitation, controller, t_end=t_end, x0=_parse_x0(args.x0))
     summary = result.summary()

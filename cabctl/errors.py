@@ -105,3 +105,7 @@ def reject_unknown_keys(keys: Iterable[str], allowed: Iterable[str], where: str)
                 else f"; known keys: {', '.join(allowed)}"
             )
             raise ParameterError(f"unknown key {prefix + key!r}{hint}")
+
+
+class SimulationError(RuntimeError):
+    """A simulation diverged; the message names the time and the state."""

@@ -102,6 +102,17 @@ def natural_frequencies(p: CabParams) -> dict[str, float]:
     return {f"lambda{i + 1}": float(v) for i, v in enumerate(lam)}
 
 
+def heave_invariant_frequency(p: CabParams) -> float:
+    """The heave invariant frequency ``sqrt(2) lambda3 / (2 pi)`` of the cab [Hz].
+
+    For a base-excited mass on a spring and damper every transmissibility curve, whatever
+    the damping, passes through 1 at ``sqrt(2) omega_n``: below it more damping lowers the
+    transmissibility, above it less damping does. ``lambda3 = sqrt(sum c_z / M)`` is the
+    uncoupled heave frequency of Eq. 11 (:func:`natural_frequencies`).
+    """
+    return float(np.sqrt(2.0) * natural_frequencies(p)["lambda3"] / (2 * np.pi))
+
+
 def _eq10_mass(p: CabParams) -> np.ndarray:
     J = p.inertia_matrix
     return np.array([p.mass, p.mass, p.mass, J[0, 0], J[1, 1], J[2, 2]])

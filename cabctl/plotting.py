@@ -111,3 +111,30 @@ def pole_map(*mode_sets, title: str = "Pole map", zoom_hz: float = 2.0) -> Figur
     panels[0].legend(fontsize=8, loc="upper left", ncols=2)
     fig.suptitle(title)
     return fig
+
+
+def simulation_figure(result) -> Figure:
+    """Angles [deg], mount strokes [mm], seat accelerations [m/s²] and k_z [kN s/m] of a
+    :class:`cabctl.result.SimulationResult` over time [s]."""
+    from cabctl.signals import AXES, MOUNT_NAMES
+
+    fig = new_figure(11.0, 9.0)
+    ax = fig.subplots(4, 1, sharex=True)
+    for name, label in (("theta", "roll θ"), ("psi", "pitch ψ"), ("phi", "yaw φ")):
+        ax[0].plot(result.t, np.degrees(result.outputs[name]), label=label)
+    ax[0].set_ylabel("angle [deg]")
+    for m in MOUNT_NAMES:
+        ax[1].plot(result.t, 1e3 * result.outputs[f"stroke_{m}"], label=m.replace("_", " "))
+    ax[1].set_ylabel("mount stroke [mm]")
+    for a in AXES:
+        ax[2].plot(result.t, result.outputs[f"seat_acceleration_{a}"], label=f"seat {a}", lw=0.8)
+    ax[2].set_ylabel("seat acceleration [m/s²]")
+    for i, m in enumerate(MOUNT_NAMES):
+        ax[3].plot(result.t, result.k_z[:, i] / 1e3, label=m.replace("_", " "))
+    ax[3].set_ylabel("k_z [kN s/m]")
+    ax[3].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="upper right", ncols=4)
+    fig.suptitle(f"Simulation ({result.info.get('controller', 'passive')})")
+    return fig

@@ -12,30 +12,19 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cabctl.comfort import seat_comfort_of
-from cabctl.params import MOUNT_NAMES, CabParams
+from cabctl.metrics import COMPARISON_METRICS, evaluate
+from cabctl.params import CabParams
 from cabctl.plotting import new_figure
+from cabctl.result import SimulationResult
 from cabctl.scenarios import Scenario, scenario
-from cabctl.simulation import SimulationResult, simulate
-
-#: The metrics of every run, with their units in the names.
-METRICS = (
-    "peak_roll_rad",
-    "peak_pitch_rad",
-    "max_mount_stroke_m",
-    "seat_weighted_rms_m_s2",
-    "vdv_m_s1_75",
-    "k_z_raised_fraction",
-)
+from cabctl.signals import MOUNT_NAMES
+from cabctl.simulation import simulate
+from controllers import LyapunovTriggered, PassiveHard, PassiveSoft, SkyhookOnOff
 
 
 def default_laws() -> dict:
     """The four laws of ``cabctl suppress``: passive soft and hard, Lyapunov-triggered,
     on-off skyhook."""
-    from controllers.base import PassiveHard, PassiveSoft
-    from controllers.lyapunov import LyapunovTriggered
-    from controllers.reference import SkyhookOnOff
-
     return {
         "passive_soft": PassiveSoft(),
         "passive_hard": PassiveHard(),
@@ -44,25 +33,9 @@ def default_laws() -> dict:
     }
 
 
-def raised_fraction(result: SimulationResult, params: CabParams) -> float:
-    """Share of the time the mean damper setting is in the upper half of its range [-]."""
-    k_min, k_max = np.array(params.damping_min), np.array(params.damping_max)
-    setting = ((result.k_z - k_min) / np.where(k_max > k_min, k_max - k_min, 1.0)).mean(axis=1)
-    return float(np.mean(setting > 0.5))
-
-
 def run_metrics(result: SimulationResult, params: CabParams) -> dict[str, float]:
-    """The :data:`METRICS` of one run."""
-    comfort = seat_comfort_of(result).to_dict()
-    strokes = np.column_stack([result.outputs[f"stroke_{m}"] for m in MOUNT_NAMES])
-    return {
-        "peak_roll_rad": float(np.abs(result.outputs["theta"]).max()),
-        "peak_pitch_rad": float(np.abs(result.outputs["psi"]).max()),
-        "max_mount_stroke_m": float(np.abs(strokes).max()),
-        "seat_weighted_rms_m_s2": float(comfort["seat_weighted_rms_m_s2"]),
-        "vdv_m_s1_75": float(comfort["vdv_m_s1_75"]),
-        "k_z_raised_fraction": raised_fraction(result, params),
-    }
+    """The :data:`cabctl.metrics.COMPARISON_METRICS` of one run."""
+    return evaluate(result, COMPARISON_METRICS, params)
 
 
 @dataclass(frozen=True)
@@ -74,9 +47,9 @@ class Comparison:
     scenario : Scenario
         What was simulated.
     results : dict
-        Law name -> :class:`cabctl.simulation.SimulationResult`.
+        Law name -> :class:`cabctl.result.SimulationResult`.
     metrics : dict
-        Law name -> :data:`METRICS`.
+        Law name -> :data:`cabctl.metrics.COMPARISON_METRICS`.
     labels : dict
         Law name -> the law's label.
     """
@@ -166,7 +139,7 @@ class Comparison:
             "k_z_raised_fraction": "k_z raised [% time]",
         }
         colours = ["tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
-        for ax, metric in zip(axes, METRICS, strict=True):
+        for ax, metric in zip(axes, COMPARISON_METRICS, strict=True):
             values = [self.metrics[n][metric] * scale.get(metric, 1.0) for n in names]
             bars = ax.bar(range(len(names)), values, color=colours[: len(names)])
             ax.bar_label(bars, fmt="%.3g", fontsize=8)

@@ -1,24 +1,16 @@
-"""Semi-active damper control laws for cabctl (one protocol: :mod:`controllers.base`)."""
+"""Semi-active damper control laws for cabctl.
 
-from controllers.base import (
-    ControlLaw,
-    DamperActuator,
-    Passive,
-    PassiveHard,
-    PassiveSoft,
-    Sensors,
-    Step,
-)
-from controllers.lyapunov import LyapunovTriggered
-from controllers.reference import (
-    ADD,
-    SHADD,
-    Groundhook,
-    LyapunovBangBang,
-    LyapunovDesign,
-    SkyhookContinuous,
-    SkyhookOnOff,
-)
+Every law follows one protocol (:mod:`controllers.protocol`); :func:`check_law` checks a law
+against it. ``import controllers`` works on its own, before or after ``import cabctl``.
+"""
+
+from controllers.acceleration import ADD, SHADD
+from controllers.bang_bang import LyapunovBangBang
+from controllers.check import LawReport, check_law
+from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
+from controllers.passive import Passive, PassiveHard, PassiveSoft
+from controllers.protocol import ControlLaw, DamperActuator, Sensors, Step
+from controllers.triggered import LyapunovTriggered
 
 __all__ = [
     "ADD",
@@ -26,8 +18,8 @@ __all__ = [
     "ControlLaw",
     "DamperActuator",
     "Groundhook",
+    "LawReport",
     "LyapunovBangBang",
-    "LyapunovDesign",
     "LyapunovTriggered",
     "Passive",
     "PassiveHard",
@@ -36,4 +28,5 @@ __all__ = [
     "SkyhookContinuous",
     "SkyhookOnOff",
     "Step",
+    "check_law",
 ]

@@ -2,11 +2,11 @@
 
 Times, in one run on this machine: (1) the baseline a user would write -- scipy's
 ``solve_ivp`` (RK45) on a vectorized numpy right-hand side of the same equations
-(:class:`cabctl.reference.NumpyCab`), restarted at every 5 ms control step with the damper
+(:class:`cabctl.numpy_twin.NumpyTwin`), restarted at every 5 ms control step with the damper
 command recomputed in Python; (2) :func:`cabctl.simulate` (controller + RK4 fused, compiled,
 whole horizon in a few calls); both for the passive cab and in closed loop with on-off
 skyhook (an ideal valve, so both sides hold each command over its control period); (3) a
-200-run :func:`cabctl.simulation.sweep` on two threads; (4) the first simulation in a fresh
+200-run :func:`cabctl.sweep` on two threads; (4) the first simulation in a fresh
 process with the compiled library cached, and with an empty cache (compile cost); (5) the
 compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``. Engine
 and baseline are timed in alternation (three rounds), so both see the same machine, whose
@@ -33,21 +33,19 @@ from scipy.integrate import solve_ivp
 
 from cabctl import CabParams
 from cabctl.compile import chain, compiled
-from cabctl.excitation import Sine
-from cabctl.reference import NumpyCab
-from cabctl.simulation import (
+from cabctl.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
     RECORD_CHAIN,
-    Passive,
     get_engine,
-    initial_augmented_state,
     sample_frame,
-    simulate,
-    sweep,
 )
-from controllers import DamperActuator, SkyhookOnOff
-from controllers.base import bounds
+from cabctl.excitation import Sine
+from cabctl.numpy_twin import NumpyTwin
+from cabctl.simulation import simulate
+from cabctl.sweep import sweep
+from controllers import DamperActuator, Passive, SkyhookOnOff
+from controllers.common import bounds
 
 EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
 #: The closed-loop case: on-off skyhook with an ideal valve.
@@ -57,7 +55,7 @@ SKYHOOK = SkyhookOnOff(actuator=DamperActuator(time_constant_s=0.0))
 def baseline_solve_ivp(params: CabParams, t_end: float, skyhook: bool = False) -> float:
     """RK45 restarted every control period, numpy right-hand side, the law in Python;
     returns the peak roll [rad] at the control instants."""
-    rhs = NumpyCab(params)
+    rhs = NumpyTwin(params)
     k_min, k_max = bounds(params)
     period = DEFAULT_CONTROL_PERIOD
     x = np.zeros(12)
@@ -111,10 +109,8 @@ class ChunkCalls:
         self.width = self.frames.shape[0] // self.n_chunks
         self.rows = engine.substeps * engine.chunk_steps
         self.record = np.empty((self.n_chunks * self.rows, engine.chunk.size_out(1)[0]))
-        self.s0 = initial_augmented_state(
-            np.zeros(12), SKYHOOK, params, SKYHOOK.initial_state(params)
-        )
-        self.theta = np.ascontiguousarray(SKYHOOK.parameters(params), dtype=float)
+        self.s0 = engine.initial_state(np.zeros(12), SKYHOOK)
+        self.theta = engine.parameter_vector(SKYHOOK)
 
     def seconds(self, chunk) -> float:
         """Wall time of the calls of ``chunk`` (the engine's signature) [s]."""
@@ -190,7 +186,7 @@ def main(argv=None) -> dict:
     loop_record = timer.record.copy()
     timer.seconds(nested)
     identical = bool(np.array_equal(loop_record, timer.record))  # same operations, same order
-    controllers = [Passive(damping=k) for k in np.linspace(500.0, 8000.0, n_sweep)]
+    controllers = [Passive(k_z=k) for k in np.linspace(500.0, 8000.0, n_sweep)]
     sweep(params, EXCITATION, controllers, t_end=t_end)  # build the threaded map once
     sweep_s = median_time(lambda: sweep(params, EXCITATION, controllers, t_end=t_end), repeats)
     cached_first = first_run_in_new_process(os.environ.get("CABCTL_CACHE", ""))

@@ -1,4 +1,5 @@
-"""The cab's equations of motion in plain numpy, vectorized over the four mounts.
+"""The numpy twin of the cab model: its equations of motion in plain numpy, vectorized over
+the four mounts.
 
 A second, independent implementation of :class:`cabctl.model.CabModel`'s right-hand side:
 the tests check the CasADi model against it, and the speed benchmark uses it as the baseline
@@ -31,7 +32,7 @@ def rotation_matrix(theta: float, psi: float, phi: float) -> np.ndarray:
     )
 
 
-class NumpyCab:
+class NumpyTwin:
     """``dx/dt`` of the cab in numpy (states and inputs as in :mod:`cabctl.model`).
 
     Parameters
@@ -75,7 +76,7 @@ class NumpyCab:
 
     def mount_motion(self, x, frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Stroke [m], stroke rate [m/s] and absolute vertical velocity of the cab
-        attachment point [m/s] per mount (the sensors of :mod:`controllers.base`)."""
+        attachment point [m/s] per mount (the sensors of :class:`controllers.Sensors`)."""
         _, _, _, E_dot, _, _, _, u, u_dot = self._mounts(x, frame)
         return u, u_dot, E_dot[:, 2]
 

@@ -1,0 +1,543 @@
+"""The compiled closed loop: control law and RK4 fused into one CasADi step, chained in C.
+
+One *control step* (``control_period``, default 5 ms) is a single symbolic function: the
+control law (:mod:`controllers.protocol`) maps the measured state and frame motion to ``k_z``
+per mount, then ``m`` RK4 sub-steps of ``dt`` (default 1 ms) integrate the cab with the frame
+motion sampled at every RK4 stage time (the half-step grid), recording the state, the named
+outputs and the applied ``k_z`` after every sub-step. ``chunk_steps`` control steps are
+chained into one function, compiled with the system C compiler as a C loop over the step and
+cached on disk (:func:`cabctl.compile.compiled_chain`); the horizon is a handful of calls of
+that function, with no Python in the time loop.
+
+Semi-active commands pass through the damper actuator (bounds, valve lag, rate limit)
+sub-step by sub-step; the law's reported signals are recorded with the states. A second
+chunk, for sweeps, accumulates the run metrics (:mod:`cabctl.metrics`) instead of recording
+histories.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import casadi as ca
+import numpy as np
+
+from cabctl.compile import chain, compiled_chain
+from cabctl.errors import ParameterError, SimulationError, check_number
+from cabctl.excitation import Excitation
+from cabctl.metrics import AccumulatorPlan, Context, Sample
+from cabctl.model import PITCH_LIMIT, CabModel
+from cabctl.params import CabParams
+from cabctl.signals import SENSORS, STATES
+from controllers.check import check_law
+from controllers.passive import Passive
+from controllers.protocol import (
+    ControlLaw,
+    Layout,
+    Sensors,
+    build_step,
+    describe,
+    parameter_layout,
+    state_vector,
+)
+
+#: Default integration step [s].
+DEFAULT_DT = 1e-3
+#: Default control period [s].
+DEFAULT_CONTROL_PERIOD = 5e-3
+#: Control steps per compiled call.
+CHUNK_STEPS = 200
+#: Chunks of frame inputs sampled in one go (10 s at the defaults): one sampling call
+#: instead of ten, while a long run's inputs stay bounded.
+SAMPLED_CHUNKS = 10
+
+#: How a chunk chains its steps (:func:`cabctl.compile.chain`): ``(carried, constant)``.
+#: The history step (s, frames, theta): s carried, theta constant, frames per step.
+RECORD_CHAIN = ({0: 0}, (2,))
+#: The metrics step (s, acc, frames, active, theta): s and acc carried, theta constant.
+METRICS_CHAIN = ({0: 0, 1: 1}, (4,))
+
+#: Slots the metrics chunk keeps after the registry's accumulators: the count of non-finite
+#: samples, the peak |pitch| [rad], the state at the horizon's end (12) and the k_z applied
+#: over its last sub-step (4) [N s/m].
+GUARD_SLOTS = 1 + 1 + 12 + 4
+
+
+def as_law(controller, argument: str = "controller") -> ControlLaw:
+    """``controller`` (None: :class:`controllers.Passive`) checked to be a control law."""
+    if controller is None:
+        return Passive()
+    if not isinstance(controller, ControlLaw):
+        raise TypeError(
+            f"{argument} = {controller!r}: expected a control law (a controllers.ControlLaw, "
+            "e.g. controllers.SkyhookOnOff()) or None for the cab's passive dampers"
+        )
+    return controller
+
+
+class Engine:
+    """The compiled closed loop of one cab, law structure and time grid.
+
+    Parameters
+    ----------
+    params : CabParams
+        The cab.
+    law : ControlLaw, optional
+        A control law (:mod:`controllers.protocol`); default :class:`controllers.Passive`.
+        Checked once (:func:`controllers.check_law`): a defect raises ``TypeError``.
+    dt : float
+        RK4 step [s].
+    control_period : float
+        Controller period [s], a whole multiple of ``dt``.
+    bump_stops : bool
+        Model the end stops.
+    compile : bool
+        Compile to C (default); False evaluates in CasADi's virtual machine.
+    chunk_steps : int
+        Control steps per compiled call.
+    """
+
+    def __init__(
+        self,
+        params: CabParams,
+        law: ControlLaw | None = None,
+        dt: float = DEFAULT_DT,
+        control_period: float = DEFAULT_CONTROL_PERIOD,
+        bump_stops: bool = True,
+        compile: bool = True,
+        chunk_steps: int = CHUNK_STEPS,
+    ):
+        self.params = params
+        self.law = as_law(law)
+        self.dt = check_number("dt", dt, "s", positive=True)
+        period = check_number("control_period", control_period, "s", positive=True)
+        ratio = period / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ParameterError(
+                f"control_period = {period:g} [s]: must be a whole multiple of dt = {dt:g} [s]"
+            )
+        self.substeps = round(ratio)
+        self.control_period = self.substeps * self.dt
+        self.chunk_steps = int(chunk_steps)
+        check_law(self.law, params, self.control_period)
+        self.structure_key = self.law.structure_key()
+        self.layout: Layout = parameter_layout(self.law, params)
+        self.model = CabModel(params, bump_stops=bump_stops)
+        self.output_names = self.model.output_names
+        # outputs that repeat a state (position, angles) are not recorded twice
+        self.recorded_outputs = tuple(n for n in self.output_names if n not in STATES)
+        self._recorded = [self.output_names.index(n) for n in self.recorded_outputs]
+        self.n_states = 12 + 4 + 1 + self.law.n_states
+        self.signal_names = tuple(self.law.signal_names)
+        self._compile = compile
+        self._step = None
+        self._record_chunk = None
+        self._metrics: dict[tuple[str, ...], tuple] = {}
+        self._final_output = None
+        self._block_times: dict[int, np.ndarray] = {}
+        self._buffers = threading.local()
+
+    # ------------------------------------------------------------------- the law's inputs
+    def parameter_vector(self, law: ControlLaw) -> np.ndarray:
+        """``law``'s parameters packed for this engine (same structure and layout)."""
+        if law.structure_key() != self.structure_key:
+            raise TypeError(
+                f"{describe(law)}: structure {law.structure_key()!r} differs from this "
+                f"engine's {self.structure_key!r}"
+            )
+        values = law.parameters(self.params)
+        layout = Layout.of(values, f"{describe(law)}: parameters()")
+        if layout != self.layout:
+            raise TypeError(
+                f"{describe(law)}: parameters() has the layout {layout.entries}, this "
+                f"structure's is {self.layout.entries}: one structure, one layout"
+            )
+        return layout.pack(values)
+
+    def initial_state(self, x0: np.ndarray, law: ControlLaw, z0=None) -> np.ndarray:
+        """``[x, k_z applied, time, law state]`` at t = 0: a semi-active damper starts at the
+        cab's passive value clipped to its range, a passive one at its command."""
+        p = self.params
+        if law.semi_active:
+            k0 = np.clip(p.damping, p.damping_min, p.damping_max)
+        else:
+            k0 = np.asarray(law.parameters(p)["k_z"], dtype=float)
+        return np.concatenate([x0, k0, [0.0], state_vector(law, p, z0)]).astype(float)
+
+    # ---------------------------------------------------------------------- the step
+    @property
+    def chunk(self) -> ca.Function:
+        """``chunk_steps`` control steps recording histories: (s, frames, theta) ->
+        (s, record); built, compiled and cached on first use."""
+        if self._record_chunk is None:
+            self._record_chunk = self._chain(self.step, *RECORD_CHAIN, "cab_chunk")
+        return self._record_chunk
+
+    @property
+    def step(self) -> ca.Function:
+        """One control step, symbolic (uncompiled): (s, frames, theta) -> (s_next, record),
+        record columns ``[x; y (the :attr:`recorded_outputs`); signals; k]`` per sub-step."""
+        if self._step is None:
+            self._step = self._control_step()
+        return self._step
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the history chunk runs as compiled C (False: CasADi's virtual machine)."""
+        return self.chunk.is_a("External")
+
+    def _integrate(self, s, frames, theta):
+        """One control step on symbols: the law, then ``m`` RK4 sub-steps.
+
+        ``s = [x (12), k_z applied (4), time (1), law state]``. Returns the next ``s`` and,
+        per sub-step, ``(x, y, signals, k)`` at its start.
+        """
+        m, h = self.substeps, self.dt
+        law = self.law
+        x, k, time, z = s[:12], s[12:16], s[16], s[17:]
+        wrench = ca.DM.zeros(6)
+        f0 = frames[:, 0]
+        sensed = ca.vertsplit(self.model.sensors(x, k, f0, wrench), 4)
+        sensors = Sensors(
+            x=x,
+            xdot=self.model.rhs(x, k, f0, wrench),
+            frame=f0,
+            k_applied=k,
+            time=time,
+            **dict(zip(SENSORS, sensed, strict=True)),
+        )
+        built = build_step(law, z, sensors, theta, self.params, self.control_period)
+        target, signals = built.target, built.signals
+        if not law.semi_active:
+            k = target
+        rhs, rhs_and_output = self.model.rhs, self.model.rhs_and_output
+        samples = []
+        for j in range(m):
+            f0, f_half, f1 = frames[:, 2 * j], frames[:, 2 * j + 1], frames[:, 2 * j + 2]
+            k1, y = rhs_and_output(x, k, f0, wrench)
+            samples.append((x, y, signals, k))
+            k2 = rhs(x + 0.5 * h * k1, k, f_half, wrench)
+            k3 = rhs(x + 0.5 * h * k2, k, f_half, wrench)
+            k4 = rhs(x + h * k3, k, f1, wrench)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if law.semi_active:  # the valve moves; k_z is held over each 1 ms sub-step
+                k = law.actuator.advance(k, target, h)
+        return ca.vertcat(x, k, time + self.control_period, built.state_next), samples
+
+    def _symbols(self):
+        m = self.substeps
+        return (
+            ca.SX.sym("s", self.n_states),
+            ca.SX.sym("frames", 24, 2 * m + 1),
+            ca.SX.sym("theta", self.layout.size),
+        )
+
+    def _control_step(self) -> ca.Function:
+        """(s, frames, theta) -> (s_next, record), record columns
+        ``[x; y (the :attr:`recorded_outputs`); signals; k]``."""
+        s, frames, theta = self._symbols()
+        s_next, samples = self._integrate(s, frames, theta)
+        kept = self._recorded
+        record = ca.horzcat(*(ca.vertcat(x, y[kept], sig, k) for x, y, sig, k in samples))
+        return ca.Function(
+            "cab_step",
+            [s, frames, theta],
+            [s_next, record],
+            ["s", "frames", "theta"],
+            ["s_next", "record"],
+            {"cse": True},
+        )
+
+    # ------------------------------------------------------------------- metrics
+    def metrics_plan(self, names) -> AccumulatorPlan:
+        """The accumulators of the metrics ``names`` for this engine's cab and ``dt``."""
+        return AccumulatorPlan.of(names, Context(params=self.params, dt=self.dt))
+
+    def _sample(self, x, y, k) -> Sample:
+        outputs = dict(zip(self.output_names, ca.vertsplit(y), strict=True))
+        return Sample(x=x, outputs=outputs, k_z=k)
+
+    def _accumulate(self, plan: AccumulatorPlan, acc, x, y, k):
+        """The accumulator vector after one sample: the plan's, then the guard slots."""
+        n = plan.size
+        guard = acc[n:]
+        total = ca.sum1(ca.fabs(x))
+        bad = guard[0] + ca.if_else(total <= 1e300, 0, 1)  # NaN and inf compare false
+        pitch = ca.fabs(x[STATES.index("psi")])
+        peak_pitch = ca.if_else(pitch > guard[1], pitch, guard[1])
+        return ca.vertcat(plan.update(acc[:n], self._sample(x, y, k)), bad, peak_pitch)
+
+    def _metrics_step(self, plan: AccumulatorPlan) -> ca.Function:
+        """(s, acc, frames, active, theta) -> (s_next, acc_next): the step accumulating the
+        metrics of ``plan`` (and the guard slots, :data:`GUARD_SLOTS`) over the samples of
+        the active steps instead of recording histories."""
+        s, frames, theta = self._symbols()
+        acc = ca.SX.sym("acc", plan.size + GUARD_SLOTS)
+        active = ca.SX.sym("active")  # 1 for a real control step, 0 for padding
+        s_next, samples = self._integrate(s, frames, theta)
+        running = acc[: plan.size + 2]
+        for x, y, _, k in samples:
+            running = self._accumulate(plan, running, x, y, k)
+        held = ca.vertcat(s_next[:12], samples[-1][3])  # the end state, the last applied k_z
+        acc_next = ca.if_else(active > 0.5, ca.vertcat(running, held), acc)
+        return ca.Function(
+            "cab_metrics_step",
+            [s, acc, frames, active, theta],
+            [s_next, acc_next],
+            ["s", "acc", "frames", "active", "theta"],
+            ["s_next", "acc_next"],
+            {"cse": True},
+        )
+
+    def metrics_chunk(self, names) -> tuple[AccumulatorPlan, ca.Function, ca.Function]:
+        """``(plan, chunk, final)`` for the metrics ``names``: ``chunk_steps`` metrics steps,
+        (s, acc, frames, active, theta) -> (s, acc), compiled and cached like :attr:`chunk`,
+        and ``final`` (acc, frame) -> acc, which adds the sample at the horizon's end."""
+        plan = self.metrics_plan(names)
+        if plan.names not in self._metrics:
+            chunk = self._chain(self._metrics_step(plan), *METRICS_CHAIN, "cab_metrics_chunk")
+            acc = ca.SX.sym("acc", plan.size + GUARD_SLOTS)
+            frame = ca.SX.sym("frame", 24)
+            n = plan.size + 2
+            x, k = acc[n : n + 12], acc[n + 12 :]
+            y = self.model.output(x, k, frame, ca.DM.zeros(6))
+            final = ca.Function(
+                "cab_metrics_final",
+                [acc, frame],
+                [ca.vertcat(self._accumulate(plan, acc[:n], x, y, k), acc[n:])],
+            )
+            self._metrics[plan.names] = (plan, chunk, final)
+        return self._metrics[plan.names]
+
+    def _chain(self, step: ca.Function, carried, constant, name: str) -> ca.Function:
+        """``chunk_steps`` of ``step`` in one function (:func:`cabctl.compile.chain`):
+        compiled as a C loop, or for CasADi's virtual machine."""
+        make = compiled_chain if self._compile else chain
+        return make(step, self.chunk_steps, carried, constant, name)
+
+    # ---------------------------------------------------------------------- running
+    def padded(self, n_control: int) -> int:
+        """Control steps rounded up to whole chunks."""
+        return -(-n_control // self.chunk_steps) * self.chunk_steps
+
+    def block_times(self, n_control: int) -> np.ndarray:
+        """Times of the rows of the chunk input: per control step its 2 m + 1 RK4 stage
+        times (the half-step grid, both ends included), for ``n_control`` steps padded to
+        whole chunks by holding the final time [s]."""
+        times = self._block_times.get(n_control)
+        if times is None:  # cached (read-only) for the few horizons in use
+            m = self.substeps
+            steps = np.arange(self.padded(n_control))
+            half = (2 * m * steps)[:, None] + np.arange(2 * m + 1)[None, :]
+            times = np.minimum(half.ravel(), 2 * m * n_control) * (self.dt / 2)
+            times.setflags(write=False)
+            if len(self._block_times) >= 4:
+                self._block_times = {}  # replaced, not emptied: safe for other threads
+            self._block_times[n_control] = times
+        return times
+
+    def run(self, s0: np.ndarray, excitation, theta, n_control: int):
+        """Integrate ``n_control`` control steps under ``excitation`` from the augmented
+        state ``s0`` (:meth:`initial_state`).
+
+        The frame motion is sampled at :meth:`block_times`, :data:`SAMPLED_CHUNKS` chunks
+        at a time (:func:`chunk_sampler`), so a long run's inputs stay bounded.
+        Returns ``(record, frame)``. ``record``, shape (m n_control + 1, n_rec), has one
+        row per sub-step, at its start -- the state, the :attr:`recorded_outputs`, the
+        law's signals, the applied k_z -- and a last row with the final state, its
+        outputs and the last k_z (the signals there are left to the caller); ``frame``,
+        shape (m n_control + 1, 24), the frame inputs at the same times. Arrays are handed
+        to the compiled function through CasADi buffers, without copies.
+        """
+        m, n_chunk = self.substeps, self.chunk_steps
+        n_pad = self.padded(n_control)
+        width, rows = (2 * m + 1) * n_chunk, m * n_chunk
+        frames_of = chunk_sampler(
+            excitation, self.block_times(n_control), width, self.params, self._sample_buffer()
+        )
+        s_in = np.array(s0, dtype=float)
+        s_out = np.empty_like(s_in)
+        theta = np.ascontiguousarray(theta, dtype=float)
+        record = np.empty((n_pad * m + 1, self.chunk.size_out(1)[0]))  # + 1: the final point
+        frame = np.empty((n_pad * m + 1, 24))
+        buf, evaluate = self.chunk.buffer()
+        buf.set_arg(2, memoryview(theta))
+        buf.set_res(0, memoryview(s_out))
+        for c in range(n_pad // n_chunk):
+            frames = frames_of(c)
+            buf.set_arg(0, memoryview(s_in))
+            buf.set_arg(1, memoryview(frames))
+            buf.set_res(1, memoryview(record[c * rows : (c + 1) * rows]))
+            evaluate()
+            # only the horizon counts: the padding after it may do as it likes
+            end = min((c + 1) * rows, n_control * m)
+            final = s_out[:12] if end == (c + 1) * rows else record[end, :12]
+            self._check(record[c * rows : end, :12], final, start=c * rows)
+            s_in[:] = s_out
+            # the frame at the sub-step starts: every other row of each step's block
+            per_step = frames.reshape(n_chunk, 2 * m + 1, 24)
+            frame[c * rows : (c + 1) * rows].reshape(n_chunk, m, 24)[:] = per_step[:, : 2 * m : 2]
+            last = n_control - 1 - c * n_chunk  # the horizon's last step, if in this chunk
+            if 0 <= last < n_chunk:
+                frame[n_control * m] = per_step[last, -1]  # at its end time
+        n = n_control * m
+        if n_pad == n_control:  # the final state is the last chunk's output
+            record[n, :12] = s_out[:12]
+        self._check(record[n : n + 1, :12], record[n, :12], start=n)  # its pitch too
+        record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
+        self._final_outputs(record[n], frame[n])
+        return record[: n + 1], frame[: n + 1]
+
+    def _sample_buffer(self) -> np.ndarray:
+        """This thread's buffer for a block of sampled inputs (kept between runs)."""
+        rows = SAMPLED_CHUNKS * (2 * self.substeps + 1) * self.chunk_steps
+        buffer = getattr(self._buffers, "samples", None)
+        if buffer is None or len(buffer) != rows:
+            buffer = self._buffers.samples = np.empty((rows, 24))
+        return buffer
+
+    def _final_outputs(self, row: np.ndarray, frame: np.ndarray) -> None:
+        """Fill the outputs of a record ``row`` from its state and k_z (in place)."""
+        if self._final_output is None:
+            x, k, f = self.model.x_sym, self.model.k_sym, self.model.frame_sym
+            y = self.model.output(x, k, f, ca.DM.zeros(6))[self._recorded]
+            self._final_output = ca.Function("cab_final_output", [x, k, f], [y])
+        buf, evaluate = self._final_output.buffer()  # one per call: threads may share self
+        n_y = len(self.recorded_outputs)
+        for i, array in enumerate((row[:12], row[-4:], frame)):
+            buf.set_arg(i, memoryview(array))
+        buf.set_res(0, memoryview(row[12 : 12 + n_y]))
+        evaluate()
+
+    def _check(self, states: np.ndarray, final: np.ndarray, start: int) -> None:
+        """Raise SimulationError at the first non-finite state or pitch past the limit.
+
+        ``states`` are a chunk's recorded states, ``final`` its end state. A non-finite
+        state stays non-finite (RK4 adds to it), so a finite ``final`` and the pitch column
+        within bounds clear the chunk without scanning every entry.
+        """
+        psi = STATES.index("psi")
+        if np.isfinite(final).all() and np.abs(states[:, psi]).max() <= PITCH_LIMIT:
+            return
+        x = states.T
+        bad = ~np.isfinite(x) | (np.abs(x[psi]) > PITCH_LIMIT)[None, :]
+        if bad.any():
+            col = int(np.argmax(bad.any(axis=0)))
+            row = int(np.argmax(bad[:, col]))
+            if not np.isfinite(x[row, col]):
+                what = f"state {STATES[row]} = {x[row, col]}"
+            else:
+                what = f"pitch psi = {np.degrees(x[psi, col]):.1f} deg beyond +-80 deg"
+            t = (start + col) * self.dt  # record column j holds the state at step j
+            raise SimulationError(f"simulation diverged at t = {t:.4f} s: {what}")
+
+
+_ENGINES: dict[tuple, Engine] = {}
+_ENGINES_LOCK = threading.Lock()
+
+
+def get_engine(
+    params: CabParams,
+    law: ControlLaw | None = None,
+    dt: float = DEFAULT_DT,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    bump_stops: bool = True,
+    compile: bool = True,
+) -> Engine:
+    """An :class:`Engine`, reused within the process for the same compiled structure (the
+    law's numeric parameters are inputs and may differ); a new structure's law is checked
+    (:func:`controllers.check_law`) when its engine is built."""
+    law = as_law(law)
+    key = (params, law.structure_key(), float(dt), float(control_period), bump_stops, compile)
+    with _ENGINES_LOCK:
+        engine = _ENGINES.get(key)
+    if engine is None:
+        engine = Engine(params, law, dt, control_period, bump_stops, compile)
+        with _ENGINES_LOCK:
+            if len(_ENGINES) >= 16:
+                _ENGINES.pop(next(iter(_ENGINES)))
+            engine = _ENGINES.setdefault(key, engine)
+    return engine
+
+
+def initial_state(x0) -> np.ndarray:
+    """The cab's initial state (12, :data:`cabctl.signals.STATES`) from None (the static
+    equilibrium), a ``{name: value}`` mapping or 12 numbers."""
+    if x0 is None:
+        return np.zeros(12)
+    if isinstance(x0, dict):
+        state = np.zeros(12)
+        for name, value in x0.items():
+            if name not in STATES:
+                raise ParameterError(f"x0: unknown state {name!r}; states are {', '.join(STATES)}")
+            state[STATES.index(name)] = check_number(f"x0.{name}", value, "SI")
+        return state
+    state = np.asarray(x0, dtype=float).ravel()
+    if state.shape != (12,) or not np.all(np.isfinite(state)):
+        raise ParameterError(f"x0: expected 12 finite numbers ({', '.join(STATES)})")
+    return state
+
+
+# ----------------------------------------------------------------------- frame sampling
+def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams, buffer=None):
+    """``frames_of(c)``: the frame inputs at ``times[c width : (c + 1) width]``, (width, 24).
+
+    A :class:`cabctl.excitation.Excitation` is fixed for the horizon first
+    (:meth:`~cabctl.excitation.Excitation.for_horizon`: a road of horizon-dependent length
+    stays one road), then sampled :data:`SAMPLED_CHUNKS` chunks at a time, so the inputs of
+    a long run never take more memory than that; any other object with
+    ``sample(t, params)`` is sampled over the whole horizon at once and cut, since its
+    samples may depend on the span asked for. Call with ``c`` in increasing order.
+    ``buffer``, a (SAMPLED_CHUNKS width, 24) array, is reused for the blocks instead of
+    allocating one per block (a fresh multi-megabyte array per call costs page faults).
+    """
+    if excitation is None:
+        still = np.zeros((width, 24))
+        return lambda c: still
+    if not isinstance(excitation, Excitation):
+        return cut(sample_frame(excitation, times, params), width)
+    source = excitation.for_horizon(float(times.max()), params)
+    span = SAMPLED_CHUNKS * width
+    held: dict[int, np.ndarray] = {}  # the block of chunks sampled last
+
+    def frames_of(c: int) -> np.ndarray:
+        block, first = divmod(c * width, span)
+        if block not in held:
+            held.clear()
+            t = times[block * span : (block + 1) * span]
+            out = None if buffer is None else buffer[: len(t)]
+            held[block] = source.inputs(t, params, out=out)
+        return held[block][first : first + width]
+
+    return frames_of
+
+
+def cut(frames: np.ndarray, width: int):
+    """``frames_of(c)``: chunk ``c`` of frame inputs sampled for the whole horizon."""
+    return lambda c: frames[c * width : (c + 1) * width]
+
+
+def sample_frame(excitation, t: np.ndarray, params: CabParams) -> np.ndarray:
+    """Frame motion at times ``t`` as the model's 24 inputs, shape (len(t), 24)."""
+    if excitation is None:
+        return np.zeros((len(t), 24))
+    if hasattr(excitation, "inputs"):  # the excitations of cabctl.excitation: no 3-D detour
+        return excitation.inputs(t, params)
+    motion = excitation.sample(t, params)
+    disp = np.asarray(motion.displacement, float).reshape(len(t), 12)
+    vel = np.asarray(motion.velocity, float).reshape(len(t), 12)
+    return np.hstack([disp, vel])
+
+
+__all__ = [
+    "CHUNK_STEPS",
+    "DEFAULT_CONTROL_PERIOD",
+    "DEFAULT_DT",
+    "SAMPLED_CHUNKS",
+    "Engine",
+    "as_law",
+    "chunk_sampler",
+    "get_engine",
+    "initial_state",
+    "sample_frame",
+]

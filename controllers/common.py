@@ -1,0 +1,71 @@
+"""Pieces the damper laws share: per-mount values, the damper range, on-off switching."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from cabctl.errors import ParameterError, check_number
+from cabctl.params import CabParams
+from cabctl.signals import MOUNT_NAMES
+
+#: Default skyhook / groundhook coefficient per mount [N s/m]: on the default cab about 60 %
+#: of critical damping in heave (4 x 3000 N s/m against 2 sqrt(K M) = 20.2 kN s/m).
+DEFAULT_HOOK_DAMPING = 3000.0
+#: Default stroke rate below which the continuous laws stop dividing by it [m/s].
+DEFAULT_MIN_STROKE_RATE = 1e-4
+
+
+def bounds(cab: CabParams) -> tuple[np.ndarray, np.ndarray]:
+    """The semi-active range of each mount, ``(k_min, k_max)`` [N s/m]."""
+    return np.array(cab.damping_min), np.array(cab.damping_max)
+
+
+def per_mount(name: str, value, unit: str, default=None) -> np.ndarray:
+    """``value`` broadcast to the four mounts and checked non-negative (None: ``default``)."""
+    if value is None:
+        return np.array(default, dtype=float)
+    try:
+        values = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name} = {value!r} [{unit}]: expected a number or one per mount (4)"
+        ) from None
+    for mount, v in zip(MOUNT_NAMES, values, strict=True):
+        check_number(f"{name}[{mount}]", v, unit, nonnegative=True)
+    return values
+
+
+def on_off(condition, k_low, k_high):
+    """``k_high`` where ``condition`` holds, else ``k_low`` (element-wise, CasADi)."""
+    return ca.if_else(condition, k_high, k_low)
+
+
+def mount_signal_names(prefix: str) -> tuple[str, ...]:
+    """``prefix_<mount>`` for the four mounts and ``prefix_fraction``."""
+    return (*(f"{prefix}_{m}" for m in MOUNT_NAMES), f"{prefix}_fraction")
+
+
+def mount_signals(prefix: str, condition) -> dict:
+    """The per-mount switching condition (0/1) and its mean, by the names of
+    :func:`mount_signal_names`."""
+    signals = {f"{prefix}_{m}": condition[i] for i, m in enumerate(MOUNT_NAMES)}
+    signals[f"{prefix}_fraction"] = ca.sum1(condition) / 4
+    return signals
+
+
+def guarded_ratio(numerator, denominator, floor):
+    """``|numerator| / max(|denominator|, floor)``: the continuous laws' division."""
+    return ca.fabs(numerator) / ca.fmax(ca.fabs(denominator), floor)
+
+
+__all__ = [
+    "DEFAULT_HOOK_DAMPING",
+    "DEFAULT_MIN_STROKE_RATE",
+    "bounds",
+    "guarded_ratio",
+    "mount_signal_names",
+    "mount_signals",
+    "on_off",
+    "per_mount",
+]

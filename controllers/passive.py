@@ -1,0 +1,69 @@
+"""Passive dampers: fixed ``k_z`` per mount, and the two ends of the semi-active range."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from cabctl.params import CabParams
+from controllers.common import bounds, per_mount
+from controllers.protocol import ControlLaw, Step
+
+
+@dataclass(frozen=True)
+class Passive(ControlLaw):
+    """Fixed damping ``k_z`` per mount [N s/m] (default: the cab's passive values).
+
+    Not semi-active: the value is applied as is, even outside ``k_min .. k_max``.
+
+    Parameters
+    ----------
+    k_z : float or tuple of 4 float or None
+        Damping of every mount or of each [N s/m]; None: the cab's ``damping``.
+    """
+
+    k_z: float | tuple[float, ...] | None = None
+
+    semi_active: ClassVar[bool] = False
+    numeric_fields: ClassVar[tuple[str, ...]] = ("k_z",)
+
+    def parameters(self, cab: CabParams) -> dict:
+        """``{"k_z": damping per mount [N s/m]}``."""
+        return {"k_z": per_mount("k_z", self.k_z, "N s/m", default=cab.damping)}
+
+    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
+        return Step(k_command=parameters["k_z"])
+
+    def structure_key(self) -> str:
+        return "Passive"  # every passive law compiles to the same code; k_z is an input
+
+    @property
+    def label(self) -> str:
+        return "passive" if self.k_z is None else f"passive {np.mean(self.k_z):.0f} N s/m"
+
+
+@dataclass(frozen=True)
+class PassiveSoft(Passive):
+    """Passive at the soft end of the semi-active range, ``k_min`` of each mount."""
+
+    numeric_fields: ClassVar[tuple[str, ...]] = ()
+    label = "passive soft"
+
+    def parameters(self, cab: CabParams) -> dict:
+        return {"k_z": bounds(cab)[0]}
+
+
+@dataclass(frozen=True)
+class PassiveHard(Passive):
+    """Passive at the hard end of the semi-active range, ``k_max`` of each mount."""
+
+    numeric_fields: ClassVar[tuple[str, ...]] = ()
+    label = "passive hard"
+
+    def parameters(self, cab: CabParams) -> dict:
+        return {"k_z": bounds(cab)[1]}
+
+
+__all__ = ["Passive", "PassiveHard", "PassiveSoft"]

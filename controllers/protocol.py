@@ -1,0 +1,583 @@
+"""The protocol every damper control law follows.
+
+A control law is a frozen dataclass deriving from :class:`ControlLaw`. It declares
+
+- ``numeric_fields`` -- the fields that are numbers (gains, thresholds, damping levels).
+  They reach the compiled step only through the law's parameter vector, so a sweep over them
+  needs no recompilation; every other field is *structural* and part of
+  :meth:`~ControlLaw.structure_key`;
+- ``signal_names`` -- the signals it reports (recorded by the simulation, e.g. a detector's
+  decision signal);
+- ``state_sizes`` -- its internal state by name and size (filters, timers, latches);
+- ``semi_active`` and ``actuator`` -- True: the engine clips the command to ``k_min ..
+  k_max`` of each mount and passes it through the :class:`DamperActuator` (valve lag, rate
+  limit); False: the command is applied as is (a passive damper);
+- ``label`` -- a short name for tables and plots;
+
+and implements two methods:
+
+- ``parameters(cab) -> {name: value}`` -- its numeric parameters [SI], numbers or arrays,
+  by name; the engine packs them into one vector (:class:`Layout`);
+- ``symbolic_step(state, sensors, parameters, cab, period) -> Step`` -- one control step
+  written with CasADi operations: ``state`` and ``parameters`` are read by name
+  (``parameters["k_on"]``), the :class:`Sensors` by name or attribute
+  (``sensors["omega_x"]``, ``sensors.stroke_rate``); it returns the commanded ``k_z`` per
+  mount [N s/m], the next state by name and the signals by name.
+
+The engine (:mod:`cabctl.engine`) builds the step once per structure through
+:func:`build_step`, from a copy of the law whose numeric fields cannot be read (reading one
+inside ``symbolic_step`` raises ``TypeError``: it would be compiled in as a constant and
+silently shared by every law of the same structure), and fuses it with the RK4 sub-steps
+into one compiled function, so no Python runs inside the time loop.
+:func:`controllers.check_law` checks a law against this protocol.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from cabctl.errors import ParameterError, check_number
+from cabctl.params import CabParams
+from cabctl.signals import FRAME_INPUTS, SENSORS, STATES
+
+
+# --------------------------------------------------------------------------- named vectors
+@dataclass(frozen=True)
+class Layout:
+    """Names and shapes of the entries of a flat vector.
+
+    Each entry is stored column-major (``ravel(order="F")``), as CasADi reshapes.
+
+    Attributes
+    ----------
+    entries : tuple of (str, tuple of int)
+        Name and shape of each entry, in order (shape ``()`` for a number).
+    """
+
+    entries: tuple[tuple[str, tuple[int, ...]], ...] = ()
+
+    @classmethod
+    def of(cls, values: Mapping[str, Any], what: str = "values") -> Layout:
+        """The layout of a mapping of names to numbers or arrays."""
+        if not isinstance(values, Mapping):
+            raise TypeError(f"{what}: expected a mapping of names to numbers or arrays")
+        entries = []
+        for name, value in values.items():
+            if not isinstance(name, str) or not name.isidentifier():
+                raise TypeError(f"{what}: name {name!r} is not an identifier")
+            entries.append((name, tuple(int(n) for n in np.shape(value))))
+        return cls(tuple(entries))
+
+    @classmethod
+    def of_sizes(cls, sizes: Mapping[str, int]) -> Layout:
+        """A layout of vectors of the given sizes (``{"filter": 3, "latch": 1}``)."""
+        return cls(tuple((name, () if n == 1 else (int(n),)) for name, n in sizes.items()))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The entry names."""
+        return tuple(name for name, _ in self.entries)
+
+    @property
+    def size(self) -> int:
+        """Length of the packed vector."""
+        return sum(_count(shape) for _, shape in self.entries)
+
+    def _slices(self):
+        start = 0
+        for name, shape in self.entries:
+            n = _count(shape)
+            yield name, shape, slice(start, start + n)
+            start += n
+
+    def pack(self, values: Mapping[str, Any], what: str = "values") -> np.ndarray:
+        """The flat float vector of ``values`` (same names and shapes as the layout)."""
+        if set(values) != set(self.names):
+            raise TypeError(
+                f"{what}: names {sorted(values)} differ from the layout's {sorted(self.names)}"
+            )
+        out = np.empty(self.size)
+        for name, shape, part in self._slices():
+            value = np.asarray(values[name], dtype=float)
+            if value.shape != shape:
+                raise TypeError(f"{what}[{name!r}]: shape {value.shape}, layout has {shape}")
+            out[part] = value.ravel(order="F")
+        return out
+
+    def unpack(self, vector) -> dict[str, Any]:
+        """The entries of a packed numeric vector by name (numbers and arrays)."""
+        vector = np.asarray(vector, dtype=float)
+        if vector.shape != (self.size,):
+            raise TypeError(f"vector of shape {vector.shape}, layout has {self.size} values")
+        out = {}
+        for name, shape, part in self._slices():
+            value = vector[part].reshape(shape, order="F") if shape else float(vector[part][0])
+            out[name] = value
+        return out
+
+    def pack_symbolic(self, values: Mapping[str, Any], what: str = "values"):
+        """The CasADi column of ``values`` (each an expression of its entry's shape)."""
+        if set(values) != set(self.names):
+            missing = sorted(set(self.names) - set(values))
+            extra = sorted(set(values) - set(self.names))
+            raise TypeError(f"{what}: missing {missing}, not declared {extra}")
+        parts = []
+        for name, shape, _ in self._slices():
+            value = _expression(values[name], f"{what}[{name!r}]")
+            if value.numel() != _count(shape) or (len(shape) == 2 and value.shape != shape):
+                raise TypeError(
+                    f"{what}[{name!r}]: shape {value.shape}, expected {shape or 'a number'}"
+                )
+            parts.append(ca.vec(value))
+        return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
+
+    def view(self, vector) -> NamedValues:
+        """Named access to the entries of a CasADi column laid out by this layout."""
+        return NamedValues(self, vector)
+
+    def element_names(self) -> tuple[str, ...]:
+        """One name per element of the packed vector: ``k_on[0]``, ``P[3,1]``, ``gain``."""
+        names = []
+        for name, shape, _ in self._slices():
+            if not shape:
+                names.append(name)
+            else:
+                for index in np.ndindex(*shape[::-1]):  # column-major order
+                    names.append(f"{name}[{','.join(str(i) for i in index[::-1])}]")
+        return tuple(names)
+
+
+def _count(shape: tuple[int, ...]) -> int:
+    return int(np.prod(shape, dtype=int)) if shape else 1
+
+
+def _expression(value, what: str):
+    """``value`` as a CasADi SX expression, or TypeError naming ``what``."""
+    try:
+        return ca.SX(value)
+    except Exception as exc:
+        raise TypeError(f"{what} is {type(value).__name__}, not a CasADi expression") from exc
+
+
+class NamedValues(Mapping):
+    """Read-only named view of a CasADi column laid out by a :class:`Layout`.
+
+    ``values["k_on"]`` is the entry reshaped to its shape (a column for a vector, a matrix
+    for a 2-D entry, 1x1 for a number).
+    """
+
+    def __init__(self, layout: Layout, vector):
+        self._layout = layout
+        self._parts = {}
+        for name, shape, part in layout._slices():
+            value = vector[part]
+            if len(shape) == 2:
+                value = ca.reshape(value, shape[0], shape[1])
+            self._parts[name] = value
+
+    def __getitem__(self, name: str):
+        try:
+            return self._parts[name]
+        except KeyError:
+            raise KeyError(f"{name!r}: not one of {', '.join(self._parts) or 'no names'}") from None
+
+    def __iter__(self):
+        return iter(self._parts)
+
+    def __len__(self) -> int:
+        return len(self._parts)
+
+
+# --------------------------------------------------------------------------------- sensors
+@dataclass(frozen=True)
+class Sensors:
+    """What a control law measures at the start of a control step (CasADi expressions).
+
+    Read by attribute or by name: ``sensors.stroke_rate`` (4 values, one per mount),
+    ``sensors["omega_x"]`` (one state), ``sensors["frame_vz_front_left"]`` (one frame
+    input); :meth:`rate` gives a state's time derivative.
+
+    Attributes
+    ----------
+    x : SX (12)
+        The cab state (:data:`cabctl.signals.STATES`).
+    xdot : SX (12)
+        Its time derivative at the applied damping.
+    frame : SX (24)
+        Frame displacement [m] and velocity [m/s] at the four frame points
+        (:data:`cabctl.signals.FRAME_INPUTS`).
+    k_applied : SX (4)
+        Damping applied during the previous control step [N s/m].
+    stroke, stroke_rate : SX (4)
+        Mount extension [m] and its rate [m/s] (positive: rebound).
+    mount_velocity, mount_acceleration : SX (4)
+        Absolute vertical velocity [m/s] and acceleration [m/s^2] of each cab attachment
+        point.
+    frame_velocity : SX (4)
+        Vertical velocity of each frame point [m/s].
+    time : SX (1)
+        Simulated time at the step start [s].
+    """
+
+    x: Any
+    xdot: Any
+    frame: Any
+    k_applied: Any
+    stroke: Any
+    stroke_rate: Any
+    mount_velocity: Any
+    mount_acceleration: Any
+    frame_velocity: Any
+    time: Any
+
+    def __getitem__(self, name: str):
+        if name in STATES:
+            return self.x[STATES.index(name)]
+        if name in FRAME_INPUTS:
+            return self.frame[FRAME_INPUTS.index(name)]
+        if name in _SENSOR_FIELDS:
+            return getattr(self, name)
+        raise KeyError(
+            f"sensors[{name!r}]: not a state ({', '.join(STATES)}), a frame input "
+            f"(frame_z_front_left, ...) or a sensor ({', '.join(_SENSOR_FIELDS)})"
+        )
+
+    def rate(self, name: str):
+        """Time derivative of the state ``name`` (``sensors.rate("omega_x")``)."""
+        if name not in STATES:
+            raise KeyError(f"sensors.rate({name!r}): not a state ({', '.join(STATES)})")
+        return self.xdot[STATES.index(name)]
+
+    @classmethod
+    def symbols(cls) -> Sensors:
+        """Sensors as free CasADi symbols (for building a law's step on its own)."""
+        sizes = {"x": 12, "xdot": 12, "frame": 24, "k_applied": 4, "time": 1}
+        sizes.update(dict.fromkeys(SENSORS, 4))
+        return cls(**{name: ca.SX.sym(name, sizes[name]) for name in _SENSOR_FIELDS})
+
+
+_SENSOR_FIELDS = tuple(f.name for f in dataclasses.fields(Sensors))
+
+
+@dataclass(frozen=True)
+class Step:
+    """Result of one symbolic control step.
+
+    Attributes
+    ----------
+    k_command : SX (4)
+        Commanded damping per mount [N s/m].
+    state : mapping, optional
+        The law's next state by name (the names and sizes of its ``state_sizes``).
+    signals : mapping, optional
+        The reported signals by name (exactly its ``signal_names``), one number each.
+    """
+
+    k_command: Any
+    state: Mapping[str, Any] | None = None
+    signals: Mapping[str, Any] | None = None
+
+
+# ------------------------------------------------------------------------------- actuator
+@dataclass(frozen=True)
+class DamperActuator:
+    """A continuously variable damper valve.
+
+    Parameters
+    ----------
+    time_constant_s : float
+        First-order lag of the valve [s] (10-20 ms for a real one); 0 for an ideal valve.
+    rate_limit : float or None
+        Largest change of ``k_z`` per second [N s/m/s], or None.
+    """
+
+    time_constant_s: float = 0.015
+    rate_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        check_number("time_constant_s", self.time_constant_s, "s", nonnegative=True)
+        if self.rate_limit is not None:
+            check_number("rate_limit", self.rate_limit, "N s/m/s", positive=True)
+
+    def advance(self, k, target, dt: float):
+        """``k_z`` after ``dt`` [s] of tracking ``target`` (exact lag, then the rate limit)."""
+        if self.time_constant_s > 0:
+            k_next = target + (k - target) * float(np.exp(-dt / self.time_constant_s))
+        else:
+            k_next = target
+        if self.rate_limit is not None:
+            step = self.rate_limit * dt
+            k_next = k + ca.fmin(ca.fmax(k_next - k, -step), step)
+        return k_next
+
+
+# ------------------------------------------------------------------------------ the base
+class ControlLaw(ABC):
+    """Abstract base of the damper control laws (module docstring: the protocol).
+
+    Subclasses are frozen dataclasses. Fields listed in ``numeric_fields`` may hold numbers
+    or per-mount tuples; the base's ``__post_init__`` turns per-mount sequences into tuples
+    so that laws compare and hash.
+    """
+
+    #: Fields that reach the step only through :meth:`parameters`.
+    numeric_fields: ClassVar[tuple[str, ...]] = ()
+    #: Names of the reported signals, in recording order.
+    signal_names: ClassVar[tuple[str, ...]] = ()
+    #: The law's internal state: name -> size.
+    state_sizes: ClassVar[Mapping[str, int]] = {}
+    #: Whether the command passes through the clipping and the actuator.
+    semi_active: ClassVar[bool] = True
+    #: The damper valve (laws make it a field to let users change it).
+    actuator: DamperActuator = DamperActuator()
+
+    def __post_init__(self) -> None:
+        for name in self.numeric_fields:
+            value = getattr(self, name, None)
+            if value is not None and not isinstance(value, str) and np.ndim(value) > 0:
+                object.__setattr__(self, name, _frozen_numbers(value))
+
+    @property
+    def n_states(self) -> int:
+        """Size of the law's state vector."""
+        return state_layout(self).size
+
+    @property
+    def label(self) -> str:
+        """A short name for tables and plots."""
+        return type(self).__name__
+
+    @abstractmethod
+    def parameters(self, cab: CabParams) -> Mapping[str, Any]:
+        """The numeric parameters by name [SI]: numbers or arrays, the same names and
+        shapes for every instance of one structure."""
+
+    @abstractmethod
+    def symbolic_step(
+        self, state: NamedValues, sensors: Sensors, parameters: NamedValues, cab, period: float
+    ) -> Step:
+        """One control step of ``period`` [s] on CasADi expressions (module docstring)."""
+
+    def initial_state(self, cab: CabParams) -> Mapping[str, Any]:
+        """The law's state at t = 0 by name (zeros unless the law says otherwise)."""
+        return {name: np.zeros(n) if n > 1 else 0.0 for name, n in self.state_sizes.items()}
+
+    def structure_key(self) -> str:
+        """Class and every field that is not a numeric parameter: same key, same code."""
+        numeric = set(self.numeric_fields)
+        fields = {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in numeric
+        }
+        cls = type(self)
+        return f"{cls.__module__}.{cls.__qualname__}{sorted(fields.items())!r}"
+
+
+def _frozen_numbers(value):
+    """A hashable copy of a per-mount sequence or matrix (frozen dataclasses compare)."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        return value  # ragged: left for the law's own check to reject with its message
+    if array.dtype.kind not in "biuf":
+        return value  # left for the law's own check to reject with its message
+    if array.ndim == 1:
+        return tuple(float(v) for v in array)
+    return tuple(_frozen_numbers(row) for row in array)
+
+
+def state_layout(law: ControlLaw) -> Layout:
+    """The layout of a law's state (its ``state_sizes``)."""
+    return Layout.of_sizes(law.state_sizes)
+
+
+# ----------------------------------------------------------------- building the law's step
+class _Unreadable:
+    """Stands for a numeric field while the step is built: any use raises TypeError."""
+
+    __slots__ = ("_message",)
+
+    def __init__(self, law: ControlLaw, name: str):
+        self._message = (
+            f"{law.label} ({type(law).__name__}).symbolic_step reads the numeric field "
+            f"{name!r} from self: it would be compiled in as a constant and shared by every "
+            f"law of the same structure; read parameters[{name!r}] instead (and return it "
+            "from parameters())"
+        )
+
+    def _fail(self, *args, **kwargs):
+        raise TypeError(self._message)
+
+    __float__ = __int__ = __index__ = __bool__ = __array__ = __iter__ = __len__ = _fail
+    __add__ = __radd__ = __sub__ = __rsub__ = __mul__ = __rmul__ = _fail
+    __truediv__ = __rtruediv__ = __pow__ = __rpow__ = __neg__ = __pos__ = __abs__ = _fail
+    __lt__ = __le__ = __gt__ = __ge__ = __getitem__ = __matmul__ = __rmatmul__ = _fail
+    __getattr__ = _fail
+
+    def __repr__(self) -> str:
+        return "<numeric field: read parameters[...] instead>"
+
+
+def structural_copy(law: ControlLaw) -> ControlLaw:
+    """A copy of ``law`` whose numeric fields raise ``TypeError`` when used."""
+    twin = copy.copy(law)
+    for name in law.numeric_fields:
+        object.__setattr__(twin, name, _Unreadable(law, name))
+    return twin
+
+
+def describe(law) -> str:
+    """``label (ClassName)`` of a law, for messages."""
+    try:
+        label = law.label
+    except Exception:  # a broken label must not hide the defect being reported
+        label = "?"
+    return f"{label} ({type(law).__name__})"
+
+
+@dataclass(frozen=True)
+class BuiltStep:
+    """The law's part of one control step, as CasADi expressions.
+
+    Attributes
+    ----------
+    state_next : SX (n_states)
+        The packed next state.
+    target : SX (4)
+        The damping to apply [N s/m]: the command, clipped to ``k_min .. k_max`` for a
+        semi-active law.
+    signals : SX (n_signals)
+        The signals packed in the order of ``signal_names``.
+    """
+
+    state_next: Any
+    target: Any
+    signals: Any
+
+
+def build_step(law: ControlLaw, state, sensors: Sensors, theta, cab: CabParams, period: float):
+    """The law's step on the packed ``state`` and parameter vector ``theta`` (CasADi).
+
+    Built from :func:`structural_copy`, with named views of state and parameters; checks
+    what the law returns and raises ``TypeError`` naming the law and the defect.
+    """
+    who = describe(law)
+    states = state_layout(law)
+    layout = parameter_layout(law, cab)
+    twin = structural_copy(law)
+    try:
+        step = twin.symbolic_step(states.view(state), sensors, layout.view(theta), cab, period)
+    except ParameterError:
+        raise
+    except Exception as exc:
+        raise TypeError(f"{who}: symbolic_step raised {type(exc).__name__}: {exc}") from exc
+    if not isinstance(step, Step):
+        raise TypeError(f"{who}: symbolic_step returned {type(step).__name__}, not a Step")
+    command = _expression(step.k_command, f"{who}: k_command")
+    if command.shape != (4, 1):
+        raise TypeError(
+            f"{who}: k_command has shape {command.shape}; expected one value per mount (4, 1)"
+        )
+    state_next = states.pack_symbolic(step.state or {}, f"{who}: Step.state")
+    signals = _pack_signals(law, step.signals, who)
+    target = command
+    if law.semi_active:
+        target = ca.fmin(ca.fmax(command, ca.DM(cab.damping_min)), ca.DM(cab.damping_max))
+    return BuiltStep(state_next=state_next, target=target, signals=signals)
+
+
+def _pack_signals(law: ControlLaw, signals, who: str):
+    names = tuple(law.signal_names)
+    if signals is None:
+        signals = {}
+    if not isinstance(signals, Mapping):
+        raise TypeError(
+            f"{who}: Step.signals must map each of signal_names to its value, got "
+            f"{type(signals).__name__}"
+        )
+    if set(signals) != set(names):
+        missing = [n for n in names if n not in signals]
+        extra = [n for n in signals if n not in names]
+        raise TypeError(
+            f"{who}: Step.signals does not match signal_names: missing {missing}, "
+            f"not declared {extra}"
+        )
+    parts = []
+    for name in names:
+        value = _expression(signals[name], f"{who}: signal {name!r}")
+        if value.numel() != 1:
+            raise TypeError(f"{who}: signal {name!r} has shape {value.shape}; expected a number")
+        parts.append(value)
+    return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
+
+
+def parameter_layout(law: ControlLaw, cab: CabParams) -> Layout:
+    """The layout of ``law.parameters(cab)``."""
+    return Layout.of(law.parameters(cab), f"{describe(law)}: parameters()")
+
+
+def parameter_vector(law: ControlLaw, cab: CabParams, layout: Layout | None = None) -> np.ndarray:
+    """``law.parameters(cab)`` packed (by ``layout``, default its own)."""
+    values = law.parameters(cab)
+    layout = Layout.of(values, f"{describe(law)}: parameters()") if layout is None else layout
+    return layout.pack(values, f"{describe(law)}: parameters()")
+
+
+def state_vector(law: ControlLaw, cab: CabParams, state=None) -> np.ndarray:
+    """The law's initial state packed (``state``: a mapping by name, default its own)."""
+    layout = state_layout(law)
+    values = law.initial_state(cab) if state is None else state
+    if not isinstance(values, Mapping):
+        values = np.asarray(values, dtype=float).ravel()
+        if values.shape != (layout.size,):
+            raise TypeError(
+                f"{describe(law)}: initial state of size {values.size}, not {layout.size}"
+            )
+        return values
+    return layout.pack(values, f"{describe(law)}: initial_state()")
+
+
+def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Function:
+    """The law's step as a numeric CasADi function, for inspection and tests.
+
+    Inputs: ``state`` (packed), the :class:`Sensors` fields by name, ``parameters``
+    (packed); outputs ``state_next``, ``k_target`` (after the clipping of a semi-active
+    law, before the actuator) and ``signals``.
+    """
+    sensors = Sensors.symbols()
+    state = ca.SX.sym("state", state_layout(law).size)
+    theta = ca.SX.sym("parameters", parameter_layout(law, cab).size)
+    built = build_step(law, state, sensors, theta, cab, period)
+    inputs = [state, *(getattr(sensors, n) for n in _SENSOR_FIELDS), theta]
+    return ca.Function(
+        "law_step",
+        inputs,
+        [built.state_next, built.target, built.signals],
+        ["state", *_SENSOR_FIELDS, "parameters"],
+        ["state_next", "k_target", "signals"],
+    )
+
+
+__all__ = [
+    "BuiltStep",
+    "ControlLaw",
+    "DamperActuator",
+    "Layout",
+    "NamedValues",
+    "Sensors",
+    "Step",
+    "build_step",
+    "law_function",
+    "parameter_layout",
+    "parameter_vector",
+    "state_layout",
+    "state_vector",
+    "structural_copy",
+]
