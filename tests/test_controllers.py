@@ -34,7 +34,7 @@ SEMI_ACTIVE = [
     SHADD(),
     LyapunovBangBang(),
 ]
-#: Frame torsion at the default cab's roll-mode frequency (0.42 Hz), and a class C road.
+#: Frame torsion near the default cab's roll mode, and a class C road.
 EXCITATIONS = {
     "torsion": Sine(amplitude_m=0.01, frequency_hz=0.42, pattern="torsion", ramp_s=1.0),
     "road": RoadExcitation("C"),
@@ -215,12 +215,12 @@ def test_clipped_skyhook_follows_the_ideal_skyhook_transmissibility():
     The semi-active emulation equals the active law only where it can, so the two differ:
     an independent integration of the clipped single-mass law (numpy RK4 at 0.2 ms, the
     switching evaluated at every stage) gives +7.4 % at resonance, +6.9 % at 2 Hz, -4.2 % at
-    0.6 Hz, +2.4 % at 3 Hz, <= 1.2 % at 0.2 Hz and 5 Hz; the engine measures +4.9 %,
-    +4.1 %, -4.6 %, +1.0 %, -0.2 % and +0.03 %. Tolerances: 8 % around resonance
-    (0.6-2 Hz), 2.5 % well below (0.2 Hz) and above (3, 5 Hz). At resonance the undamped cab
-    would give 225 and a passive damper of the same zeta 1.41: the semi-active skyhook
-    keeps the ideal's ~1. With the default 15 ms valve lag and 5 ms period the error grows
-    to 10-17 % between 0.6 and 3 Hz (measured), which is why this test uses an ideal valve.
+    0.6 Hz, +2.4 % at 3 Hz, <= 1.2 % at 0.2 Hz and 5 Hz. The tolerances bound that
+    deviation: 8 % around resonance (0.6-2 Hz), 2.5 % well below (0.2 Hz) and
+    above (3, 5 Hz). At resonance the undamped cab would give 225 and a passive damper of
+    the same zeta 1.41: the semi-active skyhook keeps the ideal's ~1. A valve lag and a
+    coarser control period add errors beyond these tolerances, which is why this test uses
+    an ideal valve and a 1 ms period.
     """
     zeta = 0.5
     c_sky = zeta * 2 * QC_MASS * QC_OMEGA_N / 4
@@ -239,11 +239,12 @@ def test_clipped_skyhook_follows_the_ideal_skyhook_transmissibility():
 
 def test_on_off_skyhook_beats_passive_soft_at_resonance_and_passive_hard_above_it():
     """Karnopp's result, on the same heave reduction with the default range 0.5-8 kN s/m
-    and the default valve (15 ms lag, 5 ms period). Measured: at resonance (1.29 Hz)
-    passive soft 5.05, on-off skyhook 0.76, continuous skyhook (zeta_sky 0.5) 1.01; at
-    5 Hz passive hard 0.66, on-off 0.46, continuous 0.089, passive soft 0.090. On-off
-    chatters at high frequency, so it is not better than soft there; continuous is within
-    5 % of soft (the margins below are >= 25 %)."""
+    and the default valve (15 ms lag, 5 ms period). At resonance (1.29 Hz) both skyhooks
+    (continuous with zeta_sky 0.5) must at least halve passive soft's transmissibility;
+    at 5 Hz both must beat passive hard, continuous by 4x. On-off chatters at high
+    frequency, so it is compared with hard there, not with soft; continuous must stay
+    within 5 % of soft. The factors state Karnopp's result, not fits; the least margin is
+    on-off against passive hard at 5 Hz."""
     cab = CabParams.symmetric(gravity=0.0)
     f_n = QC_OMEGA_N / (2 * np.pi)
     continuous = SkyhookContinuous(c_sky=0.5 * 2 * QC_MASS * QC_OMEGA_N / 4)
@@ -281,9 +282,9 @@ def test_lyapunov_design_solves_the_lyapunov_equation_with_a_positive_definite_p
 
 def test_lyapunov_function_decreases_monotonically_in_free_roll_decay():
     """From 1.7 deg roll (nonlinear model, gravity, air bellows, 15 ms valve), V = x^T P x
-    sampled at every control period never rises: measured, it falls by >= 0.14 % per 5 ms
-    period throughout; the bound allows round-off, 1e-12 of V(0). The law also drains V far
-    faster than passive soft (measured V(4 s)/V(0): 6e-9 against 0.07)."""
+    sampled at every control period never rises: V falls in every 5 ms period, and the
+    bound allows only round-off, 1e-12 of V(0). The law must also drain V at least 1000x
+    more than passive soft over the same 4 s."""
     law = LyapunovBangBang()
     design = law.design(DEFAULT)
     r = simulate(DEFAULT, None, law, t_end=4.0, x0={"theta": 0.03})

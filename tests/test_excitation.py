@@ -53,9 +53,9 @@ def test_velocity_is_the_time_derivative_of_the_displacement(name):
     Truncation error ``h^2 |d'''| / 6``: with h = 1 us and the fastest content here (the
     direct road up to 1 / (2 dx) * v = 167 Hz, w ~ 1e3 rad/s) that is ~ 2e-7 of the
     velocity scale; round-off is ``eps |d| / h`` ~ 1e-12 m/s. The road's Hermite spline is
-    only C1 (its second derivative jumps at grid points), which adds an O(h) error;
-    measured worst case 1e-6 (direct road), 1e-9 for the closed forms. Tolerance: 1e-5 of
-    the largest velocity. Kinks of the half-sine bump
+    only C1 (its second derivative jumps at grid points), which adds an O(h) error, largest
+    for the direct road. Tolerance: 1e-5 of the largest velocity, above that O(h) error and
+    far above the closed forms' truncation. Kinks of the half-sine bump
     (velocity jumps at its ends) are excluded.
     """
     exc = EXCITATIONS[name]

@@ -107,7 +107,7 @@ def custom_cab() -> CabParams:
 
 # ------------------------------------------------------------------------- default cab
 def test_default_matches_published_data():
-    """DESIGN.md: MathWorks Simscape 3-axle truck cab."""
+    """The default cab is the MathWorks Simscape Vehicle Templates 3-axle truck cab."""
     p = CabParams.default()
     assert p.mass == 1242.63
     np.testing.assert_array_equal(p.inertia_matrix, np.diag([1490.0, 1273.0, 1476.4]))
@@ -215,7 +215,7 @@ def test_default_static_loads_by_hand():
     assert front / rear == pytest.approx(0.972 / 0.828, rel=1e-12)
     assert front == pytest.approx(3290.2, abs=0.1)
     assert rear == pytest.approx(2802.8, abs=0.1)
-    # DESIGN.md: "static load ~ 3000 N per corner".
+    # The published cab carries about 3000 N per corner.
     np.testing.assert_allclose(p.static_loads, 3000.0, rtol=0.10)
 
 
@@ -617,7 +617,7 @@ def test_invalid_python_input(build, match):
     with pytest.raises(ParameterError, match=match) as info:
         build()
     assert "\n" not in str(info.value)
-    assert isinstance(info.value, ValueError)  # DESIGN.md contract
+    assert isinstance(info.value, ValueError)  # callers may catch ValueError
 
 
 #: TOML snippets read by from_toml, and the message that must follow the file name.

@@ -34,8 +34,9 @@ def test_energy_is_conserved_without_damping_from_a_large_displacement():
 
     The air bellows work far into their nonlinear range (strokes ~0.12 m, bump stops off so
     the force law stays smooth). RK4's energy error is then pure truncation, O(h^4): at
-    h = 1 ms the measured drift over 5 s is 1.2e-7 of E0; the bound 1e-6 leaves 8x margin,
-    and halving h must shrink the drift by >= 10x (16x for a 4th-order method).
+    h = 1 ms the drift over 5 s must stay below 1e-6 of E0, about an order of magnitude
+    above what RK4's truncation gives here, and halving h must shrink the drift by >= 10x
+    (16x for a 4th-order method).
     """
     cab = undamped(CabParams.default())
     model = CabModel(cab, bump_stops=False)
@@ -230,8 +231,8 @@ def test_a_second_process_pays_no_compile_time(tmp_path):
 
 def test_a_new_process_simulates_without_loading_the_analysis_libraries():
     """``import cabctl`` and a simulation leave python-control, scipy.signal,
-    scipy.interpolate, scipy.linalg and matplotlib unloaded (together about 1 s of import
-    time a CLI call or a worker process would pay for nothing)."""
+    scipy.interpolate, scipy.linalg and matplotlib unloaded: their import time is what a
+    CLI call or a worker process would pay for nothing."""
     code = textwrap.dedent(
         """
         import sys
