@@ -242,9 +242,7 @@ def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
         t_end = hint if hint else 10.0
     controller = None
     if args.damping is not None:
-        controller = Passive(
-            k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True)
-        )
+        controller = Passive(k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True))
     result = simulate(p, excitation, controller, t_end=t_end, x0=_parse_x0(args.x0))
     summary = result.summary()
     doc = {

@@ -171,16 +171,18 @@ def _sample_inputs(law: ControlLaw, params: CabParams, z0: np.ndarray) -> list[d
 
 def _evaluate(step: ca.Function, values: dict, theta: np.ndarray) -> tuple[np.ndarray, ...]:
     out = step(**values, parameters=theta)
-    return tuple(np.asarray(out[name]).ravel() for name in ("state_next", "k_target", "signals"))
+    names = ("state_next", "k_command", "k_target", "signals")
+    return tuple(np.asarray(out[name]).ravel() for name in names)
 
 
 def _check_outputs(law, params, step, inputs, theta, period, who) -> None:
     k_min, k_max = np.asarray(params.damping_min), np.asarray(params.damping_max)
     tolerance = 1e-9 * float(np.max(k_max))
     for values in inputs:
-        z_next, target, signals = _evaluate(step, values, theta)
+        z_next, command, target, signals = _evaluate(step, values, theta)
         where = f"at sensors {_short(values)}"
-        for name, array in (("k_command", target), ("next state", z_next), ("signals", signals)):
+        checked = (("k_command", command), ("next state", z_next), ("signals", signals))
+        for name, array in checked:
             if not np.all(np.isfinite(array)):
                 raise TypeError(f"{who}: {name} is not finite {where}: {array.tolist()}")
         if law.semi_active:
@@ -215,8 +217,8 @@ def _variant(law: ControlLaw, name: str, resolved: dict):
     if value is None or isinstance(value, bool | str):
         return None
     array = np.asarray(value, dtype=float)
-    for factor, offset in ((0.9, 0.0), (1.25, 0.1), (1.05, 0.0)):
-        changed = array * factor + np.where(array == 0, offset, 0.0)
+    for factor in (0.9, 1.25, 1.05):
+        changed = np.where(array == 0, 0.1 * factor, array * factor)
         new = float(changed) if array.ndim == 0 else changed
         try:
             return dataclasses.replace(law, **{name: new})

@@ -450,6 +450,8 @@ class BuiltStep:
     ----------
     state_next : SX (n_states)
         The packed next state.
+    command : SX (4)
+        The law's command [N s/m], as it returned it.
     target : SX (4)
         The damping to apply [N s/m]: the command, clipped to ``k_min .. k_max`` for a
         semi-active law.
@@ -458,6 +460,7 @@ class BuiltStep:
     """
 
     state_next: Any
+    command: Any
     target: Any
     signals: Any
 
@@ -490,7 +493,7 @@ def build_step(law: ControlLaw, state, sensors: Sensors, theta, cab: CabParams, 
     target = command
     if law.semi_active:
         target = ca.fmin(ca.fmax(command, ca.DM(cab.damping_min)), ca.DM(cab.damping_max))
-    return BuiltStep(state_next=state_next, target=target, signals=signals)
+    return BuiltStep(state_next=state_next, command=command, target=target, signals=signals)
 
 
 def _pack_signals(law: ControlLaw, signals, who: str):
@@ -548,8 +551,8 @@ def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Fu
     """The law's step as a numeric CasADi function, for inspection and tests.
 
     Inputs: ``state`` (packed), the :class:`Sensors` fields by name, ``parameters``
-    (packed); outputs ``state_next``, ``k_target`` (after the clipping of a semi-active
-    law, before the actuator) and ``signals``.
+    (packed); outputs ``state_next``, ``k_command`` (as the law returns it), ``k_target``
+    (after the clipping of a semi-active law, before the actuator) and ``signals``.
     """
     sensors = Sensors.symbols()
     state = ca.SX.sym("state", state_layout(law).size)
@@ -559,9 +562,9 @@ def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Fu
     return ca.Function(
         "law_step",
         inputs,
-        [built.state_next, built.target, built.signals],
+        [built.state_next, built.command, built.target, built.signals],
         ["state", *_SENSOR_FIELDS, "parameters"],
-        ["state_next", "k_target", "signals"],
+        ["state_next", "k_command", "k_target", "signals"],
     )
 
 

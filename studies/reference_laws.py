@@ -1,7 +1,7 @@
 """Every control law on three excitations: frame torsion at the roll mode, class C and B roads.
 
 Simulates the passive laws, the Lyapunov-triggered law and the reference laws of
-:mod:`controllers.reference` on the default cab and reports peak roll, ISO 2631-1 seat value
+:mod:`controllers` on the default cab and reports peak roll, ISO 2631-1 seat value
 and peak stroke; writes ``reference_laws.json`` and a bar chart ``reference_laws.png``.
 
 Run: ``python studies/reference_laws.py [--out DIR] [--quick]`` (quick: 2 s runs).
@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from cabctl import CabParams, simulate
 from cabctl.excitation import RoadExcitation, Sine
-from cabctl.suppress import run_metrics
+from cabctl.metrics import COMPARISON_METRICS
 from controllers import (
     ADD,
     SHADD,
@@ -61,7 +61,8 @@ def main(argv=None) -> dict:
     table = {case: {} for case in CASES}
     for case, excitation in CASES.items():
         for name, law in LAWS.items():
-            table[case][name] = run_metrics(simulate(params, excitation, law, t_end=t_end), params)
+            run = simulate(params, excitation, law, t_end=t_end)
+            table[case][name] = run.metrics(COMPARISON_METRICS)
     print(f"{'law':<20}" + "".join(f"{case:>30}" for case in CASES))
     print(f"{'':<20}" + "".join(f"{'roll deg / a_v m/s2 / mm':>30}" for _ in CASES))
     for name in LAWS:

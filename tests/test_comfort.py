@@ -424,8 +424,8 @@ def test_gravity_option_adds_the_tilt_of_the_seat_axes():
 
 @pytest.fixture(scope="module")
 def road_run():
+    from cabctl import simulate
     from cabctl.excitation import RoadExcitation
-    from cabctl.simulation import simulate
 
     return simulate(CabParams.default(), RoadExcitation("C", 60.0 / 3.6), t_end=5.0)
 

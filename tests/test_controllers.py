@@ -1,26 +1,30 @@
-"""Reference damper laws (controllers.reference): passivity, switching logic on hand-made
-sensor values, the ideal skyhook closed form, Karnopp's on-off result, the Lyapunov design,
-and sweeps without recompiling."""
+"""The reference damper laws (controllers.hooks, .acceleration, .bang_bang): passivity,
+switching logic on hand-made sensor values, the ideal skyhook closed form, Karnopp's on-off
+result, the Lyapunov design, and sweeps without recompiling."""
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError
+from cabctl.engine import get_engine
 from cabctl.excitation import RoadExcitation, Sine
-from cabctl.simulation import get_engine, simulate, sweep
-from controllers.base import DamperActuator, PassiveHard, PassiveSoft, Sensors
-from controllers.reference import (
+from cabctl.linear import heave_invariant_frequency
+from cabctl.simulation import simulate
+from cabctl.sweep import sweep
+from controllers import (
     ADD,
     SHADD,
+    DamperActuator,
     Groundhook,
     LyapunovBangBang,
+    PassiveHard,
+    PassiveSoft,
     SkyhookContinuous,
     SkyhookOnOff,
-    heave_invariant_frequency,
 )
+from controllers.protocol import law_function, parameter_vector
 
 DEFAULT = CabParams.default()
 K_MIN, K_MAX = 500.0, 8000.0  # the default cab's semi-active range [N s/m]
@@ -65,30 +69,25 @@ def test_dampers_only_dissipate_and_stay_in_range(law):
 
 # ------------------------------------------------------------------------ switching logic
 def step_function(law, params=DEFAULT):
-    """The law's symbolic step as a numeric function of the sensor values it may use."""
-    sym = {name: ca.SX.sym(name, 4) for name in ("v_abs", "v_rel", "a_abs", "v_frame")}
-    x = ca.SX.sym("x", 12)
-    sensors = Sensors(
-        x=x,
-        xdot=ca.SX.sym("xdot", 12),
-        frame=ca.SX.sym("frame", 24),
-        k_applied=ca.SX.sym("k_applied", 4),
-        stroke=ca.SX.sym("stroke", 4),
-        stroke_rate=sym["v_rel"],
-        mount_velocity=sym["v_abs"],
-        mount_acceleration=sym["a_abs"],
-        frame_velocity=sym["v_frame"],
-        time=ca.SX.sym("time"),
-    )
-    theta = ca.DM(law.parameters(params))
-    step = law.symbolic_step(ca.SX.zeros(law.n_states), sensors, theta, params, 5e-3)
-    f = ca.Function("law", [x, *sym.values()], [step.k_command, ca.vertcat(step.signals)])
+    """The law's step (:func:`controllers.protocol.law_function`, the engine's own build)
+    as a numeric function of the sensor values it may use; returns the target k_z after
+    the clipping and the signals."""
+    f = law_function(law, params)
+    theta = parameter_vector(law, params)
 
     def evaluate(v_abs=0.0, v_rel=0.0, a_abs=0.0, v_frame=0.0, x=None):
-        x = np.zeros(12) if x is None else x
-        k, signals = f(x, *(np.broadcast_to(v, (4,)) for v in (v_abs, v_rel, a_abs, v_frame)))
+        out = f(
+            state=np.zeros(law.n_states),
+            x=np.zeros(12) if x is None else x,
+            mount_velocity=np.broadcast_to(v_abs, (4,)),
+            stroke_rate=np.broadcast_to(v_rel, (4,)),
+            mount_acceleration=np.broadcast_to(a_abs, (4,)),
+            frame_velocity=np.broadcast_to(v_frame, (4,)),
+            parameters=theta,
+        )
+        signals = np.asarray(out["signals"]).ravel()
         assert signals.shape[0] == len(law.signal_names)
-        return np.asarray(k).ravel(), np.asarray(signals).ravel()
+        return np.asarray(out["k_target"]).ravel(), signals
 
     return evaluate
 
@@ -103,7 +102,7 @@ def test_skyhook_on_off_switches_on_where_v_abs_times_v_rel_is_positive():
     k, signals = step_function(SkyhookOnOff())(v_abs=0.2 * FIRST, v_rel=0.1 * SECOND)
     np.testing.assert_array_equal(k, [K_MAX, K_MIN, K_MIN, K_MAX])
     np.testing.assert_array_equal(signals, [1, 0, 0, 1, 0.5])
-    k, _ = step_function(SkyhookOnOff(c_sky=3000.0))(v_abs=0.2 * FIRST, v_rel=0.1 * SECOND)
+    k, _ = step_function(SkyhookOnOff(k_sky=3000.0))(v_abs=0.2 * FIRST, v_rel=0.1 * SECOND)
     np.testing.assert_array_equal(k, [3000.0, K_MIN, K_MIN, 3000.0])
     k, _ = step_function(SkyhookOnOff())(v_abs=0.2 * FIRST, v_rel=0.0)  # no stroke: off
     np.testing.assert_array_equal(k, LOW)
@@ -112,7 +111,7 @@ def test_skyhook_on_off_switches_on_where_v_abs_times_v_rel_is_positive():
 def test_skyhook_continuous_makes_the_skyhook_force_where_it_can():
     """k = c_sky v_abs / v_rel where v_abs v_rel > 0 (exact to round-off), capped at k_max,
     k_min elsewhere; a zero or tiny v_rel neither divides by zero nor goes past k_max."""
-    f = step_function(SkyhookContinuous(c_sky=1000.0))
+    f = step_function(SkyhookContinuous(k_sky=1000.0))
     k, signals = f(v_abs=np.array([0.2, 0.2, -0.3, -0.1]), v_rel=np.array([0.1, -0.1, 0.3, -0.05]))
     np.testing.assert_allclose(k, [2000.0, K_MIN, K_MIN, 2000.0], rtol=1e-12)
     np.testing.assert_array_equal(signals, [1, 0, 0, 1, 0.5])
@@ -120,14 +119,14 @@ def test_skyhook_continuous_makes_the_skyhook_force_where_it_can():
     np.testing.assert_allclose(force[[0, 3]], -1000.0 * np.array([0.2, -0.1]), rtol=1e-12)
     k, _ = f(v_abs=np.array([1.0, 1.0, 1.0, 1.0]), v_rel=np.array([0.01, 1e-12, 0.0, -1e-12]))
     np.testing.assert_array_equal(k, [K_MAX, K_MAX, K_MIN, K_MIN])
-    k, _ = step_function(SkyhookContinuous(c_sky=(1000.0, 2000.0, 3000.0, 4000.0)))(
+    k, _ = step_function(SkyhookContinuous(k_sky=(1000.0, 2000.0, 3000.0, 4000.0)))(
         v_abs=0.2, v_rel=0.1
     )
     np.testing.assert_allclose(k, [2000.0, 4000.0, 6000.0, K_MAX], rtol=1e-12)
 
 
 def test_groundhook_acts_where_v_frame_times_v_rel_is_negative():
-    f = step_function(Groundhook(c_ground=1000.0))
+    f = step_function(Groundhook(k_ground=1000.0))
     k, signals = f(v_frame=0.2 * FIRST, v_rel=0.1 * SECOND, v_abs=5.0)  # v_abs is ignored
     np.testing.assert_allclose(k, [K_MIN, 2000.0, 2000.0, K_MIN], rtol=1e-12)
     np.testing.assert_array_equal(signals, [0, 1, 1, 0, 0.5])
@@ -162,7 +161,7 @@ def test_shadd_default_crossover_is_the_heave_invariant_frequency():
     lam3 = np.sqrt(DEFAULT.vertical_stiffness.sum() / DEFAULT.mass)
     assert f_inv == pytest.approx(np.sqrt(2) * lam3 / (2 * np.pi), rel=1e-12)
     assert f_inv == pytest.approx(1.827, abs=1e-3)
-    assert SHADD().parameters(DEFAULT)[4] == pytest.approx(2 * np.pi * f_inv, rel=1e-12)
+    assert SHADD().parameters(DEFAULT)["crossover_hz"] == pytest.approx(f_inv, rel=1e-12)
 
 
 def test_lyapunov_bang_bang_switches_on_where_the_switching_function_times_v_rel_is_positive():
@@ -225,7 +224,7 @@ def test_clipped_skyhook_follows_the_ideal_skyhook_transmissibility():
     zeta = 0.5
     c_sky = zeta * 2 * QC_MASS * QC_OMEGA_N / 4
     cab = CabParams.symmetric(gravity=0.0, k_z=0.0, k_min=0.0, k_max=1e5)
-    law = SkyhookContinuous(c_sky=c_sky, actuator=DamperActuator(time_constant_s=0.0))
+    law = SkyhookContinuous(k_sky=c_sky, actuator=DamperActuator(time_constant_s=0.0))
     f_n = QC_OMEGA_N / (2 * np.pi)
     cases = ((0.2, 0.025), (0.6, 0.08), (f_n, 0.08), (2.0, 0.08), (3.0, 0.025), (5.0, 0.025))
     for frequency, rtol in cases:
@@ -247,7 +246,7 @@ def test_on_off_skyhook_beats_passive_soft_at_resonance_and_passive_hard_above_i
     on-off against passive hard at 5 Hz."""
     cab = CabParams.symmetric(gravity=0.0)
     f_n = QC_OMEGA_N / (2 * np.pi)
-    continuous = SkyhookContinuous(c_sky=0.5 * 2 * QC_MASS * QC_OMEGA_N / 4)
+    continuous = SkyhookContinuous(k_sky=0.5 * 2 * QC_MASS * QC_OMEGA_N / 4)
     laws = (PassiveSoft(), PassiveHard(), SkyhookOnOff(), continuous)
     at_resonance = {law.label: heave_transmissibility(cab, law, f_n) for law in laws}
     assert at_resonance["skyhook on-off"] < 0.5 * at_resonance["passive soft"]
@@ -309,12 +308,12 @@ def test_lyapunov_design_rejects_an_unstable_linear_model_and_a_bad_q():
 @pytest.mark.parametrize(
     ("law", "match"),
     [
-        (SkyhookContinuous(c_sky=-1.0), r"c_sky\[front_left\]"),
-        (SkyhookContinuous(min_stroke_rate=0.0), "min_stroke_rate"),
-        (SkyhookOnOff(c_sky=(1.0, 2.0)), "c_sky"),
-        (Groundhook(c_ground=float("nan")), "c_ground"),
-        (SHADD(crossover_hz=0.0), "crossover_hz"),
-        (ADD(c_on=-5.0), "c_on"),
+        (SkyhookContinuous(k_sky=-1.0), r"k_sky\[front_left\] = -1\.0 \[N s/m\]"),
+        (SkyhookContinuous(min_stroke_rate=0.0), r"min_stroke_rate = 0\.0 \[m/s\]"),
+        (SkyhookOnOff(k_sky=(1.0, 2.0)), r"k_sky = \(1\.0, 2\.0\) \[N s/m\]"),
+        (Groundhook(k_ground=float("nan")), r"k_ground\[front_left\] = nan \[N s/m\]"),
+        (SHADD(crossover_hz=0.0), r"crossover_hz = 0\.0 \[Hz\]"),
+        (ADD(k_on=-5.0), r"k_on\[front_left\] = -5\.0 \[N s/m\]"),
     ],
 )
 def test_invalid_parameters_name_the_field(law, match):
@@ -323,7 +322,7 @@ def test_invalid_parameters_name_the_field(law, match):
 
 
 def test_numeric_parameters_do_not_change_the_compiled_structure():
-    a, b = SkyhookContinuous(c_sky=1000.0), SkyhookContinuous(c_sky=(1.0, 2.0, 3.0, 4.0))
+    a, b = SkyhookContinuous(k_sky=1000.0), SkyhookContinuous(k_sky=(1.0, 2.0, 3.0, 4.0))
     assert a.structure_key() == b.structure_key()
     slow = SkyhookContinuous(actuator=DamperActuator(time_constant_s=0.02))
     assert slow.structure_key() != a.structure_key()  # the lag is compiled in
@@ -334,22 +333,23 @@ def test_numeric_parameters_do_not_change_the_compiled_structure():
 
 
 def test_skyhook_sweep_runs_without_recompiling_and_gives_distinct_metrics():
-    """One compiled engine for every c_sky (the parameter is an input); the sweep's
-    metrics equal a single simulation's (peaks exactly; RMS to 1e-3: the sweep leaves out
-    the final sample, see tests/test_simulate.py)."""
+    """One compiled engine for every k_sky (the parameter is an input); the sweep's
+    metrics equal a single simulation's (the same samples, tests/test_metrics.py)."""
     values = (500.0, 2000.0, 6000.0)
-    laws = [SkyhookContinuous(c_sky=c) for c in values]
+    laws = [SkyhookContinuous(k_sky=c) for c in values]
     assert len({law.structure_key() for law in laws}) == 1
     assert get_engine(DEFAULT, laws[0]) is get_engine(DEFAULT, laws[-1])
     road = RoadExcitation("C")
     result = sweep(DEFAULT, road, laws, t_end=3.0)
     assert not result.diverged.any()
-    np.testing.assert_allclose(result.theta[:, :4], np.repeat(np.array(values)[:, None], 4, 1))
+    np.testing.assert_allclose(
+        result.parameters["k_sky"], np.repeat(np.array(values)[:, None], 4, 1)
+    )
     for name in ("seat_rms_z_m_s2", "peak_roll_rad", "max_mount_stroke_m"):
         metric = result.metrics[name]
         assert np.min(np.abs(np.diff(np.sort(metric)))) > 0.01 * metric.max(), name
     single = simulate(DEFAULT, road, laws[1], t_end=3.0).summary()
     assert result.metrics["peak_roll_rad"][1] == pytest.approx(single["peak_roll_rad"], rel=1e-12)
     assert result.metrics["seat_rms_z_m_s2"][1] == pytest.approx(
-        single["seat_rms_z_m_s2"], rel=1e-3
+        single["seat_rms_z_m_s2"], rel=1e-9
     )

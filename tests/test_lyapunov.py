@@ -10,16 +10,11 @@ import pytest
 
 from cabctl import CabParams, ParameterError, linear
 from cabctl.excitation import Sine
-from cabctl.model import STATES
+from cabctl.lyapunov import lyapunov_derivative, lyapunov_functions, paper_eq14
 from cabctl.scenarios import scenario
+from cabctl.signals import STATES
 from cabctl.simulation import simulate
-from controllers.base import PassiveHard, PassiveSoft
-from controllers.lyapunov import (
-    LyapunovTriggered,
-    lyapunov_derivative,
-    lyapunov_functions,
-    paper_eq14,
-)
+from controllers import LyapunovTriggered, PassiveHard, PassiveSoft
 
 CAB = CabParams.default()
 NEVER = LyapunovTriggered(threshold_per_s=1e6)  # the detector runs, k_z stays at k_low

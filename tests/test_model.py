@@ -11,7 +11,7 @@ from conftest import mixed_cab
 
 from cabctl import MOUNT_NAMES, CabParams, linear
 from cabctl.model import CabModel
-from cabctl.reference import NumpyCab
+from cabctl.numpy_twin import NumpyTwin
 
 MIXED = mixed_cab()
 CABS = [CabParams.default(), CabParams.symmetric(), MIXED]
@@ -71,7 +71,7 @@ def test_linearize_with_gravity_differs_from_eq10_by_the_preload_stiffness():
 @pytest.mark.parametrize("cab", CABS, ids=IDS)
 def test_rhs_equals_the_numpy_implementation(cab):
     """Random large states (angles to 0.4 rad, strokes into the end stops) and inputs."""
-    model, ref = CabModel(cab), NumpyCab(cab)
+    model, ref = CabModel(cab), NumpyTwin(cab)
     rng = np.random.default_rng(1)
     for _ in range(20):
         x = np.concatenate(
@@ -86,9 +86,9 @@ def test_rhs_equals_the_numpy_implementation(cab):
 
 def test_mount_sensors_equal_the_numpy_implementation():
     """The controllers' stroke, stroke rate and attachment-point velocity (CasADi) equal
-    NumpyCab.mount_motion, which the closed-loop benchmark baseline uses."""
+    NumpyTwin.mount_motion, which the closed-loop benchmark baseline uses."""
     cab = CabParams.default()
-    model, ref = CabModel(cab), NumpyCab(cab)
+    model, ref = CabModel(cab), NumpyTwin(cab)
     rng = np.random.default_rng(2)
     for _ in range(10):
         x = np.concatenate(

@@ -16,10 +16,14 @@ from scipy.integrate import solve_ivp
 from scipy.signal import find_peaks
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError, linear
+from cabctl.engine import sample_frame
+from cabctl.errors import SimulationError
 from cabctl.excitation import Sine
-from cabctl.model import STATES, CabModel
+from cabctl.model import CabModel
 from cabctl.modes import coupled_modes
-from cabctl.simulation import Passive, SimulationError, sample_frame, simulate
+from cabctl.signals import STATES
+from cabctl.simulation import simulate
+from controllers import Passive
 
 
 def undamped(cab: CabParams) -> CabParams:
@@ -50,7 +54,7 @@ def test_energy_is_conserved_without_damping_from_a_large_displacement():
             dt=dt,
             control_period=10 * dt,
             bump_stops=False,
-            controller=Passive(damping=0.0),
+            controller=Passive(k_z=0.0),
         )
         energy = np.array([model.energy(x) for x in r.x[::20]])
         drift[dt] = np.abs(energy - energy[0]).max() / energy[0]
@@ -172,26 +176,6 @@ def test_divergence_after_the_horizon_is_not_an_error():
         simulate(cab, x0=tipping, t_end=0.02, bump_stops=False)
 
 
-def test_result_api(tmp_path):
-    pd = pytest.importorskip("pandas")
-    cab = CabParams.default()
-    r = simulate(cab, Sine(amplitude_m=0.005, frequency_hz=1.0), t_end=0.5)
-    assert r.t[0] == 0 and r.t[-1] == pytest.approx(0.5) and len(r.t) == 501
-    assert r.x.shape == (501, 12) and r.k_z.shape == (501, 4)
-    np.testing.assert_allclose(r.k_z, np.broadcast_to(cab.damping, (501, 4)))
-    np.testing.assert_array_equal(r.state("theta"), r.outputs["theta"])
-    df = r.to_pandas()
-    assert isinstance(df, pd.DataFrame) and "seat_acceleration_z" in df and len(df) == 501
-    r.save(tmp_path / "run.npz")
-    r.save(tmp_path / "run.csv")
-    data = np.load(tmp_path / "run.npz")
-    np.testing.assert_array_equal(data["theta"], r.outputs["theta"])
-    assert (tmp_path / "run.csv").read_text().startswith("t,x,y,z")
-    r.plot().savefig(tmp_path / "run.png")
-    summary = r.summary()
-    assert summary["max_mount_stroke_m"] > 0 and summary["seat_rms_z_m_s2"] > 0
-
-
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -199,7 +183,7 @@ def test_result_api(tmp_path):
         ({"dt": 1e-3, "control_period": 2.5e-3}, "control_period = 0.0025 .* whole multiple"),
         ({"x0": {"rol": 0.1}}, "unknown state 'rol'"),
         ({"x0": [0.0] * 5}, "x0: expected 12"),
-        ({"controller": Passive(damping=-5.0)}, r"damping\[front_left\] = -5\.0"),
+        ({"controller": Passive(k_z=-5.0)}, r"k_z\[front_left\] = -5\.0 \[N s/m\]"),
     ],
 )
 def test_invalid_arguments(kwargs, match):
@@ -218,7 +202,7 @@ def test_a_second_process_pays_no_compile_time(tmp_path):
     code = textwrap.dedent(
         """
         from cabctl import CabParams
-        from cabctl.simulation import simulate
+        from cabctl import simulate
         r = simulate(CabParams.symmetric(), t_end=0.2)
         assert r.info["compiled"]
         """
@@ -263,10 +247,10 @@ def test_blockwise_sampling_equals_whole_horizon_sampling(monkeypatch):
     """The engine samples cabctl excitations a few chunks at a time; a run spanning
     several sampling blocks (2 chunks each here, 5 chunks) equals the run fed the whole
     horizon at once (a foreign object), states and frame, to round-off."""
-    import cabctl.simulation as sim
+    import cabctl.engine as engine
     from cabctl.excitation import RoadExcitation
 
-    monkeypatch.setattr(sim, "SAMPLED_CHUNKS", 2)
+    monkeypatch.setattr(engine, "SAMPLED_CHUNKS", 2)
     cab = CabParams.default()
     for exc in (
         Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion", ramp_s=0.3),
@@ -287,60 +271,3 @@ def test_reused_sample_buffer_does_not_leak_between_runs():
     again = simulate(cab, Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion"), t_end=1.0)
     np.testing.assert_array_equal(again.x, first.x)
     np.testing.assert_array_equal(again.frame, first.frame)
-
-
-def test_sweep_metrics_equal_single_simulations():
-    """The in-graph running peaks equal the histories' peaks exactly; the RMS differs only
-    by the final sample that a history has and the sweep's sums leave out (< 1e-3)."""
-    from cabctl.simulation import SWEEP_METRICS, sweep
-
-    cab = CabParams.default()
-    exc = Sine(amplitude_m=0.004, frequency_hz=0.7, pattern="torsion")
-    ks = [600.0, 2500.0, 7000.0]
-    result = sweep(cab, exc, [Passive(damping=k) for k in ks], t_end=1.3)
-    assert len(result) == 3 and not result.diverged.any()
-    np.testing.assert_allclose(result.theta, np.repeat(np.array(ks)[:, None], 4, axis=1))
-    for i, k in enumerate(ks):
-        single = simulate(cab, exc, Passive(damping=k), t_end=1.3).summary()
-        for name in SWEEP_METRICS:
-            tol = 1e-3 if name.startswith("seat_rms") else 1e-12
-            assert result.metrics[name][i] == pytest.approx(single[name], rel=tol), name
-    per_run = sweep(cab, [exc, Sine(amplitude_m=0.004, frequency_hz=1.4)], t_end=0.5)
-    assert per_run.metrics["peak_roll_rad"][1] < per_run.metrics["peak_roll_rad"][0]
-
-
-def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
-    """A road whose length follows the horizon (length_m=None) must be the same road in a
-    sweep as in simulate: 3 s at 400 m/s is a 1.2 km trip, past the 1 km unit, so a road
-    sampled chunk by chunk would change within the run (the regression this guards)."""
-    from cabctl.excitation import RoadExcitation
-    from cabctl.simulation import SWEEP_METRICS, sweep
-
-    cab = CabParams.default()
-    road = RoadExcitation(road_class="B", speed_m_s=400.0, seed=3)
-    laws = [Passive(damping=k) for k in (2000.0, 5000.0)]
-    result = sweep(cab, [road, road], laws, t_end=3.0)
-    for i, law in enumerate(laws):
-        single = simulate(cab, road, law, t_end=3.0).summary()
-        for name in SWEEP_METRICS:
-            tol = 1e-3 if name.startswith("seat_rms") else 1e-12
-            assert result.metrics[name][i] == pytest.approx(single[name], rel=tol), name
-
-
-def test_sweep_flags_a_diverged_run_and_keeps_the_others():
-    from cabctl.simulation import sweep
-
-    cab = CabParams.default()
-    calm = Sine(amplitude_m=0.002, frequency_hz=1.0)
-    crushing = Sine(amplitude_m=3.0, frequency_hz=1.0)  # without end stops: past solid
-    result = sweep(cab, [calm, crushing, calm], t_end=1.0, bump_stops=False)
-    assert result.diverged.tolist() == [False, True, False]
-    assert np.isnan(result.metrics["peak_roll_rad"][1])
-    assert np.isfinite(result.metrics["seat_rms_z_m_s2"][[0, 2]]).all()
-
-
-def test_sweep_rejects_mismatched_lists():
-    from cabctl.simulation import sweep
-
-    with pytest.raises(ParameterError, match="different lengths"):
-        sweep(CabParams.default(), [None, None], [Passive(), Passive(), Passive()], t_end=0.1)

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
+from cabctl.metrics import COMPARISON_METRICS, raised_fraction
 from cabctl.scenarios import SCENARIOS, scenario
 from cabctl.simulation import simulate
-from cabctl.suppress import METRICS, compare_laws, raised_fraction
-from controllers.base import PassiveHard, PassiveSoft
+from cabctl.suppress import compare_laws
+from controllers import PassiveHard, PassiveSoft
 
 CAB = CabParams.default()
 
@@ -38,7 +39,7 @@ def test_comparison_metrics_and_figures(tmp_path):
     c = compare_laws(CAB, "roll_resonance", laws=laws, t_end=8.0)
     assert set(c.metrics) == set(laws)
     for m in c.metrics.values():
-        assert set(m) == set(METRICS) and all(np.isfinite(list(m.values())))
+        assert set(m) == set(COMPARISON_METRICS) and all(np.isfinite(list(m.values())))
     # more damping: less roll at the roll resonance
     assert c.metrics["passive_hard"]["peak_roll_rad"] < c.metrics["passive_soft"]["peak_roll_rad"]
     c.plot_histories().savefig(tmp_path / "h.png")

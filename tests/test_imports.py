@@ -1,0 +1,69 @@
+"""Every public module of both packages imports on its own, first, in a fresh interpreter
+(a circular import shows only when a module is the first one loaded)."""
+
+from __future__ import annotations
+
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+def public_modules() -> list[str]:
+    names = []
+    for package in ("cabctl", "controllers"):
+        names.append(package)
+        for info in pkgutil.walk_packages([str(ROOT / package)], prefix=f"{package}."):
+            if not any(part.startswith("_") for part in info.name.split(".")):
+                names.append(info.name)
+    return sorted(names)
+
+
+def test_there_are_modules_to_import():
+    names = public_modules()
+    assert {"cabctl", "controllers", "controllers.protocol", "cabctl.engine"} <= set(names)
+
+
+def test_each_public_module_imports_first_in_a_fresh_interpreter():
+    """One interpreter per module, two at a time (the machine's cores)."""
+    names = public_modules()
+    failures = {}
+    running: list[tuple[str, subprocess.Popen]] = []
+
+    def reap(entry):
+        name, proc = entry
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode != 0:
+            failures[name] = err.strip().splitlines()[-1] if err.strip() else proc.returncode
+
+    for name in names:
+        if len(running) >= 2:
+            reap(running.pop(0))
+        proc = subprocess.Popen(
+            [sys.executable, "-c", f"import {name}"],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        running.append((name, proc))
+    for entry in running:
+        reap(entry)
+    assert not failures, failures
+
+
+@pytest.mark.parametrize("first", ["controllers", "cabctl"])
+def test_both_orders_and_the_public_names(first):
+    second = "cabctl" if first == "controllers" else "controllers"
+    code = (
+        f"import {first}, {second}\n"
+        "import cabctl, controllers\n"
+        "missing = [n for n in cabctl.__all__ if getattr(cabctl, n, None) is None]\n"
+        "missing += [n for n in controllers.__all__ if getattr(controllers, n, None) is None]\n"
+        "assert not missing, missing\n"
+    )
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120)

@@ -1,0 +1,80 @@
+"""Sweeps: many runs of one compiled engine in threads, per-run metrics only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cabctl import CabParams, ParameterError
+from cabctl.excitation import RoadExcitation, Sine
+from cabctl.metrics import SUMMARY_METRICS
+from cabctl.simulation import simulate
+from cabctl.sweep import sweep
+from controllers import Passive, SkyhookOnOff
+
+
+def test_sweep_metrics_equal_single_simulations():
+    """The compiled accumulators see the samples a history has, the final one included:
+    peaks equal exactly, sums to round-off (1e-12 relative covers the different order of
+    the compiled and the numpy sums over ~1300 samples)."""
+    cab = CabParams.default()
+    exc = Sine(amplitude_m=0.004, frequency_hz=0.7, pattern="torsion")
+    ks = [600.0, 2500.0, 7000.0]
+    result = sweep(cab, exc, [Passive(k_z=k) for k in ks], t_end=1.3)
+    assert len(result) == 3 and not result.diverged.any()
+    np.testing.assert_allclose(
+        result.parameters["k_z"], np.repeat(np.array(ks)[:, None], 4, axis=1)
+    )
+    for i, k in enumerate(ks):
+        single = simulate(cab, exc, Passive(k_z=k), t_end=1.3).summary()
+        for name in SUMMARY_METRICS:
+            assert result.metrics[name][i] == pytest.approx(single[name], rel=1e-12), name
+    per_run = sweep(cab, [exc, Sine(amplitude_m=0.004, frequency_hz=1.4)], t_end=0.5)
+    assert per_run.metrics["peak_roll_rad"][1] < per_run.metrics["peak_roll_rad"][0]
+
+
+def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
+    """A road whose length follows the horizon (length_m=None) must be the same road in a
+    sweep as in simulate: 3 s at 400 m/s is a 1.2 km trip, past the 1 km unit, so a road
+    sampled chunk by chunk would change within the run (the regression this guards)."""
+    cab = CabParams.default()
+    road = RoadExcitation(road_class="B", speed_m_s=400.0, seed=3)
+    laws = [Passive(k_z=k) for k in (2000.0, 5000.0)]
+    result = sweep(cab, [road, road], laws, t_end=3.0)
+    for i, law in enumerate(laws):
+        single = simulate(cab, road, law, t_end=3.0).summary()
+        for name in SUMMARY_METRICS:
+            assert result.metrics[name][i] == pytest.approx(single[name], rel=1e-12), name
+
+
+def test_sweep_flags_a_diverged_run_and_keeps_the_others():
+    cab = CabParams.default()
+    calm = Sine(amplitude_m=0.002, frequency_hz=1.0)
+    crushing = Sine(amplitude_m=3.0, frequency_hz=1.0)  # without end stops: past solid
+    result = sweep(cab, [calm, crushing, calm], t_end=1.0, bump_stops=False)
+    assert result.diverged.tolist() == [False, True, False]
+    assert np.isnan(result.metrics["peak_roll_rad"][1])
+    assert np.isfinite(result.metrics["seat_rms_z_m_s2"][[0, 2]]).all()
+
+
+def test_sweep_rejects_mismatched_lists():
+    with pytest.raises(ParameterError, match="different lengths"):
+        sweep(CabParams.default(), [None, None], [Passive(), Passive(), Passive()], t_end=0.1)
+
+
+def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
+    pd = pytest.importorskip("pandas")
+    result = sweep(
+        CabParams.default(), None, [SkyhookOnOff(k_sky=k) for k in (1000.0, 2000.0)], t_end=0.2
+    )
+    df = result.to_pandas()
+    assert isinstance(df, pd.DataFrame) and len(df) == 2
+    assert list(df.columns[:4]) == [f"k_sky[{i}]" for i in range(4)]
+    np.testing.assert_array_equal(df["k_sky[2]"], [1000.0, 2000.0])
+    assert set(SUMMARY_METRICS) <= set(df.columns) and "diverged" in df
+    with pytest.raises(TypeError, match=r"controllers\[1\] = 'skyhook': expected a control law"):
+        sweep(CabParams.default(), None, [Passive(), "skyhook"], t_end=0.1)
+    with pytest.raises(ParameterError, match="one structure per sweep"):
+        sweep(CabParams.default(), None, [Passive(), SkyhookOnOff()], t_end=0.1)
+    with pytest.raises(ParameterError, match=r"metrics = \['peak_rol'\]: unknown"):
+        sweep(CabParams.default(), None, Passive(), t_end=0.1, metrics=["peak_rol"])
