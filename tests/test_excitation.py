@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -13,7 +17,6 @@ from scipy import signal
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError
 from cabctl.excitation import (
-    PATTERNS,
     ROAD_CLASSES,
     Bump,
     FrameMotion,
@@ -27,7 +30,7 @@ from cabctl.excitation import (
     parse_excitation,
     wheelbase,
 )
-from cabctl.response import FRAME_PATTERNS
+from cabctl.excitation.spec import KINDS, spec_keys
 
 P = CabParams.default()
 
@@ -84,15 +87,50 @@ def test_frame_motion_shapes_read_only_and_axes():
         FrameMotion(t=[0, 1], displacement=np.zeros((2, 4)), velocity=np.zeros((2, 4, 3)))
 
 
-def test_plot_returns_a_labelled_figure():
-    fm = Bump(0.04, 0.6, 8.0).sample(np.linspace(0, 1.5, 300), P)
-    fig = fm.plot()
+@pytest.mark.parametrize(
+    ("exc", "axis", "direction"),
+    [
+        (Bump(0.04, 0.6, 8.0, side="left"), "z", "vertical"),
+        (Sine.per_mount([0.001, 0.004, 0.0, 0.002], [0, 1, 2, 3], 1.3, axis="y"), "y", "lateral"),
+    ],
+    ids=["bump-z", "sine-y"],
+)
+def test_plot_draws_each_mount_displacement_in_mm(exc, axis, direction):
+    """One axes, time [s] against the displacement along ``axis`` [mm], one line per mount
+    (order and names of MOUNT_NAMES) holding exactly the sampled motion times 1000."""
+    fm = exc.sample(np.linspace(0, 1.5, 300), P)
+    fig = fm.plot(axis)
     assert isinstance(fig, Figure)
     (ax,) = fig.axes
-    assert [line.get_label() for line in ax.lines] == [n.replace("_", " ") for n in MOUNT_NAMES]
     assert ax.get_xlabel() == "time [s]"
-    assert "[mm]" in ax.get_ylabel()
-    assert np.isclose(max(line.get_ydata().max() for line in ax.lines), 40.0)
+    assert ax.get_ylabel() == f"{direction} frame displacement [mm]"
+    assert ax.get_title() == fm.label
+    assert len(ax.lines) == 4
+    assert [line.get_label() for line in ax.lines] == [n.replace("_", " ") for n in MOUNT_NAMES]
+    j = "xyz".index(axis)
+    for i, line in enumerate(ax.lines):
+        np.testing.assert_array_equal(line.get_xdata(), fm.t)
+        np.testing.assert_array_equal(line.get_ydata(), 1e3 * fm.displacement[:, i, j])
+    assert max(np.abs(line.get_ydata()).max() for line in ax.lines) > 1.0  # mm, not m
+    with pytest.raises(ParameterError, match=r"axis = 'w': must be one of x, y, z"):
+        fm.plot("w")
+
+
+def test_importing_the_excitations_loads_no_analysis_library():
+    """``import cabctl.excitation`` leaves matplotlib (loaded by FrameMotion.plot),
+    scipy.interpolate (the road spline), scipy.signal and python-control unloaded."""
+    code = textwrap.dedent(
+        """
+        import sys
+        import cabctl.excitation
+        heavy = ("matplotlib", "scipy.interpolate", "scipy.signal", "control")
+        print(",".join(m for m in heavy if m in sys.modules))
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    assert out.stdout.strip() == ""
 
 
 # ------------------------------------------------------------------------------ patterns
@@ -118,13 +156,6 @@ def test_pattern_signs_per_mount(pattern, signs, kind):
     z = exc.sample(t).displacement[0, :, 2]
     expected = [a * signs[m] for m in MOUNT_NAMES]
     np.testing.assert_allclose(z, expected, rtol=1e-12)
-
-
-def test_patterns_agree_with_the_transmissibility_patterns():
-    for name in ("heave", "torsion", "bending"):
-        axis, weights = FRAME_PATTERNS[name]
-        assert axis == "z"
-        assert PATTERNS[name] == weights
 
 
 def test_per_mount_amplitudes_and_phases():
@@ -490,6 +521,173 @@ INVALID_CONSTRUCTORS = [
 def test_invalid_constructor_arguments_are_rejected(make, match):
     with pytest.raises(ParameterError, match=match):
         make()
+
+
+# The required arguments of each kind, as constructor fields and as spec keys.
+REQUIRED = {
+    "sine": ({"amplitude_m": 0.005, "frequency_hz": 1.0}, {"amplitude": "0.005", "frequency": "1"}),
+    "sweep": (
+        {"amplitude_m": 0.005, "f_start_hz": 0.5, "f_end_hz": 5.0, "duration_s": 20.0},
+        {"amplitude": "0.005", "f_start": "0.5", "f_end": "5", "duration": "20"},
+    ),
+    "bump": (
+        {"height_m": 0.04, "length_m": 0.6, "speed_m_s": 8.0},
+        {"height": "0.04", "length": "0.6", "speed": "8"},
+    ),
+    "road": ({}, {}),
+}
+
+# Every number key: (kind, key, constructor field or None for a unit alias, unit, an
+# out-of-range value or None when any finite number is allowed, the rule it breaks).
+NUMBER_KEYS = [
+    ("sine", "amplitude", "amplitude_m", "m", -0.001, "must not be negative"),
+    ("sine", "frequency", "frequency_hz", "Hz", 0.0, "must be positive"),
+    ("sine", "phase", "phase_rad", "rad", None, None),
+    ("sine", "ramp", "ramp_s", "s", -1.0, "must not be negative"),
+    ("sweep", "amplitude", "amplitude_m", "m", -0.002, "must not be negative"),
+    ("sweep", "f_start", "f_start_hz", "Hz", 0.0, "must be positive"),
+    ("sweep", "f_end", "f_end_hz", "Hz", -5.0, "must be positive"),
+    ("sweep", "duration", "duration_s", "s", 0.0, "must be positive"),
+    ("sweep", "ramp", "ramp_s", "s", -0.5, "must not be negative"),
+    ("bump", "height", "height_m", "m", None, None),
+    ("bump", "length", "length_m", "m", 0.0, "must be positive"),
+    ("bump", "speed", "speed_m_s", "m/s", -8.0, "must be positive"),
+    ("bump", "speed_kmh", None, "km/h", 0.0, "must be positive"),
+    ("bump", "start", "start_s", "s", -0.1, "must not be negative"),
+    ("road", "speed", "speed_m_s", "m/s", 0.0, "must be positive"),
+    ("road", "speed_kmh", None, "km/h", -60.0, "must be positive"),
+    ("road", "length", "length_m", "m", -100.0, "must be positive"),
+    ("road", "correlation", "track_correlation", "-", 1.5, "must be <= 1"),
+    ("road", "correlation", "track_correlation", "-", -0.1, "must be >= 0"),
+    ("road", "chassis_hz", "chassis_hz", "Hz", 0.0, "must be positive"),
+    ("road", "chassis_damping", "chassis_damping", "-", 0.0, "must be positive"),
+    ("road", "dx", "dx_m", "m", 0.0, "must be positive"),
+    ("road", "waviness", "waviness", "-", -2.0, "must be positive"),
+]
+# The other keys: (kind, key, field, spec value, constructor value, the message after
+# "NAME = " for the spec and for the constructor).
+OTHER_KEYS = [
+    (
+        "sine",
+        "weights",
+        "weights",
+        "1/2/3",
+        (1, 2, 3),
+        "'1/2/3': expected 4 numbers [-]",
+        "(1, 2, 3): expected 4 numbers [-], got 3",
+    ),
+    (
+        "sine",
+        "phases",
+        "phases",
+        "0/1/2",
+        (0, 1, 2),
+        "'0/1/2': expected 4 numbers [rad]",
+        "(0, 1, 2): expected 4 numbers [rad], got 3",
+    ),
+    (
+        "road",
+        "seed",
+        "seed",
+        "1.5",
+        1.5,
+        "'1.5': expected a non-negative integer [-]",
+        "1.5: expected a non-negative integer [-]",
+    ),
+    (
+        "road",
+        "seed",
+        "seed",
+        "-1",
+        -1,
+        "'-1': expected a non-negative integer [-]",
+        "-1: expected a non-negative integer [-]",
+    ),
+    *(
+        (
+            kind,
+            key,
+            field,
+            bad,
+            bad,
+            f"{bad!r}: must be one of {choices}",
+            f"{bad!r}: must be one of {choices}",
+        )
+        for kind, key, field, bad, choices in [
+            ("sine", "pattern", "pattern", "twist", "heave, torsion, bending, warp, custom"),
+            ("sine", "axis", "axis", "w", "x, y, z"),
+            ("sweep", "law", "law", "exp", "linear, log"),
+            ("sweep", "pattern", "pattern", "custom", "heave, torsion, bending, warp"),
+            ("sweep", "axis", "axis", "v", "x, y, z"),
+            ("bump", "side", "side", "top", "both, left, right"),
+            ("bump", "shape", "shape", "square", "cosine, half_sine"),
+            ("road", "class", "road_class", "Z", "A, B, C, D, E, F, G, H"),
+        ]
+    ),
+]
+
+
+def _bad_number_cases():
+    for kind, key, field, unit, value, rule in NUMBER_KEYS:
+        for_both = f"'abc': expected a number [{unit}]"
+        yield kind, key, field, "abc", "abc", for_both, for_both
+        for_both = f"inf [{unit}]: must be finite"
+        yield kind, key, field, "inf", float("inf"), for_both, for_both
+        if value is not None:
+            for_both = f"{value!r} [{unit}]: {rule}"
+            yield kind, key, field, repr(value), value, for_both, for_both
+
+
+BAD_VALUES = [*_bad_number_cases(), *OTHER_KEYS]
+
+
+def test_the_bad_value_tables_cover_every_spec_key():
+    """Each key declared on a field (and each unit alias) has rows below, naming the right
+    field: the metadata-driven checks are exercised on every parameter."""
+    declared = {
+        (kind, key): k.field for kind, cls in KINDS.items() for key, k in spec_keys(cls).items()
+    }
+    covered = {(kind, key) for kind, key, *_ in BAD_VALUES}
+    assert covered == set(declared)
+    for kind, key, field, *_ in BAD_VALUES:
+        assert field is None or declared[kind, key] == field, (kind, key)
+
+
+@pytest.mark.parametrize(
+    ("kind", "key", "field", "raw", "value", "spec_message", "message"),
+    BAD_VALUES,
+    ids=[f"{r[0]}.{r[1]}={r[3]}" for r in BAD_VALUES],
+)
+def test_every_field_rejects_a_bad_value_naming_key_value_and_unit(
+    kind, key, field, raw, value, spec_message, message
+):
+    """Through ``parse_excitation`` the message names ``KIND.KEY``, the value and the unit;
+    through the constructor the field, the value and the unit (the same checks)."""
+    fields, keys = REQUIRED[kind]
+    keys = {k: v for k, v in keys.items() if k != key and (k, key) != ("speed", "speed_kmh")}
+    spec = f"{kind}:" + ",".join(f"{k}={v}" for k, v in {**keys, key: raw}.items())
+    with pytest.raises(ParameterError, match=re.escape(f"{kind}.{key} = {spec_message}")):
+        parse_excitation(spec)
+    if field is None:
+        return  # a unit alias exists in specs only
+    kwargs = {**fields, field: value}
+    if field == "weights":
+        kwargs["pattern"] = "custom"
+    with pytest.raises(ParameterError, match=re.escape(f"{field} = {message}")):
+        KINDS[kind](**kwargs)
+
+
+@pytest.mark.parametrize(("key", "unit"), [("weights", "-"), ("phases", "rad")])
+def test_every_mount_value_of_a_vector_is_checked(key, unit):
+    weights = "" if key == "weights" else ",weights=1/1/1/1"
+    spec = f"sine:amplitude=0.005,frequency=1,pattern=custom{weights},{key}=1/x/0/1"
+    with pytest.raises(
+        ParameterError, match=re.escape(f"sine.{key}[1] = 'x': expected a number [{unit}]")
+    ):
+        parse_excitation(spec)
+    kwargs = {"pattern": "custom", "weights": (1, 1, 1, 1), key: (1, float("nan"), 0, 1)}
+    with pytest.raises(ParameterError, match=re.escape(f"{key}[1] = nan [{unit}]: must be finite")):
+        Sine(0.005, 1.0, **kwargs)
 
 
 def test_duration_hints():

@@ -1,0 +1,99 @@
+"""Frame (base) motion at the four cab mounts: sines, sweeps, bumps, ISO 8608 random road.
+
+An *excitation* describes how the four frame attachment points ``G_i`` of the cab mounts
+move. It is a small immutable object that samples to arrays: ``exc.sample(t, params)``
+returns a :class:`FrameMotion` with the displacement [m] and velocity [m/s] of every mount
+point, shape ``(n, 4, 3)``: mounts in the order of :data:`cabctl.signals.MOUNT_NAMES`,
+axes x, y, z (ISO 8855: X forward, Y left, Z up). The velocity is always the exact time
+derivative of the displacement (closed form, or the derivative of the interpolant), so a
+simulation driven by both sees a consistent base motion. ``displacement.reshape(n, 12)``
+is in the order of :func:`cabctl.signals.frame_input_names`.
+
+The simulation engine calls ``exc.inputs(t, params)`` instead: the same motion as the
+model's 24 frame inputs, shape ``(n, 24)``, optionally into a given array. It samples a run
+in pieces, after ``exc.for_horizon(t_end, params)`` has fixed whatever depends on the span
+sampled (a road's default length), so every piece belongs to one excitation.
+
+Kinds
+-----
+:class:`Sine`
+    Steady sine, per-mount sign pattern (:data:`cabctl.signals.MOUNT_PATTERNS`) or
+    per-mount amplitude and phase (:meth:`Sine.per_mount`), with an optional smooth
+    ramp-in.
+:class:`Sweep`
+    Linear or logarithmic chirp, up (vehicle accelerating) or down (braking).
+:class:`Bump`
+    A (1 - cos) bump or pothole passed at constant speed; the rear mounts meet it
+    ``wheelbase / speed`` after the front mounts.
+:class:`RoadExcitation`
+    ISO 8608 random road (classes A-H), two wheel tracks, rear mounts delayed, filtered
+    by the truck's primary suspension (see its docstring for the modelling choices).
+
+:func:`parse_excitation` turns a command-line string (``"sine:amplitude=0.005,
+frequency=1.0,pattern=torsion"``) into one of these; ``exc.to_spec()`` is its inverse.
+Each parameter's unit, checks and spec key are declared once, on its dataclass field
+(:func:`cabctl.excitation.fields.spec_field`): the constructor and the parser check it
+from there.
+
+Patterns
+--------
+A pattern gives each mount a sign (front_left, front_right, rear_left, rear_right):
+``heave`` (+ + + +), ``torsion`` (+ - + -: left up, right down, the frame rolling under the
+cab), ``bending`` (+ + - -: front up, rear down, frame bending in the vertical plane) and
+``warp`` (+ - - +: FL and RR up, FR and RL down, the frame twisting between the front and
+the rear mount pair). ``heave``, ``torsion`` and ``bending`` are the vertical patterns of
+:data:`cabctl.signals.FRAME_PATTERNS`; the direction of motion is the ``axis`` argument.
+
+Modules
+-------
+:mod:`~cabctl.excitation.base`
+    The :class:`Excitation` protocol, :class:`FrameMotion`, the shared sampling helpers.
+:mod:`~cabctl.excitation.fields`
+    The field metadata (unit, checks, spec key) and the one validation built on it.
+:mod:`~cabctl.excitation.periodic`
+    :class:`Sine`, :class:`Sweep` and their oscillation basis.
+:mod:`~cabctl.excitation.bump`
+    :class:`Bump`.
+:mod:`~cabctl.excitation.road`
+    ISO 8608 PSD, profile generator and :class:`RoadExcitation`.
+:mod:`~cabctl.excitation.chassis`
+    The truck's primary-suspension filter from road to frame.
+:mod:`~cabctl.excitation.spec`
+    :func:`parse_excitation` and its inverse :func:`~cabctl.excitation.spec.to_spec`.
+"""
+
+from cabctl.excitation.base import Excitation, FrameMotion, wheelbase
+from cabctl.excitation.bump import Bump
+from cabctl.excitation.chassis import chassis_transfer, frame_response
+from cabctl.excitation.periodic import Sine, Sweep
+from cabctl.excitation.road import (
+    DEFAULT_ROAD_UNIT_M,
+    MIN_SPATIAL_FREQUENCY,
+    REFERENCE_SPATIAL_FREQUENCY,
+    ROAD_CLASSES,
+    RoadExcitation,
+    RoadProfile,
+    iso8608_profile,
+    iso8608_psd,
+)
+from cabctl.excitation.spec import parse_excitation
+
+__all__ = [
+    "DEFAULT_ROAD_UNIT_M",
+    "MIN_SPATIAL_FREQUENCY",
+    "REFERENCE_SPATIAL_FREQUENCY",
+    "ROAD_CLASSES",
+    "Bump",
+    "Excitation",
+    "FrameMotion",
+    "RoadExcitation",
+    "RoadProfile",
+    "Sine",
+    "Sweep",
+    "chassis_transfer",
+    "frame_response",
+    "iso8608_profile",
+    "iso8608_psd",
+    "parse_excitation",
+    "wheelbase",
+]

@@ -1,0 +1,181 @@
+"""The fields of an excitation: unit, checks and spec key, declared once per field.
+
+Every numeric or choice field of an excitation dataclass is declared with
+:func:`spec_field`, which stores a :class:`FieldSpec` in the field's metadata. From it
+
+- :func:`check_fields` (called by each ``__post_init__``) validates and normalises every
+  field (a float, the canonical spelling of a choice, a tuple of 4 floats, an int seed);
+- :mod:`cabctl.excitation.spec` builds the keys of :func:`parse_excitation` and writes
+  :meth:`Excitation.to_spec`.
+
+So a unit or a bound is written once and the constructor and the command line agree.
+Rules that tie several fields together (a custom pattern needs weights) stay in the
+classes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from dataclasses import dataclass
+
+from cabctl.errors import ParameterError, check_choice, check_number, check_vector
+
+#: Key of the :class:`FieldSpec` in a field's metadata.
+SPEC = "cabctl.excitation.spec"
+
+#: Number of values of a per-mount vector field.
+MOUNT_VECTOR = 4
+
+
+@dataclass(frozen=True)
+class Alias:
+    """A second spec key for a field, in another unit.
+
+    Attributes
+    ----------
+    key : str
+        The key (``"speed_kmh"``).
+    unit : str
+        Its unit, quoted in messages (``"km/h"``).
+    scale : float
+        Factor from the alias unit to the field's unit [-] (``1 / 3.6``).
+    """
+
+    key: str
+    unit: str
+    scale: float
+
+
+#: The ``speed_kmh`` spec key of a vehicle speed field in [m/s].
+SPEED_KMH = Alias("speed_kmh", "km/h", 1 / 3.6)
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """Unit, checks and spec keys of one excitation field (see :func:`spec_field`)."""
+
+    key: str
+    unit: str = "-"
+    positive: bool = False
+    nonnegative: bool = False
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    vector: bool = False
+    seed: bool = False
+    optional: bool = False
+    spec_none: bool = False
+    aliases: tuple[Alias, ...] = ()
+
+    def check(self, name: str, value):
+        """``value`` checked and normalised, or :class:`ParameterError` naming ``name``,
+        the value and the unit."""
+        if value is None and self.optional:
+            return None
+        if self.choices:
+            return check_choice(name, value, self.choices)
+        if self.seed:
+            return check_seed(name, value)
+        if self.vector:
+            return check_vector(name, value, self.unit, length=MOUNT_VECTOR)
+        return self.check_number(name, value)
+
+    def check_number(self, name: str, value, unit: str | None = None, scale: float = 1.0):
+        """:func:`cabctl.errors.check_number` with this field's bounds.
+
+        ``unit`` and ``scale`` are those of an :class:`Alias` when the value is given in
+        its unit (the bounds are converted); by default the field's.
+        """
+        return check_number(
+            name,
+            value,
+            self.unit if unit is None else unit,
+            positive=self.positive,
+            nonnegative=self.nonnegative,
+            minimum=None if self.minimum is None else self.minimum / scale,
+            maximum=None if self.maximum is None else self.maximum / scale,
+        )
+
+
+def spec_field(
+    key: str,
+    unit: str = "-",
+    *,
+    default=dataclasses.MISSING,
+    positive: bool = False,
+    nonnegative: bool = False,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    choices=(),
+    vector: bool = False,
+    seed: bool = False,
+    optional: bool = False,
+    spec_none: bool = False,
+    aliases: tuple[Alias, ...] = (),
+):
+    """A dataclass field with its unit, checks and spec key in the metadata.
+
+    Parameters
+    ----------
+    key : str
+        Key of the field in a :func:`parse_excitation` spec (``"amplitude"``).
+    unit : str
+        Unit quoted in messages (``"m"``); ``"-"`` for dimensionless and choice fields.
+    default : object, optional
+        Default value; without one the field, and its spec key, is required.
+    positive, nonnegative : bool
+        Require ``value > 0`` or ``value >= 0``.
+    minimum, maximum : float, optional
+        Inclusive bounds [``unit``].
+    choices : iterable of str
+        The allowed spellings (case-insensitive; stored canonical).
+    vector : bool
+        A tuple of 4 numbers, one per mount (``a/b/c/d`` in a spec).
+    seed : bool
+        A non-negative integer seed [-].
+    optional : bool
+        The constructor accepts None (then no check).
+    spec_none : bool
+        A spec may give ``none`` (or ``off``) for None, and :meth:`Excitation.to_spec`
+        writes ``key=none`` (for a field whose default is not None).
+    aliases : tuple of Alias
+        Further keys in other units (``speed_kmh``).
+    """
+    spec = FieldSpec(
+        key=key,
+        unit=unit,
+        positive=positive,
+        nonnegative=nonnegative,
+        minimum=minimum,
+        maximum=maximum,
+        choices=tuple(choices),
+        vector=vector,
+        seed=seed,
+        optional=optional,
+        spec_none=spec_none,
+        aliases=tuple(aliases),
+    )
+    return dataclasses.field(default=default, metadata={SPEC: spec})
+
+
+def field_specs(obj_or_cls) -> tuple[tuple[dataclasses.Field, FieldSpec], ...]:
+    """The fields declared with :func:`spec_field`, in declaration order."""
+    return tuple(
+        (f, f.metadata[SPEC]) for f in dataclasses.fields(obj_or_cls) if SPEC in f.metadata
+    )
+
+
+def check_fields(obj) -> None:
+    """Check and normalise, in place, every :func:`spec_field` of a frozen dataclass."""
+    for f, spec in field_specs(obj):
+        object.__setattr__(obj, f.name, spec.check(f.name, getattr(obj, f.name)))
+
+
+def check_seed(field: str, value) -> int | None:
+    """``value`` as an int seed (None passes) or :class:`ParameterError` naming ``field``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        raise ParameterError(f"{field} = {value!r}: expected a non-negative integer [-]")
+    return int(value)

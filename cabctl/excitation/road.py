@@ -1,0 +1,322 @@
+"""ISO 8608 random road: the class PSD, the profile generator and :class:`RoadExcitation`.
+
+:func:`iso8608_psd` and :func:`iso8608_profile` describe and generate one wheel track;
+:class:`RoadExcitation` drives the cab over two tracks, the rear mounts delayed by the
+wheelbase, through the truck's primary suspension (:mod:`cabctl.excitation.chassis`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import numbers
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from cabctl.errors import ParameterError, check_choice, check_number
+from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
+from cabctl.excitation.chassis import frame_response
+from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
+from cabctl.params import CabParams
+
+if TYPE_CHECKING:  # scipy.interpolate loads with the first road sampled (import time)
+    from scipy.interpolate import CubicHermiteSpline
+
+#: ISO 8608 class mean displacement PSD ``Gd(n0)`` at ``n0 = 0.1`` cycles/m [m^3]; each
+#: class is 4x (6 dB in amplitude) above the previous one.
+ROAD_CLASSES = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
+
+#: ISO 8608 reference spatial frequency ``n0`` [cycles/m].
+REFERENCE_SPATIAL_FREQUENCY = 0.1
+
+#: Long-wave end of the generated band [cycles/m] (ISO 8608 band 0.011 .. 2.83 cycles/m):
+#: longer waves are grade changes, not roughness.
+MIN_SPATIAL_FREQUENCY = 0.011
+
+#: Unit [m] to which the default road length is rounded up (see RoadExcitation).
+DEFAULT_ROAD_UNIT_M = 1000.0
+
+_MAX_PROFILE_POINTS = 2**26
+
+
+def _check_road_class(value) -> str:
+    return check_choice("road_class", value, ROAD_CLASSES)
+
+
+@dataclass(frozen=True, eq=False)
+class RoadProfile:
+    """A sampled road height profile, periodic with period ``length_m``.
+
+    Attributes
+    ----------
+    x : ndarray, shape (N,)
+        Distance along the road, ``0, dx, ..., (N - 1) dx`` [m].
+    height : ndarray, shape (N,)
+        Road height [m] (zero mean).
+    road_class : str
+        ISO 8608 class, ``"A"`` .. ``"H"``.
+    waviness : float
+        PSD exponent ``w`` [-].
+    """
+
+    x: np.ndarray
+    height: np.ndarray
+    road_class: str
+    waviness: float = 2.0
+
+    def __post_init__(self) -> None:
+        x = np.array(self.x, dtype=float)
+        h = np.array(self.height, dtype=float)
+        if x.ndim != 1 or x.shape != h.shape or x.size < 2:
+            raise ParameterError(
+                f"RoadProfile: x [m] and height [m] must be equal 1-D arrays, got "
+                f"{x.shape} and {h.shape}"
+            )
+        x.setflags(write=False)
+        h.setflags(write=False)
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "height", h)
+        object.__setattr__(self, "road_class", _check_road_class(self.road_class))
+
+    @property
+    def dx_m(self) -> float:
+        """Sample spacing [m]."""
+        return float(self.x[1] - self.x[0])
+
+    @property
+    def length_m(self) -> float:
+        """Period of the profile, ``N dx`` [m]."""
+        return self.x.size * self.dx_m
+
+
+def iso8608_psd(n, road_class: str = "C", waviness: float = 2.0) -> np.ndarray:
+    """ISO 8608 class mean displacement PSD ``Gd(n) = Gd(n0) (n / n0)^-w`` [m^3].
+
+    Parameters
+    ----------
+    n : array_like
+        Spatial frequency [cycles/m], > 0.
+    road_class : str
+        ``"A"`` .. ``"H"`` (case-insensitive).
+    waviness : float
+        Exponent ``w`` [-] (2 in ISO 8608).
+    """
+    level = ROAD_CLASSES[_check_road_class(road_class)]
+    w = check_number("waviness", waviness, "-", positive=True)
+    return level * (np.asarray(n, dtype=float) / REFERENCE_SPATIAL_FREQUENCY) ** (-w)
+
+
+def iso8608_profile(
+    road_class: str,
+    length_m: float,
+    dx_m: float,
+    seed=None,
+    waviness: float = 2.0,
+) -> RoadProfile:
+    """An ISO 8608 random road profile by harmonic superposition with random phases.
+
+    ``h(x) = sum_k sqrt(2 Gd(n_k) dn) cos(2 pi n_k x + phi_k)`` with ``n_k = k / L``,
+    ``dn = 1 / L`` and ``phi_k`` uniform on ``[0, 2 pi)``, evaluated exactly on the grid by
+    an inverse real FFT. The band is ``max(1 / L, 0.011) <= n < 1 / (2 dx)`` cycles/m: the
+    long-wave end is capped at 0.011 cycles/m (90 m waves) as ISO 8608 does; the Nyquist
+    frequency itself is left out. The one-sided PSD of the profile is ``Gd(n)`` across the
+    band, and the profile is periodic with period ``L = N dx``.
+
+    Parameters
+    ----------
+    road_class : str
+        ``"A"`` (very good) .. ``"H"`` (very poor), case-insensitive; class mean
+        ``Gd(0.1 cycles/m)`` in :data:`ROAD_CLASSES`.
+    length_m : float
+        Profile length [m]; rounded to ``N = round(length_m / dx_m)`` samples.
+    dx_m : float
+        Sample spacing [m].
+    seed : int, numpy.random.SeedSequence or numpy.random.Generator, optional
+        Seed for ``numpy.random.default_rng``; same seed, same profile. The phases of the
+        classes share the stream, so for one seed class B is exactly 2x class A.
+    waviness : float
+        PSD exponent ``w`` [-], default 2.
+    """
+    road_class = _check_road_class(road_class)
+    length = check_number("length_m", length_m, "m", positive=True)
+    dx = check_number("dx_m", dx_m, "m", positive=True)
+    w = check_number("waviness", waviness, "-", positive=True)
+    if isinstance(seed, bool) or (isinstance(seed, numbers.Integral) and seed < 0):
+        raise ParameterError(f"seed = {seed!r}: expected a non-negative integer [-]")
+    n_points = round(length / dx)
+    if n_points < 4:
+        raise ParameterError(
+            f"length_m = {length:g} [m] with dx_m = {dx:g} [m]: fewer than 4 samples"
+        )
+    if n_points > _MAX_PROFILE_POINTS:
+        raise ParameterError(
+            f"length_m = {length:g} [m] with dx_m = {dx:g} [m]: {n_points} samples, more "
+            f"than {_MAX_PROFILE_POINTS}; use a coarser dx_m or a shorter road"
+        )
+    period = n_points * dx
+    k = np.arange(1, (n_points - 1) // 2 + 1)  # no DC, no Nyquist bin
+    n = k / period
+    keep = n >= MIN_SPATIAL_FREQUENCY
+    if not keep.any():
+        raise ParameterError(
+            f"dx_m = {dx:g} [m]: the band up to 1 / (2 dx) = {0.5 / dx:g} cycles/m lies below "
+            f"the ISO 8608 long-wave end {MIN_SPATIAL_FREQUENCY:g} cycles/m"
+        )
+    phases = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=k.size)
+    amplitude = np.where(keep, np.sqrt(2.0 * iso8608_psd(n, road_class, w) / period), 0.0)
+    spectrum = np.zeros(n_points // 2 + 1, dtype=complex)
+    spectrum[k] = 0.5 * n_points * amplitude * np.exp(1j * phases)
+    return RoadProfile(
+        x=np.arange(n_points) * dx,
+        height=np.fft.irfft(spectrum, n=n_points),
+        road_class=road_class,
+        waviness=w,
+    )
+
+
+@dataclass(frozen=True)
+class RoadExcitation(Excitation):
+    """ISO 8608 random road under the cab mounts, through the truck's primary suspension.
+
+    Modelling choices
+    -----------------
+    - **Tracks.** The left mounts follow the left wheel track, the right mounts the right
+      one. The left track is ``iso8608_profile(road_class, L, dx_m, seed)``; the right
+      track is ``c left + sqrt(1 - c^2) independent`` with ``c = track_correlation`` and
+      an independent profile of the same class (seeded from ``SeedSequence(seed).spawn``),
+      so both tracks have the class PSD and correlation ``c``.
+    - **Delay.** The front mounts are at road position ``wheelbase + v t`` and the rear
+      mounts ``wheelbase`` behind, i.e. they see the same road ``wheelbase / v`` later
+      (``wheelbase`` = mean front minus mean rear mount x,
+      :func:`~cabctl.excitation.wheelbase`; ``params`` is required).
+    - **Primary suspension.** The cab mounts sit on the truck frame, not on the road. Each
+      mount's frame point follows its road point through a base-excited second-order
+      filter ``H(s) = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2)`` (natural frequency
+      ``chassis_hz``, damping ratio ``chassis_damping``): a quarter-vehicle without tyre
+      and wheel hop, frame pitch and flex ignored. Because the generated road is periodic
+      and the speed constant, the filter is applied as its exact **steady-state** response
+      per Fourier harmonic (:func:`~cabctl.excitation.chassis.frame_response`,
+      :func:`~cabctl.excitation.chassis.chassis_transfer`) instead of a
+      time-stepping ``lsim``: no start-up transient (the truck has been driving on this
+      road forever), no time-step error, any sample spacing, and the same answer as
+      ``lsim`` once its transient has decayed (tested). The frame velocity is the filter's
+      state derivative ``j w Z``. With ``chassis_hz=None`` the mounts follow the road
+      directly, velocity ``v dh/dx``.
+    - **Between grid points** displacement and velocity come from a periodic cubic
+      Hermite spline through the grid values and slopes, so the sampled velocity is the
+      exact derivative of the sampled displacement and equals the filter's at the grid.
+    - **Length.** ``length_m=None`` generates the shortest whole number of kilometres
+      (:data:`DEFAULT_ROAD_UNIT_M`, at least 1 km) that covers the sampled trip
+      ``wheelbase + v max(t)``, so runs up to 1 km share the same road for a seed; beyond
+      that the road changes with the horizon: pass ``length_m`` to fix it. Beyond
+      ``length_m`` the periodic profile repeats.
+
+    Parameters
+    ----------
+    road_class : str
+        ISO 8608 class ``"A"`` .. ``"H"``, case-insensitive.
+    speed_m_s : float
+        Vehicle speed [m/s] (default 60 km/h).
+    seed : int or None
+        Seed [-]; None draws one at construction (then kept, so samples repeat).
+    length_m : float or None
+        Road length [m] (see above).
+    track_correlation : float
+        Correlation ``c`` of the right track with the left [-], 0 .. 1.
+    chassis_hz : float or None
+        Primary-suspension natural frequency [Hz]; None: no filter.
+    chassis_damping : float
+        Primary-suspension damping ratio [-], > 0.
+    dx_m : float
+        Road sample spacing [m] (0.05 m resolves 2 x 167 Hz at 60 km/h).
+    waviness : float
+        ISO 8608 PSD exponent [-].
+    """
+
+    road_class: str = spec_field("class", default="C", choices=ROAD_CLASSES)
+    speed_m_s: float = spec_field(
+        "speed", "m/s", default=60.0 / 3.6, positive=True, aliases=(SPEED_KMH,)
+    )
+    seed: int | None = spec_field("seed", default=0, seed=True, optional=True)
+    length_m: float | None = spec_field("length", "m", default=None, positive=True, optional=True)
+    track_correlation: float = spec_field("correlation", default=0.0, minimum=0.0, maximum=1.0)
+    chassis_hz: float | None = spec_field(
+        "chassis_hz", "Hz", default=1.8, positive=True, optional=True, spec_none=True
+    )
+    chassis_damping: float = spec_field("chassis_damping", default=0.25, positive=True)
+    dx_m: float = spec_field("dx", "m", default=0.05, positive=True)
+    waviness: float = spec_field("waviness", default=2.0, positive=True)
+
+    kind: ClassVar[str] = "road"
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.seed is None:  # drawn once, then kept: samples repeat
+            object.__setattr__(self, "seed", int(np.random.SeedSequence().entropy))
+
+    @property
+    def duration_hint(self) -> float | None:
+        """``length_m / speed_m_s`` [s] when a length is set, else None."""
+        return None if self.length_m is None else self.length_m / self.speed_m_s
+
+    def profiles(self, length_m: float | None = None) -> tuple[RoadProfile, RoadProfile]:
+        """The left and right track profiles (``length_m`` defaults to the field, or 1 km)."""
+        length = length_m or self.length_m or DEFAULT_ROAD_UNIT_M
+        left = iso8608_profile(self.road_class, length, self.dx_m, self.seed, self.waviness)
+        other_seed = np.random.SeedSequence(self.seed).spawn(1)[0]
+        other = iso8608_profile(self.road_class, length, self.dx_m, other_seed, self.waviness)
+        c = self.track_correlation
+        right = c * left.height + math.sqrt(1.0 - c * c) * other.height
+        return left, dataclasses.replace(left, height=right)
+
+    def for_horizon(self, t_end: float, params: CabParams | None = None) -> RoadExcitation:
+        """With ``length_m=None``: this road with the length that sampling up to ``t_end``
+        picks fixed, so that pieces of the horizon sample the same road (see Length)."""
+        if self.length_m is not None:
+            return self
+        base = wheelbase(require_params(params, "RoadExcitation"))
+        return dataclasses.replace(self, length_m=self._covering_length(base, t_end))
+
+    def _covering_length(self, base: float, t_max: float) -> float:
+        """Whole kilometres of road covering the trip ``wheelbase + v t_max`` [m]."""
+        trip = base + self.speed_m_s * max(float(t_max), 0.0)
+        return DEFAULT_ROAD_UNIT_M * max(1, math.ceil(trip / DEFAULT_ROAD_UNIT_M))
+
+    def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
+        """Frame motion at the times ``t`` [s]; ``params`` gives the wheelbase."""
+        t = check_times(t)
+        base = wheelbase(require_params(params, "RoadExcitation"))
+        v = self.speed_m_s
+        length = self.length_m or self._covering_length(base, t.max())
+        spline = _frame_spline(self, length)
+        front = base + v * t
+        rear = front - base
+        d = np.column_stack([spline(front), spline(rear)])  # FL, FR, RL, RR
+        dv = v * np.column_stack([spline(front, 1), spline(rear, 1)])
+        filt = "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
+        label = f"ISO 8608 class {self.road_class} road at {3.6 * v:g} km/h ({filt})"
+        return t, "z", d, dv, label
+
+
+@functools.lru_cache(maxsize=4)
+def _frame_spline(road: RoadExcitation, length: float) -> CubicHermiteSpline:
+    """Periodic spline of the left/right frame displacement over the road distance [m]
+    (slopes: velocity / speed); cached, since a simulation samples it chunk by chunk."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    left, right = road.profiles(length)
+    heights = np.column_stack([left.height, right.height])
+    disp, vel = frame_response(
+        heights, left.dx_m, road.speed_m_s, road.chassis_hz, road.chassis_damping
+    )
+    x = np.append(left.x, left.length_m)
+    return CubicHermiteSpline(
+        x,
+        np.vstack([disp, disp[:1]]),
+        np.vstack([vel, vel[:1]]) / road.speed_m_s,
+        axis=0,
+        extrapolate="periodic",
+    )
