@@ -411,6 +411,18 @@ def test_parse_excitation(spec, expected):
     json.dumps(exc.describe())
 
 
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_parse_excitation_documents_every_key_with_its_unit(kind):
+    """The hand-written key list of the docstring names every declared key of the kind,
+    a number key with its unit in brackets."""
+    doc = " ".join(parse_excitation.__doc__.split())
+    section = doc.split(f"- ``{kind}`` (")[1].split(" - ``")[0]
+    for key, k in spec_keys(KINDS[kind]).items():
+        assert f"``{key}``" in section, key
+        if not k.spec.choices:
+            assert f"``{key}`` [{k.unit}]" in section, key
+
+
 @pytest.mark.parametrize(
     "exc",
     [

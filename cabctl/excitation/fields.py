@@ -16,16 +16,18 @@ classes.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import numbers
 from dataclasses import dataclass
 
 from cabctl.errors import ParameterError, check_choice, check_number, check_vector
+from cabctl.signals import MOUNT_NAMES
 
 #: Key of the :class:`FieldSpec` in a field's metadata.
 SPEC = "cabctl.excitation.spec"
 
-#: Number of values of a per-mount vector field.
-MOUNT_VECTOR = 4
+#: Number of values of a per-mount vector field: one per mount.
+MOUNT_VECTOR = len(MOUNT_NAMES)
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,8 @@ SPEED_KMH = Alias("speed_kmh", "km/h", 1 / 3.6)
 
 @dataclass(frozen=True)
 class FieldSpec:
-    """Unit, checks and spec keys of one excitation field (see :func:`spec_field`)."""
+    """Unit, checks and spec keys of one excitation field; the attributes are the
+    parameters of :func:`spec_field`, which builds it."""
 
     key: str
     unit: str = "-"
@@ -81,7 +84,7 @@ class FieldSpec:
             return check_vector(name, value, self.unit, length=MOUNT_VECTOR)
         return self.check_number(name, value)
 
-    def check_number(self, name: str, value, unit: str | None = None, scale: float = 1.0):
+    def check_number(self, name: str, value, unit: str | None = None, scale: float = 1.0) -> float:
         """:func:`cabctl.errors.check_number` with this field's bounds.
 
         ``unit`` and ``scale`` are those of an :class:`Alias` when the value is given in
@@ -113,7 +116,7 @@ def spec_field(
     optional: bool = False,
     spec_none: bool = False,
     aliases: tuple[Alias, ...] = (),
-):
+) -> dataclasses.Field:
     """A dataclass field with its unit, checks and spec key in the metadata.
 
     Parameters
@@ -141,6 +144,11 @@ def spec_field(
         writes ``key=none`` (for a field whose default is not None).
     aliases : tuple of Alias
         Further keys in other units (``speed_kmh``).
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its :class:`FieldSpec` under the metadata key :data:`SPEC`.
     """
     spec = FieldSpec(
         key=key,
@@ -159,16 +167,15 @@ def spec_field(
     return dataclasses.field(default=default, metadata={SPEC: spec})
 
 
-def field_specs(obj_or_cls) -> tuple[tuple[dataclasses.Field, FieldSpec], ...]:
-    """The fields declared with :func:`spec_field`, in declaration order."""
-    return tuple(
-        (f, f.metadata[SPEC]) for f in dataclasses.fields(obj_or_cls) if SPEC in f.metadata
-    )
+@functools.cache
+def field_specs(cls: type) -> tuple[tuple[dataclasses.Field, FieldSpec], ...]:
+    """The fields of a dataclass declared with :func:`spec_field`, in declaration order."""
+    return tuple((f, f.metadata[SPEC]) for f in dataclasses.fields(cls) if SPEC in f.metadata)
 
 
 def check_fields(obj) -> None:
     """Check and normalise, in place, every :func:`spec_field` of a frozen dataclass."""
-    for f, spec in field_specs(obj):
+    for f, spec in field_specs(type(obj)):
         object.__setattr__(obj, f.name, spec.check(f.name, getattr(obj, f.name)))
 
 

@@ -190,7 +190,7 @@ def to_spec(excitation: Excitation) -> str:
     (the default) elsewhere.
     """
     parts = []
-    for f, spec in field_specs(excitation):
+    for f, spec in field_specs(type(excitation)):
         value = getattr(excitation, f.name)
         if value is None:
             if spec.spec_none:
