@@ -23,12 +23,19 @@ import numpy as np
 from cabctl.errors import check_number
 from cabctl.linear import heave_invariant_frequency
 from cabctl.params import CabParams
-from controllers.common import bounds, mount_signal_names, mount_signals, on_off, per_mount
+from controllers.common import (
+    OnOffLaw,
+    bounds,
+    mount_signal_names,
+    mount_signals,
+    on_off,
+    per_mount,
+)
 from controllers.protocol import ControlLaw, DamperActuator, Step
 
 
 @dataclass(frozen=True)
-class ADD(ControlLaw):
+class ADD(OnOffLaw):
     """Acceleration-driven damper (Savaresi et al. 2005): ``k_on`` where ``a_abs v_rel > 0``.
 
     Else ``k_min``. ``a_abs`` is the absolute vertical acceleration of the cab attachment
@@ -38,9 +45,9 @@ class ADD(ControlLaw):
     Parameters
     ----------
     k_on : float or tuple of 4 float or None
-        Damping in the on state [N s/m]; None (default): each mount's ``k_max``.
+        Damping where ``a_abs v_rel > 0`` [N s/m]; None (default): each mount's ``k_max``.
     actuator : DamperActuator
-        Valve lag and rate limit (default: 15 ms lag, no rate limit).
+        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -51,17 +58,12 @@ class ADD(ControlLaw):
     actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_on",)
-    signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("add_on")
+    signal_prefix: ClassVar[str] = "add_on"
+    signal_names: ClassVar[tuple[str, ...]] = mount_signal_names(signal_prefix)
     label = "ADD"
 
-    def parameters(self, cab: CabParams) -> dict:
-        """``{"k_on": on-state damping per mount [N s/m]}``."""
-        return {"k_on": per_mount("k_on", self.k_on, "N s/m", default=bounds(cab)[1])}
-
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        condition = sensors.mount_acceleration * sensors.stroke_rate > 0
-        k = on_off(condition, ca.DM(bounds(cab)[0]), parameters["k_on"])
-        return Step(k_command=k, signals=mount_signals("add_on", condition))
+    def condition(self, sensors, parameters):
+        return sensors.mount_acceleration * sensors.stroke_rate > 0
 
 
 @dataclass(frozen=True)
@@ -82,9 +84,9 @@ class SHADD(ControlLaw):
     crossover_hz : float or None
         Crossover frequency [Hz]; None (default): the heave invariant frequency.
     k_on : float or tuple of 4 float or None
-        Damping in the on state [N s/m]; None (default): each mount's ``k_max``.
+        Damping where the regime's rule says on [N s/m]; None (default): ``k_max``.
     actuator : DamperActuator
-        Valve lag and rate limit (default: 15 ms lag, no rate limit).
+        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------

@@ -44,9 +44,9 @@ class LyapunovBangBang(ControlLaw):
         ``x^T Q x = 2 E``, twice the energy of the linearised cab: ``V`` decays at the rate
         of the energy, not of arbitrary state units.
     k_on : float or tuple of 4 float or None
-        Damping in the on state [N s/m]; None (default): each mount's ``k_max``.
+        Damping where ``s_i v_rel,i > 0`` [N s/m]; None (default): each mount's ``k_max``.
     actuator : DamperActuator
-        Valve lag and rate limit (default: 15 ms lag, no rate limit).
+        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from abc import abstractmethod
+from typing import ClassVar
+
 import casadi as ca
 import numpy as np
 
 from cabctl.errors import ParameterError, check_number
 from cabctl.params import CabParams
 from cabctl.signals import MOUNT_NAMES
+from controllers.protocol import ControlLaw, Step
 
 #: Default skyhook / groundhook coefficient per mount [N s/m]: on the default cab about 60 %
 #: of critical damping in heave (4 x 3000 N s/m against 2 sqrt(K M) = 20.2 kN s/m).
@@ -59,9 +63,38 @@ def guarded_ratio(numerator, denominator, floor):
     return ca.fabs(numerator) / ca.fmax(ca.fabs(denominator), floor)
 
 
+class OnOffLaw(ControlLaw):
+    """A law that sets each mount to its on-state damping where a condition holds, else to
+    ``k_min``.
+
+    Subclasses declare the on-state damping as their one numeric field (per mount or for
+    all [N s/m]; None: each mount's ``k_max``), the prefix of their signals
+    (``<prefix>_<mount>``, 1 where the condition holds, and ``<prefix>_fraction``) and
+    implement :meth:`condition`.
+    """
+
+    signal_prefix: ClassVar[str] = "on"
+
+    @abstractmethod
+    def condition(self, sensors, parameters):
+        """Where the damper goes to its on state (CasADi, one value per mount)."""
+
+    def parameters(self, cab: CabParams) -> dict:
+        """``{<the on-state field>: damping per mount [N s/m]}``."""
+        (name,) = self.numeric_fields
+        return {name: per_mount(name, getattr(self, name), "N s/m", default=bounds(cab)[1])}
+
+    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
+        (name,) = self.numeric_fields
+        condition = self.condition(sensors, parameters)
+        k = on_off(condition, ca.DM(bounds(cab)[0]), parameters[name])
+        return Step(k_command=k, signals=mount_signals(self.signal_prefix, condition))
+
+
 __all__ = [
     "DEFAULT_HOOK_DAMPING",
     "DEFAULT_MIN_STROKE_RATE",
+    "OnOffLaw",
     "bounds",
     "guarded_ratio",
     "mount_signal_names",

@@ -39,6 +39,7 @@ from cabctl.params import CabParams
 from controllers.common import (
     DEFAULT_HOOK_DAMPING,
     DEFAULT_MIN_STROKE_RATE,
+    OnOffLaw,
     bounds,
     guarded_ratio,
     mount_signal_names,
@@ -59,7 +60,7 @@ def _hook_parameters(name: str, k_hook, min_stroke_rate, cab: CabParams) -> dict
 
 
 @dataclass(frozen=True)
-class SkyhookOnOff(ControlLaw):
+class SkyhookOnOff(OnOffLaw):
     """On-off skyhook (Karnopp): ``k_sky`` where ``v_abs v_rel > 0``, else ``k_min``.
 
     ``v_abs`` is the absolute vertical velocity of the cab attachment point, ``v_rel`` the
@@ -68,10 +69,10 @@ class SkyhookOnOff(ControlLaw):
     Parameters
     ----------
     k_sky : float or tuple of 4 float or None
-        Damping in the on state [N s/m], per mount or for all; None (default): each mount's
+        The skyhook's on state [N s/m], per mount or for all; None (default): each mount's
         ``k_max``. The actuator clips it to ``k_min .. k_max``.
     actuator : DamperActuator
-        Valve lag and rate limit (default: 15 ms lag, no rate limit).
+        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -82,17 +83,12 @@ class SkyhookOnOff(ControlLaw):
     actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_sky",)
-    signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("skyhook_on")
+    signal_prefix: ClassVar[str] = "skyhook_on"
+    signal_names: ClassVar[tuple[str, ...]] = mount_signal_names(signal_prefix)
     label = "skyhook on-off"
 
-    def parameters(self, cab: CabParams) -> dict:
-        """``{"k_sky": on-state damping per mount [N s/m]}``."""
-        return {"k_sky": per_mount("k_sky", self.k_sky, "N s/m", default=bounds(cab)[1])}
-
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        condition = sensors.mount_velocity * sensors.stroke_rate > 0
-        k = on_off(condition, ca.DM(bounds(cab)[0]), parameters["k_sky"])
-        return Step(k_command=k, signals=mount_signals("skyhook_on", condition))
+    def condition(self, sensors, parameters):
+        return sensors.mount_velocity * sensors.stroke_rate > 0
 
 
 @dataclass(frozen=True)

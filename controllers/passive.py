@@ -44,26 +44,29 @@ class Passive(ControlLaw):
         return "passive" if self.k_z is None else f"passive {np.mean(self.k_z):.0f} N s/m"
 
 
+class _RangeEnd(Passive):
+    """Passive at one end of the semi-active range (``end``: 0 soft, 1 hard)."""
+
+    numeric_fields: ClassVar[tuple[str, ...]] = ()
+    end: ClassVar[int] = 0
+
+    def parameters(self, cab: CabParams) -> dict:
+        return {"k_z": bounds(cab)[self.end]}
+
+
 @dataclass(frozen=True)
-class PassiveSoft(Passive):
+class PassiveSoft(_RangeEnd):
     """Passive at the soft end of the semi-active range, ``k_min`` of each mount."""
 
-    numeric_fields: ClassVar[tuple[str, ...]] = ()
     label = "passive soft"
-
-    def parameters(self, cab: CabParams) -> dict:
-        return {"k_z": bounds(cab)[0]}
 
 
 @dataclass(frozen=True)
-class PassiveHard(Passive):
+class PassiveHard(_RangeEnd):
     """Passive at the hard end of the semi-active range, ``k_max`` of each mount."""
 
-    numeric_fields: ClassVar[tuple[str, ...]] = ()
+    end: ClassVar[int] = 1
     label = "passive hard"
-
-    def parameters(self, cab: CabParams) -> dict:
-        return {"k_z": bounds(cab)[1]}
 
 
 __all__ = ["Passive", "PassiveHard", "PassiveSoft"]
