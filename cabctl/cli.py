@@ -142,7 +142,8 @@ def _parse_sources(args):
 
 
 def cmd_ratios(args, out: _Output) -> tuple[dict, str]:
-    from cabctl.ratios import adverse_map, adverse_ratios
+    from cabctl.adverse_map import adverse_map
+    from cabctl.ratios import adverse_ratios
 
     p = _load_params(args)
     sources = _parse_sources(args)
@@ -169,18 +170,22 @@ def cmd_ratios(args, out: _Output) -> tuple[dict, str]:
 
 def cmd_bode(args, out: _Output) -> tuple[dict, str]:
     from cabctl.response import transmissibility
+    from cabctl.signals import AXES
+    from cabctl.text import Column, format_table
 
     p = _load_params(args)
     tr = transmissibility(p, f_min_hz=args.fmin, f_max_hz=args.fmax, model=args.model)
     doc = {"cab": p.name, **tr.to_dict()}
     out.figure("bode.png", tr.plot())
     out.text("bode.json", _dumps(doc))
-    lines = [f"peak transmissibility frame -> seat acceleration ({args.model} model)"]
-    lines.append(f"{'pattern':<14}" + "".join(f"{'seat ' + a:>22}" for a in "xyz"))
-    for pattern, axes in tr.peaks().items():
-        cells = "".join(f"{v['peak']:>10.3f} @ {v['frequency_hz']:6.2f} Hz" for v in axes.values())
-        lines.append(f"{pattern:<14}{cells}")
-    return doc, "\n".join(lines)
+
+    def peak(v: dict) -> str:
+        return f"{v['peak']:>10.3f} @ {v['frequency_hz']:6.2f} Hz"
+
+    columns = (Column("pattern", 14), *(Column(f"seat {a}", 22, ">", peak) for a in AXES))
+    rows = [(pattern, *(by_axis[a] for a in AXES)) for pattern, by_axis in tr.peaks().items()]
+    title = f"peak transmissibility frame -> seat acceleration ({args.model} model)"
+    return doc, format_table(columns, rows, title=title)
 
 
 def cmd_poles(args, out: _Output) -> tuple[dict, str]:
@@ -197,24 +202,32 @@ def cmd_poles(args, out: _Output) -> tuple[dict, str]:
 
 def cmd_locus(args, out: _Output) -> tuple[dict, str]:
     from cabctl.locus import damping_locus
+    from cabctl.text import Column, format_table
 
     p = _load_params(args)
     loc = damping_locus(p, steps=args.steps, model=args.model)
     doc = {"cab": p.name, **loc.to_dict()}
     out.figure("locus.png", loc.plot())
     out.text("locus.json", _dumps(doc))
-    lines = [
-        f"damping locus, k_z from k_min to k_max ({args.model} model)",
-        f"{'motion':<13}{'f_n [Hz]':>18}{'zeta [-]':>18}",
-        f"{'':<13}{'k_min -> k_max':>18}{'k_min -> k_max':>18}",
-    ]
-    for b in doc["branches"]:
-        lines.append(
-            f"{b['motion']:<13}{b['natural_frequency_hz_at_k_min']:>8.3f} -> "
-            f"{b['natural_frequency_hz_at_k_max']:<6.3f}"
-            f"{b['damping_ratio_at_k_min']:>8.3f} -> {b['damping_ratio_at_k_max']:<6.3f}"
+    rows = [
+        (
+            b["motion"],
+            (b["natural_frequency_hz_at_k_min"], b["natural_frequency_hz_at_k_max"]),
+            (b["damping_ratio_at_k_min"], b["damping_ratio_at_k_max"]),
         )
-    return doc, "\n".join(lines)
+        for b in doc["branches"]
+    ]
+
+    def ends(v: tuple[float, float]) -> str:
+        return f"{v[0]:>8.3f} -> {v[1]:<6.3f}"
+
+    columns = (
+        Column(("motion", ""), 13),
+        Column(("f_n [Hz]", "k_min -> k_max"), 18, ">", ends),
+        Column(("zeta [-]", "k_min -> k_max"), 18, ">", ends),
+    )
+    title = f"damping locus, k_z from k_min to k_max ({args.model} model)"
+    return doc, format_table(columns, rows, title=title)
 
 
 def _parse_x0(items) -> dict[str, float]:

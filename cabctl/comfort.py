@@ -49,7 +49,6 @@ seat weightings x, y: ``Wd``, z: ``Wk`` and the axis factors of :data:`AXIS_FACT
 
 from __future__ import annotations
 
-import difflib
 import functools
 import math
 import warnings
@@ -59,9 +58,8 @@ import control
 import numpy as np
 from scipy import optimize, signal
 
-from cabctl.errors import ParameterError, check_number
-
-AXES = ("x", "y", "z")
+from cabctl.errors import ParameterError, check_choice, check_number
+from cabctl.signals import AXES
 
 
 @dataclass(frozen=True)
@@ -127,31 +125,12 @@ WARN_ERROR = 0.01
 # --------------------------------------------------------------------------------------
 
 
-def _choice(field_name: str, value, choices) -> str:
-    """``value`` if it is one of ``choices`` (case-insensitive), else ParameterError."""
-    if isinstance(value, str):
-        for choice in choices:
-            if value.strip().lower() == choice.lower():
-                return choice
-        close = difflib.get_close_matches(
-            value.strip().lower(), [c.lower() for c in choices], n=1, cutoff=0.5
-        )
-        if close:
-            match = next(c for c in choices if c.lower() == close[0])
-            hint = f"; did you mean {match!r}?"
-        else:
-            hint = ""
-    else:
-        hint = ""
-    raise ParameterError(f"{field_name} = {value!r}: unknown{hint} (known: {', '.join(choices)})")
-
-
 def _weighting_name(name) -> str:
-    return _choice("weighting", name, WEIGHTINGS)
+    return check_choice("weighting", name, WEIGHTINGS)
 
 
 def _purpose(purpose) -> str:
-    return _choice("purpose", purpose, tuple(AXIS_FACTORS))
+    return check_choice("purpose", purpose, tuple(AXIS_FACTORS))
 
 
 def _signal(field_name: str, value, unit: str, minimum: int = 2) -> np.ndarray:
@@ -502,7 +481,7 @@ def running_rms(a_w, dt: float, tau: float = DEFAULT_TAU, method: str = "linear"
     """
     dt = _dt(dt)
     tau = _tau(tau, dt)
-    method = _choice("method", method, RUNNING_RMS_METHODS)
+    method = check_choice("method", method, RUNNING_RMS_METHODS)
     x = _signal("a_w", a_w, "m/s^2", minimum=1)
     square = x * x
     if method == "linear":
@@ -873,7 +852,7 @@ def seat_comfort(
         too coarse for the weightings (``dt < 5 ms``).
     """
     purpose = _purpose(purpose)
-    running_rms_method = _choice("running_rms_method", running_rms_method, RUNNING_RMS_METHODS)
+    running_rms_method = check_choice("running_rms_method", running_rms_method, RUNNING_RMS_METHODS)
     t = _signal("t", t, "s")
     accelerations = []
     for axis, values in zip(AXES, (ax, ay, az), strict=True):

@@ -25,6 +25,7 @@ import numpy as np
 from cabctl.linear import SecondOrderModel, second_order
 from cabctl.params import CabParams
 from cabctl.signals import DOF, MOTION
+from cabctl.text import Column, format_table
 
 
 @dataclass(frozen=True)
@@ -104,17 +105,28 @@ class ModeSet:
         return [{"model": self.model, **m.to_dict()} for m in self.modes]
 
     def table(self) -> str:
-        """Plain-text table of the modes."""
-        head = f"{'motion':<13}{'f_n [Hz]':>9}{'f_d [Hz]':>9}{'zeta [-]':>10}   participation"
-        lines = [f"coupled modes, {self.model} model", head, "-" * len(head)]
+        """Plain-text table of the modes: motion, natural and damped frequency [Hz], damping
+        ratio [-] and the coordinates holding at least 5 % of the mode's kinetic energy."""
+        rows = []
         for m in self.modes:
             shares = sorted(m.energy_fractions.items(), key=lambda kv: -kv[1])
             part = ", ".join(f"{MOTION[k]} {v:.0%}" for k, v in shares if v >= 0.05)
-            lines.append(
-                f"{m.motion:<13}{m.natural_frequency_hz:>9.3f}{m.damped_frequency_hz:>9.3f}"
-                f"{m.damping_ratio:>10.3f}   {part}"
+            rows.append(
+                (m.motion, m.natural_frequency_hz, m.damped_frequency_hz, m.damping_ratio, part)
             )
-        return "\n".join(lines)
+        return format_table(
+            _MODE_COLUMNS, rows, title=f"coupled modes, {self.model} model", rule="header"
+        )
+
+
+#: Columns of :meth:`ModeSet.table`.
+_MODE_COLUMNS = (
+    Column("motion", 13),
+    Column("f_n [Hz]", 9, ">", ".3f"),
+    Column("f_d [Hz]", 9, ">", ".3f"),
+    Column("zeta [-]", 10, ">", ".3f"),
+    Column("participation", 0, gap="   "),
+)
 
 
 def modes_of(model: SecondOrderModel) -> ModeSet:

@@ -16,29 +16,43 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from cabctl.errors import ParameterError, check_number
-from cabctl.linear import AXES, frame_input_names, second_order, to_state_space
-from cabctl.params import MOUNT_NAMES, CabParams
+from cabctl.errors import ParameterError, check_choice, check_number
+from cabctl.linear import second_order, to_state_space
+from cabctl.params import CabParams
 from cabctl.plotting import MODEL_NAMES, new_figure
-
-#: Frame-motion patterns: axis and weight per mount (front_left, front_right, rear_left,
-#: rear_right).
-FRAME_PATTERNS = {
-    "heave": ("z", (1.0, 1.0, 1.0, 1.0)),
-    "bending": ("z", (1.0, 1.0, -1.0, -1.0)),
-    "torsion": ("z", (1.0, -1.0, 1.0, -1.0)),
-    "lateral": ("y", (1.0, 1.0, 1.0, 1.0)),
-    "longitudinal": ("x", (1.0, 1.0, 1.0, 1.0)),
-}
-SEAT_OUTPUTS = tuple(f"seat_acceleration_{a}" for a in AXES)
+from cabctl.signals import (
+    AXES,
+    FORCE_INPUTS,
+    FRAME_PATTERNS,
+    MOUNT_NAMES,
+    SEAT_OUTPUTS,
+    frame_input_names,
+)
 
 
 def pattern_weights(pattern: str, axes=AXES) -> tuple[np.ndarray, np.ndarray]:
-    """Weights of a pattern on the frame displacement and velocity inputs of
-    :func:`cabctl.linear.to_state_space` (same order)."""
-    if pattern not in FRAME_PATTERNS:
-        raise ParameterError(f"pattern = {pattern!r}: must be one of {', '.join(FRAME_PATTERNS)}")
-    axis, weights = FRAME_PATTERNS[pattern]
+    """Weights of a frame-motion pattern on the frame inputs of the linear model.
+
+    Parameters
+    ----------
+    pattern : str
+        One of :data:`cabctl.signals.FRAME_PATTERNS` (case-insensitive).
+    axes : sequence of str, optional
+        Frame axes of the model's inputs (default all of :data:`cabctl.signals.AXES`).
+
+    Returns
+    -------
+    wd, wv : ndarray
+        Weight [-] of each frame displacement and velocity input of
+        :func:`cabctl.linear.to_state_space`, in the order of
+        :func:`cabctl.signals.frame_input_names`.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown pattern.
+    """
+    axis, weights = FRAME_PATTERNS[check_choice("pattern", pattern, FRAME_PATTERNS)]
     disp, vel = frame_input_names(axes)
     by_name = {f"frame_{axis}_{m}": w for m, w in zip(MOUNT_NAMES, weights, strict=True)}
     wd = np.array([by_name.get(n, 0.0) for n in disp])
@@ -97,7 +111,17 @@ class Transmissibility:
         return {"model": self.model, "peaks": self.peaks()}
 
     def plot(self):
-        """Bode plot: magnitude and phase per seat axis, one line per pattern."""
+        """Bode plot: magnitude and phase per seat axis, one line per pattern.
+
+        A pattern that does not move an axis (peak magnitude below 1e-9) is left out of that
+        axis's panels.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Two rows of three panels: ``|T|`` [-] (log-log) over the phase [deg], seat axes
+            x, y, z left to right; frequency [Hz] on a log axis.
+        """
         fig = new_figure(13.0, 7.0)
         axes = fig.subplots(2, 3, sharex=True)
         for pattern, resp in self.response.items():
@@ -137,7 +161,7 @@ def transmissibility(
     p : CabParams
         The cab.
     patterns : sequence of str
-        Names from :data:`FRAME_PATTERNS`.
+        Names from :data:`cabctl.signals.FRAME_PATTERNS`.
     f_min_hz, f_max_hz : float
         Frequency range [Hz], log-spaced.
     n : int
@@ -153,13 +177,14 @@ def transmissibility(
     sys = to_state_space(second_order(p, model))
     jw = 2j * np.pi * freq
     out_idx = [sys.output_labels.index(o) for o in SEAT_OUTPUTS]
-    n_force = 6
-    n_frame = 12
+    n_force = len(FORCE_INPUTS)
+    n_frame = len(frame_input_names()[0])
     G = sys.horner(jw)[out_idx]  # (3, n_inputs, n_freq)
     Gd = G[:, n_force : n_force + n_frame]
     Gv = G[:, n_force + n_frame :]
     response = {}
     for pattern in patterns:
+        pattern = check_choice("pattern", pattern, FRAME_PATTERNS)
         wd, wv = pattern_weights(pattern)
         response[pattern] = (
             np.einsum("oif,i->of", Gd, wd) / jw**2 + np.einsum("oif,i->of", Gv, wv) / jw
