@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from cabctl import CabParams, CubicSpring, LinearSpring
 
@@ -20,3 +21,9 @@ def mixed_cab() -> CabParams:
         ),
         name="mixed",
     )
+
+
+def lam_hz(l1=3.0, l2=3.0, l3=0.7, l4=1.0, l5=1.5, l6=3.3) -> dict[str, float]:
+    """Natural frequencies ``lambda1 .. lambda6`` [rad/s] from values in [Hz]; the defaults
+    (lambda4 1 Hz, lambda5 1.5 Hz) are the hand-picked case of the ratio tests."""
+    return {f"lambda{i + 1}": 2.0 * math.pi * f for i, f in enumerate((l1, l2, l3, l4, l5, l6))}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import subprocess
 import sys
 
@@ -57,22 +58,32 @@ def test_params_template_round_trips(tmp_path):
     assert len(doc["derived"]["static_loads_n"]) == 4
 
 
+def png_size(path) -> tuple[int, int]:
+    """Width and height [px] of a PNG file, from its signature and IHDR chunk."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", f"{path}: not a PNG"
+    return struct.unpack(">II", head[16:24])
+
+
 @pytest.mark.parametrize(
-    ("command", "figure"),
-    [
-        ("bode", "bode.png"),
-        ("poles", "poles.png"),
-        ("locus", "locus.png"),
-        ("ratios", "adverse_map.png"),
+    ("command", "figure", "size_in"),
+    [  # the library's figure size [in]; the CLI saves at 110 dpi
+        ("bode", "bode.png", (13.0, 7.0)),
+        ("poles", "poles.png", (14.0, 6.0)),
+        ("locus", "locus.png", (13.0, 6.0)),
+        ("ratios", "adverse_map.png", (10.0, 3.2 + 0.36 * 15)),  # 15 relations
     ],
 )
-def test_figure_commands_write_figure_and_summary(tmp_path, command, figure):
+def test_figure_commands_write_figure_and_summary(tmp_path, command, figure, size_in):
+    """The figure written is the library's figure (its size at 110 dpi), the JSON summary
+    equals the document on stdout; what a figure shows is tested with the library."""
     out = tmp_path / "out"
     res = run(command, "--json", "--out", str(out))
     assert res.returncode == 0, res.stderr
-    json.loads(res.stdout)
-    assert (out / figure).stat().st_size > 10_000
-    assert json.loads((out / f"{command}.json").read_text())
+    doc = json.loads(res.stdout)
+    assert png_size(out / figure) == tuple(round(110 * x) for x in size_in)
+    assert json.loads((out / f"{command}.json").read_text()) == doc
+    assert sorted(p.name for p in out.iterdir()) == sorted([figure, f"{command}.json"])
 
 
 def test_ratios_with_sources_and_speed():

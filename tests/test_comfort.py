@@ -433,7 +433,7 @@ def road_run():
     return simulate(CabParams.default(), RoadExcitation("C", 60.0 / 3.6), t_end=5.0)
 
 
-def test_seat_comfort_of_a_road_simulation(road_run, tmp_path):
+def test_seat_comfort_of_a_road_simulation(road_run):
     result = cf.seat_comfort_of(road_run)
     # Class C road at 60 km/h under a suspended cab: a_v of a few tenths of m/s^2 is
     # typical; the bounds only catch unit or wiring errors (factor 10 either way).
@@ -449,19 +449,70 @@ def test_seat_comfort_of_a_road_simulation(road_run, tmp_path):
     assert data["vdv_m_s1_75"] == pytest.approx(result.vdv)
     assert set(data["axes"]) == {"x", "y", "z"}
     assert data["axes"]["z"]["weighting"] == "Wk"
-    path = tmp_path / "seat_comfort.png"
-    result.plot().savefig(path, dpi=60)
-    assert path.stat().st_size > 10_000
     health = cf.seat_comfort_of(road_run, purpose="health")
     assert health.seat_weighted_rms > result.seat_weighted_rms  # 1.4 on x and y
 
 
-def test_plot_weightings(tmp_path):
-    path = tmp_path / "weightings.png"
-    cf.plot_weightings(dt=DT).savefig(path, dpi=60)
-    assert path.stat().st_size > 10_000
-    ax = cf.plot_weightings().axes[0]
+def test_seat_comfort_plot_draws_the_computed_signals(road_run):
+    """Per axis: the weighted acceleration and its running r.m.s. over time, the overall
+    r.m.s. as a dashed line and the MTVV marker at the running r.m.s.'s maximum."""
+    result = cf.seat_comfort_of(road_run)
+    fig = result.plot()
+    assert len(fig.axes) == 3
+    for ax, axis in zip(fig.axes, result.axes, strict=True):
+        weighted, running, overall, mtvv = ax.get_lines()
+        for line in (weighted, running):
+            np.testing.assert_array_equal(line.get_xdata(), result.t)
+        np.testing.assert_array_equal(weighted.get_ydata(), axis.weighted_acceleration)
+        np.testing.assert_array_equal(running.get_ydata(), axis.running_rms)
+        assert list(overall.get_ydata()) == [axis.weighted_rms] * 2
+        assert overall.get_linestyle() == "--"
+        i = int(np.argmax(axis.running_rms))
+        assert (mtvv.get_xdata()[0], mtvv.get_ydata()[0]) == (result.t[i], axis.mtvv)
+        assert weighted.get_label() == f"a_w{axis.axis} ({axis.weighting})"
+        assert mtvv.get_label() == f"MTVV = {axis.mtvv:.3f} m/s²"
+        assert ax.get_ylabel() == f"{axis.axis}: a_w [m/s²]"
+        assert ax.get_title().startswith(f"{axis.axis} axis, {axis.weighting}, k = {axis.k:g}")
+        assert f"VDV = {axis.vdv:.3f} m/s^1.75" in ax.get_title()
+    assert fig.axes[-1].get_xlabel() == "time [s]"
+    assert fig.get_suptitle() == (
+        f"ISO 2631-1 seat vibration (comfort): a_v = {result.seat_weighted_rms:.3f} m/s², "
+        f"VDV = {result.vdv:.3f} m/s^1.75, {result.comfort_label}"
+    )
+
+
+def test_plot_weightings_draws_the_magnitudes_in_db():
+    ax = cf.plot_weightings(0.05, 300.0).axes[0]
     assert ax.get_xscale() == "log"
     assert ax.get_xlabel() == "frequency [Hz]"
     assert ax.get_ylabel() == "|W| [dB]"
-    assert [line.get_label() for line in ax.get_lines()] == list(cf.WEIGHTINGS)
+    assert ax.get_xlim() == pytest.approx((0.05, 300.0))
+    assert ax.get_ylim() == pytest.approx((-60.0, 5.0))
+    lines = ax.get_lines()
+    assert [line.get_label() for line in lines] == list(cf.WEIGHTINGS)
+    frequency = np.geomspace(0.05, 300.0, 800)
+    for line in lines:
+        np.testing.assert_allclose(line.get_xdata(), frequency, rtol=1e-14)
+        expected = 20.0 * np.log10(cf.weighting_magnitude(line.get_label(), frequency))
+        np.testing.assert_allclose(line.get_ydata(), expected, rtol=1e-12)
+
+
+def test_plot_weightings_with_the_digital_filters():
+    dt = DT
+    fig = cf.plot_weightings(f_max=1000.0, dt=dt)
+    ax = fig.axes[0]
+    lines = ax.get_lines()
+    labels = [line.get_label() for line in lines]
+    assert labels == [x for name in cf.WEIGHTINGS for x in (name, f"{name} digital, dt = {dt:g} s")]
+    for analog, line in zip(lines[::2], lines[1::2], strict=True):
+        assert line.get_linestyle() == "--"
+        assert analog.get_xdata().max() == pytest.approx(1000.0)
+        f = line.get_xdata()
+        assert 0.4 / dt < f.max() < 0.45 / dt  # up to 0.45 of the sampling rate only
+        design = cf.discrete_weighting(line.get_label().split()[0], dt)
+        _, h = signal.sosfreqz(design.sos, worN=f, fs=1.0 / dt)
+        np.testing.assert_allclose(line.get_ydata(), 20.0 * np.log10(np.abs(h)), atol=1e-9)
+    (band,) = ax.patches  # the shaded 0.5-80 Hz range of Wk, Wd, We
+    x0, x1 = band.get_x(), band.get_x() + band.get_width()
+    assert (x0, x1) == pytest.approx((0.5, 80.0))
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [*labels, "0.5-80 Hz (Wk, Wd, We)"]

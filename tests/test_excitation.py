@@ -13,7 +13,6 @@ from scipy import signal
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError
 from cabctl.excitation import (
-    PATTERNS,
     ROAD_CLASSES,
     Bump,
     FrameMotion,
@@ -27,7 +26,6 @@ from cabctl.excitation import (
     parse_excitation,
     wheelbase,
 )
-from cabctl.response import FRAME_PATTERNS
 
 P = CabParams.default()
 
@@ -118,13 +116,6 @@ def test_pattern_signs_per_mount(pattern, signs, kind):
     z = exc.sample(t).displacement[0, :, 2]
     expected = [a * signs[m] for m in MOUNT_NAMES]
     np.testing.assert_allclose(z, expected, rtol=1e-12)
-
-
-def test_patterns_agree_with_the_transmissibility_patterns():
-    for name in ("heave", "torsion", "bending"):
-        axis, weights = FRAME_PATTERNS[name]
-        assert axis == "z"
-        assert PATTERNS[name] == weights
 
 
 def test_per_mount_amplitudes_and_phases():

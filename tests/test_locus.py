@@ -9,6 +9,7 @@ import pytest
 
 from cabctl import CabParams, ParameterError, linear
 from cabctl.locus import damping_locus
+from cabctl.plotting import MOTION_COLOURS
 
 
 def test_heave_branch_follows_the_closed_form():
@@ -43,10 +44,40 @@ def test_more_damping_damps_roll_and_pitch():
     assert {b["motion"] for b in doc["branches"]} >= {"roll", "pitch", "heave"}
 
 
-def test_plot(tmp_path):
-    fig = damping_locus(CabParams.default(), steps=11).plot()
-    assert "k_z" in fig.axes[1].get_xlabel()
-    fig.savefig(tmp_path / "locus.png")
+def test_plot_draws_every_branch_and_its_damping_ratio():
+    """s-plane panel: one line per branch through its poles, a ring at k_min and a square at
+    k_max; right panel: each branch's damping ratio over the mean k_z [kN s/m]."""
+    loc = damping_locus(CabParams.default(), steps=11)
+    fig = loc.plot()
+    ax_s, ax_z = fig.axes
+    assert ax_s.get_xlabel() == "Re s [1/s]"
+    assert ax_s.get_ylabel() == "Im s [rad/s]"
+    assert ax_z.get_xlabel() == "mean damper coefficient k_z [kN s/m]"
+    assert ax_z.get_ylabel() == "damping ratio ζ [-]"
+    assert fig.get_suptitle() == "Damping locus (general (with preload) model)"
+    branches = [line for line in ax_s.get_lines() if len(line.get_xdata()) == 11]
+    ends = {"o": [], "s": []}
+    for line in ax_s.get_lines():
+        if len(line.get_xdata()) == 1:
+            ends[line.get_marker()].append((line.get_color(), line.get_xdata()[0]))
+    assert len(branches) == len(loc.labels) == 6
+    for j, (line, label) in enumerate(zip(branches, loc.labels, strict=True)):
+        colour = MOTION_COLOURS[label]
+        assert line.get_color() == colour
+        np.testing.assert_array_equal(line.get_xdata(), loc.poles[:, j].real)
+        np.testing.assert_array_equal(line.get_ydata(), loc.poles[:, j].imag)
+        assert ends["o"][j] == (colour, loc.poles[0, j].real)
+        assert ends["s"][j] == (colour, loc.poles[-1, j].real)
+    zeta_lines = ax_z.get_lines()
+    assert [line.get_label() for line in zeta_lines] == list(loc.labels)
+    for j, line in enumerate(zeta_lines):
+        np.testing.assert_allclose(line.get_xdata(), loc.damping.mean(axis=1) / 1e3)
+        np.testing.assert_allclose(line.get_ydata(), loc.damping_ratio[:, j])
+    assert [t.get_text() for t in ax_s.get_legend().get_texts()] == [
+        *dict.fromkeys(loc.labels),
+        "k_min",
+        "k_max",
+    ]
 
 
 def test_invalid_steps():

@@ -8,7 +8,8 @@ import pytest
 
 from cabctl import CabParams, linear
 from cabctl.modes import coupled_modes
-from cabctl.plotting import pole_map
+from cabctl.plotting import MOTION_COLOURS, pole_map
+from cabctl.signals import MOTION
 
 
 @pytest.mark.parametrize("model", ["general", "eq10"])
@@ -73,17 +74,75 @@ def test_preload_softens_roll_and_pitch():
         )
 
 
-def test_mode_set_serialises_and_plots(tmp_path):
+def test_mode_set_serialises_and_tabulates():
     import json
 
     p = CabParams.default()
     ms = coupled_modes(p)
     doc = json.loads(json.dumps(ms.to_dict()))
     assert len(doc) == 6 and {"motion", "natural_frequency_hz", "damping_ratio"} <= doc[0].keys()
-    assert "roll" in ms.table()
-    fig = pole_map(ms, coupled_modes(p, "eq10"))
-    assert "Re s [1/s]" in fig.axes[0].get_xlabel()
-    fig.savefig(tmp_path / "poles.png")
-    assert (tmp_path / "poles.png").stat().st_size > 10_000
+    lines = ms.table().split("\n")
+    assert lines[0] == "coupled modes, general model"
+    assert lines[1] == "motion        f_n [Hz] f_d [Hz]  zeta [-]   participation"
+    assert lines[2] == "-" * len(lines[1])
+    assert len(lines) == 3 + len(ms)
+    for line, m in zip(lines[3:], ms, strict=True):
+        assert line[:13].rstrip() == m.motion
+        numbers = [float(line[13:22]), float(line[22:31]), float(line[31:41])]
+        expected = [m.natural_frequency_hz, m.damped_frequency_hz, m.damping_ratio]
+        np.testing.assert_allclose(numbers, expected, atol=5e-4)
+        assert line[41:44] == "   "
+        shares = dict(part.rsplit(" ", 1) for part in line[44:].split(", "))
+        for coordinate, fraction in m.energy_fractions.items():
+            name = MOTION[coordinate]
+            if fraction >= 0.05:
+                assert shares[name] == f"{fraction:.0%}"
+            else:
+                assert name not in shares
     with pytest.raises(KeyError, match="no 'bounce' mode"):
         ms.by_motion("bounce")
+
+
+def _markers(ax):
+    """``{(marker, colour): sorted poles}`` of the one-point lines (the drawn poles)."""
+    drawn = {}
+    for line in ax.get_lines():
+        if len(line.get_xdata()) == 1:
+            pole = complex(line.get_xdata()[0], line.get_ydata()[0])
+            drawn.setdefault((line.get_marker(), line.get_color()), []).append(pole)
+    return drawn
+
+
+def test_pole_map_draws_every_pole_at_its_place():
+    """Left panel: every pole of both models, marked by model (o general, x Eq. 10) and
+    coloured by motion; right panel: only those below 2 Hz. Units on both axes."""
+    p = CabParams.default()
+    general, eq10 = coupled_modes(p), coupled_modes(p, "eq10")
+    fig = pole_map(general, eq10, title="Pole map, default cab")
+    assert fig.get_suptitle() == "Pole map, default cab"
+    full, zoom = fig.axes
+    for ax, title in ((full, "all modes"), (zoom, "modes below 2 Hz")):
+        assert ax.get_title() == title
+        assert ax.get_xlabel() == "Re s [1/s]"
+        assert ax.get_ylabel() == "Im s [rad/s]"
+    for ax, limit_hz in ((full, np.inf), (zoom, 2.0 * 1.1)):
+        expected = {}
+        for marker, ms in (("o", general), ("x", eq10)):
+            for m in ms:
+                if m.natural_frequency_hz <= limit_hz:
+                    key = (marker, MOTION_COLOURS[m.motion])
+                    expected.setdefault(key, []).append(m.pole)
+        drawn = _markers(ax)
+        assert drawn.keys() == expected.keys()
+        for key, poles in expected.items():
+            np.testing.assert_allclose(sorted(drawn[key], key=abs), sorted(poles, key=abs))
+    assert sum(len(v) for v in _markers(full).values()) == 12
+    assert sum(len(v) for v in _markers(zoom).values()) == 6  # roll, pitch, heave of each
+    # the right panel's view: up to 2.2 Hz on the imaginary axis
+    assert zoom.get_ylim()[1] == pytest.approx(1.05 * 2 * np.pi * 2.2)
+    labels = [
+        f"{m.motion} {m.natural_frequency_hz:.2f} Hz, ζ={m.damping_ratio:.2f}" for m in general
+    ]
+    assert [t.get_text() for t in full.texts if " Hz, " in t.get_text()] == labels
+    legend = [t.get_text() for t in full.get_legend().get_texts()]
+    assert legend == ["general (with preload)", "Eq. 10", *MOTION_COLOURS]

@@ -1,38 +1,34 @@
-"""Tests of cabctl.ratios: Table 1 adverse frequency ratios, detuning and bands.
+"""Tests of cabctl.ratios: Table 1 adverse frequency ratios and their detuning.
 
 The natural frequencies are picked by hand (a dict in rad/s) so that the relations that hold,
 and their detuning, are known exactly. Detuning is compared to 1e-9 % (pure arithmetic, only
-round-off), band edges to 1e-12 relative.
+round-off).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+import textwrap
 
 import pytest
-from matplotlib.figure import Figure
+from conftest import lam_hz
 
 from cabctl import CabParams, ParameterError
 from cabctl.linear import natural_frequencies
 from cabctl.ratios import (
     DEFAULT_SOURCES,
     RELATIONS,
-    AdverseMap,
     AdverseRatios,
     ExcitationSource,
-    adverse_map,
     adverse_ratios,
     parse_source,
     relations,
 )
 
 TWO_PI = 2.0 * math.pi
-
-
-def lam_hz(l1=3.0, l2=3.0, l3=0.7, l4=1.0, l5=1.5, l6=3.3) -> dict[str, float]:
-    """Natural frequencies [rad/s] from values in Hz. Defaults: lambda4 1 Hz, lambda5 1.5 Hz."""
-    return {f"lambda{i + 1}": TWO_PI * f for i, f in enumerate((l1, l2, l3, l4, l5, l6))}
 
 
 def by_relation(result: AdverseRatios, label: str):
@@ -205,110 +201,145 @@ def test_default_sources():
     }
 
 
-# --------------------------------------------------------------------- adverse_map
-def test_band_edges_equal_closed_form():
-    tol = 10.0
-    result = adverse_map(lam_hz(), f_min_hz=0.1, f_max_hz=50.0, tolerance_percent=tol)
-    bands = {b.relation: b for b in result.bands}
-    # lambda4 + lambda5 ≈ 2 omega_s: L / (2 pi k) = 2.5 / 2 = 1.25 Hz.
-    band = bands["lambda4 + lambda5 ≈ 2 omega_s"]
-    assert band.f_center_hz == pytest.approx(1.25, rel=1e-12)
-    assert band.f_low_hz == pytest.approx(1.25 / 1.1, rel=1e-12)
-    assert band.f_high_hz == pytest.approx(1.25 / 0.9, rel=1e-12)
-    assert band.kind == "external"
-    # every relation: centre L/(2 pi k), edges at detuning -tol and +tol
-    for rel in relations():
-        if rel.kind == "internal":
-            continue
-        b = bands[rel.label]
-        centre = rel.combination(lam_hz()) / (TWO_PI * rel.multiple)
-        assert b.f_center_hz == pytest.approx(centre, rel=1e-12)
-        assert rel.detuning_percent(lam_hz(), b.f_low_hz) == pytest.approx(tol, abs=1e-9)
-        assert rel.detuning_percent(lam_hz(), b.f_high_hz) == pytest.approx(-tol, abs=1e-9)
+# ------------------------------------------------------------- hand-computed matches
+#: Table 1 and the parametric relations written out by hand, independently of RELATIONS:
+#: label -> (L [Hz] from {1: lambda1, ..., 6: lambda6} [Hz], k).
+HAND_EXTERNAL = {
+    "lambda3 ≈ omega_s": (lambda f: f[3], 1),
+    "lambda4 ≈ omega_s": (lambda f: f[4], 1),
+    "lambda5 ≈ omega_s": (lambda f: f[5], 1),
+    "lambda4 ≈ 2 omega_s": (lambda f: f[4], 2),
+    "lambda5 ≈ 2 omega_s": (lambda f: f[5], 2),
+    "lambda4 + lambda5 ≈ omega_s": (lambda f: f[4] + f[5], 1),
+    "lambda4 + lambda5 ≈ 2 omega_s": (lambda f: f[4] + f[5], 2),
+    "|lambda4 - lambda5| ≈ omega_s": (lambda f: abs(f[4] - f[5]), 1),
+    "|lambda4 - lambda5| ≈ 2 omega_s": (lambda f: abs(f[4] - f[5]), 2),
+    "lambda4 + 2 lambda5 ≈ omega_s": (lambda f: f[4] + 2 * f[5], 1),
+    "2 lambda4 + lambda5 ≈ omega_s": (lambda f: 2 * f[4] + f[5], 1),
+    "|2 lambda4 - lambda5| ≈ omega_s": (lambda f: abs(2 * f[4] - f[5]), 1),
+    "|lambda4 - 2 lambda5| ≈ omega_s": (lambda f: abs(f[4] - 2 * f[5]), 1),
+    "2 lambda4 ≈ omega_s": (lambda f: 2 * f[4], 1),
+    "2 lambda5 ≈ omega_s": (lambda f: 2 * f[5], 1),
+}
+#: Internal relations: label -> (L, R) [Hz].
+HAND_INTERNAL = {
+    "lambda4 ≈ 2 lambda2": lambda f: (f[4], 2 * f[2]),
+    "lambda5 ≈ 2 lambda1": lambda f: (f[5], 2 * f[1]),
+}
 
 
-def test_map_agrees_with_adverse_ratios():
-    # A source inside a band makes that relation hold; just outside, it does not.
-    result = adverse_map(lam_hz(), f_min_hz=0.1, f_max_hz=50.0)
-    for band in result.bands:
-        inside = ExcitationSource("in", math.sqrt(band.f_low_hz * band.f_high_hz))
-        outside = ExcitationSource("out", band.f_high_hz * 1.001)
-        assert by_relation(adverse_ratios(lam_hz(), [inside]), band.relation)
-        assert not by_relation(adverse_ratios(lam_hz(), [outside]), band.relation)
+def hand_matches(lam_rad_s, sources, tol=10.0) -> dict:
+    """``{(relation, source name or None): detuning [%]}`` of every pair within ``tol`` [%]."""
+    f = {int(k[-1]): v / TWO_PI for k, v in lam_rad_s.items()}
+    expected = {}
+    for label, (combination, k) in HAND_EXTERNAL.items():
+        for s in sources:
+            delta = (combination(f) - k * s.frequency_hz) / (k * s.frequency_hz) * 100.0
+            if abs(delta) <= tol:
+                expected[label, s.name] = delta
+    for label, pair in HAND_INTERNAL.items():
+        left, right = pair(f)
+        if right > 0.0 and abs((left - right) / right * 100.0) <= tol:
+            expected[label, None] = (left - right) / right * 100.0
+    return expected
 
 
-def test_bands_clipped_and_out_of_range_left_out():
-    result = adverse_map(lam_hz(), f_min_hz=1.2, f_max_hz=1.3)
-    bands = {b.relation: b for b in result.bands}
-    band = bands["lambda4 + lambda5 ≈ 2 omega_s"]  # 1.136 .. 1.389 Hz, clipped
-    assert (band.f_low_hz, band.f_high_hz) == (1.2, 1.3)
-    assert "lambda4 + 2 lambda5 ≈ omega_s" not in bands  # 3.6 .. 4.4 Hz
-    assert "lambda4 + 2 lambda5 ≈ omega_s" in result.relations
+def test_hand_relations_cover_every_relation():
+    assert set(HAND_EXTERNAL) | set(HAND_INTERNAL) == {r.label for r in RELATIONS}
 
 
-def test_map_reports_internal_detuning():
-    result = adverse_map(lam_hz(l1=0.5, l2=0.5))
-    internal = {m.relation: m for m in result.internal}
-    assert internal["lambda4 ≈ 2 lambda2"].detuning_percent == pytest.approx(0.0, abs=1e-9)
-    assert internal["lambda5 ≈ 2 lambda1"].detuning_percent == pytest.approx(50.0, abs=1e-9)
-    holds = {d["relation"]: d["holds"] for d in result.to_dict()["internal"]}
-    assert holds == {"lambda4 ≈ 2 lambda2": True, "lambda5 ≈ 2 lambda1": False}
-    assert all(b.kind != "internal" for b in result.bands)
+def test_several_relations_hold_with_the_hand_computed_detunings():
+    # lambda2 0.51, lambda4 1.00, lambda5 1.53 Hz; source a at 0.49 Hz, b at 2.55 Hz.
+    # Within 10 %: lambda4 ≈ 2 omega_a (1.00 vs 0.98), |2 lambda4 - lambda5| ≈ omega_a
+    # (0.47 vs 0.49), |lambda4 - lambda5| ≈ omega_a (0.53 vs 0.49), lambda4 + lambda5 ≈
+    # omega_b (2.53 vs 2.55) and lambda4 ≈ 2 lambda2 (1.00 vs 1.02). Every other relation
+    # is at least 19 % off.
+    lam = lam_hz(l2=0.51, l4=1.0, l5=1.53)
+    sources = [ExcitationSource("a", 0.49), ExcitationSource("b", 2.55)]
+    result = adverse_ratios(lam, sources=sources)
+    expected = [  # closest first
+        ("lambda4 + lambda5 ≈ omega_s", "b", 2.53, 2.55, (2.53 - 2.55) / 2.55 * 100),
+        ("lambda4 ≈ 2 lambda2", None, 1.00, 1.02, (1.00 - 1.02) / 1.02 * 100),
+        ("lambda4 ≈ 2 omega_s", "a", 1.00, 0.98, (1.00 - 0.98) / 0.98 * 100),
+        ("|2 lambda4 - lambda5| ≈ omega_s", "a", 0.47, 0.49, (0.47 - 0.49) / 0.49 * 100),
+        ("|lambda4 - lambda5| ≈ omega_s", "a", 0.53, 0.49, (0.53 - 0.49) / 0.49 * 100),
+    ]
+    assert [(m.relation, m.source) for m in result.matches] == [e[:2] for e in expected]
+    for m, (_, _, combination, target, delta) in zip(result.matches, expected, strict=True):
+        assert m.combination_hz == pytest.approx(combination, rel=1e-12)
+        assert m.target_hz == pytest.approx(target, rel=1e-12)
+        assert m.detuning_percent == pytest.approx(delta, abs=1e-9)
+    assert [m.kind for m in result.matches] == ["external", "internal", *["external"] * 3]
+    assert result.matches[1].source_frequency_hz is None
+    assert {m.source_frequency_hz for m in result.matches if m.source == "a"} == {0.49}
 
 
-def test_map_without_parametric():
-    result = adverse_map(lam_hz(), include_parametric=False)
-    assert all(b.kind == "external" for b in result.bands)
-    assert len(result.relations) == 13
+@pytest.mark.parametrize("cab", ["default", "symmetric"])
+def test_cab_matches_equal_the_hand_computation(cab):
+    """The built-in cabs and the default sources: exactly the (relation, source) pairs the
+    hand formulas put within 10 %, with the same detuning."""
+    p = CabParams.default() if cab == "default" else CabParams.symmetric()
+    lam = natural_frequencies(p)
+    result = adverse_ratios(p)
+    expected = hand_matches(lam, DEFAULT_SOURCES)
+    assert len(expected) >= 5  # the default sources hit the built-in cabs several times
+    got = {(m.relation, m.source): m.detuning_percent for m in result.matches}
+    assert got.keys() == expected.keys()
+    for key, delta in expected.items():
+        assert got[key] == pytest.approx(delta, abs=1e-9)
+    assert result.natural_frequencies == pytest.approx(lam)
+    json.loads(json.dumps(result.to_dict(), allow_nan=False))
 
 
-def test_zero_reference_internal_is_json_safe():
-    # No bushings: lambda1 = lambda2 = lambda6 = 0, internal detuning undefined.
-    lam = lam_hz(l1=0.0, l2=0.0, l6=0.0)
-    assert all(m.kind != "internal" for m in adverse_ratios(lam).matches)
-    data = adverse_map(lam).to_dict()
-    json.dumps(data, allow_nan=False)
-    assert all(d["detuning_percent"] is None for d in data["internal"])
+def test_default_cab_table():
+    """The text table: header, one dashed run per column as wide as the column, one row
+    per match in the order of ``matches`` with its numbers as printed, no trailing blanks."""
+    result = adverse_ratios(CabParams.default())
+    lines = result.table().split("\n")
+    assert lines[0].startswith("natural frequencies [Hz]: lambda1 4.038, lambda2 4.038, ")
+    assert lines[1].startswith("sources [Hz]: sprung_mass_vertical 1.8, sprung_mass_pitch 2, ")
+    assert lines[2] == "adverse frequency ratios within ±10 %:"
+    titles = ("relation", "kind", "source", "f_s [Hz]", "L [Hz]", "target [Hz]", "detuning [%]")
+    assert lines[3].split() == " ".join(titles).split()
+    widths = [len(run) for run in lines[4].split("  ")]
+    assert widths == [
+        max(len(m.relation) for m in result.matches),
+        max(len(m.kind) for m in result.matches),
+        max(len(m.source) for m in result.matches),
+        *(len(t) for t in titles[3:]),
+    ]
+    rows = lines[5:]
+    assert len(rows) == len(result.matches)
+    for row, m in zip(rows, result.matches, strict=True):
+        assert row.startswith(m.relation + " ")
+        assert row.split()[-4:] == [
+            f"{m.source_frequency_hz:.3f}",
+            f"{m.combination_hz:.3f}",
+            f"{m.target_hz:.3f}",
+            f"{m.detuning_percent:+.1f}",
+        ]
+        assert len(row) == len(lines[4]) and row == row.rstrip()
 
 
-# --------------------------------------------------------------------------- plots
-def test_plot_returns_labelled_figure(tmp_path):
-    result = adverse_map(lam_hz())
-    fig = result.plot()
-    assert isinstance(fig, Figure)
-    ax = fig.axes[0]
-    assert "Hz" in ax.get_xlabel()
-    assert ax.get_ylabel()
-    assert ax.get_xscale() == "log"
-    assert ax.get_title()
-    assert len(ax.get_yticklabels()) == len(result.relations)
-    path = tmp_path / "adverse_map.png"
-    fig.savefig(path, dpi=80)
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-def test_plot_into_given_axes_with_bands_outside_range(tmp_path):
-    fig = Figure()
-    ax = fig.add_subplot()
-    out = adverse_map(lam_hz(), f_min_hz=1.2, f_max_hz=1.3).plot(ax=ax)
-    assert out is fig
-    assert any("outside range" in t.get_text() for t in ax.texts)
-    fig.savefig(tmp_path / "narrow.png", dpi=60)
-
-
-# ------------------------------------------------------------------ the default cab
-def test_default_cab_smoke():
-    p = CabParams.default()
-    ratios = adverse_ratios(p)
-    amap = adverse_map(p)
-    assert isinstance(amap, AdverseMap)
-    assert ratios.natural_frequencies == pytest.approx(natural_frequencies(p))
-    json.loads(json.dumps(ratios.to_dict(), allow_nan=False))
-    json.loads(json.dumps(amap.to_dict(), allow_nan=False))
-    assert "detuning [%]" in ratios.table()
-    for m in ratios.matches:
-        assert abs(m.detuning_percent) <= 10.0
-    assert adverse_ratios(CabParams.symmetric()).matches is not None
+def test_importing_ratios_and_the_map_leaves_matplotlib_unloaded():
+    """A process that imports cabctl.ratios, cabctl.adverse_map and cabctl.text, and
+    computes ratios and a map without drawing, has no matplotlib module loaded."""
+    code = textwrap.dedent(
+        """
+        import sys
+        import cabctl.adverse_map
+        import cabctl.ratios
+        import cabctl.text
+        p = cabctl.CabParams.default()
+        cabctl.ratios.adverse_ratios(p).table()
+        cabctl.adverse_map.adverse_map(p).to_dict()
+        print(",".join(m for m in sys.modules if m.split(".")[0] == "matplotlib"))
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    assert out.stdout.strip() == ""
 
 
 # ------------------------------------------------------------------- invalid input
@@ -346,19 +377,7 @@ def _without(key):
         (lambda: adverse_ratios(GOOD, tolerance_percent=-5), r"tolerance_percent = -5(\.0)? \[%\]"),
         (lambda: adverse_ratios(GOOD, tolerance_percent=100), r"must be below 100"),
         (lambda: adverse_ratios(GOOD, tolerance_percent=math.nan), r"tolerance_percent"),
-        (
-            lambda: adverse_map(GOOD, tolerance_percent=150),
-            r"tolerance_percent = 150(\.0)? \[%\]: must be below 100",
-        ),
-        (
-            lambda: adverse_map(GOOD, f_min_hz=5, f_max_hz=5),
-            r"f_min = 5(\.0)? \[Hz\]: must be below f_max",
-        ),
-        (lambda: adverse_map(GOOD, f_min_hz=10, f_max_hz=1), r"f_min = 10(\.0)? \[Hz\]"),
-        (lambda: adverse_map(GOOD, f_min_hz=-1), r"f_min = -1(\.0)? \[Hz\]: must be positive"),
-        (lambda: adverse_map(GOOD, f_max_hz=math.inf), r"f_max = inf \[Hz\]: must be finite"),
         (lambda: adverse_ratios(_without("lambda6")), r"missing lambda6 \[rad/s\]"),
-        (lambda: adverse_map(_without("lambda2")), r"missing lambda2"),
         (lambda: adverse_ratios({**GOOD, "lambda7": 1.0}), r"unknown key.*lambda7"),
         (
             lambda: adverse_ratios({**GOOD, "lambda4": -1.0}),

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, linear
-from cabctl.response import FRAME_PATTERNS, pattern_weights, transmissibility
+from cabctl.response import pattern_weights, transmissibility
+from cabctl.signals import AXES, FRAME_PATTERNS, SEAT_OUTPUTS, frame_input_names
 
 
 def test_heave_of_the_symmetric_cab_is_the_base_excited_oscillator():
@@ -30,7 +31,7 @@ def test_transmissibility_equals_python_control_interconnection(pattern):
     tr = transmissibility(p, patterns=[pattern], n=7, f_min_hz=0.2, f_max_hz=20.0)
     plant = linear.general_state_space(p)
     wd, wv = pattern_weights(pattern)
-    disp, vel = linear.frame_input_names()
+    disp, vel = frame_input_names()
     frame = control.ss(
         [[0, 1], [0, 0]],
         [[0], [1]],
@@ -41,8 +42,7 @@ def test_transmissibility_equals_python_control_interconnection(pattern):
         states=["g", "gdot"],
         name="frame",
     )
-    seat = [f"seat_acceleration_{a}" for a in "xyz"]
-    loop = control.interconnect([frame, plant], inplist=["a"], outlist=seat)
+    loop = control.interconnect([frame, plant], inplist=["a"], outlist=list(SEAT_OUTPUTS))
     ref = loop(1j * tr.omega)[:, 0, :]
     np.testing.assert_allclose(tr.response[pattern], ref, rtol=1e-7, atol=1e-9)
 
@@ -53,22 +53,61 @@ def test_low_frequency_limit_is_rigid_following():
     assert abs(tr.response["heave"][2, 0]) == pytest.approx(1.0, abs=1e-4)
 
 
-def test_bode_plot_and_summary(tmp_path):
+def test_summary_peaks_are_the_maxima_of_the_response():
     tr = transmissibility(CabParams.default(), n=80)
-    fig = tr.plot()
-    assert "frequency [Hz]" in fig.axes[3].get_xlabel()
-    fig.savefig(tmp_path / "bode.png")
     peaks = tr.to_dict()["peaks"]
+    assert set(peaks) == set(FRAME_PATTERNS)
+    for pattern, resp in tr.response.items():
+        for axis, row in zip(AXES, np.abs(resp), strict=True):
+            i = int(np.argmax(row))
+            assert peaks[pattern][axis] == {"peak": row[i], "frequency_hz": tr.frequency_hz[i]}
     assert peaks["heave"]["z"]["peak"] > 1.0  # a resonance above rigid following
     assert 0.5 < peaks["heave"]["z"]["frequency_hz"] < 2.0
     frd = tr.to_frd("torsion")
     assert frd.noutputs == 3 and frd.ninputs == 1
+    np.testing.assert_allclose(frd.frdata[:, 0, :], tr.response["torsion"], rtol=1e-14)
+
+
+def test_bode_plot_draws_the_computed_response():
+    """Each panel holds one line per pattern that moves its axis, at the computed
+    frequencies, with |T| and the unwrapped phase [deg] of the computed response."""
+    tr = transmissibility(CabParams.default(), n=80)
+    fig = tr.plot()
+    assert len(fig.axes) == 6
+    magnitude, phase = fig.axes[:3], fig.axes[3:]
+    for j, axis in enumerate(AXES):
+        moving = [p for p, r in tr.response.items() if np.abs(r[j]).max() >= 1e-9]
+        assert [line.get_label() for line in magnitude[j].get_lines()] == moving
+        assert [line.get_label() for line in phase[j].get_lines()] == moving
+        for mag_line, phase_line in zip(
+            magnitude[j].get_lines(), phase[j].get_lines(), strict=True
+        ):
+            resp = tr.response[mag_line.get_label()][j]
+            np.testing.assert_array_equal(mag_line.get_xdata(), tr.frequency_hz)
+            np.testing.assert_array_equal(phase_line.get_xdata(), tr.frequency_hz)
+            np.testing.assert_allclose(mag_line.get_ydata(), np.abs(resp), rtol=1e-14)
+            np.testing.assert_allclose(
+                phase_line.get_ydata(), np.degrees(np.unwrap(np.angle(resp))), rtol=1e-14
+            )
+        assert magnitude[j].get_title() == f"driver seat, {axis} axis"
+        assert magnitude[j].get_ylabel() == "|a_seat / a_frame| [-]"
+        assert (magnitude[j].get_xscale(), magnitude[j].get_yscale()) == ("log", "log")
+        assert phase[j].get_ylabel() == "phase [deg]"
+        assert phase[j].get_xlabel() == "frequency [Hz]"
+        assert phase[j].get_xscale() == "log"
+        legend = [t.get_text() for t in magnitude[j].get_legend().get_texts()]
+        assert legend == moving
+    # lateral seat motion: only the patterns that roll or shift the cab sideways
+    assert [line.get_label() for line in magnitude[1].get_lines()] == ["torsion", "lateral"]
+    assert fig.get_suptitle() == (
+        "Transmissibility frame → driver-seat acceleration (general (with preload) model)"
+    )
 
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"patterns": ["twist"]}, "pattern = 'twist'"),
+        ({"patterns": ["twist"]}, r"pattern = 'twist': must be one of heave, bending, torsion, "),
         ({"f_min_hz": -1.0}, r"f_min_hz = -1.0 \[Hz\]"),
         ({"f_min_hz": 10.0, "f_max_hz": 1.0}, r"f_min_hz = 10 \[Hz\] must be below"),
         ({"model": "nonlinear"}, "model = 'nonlinear'"),
