@@ -155,14 +155,12 @@ class Engine:
         return layout.pack(values)
 
     def initial_state(self, x0: np.ndarray, law: ControlLaw, z0=None) -> np.ndarray:
-        """``[x, k_z applied, time, law state]`` at t = 0: a semi-active damper starts at the
-        cab's passive value clipped to its range, a passive one at its command."""
-        p = self.params
-        if law.semi_active:
-            k0 = np.clip(p.damping, p.damping_min, p.damping_max)
-        else:
-            k0 = np.asarray(law.parameters(p)["k_z"], dtype=float)
-        return np.concatenate([x0, k0, [0.0], state_vector(law, p, z0)]).astype(float)
+        """``[x, k_z applied, time, law state]`` at t = 0, the damping from the law's
+        :meth:`~controllers.ControlLaw.initial_damping`."""
+        k0 = np.asarray(law.initial_damping(self.params), dtype=float)
+        if k0.shape != (4,) or not np.all(np.isfinite(k0)):
+            raise TypeError(f"{describe(law)}: initial_damping() must give 4 finite values")
+        return np.concatenate([x0, k0, [0.0], state_vector(law, self.params, z0)]).astype(float)
 
     # ---------------------------------------------------------------------- the step
     @property

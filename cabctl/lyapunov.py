@@ -22,6 +22,7 @@ softest damping, the design of the Lyapunov bang-bang law.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -143,7 +144,8 @@ def mount_force_input_matrix(params: CabParams) -> np.ndarray:
 
 
 def lyapunov_design(params: CabParams, Q=None) -> LyapunovDesign:
-    """``A``, ``B``, ``Q`` and ``P`` of the general linear cab at ``k_min`` damping.
+    """``A``, ``B``, ``Q`` and ``P`` of the general linear cab at ``k_min`` damping (cached:
+    the arrays are read-only).
 
     Parameters
     ----------
@@ -159,6 +161,13 @@ def lyapunov_design(params: CabParams, Q=None) -> LyapunovDesign:
         ``Q`` not symmetric positive definite, or ``A`` at ``k_min`` not asymptotically
         stable (e.g. ``k_min = 0``), so that no positive definite ``P`` exists.
     """
+    if Q is not None:
+        Q = tuple(tuple(float(v) for v in row) for row in np.asarray(Q, dtype=float))
+    return _design(params, Q)
+
+
+@functools.lru_cache(maxsize=16)
+def _design(params: CabParams, Q) -> LyapunovDesign:
     model = general_model(params.with_damping(params.damping_min))
     A = model.state_matrix()
     B = mount_force_input_matrix(params)
@@ -168,6 +177,8 @@ def lyapunov_design(params: CabParams, Q=None) -> LyapunovDesign:
         Q[6:, 6:] = model.mass
     else:
         Q = np.array(Q, dtype=float)
+        if Q.shape != (12, 12) or not np.all(np.isfinite(Q)):
+            raise ParameterError(f"Q: expected a finite 12x12 matrix, got shape {Q.shape}")
     if not np.allclose(Q, Q.T, rtol=1e-12, atol=1e-12 * np.abs(Q).max()):
         raise ParameterError("Q: must be symmetric")
     if np.linalg.eigvalsh(Q).min() <= 0:
@@ -183,7 +194,10 @@ def lyapunov_design(params: CabParams, Q=None) -> LyapunovDesign:
     from scipy.linalg import solve_continuous_lyapunov  # scipy.linalg: 0.15 s to import
 
     P = solve_continuous_lyapunov(A.T, -Q)
-    return LyapunovDesign(A=A, B=B, Q=Q, P=0.5 * (P + P.T))
+    design = LyapunovDesign(A=A, B=B, Q=Q, P=0.5 * (P + P.T))
+    for array in (design.A, design.B, design.Q, design.P):
+        array.setflags(write=False)
+    return design
 
 
 __all__ = [

@@ -47,7 +47,7 @@ class Scenario:
     t_end : float
         Simulated time [s].
     x0 : dict
-        Initial state offsets (:data:`cabctl.model.STATES` names) [m, rad, m/s, rad/s].
+        Initial state offsets (:data:`cabctl.signals.STATES` names) [m, rad, m/s, rad/s].
     """
 
     name: str

@@ -19,6 +19,7 @@ from cabctl.result import SimulationResult
 from cabctl.scenarios import Scenario, scenario
 from cabctl.signals import MOUNT_NAMES
 from cabctl.simulation import simulate
+from cabctl.text import Column, format_table
 from controllers import LyapunovTriggered, PassiveHard, PassiveSoft, SkyhookOnOff
 
 
@@ -64,20 +65,30 @@ class Comparison:
         return {"scenario": self.scenario.to_dict(), "runs": self.metrics}
 
     def table(self) -> str:
-        """Plain-text table of the metrics."""
-        head = (
-            f"{'law':<22}{'roll [deg]':>11}{'pitch [deg]':>12}{'stroke [mm]':>12}"
-            f"{'a_w [m/s2]':>11}{'VDV':>8}{'raised':>8}"
+        """Plain-text table of the metrics (:func:`cabctl.text.format_table`)."""
+        columns = (
+            Column("law", 22),
+            Column("roll [deg]", 11, ">", ".3f"),
+            Column("pitch [deg]", 12, ">", ".3f"),
+            Column("stroke [mm]", 12, ">", ".1f"),
+            Column("a_v [m/s2]", 11, ">", ".3f"),
+            Column("VDV", 8, ">", ".3f"),
+            Column("raised", 8, ">", ".0%"),
         )
-        lines = [f"{self.scenario.name}: {self.scenario.description}", head, "-" * len(head)]
-        for name, m in self.metrics.items():
-            lines.append(
-                f"{name:<22}{np.degrees(m['peak_roll_rad']):>11.3f}"
-                f"{np.degrees(m['peak_pitch_rad']):>12.3f}{1e3 * m['max_mount_stroke_m']:>12.1f}"
-                f"{m['seat_weighted_rms_m_s2']:>11.3f}{m['vdv_m_s1_75']:>8.3f}"
-                f"{m['k_z_raised_fraction']:>8.0%}"
+        rows = [
+            (
+                name,
+                np.degrees(m["peak_roll_rad"]),
+                np.degrees(m["peak_pitch_rad"]),
+                1e3 * m["max_mount_stroke_m"],
+                m["seat_weighted_rms_m_s2"],
+                m["vdv_m_s1_75"],
+                m["k_z_raised_fraction"],
             )
-        return "\n".join(lines)
+            for name, m in self.metrics.items()
+        ]
+        title = f"{self.scenario.name}: {self.scenario.description}"
+        return format_table(columns, rows, title=title, rule="header")
 
     def plot_histories(self):
         """Roll, pitch, largest stroke, mean k_z over time per law, and the Lyapunov
@@ -134,7 +145,7 @@ class Comparison:
             "peak_roll_rad": "peak roll [deg]",
             "peak_pitch_rad": "peak pitch [deg]",
             "max_mount_stroke_m": "max stroke [mm]",
-            "seat_weighted_rms_m_s2": "seat a_w, ISO 2631 [m/s²]",
+            "seat_weighted_rms_m_s2": "seat a_v, ISO 2631-1 [m/s²]",
             "vdv_m_s1_75": "VDV [m/s^1.75]",
             "k_z_raised_fraction": "k_z raised [% time]",
         }

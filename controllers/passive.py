@@ -36,6 +36,10 @@ class Passive(ControlLaw):
     def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
         return Step(k_command=parameters["k_z"])
 
+    def initial_damping(self, cab: CabParams) -> np.ndarray:
+        """Its own damping [N s/m]: a passive damper is never anything else."""
+        return np.asarray(self.parameters(cab)["k_z"], dtype=float)
+
     def structure_key(self) -> str:
         return "Passive"  # every passive law compiles to the same code; k_z is an input
 

@@ -366,6 +366,11 @@ class ControlLaw(ABC):
     ) -> Step:
         """One control step of ``period`` [s] on CasADi expressions (module docstring)."""
 
+    def initial_damping(self, cab: CabParams) -> np.ndarray:
+        """The damping applied before the first control step [N s/m] (what the first
+        step's sensors see): the cab's passive values, clipped to the damper range."""
+        return np.clip(cab.damping, cab.damping_min, cab.damping_max)
+
     def initial_state(self, cab: CabParams) -> Mapping[str, Any]:
         """The law's state at t = 0 by name (zeros unless the law says otherwise)."""
         return {name: np.zeros(n) if n > 1 else 0.0 for name, n in self.state_sizes.items()}

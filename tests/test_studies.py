@@ -23,8 +23,52 @@ def check_benchmark(out: Path) -> None:
     assert summary["closed_loop_skyhook"]["peak_roll_relative_difference"] < 0.02
 
 
+def _recomputed(excitation, law, t_end, x0=None) -> dict:
+    from cabctl import CabParams, simulate
+    from cabctl.metrics import COMPARISON_METRICS
+
+    run = simulate(CabParams.default(), excitation, law, t_end=t_end, x0=x0)
+    return run.metrics(COMPARISON_METRICS)
+
+
+def _assert_same_metrics(reported: dict, recomputed: dict) -> None:
+    """The study's numbers are the library's: the same simulation, the same metrics (to
+    1e-12, the JSON keeps every digit)."""
+    assert set(reported) == set(recomputed)
+    for name, value in recomputed.items():
+        assert reported[name] == pytest.approx(value, rel=1e-12, abs=1e-15), name
+
+
+def check_suppression(out: Path) -> None:
+    from cabctl import CabParams
+    from cabctl.scenarios import scenario
+    from controllers import PassiveHard
+
+    summary = json.loads((out / "suppression.json").read_text())
+    assert set(summary["scenarios"]) == {"parametric_roll", "random_road"}
+    sc = scenario("random_road", CabParams.default())
+    reported = summary["scenarios"]["random_road"]["runs"]["passive_hard"]
+    _assert_same_metrics(reported, _recomputed(sc.excitation, PassiveHard(), 10.0, sc.x0))
+    assert len(list(out.glob("*_histories.png"))) == 2
+
+
+def check_reference_laws(out: Path) -> None:
+    from cabctl.excitation import Sine
+    from controllers import SkyhookOnOff
+
+    summary = json.loads((out / "reference_laws.json").read_text())
+    case = summary["results"]["torsion_5mm_0.42Hz"]
+    assert len(case) == 10
+    torsion = Sine(amplitude_m=0.005, frequency_hz=0.42, pattern="torsion", ramp_s=1.0)
+    _assert_same_metrics(case["skyhook_on_off"], _recomputed(torsion, SkyhookOnOff(), 2.0))
+
+
 #: Study-specific checks of the quick run's output.
-CHECKS = {"benchmark_engine": check_benchmark}
+CHECKS = {
+    "benchmark_engine": check_benchmark,
+    "suppression": check_suppression,
+    "reference_laws": check_reference_laws,
+}
 
 
 @pytest.mark.parametrize("script", STUDIES, ids=[s.stem for s in STUDIES])

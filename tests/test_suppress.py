@@ -10,8 +10,11 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
+from cabctl.excitation import parse_excitation
 from cabctl.metrics import COMPARISON_METRICS, raised_fraction
+from cabctl.modes import coupled_modes
 from cabctl.scenarios import SCENARIOS, scenario
+from cabctl.signals import STATES
 from cabctl.simulation import simulate
 from cabctl.suppress import compare_laws
 from controllers import PassiveHard, PassiveSoft
@@ -20,9 +23,18 @@ CAB = CabParams.default()
 
 
 def test_every_scenario_builds_for_the_default_cab():
+    """Each scenario's JSON description survives a round trip and its excitation spec
+    rebuilds the very excitation that runs; the frequencies follow the cab's soft modes."""
     for name in SCENARIOS:
         sc = scenario(name, CAB)
-        assert sc.t_end > 0 and json.dumps(sc.to_dict())
+        doc = sc.to_dict()
+        assert json.loads(json.dumps(doc)) == doc
+        assert doc["name"] == name and doc["t_end_s"] == sc.t_end > 0
+        assert parse_excitation(doc["excitation"]["spec"]) == sc.excitation
+        assert set(sc.x0) <= set(STATES)
+    roll_hz = coupled_modes(CAB.with_damping(CAB.damping_min)).by_motion("roll")
+    parametric = scenario("parametric_roll", CAB).excitation
+    assert parametric.frequency_hz == pytest.approx(2 * roll_hz.damped_frequency_hz, rel=1e-12)
     with pytest.raises(ParameterError, match="did you mean 'random_road'"):
         scenario("random_raod", CAB)
 
@@ -42,9 +54,33 @@ def test_comparison_metrics_and_figures(tmp_path):
         assert set(m) == set(COMPARISON_METRICS) and all(np.isfinite(list(m.values())))
     # more damping: less roll at the roll resonance
     assert c.metrics["passive_hard"]["peak_roll_rad"] < c.metrics["passive_soft"]["peak_roll_rad"]
-    c.plot_histories().savefig(tmp_path / "h.png")
-    c.plot_metrics().savefig(tmp_path / "m.png")
-    assert "roll_resonance" in c.table()
+    histories = c.plot_histories()
+    assert [a.get_ylabel() for a in histories.axes] == [
+        "roll θ [deg]",
+        "pitch ψ [deg]",
+        "largest |stroke| [mm]",
+        "mean k_z [kN s/m]",
+        "detector g [1/s]",
+    ]
+    roll = histories.axes[0].get_lines()
+    assert [line.get_label() for line in roll] == ["passive soft", "passive hard"]
+    np.testing.assert_allclose(
+        roll[1].get_ydata(), np.degrees(c.results["passive_hard"].outputs["theta"])
+    )
+    bars = c.plot_metrics().axes
+    assert len(bars) == len(COMPARISON_METRICS)
+    heights = [p.get_height() for p in bars[0].patches]
+    expected = [np.degrees(c.metrics[n]["peak_roll_rad"]) for n in laws]
+    np.testing.assert_allclose(heights, expected)
+    assert bars[3].get_title() == "seat a_v, ISO 2631-1 [m/s²]"
+    lines = c.table().splitlines()
+    assert lines[0].startswith("roll_resonance: ")
+    assert lines[1].split()[:3] == ["law", "roll", "[deg]"] and set(lines[2]) == {"-"}
+    soft = lines[3].split()
+    assert soft[0] == "passive_soft"
+    assert float(soft[1]) == pytest.approx(
+        np.degrees(c.metrics["passive_soft"]["peak_roll_rad"]), abs=5e-4
+    )
 
 
 def test_cli_suppress_json_contract(tmp_path):
@@ -72,8 +108,9 @@ def test_cli_suppress_json_contract(tmp_path):
     assert (
         runs["lyapunov_triggered"]["peak_roll_rad"] <= 0.5 * runs["passive_soft"]["peak_roll_rad"]
     )
-    for name in ("suppress_histories.png", "suppress_metrics.png", "suppress.json"):
-        assert (out / name).stat().st_size > 1000
+    assert json.loads((out / "suppress.json").read_text()) == doc
+    for name in ("suppress_histories.png", "suppress_metrics.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_cli_suppress_bad_scenario(tmp_path):
