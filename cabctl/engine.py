@@ -52,9 +52,9 @@ CHUNK_STEPS = 200
 SAMPLED_CHUNKS = 10
 
 #: How a chunk chains its steps (:func:`cabctl.compile.chain`): ``(carried, constant)``.
-#: The history step (s, frames, theta): s carried, theta constant, frames per step.
+#: The history step (s, frames, law_params): s carried, law_params constant, frames per step.
 RECORD_CHAIN = ({0: 0}, (2,))
-#: The metrics step (s, acc, frames, active, theta): s and acc carried, theta constant.
+#: The metrics step (s, acc, frames, active, law_params): s and acc carried, law_params constant.
 METRICS_CHAIN = ({0: 0, 1: 1}, (4,))
 
 #: Slots the metrics chunk keeps after the registry's accumulators: the count of non-finite
@@ -165,7 +165,7 @@ class Engine:
     # ---------------------------------------------------------------------- the step
     @property
     def chunk(self) -> ca.Function:
-        """``chunk_steps`` control steps recording histories: (s, frames, theta) ->
+        """``chunk_steps`` control steps recording histories: (s, frames, law_params) ->
         (s, record); built, compiled and cached on first use."""
         if self._record_chunk is None:
             self._record_chunk = self._chain(self.step, *RECORD_CHAIN, "cab_chunk")
@@ -173,7 +173,7 @@ class Engine:
 
     @property
     def step(self) -> ca.Function:
-        """One control step, symbolic (uncompiled): (s, frames, theta) -> (s_next, record),
+        """One control step, symbolic (uncompiled): (s, frames, law_params) -> (s_next, record),
         record columns ``[x; y (the :attr:`recorded_outputs`); signals; k]`` per sub-step."""
         if self._step is None:
             self._step = self._control_step()
@@ -184,7 +184,7 @@ class Engine:
         """Whether the history chunk runs as compiled C (False: CasADi's virtual machine)."""
         return self.chunk.is_a("External")
 
-    def _integrate(self, s, frames, theta):
+    def _integrate(self, s, frames, law_params):
         """One control step on symbols: the law, then ``m`` RK4 sub-steps.
 
         ``s = [x (12), k_z applied (4), time (1), law state]``. Returns the next ``s`` and,
@@ -204,7 +204,7 @@ class Engine:
             time=time,
             **dict(zip(SENSORS, sensed, strict=True)),
         )
-        built = build_step(law, z, sensors, theta, self.params, self.control_period)
+        built = build_step(law, z, sensors, law_params, self.params, self.control_period)
         target, signals = built.target, built.signals
         if not law.semi_active:
             k = target
@@ -227,21 +227,21 @@ class Engine:
         return (
             ca.SX.sym("s", self.n_states),
             ca.SX.sym("frames", 24, 2 * m + 1),
-            ca.SX.sym("theta", self.layout.size),
+            ca.SX.sym("law_params", self.layout.size),
         )
 
     def _control_step(self) -> ca.Function:
-        """(s, frames, theta) -> (s_next, record), record columns
+        """(s, frames, law_params) -> (s_next, record), record columns
         ``[x; y (the :attr:`recorded_outputs`); signals; k]``."""
-        s, frames, theta = self._symbols()
-        s_next, samples = self._integrate(s, frames, theta)
+        s, frames, law_params = self._symbols()
+        s_next, samples = self._integrate(s, frames, law_params)
         kept = self._recorded
         record = ca.horzcat(*(ca.vertcat(x, y[kept], sig, k) for x, y, sig, k in samples))
         return ca.Function(
             "cab_step",
-            [s, frames, theta],
+            [s, frames, law_params],
             [s_next, record],
-            ["s", "frames", "theta"],
+            ["s", "frames", "law_params"],
             ["s_next", "record"],
             {"cse": True},
         )
@@ -266,13 +266,13 @@ class Engine:
         return ca.vertcat(plan.update(acc[:n], self._sample(x, y, k)), bad, peak_pitch)
 
     def _metrics_step(self, plan: AccumulatorPlan) -> ca.Function:
-        """(s, acc, frames, active, theta) -> (s_next, acc_next): the step accumulating the
+        """(s, acc, frames, active, law_params) -> (s_next, acc_next): the step accumulating the
         metrics of ``plan`` (and the guard slots, :data:`GUARD_SLOTS`) over the samples of
         the active steps instead of recording histories."""
-        s, frames, theta = self._symbols()
+        s, frames, law_params = self._symbols()
         acc = ca.SX.sym("acc", plan.size + GUARD_SLOTS)
         active = ca.SX.sym("active")  # 1 for a real control step, 0 for padding
-        s_next, samples = self._integrate(s, frames, theta)
+        s_next, samples = self._integrate(s, frames, law_params)
         running = acc[: plan.size + 2]
         for x, y, _, k in samples:
             running = self._accumulate(plan, running, x, y, k)
@@ -280,16 +280,16 @@ class Engine:
         acc_next = ca.if_else(active > 0.5, ca.vertcat(running, held), acc)
         return ca.Function(
             "cab_metrics_step",
-            [s, acc, frames, active, theta],
+            [s, acc, frames, active, law_params],
             [s_next, acc_next],
-            ["s", "acc", "frames", "active", "theta"],
+            ["s", "acc", "frames", "active", "law_params"],
             ["s_next", "acc_next"],
             {"cse": True},
         )
 
     def metrics_chunk(self, names) -> tuple[AccumulatorPlan, ca.Function, ca.Function]:
         """``(plan, chunk, final)`` for the metrics ``names``: ``chunk_steps`` metrics steps,
-        (s, acc, frames, active, theta) -> (s, acc), compiled and cached like :attr:`chunk`,
+        (s, acc, frames, active, law_params) -> (s, acc), compiled and cached like :attr:`chunk`,
         and ``final`` (acc, frame) -> acc, which adds the sample at the horizon's end."""
         plan = self.metrics_plan(names)
         if plan.names not in self._metrics:
@@ -334,7 +334,7 @@ class Engine:
             self._block_times[n_control] = times
         return times
 
-    def run(self, s0: np.ndarray, excitation, theta, n_control: int):
+    def run(self, s0: np.ndarray, excitation, law_params, n_control: int):
         """Integrate ``n_control`` control steps under ``excitation`` from the augmented
         state ``s0`` (:meth:`initial_state`).
 
@@ -355,11 +355,11 @@ class Engine:
         )
         s_in = np.array(s0, dtype=float)
         s_out = np.empty_like(s_in)
-        theta = np.ascontiguousarray(theta, dtype=float)
+        law_params = np.ascontiguousarray(law_params, dtype=float)
         record = np.empty((n_pad * m + 1, self.chunk.size_out(1)[0]))  # + 1: the final point
         frame = np.empty((n_pad * m + 1, 24))
         buf, evaluate = self.chunk.buffer()
-        buf.set_arg(2, memoryview(theta))
+        buf.set_arg(2, memoryview(law_params))
         buf.set_res(0, memoryview(s_out))
         for c in range(n_pad // n_chunk):
             frames = frames_of(c)

@@ -71,9 +71,9 @@ def simulate(
     engine = get_engine(params, law, dt, control_period, bump_stops, compile)
     n_control = math.ceil(t_end / engine.control_period - 1e-9)
     n_steps = n_control * engine.substeps
-    theta = engine.parameter_vector(law)
+    law_params = engine.parameter_vector(law)
     s0 = engine.initial_state(initial_state(x0), law)
-    record, frame = engine.run(s0, excitation, theta, n_control)
+    record, frame = engine.run(s0, excitation, law_params, n_control)
     n_y, n_sig = len(engine.recorded_outputs), len(engine.signal_names)
     x, y, k = record[:, :12], record[:, 12 : 12 + n_y], record[:, -4:]
     signals = record[:, 12 + n_y : 12 + n_y + n_sig]

@@ -148,7 +148,7 @@ def sweep(
     shared_frames = sample_frame(excitations, times, params) if shared else None
     state0 = initial_state(x0)
     s0 = np.vstack([engine.initial_state(state0, law) for law in laws])
-    theta = np.vstack([engine.parameter_vector(law) for law in laws])
+    law_params = np.vstack([engine.parameter_vector(law) for law in laws])
     threads = max(1, min(int(check_number("threads", threads, "-", minimum=1)), n_runs))
     plan, chunk, final = engine.metrics_chunk(names)  # built once, before the threads start
     n_acc = plan.size + GUARD_SLOTS
@@ -175,7 +175,7 @@ def sweep(
             else:
                 frames_of = chunk_sampler(exc_list[r], times, width, params, buffer)
             s_in[:], acc_in[:] = s0[r], 0.0
-            buf.set_arg(4, memoryview(theta[r]))
+            buf.set_arg(4, memoryview(law_params[r]))
             for c in range(n_chunks):
                 frames = frames_of(c)
                 if c == end_chunk:
@@ -201,7 +201,7 @@ def sweep(
         metrics=result,
         diverged=diverged,
         layout=engine.layout,
-        parameter_vectors=theta,
+        parameter_vectors=law_params,
         info={
             "runs": n_runs,
             "t_end_s": n_control * engine.control_period,

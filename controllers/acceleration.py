@@ -14,7 +14,7 @@ Sign convention as in :mod:`controllers.hooks` (stroke = extension, ``v_rel = du
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import casadi as ca
@@ -31,7 +31,7 @@ from controllers.common import (
     on_off,
     per_mount,
 )
-from controllers.protocol import ControlLaw, DamperActuator, Step
+from controllers.protocol import ControlLaw, Step
 
 
 @dataclass(frozen=True)
@@ -46,8 +46,6 @@ class ADD(OnOffLaw):
     ----------
     k_on : float or tuple of 4 float or None
         Damping where ``a_abs v_rel > 0`` [N s/m]; None (default): each mount's ``k_max``.
-    actuator : DamperActuator
-        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -55,11 +53,9 @@ class ADD(OnOffLaw):
     """
 
     k_on: float | tuple[float, ...] | None = None
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_on",)
     signal_prefix: ClassVar[str] = "add_on"
-    signal_names: ClassVar[tuple[str, ...]] = mount_signal_names(signal_prefix)
     label = "ADD"
 
     def condition(self, sensors, parameters):
@@ -85,8 +81,6 @@ class SHADD(ControlLaw):
         Crossover frequency [Hz]; None (default): the heave invariant frequency.
     k_on : float or tuple of 4 float or None
         Damping where the regime's rule says on [N s/m]; None (default): ``k_max``.
-    actuator : DamperActuator
-        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -96,7 +90,6 @@ class SHADD(ControlLaw):
 
     crossover_hz: float | None = None
     k_on: float | tuple[float, ...] | None = None
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("crossover_hz", "k_on")
     signal_names: ClassVar[tuple[str, ...]] = (

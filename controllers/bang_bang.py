@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -12,7 +12,7 @@ from cabctl.errors import ParameterError
 from cabctl.lyapunov import LyapunovDesign, lyapunov_design, mount_force_input_matrix
 from cabctl.params import CabParams
 from controllers.common import bounds, mount_signal_names, mount_signals, on_off, per_mount
-from controllers.protocol import ControlLaw, DamperActuator, Step
+from controllers.protocol import ControlLaw, Step
 
 
 @dataclass(frozen=True)
@@ -45,8 +45,6 @@ class LyapunovBangBang(ControlLaw):
         of the energy, not of arbitrary state units.
     k_on : float or tuple of 4 float or None
         Damping where ``s_i v_rel,i > 0`` [N s/m]; None (default): each mount's ``k_max``.
-    actuator : DamperActuator
-        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -56,7 +54,6 @@ class LyapunovBangBang(ControlLaw):
 
     Q: Any = None
     k_on: float | tuple[float, ...] | None = None
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("Q", "k_on")
     signal_names: ClassVar[tuple[str, ...]] = (*mount_signal_names("lyapunov_on"), "lyapunov_V")

@@ -106,16 +106,16 @@ def check_law(law, params: CabParams, period: float = 5e-3) -> LawReport:
     who = describe(law)
     _check_declarations(law, who)
     layout = parameter_layout(law, params)
-    theta = parameter_vector(law, params, layout)
-    if not np.all(np.isfinite(theta)):
-        raise TypeError(f"{who}: parameters() has non-finite values {theta.tolist()}")
+    law_params = parameter_vector(law, params, layout)
+    if not np.all(np.isfinite(law_params)):
+        raise TypeError(f"{who}: parameters() has non-finite values {law_params.tolist()}")
     z0 = state_vector(law, params)
     if not np.all(np.isfinite(z0)):
         raise TypeError(f"{who}: initial_state() has non-finite values {z0.tolist()}")
     step = law_function(law, params, period)
     inputs = _sample_inputs(law, params, z0)
-    _check_outputs(law, params, step, inputs, theta, period, who)
-    checked = _check_numeric_fields(law, params, step, inputs, layout, theta, period, who)
+    _check_outputs(law, params, step, inputs, law_params, period, who)
+    checked = _check_numeric_fields(law, params, step, inputs, layout, law_params, period, who)
     return LawReport(
         law=who,
         structure_key=law.structure_key(),
@@ -169,17 +169,17 @@ def _sample_inputs(law: ControlLaw, params: CabParams, z0: np.ndarray) -> list[d
     return samples
 
 
-def _evaluate(step: ca.Function, values: dict, theta: np.ndarray) -> tuple[np.ndarray, ...]:
-    out = step(**values, parameters=theta)
+def _evaluate(step: ca.Function, values: dict, law_params: np.ndarray) -> tuple[np.ndarray, ...]:
+    out = step(**values, parameters=law_params)
     names = ("state_next", "k_command", "k_target", "signals")
     return tuple(np.asarray(out[name]).ravel() for name in names)
 
 
-def _check_outputs(law, params, step, inputs, theta, period, who) -> None:
+def _check_outputs(law, params, step, inputs, law_params, period, who) -> None:
     k_min, k_max = np.asarray(params.damping_min), np.asarray(params.damping_max)
     tolerance = 1e-9 * float(np.max(k_max))
     for values in inputs:
-        z_next, command, target, signals = _evaluate(step, values, theta)
+        z_next, command, target, signals = _evaluate(step, values, law_params)
         where = f"at sensors {_short(values)}"
         checked = (("k_command", command), ("next state", z_next), ("signals", signals))
         for name, array in checked:
@@ -227,7 +227,7 @@ def _variant(law: ControlLaw, name: str, resolved: dict):
     return None
 
 
-def _check_numeric_fields(law, params, step, inputs, layout, theta, period, who) -> tuple:
+def _check_numeric_fields(law, params, step, inputs, layout, law_params, period, who) -> tuple:
     """Two instances that differ in one numeric field: same structure key, different
     parameter vectors, and the first one's step with the second one's parameters gives the
     second one's results (nothing of the first instance is compiled in)."""
@@ -249,16 +249,16 @@ def _check_numeric_fields(law, params, step, inputs, layout, theta, period, who)
                 f"{who}: parameters() of another instance ({name!r} changed) has the layout "
                 f"{other_layout.entries}, not {layout.entries}: one structure, one layout"
             )
-        other_theta = parameter_vector(other, params, layout)
-        if np.array_equal(other_theta, theta):
+        other_params = parameter_vector(other, params, layout)
+        if np.array_equal(other_params, law_params):
             raise TypeError(
                 f"{who}: the numeric field {name!r} does not reach parameters(): two laws "
                 f"that differ in {name!r} get the same parameter vector"
             )
         other_step = law_function(other, params, period)
         for values in inputs:
-            ours = _evaluate(step, values, other_theta)
-            theirs = _evaluate(other_step, values, other_theta)
+            ours = _evaluate(step, values, other_params)
+            theirs = _evaluate(other_step, values, other_params)
             for a, b in zip(ours, theirs, strict=True):
                 scale = 1 + (np.abs(b).max() if b.size else 0.0)
                 if not np.allclose(a, b, rtol=1e-12, atol=1e-12 * scale):

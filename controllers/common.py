@@ -75,6 +75,10 @@ class OnOffLaw(ControlLaw):
 
     signal_prefix: ClassVar[str] = "on"
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.signal_names = mount_signal_names(cls.signal_prefix)
+
     @abstractmethod
     def condition(self, sensors, parameters):
         """Where the damper goes to its on state (CasADi, one value per mount)."""

@@ -29,7 +29,7 @@ It always dissipates, ``P = F_cab v_rel = -k v_rel^2 <= 0`` (the model's ``dampe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import casadi as ca
@@ -47,7 +47,7 @@ from controllers.common import (
     on_off,
     per_mount,
 )
-from controllers.protocol import ControlLaw, DamperActuator, Step
+from controllers.protocol import ControlLaw, Step
 
 
 def _hook_parameters(name: str, k_hook, min_stroke_rate, cab: CabParams) -> dict:
@@ -71,8 +71,6 @@ class SkyhookOnOff(OnOffLaw):
     k_sky : float or tuple of 4 float or None
         The skyhook's on state [N s/m], per mount or for all; None (default): each mount's
         ``k_max``. The actuator clips it to ``k_min .. k_max``.
-    actuator : DamperActuator
-        The valve (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -80,11 +78,9 @@ class SkyhookOnOff(OnOffLaw):
     """
 
     k_sky: float | tuple[float, ...] | None = None
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_sky",)
     signal_prefix: ClassVar[str] = "skyhook_on"
-    signal_names: ClassVar[tuple[str, ...]] = mount_signal_names(signal_prefix)
     label = "skyhook on-off"
 
     def condition(self, sensors, parameters):
@@ -108,8 +104,6 @@ class SkyhookContinuous(ControlLaw):
         heave damping on the default cab).
     min_stroke_rate : float
         Floor of ``|v_rel|`` in the division [m/s] (default 1e-4 m/s).
-    actuator : DamperActuator
-        Valve lag and rate limit (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -118,7 +112,6 @@ class SkyhookContinuous(ControlLaw):
 
     k_sky: float | tuple[float, ...] = DEFAULT_HOOK_DAMPING
     min_stroke_rate: float = DEFAULT_MIN_STROKE_RATE
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_sky", "min_stroke_rate")
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("skyhook_on")
@@ -157,8 +150,6 @@ class Groundhook(ControlLaw):
         Floor of ``|v_rel|`` in the division [m/s] (default 1e-4 m/s).
     on_off : bool
         Switch between ``k_min`` and ``k_max`` instead of the continuous ratio.
-    actuator : DamperActuator
-        Valve lag and rate limit (default: 15 ms lag, no rate limit).
 
     Signals
     -------
@@ -168,7 +159,6 @@ class Groundhook(ControlLaw):
     k_ground: float | tuple[float, ...] = DEFAULT_HOOK_DAMPING
     min_stroke_rate: float = DEFAULT_MIN_STROKE_RATE
     on_off: bool = False
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_ground", "min_stroke_rate")
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("groundhook_on")

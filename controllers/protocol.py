@@ -38,7 +38,7 @@ import copy
 import dataclasses
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -320,12 +320,19 @@ class DamperActuator:
 
 
 # ------------------------------------------------------------------------------ the base
+@dataclass(frozen=True)
 class ControlLaw(ABC):
     """Abstract base of the damper control laws (module docstring: the protocol).
 
     Subclasses are frozen dataclasses. Fields listed in ``numeric_fields`` may hold numbers
     or per-mount tuples; the base's ``__post_init__`` turns per-mount sequences into tuples
     so that laws compare and hash.
+
+    Parameters
+    ----------
+    actuator : DamperActuator, keyword only
+        The damper valve of a semi-active law (default: 15 ms lag, no rate limit); a
+        structural field: its time constant is compiled into the step.
     """
 
     #: Fields that reach the step only through :meth:`parameters`.
@@ -336,8 +343,8 @@ class ControlLaw(ABC):
     state_sizes: ClassVar[Mapping[str, int]] = {}
     #: Whether the command passes through the clipping and the actuator.
     semi_active: ClassVar[bool] = True
-    #: The damper valve (laws make it a field to let users change it).
-    actuator: DamperActuator = DamperActuator()
+
+    actuator: DamperActuator = field(default_factory=DamperActuator, kw_only=True)
 
     def __post_init__(self) -> None:
         for name in self.numeric_fields:
@@ -470,8 +477,8 @@ class BuiltStep:
     signals: Any
 
 
-def build_step(law: ControlLaw, state, sensors: Sensors, theta, cab: CabParams, period: float):
-    """The law's step on the packed ``state`` and parameter vector ``theta`` (CasADi).
+def build_step(law: ControlLaw, state, sensors: Sensors, law_params, cab: CabParams, period: float):
+    """The law's step on the packed ``state`` and parameter vector ``law_params`` (CasADi).
 
     Built from :func:`structural_copy`, with named views of state and parameters; checks
     what the law returns and raises ``TypeError`` naming the law and the defect.
@@ -481,7 +488,7 @@ def build_step(law: ControlLaw, state, sensors: Sensors, theta, cab: CabParams, 
     layout = parameter_layout(law, cab)
     twin = structural_copy(law)
     try:
-        step = twin.symbolic_step(states.view(state), sensors, layout.view(theta), cab, period)
+        step = twin.symbolic_step(states.view(state), sensors, layout.view(law_params), cab, period)
     except ParameterError:
         raise
     except Exception as exc:
@@ -561,9 +568,9 @@ def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Fu
     """
     sensors = Sensors.symbols()
     state = ca.SX.sym("state", state_layout(law).size)
-    theta = ca.SX.sym("parameters", parameter_layout(law, cab).size)
-    built = build_step(law, state, sensors, theta, cab, period)
-    inputs = [state, *(getattr(sensors, n) for n in _SENSOR_FIELDS), theta]
+    law_params = ca.SX.sym("parameters", parameter_layout(law, cab).size)
+    built = build_step(law, state, sensors, law_params, cab, period)
+    inputs = [state, *(getattr(sensors, n) for n in _SENSOR_FIELDS), law_params]
     return ca.Function(
         "law_step",
         inputs,

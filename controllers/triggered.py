@@ -24,7 +24,7 @@ Detector, every control period ``T_c``:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import casadi as ca
@@ -34,7 +34,7 @@ from cabctl.errors import ParameterError, check_choice, check_number
 from cabctl.lyapunov import LYAPUNOV_FUNCTIONS, SUBSYSTEMS, lyapunov_functions
 from cabctl.params import CabParams
 from controllers.common import bounds
-from controllers.protocol import ControlLaw, DamperActuator, Step
+from controllers.protocol import ControlLaw, Step
 
 #: Units and checks of the numeric fields of :class:`LyapunovTriggered`.
 _CHECKS = {
@@ -79,8 +79,6 @@ class LyapunovTriggered(ControlLaw):
         the paper's V); keeps numerical noise at rest from triggering.
     lyapunov : str
         ``"energy"`` (default) or ``"paper"`` (Eq. 12), :mod:`cabctl.lyapunov`.
-    actuator : DamperActuator
-        The damper valve.
 
     Signals
     -------
@@ -97,7 +95,6 @@ class LyapunovTriggered(ControlLaw):
     hold_s: float | None = None
     energy_floor: float = 0.02
     lyapunov: str = "energy"
-    actuator: DamperActuator = field(default_factory=DamperActuator)
 
     state_sizes: ClassVar[dict[str, int]] = {
         "rate_stage_1": _N,  # <dV/dt>, first filter stage

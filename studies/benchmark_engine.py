@@ -110,14 +110,14 @@ class ChunkCalls:
         self.rows = engine.substeps * engine.chunk_steps
         self.record = np.empty((self.n_chunks * self.rows, engine.chunk.size_out(1)[0]))
         self.s0 = engine.initial_state(np.zeros(12), SKYHOOK)
-        self.theta = engine.parameter_vector(SKYHOOK)
+        self.law_params = engine.parameter_vector(SKYHOOK)
 
     def seconds(self, chunk) -> float:
         """Wall time of the calls of ``chunk`` (the engine's signature) [s]."""
         s_in, s_out = self.s0.copy(), np.empty_like(self.s0)
         buf, evaluate = chunk.buffer()
         buf.set_arg(0, memoryview(s_in))
-        buf.set_arg(2, memoryview(self.theta))
+        buf.set_arg(2, memoryview(self.law_params))
         buf.set_res(0, memoryview(s_out))
         w, r = self.width, self.rows
         start = time.perf_counter()

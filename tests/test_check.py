@@ -76,7 +76,6 @@ class _Base(ControlLaw):
     """A correct law; the broken ones below each change one thing."""
 
     k_on: float = 4000.0
-    actuator: DamperActuator = field(default_factory=DamperActuator)
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_on",)
     signal_names: ClassVar[tuple[str, ...]] = ("on",)
 
@@ -167,17 +166,6 @@ class _UnknownNumericField(_Base):
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_on", "gain")
 
 
-@dataclass
-class _NotFrozen(ControlLaw):
-    k_on: float = 4000.0
-
-    def parameters(self, cab):
-        return {}
-
-    def symbolic_step(self, state, sensors, parameters, cab, period):
-        return Step(k_command=ca.DM(cab.damping_min))
-
-
 @dataclass(frozen=True)
 class _ReturnsVector(_Base):
     def symbolic_step(self, state, sensors, parameters, cab, period):
@@ -194,7 +182,6 @@ class _ShapeChanges(_Base):
 
 BROKEN = {
     "not a law": (object(), r"is not a control law: subclass controllers.ControlLaw"),
-    "not frozen": (_NotFrozen(), r"must be a frozen dataclass"),
     "unknown numeric field": (
         _UnknownNumericField(),
         r"numeric_fields \['gain'\] are not fields of _UnknownNumericField",
@@ -241,6 +228,15 @@ def test_broken_laws_are_caught_with_the_law_and_the_defect(case):
         check_law(law, DEFAULT)
     if isinstance(law, ControlLaw):
         assert type(law).__name__ in str(info.value)  # names the law
+
+
+def test_a_law_that_is_not_frozen_cannot_be_defined():
+    """ControlLaw is a frozen dataclass: Python itself refuses a mutable law."""
+    with pytest.raises(TypeError, match="frozen"):
+
+        @dataclass
+        class Mutable(ControlLaw):
+            k_on: float = 4000.0
 
 
 def test_the_engine_checks_a_new_structure_before_it_compiles():
