@@ -133,6 +133,7 @@ class Engine:
         self._step = None
         self._record_chunk = None
         self._metrics: dict[tuple[str, ...], tuple] = {}
+        self._row_metrics: dict[tuple[str, ...], tuple] = {}
         self._final_output = None
         self._block_times: dict[int, np.ndarray] = {}
         self._buffers = threading.local()
@@ -334,20 +335,49 @@ class Engine:
             self._block_times[n_control] = times
         return times
 
-    def run(self, s0: np.ndarray, excitation, law_params, n_control: int):
+    def recorded_rows(self, n_control: int, record_every: int = 1) -> int:
+        """Rows of a run's record: every ``record_every``-th integration step from 0, and
+        the final point."""
+        n = n_control * self.substeps
+        return n // record_every + 1 + (1 if n % record_every else 0)
+
+    def record_bytes(self, n_control: int, record_every: int = 1) -> int:
+        """What :meth:`run` allocates for its record and frame inputs [bytes]."""
+        n_rec = len(self.recorded_outputs) + len(self.signal_names) + 16
+        if record_every == 1:  # written in place, whole chunks
+            rows = self.padded(n_control) * self.substeps + 1
+        else:  # the kept rows, plus one chunk's buffer
+            rows = self.recorded_rows(n_control, record_every) + self.chunk_steps * self.substeps
+        return 8 * rows * (n_rec + 24)
+
+    def run(
+        self,
+        s0: np.ndarray,
+        excitation,
+        law_params,
+        n_control: int,
+        record_every: int = 1,
+        plan: AccumulatorPlan | None = None,
+    ):
         """Integrate ``n_control`` control steps under ``excitation`` from the augmented
         state ``s0`` (:meth:`initial_state`).
 
         The frame motion is sampled at :meth:`block_times`, :data:`SAMPLED_CHUNKS` chunks
         at a time (:func:`chunk_sampler`), so a long run's inputs stay bounded.
-        Returns ``(record, frame)``. ``record``, shape (m n_control + 1, n_rec), has one
-        row per sub-step, at its start -- the state, the :attr:`recorded_outputs`, the
-        law's signals, the applied k_z -- and a last row with the final state, its
-        outputs and the last k_z (the signals there are left to the caller); ``frame``,
-        shape (m n_control + 1, 24), the frame inputs at the same times. Arrays are handed
-        to the compiled function through CasADi buffers, without copies.
+
+        Returns ``(record, frame, accumulated)``. ``record`` has one row per kept sub-step
+        (every ``record_every``-th, from 0), at its start -- the state, the
+        :attr:`recorded_outputs`, the law's signals, the applied k_z -- and a last row at
+        the final time with the final state, its outputs and the last applied k_z and
+        signals; ``frame`` has the frame inputs at the same times. With ``record_every``
+        1 every sub-step is kept and the chunks write into the record in place; otherwise
+        each chunk is recorded into a buffer and thinned, so memory follows the kept rows.
+        ``accumulated``: with a ``plan`` (:mod:`cabctl.metrics`), its accumulators over
+        every sub-step and the final point (full resolution, whatever is kept), else None.
         """
         m, n_chunk = self.substeps, self.chunk_steps
+        r = int(record_every)
+        n = n_control * m
         n_pad = self.padded(n_control)
         width, rows = (2 * m + 1) * n_chunk, m * n_chunk
         frames_of = chunk_sampler(
@@ -356,35 +386,111 @@ class Engine:
         s_in = np.array(s0, dtype=float)
         s_out = np.empty_like(s_in)
         law_params = np.ascontiguousarray(law_params, dtype=float)
-        record = np.empty((n_pad * m + 1, self.chunk.size_out(1)[0]))  # + 1: the final point
-        frame = np.empty((n_pad * m + 1, 24))
+        n_rec = self.chunk.size_out(1)[0]
+        n_y = len(self.recorded_outputs)
+        if r == 1:
+            record = np.empty((n_pad * m + 1, n_rec))  # whole chunks, + 1: the final point
+            frame = np.empty((n_pad * m + 1, 24))
+        else:
+            kept = self.recorded_rows(n_control, r)
+            record, frame = np.empty((kept, n_rec)), np.empty((kept, 24))
+            chunk_record, chunk_frame = np.empty((rows, n_rec)), np.empty((rows, 24))
+        accumulate = None if plan is None else self._row_accumulator(plan)
+        acc = None if plan is None else np.zeros(plan.size)
         buf, evaluate = self.chunk.buffer()
         buf.set_arg(2, memoryview(law_params))
         buf.set_res(0, memoryview(s_out))
+        last_row, final_frame = None, None
         for c in range(n_pad // n_chunk):
+            start = c * rows
+            target = record[start : start + rows] if r == 1 else chunk_record
             frames = frames_of(c)
             buf.set_arg(0, memoryview(s_in))
             buf.set_arg(1, memoryview(frames))
-            buf.set_res(1, memoryview(record[c * rows : (c + 1) * rows]))
+            buf.set_res(1, memoryview(target))
             evaluate()
             # only the horizon counts: the padding after it may do as it likes
-            end = min((c + 1) * rows, n_control * m)
-            final = s_out[:12] if end == (c + 1) * rows else record[end, :12]
-            self._check(record[c * rows : end, :12], final, start=c * rows)
+            end = min(start + rows, n) - start  # rows of this chunk inside the horizon
+            final = s_out[:12] if end == rows else target[end, :12]
+            self._check(target[:end, :12], final, start=start)
             s_in[:] = s_out
             # the frame at the sub-step starts: every other row of each step's block
             per_step = frames.reshape(n_chunk, 2 * m + 1, 24)
-            frame[c * rows : (c + 1) * rows].reshape(n_chunk, m, 24)[:] = per_step[:, : 2 * m : 2]
+            at_starts = frame[start : start + rows] if r == 1 else chunk_frame
+            at_starts.reshape(n_chunk, m, 24)[:] = per_step[:, : 2 * m : 2]
             last = n_control - 1 - c * n_chunk  # the horizon's last step, if in this chunk
             if 0 <= last < n_chunk:
-                frame[n_control * m] = per_step[last, -1]  # at its end time
-        n = n_control * m
-        if n_pad == n_control:  # the final state is the last chunk's output
-            record[n, :12] = s_out[:12]
-        self._check(record[n : n + 1, :12], record[n, :12], start=n)  # its pitch too
-        record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
-        self._final_outputs(record[n], frame[n])
-        return record[: n + 1], frame[: n + 1]
+                final_frame = per_step[last, -1].copy()  # at its end time
+                last_row = target[end - 1].copy()
+                if end < rows:  # the final state is the first padded step's start
+                    s_final = target[end, :12].copy()
+            if r > 1:
+                first = (-start) % r  # the first kept row of this chunk
+                kept_here = range(first, end, r)
+                dest = (start + first) // r
+                record[dest : dest + len(kept_here)] = chunk_record[first:end:r]
+                frame[dest : dest + len(kept_here)] = chunk_frame[first:end:r]
+            if accumulate is not None:
+                acc = accumulate(acc, target, end)
+        final_row, final_frame_row = (
+            record[-1] if r > 1 else record[n],
+            frame[-1] if r > 1 else frame[n],
+        )
+        final_row[:12] = s_out[:12] if n_pad == n_control else s_final
+        final_frame_row[:] = final_frame
+        self._check(final_row[None, :12], final_row[:12], start=n)  # its pitch too
+        # the final point's control step never ran: it holds the last applied k_z and signals
+        final_row[12 + n_y :] = last_row[12 + n_y :]
+        self._final_outputs(final_row, final_frame_row)
+        if accumulate is not None:
+            acc = accumulate(acc, final_row[None, :], 1)
+        if r == 1:
+            record, frame = record[: n + 1], frame[: n + 1]
+        return record, frame, acc
+
+    def _row_accumulator(self, plan: AccumulatorPlan):
+        """``accumulate(acc, rows, n_active)``: ``plan``'s accumulators over the first
+        ``n_active`` of up to one chunk of record ``rows`` (compiled, cached)."""
+        if plan.names not in self._row_metrics:
+            n_y = len(self.recorded_outputs)
+            acc = ca.SX.sym("acc", plan.size)
+            row = ca.SX.sym("row", self.chunk.size_out(1)[0])
+            active = ca.SX.sym("active")
+            x, y, k = row[:12], row[12 : 12 + n_y], row[row.numel() - 4 :]
+            outputs = {
+                name: x[STATES.index(name)]
+                if name in STATES
+                else y[self.recorded_outputs.index(name)]
+                for name in self.output_names
+            }
+            update = plan.update(acc, Sample(x=x, outputs=outputs, k_z=k))
+            one = ca.Function(
+                "cab_row_metrics", [acc, row, active], [ca.if_else(active > 0.5, update, acc)]
+            )
+            rows = self.chunk_steps * self.substeps
+            self._row_metrics[plan.names] = (
+                one,
+                (compiled_chain if self._compile else chain)(
+                    one, rows, {0: 0}, (), "cab_row_metrics_chunk"
+                ),
+            )
+        one, chunk = self._row_metrics[plan.names]
+        rows = chunk.size_in(1)[1]
+        active = np.zeros(rows)
+
+        def accumulate(acc: np.ndarray, record_rows: np.ndarray, n_active: int) -> np.ndarray:
+            if len(record_rows) < rows:  # the final point: one row
+                return np.asarray(one(acc, record_rows[0], 1.0)).ravel()
+            active[:] = np.arange(rows) < n_active
+            out = np.empty_like(acc)
+            buf, evaluate = chunk.buffer()
+            for i, array in enumerate((acc, np.ascontiguousarray(record_rows), active)):
+                buf.set_arg(i, memoryview(array))
+            buf.set_res(0, memoryview(out))
+            evaluate()
+            return out
+
+        return accumulate
 
     def _sample_buffer(self) -> np.ndarray:
         """This thread's buffer for a block of sampled inputs (kept between runs)."""

@@ -339,9 +339,8 @@ def metric_names(names=None) -> tuple[str, ...]:
     names = tuple(names)
     unknown = [n for n in names if n not in METRICS]
     if unknown or not names:
-        raise ParameterError(
-            f"metrics = {list(names)!r}: unknown {unknown}; known: {', '.join(METRICS)}"
-        )
+        what = f"unknown {unknown}" if unknown else "name at least one"
+        raise ParameterError(f"metrics = {list(names)!r}: {what}; known: {', '.join(METRICS)}")
     return names
 
 

@@ -37,6 +37,9 @@ class SimulationResult:
         How the run was made (dt, control period, controller, compiled or not).
     params : CabParams or None
         The cab that was simulated.
+    accumulated : dict
+        Metrics accumulated over every integration step while the run was recorded every
+        ``info["record_every"]``-th step (:func:`cabctl.simulate` ``metrics=``).
     """
 
     t: np.ndarray
@@ -47,6 +50,7 @@ class SimulationResult:
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     params: CabParams | None = None
+    accumulated: dict[str, float] = field(default_factory=dict)
 
     def state(self, name: str) -> np.ndarray:
         """One state's history, by name (``"theta"``, ``"v_z"``, ...)."""
@@ -55,15 +59,28 @@ class SimulationResult:
     def summary(self) -> dict[str, float]:
         """The simulated time [s] and :data:`cabctl.metrics.SUMMARY_METRICS`: peak angles
         [rad], peak stroke [m], seat acceleration r.m.s. [m/s^2] (unweighted)."""
-        from cabctl.metrics import evaluate
-
-        return {"t_end_s": float(self.t[-1]), **evaluate(self)}
+        return {"t_end_s": float(self.t[-1]), **self.metrics()}
 
     def metrics(self, names=None) -> dict[str, float]:
-        """Metrics of the run by name (:data:`cabctl.metrics.METRICS`; default the summary's)."""
-        from cabctl.metrics import evaluate
+        """Metrics of the run by name (:data:`cabctl.metrics.METRICS`; default the summary's).
 
-        return evaluate(self, names)
+        Of a run recorded at every step, from its histories; of a thinned record
+        (``record_every`` > 1), the ones accumulated at full resolution during the run.
+        """
+        from cabctl.metrics import evaluate, metric_names
+
+        every = self.info.get("record_every", 1)
+        if every == 1:
+            return evaluate(self, names)
+        names = metric_names(names)
+        missing = [n for n in names if n not in self.accumulated]
+        if missing:
+            raise ParameterError(
+                f"metrics {missing}: this run was recorded every {every} steps and only "
+                f"{sorted(self.accumulated)} were accumulated at full resolution; pass "
+                "metrics=[...] to simulate"
+            )
+        return {n: self.accumulated[n] for n in names}
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every history by name: time, states, ``k_z_<mount>``, then the other outputs."""

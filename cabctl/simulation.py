@@ -7,6 +7,7 @@ The work is done by the compiled engine (:mod:`cabctl.engine`); the result is a
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -17,8 +18,10 @@ from cabctl.engine import (
     get_engine,
     initial_state,
 )
-from cabctl.errors import check_number
+from cabctl.errors import ParameterError, check_number
+from cabctl.metrics import metric_names
 from cabctl.params import CabParams
+from cabctl.resources import check_memory, check_steps
 from cabctl.result import SimulationResult
 from cabctl.signals import STATES
 
@@ -33,6 +36,9 @@ def simulate(
     x0=None,
     bump_stops: bool = True,
     compile: bool = True,
+    record_every: int = 1,
+    metrics=None,
+    memory_limit_mb: float | None = None,
 ) -> SimulationResult:
     """Simulate the nonlinear cab in closed loop.
 
@@ -57,34 +63,62 @@ def simulate(
         Model the end stops.
     compile : bool
         Compile the step to C (cached on disk); False runs CasADi's virtual machine.
+    record_every : int
+        Keep every ``record_every``-th integration step (and the final point) in the
+        result; the run itself streams chunk by chunk, so a long run's memory follows the
+        kept rows. With more than 1, the ``metrics`` are accumulated over every step.
+    metrics : sequence of str, optional
+        With ``record_every`` > 1: the metrics (:data:`cabctl.metrics.METRICS`) to
+        accumulate at full resolution; default :data:`cabctl.metrics.SUMMARY_METRICS`.
+    memory_limit_mb : float, optional
+        Refuse a run whose record would exceed this [MB] (default: half the available
+        memory, or ``$CABCTL_MEMORY_LIMIT_MB``; :mod:`cabctl.resources`).
 
     Raises
     ------
     SimulationError
         The run diverged (non-finite state or pitch beyond 80 deg): names time and state.
+    ParameterError
+        An invalid argument, or a run that would exceed the step or memory limits.
     TypeError
         ``controller`` is not a control law, or does not follow the protocol
         (:func:`controllers.check_law`).
     """
     t_end = check_number("t_end", t_end, "s", positive=True)
+    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral):
+        raise ParameterError(f"record_every = {record_every!r}: expected a whole number >= 1")
+    record_every = int(check_number("record_every", record_every, "-", minimum=1))
+    dt = check_number("dt", dt, "s", positive=True)
+    check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
     law = as_law(controller)
     engine = get_engine(params, law, dt, control_period, bump_stops, compile)
     n_control = math.ceil(t_end / engine.control_period - 1e-9)
-    n_steps = n_control * engine.substeps
+    check_memory(
+        f"t_end = {t_end:g} s recorded every {record_every} step(s)",
+        engine.record_bytes(n_control, record_every),
+        memory_limit_mb,
+        "record every N-th step (record_every, --record-every) or shorten the run",
+    )
+    plan = engine.metrics_plan(metric_names(metrics)) if record_every > 1 else None
     law_params = engine.parameter_vector(law)
     s0 = engine.initial_state(initial_state(x0), law)
-    record, frame = engine.run(s0, excitation, law_params, n_control)
+    record, frame, accumulated = engine.run(
+        s0, excitation, law_params, n_control, record_every, plan
+    )
     n_y, n_sig = len(engine.recorded_outputs), len(engine.signal_names)
     x, y, k = record[:, :12], record[:, 12 : 12 + n_y], record[:, -4:]
     signals = record[:, 12 + n_y : 12 + n_y + n_sig]
-    signals[-1] = signals[-2]  # the final point's control step never ran: hold the last
     recorded = {name: y[:, i] for i, name in enumerate(engine.recorded_outputs)}
     outputs = {
         name: x[:, STATES.index(name)] if name in STATES else recorded[name]
         for name in engine.output_names
     }
+    n_steps = n_control * engine.substeps
+    steps = np.arange(0, n_steps + 1, record_every)
+    if steps[-1] != n_steps:
+        steps = np.append(steps, n_steps)
     return SimulationResult(
-        t=np.arange(n_steps + 1) * engine.dt,
+        t=steps * engine.dt,
         x=x,
         k_z=k,
         outputs=outputs,
@@ -93,11 +127,13 @@ def simulate(
         info={
             "dt_s": engine.dt,
             "control_period_s": engine.control_period,
+            "record_every": record_every,
             "controller": law.label,
             "compiled": engine.compiled,
             "excitation": excitation.describe() if hasattr(excitation, "describe") else None,
         },
         params=params,
+        accumulated={} if plan is None else plan.finish(accumulated, n_steps + 1),
     )
 
 

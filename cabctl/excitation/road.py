@@ -12,7 +12,7 @@ import functools
 import math
 import numbers
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -21,9 +21,6 @@ from cabctl.excitation.base import Excitation, check_times, require_params, whee
 from cabctl.excitation.chassis import frame_response
 from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
 from cabctl.params import CabParams
-
-if TYPE_CHECKING:  # scipy.interpolate loads with the first road sampled (import time)
-    from scipy.interpolate import CubicHermiteSpline
 
 #: ISO 8608 class mean displacement PSD ``Gd(n0)`` at ``n0 = 0.1`` cycles/m [m^3]; each
 #: class is 4x (6 dB in amplitude) above the previous one.
@@ -206,8 +203,9 @@ class RoadExcitation(Excitation):
       state derivative ``j w Z``. With ``chassis_hz=None`` the mounts follow the road
       directly, velocity ``v dh/dx``.
     - **Between grid points** displacement and velocity come from a periodic cubic
-      Hermite spline through the grid values and slopes, so the sampled velocity is the
-      exact derivative of the sampled displacement and equals the filter's at the grid.
+      Hermite interpolant through the grid values and slopes (:class:`PeriodicHermite`),
+      so the sampled velocity is the exact derivative of the sampled displacement and
+      equals the filter's at the grid.
     - **Length.** ``length_m=None`` generates the shortest whole number of kilometres
       (:data:`DEFAULT_ROAD_UNIT_M`, at least 1 km) that covers the sampled trip
       ``wheelbase + v max(t)``, so runs up to 1 km share the same road for a seed; beyond
@@ -301,22 +299,67 @@ class RoadExcitation(Excitation):
         return t, "z", d, dv, label
 
 
-@functools.lru_cache(maxsize=4)
-def _frame_spline(road: RoadExcitation, length: float) -> CubicHermiteSpline:
-    """Periodic spline of the left/right frame displacement over the road distance [m]
-    (slopes: velocity / speed); cached, since a simulation samples it chunk by chunk."""
-    from scipy.interpolate import CubicHermiteSpline
+class PeriodicHermite:
+    """Periodic cubic Hermite interpolant on a uniform grid: values and slopes at
+    ``x_i = i dx``, ``i = 0 .. N-1``, period ``N dx``.
 
+    The same curve as ``scipy.interpolate.CubicHermiteSpline`` through those points with
+    periodic extrapolation (to round-off), with the storage of the grid data alone: two
+    (N, m) arrays instead of four coefficient arrays -- the difference between 40 and
+    160 MB for the 60 km of road of an hour at 60 km/h.
+
+    Parameters
+    ----------
+    dx : float
+        Grid spacing [m].
+    values : ndarray, shape (N, m)
+        Values at the grid points.
+    slopes : ndarray, shape (N, m)
+        Derivatives at the grid points [per m].
+    """
+
+    def __init__(self, dx: float, values: np.ndarray, slopes: np.ndarray):
+        self.dx = float(dx)
+        self.values = np.ascontiguousarray(values, dtype=float)
+        self.slopes = np.ascontiguousarray(slopes, dtype=float)
+        self.period = self.values.shape[0] * self.dx
+        for array in (self.values, self.slopes):
+            array.setflags(write=False)
+
+    def __call__(self, x, nu: int = 0) -> np.ndarray:
+        """The interpolant (``nu = 0``) or its derivative (``nu = 1``) at ``x`` [m],
+        shape ``x.shape + (m,)``.
+
+        As ``PPoly``: the cubic in the offset ``t`` [m] from the cell's left point,
+        ``y0 + m0 t + c2 t^2 + c3 t^3``, so no precision is lost to a large ``x``.
+        """
+        n = self.values.shape[0]
+        x = np.mod(np.asarray(x, dtype=float), self.period)
+        i = np.minimum((x / self.dx).astype(np.intp), n - 1)
+        i += (i + 1) * self.dx <= x  # the cells' left points are i dx, as the grid's
+        i -= i * self.dx > x
+        i[i == n] = 0
+        t = (x - i * self.dx)[..., None]
+        j = i + 1
+        j[j == n] = 0
+        y0, m0, m1 = self.values[i], self.slopes[i], self.slopes[j]
+        h = self.dx
+        secant = (self.values[j] - y0) / h
+        c2 = (3 * secant - 2 * m0 - m1) / h
+        c3 = (m0 + m1 - 2 * secant) / (h * h)
+        if nu == 0:
+            return y0 + t * (m0 + t * (c2 + t * c3))
+        return m0 + t * (2 * c2 + 3 * c3 * t)
+
+
+@functools.lru_cache(maxsize=4)
+def _frame_spline(road: RoadExcitation, length: float) -> PeriodicHermite:
+    """Periodic interpolant of the left/right frame displacement over the road distance
+    [m] (slopes: velocity / speed); cached, since a simulation samples it chunk by chunk."""
     left, right = road.profiles(length)
     heights = np.column_stack([left.height, right.height])
+    del left, right
     disp, vel = frame_response(
-        heights, left.dx_m, road.speed_m_s, road.chassis_hz, road.chassis_damping
+        heights, road.dx_m, road.speed_m_s, road.chassis_hz, road.chassis_damping
     )
-    x = np.append(left.x, left.length_m)
-    return CubicHermiteSpline(
-        x,
-        np.vstack([disp, disp[:1]]),
-        np.vstack([vel, vel[:1]]) / road.speed_m_s,
-        axis=0,
-        extrapolate="periodic",
-    )
+    return PeriodicHermite(road.dx_m, disp, vel / road.speed_m_s)
