@@ -8,12 +8,13 @@ mode; a branch is named by its dominant motion at ``k_min``.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from cabctl.errors import check_number
+from cabctl.errors import ParameterError, check_number
 from cabctl.linear import second_order
 from cabctl.modes import modes_of
 from cabctl.params import CabParams
@@ -112,6 +113,10 @@ class DampingLocus:
         return fig
 
 
+#: Most damper settings of one locus [-] (about 10 s of eigenvalue problems).
+MAX_STEPS = 10_000
+
+
 def damping_locus(p: CabParams, steps: int = 61, model: str = "general") -> DampingLocus:
     """Follow the cab's poles as every damper goes from ``k_min`` to ``k_max``.
 
@@ -120,11 +125,16 @@ def damping_locus(p: CabParams, steps: int = 61, model: str = "general") -> Damp
     p : CabParams
         The cab; its mounts' ``damping_min`` / ``damping_max`` give the range.
     steps : int
-        Number of settings, at least 2.
+        Number of settings, 2 .. :data:`MAX_STEPS` (each is an eigenvalue problem and a
+        pole assignment: about a millisecond).
     model : str
         ``"general"`` or ``"eq10"``.
     """
-    steps = int(check_number("steps", steps, "-", minimum=2))
+    if isinstance(steps, float) and steps.is_integer():
+        steps = int(steps)
+    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral):
+        raise ParameterError(f"steps = {steps!r}: expected a whole number of settings [-]")
+    steps = int(check_number("steps", steps, "-", minimum=2, maximum=MAX_STEPS))
     fraction = np.linspace(0.0, 1.0, steps)
     k_min, k_max = p.damping_min, p.damping_max
     damping = k_min + np.outer(fraction, k_max - k_min)

@@ -83,3 +83,7 @@ def test_plot_draws_every_branch_and_its_damping_ratio():
 def test_invalid_steps():
     with pytest.raises(ParameterError, match=r"steps = 1(\.0)? \[-\]: must be >= 2"):
         damping_locus(CabParams.default(), steps=1)
+    with pytest.raises(ParameterError, match=r"steps = 100000000(\.0)? \[-\]: must be <= 10000"):
+        damping_locus(CabParams.default(), steps=100_000_000)
+    with pytest.raises(ParameterError, match=r"steps = 2\.5: expected a whole number"):
+        damping_locus(CabParams.default(), steps=2.5)
