@@ -29,9 +29,6 @@ import numpy as np
 from cabctl.params import CabParams
 from cabctl.signals import AXES, STATES, STROKE_OUTPUTS
 
-#: The seat weighting of each axis (ISO 2631-1, seat surface: x, y Wd; z Wk).
-_SEAT_WEIGHTINGS = {"x": "Wd", "y": "Wd", "z": "Wk"}
-
 
 @dataclass(frozen=True)
 class Sample:
@@ -179,9 +176,9 @@ def _rms_metric(axis: str) -> Metric:
 @functools.lru_cache(maxsize=8)
 def _seat_sections(dt: float) -> tuple[np.ndarray, ...]:
     """The discrete seat weighting of each axis (:func:`cabctl.comfort.discrete_weighting`)."""
-    from cabctl.comfort import discrete_weighting  # python-control and scipy.signal: lazily
+    from cabctl.comfort import SEAT_WEIGHTINGS, discrete_weighting  # lazily: scipy.signal
 
-    return tuple(np.array(discrete_weighting(_SEAT_WEIGHTINGS[a], dt).sos) for a in AXES)
+    return tuple(np.array(discrete_weighting(SEAT_WEIGHTINGS[a], dt).sos) for a in AXES)
 
 
 def _weighted_seat_update(acc, sample, context):
@@ -221,10 +218,10 @@ def _weighted_sums(acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _weighted_histories(result, context) -> list[np.ndarray]:
-    from cabctl.comfort import weighted
+    from cabctl.comfort import SEAT_WEIGHTINGS, weighted
 
     return [
-        weighted(result.outputs[f"seat_acceleration_{a}"], context.dt, _SEAT_WEIGHTINGS[a])
+        weighted(result.outputs[f"seat_acceleration_{a}"], context.dt, SEAT_WEIGHTINGS[a])
         for a in AXES
     ]
 
