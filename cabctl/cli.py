@@ -287,6 +287,34 @@ def cmd_suppress(args, out: _Output) -> tuple[dict, str]:
     return doc, comparison.table()
 
 
+def cmd_cache(args, out: _Output) -> tuple[dict, str]:
+    from cabctl.compile import cache_info, clear_cache
+
+    cleared = clear_cache() if args.clear else None
+    info = cache_info()
+    doc = {**info, "cleared": cleared}
+    out.text("cache.json", _dumps(doc))
+    source = "CABCTL_CACHE" if info["configured_by"] == "CABCTL_CACHE" else "default"
+    lines = [f"cache folder   {info['folder']} ({source})"]
+    if not info["usable"]:
+        lines.append(f"  not usable: {info['problem']}; runs use a temporary folder each")
+    lines += [
+        f"entries        {info['entries']} compiled libraries, {info['size_mb']:.2f} MB",
+        f"cap            {info['cap_mb']:g} MB (CABCTL_CACHE_MAX_MB), least recently "
+        "loaded pruned first",
+        f"temporaries    {info['temporaries']} (unfinished builds)",
+    ]
+    if cleared is not None:
+        line = (
+            f"cleared        {cleared['entries']} libraries ({cleared['size_mb']:.2f} MB), "
+            f"{cleared['temporaries']} temporaries"
+        )
+        if cleared["busy"]:
+            line += f"; {cleared['busy']} left, being built by another process"
+        lines.append(line)
+    return doc, "\n".join(lines)
+
+
 # ------------------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
     common = _Parser(add_help=False)
@@ -397,6 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("locus", parents=[common, model], help="poles versus damper setting")
     p.add_argument("--steps", type=int, default=61, help="number of k_z settings")
     p.set_defaults(func=cmd_locus)
+
+    p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
+    p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")
+    p.set_defaults(func=cmd_cache)
     return parser
 
 
