@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from cabctl.errors import ParameterError, check_number, reject_unknown_keys
+from cabctl.errors import ParameterError, check_number, reject_unknown_keys, short_repr
 from cabctl.springs import SPRING_KINDS, spring_from_mapping, spring_to_mapping
 
 _TOP_UNITS = {
@@ -56,11 +56,13 @@ def params_from_mapping(cls, data: dict, base):
             continue
         if key == "name":
             if not isinstance(value, str):
-                raise ParameterError(f"name = {value!r}: expected a string")
+                raise ParameterError(f"name = {short_repr(value)}: expected a string")
         elif key in ("mass", "gravity"):
             check_number(key, value, _TOP_UNITS[key])
         elif not isinstance(value, list):
-            raise ParameterError(f"{key} = {value!r}: expected an array [{_TOP_UNITS[key]}]")
+            raise ParameterError(
+                f"{key} = {short_repr(value)}: expected an array [{_TOP_UNITS[key]}]"
+            )
         top[key] = value
     if "inertia" in top:
         top["inertia"] = tuple(
@@ -68,7 +70,9 @@ def params_from_mapping(cls, data: dict, base):
         )
     mounts_data = data.get("mounts", {})
     if not isinstance(mounts_data, dict):
-        raise ParameterError(f"mounts = {mounts_data!r}: expected tables [mounts.front_left] ...")
+        raise ParameterError(
+            f"mounts = {short_repr(mounts_data)}: expected tables [mounts.front_left] ..."
+        )
     reject_unknown_keys(mounts_data, MOUNT_NAMES, "mounts")
     mount_fields = {f.name for f in dataclasses.fields(Mount)} - {"name"}
     mounts = []
@@ -76,7 +80,7 @@ def params_from_mapping(cls, data: dict, base):
         table = mounts_data.get(mount.name, {})
         where = f"mounts.{mount.name}"
         if not isinstance(table, dict):
-            raise ParameterError(f"{where} = {table!r}: expected a table")
+            raise ParameterError(f"{where} = {short_repr(table)}: expected a table")
         reject_unknown_keys(table, mount_fields, where)
         changes = {}
         for key, value in table.items():
@@ -84,7 +88,9 @@ def params_from_mapping(cls, data: dict, base):
                 changes[key] = _spring(value, mount.spring, f"{where}.spring")
             elif key == "position":
                 if not isinstance(value, list):
-                    raise ParameterError(f"{where}.position = {value!r}: expected 3 numbers [m]")
+                    raise ParameterError(
+                        f"{where}.position = {short_repr(value)}: expected 3 numbers [m]"
+                    )
                 changes[key] = tuple(value)
             else:
                 changes[key] = check_number(f"{where}.{key}", value, Mount.units[key])
@@ -94,7 +100,7 @@ def params_from_mapping(cls, data: dict, base):
 
 def _spring(value, base_spring, where):
     if not isinstance(value, dict):
-        raise ParameterError(f"{where} = {value!r}: expected a table with a 'kind'")
+        raise ParameterError(f"{where} = {short_repr(value)}: expected a table with a 'kind'")
     kind = value.get("kind", base_spring.kind)
     if kind == base_spring.kind:
         merged = {**spring_to_mapping(base_spring), **value}
@@ -102,7 +108,8 @@ def _spring(value, base_spring, where):
         merged = dict(value)
     if not isinstance(kind, str) or kind not in SPRING_KINDS:
         raise ParameterError(
-            f"{where}.kind = {kind!r}: must be one of {', '.join(map(repr, SPRING_KINDS))}"
+            f"{where}.kind = {short_repr(kind)}: "
+            f"must be one of {', '.join(map(repr, SPRING_KINDS))}"
         )
     return spring_from_mapping(merged, where)
 
@@ -141,8 +148,13 @@ def _value(v) -> str:
 
 
 def _line(key: str, value, unit: str | None, help_: str) -> str:
+    from cabctl.params import RANGES
+
     text = f"{key} = {_value(value)}"
     note = f"[{unit}] {help_}" if unit else help_
+    if key in RANGES:
+        r = RANGES[key]
+        note += f"; range {'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
     return f"{text:<44} # {note}"
 
 

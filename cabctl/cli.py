@@ -1,28 +1,77 @@
 """The ``cabctl`` command line: a thin layer over the library.
 
 Every command takes ``--params FILE.toml`` (default: the built-in cab), ``--json`` (stdout
-is one JSON document) and ``--out DIR`` (figures and a JSON summary). Bad input exits with
-status 2 and one ``error: ...`` line on stderr; output files are written to a temporary
-folder first and moved into ``--out`` only when the whole command has succeeded.
+is one JSON document) and ``--out DIR`` (figures and a JSON summary).
+
+Errors and exit status
+----------------------
+Every failure ends in exactly one ``error: ...`` line on stderr and no traceback:
+
+* exit status 2: bad input (arguments, parameter file, parameters out of their
+  :data:`cabctl.params.RANGES`), a diverged simulation, an unwritable ``--out`` or stdout,
+  and -- as ``error: internal error: <type>: <message> (please report)`` -- any
+  unexpected exception;
+* 128 + the signal number when interrupted: ``error: interrupted`` and status 130 for
+  SIGINT (Ctrl-C), 143 for SIGTERM, 129 for SIGHUP.
+
+Output is transactional. The files of a command are written to a temporary folder
+``.cabctl-tmp-*`` created inside the parent of ``--out`` (the same filesystem), so
+nothing appears in ``--out`` while the command runs. When the command has succeeded,
+every destination is checked (not a directory, writable), the text or JSON is written
+to stdout and flushed, and only then are the files moved into ``--out``, one atomic
+``os.replace`` each; if any move fails or a signal arrives, the files already moved are
+put back, and ``--out`` is left exactly as it was (files that existed keep their
+content). The temporary folder is removed on every exit path.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import json
+import math
+import os
 import shutil
+import signal
+import stat
 import sys
 import tempfile
+import threading
+import warnings
 from pathlib import Path
 
-import numpy as np
-
 from cabctl.errors import ParameterError, SimulationError, check_number
-from cabctl.params import CabParams
+
+#: numpy and :class:`cabctl.params.CabParams`, imported by :func:`main` once its signal
+#: handlers are installed, so that an interrupt during the slow imports is reported too.
+np = None
+CabParams = None
+
+#: Exit status of every failure that is not an interrupt.
+EXIT_ERROR = 2
+
+#: Prefix of the temporary output folders (inside the parent of ``--out``).
+TEMP_PREFIX = ".cabctl-tmp-"
+
+#: Longest error line written [characters]; longer messages are cut.
+_MAX_MESSAGE = 2000
 
 
 class UsageError(Exception):
     """Bad command-line input (exit status 2)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A terminating signal (SIGINT, SIGTERM, SIGHUP) arrived; exit status 128 + ``signum``."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _StdoutError(Exception):
+    """Writing the result to stdout failed (``--out`` is then not written)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,9 +79,167 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+# ------------------------------------------------------------------------------ signals
+_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
+class _Signals:
+    """SIGINT, SIGTERM and SIGHUP as :class:`Interrupted`, while :func:`main` runs.
+
+    At most one :class:`Interrupted` is raised per run; after :meth:`defer` (cleanup,
+    commit) or after the first, signals are only recorded in :attr:`pending`.
+    """
+
+    def __init__(self) -> None:
+        self.previous: dict[int, object] = {}
+        self.deferred = False
+        self.pending: int | None = None  # the first signal that arrived
+        self.raised = False
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return  # signal.signal works in the main thread only
+        for sig in _SIGNALS:
+            try:
+                if signal.getsignal(sig) == signal.SIG_IGN:
+                    continue  # ignored by whoever started us (nohup, a background job)
+                self.previous[sig] = signal.signal(sig, self._handle)
+            except (OSError, ValueError):  # pragma: no cover - not a settable signal here
+                pass
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            try:
+                signal.signal(sig, handler)
+            except (OSError, TypeError, ValueError):  # pragma: no cover
+                pass
+        self.previous.clear()
+
+    def defer(self) -> None:
+        """From now on only record signals (the commit and the cleanup must not be cut)."""
+        self.deferred = True
+
+    def _handle(self, signum: int, frame) -> None:
+        if self.pending is None:
+            self.pending = signum
+        if self.deferred or self.raised:
+            return
+        self.raised = True
+        raise Interrupted(signum)
+
+    @contextlib.contextmanager
+    def held(self):
+        """Only record signals inside the block (so that it either does not start or
+        completes: a temporary folder is created *and* registered); raise one that
+        arrived after it."""
+        before = self.deferred
+        self.deferred = True
+        try:
+            yield
+        finally:
+            self.deferred = before
+        if not before and not self.raised:
+            self.raise_pending()
+
+    def raise_pending(self) -> None:
+        """Raise :class:`Interrupted` if a signal arrived (used by the commit to roll back)."""
+        if self.pending is not None:
+            self.raised = True
+            raise Interrupted(self.pending)
+
+
 # ------------------------------------------------------------------------------ helpers
+def _import_libraries() -> None:
+    """Import numpy and CabParams into this module (see :data:`np`)."""
+    global np, CabParams
+    import numpy
+
+    import cabctl.params
+
+    np, CabParams = numpy, cabctl.params.CabParams
+
+
 def _load_params(args) -> CabParams:
-    return CabParams.from_toml(args.params) if args.params else CabParams.default()
+    """The cab of ``--params`` (or the default); one that cannot stand is refused, except
+    by ``cabctl params``, which only shows it."""
+    p = CabParams.from_toml(args.params) if args.params else CabParams.default()
+    if getattr(args, "command", None) != "params":
+        _check_standing(p)
+    return p
+
+
+def _check_standing(p) -> None:
+    """Refuse a cab that tips over at its design pose: the preload's negative (pendulum)
+    stiffness beats the springs and bushings, so the general model's static stiffness
+    ``M^-1 K`` has a negative eigenvalue and every analysis would show a runaway mode."""
+    from cabctl.linear import general_model
+    from cabctl.signals import DOF, MOTION
+
+    model = general_model(p)
+    values, vectors = np.linalg.eig(np.linalg.solve(model.mass, model.stiffness))
+    i = int(np.argmin(values.real))
+    if values.real[i] < 0:
+        dof = DOF[int(np.argmax(np.abs(vectors[:, i])))]
+        raise ParameterError(
+            f"the cab cannot stand at its design pose: its static stiffness is negative in "
+            f"{MOTION[dof]} ({dof}; eigenvalue {values.real[i]:.4g} 1/s^2 of M^-1 K, "
+            "general model): the preload's pendulum stiffness (static load / length) "
+            "exceeds what the bushings and springs hold; use stiffer bushings, longer "
+            "elements or a lighter cab"
+        )
+
+
+#: Plausible ranges of the numeric options [option: (low, high, unit, reason)]; the
+#: library checks the sign (and its own ranges) with its own messages.
+_OPTION_RANGES = {
+    "t_end": ("--t-end", 0.01, 86400.0, "s", "from a few control steps to a day"),
+    "fmin": ("--fmin", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
+    "fmax": ("--fmax", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
+    "speed": ("--speed", 0.1, 300.0, "km/h", "a truck"),
+    "wavelength": ("--wavelength", 0.01, 1000.0, "m", "a road unevenness"),
+    "steps": ("--steps", 2, 10000, "-", "damper settings of a locus"),
+}
+
+
+def _check_options(args) -> None:
+    """Reject numeric options outside :data:`_OPTION_RANGES` with the range and why;
+    values the library refuses anyway (zero, negative, reversed) are left to it."""
+    from cabctl.errors import Range
+
+    for attr, (option, low, high, unit, reason) in _OPTION_RANGES.items():
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        number = check_number(option, value, unit)  # finite
+        if number > 0 and not low <= number <= high:
+            limits = Range(low, high, unit, reason)
+            raise UsageError(
+                f"{option} = {value!r} [{unit}]: must be {limits.describe()} ({reason})"
+            )
+    if getattr(args, "damping", None) is not None:
+        from cabctl.params import RANGES
+
+        check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
+    for text in getattr(args, "x0", None) or []:
+        name, sep, value = text.partition("=")
+        try:
+            number = float(value) if sep else 0.0
+        except ValueError:
+            continue  # _parse_x0 names the problem
+        if math.isfinite(number) and abs(number) > 10.0:
+            raise UsageError(
+                f"--x0 {text!r}: |{name.strip()}| = {abs(number):g} must be at most 10 "
+                "[m, rad, m/s, rad/s] (an initial offset of a cab on its mounts)"
+            )
+
+
+def _check_paths(args) -> None:
+    """Reject an empty ``--out=`` or ``--params=`` (argparse takes the empty string)."""
+    for option in ("out", "params"):
+        if getattr(args, option, None) == "":
+            raise UsageError(f"--{option}: empty path")
 
 
 def _json_default(obj):
@@ -49,43 +256,276 @@ def _dumps(doc) -> str:
     return json.dumps(doc, indent=2, default=_json_default, allow_nan=False)
 
 
+def _strerror(exc: OSError) -> str:
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+def _silence(stream) -> None:
+    """Point a broken standard stream at ``os.devnull``: what is still buffered in it can
+    then be flushed at exit without a second error ("Exception ignored ...")."""
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (a test's capture): nothing flushes it at exit
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except OSError:  # pragma: no cover
+        pass
+
+
+def _write_stdout(text: str) -> None:
+    """Write ``text`` to stdout and flush it, or raise :class:`_StdoutError`."""
+    stream = sys.stdout
+    if stream is None:
+        raise _StdoutError("cannot write to stdout: it is closed")
+    try:
+        stream.write(text)
+        stream.flush()
+    except UnicodeEncodeError as exc:
+        _silence(stream)
+        raise _StdoutError(
+            f"cannot write to stdout: its encoding {exc.encoding} has no {exc.object[exc.start]!r}"
+            " (set PYTHONIOENCODING=utf-8)"
+        ) from None
+    except (OSError, ValueError) as exc:  # ValueError: a closed file
+        _silence(stream)
+        why = _strerror(exc) if isinstance(exc, OSError) else str(exc)
+        raise _StdoutError(f"cannot write to stdout: {why}") from None
+
+
+def _settle_stdout() -> None:
+    """Flush stdout at the end of any run; a broken one is silenced, so that the
+    interpreter's own flush at exit does not add a second message."""
+    stream = sys.stdout
+    if stream is None:
+        return
+    try:
+        stream.flush()
+    except (OSError, ValueError):
+        _silence(stream)
+
+
+def _report(line: str) -> None:
+    """Write one line to stderr; a broken stderr is ignored (the exit status remains)."""
+    stream = sys.stderr
+    if stream is None:
+        return
+    try:
+        stream.write(line + "\n")
+        stream.flush()
+    except (OSError, ValueError):
+        _silence(stream)
+
+
+def _one_line(text: str) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= _MAX_MESSAGE else text[: _MAX_MESSAGE - 5] + " ..."
+
+
+def _describe(exc: BaseException) -> str:
+    """The message of an expected failure, or the internal-error line of any other."""
+    if isinstance(exc, UsageError | ParameterError | SimulationError | _StdoutError):
+        return str(exc)
+    if isinstance(exc, MemoryError):
+        return "out of memory"
+    if isinstance(exc, OSError):
+        name = exc.filename
+        return f"{name}: {_strerror(exc)}" if name else _strerror(exc)
+    if isinstance(exc, ValueError) and not isinstance(exc, UnicodeError):
+        return str(exc) or "invalid value"  # the library's input checks
+    return f"internal error: {type(exc).__name__}: {exc} (please report)"
+
+
 class _Output:
-    """Collects the files of one command in a temporary folder, then moves them."""
+    """Collects the files of one command in a temporary folder, then moves them.
+
+    The temporary folder (:data:`TEMP_PREFIX`) is created in the parent of ``--out``, or
+    its nearest existing ancestor, so the moves are renames on one filesystem; without
+    ``--out`` it is a system temporary folder whose files are dropped.
+
+    Parameters
+    ----------
+    out : str or None
+        The ``--out`` directory (created at :meth:`commit`, with missing parents).
+
+    Raises
+    ------
+    UsageError
+        ``out`` exists and is not a directory, or no temporary folder can be made.
+    """
 
     def __init__(self, out: str | None):
         self.target = Path(out) if out else None
         self.files: dict[str, Path] = {}
-        self._tmp = tempfile.TemporaryDirectory(prefix="cabctl-")
-        if self.target is not None and self.target.exists() and not self.target.is_dir():
+        self._missing: list[Path] = []  # folders of --out that commit must create
+        if self.target is None:
+            self._tmp = Path(tempfile.mkdtemp(prefix="cabctl-"))
+            return
+        if os.path.lexists(self.target) and not self.target.is_dir():
             raise UsageError(f"--out {str(self.target)!r} exists and is not a directory")
+        base = Path(os.path.abspath(self.target)).parent
+        while not os.path.lexists(base):
+            base = base.parent
+        if not base.is_dir():
+            raise UsageError(f"--out {str(self.target)!r}: {str(base)!r} is not a directory")
+        try:
+            self._tmp = Path(tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=base))
+        except OSError:  # a read-only parent: stage elsewhere, copy at commit
+            try:
+                self._tmp = Path(tempfile.mkdtemp(prefix=TEMP_PREFIX))
+            except OSError as exc:
+                raise UsageError(
+                    f"--out {str(self.target)!r}: cannot create a temporary folder: "
+                    f"{_strerror(exc)}"
+                ) from None
 
     def figure(self, name: str, fig) -> None:
-        path = Path(self._tmp.name) / name
+        path = self._tmp / name
         fig.savefig(path, dpi=110)
         self.files[name] = path
 
     def path(self, name: str) -> Path:
         """Where to write file ``name`` before :meth:`commit` (register it in ``files``)."""
-        return Path(self._tmp.name) / name
+        return self._tmp / name
 
     def text(self, name: str, text: str) -> None:
-        path = Path(self._tmp.name) / name
+        path = self._tmp / name
         path.write_text(text, encoding="utf-8")
         self.files[name] = path
 
-    def commit(self) -> list[str]:
+    def check(self) -> list[str]:
+        """Check every destination before anything is moved; return their paths.
+
+        Raises
+        ------
+        UsageError
+            ``--out`` or a folder above it is not a directory or not writable, or a
+            destination is a directory.
+        """
         if self.target is None or not self.files:
             return []
-        self.target.mkdir(parents=True, exist_ok=True)
-        written = []
-        for name, path in self.files.items():
-            dest = self.target / name
-            shutil.move(str(path), dest)
-            written.append(str(dest))
+        target = self.target
+        where = f"--out {str(target)!r}"
+        self._missing = []
+        existing = Path(os.path.abspath(target))
+        while not os.path.lexists(existing):
+            self._missing.insert(0, existing)
+            existing = existing.parent
+        if not existing.is_dir():
+            raise UsageError(f"{where}: {str(existing)!r} is not a directory")
+        if not os.access(existing, os.W_OK | os.X_OK):
+            raise UsageError(f"{where}: {str(existing)!r} is not writable")
+        for name in self.files:
+            dest = target / name
+            try:
+                mode = os.lstat(dest).st_mode
+            except FileNotFoundError:
+                continue
+            except OSError as exc:
+                raise UsageError(f"{where}: {str(dest)!r}: {_strerror(exc)}") from None
+            if stat.S_ISDIR(mode):
+                raise UsageError(f"{where}: {str(dest)!r} is a directory, not a file")
+        return [str(target / name) for name in self.files]
+
+    def commit(self, signals: _Signals | None = None) -> list[str]:
+        """Move every file into ``--out``, atomically each; all or nothing.
+
+        Existing files are first linked (or copied) into the temporary folder, so a
+        failure, or a signal recorded in ``signals``, puts every one back.
+
+        Returns
+        -------
+        list of str
+            The paths written.
+        """
+        written = self.check()
+        if not written:
+            return []
+        if signals is not None:
+            signals.raise_pending()
+        backups = self._tmp / ".backup"
+        created: list[Path] = []
+        placed: list[tuple[Path, Path | None]] = []
+        name = ""
+        try:
+            for folder in self._missing:
+                folder.mkdir()
+                created.append(folder)
+            backups.mkdir()
+            for name, path in self.files.items():
+                dest = self.target / name
+                backup = None
+                if os.path.lexists(dest):
+                    backup = backups / name
+                    _preserve(dest, backup)
+                _place(path, dest)
+                placed.append((dest, backup))
+            if signals is not None:
+                signals.raise_pending()
+        except BaseException as exc:
+            restored = _roll_back(placed, created)
+            if isinstance(exc, OSError):
+                left = "left as it was" if restored else "NOT fully restored"
+                raise UsageError(
+                    f"--out {str(self.target)!r}: cannot write {name}: {_strerror(exc)} "
+                    f"({str(self.target)!r} {left})"
+                ) from None
+            raise
         return written
 
     def close(self) -> None:
-        self._tmp.cleanup()
+        """Remove the temporary folder (idempotent)."""
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def _preserve(dest: Path, backup: Path) -> None:
+    """Keep the file at ``dest`` as ``backup`` (a hard link: no copy, no window)."""
+    try:
+        os.link(dest, backup, follow_symlinks=False)
+    except OSError:
+        if os.path.islink(dest):
+            os.symlink(os.readlink(dest), backup)
+        else:
+            shutil.copy2(dest, backup)
+
+
+def _place(source: Path, dest: Path) -> None:
+    """``os.replace(source, dest)``; across filesystems by a copy next to ``dest`` first."""
+    try:
+        os.replace(source, dest)
+        return
+    except OSError as exc:
+        if exc.errno != errno.EXDEV:
+            raise
+    handle, staged = tempfile.mkstemp(prefix=TEMP_PREFIX, dir=dest.parent)
+    os.close(handle)
+    try:
+        shutil.copy2(source, staged, follow_symlinks=False)
+        os.replace(staged, dest)
+    except BaseException:
+        Path(staged).unlink(missing_ok=True)
+        raise
+
+
+def _roll_back(placed: list[tuple[Path, Path | None]], created: list[Path]) -> bool:
+    """Undo a partial commit; True if ``--out`` is as it was."""
+    ok = True
+    for dest, backup in reversed(placed):
+        try:
+            if backup is None:
+                os.unlink(dest)
+            else:
+                _place(backup, dest)
+        except OSError:
+            ok = False
+    for folder in reversed(created):
+        try:
+            folder.rmdir()
+        except OSError:
+            ok = False
+    return ok
 
 
 # ----------------------------------------------------------------------------- commands
@@ -400,29 +840,102 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+def _run(argv: list[str] | None, signals: _Signals, outputs: list[_Output]) -> int:
+    """Parse, run the command, write stdout, commit ``--out``; the exit status."""
     parser = build_parser()
-    out = None
     try:
         args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version: argparse printed, and exits
+        _write_stdout("")
+        return exc.code if isinstance(exc.code, int) else 0
+    _check_paths(args)
+    _import_libraries()
+    _check_options(args)
+    with signals.held():  # the temporary folder is made and registered, or not made
         out = _Output(args.out)
+        outputs.append(out)
+    with warnings.catch_warnings(record=True) as caught:
         doc, text = args.func(args, out)
-        written = out.commit()
-    except (UsageError, ParameterError, SimulationError, ValueError, OSError) as exc:
-        message = " ".join(str(exc).split())
-        print(f"error: {message}", file=sys.stderr)
-        return 2
-    finally:
-        if out is not None:
-            out.close()
-    if args.json:
-        print(_dumps(doc))
-    else:
-        print(text)
-        for path in written:
-            print(f"wrote {path}")
+        destinations = out.check()  # a destination that cannot be written fails here
+        if args.json:
+            result = _dumps(doc) + "\n"
+        else:
+            result = text + "\n" + "".join(f"wrote {path}\n" for path in destinations)
+    # stdout first: if it fails, --out is untouched; the commit then rolls itself back on
+    # any failure, and a signal from here on is honoured by that rollback
+    try:
+        _write_stdout(result)
+    except _StdoutError as exc:
+        if args.out:
+            raise _StdoutError(f"{exc} (nothing written to --out)") from None
+        raise
+    signals.defer()
+    out.commit(signals)
+    for w in caught:
+        _report(f"warning: {w.category.__name__}: {_one_line(w.message)}")
     return 0
+
+
+def _failure(exc: BaseException, signals: _Signals) -> int:
+    """Report ``exc`` as the one ``error:`` line; the exit status."""
+    if isinstance(exc, KeyboardInterrupt) or signals.raised:
+        # a signal, or whatever it broke on its way (an exception of a C extension)
+        signum = exc.signum if isinstance(exc, Interrupted) else signals.pending
+        _report("error: interrupted")
+        return 128 + (signum or signal.SIGINT)
+    if isinstance(exc, SystemExit):
+        code = exc.code
+        if isinstance(code, int):
+            return code
+        if code is None:
+            return 0
+        _report(f"error: {_one_line(code)}")
+        return EXIT_ERROR
+    _report(f"error: {_one_line(_describe(exc))}")
+    return EXIT_ERROR
+
+
+def _close(outputs: list[_Output]) -> None:
+    for out in outputs:
+        out.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success; 2 on any error (one ``error:`` line on stderr, no traceback);
+        128 + the signal number after SIGINT (130), SIGTERM (143) or SIGHUP (129),
+        which a handler installed for the run turns into :class:`Interrupted`.
+    """
+    signals = _Signals()
+    outputs: list[_Output] = []
+    status = EXIT_ERROR
+    try:
+        try:
+            signals.install()
+            status = _run(argv, signals, outputs)
+        except BaseException as exc:
+            signals.defer()
+            status = _failure(exc, signals)
+        finally:
+            signals.defer()
+            _close(outputs)
+    except BaseException as exc:  # the one interrupt, arriving while the run ended
+        signals.defer()
+        status = _failure(exc, signals)
+        _close(outputs)
+    finally:
+        _settle_stdout()
+        signals.restore()
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

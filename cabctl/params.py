@@ -13,11 +13,20 @@ force, roll and pitch moment about the CG; four loads). cabctl takes the **minim
 load shares, ``F0 = A^T (A A^T)^-1 [M g, 0, 0]``: the loads are then an affine function of
 the mount position ``F0_i = a + b x_i + c y_i`` -- what a rigid cab on four equal springs
 settles to -- and levelling valves set each air bellow's pressure for its share.
+
+Plausible ranges
+----------------
+Every number must be finite and lie in the range :data:`RANGES` gives its field
+(generous bounds for a truck cab; inclusive; "0 or" means 0 switches the element off).
+The table below is generated from :data:`RANGES`, the one home of the bounds, which the
+checks use too.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import stat
 import tomllib
 from dataclasses import dataclass
 from functools import cached_property
@@ -28,8 +37,10 @@ import numpy as np
 
 from cabctl.errors import (
     ParameterError,
+    Range,
     check_number,
     check_vector,
+    short_repr,
 )
 from cabctl.signals import MOUNT_NAMES
 from cabctl.springs import (
@@ -42,6 +53,71 @@ from cabctl.springs import (
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
+
+#: Physically plausible values of every parameter field: field -> Range(low, high, unit,
+#: reason, zero). Checked by CabParams, Mount and the springs; rendered by
+#: :func:`ranges_table` (module docstring, README) and quoted in the TOML template.
+#: Vector fields (``position``, ``seat``) bound the magnitude of each coordinate;
+#: ``inertia`` bounds the principal moments.
+RANGES: dict[str, Range] = {
+    # cab
+    "mass": Range(10.0, 20e3, "kg", "a truck cab"),
+    "inertia": Range(
+        1.0, 100e3, "kg m^2", "principal moments of a truck cab; the default's are ~1300-1500"
+    ),
+    "gravity": Range(1.0, 30.0, "m/s^2", "9.81 on Earth, at most 3 g on a test rig", zero=True),
+    "seat": Range(1e-3, 5.0, "m", "a point in the cab, from its CG", zero=True),
+    # mounts
+    "position": Range(
+        1e-3, 5.0, "m", "a mount's lever arm from the CG: a cab is < 3 m long and wide", zero=True
+    ),
+    "length": Range(0.02, 2.0, "m", "an element between cab and frame"),
+    "stroke_limit": Range(1e-3, 0.5, "m", "free stroke of a cab mount, typically 20-60 mm"),
+    "bump_stop_stiffness": Range(1e3, 1e8, "N/m", "a rubber end stop", zero=True),
+    "damping": Range(
+        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for no damping", zero=True
+    ),
+    "damping_min": Range(
+        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for none", zero=True
+    ),
+    "damping_max": Range(
+        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for none", zero=True
+    ),
+    "bushing_stiffness": Range(100.0, 1e8, "N/m", "a rubber bushing, typically 50-500 kN/m"),
+    "bushing_damping": Range(
+        1e-6, 1e6, "N s/m", "a rubber bushing; write 0 for no damping", zero=True
+    ),
+    # springs
+    "stiffness": Range(100.0, 1e8, "N/m", "a cab mount spring, typically 10-50 kN/m"),
+    "cubic": Range(1.0, 1e12, "N/m^3", "progressive hardening; write 0 for none", zero=True),
+    "effective_area": Range(
+        1e-4, 1.0, "m^2", "an air bellow, 1 cm^2 to 1 m^2; the default is 95 cm^2"
+    ),
+    "volume": Range(1e-5, 1.0, "m^3", "air in a bellow, 10 cm^3 to 1000 l; the default is 2.3 l"),
+    "polytropic_index": Range(1.0, 1.4, "-", "1.0 isothermal to 1.4 adiabatic air"),
+    "ambient_pressure": Range(
+        10e3, 200e3, "Pa", "absolute air pressure around the bellow, 101.3 kPa at sea level"
+    ),
+}
+
+
+def ranges_table() -> str:
+    """The plausible ranges of :data:`RANGES` as a Markdown table (field, range, unit, why)."""
+    lines = ["| field | accepted | unit | why |", "|---|---|---|---|"]
+    for field, r in RANGES.items():
+        accepted = f"{'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
+        lines.append(f"| `{field}` | {accepted} | {r.unit} | {r.reason} |")
+    return "\n".join(lines)
+
+
+if __doc__ is not None:  # python -OO strips docstrings
+    __doc__ += "\n" + ranges_table() + "\n"
+
+#: Largest parameter file :meth:`CabParams.from_toml` reads [bytes] (a cab takes ~3 KiB).
+MAX_FILE_BYTES = 1 << 20
+
+#: Deepest nesting of tables and arrays in a parameter file (a cab's is 4).
+MAX_DEPTH = 8
 
 
 #: Sign of (x, y) of each mount's position: front x > 0, left y > 0.
@@ -115,7 +191,10 @@ class Mount:
         set_ = object.__setattr__
         set_(self, "position", check_vector(f"{where}.position", self.position, "m"))
         if not isinstance(self.spring, LinearSpring | CubicSpring | AirSpring):
-            raise ParameterError(f"{where}.spring = {self.spring!r}: not an elastic element")
+            raise ParameterError(
+                f"{where}.spring = {short_repr(self.spring)}: not an elastic element "
+                "(expected a LinearSpring, CubicSpring or AirSpring)"
+            )
         for name, kw in (
             ("damping", {"nonnegative": True}),
             ("damping_min", {"nonnegative": True}),
@@ -126,7 +205,9 @@ class Mount:
             ("stroke_limit", {"positive": True}),
             ("bump_stop_stiffness", {"nonnegative": True}),
         ):
-            value = check_number(f"{where}.{name}", getattr(self, name), self.units[name], **kw)
+            value = check_number(
+                f"{where}.{name}", getattr(self, name), self.units[name], limits=RANGES[name], **kw
+            )
             set_(self, name, value)
         if self.damping_min > self.damping_max:
             raise ParameterError(
@@ -140,6 +221,16 @@ class Mount:
                 f"{where}.position = {list(self.position)} [m]: a {self.name.replace('_', '-')} "
                 f"mount needs x {'>' if sx > 0 else '<'} 0 and y {'>' if sy > 0 else '<'} 0 "
                 "(X forward, Y left, origin at the CG)"
+            )
+        check_vector(f"{where}.position", self.position, "m", limits=RANGES["position"])
+        spring = self.spring
+        if isinstance(spring, AirSpring) and spring.stroke_to_solid() <= self.stroke_limit:
+            raise ParameterError(
+                f"{where}: the air bellow goes solid inside the stroke limit: its volume "
+                f"{spring.volume:g} m^3 over its effective area {spring.effective_area:g} m^2 "
+                f"is used up after {1e3 * spring.stroke_to_solid():.4g} mm of bump, before the "
+                f"end stop at stroke_limit = {1e3 * self.stroke_limit:.4g} mm; give it more "
+                "volume, less area or a shorter stroke_limit"
             )
 
 
@@ -173,19 +264,37 @@ class CabParams:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "mass", check_number("mass", self.mass, "kg", positive=True))
-        set_(self, "gravity", check_number("gravity", self.gravity, "m/s^2", nonnegative=True))
-        set_(self, "seat", check_vector("seat", self.seat, "m"))
+        set_(
+            self,
+            "mass",
+            check_number("mass", self.mass, "kg", positive=True, limits=RANGES["mass"]),
+        )
+        set_(
+            self,
+            "gravity",
+            check_number(
+                "gravity", self.gravity, "m/s^2", nonnegative=True, limits=RANGES["gravity"]
+            ),
+        )
+        set_(self, "seat", check_vector("seat", self.seat, "m", limits=RANGES["seat"]))
         set_(self, "inertia", _check_inertia(self.inertia))
+        expected = f"the four Mount objects {', '.join(MOUNT_NAMES)}, in this order"
+        if isinstance(self.mounts, str | bytes | dict) or not hasattr(self.mounts, "__iter__"):
+            raise ParameterError(f"mounts = {short_repr(self.mounts)}: expected {expected}")
         mounts = tuple(self.mounts)
-        names = tuple(m.name for m in mounts if isinstance(m, Mount))
+        for i, m in enumerate(mounts):
+            if not isinstance(m, Mount):
+                raise ParameterError(
+                    f"mounts[{i}] = {short_repr(m)}: expected a Mount ({expected})"
+                )
+        names = tuple(m.name for m in mounts)
         if names != MOUNT_NAMES:
             raise ParameterError(
                 f"mounts = {list(names)}: expected exactly the four mounts {list(MOUNT_NAMES)}"
             )
         set_(self, "mounts", mounts)
         if not isinstance(self.name, str):
-            raise ParameterError(f"name = {self.name!r}: expected a string")
+            raise ParameterError(f"name = {short_repr(self.name)}: expected a string")
         for mount, load in zip(mounts, self.static_loads, strict=True):
             if self.gravity > 0 and load <= 0:
                 raise ParameterError(
@@ -262,8 +371,29 @@ class CabParams:
         return self._per_mount("length")
 
     def with_damping(self, damping) -> CabParams:
-        """A copy with the passive axial damping set per mount (or for all) [N s/m]."""
-        values = np.broadcast_to(np.asarray(damping, dtype=float), (4,))
+        """A copy with the passive axial damping ``k_z`` changed.
+
+        Parameters
+        ----------
+        damping : float or sequence of 4 float
+            One value for every mount, or one per mount in the order of
+            :data:`MOUNT_NAMES` [N s/m].
+
+        Raises
+        ------
+        ParameterError
+            ``damping`` is not a number or four numbers, or a value is out of range.
+        """
+        try:
+            values = np.asarray(damping)
+        except (ValueError, TypeError):  # ragged nesting and the like
+            values = None
+        if values is None or values.dtype.kind not in "iuf" or values.shape not in ((), (4,)):
+            raise ParameterError(
+                f"damping = {short_repr(damping)}: expected a number or 4 numbers "
+                f"({', '.join(MOUNT_NAMES)}) [N s/m]"
+            )
+        values = np.broadcast_to(values.astype(float), (4,))
         mounts = tuple(
             dataclasses.replace(m, damping=float(k))
             for m, k in zip(self.mounts, values, strict=True)
@@ -387,28 +517,35 @@ class CabParams:
         Keys left out keep the built-in default cab's value; a ``spring`` table whose
         ``kind`` differs from the default must be complete.
 
+        The file must be a regular file of at most :data:`MAX_FILE_BYTES` bytes of UTF-8
+        text, nested at most :data:`MAX_DEPTH` levels deep; every number must be finite
+        and in its :data:`RANGES`.
+
         Raises
         ------
         ParameterError
-            Unreadable file, TOML syntax error, unknown key (with the closest known one),
+            Unreadable file (missing, not a regular file, too large, not UTF-8), TOML
+            syntax error, too deep nesting, unknown key (with the closest known one),
             wrong type or invalid value.
         """
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ParameterError(
-                f"cannot read parameter file {str(path)!r}: {exc.strerror}"
-            ) from None
-        except UnicodeDecodeError as exc:
-            raise ParameterError(
-                f"cannot read parameter file {str(path)!r}: not UTF-8 text "
-                f"(byte {exc.object[exc.start]:#04x} at offset {exc.start})"
-            ) from None
+        text = _read_parameter_file(path)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ParameterError(f"{path}: invalid TOML: {exc}") from None
+        except RecursionError:
+            raise ParameterError(
+                f"{path}: invalid parameter file: tables and arrays nested more than "
+                f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
+            ) from None
+        except ValueError as exc:  # e.g. an integer of more digits than Python converts
+            raise ParameterError(f"{path}: invalid TOML: {' '.join(str(exc).split())}") from None
+        if _depth(data) > MAX_DEPTH:
+            raise ParameterError(
+                f"{path}: invalid parameter file: tables and arrays nested more than "
+                f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
+            )
         try:
             return cls.from_mapping(data)
         except ParameterError as exc:
@@ -453,19 +590,93 @@ class CabParams:
         Path(path).write_text(self.to_toml(), encoding="utf-8")
 
 
+def _read_parameter_file(path: Path) -> str:
+    """The text of parameter file ``path``: a regular file of UTF-8 text, size-capped.
+
+    Opened without blocking (a FIFO must not hang the reader) and checked with ``fstat``
+    on the open file, so what is checked is what is read.
+    """
+    where = f"cannot read parameter file {short_repr(str(path))}"
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise ParameterError(f"{where}: {exc.strerror}") from None
+    except ValueError as exc:  # an embedded NUL character
+        raise ParameterError(f"{where}: {exc}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = (
+                "a directory"
+                if stat.S_ISDIR(mode)
+                else "a FIFO"
+                if stat.S_ISFIFO(mode)
+                else "a device"
+                if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+                else "a socket"
+                if stat.S_ISSOCK(mode)
+                else "a special file"
+            )
+            raise ParameterError(f"{where}: not a regular file ({kind})")
+        with os.fdopen(fd, "rb", closefd=False) as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(f"{where}: {exc.strerror}") from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_FILE_BYTES:
+        raise ParameterError(
+            f"{where}: larger than {MAX_FILE_BYTES >> 20} MiB (a cab's parameters take about 3 KiB)"
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(
+            f"{where}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
+        ) from None
+    return text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
+
+
+def _depth(data) -> int:
+    """Nesting depth of parsed TOML (tables and arrays), without recursion."""
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        node, level = stack.pop()
+        deepest = max(deepest, level)
+        if level > MAX_DEPTH:
+            break  # deep enough to reject; no need to walk the rest
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((c, level + 1) for c in children if isinstance(c, dict | list))
+    return deepest
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
 
 
 def _check_inertia(value) -> tuple[tuple[float, float, float], ...]:
-    """Validate an inertia tensor [kg m^2]: symmetric, positive definite, triangle rule."""
+    """Validate an inertia tensor [kg m^2]: symmetric, positive definite, principal moments
+    in ``RANGES["inertia"]``, triangle rule."""
+    limits = RANGES["inertia"]
+    if isinstance(value, str | bytes) or not hasattr(value, "__iter__"):
+        raise ParameterError(f"inertia = {short_repr(value)}: expected a 3x3 tensor [kg m^2]")
     try:
         rows = [check_vector(f"inertia[{i}]", row, "kg m^2") for i, row in enumerate(value)]
     except TypeError:
         rows = []
     if len(rows) != 3:
-        raise ParameterError(f"inertia = {value!r}: expected a 3x3 tensor [kg m^2]")
+        raise ParameterError(f"inertia = {short_repr(value)}: expected a 3x3 tensor [kg m^2]")
+    for i, row in enumerate(rows):
+        for j, v in enumerate(row):
+            # no moment or product of inertia of a body exceeds its largest principal moment
+            if abs(v) > limits.high or (i == j and 0 < v < limits.low):
+                raise ParameterError(
+                    f"inertia[{i}][{j}] = {v!r} [kg m^2]: must be {limits.describe()} "
+                    f"({limits.reason})"
+                    + ("" if i == j else " in magnitude, as no product of inertia exceeds them")
+                )
     J = np.array(rows)
     if not np.allclose(J, J.T, rtol=1e-12, atol=1e-9 * np.abs(J).max()):
         raise ParameterError(f"inertia = {J.tolist()} [kg m^2]: must be symmetric")
@@ -474,6 +685,12 @@ def _check_inertia(value) -> tuple[tuple[float, float, float], ...]:
         raise ParameterError(
             f"inertia = {J.tolist()} [kg m^2]: not positive definite "
             f"(principal moments {np.round(principal, 3).tolist()})"
+        )
+    slack = 1e-9  # round-off of the eigenvalues of a tensor right at a bound
+    if any(m < limits.low * (1 - slack) or m > limits.high * (1 + slack) for m in principal):
+        raise ParameterError(
+            f"inertia = {J.tolist()} [kg m^2]: principal moments "
+            f"{np.round(principal, 6).tolist()} must be {limits.describe()} ({limits.reason})"
         )
     a, b, c = principal
     if a + b < c * (1 - 1e-12):

@@ -24,9 +24,14 @@ from cabctl.errors import check_number
 STANDARD_ATMOSPHERE = 101_325.0
 
 
-def _set_checked(spring, name: str, **limits) -> None:
-    """Validate field ``name`` of a frozen spring and store it as a float."""
-    value = check_number(name, getattr(spring, name), spring.units[name], **limits)
+def _set_checked(spring, name: str, **sign) -> None:
+    """Validate field ``name`` of a frozen spring (sign, then :data:`cabctl.params.RANGES`)
+    and store it as a float."""
+    from cabctl.params import RANGES  # params imports this module
+
+    value = check_number(
+        name, getattr(spring, name), spring.units[name], limits=RANGES[name], **sign
+    )
     object.__setattr__(spring, name, value)
 
 
@@ -131,7 +136,7 @@ class AirSpring:
     def __post_init__(self) -> None:
         _set_checked(self, "effective_area", positive=True)
         _set_checked(self, "volume", positive=True)
-        _set_checked(self, "polytropic_index", minimum=1.0, maximum=1.4)
+        _set_checked(self, "polytropic_index")
         _set_checked(self, "ambient_pressure", nonnegative=True)
 
     def static_pressure(self, static_load: float) -> float:
@@ -204,7 +209,7 @@ SPRING_KINDS: dict[str, type] = {cls.kind: cls for cls in (LinearSpring, CubicSp
 
 def spring_from_mapping(data: dict, where: str) -> Spring:
     """Build an elastic element from a TOML table ``{"kind": ..., **parameters}``."""
-    from cabctl.errors import ParameterError, reject_unknown_keys
+    from cabctl.errors import ParameterError, reject_unknown_keys, short_repr
 
     kind = data.get("kind")
     if not isinstance(kind, str) or kind not in SPRING_KINDS:
@@ -220,9 +225,9 @@ def spring_from_mapping(data: dict, where: str) -> Spring:
             continue
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ParameterError(
-                f"{where}.{name} = {value!r}: expected a number [{cls.units[name]}]"
+                f"{where}.{name} = {short_repr(value)}: expected a number [{cls.units[name]}]"
             )
-        kwargs[name] = float(value)
+        kwargs[name] = value  # the element's own check converts and bounds it
     try:
         return cls(**kwargs)
     except TypeError as exc:  # a required parameter is missing

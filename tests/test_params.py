@@ -534,7 +534,7 @@ INVALID_PYTHON = {
     ),
     "spring not an element": (
         _mount("front_left", spring=20e3),
-        r"^mounts\.front_left\.spring = 20000\.0: not an elastic element$",
+        r"^mounts\.front_left\.spring = 20000\.0: not an elastic element \(expected a LinearSpring",
     ),
     "front-left mount behind the CG": (
         _mount("front_left", position=(-0.828, 0.655, -1.016)),
@@ -737,11 +737,11 @@ INVALID_TOML = {
     ),
     "polytropic index below 1": (
         "[mounts.front_left.spring]\npolytropic_index = 0.9",
-        r"mounts\.front_left\.spring\.polytropic_index = 0\.9 \[-\]: must be >= 1",
+        r"mounts\.front_left\.spring\.polytropic_index = 0\.9 \[-\]: must be between 1 and 1\.4",
     ),
     "polytropic index above 1.4": (
         "[mounts.front_left.spring]\npolytropic_index = 1.5",
-        r"mounts\.front_left\.spring\.polytropic_index = 1\.5 \[-\]: must be <= 1\.4",
+        r"mounts\.front_left\.spring\.polytropic_index = 1\.5 \[-\]: must be between 1 and 1\.4",
     ),
     "air volume zero": (
         "[mounts.rear_left.spring]\nvolume = 0.0",

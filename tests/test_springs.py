@@ -273,8 +273,8 @@ def test_invalid_mapping(table, match):
         (lambda: CubicSpring(2e4, -1.0), r"cubic = -1\.0 \[N/m\^3\]: must not be negative"),
         (lambda: AirSpring(0.0, 1e-3), r"effective_area = 0\.0 \[m\^2\]: must be positive"),
         (lambda: AirSpring(1e-2, -1e-3), r"volume = -0\.001 \[m\^3\]: must be positive"),
-        (lambda: AirSpring(1e-2, 1e-3, 0.99), r"polytropic_index = 0\.99 \[-\]: must be >= 1"),
-        (lambda: AirSpring(1e-2, 1e-3, 1.41), r"polytropic_index = 1\.41 \[-\]: must be <= 1\.4"),
+        (lambda: AirSpring(1e-2, 1e-3, 0.99), r"polytropic_index = 0\.99 \[-\]: must be between 1"),
+        (lambda: AirSpring(1e-2, 1e-3, 1.41), r"polytropic_index = 1\.41 \[-\]: must be between 1"),
         (lambda: AirSpring(1e-2, 1e-3, 1.3, -1.0), r"ambient_pressure = -1\.0 \[Pa\]: must not"),
     ],
 )
