@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from cabctl.errors import ParameterError, check_number, reject_unknown_keys, short_repr
+from cabctl.errors import ParameterError, reject_unknown_keys, short_repr
 from cabctl.springs import SPRING_KINDS, spring_from_mapping, spring_to_mapping
 
 _TOP_UNITS = {
@@ -58,7 +58,7 @@ def params_from_mapping(cls, data: dict, base):
             if not isinstance(value, str):
                 raise ParameterError(f"name = {short_repr(value)}: expected a string")
         elif key in ("mass", "gravity"):
-            check_number(key, value, _TOP_UNITS[key])
+            _number(key, value, _TOP_UNITS[key])
         elif not isinstance(value, list):
             raise ParameterError(
                 f"{key} = {short_repr(value)}: expected an array [{_TOP_UNITS[key]}]"
@@ -93,9 +93,17 @@ def params_from_mapping(cls, data: dict, base):
                     )
                 changes[key] = tuple(value)
             else:
-                changes[key] = check_number(f"{where}.{key}", value, Mount.units[key])
+                changes[key] = _number(f"{where}.{key}", value, Mount.units[key])
         mounts.append(dataclasses.replace(mount, **changes))
     return dataclasses.replace(base, **top, mounts=tuple(mounts))
+
+
+def _number(field: str, value, unit: str):
+    """``value`` if it is a TOML number, else ParameterError; the classes check the rest
+    (sign, finiteness, :data:`cabctl.params.RANGES`) with their own messages."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{field} = {short_repr(value)}: expected a number [{unit}]")
+    return value
 
 
 def _spring(value, base_spring, where):

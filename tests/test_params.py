@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 
 import numpy as np
@@ -19,7 +20,7 @@ from cabctl import (
     Mount,
     ParameterError,
 )
-from cabctl.params import STANDARD_GRAVITY
+from cabctl.params import MAX_FILE_BYTES, RANGES, STANDARD_GRAVITY, ranges_table
 
 G = STANDARD_GRAVITY
 
@@ -788,3 +789,230 @@ def test_file_not_utf8(tmp_path):
 def test_from_mapping_rejects_a_non_table():
     with pytest.raises(ParameterError, match=r"^parameters must be a table, got list$"):
         CabParams.from_mapping([1, 2])
+
+
+# -------------------------------------------------------------- plausible ranges
+
+
+def _with_field(field: str, value):
+    """The default cab with RANGES field ``field`` set to ``value`` (on front_left)."""
+    d = CabParams.default()
+    if field in ("mass", "gravity"):
+        return dataclasses.replace(d, **{field: value})
+    if field == "inertia":
+        return dataclasses.replace(d, inertia=np.diag([value, value, value]))
+    if field == "seat":
+        return dataclasses.replace(d, seat=(0.45, 0.5, -value))
+    if field == "position":
+        return replace_mount(d, "front_left", position=(0.828, 0.655, -value))
+    if field == "stroke_limit":  # a long stroke would take the bellow solid
+        return replace_mount(d, "front_left", spring=LinearSpring(20e3), stroke_limit=value)
+    if field in ("damping_min", "damping_max"):  # both ends of the range at value
+        return replace_mount(d, "front_left", damping_min=value, damping_max=value)
+    if field in {f.name for f in dataclasses.fields(Mount)}:
+        return replace_mount(d, "front_left", **{field: value})
+    if field == "stiffness":
+        return replace_mount(d, "front_left", spring=LinearSpring(value))
+    if field == "cubic":
+        return replace_mount(d, "front_left", spring=CubicSpring(20e3, value))
+    # areas and volumes that keep the bellow from going solid within its stroke
+    air = {"effective_area": 1e-4 if field == "volume" else 95e-4, "volume": 0.5, field: value}
+    return replace_mount(d, "front_left", spring=AirSpring(**air))
+
+
+def test_ranges_table_is_complete_and_documented():
+    mount = {f.name for f in dataclasses.fields(Mount)} - {"name", "spring"}
+    springs = {
+        f.name for cls in (LinearSpring, CubicSpring, AirSpring) for f in dataclasses.fields(cls)
+    }
+    assert set(RANGES) == {"mass", "inertia", "gravity", "seat"} | mount | springs
+    for field, r in RANGES.items():
+        assert 0 < r.low < r.high and math.isfinite(r.high), field
+        assert r.unit and r.reason, field
+    table = ranges_table()
+    import cabctl.params
+
+    assert table in cabctl.params.__doc__  # the module documents the one table
+    for field in RANGES:
+        assert f"| `{field}` |" in table
+    assert "| `mass` | 10 .. 20000 | kg | a truck cab |" in table
+
+
+@pytest.mark.parametrize("field", list(RANGES))
+def test_each_range_accepts_its_bounds_and_rejects_beyond(field):
+    r = RANGES[field]
+    for good in (r.low, r.high, *([0.0] if r.zero else [])):
+        _with_field(field, good)
+    for bad in (1e300, 1e-300, r.high * 1.01, r.low * 0.99):
+        with pytest.raises(ParameterError, match=r"must be (0 or )?between|its magnitude must be"):
+            _with_field(field, bad)
+
+
+def test_range_message_names_field_value_unit_range_and_reason():
+    with pytest.raises(ParameterError) as info:
+        dataclasses.replace(CabParams.default(), mass=1e300)
+    assert str(info.value) == "mass = 1e+300 [kg]: must be between 10 kg and 20000 kg (a truck cab)"
+    with pytest.raises(ParameterError, match=r"^gravity = 1e-300 \[m/s\^2\]: must be 0 or between"):
+        dataclasses.replace(CabParams.default(), gravity=1e-300)
+    with pytest.raises(ParameterError, match=r"^mounts\.rear_left\.damping = 1e-300 \[N s/m\]"):
+        replace_mount(CabParams.default(), "rear_left", damping=1e-300)
+
+
+def test_every_cab_of_the_repository_is_in_range():
+    from conftest import mixed_cab
+
+    for p in (*EQUILIBRIUM_CABS.values(), *ROUND_TRIP_CABS.values(), mixed_cab()):
+        assert dataclasses.replace(p) == p  # re-validated
+    CabParams.symmetric(gravity=0.0, k_z=0.0, k_min=0.0, k_max=1e5)
+    CabParams.symmetric(1100.0, 1400.0, 1200.0, 1500.0, 0.95, 0.62, 1.10, 21e3, 0.0, 150e3, 0.0)
+
+
+def test_inertia_products_and_principal_moments_are_bounded():
+    d = CabParams.default()
+    with pytest.raises(ParameterError, match=r"^inertia\[0\]\[1\] = 1e\+300 .* in magnitude"):
+        dataclasses.replace(d, inertia=((1490.0, 1e300, 0), (1e300, 1273.0, 0), (0, 0, 1476.4)))
+    # diagonal in range, a principal moment below it (nearly singular tensor)
+    J = ((2.0, 1.99, 0.0), (1.99, 2.0, 0.0), (0.0, 0.0, 3.0))
+    with pytest.raises(ParameterError, match=r"principal moments \[0\.01, .*must be between 1"):
+        dataclasses.replace(d, inertia=J)
+
+
+def test_integer_beyond_the_float_range_is_a_parameter_error():
+    with pytest.raises(ParameterError, match=r"^mass = 9+\.\.\.9+ \[kg\]: must be between 10 kg"):
+        dataclasses.replace(CabParams.default(), mass=int("9" * 400))
+    with pytest.raises(ParameterError, match=r"^mass = <integer of about 5000 digits>"):
+        dataclasses.replace(CabParams.default(), mass=10**4999)
+
+
+# ---------------------------------------------------------------- solid bellows
+def test_bellow_that_goes_solid_inside_its_stroke_is_rejected():
+    p = CabParams.default()
+    with pytest.raises(ParameterError) as info:
+        replace_mount(p, "rear_left", spring=AirSpring(effective_area=0.05, volume=1e-3))
+    assert str(info.value) == (
+        "mounts.rear_left: the air bellow goes solid inside the stroke limit: its volume "
+        "0.001 m^3 over its effective area 0.05 m^2 is used up after 20 mm of bump, before "
+        "the end stop at stroke_limit = 35 mm; give it more volume, less area or a shorter "
+        "stroke_limit"
+    )
+    # the same bellow with a stroke that ends before it is solid is fine
+    q = replace_mount(
+        p, "rear_left", spring=AirSpring(effective_area=0.05, volume=1e-3), stroke_limit=0.019
+    )
+    assert q.mounts[2].spring.stroke_to_solid() > q.mounts[2].stroke_limit
+
+
+def test_solid_bellow_from_toml(tmp_path):
+    path = tmp_path / "solid.toml"
+    path.write_text("[mounts.front_right.spring]\nvolume = 2e-4\n", encoding="utf-8")
+    with pytest.raises(ParameterError, match=r": mounts\.front_right: the air bellow goes solid"):
+        CabParams.from_toml(path)
+
+
+# ---------------------------------------------------------- fields named on misuse
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (
+            lambda p: dataclasses.replace(p, mounts=None),
+            r"^mounts = None: expected the four Mount objects front_left, front_right, "
+            r"rear_left, rear_right, in this order$",
+        ),
+        (lambda p: dataclasses.replace(p, mounts="abcd"), r"^mounts = 'abcd': expected the four"),
+        (
+            lambda p: dataclasses.replace(p, mounts=(*p.mounts[:3], 5)),
+            r"^mounts\[3\] = 5: expected a Mount \(the four Mount objects",
+        ),
+        (lambda p: dataclasses.replace(p, inertia=None), r"^inertia = None: expected a 3x3"),
+        (lambda p: dataclasses.replace(p, seat=None), r"^seat = None: expected 3 numbers \[m\]$"),
+        (lambda p: dataclasses.replace(p, name=None), r"^name = None: expected a string$"),
+        (
+            lambda p: p.with_damping("soft"),
+            r"^damping = 'soft': expected a number or 4 numbers \(front_left, front_right, "
+            r"rear_left, rear_right\) \[N s/m\]$",
+        ),
+        (
+            lambda p: p.with_damping([1.0, 2.0]),
+            r"^damping = \[1\.0, 2\.0\]: expected a number or 4",
+        ),
+        (lambda p: p.with_damping(None), r"^damping = None: expected a number or 4"),
+        (lambda p: p.with_damping(True), r"^damping = True: expected a number or 4"),
+        (lambda p: p.with_damping([[1, 2], [3]]), r"^damping = \[\[1, 2\], \[3\]\]: expected"),
+        (lambda p: p.with_damping(1e300), r"^mounts\.front_left\.damping = 1e\+300 \[N s/m\]"),
+        (
+            lambda p: dataclasses.replace(p.mounts[0], spring=None),
+            r"^mounts\.front_left\.spring = None: not an elastic element",
+        ),
+        (
+            lambda p: dataclasses.replace(p.mounts[0], position=None),
+            r"^mounts\.front_left\.position = None: expected 3 numbers \[m\]$",
+        ),
+    ],
+    ids=lambda v: None,
+)
+def test_misuse_names_the_field_and_what_it_expects(build, match):
+    with pytest.raises(ParameterError, match=match):
+        build(CabParams.default())
+
+
+def test_with_damping_accepts_numpy_and_sequences():
+    p = CabParams.default()
+    np.testing.assert_array_equal(p.with_damping(np.float32(100.0)).damping, 100.0)
+    np.testing.assert_array_equal(p.with_damping(np.arange(4)).damping, [0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(p.with_damping((1, 2, 3, 4)).damping, [1.0, 2.0, 3.0, 4.0])
+
+
+# ------------------------------------------------------- parameter files, limits
+def test_file_size_cap(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_bytes(b"#" * MAX_FILE_BYTES + b"\n")
+    with pytest.raises(ParameterError, match=r"big\.toml': larger than 1 MiB \(a cab's"):
+        CabParams.from_toml(path)
+    path.write_bytes(b"#" * (MAX_FILE_BYTES - 1) + b"\n")  # exactly the cap is fine
+    assert CabParams.from_toml(path) == CabParams.default()
+
+
+@pytest.mark.parametrize(
+    "special",
+    ["/dev/zero", "/dev/null", "fifo", "directory"],
+)
+def test_only_regular_files(tmp_path, special):
+    if special == "fifo":
+        path = tmp_path / "f.toml"
+        os.mkfifo(path)  # no writer: an open for reading would block
+    elif special == "directory":
+        path = tmp_path
+    else:
+        path = special
+    with pytest.raises(ParameterError, match=r"^cannot read parameter file .*: not a regular file"):
+        CabParams.from_toml(path)
+
+
+def test_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes("\ufeffmass = 1300.0\n".encode())
+    assert CabParams.from_toml(path).mass == 1300.0
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "x = " + "[" * 9 + "]" * 9,
+        "x = " + "[" * 3000 + "]" * 3000,
+        "x = " + "{a = " * 3000 + "1" + "}" * 3000,
+        "[" + ".".join(["t"] * 5000) + "]",
+    ],
+    ids=["arrays 9", "arrays 3000", "inline tables 3000", "dotted tables 5000"],
+)
+def test_nesting_depth_is_limited(tmp_path, text):
+    path = tmp_path / "deep.toml"
+    path.write_text(text + "\n", encoding="utf-8")
+    with pytest.raises(ParameterError, match=r"deep\.toml: invalid parameter file: tables and "):
+        CabParams.from_toml(path)
+
+
+def test_template_quotes_the_ranges():
+    text = CabParams.default().to_toml()
+    assert "# [kg] cab mass; range 10 .. 20000" in text
+    assert "; range 0 or 1 .. 30" in text  # gravity
+    assert CabParams.from_toml  # the template still round-trips (test_toml_round_trip)

@@ -299,3 +299,44 @@ def test_springs_are_frozen_and_hashable():
     with pytest.raises(AttributeError):
         s.volume = 1.0
     assert len({s, AirSpring(effective_area=95e-4, volume=2.3e-3)}) == 1
+
+
+# ------------------------------------------------------------- ranges, no overflow
+def test_out_of_range_values_are_parameter_errors_not_overflow():
+    """1e300 used to overflow in the tangent stiffness (A_e**2); now it is out of range."""
+    for kwargs, field in (
+        ({"effective_area": 1e300, "volume": 2.3e-3}, "effective_area"),
+        ({"effective_area": 95e-4, "volume": 1e300}, "volume"),
+        ({"effective_area": 1e-300, "volume": 2.3e-3}, "effective_area"),
+        ({"effective_area": 95e-4, "volume": 2.3e-3, "ambient_pressure": 1e300}, "ambient"),
+    ):
+        with pytest.raises(ParameterError, match=rf"^{field}\w* = .*: must be between"):
+            AirSpring(**kwargs)
+    with pytest.raises(ParameterError, match=r"^stiffness = 1e\+300 \[N/m\]: must be between"):
+        LinearSpring(1e300)
+    with pytest.raises(ParameterError, match=r"^cubic = 1e-300 \[N/m\^3\]: must be 0 or between"):
+        CubicSpring(2e4, 1e-300)
+    with pytest.raises(ParameterError, match=r"^sp\.stiffness = 9+\.\.\.9+ \[N/m\]: must be"):
+        spring_from_mapping({"kind": "linear", "stiffness": int("9" * 400)}, "sp")
+
+
+@pytest.mark.parametrize("area", [1e-4, 1.0])
+@pytest.mark.parametrize("volume", [1e-5, 1.0])
+@pytest.mark.parametrize("n", [1.0, 1.4])
+@pytest.mark.parametrize("ambient", [10e3, 200e3])
+def test_no_overflow_anywhere_inside_the_ranges(area, volume, n, ambient):
+    """Every corner of the ranges, the largest static load (20 t at 30 m/s^2 on one mount)
+    and strokes up to 99 % of the way to solid: finite numbers, no warning, no error."""
+    s = AirSpring(area, volume, n, ambient)
+    solid = s.stroke_to_solid()
+    u = np.concatenate([np.linspace(-0.99 * solid, 0.5, 7), [0.0]])
+    with np.errstate(all="raise"):
+        for load in (0.0, 20e3 * 30.0):
+            assert math.isfinite(s.tangent_stiffness(load)) and s.tangent_stiffness(load) > 0
+            assert np.all(np.isfinite(s.force(u, load)))
+            assert np.all(np.isfinite(s.potential(u, load)))
+            for v in u:  # python floats too (they raise OverflowError, not warn)
+                assert math.isfinite(s.force(float(v), load))
+                assert math.isfinite(s.potential(float(v), load))
+    for spring in (LinearSpring(1e8), CubicSpring(1e8, 1e12)):
+        assert np.all(np.isfinite(spring.force(np.linspace(-0.5, 0.5, 5), 6e5)))

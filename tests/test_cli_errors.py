@@ -1,0 +1,549 @@
+"""The command line's failure contract, through a real subprocess.
+
+Every failure: the exit status (2, or 128 + the signal), exactly one stderr line starting
+``error:``, no traceback, and ``--out`` exactly as it was (a snapshot of its contents,
+before and after; files that existed keep their content). The temporary folders
+(``.cabctl-tmp-*``, in the parent of ``--out``) are gone after every run.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+
+from cabctl import cli
+from cabctl.cli import TEMP_PREFIX
+
+#: What a failing command would have overwritten, and a file of the user's.
+OLD_FILES = {"keep.txt": b"the user's file\n", "modes.json": b"old modes\n"}
+
+
+def _default_sigint() -> None:
+    """In the child: SIGINT as Python expects it, even if this run ignores it (a
+    background job does), so that the child can be interrupted."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def run(*args, cwd=None, timeout=120, **kwargs) -> subprocess.CompletedProcess:
+    kwargs.setdefault("stdout", subprocess.PIPE)
+    return subprocess.run(
+        [sys.executable, "-m", "cabctl", *map(str, args)],
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+        preexec_fn=_default_sigint,
+        **kwargs,
+    )
+
+
+def snapshot(root: Path) -> dict:
+    """Every entry below ``root`` (and ``root`` itself): relative path -> what it is."""
+    if not os.path.lexists(root):
+        return {}
+    entries = {}
+    for path in [root, *sorted(root.rglob("*"))]:
+        rel = path.relative_to(root).as_posix()
+        if path.is_symlink():
+            entries[rel] = ("link", os.readlink(path))
+        elif path.is_dir():
+            entries[rel] = ("dir",)
+        elif path.is_file():
+            entries[rel] = ("file", path.read_bytes())
+        else:
+            entries[rel] = ("special",)
+    return entries
+
+
+def temporaries(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith(TEMP_PREFIX))
+
+
+def assert_one_error(res, status: int = 2, match: str | None = None) -> str:
+    """One ``error:`` line, no traceback, the status; returns the line."""
+    assert "Traceback" not in res.stderr, res.stderr
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+    assert res.stderr.endswith("\n")
+    assert res.returncode == status, (res.returncode, res.stderr)
+    if match is not None:
+        assert re.search(match, lines[0]), lines[0]
+    return lines[0]
+
+
+@pytest.fixture
+def out(tmp_path) -> Path:
+    """An existing ``--out`` folder with a file of the user's and one a command writes."""
+    folder = tmp_path / "work" / "D"
+    folder.mkdir(parents=True)
+    for name, data in OLD_FILES.items():
+        (folder / name).write_bytes(data)
+    return folder
+
+
+def check_failure(args, out: Path, status=2, match=None, **kwargs) -> str:
+    """Run ``args`` with ``--out out``; one error line, ``out`` and its parent unchanged."""
+    before, parent = snapshot(out), snapshot(out.parent)
+    res = run(*args, "--out", out, **kwargs)
+    line = assert_one_error(res, status, match)
+    assert snapshot(out) == before
+    assert snapshot(out.parent) == parent  # no temporary folder left either
+    return line
+
+
+# ------------------------------------------------------------- 1. no traceback, ever
+def _nested_arrays(depth: int) -> str:
+    return "mass = " + "[" * depth + "]" * depth + "\n"
+
+
+#: Parameter files that used to end in a traceback, and what the message must say.
+TRACEBACK_FILES = {
+    "effective area 1e300": (
+        "[mounts.front_left.spring]\neffective_area = 1e300\n",
+        r"mounts\.front_left\.spring\.effective_area = 1e\+300 \[m\^2\]: must be between",
+    ),
+    "volume 1e300": (
+        "[mounts.rear_right.spring]\nvolume = 1e300\n",
+        r"mounts\.rear_right\.spring\.volume = 1e\+300 \[m\^3\]: must be between",
+    ),
+    "arrays nested 1000 deep": (_nested_arrays(1000), r"nested more than 8 levels deep"),
+    "arrays nested 20 deep": (_nested_arrays(20), r"nested more than 8 levels deep"),
+    "tables nested 300 deep": (
+        "[" + ".".join(["a"] * 300) + "]\nx = 1\n",
+        r"nested more than 8 levels deep",
+    ),
+    "inline tables nested 1000 deep": (
+        "x = " + "{a = " * 1000 + "1" + "}" * 1000 + "\n",
+        r"nested more than 8 levels deep",
+    ),
+    "integer of 5000 digits": ("mass = " + "1" * 5000 + "\n", r"invalid TOML"),
+    "integer beyond the float range": (
+        "mass = " + "9" * 400 + "\n",
+        r"mass = 9+\.\.\.9+ \[kg\]: must be between 10 kg and 20000 kg",
+    ),
+    "a key of 100 kB": ("k" * 100_000 + " = 1\n", r"unknown key 'k+\.\.\.k+'"),
+    "an array of 100000 numbers": (
+        "seat = [" + ", ".join(["1.0"] * 100_000) + "]\n",
+        r"seat = \[1\.0, .*\.\.\.\]: expected 3 numbers \[m\], got 100000",
+    ),
+}
+
+
+@pytest.mark.parametrize(("text", "match"), TRACEBACK_FILES.values(), ids=TRACEBACK_FILES.keys())
+def test_parameter_files_that_used_to_raise(tmp_path, out, text, match):
+    path = tmp_path / "cab.toml"
+    path.write_text(text, encoding="utf-8")
+    line = check_failure(["modes", "--params", path], out, match=match)
+    assert str(path) in line  # the file is named
+    assert len(line) < 600  # a readable line, whatever the file holds
+
+
+def test_broken_stdout_leaves_out_unwritten(out):
+    """``> /dev/full``: the result cannot be written, so --out is not either."""
+    before = snapshot(out)
+    with open("/dev/full", "w") as full:
+        res = run("modes", "--json", "--out", out, stdout=full)
+    assert_one_error(res, match=r"^error: cannot write to stdout: No space left on device")
+    assert snapshot(out) == before
+    assert temporaries(out.parent) == []
+
+
+def test_closed_pipe_leaves_out_unwritten(out):
+    before = snapshot(out)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cabctl", "poles", "--json", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
+    proc.stdout.close()  # the reader went away before the result came
+    _, err = proc.communicate(timeout=120)
+    res = subprocess.CompletedProcess(proc.args, proc.returncode, "", err)
+    assert_one_error(res, match=r"^error: cannot write to stdout: Broken pipe")
+    assert snapshot(out) == before
+    assert temporaries(out.parent) == []
+
+
+def test_closed_stdout(out):
+    before = snapshot(out)
+    res = subprocess.run(
+        [sys.executable, "-m", "cabctl", "modes", "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: os.close(1),
+    )
+    assert_one_error(res, match=r"^error: cannot write to stdout: it is closed")
+    assert snapshot(out) == before
+
+
+def test_help_to_a_full_stdout():
+    with open("/dev/full", "w") as full:
+        res = run("modes", "--help", stdout=full)
+    assert_one_error(res, match=r"cannot write to stdout")
+
+
+def test_unexpected_exception_is_one_internal_error_line(tmp_path, out):
+    """The last resort: any exception of a command, one line naming its type."""
+    code = (
+        "import sys\n"
+        "import cabctl.cli as cli\n"
+        "def boom(args, out):\n"
+        "    out.text('modes.json', 'half')\n"
+        "    raise ZeroDivisionError('float division\\nby zero')\n"
+        "cli.cmd_modes = boom\n"
+        f"sys.exit(cli.main(['modes', '--out', {str(out)!r}]))\n"
+    )
+    before = snapshot(out.parent)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert_one_error(
+        res,
+        match=r"^error: internal error: ZeroDivisionError: float division by zero "
+        r"\(please report\)$",
+    )
+    assert snapshot(out.parent) == before
+
+
+# ---------------------------------------------------------------- 2. half-written
+def test_destination_that_is_a_directory(out):
+    """The tester's case: D/simulation.npz is a folder; nothing at all may be moved."""
+    (out / "simulation.npz" / "simulation.npz").mkdir(parents=True)
+    (out / "simulation.json").write_bytes(b"old summary\n")
+    line = check_failure(
+        ["simulate", "--t-end", "0.2"], out, match=r"simulation\.npz' is a directory"
+    )
+    assert "--out" in line
+    assert not (out / "simulation.png").exists()
+    assert (out / "simulation.json").read_bytes() == b"old summary\n"
+
+
+@pytest.mark.parametrize(
+    ("setup", "target", "match"),
+    [
+        (lambda d: (d.parent / "file").write_text("x"), "file", r"exists and is not a directory"),
+        (lambda d: (d.parent / "file").write_text("x"), "file/sub", r"is not a directory"),
+        (lambda d: None, "D/modes.json/sub", r"is not a directory"),
+    ],
+    ids=["out is a file", "out below a file", "out below one of out's files"],
+)
+def test_out_that_cannot_be_a_folder(out, setup, target, match):
+    setup(out)
+    parent = snapshot(out.parent)
+    res = run("modes", "--out", out.parent / target)
+    assert_one_error(res, match=match)
+    assert snapshot(out.parent) == parent
+
+
+def test_success_replaces_old_files_and_keeps_the_others(out):
+    res = run("modes", "--out", out)
+    assert res.returncode == 0, res.stderr
+    assert (out / "keep.txt").read_bytes() == OLD_FILES["keep.txt"]
+    assert (out / "modes.json").read_bytes().startswith(b"{")
+    assert temporaries(out.parent) == []
+    assert f"wrote {out / 'modes.json'}" in res.stdout
+
+
+def test_new_out_with_missing_parents(tmp_path):
+    target = tmp_path / "a" / "b" / "c"
+    res = run("modes", "--out", target)
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in target.iterdir()) == ["modes.json"]
+    assert temporaries(tmp_path) == []
+
+
+class _Fails:
+    """Stands in for ``cli._place``: the ``n``-th move fails (or records a signal)."""
+
+    def __init__(self, n: int, error: BaseException | None = None, signals=None):
+        self.n, self.error, self.signals, self.calls = n, error, signals, 0
+        self.real = cli._place
+
+    def __call__(self, source, dest):
+        self.calls += 1
+        if self.calls == self.n:
+            if self.signals is not None:  # a signal arrives during the commit
+                self.signals.pending = signal.SIGTERM
+            else:
+                raise self.error
+        self.real(source, dest)
+
+
+def _staged(tmp_path, target):
+    output = cli._Output(str(target))
+    for name in ("a.json", "modes.json", "c.json"):
+        output.text(name, f"new {name}\n")
+    return output
+
+
+def test_commit_failure_restores_every_file(tmp_path, out, monkeypatch):
+    """The second move fails: the first file gets its old content back, new ones go."""
+    (out / "a.json").write_bytes(b"old a\n")
+    before = snapshot(out)
+    output = _staged(tmp_path, out)
+    monkeypatch.setattr(cli, "_place", _Fails(2, OSError(28, "No space left on device")))
+    with pytest.raises(cli.UsageError, match=r"cannot write modes\.json: No space left.*as it was"):
+        output.commit()
+    output.close()
+    assert snapshot(out) == before
+    assert temporaries(out.parent) == []
+
+
+def test_commit_failure_removes_the_folders_it_made(tmp_path, monkeypatch):
+    target = tmp_path / "new" / "deeper"
+    output = _staged(tmp_path, target)
+    monkeypatch.setattr(cli, "_place", _Fails(3, OSError(13, "Permission denied")))
+    with pytest.raises(cli.UsageError, match="Permission denied"):
+        output.commit()
+    output.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_signal_during_commit_rolls_it_back(tmp_path, out, monkeypatch):
+    before = snapshot(out)
+    output = _staged(tmp_path, out)
+    signals = cli._Signals()
+    monkeypatch.setattr(cli, "_place", _Fails(2, signals=signals))
+    with pytest.raises(cli.Interrupted):
+        output.commit(signals)
+    output.close()
+    assert snapshot(out) == before
+
+
+def test_commit_checks_every_destination_first(tmp_path, out):
+    (out / "c.json").mkdir()
+    before = snapshot(out)
+    output = _staged(tmp_path, out)
+    with pytest.raises(cli.UsageError, match=r"c\.json' is a directory"):
+        output.commit()
+    output.close()
+    assert snapshot(out) == before
+
+
+def test_temporary_folder_is_inside_the_out_parent(tmp_path, out):
+    output = cli._Output(str(out))
+    try:
+        assert output.path("x").parent.parent == out.parent
+        assert output.path("x").parent.name.startswith(TEMP_PREFIX)
+    finally:
+        output.close()
+    assert temporaries(out.parent) == []
+
+
+# ------------------------------------------------------------ 3. nonsense parameters
+NONSENSE = {
+    "mass 1e300": ("mass = 1e300", r"mass = 1e\+300 \[kg\]: must be between 10 kg and 20000 kg"),
+    "mass 1e-300": ("mass = 1e-300", r"mass = 1e-300 \[kg\]: must be between 10 kg"),
+    "gravity 1e300": ("gravity = 1e300", r"gravity = 1e\+300 \[m/s\^2\]: must be 0 or between"),
+    "gravity 1e-300": ("gravity = 1e-300", r"gravity = 1e-300 \[m/s\^2\]: must be 0 or between"),
+    "inertia 1e300": (
+        "inertia = [[1e300, 0, 0], [0, 1e300, 0], [0, 0, 1e300]]",
+        r"inertia\[0\]\[0\] = 1e\+300 \[kg m\^2\]: must be between",
+    ),
+    "inertia 1e-300": (
+        "inertia = [[1e-300, 0, 0], [0, 1e-300, 0], [0, 0, 1e-300]]",
+        r"inertia\[0\]\[0\] = 1e-300 \[kg m\^2\]: must be between",
+    ),
+    "position 1e300": (
+        "[mounts.front_left]\nposition = [1e300, 0.6, -1.0]",
+        r"mounts\.front_left\.position\[0\] = 1e\+300 \[m\]: its magnitude must be",
+    ),
+    "length 1e-300": (
+        "[mounts.rear_left]\nlength = 1e-300",
+        r"mounts\.rear_left\.length = 1e-300 \[m\]: must be between 0\.02 m and 2 m",
+    ),
+    "stroke limit 1e300": (
+        "[mounts.rear_left]\nstroke_limit = 1e300",
+        r"mounts\.rear_left\.stroke_limit = 1e\+300 \[m\]: must be between",
+    ),
+    "damping 1e300": (
+        "[mounts.front_right]\ndamping = 1e300",
+        r"mounts\.front_right\.damping = 1e\+300 \[N s/m\]: must be 0 or between",
+    ),
+    "bushing stiffness 1e-300": (
+        "[mounts.front_right]\nbushing_stiffness = 1e-300",
+        r"mounts\.front_right\.bushing_stiffness = 1e-300 \[N/m\]: must be between",
+    ),
+    "ambient pressure 1e300": (
+        "[mounts.front_left.spring]\nambient_pressure = 1e300",
+        r"spring\.ambient_pressure = 1e\+300 \[Pa\]: must be between",
+    ),
+    "linear stiffness 1e300": (
+        '[mounts.front_left.spring]\nkind = "linear"\nstiffness = 1e300',
+        r"spring\.stiffness = 1e\+300 \[N/m\]: must be between",
+    ),
+    "bellow solid inside its stroke": (
+        "[mounts.front_left.spring]\nvolume = 1e-4",
+        r"mounts\.front_left: the air bellow goes solid inside the stroke limit: .*"
+        r"10\.53 mm of bump, before the end stop at stroke_limit = 35 mm",
+    ),
+    "cab that tips over": (
+        "\n".join(
+            f"[mounts.{m}]\nbushing_stiffness = 1000.0"
+            for m in ("front_left", "front_right", "rear_left", "rear_right")
+        ),
+        r"error: the cab cannot stand at its design pose: .* negative in lateral",
+    ),
+}
+
+
+@pytest.mark.parametrize(("text", "match"), NONSENSE.values(), ids=NONSENSE.keys())
+def test_nonsense_parameters(tmp_path, out, text, match):
+    path = tmp_path / "cab.toml"
+    path.write_text(text + "\n", encoding="utf-8")
+    check_failure(["modes", "--json", "--params", path], out, match=match)
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["simulate", "--t-end", "1e300"], r"--t-end = 1e\+300 \[s\]: must be between"),
+        (["simulate", "--t-end", "1e-300"], r"--t-end = 1e-300 \[s\]: must be between"),
+        (["simulate", "--damping", "1e300"], r"--damping = 1e\+300 \[N s/m\]: must be 0 or"),
+        (["simulate", "--x0", "theta=1e300"], r"--x0 'theta=1e300': \|theta\| = 1e\+300"),
+        (["bode", "--fmin", "1e-300"], r"--fmin = 1e-300 \[Hz\]: must be between"),
+        (["locus", "--steps", "100000000"], r"--steps = 100000000 \[-\]: must be between 2"),
+        (["ratios", "--speed", "1e300", "--wavelength", "5"], r"--speed = 1e\+300 \[km/h\]"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_nonsense_options(out, args, match):
+    check_failure(args, out, match=match)
+
+
+# --------------------------------------------------------------- 4. paths and files
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["modes", "--out="], r"^error: --out: empty path$"),
+        (["modes", "--params="], r"^error: --params: empty path$"),
+        (["modes", "--out", ""], r"^error: --out: empty path$"),
+        (["modes", "--params", ""], r"^error: --params: empty path$"),
+    ],
+)
+def test_empty_paths(tmp_path, args, match):
+    before = snapshot(tmp_path)
+    res = run(*args, cwd=tmp_path)
+    assert_one_error(res, match=match)
+    assert snapshot(tmp_path) == before
+
+
+def _fifo(tmp_path) -> Path:
+    path = tmp_path / "fifo.toml"
+    os.mkfifo(path)
+    return path
+
+
+def _big(tmp_path) -> Path:
+    path = tmp_path / "big.toml"
+    path.write_text("# " + "x" * (1 << 20) + "\nmass = 1300.0\n")
+    return path
+
+
+def _latin1(tmp_path) -> Path:
+    path = tmp_path / "latin1.toml"
+    path.write_bytes('name = "Kabine \xe4"\n'.encode("latin-1"))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda t: Path("/dev/zero"), r"'/dev/zero': not a regular file \(a device\)"),
+        (_fifo, r"fifo\.toml': not a regular file \(a FIFO\)"),
+        (lambda t: t, r"not a regular file \(a directory\)"),
+        (_big, r"big\.toml': larger than 1 MiB"),
+        (_latin1, r"latin1\.toml': not UTF-8 text \(byte 0xe4 at offset 15\)"),
+        (lambda t: t / "missing.toml", r"missing\.toml': No such file or directory"),
+    ],
+    ids=["dev-zero", "fifo", "directory", "over 1 MiB", "not utf-8", "missing"],
+)
+def test_parameter_files_that_are_not_parameter_files(tmp_path, out, make, match):
+    path = make(tmp_path)
+    check_failure(["modes", "--params", path], out, match=r"cannot read parameter file .*" + match)
+
+
+# ------------------------------------------------------------------- interrupts
+def _interrupted(tmp_path, out, sig) -> subprocess.CompletedProcess:
+    """Start ``cabctl suppress --out out``, wait until it is working, send ``sig``."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cabctl", "suppress", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
+    deadline = time.monotonic() + 60
+    while not temporaries(out.parent) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert temporaries(out.parent), "the temporary folder never appeared"
+    time.sleep(0.5)  # into the simulations
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+
+
+@pytest.mark.parametrize(
+    ("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"]
+)
+def test_interrupt(tmp_path, out, sig, status):
+    before, parent = snapshot(out), snapshot(out.parent)
+    res = _interrupted(tmp_path, out, sig)
+    assert_one_error(res, status, match=r"^error: interrupted$")
+    assert res.stdout == ""
+    assert snapshot(out) == before
+    assert snapshot(out.parent) == parent  # the temporary folder is gone
+
+
+# ----------------------------------------------------------------- in-process main
+def test_main_restores_the_signal_handlers(capsys):
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    assert cli.main(["modes", "--params="]) == 2
+    assert {s: signal.getsignal(s) for s in before} == before
+    assert capsys.readouterr().err == "error: --params: empty path\n"
+
+
+@pytest.mark.parametrize(
+    ("exc", "status", "line"),
+    [
+        (KeyboardInterrupt(), 130, "error: interrupted"),
+        (cli.Interrupted(signal.SIGTERM), 143, "error: interrupted"),
+        (MemoryError(), 2, "error: out of memory"),
+        (RecursionError("maximum recursion depth exceeded"), 2, "error: internal error: "),
+        (KeyError("lambda7"), 2, "error: internal error: KeyError: 'lambda7' (please report)"),
+        (OSError(28, "No space left on device", "/x/y.png"), 2, "error: /x/y.png: No space"),
+    ],
+    ids=lambda v: type(v).__name__ if isinstance(v, BaseException) else None,
+)
+def test_main_turns_every_exception_into_one_line(monkeypatch, capsys, tmp_path, exc, status, line):
+    def command(args, out):
+        out.text("modes.json", "half")
+        warnings.warn("dropped with the failure", RuntimeWarning, stacklevel=1)
+        raise exc
+
+    monkeypatch.setattr(cli, "cmd_modes", command)
+    assert cli.main(["modes", "--out", str(tmp_path / "D")]) == status
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and captured.err.startswith(line), captured.err
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_warnings_of_a_successful_run_are_one_line_each(monkeypatch, capsys):
+    def command(args, out):
+        warnings.warn("slower\nthan usual", RuntimeWarning, stacklevel=1)
+        return {}, "done"
+
+    monkeypatch.setattr(cli, "cmd_modes", command)
+    assert cli.main(["modes"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "done\n"
+    assert captured.err == "warning: RuntimeWarning: slower than usual\n"
