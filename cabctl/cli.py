@@ -253,7 +253,13 @@ def _json_default(obj):
 
 
 def _dumps(doc) -> str:
-    return json.dumps(doc, indent=2, default=_json_default, allow_nan=False)
+    try:
+        return json.dumps(doc, indent=2, default=_json_default, allow_nan=False)
+    except ValueError as exc:  # NaN or infinity: JSON has neither
+        raise SimulationError(
+            f"the result holds a number that is not finite ({exc}); the input is likely "
+            "outside what the model can represent"
+        ) from None
 
 
 def _strerror(exc: OSError) -> str:
@@ -313,7 +319,10 @@ def _report(line: str) -> None:
     if stream is None:
         return
     try:
-        stream.write(line + "\n")
+        try:
+            stream.write(line + "\n")
+        except UnicodeEncodeError:  # an ASCII-only stderr: escape, but say it
+            stream.write(line.encode("ascii", "backslashreplace").decode("ascii") + "\n")
         stream.flush()
     except (OSError, ValueError):
         _silence(stream)
@@ -852,12 +861,12 @@ def _run(argv: list[str] | None, signals: _Signals, outputs: list[_Output]) -> i
     _import_libraries()
     _check_options(args)
     with signals.held():  # the temporary folder is made and registered, or not made
-        out = _Output(args.out)
+        out = _Output(getattr(args, "out", None))
         outputs.append(out)
     with warnings.catch_warnings(record=True) as caught:
         doc, text = args.func(args, out)
         destinations = out.check()  # a destination that cannot be written fails here
-        if args.json:
+        if getattr(args, "json", False):
             result = _dumps(doc) + "\n"
         else:
             result = text + "\n" + "".join(f"wrote {path}\n" for path in destinations)
@@ -866,7 +875,7 @@ def _run(argv: list[str] | None, signals: _Signals, outputs: list[_Output]) -> i
     try:
         _write_stdout(result)
     except _StdoutError as exc:
-        if args.out:
+        if getattr(args, "out", None):
             raise _StdoutError(f"{exc} (nothing written to --out)") from None
         raise
     signals.defer()
@@ -877,20 +886,13 @@ def _run(argv: list[str] | None, signals: _Signals, outputs: list[_Output]) -> i
 
 
 def _failure(exc: BaseException, signals: _Signals) -> int:
-    """Report ``exc`` as the one ``error:`` line; the exit status."""
+    """Report ``exc`` as the one ``error:`` line; the exit status (a ``SystemExit`` from
+    a command, not argparse's, is an internal error too)."""
     if isinstance(exc, KeyboardInterrupt) or signals.raised:
         # a signal, or whatever it broke on its way (an exception of a C extension)
         signum = exc.signum if isinstance(exc, Interrupted) else signals.pending
         _report("error: interrupted")
         return 128 + (signum or signal.SIGINT)
-    if isinstance(exc, SystemExit):
-        code = exc.code
-        if isinstance(code, int):
-            return code
-        if code is None:
-            return 0
-        _report(f"error: {_one_line(code)}")
-        return EXIT_ERROR
     _report(f"error: {_one_line(_describe(exc))}")
     return EXIT_ERROR
 

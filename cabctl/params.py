@@ -156,6 +156,12 @@ class Mount:
         Free stroke to the bump/rebound stops, either way from the design pose [m].
     bump_stop_stiffness : float
         Stiffness of the end stops once ``stroke_limit`` is used up [N/m].
+
+    Raises
+    ------
+    ParameterError
+        A value outside its :data:`RANGES` entry, a position in the wrong quadrant, or an
+        air bellow that goes solid (its volume used up) within ``stroke_limit`` of bump.
     """
 
     name: str
@@ -253,6 +259,13 @@ class CabParams:
         stiffness) off.
     name : str
         A label for plots and reports.
+
+    Raises
+    ------
+    ParameterError
+        A value outside its :data:`RANGES` entry, an inertia tensor that is not
+        symmetric positive definite (or no rigid body's), mounts that are not the four
+        :class:`Mount` objects in order, or a layout that cannot carry the cab.
     """
 
     mass: float

@@ -9,7 +9,10 @@ design pose is ``U(u) = -integral_0^u F(s) ds`` [J] (so ``dU/du = -F``; the ``F0
 the work of the preload against gravity).
 
 The force laws use only ``+ - * / **``, so they evaluate on numpy arrays and on CasADi
-symbols alike.
+symbols alike. Every parameter is checked against its entry of
+:data:`cabctl.params.RANGES` (a :class:`cabctl.errors.ParameterError` names the field, the
+value, the unit and the accepted range); inside those ranges no force, energy or stiffness
+overflows.
 """
 
 from __future__ import annotations
