@@ -284,8 +284,12 @@ def _staged(tmp_path, target):
     return output
 
 
-def test_commit_failure_restores_every_file(tmp_path, out, monkeypatch):
-    """The second move fails: the first file gets its old content back, new ones go."""
+@pytest.mark.parametrize("links", [True, False], ids=["hard links", "copies"])
+def test_commit_failure_restores_every_file(tmp_path, out, monkeypatch, links):
+    """The second move fails: the first file gets its old content back, new ones go
+    (old files kept as hard links, or as copies where links fail)."""
+    if not links:
+        monkeypatch.setattr(os, "link", _no_links)
     (out / "a.json").write_bytes(b"old a\n")
     before = snapshot(out)
     output = _staged(tmp_path, out)
@@ -295,6 +299,30 @@ def test_commit_failure_restores_every_file(tmp_path, out, monkeypatch):
     output.close()
     assert snapshot(out) == before
     assert temporaries(out.parent) == []
+
+
+def _no_links(*args, **kwargs):
+    raise OSError(1, "Operation not permitted")
+
+
+def test_move_across_filesystems(tmp_path, out, monkeypatch):
+    """Staged elsewhere (a read-only --out parent): EXDEV, then a copy next to the
+    destination and a rename, so each file still appears at once."""
+    real, calls = os.replace, []
+
+    def replace(source, dest):
+        calls.append((Path(source), Path(dest)))
+        if len(calls) == 1:
+            raise OSError(18, "Invalid cross-device link")
+        real(source, dest)
+
+    output = _staged(tmp_path, out)
+    monkeypatch.setattr(os, "replace", replace)
+    output.commit()
+    output.close()
+    assert (out / "modes.json").read_text() == "new modes.json\n"
+    assert calls[1][0].parent == out and calls[1][0].name.startswith(TEMP_PREFIX)
+    assert not [p for p in out.iterdir() if p.name.startswith(TEMP_PREFIX)]
 
 
 def test_commit_failure_removes_the_folders_it_made(tmp_path, monkeypatch):
