@@ -691,6 +691,33 @@ def _parse_x0(items) -> dict[str, float]:
     return x0
 
 
+#: What the figure and the files of ``cabctl simulate`` take, as a multiple of the record:
+#: matplotlib keeps float copies and paths of the 14 plotted lines (about 1.3 records).
+_SIMULATE_OUTPUT_FACTOR = 2.5
+
+
+def _check_simulation_memory(p, controller, t_end: float, every: int, limit_mb) -> None:
+    """Refuse a simulation whose record, figure and files would exceed the memory limit,
+    before anything is computed (the engine's estimate needs no compilation)."""
+    import math
+
+    from cabctl.engine import get_engine
+    from cabctl.resources import check_memory
+
+    if every < 1:
+        raise UsageError(f"--record-every {every}: must be a whole number >= 1")
+    if limit_mb is not None:
+        check_number("--memory-limit", limit_mb, "MB", positive=True)
+    engine = get_engine(p, controller)
+    n_control = math.ceil(t_end / engine.control_period - 1e-9)
+    check_memory(
+        f"--t-end {t_end:g} s with --record-every {every}",
+        _SIMULATE_OUTPUT_FACTOR * engine.record_bytes(n_control, every),
+        limit_mb,
+        "record every N-th step (--record-every N), shorten the run or raise --memory-limit",
+    )
+
+
 def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
     from cabctl.excitation import parse_excitation
     from cabctl.simulation import simulate
@@ -705,7 +732,17 @@ def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
     controller = None
     if args.damping is not None:
         controller = Passive(k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True))
-    result = simulate(p, excitation, controller, t_end=t_end, x0=_parse_x0(args.x0))
+    every = args.record_every
+    _check_simulation_memory(p, controller, t_end, every, args.memory_limit)
+    result = simulate(
+        p,
+        excitation,
+        controller,
+        t_end=t_end,
+        x0=_parse_x0(args.x0),
+        record_every=every,
+        memory_limit_mb=args.memory_limit,
+    )
     summary = result.summary()
     doc = {
         "cab": p.name,
@@ -845,6 +882,21 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="NAME=VALUE",
         help="initial state offset, e.g. theta=0.01 [rad]; repeat for more",
+    )
+    p.add_argument(
+        "--record-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="keep every N-th integration step (and the last) in the files and figure; "
+        "the summary stays exact (default 1)",
+    )
+    p.add_argument(
+        "--memory-limit",
+        type=float,
+        metavar="MB",
+        help="refuse a run that would need more memory [MB] (default: half of the "
+        "available memory, or $CABCTL_MEMORY_LIMIT_MB)",
     )
     p.add_argument(
         "--damping",

@@ -3,6 +3,8 @@ streamed (thinned) recording that keeps a long run's memory small."""
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -120,3 +122,60 @@ def test_one_hour_of_class_c_road_streams_in_under_500_mb():
     )
     peak_mb = int(out.stdout.strip()) / 1024
     assert peak_mb < 500, peak_mb
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (
+            ["--t-end", "20000"],
+            r"^error: --t-end 20000 s with --record-every 1: would allocate about [\d.]+ [GT]iB",
+        ),
+        (["--t-end", "1", "--memory-limit", "0.5"], r"more than the limit of 512 KiB"),
+        (["--t-end", "1", "--memory-limit", "-3"], r"^error: --memory-limit = -3\.0 \[MB\]"),
+        (["--t-end", "1", "--record-every", "0"], r"^error: --record-every 0: must be"),
+    ],
+)
+def test_the_command_line_refuses_before_it_computes(args, match, tmp_path):
+    """Exit 2, one error line, nothing written (the estimate includes the figure and the
+    files: about 2.5 records)."""
+    out = tmp_path / "out"
+    res = subprocess.run(
+        [sys.executable, "-m", "cabctl", "simulate", *args, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and re.search(match, lines[0]), res.stderr
+    assert not out.exists()
+
+
+def test_the_command_line_streams_a_long_run(tmp_path):
+    out = tmp_path / "out"
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cabctl",
+            "simulate",
+            "--t-end",
+            "30",
+            "--record-every",
+            "50",
+            "--json",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    data = np.load(out / "simulation.npz")
+    assert data["t"].size == 30_000 // 50 + 1 and data["t"][-1] == pytest.approx(30.0)
+    full = simulate(DEFAULT, t_end=30.0)
+    summary = json.loads(res.stdout)["summary"]
+    for name, value in full.summary().items():
+        assert summary[name] == pytest.approx(value, rel=1e-12, abs=1e-300), name
