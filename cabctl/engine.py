@@ -17,18 +17,21 @@ histories.
 
 from __future__ import annotations
 
+import numbers
 import threading
+from collections.abc import Mapping
 
 import casadi as ca
 import numpy as np
 
+from cabctl import limits
 from cabctl.compile import chain, compiled_chain
 from cabctl.errors import ParameterError, SimulationError, check_number
-from cabctl.excitation import Excitation
+from cabctl.excitation import Excitation, parse_excitation
 from cabctl.metrics import AccumulatorPlan, Context, Sample
-from cabctl.model import PITCH_LIMIT, CabModel
+from cabctl.model import CabModel
 from cabctl.params import CabParams
-from cabctl.signals import SENSORS, STATES
+from cabctl.signals import MOUNT_NAMES, SENSORS, STATE_UNIT, STATES
 from controllers.check import check_law
 from controllers.passive import Passive
 from controllers.protocol import (
@@ -58,21 +61,92 @@ RECORD_CHAIN = ({0: 0}, (2,))
 METRICS_CHAIN = ({0: 0, 1: 1}, (4,))
 
 #: Slots the metrics chunk keeps after the registry's accumulators: the count of non-finite
-#: samples, the peak |pitch| [rad], the state at the horizon's end (12) and the k_z applied
-#: over its last sub-step (4) [N s/m].
+#: samples, the peak ratio of a bounded state or stroke to its limit
+#: (:func:`cabctl.limits.limit_ratio`, > 1: beyond), the state at the horizon's end (12) and
+#: the k_z applied over its last sub-step (4) [N s/m].
 GUARD_SLOTS = 1 + 1 + 12 + 4
 
 
 def as_law(controller, argument: str = "controller") -> ControlLaw:
-    """``controller`` (None: :class:`controllers.Passive`) checked to be a control law."""
+    """``controller`` (None: :class:`controllers.Passive`) checked to be a control law.
+
+    Raises
+    ------
+    TypeError
+        Anything else (a law's name, its class instead of an instance), naming ``argument``.
+    """
     if controller is None:
         return Passive()
     if not isinstance(controller, ControlLaw):
+        hint = ""
+        if isinstance(controller, type) and issubclass(controller, ControlLaw):
+            hint = f" (the class: make one, {controller.__name__}())"
+        elif isinstance(controller, str):
+            hint = " (a law object, not its name)"
         raise TypeError(
             f"{argument} = {controller!r}: expected a control law (a controllers.ControlLaw, "
-            "e.g. controllers.SkyhookOnOff()) or None for the cab's passive dampers"
+            f"e.g. controllers.SkyhookOnOff()) or None for the cab's passive dampers{hint}"
         )
     return controller
+
+
+def as_excitation(excitation, argument: str = "excitation"):
+    """``excitation`` checked to be frame motion: None (the frame at rest), an object with
+    ``sample(t, params)`` or ``inputs(t, params)`` (:mod:`cabctl.excitation`), or a spec
+    string parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
+
+    Raises
+    ------
+    ParameterError
+        A spec string that does not parse.
+    TypeError
+        Anything else, naming ``argument``.
+    """
+    if excitation is None:
+        return None
+    if isinstance(excitation, str):
+        try:
+            return parse_excitation(excitation)
+        except ParameterError as exc:
+            raise ParameterError(f"{argument} = {excitation!r}: {exc}") from None
+    if callable(getattr(excitation, "inputs", None)) or callable(
+        getattr(excitation, "sample", None)
+    ):
+        return excitation
+    raise TypeError(
+        f"{argument} = {excitation!r}: expected an excitation (a cabctl.excitation object "
+        "such as Sine(amplitude_m=0.005, frequency_hz=1.0), any object with "
+        "sample(t, params), or a spec string such as 'sine:amplitude=0.005,frequency=1') "
+        "or None for the frame at rest"
+    )
+
+
+def check_flag(argument: str, value) -> bool:
+    """``value`` checked to be a bool (numpy's included), else TypeError naming
+    ``argument``: a string such as ``"no"`` would count as true."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise TypeError(f"{argument} = {value!r}: expected True or False")
+
+
+def check_count(argument: str, value, minimum: int = 1) -> int:
+    """``value`` checked to be an integer (not a bool) of at least ``minimum``: TypeError for
+    another kind, ParameterError below ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{argument} = {value!r}: expected an integer >= {minimum}")
+    if value < minimum:
+        raise ParameterError(f"{argument} = {value!r} [-]: must be >= {minimum}")
+    return int(value)
+
+
+def check_params(params) -> CabParams:
+    """``params`` checked to be a :class:`CabParams`, else TypeError."""
+    if not isinstance(params, CabParams):
+        raise TypeError(
+            f"params = {params!r}: expected a CabParams (CabParams.default(), "
+            "CabParams.from_toml(path), CabParams.symmetric(...))"
+        )
+    return params
 
 
 class Engine:
@@ -156,10 +230,19 @@ class Engine:
 
     def initial_state(self, x0: np.ndarray, law: ControlLaw, z0=None) -> np.ndarray:
         """``[x, k_z applied, time, law state]`` at t = 0, the damping from the law's
-        :meth:`~controllers.ControlLaw.initial_damping`."""
+        :meth:`~controllers.ControlLaw.initial_damping`.
+
+        ``x0`` (12) is checked against the cab's limits
+        (:func:`cabctl.limits.check_initial_state`), and ``dt`` against RK4's limit with the
+        law's own damping if it is not clipped to the semi-active range
+        (:func:`cabctl.limits.check_step`): both raise ParameterError.
+        """
+        limits.check_initial_state(x0, self.params)
         k0 = np.asarray(law.initial_damping(self.params), dtype=float)
         if k0.shape != (4,) or not np.all(np.isfinite(k0)):
             raise TypeError(f"{describe(law)}: initial_damping() must give 4 finite values")
+        if not law.semi_active:  # applied as it is: its damping sets the step limit
+            limits.check_step(self.params, self.dt, self.model.bump_stops, damping=k0)
         return np.concatenate([x0, k0, [0.0], state_vector(law, self.params, z0)]).astype(float)
 
     # ---------------------------------------------------------------------- the step
@@ -261,9 +344,11 @@ class Engine:
         guard = acc[n:]
         total = ca.sum1(ca.fabs(x))
         bad = guard[0] + ca.if_else(total <= 1e300, 0, 1)  # NaN and inf compare false
-        pitch = ca.fabs(x[STATES.index("psi")])
-        peak_pitch = ca.if_else(pitch > guard[1], pitch, guard[1])
-        return ca.vertcat(plan.update(acc[:n], self._sample(x, y, k)), bad, peak_pitch)
+        sample = self._sample(x, y, k)
+        strokes = [sample.outputs[f"stroke_{m}"] for m in MOUNT_NAMES]
+        ratio = limits.limit_ratio(x, strokes, self.params)
+        peak = ca.if_else(ratio > guard[1], ratio, guard[1])
+        return ca.vertcat(plan.update(acc[:n], sample), bad, peak)
 
     def _metrics_step(self, plan: AccumulatorPlan) -> ca.Function:
         """(s, acc, frames, active, law_params) -> (s_next, acc_next): the step accumulating the
@@ -370,7 +455,7 @@ class Engine:
             # only the horizon counts: the padding after it may do as it likes
             end = min((c + 1) * rows, n_control * m)
             final = s_out[:12] if end == (c + 1) * rows else record[end, :12]
-            self._check(record[c * rows : end, :12], final, start=c * rows)
+            self._check(record[c * rows : end], final, start=c * rows)
             s_in[:] = s_out
             # the frame at the sub-step starts: every other row of each step's block
             per_step = frames.reshape(n_chunk, 2 * m + 1, 24)
@@ -381,9 +466,9 @@ class Engine:
         n = n_control * m
         if n_pad == n_control:  # the final state is the last chunk's output
             record[n, :12] = s_out[:12]
-        self._check(record[n : n + 1, :12], record[n, :12], start=n)  # its pitch too
         record[n, -4:] = record[n - 1, -4:]  # the last applied k_z
         self._final_outputs(record[n], frame[n])
+        self._check(record[n : n + 1], record[n, :12], start=n)  # its limits too
         return record[: n + 1], frame[: n + 1]
 
     def _sample_buffer(self) -> np.ndarray:
@@ -407,27 +492,22 @@ class Engine:
         buf.set_res(0, memoryview(row[12 : 12 + n_y]))
         evaluate()
 
-    def _check(self, states: np.ndarray, final: np.ndarray, start: int) -> None:
-        """Raise SimulationError at the first non-finite state or pitch past the limit.
+    def _check(self, rows: np.ndarray, final: np.ndarray, start: int) -> None:
+        """Raise SimulationError at the first recorded row beyond the cab's limits
+        (:func:`cabctl.limits.divergence`: non-finite, roll or pitch, a rate, a strut
+        through the frame, a stroke beyond the mount's travel), naming time, state, limit.
 
-        ``states`` are a chunk's recorded states, ``final`` its end state. A non-finite
-        state stays non-finite (RK4 adds to it), so a finite ``final`` and the pitch column
-        within bounds clear the chunk without scanning every entry.
+        ``rows`` are a chunk's recorded rows (the state and outputs; 12 columns: the states
+        alone, strokes unchecked), ``final`` its end state, ``start`` the first row's step.
         """
-        psi = STATES.index("psi")
-        if np.isfinite(final).all() and np.abs(states[:, psi]).max() <= PITCH_LIMIT:
-            return
-        x = states.T
-        bad = ~np.isfinite(x) | (np.abs(x[psi]) > PITCH_LIMIT)[None, :]
-        if bad.any():
-            col = int(np.argmax(bad.any(axis=0)))
-            row = int(np.argmax(bad[:, col]))
-            if not np.isfinite(x[row, col]):
-                what = f"state {STATES[row]} = {x[row, col]}"
-            else:
-                what = f"pitch psi = {np.degrees(x[psi, col]):.1f} deg beyond +-80 deg"
-            t = (start + col) * self.dt  # record column j holds the state at step j
-            raise SimulationError(f"simulation diverged at t = {t:.4f} s: {what}")
+        strokes = None
+        if rows.shape[1] > 12:
+            first = 12 + self.recorded_outputs.index(f"stroke_{MOUNT_NAMES[0]}")
+            strokes = rows[:, first : first + 4]  # the four strokes, in mount order
+        violation = limits.divergence(rows[:, :12], strokes, final, self.params)
+        if violation is not None:
+            t = (start + violation.row) * self.dt  # row j holds the state at step start + j
+            raise SimulationError(violation.message(t))
 
 
 _ENGINES: dict[tuple, Engine] = {}
@@ -458,21 +538,51 @@ def get_engine(
     return engine
 
 
-def initial_state(x0) -> np.ndarray:
+def initial_state(x0, params: CabParams | None = None) -> np.ndarray:
     """The cab's initial state (12, :data:`cabctl.signals.STATES`) from None (the static
-    equilibrium), a ``{name: value}`` mapping or 12 numbers."""
+    equilibrium), a ``{name: value}`` mapping or 12 numbers (a 1-D sequence), checked
+    against ``params``'s limits (:func:`cabctl.limits.check_initial_state`) if given.
+
+    Raises
+    ------
+    TypeError
+        ``x0`` is not a mapping nor a 1-D sequence of numbers (a 2-D array is not
+        flattened), or a value is not a number.
+    ParameterError
+        An unknown state name, not 12 numbers, a non-finite value, or beyond the limits.
+    """
+    expected = f"a mapping {{name: value}} or 12 numbers ({', '.join(STATES)})"
     if x0 is None:
-        return np.zeros(12)
-    if isinstance(x0, dict):
+        state = np.zeros(12)
+    elif isinstance(x0, Mapping):
         state = np.zeros(12)
         for name, value in x0.items():
             if name not in STATES:
                 raise ParameterError(f"x0: unknown state {name!r}; states are {', '.join(STATES)}")
-            state[STATES.index(name)] = check_number(f"x0.{name}", value, "SI")
-        return state
-    state = np.asarray(x0, dtype=float).ravel()
-    if state.shape != (12,) or not np.all(np.isfinite(state)):
-        raise ParameterError(f"x0: expected 12 finite numbers ({', '.join(STATES)})")
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise TypeError(f"x0.{name} = {value!r}: expected a number [{STATE_UNIT[name]}]")
+            state[STATES.index(name)] = check_number(f"x0.{name}", value, STATE_UNIT[name])
+    else:
+        if isinstance(x0, str | bytes):
+            raise TypeError(f"x0 = {x0!r}: expected {expected}")
+        try:
+            array = np.asarray(x0)
+        except (TypeError, ValueError):
+            raise TypeError(f"x0 = {x0!r}: expected {expected}") from None
+        if array.dtype.kind not in "iuf" or array.ndim == 0:
+            raise TypeError(f"x0 = {x0!r}: expected {expected}")
+        if array.ndim != 1:
+            raise TypeError(
+                f"x0: a {array.ndim}-D array of shape {array.shape}; expected {expected} "
+                "(not flattened: which entry is which would be a guess)"
+            )
+        if array.shape != (12,):
+            raise ParameterError(f"x0: expected 12 numbers ({', '.join(STATES)}), got {array.size}")
+        state = array.astype(float)
+        for j, name in enumerate(STATES):
+            check_number(f"x0.{name}", state[j], STATE_UNIT[name])  # finite
+    if params is not None:
+        limits.check_initial_state(state, params)
     return state
 
 
@@ -533,7 +643,11 @@ __all__ = [
     "DEFAULT_DT",
     "SAMPLED_CHUNKS",
     "Engine",
+    "as_excitation",
     "as_law",
+    "check_count",
+    "check_flag",
+    "check_params",
     "chunk_sampler",
     "get_engine",
     "initial_state",

@@ -336,7 +336,13 @@ def metric_names(names=None) -> tuple[str, ...]:
         return SUMMARY_METRICS
     if isinstance(names, str):
         names = (names,)
-    names = tuple(names)
+    kind = f"metrics = {names!r}: expected metric names (a str or a sequence of str) or None"
+    try:
+        names = tuple(names)
+    except TypeError:
+        raise TypeError(kind) from None
+    if not all(isinstance(n, str) for n in names):
+        raise TypeError(kind)
     unknown = [n for n in names if n not in METRICS]
     if unknown or not names:
         raise ParameterError(

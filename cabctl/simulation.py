@@ -13,11 +13,15 @@ import numpy as np
 from cabctl.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
+    as_excitation,
     as_law,
+    check_flag,
+    check_params,
     get_engine,
     initial_state,
 )
 from cabctl.errors import check_number
+from cabctl.limits import check_step
 from cabctl.params import CabParams
 from cabctl.result import SimulationResult
 from cabctl.signals import STATES
@@ -40,19 +44,23 @@ def simulate(
     ----------
     params : CabParams
         The cab.
-    excitation : object, optional
-        Frame motion with ``sample(t, params)`` (:mod:`cabctl.excitation`); default none.
+    excitation : object or str, optional
+        Frame motion with ``sample(t, params)`` (:mod:`cabctl.excitation`), or a spec string
+        parsed as on the command line (``"sine:amplitude=0.005,frequency=0.45"``,
+        :func:`cabctl.excitation.parse_excitation`); default none.
     controller : ControlLaw, optional
         Damper control law (:mod:`controllers`); default passive ``k_z`` from ``params``.
     t_end : float
         Simulated time [s], rounded up to whole control periods.
     dt : float
-        RK4 step [s].
+        RK4 step [s], within RK4's stability limit on this cab
+        (:func:`cabctl.limits.check_step`).
     control_period : float
         Controller period [s], a whole multiple of ``dt``.
     x0 : array or dict, optional
-        Initial state (12, :data:`cabctl.signals.STATES`) or ``{name: value}``; default the
-        static equilibrium.
+        Initial state (12 numbers, :data:`cabctl.signals.STATES`) or ``{name: value}``
+        [m, rad, m/s, rad/s]; default the static equilibrium. Checked against the cab's
+        limits (:mod:`cabctl.limits`) before anything is compiled.
     bump_stops : bool
         Model the end stops.
     compile : bool
@@ -60,14 +68,25 @@ def simulate(
 
     Raises
     ------
+    ParameterError
+        A value out of range: ``t_end``, ``dt`` (beyond RK4's stability limit), ``x0``
+        (beyond the cab's limits), an excitation spec that does not parse.
     SimulationError
-        The run diverged (non-finite state or pitch beyond 80 deg): names time and state.
+        The run left the cab's limits (:func:`cabctl.limits.divergence`: non-finite, roll or
+        pitch beyond 30 deg, a rate, a strut through the frame, a stroke beyond the mount's
+        travel): names the time, the state and the limit.
     TypeError
-        ``controller`` is not a control law, or does not follow the protocol
-        (:func:`controllers.check_law`).
+        An argument of the wrong kind (``params``, ``excitation``, ``x0``, ``bump_stops``,
+        ``compile``), or ``controller`` is not a control law or does not follow the
+        protocol (:func:`controllers.check_law`).
     """
+    params = check_params(params)
     t_end = check_number("t_end", t_end, "s", positive=True)
+    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
     law = as_law(controller)
+    excitation = as_excitation(excitation)
+    x0 = initial_state(x0, params)  # checked before anything is compiled
+    check_step(params, dt, bump_stops)
     engine = get_engine(params, law, dt, control_period, bump_stops, compile)
     n_control = math.ceil(t_end / engine.control_period - 1e-9)
     n_steps = n_control * engine.substeps

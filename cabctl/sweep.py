@@ -12,7 +12,11 @@ from cabctl.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
     GUARD_SLOTS,
+    as_excitation,
     as_law,
+    check_count,
+    check_flag,
+    check_params,
     chunk_sampler,
     cut,
     get_engine,
@@ -20,8 +24,8 @@ from cabctl.engine import (
     sample_frame,
 )
 from cabctl.errors import ParameterError, check_number
+from cabctl.limits import check_step
 from cabctl.metrics import metric_names
-from cabctl.model import PITCH_LIMIT
 from cabctl.params import CabParams
 from controllers.protocol import Layout
 
@@ -36,7 +40,8 @@ class SweepResult:
         Each requested metric (:data:`cabctl.metrics.METRICS`), an array over the runs (NaN
         for a diverged run).
     diverged : ndarray of bool
-        Runs that went non-finite or past the pitch limit.
+        Runs that went non-finite or past a limit of :mod:`cabctl.limits` (roll, pitch, a
+        rate, a strut through the frame, a stroke beyond the mount's travel).
     layout : Layout
         Names and shapes of the laws' numeric parameters.
     parameter_vectors : ndarray, shape (n_runs, layout.size)
@@ -103,8 +108,9 @@ def sweep(
     ----------
     params : CabParams
         The cab.
-    excitations : excitation or list, optional
-        One excitation shared by all runs (sampled once), or one per run.
+    excitations : excitation, str or list, optional
+        One excitation shared by all runs (sampled once), or one per run; a spec string is
+        parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
     controllers : ControlLaw or list, optional
         One for all runs, or one per run (e.g. ``[Passive(k) for k in ...]``).
     t_end, dt, control_period, x0, bump_stops
@@ -113,10 +119,22 @@ def sweep(
         Parallel threads.
     metrics : sequence of str, optional
         Metric names (default :data:`cabctl.metrics.SUMMARY_METRICS`).
+
+    Raises
+    ------
+    ParameterError, TypeError
+        As :func:`cabctl.simulate`; ``threads`` not an integer >= 1, unknown metrics.
     """
+    params = check_params(params)
     t_end = check_number("t_end", t_end, "s", positive=True)
+    bump_stops = check_flag("bump_stops", bump_stops)
+    threads = check_count("threads", threads)
     names = metric_names(metrics)
     exc_list = _as_list(excitations)
+    if exc_list is None:
+        excitations = as_excitation(excitations, "excitations")
+    else:
+        exc_list = [as_excitation(e, f"excitations[{i}]") for i, e in enumerate(exc_list)]
     ctrl_list = _as_list(controllers)
     sizes = {len(v) for v in (exc_list, ctrl_list) if v is not None}
     if len(sizes) > 1:
@@ -126,8 +144,12 @@ def sweep(
     n_runs = sizes.pop() if sizes else 1
     if n_runs < 1:
         raise ParameterError("sweep: no runs (empty list)")
-    ctrl_list = ctrl_list or [controllers] * n_runs
-    laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
+    if ctrl_list is None:
+        laws = [as_law(controllers, "controllers")] * n_runs
+    else:
+        laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
+    state0 = initial_state(x0, params)  # checked before anything is compiled
+    check_step(params, dt, bump_stops)
     keys = {law.structure_key() for law in laws}
     if len(keys) > 1:
         raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
@@ -146,10 +168,9 @@ def sweep(
     # a shared excitation is sampled once for all runs; a run's own one block-wise, as in
     # simulate (chunk_sampler: one road per run even where its length follows the horizon)
     shared_frames = sample_frame(excitations, times, params) if shared else None
-    state0 = initial_state(x0)
     s0 = np.vstack([engine.initial_state(state0, law) for law in laws])
     law_params = np.vstack([engine.parameter_vector(law) for law in laws])
-    threads = max(1, min(int(check_number("threads", threads, "-", minimum=1)), n_runs))
+    threads = min(threads, n_runs)
     plan, chunk, final = engine.metrics_chunk(names)  # built once, before the threads start
     n_acc = plan.size + GUARD_SLOTS
     acc_final = np.empty((n_runs, n_acc))
@@ -191,9 +212,9 @@ def sweep(
         list(pool.map(run_all, range(threads)))  # list(): re-raises a thread's exception
     n_samples = n_control * m + 1
     values = [plan.finish(acc, n_samples) for acc in acc_final]
-    bad, peak_pitch = acc_final[:, plan.size], acc_final[:, plan.size + 1]
+    bad, peak_ratio = acc_final[:, plan.size], acc_final[:, plan.size + 1]
     diverged = ~np.isfinite(acc_final[:, : plan.size + 2]).all(axis=1) | (bad > 0)
-    diverged |= peak_pitch > PITCH_LIMIT
+    diverged |= peak_ratio > 1.0  # beyond a limit of cabctl.limits
     result = {name: np.array([v[name] for v in values]) for name in names}
     for column in result.values():
         column[diverged] = np.nan

@@ -156,24 +156,32 @@ def test_virtual_machine_gives_the_compiled_numbers():
 
 
 def test_divergence_raises_with_time_and_state():
+    """Falling onto the end stops at 5 m/s: the strokes pass the mount's 0.14 m travel
+    (4 x the 35 mm stroke limit) at 39 ms; the error names the time, the stroke, the limit
+    and the state (each kind of limit: tests/test_limits.py)."""
     cab = CabParams.default()
-    with pytest.raises(SimulationError, match=r"t = 0\.0000 s: pitch psi = 83\.1 deg beyond"):
-        simulate(cab, x0={"psi": 1.45}, t_end=1.0)
-    # 0.3 m of bump: past the bellows' solid height, the pressure law returns NaN
-    with pytest.raises(SimulationError, match=r"diverged at t = 0\.0010 s: state \w+ = nan"):
-        simulate(cab, x0={"z": -0.3}, t_end=1.0)
+    with pytest.raises(
+        SimulationError,
+        match=r"diverged at t = 0\.0390 s: stroke rear_left = -0\.140 m beyond the mount's "
+        r"travel of \+-0\.140 m .*; state: x = .*, v_z = -1\.29",
+    ):
+        simulate(cab, x0={"v_z": -5.0}, t_end=1.0)
 
 
 def test_divergence_after_the_horizon_is_not_an_error():
     """The last chunk runs on past t_end (padding to whole chunks); what the cab does
-    there is not the run's. Tipping at 40 rad/s from 57 deg pitch (no end stops) passes
-    the 80 deg limit at 13 ms: a 10 ms run is fine, a 20 ms run names that time."""
-    cab = CabParams.default()
-    tipping = {"psi": 1.0, "omega_y": 40.0}
-    result = simulate(cab, x0=tipping, t_end=0.01, bump_stops=False)
-    assert result.t[-1] == pytest.approx(0.01) and np.abs(result.x[:, 4]).max() < 1.396
-    with pytest.raises(SimulationError, match=r"t = 0\.0130 s: pitch"):
-        simulate(cab, x0=tipping, t_end=0.02, bump_stops=False)
+    there is not the run's. Rolling at 9.5 rad/s from -0.4 rad on 1 m struts, the cab's
+    springs spin it past the 10 rad/s limit at 6 ms: a 5 ms run is fine, a 10 ms run names
+    that time."""
+    cab = CabParams.symmetric(length=1.0)
+    cab = dataclasses.replace(
+        cab, mounts=tuple(dataclasses.replace(m, stroke_limit=0.3) for m in cab.mounts)
+    )
+    spinning = {"theta": -0.4, "omega_x": 9.5}
+    result = simulate(cab, x0=spinning, t_end=0.005, bump_stops=False, compile=False)
+    assert result.t[-1] == pytest.approx(0.005) and np.abs(result.x[:, 9]).max() < 10.0
+    with pytest.raises(SimulationError, match=r"t = 0\.0060 s: omega_x = 10\.0\d rad/s beyond"):
+        simulate(cab, x0=spinning, t_end=0.01, bump_stops=False, compile=False)
 
 
 @pytest.mark.parametrize(

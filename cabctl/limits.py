@@ -1,0 +1,577 @@
+"""The physical limits of a cab simulation, in one place.
+
+A simulation refuses to start from, and stops on reaching, a state that no cab on four mounts
+can be in, and refuses a time step at which its RK4 integrator cannot be stable. The limits:
+
+* **Roll and pitch** within :data:`ANGLE_LIMIT` (30 deg). At 30 deg a mount at half the cab's
+  track from the CG (0.6 .. 0.66 m on the default cab) has moved 0.30 .. 0.33 m vertically:
+  its whole 0.30 m strut length. The Tait-Bryan Z-Y-X angles themselves hold to 90 deg pitch,
+  so the limit is the cab's, far inside the coordinates' range. Yaw is not bounded by itself:
+  a yawed cab shows as tilted, lengthened struts (the mount checks below).
+* **Velocities** of the CG within :data:`VELOCITY_LIMIT` (10 m/s, the speed of a 5 m free
+  fall) and **body rates** within :data:`RATE_LIMIT` (10 rad/s, which moves a mount 1 m
+  from the CG at 10 m/s). Cab vibration stays below about 1 m/s and 2 rad/s; a bump taken at
+  speed below 3 m/s.
+* **Mounts**: every strut keeps a length above :data:`MIN_LENGTH_FRACTION` of its design
+  length (below it the cab point has reached its frame point: the cab through the frame), an
+  air bellow stays short of solid (:meth:`cabctl.springs.AirSpring.stroke_to_solid`), and the
+  stroke stays within the mount's travel, :data:`TRAVEL_FACTOR` (4) times its
+  ``stroke_limit`` either way: the free stroke, then the end stop compressed by three more,
+  105 mm and 31.5 kN at the default 35 mm and 300 kN/m -- ten times a mount's static load, a
+  blow that breaks the mount. The limit holds with ``bump_stops=False`` too: leaving the stops
+  out of the model does not give the real mount more travel.
+* **Time step**: RK4 is stable for ``h lambda`` inside its stability region (on the negative
+  real axis to -2.785, on the imaginary axis to +-2.828) for every eigenvalue ``lambda`` of
+  the cab linearised at the design pose, with the end stops' stiffness added per mount
+  (:func:`rk4_step_limit`); ``dt`` must stay below :data:`STEP_MARGIN` (80 %) of that
+  limit, since the linearisation leaves out the air bellows' stiffening in deep compression.
+
+:func:`check_initial_state` applies the state limits to ``x0`` (as ParameterError, before
+anything is compiled), :func:`divergence` to the recorded rows of a run (the engine raises
+SimulationError), :func:`limit_ratio` inside the compiled metrics step of a sweep (a run
+beyond 1 is flagged diverged), :func:`check_step` to ``dt``.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from cabctl.errors import ParameterError, check_number
+from cabctl.params import CabParams
+from cabctl.signals import MOUNT_NAMES, STATES
+
+#: Largest roll and pitch [rad] (30 deg; module docstring).
+ANGLE_LIMIT = float(np.radians(30.0))
+#: Largest roll [rad].
+ROLL_LIMIT = ANGLE_LIMIT
+#: Largest pitch [rad].
+PITCH_LIMIT = ANGLE_LIMIT
+#: Largest CG velocity component [m/s] (a 5 m free fall).
+VELOCITY_LIMIT = 10.0
+#: Largest body rate component [rad/s].
+RATE_LIMIT = 10.0
+#: A mount's travel either way, in units of its ``stroke_limit`` [-].
+TRAVEL_FACTOR = 4.0
+#: Shortest strut, as a fraction of its design length [-]: shorter, the cab has reached the
+#: frame point (a run records ``|E - G| - L``, which cannot go below ``-L``, so the check
+#: needs a band, not zero).
+MIN_LENGTH_FRACTION = 0.1
+#: RK4's stability limit on the negative real axis, ``h lambda >= -2.785`` [-].
+RK4_REAL_LIMIT = 2.785
+#: RK4's stability limit on the imaginary axis, ``|h lambda| <= 2 sqrt(2)`` [-].
+RK4_IMAGINARY_LIMIT = 2.0 * np.sqrt(2.0)
+#: Largest ``dt`` as a fraction of the linear RK4 limit [-].
+STEP_MARGIN = 0.8
+
+_ANGLES = {"theta": ("roll", ROLL_LIMIT), "psi": ("pitch", PITCH_LIMIT)}
+_VELOCITIES = ("v_x", "v_y", "v_z")
+_RATES = ("omega_x", "omega_y", "omega_z")
+
+
+# ----------------------------------------------------------------------------- the bounds
+@dataclass(frozen=True)
+class Bounds:
+    """The state and stroke bounds of one cab (:func:`bounds`).
+
+    Attributes
+    ----------
+    state : ndarray, shape (12,)
+        ``|x_j| <= state[j]`` [SI] (inf: not bounded by itself: positions, yaw).
+    stroke_min, stroke_max : ndarray, shape (4,)
+        Each mount's stroke range [m], ``stroke_min < 0 < stroke_max``.
+    compression : tuple of str
+        Per mount, what sets ``stroke_min``: ``"travel"``, ``"length"`` (the strut's
+        shortest, :data:`MIN_LENGTH_FRACTION`) or ``"solid"`` (the air bellow's volume).
+    travel : ndarray, shape (4,)
+        Each mount's travel, ``TRAVEL_FACTOR * stroke_limit`` [m].
+    lengths : ndarray, shape (4,)
+        Each strut's design length [m].
+    """
+
+    state: np.ndarray
+    stroke_min: np.ndarray
+    stroke_max: np.ndarray
+    compression: tuple[str, ...]
+    travel: np.ndarray
+    lengths: np.ndarray
+
+
+@functools.lru_cache(maxsize=32)
+def bounds(params: CabParams) -> Bounds:
+    """The state and stroke bounds of ``params`` (module docstring; cached per cab)."""
+    state = np.full(12, np.inf)
+    for name, (_, limit) in _ANGLES.items():
+        state[STATES.index(name)] = limit
+    for name in _VELOCITIES:
+        state[STATES.index(name)] = VELOCITY_LIMIT
+    for name in _RATES:
+        state[STATES.index(name)] = RATE_LIMIT
+    travel = TRAVEL_FACTOR * np.array([m.stroke_limit for m in params.mounts])
+    lengths = np.array(params.lengths, dtype=float)
+    lowest, why = [], []
+    for mount, reach in zip(params.mounts, travel, strict=True):
+        options = {"travel": reach, "length": (1.0 - MIN_LENGTH_FRACTION) * mount.length}
+        solid = getattr(mount.spring, "stroke_to_solid", None)
+        if solid is not None:
+            options["solid"] = (1.0 - MIN_LENGTH_FRACTION) * solid()
+        reason = min(options, key=options.get)
+        lowest.append(-options[reason])
+        why.append(reason)
+    for array in (state, travel, lengths):
+        array.setflags(write=False)
+    stroke_min = np.array(lowest)
+    stroke_min.setflags(write=False)
+    return Bounds(state, stroke_min, travel, tuple(why), travel, lengths)
+
+
+def _degrees(value: float) -> str:
+    return f"{np.degrees(value):.0f} deg"
+
+
+def _state_reason(name: str, value: float, params: CabParams) -> str | None:
+    """Why the state ``name = value`` is beyond its limit (None: within)."""
+    if name in _ANGLES:
+        motion, limit = _ANGLES[name]
+        if abs(value) > limit:
+            axis = 1 if name == "theta" else 0  # roll moves the mounts by y, pitch by x
+            i = int(np.argmax(np.abs(params.positions[:, axis])))
+            mount = params.mounts[i]
+            lever = abs(params.positions[i, axis])
+            return (
+                f"{motion} beyond the cab's limit of {limit:.2f} rad ({_degrees(limit)}): "
+                f"there the mount {mount.name}, {lever:.3g} m from the CG, moves "
+                f"{lever * np.sin(limit):.2f} m on a {mount.length:g} m strut (the Tait-Bryan "
+                "angles would hold to 90 deg pitch)"
+            )
+    elif name in _VELOCITIES:
+        if abs(value) > VELOCITY_LIMIT:
+            return (
+                f"beyond the limit of {VELOCITY_LIMIT:g} m/s, the speed of a 5 m free fall "
+                "(cab vibration stays below about 1 m/s)"
+            )
+    elif name in _RATES and abs(value) > RATE_LIMIT:
+        return (
+            f"beyond the limit of {RATE_LIMIT:g} rad/s, which would move a mount 1 m from the "
+            "CG at 10 m/s (cab vibration stays below about 2 rad/s)"
+        )
+    return None
+
+
+def _stroke_reason(params: CabParams, i: int, stroke: float) -> str | None:
+    """Why mount ``i``'s stroke [m] is beyond its range (None: within)."""
+    b = bounds(params)
+    mount = params.mounts[i]
+    if stroke < b.stroke_min[i]:
+        length = mount.length + stroke
+        if b.compression[i] == "length":
+            return (
+                f"strut {mount.name} {length:.3f} m long ({mount.length:g} m at the design "
+                f"pose, {MIN_LENGTH_FRACTION:.0%} of it the shortest): the cab has reached "
+                "the frame"
+            )
+        if b.compression[i] == "solid":
+            solid = -mount.spring.stroke_to_solid()
+            return (
+                f"stroke {mount.name} = {stroke:.3f} m: the air bellow is compressed to "
+                f"within {MIN_LENGTH_FRACTION:.0%} of solid ({solid:.3f} m)"
+            )
+    if stroke < b.stroke_min[i] or stroke > b.stroke_max[i]:
+        return (
+            f"stroke {mount.name} = {stroke:.3f} m beyond the mount's travel of "
+            f"+-{b.travel[i]:.3f} m ({TRAVEL_FACTOR:g} x its stroke_limit "
+            f"{mount.stroke_limit:g} m: the free stroke, then the end stop compressed by "
+            f"{TRAVEL_FACTOR - 1:g} more)"
+        )
+    return None
+
+
+# ------------------------------------------------------------------------ geometry (numpy)
+def rotation(theta: float, psi: float, phi: float) -> np.ndarray:
+    """Rotation matrix body -> fixed of the Tait-Bryan Z-Y-X angles [rad] (numpy)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    cf, sf = np.cos(phi), np.sin(phi)
+    Rx = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cf, -sf, 0], [sf, cf, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def strut_lengths(x: np.ndarray, params: CabParams, frame: np.ndarray | None = None) -> np.ndarray:
+    """Signed length of each strut at state ``x`` [m]: ``|E_i - G_i|``, negative when the cab
+    point ``E_i`` is below its frame point ``G_i`` (the cab pushed through the frame).
+
+    ``frame`` is the model's 24 frame inputs (default: at rest); the struts are vertical at
+    the design pose, so the sign is that of the vertical component of ``E_i - G_i``.
+    """
+    x = np.asarray(x, dtype=float)
+    displacement = np.zeros((4, 3)) if frame is None else np.reshape(frame[:12], (4, 3))
+    R = rotation(*x[3:6])
+    d = x[:3] + params.positions @ R.T - (params.frame_points + displacement)
+    return np.copysign(np.linalg.norm(d, axis=1), d[:, 2])
+
+
+# --------------------------------------------------------------------------- initial state
+def check_initial_state(x0: np.ndarray, params: CabParams, frame=None) -> None:
+    """Raise ParameterError if the initial state ``x0`` (12, :data:`STATES`) is beyond the
+    cab's physical limits (module docstring), naming the field, value, unit, limit and why.
+
+    The mounts are checked against the frame at rest (or ``frame``, the 24 frame inputs);
+    the run itself checks the same limits against the frame's actual motion.
+    """
+    from cabctl.signals import STATE_UNIT
+
+    x0 = np.asarray(x0, dtype=float)
+    for j, name in enumerate(STATES):
+        unit = STATE_UNIT[name]
+        if not np.isfinite(x0[j]):
+            raise ParameterError(f"x0.{name} = {x0[j]!r} [{unit}]: must be finite")
+        reason = _state_reason(name, x0[j], params)
+        if reason:
+            raise ParameterError(f"x0.{name} = {x0[j]:g} [{unit}]: {reason}")
+    lengths = strut_lengths(x0, params, frame)
+    pose = ", ".join(
+        f"{name} = {x0[j]:g} {STATE_UNIT[name]}" for j, name in enumerate(STATES[:6]) if x0[j]
+    )
+    for i, mount in enumerate(params.mounts):
+        if lengths[i] <= MIN_LENGTH_FRACTION * mount.length:
+            raise ParameterError(
+                f"x0 ({pose}): strut {mount.name} would be {lengths[i]:.3f} m long "
+                f"({mount.length:g} m at the design pose): the cab point at or below its frame "
+                "point, the cab pushed through the frame"
+            )
+        reason = _stroke_reason(params, i, lengths[i] - mount.length)
+        if reason:
+            raise ParameterError(f"x0 ({pose}): {reason}")
+
+
+# ------------------------------------------------------------------------------ divergence
+@dataclass(frozen=True)
+class Violation:
+    """The first recorded row beyond a limit (:func:`divergence`).
+
+    Attributes
+    ----------
+    row : int
+        Its index among the rows checked (``len(rows)``: the state after them).
+    what : str
+        The quantity, its value and the limit it passed.
+    state : ndarray
+        The state there (12).
+    """
+
+    row: int
+    what: str
+    state: np.ndarray
+
+    def message(self, t: float) -> str:
+        """``simulation diverged at t = ... s: <what>; state ...``."""
+        state = ", ".join(f"{n} = {v:.4g}" for n, v in zip(STATES, self.state, strict=True))
+        return f"simulation diverged at t = {t:.4f} s: {self.what}; state: {state}"
+
+
+def divergence(
+    states: np.ndarray, strokes: np.ndarray | None, final: np.ndarray, params: CabParams
+) -> Violation | None:
+    """The first of ``states`` (n, 12) with its ``strokes`` (n, 4) [m] beyond a limit, or
+    ``final`` (12, the state after them) non-finite; None if all are within.
+
+    The fast path costs three column reductions: a NaN propagates into every maximum and
+    every later state, so the bounded columns' peaks, the strokes' range and a finite
+    ``final`` clear the rows without scanning every entry.
+    """
+    b = bounds(params)
+    bounded = states[:, 3:12]
+    fine = bool(np.isfinite(final).all())
+    if len(states):
+        fine = fine and bool((np.abs(bounded).max(axis=0) <= b.state[3:12]).all())
+        if strokes is not None:
+            fine = (
+                fine
+                and bool((strokes.min(axis=0) >= b.stroke_min).all())
+                and bool((strokes.max(axis=0) <= b.stroke_max).all())
+            )
+    if fine:
+        return None
+    bad = ~np.isfinite(states) | (np.abs(states) > b.state)
+    if strokes is not None:
+        bad_strokes = ~np.isfinite(strokes) | (strokes < b.stroke_min) | (strokes > b.stroke_max)
+        rows = bad.any(axis=1) | bad_strokes.any(axis=1)
+    else:
+        rows = bad.any(axis=1)
+    if not rows.any():
+        if np.isfinite(final).all():
+            return None
+        j = int(np.argmax(~np.isfinite(final)))
+        return Violation(len(states), f"state {STATES[j]} = {final[j]}", np.array(final))
+    r = int(np.argmax(rows))
+    x = states[r]
+    if not np.isfinite(x).all():
+        j = int(np.argmax(~np.isfinite(x)))
+        return Violation(r, f"state {STATES[j]} = {x[j]}", x.copy())
+    if strokes is not None:
+        for i in range(4):
+            if not np.isfinite(strokes[r, i]):
+                return Violation(r, f"stroke {MOUNT_NAMES[i]} = {strokes[r, i]}", x.copy())
+            reason = _stroke_reason(params, i, float(strokes[r, i]))
+            if reason:
+                return Violation(r, reason, x.copy())
+    j = int(np.argmax(bad[r]))
+    name = STATES[j]
+    if name in _ANGLES:
+        motion, limit = _ANGLES[name]
+        what = (
+            f"{motion} {name} = {np.degrees(x[j]):.1f} deg beyond the cab's limit of "
+            f"+-{_degrees(limit)}"
+        )
+    else:
+        unit = "m/s" if name in _VELOCITIES else "rad/s"
+        what = f"{name} = {x[j]:.4g} {unit} beyond the limit of +-{b.state[j]:g} {unit}"
+    return Violation(r, what, x.copy())
+
+
+def limit_ratio(x, strokes, params: CabParams):
+    """The largest ratio of a bounded state or a stroke to its limit (> 1: beyond), on
+    CasADi symbols: what the compiled metrics step of a sweep keeps the peak of.
+
+    ``x`` is the state (12), ``strokes`` the four strokes [m]. Branch-free selects, as the
+    model's end stops (no libm ``fmax``); a NaN compares false and is counted apart.
+    """
+    import casadi as ca
+
+    b = bounds(params)
+    terms = [ca.fabs(x[j]) * (1.0 / b.state[j]) for j in range(12) if np.isfinite(b.state[j])]
+    for i in range(4):
+        u = strokes[i]
+        terms.append(ca.if_else(u > 0, u * (1.0 / b.stroke_max[i]), u * (1.0 / b.stroke_min[i])))
+    peak = terms[0]
+    for term in terms[1:]:
+        peak = ca.if_else(term > peak, term, peak)
+    return peak
+
+
+# ------------------------------------------------------------------------------- time step
+@dataclass(frozen=True)
+class StepLimit:
+    """RK4's stability limit on one cab (:func:`rk4_step_limit`).
+
+    Attributes
+    ----------
+    dt_max : float
+        Largest stable step of the linearised cab [s].
+    pole : complex
+        The eigenvalue ``lambda`` that sets it [1/s] (``Im >= 0``).
+    mode : str
+        What makes that mode stiff: the element holding most of its energy
+        (``"end stops of front_left, front_right"``, ``"bushings of all four mounts"``), or
+        for a real (overdamped) pole the dampers (``"dampers of rear_left, rear_right"``).
+    """
+
+    dt_max: float
+    pole: complex
+    mode: str
+
+    @property
+    def frequency_hz(self) -> float:
+        """``|lambda| / 2 pi`` [Hz]."""
+        return float(abs(self.pole) / (2 * np.pi))
+
+    @property
+    def damping_ratio(self) -> float:
+        """``-Re(lambda) / |lambda|`` [-] (1 for a real pole)."""
+        return float(-self.pole.real / abs(self.pole)) if self.pole else 0.0
+
+    def describe(self) -> str:
+        """``stiffest mode: <mode>, f = ... Hz, zeta = ...`` (a real pole: its value)."""
+        if self.pole.imag == 0:
+            return f"stiffest mode: {self.mode}, a real pole at {self.pole.real:.4g} 1/s"
+        return (
+            f"stiffest mode: {self.mode}, f = {self.frequency_hz:.2f} Hz, "
+            f"zeta = {self.damping_ratio:.2f}"
+        )
+
+
+def rk4_amplification(z) -> np.ndarray:
+    """RK4's amplification factor ``|R(z)|``, ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``."""
+    z = np.asarray(z, dtype=complex)
+    return np.abs(1 + z * (1 + z * (1 / 2 + z * (1 / 6 + z / 24))))
+
+
+def rk4_radius(direction) -> np.ndarray:
+    """How far RK4's stability region reaches from 0 along each ``direction`` (unit complex
+    numbers in the closed left half-plane) [-]: the first ``r`` with ``|R(r d)| > 1``.
+
+    2.785 along the negative real axis, 2.828 along the imaginary one (the region's
+    boundary touches the axis there and ``|R|`` stays below 1 inside). A grid of ``r`` to
+    4, then bisection of the first crossing to round-off, for all directions at once.
+    """
+    d = np.atleast_1d(np.asarray(direction, dtype=complex))
+    step = 4.0 / 400
+    r = np.arange(1, 401) * step
+    outside = rk4_amplification(np.outer(d, r)) > 1.0 + 1e-12
+    found = outside.any(axis=1)
+    hi = np.where(found, r[np.argmax(outside, axis=1)], r[-1])
+    lo = hi - step
+    for _ in range(45):
+        mid = 0.5 * (lo + hi)
+        inside = rk4_amplification(mid * d) <= 1.0 + 1e-12
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return np.where(found, lo, r[-1])
+
+
+@functools.lru_cache(maxsize=32)
+def _linear_parts(params: CabParams, bump_stops: bool):
+    """``(M^-1, K with the stops, D without the axial dampers, a_i, elements)`` of the
+    design-pose linearisation (:func:`cabctl.linear.general_model`): ``a_i`` (4, 6) maps
+    ``q`` to mount ``i``'s axial stroke, ``elements`` the stiffness matrix of each element
+    by (kind, mount) for naming a mode."""
+    from cabctl.kinematics import point_jacobian
+    from cabctl.linear import general_model
+
+    model = general_model(params)
+    vertical = np.array([0.0, 0.0, 1.0])
+    horizontal = np.diag([1.0, 1.0, 0.0])
+    axial = np.array([vertical @ point_jacobian(r) for r in params.positions])
+    K = np.array(model.stiffness)
+    D = np.array(model.damping) - sum(
+        k * np.outer(a, a) for k, a in zip(params.damping, axial, strict=True)
+    )
+    elements = {}
+    for i, mount in enumerate(params.mounts):
+        J = point_jacobian(params.positions[i])
+        a = np.outer(axial[i], axial[i])
+        elements[("springs", i)] = params.vertical_stiffness[i] * a
+        elements[("bushings", i)] = mount.bushing_stiffness * (J.T @ horizontal @ J)
+        if bump_stops and mount.bump_stop_stiffness > 0:
+            stop = mount.bump_stop_stiffness * a
+            elements[("end stops", i)] = stop
+            K = K + stop
+    return np.linalg.inv(model.mass), K, D, axial, elements
+
+
+def rk4_step_limit(params: CabParams, bump_stops: bool = True, damping=None) -> StepLimit:
+    """The largest stable RK4 step of the cab linearised at the design pose.
+
+    The eigenvalues ``lambda`` of the first-order system ``[[0, I], [-M^-1 K, -M^-1 D]]``
+    (:func:`cabctl.linear.general_model`) with, if ``bump_stops``, each mount's end-stop
+    stiffness added along its axis (stiffest while a stop is engaged); the step limit of
+    each is :func:`rk4_radius` of its direction over ``|lambda|``, the smallest is returned.
+    Cached per cab and damping (a few milliseconds the first time).
+
+    Parameters
+    ----------
+    params : CabParams
+        The cab.
+    bump_stops : bool
+        Add the end stops' stiffness.
+    damping : float or array of 4, optional
+        The axial damping ``k_z`` [N s/m]; default the worst of the passive values and the
+        semi-active range's ends (``damping_min``, ``damping_max``).
+    """
+    if damping is None:
+        return _range_step_limit(params, bool(bump_stops))
+    k = np.broadcast_to(np.asarray(damping, dtype=float), (4,))
+    return _step_limit(params, bool(bump_stops), tuple(float(v) for v in k))
+
+
+@functools.lru_cache(maxsize=32)
+def _range_step_limit(params: CabParams, bump_stops: bool) -> StepLimit:
+    """The smallest step limit of the passive damping and the semi-active range's ends."""
+    sets = (params.damping, params.damping_min, params.damping_max)
+    limits = [_step_limit(params, bump_stops, tuple(float(v) for v in k)) for k in sets]
+    return min(limits, key=lambda s: s.dt_max)
+
+
+@functools.lru_cache(maxsize=256)
+def _step_limit(params: CabParams, bump_stops: bool, k: tuple[float, ...]) -> StepLimit:
+    """:func:`rk4_step_limit` for one damping setting ``k`` [N s/m] (4)."""
+    Minv, K, D0, axial, elements = _linear_parts(params, bump_stops)
+    n = K.shape[0]
+    D = D0 + sum(ki * np.outer(a, a) for ki, a in zip(k, axial, strict=True))
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
+    poles, vectors = np.linalg.eig(A)
+    size = np.abs(poles)
+    # rigid or unstable modes are no step matter; one of each conjugate pair
+    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    if not keep.any():
+        return StepLimit(np.inf, 0j, "none")
+    poles, vectors, size = poles[keep], vectors[:, keep], size[keep]
+    steps = rk4_radius(poles / size) / size
+    j = int(np.argmin(steps))
+    lam = complex(poles[j])
+    if abs(lam.imag) < 1e-9 * abs(lam):
+        lam = complex(lam.real, 0.0)
+    mode = _name_mode(lam, vectors[:n, j], elements, k, axial)
+    return StepLimit(dt_max=float(steps[j]), pole=lam, mode=mode)
+
+
+def _name_mode(lam, shape, elements, k, axial) -> str:
+    """The element kind holding most of the mode's energy (dampers' dissipation for an
+    overdamped, real mode), and the mounts where it holds at least 80 % of the largest."""
+    if lam.imag == 0:  # overdamped: the dampers set it
+        share = {("dampers", i): k[i] * abs(axial[i] @ shape) ** 2 for i in range(4)}
+    else:
+        share = {key: float(np.real(np.conj(shape) @ Ke @ shape)) for key, Ke in elements.items()}
+    kinds: dict[str, float] = {}
+    for (kind, _), value in share.items():
+        kinds[kind] = kinds.get(kind, 0.0) + value
+    kind = max(kinds, key=kinds.get)
+    values = {i: share[(kind, i)] for i in range(4) if (kind, i) in share}
+    top = max(values.values())
+    mounts = [MOUNT_NAMES[i] for i, v in values.items() if v >= 0.8 * top]
+    where = "all four mounts" if len(mounts) == 4 else ", ".join(mounts)
+    return f"{kind} of {where}"
+
+
+def check_step(
+    params: CabParams, dt, bump_stops: bool = True, damping=None, field: str = "dt"
+) -> float:
+    """``dt`` [s] checked to be a positive number within :data:`STEP_MARGIN` of the RK4 limit
+    (:func:`rk4_step_limit`, ``damping`` as there); returns it.
+
+    Raises
+    ------
+    ParameterError
+        ``dt`` is not a positive finite number, or too large for this cab (the message
+        gives the limit and the mode that sets it).
+    """
+    dt = check_number(field, dt, "s", positive=True)
+    limit = rk4_step_limit(params, bump_stops, damping)
+    if dt > STEP_MARGIN * limit.dt_max:
+        stops = "with" if bump_stops else "without"
+        raise ParameterError(
+            f"{field} = {dt:g} s is too large for this cab: RK4 is stable up to about "
+            f"{limit.dt_max:.3g} s here ({limit.describe()}, linearised {stops} end stops); "
+            f"use dt <= {STEP_MARGIN * limit.dt_max:.3g} s ({STEP_MARGIN:.0%} of it: the "
+            "linearisation leaves out the air bellows' stiffening in deep compression)"
+        )
+    return dt
+
+
+__all__ = [
+    "ANGLE_LIMIT",
+    "MIN_LENGTH_FRACTION",
+    "PITCH_LIMIT",
+    "RATE_LIMIT",
+    "RK4_IMAGINARY_LIMIT",
+    "RK4_REAL_LIMIT",
+    "ROLL_LIMIT",
+    "STEP_MARGIN",
+    "TRAVEL_FACTOR",
+    "VELOCITY_LIMIT",
+    "Bounds",
+    "StepLimit",
+    "Violation",
+    "bounds",
+    "check_initial_state",
+    "check_step",
+    "divergence",
+    "limit_ratio",
+    "rk4_amplification",
+    "rk4_radius",
+    "rk4_step_limit",
+    "strut_lengths",
+]
