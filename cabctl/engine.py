@@ -315,11 +315,15 @@ class Engine:
 
     def _control_step(self) -> ca.Function:
         """(s, frames, law_params) -> (s_next, record), record columns
-        ``[x; y (the :attr:`recorded_outputs`); signals; k]``."""
+        ``[x; y (the :attr:`recorded_outputs`); signals; limit ratio; k]``: the limit ratio
+        (:func:`cabctl.limits.limit_ratio`, > 1 beyond a limit) is what :meth:`_check` reads
+        of a row, computed here while the row is in registers."""
         s, frames, law_params = self._symbols()
         s_next, samples = self._integrate(s, frames, law_params)
-        kept = self._recorded
-        record = ca.horzcat(*(ca.vertcat(x, y[kept], sig, k) for x, y, sig, k in samples))
+        kept, ratio = self._recorded, self._limit_ratio
+        record = ca.horzcat(
+            *(ca.vertcat(x, y[kept], sig, ratio(x, y), k) for x, y, sig, k in samples)
+        )
         return ca.Function(
             "cab_step",
             [s, frames, law_params],
@@ -328,6 +332,16 @@ class Engine:
             ["s_next", "record"],
             {"cse": True},
         )
+
+    def _limit_ratio(self, x, y):
+        """:func:`cabctl.limits.limit_ratio` of the state ``x`` and the outputs ``y``."""
+        strokes = [y[self.output_names.index(f"stroke_{m}")] for m in MOUNT_NAMES]
+        return limits.limit_ratio(x, strokes, self.params)
+
+    @property
+    def limit_column(self) -> int:
+        """The record column of the limit ratio (:meth:`_control_step`)."""
+        return 12 + len(self.recorded_outputs) + len(self.signal_names)
 
     # ------------------------------------------------------------------- metrics
     def metrics_plan(self, names) -> AccumulatorPlan:
@@ -480,16 +494,21 @@ class Engine:
         return buffer
 
     def _final_outputs(self, row: np.ndarray, frame: np.ndarray) -> None:
-        """Fill the outputs of a record ``row`` from its state and k_z (in place)."""
+        """Fill the outputs and the limit ratio of a record ``row`` from its state and k_z
+        (in place)."""
         if self._final_output is None:
             x, k, f = self.model.x_sym, self.model.k_sym, self.model.frame_sym
-            y = self.model.output(x, k, f, ca.DM.zeros(6))[self._recorded]
-            self._final_output = ca.Function("cab_final_output", [x, k, f], [y])
+            y = self.model.output(x, k, f, ca.DM.zeros(6))
+            ratio = self._limit_ratio(x, y)
+            self._final_output = ca.Function(
+                "cab_final_output", [x, k, f], [y[self._recorded], ratio]
+            )
         buf, evaluate = self._final_output.buffer()  # one per call: threads may share self
-        n_y = len(self.recorded_outputs)
+        n_y, col = len(self.recorded_outputs), self.limit_column
         for i, array in enumerate((row[:12], row[-4:], frame)):
             buf.set_arg(i, memoryview(array))
         buf.set_res(0, memoryview(row[12 : 12 + n_y]))
+        buf.set_res(1, memoryview(row[col : col + 1]))
         evaluate()
 
     def _check(self, rows: np.ndarray, final: np.ndarray, start: int) -> None:
@@ -497,14 +516,21 @@ class Engine:
         (:func:`cabctl.limits.divergence`: non-finite, roll or pitch, a rate, a strut
         through the frame, a stroke beyond the mount's travel), naming time, state, limit.
 
-        ``rows`` are a chunk's recorded rows (the state and outputs; 12 columns: the states
-        alone, strokes unchecked), ``final`` its end state, ``start`` the first row's step.
+        ``rows`` are a chunk's recorded rows, ``final`` its end state, ``start`` the first
+        row's step. The fast path reads one column, the limit ratio the step recorded
+        (:meth:`_control_step`) -- the rows come from memory, not the cache, so it costs
+        what reading the pitch did -- and the finite ``final`` (a NaN, which compares
+        false, never leaves the state once there); the exact scan runs only past it.
+        Rows of the states alone (12 columns) get :class:`cabctl.limits.RowScan`.
         """
-        strokes = None
-        if rows.shape[1] > 12:
-            first = 12 + self.recorded_outputs.index(f"stroke_{MOUNT_NAMES[0]}")
-            strokes = rows[:, first : first + 4]  # the four strokes, in mount order
-        violation = limits.divergence(rows[:, :12], strokes, final, self.params)
+        if rows.shape[1] <= self.limit_column:  # the states alone
+            scan = limits.RowScan(self.params, None, len(rows))
+            violation = limits.divergence(rows, final, self.params, None, scan)
+        elif np.isfinite(final).all() and rows[:, self.limit_column].max() <= 1.0:
+            return
+        else:
+            strokes_at = 12 + self.recorded_outputs.index(f"stroke_{MOUNT_NAMES[0]}")
+            violation = limits.divergence(rows, final, self.params, strokes_at)
         if violation is not None:
             t = (start + violation.row) * self.dt  # row j holds the state at step start + j
             raise SimulationError(violation.message(t))

@@ -27,14 +27,17 @@ can be in, and refuses a time step at which its RK4 integrator cannot be stable.
   limit, since the linearisation leaves out the air bellows' stiffening in deep compression.
 
 :func:`check_initial_state` applies the state limits to ``x0`` (as ParameterError, before
-anything is compiled), :func:`divergence` to the recorded rows of a run (the engine raises
-SimulationError), :func:`limit_ratio` inside the compiled metrics step of a sweep (a run
-beyond 1 is flagged diverged), :func:`check_step` to ``dt``.
+anything is compiled); :func:`limit_ratio`, inside the compiled step, reduces them to one
+number per recorded row (> 1: beyond), the column a run's check reads, and the peak a
+sweep keeps (a run beyond 1 is flagged diverged); :func:`divergence` finds the first row
+beyond and says what (the engine raises SimulationError); :func:`check_step` checks
+``dt``.
 """
 
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -225,25 +228,34 @@ def check_initial_state(x0: np.ndarray, params: CabParams, frame=None) -> None:
     from cabctl.signals import STATE_UNIT
 
     x0 = np.asarray(x0, dtype=float)
-    for j, name in enumerate(STATES):
-        unit = STATE_UNIT[name]
+    if frame is None and not x0.any():
+        return  # the design pose with the frame at rest: within every limit
+    b = bounds(params)
+    bad = ~np.isfinite(x0) | (np.abs(x0) > b.state)
+    if bad.any():
+        j = int(np.argmax(bad))
+        name, unit = STATES[j], STATE_UNIT[STATES[j]]
         if not np.isfinite(x0[j]):
             raise ParameterError(f"x0.{name} = {x0[j]!r} [{unit}]: must be finite")
-        reason = _state_reason(name, x0[j], params)
-        if reason:
-            raise ParameterError(f"x0.{name} = {x0[j]:g} [{unit}]: {reason}")
+        raise ParameterError(
+            f"x0.{name} = {x0[j]:g} [{unit}]: {_state_reason(name, x0[j], params)}"
+        )
     lengths = strut_lengths(x0, params, frame)
+    strokes = lengths - b.lengths
+    through = lengths <= MIN_LENGTH_FRACTION * b.lengths
+    if not (through.any() or (strokes < b.stroke_min).any() or (strokes > b.stroke_max).any()):
+        return
     pose = ", ".join(
         f"{name} = {x0[j]:g} {STATE_UNIT[name]}" for j, name in enumerate(STATES[:6]) if x0[j]
     )
     for i, mount in enumerate(params.mounts):
-        if lengths[i] <= MIN_LENGTH_FRACTION * mount.length:
+        if through[i]:
             raise ParameterError(
                 f"x0 ({pose}): strut {mount.name} would be {lengths[i]:.3f} m long "
                 f"({mount.length:g} m at the design pose): the cab point at or below its frame "
                 "point, the cab pushed through the frame"
             )
-        reason = _stroke_reason(params, i, lengths[i] - mount.length)
+        reason = _stroke_reason(params, i, strokes[i])
         if reason:
             raise ParameterError(f"x0 ({pose}): {reason}")
 
@@ -273,52 +285,101 @@ class Violation:
         return f"simulation diverged at t = {t:.4f} s: {self.what}; state: {state}"
 
 
-def divergence(
-    states: np.ndarray, strokes: np.ndarray | None, final: np.ndarray, params: CabParams
-) -> Violation | None:
-    """The first of ``states`` (n, 12) with its ``strokes`` (n, 4) [m] beyond a limit, or
-    ``final`` (12, the state after them) non-finite; None if all are within.
+class RowScan:
+    """The fast path of :func:`divergence` for recorded rows of one layout.
 
-    The fast path costs three column reductions: a NaN propagates into every maximum and
-    every later state, so the bounded columns' peaks, the strokes' range and a finite
-    ``final`` clear the rows without scanning every entry.
+    The bounded states (roll, pitch, velocities, rates: columns 3 .. 11) and the strokes
+    (columns ``strokes_at`` .. ``strokes_at + 3``, if given) are one span of each row. The
+    scan copies that span into a contiguous buffer (one strided copy: numpy reductions
+    over a few strided columns pay per row, not per value), takes its magnitude and
+    compares it with each column's limit, tiled (inf for the columns in between): no
+    element beyond clears the rows. The strokes are compared with their nearer bound, a
+    sufficient test for asymmetric ones. A NaN compares false; it never leaves the state
+    once there, so a finite ``final`` state is what rules it out. Buffers are per thread
+    (engines are shared between threads).
+
+    Parameters
+    ----------
+    params : CabParams
+        The cab.
+    strokes_at : int, optional
+        Column of the first stroke (mount order); None: states only.
+    rows : int
+        Rows of the largest block scanned (the limits are tiled for it).
     """
-    b = bounds(params)
-    bounded = states[:, 3:12]
-    fine = bool(np.isfinite(final).all())
-    if len(states):
-        fine = fine and bool((np.abs(bounded).max(axis=0) <= b.state[3:12]).all())
-        if strokes is not None:
-            fine = (
-                fine
-                and bool((strokes.min(axis=0) >= b.stroke_min).all())
-                and bool((strokes.max(axis=0) <= b.stroke_max).all())
-            )
-    if fine:
+
+    def __init__(self, params: CabParams, strokes_at: int | None = None, rows: int = 1000):
+        self.params = params
+        self.strokes_at = strokes_at
+        b = bounds(params)
+        self.stop = 12 if strokes_at is None else max(12, strokes_at + 4)
+        limit = np.full(self.stop - 3, np.inf)
+        limit[:9] = b.state[3:12]
+        if strokes_at is not None:
+            limit[strokes_at - 3 : strokes_at + 1] = np.minimum(-b.stroke_min, b.stroke_max)
+        self.limits = np.ascontiguousarray(np.tile(limit, (max(rows, 1), 1)))
+        self._local = threading.local()
+
+    def clear(self, rows: np.ndarray, final: np.ndarray) -> bool:
+        """Whether ``rows`` and ``final`` are certainly within every limit."""
+        if not np.isfinite(final).all():
+            return False
+        n = len(rows)
+        if n > len(self.limits):
+            return False  # a block larger than planned: the exact scan decides
+        local = self._local
+        if getattr(local, "block", None) is None:
+            local.block = np.empty_like(self.limits)
+            local.beyond = np.empty(self.limits.shape, dtype=bool)
+        block, beyond = local.block[:n], local.beyond[:n]
+        np.copyto(block, rows[:, 3 : self.stop])
+        np.abs(block, out=block)
+        return not np.greater(block, self.limits[:n], out=beyond).any()
+
+
+def divergence(
+    rows: np.ndarray,
+    final: np.ndarray,
+    params: CabParams,
+    strokes_at: int | None = None,
+    scan: RowScan | None = None,
+) -> Violation | None:
+    """The first of the recorded ``rows`` beyond a limit, or ``final`` (12, the state after
+    them) non-finite; None if all are within.
+
+    ``rows`` (n, >= 12) hold the state in their first 12 columns and, from column
+    ``strokes_at`` on, the four strokes [m] (None: not recorded, not checked). ``scan``
+    (:class:`RowScan` of the same layout) is a fast path tried first; without it every row
+    is scanned.
+    """
+    if scan is not None and scan.clear(rows, final):
         return None
+    b = bounds(params)
+    states = rows[:, :12]
     bad = ~np.isfinite(states) | (np.abs(states) > b.state)
+    strokes = None if strokes_at is None else rows[:, strokes_at : strokes_at + 4]
     if strokes is not None:
         bad_strokes = ~np.isfinite(strokes) | (strokes < b.stroke_min) | (strokes > b.stroke_max)
-        rows = bad.any(axis=1) | bad_strokes.any(axis=1)
+        beyond = bad.any(axis=1) | bad_strokes.any(axis=1)
     else:
-        rows = bad.any(axis=1)
-    if not rows.any():
+        beyond = bad.any(axis=1)
+    if not beyond.any():
         if np.isfinite(final).all():
             return None
         j = int(np.argmax(~np.isfinite(final)))
         return Violation(len(states), f"state {STATES[j]} = {final[j]}", np.array(final))
-    r = int(np.argmax(rows))
-    x = states[r]
+    r = int(np.argmax(beyond))
+    x = np.array(states[r])
     if not np.isfinite(x).all():
         j = int(np.argmax(~np.isfinite(x)))
-        return Violation(r, f"state {STATES[j]} = {x[j]}", x.copy())
+        return Violation(r, f"state {STATES[j]} = {x[j]}", x)
     if strokes is not None:
         for i in range(4):
             if not np.isfinite(strokes[r, i]):
-                return Violation(r, f"stroke {MOUNT_NAMES[i]} = {strokes[r, i]}", x.copy())
+                return Violation(r, f"stroke {MOUNT_NAMES[i]} = {strokes[r, i]}", x)
             reason = _stroke_reason(params, i, float(strokes[r, i]))
             if reason:
-                return Violation(r, reason, x.copy())
+                return Violation(r, reason, x)
     j = int(np.argmax(bad[r]))
     name = STATES[j]
     if name in _ANGLES:
@@ -330,15 +391,17 @@ def divergence(
     else:
         unit = "m/s" if name in _VELOCITIES else "rad/s"
         what = f"{name} = {x[j]:.4g} {unit} beyond the limit of +-{b.state[j]:g} {unit}"
-    return Violation(r, what, x.copy())
+    return Violation(r, what, x)
 
 
 def limit_ratio(x, strokes, params: CabParams):
     """The largest ratio of a bounded state or a stroke to its limit (> 1: beyond), on
-    CasADi symbols: what the compiled metrics step of a sweep keeps the peak of.
+    CasADi symbols: recorded per row by the compiled step (the one column the run's check
+    reads) and kept as a peak by a sweep's metrics step.
 
     ``x`` is the state (12), ``strokes`` the four strokes [m]. Branch-free selects, as the
-    model's end stops (no libm ``fmax``); a NaN compares false and is counted apart.
+    model's end stops (no libm ``fmax``). A NaN compares false and may not show here: the
+    checks rule it out from the state (a NaN never leaves it once there).
     """
     import casadi as ca
 
@@ -563,6 +626,7 @@ __all__ = [
     "TRAVEL_FACTOR",
     "VELOCITY_LIMIT",
     "Bounds",
+    "RowScan",
     "StepLimit",
     "Violation",
     "bounds",

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import mixed_cab
 
+import cabctl.engine
 from cabctl import CabParams, ParameterError, SimulationError, limits
 from cabctl.engine import DEFAULT_DT
 from cabctl.excitation import Sine, parse_excitation
@@ -181,7 +182,7 @@ def test_divergence_names_the_first_row_beyond_a_limit(cab, at, row, match):
     """Each kind at the first row beyond it; a non-finite state before any other kind, the
     strokes (the mount's reason) before the angles of the same row."""
     x, strokes = rows(**at)
-    violation = limits.divergence(x, strokes, x[-1], cab)
+    violation = limits.divergence(np.hstack([x, strokes]), x[-1], cab, strokes_at=12)
     assert violation is not None and violation.row == row
     assert __import__("re").search(match, violation.what), violation.what
     np.testing.assert_array_equal(violation.state, x[row])
@@ -189,16 +190,25 @@ def test_divergence_names_the_first_row_beyond_a_limit(cab, at, row, match):
 
 def test_divergence_fast_path_and_the_state_after_the_rows():
     x, strokes = rows(theta=(0, 0.5), stroke_front_left=(0, 0.139))
-    assert limits.divergence(x, strokes, x[-1], DEFAULT) is None
+    record = np.hstack([x, np.full((len(x), 3), 1e3), strokes])  # other outputs between
+    scan = limits.RowScan(DEFAULT, strokes_at=15, rows=len(x))
+    assert scan.clear(record, x[-1])
+    assert limits.divergence(record, x[-1], DEFAULT, 15, scan) is None
     final = state(v_z=np.nan)
-    violation = limits.divergence(x, strokes, final, DEFAULT)
+    violation = limits.divergence(record, final, DEFAULT, 15, scan)
     assert violation.row == len(x) and violation.what == "state v_z = nan"
-    assert limits.divergence(x, None, x[-1], DEFAULT) is None  # states only: no strokes
+    assert limits.divergence(x, x[-1], DEFAULT) is None  # states only: no strokes
+    # the fast path's test of asymmetric stroke bounds is sufficient, the exact scan decides
+    short = np.hstack([x, rows(stroke_rear_left=(0, 0.12))[1]])
+    assert not limits.RowScan(SHORT, 12, len(x)).clear(short, x[-1])
+    assert limits.divergence(short, x[-1], SHORT, 12) is None
 
 
 @pytest.fixture
 def unlimited(monkeypatch):
-    """Bounds wide open (the run records every row), and the real bounds to judge them."""
+    """Bounds wide open (the run records every row), and the real bounds to judge them;
+    engines of their own (an engine keeps the bounds of its fast scan)."""
+    monkeypatch.setattr(cabctl.engine, "_ENGINES", {})
     real = limits.bounds
 
     def wide(params):
@@ -249,7 +259,8 @@ def test_a_run_stops_at_the_first_recorded_row_beyond_a_limit(unlimited, cab, ru
     )
     assert beyond.any() and beyond[0] == False  # noqa: E712 -- starts within
     t = free.t[np.argmax(beyond)]
-    limits.bounds = unlimited  # the real limits again
+    limits.bounds = unlimited  # the real limits again, in a new engine
+    cabctl.engine._ENGINES.clear()
     with pytest.raises(SimulationError, match=rf"diverged at t = {t:.4f} s: .*{match}"):
         simulate(cab, **kwargs)
 
