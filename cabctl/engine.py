@@ -552,6 +552,7 @@ def get_engine(
     law's numeric parameters are inputs and may differ); a new structure's law is checked
     (:func:`controllers.check_law`) when its engine is built."""
     law = as_law(law)
+    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
     key = (params, law.structure_key(), float(dt), float(control_period), bump_stops, compile)
     with _ENGINES_LOCK:
         engine = _ENGINES.get(key)
