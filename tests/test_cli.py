@@ -173,7 +173,7 @@ def test_simulate_writes_histories_figure_and_summary(tmp_path, fmt):
         (["--excitation", "sine:amplitude=-1,frequency=1"], "sine.amplitude = -1"),
         (["--t-end", "-2"], "t_end = -2"),
         (["--x0", "theta"], "expected NAME=VALUE"),
-        (["--x0", "psi=1.5"], "diverged at t = 0.0000 s"),
+        (["--x0", "psi=1.5"], "x0.psi = 1.5 [rad]: pitch beyond the cab's limit"),
         (["--damping", "-10"], "--damping = -10"),
     ],
 )
