@@ -14,11 +14,15 @@ import numpy as np
 from cabctl.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
+    as_excitation,
     as_law,
+    check_flag,
+    check_params,
     get_engine,
     initial_state,
 )
 from cabctl.errors import ParameterError, check_number
+from cabctl.limits import check_step
 from cabctl.metrics import metric_names
 from cabctl.params import CabParams
 from cabctl.resources import check_memory, check_steps
@@ -46,19 +50,23 @@ def simulate(
     ----------
     params : CabParams
         The cab.
-    excitation : object, optional
-        Frame motion with ``sample(t, params)`` (:mod:`cabctl.excitation`); default none.
+    excitation : object or str, optional
+        Frame motion with ``sample(t, params)`` (:mod:`cabctl.excitation`), or a spec string
+        parsed as on the command line (``"sine:amplitude=0.005,frequency=0.45"``,
+        :func:`cabctl.excitation.parse_excitation`); default none.
     controller : ControlLaw, optional
         Damper control law (:mod:`controllers`); default passive ``k_z`` from ``params``.
     t_end : float
         Simulated time [s], rounded up to whole control periods.
     dt : float
-        RK4 step [s].
+        RK4 step [s], within RK4's stability limit on this cab
+        (:func:`cabctl.limits.check_step`).
     control_period : float
         Controller period [s], a whole multiple of ``dt``.
     x0 : array or dict, optional
-        Initial state (12, :data:`cabctl.signals.STATES`) or ``{name: value}``; default the
-        static equilibrium.
+        Initial state (12 numbers, :data:`cabctl.signals.STATES`) or ``{name: value}``
+        [m, rad, m/s, rad/s]; default the static equilibrium. Checked against the cab's
+        limits (:mod:`cabctl.limits`) before anything is compiled.
     bump_stops : bool
         Model the end stops.
     compile : bool
@@ -76,21 +84,31 @@ def simulate(
 
     Raises
     ------
-    SimulationError
-        The run diverged (non-finite state or pitch beyond 80 deg): names time and state.
     ParameterError
-        An invalid argument, or a run that would exceed the step or memory limits.
+        A value out of range: ``t_end``, ``dt`` (beyond RK4's stability limit), ``x0``
+        (beyond the cab's limits), ``record_every``, an excitation spec that does not
+        parse; or a run that would exceed the step or memory limits (:mod:`cabctl.resources`).
+    SimulationError
+        The run left the cab's limits (:func:`cabctl.limits.divergence`: non-finite, roll or
+        pitch beyond 30 deg, a rate, a strut through the frame, a stroke beyond the mount's
+        travel): names the time, the state and the limit.
     TypeError
-        ``controller`` is not a control law, or does not follow the protocol
-        (:func:`controllers.check_law`).
+        An argument of the wrong kind (``params``, ``excitation``, ``x0``, ``bump_stops``,
+        ``compile``), or ``controller`` is not a control law or does not follow the
+        protocol (:func:`controllers.check_law`).
     """
+    params = check_params(params)
     t_end = check_number("t_end", t_end, "s", positive=True)
     if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral):
         raise ParameterError(f"record_every = {record_every!r}: expected a whole number >= 1")
     record_every = int(check_number("record_every", record_every, "-", minimum=1))
     dt = check_number("dt", dt, "s", positive=True)
     check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
+    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
     law = as_law(controller)
+    excitation = as_excitation(excitation)
+    x0 = initial_state(x0, params)  # checked before anything is compiled
+    check_step(params, dt, bump_stops)
     engine = get_engine(params, law, dt, control_period, bump_stops, compile)
     n_control = math.ceil(t_end / engine.control_period - 1e-9)
     check_memory(
@@ -101,7 +119,7 @@ def simulate(
     )
     plan = engine.metrics_plan(metric_names(metrics)) if record_every > 1 else None
     law_params = engine.parameter_vector(law)
-    s0 = engine.initial_state(initial_state(x0), law)
+    s0 = engine.initial_state(x0, law)
     record, frame, accumulated = engine.run(
         s0, excitation, law_params, n_control, record_every, plan
     )

@@ -45,7 +45,7 @@ def test_the_record_estimate_is_what_a_run_allocates():
     engine = get_engine(DEFAULT, SkyhookOnOff())
     for every in (1, 10):
         r = simulate(DEFAULT, None, SkyhookOnOff(), t_end=10.0, record_every=every)
-        n_rec = len(engine.recorded_outputs) + len(engine.signal_names) + 16
+        n_rec = engine.limit_column + 1 + 4
         returned = r.t.size * (n_rec + 24) * 8
         estimate = engine.record_bytes(2000, every)
         assert returned <= estimate, every
