@@ -222,17 +222,7 @@ def _check_options(args) -> None:
         from cabctl.params import RANGES
 
         check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
-    for text in getattr(args, "x0", None) or []:
-        name, sep, value = text.partition("=")
-        try:
-            number = float(value) if sep else 0.0
-        except ValueError:
-            continue  # _parse_x0 names the problem
-        if math.isfinite(number) and abs(number) > 10.0:
-            raise UsageError(
-                f"--x0 {text!r}: |{name.strip()}| = {abs(number):g} must be at most 10 "
-                "[m, rad, m/s, rad/s] (an initial offset of a cab on its mounts)"
-            )
+    # --x0 values are checked by the library against the cab's limits (cabctl.limits)
 
 
 def _check_paths(args) -> None:
@@ -699,7 +689,6 @@ _SIMULATE_OUTPUT_FACTOR = 2.5
 def _check_simulation_memory(p, controller, t_end: float, every: int, limit_mb) -> None:
     """Refuse a simulation whose record, figure and files would exceed the memory limit,
     before anything is computed (the engine's estimate needs no compilation)."""
-    import math
 
     from cabctl.engine import get_engine
     from cabctl.resources import check_memory

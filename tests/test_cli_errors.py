@@ -436,7 +436,7 @@ def test_nonsense_parameters(tmp_path, out, text, match):
         (["simulate", "--t-end", "1e300"], r"--t-end = 1e\+300 \[s\]: must be between"),
         (["simulate", "--t-end", "1e-300"], r"--t-end = 1e-300 \[s\]: must be between"),
         (["simulate", "--damping", "1e300"], r"--damping = 1e\+300 \[N s/m\]: must be 0 or"),
-        (["simulate", "--x0", "theta=1e300"], r"--x0 'theta=1e300': \|theta\| = 1e\+300"),
+        (["simulate", "--x0", "theta=1e300"], r"x0\.theta = 1e\+300 \[rad\]: roll beyond"),
         (["bode", "--fmin", "1e-300"], r"--fmin = 1e-300 \[Hz\]: must be between"),
         (["locus", "--steps", "100000000"], r"--steps = 100000000 \[-\]: must be between 2"),
         (["ratios", "--speed", "1e300", "--wavelength", "5"], r"--speed = 1e\+300 \[km/h\]"),

@@ -14,7 +14,7 @@ import pytest
 from conftest import mixed_cab
 
 import cabctl.engine
-from cabctl import CabParams, ParameterError, SimulationError, limits
+from cabctl import CabParams, ParameterError, SimulationError, limits, params
 from cabctl.engine import DEFAULT_DT
 from cabctl.excitation import Sine, parse_excitation
 from cabctl.signals import MOUNT_NAMES, STATES
@@ -361,7 +361,9 @@ def test_the_step_limit_is_the_engines_stability_boundary(monkeypatch, unlimited
     all the time (the limits are opened, the 4 um travel would stop the run at once)."""
     monkeypatch.setattr(limits, "STEP_MARGIN", 10.0)  # let the check pass the unstable steps
     cab = CabParams.symmetric()
-    if bump_stops:
+    if bump_stops:  # a free stroke far below any real mount's, so the stops stay engaged
+        low = params.RANGES["stroke_limit"]
+        monkeypatch.setitem(params.RANGES, "stroke_limit", dataclasses.replace(low, low=1e-7))
         cab = with_mounts(cab, "always_on_the_stops", stroke_limit=1e-6)
     x0 = {name: 1e-4 for name in STATES[:6]}
     estimate = limits.rk4_step_limit(cab, bump_stops, cab.damping).dt_max
