@@ -698,7 +698,7 @@ def _check_simulation_memory(p, controller, t_end: float, every: int, limit_mb) 
     if limit_mb is not None:
         check_number("--memory-limit", limit_mb, "MB", positive=True)
     engine = get_engine(p, controller)
-    n_control = math.ceil(t_end / engine.control_period - 1e-9)
+    n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
     check_memory(
         f"--t-end {t_end:g} s with --record-every {every}",
         _SIMULATE_OUTPUT_FACTOR * engine.record_bytes(n_control, every),

@@ -82,6 +82,9 @@ KINDS = ("external", "internal", "parametric")
 Kind = Literal["external", "internal", "parametric"]
 
 _TWO_PI = 2.0 * math.pi
+#: Highest excitation frequency a source may have [Hz]: far above anything a cab on its
+#: mounts answers (its modes lie below 10 Hz, the weightings end at 80 Hz).
+MAX_SOURCE_HZ = 1e4
 
 
 # ---------------------------------------------------------------------------- sources
@@ -94,7 +97,7 @@ class ExcitationSource:
     name : str
         Name of the source, e.g. ``"frame_torsion"``; no ``=`` and no surrounding blanks.
     frequency_hz : float
-        Excitation frequency ``f_s`` [Hz], positive and finite.
+        Excitation frequency ``f_s`` [Hz], positive, at most :data:`MAX_SOURCE_HZ`.
 
     Raises
     ------
@@ -112,7 +115,13 @@ class ExcitationSource:
             )
         if self.name != self.name.strip():
             object.__setattr__(self, "name", self.name.strip())
-        hz = check_number(f"sources.{self.name}", self.frequency_hz, "Hz", positive=True)
+        hz = check_number(
+            f"sources.{self.name}",
+            self.frequency_hz,
+            "Hz",
+            positive=True,
+            maximum=MAX_SOURCE_HZ,
+        )
         object.__setattr__(self, "frequency_hz", hz)
 
     @property

@@ -110,7 +110,7 @@ def simulate(
     x0 = initial_state(x0, params)  # checked before anything is compiled
     check_step(params, dt, bump_stops)
     engine = get_engine(params, law, dt, control_period, bump_stops, compile)
-    n_control = math.ceil(t_end / engine.control_period - 1e-9)
+    n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
     check_memory(
         f"t_end = {t_end:g} s recorded every {record_every} step(s)",
         engine.record_bytes(n_control, record_every),

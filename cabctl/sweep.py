@@ -155,7 +155,7 @@ def sweep(
         raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
     engine = get_engine(params, laws[0], dt, control_period, bump_stops, True)
     m, n_chunk = engine.substeps, engine.chunk_steps
-    n_control = math.ceil(t_end / engine.control_period - 1e-9)
+    n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
     n_chunks = engine.padded(n_control) // n_chunk
     width = (2 * m + 1) * n_chunk
     times = engine.block_times(n_control)

@@ -370,6 +370,7 @@ def _without(key):
         (lambda: parse_source("road=fast"), r"sources\.road = 'fast' \[Hz\]: expected a number"),
         (lambda: parse_source("road=-3"), r"sources\.road = -3\.0 \[Hz\]: must be positive"),
         (lambda: parse_source("road=nan"), r"must be finite"),
+        (lambda: parse_source("road=1e300"), r"sources\.road = 1e\+300 \[Hz\]: must be <= 10000"),
         (
             lambda: adverse_ratios(GOOD, tolerance_percent=0),
             r"tolerance_percent = 0(\.0)? \[%\]: must be positive",

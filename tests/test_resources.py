@@ -179,3 +179,8 @@ def test_the_command_line_streams_a_long_run(tmp_path):
     summary = json.loads(res.stdout)["summary"]
     for name, value in full.summary().items():
         assert summary[name] == pytest.approx(value, rel=1e-12, abs=1e-300), name
+
+
+def test_a_horizon_shorter_than_a_control_step_runs_one_step():
+    r = simulate(DEFAULT, t_end=1e-9)
+    np.testing.assert_allclose(r.t, np.arange(6) * 1e-3)
