@@ -686,7 +686,9 @@ def _parse_x0(items) -> dict[str, float]:
 _SIMULATE_OUTPUT_FACTOR = 2.5
 
 
-def _check_simulation_memory(p, controller, t_end: float, every: int, limit_mb) -> None:
+def _check_simulation_memory(
+    p, controller, horizon: str, t_end: float, every: int, limit_mb
+) -> None:
     """Refuse a simulation whose record, figure and files would exceed the memory limit,
     before anything is computed (the engine's estimate needs no compilation)."""
 
@@ -700,7 +702,7 @@ def _check_simulation_memory(p, controller, t_end: float, every: int, limit_mb) 
     engine = get_engine(p, controller)
     n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
     check_memory(
-        f"--t-end {t_end:g} s with --record-every {every}",
+        f"{horizon} with --record-every {every}",
         _SIMULATE_OUTPUT_FACTOR * engine.record_bytes(n_control, every),
         limit_mb,
         "record every N-th step (--record-every N), shorten the run or raise --memory-limit",
@@ -722,7 +724,10 @@ def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
     if args.damping is not None:
         controller = Passive(k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True))
     every = args.record_every
-    _check_simulation_memory(p, controller, t_end, every, args.memory_limit)
+    horizon = f"--t-end {t_end:g} s" if args.t_end is not None else f"t_end {t_end:g} s"
+    if args.t_end is None and t_end != 10.0:
+        horizon = f"the excitation's length {t_end:g} s (give --t-end to shorten it)"
+    _check_simulation_memory(p, controller, horizon, t_end, every, args.memory_limit)
     result = simulate(
         p,
         excitation,
