@@ -154,6 +154,7 @@ class Comparison:
             values = [self.metrics[n][metric] * scale.get(metric, 1.0) for n in names]
             bars = ax.bar(range(len(names)), values, color=colours[: len(names)])
             ax.bar_label(bars, fmt="%.3g", fontsize=8)
+            ax.margins(y=0.12)  # room for the labels above the tallest bar
             ax.set_xticks(
                 range(len(names)), [self.labels[n] for n in names], rotation=20, fontsize=8
             )
