@@ -35,7 +35,7 @@ from controllers.protocol import ControlLaw, Step
 
 
 @dataclass(frozen=True)
-class ADD(OnOffLaw):
+class ADD(OnOffLaw, on_field="k_on", signal_prefix="add_on"):
     """Acceleration-driven damper (Savaresi et al. 2005): ``k_on`` where ``a_abs v_rel > 0``.
 
     Else ``k_min``. ``a_abs`` is the absolute vertical acceleration of the cab attachment
@@ -53,9 +53,6 @@ class ADD(OnOffLaw):
     """
 
     k_on: float | tuple[float, ...] | None = None
-
-    numeric_fields: ClassVar[tuple[str, ...]] = ("k_on",)
-    signal_prefix: ClassVar[str] = "add_on"
     label = "ADD"
 
     def condition(self, sensors, parameters):

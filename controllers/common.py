@@ -67,16 +67,24 @@ class OnOffLaw(ControlLaw):
     """A law that sets each mount to its on-state damping where a condition holds, else to
     ``k_min``.
 
-    Subclasses declare the on-state damping as their one numeric field (per mount or for
-    all [N s/m]; None: each mount's ``k_max``), the prefix of their signals
-    (``<prefix>_<mount>``, 1 where the condition holds, and ``<prefix>_fraction``) and
-    implement :meth:`condition`.
+    A subclass names, in its class header, the field of its on-state damping (its one
+    numeric field: per mount or for all [N s/m]; None: each mount's ``k_max``) and the
+    prefix of its signals (``<prefix>_<mount>``, 1 where the condition holds, and
+    ``<prefix>_fraction``), and implements :meth:`condition`::
+
+        class ADD(OnOffLaw, on_field="k_on", signal_prefix="add_on"): ...
     """
 
     signal_prefix: ClassVar[str] = "on"
 
-    def __init_subclass__(cls, **kwargs):
+    def __init_subclass__(
+        cls, on_field: str | None = None, signal_prefix: str | None = None, **kwargs
+    ):
         super().__init_subclass__(**kwargs)
+        if on_field is not None:
+            cls.numeric_fields = (on_field,)
+        if signal_prefix is not None:
+            cls.signal_prefix = signal_prefix
         cls.signal_names = mount_signal_names(cls.signal_prefix)
 
     @abstractmethod

@@ -60,7 +60,7 @@ def _hook_parameters(name: str, k_hook, min_stroke_rate, cab: CabParams) -> dict
 
 
 @dataclass(frozen=True)
-class SkyhookOnOff(OnOffLaw):
+class SkyhookOnOff(OnOffLaw, on_field="k_sky", signal_prefix="skyhook_on"):
     """On-off skyhook (Karnopp): ``k_sky`` where ``v_abs v_rel > 0``, else ``k_min``.
 
     ``v_abs`` is the absolute vertical velocity of the cab attachment point, ``v_rel`` the
@@ -78,9 +78,6 @@ class SkyhookOnOff(OnOffLaw):
     """
 
     k_sky: float | tuple[float, ...] | None = None
-
-    numeric_fields: ClassVar[tuple[str, ...]] = ("k_sky",)
-    signal_prefix: ClassVar[str] = "skyhook_on"
     label = "skyhook on-off"
 
     def condition(self, sensors, parameters):
