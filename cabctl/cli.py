@@ -30,7 +30,6 @@ import argparse
 import contextlib
 import errno
 import json
-import math
 import os
 import shutil
 import signal
@@ -700,7 +699,7 @@ def _check_simulation_memory(
     if limit_mb is not None:
         check_number("--memory-limit", limit_mb, "MB", positive=True)
     engine = get_engine(p, controller)
-    n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
+    n_control = engine.control_steps(t_end)
     check_memory(
         f"{horizon} with --record-every {every}",
         _SIMULATE_OUTPUT_FACTOR * engine.record_bytes(n_control, every),

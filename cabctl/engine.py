@@ -17,6 +17,7 @@ histories.
 
 from __future__ import annotations
 
+import math
 import numbers
 import threading
 from collections.abc import Mapping
@@ -233,17 +234,13 @@ class Engine:
         """``[x, k_z applied, time, law state]`` at t = 0, the damping from the law's
         :meth:`~controllers.ControlLaw.initial_damping`.
 
-        ``x0`` (12) is checked against the cab's limits
-        (:func:`cabctl.limits.check_initial_state`), and ``dt`` against RK4's limit with the
-        law's own damping if it is not clipped to the semi-active range
-        (:func:`cabctl.limits.check_step`): both raise ParameterError.
+        ``x0`` (12) is taken as it is: the callers check it once against the cab's limits
+        (:func:`initial_state`), and the step against the damping of a law that is not
+        clipped to the semi-active range (:func:`cabctl.limits.check_applied_damping`).
         """
-        limits.check_initial_state(x0, self.params)
         k0 = np.asarray(law.initial_damping(self.params), dtype=float)
         if k0.shape != (4,) or not np.all(np.isfinite(k0)):
             raise TypeError(f"{describe(law)}: initial_damping() must give 4 finite values")
-        if not law.semi_active:  # applied as it is: its damping sets the step limit
-            limits.check_step(self.params, self.dt, self.model.bump_stops, damping=k0)
         return np.concatenate([x0, k0, [0.0], state_vector(law, self.params, z0)]).astype(float)
 
     # ---------------------------------------------------------------------- the step
@@ -433,6 +430,10 @@ class Engine:
                 self._block_times = {}  # replaced, not emptied: safe for other threads
             self._block_times[n_control] = times
         return times
+
+    def control_steps(self, t_end: float) -> int:
+        """Control steps of a run of ``t_end`` [s]: rounded up, at least one."""
+        return max(1, math.ceil(t_end / self.control_period - 1e-9))
 
     def recorded_rows(self, n_control: int, record_every: int = 1) -> int:
         """Rows of a run's record: every ``record_every``-th integration step from 0, and

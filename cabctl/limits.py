@@ -614,6 +614,26 @@ def check_step(
     return dt
 
 
+def check_applied_damping(params: CabParams, dt, bump_stops: bool, laws) -> None:
+    """``dt`` checked (:func:`check_step`) against the damping that laws which are not
+    semi-active apply as it is (``law.initial_damping``), once for all of them.
+
+    Checked at the per-mount largest and smallest damping of the laws: two eigenvalue
+    problems for a whole sweep instead of one per run. A single mode's ``|lambda|`` is its
+    undamped frequency while it is underdamped, whatever the damping, and grows with it
+    once overdamped (the fast real pole tends to ``k / m``), so the limit falls as the
+    damping rises; in the coupled cab it is not exactly monotone, and a setting between the
+    two ends may allow a step up to about 6 % smaller than both (``tests/test_limits.py``
+    bounds it by 10 %), which :data:`STEP_MARGIN` (80 % of the limit) covers.
+    """
+    applied = [law.initial_damping(params) for law in laws if not law.semi_active]
+    if not applied:
+        return
+    dampings = np.asarray(applied, dtype=float)
+    for k in (dampings.max(axis=0), dampings.min(axis=0)):
+        check_step(params, dt, bump_stops, damping=k)
+
+
 __all__ = [
     "ANGLE_LIMIT",
     "MIN_LENGTH_FRACTION",
@@ -630,6 +650,7 @@ __all__ = [
     "StepLimit",
     "Violation",
     "bounds",
+    "check_applied_damping",
     "check_initial_state",
     "check_step",
     "divergence",

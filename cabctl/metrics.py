@@ -245,7 +245,7 @@ def _vdv_reduce(result, context):
 
 def _vdv_finish(acc, n, context):
     _, fourth = _weighted_sums(acc)
-    return float(np.sum(fourth * context.dt)) ** 0.25 if np.all(fourth >= 0) else math.nan
+    return float(np.sum(fourth * context.dt)) ** 0.25  # sums of fourth powers: >= 0 or NaN
 
 
 # ----------------------------------------------------------------------- damper setting

@@ -6,7 +6,6 @@ The work is done by the compiled engine (:mod:`cabctl.engine`); the result is a
 
 from __future__ import annotations
 
-import math
 import numbers
 
 import numpy as np
@@ -22,7 +21,7 @@ from cabctl.engine import (
     initial_state,
 )
 from cabctl.errors import ParameterError, check_number
-from cabctl.limits import check_step
+from cabctl.limits import check_applied_damping, check_step
 from cabctl.metrics import metric_names
 from cabctl.params import CabParams
 from cabctl.resources import check_memory, check_steps
@@ -109,8 +108,9 @@ def simulate(
     excitation = as_excitation(excitation)
     x0 = initial_state(x0, params)  # checked before anything is compiled
     check_step(params, dt, bump_stops)
+    check_applied_damping(params, dt, bump_stops, [law])
     engine = get_engine(params, law, dt, control_period, bump_stops, compile)
-    n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
+    n_control = engine.control_steps(t_end)
     check_memory(
         f"t_end = {t_end:g} s recorded every {record_every} step(s)",
         engine.record_bytes(n_control, record_every),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -24,7 +23,7 @@ from cabctl.engine import (
     sample_frame,
 )
 from cabctl.errors import ParameterError, check_number
-from cabctl.limits import check_step
+from cabctl.limits import check_applied_damping, check_step
 from cabctl.metrics import metric_names
 from cabctl.params import CabParams
 from controllers.protocol import Layout
@@ -150,12 +149,13 @@ def sweep(
         laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
     state0 = initial_state(x0, params)  # checked before anything is compiled
     check_step(params, dt, bump_stops)
+    check_applied_damping(params, dt, bump_stops, laws)
     keys = {law.structure_key() for law in laws}
     if len(keys) > 1:
         raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
     engine = get_engine(params, laws[0], dt, control_period, bump_stops, True)
     m, n_chunk = engine.substeps, engine.chunk_steps
-    n_control = max(1, math.ceil(t_end / engine.control_period - 1e-9))
+    n_control = engine.control_steps(t_end)
     n_chunks = engine.padded(n_control) // n_chunk
     width = (2 * m + 1) * n_chunk
     times = engine.block_times(n_control)

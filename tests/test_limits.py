@@ -496,3 +496,36 @@ def test_cli_refuses_impossible_initial_states_with_one_error_line():
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: "), err
         assert cases[x0] in lines[0], lines[0]
+
+
+def test_the_damping_envelope_bounds_the_step_limit_of_settings_between_its_ends():
+    """check_applied_damping checks a sweep's passive laws at the per-mount largest and
+    smallest damping only. Any setting between them (200 random per-mount ranges up to
+    20 kN s/m, random points inside) has a step limit at least 90 % of the smaller end's:
+    inside the 80 % margin of check_step, so no run of the sweep escapes the check."""
+    rng = np.random.default_rng(1)
+    for bump_stops in (True, False):
+        worst = 1.0
+        for _ in range(200):
+            ends = rng.uniform(0.0, 2e4, (2, 4))
+            low, high = ends.min(axis=0), ends.max(axis=0)
+            inside = low + rng.uniform(0.0, 1.0, 4) * (high - low)
+            bound = min(limits.rk4_step_limit(DEFAULT, bump_stops, k).dt_max for k in (low, high))
+            worst = min(worst, limits.rk4_step_limit(DEFAULT, bump_stops, inside).dt_max / bound)
+        assert worst >= 0.9, (bump_stops, worst)
+        assert worst >= limits.STEP_MARGIN
+
+
+def test_a_sweep_checks_the_step_once_for_its_passive_laws(monkeypatch):
+    calls = []
+    original = limits.check_step
+    monkeypatch.setattr(
+        limits, "check_step", lambda *a, **k: calls.append(k.get("damping")) or original(*a, **k)
+    )
+    laws = [Passive(k_z=k) for k in np.linspace(500.0, 8000.0, 50)]
+    limits.check_applied_damping(DEFAULT, DEFAULT_DT, True, laws)
+    assert len(calls) == 2
+    np.testing.assert_array_equal(calls[0], np.full(4, 8000.0))
+    np.testing.assert_array_equal(calls[1], np.full(4, 500.0))
+    with pytest.raises(ParameterError, match=r"dt = 0\.001 s is too large"):
+        limits.check_applied_damping(DEFAULT, DEFAULT_DT, True, [*laws, Passive(k_z=1e6)])
