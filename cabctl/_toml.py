@@ -20,6 +20,8 @@ _TOP_HELP = {
     "inertia": "inertia tensor about the CG, body axes X fwd / Y left / Z up",
     "seat": "driver-seat point relative to the CG, body frame",
     "gravity": "gravitational acceleration (0 = no preload)",
+    "anti_roll_bars": "stabilizer bars across an axle of mounts",
+    "rods": "Panhard or reaction rods from the cab to frame brackets",
 }
 _MOUNT_HELP = {
     "position": "cab attachment point E_i relative to the CG, body frame",
@@ -31,7 +33,20 @@ _MOUNT_HELP = {
     "bushing_damping": "horizontal bushing damping k_xy (X and Y)",
     "stroke_limit": "free stroke to the end stops, either way",
     "bump_stop_stiffness": "end-stop stiffness beyond stroke_limit",
+    "axis": "element direction at the design pose, frame point up to cab point",
 }
+_ELEMENT_HELP = {
+    "axle": '"front" | "rear": the left and right mounts the bar joins',
+    "torsional_stiffness": "bar torsional stiffness k_t",
+    "arm_length": "bar arm length a (bar axis to drop link)",
+    "name": "label, unique among the rods",
+    "cab_point": "attachment on the cab, relative to the CG",
+    "frame_point": "frame bracket at the design pose, relative to the CG",
+    "stiffness": "axial stiffness of the rod and its end bushings",
+    "damping": "axial damping of the rod's end bushings",
+}
+#: Range entries of the element fields whose RANGES key differs from the field's name.
+_ELEMENT_RANGE = {"stiffness": "rod_stiffness", "damping": "rod_damping"}
 _SPRING_HELP = {
     "kind": '"linear" | "cubic" | "air"',
     "stiffness": "axial stiffness c",
@@ -49,10 +64,13 @@ def params_from_mapping(cls, data: dict, base):
 
     if not isinstance(data, dict):
         raise ParameterError(f"parameters must be a table, got {type(data).__name__}")
-    reject_unknown_keys(data, [*_TOP_UNITS, "mounts"], "")
+    reject_unknown_keys(data, [*_TOP_UNITS, "mounts", *_ELEMENTS], "")
     top = {}
     for key, value in data.items():
         if key == "mounts":
+            continue
+        if key in _ELEMENTS:
+            top[key] = _elements(key, value)
             continue
         if key == "name":
             if not isinstance(value, str):
@@ -86,16 +104,68 @@ def params_from_mapping(cls, data: dict, base):
         for key, value in table.items():
             if key == "spring":
                 changes[key] = _spring(value, mount.spring, f"{where}.spring")
-            elif key == "position":
+            elif key in ("position", "axis"):
                 if not isinstance(value, list):
                     raise ParameterError(
-                        f"{where}.position = {short_repr(value)}: expected 3 numbers [m]"
+                        f"{where}.{key} = {short_repr(value)}: expected 3 numbers "
+                        f"[{Mount.units[key]}]"
                     )
                 changes[key] = tuple(value)
             else:
                 changes[key] = _number(f"{where}.{key}", value, Mount.units[key])
         mounts.append(dataclasses.replace(mount, **changes))
     return dataclasses.replace(base, **top, mounts=tuple(mounts))
+
+
+def _element_classes() -> dict:
+    from cabctl.linkage import AntiRollBar, Rod
+
+    return {"anti_roll_bars": AntiRollBar, "rods": Rod}
+
+
+#: The top-level arrays of tables and the element each holds.
+_ELEMENTS = ("anti_roll_bars", "rods")
+
+
+def _elements(key: str, value) -> tuple:
+    """Anti-roll bars or rods from an array of tables; it replaces the base cab's list."""
+    cls = _element_classes()[key]
+    if not isinstance(value, list):
+        raise ParameterError(f"{key} = {short_repr(value)}: expected an array of tables [[{key}]]")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = []
+    for i, table in enumerate(value):
+        where = f"{key}[{i}]"
+        if not isinstance(table, dict):
+            raise ParameterError(f"{where} = {short_repr(table)}: expected a table")
+        reject_unknown_keys(table, fields, where)
+        missing = [
+            name
+            for name, f in fields.items()
+            if name not in table and f.default is dataclasses.MISSING
+        ]
+        if missing:
+            raise ParameterError(
+                f"{where}: needs {', '.join(missing)} [{', '.join(cls.units[m] for m in missing)}]"
+            )
+        kwargs = {}
+        for name, item in table.items():
+            unit = cls.units[name]
+            if name in ("axle", "name"):
+                kwargs[name] = item  # the element checks the string
+            elif name.endswith("_point"):
+                if not isinstance(item, list):
+                    raise ParameterError(
+                        f"{where}.{name} = {short_repr(item)}: expected 3 numbers [{unit}]"
+                    )
+                kwargs[name] = tuple(item)
+            else:
+                kwargs[name] = _number(f"{where}.{name}", item, unit)
+        try:
+            out.append(cls(**kwargs))
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: {exc}") from None
+    return tuple(out)
 
 
 def _number(field: str, value, unit: str):
@@ -155,20 +225,21 @@ def _value(v) -> str:
     raise TypeError(f"cannot write {v!r} to TOML")
 
 
-def _line(key: str, value, unit: str | None, help_: str) -> str:
+def _line(key: str, value, unit: str | None, help_: str, range_key: str | None = None) -> str:
     from cabctl.params import RANGES
 
     text = f"{key} = {_value(value)}"
     note = f"[{unit}] {help_}" if unit else help_
-    if key in RANGES:
-        r = RANGES[key]
+    range_key = range_key or key
+    if range_key in RANGES:
+        r = RANGES[range_key]
         note += f"; range {'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
     return f"{text:<44} # {note}"
 
 
 def dumps(mapping: dict) -> str:
     """Annotated TOML of a parameter mapping (``CabParams.to_mapping()``)."""
-    from cabctl.params import Mount
+    from cabctl.params import MAX_AXIS_TILT_DEG, Mount
 
     lines = [
         "# cabctl cab parameters, SI units. Axes ISO 8855: X forward, Y left, Z up,",
@@ -178,14 +249,27 @@ def dumps(mapping: dict) -> str:
     ]
     for key in _TOP_UNITS:
         lines.append(_line(key, mapping[key], _TOP_UNITS[key], _TOP_HELP[key]))
+    for key in _ELEMENTS:  # an empty array must come before the first table
+        if not mapping[key]:
+            lines.append(_line(key, [], None, f"none; add [[{key}]] tables ({_TOP_HELP[key]})"))
     for name, table in mapping["mounts"].items():
         lines += ["", f"[mounts.{name}]"]
         for key, value in table.items():
-            if key != "spring":
+            if key == "axis":
+                help_ = f"{_MOUNT_HELP[key]}; tilt at most {MAX_AXIS_TILT_DEG:g} deg"
+                lines.append(_line(key, value, None, help_, range_key=""))
+            elif key != "spring":
                 lines.append(_line(key, value, Mount.units[key], _MOUNT_HELP[key]))
         spring = table["spring"]
         units = SPRING_KINDS[spring["kind"]].units
         lines += ["", f"[mounts.{name}.spring]"]
         for key, value in spring.items():
             lines.append(_line(key, value, units.get(key), _SPRING_HELP[key]))
+    for key, cls in _element_classes().items():
+        for table in mapping[key]:
+            lines += ["", f"[[{key}]]"]
+            for name, value in table.items():
+                unit = None if cls.units[name] == "-" else cls.units[name]
+                help_ = _ELEMENT_HELP[name]
+                lines.append(_line(name, value, unit, help_, _ELEMENT_RANGE.get(name)))
     return "\n".join(lines) + "\n"

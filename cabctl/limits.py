@@ -495,9 +495,8 @@ def _linear_parts(params: CabParams, bump_stops: bool):
     from cabctl.linear import general_model
 
     model = general_model(params)
-    vertical = np.array([0.0, 0.0, 1.0])
     horizontal = np.diag([1.0, 1.0, 0.0])
-    axial = np.array([vertical @ point_jacobian(r) for r in params.positions])
+    axial = model.stroke_map
     K = np.array(model.stiffness)
     D = np.array(model.damping) - sum(
         k * np.outer(a, a) for k, a in zip(params.damping, axial, strict=True)
@@ -506,12 +505,18 @@ def _linear_parts(params: CabParams, bump_stops: bool):
     for i, mount in enumerate(params.mounts):
         J = point_jacobian(params.positions[i])
         a = np.outer(axial[i], axial[i])
-        elements[("springs", i)] = params.vertical_stiffness[i] * a
-        elements[("bushings", i)] = mount.bushing_stiffness * (J.T @ horizontal @ J)
+        elements[("springs", mount.name)] = params.vertical_stiffness[i] * a
+        elements[("bushings", mount.name)] = mount.bushing_stiffness * (J.T @ horizontal @ J)
         if bump_stops and mount.bump_stop_stiffness > 0:
             stop = mount.bump_stop_stiffness * a
-            elements[("end stops", i)] = stop
+            elements[("end stops", mount.name)] = stop
             K = K + stop
+    for bar in params.anti_roll_bars:
+        s = axial[bar.mounts[0]] - axial[bar.mounts[1]]
+        elements[("anti-roll bars", f"the {bar.axle} axle")] = bar.rate * np.outer(s, s)
+    for rod in params.rods:
+        s = rod.direction @ point_jacobian(rod.cab_point)
+        elements[("rods", rod.name)] = rod.stiffness * np.outer(s, s)
     return np.linalg.inv(model.mass), K, D, axial, elements
 
 
@@ -575,17 +580,17 @@ def _name_mode(lam, shape, elements, k, axial) -> str:
     """The element kind holding most of the mode's energy (dampers' dissipation for an
     overdamped, real mode), and the mounts where it holds at least 80 % of the largest."""
     if lam.imag == 0:  # overdamped: the dampers set it
-        share = {("dampers", i): k[i] * abs(axial[i] @ shape) ** 2 for i in range(4)}
+        share = {("dampers", MOUNT_NAMES[i]): k[i] * abs(axial[i] @ shape) ** 2 for i in range(4)}
     else:
         share = {key: float(np.real(np.conj(shape) @ Ke @ shape)) for key, Ke in elements.items()}
     kinds: dict[str, float] = {}
     for (kind, _), value in share.items():
         kinds[kind] = kinds.get(kind, 0.0) + value
     kind = max(kinds, key=kinds.get)
-    values = {i: share[(kind, i)] for i in range(4) if (kind, i) in share}
+    values = {label: v for (kind_, label), v in share.items() if kind_ == kind}
     top = max(values.values())
-    mounts = [MOUNT_NAMES[i] for i, v in values.items() if v >= 0.8 * top]
-    where = "all four mounts" if len(mounts) == 4 else ", ".join(mounts)
+    labels = [label for label, v in values.items() if v >= 0.8 * top]
+    where = "all four mounts" if labels == list(MOUNT_NAMES) else ", ".join(labels)
     return f"{kind} of {where}"
 
 

@@ -19,8 +19,11 @@ mounts, displacement ``g`` [m] and velocity ``g'`` [m/s], three axes per mount.
   mounts (:func:`geometric_stiffness`). With ``gravity = 0`` and a symmetric layout it
   equals Eq. 10 to round-off.
 
-Mount elements are vertical at the design pose (frame point straight below the cab point);
-the horizontal bushings act on the X and Y displacement of the attachment point.
+Each mount element acts along its axis ``n_i`` (vertical unless tilted, :class:`~cabctl.Mount`);
+the horizontal bushings act on the X and Y displacement of the attachment point. Eq. 10 is
+the paper's model of vertical mounts: it reads each mount's axial stiffness as vertical and
+leaves out tilt, anti-roll bars and rods; the general model has them all
+(:mod:`cabctl.linkage`).
 """
 
 from __future__ import annotations
@@ -64,6 +67,9 @@ class SecondOrderModel:
         Small displacement of the driver-seat point per ``q``.
     stroke_map : ndarray, shape (4, 6)
         Axial extension of each mount per ``q`` (cab side).
+    stroke_frame_map : ndarray, shape (4, 12)
+        Axial extension of each mount per frame displacement ``g`` (``-n_i^T`` on its own
+        frame point).
     label : str
         Which model this is: ``"eq10"`` or ``"general"``.
     """
@@ -75,6 +81,7 @@ class SecondOrderModel:
     frame_damping: np.ndarray
     seat_map: np.ndarray
     stroke_map: np.ndarray
+    stroke_frame_map: np.ndarray
     label: str
 
     def state_matrix(self) -> np.ndarray:
@@ -143,26 +150,28 @@ def _eq10_stiffness(p: CabParams) -> np.ndarray:
     return _eq10_coefficients(p, p.vertical_stiffness, p.bushing_stiffness)
 
 
-def _frame_inputs(p: CabParams, with_preload: bool) -> tuple[np.ndarray, np.ndarray]:
+def _frame_inputs(p: CabParams, with_preload: bool, axes=None) -> tuple[np.ndarray, np.ndarray]:
     """``B_g``, ``B_v``: mount point stiffness/damping mapped to generalized forces."""
     Bg, Bv = np.zeros((6, 12)), np.zeros((6, 12))
-    for i, (Kp, Dp) in enumerate(_mount_point_matrices(p, with_preload)):
+    for i, (Kp, Dp) in enumerate(_mount_point_matrices(p, with_preload, axes)):
         J = point_jacobian(p.positions[i])
         Bg[:, 3 * i : 3 * i + 3] = J.T @ Kp
         Bv[:, 3 * i : 3 * i + 3] = J.T @ Dp
     return Bg, Bv
 
 
-def _mount_point_matrices(p: CabParams, with_preload: bool):
+def _mount_point_matrices(p: CabParams, with_preload: bool, axes=None):
     """Per mount, the 3x3 stiffness and damping of the cab point relative to the frame.
 
     ``K_p = c n n^T + c_xy P_h - (F0 / L) (I - n n^T)``, ``D_p = k n n^T + k_xy P_h``: axial
-    element along the vertical ``n``, bushings in X and Y, and the pendulum stiffness of
-    the preloaded element (negative: a strut under compression below the cab tips over).
+    element along its axis ``n`` (``axes``, default the mounts'), bushings in X and Y, and
+    the pendulum stiffness of the preloaded element (negative: a strut under compression
+    below the cab tips over).
     """
-    nn = np.outer(_VERTICAL, _VERTICAL)
+    axes = p.axes if axes is None else axes
     loads = p.static_loads if with_preload else np.zeros(4)
-    for c, k, cxy, kxy, f0, length in zip(
+    for n, c, k, cxy, kxy, f0, length in zip(
+        axes,
         p.vertical_stiffness,
         p.damping,
         p.bushing_stiffness,
@@ -171,21 +180,64 @@ def _mount_point_matrices(p: CabParams, with_preload: bool):
         p.lengths,
         strict=True,
     ):
+        nn = np.outer(n, n)
         Kp = c * nn + cxy * _HORIZONTAL - (f0 / length) * (np.eye(3) - nn)
         Dp = k * nn + kxy * _HORIZONTAL
         yield Kp, Dp
 
 
-def _output_maps(p: CabParams) -> tuple[np.ndarray, np.ndarray]:
+def stroke_maps(p: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray]:
+    """Each mount's small axial extension ``u = S q + S_g g`` [m]: ``S`` (4, 6) per
+    coordinate, ``n_i^T J_i``; ``S_g`` (4, 12) per frame displacement, ``-n_i^T`` on the
+    mount's own frame point (``axes`` default the mounts')."""
+    axes = p.axes if axes is None else axes
+    S = np.array([n @ point_jacobian(r) for r, n in zip(p.positions, axes, strict=True)])
+    S_g = np.zeros((4, 12))
+    for i, n in enumerate(axes):
+        S_g[i, 3 * i : 3 * i + 3] = -n
+    return S, S_g
+
+
+def _output_maps(p: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     seat = point_jacobian(p.seat)
-    strokes = np.array([_VERTICAL @ point_jacobian(r) for r in p.positions])
-    return seat, strokes
+    return (seat, *stroke_maps(p, axes))
+
+
+def linkage_matrices(p: CabParams) -> dict[str, np.ndarray]:
+    """Stiffness ``K``, damping ``D`` (6, 6) and frame inputs ``B_g``, ``B_v`` (6, 12) of
+    the anti-roll bars and rods (:mod:`cabctl.linkage`), for the general model.
+
+    A bar is a rate ``k_t / a^2`` on the stroke difference ``u_L - u_R``; a rod an axial
+    spring-damper on its elongation ``d^T (J_c q - W g)``, ``d`` its direction, ``J_c``
+    its cab point's Jacobian and ``W`` the bilinear weights of its frame bracket. An
+    element of rate ``k`` on ``e = s q + s_g g`` adds ``k s^T s`` to ``K`` and
+    ``-k s^T s_g`` to ``B_g`` (and likewise its damping to ``D``, ``B_v``).
+    """
+    out = {"K": np.zeros((6, 6)), "D": np.zeros((6, 6)), "Bg": np.zeros((6, 12))}
+    out["Bv"] = np.zeros((6, 12))
+
+    def add(stiffness, damping, s, s_g):
+        out["K"] += stiffness * np.outer(s, s)
+        out["Bg"] -= stiffness * np.outer(s, s_g)
+        out["D"] += damping * np.outer(s, s)
+        out["Bv"] -= damping * np.outer(s, s_g)
+
+    S, S_g = stroke_maps(p)
+    for bar in p.anti_roll_bars:
+        left, right = bar.mounts
+        add(bar.rate, 0.0, S[left] - S[right], S_g[left] - S_g[right])
+    for rod, weights in zip(p.rods, p.rod_frame_weights, strict=True):
+        d = rod.direction
+        add(rod.stiffness, rod.damping, d @ point_jacobian(rod.cab_point), -np.kron(weights, d))
+    return out
 
 
 def eq10_model(p: CabParams) -> SecondOrderModel:
-    """The paper's Eq. 10 (typo fixed) in second-order form."""
-    Bg, Bv = _frame_inputs(p, with_preload=False)
-    seat, strokes = _output_maps(p)
+    """The paper's Eq. 10 (typo fixed) in second-order form (vertical mounts: the axes,
+    anti-roll bars and rods of ``p`` are left out)."""
+    vertical = np.tile(_VERTICAL, (4, 1))
+    Bg, Bv = _frame_inputs(p, with_preload=False, axes=vertical)
+    seat, strokes, stroke_frame = _output_maps(p, vertical)
     return SecondOrderModel(
         mass=np.diag(_eq10_mass(p)),
         damping=_eq10_coefficients(p, p.damping, p.bushing_damping),
@@ -194,27 +246,34 @@ def eq10_model(p: CabParams) -> SecondOrderModel:
         frame_damping=Bv,
         seat_map=seat,
         stroke_map=strokes,
+        stroke_frame_map=stroke_frame,
         label="eq10",
     )
 
 
 # ------------------------------------------------------------------------ general model
 def geometric_stiffness(p: CabParams) -> np.ndarray:
-    """Stiffness of the preload ``F0_i`` acting on the moving cab [N/m, N, N m/rad] (6x6).
+    """Stiffness of the static loads acting on the moving cab [N/m, N, N m/rad] (6x6).
 
-    ``K_geo = -sum_i F0_i [J_i^T (I - n n^T) J_i / L_i + blockdiag(0, S_i)]``, with
-    ``J_i = [I, -[r_i]x]`` and ``S_i = (n r_i^T + r_i n^T) / 2 - (n . r_i) I``: the pendulum
-    stiffness of each tilted element plus the load turning with the lever arm ``r_i``. For
+    ``K_geo = -sum_i [F0_i J_i^T (I - n_i n_i^T) J_i / L_i + blockdiag(0, S(f_i, r_i))]``
+    with ``J_i = [I, -[r_i]x]`` and ``S(f, r) = (f r^T + r f^T) / 2 - (f . r) I``: the
+    pendulum stiffness of each preloaded element (its load ``f_i = F0_i n_i`` turns as the
+    element tilts) plus every static force turning with its lever arm ``r_i`` -- the axial
+    loads and the bushings' static shears ``(B0_i, 0)``, which keep their direction. For
     the symmetric cab this is ``-M g (z0 + z0^2 / L)`` in roll and pitch, ``-M g / L``
     sideways (see ``tests/test_linear.py``). Zero when gravity is zero.
     """
+
+    def lever(f, r):
+        return 0.5 * (np.outer(f, r) + np.outer(r, f)) - (f @ r) * np.eye(3)
+
     K = np.zeros((6, 6))
-    n = _VERTICAL
-    for r, f0, length in zip(p.positions, p.static_loads, p.lengths, strict=True):
+    for r, n, f0, b0, length in zip(
+        p.positions, p.axes, p.static_loads, p.static_bushing_loads, p.lengths, strict=True
+    ):
         J = point_jacobian(r)
-        S = 0.5 * (np.outer(n, r) + np.outer(r, n)) - (n @ r) * np.eye(3)
         K -= f0 * (J.T @ (np.eye(3) - np.outer(n, n)) @ J / length)
-        K[3:, 3:] -= f0 * S
+        K[3:, 3:] -= lever(f0 * n, r) + lever(np.array([b0[0], b0[1], 0.0]), r)
     return K
 
 
@@ -228,15 +287,17 @@ def general_model(p: CabParams) -> SecondOrderModel:
         D += J.T @ Dp @ J
     K += geometric_stiffness(p)  # the pendulum part of K_p with preload, plus the lever arms
     Bg, Bv = _frame_inputs(p, with_preload=True)
-    seat, strokes = _output_maps(p)
+    links = linkage_matrices(p)
+    seat, strokes, stroke_frame = _output_maps(p)
     return SecondOrderModel(
         mass=rigid_body_mass_matrix(p.mass, p.inertia_matrix),
-        damping=D,
-        stiffness=K,
-        frame_stiffness=Bg,
-        frame_damping=Bv,
+        damping=D + links["D"],
+        stiffness=K + links["K"],
+        frame_stiffness=Bg + links["Bg"],
+        frame_damping=Bv + links["Bv"],
         seat_map=seat,
         stroke_map=strokes,
+        stroke_frame_map=stroke_frame,
         label="general",
     )
 
@@ -283,9 +344,7 @@ def to_state_space(
     seat = model.seat_map[:, idx]
     strokes = model.stroke_map[:, idx]
     frame_sel = np.zeros((4, n_in))  # minus the frame's displacement along the mount axis
-    for j, c in enumerate(cols):
-        if c % 3 == AXES.index("z"):
-            frame_sel[c // 3, n + j] = -1.0
+    frame_sel[:, n : n + len(cols)] = model.stroke_frame_map[:, cols]
 
     C = np.vstack(
         [

@@ -44,8 +44,6 @@ SUBSYSTEMS = {
 #: The kinds of Lyapunov function.
 LYAPUNOV_FUNCTIONS = ("energy", "paper")
 
-_VERTICAL = np.array([0.0, 0.0, 1.0])
-
 
 def lyapunov_functions(params: CabParams, kind: str = "energy") -> ca.Function:
     """``V(x) -> (V_lateral_roll, V_longitudinal_pitch, V_vertical)`` as a CasADi function
@@ -134,12 +132,12 @@ class LyapunovDesign:
 
 
 def mount_force_input_matrix(params: CabParams) -> np.ndarray:
-    """``B`` (12, 4): state derivative of the linear cab per unit vertical force [N] on the
-    cab at each mount, ``[0; M^-1 J_i^T n]``."""
+    """``B`` (12, 4): state derivative of the linear cab per unit axial force [N] on the
+    cab at each mount, ``[0; M^-1 J_i^T n_i]`` (``n_i`` the mount's axis)."""
     Minv = np.linalg.inv(rigid_body_mass_matrix(params.mass, params.inertia_matrix))
     B = np.zeros((12, 4))
-    for i, r in enumerate(params.positions):
-        B[6:, i] = Minv @ point_jacobian(r).T @ _VERTICAL
+    for i, (r, n) in enumerate(zip(params.positions, params.axes, strict=True)):
+        B[6:, i] = Minv @ point_jacobian(r).T @ n
     return B
 
 

@@ -13,12 +13,16 @@ the frame motion at the four frame points, displacement ``g`` (12) [m] then velo
 external wrench (6): force at the CG in the fixed frame [N], moment in the body frame [N m].
 
 Each mount is an axial element between the cab point ``E_i = p + R r_i`` and the frame point
-``G_i``: extension ``u = |E_i - G_i| - L_i``, support force ``F(u) - k_z u'`` plus end stops
-beyond ``+-stroke_limit``, along the unit vector ``n_i = (E_i - G_i) / |E_i - G_i|`` -- with
+``G_i`` (straight below, or along the mount's tilted axis): extension
+``u = |E_i - G_i| - L_i``, support force ``F(u) - k_z u'`` plus end stops beyond
+``+-stroke_limit``, along the unit vector ``n_i = (E_i - G_i) / |E_i - G_i|`` -- with
 vectors, not the paper's arcsin/arctan angles that break when the element is vertical -- and
-horizontal bushings on the X/Y displacement of ``E_i`` relative to the frame point. The
-moment is ``sum (R r_i) x F_i`` (the paper's Eq. 8 repeats terms). Gravity acts at the CG;
-the design pose is the static equilibrium (levelling valves, :mod:`cabctl.params`).
+horizontal bushings on the X/Y displacement of ``E_i`` relative to the frame point (with
+their static shear, if tilted mounts need one). An anti-roll bar adds ``-+ (k_t / a^2)
+(u_L - u_R)`` to its two mounts' axial forces; a rod is an axial spring-damper from its cab
+point to its frame bracket (:mod:`cabctl.linkage`). The moment is ``sum (R r_i) x F_i``
+(the paper's Eq. 8 repeats terms). Gravity acts at the CG; the design pose is the static
+equilibrium (levelling valves, :mod:`cabctl.params`).
 """
 
 from __future__ import annotations
@@ -163,19 +167,28 @@ class CabModel:
         stroke_rates, mount_velocity, arms = [], [], []
         potential = p.mass * p.gravity * pos[2]
         omega_w = R @ omega  # angular velocity in the fixed frame
+        geometry = []  # per mount: arm, E, E', unit axis, stroke, stroke rate
         for i, mount in enumerate(p.mounts):
-            r = ca.DM(p.positions[i])
-            arm = R @ r
+            arm = R @ ca.DM(p.positions[i])
             E = pos + arm
             E_vel = vel + ca.cross(omega_w, arm)
-            G = ca.DM(p.frame_points[i]) + g_disp[:, i]
-            d = E - G
+            d = E - (ca.DM(p.frame_points[i]) + g_disp[:, i])
             length = ca.norm_2(d)
             n = d * (1 / length)
             u = length - mount.length
-            u_dot = ca.dot(n, E_vel - g_vel[:, i])
+            geometry.append((arm, E, E_vel, n, u, ca.dot(n, E_vel - g_vel[:, i])))
+        # anti-roll bars: a rate k_t / a^2 on each axle's stroke difference, along the axes
+        bar_force = [0.0] * 4
+        for bar in p.anti_roll_bars:
+            left, right = bar.mounts
+            twist_stroke = geometry[left][4] - geometry[right][4]
+            bar_force[left] = bar_force[left] - bar.rate * twist_stroke
+            bar_force[right] = bar_force[right] + bar.rate * twist_stroke
+            potential += 0.5 * bar.rate * twist_stroke**2
+        for i, mount in enumerate(p.mounts):
+            arm, E, E_vel, n, u, u_dot = geometry[i]
             f0 = float(p.static_loads[i])
-            elastic = mount.spring.force(u, f0)
+            elastic = mount.spring.force(u, f0) + bar_force[i]
             potential += mount.spring.potential(u, f0)
             if self.bump_stops:
                 excess = _excess(u, mount.stroke_limit)
@@ -186,6 +199,10 @@ class CabModel:
             slip = (E - ca.DM(p.positions[i])) - g_disp[:, i]
             slip_rate = E_vel - g_vel[:, i]
             bushing = -mount.bushing_stiffness * slip[:2] - mount.bushing_damping * slip_rate[:2]
+            shear = p.static_bushing_loads[i]
+            if shear.any():  # tilted mounts' side thrust, carried by the bushing (params)
+                bushing += ca.DM(shear)
+                potential -= ca.dot(ca.DM(shear), slip[:2])
             F += ca.vertcat(bushing, 0)
             potential += 0.5 * mount.bushing_stiffness * ca.sumsqr(slip[:2])
             force += F
@@ -196,6 +213,18 @@ class CabModel:
             arms.append(arm)
             axial.append(elastic + damper)
             damper_power.append(damper * u_dot)
+        for rod, weights in zip(p.rods, p.rod_frame_weights, strict=True):
+            arm = R @ ca.DM(rod.cab_point)
+            bracket = ca.DM(rod.frame_point) + g_disp @ ca.DM(weights)
+            d = pos + arm - bracket
+            length = ca.norm_2(d)
+            n = d * (1 / length)
+            stretch = length - rod.length
+            rate = ca.dot(n, vel + ca.cross(omega_w, arm) - g_vel @ ca.DM(weights))
+            F = -(rod.stiffness * stretch + rod.damping * rate) * n
+            potential += 0.5 * rod.stiffness * stretch**2
+            force += F
+            moment += ca.cross(arm, F)
         J = ca.DM(p.inertia_matrix)
         J_inv = ca.DM(np.linalg.inv(p.inertia_matrix))
         moment_body = R.T @ moment + wrench[3:]

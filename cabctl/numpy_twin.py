@@ -56,6 +56,10 @@ class NumpyTwin:
         self.J = params.inertia_matrix
         self.J_inv = np.linalg.inv(self.J)
         self.springs = [m.spring for m in params.mounts]
+        self.B0 = params.static_bushing_loads
+        self.bars = [(*bar.mounts, bar.rate) for bar in params.anti_roll_bars]
+        self.rods = params.rods
+        self.W = params.rod_frame_weights  # (rods, 4)
 
     def _mounts(self, x, frame):
         """Per-mount geometry: rotation, lever arms, attachment points and velocities,
@@ -90,11 +94,24 @@ class NumpyTwin:
         )
         excess = np.maximum(u - self.limit, 0) - np.maximum(-u - self.limit, 0)
         axial = elastic - self.k_stop * excess - k_z * u_dot
+        for left, right, rate in self.bars:  # torque k_t (u_L - u_R) / a on arms a
+            axial[left] -= rate * (u[left] - u[right])
+            axial[right] += rate * (u[left] - u[right])
         F = axial[:, None] * n
         slip = (E - self.r) - g
-        F[:, :2] -= self.c_xy[:, None] * slip[:, :2] + self.k_xy[:, None] * (E_dot - g_dot)[:, :2]
+        F[:, :2] += self.B0 - (
+            self.c_xy[:, None] * slip[:, :2] + self.k_xy[:, None] * (E_dot - g_dot)[:, :2]
+        )
         force = F.sum(axis=0) + np.array([0.0, 0.0, -p.mass * p.gravity])
         moment = np.cross(arm, F).sum(axis=0)
+        for rod, w in zip(self.rods, self.W, strict=True):
+            rod_arm = R @ np.asarray(rod.cab_point)
+            d = x[0:3] + rod_arm - (np.asarray(rod.frame_point) + w @ g)
+            length = np.linalg.norm(d)
+            rate = d @ (vel + np.cross(R @ omega, rod_arm) - w @ g_dot) / length
+            F_rod = -(rod.stiffness * (length - rod.length) + rod.damping * rate) * d / length
+            force += F_rod
+            moment += np.cross(rod_arm, F_rod)
         omega_dot = self.J_inv @ (R.T @ moment - np.cross(omega, self.J @ omega))
         theta, psi = ang[0], ang[1]
         s, c = np.sin(theta), np.cos(theta)

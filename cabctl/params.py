@@ -2,9 +2,10 @@
 
 Conventions (ISO 8855): X forward, Y left, Z up, body frame at the cab's centre of mass
 (CG). Mount ``i`` joins the cab point ``E_i`` (``position``, body frame, relative to the
-CG) to the frame point ``G_i``, which at the design pose lies ``length`` metres straight
-below ``E_i``. The four mounts are, in this order, front-left, front-right, rear-left,
-rear-right.
+CG) to the frame point ``G_i``, which at the design pose lies ``length`` metres below
+``E_i`` along the mount's ``axis`` (default: straight below). The four mounts are, in this
+order, front-left, front-right, rear-left, rear-right. Anti-roll bars and rods
+(:mod:`cabctl.linkage`) may join them.
 
 Static load rule
 ----------------
@@ -13,6 +14,15 @@ force, roll and pitch moment about the CG; four loads). cabctl takes the **minim
 load shares, ``F0 = A^T (A A^T)^-1 [M g, 0, 0]``: the loads are then an affine function of
 the mount position ``F0_i = a + b x_i + c y_i`` -- what a rigid cab on four equal springs
 settles to -- and levelling valves set each air bellow's pressure for its share.
+
+Tilted mounts carry their loads ``F0_i`` along their axes ``n_i``, so all six equations of
+the cab's balance, ``sum F0_i n_i = (0, 0, M g)`` and ``sum r_i x F0_i n_i = 0``, bind the
+four loads; a mirror-symmetric tilt balances exactly, as vertical mounts do. What the
+axial loads cannot balance -- the side thrust of mounts all leaning forward, say -- the
+rubber bushings carry as a static shear ``B0_i`` (X, Y), set at assembly: cabctl takes the
+least shear (minimum norm) that leaves the axial loads a balance they can carry, then the
+minimum-norm axial loads, so the design pose is an exact equilibrium. Anti-roll bars and
+rods are unloaded at the design pose.
 
 Plausible ranges
 ----------------
@@ -42,6 +52,7 @@ from cabctl.errors import (
     check_vector,
     short_repr,
 )
+from cabctl.linkage import AntiRollBar, Rod, frame_weights
 from cabctl.signals import MOUNT_NAMES
 from cabctl.springs import (
     AirSpring,
@@ -98,6 +109,16 @@ RANGES: dict[str, Range] = {
     "ambient_pressure": Range(
         10e3, 200e3, "Pa", "absolute air pressure around the bellow, 101.3 kPa at sea level"
     ),
+    # mount-set elements
+    "torsional_stiffness": Range(
+        10.0, 1e6, "N m/rad", "a cab stabilizer bar, typically 1-5 kN m/rad"
+    ),
+    "arm_length": Range(0.05, 1.0, "m", "a stabilizer bar's arm, typically 0.2-0.4 m"),
+    "rod_stiffness": Range(1e3, 1e9, "N/m", "a rod with rubber end bushings, typically 1-10 MN/m"),
+    "rod_damping": Range(
+        1e-6, 1e6, "N s/m", "a rod's rubber end bushings; write 0 for none", zero=True
+    ),
+    "rod_length": Range(0.05, 3.0, "m", "a link between the cab and a frame bracket"),
 }
 
 
@@ -112,6 +133,10 @@ def ranges_table() -> str:
 
 if __doc__ is not None:  # python -OO strips docstrings
     __doc__ += "\n" + ranges_table() + "\n"
+
+#: Largest tilt of a mount's axis from the vertical [deg]: beyond it a strut carries the
+#: cab's weight mostly as side thrust.
+MAX_AXIS_TILT_DEG = 60.0
 
 #: Largest parameter file :meth:`CabParams.from_toml` reads [bytes] (a cab takes ~3 KiB).
 MAX_FILE_BYTES = 1 << 20
@@ -156,6 +181,10 @@ class Mount:
         Free stroke to the bump/rebound stops, either way from the design pose [m].
     bump_stop_stiffness : float
         Stiffness of the end stops once ``stroke_limit`` is used up [N/m].
+    axis : tuple of float
+        Direction of the element at the design pose, from the frame point up to the cab
+        point [-] (normalised on construction; default vertical). A tilted axis gives the
+        element a horizontal share of its stiffness and of its static load.
 
     Raises
     ------
@@ -175,6 +204,7 @@ class Mount:
     length: float = 0.30
     stroke_limit: float = 0.035
     bump_stop_stiffness: float = 300e3
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     units: ClassVar[dict[str, str]] = {
         "position": "m",
@@ -186,6 +216,7 @@ class Mount:
         "length": "m",
         "stroke_limit": "m",
         "bump_stop_stiffness": "N/m",
+        "axis": "-",
     }
 
     def __post_init__(self) -> None:
@@ -229,6 +260,7 @@ class Mount:
                 "(X forward, Y left, origin at the CG)"
             )
         check_vector(f"{where}.position", self.position, "m", limits=RANGES["position"])
+        set_(self, "axis", _check_axis(f"{where}.axis", self.axis))
         spring = self.spring
         if isinstance(spring, AirSpring) and spring.stroke_to_solid() <= self.stroke_limit:
             raise ParameterError(
@@ -257,6 +289,10 @@ class CabParams:
     gravity : float
         Gravitational acceleration [m/s^2]; 0 turns the preload (and its geometric
         stiffness) off.
+    anti_roll_bars : tuple of AntiRollBar
+        Stabilizer bars, at most one per axle (:mod:`cabctl.linkage`).
+    rods : tuple of Rod
+        Rods between the cab and the frame, uniquely named (:mod:`cabctl.linkage`).
     name : str
         A label for plots and reports.
 
@@ -273,6 +309,8 @@ class CabParams:
     mounts: tuple[Mount, ...]
     seat: tuple[float, float, float]
     gravity: float = STANDARD_GRAVITY
+    anti_roll_bars: tuple[AntiRollBar, ...] = ()
+    rods: tuple[Rod, ...] = ()
     name: str = "cab"
 
     def __post_init__(self) -> None:
@@ -308,6 +346,21 @@ class CabParams:
         set_(self, "mounts", mounts)
         if not isinstance(self.name, str):
             raise ParameterError(f"name = {short_repr(self.name)}: expected a string")
+        set_(self, "anti_roll_bars", _check_elements("anti_roll_bars", self.anti_roll_bars))
+        set_(self, "rods", _check_elements("rods", self.rods))
+        axles = [bar.axle for bar in self.anti_roll_bars]
+        for axle in set(axles):
+            if axles.count(axle) > 1:
+                raise ParameterError(
+                    f"anti_roll_bars: {axles.count(axle)} bars on the {axle} axle; "
+                    "at most one per axle"
+                )
+        names = [rod.name for rod in self.rods]
+        for label in set(names):
+            if names.count(label) > 1:
+                raise ParameterError(f"rods: two rods named {label!r}; rod names must be unique")
+        if self.rods:
+            self.rod_frame_weights  # noqa: B018 - the frame points must span the frame
         for mount, load in zip(mounts, self.static_loads, strict=True):
             if self.gravity > 0 and load <= 0:
                 raise ParameterError(
@@ -323,10 +376,22 @@ class CabParams:
         return _frozen(np.array([m.position for m in self.mounts], dtype=float))
 
     @cached_property
+    def axes(self) -> np.ndarray:
+        """Unit axis ``n_i`` of each mount at the design pose, frame to cab, (4, 3) [-]."""
+        return _frozen(np.array([m.axis for m in self.mounts], dtype=float))
+
+    @cached_property
     def frame_points(self) -> np.ndarray:
-        """Frame attachment points ``G_i`` at the design pose, shape (4, 3) [m]."""
+        """Frame attachment points ``G_i = E_i - L_i n_i`` at the design pose, (4, 3) [m]."""
         lengths = np.array([m.length for m in self.mounts])
-        return _frozen(self.positions - np.outer(lengths, [0.0, 0.0, 1.0]))
+        return _frozen(self.positions - lengths[:, None] * self.axes)
+
+    @cached_property
+    def rod_frame_weights(self) -> np.ndarray:
+        """Weights of the four mount frame points in each rod's frame bracket motion,
+        shape (number of rods, 4) [-] (:func:`cabctl.linkage.frame_weights`)."""
+        points = [rod.frame_point for rod in self.rods]
+        return _frozen(frame_weights(self.frame_points, np.reshape(points, (-1, 3))))
 
     @cached_property
     def inertia_matrix(self) -> np.ndarray:
@@ -334,9 +399,19 @@ class CabParams:
         return _frozen(np.array(self.inertia, dtype=float))
 
     @cached_property
+    def _static_balance(self) -> tuple[np.ndarray, np.ndarray]:
+        return _static_loads(self.mass * self.gravity, self.positions, self.axes)
+
+    @cached_property
     def static_loads(self) -> np.ndarray:
-        """Static load share of each mount ``F0_i`` [N] (minimum-norm rule, module doc)."""
-        return _frozen(_static_loads(self.mass * self.gravity, self.positions))
+        """Static axial load of each mount ``F0_i`` [N] (minimum-norm rule, module doc)."""
+        return _frozen(self._static_balance[0])
+
+    @cached_property
+    def static_bushing_loads(self) -> np.ndarray:
+        """Static shear ``B0_i`` of each mount's bushings in X, Y, (4, 2) [N]: zero unless
+        tilted mounts leave a side thrust the axial loads cannot balance (module doc)."""
+        return _frozen(self._static_balance[1])
 
     @cached_property
     def vertical_stiffness(self) -> np.ndarray:
@@ -590,6 +665,8 @@ class CabParams:
                 }
                 for m in self.mounts
             },
+            "anti_roll_bars": [_element_mapping(bar) for bar in self.anti_roll_bars],
+            "rods": [_element_mapping(rod) for rod in self.rods],
         }
 
     def to_toml(self) -> str:
@@ -601,6 +678,14 @@ class CabParams:
     def save(self, path: str | Path) -> None:
         """Write :meth:`to_toml` to ``path``."""
         Path(path).write_text(self.to_toml(), encoding="utf-8")
+
+
+def _element_mapping(element) -> dict:
+    """The TOML table of an anti-roll bar or a rod (field -> value, vectors as lists)."""
+    return {
+        f.name: list(v) if isinstance(v := getattr(element, f.name), tuple) else v
+        for f in dataclasses.fields(element)
+    }
 
 
 def _read_parameter_file(path: Path) -> str:
@@ -664,6 +749,27 @@ def _depth(data) -> int:
     return deepest
 
 
+def _check_axis(field: str, value) -> tuple[float, float, float]:
+    """A mount axis as a unit vector pointing up, tilted at most ``RANGES["axis"]``."""
+    given = check_vector(field, value, "-")
+    vector = np.array(given)
+    norm = float(np.linalg.norm(vector))
+    if not norm > 0:
+        raise ParameterError(f"{field} = {list(given)} [-]: a direction cannot be zero")
+    unit = vector if abs(norm - 1.0) < 1e-12 else vector / norm  # idempotent: TOML round trip
+    tilt = float(np.degrees(np.arccos(np.clip(unit[2], -1.0, 1.0))))
+    if not tilt <= MAX_AXIS_TILT_DEG:
+        raise ParameterError(
+            f"{field} = {list(given)} [-]: tilted {tilt:.4g} deg from the vertical; must "
+            f"point up from the frame point to the cab point, at most {MAX_AXIS_TILT_DEG:g} "
+            "deg from the vertical (beyond it a strut carries the cab's weight mostly as "
+            "side thrust)"
+        )
+    if tilt == 0.0:
+        return (0.0, 0.0, 1.0)
+    return (float(unit[0]), float(unit[1]), float(unit[2]))
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
@@ -714,11 +820,56 @@ def _check_inertia(value) -> tuple[tuple[float, float, float], ...]:
     return tuple(tuple(float(v) for v in row) for row in rows)
 
 
-def _static_loads(weight: float, positions: np.ndarray) -> np.ndarray:
-    """Minimum-norm static load shares of vertical mounts [N] (see the module docstring)."""
-    A = np.vstack([np.ones(len(positions)), positions[:, 0], positions[:, 1]])
-    if np.linalg.matrix_rank(A) < 3:
+def _static_loads(
+    weight: float, positions: np.ndarray, axes: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Static axial loads (4) and bushing shears (4, 2) [N] of the minimum-norm rule
+    (module docstring)."""
+    if np.all(axes[:, 2] == 1.0):  # vertical mounts: three equations in closed form
+        A = np.vstack([np.ones(len(positions)), positions[:, 0], positions[:, 1]])
+        if np.linalg.matrix_rank(A) < 3:
+            raise ParameterError(
+                "mounts.position: the mounts are collinear and cannot carry the cab's roll "
+                "and pitch"
+            )
+        loads = A.T @ np.linalg.solve(A @ A.T, np.array([weight, 0.0, 0.0]))
+        return loads, np.zeros((len(positions), 2))
+
+    def wrench(r, f):  # force and moment about the CG per unit force along f at r
+        return np.concatenate([f, np.cross(r, f)])
+
+    target = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
+    axial = np.column_stack([wrench(r, n) for r, n in zip(positions, axes, strict=True)])
+    bushing = np.column_stack([wrench(r, e) for r in positions for e in np.eye(3)[:2]])
+    # the least shear that leaves the axial loads a wrench they can carry exactly ...
+    U, sv, _ = np.linalg.svd(axial, full_matrices=False)
+    span = U[:, sv > 1e-12 * sv.max()]
+    off = np.eye(6) - span @ span.T  # projector off the axial loads' wrenches
+    shear = np.linalg.lstsq(off @ bushing, off @ target, rcond=None)[0]
+    shear[np.abs(shear) < 1e-9 * max(weight, 1.0)] = 0.0  # none needed: exactly none
+    # ... and the minimum-norm axial loads that carry it
+    loads = np.linalg.lstsq(axial, target - bushing @ shear, rcond=None)[0]
+    rest = target - axial @ loads - bushing @ shear
+    shear = shear.reshape(-1, 2)
+    if np.abs(rest).max() > 1e-9 * max(weight, 1.0):
         raise ParameterError(
-            "mounts.position: the mounts are collinear and cannot carry the cab's roll and pitch"
+            f"mounts.axis: the mounts cannot carry the cab's weight {weight:.1f} [N]: a "
+            f"residual force {np.round(rest[:3], 1).tolist()} [N] and moment "
+            f"{np.round(rest[3:], 1).tolist()} [N m] remain; tilt the axes less or "
+            "mirror them left to right"
         )
-    return A.T @ np.linalg.solve(A @ A.T, np.array([weight, 0.0, 0.0]))
+    return loads, shear
+
+
+def _check_elements(field: str, value) -> tuple:
+    """Anti-roll bars or rods: a sequence of elements of the right class."""
+    cls = {"anti_roll_bars": AntiRollBar, "rods": Rod}[field]
+    if isinstance(value, str | bytes | dict) or not hasattr(value, "__iter__"):
+        raise ParameterError(
+            f"{field} = {short_repr(value)}: expected a list of {cls.__name__} objects"
+        )
+    items = tuple(value)
+    for i, item in enumerate(items):
+        if not isinstance(item, cls):
+            raise ParameterError(f"{field}[{i}] = {short_repr(item)}: expected a {cls.__name__}")
+    return items

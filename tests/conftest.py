@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 from cabctl import CabParams, CubicSpring, LinearSpring
+from cabctl.linkage import AntiRollBar, Rod
 
 
 def mixed_cab() -> CabParams:
@@ -27,3 +28,26 @@ def lam_hz(l1=3.0, l2=3.0, l3=0.7, l4=1.0, l5=1.5, l6=3.3) -> dict[str, float]:
     """Natural frequencies ``lambda1 .. lambda6`` [rad/s] from values in [Hz]; the defaults
     (lambda4 1 Hz, lambda5 1.5 Hz) are the hand-picked case of the ratio tests."""
     return {f"lambda{i + 1}": 2.0 * math.pi * f for i, f in enumerate((l1, l2, l3, l4, l5, l6))}
+
+
+def linked_cab() -> CabParams:
+    """The mixed cab on tilted mounts with both kinds of mount-set element: the front
+    mounts splay out sideways (+-15 deg, mirrored), the rear ones lean forward 10 deg, so
+    the bushings carry a static shear; anti-roll bars on both axles, a damped Panhard rod
+    and a pitch rod above the mount plane."""
+    base = mixed_cab()
+    s15, c15 = math.sin(math.radians(15)), math.cos(math.radians(15))
+    s10, c10 = math.sin(math.radians(10)), math.cos(math.radians(10))
+    axes = [(0.0, s15, c15), (0.0, -s15, c15), (s10, 0.0, c10), (s10, 0.0, c10)]
+    return dataclasses.replace(
+        base,
+        mounts=tuple(
+            dataclasses.replace(m, axis=a) for m, a in zip(base.mounts, axes, strict=True)
+        ),
+        anti_roll_bars=(AntiRollBar("front", 2500.0, 0.3), AntiRollBar("rear", 1200.0, 0.25)),
+        rods=(
+            Rod("panhard", (-1.0, 0.45, -0.8), (-1.0, -0.45, -0.85), 2e6, damping=3e3),
+            Rod("pitch", (-1.15, 0.1, -0.75), (-1.5, 0.1, -0.7), 1e6, damping=1e3),
+        ),
+        name="linked",
+    )

@@ -8,7 +8,7 @@ import dataclasses
 import control
 import numpy as np
 import pytest
-from conftest import mixed_cab
+from conftest import linked_cab, mixed_cab
 
 from cabctl import CabParams, linear
 from cabctl.signals import DOF
@@ -155,22 +155,45 @@ def _wrench(p: CabParams, q, frame_points=None) -> np.ndarray:
     """Exact net force [N] and moment about the CG [N m] (fixed frame) at pose q.
 
     Written independently of cabctl.linear: vectors along each element, its force law,
-    bushings on the X/Y displacement of the attachment point, gravity at the CG.
+    bushings on the X/Y displacement of the attachment point with their static shear,
+    anti-roll bars on the exact stroke difference, rods as springs between their end
+    points (a rod's bracket moves with the frame points by the bilinear weights), gravity
+    at the CG.
     """
     t, R = np.asarray(q[:3]), _rotation(*q[3:])
     force = np.array([0.0, 0.0, -p.mass * p.gravity])
     moment = np.zeros(3)
     frame = p.frame_points if frame_points is None else frame_points
-    for mount, E0, G, G0, f0 in zip(
-        p.mounts, p.positions, frame, p.frame_points, p.static_loads, strict=True
+    strokes = [
+        np.linalg.norm(t + R @ E0 - G) - m.length
+        for m, E0, G in zip(p.mounts, p.positions, frame, strict=True)
+    ]
+    bar = np.zeros(4)
+    for b in p.anti_roll_bars:
+        left, right = b.mounts
+        torque = b.torsional_stiffness * (strokes[left] - strokes[right]) / b.arm_length
+        bar[left] -= torque / b.arm_length
+        bar[right] += torque / b.arm_length
+    for i, (mount, E0, G, G0, f0) in enumerate(
+        zip(p.mounts, p.positions, frame, p.frame_points, p.static_loads, strict=True)
     ):
         arm = R @ E0
         E = t + arm
         d = E - G
         length = np.linalg.norm(d)
-        F = mount.spring.force(length - mount.length, f0) * d / length
+        F = (mount.spring.force(length - mount.length, f0) + bar[i]) * d / length
         slip = (E - E0) - (G - G0)  # bushing deflection: cab point relative to frame point
+        shear = p.static_bushing_loads[i]
+        F += np.array([shear[0], shear[1], 0.0])
         F += -mount.bushing_stiffness * np.array([slip[0], slip[1], 0.0])
+        force += F
+        moment += np.cross(arm, F)
+    moved = np.asarray(frame) - p.frame_points
+    for rod, w in zip(p.rods, p.rod_frame_weights, strict=True):
+        arm = R @ np.asarray(rod.cab_point)
+        d = t + arm - (np.asarray(rod.frame_point) + w @ moved)
+        length = np.linalg.norm(d)
+        F = -rod.stiffness * (length - rod.length) * d / length
         force += F
         moment += np.cross(arm, F)
     return np.concatenate([force, moment])
@@ -181,8 +204,9 @@ def _wrench(p: CabParams, q, frame_points=None) -> np.ndarray:
     [
         CabParams.default(),  # asymmetric, air bellows
         mixed_cab(),
+        linked_cab(),  # tilted mounts with bushing shear, anti-roll bars, rods
     ],
-    ids=["default", "mixed-springs"],
+    ids=["default", "mixed-springs", "linked"],
 )
 def test_general_stiffness_equals_finite_differences_of_exact_forces(cab):
     """K = -d(wrench)/dq at the design pose; the pose is an equilibrium.
@@ -202,9 +226,9 @@ def test_general_stiffness_equals_finite_differences_of_exact_forces(cab):
     np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())
 
 
-def test_frame_inputs_equal_finite_differences_of_exact_forces():
+@pytest.mark.parametrize("cab", [CabParams.default(), linked_cab()], ids=["default", "linked"])
+def test_frame_inputs_equal_finite_differences_of_exact_forces(cab):
     """B_g = d(wrench)/d(frame displacement): move one frame point, difference the forces."""
-    cab = CabParams.default()
     Bg = linear.general_model(cab).frame_stiffness
     h = 1e-6
     for i in range(4):

@@ -7,15 +7,15 @@ import dataclasses
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import mixed_cab
+from conftest import linked_cab, mixed_cab
 
 from cabctl import MOUNT_NAMES, CabParams, linear
 from cabctl.model import CabModel
 from cabctl.numpy_twin import NumpyTwin
 
 MIXED = mixed_cab()
-CABS = [CabParams.default(), CabParams.symmetric(), MIXED]
-IDS = ["default", "symmetric", "mixed"]
+CABS = [CabParams.default(), CabParams.symmetric(), MIXED, linked_cab()]
+IDS = ["default", "symmetric", "mixed", "linked"]
 
 
 @pytest.mark.parametrize("cab", CABS, ids=IDS)

@@ -10,6 +10,7 @@ import tomllib
 import numpy as np
 import pytest
 import scipy.optimize
+from conftest import linked_cab
 
 from cabctl import (
     MOUNT_NAMES,
@@ -20,6 +21,7 @@ from cabctl import (
     Mount,
     ParameterError,
 )
+from cabctl.linkage import AntiRollBar, Rod
 from cabctl.params import MAX_FILE_BYTES, RANGES, STANDARD_GRAVITY, ranges_table
 
 G = STANDARD_GRAVITY
@@ -338,6 +340,7 @@ ROUND_TRIP_CABS = {
     "symmetric": CabParams.symmetric(),
     "custom": custom_cab(),
     "no-gravity": dataclasses.replace(CabParams.symmetric(), gravity=0.0),
+    "linked": linked_cab(),
 }
 
 
@@ -390,7 +393,7 @@ def test_to_toml_annotates_units():
     assert "[N/m^3]" in cubic
     # Every assignment carries a comment (unit and meaning).
     assignments = [line for line in text.splitlines() if " = " in line and not line.startswith("#")]
-    assert len(assignments) == 5 + 4 * (9 + 5)
+    assert len(assignments) == 5 + 2 + 4 * (10 + 5)  # top keys, empty bars and rods, mounts
     assert all(" # " in line for line in assignments)
 
 
@@ -640,7 +643,8 @@ INVALID_TOML = {
     "unknown top key": ("mas = 1242.63", r"unknown key 'mas'; did you mean 'mass'\?"),
     "unknown key no match": (
         "colour = 'red'",
-        r"unknown key 'colour'; known keys: gravity, inertia, mass, mounts, name, seat",
+        r"unknown key 'colour'; known keys: anti_roll_bars, gravity, inertia, mass, mounts, "
+        r"name, rods, seat",
     ),
     "unknown mount key": (
         "[mounts.front_left]\ndampin = 1.0",
@@ -807,6 +811,17 @@ def _with_field(field: str, value):
         return replace_mount(d, "front_left", position=(0.828, 0.655, -value))
     if field == "stroke_limit":  # a long stroke would take the bellow solid
         return replace_mount(d, "front_left", spring=LinearSpring(20e3), stroke_limit=value)
+    if field in ("torsional_stiffness", "arm_length"):
+        bar = {"torsional_stiffness": 2e3, "arm_length": 0.3, field: value}
+        return dataclasses.replace(d, anti_roll_bars=(AntiRollBar("front", **bar),))
+    if field.startswith("rod_"):
+        rod = {"stiffness": 1e6, "damping": 0.0}
+        if field == "rod_length":
+            return dataclasses.replace(
+                d, rods=(Rod("test", (-1.0, 0.0, -0.5), (-1.0 - value, 0.0, -0.5), **rod),)
+            )
+        rod[field.removeprefix("rod_")] = value
+        return dataclasses.replace(d, rods=(Rod("test", (-1.0, 0, -0.5), (-1.3, 0, -0.5), **rod),))
     if field in ("damping_min", "damping_max"):  # both ends of the range at value
         return replace_mount(d, "front_left", damping_min=value, damping_max=value)
     if field in {f.name for f in dataclasses.fields(Mount)}:
@@ -821,11 +836,12 @@ def _with_field(field: str, value):
 
 
 def test_ranges_table_is_complete_and_documented():
-    mount = {f.name for f in dataclasses.fields(Mount)} - {"name", "spring"}
+    mount = {f.name for f in dataclasses.fields(Mount)} - {"name", "spring", "axis"}
     springs = {
         f.name for cls in (LinearSpring, CubicSpring, AirSpring) for f in dataclasses.fields(cls)
     }
-    assert set(RANGES) == {"mass", "inertia", "gravity", "seat"} | mount | springs
+    links = {"torsional_stiffness", "arm_length", "rod_stiffness", "rod_damping", "rod_length"}
+    assert set(RANGES) == {"mass", "inertia", "gravity", "seat"} | mount | springs | links
     for field, r in RANGES.items():
         assert 0 < r.low < r.high and math.isfinite(r.high), field
         assert r.unit and r.reason, field
