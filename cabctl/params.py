@@ -501,6 +501,16 @@ class CabParams:
         +-35 mm. Passive damping is the mean of the published bump and rebound values
         (front 4.8, rear 2.3 kN s/m); the semi-active range is 0.5 .. 8 kN s/m. Bushings
         (not published) are 200 kN/m and 2 kN s/m per mount (loss factor ~0.2 at 3 Hz).
+
+        On bellows and bushings alone the cab rocks about a point near its mount plane, its
+        centre of mass 1.05 m above: roll 0.42 Hz and pitch 0.73 Hz, below the published
+        0.6-0.9 and 0.9-1.2 Hz (which are the frequencies of the cab turning about its
+        centre of mass on the published spring rates). Two elements that are not in the
+        published data, with typical values, bring them into range (roll 0.72 Hz, pitch
+        1.02 Hz, :mod:`cabctl.linkage`): a front anti-roll bar of 2 kN m/rad (a 24 mm steel
+        bar 1.3 m long) on 0.30 m arms, and a longitudinal reaction rod from the cab's back
+        wall, 0.33 m above the rear mounts, to a frame bracket 0.30 m behind: 1 MN/m and
+        2 kN s/m with its rubber end bushings.
         """
         area = 95e-4
 
@@ -526,6 +536,18 @@ class CabParams:
                 mount("rear_right", (-0.972, -0.600, -1.075), 2.8e-3, 2300.0),
             ),
             seat=(0.45, 0.50, -0.40),
+            anti_roll_bars=(
+                AntiRollBar(axle="front", torsional_stiffness=2000.0, arm_length=0.30),
+            ),
+            rods=(
+                Rod(
+                    name="pitch",
+                    cab_point=(-1.10, 0.0, -0.75),
+                    frame_point=(-1.40, 0.0, -0.75),
+                    stiffness=1e6,
+                    damping=2000.0,
+                ),
+            ),
             name="default",
         )
 
