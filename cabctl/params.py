@@ -509,7 +509,7 @@ class CabParams:
         published data, with typical values, bring them into range (roll 0.72 Hz, pitch
         1.02 Hz, :mod:`cabctl.linkage`): a front anti-roll bar of 2 kN m/rad (a 24 mm steel
         bar 1.3 m long) on 0.30 m arms, and a longitudinal reaction rod from the cab's back
-        wall, 0.33 m above the rear mounts, to a frame bracket 0.30 m behind: 1 MN/m and
+        wall, 0.33 m above the rear mounts, to a frame bracket 0.60 m behind: 1 MN/m and
         2 kN s/m with its rubber end bushings.
         """
         area = 95e-4
@@ -543,7 +543,7 @@ class CabParams:
                 Rod(
                     name="pitch",
                     cab_point=(-1.10, 0.0, -0.75),
-                    frame_point=(-1.40, 0.0, -0.75),
+                    frame_point=(-1.70, 0.0, -0.75),
                     stiffness=1e6,
                     damping=2000.0,
                 ),

@@ -51,3 +51,19 @@ def linked_cab() -> CabParams:
         ),
         name="linked",
     )
+
+
+def bare_cab(p: CabParams | None = None) -> CabParams:
+    """``p`` (default: the default cab) on its bellows and bushings alone: no anti-roll
+    bars, no rods."""
+    p = CabParams.default() if p is None else p
+    return dataclasses.replace(p, anti_roll_bars=(), rods=(), name=f"{p.name}, bare")
+
+
+def undamped(p: CabParams) -> CabParams:
+    """``p`` with every damper off: mounts, bushings and rods."""
+    return dataclasses.replace(
+        p,
+        mounts=tuple(dataclasses.replace(m, damping=0.0, bushing_damping=0.0) for m in p.mounts),
+        rods=tuple(dataclasses.replace(r, damping=0.0) for r in p.rods),
+    )

@@ -287,9 +287,9 @@ def test_sweep_flags_the_runs_a_simulation_stops():
 def test_a_too_large_step_is_refused_with_the_limit_and_the_mode():
     with pytest.raises(
         ParameterError,
-        match=r"^dt = 0\.1 s is too large for this cab: RK4 is stable up to about 0\.0662 s "
-        r"here \(stiffest mode: bushings of all four mounts, f = 6\.69 Hz, zeta = 0\.34, "
-        r"linearised with end stops\); use dt <= 0\.053 s",
+        match=r"^dt = 0\.1 s is too large for this cab: RK4 is stable up to about 0\.0543 s "
+        r"here \(stiffest mode: bushings of all four mounts, f = 8\.46 Hz, zeta = 0\.26, "
+        r"linearised with end stops\); use dt <= 0\.0434 s",
     ):
         simulate(DEFAULT, dt=0.1, control_period=0.1)
     # a passive law applies its damping unclipped: 1 MN s/m sets a real pole at -3291 1/s

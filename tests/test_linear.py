@@ -8,7 +8,7 @@ import dataclasses
 import control
 import numpy as np
 import pytest
-from conftest import linked_cab, mixed_cab
+from conftest import bare_cab, linked_cab, mixed_cab
 
 from cabctl import CabParams, linear
 from cabctl.signals import DOF
@@ -112,7 +112,7 @@ def test_eq10_equals_general_assembly_without_gravity(gravity):
 
 def test_eq10_is_the_general_model_with_the_block_couplings_removed():
     """Asymmetric cab, no gravity: Eq. 10's sums are the general K, D inside the blocks."""
-    p = dataclasses.replace(CabParams.default(), gravity=0.0)
+    p = dataclasses.replace(bare_cab(), gravity=0.0)
     eq10, gen = linear.eq10_model(p), linear.general_model(p)
     mask = np.zeros((6, 6), bool)
     for dofs, _ in linear.BLOCKS.values():

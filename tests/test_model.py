@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import linked_cab, mixed_cab
+from conftest import undamped as without_dampers
 
 from cabctl import MOUNT_NAMES, CabParams, linear
 from cabctl.model import CabModel
@@ -111,12 +112,7 @@ def test_energy_rate_is_the_damper_power():
     xdot = model.rhs(x, k, frame0, ca.DM.zeros(6))
     dE = ca.Function("dE", [x, k], [ca.jacobian(E, x) @ xdot])
     rng = np.random.default_rng(2)
-    undamped = CabModel(
-        dataclasses.replace(
-            cab,
-            mounts=tuple(dataclasses.replace(m, bushing_damping=0.0) for m in cab.mounts),
-        )
-    )
+    undamped = CabModel(without_dampers(cab))
     dE0 = ca.Function(
         "dE0",
         [undamped.x_sym],
@@ -135,7 +131,7 @@ def test_energy_rate_is_the_damper_power():
         out = model.outputs(xv, kv)
         damper = sum(out[f"damper_power_{m}"] for m in MOUNT_NAMES)
         assert damper <= 0.0
-        assert float(dE(xv, kv)) <= damper + 1e-9  # bushing dampers dissipate too
+        assert float(dE(xv, kv)) <= damper + 1e-9  # bushing and rod dampers dissipate too
 
 
 def test_seat_acceleration_includes_the_centripetal_term():

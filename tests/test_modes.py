@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+from conftest import bare_cab
 
 from cabctl import CabParams, linear
 from cabctl.modes import coupled_modes
@@ -65,7 +66,7 @@ def test_mode_names_follow_the_rotation_centre():
 
 
 def test_preload_softens_roll_and_pitch():
-    p = CabParams.default()
+    p = bare_cab()  # Eq. 10 has no anti-roll bars or rods to compare with
     general, eq10 = coupled_modes(p), coupled_modes(p, "eq10")
     for motion in ("roll", "pitch"):
         assert (

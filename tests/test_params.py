@@ -393,7 +393,8 @@ def test_to_toml_annotates_units():
     assert "[N/m^3]" in cubic
     # Every assignment carries a comment (unit and meaning).
     assignments = [line for line in text.splitlines() if " = " in line and not line.startswith("#")]
-    assert len(assignments) == 5 + 2 + 4 * (10 + 5)  # top keys, empty bars and rods, mounts
+    # top keys, four mounts of 10 keys and 5 spring keys, a bar of 3 keys, a rod of 5
+    assert len(assignments) == 5 + 4 * (10 + 5) + 3 + 5
     assert all(" # " in line for line in assignments)
 
 

@@ -12,6 +12,7 @@ import textwrap
 import control
 import numpy as np
 import pytest
+from conftest import undamped
 from scipy.integrate import solve_ivp
 from scipy.signal import find_peaks
 
@@ -24,13 +25,6 @@ from cabctl.modes import coupled_modes
 from cabctl.signals import STATES
 from cabctl.simulation import simulate
 from controllers import Passive
-
-
-def undamped(cab: CabParams) -> CabParams:
-    return dataclasses.replace(
-        cab,
-        mounts=tuple(dataclasses.replace(m, damping=0.0, bushing_damping=0.0) for m in cab.mounts),
-    )
 
 
 def test_energy_is_conserved_without_damping_from_a_large_displacement():
@@ -157,13 +151,13 @@ def test_virtual_machine_gives_the_compiled_numbers():
 
 def test_divergence_raises_with_time_and_state():
     """Falling onto the end stops at 5 m/s: the strokes pass the mount's 0.14 m travel
-    (4 x the 35 mm stroke limit) at 39 ms; the error names the time, the stroke, the limit
+    (4 x the 35 mm stroke limit) at 42 ms; the error names the time, the stroke, the limit
     and the state (each kind of limit: tests/test_limits.py)."""
     cab = CabParams.default()
     with pytest.raises(
         SimulationError,
-        match=r"diverged at t = 0\.0390 s: stroke rear_left = -0\.140 m beyond the mount's "
-        r"travel of \+-0\.140 m .*; state: x = .*, v_z = -1\.29",
+        match=r"diverged at t = 0\.0420 s: stroke rear_left = -0\.141 m beyond the mount's "
+        r"travel of \+-0\.140 m .*; state: x = .*, v_z = -0\.848",
     ):
         simulate(cab, x0={"v_z": -5.0}, t_end=1.0)
 
