@@ -537,6 +537,7 @@ def cmd_params(args, out: _Output) -> tuple[dict, str]:
         "params": p.to_mapping(),
         "derived": {
             "static_loads_n": p.static_loads,
+            "static_bushing_loads_n": p.static_bushing_loads,
             "vertical_stiffness_n_m": p.vertical_stiffness,
         },
     }
@@ -546,6 +547,9 @@ def cmd_params(args, out: _Output) -> tuple[dict, str]:
     text += (
         f"\n# derived: static loads [N] = {loads}\n# derived: tangent stiffness [kN/m] = {stiff}"
     )
+    if p.static_bushing_loads.any():
+        shear = ", ".join(f"({bx:.0f}, {by:.0f})" for bx, by in p.static_bushing_loads)
+        text += f"\n# derived: static bushing shear X, Y [N] = {shear}"
     out.text("params.toml", p.to_toml())
     return doc, text
 
