@@ -339,7 +339,9 @@ def test_skyhook_sweep_runs_without_recompiling_and_gives_distinct_metrics():
     laws = [SkyhookContinuous(k_sky=c) for c in values]
     assert len({law.structure_key() for law in laws}) == 1
     assert get_engine(DEFAULT, laws[0]) is get_engine(DEFAULT, laws[-1])
-    road = RoadExcitation("C")
+    # Independent tracks (the default before the isotropic coherence): their roll input
+    # in 3 s is strong enough that the peak roll tells the three k_sky apart by > 1 %.
+    road = RoadExcitation("C", track_correlation=0.0)
     result = sweep(DEFAULT, road, laws, t_end=3.0)
     assert not result.diverged.any()
     np.testing.assert_allclose(

@@ -320,15 +320,26 @@ def test_track_correlation_mixes_independent_tracks():
     np.testing.assert_array_equal(left0.height, iso8608_profile("C", 200.0, 0.05, seed=9).height)
 
 
-def test_road_rear_mounts_follow_the_front_mounts_by_the_wheelbase():
-    """Rear at t equals front at t - wheelbase / v (same spline, same road point)."""
-    exc = RoadExcitation("C", speed_m_s=15.0, seed=2, track_correlation=0.3)
+@pytest.mark.parametrize("correlation", [None, 0.3])
+def test_road_rear_mounts_follow_the_front_mounts_by_the_wheelbase(correlation):
+    """The rear pair at t sees the frame the front pair saw at t - wheelbase / v (same
+    spline, same road point). The pairs sit at different lateral positions (0.655 and
+    0.6 m), so it is the frame under them that repeats: its height at y = 0 (the pair's
+    mean) and its roll ``(left - right) / (2 y)`` (the frame rigid between the tracks)."""
+    exc = RoadExcitation("C", speed_m_s=15.0, seed=2, track_correlation=correlation)
     delay = wheelbase(P) / 15.0
     t = np.linspace(0.5, 6.0, 500)
     now = exc.sample(t, P)
     before = exc.sample(t - delay, P)
-    np.testing.assert_allclose(now.displacement[:, 2:], before.displacement[:, :2], atol=1e-12)
-    np.testing.assert_allclose(now.velocity[:, 2:], before.velocity[:, :2], atol=1e-10)
+    y = P.positions[:, 1]
+    for field, atol in (("displacement", 1e-12), ("velocity", 1e-10)):
+        rear, front = getattr(now, field)[:, 2:, 2], getattr(before, field)[:, :2, 2]
+        np.testing.assert_allclose(rear.mean(axis=1), front.mean(axis=1), atol=atol)
+        np.testing.assert_allclose(
+            (rear[:, 0] - rear[:, 1]) / (y[2] - y[3]),
+            (front[:, 0] - front[:, 1]) / (y[0] - y[1]),
+            atol=10 * atol,
+        )
 
 
 # ------------------------------------------------------------------- primary suspension
@@ -367,7 +378,13 @@ def test_chassis_filter_equals_lsim_after_the_transient():
 
 
 def test_road_without_chassis_filter_is_the_profile():
-    exc = RoadExcitation("B", speed_m_s=10.0, seed=6, chassis_hz=None, length_m=100.0)
+    """With the tracks as far apart as the rear mounts (2 x 0.6 m), the rear frame points
+    are on the wheel paths and follow the profiles (the frame between the tracks:
+    tests/test_road_coherence.py)."""
+    track = 2 * P.positions[2, 1]
+    exc = RoadExcitation(
+        "B", speed_m_s=10.0, seed=6, chassis_hz=None, length_m=100.0, track_m=track
+    )
     left, right = exc.profiles()
     base = wheelbase(P)
     t = (np.arange(0, 500) * exc.dx_m) / 10.0  # rear mounts on grid points
@@ -569,6 +586,7 @@ NUMBER_KEYS = [
     ("road", "speed", "speed_m_s", "m/s", 0.0, "must be positive"),
     ("road", "speed_kmh", None, "km/h", -60.0, "must be positive"),
     ("road", "length", "length_m", "m", -100.0, "must be positive"),
+    ("road", "track", "track_m", "m", -1.0, "must not be negative"),
     ("road", "correlation", "track_correlation", "-", 1.5, "must be <= 1"),
     ("road", "correlation", "track_correlation", "-", -0.1, "must be >= 0"),
     ("road", "chassis_hz", "chassis_hz", "Hz", 0.0, "must be positive"),

@@ -63,11 +63,43 @@ def check_reference_laws(out: Path) -> None:
     _assert_same_metrics(case["skyhook_on_off"], _recomputed(torsion, SkyhookOnOff(), 2.0))
 
 
+def check_road_coherence(out: Path) -> None:
+    """The isotropic case's numbers are the library's (same simulation, to 1e-12); the
+    coherence at the roll wavelength is the library's coherence at the reported mode;
+    identical tracks give the front frame points no height difference at all (a property
+    of the excitation, not of the cab, whose modes may change)."""
+    import numpy as np
+
+    from cabctl import CabParams, simulate
+    from cabctl.excitation import isotropic_coherence, parse_excitation
+
+    summary = json.loads((out / "road_coherence.json").read_text())
+    results = summary["results"]
+    assert set(results) == {"independent", "isotropic", "identical"}
+    exc = parse_excitation(results["isotropic"]["excitation"])
+    assert exc.track_correlation is None and exc.track_m == 2.0
+    run = simulate(CabParams.default(), exc, t_end=summary["t_end_s"])
+    m = run.metrics()
+    reported = results["isotropic"]
+    assert reported["peak_roll_deg"] == pytest.approx(np.degrees(m["peak_roll_rad"]), rel=1e-12)
+    assert reported["max_stroke_mm"] == pytest.approx(1e3 * m["max_mount_stroke_m"], rel=1e-12)
+    for axis in "yz":
+        key = f"seat_rms_{axis}_m_s2"
+        assert reported[key] == pytest.approx(m[key], rel=1e-12)
+    v, f_roll = summary["speed_m_s"], summary["roll_mode_hz"]
+    assert summary["roll_wavelength_m"] == pytest.approx(v / f_roll, rel=1e-12)
+    gamma = float(isotropic_coherence(f_roll / v, 2.0))
+    assert summary["coherence_at_roll_wavelength"] == pytest.approx(gamma, rel=1e-12)
+    assert summary["frame_difference_rms_mm"]["identical"] == 0.0
+    assert len(list(out.glob("road_coherence_*.png"))) == 2
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
     "suppression": check_suppression,
     "reference_laws": check_reference_laws,
+    "road_coherence": check_road_coherence,
 }
 
 

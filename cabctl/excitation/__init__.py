@@ -26,8 +26,10 @@ Kinds
     A (1 - cos) bump or pothole passed at constant speed; the rear mounts meet it
     ``wheelbase / speed`` after the front mounts.
 :class:`RoadExcitation`
-    ISO 8608 random road (classes A-H), two wheel tracks, rear mounts delayed, filtered
-    by the truck's primary suspension (see its docstring for the modelling choices).
+    ISO 8608 random road (classes A-H), two wheel tracks with the coherence of an
+    isotropic road (:func:`isotropic_coherence`), the frame rigid between them, rear
+    mounts delayed, filtered by the truck's primary suspension (see its docstring for the
+    modelling choices).
 
 :func:`parse_excitation` turns a command-line string (``"sine:amplitude=0.005,
 frequency=1.0,pattern=torsion"``) into one of these; ``exc.to_spec()`` is its inverse.
@@ -68,6 +70,7 @@ from cabctl.excitation.chassis import chassis_transfer, frame_response
 from cabctl.excitation.periodic import Sine, Sweep
 from cabctl.excitation.road import (
     DEFAULT_ROAD_UNIT_M,
+    DEFAULT_TRACK_M,
     MIN_SPATIAL_FREQUENCY,
     REFERENCE_SPATIAL_FREQUENCY,
     ROAD_CLASSES,
@@ -75,11 +78,14 @@ from cabctl.excitation.road import (
     RoadProfile,
     iso8608_profile,
     iso8608_psd,
+    isotropic_coherence,
+    track_weights,
 )
 from cabctl.excitation.spec import parse_excitation
 
 __all__ = [
     "DEFAULT_ROAD_UNIT_M",
+    "DEFAULT_TRACK_M",
     "MIN_SPATIAL_FREQUENCY",
     "REFERENCE_SPATIAL_FREQUENCY",
     "ROAD_CLASSES",
@@ -94,6 +100,8 @@ __all__ = [
     "frame_response",
     "iso8608_profile",
     "iso8608_psd",
+    "isotropic_coherence",
     "parse_excitation",
+    "track_weights",
     "wheelbase",
 ]

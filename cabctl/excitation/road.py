@@ -1,8 +1,10 @@
 """ISO 8608 random road: the class PSD, the profile generator and :class:`RoadExcitation`.
 
 :func:`iso8608_psd` and :func:`iso8608_profile` describe and generate one wheel track;
-:class:`RoadExcitation` drives the cab over two tracks, the rear mounts delayed by the
-wheelbase, through the truck's primary suspension (:mod:`cabctl.excitation.chassis`).
+:func:`isotropic_coherence` is the coherence of two parallel tracks of an isotropic
+surface; :class:`RoadExcitation` drives the cab over two such tracks, the frame rigid
+between them (:func:`track_weights`), the rear mounts delayed by the wheelbase, through
+the truck's primary suspension (:mod:`cabctl.excitation.chassis`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,10 @@ REFERENCE_SPATIAL_FREQUENCY = 0.1
 #: Long-wave end of the generated band [cycles/m] (ISO 8608 band 0.011 .. 2.83 cycles/m):
 #: longer waves are grade changes, not roughness.
 MIN_SPATIAL_FREQUENCY = 0.011
+
+#: Default wheel-track spacing [m]: the lateral distance between the left and right wheel
+#: paths of a heavy truck (track widths of steer and drive axles are about 1.9 .. 2.1 m).
+DEFAULT_TRACK_M = 2.0
 
 #: Unit [m] to which the default road length is rounded up (see RoadExcitation).
 DEFAULT_ROAD_UNIT_M = 1000.0
@@ -137,6 +143,15 @@ def iso8608_profile(
     waviness : float
         PSD exponent ``w`` [-], default 2.
     """
+    spectrum, n_points, dx, road_class, w = _iso8608_spectrum(
+        road_class, length_m, dx_m, seed, waviness
+    )
+    return _profile(spectrum, n_points, dx, road_class, w)
+
+
+def _iso8608_spectrum(road_class, length_m, dx_m, seed, waviness):
+    """The checked arguments of :func:`iso8608_profile` and the ``rfft`` spectrum of its
+    profile: ``(spectrum, n_points, dx, road_class, waviness)``."""
     road_class = _check_road_class(road_class)
     length = check_number("length_m", length_m, "m", positive=True)
     dx = check_number("dx_m", dx_m, "m", positive=True)
@@ -166,12 +181,105 @@ def iso8608_profile(
     amplitude = np.where(keep, np.sqrt(2.0 * iso8608_psd(n, road_class, w) / period), 0.0)
     spectrum = np.zeros(n_points // 2 + 1, dtype=complex)
     spectrum[k] = 0.5 * n_points * amplitude * np.exp(1j * phases)
+    return spectrum, n_points, dx, road_class, w
+
+
+def _profile(spectrum, n_points: int, dx: float, road_class: str, waviness: float) -> RoadProfile:
+    """The profile of an ``rfft`` spectrum on the grid ``0, dx, ..., (N - 1) dx``."""
     return RoadProfile(
         x=np.arange(n_points) * dx,
         height=np.fft.irfft(spectrum, n=n_points),
         road_class=road_class,
-        waviness=w,
+        waviness=waviness,
     )
+
+
+def isotropic_coherence(n, track_m: float, waviness: float = 2.0) -> np.ndarray:
+    """Coherence of two parallel wheel tracks ``track_m`` apart on an isotropic road [-].
+
+    For an isotropic (direction-independent) random surface whose single-track PSD is
+    the power law ``G(n) = Gd(n0) (n / n0)^-w`` of ISO 8608, the cross-spectral density of
+    two parallel tracks a distance ``b`` apart, divided by ``G(n)``, is real and equals
+
+    ``gamma(n) = 2^(1 - nu) / Gamma(nu) z^nu K_nu(z)``, ``z = 2 pi n b``, ``nu = w / 2``,
+
+    with ``K_nu`` the modified Bessel function of the second kind; for the ISO waviness
+    ``w = 2`` that is ``z K_1(z)``. It falls from 1 at long wavelengths (or ``b = 0``) to
+    0 at wavelengths short against the spacing: for ``b = 2 m`` and ``w = 2`` it is 0.91
+    at 40 m wavelength, 0.77 at 20 m, 0.5 at 10 m and 0.06 at 3.3 m.
+
+    Derivation (Robson's use of isotropy for road surfaces; Kamash & Robson 1978; Bogsjo
+    2007): the 2-D PSD of an isotropic surface with that track PSD is
+    ``S2(kappa) ~ kappa^-(w + 1)``; the track PSD is ``int S2(sqrt(n^2 + m^2)) dm`` and
+    the cross-PSD ``int S2(sqrt(n^2 + m^2)) cos(2 pi m b) dm`` over the lateral
+    wavenumber ``m``, and Basset's integral gives their ratio in closed form (checked
+    against numerical quadrature in the tests).
+
+    Being real, ``gamma`` is both the normalised cross-spectrum and the coherence
+    (magnitude of the coherency); ``scipy.signal.coherence`` estimates its square, the
+    magnitude-squared coherence ``|G_LR|^2 / (G_LL G_RR)``.
+
+    Parameters
+    ----------
+    n : array_like
+        Spatial frequency [cycles/m], finite; the coherence is even in ``n``.
+    track_m : float
+        Lateral distance between the two tracks [m], >= 0 (0: identical tracks).
+    waviness : float
+        PSD exponent ``w`` [-], > 0 (2 in ISO 8608).
+
+    Returns
+    -------
+    ndarray, shape of ``n``
+        ``gamma(n)`` [-], in ``[0, 1]``; exactly 1 where ``n b = 0``.
+    """
+    from scipy import special  # loaded with the first coherent road, not on import
+
+    b = check_number("track_m", track_m, "m", nonnegative=True)
+    w = check_number("waviness", waviness, "-", positive=True)
+    freq = np.asarray(n, dtype=float)
+    if not np.all(np.isfinite(freq)):
+        raise ParameterError("n: spatial frequencies [cycles/m] must be finite")
+    z = np.atleast_1d(2.0 * np.pi * b * np.abs(freq))
+    nu = 0.5 * w
+    gamma = np.ones(z.shape)
+    pos = z > 0.0
+    zp = z[pos]
+    # z^nu K_nu(z) = exp(nu ln z - z) kve(nu, z): no overflow or underflow for z > 0
+    log_scale = (1.0 - nu) * math.log(2.0) - special.gammaln(nu)
+    gamma[pos] = np.exp(log_scale + nu * np.log(zp) - zp) * special.kve(nu, zp)
+    return np.clip(gamma, 0.0, 1.0).reshape(freq.shape)
+
+
+def track_weights(y_m, track_m: float) -> np.ndarray:
+    """Weights of the left and right wheel track in the frame height at lateral positions
+    ``y`` [-]: the frame cross-section rigid between the tracks (a beam axle).
+
+    The left track runs at ``y = +b / 2``, the right at ``-b / 2`` (ISO 8855: Y to the
+    left); a frame point at ``y`` moves ``((b / 2 + y) z_L + (b / 2 - y) z_R) / b``, linear
+    in ``y`` (beyond a track the beam's overhang extrapolates). For ``b = 0`` the two
+    tracks coincide and each point gets their mean.
+
+    Parameters
+    ----------
+    y_m : array_like, shape (m,)
+        Lateral positions of the frame points [m].
+    track_m : float
+        Wheel-track spacing ``b`` [m], >= 0.
+
+    Returns
+    -------
+    ndarray, shape (m, 2)
+        ``[w_L, w_R]`` per point [-], summing to 1.
+    """
+    b = check_number("track_m", track_m, "m", nonnegative=True)
+    y = np.atleast_1d(np.asarray(y_m, dtype=float))
+    if y.ndim != 1 or not np.all(np.isfinite(y)):
+        raise ParameterError(f"y_m: expected finite lateral positions [m], got {y_m!r}")
+    if b == 0.0:
+        return np.full((y.size, 2), 0.5)
+    left = (0.5 * b + y) / b
+    return np.column_stack([left, (0.5 * b - y) / b])
 
 
 @dataclass(frozen=True)
@@ -180,17 +288,34 @@ class RoadExcitation(Excitation):
 
     Modelling choices
     -----------------
-    - **Tracks.** The left mounts follow the left wheel track, the right mounts the right
-      one. The left track is ``iso8608_profile(road_class, L, dx_m, seed)``; the right
-      track is ``c left + sqrt(1 - c^2) independent`` with ``c = track_correlation`` and
-      an independent profile of the same class (seeded from ``SeedSequence(seed).spawn``),
-      so both tracks have the class PSD and correlation ``c``.
+    - **Tracks.** Two wheel tracks ``track_m`` apart (the left at ``y = +b / 2``, the
+      right at ``-b / 2``). The left track is ``iso8608_profile(road_class, L, dx_m,
+      seed)``; the right one mixes it with an independent profile ``O`` of the same class
+      (seeded from ``SeedSequence(seed).spawn(1)[0]``). By default
+      (``track_correlation=None``) the road is isotropic: per Fourier harmonic ``n_k``
+      the right track's coefficient is ``gamma(n_k) L_k + sqrt(1 - gamma(n_k)^2) O_k``
+      with ``gamma`` = :func:`isotropic_coherence` ``(n_k, track_m, waviness)``, so both
+      tracks have the class PSD and their cross-spectrum is ``gamma(n) G(n)``: coherent
+      at wavelengths of tens of metres, independent at a metre or two, and identical for
+      ``track_m = 0``. A number ``c = track_correlation`` instead mixes the whole
+      profiles, ``c left + sqrt(1 - c^2) O``: one correlation at every wavelength (0:
+      independent tracks, 1: identical).
+    - **Frame between the tracks.** The cab mounts sit at ``y = +-0.6 .. 0.66 m``, not on
+      the wheel paths. The truck frame's cross-section is taken as rigid between the two
+      tracks (a beam axle): the frame point of a mount at ``y`` (``params.positions[:, 1]``) moves
+      ``((b / 2 + y) z_L + (b / 2 - y) z_R) / b`` (:func:`track_weights`), ``z`` the
+      per-track frame motion after the primary suspension (linear, so the order does not
+      matter), the velocities alike; for ``b = 0`` the mean of the tracks. So the mounts
+      see the frame's roll, ``(z_L - z_R) / b``, times their lateral spacing, and a
+      mount pair's height difference is ``2 |y| / b`` of the tracks' (about 0.6 for the
+      default cab on 2 m tracks).
     - **Delay.** The front mounts are at road position ``wheelbase + v t`` and the rear
       mounts ``wheelbase`` behind, i.e. they see the same road ``wheelbase / v`` later
       (``wheelbase`` = mean front minus mean rear mount x,
-      :func:`~cabctl.excitation.wheelbase`; ``params`` is required).
+      :func:`~cabctl.excitation.wheelbase`; ``params`` is required, and also gives the
+      mounts' lateral positions).
     - **Primary suspension.** The cab mounts sit on the truck frame, not on the road. Each
-      mount's frame point follows its road point through a base-excited second-order
+      track's frame motion follows its road through a base-excited second-order
       filter ``H(s) = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2)`` (natural frequency
       ``chassis_hz``, damping ratio ``chassis_damping``): a quarter-vehicle without tyre
       and wheel hop, frame pitch and flex ignored. Because the generated road is periodic
@@ -200,7 +325,7 @@ class RoadExcitation(Excitation):
       time-stepping ``lsim``: no start-up transient (the truck has been driving on this
       road forever), no time-step error, any sample spacing, and the same answer as
       ``lsim`` once its transient has decayed (tested). The frame velocity is the filter's
-      state derivative ``j w Z``. With ``chassis_hz=None`` the mounts follow the road
+      state derivative ``j w Z``. With ``chassis_hz=None`` the frame follows the road
       directly, velocity ``v dh/dx``.
     - **Between grid points** displacement and velocity come from a periodic cubic
       Hermite interpolant through the grid values and slopes (:class:`PeriodicHermite`),
@@ -222,8 +347,14 @@ class RoadExcitation(Excitation):
         Seed [-]; None draws one at construction (then kept, so samples repeat).
     length_m : float or None
         Road length [m] (see above).
-    track_correlation : float
-        Correlation ``c`` of the right track with the left [-], 0 .. 1.
+    track_m : float
+        Wheel-track spacing, the lateral distance between the left and right wheel paths
+        [m], >= 0 (default :data:`DEFAULT_TRACK_M` = 2 m: heavy-truck track widths are
+        about 1.9 .. 2.1 m).
+    track_correlation : float or None
+        None (default): the isotropic coherence of tracks ``track_m`` apart; a number
+        ``c``: one correlation of the right track with the left at every wavelength [-],
+        0 .. 1.
     chassis_hz : float or None
         Primary-suspension natural frequency [Hz]; None: no filter.
     chassis_damping : float
@@ -240,7 +371,10 @@ class RoadExcitation(Excitation):
     )
     seed: int | None = spec_field("seed", default=0, seed=True, optional=True)
     length_m: float | None = spec_field("length", "m", default=None, positive=True, optional=True)
-    track_correlation: float = spec_field("correlation", default=0.0, minimum=0.0, maximum=1.0)
+    track_m: float = spec_field("track", "m", default=DEFAULT_TRACK_M, nonnegative=True)
+    track_correlation: float | None = spec_field(
+        "correlation", default=None, minimum=0.0, maximum=1.0, optional=True
+    )
     chassis_hz: float | None = spec_field(
         "chassis_hz", "Hz", default=1.8, positive=True, optional=True, spec_none=True
     )
@@ -261,14 +395,26 @@ class RoadExcitation(Excitation):
         return None if self.length_m is None else self.length_m / self.speed_m_s
 
     def profiles(self, length_m: float | None = None) -> tuple[RoadProfile, RoadProfile]:
-        """The left and right track profiles (``length_m`` defaults to the field, or 1 km)."""
+        """The left and right track profiles (``length_m`` defaults to the field, or 1 km);
+        see Tracks."""
         length = length_m or self.length_m or DEFAULT_ROAD_UNIT_M
-        left = iso8608_profile(self.road_class, length, self.dx_m, self.seed, self.waviness)
+        args = (self.road_class, length, self.dx_m)
+        spectrum, n_points, dx, road_class, w = _iso8608_spectrum(*args, self.seed, self.waviness)
+        left = _profile(spectrum, n_points, dx, road_class, w)
         other_seed = np.random.SeedSequence(self.seed).spawn(1)[0]
-        other = iso8608_profile(self.road_class, length, self.dx_m, other_seed, self.waviness)
         c = self.track_correlation
-        right = c * left.height + math.sqrt(1.0 - c * c) * other.height
-        return left, dataclasses.replace(left, height=right)
+        if c is not None:
+            other = iso8608_profile(*args, other_seed, self.waviness)
+            right = c * left.height + math.sqrt(1.0 - c * c) * other.height
+            return left, dataclasses.replace(left, height=right)
+        if self.track_m == 0.0:  # gamma = 1 at every harmonic: the same track
+            return left, left
+        other, *_ = _iso8608_spectrum(*args, other_seed, self.waviness)
+        gamma = isotropic_coherence(np.arange(spectrum.size) / (n_points * dx), self.track_m, w)
+        other *= np.sqrt(1.0 - gamma * gamma)
+        other += gamma * spectrum
+        del spectrum
+        return left, _profile(other, n_points, dx, road_class, w)
 
     def for_horizon(self, t_end: float, params: CabParams | None = None) -> RoadExcitation:
         """With ``length_m=None``: this road with the length that sampling up to ``t_end``
@@ -290,12 +436,23 @@ class RoadExcitation(Excitation):
         v = self.speed_m_s
         length = self.length_m or self._covering_length(base, t.max())
         spline = _frame_spline(self, length)
+        weights = track_weights(params.positions[:, 1], self.track_m)  # (4, 2): w_L, w_R
         front = base + v * t
         rear = front - base
-        d = np.column_stack([spline(front), spline(rear)])  # FL, FR, RL, RR
-        dv = v * np.column_stack([spline(front, 1), spline(rear, 1)])
+        d = np.empty((t.size, 4))
+        dv = np.empty((t.size, 4))
+        for pair, x in ((slice(0, 2), front), (slice(2, 4), rear)):  # FL, FR; RL, RR
+            w_left, w_right = weights[pair, 0], weights[pair, 1]
+            z = spline(x)  # (n, 2): left, right track
+            d[:, pair] = z[:, :1] * w_left + z[:, 1:] * w_right
+            z = spline(x, 1)
+            dv[:, pair] = v * (z[:, :1] * w_left + z[:, 1:] * w_right)
         filt = "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
-        label = f"ISO 8608 class {self.road_class} road at {3.6 * v:g} km/h ({filt})"
+        c = self.track_correlation
+        tracks = f"tracks {self.track_m:g} m apart, " + (
+            "isotropic" if c is None else f"correlated {c:g}"
+        )
+        label = f"ISO 8608 class {self.road_class} road at {3.6 * v:g} km/h ({tracks}; {filt})"
         return t, "z", d, dv, label
 
 
@@ -354,8 +511,10 @@ class PeriodicHermite:
 
 @functools.lru_cache(maxsize=4)
 def _frame_spline(road: RoadExcitation, length: float) -> PeriodicHermite:
-    """Periodic interpolant of the left/right frame displacement over the road distance
-    [m] (slopes: velocity / speed); cached, since a simulation samples it chunk by chunk."""
+    """Periodic interpolant of the left/right track's frame displacement over the road
+    distance [m] (slopes: velocity / speed); cached, since a simulation samples it chunk by
+    chunk. Two tracks, not four mounts: the mounts combine them at sample time
+    (:func:`track_weights`), which halves the memory of a long road."""
     left, right = road.profiles(length)
     heights = np.column_stack([left.height, right.height])
     del left, right

@@ -111,9 +111,11 @@ def parse_excitation(spec: str) -> Excitation:
       (both, left, right), ``shape`` (cosine, half_sine).
       Example ``bump:height=0.04,length=0.6,speed=8``.
     - ``road`` (:class:`~cabctl.excitation.RoadExcitation`): ``class`` (A..H), ``speed``
-      [m/s] or ``speed_kmh`` [km/h], ``seed`` [-], ``length`` [m], ``correlation`` [-]
-      (0..1), ``chassis_hz`` [Hz] or ``none``, ``chassis_damping`` [-], ``dx`` [m],
-      ``waviness`` [-]. Example ``road:class=C,speed_kmh=60,seed=1``.
+      [m/s] or ``speed_kmh`` [km/h], ``seed`` [-], ``length`` [m], ``track`` [m] (wheel
+      track spacing, >= 0), ``correlation`` [-] (0..1, one correlation at every
+      wavelength; left out: the isotropic road's coherence of tracks ``track`` apart),
+      ``chassis_hz`` [Hz] or ``none``, ``chassis_damping`` [-], ``dx`` [m], ``waviness``
+      [-]. Example ``road:class=C,speed_kmh=60,seed=1``.
 
     Keys and choice values are case-insensitive. :meth:`Excitation.to_spec` is the
     inverse.
