@@ -21,6 +21,8 @@ _EXPORTS = {
     "AirSpring": "cabctl.springs",
     "CubicSpring": "cabctl.springs",
     "LinearSpring": "cabctl.springs",
+    "TabulatedSpring": "cabctl.springs",
+    "EndStop": "cabctl.stops",
     "SimulationResult": "cabctl.result",
     "simulate": "cabctl.simulation",
     "SweepResult": "cabctl.sweep",

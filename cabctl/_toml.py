@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 from cabctl.errors import ParameterError, reject_unknown_keys, short_repr
-from cabctl.springs import SPRING_KINDS, spring_from_mapping, spring_to_mapping
+from cabctl.springs import SPRING_KINDS, TabulatedSpring, spring_from_mapping, spring_to_mapping
+from cabctl.stops import EndStop, stop_from_mapping
 
 _TOP_UNITS = {
     "name": None,
@@ -29,18 +30,33 @@ _MOUNT_HELP = {
     "damping_max": "semi-active damper upper bound k_max",
     "bushing_stiffness": "horizontal bushing stiffness c_xy (X and Y)",
     "bushing_damping": "horizontal bushing damping k_xy (X and Y)",
-    "stroke_limit": "free stroke to the end stops, either way",
-    "bump_stop_stiffness": "end-stop stiffness beyond stroke_limit",
 }
+#: The end-stop tables of a mount, and what each is.
+_STOPS = {
+    "bump_stop": "in bump, from u < -clearance on",
+    "rebound_stop": "in rebound (a strap, the damper's stop), from u > clearance on",
+}
+_STOP_HELP = {
+    "clearance": "free travel from the design pose to contact",
+    "stiffness": "rate at contact k: F = k e + k3 e^3 on the penetration e",
+    "cubic": "progressive term k3 (0: a linear stop)",
+}
+#: Mount keys of earlier versions, replaced by the end-stop tables.
+_OLD_MOUNT_KEYS = ("stroke_limit", "bump_stop_stiffness")
 _SPRING_HELP = {
-    "kind": '"linear" | "cubic" | "air"',
+    "kind": '"linear" | "cubic" | "air" | "table"',
     "stiffness": "axial stiffness c",
     "cubic": "cubic hardening c3: F = F0 - c u - c3 u^3",
     "effective_area": "effective area A_e",
     "volume": "air volume V0 at the design pose",
     "polytropic_index": "polytropic exponent n (1.0 isothermal .. 1.4 adiabatic)",
     "ambient_pressure": "ambient absolute pressure p_a",
+    "area_slope": "a = dA_e/du, A = A_e + a u (< 0: the area grows in bump); |a|",
+    "deflection": "compression from the free length at each point (strictly increasing)",
+    "force": 'force at each point (strictly increasing); or csv = "file.csv"',
 }
+#: RANGES key of a spring or stop table's key, where it differs.
+_RANGE_KEYS = {"force": "load"}
 
 
 def params_from_mapping(cls, data: dict, base):
@@ -81,11 +97,20 @@ def params_from_mapping(cls, data: dict, base):
         where = f"mounts.{mount.name}"
         if not isinstance(table, dict):
             raise ParameterError(f"{where} = {short_repr(table)}: expected a table")
+        for key in _OLD_MOUNT_KEYS:
+            if key in table:
+                raise ParameterError(
+                    f"{where}.{key}: replaced by the end-stop tables [{where}.bump_stop] and "
+                    f"[{where}.rebound_stop], each with clearance [m], stiffness [N/m] and "
+                    "cubic [N/m^3] (cubic = 0.0: a linear stop)"
+                )
         reject_unknown_keys(table, mount_fields, where)
         changes = {}
         for key, value in table.items():
             if key == "spring":
                 changes[key] = _spring(value, mount.spring, f"{where}.spring")
+            elif key in _STOPS:
+                changes[key] = stop_from_mapping(value, getattr(mount, key), f"{where}.{key}")
             elif key == "position":
                 if not isinstance(value, list):
                     raise ParameterError(
@@ -111,7 +136,10 @@ def _spring(value, base_spring, where):
         raise ParameterError(f"{where} = {short_repr(value)}: expected a table with a 'kind'")
     kind = value.get("kind", base_spring.kind)
     if kind == base_spring.kind:
-        merged = {**spring_to_mapping(base_spring), **value}
+        base = spring_to_mapping(base_spring)
+        if "csv" in value:  # the file replaces the base curve
+            base = {k: v for k, v in base.items() if k not in TabulatedSpring.keys.values()}
+        merged = {**base, **value}
     else:
         merged = dict(value)
     if not isinstance(kind, str) or kind not in SPRING_KINDS:
@@ -155,13 +183,31 @@ def _value(v) -> str:
     raise TypeError(f"cannot write {v!r} to TOML")
 
 
-def _line(key: str, value, unit: str | None, help_: str) -> str:
+def resolve_csv_paths(data, folder) -> None:
+    """Make each relative ``mounts.<name>.spring.csv`` path of parsed TOML ``data``
+    relative to ``folder`` (the TOML file's), in place; anything else is left to the
+    checks."""
+    from pathlib import Path
+
+    mounts = data.get("mounts") if isinstance(data, dict) else None
+    if not isinstance(mounts, dict):
+        return
+    for table in mounts.values():
+        spring = table.get("spring") if isinstance(table, dict) else None
+        if isinstance(spring, dict) and isinstance(spring.get("csv"), str):
+            path = Path(spring["csv"])
+            if not path.is_absolute():
+                spring["csv"] = str(Path(folder) / path)
+
+
+def _line(key: str, value, unit: str | None, help_: str, range_key: str | None = None) -> str:
     from cabctl.params import RANGES
 
     text = f"{key} = {_value(value)}"
     note = f"[{unit}] {help_}" if unit else help_
-    if key in RANGES:
-        r = RANGES[key]
+    range_key = range_key or key
+    if range_key in RANGES:
+        r = RANGES[range_key]
         note += f"; range {'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
     return f"{text:<44} # {note}"
 
@@ -181,11 +227,18 @@ def dumps(mapping: dict) -> str:
     for name, table in mapping["mounts"].items():
         lines += ["", f"[mounts.{name}]"]
         for key, value in table.items():
-            if key != "spring":
+            if not isinstance(value, dict):
                 lines.append(_line(key, value, Mount.units[key], _MOUNT_HELP[key]))
         spring = table["spring"]
-        units = SPRING_KINDS[spring["kind"]].units
+        cls = SPRING_KINDS[spring["kind"]]
+        units = {getattr(cls, "keys", {}).get(f, f): u for f, u in cls.units.items()}
         lines += ["", f"[mounts.{name}.spring]"]
         for key, value in spring.items():
-            lines.append(_line(key, value, units.get(key), _SPRING_HELP[key]))
+            lines.append(_line(key, value, units.get(key), _SPRING_HELP[key], _RANGE_KEYS.get(key)))
+        for stop, help_ in _STOPS.items():
+            lines += ["", f"[mounts.{name}.{stop}]  # {help_}"]
+            for key, value in table[stop].items():
+                lines.append(
+                    _line(key, value, EndStop.units[key], _STOP_HELP[key], EndStop.ranges[key])
+                )
     return "\n".join(lines) + "\n"

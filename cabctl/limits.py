@@ -15,16 +15,19 @@ can be in, and refuses a time step at which its RK4 integrator cannot be stable.
 * **Mounts**: every strut keeps a length above :data:`MIN_LENGTH_FRACTION` of its design
   length (below it the cab point has reached its frame point: the cab through the frame), an
   air bellow stays short of solid (:meth:`cabctl.springs.AirSpring.stroke_to_solid`), and the
-  stroke stays within the mount's travel, :data:`TRAVEL_FACTOR` (4) times its
-  ``stroke_limit`` either way: the free stroke, then the end stop compressed by three more,
-  105 mm and 31.5 kN at the default 35 mm and 300 kN/m -- ten times a mount's static load, a
-  blow that breaks the mount. The limit holds with ``bump_stops=False`` too: leaving the stops
-  out of the model does not give the real mount more travel.
+  stroke stays within the mount's travel, :data:`TRAVEL_FACTOR` (4) times its stop's
+  ``clearance`` in each direction (bump, rebound): the free stroke, then the stop compressed
+  by three more, 105 mm at the usual 35 mm: 31.5 kN in a linear 300 kN/m stop -- ten times a
+  mount's static load, a blow that breaks the mount -- and 242 kN in the default cab's
+  progressive bump stop. The limit holds with ``bump_stops=False`` too: leaving the stops out
+  of the model does not give the real mount more travel.
 * **Time step**: RK4 is stable for ``h lambda`` inside its stability region (on the negative
   real axis to -2.785, on the imaginary axis to +-2.828) for every eigenvalue ``lambda`` of
-  the cab linearised at the design pose, with the end stops' stiffness added per mount
-  (:func:`rk4_step_limit`); ``dt`` must stay below :data:`STEP_MARGIN` (80 %) of that
-  limit, since the linearisation leaves out the air bellows' stiffening in deep compression.
+  the cab linearised at the design pose, with each mount's stiffest end stop added along its
+  axis, at its tangent stiffness at the deepest penetration the travel allows (a progressive
+  stop stiffens as it is compressed; :func:`rk4_step_limit`); ``dt`` must stay below
+  :data:`STEP_MARGIN` (80 %) of that limit, since the linearisation leaves out the air
+  bellows' stiffening in deep compression.
 
 :func:`check_initial_state` applies the state limits to ``x0`` (as ParameterError, before
 anything is compiled); :func:`limit_ratio`, inside the compiled step, reduces them to one
@@ -56,7 +59,7 @@ PITCH_LIMIT = ANGLE_LIMIT
 VELOCITY_LIMIT = 10.0
 #: Largest body rate component [rad/s].
 RATE_LIMIT = 10.0
-#: A mount's travel either way, in units of its ``stroke_limit`` [-].
+#: A mount's travel in bump (rebound), in units of its bump (rebound) stop's clearance [-].
 TRAVEL_FACTOR = 4.0
 #: Shortest strut, as a fraction of its design length [-]: shorter, the cab has reached the
 #: frame point (a run records ``|E - G| - L``, which cannot go below ``-L``, so the check
@@ -88,8 +91,9 @@ class Bounds:
     compression : tuple of str
         Per mount, what sets ``stroke_min``: ``"travel"``, ``"length"`` (the strut's
         shortest, :data:`MIN_LENGTH_FRACTION`) or ``"solid"`` (the air bellow's volume).
-    travel : ndarray, shape (4,)
-        Each mount's travel, ``TRAVEL_FACTOR * stroke_limit`` [m].
+    travel : ndarray, shape (4, 2)
+        Each mount's travel in bump and in rebound, ``TRAVEL_FACTOR`` times the bump and
+        the rebound stop's clearance [m].
     lengths : ndarray, shape (4,)
         Each strut's design length [m].
     """
@@ -112,10 +116,20 @@ def bounds(params: CabParams) -> Bounds:
         state[STATES.index(name)] = VELOCITY_LIMIT
     for name in _RATES:
         state[STATES.index(name)] = RATE_LIMIT
-    travel = TRAVEL_FACTOR * np.array([m.stroke_limit for m in params.mounts])
+    stroke_min, stroke_max, why, travel = _stroke_range(params)
     lengths = np.array(params.lengths, dtype=float)
+    for array in (state, stroke_min, stroke_max, travel, lengths):
+        array.setflags(write=False)
+    return Bounds(state, stroke_min, stroke_max, why, travel, lengths)
+
+
+def _stroke_range(params: CabParams):
+    """``(stroke_min, stroke_max, compression, travel)`` of :class:`Bounds` [m]."""
+    travel = TRAVEL_FACTOR * np.array(
+        [[m.bump_stop.clearance, m.rebound_stop.clearance] for m in params.mounts]
+    )
     lowest, why = [], []
-    for mount, reach in zip(params.mounts, travel, strict=True):
+    for mount, reach in zip(params.mounts, travel[:, 0], strict=True):
         options = {"travel": reach, "length": (1.0 - MIN_LENGTH_FRACTION) * mount.length}
         solid = getattr(mount.spring, "stroke_to_solid", None)
         if solid is not None:
@@ -123,11 +137,7 @@ def bounds(params: CabParams) -> Bounds:
         reason = min(options, key=options.get)
         lowest.append(-options[reason])
         why.append(reason)
-    for array in (state, travel, lengths):
-        array.setflags(write=False)
-    stroke_min = np.array(lowest)
-    stroke_min.setflags(write=False)
-    return Bounds(state, stroke_min, travel, tuple(why), travel, lengths)
+    return np.array(lowest), np.array(travel[:, 1]), tuple(why), travel
 
 
 def _degrees(value: float) -> str:
@@ -182,11 +192,14 @@ def _stroke_reason(params: CabParams, i: int, stroke: float) -> str | None:
                 f"within {MIN_LENGTH_FRACTION:.0%} of solid ({solid:.3f} m)"
             )
     if stroke < b.stroke_min[i] or stroke > b.stroke_max[i]:
+        side = "bump" if stroke < 0 else "rebound"
+        stop = mount.bump_stop if stroke < 0 else mount.rebound_stop
+        reach = b.travel[i, 0 if stroke < 0 else 1]
         return (
-            f"stroke {mount.name} = {stroke:.3f} m beyond the mount's travel of "
-            f"+-{b.travel[i]:.3f} m ({TRAVEL_FACTOR:g} x its stroke_limit "
-            f"{mount.stroke_limit:g} m: the free stroke, then the end stop compressed by "
-            f"{TRAVEL_FACTOR - 1:g} more)"
+            f"stroke {mount.name} = {stroke:.3f} m beyond the mount's travel in {side} of "
+            f"{'-' if stroke < 0 else '+'}{reach:.3f} m ({TRAVEL_FACTOR:g} x its {side} "
+            f"stop's clearance {stop.clearance:g} m: the free stroke, then the stop "
+            f"compressed by {TRAVEL_FACTOR - 1:g} more)"
         )
     return None
 
@@ -508,20 +521,37 @@ def _linear_parts(params: CabParams, bump_stops: bool):
         a = np.outer(axial[i], axial[i])
         elements[("springs", i)] = params.vertical_stiffness[i] * a
         elements[("bushings", i)] = mount.bushing_stiffness * (J.T @ horizontal @ J)
-        if bump_stops and mount.bump_stop_stiffness > 0:
-            stop = mount.bump_stop_stiffness * a
+        stiffness = _stop_stiffness(params, i) if bump_stops else 0.0
+        if stiffness > 0:
+            stop = stiffness * a
             elements[("end stops", i)] = stop
             K = K + stop
     return np.linalg.inv(model.mass), K, D, axial, elements
+
+
+def _stop_stiffness(params: CabParams, i: int) -> float:
+    """The stiffest of mount ``i``'s end stops [N/m]: each stop's tangent stiffness at the
+    deepest penetration its direction's stroke bound allows (:func:`bounds`; a stop the
+    bound keeps the stroke from reaching counts 0)."""
+    stroke_min, stroke_max = _stroke_range(params)[:2]
+    mount = params.mounts[i]
+    stiffest = 0.0
+    reaches = ((mount.bump_stop, -stroke_min[i]), (mount.rebound_stop, stroke_max[i]))
+    for stop, reach in reaches:
+        if stop.engaged and reach > stop.clearance:
+            stiffest = max(stiffest, stop.tangent_stiffness(reach - stop.clearance))
+    return stiffest
 
 
 def rk4_step_limit(params: CabParams, bump_stops: bool = True, damping=None) -> StepLimit:
     """The largest stable RK4 step of the cab linearised at the design pose.
 
     The eigenvalues ``lambda`` of the first-order system ``[[0, I], [-M^-1 K, -M^-1 D]]``
-    (:func:`cabctl.linear.general_model`) with, if ``bump_stops``, each mount's end-stop
-    stiffness added along its axis (stiffest while a stop is engaged); the step limit of
-    each is :func:`rk4_radius` of its direction over ``|lambda|``, the smallest is returned.
+    (:func:`cabctl.linear.general_model`) with, if ``bump_stops``, each mount's stiffest
+    end stop added along its axis, at its tangent stiffness at the deepest penetration the
+    stroke bounds allow (:func:`bounds`; stiffest while a stop is engaged that deep); the
+    step limit of each is :func:`rk4_radius` of its direction over ``|lambda|``, the
+    smallest is returned.
     Cached per cab and damping (a few milliseconds the first time).
 
     Parameters

@@ -13,8 +13,9 @@ the frame motion at the four frame points, displacement ``g`` (12) [m] then velo
 external wrench (6): force at the CG in the fixed frame [N], moment in the body frame [N m].
 
 Each mount is an axial element between the cab point ``E_i = p + R r_i`` and the frame point
-``G_i``: extension ``u = |E_i - G_i| - L_i``, support force ``F(u) - k_z u'`` plus end stops
-beyond ``+-stroke_limit``, along the unit vector ``n_i = (E_i - G_i) / |E_i - G_i|`` -- with
+``G_i``: extension ``u = |E_i - G_i| - L_i``, support force ``F(u) - k_z u'`` plus the end
+stops (:mod:`cabctl.stops`: the bump stop beyond ``u = -clearance``, the rebound stop beyond
+``u = +clearance``), along the unit vector ``n_i = (E_i - G_i) / |E_i - G_i|`` -- with
 vectors, not the paper's arcsin/arctan angles that break when the element is vertical -- and
 horizontal bushings on the X/Y displacement of ``E_i`` relative to the frame point. The
 moment is ``sum (R r_i) x F_i`` (the paper's Eq. 8 repeats terms). Gravity acts at the CG;
@@ -69,13 +70,13 @@ def angle_rates(angles, omega):
     return ca.vertcat(wx + phi_dot * ca.sin(psi), wy * c - wz * s, phi_dot)
 
 
-def _excess(u, limit):
-    """How far ``u`` is beyond ``+-limit`` (0 inside): ``max(u - l, 0) - max(-u - l, 0)``.
+def _beyond(v, clearance):
+    """How far ``v`` is beyond ``clearance`` (0 before): ``max(v - clearance, 0)``.
 
-    Written with comparisons, which compile to branch-free selects, rather than ``fmax``,
+    Written with a comparison, which compiles to a branch-free select, rather than ``fmax``,
     which C compilers must call from libm for its NaN rules (8 calls per right-hand side).
     """
-    return ca.if_else(u > limit, u - limit, 0) + ca.if_else(u < -limit, u + limit, 0)
+    return ca.if_else(v > clearance, v - clearance, 0)
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,8 @@ class CabModel:
     params : CabParams
         The cab.
     bump_stops : bool
-        Include the end stops beyond ``stroke_limit`` (default True).
+        Include the end stops, each mount's ``bump_stop`` and ``rebound_stop`` (default
+        True).
 
     Attributes
     ----------
@@ -177,10 +179,11 @@ class CabModel:
             f0 = float(p.static_loads[i])
             elastic = mount.spring.force(u, f0)
             potential += mount.spring.potential(u, f0)
-            if self.bump_stops:
-                excess = _excess(u, mount.stroke_limit)
-                elastic -= mount.bump_stop_stiffness * excess
-                potential += 0.5 * mount.bump_stop_stiffness * excess**2
+            if self.bump_stops:  # the penetrations, >= 0, into the bump and rebound stops
+                bump, rebound = mount.bump_stop, mount.rebound_stop
+                e_bump, e_rebound = _beyond(-u, bump.clearance), _beyond(u, rebound.clearance)
+                elastic += bump.force(e_bump) - rebound.force(e_rebound)
+                potential += bump.potential(e_bump) + rebound.potential(e_rebound)
             damper = -k[i] * u_dot
             F = (elastic + damper) * n
             slip = (E - ca.DM(p.positions[i])) - g_disp[:, i]

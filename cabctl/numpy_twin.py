@@ -51,8 +51,21 @@ class NumpyTwin:
         self.F0 = params.static_loads
         self.c_xy = params.bushing_stiffness
         self.k_xy = params.bushing_damping
-        self.limit = np.array([m.stroke_limit for m in params.mounts])
-        self.k_stop = np.array([m.bump_stop_stiffness for m in params.mounts]) * bump_stops
+        # end stops, per mount: clearance [m], rate k [N/m], cubic k3 [N/m^3] (0: left out)
+        stops = {
+            side: np.array(
+                [
+                    [
+                        getattr(getattr(m, f"{side}_stop"), f)
+                        for f in ("clearance", "stiffness", "cubic")
+                    ]
+                    for m in params.mounts
+                ]
+            ).T
+            for side in ("bump", "rebound")
+        }
+        self.bump = stops["bump"] * [[1.0], [bump_stops], [bump_stops]]
+        self.rebound = stops["rebound"] * [[1.0], [bump_stops], [bump_stops]]
         self.J = params.inertia_matrix
         self.J_inv = np.linalg.inv(self.J)
         self.springs = [m.spring for m in params.mounts]
@@ -88,8 +101,10 @@ class NumpyTwin:
         elastic = np.array(
             [s.force(ui, f0) for s, ui, f0 in zip(self.springs, u, self.F0, strict=True)]
         )
-        excess = np.maximum(u - self.limit, 0) - np.maximum(-u - self.limit, 0)
-        axial = elastic - self.k_stop * excess - k_z * u_dot
+        (c_b, k_b, k3_b), (c_r, k_r, k3_r) = self.bump, self.rebound
+        e_b, e_r = np.maximum(-u - c_b, 0.0), np.maximum(u - c_r, 0.0)  # penetrations
+        stops = (k_b * e_b + k3_b * e_b**3) - (k_r * e_r + k3_r * e_r**3)
+        axial = elastic + stops - k_z * u_dot
         F = axial[:, None] * n
         slip = (E - self.r) - g
         F[:, :2] -= self.c_xy[:, None] * slip[:, :2] + self.k_xy[:, None] * (E_dot - g_dot)[:, :2]

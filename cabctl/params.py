@@ -48,8 +48,10 @@ from cabctl.springs import (
     CubicSpring,
     LinearSpring,
     Spring,
+    TabulatedSpring,
     spring_to_mapping,
 )
+from cabctl.stops import EndStop, stop_to_mapping
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
@@ -72,8 +74,16 @@ RANGES: dict[str, Range] = {
         1e-3, 5.0, "m", "a mount's lever arm from the CG: a cab is < 3 m long and wide", zero=True
     ),
     "length": Range(0.02, 2.0, "m", "an element between cab and frame"),
-    "stroke_limit": Range(1e-3, 0.5, "m", "free stroke of a cab mount, typically 20-60 mm"),
-    "bump_stop_stiffness": Range(1e3, 1e8, "N/m", "a rubber end stop", zero=True),
+    # end stops (EndStop.ranges maps their fields to these keys)
+    "clearance": Range(
+        1e-3, 0.5, "m", "free travel of a cab mount to its end stop, typically 20-60 mm"
+    ),
+    "stop_stiffness": Range(
+        1e3, 1e8, "N/m", "an end stop's rate at contact; write 0 for a purely cubic stop", zero=True
+    ),
+    "stop_cubic": Range(
+        1e3, 1e13, "N/m^3", "an end stop's progressive term; write 0 for a linear stop", zero=True
+    ),
     "damping": Range(
         1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for no damping", zero=True
     ),
@@ -98,6 +108,19 @@ RANGES: dict[str, Range] = {
     "ambient_pressure": Range(
         10e3, 200e3, "Pa", "absolute air pressure around the bellow, 101.3 kPa at sea level"
     ),
+    "area_slope": Range(
+        1e-5,
+        1.0,
+        "m^2/m",
+        "magnitude of a rolling-lobe bellow's dA_e/du, a few 0.01; write 0 for a constant area",
+        zero=True,
+    ),
+    "deflection": Range(
+        1e-5, 1.0, "m", "a point of a spring's curve, compression from its free length", zero=True
+    ),
+    "load": Range(
+        1e-3, 1e7, "N", "a point of a spring's curve, its force (TOML key force)", zero=True
+    ),
 }
 
 
@@ -120,6 +143,14 @@ MAX_FILE_BYTES = 1 << 20
 MAX_DEPTH = 8
 
 
+#: A mount's end stops unless given (the symmetric cab's): linear 300 kN/m from 35 mm.
+LINEAR_STOP = EndStop(clearance=0.035, stiffness=300e3)
+#: The default cab's bump stop: progressive rubber, contact 35 mm into bump, 100 kN/m there
+#: and ``k + 3 k3 e^2`` = 160 / 340 / 640 kN/m 10 / 20 / 30 mm into it (CabParams.default).
+DEFAULT_BUMP_STOP = EndStop(clearance=0.035, stiffness=100e3, cubic=2e8)
+#: The default cab's rebound stop: a strap, linear 300 kN/m from 35 mm of rebound.
+DEFAULT_REBOUND_STOP = EndStop(clearance=0.035, stiffness=300e3)
+
 #: Sign of (x, y) of each mount's position: front x > 0, left y > 0.
 _QUADRANTS = {
     "front_left": (1, 1),
@@ -139,7 +170,7 @@ class Mount:
         One of :data:`MOUNT_NAMES`.
     position : tuple of float
         Cab attachment point ``E_i`` relative to the CG, body frame [m].
-    spring : LinearSpring | CubicSpring | AirSpring
+    spring : LinearSpring | CubicSpring | AirSpring | TabulatedSpring
         Axial elastic element.
     damping : float
         Passive axial damping coefficient ``k_z`` [N s/m] (0 is allowed: undamped analysis).
@@ -152,16 +183,16 @@ class Mount:
     length : float
         Length of the element at the design pose, ``|E_i - G_i|`` [m]; sets the pendulum
         stiffness ``-F0 / length`` of the preloaded element.
-    stroke_limit : float
-        Free stroke to the bump/rebound stops, either way from the design pose [m].
-    bump_stop_stiffness : float
-        Stiffness of the end stops once ``stroke_limit`` is used up [N/m].
+    bump_stop, rebound_stop : EndStop
+        The end stops in bump (at ``u = -clearance``) and in rebound (``u = +clearance``);
+        by default both linear, 300 kN/m at 35 mm.
 
     Raises
     ------
     ParameterError
         A value outside its :data:`RANGES` entry, a position in the wrong quadrant, or an
-        air bellow that goes solid (its volume used up) within ``stroke_limit`` of bump.
+        air bellow that goes solid (its volume used up) before the bump stop or whose
+        effective area vanishes before either stop.
     """
 
     name: str
@@ -173,8 +204,8 @@ class Mount:
     bushing_stiffness: float
     bushing_damping: float
     length: float = 0.30
-    stroke_limit: float = 0.035
-    bump_stop_stiffness: float = 300e3
+    bump_stop: EndStop = LINEAR_STOP
+    rebound_stop: EndStop = LINEAR_STOP
 
     units: ClassVar[dict[str, str]] = {
         "position": "m",
@@ -184,8 +215,6 @@ class Mount:
         "bushing_stiffness": "N/m",
         "bushing_damping": "N s/m",
         "length": "m",
-        "stroke_limit": "m",
-        "bump_stop_stiffness": "N/m",
     }
 
     def __post_init__(self) -> None:
@@ -196,11 +225,16 @@ class Mount:
             )
         set_ = object.__setattr__
         set_(self, "position", check_vector(f"{where}.position", self.position, "m"))
-        if not isinstance(self.spring, LinearSpring | CubicSpring | AirSpring):
+        if not isinstance(self.spring, LinearSpring | CubicSpring | AirSpring | TabulatedSpring):
             raise ParameterError(
                 f"{where}.spring = {short_repr(self.spring)}: not an elastic element "
-                "(expected a LinearSpring, CubicSpring or AirSpring)"
+                "(expected a LinearSpring, CubicSpring, AirSpring or TabulatedSpring)"
             )
+        for name in ("bump_stop", "rebound_stop"):
+            if not isinstance(getattr(self, name), EndStop):
+                raise ParameterError(
+                    f"{where}.{name} = {short_repr(getattr(self, name))}: expected an EndStop"
+                )
         for name, kw in (
             ("damping", {"nonnegative": True}),
             ("damping_min", {"nonnegative": True}),
@@ -208,8 +242,6 @@ class Mount:
             ("bushing_stiffness", {"positive": True}),
             ("bushing_damping", {"nonnegative": True}),
             ("length", {"positive": True}),
-            ("stroke_limit", {"positive": True}),
-            ("bump_stop_stiffness", {"nonnegative": True}),
         ):
             value = check_number(
                 f"{where}.{name}", getattr(self, name), self.units[name], limits=RANGES[name], **kw
@@ -230,13 +262,23 @@ class Mount:
             )
         check_vector(f"{where}.position", self.position, "m", limits=RANGES["position"])
         spring = self.spring
-        if isinstance(spring, AirSpring) and spring.stroke_to_solid() <= self.stroke_limit:
+        bump, rebound = self.bump_stop.clearance, self.rebound_stop.clearance
+        if isinstance(spring, AirSpring) and spring.stroke_to_solid() <= bump:
+            slope = f" (area slope {spring.area_slope:g} m^2/m)" if spring.area_slope else ""
             raise ParameterError(
-                f"{where}: the air bellow goes solid inside the stroke limit: its volume "
-                f"{spring.volume:g} m^3 over its effective area {spring.effective_area:g} m^2 "
-                f"is used up after {1e3 * spring.stroke_to_solid():.4g} mm of bump, before the "
-                f"end stop at stroke_limit = {1e3 * self.stroke_limit:.4g} mm; give it more "
-                "volume, less area or a shorter stroke_limit"
+                f"{where}: the air bellow goes solid before the bump stop: its volume "
+                f"{spring.volume:g} m^3 over its effective area {spring.effective_area:g} m^2"
+                f"{slope} is used up after {1e3 * spring.stroke_to_solid():.4g} mm of bump, "
+                f"before the bump stop at bump_stop.clearance = {1e3 * bump:.4g} mm; give it "
+                "more volume, less area or a smaller bump_stop.clearance"
+            )
+        if isinstance(spring, AirSpring) and spring.area(rebound) <= 0:
+            raise ParameterError(
+                f"{where}: the air bellow's effective area {spring.effective_area:g} m^2 "
+                f"with area_slope = {spring.area_slope:g} [m^2/m] vanishes after "
+                f"{1e3 * spring.effective_area / -spring.area_slope:.4g} mm of rebound, before "
+                f"the rebound stop at rebound_stop.clearance = {1e3 * rebound:.4g} mm; give "
+                "it a smaller area slope or a smaller rebound_stop.clearance"
             )
 
 
@@ -315,6 +357,17 @@ class CabParams:
                     "under the minimum-norm load rule (loads affine in mount x, y); "
                     "the mounts cannot carry the cab, move them towards a rectangle about the CG"
                 )
+            if isinstance(mount.spring, TabulatedSpring):
+                low, high = mount.spring.load_range
+                if not low <= load <= high:
+                    cause = " (gravity = 0: no preload)" if self.gravity == 0 else ""
+                    raise ParameterError(
+                        f"mounts.{mount.name}.spring: static load share {load:.1f} [N]{cause} "
+                        f"outside the table's force range {low:g} .. {high:g} [N] "
+                        f"(deflection {1e3 * mount.spring.deflection[0]:g} .. "
+                        f"{1e3 * mount.spring.deflection[-1]:g} mm); the mount must sit on "
+                        "its curve: extend the table to the load"
+                    )
 
     # ----------------------------------------------------------------------------- layout
     @cached_property
@@ -419,11 +472,15 @@ class CabParams:
         """The built-in real cab (MathWorks Simscape 3-axle truck cab, adapted; README).
 
         Mass, inertia and mount positions are the published ones. The published progressive
-        springs (front 13.5 kN/m rebound / 40 kN/m bump, rear 13.8 / 20 kN/m, steep near
-        +-35 mm) are represented by polytropic air bellows (A_e = 95 cm^2, n = 1.35, V0 =
-        2.3 l front / 2.8 l rear: tangent stiffness 23.7 / 17.2 kN/m at the design pose,
-        17 / 34 kN/m front and 13 / 23 kN/m rear at +-35 mm) plus 300 kN/m end stops at
-        +-35 mm. Passive damping is the mean of the published bump and rebound values
+        springs (front 13.5 kN/m rebound / 40 kN/m bump, rear 13.8 / 20 kN/m, the rate
+        rising steeply, to hundreds of kN/m, near +-35 mm) are represented by polytropic air
+        bellows (A_e = 95 cm^2, n = 1.35, V0 = 2.3 l front / 2.8 l rear: tangent stiffness
+        23.7 / 17.2 kN/m at the design pose, 17 / 34 kN/m front and 13 / 23 kN/m rear at
+        +-35 mm) and end stops at +-35 mm (:data:`DEFAULT_BUMP_STOP`,
+        :data:`DEFAULT_REBOUND_STOP`): a progressive rubber bump stop, 100 kN/m at contact
+        rising to 160 / 340 / 640 kN/m 10 / 20 / 30 mm into it, where it carries 1.2 / 3.6
+        / 8.4 kN (about 1 / 3 static load shares at 20 / 30 mm), and a linear 300 kN/m
+        rebound strap. Passive damping is the mean of the published bump and rebound values
         (front 4.8, rear 2.3 kN s/m); the semi-active range is 0.5 .. 8 kN s/m. Bushings
         (not published) are 200 kN/m and 2 kN s/m per mount (loss factor ~0.2 at 3 Hz).
         """
@@ -439,6 +496,8 @@ class CabParams:
                 damping_max=8000.0,
                 bushing_stiffness=200e3,
                 bushing_damping=2e3,
+                bump_stop=DEFAULT_BUMP_STOP,
+                rebound_stop=DEFAULT_REBOUND_STOP,
             )
 
         return cls(
@@ -528,7 +587,8 @@ class CabParams:
         """Read parameters from a TOML file (format: ``cabctl params --template``).
 
         Keys left out keep the built-in default cab's value; a ``spring`` table whose
-        ``kind`` differs from the default must be complete.
+        ``kind`` differs from the default must be complete. A tabulated spring's ``csv``
+        file is found relative to the TOML file's folder.
 
         The file must be a regular file of at most :data:`MAX_FILE_BYTES` bytes of UTF-8
         text, nested at most :data:`MAX_DEPTH` levels deep; every number must be finite
@@ -559,6 +619,9 @@ class CabParams:
                 f"{path}: invalid parameter file: tables and arrays nested more than "
                 f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
             )
+        from cabctl import _toml
+
+        _toml.resolve_csv_paths(data, path.parent)
         try:
             return cls.from_mapping(data)
         except ParameterError as exc:
@@ -584,9 +647,11 @@ class CabParams:
                     **{
                         f.name: (list(v) if isinstance(v := getattr(m, f.name), tuple) else v)
                         for f in dataclasses.fields(m)
-                        if f.name not in ("name", "spring")
+                        if f.name not in ("name", "spring", "bump_stop", "rebound_stop")
                     },
                     "spring": spring_to_mapping(m.spring),
+                    "bump_stop": stop_to_mapping(m.bump_stop),
+                    "rebound_stop": stop_to_mapping(m.rebound_stop),
                 }
                 for m in self.mounts
             },

@@ -5,7 +5,16 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from cabctl import CabParams, CubicSpring, LinearSpring
+from cabctl import CabParams, CubicSpring, LinearSpring, Mount
+
+
+def with_clearance(mount: Mount, clearance: float) -> Mount:
+    """``mount`` with both end stops' clearance set to ``clearance`` [m]."""
+    return dataclasses.replace(
+        mount,
+        bump_stop=dataclasses.replace(mount.bump_stop, clearance=clearance),
+        rebound_stop=dataclasses.replace(mount.rebound_stop, clearance=clearance),
+    )
 
 
 def mixed_cab() -> CabParams:

@@ -388,9 +388,14 @@ NONSENSE = {
         "[mounts.rear_left]\nlength = 1e-300",
         r"mounts\.rear_left\.length = 1e-300 \[m\]: must be between 0\.02 m and 2 m",
     ),
-    "stroke limit 1e300": (
-        "[mounts.rear_left]\nstroke_limit = 1e300",
-        r"mounts\.rear_left\.stroke_limit = 1e\+300 \[m\]: must be between",
+    "stop clearance 1e300": (
+        "[mounts.rear_left.bump_stop]\nclearance = 1e300",
+        r"mounts\.rear_left\.bump_stop\.clearance = 1e\+300 \[m\]: must be between",
+    ),
+    "old stroke_limit key": (
+        "[mounts.rear_left]\nstroke_limit = 0.035",
+        r"mounts\.rear_left\.stroke_limit: replaced by the end-stop tables "
+        r"\[mounts\.rear_left\.bump_stop\] and \[mounts\.rear_left\.rebound_stop\]",
     ),
     "damping 1e300": (
         "[mounts.front_right]\ndamping = 1e300",
@@ -410,8 +415,8 @@ NONSENSE = {
     ),
     "bellow solid inside its stroke": (
         "[mounts.front_left.spring]\nvolume = 1e-4",
-        r"mounts\.front_left: the air bellow goes solid inside the stroke limit: .*"
-        r"10\.53 mm of bump, before the end stop at stroke_limit = 35 mm",
+        r"mounts\.front_left: the air bellow goes solid before the bump stop: .*"
+        r"10\.53 mm of bump, before the bump stop at bump_stop\.clearance = 35 mm",
     ),
     "cab that tips over": (
         "\n".join(

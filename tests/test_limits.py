@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import mixed_cab
+from conftest import mixed_cab, with_clearance
 
 import cabctl.engine
 from cabctl import CabParams, ParameterError, SimulationError, limits, params
@@ -26,12 +26,17 @@ from controllers import Passive, SkyhookOnOff
 DEFAULT = CabParams.default()
 
 
-def with_mounts(cab: CabParams, name: str, **changes) -> CabParams:
-    """``cab`` with every mount changed by ``changes``."""
+def with_mounts(cab: CabParams, name: str, clearance=None, **changes) -> CabParams:
+    """``cab`` with every mount changed by ``changes`` (and both stops' ``clearance`` [m])."""
     mounts = tuple(dataclasses.replace(m, **changes) for m in cab.mounts)
+    if clearance is not None:
+        mounts = tuple(with_clearance(m, clearance) for m in mounts)
     return dataclasses.replace(cab, mounts=mounts, name=name)
 
 
+#: The default cab on linear 300 kN/m bump stops (the rebound stop is one already): at
+#: 5 m/s onto them, it passes the 0.14 m travel, which the progressive stops keep it within.
+LINEAR_STOPS = with_mounts(DEFAULT, "linear_stops", bump_stop=params.LINEAR_STOP)
 #: 0.1 m struts: 4 x 35 mm of travel is more than the strut, its length binds first.
 SHORT = with_mounts(DEFAULT, "short", length=0.1)
 #: 0.5 l bellows: solid 53 mm below the design pose, before the travel.
@@ -39,10 +44,10 @@ SMALL_BELLOWS = with_mounts(
     DEFAULT, "small_bellows", spring=AirSpring(effective_area=95e-4, volume=0.5e-3)
 )
 #: 1 m linear struts with 0.3 m of free stroke: roll and pitch can reach 30 deg.
-TALL = with_mounts(CabParams.symmetric(length=1.0), "tall", stroke_limit=0.3)
+TALL = with_mounts(CabParams.symmetric(length=1.0), "tall", clearance=0.3)
 #: The same on 5 kN/m springs: rolled 0.45 rad, its bushings (1 m below the CG) throw it
 #: sideways faster than it rolls.
-TALL_SOFT = with_mounts(CabParams.symmetric(length=1.0, c_z=5e3), "tall_soft", stroke_limit=0.3)
+TALL_SOFT = with_mounts(CabParams.symmetric(length=1.0, c_z=5e3), "tall_soft", clearance=0.3)
 
 
 def state(**values) -> np.ndarray:
@@ -78,7 +83,8 @@ def state(**values) -> np.ndarray:
             DEFAULT,
             {"z": 0.2},
             r"^x0 \(z = 0\.2 m\): stroke front_left = 0\.200 m beyond the "
-            r"mount's travel of \+-0\.140 m \(4 x its stroke_limit 0\.035 m",
+            r"mount's travel in rebound of \+0\.140 m \(4 x its rebound stop's clearance "
+            r"0\.035 m: the free stroke, then the stop compressed by 3 more\)",
         ),
         (DEFAULT, {"z": -0.15}, r"stroke front_left = -0\.150 m beyond the mount's travel"),
         (DEFAULT, {"z": 0.1, "psi": -0.05}, r"stroke front_left = 0\.145 m beyond"),
@@ -159,7 +165,7 @@ def rows(n=10, **at):
             {"stroke_rear_right": (5, -0.15)},
             5,
             r"^stroke rear_right = -0\.150 m "
-            r"beyond the mount's travel of \+-0\.140 m",
+            r"beyond the mount's travel in bump of -0\.140 m",
         ),
         (DEFAULT, {"stroke_front_left": (2, 0.141), "psi": (2, 0.6)}, 2, r"^stroke front_left"),
         (
@@ -238,7 +244,8 @@ class _Broken:
         (TALL, {"x0": {"psi": -0.52, "omega_y": -5.0}, "bump_stops": False}, "pitch psi = -30"),
         (TALL, {"x0": {"theta": -0.4, "omega_x": 9.5}, "bump_stops": False}, r"omega_x = 10\.0"),
         (TALL_SOFT, {"x0": {"theta": 0.45, "omega_x": 6.0}, "bump_stops": False}, r"v_y = -10\.0"),
-        (DEFAULT, {"x0": {"v_z": -5.0}}, r"stroke \w+ = -0\.14\d m beyond the mount's travel"),
+        (LINEAR_STOPS, {"x0": {"v_z": -5.0}}, r"stroke \w+ = -0\.14\d m beyond the mount's travel"),
+        (DEFAULT, {"x0": {"v_z": -8.0}}, r"stroke \w+ = -0\.14\d m beyond the mount's travel"),
         (SHORT, {"x0": {"v_z": -5.0}}, r"strut \w+ 0\.0\d\d m long .* reached the frame"),
     ],
 )
@@ -291,7 +298,16 @@ def test_a_too_large_step_is_refused_with_the_limit_and_the_mode():
         r"here \(stiffest mode: bushings of all four mounts, f = 6\.69 Hz, zeta = 0\.34, "
         r"linearised with end stops\); use dt <= 0\.053 s",
     ):
-        simulate(DEFAULT, dt=0.1, control_period=0.1)
+        simulate(LINEAR_STOPS, dt=0.1, control_period=0.1)
+    # the progressive bump stops at the deepest penetration the travel allows, 105 mm:
+    # 100 kN/m + 3 x 2e8 N/m^3 x (0.105 m)^2 = 6.7 MN/m
+    with pytest.raises(
+        ParameterError,
+        match=r"^dt = 0\.02 s is too large for this cab: RK4 is stable up to about 0\.0191 s "
+        r"here \(stiffest mode: end stops of rear_left, rear_right, f = 23\.71 Hz, "
+        r"zeta = 0\.01, linearised with end stops\); use dt <= 0\.0153 s",
+    ):
+        simulate(DEFAULT, dt=0.02, control_period=0.02)
     # a passive law applies its damping unclipped: 1 MN s/m sets a real pole at -3291 1/s
     with pytest.raises(ParameterError, match=r"dampers of rear_left, rear_right, a real pole"):
         simulate(DEFAULT, controller=Passive(k_z=1e6), t_end=0.1, compile=False)
@@ -362,9 +378,9 @@ def test_the_step_limit_is_the_engines_stability_boundary(monkeypatch, unlimited
     monkeypatch.setattr(limits, "STEP_MARGIN", 10.0)  # let the check pass the unstable steps
     cab = CabParams.symmetric()
     if bump_stops:  # a free stroke far below any real mount's, so the stops stay engaged
-        low = params.RANGES["stroke_limit"]
-        monkeypatch.setitem(params.RANGES, "stroke_limit", dataclasses.replace(low, low=1e-7))
-        cab = with_mounts(cab, "always_on_the_stops", stroke_limit=1e-6)
+        low = params.RANGES["clearance"]
+        monkeypatch.setitem(params.RANGES, "clearance", dataclasses.replace(low, low=1e-7))
+        cab = with_mounts(cab, "always_on_the_stops", clearance=1e-6)
     x0 = {name: 1e-4 for name in STATES[:6]}
     estimate = limits.rk4_step_limit(cab, bump_stops, cab.damping).dt_max
     empirical = _empirical_limit(cab, estimate, bump_stops, x0)

@@ -9,13 +9,42 @@ import numpy as np
 import pytest
 from conftest import mixed_cab
 
-from cabctl import MOUNT_NAMES, CabParams, linear
+from cabctl import MOUNT_NAMES, AirSpring, CabParams, EndStop, TabulatedSpring, linear
 from cabctl.model import CabModel
 from cabctl.numpy_twin import NumpyTwin
 
+
+def sprung_cab() -> CabParams:
+    """The default cab on measured springs: tabulated curves front-left and rear-right, a
+    rolling-lobe bellow whose area grows in bump front-right, the default bellow rear-left;
+    progressive stops of unequal clearance either way."""
+    base = CabParams.default()
+    x = np.linspace(0.0, 0.12, 13)  # 10 mm apart; 3.3 kN at about 66 mm
+    front = TabulatedSpring(x, 3290.0 * (x / 0.066) * (1 + 4 * (x - 0.066) ** 2 / 0.066))
+    rear = TabulatedSpring(x, 20e3 * x + 2e6 * x**3)
+    springs = [
+        front,
+        AirSpring(effective_area=95e-4, volume=2.3e-3, area_slope=-0.03),
+        base.mounts[2].spring,
+        rear,
+    ]
+    stops = [
+        (EndStop(0.03, 80e3, 3e8), EndStop(0.04, 200e3, 1e8)),
+        (EndStop(0.035, 100e3, 2e8), EndStop(0.03, 300e3)),
+        (EndStop(0.025, 0.0, 1e9), EndStop(0.035, 300e3)),
+        (EndStop(0.035, 100e3, 2e8), EndStop(0.045, 150e3, 5e8)),
+    ]
+    mounts = tuple(
+        dataclasses.replace(m, spring=s, bump_stop=b, rebound_stop=r)
+        for m, s, (b, r) in zip(base.mounts, springs, stops, strict=True)
+    )
+    return dataclasses.replace(base, mounts=mounts, name="sprung")
+
+
 MIXED = mixed_cab()
-CABS = [CabParams.default(), CabParams.symmetric(), MIXED]
-IDS = ["default", "symmetric", "mixed"]
+SPRUNG = sprung_cab()
+CABS = [CabParams.default(), CabParams.symmetric(), MIXED, SPRUNG]
+IDS = ["default", "symmetric", "mixed", "sprung"]
 
 
 @pytest.mark.parametrize("cab", CABS, ids=IDS)
@@ -82,6 +111,87 @@ def test_rhs_equals_the_numpy_implementation(cab):
         got = model.derivative(x, k, frame)
         want = ref(x, k, frame)
         np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("side", ["bump", "rebound"])
+def test_rhs_equals_the_numpy_implementation_in_the_stops(side):
+    """Heave into the stops (60 mm of bump, 65 mm of rebound, every mount at least 5 mm
+    into its stop) with small random tilts, rates and frame motion: the CasADi model and
+    the numpy twin agree to round-off (the stop forces are ~1e4 N there, the differences
+    ~1e-11 of them), with tabulated springs and a sloped bellow."""
+    model, ref = CabModel(SPRUNG), NumpyTwin(SPRUNG)
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        x = np.zeros(12)
+        x[2] = -0.06 if side == "bump" else 0.065
+        x[3:5] = rng.normal(0, 0.005, 2)
+        x[6:] = rng.normal(0, 0.3, 6)
+        frame = np.concatenate([rng.normal(0, 0.001, 12), rng.normal(0, 0.1, 12)])
+        strokes, *_ = ref.mount_motion(x, frame)
+        clearance = [getattr(m, f"{side}_stop").clearance for m in SPRUNG.mounts]
+        assert np.all(np.abs(strokes) > np.array(clearance) + 0.005)  # engaged, 5+ mm deep
+        k = rng.uniform(0, 8e3, 4)
+        got, want = model.derivative(x, k, frame), ref(x, k, frame)
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-11 * np.abs(want).max())
+        # and the stops do act: without them the accelerations differ by g's
+        free = NumpyTwin(SPRUNG, bump_stops=False)(x, k, frame)
+        assert np.abs(free[8] - want[8]) > 10.0
+
+
+def test_linear_stops_reproduce_the_former_model():
+    """The symmetric cab keeps its linear 300 kN/m stops at +-35 mm: its right-hand side
+    and energy in both stops and a 0.3 s run from 15 mm into them equal the numbers of the
+    model before the end stops became elements (bit for bit on the machine they were
+    taken on; 1e-14 here, round-off of a different build)."""
+    from cabctl.simulation import simulate
+
+    cab = CabParams.symmetric()
+    model = CabModel(cab)
+    x = np.array([0.001, -0.002, -0.05, 0.05, -0.03, 0.01, 0.1, -0.2, 0.3, 0.4, -0.5, 0.6])
+    before = [0.1, -0.2, 0.3, 0.3827670126455241, -0.5293626317598902, 0.5745190858008135,
+              -19.897267099887685, -28.83230915660141, 14.359474321469227, -33.54130293120228,
+              38.29293248941274, -12.432960408423801]  # fmt: skip
+    np.testing.assert_allclose(model.derivative(x), before, rtol=1e-14, atol=1e-14)
+    assert model.energy(x) == pytest.approx(2744.069956780094, rel=1e-14)
+    run = simulate(cab, x0={"z": 0.045, "psi": -0.01}, t_end=0.3, compile=False)
+    after = [0.008923640238979347, 0.0, -0.003361668948821569, 0.0, 0.008548598902596662, 0.0,
+             0.027621964079662262, 0.0, -0.031410313263334856, 0.0, -0.0069831981896230425,
+             0.0]  # fmt: skip
+    np.testing.assert_allclose(run.x[-1], after, rtol=1e-12, atol=1e-15)
+
+
+def test_energy_is_conserved_in_the_stops_when_undamped():
+    """No damping anywhere: dE/dt = grad E . xdot vanishes to round-off (symbolic, the
+    stops' potential is their force's), at states in the bump and the rebound stops; and an
+    RK4 run of 1 ms steps bouncing between them for 1 s keeps its 883 J to 1e-4 (measured
+    1.6e-5: RK4 steps across a stop's contact, where the stiffness jumps, lose their
+    fourth order)."""
+    from cabctl.simulation import simulate
+    from controllers import Passive
+
+    cab = dataclasses.replace(
+        SPRUNG,
+        mounts=tuple(
+            dataclasses.replace(m, bushing_damping=0.0, damping=0.0) for m in SPRUNG.mounts
+        ),
+    )
+    model = CabModel(cab)
+    x, frame0 = model.x_sym, ca.DM.zeros(24)
+    E = model._energy(x, frame0)
+    dE = ca.Function(
+        "dE", [x], [ca.jacobian(E, x) @ model.rhs(x, ca.DM.zeros(4), frame0, ca.DM.zeros(6))]
+    )
+    rng = np.random.default_rng(5)
+    for z in (-0.06, 0.065):
+        for _ in range(5):
+            xv = np.concatenate([[0, 0, z], rng.normal(0, 0.005, 3), rng.normal(0, 0.5, 6)])
+            assert abs(float(dE(xv))) < 1e-6  # [W], terms ~1e4 W
+    x0 = {"z": -0.06, "theta": 0.004}  # in the bump stops, bouncing into the rebound ones
+    run = simulate(cab, controller=Passive(k_z=0.0), x0=x0, t_end=1.0, compile=False)
+    energy = np.array([model.energy(row) for row in run.x])
+    strokes = run.outputs["stroke_front_left"]
+    assert strokes.min() < -0.03 - 0.01 and strokes.max() > 0.04  # both stops engaged
+    assert np.abs(energy - energy[0]).max() < 1e-4 * energy[0]
 
 
 def test_mount_sensors_equal_the_numpy_implementation():

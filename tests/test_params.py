@@ -16,9 +16,11 @@ from cabctl import (
     AirSpring,
     CabParams,
     CubicSpring,
+    EndStop,
     LinearSpring,
     Mount,
     ParameterError,
+    TabulatedSpring,
 )
 from cabctl.params import MAX_FILE_BYTES, RANGES, STANDARD_GRAVITY, ranges_table
 
@@ -90,8 +92,8 @@ def custom_cab() -> CabParams:
             bushing_stiffness=1.5e5 + i * 1e4,
             bushing_damping=1e-05 + i,
             length=0.25 + 0.01 * i,
-            stroke_limit=0.03 + 0.001 * i,
-            bump_stop_stiffness=0.0 if i == 3 else 2.5e5,
+            bump_stop=EndStop(0.03 + 0.001 * i, 0.0 if i == 3 else 2.5e5, 1.5e8 * (i == 1)),
+            rebound_stop=EndStop(0.04 - 0.001 * i, 2e5 + i, 0.0 if i == 3 else 1e8),
         )
         for i, name in enumerate(MOUNT_NAMES)
     )
@@ -138,7 +140,14 @@ def test_default_documented_adaptation():
     np.testing.assert_array_equal(p.bushing_stiffness, 200e3)
     np.testing.assert_array_equal(p.bushing_damping, 2e3)
     np.testing.assert_array_equal(p.lengths, 0.30)
-    assert all(m.stroke_limit == 0.035 and m.bump_stop_stiffness == 300e3 for m in p.mounts)
+    # end stops at +-35 mm: a progressive bump stop (100 kN/m at contact, 2e8 N/m^3) and
+    # a linear 300 kN/m rebound strap
+    assert all(m.bump_stop == EndStop(0.035, 100e3, 2e8) for m in p.mounts)
+    assert all(m.rebound_stop == EndStop(0.035, 300e3, 0.0) for m in p.mounts)
+    stop = p.mounts[0].bump_stop
+    rates = [stop.tangent_stiffness(e) for e in (0.0, 0.01, 0.02, 0.03)]
+    np.testing.assert_allclose(rates, [100e3, 160e3, 340e3, 640e3], rtol=1e-12)
+    np.testing.assert_allclose([stop.force(e) for e in (0.01, 0.02, 0.03)], [1.2e3, 3.6e3, 8.4e3])
 
 
 def test_default_is_symmetric_left_right_and_frozen():
@@ -333,11 +342,29 @@ def test_zero_damping_is_valid():
 
 
 # ---------------------------------------------------------------------------- TOML
+#: A supplier's curve [m], [N]: 3.3 kN at 60 mm, the rate rising from 30 to 140 kN/m.
+CURVE = (
+    (0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09),
+    (0.0, 300.0, 650.0, 1050.0, 1550.0, 2300.0, 3300.0, 4700.0, 6400.0, 8400.0 + 1 / 3),
+)
+
+
+def table_cab(gravity: float = G) -> CabParams:
+    """The default cab on the tabulated spring :data:`CURVE` at every mount."""
+    d = CabParams.default()
+    mounts = tuple(dataclasses.replace(m, spring=TabulatedSpring(*CURVE)) for m in d.mounts)
+    return dataclasses.replace(d, mounts=mounts, gravity=gravity, name="table")
+
+
 ROUND_TRIP_CABS = {
     "default": CabParams.default(),
     "symmetric": CabParams.symmetric(),
     "custom": custom_cab(),
     "no-gravity": dataclasses.replace(CabParams.symmetric(), gravity=0.0),
+    "table": table_cab(),
+    "sloped-bellow": replace_mount(
+        CabParams.default(), "front_left", spring=AirSpring(95e-4, 2.3e-3, area_slope=-0.03)
+    ),
 }
 
 
@@ -390,7 +417,9 @@ def test_to_toml_annotates_units():
     assert "[N/m^3]" in cubic
     # Every assignment carries a comment (unit and meaning).
     assignments = [line for line in text.splitlines() if " = " in line and not line.startswith("#")]
-    assert len(assignments) == 5 + 4 * (9 + 5)
+    # 7 mount keys, 6 of an air bellow, 3 of each end stop
+    assert len(assignments) == 5 + 4 * (7 + 6 + 2 * 3)
+    assert "[mounts.rear_right.bump_stop]" in text and "[mounts.rear_right.rebound_stop]" in text
     assert all(" # " in line for line in assignments)
 
 
@@ -525,9 +554,17 @@ INVALID_PYTHON = {
         _mount("rear_left", length=0.0),
         r"^mounts\.rear_left\.length = 0\.0 \[m\]: must be positive$",
     ),
-    "stroke limit nan": (
-        _mount("rear_left", stroke_limit=math.nan),
-        r"^mounts\.rear_left\.stroke_limit = nan \[m\]: must be finite$",
+    "stop clearance nan": (
+        lambda: EndStop(math.nan, 300e3),
+        r"^clearance = nan \[m\]: must be finite$",
+    ),
+    "stop cubic negative": (
+        lambda: EndStop(0.035, 300e3, -1.0),
+        r"^cubic = -1\.0 \[N/m\^3\]: must not be negative$",
+    ),
+    "stop not an EndStop": (
+        _mount("rear_left", rebound_stop=0.035),
+        r"^mounts\.rear_left\.rebound_stop = 0\.035: expected an EndStop$",
     ),
     "position nan": (
         _mount("front_left", position=(0.8, math.nan, -1.0)),
@@ -805,8 +842,22 @@ def _with_field(field: str, value):
         return dataclasses.replace(d, seat=(0.45, 0.5, -value))
     if field == "position":
         return replace_mount(d, "front_left", position=(0.828, 0.655, -value))
-    if field == "stroke_limit":  # a long stroke would take the bellow solid
-        return replace_mount(d, "front_left", spring=LinearSpring(20e3), stroke_limit=value)
+    if field in ("clearance", "stop_stiffness", "stop_cubic"):  # on linear springs: a long
+        # clearance would take the bellow solid
+        stop = {"clearance": "clearance", "stop_stiffness": "stiffness", "stop_cubic": "cubic"}
+        bump = dataclasses.replace(d.mounts[0].bump_stop, **{stop[field]: value})
+        return replace_mount(d, "front_left", spring=LinearSpring(20e3), bump_stop=bump)
+    if field == "area_slope":  # negative: the area grows in bump
+        air = AirSpring(effective_area=95e-4, volume=0.5, area_slope=-value)
+        return replace_mount(d, "front_left", spring=air, rebound_stop=EndStop(0.005, 3e5))
+    if field in ("deflection", "load"):  # the value as the first or the last point
+        x, f = [0.0, 0.2, 0.4], [0.0, 5e3, 1e4]
+        column = x if field == "deflection" else f
+        if value <= column[1] / 2:
+            column[0] = value
+        else:
+            column[1:] = [value / 2, value]
+        return replace_mount(d, "front_left", spring=TabulatedSpring(x, f))
     if field in ("damping_min", "damping_max"):  # both ends of the range at value
         return replace_mount(d, "front_left", damping_min=value, damping_max=value)
     if field in {f.name for f in dataclasses.fields(Mount)}:
@@ -821,11 +872,15 @@ def _with_field(field: str, value):
 
 
 def test_ranges_table_is_complete_and_documented():
-    mount = {f.name for f in dataclasses.fields(Mount)} - {"name", "spring"}
+    mount = {f.name for f in dataclasses.fields(Mount)} - {"name", "spring", "bump_stop"}
+    mount -= {"rebound_stop"}
     springs = {
-        f.name for cls in (LinearSpring, CubicSpring, AirSpring) for f in dataclasses.fields(cls)
+        f.name
+        for cls in (LinearSpring, CubicSpring, AirSpring, TabulatedSpring)
+        for f in dataclasses.fields(cls)
     }
-    assert set(RANGES) == {"mass", "inertia", "gravity", "seat"} | mount | springs
+    stops = set(EndStop.ranges.values())
+    assert set(RANGES) == {"mass", "inertia", "gravity", "seat"} | mount | springs | stops
     for field, r in RANGES.items():
         assert 0 < r.low < r.high and math.isfinite(r.high), field
         assert r.unit and r.reason, field
@@ -884,22 +939,163 @@ def test_integer_beyond_the_float_range_is_a_parameter_error():
         dataclasses.replace(CabParams.default(), mass=10**4999)
 
 
+# ----------------------------------------------------- tabulated springs, end stops
+def test_table_spring_from_toml_arrays_and_csv(tmp_path):
+    """A curve as TOML arrays or as a CSV file next to the TOML file (found from any
+    working directory); to_toml writes it back as arrays, so nothing is lost."""
+    arrays = tmp_path / "arrays.toml"
+    deflection, force = (", ".join(repr(v) for v in column) for column in CURVE)
+    arrays.write_text(
+        f'[mounts.front_left.spring]\nkind = "table"\ndeflection = [{deflection}]\n'
+        f"force = [{force}]\n",
+        encoding="utf-8",
+    )
+    p = CabParams.from_toml(arrays)
+    assert p.mounts[0].spring == TabulatedSpring(*CURVE)
+    folder = tmp_path / "cab"
+    folder.mkdir()
+    (folder / "front.csv").write_text(
+        "deflection [m], force [N]\n"
+        + "".join(f"{x!r}, {f!r}\n" for x, f in zip(*CURVE, strict=True)),
+        encoding="utf-8",
+    )
+    (folder / "cab.toml").write_text(
+        '[mounts.front_left.spring]\nkind = "table"\ncsv = "front.csv"\n', encoding="utf-8"
+    )
+    q = CabParams.from_toml(folder / "cab.toml")
+    assert q == p
+    text = q.to_toml()
+    assert 'csv = "front.csv"' not in text and "force = [0.0, 300.0, 650.0," in text
+    again = tmp_path / "again.toml"
+    again.write_text(text, encoding="utf-8")
+    assert CabParams.from_toml(again) == q
+    # a csv over a table kept from the base replaces its curve
+    r = CabParams.from_mapping(
+        {"mounts": {"front_left": {"spring": {"csv": str(folder / "front.csv")}}}}, base=q
+    )
+    assert r == q
+    (folder / "bad.toml").write_text(
+        '[mounts.rear_left.spring]\nkind = "table"\ncsv = "nowhere.csv"\n', encoding="utf-8"
+    )
+    with pytest.raises(
+        ParameterError,
+        match=r"bad\.toml: mounts\.rear_left\.spring\.csv: cannot read parameter file "
+        r"'.*cab/nowhere\.csv': No such file",
+    ):
+        CabParams.from_toml(folder / "bad.toml")
+
+
+def test_table_must_carry_the_static_load():
+    """The mount sits on its curve: its static load share within the table's forces."""
+    p = table_cab()
+    s0 = [m.spring.static_deflection(f) for m, f in zip(p.mounts, p.static_loads, strict=True)]
+    assert all(0.05 < s < 0.06 for s in s0)  # 2.8 .. 3.3 kN
+    short = TabulatedSpring(CURVE[0][:6], CURVE[1][:6])  # up to 2.3 kN
+    with pytest.raises(ParameterError) as info:
+        replace_mount(p, "front_right", spring=short)
+    assert str(info.value) == (
+        "mounts.front_right.spring: static load share 3290.2 [N] outside the table's force "
+        "range 0 .. 2300 [N] (deflection 0 .. 50 mm); the mount must sit on its curve: extend "
+        "the table to the load"
+    )
+    # gravity 0: no preload, the mount at the curve's free-length point
+    free = table_cab(gravity=0.0)
+    np.testing.assert_array_equal(
+        free.vertical_stiffness, free.mounts[0].spring.tangent_stiffness(0.0)
+    )
+    preloaded = TabulatedSpring((0.002, 0.01, 0.02), (100.0, 300.0, 650.0))
+    with pytest.raises(ParameterError, match=r"load share 0\.0 \[N\] \(gravity = 0: no preload\) "):
+        replace_mount(free, "rear_left", spring=preloaded)
+
+
+def test_end_stop_tables_in_toml(tmp_path):
+    """A stop table may change one key (the others kept from the base); unknown keys are
+    named with the closest known one; the former keys name the tables that replace them."""
+    path = tmp_path / "stops.toml"
+    path.write_text(
+        "[mounts.rear_left.bump_stop]\nclearance = 0.03\n"
+        "[mounts.rear_left.rebound_stop]\nstiffness = 250e3\ncubic = 1e8\n",
+        encoding="utf-8",
+    )
+    p = CabParams.from_toml(path)
+    assert p.mounts[2].bump_stop == EndStop(0.03, 100e3, 2e8)
+    assert p.mounts[2].rebound_stop == EndStop(0.035, 250e3, 1e8)
+    assert p.mounts[3] == CabParams.default().mounts[3]
+    for text, match in (
+        (
+            "[mounts.rear_left.bump_stop]\nclearence = 0.03",
+            r"did you mean 'mounts\.rear_left\.bump_stop\.clearance'",
+        ),
+        (
+            "[mounts.rear_left.bump_stop]\ncubic = -1.0",
+            r"mounts\.rear_left\.bump_stop\.cubic = -1\.0 \[N/m\^3\]: must not be negative",
+        ),
+        (
+            "[mounts.rear_left.bump_stop]\nstiffness = 'hard'",
+            r"bump_stop\.stiffness = 'hard': expected a number \[N/m\]",
+        ),
+        (
+            "[mounts.rear_left]\nbump_stop = 300e3",
+            r"mounts\.rear_left\.bump_stop = 300000\.0: expected a table with clearance \[m\]",
+        ),
+        (
+            "[mounts.front_left]\nbump_stop_stiffness = 300e3",
+            r"mounts\.front_left\.bump_stop_stiffness: replaced by the end-stop tables "
+            r"\[mounts\.front_left\.bump_stop\] and \[mounts\.front_left\.rebound_stop\], each "
+            r"with clearance \[m\], stiffness \[N/m\] and cubic \[N/m\^3\]",
+        ),
+        (
+            "[mounts.front_left]\nstroke_limit = 0.035",
+            r"front_left\.stroke_limit: replaced by the end-stop",
+        ),
+    ):
+        path.write_text(text + "\n", encoding="utf-8")
+        with pytest.raises(ParameterError, match=match):
+            CabParams.from_toml(path)
+
+
+def test_sloped_bellow_checks_use_its_volume_and_area():
+    """The solid check uses V(u) = V0 + A_e u + a u^2 / 2: a bellow solid 42 mm into bump at
+    a constant area is solid at 31.6 mm, before the 35 mm bump stop, once its area grows
+    0.2 m^2/m; an
+    area shrinking 0.3 m^2/m in rebound vanishes at 31.7 mm, before the rebound stop."""
+    p = CabParams.default()
+    replace_mount(p, "rear_left", spring=AirSpring(95e-4, 0.4e-3))  # solid at 42.1 mm: fine
+    with pytest.raises(
+        ParameterError,
+        match=r"goes solid before the bump stop: .*\(area slope -0\.2 m\^2/m\) is used up "
+        r"after 31\.6 mm",
+    ):
+        replace_mount(p, "rear_left", spring=AirSpring(95e-4, 0.4e-3, area_slope=-0.2))
+    with pytest.raises(ParameterError) as info:
+        replace_mount(p, "rear_left", spring=AirSpring(95e-4, 2.8e-3, area_slope=-0.3))
+    assert str(info.value) == (
+        "mounts.rear_left: the air bellow's effective area 0.0095 m^2 with area_slope = -0.3 "
+        "[m^2/m] vanishes after 31.67 mm of rebound, before the rebound stop at "
+        "rebound_stop.clearance = 35 mm; give it a smaller area slope or a smaller "
+        "rebound_stop.clearance"
+    )
+
+
 # ---------------------------------------------------------------- solid bellows
 def test_bellow_that_goes_solid_inside_its_stroke_is_rejected():
     p = CabParams.default()
     with pytest.raises(ParameterError) as info:
         replace_mount(p, "rear_left", spring=AirSpring(effective_area=0.05, volume=1e-3))
     assert str(info.value) == (
-        "mounts.rear_left: the air bellow goes solid inside the stroke limit: its volume "
+        "mounts.rear_left: the air bellow goes solid before the bump stop: its volume "
         "0.001 m^3 over its effective area 0.05 m^2 is used up after 20 mm of bump, before "
-        "the end stop at stroke_limit = 35 mm; give it more volume, less area or a shorter "
-        "stroke_limit"
+        "the bump stop at bump_stop.clearance = 35 mm; give it more volume, less area or a "
+        "smaller bump_stop.clearance"
     )
     # the same bellow with a stroke that ends before it is solid is fine
     q = replace_mount(
-        p, "rear_left", spring=AirSpring(effective_area=0.05, volume=1e-3), stroke_limit=0.019
+        p,
+        "rear_left",
+        spring=AirSpring(effective_area=0.05, volume=1e-3),
+        bump_stop=EndStop(0.019, 300e3),
     )
-    assert q.mounts[2].spring.stroke_to_solid() > q.mounts[2].stroke_limit
+    assert q.mounts[2].spring.stroke_to_solid() > q.mounts[2].bump_stop.clearance
 
 
 def test_solid_bellow_from_toml(tmp_path):

@@ -12,6 +12,7 @@ import textwrap
 import control
 import numpy as np
 import pytest
+from conftest import with_clearance
 from scipy.integrate import solve_ivp
 from scipy.signal import find_peaks
 
@@ -21,6 +22,7 @@ from cabctl.errors import SimulationError
 from cabctl.excitation import Sine
 from cabctl.model import CabModel
 from cabctl.modes import coupled_modes
+from cabctl.params import LINEAR_STOP
 from cabctl.signals import STATES
 from cabctl.simulation import simulate
 from controllers import Passive
@@ -156,14 +158,17 @@ def test_virtual_machine_gives_the_compiled_numbers():
 
 
 def test_divergence_raises_with_time_and_state():
-    """Falling onto the end stops at 5 m/s: the strokes pass the mount's 0.14 m travel
-    (4 x the 35 mm stroke limit) at 39 ms; the error names the time, the stroke, the limit
-    and the state (each kind of limit: tests/test_limits.py)."""
-    cab = CabParams.default()
+    """Falling onto linear 300 kN/m bump stops at 5 m/s: the strokes pass the mount's 0.14 m
+    travel (4 x the bump stop's 35 mm clearance) at 39 ms; the error names the time, the
+    stroke, the limit and the state (each kind of limit: tests/test_limits.py)."""
+    base = CabParams.default()
+    cab = dataclasses.replace(
+        base, mounts=tuple(dataclasses.replace(m, bump_stop=LINEAR_STOP) for m in base.mounts)
+    )
     with pytest.raises(
         SimulationError,
         match=r"diverged at t = 0\.0390 s: stroke rear_left = -0\.140 m beyond the mount's "
-        r"travel of \+-0\.140 m .*; state: x = .*, v_z = -1\.29",
+        r"travel in bump of -0\.140 m .*; state: x = .*, v_z = -1\.29",
     ):
         simulate(cab, x0={"v_z": -5.0}, t_end=1.0)
 
@@ -174,9 +179,7 @@ def test_divergence_after_the_horizon_is_not_an_error():
     springs spin it past the 10 rad/s limit at 6 ms: a 5 ms run is fine, a 10 ms run names
     that time."""
     cab = CabParams.symmetric(length=1.0)
-    cab = dataclasses.replace(
-        cab, mounts=tuple(dataclasses.replace(m, stroke_limit=0.3) for m in cab.mounts)
-    )
+    cab = dataclasses.replace(cab, mounts=tuple(with_clearance(m, 0.3) for m in cab.mounts))
     spinning = {"theta": -0.4, "omega_x": 9.5}
     result = simulate(cab, x0=spinning, t_end=0.005, bump_stops=False, compile=False)
     assert result.t[-1] == pytest.approx(0.005) and np.abs(result.x[:, 9]).max() < 10.0
