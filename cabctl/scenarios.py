@@ -16,8 +16,9 @@ with the dampers at their soft end, ``k_min``, where resonance and instability l
 - ``accelerating``: a logarithmic frame-torsion sweep, 3 mm, 0.2 -> 3 Hz over 60 s: the
   excitation frequencies a vehicle accelerating sweeps through, crossing the roll and pitch
   modes and Table 1's adverse ratios.
-- ``random_road``: ISO 8608 class C road at 60 km/h, 30 s, left/right tracks correlated at
-  0.8, through the truck's primary suspension (:class:`cabctl.excitation.RoadExcitation`).
+- ``random_road``: ISO 8608 class C road at 60 km/h, 30 s, with the isotropic road's
+  wavelength-dependent coherence of wheel tracks 2 m apart, through the truck's primary
+  suspension (:class:`cabctl.excitation.RoadExcitation`).
 """
 
 from __future__ import annotations
@@ -122,8 +123,8 @@ def accelerating(params: CabParams) -> Scenario:
 def random_road(params: CabParams) -> Scenario:
     return Scenario(
         "random_road",
-        "ISO 8608 class C road at 60 km/h, tracks correlated 0.8",
-        RoadExcitation("C", 60 / 3.6, seed=1, track_correlation=0.8),
+        "ISO 8608 class C road at 60 km/h, coherent wheel tracks",
+        RoadExcitation("C", 60 / 3.6, seed=1),
         30.0,
     )
 

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from cabctl import CabParams, simulate
 from cabctl.excitation import RoadExcitation, Sine
 from cabctl.metrics import COMPARISON_METRICS
+from cabctl.modes import coupled_modes
 from controllers import (
     ADD,
     SHADD,
@@ -44,11 +45,19 @@ LAWS = {
     "sh_add": SHADD(),
     "lyapunov_bang_bang": LyapunovBangBang(),
 }
-CASES = {
-    "torsion_5mm_0.42Hz": Sine(amplitude_m=0.005, frequency_hz=0.42, pattern="torsion", ramp_s=1.0),
-    "road_C_60kmh": RoadExcitation("C", 60 / 3.6, seed=1, track_correlation=0.8),
-    "road_B_60kmh": RoadExcitation("B", 60 / 3.6, seed=1, track_correlation=0.8),
-}
+
+
+def cases(params: CabParams) -> dict:
+    """The three excitations: frame torsion 5 mm at the cab's roll mode, class C and B
+    roads at 60 km/h (wavelength-coherent tracks)."""
+    f_roll = coupled_modes(params).by_motion("roll").natural_frequency_hz
+    return {
+        f"torsion_5mm_{f_roll:.2f}Hz": Sine(
+            amplitude_m=0.005, frequency_hz=f_roll, pattern="torsion", ramp_s=1.0
+        ),
+        "road_C_60kmh": RoadExcitation("C", 60 / 3.6, seed=1),
+        "road_B_60kmh": RoadExcitation("B", 60 / 3.6, seed=1),
+    }
 
 
 def main(argv=None) -> dict:
@@ -57,19 +66,20 @@ def main(argv=None) -> dict:
     parser.add_argument("--quick", action="store_true", help="2 s runs")
     args = parser.parse_args(argv)
     params = CabParams.default()
+    excitations = cases(params)
     t_end = 2.0 if args.quick else 20.0
-    table = {case: {} for case in CASES}
-    for case, excitation in CASES.items():
+    table = {case: {} for case in excitations}
+    for case, excitation in excitations.items():
         for name, law in LAWS.items():
             run = simulate(params, excitation, law, t_end=t_end)
             table[case][name] = run.metrics(COMPARISON_METRICS)
-    print(f"{'law':<20}" + "".join(f"{case:>30}" for case in CASES))
-    print(f"{'':<20}" + "".join(f"{'roll deg / a_v m/s2 / mm':>30}" for _ in CASES))
+    print(f"{'law':<20}" + "".join(f"{case:>30}" for case in excitations))
+    print(f"{'':<20}" + "".join(f"{'roll deg / a_v m/s2 / mm':>30}" for _ in excitations))
     for name in LAWS:
         cells = "".join(
             f"{np.degrees(m['peak_roll_rad']):>12.2f} / {m['seat_weighted_rms_m_s2']:5.3f} / "
             f"{1e3 * m['max_mount_stroke_m']:4.0f}"
-            for m in (table[case][name] for case in CASES)
+            for m in (table[case][name] for case in excitations)
         )
         print(f"{name:<20}{cells}")
     out = Path(args.out)
@@ -77,9 +87,9 @@ def main(argv=None) -> dict:
     summary = {"cab": params.name, "t_end_s": t_end, "quick": args.quick, "results": table}
     (out / "reference_laws.json").write_text(json.dumps(summary, indent=2))
     fig = Figure(figsize=(13, 8), layout="constrained")
-    axes = fig.subplots(2, len(CASES))
+    axes = fig.subplots(2, len(excitations))
     x = np.arange(len(LAWS))
-    for j, case in enumerate(CASES):
+    for j, case in enumerate(excitations):
         roll = [np.degrees(table[case][n]["peak_roll_rad"]) for n in LAWS]
         comfort = [table[case][n]["seat_weighted_rms_m_s2"] for n in LAWS]
         axes[0, j].bar(x, roll, color="tab:red")

@@ -56,10 +56,14 @@ def check_reference_laws(out: Path) -> None:
     from cabctl.excitation import Sine
     from controllers import SkyhookOnOff
 
+    from cabctl import CabParams
+    from cabctl.modes import coupled_modes
+
     summary = json.loads((out / "reference_laws.json").read_text())
-    case = summary["results"]["torsion_5mm_0.42Hz"]
+    f_roll = coupled_modes(CabParams.default()).by_motion("roll").natural_frequency_hz
+    case = summary["results"][f"torsion_5mm_{f_roll:.2f}Hz"]
     assert len(case) == 10
-    torsion = Sine(amplitude_m=0.005, frequency_hz=0.42, pattern="torsion", ramp_s=1.0)
+    torsion = Sine(amplitude_m=0.005, frequency_hz=f_roll, pattern="torsion", ramp_s=1.0)
     _assert_same_metrics(case["skyhook_on_off"], _recomputed(torsion, SkyhookOnOff(), 2.0))
 
 
