@@ -53,11 +53,10 @@ def check_suppression(out: Path) -> None:
 
 
 def check_reference_laws(out: Path) -> None:
-    from cabctl.excitation import Sine
-    from controllers import SkyhookOnOff
-
     from cabctl import CabParams
+    from cabctl.excitation import Sine
     from cabctl.modes import coupled_modes
+    from controllers import SkyhookOnOff
 
     summary = json.loads((out / "reference_laws.json").read_text())
     f_roll = coupled_modes(CabParams.default()).by_motion("roll").natural_frequency_hz
