@@ -4,11 +4,15 @@ Each scenario is built for a cab, because its frequencies follow the cab's modes
 with the dampers at their soft end, ``k_min``, where resonance and instability live):
 
 - ``parametric_roll`` (default): vertical frame motion -- all four mounts in phase,
-  35 mm at twice the roll-mode frequency -- for 60 s, from a 1 mrad roll. The air bellows'
-  tangent stiffness n p A^2 / V rises and falls with the heave stroke, so the roll stiffness
-  is modulated at twice the roll frequency: the principal (Mathieu) parametric resonance.
-  Measured on the default cab: the soft passive cab's roll grows about tenfold in 55 s and
-  oscillates at half the excitation frequency, while the hard passive cab's decays.
+  35 mm at 1.85 times the soft cab's roll-mode frequency -- for 60 s, from a 1 mrad roll.
+  The air bellows' tangent stiffness n p A^2 / V rises and falls with the heave stroke, so
+  the roll stiffness is modulated at the excitation frequency: near twice the roll
+  frequency, the principal (Mathieu) parametric resonance. On the default cab (anti-roll
+  bar, progressive stops) the heave at these frequencies reaches 55 mm of stroke, into the
+  stops, and the band where the soft cab's roll grows lies below twice the roll mode:
+  measured over 40 s at 35 mm, the roll grows from 1 mrad to 13, 10 and 4 mrad at 1.8,
+  1.85 and 1.9 times the roll mode and decays at 1.95, 2.0 and 2.1 (and at 10 or 20 mm
+  everywhere); the hard passive cab's decays.
 - ``roll_resonance``: frame torsion (left/right anti-phase), 3 mm at the roll-mode
   frequency, 30 s -- the classic resonance of the paper's Fig. 7.
 - ``pitch_resonance``: frame bending (front/rear anti-phase), 3 mm at the pitch-mode
@@ -73,12 +77,19 @@ def _soft_mode_hz(params: CabParams, motion: str) -> float:
     return coupled_modes(soft).by_motion(motion).damped_frequency_hz
 
 
+#: Excitation frequency of the parametric-roll scenario over the soft cab's roll mode [-]:
+#: the middle of the band where the default cab's soft roll grows under 35 mm of frame heave
+#: (1.8-1.9, measured by simulation; module docstring).
+PARAMETRIC_RATIO = 1.85
+
+
 def parametric_roll(params: CabParams) -> Scenario:
     f_roll = _soft_mode_hz(params, "roll")
+    f = PARAMETRIC_RATIO * f_roll
     return Scenario(
         "parametric_roll",
-        f"frame heave 35 mm at 2 x roll mode ({2 * f_roll:.3f} Hz), from 1 mrad roll",
-        Sine(amplitude_m=0.035, frequency_hz=2 * f_roll, pattern="heave", ramp_s=2.0),
+        f"frame heave 35 mm at {PARAMETRIC_RATIO:g} x roll mode ({f:.3f} Hz), from 1 mrad roll",
+        Sine(amplitude_m=0.035, frequency_hz=f, pattern="heave", ramp_s=2.0),
         60.0,
         {"theta": 1e-3},
     )

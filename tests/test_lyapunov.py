@@ -118,7 +118,7 @@ def test_parametric_roll_is_suppressed_without_chattering():
     }
     soft, hard, triggered = (np.abs(r.outputs["theta"]) for r in runs.values())
     t = next(iter(runs.values())).t
-    assert soft[t > 50].max() > 4 * soft[(t > 2) & (t < 10)].max()  # grows
+    assert soft[t > 40].max() > 4 * soft[(t > 2) & (t < 10)].max()  # grows
     assert hard[t > 50].max() < hard[t < 10].max()  # decays
     assert triggered.max() < 0.5 * soft.max()
     raised = list(runs.values())[2].signals["raised"]

@@ -13,7 +13,7 @@ from cabctl import CabParams, ParameterError
 from cabctl.excitation import parse_excitation
 from cabctl.metrics import COMPARISON_METRICS, raised_fraction
 from cabctl.modes import coupled_modes
-from cabctl.scenarios import SCENARIOS, scenario
+from cabctl.scenarios import PARAMETRIC_RATIO, SCENARIOS, scenario
 from cabctl.signals import STATES
 from cabctl.simulation import simulate
 from cabctl.suppress import compare_laws
@@ -34,7 +34,9 @@ def test_every_scenario_builds_for_the_default_cab():
         assert set(sc.x0) <= set(STATES)
     roll_hz = coupled_modes(CAB.with_damping(CAB.damping_min)).by_motion("roll")
     parametric = scenario("parametric_roll", CAB).excitation
-    assert parametric.frequency_hz == pytest.approx(2 * roll_hz.damped_frequency_hz, rel=1e-12)
+    assert parametric.frequency_hz == pytest.approx(
+        PARAMETRIC_RATIO * roll_hz.damped_frequency_hz, rel=1e-12
+    )
     with pytest.raises(ParameterError, match="did you mean 'random_road'"):
         scenario("random_raod", CAB)
 
