@@ -144,7 +144,7 @@ def modes_of(model: SecondOrderModel) -> ModeSet:
         k = int(np.argmax(energy))
         shape = phi / phi[k]
         wn = abs(s)
-        motion = _motion_name(phi, energy)
+        motion = motion_name(phi, energy)
         modes.append(
             Mode(
                 pole=complex(s.real, max(s.imag, 0.0)),
@@ -166,8 +166,10 @@ def modes_of(model: SecondOrderModel) -> ModeSet:
 _PLANES = (("y", "theta", 1.0), ("x", "psi", -1.0))
 
 
-def _motion_name(phi: np.ndarray, energy: np.ndarray) -> str:
-    """Name of a mode from its displacement shape and energy shares (module docstring)."""
+def motion_name(phi: np.ndarray, energy: np.ndarray) -> str:
+    """Name of a motion from its displacement shape ``phi`` (6, complex, over
+    :data:`cabctl.signals.DOF`) and energy shares ``energy`` (6, summing to 1): the
+    dominant coordinate, and in a coupled plane the rotation centre (module docstring)."""
     k = int(np.argmax(energy))
     for trans, rot, sign in _PLANES:
         i, j = DOF.index(trans), DOF.index(rot)

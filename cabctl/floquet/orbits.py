@@ -1,0 +1,257 @@
+"""Periodic orbits and their Floquet multipliers, for any periodically forced system.
+
+A system ``x' = f(x, t)`` forced with period ``T`` has a periodic orbit when the period map
+``P(x0) = x(T; x0)`` has a fixed point, ``P(x0) = x0``. The orbit is stable when every
+eigenvalue ``mu`` of the monodromy matrix ``M = dP/dx0`` (its Floquet multipliers) lies
+inside the unit circle; a small disturbance then shrinks by ``|mu|`` per period, so
+``ln|mu|_max / T`` is its growth rate [1/s] (positive: it grows). How the largest multiplier
+leaves the circle says how the orbit loses stability: through ``-1`` a period doubling (the
+motion at half the forcing frequency: a parametric resonance), through ``+1`` a fold (the
+jump of a resonance curve), as a complex pair a secondary (Neimark-Sacker) oscillation.
+
+Method
+------
+*Shooting* with Newton's method on ``P(x0) - x0``: ``(M - I) dx = -(P(x0) - x0)``. The
+period map is ``steps`` fixed RK4 steps, built as one CasADi function, and ``M`` its
+Jacobian by automatic differentiation through the integration (the variational equations
+integrated by the same RK4 steps, exactly). RK4's global error is ``O(h^4)``, ``h = T /
+steps``; on smooth systems the default 400 steps per period give multipliers to about
+1e-9 (the Mathieu and oscillator checks of ``tests/test_floquet.py`` state theirs). For a
+linear periodic system ``M`` does not depend on ``x0``, and :func:`floquet_multipliers`
+needs no orbit at all.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from cabctl.errors import ParameterError, SimulationError, check_number
+
+#: RK4 steps per forcing period by default [-].
+DEFAULT_STEPS = 400
+
+#: Newton iterations at most [-].
+MAX_ITERATIONS = 30
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicOrbit:
+    """A periodic orbit of a forced system and its Floquet multipliers.
+
+    Attributes
+    ----------
+    x0 : ndarray
+        The state at ``t = 0`` (phase zero of the forcing).
+    period : float
+        Forcing period ``T`` [s] (or the time unit of the system).
+    monodromy : ndarray, shape (n, n)
+        ``M = dx(T)/dx(0)`` along the orbit.
+    multipliers : ndarray of complex
+        Eigenvalues of ``M``, largest modulus first.
+    residual : float
+        ``|x(T) - x(0)|_inf`` at the returned ``x0`` (state units).
+    iterations : int
+        Newton iterations used (0: the guess was already periodic, or the system linear).
+    steps : int
+        RK4 steps per period.
+    """
+
+    x0: np.ndarray
+    period: float
+    monodromy: np.ndarray
+    multipliers: np.ndarray
+    residual: float
+    iterations: int
+    steps: int
+
+    @property
+    def max_multiplier(self) -> float:
+        """The largest multiplier modulus ``|mu|_max`` [-]."""
+        return float(np.abs(self.multipliers[0]))
+
+    @property
+    def growth_rate_per_s(self) -> float:
+        """Growth rate of the most unstable disturbance, ``ln|mu|_max / T`` [1/s]."""
+        return float(np.log(self.max_multiplier) / self.period)
+
+    @property
+    def stable(self) -> bool:
+        """Whether every multiplier lies inside the unit circle."""
+        return self.max_multiplier < 1.0
+
+    @property
+    def kind(self) -> str:
+        """How the largest multiplier sits: ``"period doubling"`` (real, negative),
+        ``"fold"`` (real, positive) or ``"complex pair"``."""
+        return multiplier_kind(self.multipliers[0])
+
+
+def multiplier_kind(mu: complex) -> str:
+    """``"period doubling"`` for a real negative multiplier (near -1 at the loss of
+    stability), ``"fold"`` for a real positive one (near +1), else ``"complex pair"``."""
+    mu = complex(mu)
+    if abs(mu.imag) > 1e-9 * max(abs(mu), 1e-300):
+        return "complex pair"
+    return "period doubling" if mu.real < 0 else "fold"
+
+
+def _state_size(rhs) -> int:
+    """The state size of ``rhs``, checked to be a CasADi ``Function`` ``(x, t[, p...]) ->
+    dx/dt`` with ``x`` a column and ``t`` a scalar."""
+    if not isinstance(rhs, ca.Function) or rhs.n_in() < 2 or rhs.n_out() != 1:
+        raise ParameterError(
+            f"rhs = {type(rhs).__name__}: expected a casadi.Function (x, t[, p...]) -> dx/dt"
+        )
+    n = rhs.size1_in(0)
+    if rhs.size2_in(0) != 1 or rhs.numel_in(1) != 1 or rhs.size_out(0) != (n, 1):
+        raise ParameterError(
+            f"rhs: expected (x, t[, p...]) -> dx/dt with x a column and t a scalar; got "
+            f"inputs {rhs.size_in(0)}, {rhs.size_in(1)} and output {rhs.size_out(0)}"
+        )
+    return n
+
+
+def _check_steps(steps) -> int:
+    value = check_number("steps", steps, "-", positive=True)
+    if value != int(value) or value > 1e6:
+        raise ParameterError(f"steps = {steps!r} [-]: expected a whole number up to 1e6")
+    return int(value)
+
+
+def period_map(rhs: ca.Function, steps: int = DEFAULT_STEPS) -> ca.Function:
+    """The RK4 period map of ``rhs`` (``(x, t[, p]) -> dx/dt``) and its Jacobian:
+    ``(x0, T[, p]) -> (x(T), dx(T)/dx0)``, ``steps`` RK4 steps over ``[0, T]``.
+
+    Extra inputs of ``rhs`` after ``t`` (parameters, constant over the period) are passed
+    through; the map is cached per function and step count.
+    """
+    _state_size(rhs)
+    return _period_map(rhs, _check_steps(steps))
+
+
+@functools.lru_cache(maxsize=64)
+def _period_map(rhs: ca.Function, steps: int) -> ca.Function:
+    n = rhs.size1_in(0)
+    extra = [ca.SX.sym(f"p{i}", rhs.size_in(i)) for i in range(2, rhs.n_in())]
+    x, t, h = ca.SX.sym("x", n), ca.SX.sym("t"), ca.SX.sym("h")
+
+    def f(xi, ti):
+        return rhs(xi, ti, *extra)
+
+    k1 = f(x, t)
+    k2 = f(x + 0.5 * h * k1, t + 0.5 * h)
+    k3 = f(x + 0.5 * h * k2, t + 0.5 * h)
+    k4 = f(x + h * k3, t + h)
+    z = ca.vertcat(x, t)
+    step = ca.Function(
+        "rk4", [z, h, *extra], [ca.vertcat(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h)]
+    )
+    chain = step.fold(steps)
+    x0, period = ca.MX.sym("x0", n), ca.MX.sym("T")
+    pars = [ca.MX.sym(f"p{i}", rhs.size_in(i + 2)) for i in range(len(extra))]
+    zT = chain(ca.vertcat(x0, 0), period / steps, *pars)
+    xT = zT[:n]
+    return ca.Function(
+        "period_map",
+        [x0, period, *pars],
+        [xT, ca.jacobian(xT, x0)],
+        ["x0", "T"] + [f"p{i}" for i in range(len(pars))],
+        ["xT", "M"],
+    )
+
+
+def periodic_orbit(
+    rhs: ca.Function,
+    period: float,
+    x_guess,
+    *,
+    steps: int = DEFAULT_STEPS,
+    tol: float = 1e-10,
+    max_iterations: int = MAX_ITERATIONS,
+    parameters=(),
+) -> PeriodicOrbit:
+    """The periodic orbit of ``x' = rhs(x, t)`` through (near) ``x_guess``, by shooting.
+
+    Parameters
+    ----------
+    rhs : casadi.Function
+        ``(x, t[, p...]) -> dx/dt``, periodic in ``t`` with period ``period``.
+    period : float
+        Forcing period ``T`` [s].
+    x_guess : array_like
+        Starting guess of ``x(0)``.
+    steps : int
+        RK4 steps per period.
+    tol : float
+        Newton stops when ``|x(T) - x(0)|_inf <= tol (1 + |x(0)|_inf)``.
+    max_iterations : int
+        Newton iterations at most.
+    parameters : sequence
+        Values of ``rhs``'s inputs after ``t``.
+
+    Raises
+    ------
+    SimulationError
+        Newton did not converge: the message names the residual and what to try.
+    """
+    n = _state_size(rhs)
+    T = check_number("period", period, "s", positive=True)
+    x = np.array(x_guess, dtype=float).ravel()
+    if x.shape != (n,):
+        raise ParameterError(f"x_guess: expected {n} numbers (the state), got {x.size}")
+    P = period_map(rhs, steps)
+    residual = np.inf
+    for iteration in range(max_iterations + 1):
+        xT, M = (np.asarray(v, dtype=float) for v in P(x, T, *parameters))
+        xT = xT.ravel()
+        r = xT - x
+        residual = float(np.abs(r).max())
+        if not np.isfinite(residual):
+            break
+        if residual <= tol * (1.0 + np.abs(x).max()):
+            return _orbit(x, T, M, residual, iteration, steps)
+        if iteration == max_iterations:
+            break
+        A = M - np.eye(n)
+        try:
+            dx = np.linalg.solve(A, -r)
+        except np.linalg.LinAlgError:
+            dx = np.linalg.lstsq(A, -r, rcond=None)[0]
+        x = x + dx
+    raise SimulationError(
+        f"periodic orbit: Newton's method did not converge in {max_iterations} iterations "
+        f"(residual |x(T) - x(0)| = {residual:.3g}); try a guess nearer the orbit (for "
+        "example the end state of a simulation of a few periods), more steps, or continue "
+        "from a nearby forcing where the orbit is known"
+    )
+
+
+def _orbit(x, T, M, residual, iterations, steps) -> PeriodicOrbit:
+    mu = np.linalg.eigvals(M)
+    order = np.argsort(-np.abs(mu), kind="stable")
+    x.setflags(write=False)
+    M.setflags(write=False)
+    mu = mu[order]
+    mu.setflags(write=False)
+    return PeriodicOrbit(x, T, M, mu, residual, iterations, steps)
+
+
+def floquet_multipliers(
+    rhs: ca.Function, period: float, x0=None, *, steps: int = DEFAULT_STEPS
+) -> np.ndarray:
+    """Floquet multipliers of ``x' = rhs(x, t)``, forced with period ``period`` [s].
+
+    With ``x0=None`` the system is taken as linear, ``x' = A(t) x``: the multipliers are
+    the eigenvalues of its monodromy matrix (largest modulus first), at no orbit search.
+    Otherwise those of the periodic orbit found from ``x0`` (:func:`periodic_orbit`).
+    """
+    n = _state_size(rhs)
+    if x0 is not None:
+        return periodic_orbit(rhs, period, x0, steps=steps).multipliers
+    T = check_number("period", period, "s", positive=True)
+    _, M = period_map(rhs, steps)(np.zeros(n), T)
+    return _orbit(np.zeros(n), T, np.asarray(M, dtype=float), 0.0, 0, steps).multipliers

@@ -1,0 +1,192 @@
+"""Periodic orbits and Floquet multipliers against closed forms and published values, and the
+cab's verdicts against simulation."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cabctl import CabParams, ParameterError, SimulationError, linear
+from cabctl.excitation import RoadExcitation, Sine
+from cabctl.floquet import (
+    floquet_multipliers,
+    multiplier_kind,
+    period_map,
+    periodic_orbit,
+    stability,
+)
+
+X, T, P = ca.SX.sym("x", 2), ca.SX.sym("t"), ca.SX.sym("p", 3)
+
+#: Damped Mathieu equation x'' + c x' + (delta + eps cos t) x = 0, p = (delta, eps, c).
+MATHIEU = ca.Function(
+    "mathieu", [X, T, P], [ca.vertcat(X[1], -P[2] * X[1] - (P[0] + P[1] * ca.cos(T)) * X[0])]
+)
+
+
+def mu_max(delta, eps, c=0.0, steps=400):
+    _, M = period_map(MATHIEU, steps)(np.zeros(2), 2 * np.pi, [delta, eps, c])
+    return float(np.abs(np.linalg.eigvals(np.asarray(M))).max())
+
+
+def boundary(eps, inside, outside, c=0.0):
+    """delta on the transition curve between ``inside`` (unstable) and ``outside``."""
+    for _ in range(55):
+        mid = 0.5 * (inside + outside)
+        if mu_max(mid, eps, c) > 1.0 + 1e-12:
+            inside = mid
+        else:
+            outside = mid
+    return 0.5 * (inside + outside)
+
+
+@pytest.mark.parametrize("eps", [0.05, 0.1, 0.2])
+def test_mathieu_first_tongue_against_the_transition_curve_series(eps):
+    """delta = 1/4 +- eps/2 - eps^2/8 -+ eps^3/32 + O(eps^4) (e.g. Rand, Lecture notes on
+    nonlinear vibrations, ch. 4; Nayfeh & Mook 5.2). The series' remainder is O(eps^4):
+    allow eps^4 (6e-6 at 0.05, 1.6e-3 at 0.2); RK4 with 400 steps per period is exact to
+    ~1e-10 here, far below it."""
+    upper = boundary(eps, 0.25, 0.25 + eps)
+    lower = boundary(eps, 0.25, 0.25 - eps)
+    assert upper == pytest.approx(0.25 + eps / 2 - eps**2 / 8 - eps**3 / 32, abs=eps**4)
+    assert lower == pytest.approx(0.25 - eps / 2 - eps**2 / 8 + eps**3 / 32, abs=eps**4)
+
+
+def test_mathieu_second_tongue_against_the_transition_curve_series():
+    """delta = 1 - eps^2/12 + O(eps^4) and 1 + 5 eps^2/12 + O(eps^4), eps = 0.1; a
+    multiplier +1 on both (period-2 pi solutions)."""
+    eps = 0.1
+    lower = boundary(eps, 1.0, 0.9)
+    upper = boundary(eps, 1.0, 1.1)
+    assert lower == pytest.approx(1 - eps**2 / 12, abs=eps**4)
+    assert upper == pytest.approx(1 + 5 * eps**2 / 12, abs=eps**4)
+    mu = floquet_multipliers(ca.Function("m", [X, T], [MATHIEU(X, T, [1.0, eps, 0.0])]), 2 * np.pi)
+    assert multiplier_kind(mu[0]) == "fold"
+
+
+def test_damped_mathieu_threshold_amplitude():
+    """x'' + c x' + (1/4 + eps cos t) x = 0: with x = exp(-c t / 2) y, y obeys Mathieu's
+    equation; at the centre of the first tongue y grows at eps / 2 (half the tongue's width
+    eps/2 in delta over twice the natural frequency 1/2), x at eps/2 - c/2. The threshold
+    is eps = c to first order (the c^2/4 detuning shifts it by O(c^2) relative, 1 % here)."""
+    c = 0.01
+    lo, hi = 0.0, 0.1
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if mu_max(0.25, mid, c) > 1.0 else (mid, hi)
+    assert 0.5 * (lo + hi) == pytest.approx(c, rel=0.01)
+
+
+def test_undamped_oscillator_multipliers_are_exp_of_i_w0_T():
+    """x'' + w0^2 x = 0 over T: mu = exp(+-i w0 T) exactly; RK4 at 400 steps: 1e-9."""
+    w0, period = 1.3, 2.0
+    osc = ca.Function("osc", [X, T], [ca.vertcat(X[1], -(w0**2) * X[0])])
+    mu = floquet_multipliers(osc, period)
+    np.testing.assert_allclose(
+        sorted(mu, key=lambda m: m.imag), np.exp([-1j * w0 * period, 1j * w0 * period]), atol=1e-9
+    )
+
+
+def test_forced_linear_oscillator_orbit_is_the_steady_state_response():
+    """x'' + 2 zeta w0 x' + w0^2 x = cos(w t): the orbit's amplitude is
+    1 / sqrt((w0^2 - w^2)^2 + (2 zeta w0 w)^2), found in one Newton step (linear)."""
+    w0, zeta, w = 1.0, 0.05, 0.9
+    f = ca.Function(
+        "forced", [X, T], [ca.vertcat(X[1], ca.cos(w * T) - 2 * zeta * w0 * X[1] - w0**2 * X[0])]
+    )
+    orbit = periodic_orbit(f, 2 * np.pi / w, [0.0, 0.0], steps=2000)
+    assert orbit.iterations == 1 and orbit.stable
+    t = np.linspace(0, 2 * np.pi / w, 400, endpoint=False)
+    x = np.asarray(
+        period_map(ca.Function("f", [X, T], [f(X, T)]), 2000)(orbit.x0, 2 * np.pi / w)[0]
+    ).ravel()
+    np.testing.assert_allclose(x, orbit.x0, atol=1e-10)  # periodic
+    amplitude = 1 / math.hypot(w0**2 - w**2, 2 * zeta * w0 * w)
+    # the state at phase 0: x = A cos(-phase lag), with the lag of the steady response
+    lag = math.atan2(2 * zeta * w0 * w, w0**2 - w**2)
+    assert orbit.x0[0] == pytest.approx(amplitude * math.cos(lag), rel=1e-8)
+    assert orbit.x0[1] == pytest.approx(amplitude * w * math.sin(lag), rel=1e-8)
+    del t
+
+
+def test_an_orbit_that_does_not_converge_is_an_error_naming_the_residual():
+    unstable_growth = ca.Function("g", [X, T], [ca.vertcat(X[1], X[0] ** 2 + 1.0)])
+    with pytest.raises(
+        SimulationError, match=r"did not converge in 5 iterations \(residual .*\); try a guess"
+    ):
+        periodic_orbit(unstable_growth, 1.0, [0.0, 0.0], max_iterations=5)
+
+
+def test_bad_rhs_and_period_are_rejected():
+    with pytest.raises(ParameterError, match=r"^rhs = int: expected a casadi\.Function"):
+        floquet_multipliers(3, 1.0)
+    with pytest.raises(ParameterError, match=r"^period = -1\.0 \[s\]: must be positive"):
+        floquet_multipliers(MATHIEU, -1.0)
+    with pytest.raises(ParameterError, match=r"^steps = 2\.5 \[-\]: expected a whole number"):
+        period_map(MATHIEU, 2.5)
+
+
+# -------------------------------------------------------------------------------- cab
+CAB = CabParams.default()
+
+
+def test_unforced_undamped_cab_multipliers_are_its_linear_modes():
+    """No forcing, no damping: the design pose is an orbit of any period T, its
+    multipliers exp(lambda T) with lambda the general linear model's poles (lambda = +-i w).
+    T = 0.1 s, 2 ms steps: RK4's phase error (w h)^4 T w / 120 is below 1e-6 for the
+    fastest (24 Hz) mode; allow 1e-6."""
+    import dataclasses
+
+    from conftest import undamped
+
+    cab = undamped(CAB)
+    s = stability(cab, Sine(amplitude_m=0.0, frequency_hz=10.0), damping=0.0)
+    poles = np.linalg.eigvals(linear.general_model(cab).state_matrix())
+    expected = np.exp(poles * 0.1)
+    got = np.sort_complex(s.multipliers)
+    np.testing.assert_allclose(got, np.sort_complex(expected), atol=1e-6)
+    assert s.max_multiplier == pytest.approx(1.0, abs=1e-6)
+    del dataclasses
+
+
+def test_parametric_roll_growth_rate_matches_a_long_simulation():
+    """The scenario's point at k_min: the Floquet growth rate against the envelope growth of
+    the simulated roll, started from a tiny roll so it stays linear while measured (fit of
+    ln|theta| peaks over 8-20 s; the envelope fit's scatter sets the 10 % tolerance)."""
+    from cabctl import simulate
+    from cabctl.scenarios import scenario
+    from controllers import Passive
+
+    sc = scenario("parametric_roll", CAB)
+    sine = sc.excitation
+    s = stability(CAB, sine, "soft")
+    assert not s.stable and s.motion == "roll"
+    run = simulate(
+        CAB, sine, Passive(k_z=float(CAB.damping_min[0])), t_end=20.0, x0={"theta": 1e-7}
+    )
+    t, theta = run.t, np.abs(run.outputs["theta"])
+    window = (t > 8) & (t < 20)
+    # envelope: the largest |theta| in each forcing period
+    period = s.period_s
+    bins = np.floor(t[window] / period).astype(int)
+    peaks = np.array([theta[window][bins == b].max() for b in np.unique(bins)])
+    times = np.array([t[window][bins == b].mean() for b in np.unique(bins)])
+    rate = np.polyfit(times, np.log(peaks), 1)[0]
+    assert rate == pytest.approx(s.growth_rate_per_s, rel=0.10)
+
+
+def test_the_hard_cab_is_stable_where_the_soft_one_is_not():
+    sine = Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave")
+    assert not stability(CAB, sine, "soft").stable
+    hard = stability(CAB, sine, "hard")
+    assert hard.stable and hard.growth_rate_per_s < 0
+
+
+def test_a_road_is_not_periodic():
+    with pytest.raises(ParameterError, match=r"'road': Floquet analysis needs a periodic"):
+        stability(CAB, RoadExcitation("C"))
+    with pytest.raises(ParameterError, match=r"damping = 'medium': expected 'soft', 'hard'"):
+        stability(CAB, Sine(amplitude_m=0.01, frequency_hz=1.0), "medium")
