@@ -24,12 +24,12 @@ import numpy as np
 
 from cabctl.errors import ParameterError
 from cabctl.excitation import Excitation, Sine
-from cabctl.floquet.orbits import PeriodicOrbit, multiplier_kind, periodic_orbit
+from cabctl.floquet.orbits import PeriodicOrbit, multiplier_kind, shoot
 from cabctl.params import CabParams
 from cabctl.signals import AXES, DOF, STATES
 
-#: Largest RK4 step of the cab's period map [s].
-MAX_STEP_S = 2e-3
+#: Largest RK4 step of the cab's period map [s]: the simulation's default step.
+MAX_STEP_S = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +149,63 @@ def forced_rhs(params: CabParams, axis: str, bump_stops: bool = True) -> ca.Func
     return ca.Function("cab_forced", [x, t, p], [xdot], ["x", "t", "p"], ["xdot"])
 
 
+#: RK4 steps per compiled call of the period map [-]: a period is a whole number of calls.
+CHUNK_STEPS = 32
+
+
+@functools.lru_cache(maxsize=16)
+def _variational_chunk(params: CabParams, axis: str, bump_stops: bool):
+    """:data:`CHUNK_STEPS` RK4 steps of the forced cab with its sensitivity matrix, one
+    compiled C loop (:mod:`cabctl.compile`) for every forcing and step size:
+    ``(z = [x; vec(Phi)], t, p, h) -> (z, t)`` with ``Phi = dx/dx0`` stepped by RK4 of the
+    variational equations (exactly the derivative of the RK4 map)."""
+    from cabctl.compile import compiled_chain
+
+    rhs = forced_rhs(params, axis, bump_stops)
+    x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
+    phi = ca.SX.sym("phi", 12, 12)
+
+    def f(xi, ti):
+        return rhs(xi, ti, p)
+
+    k1 = f(x, t)
+    k2 = f(x + 0.5 * h * k1, t + 0.5 * h)
+    k3 = f(x + 0.5 * h * k2, t + 0.5 * h)
+    k4 = f(x + h * k3, t + h)
+    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    phi_next = ca.jtimes(x_next, x, phi)  # (dx_next/dx) Phi: forward mode, 12 directions
+    z = ca.vertcat(x, ca.reshape(phi, 144, 1))
+    z_next = ca.vertcat(x_next, ca.reshape(phi_next, 144, 1))
+    step = ca.Function(
+        f"cab_variational_{axis}",
+        [z, t, p, h],
+        [z_next, t + h],
+        ["z", "t", "p", "h"],
+        ["z_next", "t_next"],
+        {"cse": True},
+    )
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
+
+
+def compiled_period_map(params, axis: str, bump_stops: bool, period_s: float):
+    """``(evaluate(x0, T, p) -> (x(T), M), steps)``: the cab's period map, steps of at
+    most :data:`MAX_STEP_S`, a whole number of compiled :data:`CHUNK_STEPS`-step calls."""
+    chunk = _variational_chunk(params, axis, bool(bump_stops))
+    calls = math.ceil(steps_for(period_s) / CHUNK_STEPS)
+    steps = calls * CHUNK_STEPS
+
+    def evaluate(x0, T, p):
+        h = T / steps
+        z = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")])
+        t = 0.0
+        for _ in range(calls):
+            z_dm, t_dm = chunk(z, t, p, h)
+            z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
+        return z[:12], z[12:].reshape(12, 12, order="F")
+
+    return evaluate, steps
+
+
 def forcing_parameters(excitation: Sine, damping: np.ndarray) -> np.ndarray:
     """The ``p`` of :func:`forced_rhs` for a sine and the dampers."""
     a = excitation.amplitudes
@@ -194,16 +251,10 @@ def stability(
     """
     sine = check_periodic(excitation)
     k = resolve_damping(params, damping)
-    rhs = forced_rhs(params, sine.axis, bool(bump_stops))
     period = 1.0 / sine.frequency_hz
     guess = np.zeros(12) if x_guess is None else np.asarray(x_guess, dtype=float)
-    orbit = periodic_orbit(
-        rhs,
-        period,
-        guess,
-        steps=steps_for(period),
-        parameters=(forcing_parameters(sine, k),),
-    )
+    period_map, steps = compiled_period_map(params, sine.axis, bump_stops, period)
+    orbit = shoot(period_map, period, guess, forcing_parameters(sine, k), steps)
     return Stability(orbit, k, sine, critical_motion(params, orbit))
 
 

@@ -204,10 +204,30 @@ def periodic_orbit(
     if x.shape != (n,):
         raise ParameterError(f"x_guess: expected {n} numbers (the state), got {x.size}")
     P = period_map(rhs, steps)
+
+    def evaluate(x0, period, p):
+        xT, M = P(x0, period, *p)
+        return np.asarray(xT, dtype=float).ravel(), np.asarray(M, dtype=float)
+
+    return shoot(evaluate, T, x, tuple(parameters), steps, tol, max_iterations)
+
+
+def shoot(
+    evaluate,
+    period: float,
+    x_guess: np.ndarray,
+    parameters,
+    steps: int,
+    tol: float = 1e-10,
+    max_iterations: int = MAX_ITERATIONS,
+) -> PeriodicOrbit:
+    """Newton's method on ``x(T) - x(0)`` with a period map ``evaluate(x0, T, parameters)
+    -> (x(T), M)`` (module docstring); see :func:`periodic_orbit`."""
+    x = np.array(x_guess, dtype=float)
+    n, T = x.size, period
     residual = np.inf
     for iteration in range(max_iterations + 1):
-        xT, M = (np.asarray(v, dtype=float) for v in P(x, T, *parameters))
-        xT = xT.ravel()
+        xT, M = evaluate(x, T, parameters)
         r = xT - x
         residual = float(np.abs(r).max())
         if not np.isfinite(residual):
