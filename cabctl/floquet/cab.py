@@ -8,9 +8,17 @@ response is stable, and if not, how fast a disturbance grows (``ln|mu|_max / T``
 which motion: a parametric roll is a roll-dominated multiplier leaving through -1 (the cab
 rolling at half the excitation frequency).
 
-The period map takes RK4 steps of at most :data:`MAX_STEP_S`: the cab's stiffest mode with
-the stops engaged is near 24 Hz, so a 2 ms step keeps RK4's error per period below 1e-6 of
-the multipliers (tested against a twice finer step).
+The period map takes RK4 steps of at most :data:`MAX_STEP_S` (the simulation's own step),
+the state and its sensitivity matrix together, in one compiled C loop per cab and axis.
+Accuracy, measured against 4x finer steps on the default cab under 35 mm of heave: an
+orbit that stays off the end stops has its multipliers to 1e-12; one that strikes the
+stops (a kink in the force, whose contact instants fall between steps) to about 1e-3
+relative.
+
+Where several periodic responses coexist (a resonance bent over by the progressive
+stops: between its folds, a large and a small orbit and an unstable one between them),
+Newton's method finds the one nearest its guess; :func:`stability` starts from the design
+pose unless given ``x_guess``, for example the end state of a simulation.
 """
 
 from __future__ import annotations
