@@ -190,3 +190,43 @@ def test_a_road_is_not_periodic():
         stability(CAB, RoadExcitation("C"))
     with pytest.raises(ParameterError, match=r"damping = 'medium': expected 'soft', 'hard'"):
         stability(CAB, Sine(amplitude_m=0.01, frequency_hz=1.0), "medium")
+
+
+def test_stability_chart_points_are_the_single_verdicts_and_it_plots():
+    """A small chart on two worker processes equals stability() from rest at each point,
+    bit for bit (the same computation), and draws its labelled figure."""
+    from cabctl.floquet import stability_chart
+
+    f, a = [1.2, 1.3227], [0.01, 0.035]
+    chart = stability_chart(CAB, "heave", f, a, "soft", workers=2)
+    for i, amplitude in enumerate(a):
+        for j, frequency in enumerate(f):
+            single = stability(
+                CAB,
+                Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern="heave"),
+                "soft",
+                settle_periods=10,
+            )
+            assert chart.max_multiplier[i, j] == single.max_multiplier
+            assert chart.motion[i, j] == single.motion
+    assert chart.unstable[1, 1] and not chart.unstable[0, 0]  # the scenario's point, 10 mm
+    assert set(chart.marks_hz) >= {"f_roll", "2 f_roll", "f_heave"}
+    fig = chart.plot(point=(1.3227, 0.035))
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "excitation frequency [Hz]"
+    assert ax.get_ylabel() == "excitation amplitude [mm]"
+    doc = chart.to_dict()
+    assert doc["unstable_points"] == int(chart.unstable.sum())
+
+
+def test_stability_chart_rejects_bad_grids():
+    from cabctl.floquet import stability_chart
+
+    with pytest.raises(ParameterError, match=r"^frequencies_hz\[0\] = -1\.0 \[Hz\]: must be"):
+        stability_chart(CAB, "heave", [-1.0, 1.0], [0.01])
+    with pytest.raises(ParameterError, match=r"^amplitudes_m: values must increase \[m\]"):
+        stability_chart(CAB, "heave", [1.0], [0.02, 0.01])
+    with pytest.raises(ParameterError, match=r"^pattern = 'twist': must be one of"):
+        stability_chart(CAB, "twist", [1.0], [0.01])
+    with pytest.raises(ParameterError, match=r"points: at most 40000"):
+        stability_chart(CAB, "heave", np.linspace(1, 2, 300), np.linspace(0, 0.04, 300))

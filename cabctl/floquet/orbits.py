@@ -99,6 +99,16 @@ def multiplier_kind(mu: complex) -> str:
     return "period doubling" if mu.real < 0 else "fold"
 
 
+def rk4_step(f, x, t, h):
+    """One classical Runge-Kutta step of ``x' = f(x, t)`` from ``(x, t)`` by ``h``
+    (symbolic or numeric)."""
+    k1 = f(x, t)
+    k2 = f(x + 0.5 * h * k1, t + 0.5 * h)
+    k3 = f(x + 0.5 * h * k2, t + 0.5 * h)
+    k4 = f(x + h * k3, t + h)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def _state_size(rhs) -> int:
     """The state size of ``rhs``, checked to be a CasADi ``Function`` ``(x, t[, p...]) ->
     dx/dt`` with ``x`` a column and ``t`` a scalar."""
@@ -139,17 +149,9 @@ def _period_map(rhs: ca.Function, steps: int) -> ca.Function:
     extra = [ca.SX.sym(f"p{i}", rhs.size_in(i)) for i in range(2, rhs.n_in())]
     x, t, h = ca.SX.sym("x", n), ca.SX.sym("t"), ca.SX.sym("h")
 
-    def f(xi, ti):
-        return rhs(xi, ti, *extra)
-
-    k1 = f(x, t)
-    k2 = f(x + 0.5 * h * k1, t + 0.5 * h)
-    k3 = f(x + 0.5 * h * k2, t + 0.5 * h)
-    k4 = f(x + h * k3, t + h)
     z = ca.vertcat(x, t)
-    step = ca.Function(
-        "rk4", [z, h, *extra], [ca.vertcat(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h)]
-    )
+    x_next = rk4_step(lambda xi, ti: rhs(xi, ti, *extra), x, t, h)
+    step = ca.Function("rk4", [z, h, *extra], [ca.vertcat(x_next, t + h)])
     chain = step.fold(steps)
     x0, period = ca.MX.sym("x0", n), ca.MX.sym("T")
     pars = [ca.MX.sym(f"p{i}", rhs.size_in(i + 2)) for i in range(len(extra))]
