@@ -230,3 +230,80 @@ def test_stability_chart_rejects_bad_grids():
         stability_chart(CAB, "twist", [1.0], [0.01])
     with pytest.raises(ParameterError, match=r"points: at most 40000"):
         stability_chart(CAB, "heave", np.linspace(1, 2, 300), np.linspace(0, 0.04, 300))
+
+
+# ---------------------------------------------------------------- branches and jumps
+W = ca.SX.sym("w")
+ZETA, CUBIC, FORCE = 0.05, 1.0, 0.1
+#: Hardening Duffing oscillator x'' + 2 zeta x' + x + a x^3 = F cos(w t).
+DUFFING = ca.Function(
+    "duffing",
+    [X, T, W],
+    [ca.vertcat(X[1], FORCE * ca.cos(W * T) - 2 * ZETA * X[1] - X[0] - CUBIC * X[0] ** 3)],
+)
+
+
+@pytest.fixture(scope="module")
+def duffing_branch():
+    from cabctl.floquet import continue_orbits
+
+    return continue_orbits(DUFFING, (0.5, 2.0))
+
+
+def test_duffing_folds_against_harmonic_balance(duffing_branch):
+    """Both folds of the continued branch against first-order harmonic balance. Its error
+    is the neglected third harmonic, of relative size a A^2 / 32 ~ 2 % at A = 0.83: allow
+    1 % on the fold frequencies (measured 0.15 %)."""
+    from cabctl.floquet import duffing_harmonic_balance
+
+    w = np.linspace(0.5, 2.0, 6001)
+    hb = duffing_harmonic_balance(w, 1.0, ZETA, CUBIC, FORCE)
+    three = ~np.isnan(hb[:, 2])
+    hb_folds = sorted([w[three].min(), w[three].max()])
+    np.testing.assert_allclose(sorted(duffing_branch.folds), hb_folds, rtol=0.01)
+
+
+def test_duffing_middle_branch_is_unstable_and_the_outer_ones_stable(duffing_branch):
+    b = duffing_branch
+    low, high = sorted(b.folds)
+    # the middle branch is the part between the two turning points, in branch order
+    turns = [int(np.argmin(np.abs(b.omega - f))) for f in b.folds]
+    middle = slice(min(turns) + 2, max(turns) - 1)
+    assert not b.stable[middle].any()
+    outside = (b.omega < low - 0.01) | (b.omega > high + 0.01)
+    assert b.stable[outside].all()
+    assert b.omega[0] == pytest.approx(0.5) and b.omega[-1] >= 2.0
+
+
+def test_linear_oscillator_branch_is_the_exact_response():
+    """a = 0: the continued amplitude is F / sqrt((1 - w^2)^2 + (2 zeta w)^2), no fold, all
+    stable. The amplitude is read off the 800 RK4 points of a period, which can miss the
+    peak by a relative 1 - cos(pi / 800) = 7.7e-6 (RK4's own error is ~1e-10): allow 1e-5."""
+    from cabctl.floquet import continue_orbits
+
+    linear_osc = ca.Function(
+        "lin", [X, T, W], [ca.vertcat(X[1], FORCE * ca.cos(W * T) - 2 * ZETA * X[1] - X[0])]
+    )
+    b = continue_orbits(linear_osc, (0.5, 1.5), steps=800)
+    exact = FORCE / np.hypot(1 - b.omega**2, 2 * ZETA * b.omega)
+    np.testing.assert_allclose(b.amplitude[:, 0], exact, rtol=1e-5)
+    assert b.folds.size == 0 and b.stable.all()
+
+
+def test_stepped_sine_jumps_at_the_folds_within_a_step(duffing_branch):
+    from cabctl.floquet import stepped_sine
+
+    w = np.linspace(0.8, 1.8, 51)  # steps of 0.02 rad/s
+    jumps = stepped_sine(DUFFING, w).jumps()
+    (up,), (down,) = jumps["up"], jumps["down"]
+    high, low = max(duffing_branch.folds), min(duffing_branch.folds)
+    assert up[0] <= high + 1e-9 and up[1] >= high - 0.02  # jumps down just past the upper fold
+    assert down[1] <= low + 1e-9 and down[0] >= low - 0.02
+
+
+def test_branch_and_stepped_sine_plot(duffing_branch):
+    from cabctl.floquet import stepped_sine
+
+    fig = duffing_branch.plot()
+    stepped_sine(DUFFING, np.linspace(0.8, 1.8, 11), settle_periods=20).plot(ax=fig.axes[0])
+    assert fig.axes[0].get_xlabel() == "forcing frequency ω [rad/s]"

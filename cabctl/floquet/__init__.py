@@ -1,11 +1,22 @@
 """Periodic orbits, Floquet multipliers and the stability of the periodically excited cab.
 
 Generic tools for any CasADi system ``(x, t[, p]) -> dx/dt`` (:mod:`cabctl.floquet.orbits`):
-:func:`periodic_orbit`, :func:`floquet_multipliers`, :func:`period_map`. For the cab under
-a steady sine (:mod:`cabctl.floquet.cab`): :func:`stability`, :func:`stability_chart`.
+:func:`periodic_orbit`, :func:`floquet_multipliers`, :func:`period_map`; for a system forced
+at ``w``, ``(x, t, w) -> dx/dt`` (:mod:`cabctl.floquet.continuation`): :func:`continue_orbits`
+(branches through folds), :func:`stepped_sine` (the test-bench sweep),
+:func:`duffing_harmonic_balance` and :func:`duffing_backbone` (closed-form overlays).
+For the cab under a steady sine (:mod:`cabctl.floquet.cab`): :func:`stability`, :func:`stability_chart`.
 """
 
 from cabctl.floquet.cab import Stability, StabilityChart, stability, stability_chart
+from cabctl.floquet.continuation import (
+    Branch,
+    SteppedSine,
+    continue_orbits,
+    duffing_backbone,
+    duffing_harmonic_balance,
+    stepped_sine,
+)
 from cabctl.floquet.orbits import (
     PeriodicOrbit,
     floquet_multipliers,
@@ -15,13 +26,19 @@ from cabctl.floquet.orbits import (
 )
 
 __all__ = [
+    "Branch",
     "PeriodicOrbit",
     "Stability",
     "StabilityChart",
+    "SteppedSine",
+    "continue_orbits",
+    "duffing_backbone",
+    "duffing_harmonic_balance",
     "floquet_multipliers",
     "multiplier_kind",
     "period_map",
     "periodic_orbit",
     "stability",
     "stability_chart",
+    "stepped_sine",
 ]
