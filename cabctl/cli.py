@@ -30,6 +30,7 @@ import argparse
 import contextlib
 import errno
 import json
+import math
 import os
 import shutil
 import signal
@@ -217,7 +218,7 @@ def _check_options(args) -> None:
             raise UsageError(
                 f"{option} = {value!r} [{unit}]: must be {limits.describe()} ({reason})"
             )
-    if getattr(args, "damping", None) is not None:
+    if isinstance(getattr(args, "damping", None), float):
         from cabctl.params import RANGES
 
         check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
@@ -799,6 +800,108 @@ def cmd_cache(args, out: _Output) -> tuple[dict, str]:
 
 
 # ------------------------------------------------------------------------------ parser
+def _span(option: str, text: str, unit: str) -> tuple[float, float]:
+    """``LOW:HIGH`` as two increasing positive numbers, or a UsageError naming the option."""
+    parts = text.split(":")
+    try:
+        low, high = (float(v) for v in parts)
+    except ValueError:
+        raise UsageError(f"{option} = {text!r}: expected LOW:HIGH [{unit}], e.g. 0.3:3") from None
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
+        raise UsageError(f"{option} = {text!r} [{unit}]: expected 0 < LOW < HIGH")
+    return low, high
+
+
+def _grid(text: str) -> tuple[int, int]:
+    """``NFxNA``: frequencies by amplitudes, each 2 .. 200."""
+    try:
+        nf, na = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--grid = {text!r}: expected NFxNA, e.g. 40x30") from None
+    if not (2 <= nf <= 200 and 2 <= na <= 200):
+        raise UsageError(f"--grid = {text!r}: each count must be 2 .. 200")
+    return nf, na
+
+
+def _damping_choice(text: str | None):
+    """``--damping`` of the stability commands: None, soft, hard or a number [N s/m]."""
+    if text is None or text in ("soft", "hard"):
+        return text
+    from cabctl.params import RANGES
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(
+            f"--damping = {text!r}: expected soft, hard or a damping [N s/m]"
+        ) from None
+    return check_number("--damping", value, "N s/m", nonnegative=True, limits=RANGES["damping"])
+
+
+def cmd_stability(args, out: _Output) -> tuple[dict, str]:
+    from cabctl.floquet import stability_chart
+
+    p = _load_params(args)
+    f0, f1 = _span("--f-span", args.f_span, "Hz")
+    a0, a1 = _span("--a-span", args.a_span, "m")
+    nf, na = _grid(args.grid)
+    chart = stability_chart(
+        p,
+        args.pattern,
+        np.linspace(f0, f1, nf),
+        np.linspace(a0, a1, na),
+        _damping_choice(args.damping),
+        axis=args.axis,
+    )
+    doc = chart.to_dict()
+    out.figure("stability_chart.png", chart.plot())
+    out.text("stability.json", _dumps(doc))
+    lines = [
+        f"Floquet stability, frame {chart.pattern} ({chart.axis}), {nf} x {na} points: "
+        f"{doc['unstable_points']} unstable",
+        f"{'f [Hz]':>8}  {'threshold [mm]':>14}  {'worst rate [1/s]':>16}  motion",
+    ]
+    for j, f in enumerate(chart.frequencies_hz):
+        unstable = np.nonzero(chart.unstable[:, j])[0]
+        if unstable.size == 0:
+            continue
+        i = unstable[0]
+        worst = unstable[int(np.nanargmax(chart.growth_rate_per_s[unstable, j]))]
+        lines.append(
+            f"{f:>8.3f}  {1e3 * chart.amplitudes_m[i]:>14.1f}  "
+            f"{chart.growth_rate_per_s[worst, j]:>16.3f}  {chart.motion[worst, j]}"
+        )
+    return doc, "\n".join(lines)
+
+
+def cmd_frequency_response(args, out: _Output) -> tuple[dict, str]:
+    from cabctl.floquet import frequency_response
+
+    p = _load_params(args)
+    f0, f1 = _span("--f-span", args.f_span, "Hz")
+    fr = frequency_response(
+        p, args.pattern, args.amplitude, (f0, f1), _damping_choice(args.damping), axis=args.axis
+    )
+    doc = fr.to_dict()
+    out.figure("frequency_response.png", fr.plot())
+    out.text("frequency_response.json", _dumps(doc))
+    stroke = fr.largest_stroke_m
+    seat = np.max([fr.response(f"seat_acceleration_{a}") for a in ("x", "y", "z")], axis=0)
+    i = int(np.argmax(seat))
+    folds = ", ".join(f"{f:.3f}" for f in fr.folds_hz) or "none"
+    unstable = fr.frequencies_hz[~fr.branch.stable]
+    lines = [
+        f"frequency response, frame {fr.pattern} {1e3 * fr.amplitude_m:g} mm ({fr.axis}), "
+        f"{len(fr.frequencies_hz)} points",
+        f"  folds (jumps) [Hz]             : {folds}",
+        f"  largest seat acceleration      : {seat[i]:.3f} m/s^2 at {fr.frequencies_hz[i]:.3f} Hz",
+        f"  largest stroke amplitude       : {1e3 * stroke.max():.1f} mm",
+        "  unstable response [Hz]         : "
+        + (f"{unstable.min():.3f} .. {unstable.max():.3f}" if unstable.size else "none"),
+    ]
+    return doc, "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _Parser(add_help=False)
     common.add_argument(
@@ -923,6 +1026,39 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("locus", parents=[common, model], help="poles versus damper setting")
     p.add_argument("--steps", type=int, default=61, help="number of k_z settings")
     p.set_defaults(func=cmd_locus)
+
+    def periodic(p):
+        p.add_argument(
+            "--pattern",
+            default="heave",
+            choices=("heave", "torsion", "bending", "warp"),
+            help="frame pattern (default heave)",
+        )
+        p.add_argument("--axis", default="z", choices=("x", "y", "z"), help="direction")
+        p.add_argument(
+            "--damping",
+            metavar="soft|hard|N_S_M",
+            help="fixed dampers: k_min, k_max or one value [N s/m] (default: the cab's)",
+        )
+
+    p = sub.add_parser(
+        "stability", parents=[common], help="Floquet stability chart under a frame sine"
+    )
+    periodic(p)
+    p.add_argument("--f-span", default="0.3:3", metavar="LOW:HIGH", help="frequencies [Hz]")
+    p.add_argument("--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="amplitudes [m]")
+    p.add_argument("--grid", default="40x30", metavar="NFxNA", help="points (default 40x30)")
+    p.set_defaults(func=cmd_stability)
+
+    p = sub.add_parser(
+        "frequency-response",
+        parents=[common],
+        help="branches of periodic responses over frequency, with folds (jumps)",
+    )
+    periodic(p)
+    p.add_argument("--amplitude", type=float, default=0.005, help="frame amplitude [m]")
+    p.add_argument("--f-span", default="0.2:2", metavar="LOW:HIGH", help="frequencies [Hz]")
+    p.set_defaults(func=cmd_frequency_response)
 
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
     p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")

@@ -184,3 +184,49 @@ def test_simulate_bad_input(tmp_path, args, message):
     assert res.stderr.startswith("error: ") and res.stderr.count("\n") == 1
     assert message in res.stderr
     assert not out.exists()
+
+
+def test_stability_and_frequency_response_commands(tmp_path):
+    """The Floquet commands write their figure and JSON and print a summary; bad spans,
+    grids and damping exit 2 with one error line."""
+    import json as _json
+    import subprocess as _sp
+    import sys as _sys
+
+    def run(*args):
+        return _sp.run(
+            [_sys.executable, "-m", "cabctl", *args], capture_output=True, text=True, timeout=600
+        )
+
+    out = tmp_path / "st"
+    res = run(
+        "stability",
+        "--grid",
+        "2x2",
+        "--f-span",
+        "1.2:1.32",
+        "--a-span",
+        "0.01:0.035",
+        "--damping",
+        "soft",
+        "--json",
+        "--out",
+        str(out),
+    )
+    assert res.returncode == 0, res.stderr
+    doc = _json.loads(res.stdout)
+    assert doc["unstable_points"] >= 1 and (out / "stability_chart.png").exists()
+    out = tmp_path / "fr"
+    res = run(
+        "frequency-response", "--f-span", "1.5:1.7", "--amplitude", "0.005", "--out", str(out)
+    )
+    assert res.returncode == 0, res.stderr
+    assert "folds (jumps) [Hz]" in res.stdout and (out / "frequency_response.json").exists()
+    for args, message in (
+        (("stability", "--f-span", "3:1"), "--f-span = '3:1' [Hz]: expected 0 < LOW < HIGH"),
+        (("stability", "--grid", "40"), "--grid = '40': expected NFxNA"),
+        (("stability", "--damping", "firm"), "--damping = 'firm': expected soft, hard"),
+        (("frequency-response", "--amplitude", "-1"), "amplitude_m = -1.0 [m]: must be"),
+    ):
+        res = run(*args)
+        assert res.returncode == 2 and res.stderr.startswith(f"error: {message}"), res.stderr

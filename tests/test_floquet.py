@@ -307,3 +307,31 @@ def test_branch_and_stepped_sine_plot(duffing_branch):
     fig = duffing_branch.plot()
     stepped_sine(DUFFING, np.linspace(0.8, 1.8, 11), settle_periods=20).plot(ax=fig.axes[0])
     assert fig.axes[0].get_xlabel() == "forcing frequency ω [rad/s]"
+
+
+def test_heave_frequency_response_has_coexisting_orbits_between_its_folds():
+    """35 mm of heave at k_min: the branch turns back twice (the stops bend the resonance
+    over); between the folds several periodic responses coexist, each a periodic orbit
+    whose multipliers stability() finds again from the branch's state (to 1e-6: the
+    continuation steps 2 ms, stability() 1 ms, off the stops' kinks ~1e-3; allow 1e-2)."""
+    from cabctl.floquet import frequency_response
+
+    fr = frequency_response(CAB, "heave", 0.035, (1.2, 1.65), "soft")
+    assert fr.folds_hz.size == 2
+    low, high = sorted(fr.folds_hz)
+    assert 1.2 < low < high < 1.65
+    mid = 0.5 * (low + high)
+    crossings = np.nonzero(np.diff(np.sign(fr.frequencies_hz - mid)))[0]
+    assert crossings.size == 3  # three responses at one frequency
+    k = crossings[0]
+    s = stability(
+        CAB,
+        Sine(amplitude_m=0.035, frequency_hz=float(fr.frequencies_hz[k]), pattern="heave"),
+        "soft",
+        x_guess=fr.branch.x0[k],
+    )
+    assert s.max_multiplier == pytest.approx(abs(fr.branch.multipliers[k, 0]), rel=1e-2)
+    assert fr.largest_stroke_m.max() > 0.035  # into the stops
+    fig = fr.plot()
+    assert fig.axes[1].get_xlabel() == "excitation frequency [Hz]"
+    assert fr.to_dict()["folds_hz"] == fr.folds_hz.tolist()

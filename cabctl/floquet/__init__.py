@@ -5,10 +5,18 @@ Generic tools for any CasADi system ``(x, t[, p]) -> dx/dt`` (:mod:`cabctl.floqu
 at ``w``, ``(x, t, w) -> dx/dt`` (:mod:`cabctl.floquet.continuation`): :func:`continue_orbits`
 (branches through folds), :func:`stepped_sine` (the test-bench sweep),
 :func:`duffing_harmonic_balance` and :func:`duffing_backbone` (closed-form overlays).
-For the cab under a steady sine (:mod:`cabctl.floquet.cab`): :func:`stability`, :func:`stability_chart`.
+For the cab under a steady sine (:mod:`cabctl.floquet.cab`): :func:`stability`,
+:func:`stability_chart`, :func:`frequency_response`.
 """
 
-from cabctl.floquet.cab import Stability, StabilityChart, stability, stability_chart
+from cabctl.floquet.cab import (
+    FrequencyResponse,
+    Stability,
+    StabilityChart,
+    frequency_response,
+    stability,
+    stability_chart,
+)
 from cabctl.floquet.continuation import (
     Branch,
     SteppedSine,
@@ -27,6 +35,7 @@ from cabctl.floquet.orbits import (
 
 __all__ = [
     "Branch",
+    "FrequencyResponse",
     "PeriodicOrbit",
     "Stability",
     "StabilityChart",
@@ -35,6 +44,7 @@ __all__ = [
     "duffing_backbone",
     "duffing_harmonic_balance",
     "floquet_multipliers",
+    "frequency_response",
     "multiplier_kind",
     "period_map",
     "periodic_orbit",

@@ -34,7 +34,7 @@ from cabctl.errors import ParameterError
 from cabctl.excitation import Excitation, Sine
 from cabctl.floquet.orbits import PeriodicOrbit, multiplier_kind, rk4_step, shoot
 from cabctl.params import CabParams
-from cabctl.signals import AXES, DOF, STATES
+from cabctl.signals import AXES, DOF, MOUNT_NAMES, STATES
 
 #: Largest RK4 step of the cab's period map [s]: the simulation's default step.
 MAX_STEP_S = 1e-3
@@ -144,18 +144,59 @@ def forced_rhs(params: CabParams, axis: str, bump_stops: bool = True) -> ca.Func
 
     model = CabModel(params, bump_stops=bump_stops)
     x, t, p = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13)
-    omega, a_c, a_s, k = p[0], p[1:5], p[5:9], p[9:13]
-    s, c = ca.sin(omega * t), ca.cos(omega * t)
-    disp = a_c * s + a_s * c
-    vel = omega * (a_c * c - a_s * s)
-    j = AXES.index(axis)
-    frame_d, frame_v = ca.SX.zeros(3, 4), ca.SX.zeros(3, 4)
-    frame_d[j, :] = disp.T
-    frame_v[j, :] = vel.T
-    frame = ca.vertcat(ca.reshape(frame_d, 12, 1), ca.reshape(frame_v, 12, 1))
-    xdot = model.rhs(x, k, frame, ca.DM.zeros(6))
+    xdot = model.rhs(x, p[9:13], _frame(t, p, axis), ca.DM.zeros(6))
     return ca.Function("cab_forced", [x, t, p], [xdot], ["x", "t", "p"], ["xdot"])
 
+
+def _frame(t, p, axis: str):
+    """The frame input (24) at time ``t`` of the forcing ``p`` (:func:`forced_rhs`)."""
+    omega, a_c, a_s = p[0], p[1:5], p[5:9]
+    s, c = ca.sin(omega * t), ca.cos(omega * t)
+    j = AXES.index(axis)
+    frame_d, frame_v = ca.SX.zeros(3, 4), ca.SX.zeros(3, 4)
+    frame_d[j, :] = (a_c * s + a_s * c).T
+    frame_v[j, :] = (omega * (a_c * c - a_s * s)).T
+    return ca.vertcat(ca.reshape(frame_d, 12, 1), ca.reshape(frame_v, 12, 1))
+
+
+#: What a frequency response reports along an orbit: the states, the seat acceleration in
+#: the body frame [m/s^2] and the strokes [m].
+RESPONSE_ROWS = (
+    *STATES,
+    *(f"seat_acceleration_{a}" for a in AXES),
+    *(f"stroke_{m}" for m in MOUNT_NAMES),
+)
+
+
+@functools.lru_cache(maxsize=16)
+def _output_chunk(params: CabParams, axis: str, bump_stops: bool):
+    """:data:`CHUNK_STEPS` RK4 steps of the forced cab recording :data:`RESPONSE_ROWS` at
+    each step's start, compiled: ``(x, t, p, h) -> (x, t, rows)``."""
+    from cabctl.compile import compiled_chain
+    from cabctl.model import CabModel
+
+    model = CabModel(params, bump_stops=bump_stops)
+    rhs = forced_rhs(params, axis, bump_stops)
+    x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
+    y = model.output(x, p[9:13], _frame(t, p, axis), ca.DM.zeros(6))
+    names = model.output_names
+    picked = ca.vertcat(*(y[names.index(r)] for r in RESPONSE_ROWS[12:]))
+    x_next = rk4_step(lambda xi, ti: rhs(xi, ti, p), x, t, h)
+    step = ca.Function(
+        f"cab_response_{axis}",
+        [x, t, p, h],
+        [x_next, t + h, ca.vertcat(x, picked)],
+        ["x", "t", "p", "h"],
+        ["x_next", "t_next", "rows"],
+        {"cse": True},
+    )
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
+
+
+#: Largest RK4 step along a frequency response [s]: twice the simulation's, since each
+#: branch point needs several period maps (measured: multipliers within 1e-3 of the 1 ms
+#: ones off the stops, where the orbits are smooth).
+CONTINUATION_STEP_S = 2e-3
 
 #: RK4 steps per compiled call of the period map [-]: a period is a whole number of calls.
 CHUNK_STEPS = 32
@@ -547,3 +588,204 @@ def _chart_point(task):
     except SimulationError:
         return None
     return s.max_multiplier, s.growth_rate_per_s, s.motion, s.kind
+
+
+class _CabBranchMap:
+    """The cab's period map over the forcing frequency for :func:`trace_branch`: a fixed
+    number of steps (so the map is smooth in ``w``), ``dx(T)/dw`` by central differences."""
+
+    def __init__(self, params, sine: Sine, k, steps: int, bump_stops: bool):
+        self.chunk = _variational_chunk(params, sine.axis, bump_stops)
+        self.outputs = _output_chunk(params, sine.axis, bump_stops)
+        self.forcing = forcing_parameters(sine, k)
+        self.calls = steps // CHUNK_STEPS
+        self.steps = steps
+        self.n = 12
+
+    def _p(self, w):
+        p = self.forcing.copy()
+        p[0] = w
+        return p
+
+    def advance(self, x0, w):
+        h, p = 2 * math.pi / w / self.steps, self._p(w)
+        z, t = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")]), 0.0
+        for _ in range(self.calls):
+            z_dm, t_dm = self.chunk(z, t, p, h)
+            z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
+        return z[:12], z[12:].reshape(12, 12, order="F")
+
+    def __call__(self, x0, w):
+        xT, M = self.advance(x0, w)
+        dw = 1e-7 * w  # one-sided: the truncation error 1e-7 relative is below Newton's tol
+        dxdw = (self._states(x0, w + dw)[0] - xT) / dw
+        return xT, M, dxdw
+
+    def _states(self, x0, w):
+        """The end state and the recorded rows over one period (no sensitivities)."""
+        h, p = 2 * math.pi / w / self.steps, self._p(w)
+        x, t, rows = np.asarray(x0, dtype=float), 0.0, []
+        for _ in range(self.calls):
+            x_dm, t_dm, r = self.outputs(x, t, p, h)
+            x, t = np.asarray(x_dm, dtype=float).ravel(), float(t_dm)
+            rows.append(np.asarray(r, dtype=float))
+        return x, np.hstack(rows)
+
+    def amplitude(self, x0, w):
+        rows = self._states(x0, w)[1]
+        return 0.5 * (rows.max(axis=1) - rows.min(axis=1))
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyResponse:
+    """The cab's periodic responses over frequency under a steady sine of fixed amplitude.
+
+    Attributes
+    ----------
+    branch : Branch
+        The continued branch; ``branch.amplitude`` has the rows of :data:`RESPONSE_ROWS`.
+    frequencies_hz : ndarray
+        ``branch.omega / 2 pi`` [Hz], in branch order (it turns back at folds).
+    folds_hz : ndarray
+        Frequencies of the folds [Hz]: the jumps of a stepped sine.
+    pattern, axis : str
+        The frame pattern and its direction.
+    amplitude_m : float
+        The frame amplitude [m].
+    damping : ndarray (4,)
+        The fixed k_z [N s/m].
+    marks_hz : dict
+        Mode frequencies and twice them [Hz].
+    cab : str
+        The cab's name.
+    """
+
+    branch: object  # cabctl.floquet.continuation.Branch
+    frequencies_hz: np.ndarray
+    folds_hz: np.ndarray
+    pattern: str
+    axis: str
+    amplitude_m: float
+    damping: np.ndarray
+    marks_hz: dict
+    cab: str
+
+    def response(self, row: str) -> np.ndarray:
+        """Half the peak-to-peak of one of :data:`RESPONSE_ROWS` along the branch."""
+        return self.branch.amplitude[:, RESPONSE_ROWS.index(row)]
+
+    @property
+    def largest_stroke_m(self) -> np.ndarray:
+        """The largest mount's stroke amplitude along the branch [m]."""
+        return np.max([self.response(f"stroke_{m}") for m in MOUNT_NAMES], axis=0)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary."""
+        return {
+            "cab": self.cab,
+            "pattern": self.pattern,
+            "axis": self.axis,
+            "amplitude_m": self.amplitude_m,
+            "damping_n_s_m": self.damping.tolist(),
+            "frequencies_hz": self.frequencies_hz.tolist(),
+            "stable": self.branch.stable.tolist(),
+            "max_multiplier": np.abs(self.branch.multipliers[:, 0]).tolist(),
+            "folds_hz": self.folds_hz.tolist(),
+            "seat_acceleration_amplitude_m_s2": {
+                a: self.response(f"seat_acceleration_{a}").tolist() for a in AXES
+            },
+            "largest_stroke_amplitude_m": self.largest_stroke_m.tolist(),
+            "marks_hz": dict(self.marks_hz),
+        }
+
+    def plot(self):
+        """Seat acceleration amplitude (three axes) and the largest stroke amplitude against
+        frequency: stable parts solid, unstable dashed, folds marked, mode frequencies
+        dotted."""
+        from cabctl.floquet.continuation import _plot_branch
+        from cabctl.plotting import new_figure
+
+        fig = new_figure(9.0, 7.0)
+        top, bottom = fig.subplots(2, 1, sharex=True)
+        f, stable = self.frequencies_hz, self.branch.stable
+        for a in AXES:
+            _plot_branch(top, f, self.response(f"seat_acceleration_{a}"), stable, label=a)
+        _plot_branch(bottom, f, 1e3 * self.largest_stroke_m, stable, label="largest stroke")
+        for ax in (top, bottom):
+            for w in self.folds_hz:
+                ax.axvline(w, color="k", lw=0.8, alpha=0.5)
+            for value in self.marks_hz.values():
+                if f.min() <= value <= f.max():
+                    ax.axvline(value, color="0.5", ls=":", lw=1)
+            ax.grid(True, alpha=0.3)
+        for label, value in self.marks_hz.items():
+            if f.min() <= value <= f.max():
+                top.text(value, top.get_ylim()[1], f" {label}", rotation=90, va="top", fontsize=8)
+        top.set_ylabel("seat acceleration amplitude [m/s²]")
+        top.legend(title="seat axis (dashed: unstable)")
+        bottom.set_ylabel("stroke amplitude [mm]")
+        bottom.set_xlabel("excitation frequency [Hz]")
+        k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
+        top.set_title(
+            f"Frequency response, {self.cab} cab, frame {self.pattern} "
+            f"{1e3 * self.amplitude_m:g} mm, k_z = {k} kN s/m (grey lines: folds)"
+        )
+        return fig
+
+
+def frequency_response(
+    params: CabParams,
+    pattern: str,
+    amplitude_m: float,
+    f_span_hz,
+    damping=None,
+    *,
+    axis: str = "z",
+    ds: float = 0.02,
+    bump_stops: bool = True,
+) -> FrequencyResponse:
+    """The cab's branch of periodic responses over ``f_span_hz = (f_start, f_end)`` [Hz]
+    under a sine of ``amplitude_m`` [m] with the frame ``pattern``, by pseudo-arclength
+    continuation from the response the cab settles to at ``f_start``
+    (:func:`cabctl.floquet.continuation.trace_branch`). The period map takes the same
+    number of steps all along (the lowest frequency's, at most :data:`CONTINUATION_STEP_S`
+    each).
+    """
+    from cabctl.errors import check_choice, check_number
+    from cabctl.floquet.continuation import trace_branch
+    from cabctl.modes import coupled_modes
+    from cabctl.signals import MOUNT_PATTERNS
+
+    pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
+    axis = check_choice("axis", axis, AXES)
+    amplitude = check_number("amplitude_m", amplitude_m, "m", positive=True)
+    span = _check_grid("f_span_hz", sorted(np.asarray(f_span_hz, dtype=float).ravel()), "Hz", True)
+    if span.size != 2:
+        raise ParameterError(f"f_span_hz = {f_span_hz!r}: expected (f_start, f_end) [Hz]")
+    f0, f1 = (float(v) for v in np.asarray(f_span_hz, dtype=float).ravel())
+    k = resolve_damping(params, damping)
+    sine = Sine(amplitude_m=amplitude, frequency_hz=f0, pattern=pattern, axis=axis)
+    # the same steps all along, so the map is smooth in w: the lowest frequency's, each at
+    # most CONTINUATION_STEP_S long
+    low = min(f0, f1)
+    steps = CHUNK_STEPS * max(4, math.ceil(1.0 / low / CONTINUATION_STEP_S / CHUNK_STEPS))
+    P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
+    start = settled_state(params, sine, k, 10, bump_stops)
+    branch = trace_branch(P, 12, 2 * math.pi * f0, 2 * math.pi * f1, start, ds=ds, tol=1e-9)
+    modes = coupled_modes(params.with_damping(k))
+    marks = {}
+    for name in MARKED_MODES:
+        fm = modes.by_motion(name).natural_frequency_hz
+        marks[f"f_{name}"] = fm
+        marks[f"2 f_{name}"] = 2 * fm
+    return FrequencyResponse(
+        branch=branch,
+        frequencies_hz=branch.omega / (2 * math.pi),
+        folds_hz=branch.folds / (2 * math.pi),
+        pattern=pattern,
+        axis=axis,
+        amplitude_m=amplitude,
+        damping=k,
+        marks_hz=marks,
+        cab=params.name,
+    )

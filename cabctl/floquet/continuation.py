@@ -140,21 +140,23 @@ class _Map:
         return np.asarray(xT, dtype=float).ravel(), 0.5 * (states.max(axis=1) - states.min(axis=1))
 
     def __call__(self, x0, w):
-        xT, M, dw, states = self.f(x0, w)
-        states = np.asarray(states, dtype=float)
-        amplitude = 0.5 * (states.max(axis=1) - states.min(axis=1))
+        """``(x(T), M, dx(T)/dw)`` from ``x0`` at ``w``."""
+        xT, M, dw, _ = self.f(x0, w)
         return (
             np.asarray(xT, dtype=float).ravel(),
             np.asarray(M, dtype=float),
             np.asarray(dw, dtype=float).ravel(),
-            amplitude,
         )
+
+    def amplitude(self, x0, w):
+        """Half the peak-to-peak of each state over the period from ``x0``."""
+        return self.advance(x0, w)[1]
 
 
 def _orbit_at(P: _Map, x, w, tol, max_iterations):
     """Newton on ``P(x, w) - x`` at fixed ``w``."""
     for _ in range(max_iterations):
-        xT, M, _, _ = P(x, w)
+        xT, M, _ = P(x, w)
         r = xT - x
         if np.abs(r).max() <= tol * (1 + np.abs(x).max()):
             return x
@@ -189,7 +191,7 @@ def continue_orbits(
         RK4 steps per period.
     ds : float
         Initial arclength step, in units of the scaled unknowns (the span of ``w`` and the
-        first orbit's size count 1) [-]; adapted between ``ds / 64`` and ``4 ds``.
+        first orbit's size count 1) [-]; adapted between ``ds / 64`` and ``3 ds``.
     max_points : int
         Points at most.
     tol : float
@@ -213,15 +215,21 @@ def continue_orbits(
     ds = check_number("ds", ds, "-", positive=True)
     P = _Map(rhs, _check_steps(steps))
     x = np.zeros(n) if x_guess is None else np.asarray(x_guess, dtype=float).ravel()
+    return trace_branch(P, n, w0, w1, x, ds=ds, max_points=max_points, tol=tol)
+
+
+def trace_branch(P, n: int, w0: float, w1: float, x, *, ds=0.02, max_points=2000, tol=1e-10):
+    """Pseudo-arclength continuation (module docstring) with a period map ``P(x0, w) ->
+    (x(T), M, dx(T)/dw)`` that also has ``P.amplitude(x0, w)`` (half the peak-to-peak of
+    what the branch reports), from the orbit near ``x`` at ``w0`` towards ``w1``."""
     x = _orbit_at(P, x, w0, tol, MAX_ITERATIONS)
-    _, _, _, amp0 = P(x, w0)
-    x_scale = max(float(np.abs(amp0).max()), 1e-9)
+    x_scale = max(float(np.abs(P.amplitude(x, w0)[:n]).max()), 1e-9)
     w_scale = abs(w1 - w0)
     scale = np.concatenate([np.full(n, x_scale), [w_scale]])  # y = scale * yhat
     direction = math.copysign(1.0, w1 - w0)
 
     def tangent(x, w, previous=None):
-        _, M, dw, _ = P(x, w)
+        _, M, dw = P(x, w)
         A = np.hstack([M - np.eye(n), dw[:, None]]) * scale  # in scaled unknowns
         t = np.linalg.svd(A)[2][-1]
         if previous is None:
@@ -234,7 +242,7 @@ def continue_orbits(
         y = y_pred.copy()
         for _ in range(8):
             xs, w = y[:n] * x_scale, y[n] * w_scale
-            xT, M, dw, _ = P(xs, w)
+            xT, M, dw = P(xs, w)
             r = np.concatenate([(xT - xs) / x_scale, [t @ (y - y_pred)]])
             if np.abs(r).max() <= tol * (1 + np.abs(y[:n]).max()):
                 return y
@@ -261,7 +269,7 @@ def continue_orbits(
         t_new = tangent(y_new[:n] * x_scale, y_new[n] * w_scale, tangents[-1])
         points.append(y_new)
         tangents.append(t_new)
-        step = min(step * 1.3, 4 * ds)
+        step = min(step * 1.3, 3 * ds)
         w_now = y_new[n] * w_scale
         if (w_now - w1) * direction > 0:
             break
@@ -274,10 +282,10 @@ def continue_orbits(
     ws = np.array([p[n] * w_scale for p in points])
     amps, mults = [], []
     for xk, wk in zip(xs, ws, strict=True):
-        _, M, _, amp = P(xk, wk)
+        _, M, _ = P(xk, wk)
         mu = np.linalg.eigvals(M)
         mults.append(mu[np.argsort(-np.abs(mu), kind="stable")])
-        amps.append(amp)
+        amps.append(P.amplitude(xk, wk))
     mults = np.array(mults)
     return Branch(
         omega=ws,
