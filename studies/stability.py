@@ -1,0 +1,83 @@
+"""Where the default cab goes unstable under frame heave: Floquet charts at k_min and k_max
+with the parametric-roll scenario marked, and the heave frequency response with its folds.
+
+Writes ``stability_soft_hard.png`` (the two charts side by side),
+``frequency_response_heave.png`` and ``stability.json``; prints the unstable area and the
+folds, and how long the chart took against reaching the same verdicts by simulation
+(60 s runs per grid point, as the parametric-roll scenario needs).
+
+Run: ``python studies/stability.py [--out DIR] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from cabctl import CabParams, simulate
+from cabctl.floquet import frequency_response, stability_chart
+from cabctl.scenarios import scenario
+from controllers import Passive
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/stability", help="output folder")
+    parser.add_argument("--quick", action="store_true", help="a 4 x 3 grid, a short branch")
+    args = parser.parse_args(argv)
+    params = CabParams.default()
+    sc = scenario("parametric_roll", params)
+    point = (sc.excitation.frequency_hz, sc.excitation.amplitude_m)
+    if args.quick:
+        f, a, span = np.linspace(1.2, 1.5, 4), np.linspace(0.01, 0.035, 3), (1.5, 1.7)
+    else:
+        f, a, span = np.linspace(0.9, 1.8, 37), np.linspace(0.0025, 0.04, 16), (0.9, 1.8)
+    charts, seconds = {}, {}
+    for damping in ("soft", "hard"):
+        t0 = time.perf_counter()
+        charts[damping] = stability_chart(params, "heave", f, a, damping)
+        seconds[damping] = time.perf_counter() - t0
+    # the same verdict by simulation: one 60 s run per point (timed on one point)
+    t0 = time.perf_counter()
+    simulate(params, sc.excitation, Passive(k_z=float(params.damping_min[0])), t_end=60.0)
+    per_run = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    response = frequency_response(params, "heave", sc.excitation.amplitude_m, span, "soft")
+    seconds["frequency_response"] = time.perf_counter() - t0
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fig = Figure(figsize=(15, 5.5), layout="constrained")
+    for ax, damping in zip(fig.subplots(1, 2), charts, strict=True):
+        charts[damping].plot(ax=ax, point=point)
+    fig.savefig(out / "stability_soft_hard.png", dpi=100)
+    response.plot().savefig(out / "frequency_response_heave.png", dpi=100)
+    summary = {
+        "cab": params.name,
+        "quick": args.quick,
+        "scenario_point": {"frequency_hz": point[0], "amplitude_m": point[1]},
+        "charts": {d: c.to_dict() for d, c in charts.items()},
+        "frequency_response": response.to_dict(),
+        "seconds": seconds,
+        "simulation_per_point_s": per_run,
+        "speedup_over_simulation": {d: per_run * f.size * a.size / seconds[d] for d in charts},
+    }
+    (out / "stability.json").write_text(json.dumps(summary, indent=2))
+    for d, c in charts.items():
+        print(
+            f"{d}: {int(c.unstable.sum())} of {c.unstable.size} points unstable, "
+            f"{seconds[d]:.1f} s ({summary['speedup_over_simulation'][d]:.0f} x faster than "
+            f"60 s simulations at {per_run:.2f} s each)"
+        )
+    folds = ", ".join(f"{v:.3f}" for v in response.folds_hz) or "none"
+    print(f"heave {1e3 * point[1]:g} mm at k_min: folds at {folds} Hz")
+    return summary
+
+
+if __name__ == "__main__":
+    main()
