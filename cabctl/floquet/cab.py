@@ -464,6 +464,21 @@ class StabilityChart:
         return fig
 
 
+def mode_marks(params: CabParams, damping: np.ndarray) -> dict[str, float]:
+    """The frequencies of the :data:`MARKED_MODES` at ``damping`` and twice them [Hz]:
+    ``{"f_roll": ..., "2 f_roll": ..., ...}``, the forced and the principal parametric
+    resonances a chart marks."""
+    from cabctl.modes import coupled_modes
+
+    modes = coupled_modes(params.with_damping(damping))
+    marks = {}
+    for name in MARKED_MODES:
+        fm = modes.by_motion(name).natural_frequency_hz
+        marks[f"f_{name}"] = fm
+        marks[f"2 f_{name}"] = 2 * fm
+    return marks
+
+
 def _check_grid(name: str, values, unit: str, positive: bool) -> np.ndarray:
     from cabctl.errors import check_number
 
@@ -522,7 +537,6 @@ def stability_chart(
     from concurrent.futures import ProcessPoolExecutor
 
     from cabctl.errors import check_choice
-    from cabctl.modes import coupled_modes
     from cabctl.signals import MOUNT_PATTERNS
 
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
@@ -554,12 +568,7 @@ def stability_chart(
     for (i, j), result in zip(points, results, strict=True):
         if result is not None:
             mu[i, j], rate[i, j], motion[i, j], kind[i, j] = result
-    modes = coupled_modes(params.with_damping(k))
-    marks = {}
-    for name in MARKED_MODES:
-        fm = modes.by_motion(name).natural_frequency_hz
-        marks[f"f_{name}"] = fm
-        marks[f"2 f_{name}"] = 2 * fm
+    marks = mode_marks(params, k)
     return StabilityChart(
         frequencies_hz=f,
         amplitudes_m=a,
@@ -753,7 +762,6 @@ def frequency_response(
     """
     from cabctl.errors import check_choice, check_number
     from cabctl.floquet.continuation import trace_branch
-    from cabctl.modes import coupled_modes
     from cabctl.signals import MOUNT_PATTERNS
 
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
@@ -772,12 +780,7 @@ def frequency_response(
     P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
     start = settled_state(params, sine, k, 10, bump_stops)
     branch = trace_branch(P, 12, 2 * math.pi * f0, 2 * math.pi * f1, start, ds=ds, tol=1e-9)
-    modes = coupled_modes(params.with_damping(k))
-    marks = {}
-    for name in MARKED_MODES:
-        fm = modes.by_motion(name).natural_frequency_hz
-        marks[f"f_{name}"] = fm
-        marks[f"2 f_{name}"] = 2 * fm
+    marks = mode_marks(params, k)
     return FrequencyResponse(
         branch=branch,
         frequencies_hz=branch.omega / (2 * math.pi),
