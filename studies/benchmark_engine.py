@@ -8,7 +8,10 @@ whole horizon in a few calls); both for the passive cab and in closed loop with 
 skyhook (an ideal valve, so both sides hold each command over its control period); (3) a
 200-run :func:`cabctl.sweep` on two threads; (4) the first simulation in a fresh
 process with the compiled library cached, and with an empty cache (compile cost); (5) the
-compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``. Engine
+compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``; (6)
+Floquet verdicts against simulated ones: a periodic orbit with its multipliers against the
+60 s simulation the parametric-roll scenario needs, a stability chart against one such
+simulation per point. Engine
 and baseline are timed in alternation (three rounds), so both see the same machine, whose
 speed drifts. Checks that baseline and engine agree (peak roll), prints the medians and the
 ratios; writes ``benchmark.json`` and ``benchmark.png``.
@@ -137,6 +140,37 @@ def first_run_in_new_process(cache: str) -> float:
     return float(out.stdout.strip())
 
 
+def floquet_timings(params: CabParams, quick: bool) -> dict:
+    """Floquet verdicts against simulated ones, in this run: one periodic orbit with its
+    multipliers (the parametric-roll point, k_min, from the state 10 periods into a
+    simulation) against the 60 s simulation that scenario needs, and a stability chart on
+    two worker processes against one such simulation per point."""
+    from cabctl.floquet import stability, stability_chart
+    from cabctl.scenarios import scenario
+
+    sc = scenario("parametric_roll", params)
+    stability(params, sc.excitation, "soft", settle_periods=10)  # build and load once
+    orbit_s = median_time(
+        lambda: stability(params, sc.excitation, "soft", settle_periods=10), 3 if quick else 7
+    )
+    law = Passive(k_z=float(params.damping_min[0]))
+    simulate(params, sc.excitation, law, t_end=60.0)
+    sim_s = median_time(lambda: simulate(params, sc.excitation, law, t_end=60.0), 3)
+    nf, na = (3, 2) if quick else (10, 8)
+    f, a = np.linspace(1.0, 1.6, nf), np.linspace(0.005, 0.04, na)
+    t0 = time.perf_counter()
+    stability_chart(params, "heave", f, a, "soft", workers=2)
+    chart_s = time.perf_counter() - t0
+    return {
+        "orbit_s": orbit_s,
+        "simulation_60s_s": sim_s,
+        "orbit_speedup_vs_simulation": sim_s / orbit_s,
+        "chart_points": nf * na,
+        "chart_s": chart_s,
+        "chart_speedup_vs_simulation": sim_s * nf * na / chart_s,
+    }
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/benchmark", help="output folder")
@@ -193,7 +227,10 @@ def main(argv=None) -> dict:
     with tempfile.TemporaryDirectory() as empty:
         cold_first = first_run_in_new_process(empty)
 
+    floquet = floquet_timings(params, quick)
+
     result = {
+        "floquet": floquet,
         "machine": {"cpus": os.cpu_count()},
         "horizon_s": t_end,
         "quick": quick,
@@ -241,6 +278,15 @@ def main(argv=None) -> dict:
     print(
         f"  first simulation in a new process, cache warm/empty : "
         f"{cached_first:.2f} s / {cold_first:.2f} s"
+    )
+    print(
+        f"  Floquet: one orbit (settled guess) / 60 s simulation : "
+        f"{floquet['orbit_s'] * 1e3:.0f} ms / {floquet['simulation_60s_s'] * 1e3:.0f} ms"
+    )
+    print(
+        f"  Floquet: {floquet['chart_points']}-point chart on 2 processes    : "
+        f"{floquet['chart_s']:.1f} s, {floquet['chart_speedup_vs_simulation']:.0f} x faster "
+        "than a 60 s simulation per point"
     )
 
     out = Path(args.out)

@@ -21,6 +21,8 @@ def check_benchmark(out: Path) -> None:
     assert summary["compiled_calls_identical"] is True
     assert summary["peak_roll_relative_difference"] < 1e-4
     assert summary["closed_loop_skyhook"]["peak_roll_relative_difference"] < 0.02
+    floquet = summary["floquet"]
+    assert floquet["chart_points"] == 6 and floquet["orbit_s"] > 0 and floquet["chart_s"] > 0
 
 
 def _recomputed(excitation, law, t_end, x0=None) -> dict:
