@@ -5,8 +5,9 @@ excitation.Sine` -- ``A_i sin(2 pi f t + phi_i)`` at every mount along one axis,
 left out, since a periodic orbit is the state after it -- with fixed dampers has a periodic
 steady response. Its Floquet multipliers (:mod:`cabctl.floquet.orbits`) say whether that
 response is stable, and if not, how fast a disturbance grows (``ln|mu|_max / T``) and in
-which motion: a parametric roll is a roll-dominated multiplier leaving through -1 (the cab
-rolling at half the excitation frequency).
+which motion: a principal parametric roll is a roll-dominated multiplier leaving through -1
+(the cab rolling at half the excitation frequency), a roll that grows in step with the
+forcing one leaving through +1 (the default cab's, under heave into its stops).
 
 The period map takes RK4 steps of at most :data:`MAX_STEP_S` (the simulation's own step),
 the state and its sensitivity matrix together, in one compiled C loop per cab and axis.
@@ -237,15 +238,20 @@ def compiled_period_map(params, axis: str, bump_stops: bool, period_s: float):
     steps = calls * CHUNK_STEPS
 
     def evaluate(x0, T, p):
-        h = T / steps
-        z = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")])
-        t = 0.0
-        for _ in range(calls):
-            z_dm, t_dm = chunk(z, t, p, h)
-            z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
-        return z[:12], z[12:].reshape(12, 12, order="F")
+        return _run_variational(chunk, calls, x0, T / steps, p)
 
     return evaluate, steps
+
+
+def _run_variational(chunk, calls: int, x0, h: float, p) -> tuple[np.ndarray, np.ndarray]:
+    """``calls`` compiled chunks from ``x0`` with the identity as sensitivity: the end state
+    and the monodromy ``dx/dx0`` (12, 12)."""
+    z = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")])
+    t = 0.0
+    for _ in range(calls):
+        z_dm, t_dm = chunk(z, t, p, h)
+        z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
+    return z[:12], z[12:].reshape(12, 12, order="F")
 
 
 def forcing_parameters(excitation: Sine, damping: np.ndarray) -> np.ndarray:
@@ -617,12 +623,9 @@ class _CabBranchMap:
         return p
 
     def advance(self, x0, w):
-        h, p = 2 * math.pi / w / self.steps, self._p(w)
-        z, t = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")]), 0.0
-        for _ in range(self.calls):
-            z_dm, t_dm = self.chunk(z, t, p, h)
-            z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
-        return z[:12], z[12:].reshape(12, 12, order="F")
+        return _run_variational(
+            self.chunk, self.calls, x0, 2 * math.pi / w / self.steps, self._p(w)
+        )
 
     def __call__(self, x0, w):
         xT, M = self.advance(x0, w)
