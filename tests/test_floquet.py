@@ -335,3 +335,17 @@ def test_heave_frequency_response_has_coexisting_orbits_between_its_folds():
     fig = fr.plot()
     assert fig.axes[1].get_xlabel() == "excitation frequency [Hz]"
     assert fr.to_dict()["folds_hz"] == fr.folds_hz.tolist()
+
+
+def test_a_branch_going_back_and_forth_at_one_frequency_is_an_error():
+    """Tangents flipping in w at four points within 1e-3 of the span: a branch point, not
+    folds; the continuation stops with a message saying so (unit test of the guard)."""
+    from cabctl.floquet.continuation import _check_not_stalled
+
+    n = 2
+    points = [np.array([0.1 * k, 0.0, 1.0 + 1e-6 * (k % 2)]) for k in range(10)]
+    tangents = [np.array([1.0, 0.0, (-1.0) ** k]) for k in range(10)]
+    with pytest.raises(SimulationError, match=r"turns back and forth 4 times .* branch point"):
+        _check_not_stalled(points, tangents, n, w_scale=1.0)
+    folds = [np.array([1.0, 0.0, (-1.0) ** (k // 4)]) for k in range(10)]  # two real folds
+    _check_not_stalled(points, folds, n, w_scale=1.0)

@@ -269,6 +269,7 @@ def trace_branch(P, n: int, w0: float, w1: float, x, *, ds=0.02, max_points=2000
         t_new = tangent(y_new[:n] * x_scale, y_new[n] * w_scale, tangents[-1])
         points.append(y_new)
         tangents.append(t_new)
+        _check_not_stalled(points, tangents, n, w_scale)
         step = min(step * 1.3, 3 * ds)
         w_now = y_new[n] * w_scale
         if (w_now - w1) * direction > 0:
@@ -295,6 +296,35 @@ def trace_branch(P, n: int, w0: float, w1: float, x, *, ds=0.02, max_points=2000
         x0=xs,
         folds=np.array(folds),
     )
+
+
+#: Turning points within this fraction of the span, one after another, mean the branch is
+#: stalled at a branch point rather than folding [-].
+STALL_SPAN = 1e-3
+
+#: How many such turning points in a row stop the continuation [-].
+STALL_TURNS = 4
+
+
+def _check_not_stalled(points, tangents, n: int, w_scale: float) -> None:
+    """Raise if the last :data:`STALL_TURNS` turns of the branch lie within
+    :data:`STALL_SPAN` of the span: the tangent flips between two directions, as at a
+    branch point where two responses meet, and the branch goes back and forth."""
+    turns = [
+        k
+        for k in range(max(0, len(points) - 8 * STALL_TURNS), len(points) - 1)
+        if tangents[k][-1] * tangents[k + 1][-1] < 0
+    ]
+    if len(turns) < STALL_TURNS:
+        return
+    ws = np.array([points[k][n] * w_scale for k in turns[-STALL_TURNS:]])
+    if np.ptp(ws) < STALL_SPAN * w_scale:
+        raise SimulationError(
+            f"continuation: the branch turns back and forth {STALL_TURNS} times at "
+            f"w = {ws.mean():.6g} rad/s ({ws.mean() / (2 * math.pi):.5g} Hz): a branch point "
+            "(two responses meeting), where the direction to continue is not unique; end "
+            "the span before it, or start a second branch beyond it"
+        )
 
 
 def _locate_fold(y_a, t_a, y_b, correct, tangent, n, x_scale, w_scale) -> float:
