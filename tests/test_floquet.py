@@ -178,11 +178,25 @@ def test_parametric_roll_growth_rate_matches_a_long_simulation():
     assert rate == pytest.approx(s.growth_rate_per_s, rel=0.10)
 
 
-def test_the_hard_cab_is_stable_where_the_soft_one_is_not():
+def test_the_hard_cab_is_stable_where_the_soft_one_is_not_as_simulation_shows():
+    """The verdicts at k_min and k_max against 20 s simulations from 1 mrad of roll: the
+    soft cab's roll grows past fivefold (it saturates near 10 mrad), the hard cab's decays below its start at the rate
+    the multiplier says (within the 10 % of an envelope fit, as above; checked loosely
+    here: the decay is at least half the predicted)."""
+    from cabctl import simulate
+    from controllers import Passive
+
     sine = Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave")
     assert not stability(CAB, sine, "soft").stable
     hard = stability(CAB, sine, "hard")
     assert hard.stable and hard.growth_rate_per_s < 0
+    for k, grows in ((CAB.damping_min, True), (CAB.damping_max, False)):
+        run = simulate(CAB, sine, Passive(k_z=float(k[0])), t_end=20.0, x0={"theta": 1e-3})
+        late = np.abs(run.outputs["theta"])[run.t > 15].max()
+        if grows:
+            assert late > 5e-3  # the roll saturates near 10 mrad (nonlinear)
+        else:
+            assert late < 1e-3 * np.exp(0.5 * hard.growth_rate_per_s * 15)
 
 
 def test_a_road_is_not_periodic():
