@@ -180,9 +180,9 @@ def test_parametric_roll_growth_rate_matches_a_long_simulation():
 
 def test_the_hard_cab_is_stable_where_the_soft_one_is_not_as_simulation_shows():
     """The verdicts at k_min and k_max against 20 s simulations from 1 mrad of roll: the
-    soft cab's roll grows past fivefold (it saturates near 10 mrad), the hard cab's decays below its start at the rate
-    the multiplier says (within the 10 % of an envelope fit, as above; checked loosely
-    here: the decay is at least half the predicted)."""
+    soft cab's roll grows past fivefold (it saturates near 10 mrad), the hard cab's decays
+    below its start at no less than half the rate the multiplier says (a loose check; the
+    growth rate itself is checked to 10 % above)."""
     from cabctl import simulate
     from controllers import Passive
 
