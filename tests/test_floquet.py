@@ -99,17 +99,13 @@ def test_forced_linear_oscillator_orbit_is_the_steady_state_response():
     )
     orbit = periodic_orbit(f, 2 * np.pi / w, [0.0, 0.0], steps=2000)
     assert orbit.iterations == 1 and orbit.stable
-    t = np.linspace(0, 2 * np.pi / w, 400, endpoint=False)
-    x = np.asarray(
-        period_map(ca.Function("f", [X, T], [f(X, T)]), 2000)(orbit.x0, 2 * np.pi / w)[0]
-    ).ravel()
+    x = np.asarray(period_map(f, 2000)(orbit.x0, 2 * np.pi / w)[0]).ravel()
     np.testing.assert_allclose(x, orbit.x0, atol=1e-10)  # periodic
     amplitude = 1 / math.hypot(w0**2 - w**2, 2 * zeta * w0 * w)
     # the state at phase 0: x = A cos(-phase lag), with the lag of the steady response
     lag = math.atan2(2 * zeta * w0 * w, w0**2 - w**2)
     assert orbit.x0[0] == pytest.approx(amplitude * math.cos(lag), rel=1e-8)
     assert orbit.x0[1] == pytest.approx(amplitude * w * math.sin(lag), rel=1e-8)
-    del t
 
 
 def test_an_orbit_that_does_not_converge_is_an_error_naming_the_residual():
@@ -136,10 +132,9 @@ CAB = CabParams.default()
 def test_unforced_undamped_cab_multipliers_are_its_linear_modes():
     """No forcing, no damping: the design pose is an orbit of any period T, its
     multipliers exp(lambda T) with lambda the general linear model's poles (lambda = +-i w).
-    T = 0.1 s, 2 ms steps: RK4's phase error (w h)^4 T w / 120 is below 1e-6 for the
-    fastest (24 Hz) mode; allow 1e-6."""
-    import dataclasses
-
+    T = 0.1 s, 1 ms steps: RK4's phase error (w h)^4 T w / 120 is 3e-7 for the fastest
+    linear mode (longitudinal, 7.9 Hz; the stops are not engaged at the design pose);
+    allow 1e-6."""
     from conftest import undamped
 
     cab = undamped(CAB)
@@ -149,7 +144,6 @@ def test_unforced_undamped_cab_multipliers_are_its_linear_modes():
     got = np.sort_complex(s.multipliers)
     np.testing.assert_allclose(got, np.sort_complex(expected), atol=1e-6)
     assert s.max_multiplier == pytest.approx(1.0, abs=1e-6)
-    del dataclasses
 
 
 def test_parametric_roll_growth_rate_matches_a_long_simulation():
@@ -363,3 +357,30 @@ def test_a_branch_going_back_and_forth_at_one_frequency_is_an_error():
         _check_not_stalled(points, tangents, n, w_scale=1.0)
     folds = [np.array([1.0, 0.0, (-1.0) ** (k // 4)]) for k in range(10)]  # two real folds
     _check_not_stalled(points, folds, n, w_scale=1.0)
+
+
+def test_frequency_response_amplitudes_match_a_steady_simulation():
+    """A stable point of a small-amplitude heave branch (5 mm, k_min, off the stops)
+    against the steady state of a 30 s simulation at that frequency: the stroke and seat
+    amplitudes over the last period agree to 1e-3. The transients have decayed by then
+    (slowest excited mode, heave at zeta 0.1: e^-24), RK4 at 2 ms against 1 ms differs by
+    ~1e-6 off the stops, and reading the peaks off 1 ms samples misses them by < 1e-4."""
+    from cabctl import simulate
+    from cabctl.floquet import frequency_response
+    from controllers import Passive
+
+    fr = frequency_response(CAB, "heave", 0.005, (1.5, 1.7), "soft")
+    k = len(fr.frequencies_hz) // 2
+    assert fr.branch.stable[k]
+    f = float(fr.frequencies_hz[k])
+    run = simulate(
+        CAB,
+        Sine(amplitude_m=0.005, frequency_hz=f, pattern="heave"),
+        Passive(k_z=float(CAB.damping_min[0])),
+        t_end=30.0,
+    )
+    last = run.t > 30.0 - 1.0 / f
+    for row in ("stroke_front_left", "stroke_rear_right", "seat_acceleration_z"):
+        y = run.outputs[row][last]
+        simulated = 0.5 * (y.max() - y.min())
+        assert fr.response(row)[k] == pytest.approx(simulated, rel=1e-3), row

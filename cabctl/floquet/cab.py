@@ -33,7 +33,7 @@ import numpy as np
 
 from cabctl.errors import ParameterError
 from cabctl.excitation import Excitation, Sine
-from cabctl.floquet.orbits import PeriodicOrbit, multiplier_kind, rk4_step, shoot
+from cabctl.floquet.orbits import PeriodicOrbit, rk4_step, shoot
 from cabctl.params import CabParams
 from cabctl.signals import AXES, DOF, MOUNT_NAMES, STATES
 
@@ -91,7 +91,7 @@ class Stability:
     @property
     def kind(self) -> str:
         """How the critical multiplier sits: period doubling, fold or complex pair."""
-        return multiplier_kind(self.multipliers[0])
+        return self.orbit.kind
 
     def to_dict(self) -> dict:
         """JSON-ready summary."""
@@ -453,10 +453,7 @@ class StabilityChart:
         fig.colorbar(mesh, ax=ax, label="Floquet growth rate ln|μ|max / T [1/s]")
         if np.nanmax(self.max_multiplier) > 1.0 > np.nanmin(self.max_multiplier):
             ax.contour(f, a, self.max_multiplier, levels=[1.0], colors="k", linewidths=1.5)
-        for label, value in self.marks_hz.items():
-            if f[0] <= value <= f[-1]:
-                ax.axvline(value, color="0.3", ls=":", lw=1)
-                ax.text(value, a[-1], f" {label}", rotation=90, va="top", ha="right", fontsize=8)
+        draw_marks(ax, self.marks_hz, f[0], f[-1], label_at=a[-1], ha="right")
         if point is not None:
             ax.plot(point[0], 1e3 * point[1], "k*", ms=14, label="scenario")
             ax.legend(loc="lower right")
@@ -483,6 +480,16 @@ def mode_marks(params: CabParams, damping: np.ndarray) -> dict[str, float]:
         marks[f"f_{name}"] = fm
         marks[f"2 f_{name}"] = 2 * fm
     return marks
+
+
+def draw_marks(ax, marks: dict, low: float, high: float, label_at=None, ha="left") -> None:
+    """Dotted vertical lines at the ``marks`` (label -> frequency [Hz]) within
+    ``[low, high]``, labelled at the height ``label_at`` if given."""
+    for label, value in marks.items():
+        if low <= value <= high:
+            ax.axvline(value, color="0.4", ls=":", lw=1)
+            if label_at is not None:
+                ax.text(value, label_at, f" {label}", rotation=90, va="top", ha=ha, fontsize=8)
 
 
 def _check_grid(name: str, values, unit: str, positive: bool) -> np.ndarray:
@@ -714,25 +721,21 @@ class FrequencyResponse:
         """Seat acceleration amplitude (three axes) and the largest stroke amplitude against
         frequency: stable parts solid, unstable dashed, folds marked, mode frequencies
         dotted."""
-        from cabctl.floquet.continuation import _plot_branch
+        from cabctl.floquet.continuation import plot_branch
         from cabctl.plotting import new_figure
 
         fig = new_figure(9.0, 7.0)
         top, bottom = fig.subplots(2, 1, sharex=True)
         f, stable = self.frequencies_hz, self.branch.stable
         for a in AXES:
-            _plot_branch(top, f, self.response(f"seat_acceleration_{a}"), stable, label=a)
-        _plot_branch(bottom, f, 1e3 * self.largest_stroke_m, stable, label="largest stroke")
+            plot_branch(top, f, self.response(f"seat_acceleration_{a}"), stable, label=a)
+        plot_branch(bottom, f, 1e3 * self.largest_stroke_m, stable, label="largest stroke")
         for ax in (top, bottom):
             for w in self.folds_hz:
                 ax.axvline(w, color="k", lw=0.8, alpha=0.5)
-            for value in self.marks_hz.values():
-                if f.min() <= value <= f.max():
-                    ax.axvline(value, color="0.5", ls=":", lw=1)
             ax.grid(True, alpha=0.3)
-        for label, value in self.marks_hz.items():
-            if f.min() <= value <= f.max():
-                top.text(value, top.get_ylim()[1], f" {label}", rotation=90, va="top", fontsize=8)
+        draw_marks(top, self.marks_hz, f.min(), f.max(), label_at=top.get_ylim()[1])
+        draw_marks(bottom, self.marks_hz, f.min(), f.max())
         top.set_ylabel("seat acceleration amplitude [m/s²]")
         top.legend(title="seat axis (dashed: unstable)")
         bottom.set_ylabel("stroke amplitude [mm]")
@@ -764,16 +767,13 @@ def frequency_response(
     each).
     """
     from cabctl.errors import check_choice, check_number
-    from cabctl.floquet.continuation import trace_branch
+    from cabctl.floquet.continuation import check_span, trace_branch
     from cabctl.signals import MOUNT_PATTERNS
 
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
     amplitude = check_number("amplitude_m", amplitude_m, "m", positive=True)
-    span = _check_grid("f_span_hz", sorted(np.asarray(f_span_hz, dtype=float).ravel()), "Hz", True)
-    if span.size != 2:
-        raise ParameterError(f"f_span_hz = {f_span_hz!r}: expected (f_start, f_end) [Hz]")
-    f0, f1 = (float(v) for v in np.asarray(f_span_hz, dtype=float).ravel())
+    f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     k = resolve_damping(params, damping)
     sine = Sine(amplitude_m=amplitude, frequency_hz=f0, pattern=pattern, axis=axis)
     # the same steps all along, so the map is smooth in w: the lowest frequency's, each at

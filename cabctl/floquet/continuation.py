@@ -71,7 +71,7 @@ class Branch:
             fig = new_figure(8.0, 5.0)
             ax = fig.subplots()
         amp = scale * self.amplitude[:, state]
-        _plot_branch(ax, self.omega, amp, self.stable, label=label)
+        plot_branch(ax, self.omega, amp, self.stable, label=label)
         for w in self.folds:
             i = int(np.argmin(np.abs(self.omega - w)))
             ax.plot(w, amp[i], "kx", ms=8)
@@ -81,24 +81,36 @@ class Branch:
         return ax.figure
 
 
-def _plot_branch(ax, x, y, stable, label=None, color=None):
-    """Stable runs solid, unstable runs dashed, in one colour."""
+def plot_branch(ax, x, y, stable, label=None):
+    """``y`` against ``x`` in one colour, the stable runs solid, the unstable ones dashed;
+    ``label`` on the first run only."""
     line = None
     start = 0
     for k in range(1, len(x) + 1):
         if k == len(x) or stable[k] != stable[start]:
             end = min(k + 1, len(x))
-            (line,) = ax.plot(
-                x[start:end],
-                y[start:end],
-                "-" if stable[start] else "--",
-                color=color if line is None else line.get_color(),
-                label=label if line is None or label is None else None,
+            style = {"label": label} if line is None else {"color": line.get_color()}
+            (segment,) = ax.plot(
+                x[start:end], y[start:end], "-" if stable[start] else "--", **style
             )
-            if label is not None and line is not None:
-                label = None
+            line = line or segment
             start = k
     return line
+
+
+def check_span(field: str, value, unit: str) -> tuple[float, float]:
+    """Two positive, different numbers ``(start, end)`` [``unit``], either way round."""
+    try:
+        span = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        span = np.array([])
+    if span.size != 2:
+        raise ParameterError(f"{field} = {value!r}: expected (start, end) [{unit}]")
+    start = check_number(f"{field}[0]", span[0], unit, positive=True)
+    end = check_number(f"{field}[1]", span[1], unit, positive=True)
+    if start == end:
+        raise ParameterError(f"{field} = {value!r}: the two ends must differ [{unit}]")
+    return start, end
 
 
 @functools.lru_cache(maxsize=32)
@@ -205,13 +217,7 @@ def continue_orbits(
     n = _state_size(rhs)
     if rhs.n_in() != 3 or rhs.numel_in(2) != 1:
         raise ParameterError("rhs: expected a casadi.Function (x, t, w) -> dx/dt, w a scalar")
-    span = np.asarray(omega_span, dtype=float).ravel()
-    if span.size != 2:
-        raise ParameterError(f"omega_span = {omega_span!r}: expected (w_start, w_end) [rad/s]")
-    w0 = check_number("omega_span[0]", span[0], "rad/s", positive=True)
-    w1 = check_number("omega_span[1]", span[1], "rad/s", positive=True)
-    if w0 == w1:
-        raise ParameterError(f"omega_span = {omega_span!r}: the two ends must differ [rad/s]")
+    w0, w1 = check_span("omega_span", omega_span, "rad/s")
     ds = check_number("ds", ds, "-", positive=True)
     P = _Map(rhs, _check_steps(steps))
     x = np.zeros(n) if x_guess is None else np.asarray(x_guess, dtype=float).ravel()
