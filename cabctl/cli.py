@@ -874,31 +874,47 @@ def cmd_stability(args, out: _Output) -> tuple[dict, str]:
     return doc, "\n".join(lines)
 
 
+def _hz_list(omega) -> str:
+    """Angular frequencies [rad/s] as a list in Hz, or "none"."""
+    return ", ".join(f"{w / (2 * math.pi):.3f}" for w in omega) or "none"
+
+
 def cmd_frequency_response(args, out: _Output) -> tuple[dict, str]:
     from cabctl.floquet import frequency_response
 
     p = _load_params(args)
     f0, f1 = _span("--f-span", args.f_span, "Hz")
     fr = frequency_response(
-        p, args.pattern, args.amplitude, (f0, f1), _damping_choice(args.damping), axis=args.axis
+        p,
+        args.pattern,
+        args.amplitude,
+        (f0, f1),
+        _damping_choice(args.damping),
+        axis=args.axis,
+        switch=not args.main_only,
     )
     doc = fr.to_dict()
     out.figure("frequency_response.png", fr.plot())
     out.text("frequency_response.json", _dumps(doc))
-    stroke = fr.largest_stroke_m
-    seat = np.max([fr.response(f"seat_acceleration_{a}") for a in ("x", "y", "z")], axis=0)
-    i = int(np.argmax(seat))
-    folds = ", ".join(f"{f:.3f}" for f in fr.folds_hz) or "none"
-    unstable = fr.frequencies_hz[~fr.branch.stable]
     lines = [
         f"frequency response, frame {fr.pattern} {1e3 * fr.amplitude_m:g} mm ({fr.axis}), "
-        f"{len(fr.frequencies_hz)} points",
-        f"  folds (jumps) [Hz]             : {folds}",
-        f"  largest seat acceleration      : {seat[i]:.3f} m/s^2 at {fr.frequencies_hz[i]:.3f} Hz",
-        f"  largest stroke amplitude       : {1e3 * stroke.max():.1f} mm",
-        "  unstable response [Hz]         : "
-        + (f"{unstable.min():.3f} .. {unstable.max():.3f}" if unstable.size else "none"),
+        f"{len(fr.branches)} branch(es)"
     ]
+    for k, b in enumerate(fr.branches):
+        f = b.omega / (2 * math.pi)
+        seat = np.max([fr.response(f"seat_acceleration_{a}", k) for a in "xyz"], axis=0)
+        i = int(np.argmax(seat))
+        unstable = f[~b.stable]
+        lines += [
+            f"branch {k + 1}{' (main)' if k == 0 else ''}: {len(f)} points, "
+            f"{f.min():.3f} .. {f.max():.3f} Hz, ends: {b.end}",
+            f"  folds (jumps) [Hz]             : {_hz_list(b.folds)}",
+            f"  branch points [Hz]             : {_hz_list(b.branch_points)}",
+            f"  largest seat acceleration      : {seat[i]:.3f} m/s^2 at {f[i]:.3f} Hz",
+            f"  largest stroke amplitude       : {1e3 * fr.largest_stroke_m(k).max():.1f} mm",
+            "  unstable response [Hz]         : "
+            + (f"{unstable.min():.3f} .. {unstable.max():.3f}" if unstable.size else "none"),
+        ]
     return doc, "\n".join(lines)
 
 
@@ -1058,6 +1074,11 @@ def build_parser() -> argparse.ArgumentParser:
     periodic(p)
     p.add_argument("--amplitude", type=float, default=0.005, help="frame amplitude [m]")
     p.add_argument("--f-span", default="0.2:2", metavar="LOW:HIGH", help="frequencies [Hz]")
+    p.add_argument(
+        "--main-only",
+        action="store_true",
+        help="follow only the main branch, not the branches crossing it at its branch points",
+    )
     p.set_defaults(func=cmd_frequency_response)
 
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")

@@ -324,7 +324,7 @@ def test_heave_frequency_response_has_coexisting_orbits_between_its_folds():
     continuation steps 2 ms, stability() 1 ms, off the stops' kinks ~1e-3; allow 1e-2)."""
     from cabctl.floquet import frequency_response
 
-    fr = frequency_response(CAB, "heave", 0.035, (1.2, 1.65), "soft")
+    fr = frequency_response(CAB, "heave", 0.035, (1.2, 1.65), "soft", switch=False)
     assert fr.folds_hz.size == 2
     low, high = sorted(fr.folds_hz)
     assert 1.2 < low < high < 1.65
@@ -339,24 +339,127 @@ def test_heave_frequency_response_has_coexisting_orbits_between_its_folds():
         x_guess=fr.branch.x0[k],
     )
     assert s.max_multiplier == pytest.approx(abs(fr.branch.multipliers[k, 0]), rel=1e-2)
-    assert fr.largest_stroke_m.max() > 0.035  # into the stops
+    assert fr.largest_stroke_m().max() > 0.035  # into the stops
     fig = fr.plot()
     assert fig.axes[1].get_xlabel() == "excitation frequency [Hz]"
     assert fr.to_dict()["folds_hz"] == fr.folds_hz.tolist()
 
 
-def test_a_branch_going_back_and_forth_at_one_frequency_is_an_error():
-    """Tangents flipping in w at four points within 1e-3 of the span: a branch point, not
-    folds; the continuation stops with a message saying so (unit test of the guard)."""
-    from cabctl.floquet.continuation import _check_not_stalled
+def test_parametric_roll_is_a_branch_point_and_its_rolling_branch_is_what_simulation_settles_to():
+    """35 mm of heave at k_min from 1.28 Hz: the symmetric (roll-free) response loses
+    stability in roll at a branch point, where stability() sees the largest multiplier
+    cross 1 in roll; the branch followed off it rolls, and a 1 ms simulation started from
+    a small roll settles to its roll and heave amplitudes. Tolerance 3 %: the branch takes
+    2 ms steps and the stops' kinks cost ~1e-3 in the map; both amplitudes are read off
+    sampled periods (measured: within 1.5 %)."""
+    from cabctl.floquet import frequency_response
+    from cabctl.simulation import simulate
+    from controllers import Passive
 
-    n = 2
+    fr = frequency_response(CAB, "heave", 0.035, (1.28, 1.40), "soft")
+    (f_bp,) = fr.branch_points_hz
+    assert 1.3 < f_bp < 1.4
+    for f, stable in ((f_bp - 0.01, False), (f_bp + 0.01, True)):
+        s = stability(CAB, Sine(amplitude_m=0.035, frequency_hz=f, pattern="heave"), "soft")
+        assert s.stable is stable and (stable or s.motion == "roll")
+    rolling = [k for k, b in enumerate(fr.branches) if k and b.stable[1:].any()]
+    assert rolling
+    k = rolling[0]
+    b = fr.branches[k]
+    i = int(np.argmin(np.abs(b.omega / (2 * math.pi) - 1.32)))
+    assert b.stable[i]
+    f = float(b.omega[i] / (2 * math.pi))
+    x0 = np.zeros(12)
+    x0[3] = 0.001  # a small roll off the symmetric response
+    sine = Sine(amplitude_m=0.035, frequency_hz=f, pattern="heave", ramp_s=0.0)
+    run = simulate(CAB, sine, Passive(k_z=float(CAB.damping_min[0])), t_end=120 / f, x0=x0)
+    last = np.asarray(run.t) > run.t[-1] - 1 / f
+    for row in ("theta", "z"):
+        simulated = 0.5 * np.ptp(np.asarray(run.outputs[row])[last])
+        assert fr.response(row, k)[i] == pytest.approx(simulated, rel=0.03)
+    assert fr.response("theta", k)[i] > 0.003  # it does roll (the main branch does not)
+    assert fr.response("theta")[np.isfinite(fr.response("theta"))].max() < 1e-6
+    assert len(fr.to_dict()["secondary"]) == len(fr.branches) - 1
+
+
+def test_a_branch_going_back_and_forth_at_one_frequency_ends_with_the_reason():
+    """Tangents flipping in w at four points within 1e-3 of the span: the branch is stalled
+    where two responses meet, not folding; it ends, saying so (unit test of the guard)."""
+    from cabctl.floquet.continuation import _stall_reason
+
     points = [np.array([0.1 * k, 0.0, 1.0 + 1e-6 * (k % 2)]) for k in range(10)]
     tangents = [np.array([1.0, 0.0, (-1.0) ** k]) for k in range(10)]
-    with pytest.raises(SimulationError, match=r"turns back and forth 4 times .* branch point"):
-        _check_not_stalled(points, tangents, n, w_scale=1.0)
+    assert "turned back and forth 4 times" in _stall_reason(points, tangents, w_scale=1.0)
     folds = [np.array([1.0, 0.0, (-1.0) ** (k // 4)]) for k in range(10)]  # two real folds
-    _check_not_stalled(points, folds, n, w_scale=1.0)
+    assert _stall_reason(points, folds, w_scale=1.0) is None
+
+
+# A forced oscillator x driving a mode y through its energy: y = 0 is a symmetric response
+# (y -> -y) at every w, whose y-multiplier is exp((C X^2 - K) T) exactly, X = X(w) the
+# linear response amplitude (x^2 + (x'/w)^2 = X^2 all along the orbit); it crosses +1 where
+# C X(w)^2 = K, on either side of the resonance: two pitchforks, joined by the pair of
+# asymmetric responses y = +-sqrt(C X^2 - K) (constant on the orbit).
+PF_ZETA, PF_F, PF_C, PF_K = 0.05, 0.1, 1.0, 0.5
+X3 = ca.SX.sym("x", 3)
+PITCHFORK = ca.Function(
+    "pitchfork",
+    [X3, T, W],
+    [
+        ca.vertcat(
+            X3[1],
+            PF_F * ca.cos(W * T) - 2 * PF_ZETA * X3[1] - X3[0],
+            (PF_C * (X3[0] ** 2 + (X3[1] / W) ** 2) - PF_K) * X3[2] - X3[2] ** 3,
+        )
+    ],
+)
+
+
+def _pf_amplitude(w):
+    return PF_F / np.hypot(1 - np.asarray(w) ** 2, 2 * PF_ZETA * np.asarray(w))
+
+
+@pytest.fixture(scope="module")
+def pitchfork_branch():
+    from cabctl.floquet import continue_orbits
+
+    return continue_orbits(PITCHFORK, (0.5, 1.5), switch=True)
+
+
+def test_branch_points_against_their_closed_form(pitchfork_branch):
+    """Both branch points where C X(w)^2 = K, located by the sign change of the bordered
+    Jacobian's determinant to 1e-9 of a step (steps ~0.03 rad/s): allow 1e-8 rad/s. No
+    fold: the symmetric response has no turning point."""
+    from scipy.optimize import brentq
+
+    exact = [
+        brentq(lambda w: PF_C * _pf_amplitude(w) ** 2 - PF_K, *ab) for ab in ((0.5, 1), (1, 1.5))
+    ]
+    b = pitchfork_branch
+    np.testing.assert_allclose(b.branch_points, exact, atol=1e-8)
+    assert b.folds.size == 0 and b.end == "span"
+    inside = (b.omega > exact[0] + 1e-3) & (b.omega < exact[1] - 1e-3)
+    outside = (b.omega < exact[0] - 1e-3) | (b.omega > exact[1] + 1e-3)
+    assert not b.stable[inside].any() and b.stable[outside].all()
+
+
+def test_secondary_branches_are_the_mirror_pair_of_asymmetric_responses(pitchfork_branch):
+    """Switching at the first branch point follows both halves (y > 0 and y < 0); each
+    rejoins the symmetric response at the second branch point, and from there nothing new
+    is traced. Along them y^2 = C X^2 - K to Newton's tolerance and RK4's O(h^4) error
+    (400 steps per period: ~1e-9 relative on X^2; allow 1e-7); both are stable inside."""
+    b = pitchfork_branch
+    assert len(b.secondary) == 2
+    signs = set()
+    for s in b.secondary:
+        assert s.end == "branch_point"
+        np.testing.assert_allclose(s.omega[[0, -1]], b.branch_points, atol=1e-7)
+        y, w = s.x0[1:-1, 2], s.omega[1:-1]
+        np.testing.assert_allclose(y**2, PF_C * _pf_amplitude(w) ** 2 - PF_K, atol=1e-7)
+        assert s.stable[1:-1].all()
+        signs.add(float(np.sign(np.median(y))))
+    assert signs == {1.0, -1.0}
+    fig = b.plot(state=2)
+    assert len(fig.axes[0].lines) >= 3
 
 
 def test_frequency_response_amplitudes_match_a_steady_simulation():

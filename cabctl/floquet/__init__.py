@@ -6,7 +6,8 @@ at ``w``, ``(x, t, w) -> dx/dt`` (:mod:`cabctl.floquet.continuation`): :func:`co
 (branches through folds), :func:`stepped_sine` (the test-bench sweep),
 :func:`duffing_harmonic_balance` and :func:`duffing_backbone` (closed-form overlays).
 For the cab under a steady sine (:mod:`cabctl.floquet.cab`): :func:`stability`,
-:func:`stability_chart`, :func:`frequency_response`.
+:func:`stability_chart`, :func:`frequency_response` (with the branches crossing it at its
+branch points), :func:`stepped_sine_response` (the rig's sweep, simulated).
 """
 
 from cabctl.floquet.cab import (
@@ -16,6 +17,7 @@ from cabctl.floquet.cab import (
     frequency_response,
     stability,
     stability_chart,
+    stepped_sine_response,
 )
 from cabctl.floquet.continuation import (
     Branch,
@@ -51,4 +53,5 @@ __all__ = [
     "stability",
     "stability_chart",
     "stepped_sine",
+    "stepped_sine_response",
 ]

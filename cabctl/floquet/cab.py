@@ -33,7 +33,7 @@ import numpy as np
 
 from cabctl.errors import ParameterError
 from cabctl.excitation import Excitation, Sine
-from cabctl.floquet.orbits import PeriodicOrbit, rk4_step, shoot
+from cabctl.floquet.orbits import PeriodicOrbit, rk4_step, rk4_variational_step, shoot
 from cabctl.params import CabParams
 from cabctl.signals import AXES, DOF, MOUNT_NAMES, STATES
 
@@ -208,15 +208,24 @@ def _variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     """:data:`CHUNK_STEPS` RK4 steps of the forced cab with its sensitivity matrix, one
     compiled C loop (:mod:`cabctl.compile`) for every forcing and step size:
     ``(z = [x; vec(Phi)], t, p, h) -> (z, t)`` with ``Phi = dx/dx0`` stepped by RK4 of the
-    variational equations (exactly the derivative of the RK4 map)."""
+    variational equations (exactly the derivative of the RK4 map), ``J Phi`` with the
+    sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions."""
     from cabctl.compile import compiled_chain
 
     rhs = forced_rhs(params, axis, bump_stops)
     x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
     phi = ca.SX.sym("phi", 12, 12)
+    xdot = rhs(x, t, p)
+    f_and_jac = ca.Function("f_and_jac", [x, t, p], [xdot, ca.jacobian(xdot, x)])  # J: 87 nz
 
-    x_next = rk4_step(lambda xi, ti: rhs(xi, ti, p), x, t, h)
-    phi_next = ca.jtimes(x_next, x, phi)  # (dx_next/dx) Phi: forward mode, 12 directions
+    x_next, phi_next = rk4_variational_step(
+        lambda xi, ti: f_and_jac(xi, ti, p)[0],
+        lambda xi, ti: f_and_jac(xi, ti, p)[1],
+        x,
+        phi,
+        t,
+        h,
+    )
     z = ca.vertcat(x, ca.reshape(phi, 144, 1))
     z_next = ca.vertcat(x_next, ca.reshape(phi_next, 144, 1))
     step = ca.Function(
@@ -252,6 +261,17 @@ def _run_variational(chunk, calls: int, x0, h: float, p) -> tuple[np.ndarray, np
         z_dm, t_dm = chunk(z, t, p, h)
         z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
     return z[:12], z[12:].reshape(12, 12, order="F")
+
+
+def _run_outputs(chunk, calls: int, x0, h: float, p) -> tuple[np.ndarray, np.ndarray]:
+    """``calls`` compiled :func:`_output_chunk` calls from ``x0``: the end state and the
+    :data:`RESPONSE_ROWS` at each step's start (rows x steps)."""
+    x, t, rows = np.asarray(x0, dtype=float), 0.0, []
+    for _ in range(calls):
+        x_dm, t_dm, r = chunk(x, t, p, h)
+        x, t = np.asarray(x_dm, dtype=float).ravel(), float(t_dm)
+        rows.append(np.asarray(r, dtype=float))
+    return x, np.hstack(rows)
 
 
 def forcing_parameters(excitation: Sine, damping: np.ndarray) -> np.ndarray:
@@ -642,13 +662,7 @@ class _CabBranchMap:
 
     def _states(self, x0, w):
         """The end state and the recorded rows over one period (no sensitivities)."""
-        h, p = 2 * math.pi / w / self.steps, self._p(w)
-        x, t, rows = np.asarray(x0, dtype=float), 0.0, []
-        for _ in range(self.calls):
-            x_dm, t_dm, r = self.outputs(x, t, p, h)
-            x, t = np.asarray(x_dm, dtype=float).ravel(), float(t_dm)
-            rows.append(np.asarray(r, dtype=float))
-        return x, np.hstack(rows)
+        return _run_outputs(self.outputs, self.calls, x0, 2 * math.pi / w / self.steps, self._p(w))
 
     def amplitude(self, x0, w):
         rows = self._states(x0, w)[1]
@@ -662,11 +676,16 @@ class FrequencyResponse:
     Attributes
     ----------
     branch : Branch
-        The continued branch; ``branch.amplitude`` has the rows of :data:`RESPONSE_ROWS`.
+        The branch continued from the response the cab settles to at the first frequency;
+        ``branch.amplitude`` has the rows of :data:`RESPONSE_ROWS`, ``branch.secondary``
+        the branches that cross it at its branch points (for a left-right symmetric cab,
+        the symmetric response giving way to a pair of mirror-image rolling ones).
     frequencies_hz : ndarray
         ``branch.omega / 2 pi`` [Hz], in branch order (it turns back at folds).
     folds_hz : ndarray
-        Frequencies of the folds [Hz]: the jumps of a stepped sine.
+        Frequencies of the main branch's folds [Hz]: the jumps of a stepped sine.
+    branch_points_hz : ndarray
+        Frequencies of the main branch's branch points [Hz].
     pattern, axis : str
         The frame pattern and its direction.
     amplitude_m : float
@@ -682,6 +701,7 @@ class FrequencyResponse:
     branch: object  # cabctl.floquet.continuation.Branch
     frequencies_hz: np.ndarray
     folds_hz: np.ndarray
+    branch_points_hz: np.ndarray
     pattern: str
     axis: str
     amplitude_m: float
@@ -689,57 +709,118 @@ class FrequencyResponse:
     marks_hz: dict
     cab: str
 
-    def response(self, row: str) -> np.ndarray:
-        """Half the peak-to-peak of one of :data:`RESPONSE_ROWS` along the branch."""
-        return self.branch.amplitude[:, RESPONSE_ROWS.index(row)]
-
     @property
-    def largest_stroke_m(self) -> np.ndarray:
-        """The largest mount's stroke amplitude along the branch [m]."""
-        return np.max([self.response(f"stroke_{m}") for m in MOUNT_NAMES], axis=0)
+    def branches(self) -> tuple:
+        """The main branch, then its secondary branches."""
+        return self.branch.branches
+
+    def response(self, row: str, branch: int = 0) -> np.ndarray:
+        """Half the peak-to-peak of one of :data:`RESPONSE_ROWS` along a branch (0: the
+        main one, k: its k-th secondary branch)."""
+        return self.branches[branch].amplitude[:, RESPONSE_ROWS.index(row)]
+
+    def largest_stroke_m(self, branch: int = 0) -> np.ndarray:
+        """The largest mount's stroke amplitude along a branch [m]."""
+        return np.max([self.response(f"stroke_{m}", branch) for m in MOUNT_NAMES], axis=0)
+
+    def _branch_dict(self, k: int) -> dict:
+        b = self.branches[k]
+        return {
+            "frequencies_hz": (b.omega / (2 * math.pi)).tolist(),
+            "stable": b.stable.tolist(),
+            "max_multiplier": np.abs(b.multipliers[:, 0]).tolist(),
+            "folds_hz": (b.folds / (2 * math.pi)).tolist(),
+            "branch_points_hz": (b.branch_points / (2 * math.pi)).tolist(),
+            "end": b.end,
+            "seat_acceleration_amplitude_m_s2": {
+                a: self.response(f"seat_acceleration_{a}", k).tolist() for a in AXES
+            },
+            "largest_stroke_amplitude_m": self.largest_stroke_m(k).tolist(),
+        }
 
     def to_dict(self) -> dict:
-        """JSON-ready summary."""
+        """JSON-ready summary: the main branch's points at the top level, the secondary
+        branches under ``"secondary"``."""
         return {
             "cab": self.cab,
             "pattern": self.pattern,
             "axis": self.axis,
             "amplitude_m": self.amplitude_m,
             "damping_n_s_m": self.damping.tolist(),
-            "frequencies_hz": self.frequencies_hz.tolist(),
-            "stable": self.branch.stable.tolist(),
-            "max_multiplier": np.abs(self.branch.multipliers[:, 0]).tolist(),
-            "folds_hz": self.folds_hz.tolist(),
-            "seat_acceleration_amplitude_m_s2": {
-                a: self.response(f"seat_acceleration_{a}").tolist() for a in AXES
-            },
-            "largest_stroke_amplitude_m": self.largest_stroke_m.tolist(),
+            **self._branch_dict(0),
+            "secondary": [self._branch_dict(k) for k in range(1, len(self.branches))],
             "marks_hz": dict(self.marks_hz),
         }
 
-    def plot(self):
+    def plot(self, sweep=None):
         """Seat acceleration amplitude (three axes) and the largest stroke amplitude against
-        frequency: stable parts solid, unstable dashed, folds marked, mode frequencies
-        dotted."""
+        frequency, every branch: stable parts solid, unstable dashed, folds (grey lines) and
+        branch points (circles) marked, mode frequencies dotted. Secondary branches are
+        drawn thinner, the stroke of each in its own colour. ``sweep``, a
+        :func:`stepped_sine_response` of the same case, adds its up and down sweeps'
+        largest stroke (triangles)."""
         from cabctl.floquet.continuation import plot_branch
         from cabctl.plotting import new_figure
 
         fig = new_figure(9.0, 7.0)
         top, bottom = fig.subplots(2, 1, sharex=True)
-        f, stable = self.frequencies_hz, self.branch.stable
-        for a in AXES:
-            plot_branch(top, f, self.response(f"seat_acceleration_{a}"), stable, label=a)
-        plot_branch(bottom, f, 1e3 * self.largest_stroke_m, stable, label="largest stroke")
+        colours = {a: f"C{i}" for i, a in enumerate(AXES)}
+        for k, b in enumerate(self.branches):
+            f = b.omega / (2 * math.pi)
+            lw = 1.8 if k == 0 else 0.9
+            for a in AXES:
+                plot_branch(
+                    top,
+                    f,
+                    self.response(f"seat_acceleration_{a}", k),
+                    b.stable,
+                    label=a if k == 0 else None,
+                    color=colours[a],
+                    lw=lw,
+                )
+            stroke = 1e3 * self.largest_stroke_m(k)
+            colour = "k" if k == 0 else f"C{k + 2}"
+            plot_branch(
+                bottom,
+                f,
+                stroke,
+                b.stable,
+                label=f"branch {k + 1}" if k else "main branch",
+                color=colour,
+                lw=lw,
+            )
+            for w in b.branch_points / (2 * math.pi):
+                i = int(np.argmin(np.abs(f - w)))
+                bottom.plot(w, stroke[i], "o", mfc="none", mec="k", ms=7)
         for ax in (top, bottom):
-            for w in self.folds_hz:
-                ax.axvline(w, color="k", lw=0.8, alpha=0.5)
+            for w in np.concatenate([b.folds for b in self.branches]) / (2 * math.pi):
+                ax.axvline(w, color="k", lw=0.8, alpha=0.4)
             ax.grid(True, alpha=0.3)
-        draw_marks(top, self.marks_hz, f.min(), f.max(), label_at=top.get_ylim()[1])
-        draw_marks(bottom, self.marks_hz, f.min(), f.max())
+        low = min(b.omega.min() for b in self.branches) / (2 * math.pi)
+        high = max(b.omega.max() for b in self.branches) / (2 * math.pi)
+        draw_marks(top, self.marks_hz, low, high, label_at=top.get_ylim()[1])
+        draw_marks(bottom, self.marks_hz, low, high)
         top.set_ylabel("seat acceleration amplitude [m/s²]")
         top.legend(title="seat axis (dashed: unstable)")
-        bottom.set_ylabel("stroke amplitude [mm]")
+        bottom.set_ylabel("largest stroke amplitude [mm]")
         bottom.set_xlabel("excitation frequency [Hz]")
+        if sweep is not None:
+            for name, w, amp, marker in (
+                ("stepped up", sweep.omega_up, sweep.amplitude_up, "^"),
+                ("stepped down", sweep.omega_down, sweep.amplitude_down, "v"),
+            ):
+                strokes = [RESPONSE_ROWS.index(f"stroke_{m}") for m in MOUNT_NAMES]
+                bottom.plot(
+                    w / (2 * math.pi),
+                    1e3 * amp[:, strokes].max(axis=1),
+                    marker,
+                    ms=4,
+                    mfc="none",
+                    color="0.35",
+                    label=f"{name} (simulated)",
+                )
+        if len(self.branches) > 1 or sweep is not None:
+            bottom.legend(title="o: branch point", fontsize="small")
         k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
         top.set_title(
             f"Frequency response, {self.cab} cab, frame {self.pattern} "
@@ -758,6 +839,7 @@ def frequency_response(
     axis: str = "z",
     ds: float = 0.02,
     bump_stops: bool = True,
+    switch: bool = True,
 ) -> FrequencyResponse:
     """The cab's branch of periodic responses over ``f_span_hz = (f_start, f_end)`` [Hz]
     under a sine of ``amplitude_m`` [m] with the frame ``pattern``, by pseudo-arclength
@@ -782,12 +864,15 @@ def frequency_response(
     steps = CHUNK_STEPS * max(4, math.ceil(1.0 / low / CONTINUATION_STEP_S / CHUNK_STEPS))
     P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
     start = settled_state(params, sine, k, 10, bump_stops)
-    branch = trace_branch(P, 12, 2 * math.pi * f0, 2 * math.pi * f1, start, ds=ds, tol=1e-9)
+    branch = trace_branch(
+        P, 12, 2 * math.pi * f0, 2 * math.pi * f1, start, ds=ds, tol=1e-9, switch=switch
+    )
     marks = mode_marks(params, k)
     return FrequencyResponse(
         branch=branch,
         frequencies_hz=branch.omega / (2 * math.pi),
         folds_hz=branch.folds / (2 * math.pi),
+        branch_points_hz=branch.branch_points / (2 * math.pi),
         pattern=pattern,
         axis=axis,
         amplitude_m=amplitude,
@@ -795,3 +880,65 @@ def frequency_response(
         marks_hz=marks,
         cab=params.name,
     )
+
+
+def stepped_sine_response(
+    params: CabParams,
+    pattern: str,
+    amplitude_m: float,
+    frequencies_hz,
+    damping=None,
+    *,
+    axis: str = "z",
+    settle_periods: int = 40,
+    bump_stops: bool = True,
+):
+    """The rig's view of a frequency response, by simulation (:func:`cabctl.simulate`, its
+    own 1 ms steps): a steady sine of ``amplitude_m`` [m] with the frame ``pattern`` stepped
+    up through ``frequencies_hz`` (increasing) [Hz] from rest and back down, each step
+    ``settle_periods`` periods long and starting from the previous step's end state, so
+    the jumps at the folds and their hysteresis show as a test bench records them.
+
+    Returns
+    -------
+    cabctl.floquet.SteppedSine
+        ``omega_*`` [rad/s]; ``amplitude_*`` half the peak-to-peak over each step's last
+        period of each of :data:`RESPONSE_ROWS` (columns).
+    """
+    import dataclasses
+
+    from cabctl.errors import check_choice, check_number
+    from cabctl.floquet.continuation import SteppedSine
+    from cabctl.signals import MOUNT_PATTERNS
+    from cabctl.simulation import simulate
+    from controllers import Passive
+
+    pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
+    axis = check_choice("axis", axis, AXES)
+    amplitude = check_number("amplitude_m", amplitude_m, "m", positive=True)
+    f = np.asarray(frequencies_hz, dtype=float).ravel()
+    if f.size < 2 or not np.all(np.isfinite(f)) or np.any(np.diff(f) <= 0) or f[0] <= 0:
+        raise ParameterError(
+            f"frequencies_hz = {frequencies_hz!r}: expected at least 2 increasing positive "
+            "values [Hz]"
+        )
+    periods = check_number("settle_periods", settle_periods, "-", positive=True)
+    law = Passive(k_z=tuple(float(v) for v in resolve_damping(params, damping)))
+    sine = Sine(amplitude_m=amplitude, frequency_hz=float(f[0]), pattern=pattern, axis=axis)
+
+    def sweep(order, x):
+        amps = []
+        for fk in order:
+            step = dataclasses.replace(sine, frequency_hz=float(fk), ramp_s=0.0)
+            run = simulate(params, step, law, t_end=int(periods) / fk, x0=x, bump_stops=bump_stops)
+            last = np.asarray(run.t) >= run.t[-1] - 1.0 / fk
+            rows = [np.asarray(run.x)[last, i] for i in range(len(STATES))]
+            rows += [np.asarray(run.outputs[r])[last] for r in RESPONSE_ROWS[len(STATES) :]]
+            amps.append([0.5 * np.ptp(r) for r in rows])
+            x = np.array(run.x[-1])
+        return np.array(amps), x
+
+    up, x = sweep(f, None)
+    down, _ = sweep(f[::-1], x)
+    w = 2 * math.pi * f
+    return SteppedSine(w, up, w[::-1].copy(), down)

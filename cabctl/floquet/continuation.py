@@ -53,6 +53,18 @@ class Branch:
         The orbit's state at phase zero.
     folds : ndarray
         The ``omega`` of each saddle-node point, located accurately [rad/s].
+    branch_points : ndarray
+        The ``omega`` of each simple branch point, where another branch crosses this one
+        (a multiplier through ``+1`` without a fold: in a symmetric system, the symmetric
+        response losing stability to a pair of mirror-image asymmetric ones) [rad/s].
+    secondary : tuple of Branch
+        The branches followed off the branch points (empty unless asked for); each starts
+        at its branch point and ends where it leaves the span or meets another branch
+        point.
+    end : str
+        Why the branch ends: ``"span"``, ``"max_points"``, ``"branch_point"`` (a secondary
+        branch rejoining), or ``"stalled: ..."`` / ``"corrector failed: ..."`` with where
+        and why.
     """
 
     omega: np.ndarray
@@ -61,37 +73,48 @@ class Branch:
     multipliers: np.ndarray
     x0: np.ndarray
     folds: np.ndarray
+    branch_points: np.ndarray
+    secondary: tuple
+    end: str
+
+    @property
+    def branches(self) -> tuple:
+        """This branch and its secondary branches."""
+        return (self, *self.secondary)
 
     def plot(self, state: int = 0, ax=None, label: str | None = None, scale: float = 1.0):
-        """The amplitude of ``state`` against frequency [rad/s]: stable parts solid,
-        unstable dashed, folds marked."""
+        """The amplitude of ``state`` against frequency [rad/s], this branch and its
+        secondary ones: stable parts solid, unstable dashed, folds ``x``, branch points
+        ``o``."""
         from cabctl.plotting import new_figure
 
         if ax is None:
             fig = new_figure(8.0, 5.0)
             ax = fig.subplots()
-        amp = scale * self.amplitude[:, state]
-        plot_branch(ax, self.omega, amp, self.stable, label=label)
-        for w in self.folds:
-            i = int(np.argmin(np.abs(self.omega - w)))
-            ax.plot(w, amp[i], "kx", ms=8)
+        for k, b in enumerate(self.branches):
+            amp = scale * b.amplitude[:, state]
+            name = label if k == 0 else f"{label or 'branch'}, secondary {k}"
+            plot_branch(ax, b.omega, amp, b.stable, label=name)
+            for w, marker in [(w, "kx") for w in b.folds] + [(w, "ko") for w in b.branch_points]:
+                i = int(np.argmin(np.abs(b.omega - w)))
+                ax.plot(w, amp[i], marker, ms=7, mfc="none")
         ax.set_xlabel("forcing frequency ω [rad/s]")
         ax.set_ylabel(f"amplitude of state {state}")
         ax.grid(True, alpha=0.3)
         return ax.figure
 
 
-def plot_branch(ax, x, y, stable, label=None):
+def plot_branch(ax, x, y, stable, label=None, **style):
     """``y`` against ``x`` in one colour, the stable runs solid, the unstable ones dashed;
-    ``label`` on the first run only."""
+    ``label`` on the first run only; ``style`` passed to ``ax.plot``."""
     line = None
     start = 0
     for k in range(1, len(x) + 1):
         if k == len(x) or stable[k] != stable[start]:
             end = min(k + 1, len(x))
-            style = {"label": label} if line is None else {"color": line.get_color()}
+            extra = {"label": label} if line is None else {"color": line.get_color()}
             (segment,) = ax.plot(
-                x[start:end], y[start:end], "-" if stable[start] else "--", **style
+                x[start:end], y[start:end], "-" if stable[start] else "--", **{**style, **extra}
             )
             line = line or segment
             start = k
@@ -188,6 +211,7 @@ def continue_orbits(
     ds: float = 0.02,
     max_points: int = 2000,
     tol: float = 1e-10,
+    switch: bool = False,
 ) -> Branch:
     """The branch of periodic orbits of ``x' = rhs(x, t, w)`` over ``omega_span``.
 
@@ -203,16 +227,20 @@ def continue_orbits(
         RK4 steps per period.
     ds : float
         Initial arclength step, in units of the scaled unknowns (the span of ``w`` and the
-        first orbit's size count 1) [-]; adapted between ``ds / 64`` and ``3 ds``.
+        largest state met so far count 1) [-]; adapted between ``ds / 64`` and ``3 ds``.
     max_points : int
-        Points at most.
+        Points at most, per branch.
     tol : float
         Newton tolerance, relative.
+    switch : bool
+        Also follow, both ways, the branch that crosses this one at each of its branch
+        points (``Branch.secondary``).
 
     Raises
     ------
     SimulationError
-        No orbit at ``w_start``, or the corrector failed at the smallest step.
+        No orbit at ``w_start``. A branch on which the corrector fails at the smallest
+        step ends there, with the reason in its ``end``.
     """
     n = _state_size(rhs)
     if rhs.n_in() != 3 or rhs.numel_in(2) != 1:
@@ -221,141 +249,316 @@ def continue_orbits(
     ds = check_number("ds", ds, "-", positive=True)
     P = _Map(rhs, _check_steps(steps))
     x = np.zeros(n) if x_guess is None else np.asarray(x_guess, dtype=float).ravel()
-    return trace_branch(P, n, w0, w1, x, ds=ds, max_points=max_points, tol=tol)
+    return trace_branch(P, n, w0, w1, x, ds=ds, max_points=max_points, tol=tol, switch=switch)
 
 
-def trace_branch(P, n: int, w0: float, w1: float, x, *, ds=0.02, max_points=2000, tol=1e-10):
+def trace_branch(
+    P, n: int, w0: float, w1: float, x, *, ds=0.02, max_points=2000, tol=1e-10, switch=False
+) -> Branch:
     """Pseudo-arclength continuation (module docstring) with a period map ``P(x0, w) ->
     (x(T), M, dx(T)/dw)`` that also has ``P.amplitude(x0, w)`` (half the peak-to-peak of
-    what the branch reports), from the orbit near ``x`` at ``w0`` towards ``w1``."""
+    what the branch reports), from the orbit near ``x`` at ``w0`` towards ``w1``; with
+    ``switch``, the branches crossing it at its branch points too (one level deep)."""
     x = _orbit_at(P, x, w0, tol, MAX_ITERATIONS)
-    x_scale = max(float(np.abs(P.amplitude(x, w0)[:n]).max()), 1e-9)
-    w_scale = abs(w1 - w0)
-    scale = np.concatenate([np.full(n, x_scale), [w_scale]])  # y = scale * yhat
-    direction = math.copysign(1.0, w1 - w0)
+    arc = _Arclength(P, n, (w0, w1), tol)
+    arc.grow_scale(P.amplitude(x, w0)[:n])
+    z = np.concatenate([x, [w0]])
+    _, A, M = arc.evaluate(arc.hat(z))
+    t = arc.first_tangent(A, math.copysign(1.0, w1 - w0))
+    trace = arc.trace(z, t, A, M, ds, max_points)
+    if switch:
+        for z_bp, t_bp in trace.branch_points:
+            for sense in (1.0, -1.0):
+                arc.branch_off(z_bp, t_bp, sense, ds, max_points)
+    return trace.branch(tuple(s.branch() for s in arc.secondary))
 
-    def tangent(x, w, previous=None):
-        _, M, dw = P(x, w)
-        A = np.hstack([M - np.eye(n), dw[:, None]]) * scale  # in scaled unknowns
-        t = np.linalg.svd(A)[2][-1]
-        if previous is None:
-            t = t * math.copysign(1.0, t[-1] * direction)
-        elif t @ previous < 0:
-            t = -t
-        return t
 
-    def correct(y_pred, t):
-        y = y_pred.copy()
-        for _ in range(8):
-            xs, w = y[:n] * x_scale, y[n] * w_scale
-            xT, M, dw = P(xs, w)
-            r = np.concatenate([(xT - xs) / x_scale, [t @ (y - y_pred)]])
-            if np.abs(r).max() <= tol * (1 + np.abs(y[:n]).max()):
-                return y
-            J = np.vstack([np.hstack([M - np.eye(n), dw[:, None] * w_scale / x_scale]), t])
-            y = y - np.linalg.solve(J, r)
-            if not np.all(np.isfinite(y)):
-                return None
-        return None
-
-    y = np.concatenate([x / x_scale, [w0 / w_scale]])
-    t = tangent(x, w0)
-    points, tangents = [y], [t]
-    step = ds
-    while len(points) < max_points:
-        y_new = correct(points[-1] + step * tangents[-1], tangents[-1])
-        if y_new is None:
-            step /= 2
-            if step < ds / 64:
-                raise SimulationError(
-                    f"continuation: the corrector failed at w = {points[-1][n] * w_scale:.6g} "
-                    f"rad/s with the smallest step; try more steps per period or a smaller ds"
-                )
-            continue
-        t_new = tangent(y_new[:n] * x_scale, y_new[n] * w_scale, tangents[-1])
-        points.append(y_new)
-        tangents.append(t_new)
-        _check_not_stalled(points, tangents, n, w_scale)
-        step = min(step * 1.3, 3 * ds)
-        w_now = y_new[n] * w_scale
-        if (w_now - w1) * direction > 0:
-            break
-    folds = [
-        _locate_fold(points[k], tangents[k], points[k + 1], correct, tangent, n, x_scale, w_scale)
-        for k in range(len(points) - 1)
-        if tangents[k][-1] * tangents[k + 1][-1] < 0
-    ]
-    xs = np.array([p[:n] * x_scale for p in points])
-    ws = np.array([p[n] * w_scale for p in points])
-    amps, mults = [], []
-    for xk, wk in zip(xs, ws, strict=True):
-        _, M, _ = P(xk, wk)
-        mu = np.linalg.eigvals(M)
-        mults.append(mu[np.argsort(-np.abs(mu), kind="stable")])
-        amps.append(P.amplitude(xk, wk))
-    mults = np.array(mults)
-    return Branch(
-        omega=ws,
-        amplitude=np.array(amps),
-        stable=np.abs(mults[:, 0]) < 1.0,
-        multipliers=mults,
-        x0=xs,
-        folds=np.array(folds),
-    )
-
+#: Largest angle between the tangents at two successive points, in the scaled unknowns
+#: [rad]: a step that turns more is retried shorter.
+MAX_TURN_RAD = 0.3
 
 #: Turning points within this fraction of the span, one after another, mean the branch is
-#: stalled at a branch point rather than folding [-].
+#: stalled at a singular point rather than folding [-].
 STALL_SPAN = 1e-3
 
-#: How many such turning points in a row stop the continuation [-].
+#: How many such turning points in a row end the continuation [-].
 STALL_TURNS = 4
 
 
-def _check_not_stalled(points, tangents, n: int, w_scale: float) -> None:
-    """Raise if the last :data:`STALL_TURNS` turns of the branch lie within
-    :data:`STALL_SPAN` of the span: the tangent flips between two directions, as at a
-    branch point where two responses meet, and the branch goes back and forth."""
+def _stall_reason(points, tangents, w_scale: float) -> str | None:
+    """Why the branch must end, if the last :data:`STALL_TURNS` turns of the branch lie
+    within :data:`STALL_SPAN` of the span: the tangent flips between two directions, as at a
+    point where two responses meet, and the branch goes back and forth. ``points`` and
+    ``tangents`` hold ``(x0, w)`` and the tangent's ``w`` last."""
     turns = [
         k
         for k in range(max(0, len(points) - 8 * STALL_TURNS), len(points) - 1)
         if tangents[k][-1] * tangents[k + 1][-1] < 0
     ]
     if len(turns) < STALL_TURNS:
-        return
-    ws = np.array([points[k][n] * w_scale for k in turns[-STALL_TURNS:]])
-    if np.ptp(ws) < STALL_SPAN * w_scale:
-        raise SimulationError(
-            f"continuation: the branch turns back and forth {STALL_TURNS} times at "
-            f"w = {ws.mean():.6g} rad/s ({ws.mean() / (2 * math.pi):.5g} Hz): a branch point "
-            "(two responses meeting), where the direction to continue is not unique; end "
-            "the span before it, or start a second branch beyond it"
+        return None
+    ws = np.array([points[k][-1] for k in turns[-STALL_TURNS:]])
+    if np.ptp(ws) >= STALL_SPAN * w_scale:
+        return None
+    return (
+        f"stalled: turned back and forth {STALL_TURNS} times at w = {ws.mean():.6g} rad/s "
+        f"({ws.mean() / (2 * math.pi):.5g} Hz), where two responses meet and the direction "
+        "to continue is not unique"
+    )
+
+
+def _distance_to_polyline(y, points) -> float:
+    """The distance from ``y`` to the polyline through ``points`` (rows)."""
+    a, b = points[:-1], points[1:]
+    if len(a) == 0:
+        return float(np.linalg.norm(y - points[0]))
+    d = b - a
+    s = np.clip(
+        np.einsum("ij,ij->i", y - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1
+    )
+    return float(np.linalg.norm(a + s[:, None] * d - y, axis=1).min())
+
+
+class _Trace:
+    """The points of one traced branch, before its amplitudes are evaluated."""
+
+    def __init__(self, arc):
+        self.arc = arc
+        self.z, self.t, self.M = [], [], []  # (x0, w), unscaled tangent, monodromy
+        self.folds, self.branch_points = [], []  # w; (z, unscaled tangent)
+        self.end = "span"
+
+    def add(self, z, t, M):
+        self.z.append(z)
+        self.t.append(t)
+        self.M.append(M)
+
+    def branch(self, secondary=()) -> Branch:
+        n = self.arc.n
+        zs = np.array(self.z)
+        mults = []
+        for M in self.M:
+            mu = np.linalg.eigvals(M)
+            mults.append(mu[np.argsort(-np.abs(mu), kind="stable")])
+        mults = np.array(mults)
+        return Branch(
+            omega=zs[:, n],
+            amplitude=np.array([self.arc.P.amplitude(z[:n], z[n]) for z in zs]),
+            stable=np.abs(mults[:, 0]) < 1.0,
+            multipliers=mults,
+            x0=zs[:, :n],
+            folds=np.array(self.folds),
+            branch_points=np.array([z[n] for z, _ in self.branch_points]),
+            secondary=tuple(secondary),
+            end=self.end,
         )
 
 
-def _locate_fold(y_a, t_a, y_b, correct, tangent, n, x_scale, w_scale) -> float:
-    """The ``w`` where the tangent's ``w`` component vanishes between two branch points:
-    bisection in arclength along the chord from ``y_a``, each trial corrected onto the
-    branch."""
-    chord = y_b - y_a
-    length = float(np.linalg.norm(chord))
-    lo, hi = 0.0, length
-    sign_a = math.copysign(1.0, t_a[-1])
-    y_mid = y_a
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        y_try = correct(y_a + mid * t_a, t_a)
-        if y_try is None:
-            break
-        y_mid = y_try
-        t_mid = tangent(y_mid[:n] * x_scale, y_mid[n] * w_scale, t_a)
-        if math.copysign(1.0, t_mid[-1]) == sign_a:
-            lo = mid
+class _Arclength:
+    """Pseudo-arclength continuation in scaled unknowns ``y = z / scale``, ``z = (x0, w)``:
+    a state and the frequency weigh alike, the state scale growing with the largest state
+    met, the frequency's the span."""
+
+    def __init__(self, P, n: int, span: tuple[float, float], tol: float):
+        self.P, self.n, self.tol = P, n, tol
+        self.span = (min(span), max(span))
+        self.scale = np.concatenate([np.full(n, 1e-9), [self.span[1] - self.span[0]]])
+        self.secondary: list[_Trace] = []
+
+    def grow_scale(self, x) -> bool:
+        """Raise the state scale to ``|x|_max`` if that is over twice it; True if raised."""
+        size = float(np.abs(x).max())
+        if size <= 2 * self.scale[0]:
+            return False
+        self.scale[: self.n] = size
+        return True
+
+    def hat(self, z):
+        return z / self.scale
+
+    def unit(self, d):
+        """The unscaled direction ``d`` as a unit tangent in scaled unknowns."""
+        t = d / self.scale
+        return t / np.linalg.norm(t)
+
+    def evaluate(self, y):
+        """``(r, A, M)``: the scaled residual of ``P(x0, w) - x0``, its Jacobian ``A`` in
+        ``y`` (n, n + 1) and the monodromy."""
+        n, s = self.n, self.scale
+        z = y * s
+        xT, M, dw = self.P(z[:n], z[n])
+        r = (xT - z[:n]) / s[0]
+        A = np.hstack([M - np.eye(n), (dw * s[n] / s[0])[:, None]])
+        return r, A, M
+
+    def first_tangent(self, A, direction: float):
+        t = np.linalg.svd(A)[2][-1]
+        return t * math.copysign(1.0, t[-1] * direction)
+
+    @staticmethod
+    def tangent(A, previous):
+        """The null vector of ``A`` continuing ``previous``: ``[A; previous] t = e_n``."""
+        rhs = np.zeros(A.shape[1])
+        rhs[-1] = 1.0
+        t = np.linalg.lstsq(np.vstack([A, previous]), rhs, rcond=None)[0]
+        return t / np.linalg.norm(t)
+
+    @staticmethod
+    def branch_test(A, t) -> float:
+        """``det [A; t]``: it changes sign at a simple branch point (where the null space of
+        ``A`` is two-dimensional), not at a fold."""
+        sign, log = np.linalg.slogdet(np.vstack([A, t]))
+        return float(sign * math.exp(min(log, 700.0)))
+
+    def correct(self, y_pred, t):
+        """Newton on ``P(x0, w) - x0 = 0``, ``t . (y - y_pred) = 0``: ``(y, A, M)`` or None."""
+        y = y_pred.copy()
+        for _ in range(8):
+            r, A, M = self.evaluate(y)
+            r = np.concatenate([r, [t @ (y - y_pred)]])
+            if np.abs(r).max() <= self.tol * (1 + np.abs(y[: self.n]).max()):
+                return y, A, M
+            try:
+                y = y - np.linalg.solve(np.vstack([A, t]), r)
+            except np.linalg.LinAlgError:
+                return None
+            if not np.all(np.isfinite(y)):
+                return None
+        return None
+
+    def trace(self, z, t, A, M, ds, max_points, stop_at_branch=False):
+        """Follow the branch from ``z`` (scaled tangent ``t``, Jacobian ``A``) until ``w``
+        leaves the span (that point included), recording folds and branch points; with
+        ``stop_at_branch`` stop at the first branch point."""
+        n = self.n
+        out = _Trace(self)
+        out.add(z, t * self.scale, M)
+        test = self.branch_test(A, t)
+        step = ds
+        lo, hi = self.span
+        while True:
+            if len(out.z) >= max_points:
+                out.end = "max_points"
+                break
+            y = self.hat(out.z[-1])
+            t = self.unit(out.t[-1])
+            y_pred = y + step * t
+            new = self.correct(y_pred, t)
+            smallest = step / 2 < ds / 64
+            if new is None:
+                if smallest:
+                    out.end = (
+                        f"corrector failed: no orbit found at the smallest step from w = "
+                        f"{out.z[-1][n]:.6g} rad/s ({out.z[-1][n] / (2 * math.pi):.5g} Hz); "
+                        "more steps per period or a smaller ds may pass"
+                    )
+                    break
+                step /= 2
+                continue
+            y_new, A_new, M_new = new
+            t_new = self.tangent(A_new, t)
+            # too long a step for the branch's curvature (and the corrector may have jumped
+            # to another branch): shorter, unless it is already the shortest (a corner)
+            far = np.linalg.norm(y_new - y_pred) > step
+            if (far or t @ t_new < math.cos(MAX_TURN_RAD)) and not smallest:
+                step /= 2
+                continue
+            test_new = self.branch_test(A_new, t_new)
+            z_new = y_new * self.scale
+            if t[-1] * t_new[-1] < 0:
+                out.folds.append(self._locate(y, t, y_new, "fold")[0][n])
+            if test * test_new < 0:
+                z_bp, t_bp, M_bp = self._locate(y, t, y_new, "branch")
+                out.branch_points.append((z_bp, t_bp))
+                if stop_at_branch:  # end at the crossing, not past it on its other half
+                    out.add(z_bp, t_bp, M_bp)
+                    out.end = "branch_point"
+                    break
+            out.add(z_new, t_new * self.scale, M_new)
+            test = test_new
+            reason = _stall_reason(out.z, out.t, hi - lo)
+            if reason:
+                out.end = reason
+                break
+            # the sign of the branch test does not depend on the scale (its value is the
+            # tangent's scaled length times a scale-free factor), so it carries over
+            self.grow_scale(z_new[:n])
+            step = min(step * 1.3, 3 * ds)
+            if not lo <= z_new[n] <= hi:
+                break
+        return out
+
+    def _locate(self, y_a, t_a, y_b, kind: str):
+        """The fold (tangent's ``w`` component zero) or branch point (:meth:`branch_test`
+        zero) between two branch points: regula falsi (Illinois) in arclength along
+        ``t_a``, each trial corrected onto the branch, to 1e-9 of the step. Returns the
+        unscaled point, its unscaled tangent and the monodromy there."""
+
+        def value(s):
+            got = self.correct(y_a + s * t_a, t_a)
+            if got is None:
+                return None
+            y, A, M = got
+            t = self.tangent(A, t_a)
+            return (t[-1] if kind == "fold" else self.branch_test(A, t)), y, t, M
+
+        length = float(np.linalg.norm(y_b - y_a))
+        lo, hi = 0.0, length
+        g_lo, g_hi = value(lo)[0], value(hi)[0]
+        best = value(hi)
+        side = 0
+        for _ in range(60):
+            if hi - lo < 1e-9 * length:
+                break
+            s = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
+            if not lo < s < hi:
+                s = 0.5 * (lo + hi)
+            got = value(s)
+            if got is None:
+                break
+            best = got
+            if got[0] * g_lo > 0:
+                lo, g_lo = s, got[0]
+                if side == -1:
+                    g_hi /= 2
+                side = -1
+            else:
+                hi, g_hi = s, got[0]
+                if side == 1:
+                    g_lo /= 2
+                side = 1
+        _, y, t, M = best
+        return y * self.scale, t * self.scale, M
+
+    def branch_off(self, z_bp, t_bp, sense: float, ds: float, max_points: int) -> None:
+        """Trace the branch crossing this one at the branch point ``z_bp`` (tangent
+        ``t_bp``) into :attr:`secondary`: started along ``sense`` times the second null
+        vector of ``A`` there and followed until it leaves the span, meets a branch point
+        (where it rejoins) or stalls. Nothing if no orbit is found next to the crossing, or
+        the one found lies on a branch already traced (from its other end)."""
+        y_bp = self.hat(z_bp)
+        t1 = self.unit(t_bp)
+        _, A, M = self.evaluate(y_bp)
+        null = np.linalg.svd(A)[2][-2:]  # the two-dimensional null space at the crossing
+        c = null @ t1
+        t2 = np.array([-c[1], c[0]]) @ null
+        t2 = sense * t2 / np.linalg.norm(t2)
+        for h in ds * 0.5 ** np.arange(6):
+            got = self.correct(y_bp + h * t2, t2)
+            if got is not None and np.linalg.norm(got[0] - y_bp) < 4 * h:
+                break  # next to the crossing: on the other branch, not back on this one
         else:
-            hi = mid
-        if hi - lo < 1e-9 * length:
-            break
-    return float(y_mid[n] * w_scale)
+            return
+        y, A_new, M_new = got
+        if any(_distance_to_polyline(y, self.hat(np.array(k.z))) < 0.5 * h for k in self.secondary):
+            return  # that half was traced from its other end, which ends here
+        trace = self.trace(
+            y * self.scale, self.tangent(A_new, t2), A_new, M_new, ds, max_points, True
+        )
+        trace.z.insert(0, z_bp)
+        trace.t.insert(0, t2 * self.scale)
+        trace.M.insert(0, M)
+        self.secondary.append(trace)
 
 
 # ------------------------------------------------------------------ harmonic balance

@@ -109,6 +109,25 @@ def rk4_step(f, x, t, h):
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+def rk4_variational_step(f, jac, x, phi, t, h):
+    """One RK4 step of ``x' = f(x, t)`` and of its variational equation ``Phi' = J Phi``
+    (``J = jac(x, t) = df/dx``) on the same stages: ``(x_next, Phi_next)``, ``Phi_next``
+    exactly the derivative of the RK4 step times ``Phi``. With ``J`` sparse (symbolic),
+    ``J Phi`` costs its nonzeros times the columns of ``Phi``, far less than differentiating
+    the step in as many directions."""
+    k1, g1 = f(x, t), jac(x, t) @ phi
+    x2, p2 = x + 0.5 * h * k1, phi + 0.5 * h * g1
+    k2, g2 = f(x2, t + 0.5 * h), jac(x2, t + 0.5 * h) @ p2
+    x3, p3 = x + 0.5 * h * k2, phi + 0.5 * h * g2
+    k3, g3 = f(x3, t + 0.5 * h), jac(x3, t + 0.5 * h) @ p3
+    x4, p4 = x + h * k3, phi + h * g3
+    k4, g4 = f(x4, t + h), jac(x4, t + h) @ p4
+    return (
+        x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4),
+        phi + h / 6 * (g1 + 2 * g2 + 2 * g3 + g4),
+    )
+
+
 def _state_size(rhs) -> int:
     """The state size of ``rhs``, checked to be a CasADi ``Function`` ``(x, t[, p...]) ->
     dx/dt`` with ``x`` a column and ``t`` a scalar."""
