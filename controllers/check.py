@@ -233,8 +233,19 @@ def _check_numeric_fields(law, params, step, inputs, layout, law_params, period,
     second one's results (nothing of the first instance is compiled in)."""
     checked = []
     resolved = law.parameters(params)
-    for name in law.numeric_fields:
-        other = _variant(law, name, resolved)
+    candidates = [(name, _variant(law, name, resolved)) for name in law.numeric_fields]
+    for where, nested in law.nested_laws().items():
+        inner = nested.parameters(params)
+        for name in nested.numeric_fields:
+            changed = _variant(nested, name, inner)
+            other = None
+            if changed is not None:
+                try:
+                    other = dataclasses.replace(law, **{where: changed})
+                except (ParameterError, ValueError, TypeError):
+                    other = None
+            candidates.append((f"{where}.{name}", other))
+    for name, other in candidates:
         if other is None:
             continue
         variant = describe(other)

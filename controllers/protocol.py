@@ -382,6 +382,12 @@ class ControlLaw(ABC):
         """The law's state at t = 0 by name (zeros unless the law says otherwise)."""
         return {name: np.zeros(n) if n > 1 else 0.0 for name, n in self.state_sizes.items()}
 
+    def nested_laws(self) -> Mapping[str, ControlLaw]:
+        """Laws held in fields of this one, by field name (a supervisor's base): their
+        numeric fields are numeric parameters of this law too (:func:`~controllers.
+        check_law` checks them). None by default."""
+        return {}
+
     def structure_key(self) -> str:
         """Class and every field that is not a numeric parameter: same key, same code."""
         numeric = set(self.numeric_fields)
