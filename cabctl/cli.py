@@ -760,15 +760,26 @@ def cmd_simulate(args, out: _Output) -> tuple[dict, str]:
 
 
 def cmd_suppress(args, out: _Output) -> tuple[dict, str]:
+    from cabctl.scenarios import scenario
     from cabctl.suppress import compare_laws
 
     p = _load_params(args)
+    scenario(args.scenario, p)  # both names checked before any run
+    if args.road != "none":
+        scenario(args.road, p)
     comparison = compare_laws(p, args.scenario)
     doc = {"cab": p.name, **comparison.to_dict()}
     out.figure("suppress_histories.png", comparison.plot_histories())
     out.figure("suppress_metrics.png", comparison.plot_metrics())
+    text = comparison.table()
+    if args.road != "none":  # comfort where the cab is stable, next to suppression
+        road = compare_laws(p, args.road)
+        doc["road"] = road.to_dict()
+        out.figure("suppress_road_histories.png", road.plot_histories())
+        out.figure("suppress_road_metrics.png", road.plot_metrics())
+        text = f"{text}\n\n{road.table()}"
     out.text("suppress.json", _dumps(doc))
-    return doc, comparison.table()
+    return doc, text
 
 
 def cmd_cache(args, out: _Output) -> tuple[dict, str]:
@@ -1020,6 +1031,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="parametric_roll",
         help="parametric_roll (default), roll_resonance, pitch_resonance, "
         "accelerating, random_road",
+    )
+    p.add_argument(
+        "--road",
+        default="random_road",
+        help="a second scenario run alongside, for comfort where the cab is stable "
+        "(default random_road; none: skip)",
     )
     p.set_defaults(func=cmd_suppress)
 

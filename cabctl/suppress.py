@@ -24,13 +24,14 @@ from controllers import LyapunovTriggered, PassiveHard, PassiveSoft, SkyhookOnOf
 
 
 def default_laws() -> dict:
-    """The four laws of ``cabctl suppress``: passive soft and hard, Lyapunov-triggered,
-    on-off skyhook."""
+    """The five laws of ``cabctl suppress``: passive soft and hard, Lyapunov-triggered
+    (calm k_min), on-off skyhook, and the triggered law supervising skyhook."""
     return {
         "passive_soft": PassiveSoft(),
         "passive_hard": PassiveHard(),
         "lyapunov_triggered": LyapunovTriggered(),
         "skyhook": SkyhookOnOff(),
+        "triggered_over_skyhook": LyapunovTriggered(base=SkyhookOnOff()),
     }
 
 
@@ -91,8 +92,8 @@ class Comparison:
         return format_table(columns, rows, title=title, rule="header")
 
     def plot_histories(self):
-        """Roll, pitch, largest stroke, mean k_z over time per law, and the Lyapunov
-        detector's decision signal with the triggered intervals shaded."""
+        """Roll, pitch, largest stroke, mean k_z over time per law, and the triggered laws'
+        CUSUM statistic with the first triggered law's raised intervals shaded."""
         fig = new_figure(12.0, 11.0)
         ax = fig.subplots(5, 1, sharex=True)
         for name, r in self.results.items():
@@ -102,23 +103,17 @@ class Comparison:
             strokes = np.column_stack([r.outputs[f"stroke_{m}"] for m in MOUNT_NAMES])
             ax[2].plot(r.t, 1e3 * np.abs(strokes).max(axis=1), label=label, lw=0.9)
             ax[3].plot(r.t, r.k_z.mean(axis=1) / 1e3, label=label, lw=0.9)
-        triggered = [r for r in self.results.values() if "growth_rate" in r.signals]
-        for r in triggered:
-            ax[4].plot(
-                r.t,
-                r.signals["growth_rate"],
-                color="k",
-                lw=0.9,
-                label="growth rate g = <dV/dt> / <V>",
-            )
-            raised = r.signals["raised"] > 0.5
-            for a in ax:
-                _shade(a, r.t, raised)
+        triggered = {n: r for n, r in self.results.items() if "cusum" in r.signals}
+        for i, (name, r) in enumerate(triggered.items()):
+            ax[4].plot(r.t, r.signals["cusum"], lw=0.9, label=f"S, {self.labels[name]}")
+            if i == 0:
+                for a in ax:
+                    _shade(a, r.t, r.signals["raised"] > 0.5)
         ax[0].set_ylabel("roll θ [deg]")
         ax[1].set_ylabel("pitch ψ [deg]")
         ax[2].set_ylabel("largest |stroke| [mm]")
         ax[3].set_ylabel("mean k_z [kN s/m]")
-        ax[4].set_ylabel("detector g [1/s]")
+        ax[4].set_ylabel("detector S [-]")
         ax[4].set_xlabel("time [s]")
         for a in ax:
             a.grid(True, alpha=0.3)
@@ -126,7 +121,7 @@ class Comparison:
                 a.legend(fontsize=8, loc="upper right", ncols=2)
         fig.suptitle(
             f"{self.scenario.name}: {self.scenario.description}\n"
-            "(shaded: Lyapunov-triggered law raised k_z)"
+            "(shaded: the Lyapunov-triggered law raised k_z)"
         )
         return fig
 
@@ -150,6 +145,7 @@ class Comparison:
             "k_z_raised_fraction": "k_z raised [% time]",
         }
         colours = ["tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
+        colours = (colours * 2)[: max(len(names), 1)]
         for ax, metric in zip(axes, COMPARISON_METRICS, strict=True):
             values = [self.metrics[n][metric] * scale.get(metric, 1.0) for n in names]
             bars = ax.bar(range(len(names)), values, color=colours[: len(names)])

@@ -262,11 +262,22 @@ def run_case(params, case, lab, t_end) -> tuple[dict, dict]:
                 switches=n_switch,
                 least_time_between_switches_s=gap,
             )
-            if lab["unstable"] and first is not None:
-                row["delay_s"] = first - RAMP_S
-                row["delay_e_folds"] = (first - RAMP_S) * lab["growth_rate_per_s"]
         histories[name] = r
         rows[name] = row
+    onset = RAMP_S
+    if lab["unstable"] and lab["motion"] == "roll":
+        # the instability visibly begins: passive soft's roll first twice its initial value
+        soft = histories["passive_soft"]
+        past = (np.abs(soft.outputs["theta"]) > 2 * X0["theta"]) & (soft.t >= RAMP_S)
+        onset = float(soft.t[np.argmax(past)]) if past.any() else RAMP_S
+    for row in rows.values():
+        if lab["unstable"] and row.get("first_raise_s") is not None:
+            first = row["first_raise_s"]
+            row["delay_s"] = first - RAMP_S
+            row["delay_e_folds"] = (first - RAMP_S) * lab["growth_rate_per_s"]
+            row["delay_from_onset_s"] = first - onset
+            row["delay_from_onset_e_folds"] = (first - onset) * lab["growth_rate_per_s"]
+    rows["onset_s"] = onset
     return rows, histories
 
 
@@ -293,10 +304,12 @@ def summarise(results: dict) -> dict:
         ]
         roads = [r["runs"][law] for r in results.values() if r["kind"] == "road"]
         delays = [u.get("delay_e_folds", np.inf) for u in unstable]
+        onset = [u.get("delay_from_onset_e_folds", np.inf) for u in unstable]
         gaps = [r["runs"][law]["least_time_between_switches_s"] for r in results.values()]
         out[law] = {
             "confusion": confusion(results, law),
             "median_delay_e_folds": float(np.median(delays)) if delays else None,
+            "median_delay_from_onset_e_folds": float(np.median(onset)) if onset else None,
             "median_delay_s": (
                 float(np.median([u.get("delay_s", np.inf) for u in unstable])) if delays else None
             ),
@@ -395,7 +408,8 @@ def main(argv=None) -> dict:
     results, examples = {}, {}
     for c in case_list:
         rows, histories = run_case(params, c, labels[c.name], t_end)
-        results[c.name] = {"kind": c.kind, "label": labels[c.name], "runs": rows}
+        onset = rows.pop("onset_s")
+        results[c.name] = {"kind": c.kind, "label": labels[c.name], "onset_s": onset, "runs": rows}
         if c.kind == "parametric" and "parametric" not in examples:
             examples["parametric"] = (c.name, histories)
         if c.kind == "road" and "road" not in examples:

@@ -62,7 +62,7 @@ def test_comparison_metrics_and_figures(tmp_path):
         "pitch ψ [deg]",
         "largest |stroke| [mm]",
         "mean k_z [kN s/m]",
-        "detector g [1/s]",
+        "detector S [-]",
     ]
     roll = histories.axes[0].get_lines()
     assert [line.get_label() for line in roll] == ["passive soft", "passive hard"]
@@ -96,7 +96,15 @@ def test_cli_suppress_json_contract(tmp_path):
     assert res.returncode == 0, res.stderr
     doc = json.loads(res.stdout)
     runs = doc["runs"]
-    assert set(runs) == {"passive_soft", "passive_hard", "lyapunov_triggered", "skyhook"}
+    laws = {"passive_soft", "passive_hard", "lyapunov_triggered", "skyhook"}
+    laws.add("triggered_over_skyhook")
+    assert set(runs) == laws
+    # the road alongside: comfort where the cab is stable; the supervisor over skyhook
+    # keeps skyhook's comfort there (within 5 %, the harness's target) and is not raised
+    road = doc["road"]["runs"]
+    assert doc["road"]["scenario"]["name"] == "random_road" and set(road) == laws
+    sky, supervised = road["skyhook"], road["triggered_over_skyhook"]
+    assert supervised["seat_weighted_rms_m_s2"] <= 1.05 * sky["seat_weighted_rms_m_s2"]
     for metrics in runs.values():
         assert set(metrics) >= {
             "peak_roll_rad",
@@ -107,22 +115,26 @@ def test_cli_suppress_json_contract(tmp_path):
             "k_z_raised_fraction",
         }
     # the main claim on the default (parametric-instability) scenario
-    assert (
-        runs["lyapunov_triggered"]["peak_roll_rad"] <= 0.5 * runs["passive_soft"]["peak_roll_rad"]
-    )
+    # (the target of the detector harness: a cut of at least 75 %; the triggered law alone
+    # detects the roll only once it has grown, so it cuts less)
+    soft_roll = runs["passive_soft"]["peak_roll_rad"]
+    assert runs["triggered_over_skyhook"]["peak_roll_rad"] <= 0.25 * soft_roll
+    assert runs["lyapunov_triggered"]["peak_roll_rad"] < soft_roll
     assert json.loads((out / "suppress.json").read_text()) == doc
-    for name in ("suppress_histories.png", "suppress_metrics.png"):
+    names = ("suppress_histories.png", "suppress_metrics.png", "suppress_road_metrics.png")
+    for name in names:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_cli_suppress_bad_scenario(tmp_path):
+@pytest.mark.parametrize("option", ["--scenario", "--road"])
+def test_cli_suppress_bad_scenario(tmp_path, option):
     res = subprocess.run(
         [
             sys.executable,
             "-m",
             "cabctl",
             "suppress",
-            "--scenario",
+            option,
             "bogus",
             "--out",
             str(tmp_path / "o"),
