@@ -378,7 +378,7 @@ class LyapunovTriggered(ControlLaw):
         energy_1 = smooth(state["energy_stage_1"], V)
         energy_avg = smooth(state["energy_average"], energy_1)
         g = rate_avg / (ca.fmax(energy_avg, 0) + p["energy_scale"])
-        armed = sensors.time >= p["startup_s"]
+        armed = sensors.time >= p["startup_s"] - 0.5 * period  # the step nearest startup_s
         increment = (ca.fmin(g, p["max_rate_per_s"]) - p["drift_per_s"]) * period
         cusum = ca.if_else(armed, ca.fmax(0, state["cusum"] + increment), ca.SX.zeros(_N))
         watched = [list(SUBSYSTEMS).index(w) for w in self.watch]

@@ -164,7 +164,7 @@ def replay_cusum(V, dV_dt, scale, window_s, drift_per_s, max_rate_per_s, startup
     S = np.zeros_like(g)
     s = np.zeros(g.shape[1])
     for k in range(len(g)):
-        armed = k * period >= startup_s
+        armed = (k + 0.5) * period >= startup_s  # as the law: the step nearest startup_s
         s = np.maximum(0, s + increment[k]) if armed else np.zeros_like(s)
         S[k] = s
     return g, S

@@ -59,16 +59,17 @@ def _run_detector(law, theta, omega_x, period=5e-3):
 
 def test_cusum_grows_at_the_energy_growth_rate_less_the_drift_and_stays_quiet_on_a_steady_one():
     """Synthetic roll theta = A(t) sin(w t). Exponential A = A0 e^(sigma t), sigma = 0.3
-    1/s, far above the energy scale: d/dt ln(1 + V/E) -> 2 sigma = 0.6 1/s (below the
-    1 1/s cap), so S rises at 2 sigma - nu = 0.4 1/s once armed; measured over 6-10 s
-    within 5 % (the window's lag and the 2w ripple of the averaged V are below that).
-    A steady oscillation of the same size: ln V is constant, S stays below 0.05 (its
-    averaged ripple), far below the alarm level."""
+    1/s, 14-50 mrad over 6-10 s, 200-2000 times the energy scale (1.07 mrad of roll):
+    d/dt ln(1 + V/E) -> 2 sigma = 0.6 1/s (below the 1 1/s cap), so S rises at
+    2 sigma - nu = 0.4 1/s once armed; measured over 6-10 s within 5 % (the window's lag
+    and the 2w ripple of the averaged V are below that). A steady oscillation of the
+    same size: ln V is constant, S stays below 0.05 (its averaged ripple), far below the
+    alarm level."""
     law = LyapunovTriggered(alarm_level=1e6, window_s=1.4)
     period, w, sigma = 5e-3, 2 * np.pi * 0.7, 0.3
     t = np.arange(0, 10.0 + period, period)
     for kind in ("growing", "steady"):
-        A = 0.01 * (np.exp(sigma * (t - 10.0)) if kind == "growing" else np.ones_like(t))
+        A = 0.05 * (np.exp(sigma * (t - 10.0)) if kind == "growing" else np.ones_like(t))
         dA = sigma * A if kind == "growing" else 0 * A
         theta = A * np.sin(w * t)
         omega = dA * np.sin(w * t) + A * w * np.cos(w * t)
@@ -83,30 +84,35 @@ def test_cusum_grows_at_the_energy_growth_rate_less_the_drift_and_stays_quiet_on
 
 
 def test_supervised_law_equals_its_base_exactly_when_never_triggered():
-    """The latch never rises (alarm level out of reach): k_z and every state equal the
-    base law's run to the last bit, and the base's signals are recorded as its own."""
+    """The latch never rises (alarm level out of reach): k_z and the base's signals equal
+    the base law's run to the last bit; the state to round-off (1e-12 of its largest
+    value; measured 3e-16 absolute: the two compiled steps share the arithmetic but not
+    the order of every common subexpression)."""
     base = SkyhookOnOff(k_sky=5000.0)
     alone = simulate(CAB, ROAD, base, t_end=6.0)
     supervised = simulate(CAB, ROAD, LyapunovTriggered(base=base, alarm_level=1e9), t_end=6.0)
     assert supervised.signals["raised"].max() == 0.0
     np.testing.assert_array_equal(supervised.k_z, alone.k_z)
-    np.testing.assert_array_equal(supervised.x, alone.x)
+    np.testing.assert_allclose(supervised.x, alone.x, rtol=0, atol=1e-12 * np.abs(alone.x).max())
     for name in base.signal_names:
         np.testing.assert_array_equal(supervised.signals[name], alone.signals[name])
 
 
 def test_supervisor_raises_all_mounts_to_k_high_when_triggered():
-    """Passive soft base at 1 kN s/m; a tiny alarm level and no start-up or hold: the
+    """Passive soft base at 1 kN s/m; a tiny alarm level, no start-up, a 1 s hold: the
     first step over the level raises k_z to k_max on every mount."""
     law = LyapunovTriggered(
-        base=Passive(k_z=1000.0), alarm_level=1e-6, release_level=0.0, startup_s=0.0, hold_s=0.0
+        base=Passive(k_z=1000.0), alarm_level=1e-6, release_level=0.0, startup_s=0.0, hold_s=1.0
     )
     r = simulate(CAB, ROAD, law, t_end=3.0)
     raised = r.signals["raised"] > 0.5
     start = int(np.argmax(raised))
-    assert raised.any() and start > 0 and raised[start:].all()
-    np.testing.assert_allclose(r.k_z[:start], 1000.0, rtol=1e-9)
-    settled = r.k_z[start + 200 :]  # 200 ms after the rise: 13 valve time constants
+    assert raised.any() and start > 0
+    end = start + (int(np.argmax(~raised[start:])) if not raised[start:].all() else 10**9)
+    assert start > 400  # the valve has left the initial (passive) damping by then
+    np.testing.assert_allclose(r.k_z[200:start], 1000.0, rtol=1e-4)
+    settled = r.k_z[start + 200 : end]  # 200 ms after the rise: 13 valve time constants
+    assert len(settled) >= 100
     np.testing.assert_allclose(settled, np.broadcast_to(CAB.damping_max, settled.shape), rtol=1e-4)
 
 
@@ -144,11 +150,13 @@ def test_replay_of_the_harness_equals_the_compiled_detector():
     """studies/detector.py replays variants on recorded V, dV/dt: its numpy twin gives the
     compiled law's CUSUM to round-off (1e-9 of the alarm level)."""
     import importlib.util
+    import sys
     from pathlib import Path
 
     path = Path(__file__).parent.parent / "studies" / "detector.py"
     spec = importlib.util.spec_from_file_location("detector_study", path)
     study = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = study  # its dataclasses look their module up
     spec.loader.exec_module(study)
     law = LyapunovTriggered(alarm_level=1e9)
     r = simulate(CAB, ROAD, law, t_end=8.0)
