@@ -143,8 +143,9 @@ def first_run_in_new_process(cache: str) -> float:
 def floquet_timings(params: CabParams, quick: bool) -> dict:
     """Floquet verdicts against simulated ones, in this run: one periodic orbit with its
     multipliers (the parametric-roll point, k_min, from the state 10 periods into a
-    simulation) against the 60 s simulation that scenario needs, and a stability chart on
-    two worker processes against one such simulation per point."""
+    simulation) against the 60 s simulation that scenario needs, and the command line's
+    40 x 30 stability chart on two worker processes against one such simulation per
+    point."""
     from cabctl.floquet import stability, stability_chart
     from cabctl.scenarios import scenario
 
@@ -156,8 +157,9 @@ def floquet_timings(params: CabParams, quick: bool) -> dict:
     law = Passive(k_z=float(params.damping_min[0]))
     simulate(params, sc.excitation, law, t_end=60.0)
     sim_s = median_time(lambda: simulate(params, sc.excitation, law, t_end=60.0), 3)
-    nf, na = (3, 2) if quick else (10, 8)
-    f, a = np.linspace(1.0, 1.6, nf), np.linspace(0.005, 0.04, na)
+    # the command line's default chart: 40 x 30 points over 0.3-3 Hz and 5-40 mm
+    nf, na = (3, 2) if quick else (40, 30)
+    f, a = np.linspace(0.3, 3.0, nf), np.linspace(0.005, 0.04, na)
     t0 = time.perf_counter()
     stability_chart(params, "heave", f, a, "soft", workers=2)
     chart_s = time.perf_counter() - t0

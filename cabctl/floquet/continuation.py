@@ -265,7 +265,7 @@ def trace_branch(
     z = np.concatenate([x, [w0]])
     _, A, M = arc.evaluate(arc.hat(z))
     t = arc.first_tangent(A, math.copysign(1.0, w1 - w0))
-    trace = arc.trace(z, t, A, M, ds, max_points)
+    trace = arc.primary = arc.trace(z, t, A, M, ds, max_points)
     if switch:
         for z_bp, t_bp in trace.branch_points:
             for sense in (1.0, -1.0):
@@ -363,6 +363,7 @@ class _Arclength:
         self.P, self.n, self.tol = P, n, tol
         self.span = (min(span), max(span))
         self.scale = np.concatenate([np.full(n, 1e-9), [self.span[1] - self.span[0]]])
+        self.primary: _Trace | None = None
         self.secondary: list[_Trace] = []
 
     def grow_scale(self, x) -> bool:
@@ -465,15 +466,23 @@ class _Arclength:
                 continue
             test_new = self.branch_test(A_new, t_new)
             z_new = y_new * self.scale
+            special = []  # the located fold and branch point, in arclength order
             if t[-1] * t_new[-1] < 0:
-                out.folds.append(self._locate(y, t, y_new, "fold")[0][n])
+                end = (y_new, t_new, M_new)
+                z_f, t_f, M_f = self._locate(y, t, t[-1], step, t_new[-1], end, "fold")
+                out.folds.append(z_f[n])
+                special.append((np.linalg.norm(self.hat(z_f) - y), z_f, t_f, M_f))
             if test * test_new < 0:
-                z_bp, t_bp, M_bp = self._locate(y, t, y_new, "branch")
+                end = (y_new, t_new, M_new)
+                z_bp, t_bp, M_bp = self._locate(y, t, test, step, test_new, end, "branch")
                 out.branch_points.append((z_bp, t_bp))
+                special.append((np.linalg.norm(self.hat(z_bp) - y), z_bp, t_bp, M_bp))
                 if stop_at_branch:  # end at the crossing, not past it on its other half
                     out.add(z_bp, t_bp, M_bp)
                     out.end = "branch_point"
                     break
+            for _, z_s, t_s, M_s in sorted(special, key=lambda item: item[0]):
+                out.add(z_s, t_s, M_s)  # the branch passes exactly through them
             out.add(z_new, t_new * self.scale, M_new)
             test = test_new
             reason = _stall_reason(out.z, out.t, hi - lo)
@@ -488,58 +497,60 @@ class _Arclength:
                 break
         return out
 
-    def _locate(self, y_a, t_a, y_b, kind: str):
+    def _locate(self, y_a, t_a, g_a, step, g_b, end, kind: str):
         """The fold (tangent's ``w`` component zero) or branch point (:meth:`branch_test`
-        zero) between two branch points: regula falsi (Illinois) in arclength along
-        ``t_a``, each trial corrected onto the branch, to 1e-9 of the step. Returns the
-        unscaled point, its unscaled tangent and the monodromy there."""
-
-        def value(s):
-            got = self.correct(y_a + s * t_a, t_a)
-            if got is None:
-                return None
-            y, A, M = got
-            t = self.tangent(A, t_a)
-            return (t[-1] if kind == "fold" else self.branch_test(A, t)), y, t, M
-
-        length = float(np.linalg.norm(y_b - y_a))
-        lo, hi = 0.0, length
-        g_lo, g_hi = value(lo)[0], value(hi)[0]
-        best = value(hi)
+        zero) between the point ``y_a`` and the one ``end = (y, t, M)`` the step of
+        arclength ``step`` along ``t_a`` led to, the test function ``g_a`` and ``g_b`` at
+        them: regula falsi (Illinois) in that arclength, each trial corrected onto the
+        branch, to 1e-9 of the step. Returns the unscaled point, its unscaled tangent and the
+        monodromy there (at a failed trial, the best point so far)."""
+        lo, hi, g_lo, g_hi = 0.0, step, g_a, g_b
+        best = end
         side = 0
         for _ in range(60):
-            if hi - lo < 1e-9 * length:
+            if hi - lo < 1e-9 * step:
                 break
             s = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
             if not lo < s < hi:
                 s = 0.5 * (lo + hi)
-            got = value(s)
+            got = self.correct(y_a + s * t_a, t_a)
             if got is None:
                 break
-            best = got
-            if got[0] * g_lo > 0:
-                lo, g_lo = s, got[0]
+            y, A, M = got
+            t = self.tangent(A, t_a)
+            g = t[-1] if kind == "fold" else self.branch_test(A, t)
+            best = (y, t, M)
+            if g * g_lo > 0:
+                lo, g_lo = s, g
                 if side == -1:
                     g_hi /= 2
                 side = -1
             else:
-                hi, g_hi = s, got[0]
+                hi, g_hi = s, g
                 if side == 1:
                     g_lo /= 2
                 side = 1
-        _, y, t, M = best
+        y, t, M = best
+        if kind == "branch":  # there the null space is two-dimensional: keep this branch's
+            t = t_a  # direction, not whichever null vector the bordered solve returns
         return y * self.scale, t * self.scale, M
 
     def branch_off(self, z_bp, t_bp, sense: float, ds: float, max_points: int) -> None:
         """Trace the branch crossing this one at the branch point ``z_bp`` (tangent
         ``t_bp``) into :attr:`secondary`: started along ``sense`` times the second null
         vector of ``A`` there and followed until it leaves the span, meets a branch point
-        (where it rejoins) or stalls. Nothing if no orbit is found next to the crossing, or
-        the one found lies on a branch already traced (from its other end)."""
+        (where it rejoins) or stalls. Nothing where no orbit is found next to the
+        crossing, or where the one found lies on this branch or on one already traced (from
+        its other end)."""
         y_bp = self.hat(z_bp)
         t1 = self.unit(t_bp)
         _, A, M = self.evaluate(y_bp)
-        null = np.linalg.svd(A)[2][-2:]  # the two-dimensional null space at the crossing
+        # the two-dimensional null space at the crossing. Where the orbit strikes the end
+        # stops the map has kinks and a multiplier can jump past +1 instead: the second
+        # singular value is then small but not zero (measured 1e-4 to 1e-3 of the largest,
+        # against 1e-10 at the smooth branch points of heave, yet also 4e-4 at real ones of
+        # torsion), and the start off it may fall back on this branch (checked below)
+        null = np.linalg.svd(A)[2][-2:]
         c = null @ t1
         t2 = np.array([-c[1], c[0]]) @ null
         t2 = sense * t2 / np.linalg.norm(t2)
@@ -550,8 +561,9 @@ class _Arclength:
         else:
             return
         y, A_new, M_new = got
-        if any(_distance_to_polyline(y, self.hat(np.array(k.z))) < 0.5 * h for k in self.secondary):
-            return  # that half was traced from its other end, which ends here
+        for known in (self.primary, *self.secondary):
+            if _distance_to_polyline(y, self.hat(np.array(known.z))) < 0.5 * h:
+                return  # back on this branch, or a half traced from its other end
         trace = self.trace(
             y * self.scale, self.tangent(A_new, t2), A_new, M_new, ds, max_points, True
         )
