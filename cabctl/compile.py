@@ -96,6 +96,21 @@ CFLAGS = (
 #: Flags any C compiler takes: the retry when :data:`CFLAGS` are rejected.
 PORTABLE_CFLAGS = ("-O2", "-fPIC", "-shared")
 _warned = False
+_counts = {"compiles": 0, "loads": 0}
+_counts_lock = threading.Lock()
+
+
+def compile_counts() -> dict[str, int]:
+    """What this process has done so far: ``compiles``, the libraries it built with the C
+    compiler (a cache miss), and ``loads``, the libraries it loaded (built or found in the
+    cache). A sweep reports the differences over its run (:func:`cabctl.sweep`)."""
+    with _counts_lock:
+        return dict(_counts)
+
+
+def _count(what: str) -> None:
+    with _counts_lock:
+        _counts[what] += 1
 
 
 def c_compiler() -> str | None:
@@ -645,6 +660,7 @@ def _load_or_build(entry: _Entry, cc: str, flags, source: str):
                     if error is not None:
                         return None, f"{cc} failed: {error}"
                     built = True
+                    _count("compiles")
         try:
             function = _load(entry)
         except RuntimeError as exc:  # verified, yet the loader refuses it
@@ -656,6 +672,7 @@ def _load_or_build(entry: _Entry, cc: str, flags, source: str):
             continue
         if built and _size(entry.folder) > cache_cap_mb() * 1e6:
             prune_cache(entry.folder, keep={entry.stem})
+        _count("loads")
         return function, None
     raise AssertionError("unreachable")  # pragma: no cover
 

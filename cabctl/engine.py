@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from cabctl import limits
+from cabctl.cab_inputs import UNREADABLE_CAB, cab_vector, structure_key
 from cabctl.compile import chain, compiled_chain
 from cabctl.errors import ParameterError, SimulationError, check_number
 from cabctl.excitation import Excitation, parse_excitation
@@ -60,6 +61,9 @@ SAMPLED_CHUNKS = 10
 RECORD_CHAIN = ({0: 0}, (2,))
 #: The metrics step (s, acc, frames, active, law_params): s and acc carried, law_params constant.
 METRICS_CHAIN = ({0: 0, 1: 1}, (4,))
+#: The same of a parametric engine's steps, whose last input, the cab vector, is constant.
+PARAMETRIC_RECORD_CHAIN = ({0: 0}, (2, 3))
+PARAMETRIC_METRICS_CHAIN = ({0: 0, 1: 1}, (4, 5))
 
 #: Slots the metrics chunk keeps after the registry's accumulators: the count of non-finite
 #: samples, the peak ratio of a bounded state or stroke to its limit
@@ -170,6 +174,13 @@ class Engine:
         Compile to C (default); False evaluates in CasADi's virtual machine.
     chunk_steps : int
         Control steps per compiled call.
+    parametric : bool
+        False (default): the cab's numbers are compiled in as constants. True: they are the
+        steps' last input, the cab vector (:mod:`cabctl.cab_inputs`), and the engine runs
+        every cab of ``params``'s :func:`~cabctl.cab_inputs.structure_key` (``run(...,
+        params=design)``, :func:`cabctl.sweep`) on one library. The law and the metrics
+        must then not read the cab while their step is built
+        (:class:`cabctl.errors.CabDependentError`).
     """
 
     def __init__(
@@ -181,8 +192,10 @@ class Engine:
         bump_stops: bool = True,
         compile: bool = True,
         chunk_steps: int = CHUNK_STEPS,
+        parametric: bool = False,
     ):
         self.params = params
+        self.parametric = check_flag("parametric", parametric)
         self.law = as_law(law)
         self.dt = check_number("dt", dt, "s", positive=True)
         period = check_number("control_period", control_period, "s", positive=True)
@@ -197,7 +210,9 @@ class Engine:
         check_law(self.law, params, self.control_period)
         self.structure_key = self.law.structure_key()
         self.layout: Layout = parameter_layout(self.law, params)
-        self.model = CabModel(params, bump_stops=bump_stops)
+        self.model = CabModel(params, bump_stops=bump_stops, parametric=self.parametric)
+        self.cab_layout = self.model.cab_layout  # None: the cab compiled in
+        self.cab_structure = structure_key(params)
         self.output_names = self.model.output_names
         # outputs that repeat a state (position, angles) are not recorded twice
         self.recorded_outputs = tuple(n for n in self.output_names if n not in STATES)
@@ -214,14 +229,15 @@ class Engine:
         self._buffers = threading.local()
 
     # ------------------------------------------------------------------- the law's inputs
-    def parameter_vector(self, law: ControlLaw) -> np.ndarray:
-        """``law``'s parameters packed for this engine (same structure and layout)."""
+    def parameter_vector(self, law: ControlLaw, params: CabParams | None = None) -> np.ndarray:
+        """``law``'s parameters on ``params`` (default the engine's cab) packed for this
+        engine (same structure and layout)."""
         if law.structure_key() != self.structure_key:
             raise TypeError(
                 f"{describe(law)}: structure {law.structure_key()!r} differs from this "
                 f"engine's {self.structure_key!r}"
             )
-        values = law.parameters(self.params)
+        values = law.parameters(self.params if params is None else params)
         layout = Layout.of(values, f"{describe(law)}: parameters()")
         if layout != self.layout:
             raise TypeError(
@@ -230,7 +246,9 @@ class Engine:
             )
         return layout.pack(values)
 
-    def initial_state(self, x0: np.ndarray, law: ControlLaw, z0=None) -> np.ndarray:
+    def initial_state(
+        self, x0: np.ndarray, law: ControlLaw, z0=None, params: CabParams | None = None
+    ) -> np.ndarray:
         """``[x, k_z applied, time, law state]`` at t = 0, the damping from the law's
         :meth:`~controllers.ControlLaw.initial_damping`.
 
@@ -238,10 +256,38 @@ class Engine:
         (:func:`initial_state`), and the step against the damping of a law that is not
         clipped to the semi-active range (:func:`cabctl.limits.check_applied_damping`).
         """
-        k0 = np.asarray(law.initial_damping(self.params), dtype=float)
+        cab = self.params if params is None else params
+        k0 = np.asarray(law.initial_damping(cab), dtype=float)
         if k0.shape != (4,) or not np.all(np.isfinite(k0)):
             raise TypeError(f"{describe(law)}: initial_damping() must give 4 finite values")
-        return np.concatenate([x0, k0, [0.0], state_vector(law, self.params, z0)]).astype(float)
+        return np.concatenate([x0, k0, [0.0], state_vector(law, cab, z0)]).astype(float)
+
+    def cab_vector(self, params: CabParams | None = None) -> np.ndarray:
+        """The cab input of a parametric engine's steps for ``params`` (default its own), of
+        the engine's structure; an empty vector for a constant-folded engine, which takes
+        only its own cab.
+
+        Raises
+        ------
+        ParameterError
+            ``params`` of another :func:`~cabctl.cab_inputs.structure_key`, or another cab
+            given to a constant-folded engine.
+        """
+        params = self.params if params is None else check_params(params)
+        if not self.parametric:
+            if params != self.params:
+                raise ParameterError(
+                    f"cab {params.name!r}: this engine has cab {self.params.name!r} compiled "
+                    "in; build a parametric one (parametric=True) to run other designs"
+                )
+            return np.zeros(0)
+        key = structure_key(params)
+        if key != self.cab_structure:
+            raise ParameterError(
+                f"cab {params.name!r}: structure {key!r} differs from this engine's "
+                f"{self.cab_structure!r} (spring kinds, anti-roll bars, rods): another library"
+            )
+        return cab_vector(params, self.cab_layout)
 
     # ---------------------------------------------------------------------- the step
     @property
@@ -249,13 +295,15 @@ class Engine:
         """``chunk_steps`` control steps recording histories: (s, frames, law_params) ->
         (s, record); built, compiled and cached on first use."""
         if self._record_chunk is None:
-            self._record_chunk = self._chain(self.step, *RECORD_CHAIN, "cab_chunk")
+            how = PARAMETRIC_RECORD_CHAIN if self.parametric else RECORD_CHAIN
+            self._record_chunk = self._chain(self.step, *how, "cab_chunk")
         return self._record_chunk
 
     @property
     def step(self) -> ca.Function:
         """One control step, symbolic (uncompiled): (s, frames, law_params) -> (s_next, record),
-        record columns ``[x; y (the :attr:`recorded_outputs`); signals; k]`` per sub-step."""
+        record columns ``[x; y (the :attr:`recorded_outputs`); signals; k]`` per sub-step;
+        a parametric engine's takes the cab vector last."""
         if self._step is None:
             self._step = self._control_step()
         return self._step
@@ -265,27 +313,42 @@ class Engine:
         """Whether the history chunk runs as compiled C (False: CasADi's virtual machine)."""
         return self.chunk.is_a("External")
 
-    def _integrate(self, s, frames, law_params):
+    def _integrate(self, s, frames, law_params, cab):
         """One control step on symbols: the law, then ``m`` RK4 sub-steps.
 
-        ``s = [x (12), k_z applied (4), time (1), law state]``. Returns the next ``s`` and,
-        per sub-step, ``(x, y, signals, k)`` at its start.
+        ``s = [x (12), k_z applied (4), time (1), law state]``, ``cab`` the cab vector's
+        symbols (a parametric engine) or None. Returns the next ``s`` and, per sub-step,
+        ``(x, y, signals, k)`` at its start.
         """
         m, h = self.substeps, self.dt
         law = self.law
         x, k, time, z = s[:12], s[12:16], s[16], s[17:]
         wrench = ca.DM.zeros(6)
+        extra = () if cab is None else (cab,)
         f0 = frames[:, 0]
-        sensed = ca.vertsplit(self.model.sensors(x, k, f0, wrench), 4)
+        sensed = ca.vertsplit(self.model.sensors(x, k, f0, wrench, *extra), 4)
         sensors = Sensors(
             x=x,
-            xdot=self.model.rhs(x, k, f0, wrench),
+            xdot=self.model.rhs(x, k, f0, wrench, *extra),
             frame=f0,
             k_applied=k,
             time=time,
             **dict(zip(SENSORS, sensed, strict=True)),
         )
-        built = build_step(law, z, sensors, law_params, self.params, self.control_period)
+        if cab is None:
+            built = build_step(law, z, sensors, law_params, self.params, self.control_period)
+        else:  # the law sees no cab numbers, the damping range comes from the cab vector
+            view = self.cab_layout.view(cab)
+            built = build_step(
+                law,
+                z,
+                sensors,
+                law_params,
+                UNREADABLE_CAB,
+                self.control_period,
+                layout=self.layout,
+                damping_range=(view["damping_min"], view["damping_max"]),
+            )
         target, signals = built.target, built.signals
         if not law.semi_active:
             k = target
@@ -293,48 +356,62 @@ class Engine:
         samples = []
         for j in range(m):
             f0, f_half, f1 = frames[:, 2 * j], frames[:, 2 * j + 1], frames[:, 2 * j + 2]
-            k1, y = rhs_and_output(x, k, f0, wrench)
+            k1, y = rhs_and_output(x, k, f0, wrench, *extra)
             samples.append((x, y, signals, k))
-            k2 = rhs(x + 0.5 * h * k1, k, f_half, wrench)
-            k3 = rhs(x + 0.5 * h * k2, k, f_half, wrench)
-            k4 = rhs(x + h * k3, k, f1, wrench)
+            k2 = rhs(x + 0.5 * h * k1, k, f_half, wrench, *extra)
+            k3 = rhs(x + 0.5 * h * k2, k, f_half, wrench, *extra)
+            k4 = rhs(x + h * k3, k, f1, wrench, *extra)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             if law.semi_active:  # the valve moves; k_z is held over each 1 ms sub-step
                 k = law.actuator.advance(k, target, h)
         return ca.vertcat(x, k, time + self.control_period, built.state_next), samples
 
     def _symbols(self):
+        """``(s, frames, law_params, cab)``: the step's inputs, ``cab`` None unless
+        parametric."""
         m = self.substeps
+        cab = ca.SX.sym("cab", self.cab_layout.size) if self.parametric else None
         return (
             ca.SX.sym("s", self.n_states),
             ca.SX.sym("frames", 24, 2 * m + 1),
             ca.SX.sym("law_params", self.layout.size),
+            cab,
         )
+
+    def _cab_inputs(self, cab) -> tuple[list, list]:
+        """The cab input and its name, as lists to append to a function's (none if None)."""
+        return ([], []) if cab is None else ([cab], ["cab"])
 
     def _control_step(self) -> ca.Function:
         """(s, frames, law_params) -> (s_next, record), record columns
         ``[x; y (the :attr:`recorded_outputs`); signals; limit ratio; k]``: the limit ratio
         (:func:`cabctl.limits.limit_ratio`, > 1 beyond a limit) is what :meth:`_check` reads
         of a row, computed here while the row is in registers."""
-        s, frames, law_params = self._symbols()
-        s_next, samples = self._integrate(s, frames, law_params)
+        s, frames, law_params, cab = self._symbols()
+        s_next, samples = self._integrate(s, frames, law_params, cab)
         kept, ratio = self._recorded, self._limit_ratio
         record = ca.horzcat(
-            *(ca.vertcat(x, y[kept], sig, ratio(x, y), k) for x, y, sig, k in samples)
+            *(ca.vertcat(x, y[kept], sig, ratio(x, y, cab), k) for x, y, sig, k in samples)
         )
+        extra, extra_names = self._cab_inputs(cab)
         return ca.Function(
             "cab_step",
-            [s, frames, law_params],
+            [s, frames, law_params, *extra],
             [s_next, record],
-            ["s", "frames", "law_params"],
+            ["s", "frames", "law_params", *extra_names],
             ["s_next", "record"],
             {"cse": True},
         )
 
-    def _limit_ratio(self, x, y):
-        """:func:`cabctl.limits.limit_ratio` of the state ``x`` and the outputs ``y``."""
+    def _limit_ratio(self, x, y, cab=None):
+        """:func:`cabctl.limits.limit_ratio` of the state ``x`` and the outputs ``y`` (the
+        stroke bounds from the cab vector ``cab`` of a parametric step)."""
         strokes = [y[self.output_names.index(f"stroke_{m}")] for m in MOUNT_NAMES]
-        return limits.limit_ratio(x, strokes, self.params)
+        if cab is None:
+            return limits.limit_ratio(x, strokes, self.params)
+        view = self.cab_layout.view(cab)
+        inverse = (view["inverse_stroke_max"], view["inverse_stroke_min"])
+        return limits.limit_ratio(x, strokes, self.params, inverse)
 
     @property
     def limit_column(self) -> int:
@@ -344,21 +421,21 @@ class Engine:
     # ------------------------------------------------------------------- metrics
     def metrics_plan(self, names) -> AccumulatorPlan:
         """The accumulators of the metrics ``names`` for this engine's cab and ``dt``."""
-        return AccumulatorPlan.of(names, Context(params=self.params, dt=self.dt))
+        cab = UNREADABLE_CAB if self.parametric else self.params  # its numbers: inputs
+        return AccumulatorPlan.of(names, Context(params=cab, dt=self.dt))
 
     def _sample(self, x, y, k) -> Sample:
         outputs = dict(zip(self.output_names, ca.vertsplit(y), strict=True))
         return Sample(x=x, outputs=outputs, k_z=k)
 
-    def _accumulate(self, plan: AccumulatorPlan, acc, x, y, k):
+    def _accumulate(self, plan: AccumulatorPlan, acc, x, y, k, cab=None):
         """The accumulator vector after one sample: the plan's, then the guard slots."""
         n = plan.size
         guard = acc[n:]
         total = ca.sum1(ca.fabs(x))
         bad = guard[0] + ca.if_else(total <= 1e300, 0, 1)  # NaN and inf compare false
         sample = self._sample(x, y, k)
-        strokes = [sample.outputs[f"stroke_{m}"] for m in MOUNT_NAMES]
-        ratio = limits.limit_ratio(x, strokes, self.params)
+        ratio = self._limit_ratio(x, y, cab)
         peak = ca.if_else(ratio > guard[1], ratio, guard[1])
         return ca.vertcat(plan.update(acc[:n], sample), bad, peak)
 
@@ -366,20 +443,21 @@ class Engine:
         """(s, acc, frames, active, law_params) -> (s_next, acc_next): the step accumulating the
         metrics of ``plan`` (and the guard slots, :data:`GUARD_SLOTS`) over the samples of
         the active steps instead of recording histories."""
-        s, frames, law_params = self._symbols()
+        s, frames, law_params, cab = self._symbols()
         acc = ca.SX.sym("acc", plan.size + GUARD_SLOTS)
         active = ca.SX.sym("active")  # 1 for a real control step, 0 for padding
-        s_next, samples = self._integrate(s, frames, law_params)
+        s_next, samples = self._integrate(s, frames, law_params, cab)
         running = acc[: plan.size + 2]
         for x, y, _, k in samples:
-            running = self._accumulate(plan, running, x, y, k)
+            running = self._accumulate(plan, running, x, y, k, cab)
         held = ca.vertcat(s_next[:12], samples[-1][3])  # the end state, the last applied k_z
         acc_next = ca.if_else(active > 0.5, ca.vertcat(running, held), acc)
+        extra, extra_names = self._cab_inputs(cab)
         return ca.Function(
             "cab_metrics_step",
-            [s, acc, frames, active, law_params],
+            [s, acc, frames, active, law_params, *extra],
             [s_next, acc_next],
-            ["s", "acc", "frames", "active", "law_params"],
+            ["s", "acc", "frames", "active", "law_params", *extra_names],
             ["s_next", "acc_next"],
             {"cse": True},
         )
@@ -387,19 +465,23 @@ class Engine:
     def metrics_chunk(self, names) -> tuple[AccumulatorPlan, ca.Function, ca.Function]:
         """``(plan, chunk, final)`` for the metrics ``names``: ``chunk_steps`` metrics steps,
         (s, acc, frames, active, law_params) -> (s, acc), compiled and cached like :attr:`chunk`,
-        and ``final`` (acc, frame) -> acc, which adds the sample at the horizon's end."""
+        and ``final`` (acc, frame) -> acc, which adds the sample at the horizon's end (both
+        with the cab vector as their last input, if parametric)."""
         plan = self.metrics_plan(names)
         if plan.names not in self._metrics:
-            chunk = self._chain(self._metrics_step(plan), *METRICS_CHAIN, "cab_metrics_chunk")
+            how = PARAMETRIC_METRICS_CHAIN if self.parametric else METRICS_CHAIN
+            chunk = self._chain(self._metrics_step(plan), *how, "cab_metrics_chunk")
             acc = ca.SX.sym("acc", plan.size + GUARD_SLOTS)
             frame = ca.SX.sym("frame", 24)
+            cab = self._symbols()[3]
+            extra, _ = self._cab_inputs(cab)
             n = plan.size + 2
             x, k = acc[n : n + 12], acc[n + 12 :]
-            y = self.model.output(x, k, frame, ca.DM.zeros(6))
+            y = self.model.output(x, k, frame, ca.DM.zeros(6), *extra)
             final = ca.Function(
                 "cab_metrics_final",
-                [acc, frame],
-                [ca.vertcat(self._accumulate(plan, acc[:n], x, y, k), acc[n:])],
+                [acc, frame, *extra],
+                [ca.vertcat(self._accumulate(plan, acc[:n], x, y, k, cab), acc[n:])],
             )
             self._metrics[plan.names] = (plan, chunk, final)
         return self._metrics[plan.names]
@@ -458,6 +540,7 @@ class Engine:
         n_control: int,
         record_every: int = 1,
         plan: AccumulatorPlan | None = None,
+        params: CabParams | None = None,
     ):
         """Integrate ``n_control`` control steps under ``excitation`` from the augmented
         state ``s0`` (:meth:`initial_state`).
@@ -474,14 +557,18 @@ class Engine:
         each chunk is recorded into a buffer and thinned, so memory follows the kept rows.
         ``accumulated``: with a ``plan`` (:mod:`cabctl.metrics`), its accumulators over
         every sub-step and the final point (full resolution, whatever is kept), else None.
+        ``params``: the cab to run, default the engine's; another one (of the same
+        structure) only on a parametric engine (:meth:`cab_vector`).
         """
+        design = self.params if params is None else params
+        cab = self.cab_vector(design)
         m, n_chunk = self.substeps, self.chunk_steps
         r = int(record_every)
         n = n_control * m
         n_pad = self.padded(n_control)
         width, rows = (2 * m + 1) * n_chunk, m * n_chunk
         frames_of = chunk_sampler(
-            excitation, self.block_times(n_control), width, self.params, self._sample_buffer()
+            excitation, self.block_times(n_control), width, design, self._sample_buffer()
         )
         s_in = np.array(s0, dtype=float)
         s_out = np.empty_like(s_in)
@@ -499,6 +586,8 @@ class Engine:
         acc = None if plan is None else np.zeros(plan.size)
         buf, evaluate = self.chunk.buffer()
         buf.set_arg(2, memoryview(law_params))
+        if self.parametric:
+            buf.set_arg(3, memoryview(cab))
         buf.set_res(0, memoryview(s_out))
         last_row, final_frame = None, None
         for c in range(n_pad // n_chunk):
@@ -512,7 +601,7 @@ class Engine:
             # only the horizon counts: the padding after it may do as it likes
             end = min(start + rows, n) - start  # rows of this chunk inside the horizon
             final = s_out[:12] if end == rows else target[end, :12]
-            self._check(target[:end], final, start=start)
+            self._check(target[:end], final, start=start, params=design)
             s_in[:] = s_out
             # the frame at the sub-step starts: every other row of each step's block
             per_step = frames.reshape(n_chunk, 2 * m + 1, 24)
@@ -540,8 +629,8 @@ class Engine:
         final_frame_row[:] = final_frame
         # the final point's control step never ran: it holds the last applied k_z and signals
         final_row[12 + n_y :] = last_row[12 + n_y :]
-        self._final_outputs(final_row, final_frame_row)  # its outputs and limit ratio
-        self._check(final_row[None, :], final_row[:12], start=n)  # its limits too
+        self._final_outputs(final_row, final_frame_row, cab)  # its outputs and limit ratio
+        self._check(final_row[None, :], final_row[:12], start=n, params=design)  # its limits
         if accumulate is not None:
             acc = accumulate(acc, final_row[None, :], 1)
         if r == 1:
@@ -600,25 +689,28 @@ class Engine:
             buffer = self._buffers.samples = np.empty((rows, 24))
         return buffer
 
-    def _final_outputs(self, row: np.ndarray, frame: np.ndarray) -> None:
+    def _final_outputs(self, row: np.ndarray, frame: np.ndarray, cab: np.ndarray) -> None:
         """Fill the outputs and the limit ratio of a record ``row`` from its state and k_z
-        (in place)."""
+        (in place); ``cab`` the cab vector (:meth:`cab_vector`)."""
         if self._final_output is None:
             x, k, f = self.model.x_sym, self.model.k_sym, self.model.frame_sym
-            y = self.model.output(x, k, f, ca.DM.zeros(6))
-            ratio = self._limit_ratio(x, y)
+            cab_sym = self._symbols()[3]
+            extra, _ = self._cab_inputs(cab_sym)
+            y = self.model.output(x, k, f, ca.DM.zeros(6), *extra)
+            ratio = self._limit_ratio(x, y, cab_sym)
             self._final_output = ca.Function(
-                "cab_final_output", [x, k, f], [y[self._recorded], ratio]
+                "cab_final_output", [x, k, f, *extra], [y[self._recorded], ratio]
             )
         buf, evaluate = self._final_output.buffer()  # one per call: threads may share self
         n_y, col = len(self.recorded_outputs), self.limit_column
-        for i, array in enumerate((row[:12], row[-4:], frame)):
+        arrays = (row[:12], row[-4:], frame, *((cab,) if self.parametric else ()))
+        for i, array in enumerate(arrays):
             buf.set_arg(i, memoryview(array))
         buf.set_res(0, memoryview(row[12 : 12 + n_y]))
         buf.set_res(1, memoryview(row[col : col + 1]))
         evaluate()
 
-    def _check(self, rows: np.ndarray, final: np.ndarray, start: int) -> None:
+    def _check(self, rows: np.ndarray, final: np.ndarray, start: int, params=None) -> None:
         """Raise SimulationError at the first recorded row beyond the cab's limits
         (:func:`cabctl.limits.divergence`: non-finite, roll or pitch, a rate, a strut
         through the frame, a stroke beyond the mount's travel), naming time, state, limit.
@@ -629,15 +721,17 @@ class Engine:
         what reading the pitch did -- and the finite ``final`` (a NaN, which compares
         false, never leaves the state once there); the exact scan runs only past it.
         Rows of the states alone (12 columns) get :class:`cabctl.limits.RowScan`.
+        ``params``: the cab run (default the engine's).
         """
+        params = self.params if params is None else params
         if rows.shape[1] <= self.limit_column:  # the states alone
-            scan = limits.RowScan(self.params, None, len(rows))
-            violation = limits.divergence(rows, final, self.params, None, scan)
+            scan = limits.RowScan(params, None, len(rows))
+            violation = limits.divergence(rows, final, params, None, scan)
         elif np.isfinite(final).all() and rows[:, self.limit_column].max() <= 1.0:
             return
         else:
             strokes_at = 12 + self.recorded_outputs.index(f"stroke_{MOUNT_NAMES[0]}")
-            violation = limits.divergence(rows, final, self.params, strokes_at)
+            violation = limits.divergence(rows, final, params, strokes_at)
         if violation is not None:
             t = (start + violation.row) * self.dt  # row j holds the state at step start + j
             raise SimulationError(violation.message(t))
@@ -654,17 +748,22 @@ def get_engine(
     control_period: float = DEFAULT_CONTROL_PERIOD,
     bump_stops: bool = True,
     compile: bool = True,
+    parametric: bool = False,
 ) -> Engine:
     """An :class:`Engine`, reused within the process for the same compiled structure (the
-    law's numeric parameters are inputs and may differ); a new structure's law is checked
-    (:func:`controllers.check_law`) when its engine is built."""
+    law's numeric parameters are inputs and may differ; with ``parametric``, the cab's
+    too: one engine for every cab of ``params``'s :func:`~cabctl.cab_inputs.structure_key`,
+    built on the first); a new structure's law is checked (:func:`controllers.check_law`)
+    when its engine is built."""
     law = as_law(law)
     bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
-    key = (params, law.structure_key(), float(dt), float(control_period), bump_stops, compile)
+    parametric = check_flag("parametric", parametric)
+    cab = ("parametric", structure_key(params)) if parametric else params
+    key = (cab, law.structure_key(), float(dt), float(control_period), bump_stops, compile)
     with _ENGINES_LOCK:
         engine = _ENGINES.get(key)
     if engine is None:
-        engine = Engine(params, law, dt, control_period, bump_stops, compile)
+        engine = Engine(params, law, dt, control_period, bump_stops, compile, parametric=parametric)
         with _ENGINES_LOCK:
             if len(_ENGINES) >= 16:
                 _ENGINES.pop(next(iter(_ENGINES)))

@@ -200,3 +200,9 @@ def reject_unknown_keys(keys: Iterable[str], allowed: Iterable[str], where: str)
 
 class SimulationError(RuntimeError):
     """A simulation diverged; the message names the time and the state."""
+
+
+class CabDependentError(TypeError):
+    """A law or a metric read the cab's numbers while its part of a parametric step was
+    built (:mod:`cabctl.cab_inputs`): they would be the base cab's, compiled into a step
+    that other designs share."""

@@ -106,9 +106,7 @@ class Bounds:
     lengths: np.ndarray
 
 
-@functools.lru_cache(maxsize=32)
-def bounds(params: CabParams) -> Bounds:
-    """The state and stroke bounds of ``params`` (module docstring; cached per cab)."""
+def _state_bounds() -> np.ndarray:
     state = np.full(12, np.inf)
     for name, (_, limit) in _ANGLES.items():
         state[STATES.index(name)] = limit
@@ -116,6 +114,18 @@ def bounds(params: CabParams) -> Bounds:
         state[STATES.index(name)] = VELOCITY_LIMIT
     for name in _RATES:
         state[STATES.index(name)] = RATE_LIMIT
+    state.setflags(write=False)
+    return state
+
+
+#: The bound of each state, the same for every cab (inf: unbounded) [m, rad, m/s, rad/s].
+STATE_BOUNDS = _state_bounds()
+
+
+@functools.lru_cache(maxsize=32)
+def bounds(params: CabParams) -> Bounds:
+    """The state and stroke bounds of ``params`` (module docstring; cached per cab)."""
+    state = STATE_BOUNDS.copy()
     stroke_min, stroke_max, why, travel = _stroke_range(params)
     lengths = np.array(params.lengths, dtype=float)
     for array in (state, stroke_min, stroke_max, travel, lengths):
@@ -407,22 +417,29 @@ def divergence(
     return Violation(r, what, x)
 
 
-def limit_ratio(x, strokes, params: CabParams):
+def limit_ratio(x, strokes, params: CabParams, inverse_strokes=None):
     """The largest ratio of a bounded state or a stroke to its limit (> 1: beyond), on
     CasADi symbols: recorded per row by the compiled step (the one column the run's check
     reads) and kept as a peak by a sweep's metrics step.
 
-    ``x`` is the state (12), ``strokes`` the four strokes [m]. Branch-free selects, as the
+    ``x`` is the state (12), ``strokes`` the four strokes [m]; ``inverse_strokes``, the
+    inverses of :class:`Bounds`'s ``(stroke_max, stroke_min)`` [1/m] (symbols of a parametric
+    step, :mod:`cabctl.cab_inputs`), default ``params``'s. Branch-free selects, as the
     model's end stops (no libm ``fmax``). A NaN compares false and may not show here: the
     checks rule it out from the state (a NaN never leaves it once there).
     """
     import casadi as ca
 
-    b = bounds(params)
-    terms = [ca.fabs(x[j]) * (1.0 / b.state[j]) for j in range(12) if np.isfinite(b.state[j])]
+    b = bounds(params) if inverse_strokes is None else None
+    terms = [
+        ca.fabs(x[j]) * (1.0 / STATE_BOUNDS[j]) for j in range(12) if np.isfinite(STATE_BOUNDS[j])
+    ]
+    if inverse_strokes is None:
+        inverse_strokes = (1.0 / b.stroke_max, 1.0 / b.stroke_min)
+    inverse_max, inverse_min = inverse_strokes
     for i in range(4):
         u = strokes[i]
-        terms.append(ca.if_else(u > 0, u * (1.0 / b.stroke_max[i]), u * (1.0 / b.stroke_min[i])))
+        terms.append(ca.if_else(u > 0, u * inverse_max[i], u * inverse_min[i]))
     peak = terms[0]
     for term in terms[1:]:
         peak = ca.if_else(term > peak, term, peak)

@@ -115,6 +115,10 @@ class CabModel:
     bump_stops : bool
         Include the end stops, each mount's ``bump_stop`` and ``rebound_stop`` (default
         True).
+    parametric : bool
+        False (default): the cab's numbers are constants of the functions. True: they are
+        their last input ``cab`` (:func:`cabctl.cab_inputs.cab_vector`), so one function
+        serves every cab of the same :func:`cabctl.cab_inputs.structure_key`.
 
     Attributes
     ----------
@@ -128,19 +132,32 @@ class CabModel:
         ``(x, k_z, frame, wrench) -> s[20]``, per mount in :data:`SENSORS` order: stroke [m],
         stroke rate [m/s], absolute vertical velocity [m/s] and acceleration [m/s^2] of the
         cab attachment point, vertical velocity of the frame point [m/s].
+    numbers : CabNumbers
+        What the functions read of the cab: constants, or the entries of :attr:`cab_sym`.
+    cab_sym : casadi.SX or None
+        The cab input of a parametric model (laid out by :attr:`cab_layout`), else None.
     """
 
-    def __init__(self, params: CabParams, bump_stops: bool = True):
+    def __init__(self, params: CabParams, bump_stops: bool = True, parametric: bool = False):
+        from cabctl.cab_inputs import CabNumbers, cab_layout, cab_vector
+
         self.params = params
         self.bump_stops = bool(bump_stops)
+        self.parametric = bool(parametric)
         x = ca.SX.sym("x", 12)
         k = ca.SX.sym("k_z", 4)
         frame = ca.SX.sym("frame", 24)
         wrench = ca.SX.sym("wrench", 6)
+        self.cab_layout = cab_layout(params) if self.parametric else None
+        self.cab_sym = ca.SX.sym("cab", self.cab_layout.size) if self.parametric else None
+        self.numbers = CabNumbers(params, self.cab_sym, self.cab_layout)
         parts = self._mechanics(x, k, frame, wrench)
         self.x_sym, self.k_sym, self.frame_sym, self.wrench_sym = x, k, frame, wrench
-        args = [x, k, frame, wrench]
-        names = ["x", "k_z", "frame", "wrench"]
+        extra, extra_names = ([self.cab_sym], ["cab"]) if self.parametric else ([], [])
+        #: this cab's own vector, for the numeric queries of a parametric model
+        self._own_cab = (cab_vector(params, self.cab_layout),) if self.parametric else ()
+        args = [x, k, frame, wrench, *extra]
+        names = ["x", "k_z", "frame", "wrench", *extra_names]
         cse = {"cse": True}
         self.rhs = ca.Function("cab_rhs", args, [parts["xdot"]], names, ["xdot"], cse)
         self.output_names = tuple(parts["output_names"])
@@ -152,62 +169,63 @@ class CabModel:
             "cab_wrench", args, [parts["force"], parts["moment_world"]], names, ["force", "moment"]
         )
         self._energy = ca.Function(
-            "cab_energy", [x, frame], [parts["energy"]], ["x", "frame"], ["E"]
+            "cab_energy", [x, frame, *extra], [parts["energy"]], ["x", "frame", *extra_names], ["E"]
         )
         self.sensors = ca.Function("cab_sensors", args, [parts["sensors"]], names, ["sensors"], cse)
 
     # ------------------------------------------------------------------------ mechanics
     def _mechanics(self, x, k, frame, wrench) -> dict:
-        p = self.params
+        p, c = self.params, self.numbers
         pos, angles, vel, omega = x[POSITION], x[ANGLES], x[VELOCITY], x[RATE]
         R = rotation(angles[0], angles[1], angles[2])
         g_disp = ca.reshape(frame[:12], 3, 4)  # column i: frame point i displacement
         g_vel = ca.reshape(frame[12:], 3, 4)
-        force = ca.vertcat(0, 0, -p.mass * p.gravity) + wrench[:3]
+        force = ca.vertcat(0, 0, -c.mass * c.gravity) + wrench[:3]
         moment = ca.SX.zeros(3)  # about the CG, fixed frame
         strokes, axial, damper_power = [], [], []
         stroke_rates, mount_velocity, arms = [], [], []
-        potential = p.mass * p.gravity * pos[2]
+        potential = c.mass * c.gravity * pos[2]
         omega_w = R @ omega  # angular velocity in the fixed frame
         geometry = []  # per mount: arm, E, E', unit axis, stroke, stroke rate
-        for i, mount in enumerate(p.mounts):
-            arm = R @ ca.DM(p.positions[i])
+        for i in range(len(p.mounts)):
+            arm = R @ c.positions[i]
             E = pos + arm
             E_vel = vel + ca.cross(omega_w, arm)
-            d = E - (ca.DM(p.frame_points[i]) + g_disp[:, i])
+            d = E - (c.frame_points[i] + g_disp[:, i])
             length = ca.norm_2(d)
             n = d * (1 / length)
-            u = length - mount.length
+            u = length - c.lengths[i]
             geometry.append((arm, E, E_vel, n, u, ca.dot(n, E_vel - g_vel[:, i])))
         # anti-roll bars: a rate k_t / a^2 on each axle's stroke difference, along the axes
         bar_force = [0.0] * 4
-        for bar in p.anti_roll_bars:
+        for bar, rate in zip(p.anti_roll_bars, c.bar_rates, strict=True):
             left, right = bar.mounts
             twist_stroke = geometry[left][4] - geometry[right][4]
-            bar_force[left] = bar_force[left] - bar.rate * twist_stroke
-            bar_force[right] = bar_force[right] + bar.rate * twist_stroke
-            potential += 0.5 * bar.rate * twist_stroke**2
-        for i, mount in enumerate(p.mounts):
+            bar_force[left] = bar_force[left] - rate * twist_stroke
+            bar_force[right] = bar_force[right] + rate * twist_stroke
+            potential += 0.5 * rate * twist_stroke**2
+        for i in range(len(p.mounts)):
             arm, E, E_vel, n, u, u_dot = geometry[i]
-            f0 = float(p.static_loads[i])
-            elastic = mount.spring.force(u, f0) + bar_force[i]
-            potential += mount.spring.potential(u, f0)
+            f0, spring = c.static_loads[i], c.springs[i]
+            elastic = spring.force(u, f0) + bar_force[i]
+            potential += spring.potential(u, f0)
             if self.bump_stops:  # the penetrations, >= 0, into the bump and rebound stops
-                bump, rebound = mount.bump_stop, mount.rebound_stop
+                bump, rebound = c.bump_stops[i], c.rebound_stops[i]
                 e_bump, e_rebound = _beyond(-u, bump.clearance), _beyond(u, rebound.clearance)
                 elastic += bump.force(e_bump) - rebound.force(e_rebound)
                 potential += bump.potential(e_bump) + rebound.potential(e_rebound)
             damper = -k[i] * u_dot
             F = (elastic + damper) * n
-            slip = (E - ca.DM(p.positions[i])) - g_disp[:, i]
+            slip = (E - c.positions[i]) - g_disp[:, i]
             slip_rate = E_vel - g_vel[:, i]
-            bushing = -mount.bushing_stiffness * slip[:2] - mount.bushing_damping * slip_rate[:2]
-            shear = p.static_bushing_loads[i]
-            if shear.any():  # tilted mounts' side thrust, carried by the bushing (params)
-                bushing += ca.DM(shear)
-                potential -= ca.dot(ca.DM(shear), slip[:2])
+            c_xy, k_xy = c.bushing_stiffness[i], c.bushing_damping[i]
+            bushing = -c_xy * slip[:2] - k_xy * slip_rate[:2]
+            shear = c.static_shear[i]  # None: none (a constant cab's vertical mounts)
+            if shear is not None:  # tilted mounts' side thrust, carried by the bushing (params)
+                bushing += shear
+                potential -= ca.dot(shear, slip[:2])
             F += ca.vertcat(bushing, 0)
-            potential += 0.5 * mount.bushing_stiffness * ca.sumsqr(slip[:2])
+            potential += 0.5 * c_xy * ca.sumsqr(slip[:2])
             force += F
             moment += ca.cross(arm, F)
             strokes.append(u)
@@ -216,31 +234,30 @@ class CabModel:
             arms.append(arm)
             axial.append(elastic + damper)
             damper_power.append(damper * u_dot)
-        for rod, weights in zip(p.rods, p.rod_frame_weights, strict=True):
-            arm = R @ ca.DM(rod.cab_point)
-            bracket = ca.DM(rod.frame_point) + g_disp @ ca.DM(weights)
+        for cab_point, frame_point, weights, rod_length, stiffness, damping in c.rods:
+            arm = R @ cab_point
+            bracket = frame_point + g_disp @ weights
             d = pos + arm - bracket
             length = ca.norm_2(d)
             n = d * (1 / length)
-            stretch = length - rod.length
-            rate = ca.dot(n, vel + ca.cross(omega_w, arm) - g_vel @ ca.DM(weights))
-            F = -(rod.stiffness * stretch + rod.damping * rate) * n
-            potential += 0.5 * rod.stiffness * stretch**2
+            stretch = length - rod_length
+            rate = ca.dot(n, vel + ca.cross(omega_w, arm) - g_vel @ weights)
+            F = -(stiffness * stretch + damping * rate) * n
+            potential += 0.5 * stiffness * stretch**2
             force += F
             moment += ca.cross(arm, F)
-        J = ca.DM(p.inertia_matrix)
-        J_inv = ca.DM(np.linalg.inv(p.inertia_matrix))
+        J, J_inv = c.inertia, c.inverse_inertia
         moment_body = R.T @ moment + wrench[3:]
         omega_dot = J_inv @ (moment_body - ca.cross(omega, J @ omega))
-        acc = force * (1.0 / p.mass)  # C keeps x / constant a division; a product is cheaper
+        acc = force * c.inverse_mass  # C keeps x / constant a division; a product is cheaper
         xdot = ca.vertcat(vel, angle_rates(angles, omega), acc, omega_dot)
 
-        seat = ca.DM(p.seat)
+        seat = c.seat
         rho = R @ seat
         alpha = R @ omega_dot
         seat_acc_world = acc + ca.cross(alpha, rho) + ca.cross(omega_w, ca.cross(omega_w, rho))
         seat_acc_body = R.T @ seat_acc_world
-        kinetic = 0.5 * p.mass * ca.sumsqr(vel) + 0.5 * ca.dot(omega, J @ omega)
+        kinetic = 0.5 * c.mass * ca.sumsqr(vel) + 0.5 * ca.dot(omega, J @ omega)
         mount_acceleration = [
             (acc + ca.cross(alpha, arm) + ca.cross(omega_w, ca.cross(omega_w, arm)))[2]
             for arm in arms
@@ -287,21 +304,21 @@ class CabModel:
         """Kinetic + elastic + gravitational energy [J] at state ``x`` (frame at rest by
         default), zero at the design pose."""
         frame = np.zeros(24) if frame is None else frame
-        return float(self._energy(np.asarray(x, float), np.asarray(frame, float)))
+        return float(self._energy(np.asarray(x, float), np.asarray(frame, float), *self._own_cab))
 
     def derivative(self, x, k_z=None, frame=None, wrench=None) -> np.ndarray:
         """``dx/dt`` at ``x`` (numpy), passive damping and a frame at rest by default."""
         k_z = self.passive_damping if k_z is None else k_z
         frame = np.zeros(24) if frame is None else frame
         wrench = np.zeros(6) if wrench is None else wrench
-        return np.asarray(self.rhs(x, k_z, frame, wrench)).ravel()
+        return np.asarray(self.rhs(x, k_z, frame, wrench, *self._own_cab)).ravel()
 
     def outputs(self, x, k_z=None, frame=None, wrench=None) -> dict[str, float]:
         """The named outputs at ``x`` (numpy)."""
         k_z = self.passive_damping if k_z is None else k_z
         frame = np.zeros(24) if frame is None else frame
         wrench = np.zeros(6) if wrench is None else wrench
-        y = np.asarray(self.output(x, k_z, frame, wrench)).ravel()
+        y = np.asarray(self.output(x, k_z, frame, wrench, *self._own_cab)).ravel()
         return dict(zip(self.output_names, y.tolist(), strict=True))
 
     def equilibrium(self, tol: float = 1e-9, max_iterations: int = 20) -> Equilibrium:
@@ -313,7 +330,9 @@ class CabModel:
         """
         q = ca.SX.sym("q", 6)
         x = ca.vertcat(q, ca.SX.zeros(6))
-        force, moment = self.wrench_on_cab(x, self.passive_damping, ca.DM.zeros(24), ca.DM.zeros(6))
+        force, moment = self.wrench_on_cab(
+            x, self.passive_damping, ca.DM.zeros(24), ca.DM.zeros(6), *self._own_cab
+        )
         scale = self.params.mass * max(self.params.gravity, 1.0)
         res = ca.vertcat(force, moment) / scale
         F = ca.Function("residual", [q], [res, ca.jacobian(res, q)])
@@ -325,7 +344,9 @@ class CabModel:
                 break
             q_val = q_val - np.linalg.solve(Jr, r.ravel())
         state = np.concatenate([q_val, np.zeros(6)])
-        f, m = self.wrench_on_cab(state, self.passive_damping, np.zeros(24), np.zeros(6))
+        f, m = self.wrench_on_cab(
+            state, self.passive_damping, np.zeros(24), np.zeros(6), *self._own_cab
+        )
         return Equilibrium(
             state=state,
             residual_force=np.asarray(f).ravel(),
@@ -336,6 +357,7 @@ class CabModel:
     @cached_property
     def _jacobians(self) -> ca.Function:
         args = [self.x_sym, self.k_sym, self.frame_sym, self.wrench_sym]
+        args += [self.cab_sym] if self.parametric else []
         xdot = self.rhs(*args)
         y = self.output(*args)
         u = ca.vertcat(self.wrench_sym, self.frame_sym)
@@ -357,7 +379,10 @@ class CabModel:
         seat accelerations and strokes)."""
         x = self.equilibrium().state if x is None else np.asarray(x, float)
         k_z = self.passive_damping if k_z is None else np.asarray(k_z, float)
-        A, B, C, D = (np.asarray(m) for m in self._jacobians(x, k_z, np.zeros(24), np.zeros(6)))
+        A, B, C, D = (
+            np.asarray(m)
+            for m in self._jacobians(x, k_z, np.zeros(24), np.zeros(6), *self._own_cab)
+        )
         keep = [
             i
             for i, n in enumerate(self.output_names)

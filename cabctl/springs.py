@@ -178,7 +178,7 @@ class AirSpring:
     def force(self, u, static_load: float):
         """Axial support force [N] at extension ``u`` [m] for preload ``static_load`` [N]."""
         area, volume, slope = self.effective_area, self.volume, self.area_slope
-        if slope == 0.0:
+        if is_zero(slope):
             # (V0 / V)**n written as (V / V0)**-n: no division
             ratio = _power(1.0 + (area / volume) * u, -self.polytropic_index)
             return area * (self.static_pressure(static_load) * ratio - self.ambient_pressure)
@@ -198,17 +198,17 @@ class AirSpring:
 
         area, volume, n = self.effective_area, self.volume, self.polytropic_index
         p0 = self.static_pressure(static_load)
-        if self.area_slope == 0.0:
+        if is_zero(self.area_slope):
             v = volume + area * u
         else:
             swept = u * (area + (0.5 * self.area_slope) * u)  # V - V0
             v = volume + swept
-        if n == 1.0:
+        if not _is_symbolic(n) and n == 1.0:
             log = np.log if not _is_symbolic(v) else _casadi_log
             gas = -p0 * volume * log(v / volume)
         else:
             gas = p0 * volume**n * (volume ** (1 - n) - v ** (1 - n)) / (1 - n)
-        if self.area_slope == 0.0:
+        if is_zero(self.area_slope):
             return gas + self.ambient_pressure * area * u
         return gas + self.ambient_pressure * swept
 
@@ -282,15 +282,24 @@ def hermite_slopes(x, y, monotone: bool = True):
 def _select_add(value, condition, delta: float):
     """``value + (delta if condition else 0)``: ``casadi.if_else`` on symbols (a branch-free
     select in the generated C), ``numpy.where`` on numbers; skipped for ``delta == 0``."""
-    if delta == 0.0:
+    if is_zero(delta):
         return value
-    if _is_symbolic(condition):
+    if _is_symbolic(condition) or _is_symbolic(delta):
         import casadi
 
         return value + casadi.if_else(condition, delta, 0.0)
     import numpy as np
 
     return value + np.where(condition, delta, 0.0)
+
+
+def _beyond_knot(u, knot, side):
+    """Whether ``u`` is past ``knot`` on its ``side`` (-1: bump, ``u < knot``; +1: rebound,
+    ``u > knot``); for a symbolic side (an input) ``side (u - knot) > 0``, the same test
+    exactly (``u - knot > 0`` iff ``u > knot`` in floating point)."""
+    if _is_symbolic(side):
+        return side * (u - knot) > 0
+    return (u < knot) if side < 0 else (u > knot)
 
 
 def _scalar(value):
@@ -413,10 +422,10 @@ class TabulatedSpring:
     # ------------------------------------------------------------------------ the laws
     def force(self, u, static_load: float):
         """Axial support force [N] at extension ``u`` [m] for preload ``static_load`` [N]."""
-        knots, base, steps = _static_pose(self, float(static_load))[1:]
+        knots, base, steps = self._pose(static_load)
         a, b, c, d = base[:4]
         for knot, side, delta in zip(knots, *steps, strict=True):
-            beyond = (u < knot) if side < 0 else (u > knot)
+            beyond = _beyond_knot(u, knot, side)
             a, b, c, d = (
                 _select_add(v, beyond, dv) for v, dv in zip((a, b, c, d), delta[:4], strict=True)
             )
@@ -424,14 +433,20 @@ class TabulatedSpring:
 
     def potential(self, u, static_load: float):
         """Elastic energy ``-integral_0^u F ds`` [J] at extension ``u`` [m] (exact)."""
-        knots, base, steps = _static_pose(self, float(static_load))[1:]
+        knots, base, steps = self._pose(static_load)
         a, b, c, d, e = base
         for knot, side, delta in zip(knots, *steps, strict=True):
-            beyond = (u < knot) if side < 0 else (u > knot)
+            beyond = _beyond_knot(u, knot, side)
             a, b, c, d, e = (
                 _select_add(v, beyond, dv) for v, dv in zip((a, b, c, d, e), delta, strict=True)
             )
         return _scalar(e - u * (a + u * (b / 2 + u * (c / 3 + u * (d / 4)))))
+
+    def _pose(self, static_load):
+        """``(knots, base, (sides, deltas))`` of :func:`_static_pose` under ``static_load``
+        [N]; a symbolic twin's (:func:`symbolic_spring`) are its inputs."""
+        pose = self.__dict__.get("_symbolic_pose")
+        return pose if pose is not None else _static_pose(self, float(static_load))[1:]
 
     def tangent_stiffness(self, static_load: float) -> float:
         """Tangent stiffness ``f'(s0)`` at the design pose [N/m]."""
@@ -568,6 +583,11 @@ def _is_symbolic(value) -> bool:
     return type(value).__module__.startswith("casadi")
 
 
+def is_zero(value) -> bool:
+    """Whether ``value`` is the number 0 (a symbol never is: its formula stays general)."""
+    return not _is_symbolic(value) and value == 0.0
+
+
 def _casadi_log(value):
     import casadi
 
@@ -691,3 +711,57 @@ def spring_to_mapping(spring: Spring) -> dict:
     for f in dataclasses.fields(spring):
         out[f.name] = float(getattr(spring, f.name))
     return out
+
+
+# ------------------------------------------------------------------ parametric elements
+def spring_structure(spring: Spring) -> tuple:
+    """What of ``spring`` cannot be an input of a compiled step (:mod:`cabctl.cab_inputs`):
+    its kind; an air bellow's isothermal exponent (``n = 1`` takes another energy
+    formula); a table's number of points and on which side of the design pose each knot
+    lies (which interval carries the static load)."""
+    if isinstance(spring, AirSpring):
+        return ("air", spring.polytropic_index == 1.0)
+    if isinstance(spring, TabulatedSpring):
+        return ("table", len(spring.deflection))
+    return (spring.kind,)
+
+
+def spring_inputs(spring: Spring, static_load: float) -> dict:
+    """The numbers of ``spring`` under ``static_load`` [N] that a parametric step takes as
+    inputs, by field [SI]: its fields, an isothermal bellow's exponent left out (it is
+    structure); for a table, its curve resolved at the static load by :func:`_static_pose`
+    (``knots`` [m], the design pose's cubic ``base`` and the changes ``deltas`` past each
+    knot, signed by ``sides``: -1 bump, +1 rebound)."""
+    import numpy as np
+
+    if isinstance(spring, TabulatedSpring):
+        knots, base, (sides, deltas) = _static_pose(spring, float(static_load))[1:]
+        return {
+            "knots": np.array(knots),
+            "sides": np.array(sides, dtype=float),
+            "base": np.array(base),
+            "deltas": np.array(deltas).T,  # (5, points): one column per knot
+        }
+    values = {f.name: float(getattr(spring, f.name)) for f in dataclasses.fields(spring)}
+    if isinstance(spring, AirSpring) and spring.polytropic_index == 1.0:
+        del values["polytropic_index"]
+    return values
+
+
+def symbolic_spring(spring: Spring, values) -> Spring:
+    """A twin of ``spring`` whose numbers are the CasADi expressions ``values`` (by the
+    names of :func:`spring_inputs`), unchecked: its ``force`` and ``potential`` are the same
+    formulas on them. Only for building a parametric step."""
+    twin = object.__new__(type(spring))
+    if isinstance(spring, TabulatedSpring):
+        n = len(spring.deflection)
+        sides = tuple(values["sides"][j] for j in range(n))  # inputs: +-1 per knot
+        knots = tuple(values["knots"][j] for j in range(n))
+        deltas = tuple(tuple(values["deltas"][r, j] for r in range(5)) for j in range(n))
+        base = tuple(values["base"][r] for r in range(5))
+        object.__setattr__(twin, "_symbolic_pose", (knots, base, (sides, deltas)))
+        return twin
+    for f in dataclasses.fields(spring):
+        value = values[f.name] if f.name in values else getattr(spring, f.name)
+        object.__setattr__(twin, f.name, value)
+    return twin

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from cabctl.errors import ParameterError, check_number, reject_unknown_keys, short_repr
+from cabctl.springs import is_zero
 
 
 @dataclass(frozen=True)
@@ -76,14 +77,14 @@ class EndStop:
     def force(self, penetration):
         """Force of the stop [N] at ``penetration`` ``e >= 0`` beyond contact [m]."""
         e = penetration
-        if self.cubic == 0.0:  # a linear stop: the same operations as k e alone
+        if is_zero(self.cubic):  # a linear stop: the same operations as k e alone
             return self.stiffness * e
         return self.stiffness * e + self.cubic * e**3
 
     def potential(self, penetration):
         """Elastic energy of the stop ``k e**2 / 2 + k3 e**4 / 4`` [J] at ``penetration`` [m]."""
         e = penetration
-        if self.cubic == 0.0:
+        if is_zero(self.cubic):
             return 0.5 * self.stiffness * e**2
         return 0.5 * self.stiffness * e**2 + 0.25 * self.cubic * e**4
 

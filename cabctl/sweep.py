@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from cabctl.cab_inputs import structure_key
+from cabctl.compile import compile_counts
 from cabctl.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
@@ -22,11 +25,11 @@ from cabctl.engine import (
     initial_state,
     sample_frame,
 )
-from cabctl.errors import ParameterError, check_number
+from cabctl.errors import CabDependentError, ParameterError, check_number
 from cabctl.limits import check_applied_damping, check_step
 from cabctl.metrics import metric_names
 from cabctl.params import CabParams
-from controllers.protocol import Layout
+from controllers.protocol import Layout, describe
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,41 @@ class SweepResult:
         return pd.DataFrame(data)
 
 
+def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric):
+    """``[(engine, runs)]``: the engines of the runs' cabs ``cabs`` and the runs of each,
+    one parametric engine per structure (default where the cabs differ) or one
+    constant-folded engine per cab; a law or metrics that read the cab
+    (:class:`cabctl.errors.CabDependentError`) fall back to the latter, with a warning."""
+    distinct = list(dict.fromkeys(cabs))
+    if parametric is None:
+        parametric = len(distinct) > 1
+    if parametric:
+        groups: dict = {}
+        try:
+            for r, cab in enumerate(cabs):
+                key = structure_key(cab)
+                if key not in groups:
+                    engine = get_engine(cab, law, dt, control_period, bump_stops, parametric=True)
+                    engine.metrics_chunk(names)  # builds the step: a CabDependentError shows here
+                    groups[key] = (engine, [])
+                groups[key][1].append(r)
+            return list(groups.values())
+        except CabDependentError as exc:
+            warnings.warn(
+                f"cabctl.sweep: {describe(law)} or the metrics {list(names)} {exc}; running "
+                f"one constant-folded engine per design ({len(distinct)})",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    runs_of: dict = {}
+    for r, cab in enumerate(cabs):
+        runs_of.setdefault(cab, []).append(r)
+    return [
+        (get_engine(cab, law, dt, control_period, bump_stops, True), runs)
+        for cab, runs in runs_of.items()
+    ]
+
+
 def _as_list(value) -> list | None:
     """``value`` as a list if it is one (a per-run sequence), else None (shared)."""
     return list(value) if isinstance(value, list | tuple) else None
@@ -92,6 +130,7 @@ def sweep(
     bump_stops: bool = True,
     threads: int = 2,
     metrics=None,
+    parametric: bool | None = None,
 ) -> SweepResult:
     """Many simulations of one cab in parallel, keeping per-run metrics only.
 
@@ -103,10 +142,19 @@ def sweep(
     run without recompiling. Every metric equals the one of the recorded run
     (:meth:`cabctl.result.SimulationResult.metrics`) to round-off.
 
+    A design sweep gives ``params`` as a list, one cab per run: the cabs of one structure
+    (:func:`cabctl.cab_inputs.structure_key`: spring kinds, bars, rods) then share one
+    parametric engine, whose compiled step takes the cab's numbers as an input, so the
+    sweep compiles (at most) once per structure; ``info["compiles"]`` counts the C
+    compiler's runs during the sweep, ``info["libraries"]`` the engines used. A law or a
+    metric that reads the cab's numbers while its step is built
+    (:class:`cabctl.errors.CabDependentError`) cannot share a parametric step: its sweep runs
+    one constant-folded engine per design instead, with a ``RuntimeWarning``.
+
     Parameters
     ----------
-    params : CabParams
-        The cab.
+    params : CabParams or list of CabParams
+        The cab, or one per run (a design sweep).
     excitations : excitation, str or list, optional
         One excitation shared by all runs (sampled once), or one per run; a spec string is
         parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
@@ -118,13 +166,22 @@ def sweep(
         Parallel threads.
     metrics : sequence of str, optional
         Metric names (default :data:`cabctl.metrics.SUMMARY_METRICS`).
+    parametric : bool, optional
+        Run on parametric engines (True) or one constant-folded engine per design (False);
+        default: parametric when the runs have more than one cab.
 
     Raises
     ------
     ParameterError, TypeError
         As :func:`cabctl.simulate`; ``threads`` not an integer >= 1, unknown metrics.
     """
-    params = check_params(params)
+    designs = _as_list(params)
+    if designs is None:
+        designs = [check_params(params)]
+    else:
+        designs = [check_params(d) for d in designs]
+        if not designs:
+            raise ParameterError("sweep: no runs (empty list of cabs)")
     t_end = check_number("t_end", t_end, "s", positive=True)
     bump_stops = check_flag("bump_stops", bump_stops)
     threads = check_count("threads", threads)
@@ -135,81 +192,135 @@ def sweep(
     else:
         exc_list = [as_excitation(e, f"excitations[{i}]") for i, e in enumerate(exc_list)]
     ctrl_list = _as_list(controllers)
-    sizes = {len(v) for v in (exc_list, ctrl_list) if v is not None}
+    per_design = designs if len(designs) > 1 or isinstance(params, list | tuple) else None
+    sizes = {len(v) for v in (exc_list, ctrl_list, per_design) if v is not None}
     if len(sizes) > 1:
         raise ParameterError(
-            f"excitations and controllers: lists of different lengths {sorted(sizes)}"
+            f"params, excitations and controllers: lists of different lengths {sorted(sizes)}"
         )
     n_runs = sizes.pop() if sizes else 1
     if n_runs < 1:
         raise ParameterError("sweep: no runs (empty list)")
+    cabs = designs if per_design is not None else designs * n_runs
     if ctrl_list is None:
         laws = [as_law(controllers, "controllers")] * n_runs
     else:
         laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
-    state0 = initial_state(x0, params)  # checked before anything is compiled
-    check_step(params, dt, bump_stops)
-    check_applied_damping(params, dt, bump_stops, laws)
+    # every design checked before anything is compiled
+    states0 = {}
+    for i, cab in enumerate(cabs):
+        if cab not in states0:
+            where = f"params[{i}] ({cab.name!r}): " if per_design is not None else ""
+            try:
+                states0[cab] = initial_state(x0, cab)
+                check_step(cab, dt, bump_stops)
+            except ParameterError as exc:
+                raise ParameterError(f"{where}{exc}") from None
+    for cab in states0:
+        runs = [laws[i] for i in range(n_runs) if cabs[i] is cab or cabs[i] == cab]
+        check_applied_damping(cab, dt, bump_stops, runs)
     keys = {law.structure_key() for law in laws}
     if len(keys) > 1:
         raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
-    engine = get_engine(params, laws[0], dt, control_period, bump_stops, True)
-    m, n_chunk = engine.substeps, engine.chunk_steps
-    n_control = engine.control_steps(t_end)
-    n_chunks = engine.padded(n_control) // n_chunk
-    width = (2 * m + 1) * n_chunk
-    times = engine.block_times(n_control)
-    # 1 for a real control step, 0 for the padding of the last chunk
-    active = (np.arange(n_chunks * n_chunk) < n_control).astype(float).reshape(n_chunks, -1)
-    # the row of the chunk input at the horizon's end: the last step's end time
-    end_chunk, end_step = divmod(n_control - 1, n_chunk)
-    end_row = end_step * (2 * m + 1) + 2 * m
+    counts_before = compile_counts()
+    groups = _engine_groups(cabs, laws[0], names, dt, control_period, bump_stops, parametric)
     shared = exc_list is None
-    # a shared excitation is sampled once for all runs; a run's own one block-wise, as in
-    # simulate (chunk_sampler: one road per run even where its length follows the horizon)
-    shared_frames = sample_frame(excitations, times, params) if shared else None
-    s0 = np.vstack([engine.initial_state(state0, law) for law in laws])
-    law_params = np.vstack([engine.parameter_vector(law) for law in laws])
-    threads = min(threads, n_runs)
-    plan, chunk, final = engine.metrics_chunk(names)  # built once, before the threads start
-    n_acc = plan.size + GUARD_SLOTS
-    acc_final = np.empty((n_runs, n_acc))
+    n_acc = None
+    acc_final = None
+    law_params = None
+    engine = None
+    for engine, runs in groups:
+        m, n_chunk = engine.substeps, engine.chunk_steps
+        n_control = engine.control_steps(t_end)
+        n_chunks = engine.padded(n_control) // n_chunk
+        width = (2 * m + 1) * n_chunk
+        times = engine.block_times(n_control)
+        # 1 for a real control step, 0 for the padding of the last chunk
+        active = (np.arange(n_chunks * n_chunk) < n_control).astype(float).reshape(n_chunks, -1)
+        # the row of the chunk input at the horizon's end: the last step's end time
+        end_chunk, end_step = divmod(n_control - 1, n_chunk)
+        end_row = end_step * (2 * m + 1) + 2 * m
+        # a shared excitation is sampled once per design (the frame points move with the
+        # mounts); a run's own one block-wise, as in simulate (chunk_sampler)
+        shared_frames = {}
+        if shared:
+            for r in runs:
+                if cabs[r] not in shared_frames:
+                    shared_frames[cabs[r]] = sample_frame(excitations, times, cabs[r])
+        s0 = {r: engine.initial_state(states0[cabs[r]], laws[r], params=cabs[r]) for r in runs}
+        vectors = {r: engine.parameter_vector(laws[r], cabs[r]) for r in runs}
+        cab_vectors = {r: engine.cab_vector(cabs[r]) for r in runs}
+        if law_params is None:
+            law_params = np.empty((n_runs, engine.layout.size))
+        for r in runs:
+            law_params[r] = vectors[r]
+        n_threads = min(threads, len(runs))
+        plan, chunk, final = engine.metrics_chunk(names)  # built once, before the threads
+        n_acc = plan.size + GUARD_SLOTS
+        if acc_final is None:
+            acc_final = np.full((n_runs, n_acc), np.nan)
+        parametric_group = engine.parametric
 
-    def run_all(first: int) -> None:
-        """Runs ``first, first + threads, ...``, each to the end, on one CasADi buffer
-        (it releases the GIL while it evaluates, so the threads run in parallel)."""
-        buf, evaluate = chunk.buffer()
-        end_buf, end_evaluate = final.buffer()
-        buffer = None if shared else engine._sample_buffer()
-        s_in, acc_in = np.empty(s0.shape[1]), np.empty(n_acc)
-        s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
-        frame_end = np.empty(24)
-        for i, array in ((0, s_in), (1, acc_in)):
-            buf.set_arg(i, memoryview(array))
-        buf.set_res(0, memoryview(s_out))
-        buf.set_res(1, memoryview(acc_out))
-        end_buf.set_arg(0, memoryview(acc_in))
-        end_buf.set_arg(1, memoryview(frame_end))
-        for r in range(first, n_runs, threads):
-            if shared:
-                frames_of = cut(shared_frames, width)
-            else:
-                frames_of = chunk_sampler(exc_list[r], times, width, params, buffer)
-            s_in[:], acc_in[:] = s0[r], 0.0
-            buf.set_arg(4, memoryview(law_params[r]))
-            for c in range(n_chunks):
-                frames = frames_of(c)
-                if c == end_chunk:
-                    frame_end[:] = frames[end_row]
-                buf.set_arg(2, memoryview(frames))
-                buf.set_arg(3, memoryview(active[c]))
-                evaluate()
-                s_in[:], acc_in[:] = s_out, acc_out
-            end_buf.set_res(0, memoryview(acc_final[r]))
-            end_evaluate()  # the sample at the horizon's end
+        def run_all(
+            first: int,
+            runs=runs,
+            engine=engine,
+            chunk=chunk,
+            final=final,
+            n_acc=n_acc,
+            n_chunks=n_chunks,
+            active=active,
+            width=width,
+            times=times,
+            end_chunk=end_chunk,
+            end_row=end_row,
+            shared_frames=shared_frames,
+            s0=s0,
+            vectors=vectors,
+            cab_vectors=cab_vectors,
+            n_threads=n_threads,
+            parametric_group=parametric_group,
+            acc_final=acc_final,
+        ) -> None:
+            """Runs ``first, first + threads, ...`` of the group, each to the end, on one
+            CasADi buffer (it releases the GIL while it evaluates, so the threads run in
+            parallel)."""
+            buf, evaluate = chunk.buffer()
+            end_buf, end_evaluate = final.buffer()
+            buffer = None if shared else engine._sample_buffer()
+            s_in, acc_in = np.empty(engine.n_states), np.empty(n_acc)
+            s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
+            frame_end = np.empty(24)
+            for i, array in ((0, s_in), (1, acc_in)):
+                buf.set_arg(i, memoryview(array))
+            buf.set_res(0, memoryview(s_out))
+            buf.set_res(1, memoryview(acc_out))
+            end_buf.set_arg(0, memoryview(acc_in))
+            end_buf.set_arg(1, memoryview(frame_end))
+            for r in runs[first::n_threads]:
+                if shared:
+                    frames_of = cut(shared_frames[cabs[r]], width)
+                else:
+                    frames_of = chunk_sampler(exc_list[r], times, width, cabs[r], buffer)
+                s_in[:], acc_in[:] = s0[r], 0.0
+                buf.set_arg(4, memoryview(vectors[r]))
+                if parametric_group:
+                    buf.set_arg(5, memoryview(cab_vectors[r]))
+                    end_buf.set_arg(2, memoryview(cab_vectors[r]))
+                for c in range(n_chunks):
+                    frames = frames_of(c)
+                    if c == end_chunk:
+                        frame_end[:] = frames[end_row]
+                    buf.set_arg(2, memoryview(frames))
+                    buf.set_arg(3, memoryview(active[c]))
+                    evaluate()
+                    s_in[:], acc_in[:] = s_out, acc_out
+                end_buf.set_res(0, memoryview(acc_final[r]))
+                end_evaluate()  # the sample at the horizon's end
 
-    with ThreadPoolExecutor(max_workers=threads) as pool:
-        list(pool.map(run_all, range(threads)))  # list(): re-raises a thread's exception
+        with ThreadPoolExecutor(max_workers=n_threads) as pool:
+            list(pool.map(run_all, range(n_threads)))  # list(): re-raises a thread's exception
+    counts_after = compile_counts()
     n_samples = n_control * m + 1
     values = [plan.finish(acc, n_samples) for acc in acc_final]
     bad, peak_ratio = acc_final[:, plan.size], acc_final[:, plan.size + 1]
@@ -230,6 +341,11 @@ def sweep(
             "threads": int(threads),
             "controller": type(laws[0]).__name__,
             "metrics": list(names),
+            "designs": len(set(cabs)),
+            "engines": [("parametric" if e.parametric else "constant") for e, _ in groups],
+            "libraries": len(groups),
+            "compiles": counts_after["compiles"] - counts_before["compiles"],
+            "library_loads": counts_after["loads"] - counts_before["loads"],
         },
     )
 

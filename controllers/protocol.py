@@ -44,7 +44,7 @@ from typing import Any, ClassVar
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError, check_number
+from cabctl.errors import CabDependentError, ParameterError, check_number
 from cabctl.params import CabParams
 from cabctl.signals import FRAME_INPUTS, SENSORS, STATES
 
@@ -483,19 +483,34 @@ class BuiltStep:
     signals: Any
 
 
-def build_step(law: ControlLaw, state, sensors: Sensors, law_params, cab: CabParams, period: float):
+def build_step(
+    law: ControlLaw,
+    state,
+    sensors: Sensors,
+    law_params,
+    cab: CabParams,
+    period: float,
+    *,
+    layout: Layout | None = None,
+    damping_range=None,
+):
     """The law's step on the packed ``state`` and parameter vector ``law_params`` (CasADi).
 
     Built from :func:`structural_copy`, with named views of state and parameters; checks
     what the law returns and raises ``TypeError`` naming the law and the defect.
+    ``layout`` (default :func:`parameter_layout` of ``law`` on ``cab``) lays out
+    ``law_params``; ``damping_range`` ``(k_min, k_max)`` (default ``cab``'s) clips a
+    semi-active command: the parametric step (:mod:`cabctl.engine`) passes both, with the
+    range as symbols and, as ``cab``, a stand-in whose use raises
+    :class:`cabctl.errors.CabDependentError`, which is passed on as it is.
     """
     who = describe(law)
     states = state_layout(law)
-    layout = parameter_layout(law, cab)
+    layout = parameter_layout(law, cab) if layout is None else layout
     twin = structural_copy(law)
     try:
         step = twin.symbolic_step(states.view(state), sensors, layout.view(law_params), cab, period)
-    except ParameterError:
+    except (ParameterError, CabDependentError):
         raise
     except Exception as exc:
         raise TypeError(f"{who}: symbolic_step raised {type(exc).__name__}: {exc}") from exc
@@ -510,7 +525,10 @@ def build_step(law: ControlLaw, state, sensors: Sensors, law_params, cab: CabPar
     signals = _pack_signals(law, step.signals, who)
     target = command
     if law.semi_active:
-        target = ca.fmin(ca.fmax(command, ca.DM(cab.damping_min)), ca.DM(cab.damping_max))
+        if damping_range is None:
+            damping_range = (ca.DM(cab.damping_min), ca.DM(cab.damping_max))
+        k_min, k_max = damping_range
+        target = ca.fmin(ca.fmax(command, k_min), k_max)
     return BuiltStep(state_next=state_next, command=command, target=target, signals=signals)
 
 
