@@ -1,0 +1,144 @@
+"""The parametric step (cabctl.cab_inputs): same motion as the constant-folded step, one
+library per structure in a design sweep, clear errors."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cabctl import CabParams
+from cabctl.cab_inputs import UNREADABLE_CAB, cab_layout, cab_vector, structure_key
+from cabctl.engine import get_engine
+from cabctl.errors import CabDependentError, ParameterError
+from cabctl.excitation import Sine
+from cabctl.springs import LinearSpring
+from cabctl.sweep import sweep
+from controllers import Passive
+
+EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
+
+
+def design(base: CabParams, spread: float, stiffness: float, name: str) -> CabParams:
+    """``base`` with its mounts moved out by ``spread`` (x and y) and its springs
+    ``stiffness`` times as stiff (an air bellow: its volume divided)."""
+    mounts = []
+    for m in base.mounts:
+        x, y, z = m.position
+        position = (x * (1 + spread), y * (1 + spread), z)
+        if isinstance(m.spring, LinearSpring):
+            spring = LinearSpring(m.spring.stiffness * stiffness)
+        else:
+            spring = dataclasses.replace(m.spring, volume=m.spring.volume / stiffness)
+        mounts.append(dataclasses.replace(m, position=position, spring=spring))
+    return dataclasses.replace(base, mounts=tuple(mounts), name=name)
+
+
+def run(engine, params, t_end=10.0):
+    law = Passive()
+    s0 = engine.initial_state(np.zeros(12), law, params=params)
+    n = engine.control_steps(t_end)
+    record, _, _ = engine.run(
+        s0, EXCITATION, engine.parameter_vector(law, params), n, params=params
+    )
+    return record
+
+
+@pytest.mark.parametrize(
+    "cab",
+    [
+        design(CabParams.default(), 0.08, 1.25, "wide, stiff"),
+        design(CabParams.default(), -0.06, 0.8, "narrow, soft"),
+        design(CabParams.symmetric(), 0.05, 1.3, "symmetric, wide, stiff"),
+    ],
+    ids=lambda cab: cab.name,
+)
+def test_parametric_step_moves_as_the_constant_one(cab):
+    """One parametric engine per structure, built on the *base* cab, runs another design as
+    that design's own constant-folded engine does, over 10 s. Tolerance: the two evaluate
+    the same formulas in another order (products of inputs instead of folded constants),
+    so they differ by round-off grown over 20 000 RK4 steps: 1e-10 of each state's peak
+    (or 1e-3 of its group's largest, where symmetry keeps a motion at zero; measured up
+    to 5e-12); the accelerations and forces are sums of kN preloads that
+    cancel to small values, so their round-off relative to their peak is larger (measured
+    up to 3e-10): 1e-8 of their peak."""
+    base = CabParams.symmetric() if cab.name.startswith("symmetric") else CabParams.default()
+    parametric = get_engine(base, parametric=True)
+    constant = get_engine(cab)
+    got, want = run(parametric, cab), run(constant, cab)
+    assert got.shape == want.shape
+    peak = np.abs(want).max(axis=0)
+    # a motion that symmetry leaves at zero is round-off on both sides: it is measured
+    # against its group's (positions, angles, velocities, rates), the outputs against 1e-3
+    # of their unit at least (1 mm/s^2, 1 mN, 1 mm)
+    floor = np.full_like(peak, 1e-3)
+    for group in (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)):
+        floor[group] = 1e-3 * peak[group].max()
+    error = np.abs(got - want).max(axis=0) / np.maximum(peak, floor)
+    assert error[:12].max() < 1e-10
+    assert error.max() < 1e-8
+    assert np.abs(got[:, :12]).max() > 1e-3  # the cab moved
+
+
+def test_design_sweep_compiles_once(tmp_path, monkeypatch):
+    """N designs differing in stiffness and mount positions, a fresh cache: one compile
+    (the metrics chunk of the one parametric engine), none for a second sweep; the
+    metrics equal each design's own single-cab sweep on its constant-folded engine
+    (1e-9: round-off, as above)."""
+    monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
+    monkeypatch.setattr("cabctl.engine._ENGINES", {})
+    base = CabParams.default()
+    designs = [
+        design(base, spread, stiffness, f"d{i}")
+        for i, (spread, stiffness) in enumerate(
+            [(-0.05, 0.8), (0.0, 1.0), (0.04, 1.2), (0.08, 1.4)]
+        )
+    ]
+    result = sweep(designs, EXCITATION, t_end=2.0)
+    assert result.info["compiles"] == 1
+    assert result.info["libraries"] == 1
+    assert result.info["engines"] == ["parametric"]
+    again = sweep(designs[::-1], EXCITATION, t_end=2.0)
+    assert again.info["compiles"] == 0
+    for name, values in result.metrics.items():
+        np.testing.assert_allclose(again.metrics[name][::-1], values, rtol=1e-12)
+    roll = result.metrics["peak_roll_rad"]
+    assert len(set(np.round(roll, 9))) == len(designs)  # the designs differ
+    single = sweep(designs[2], EXCITATION, t_end=2.0, parametric=False)
+    for name, values in result.metrics.items():
+        np.testing.assert_allclose(values[2], single.metrics[name][0], rtol=1e-9)
+
+
+def test_structures_get_their_own_libraries():
+    default, symmetric = CabParams.default(), CabParams.symmetric()
+    assert structure_key(default) != structure_key(symmetric)
+    assert cab_layout(default) != cab_layout(symmetric)
+    same = design(default, 0.05, 1.2, "moved")
+    assert structure_key(same) == structure_key(default)
+    assert cab_layout(same) == cab_layout(default)
+    assert not np.array_equal(cab_vector(same), cab_vector(default))
+    result = sweep([default, symmetric, same], EXCITATION, t_end=0.5)
+    assert result.info["libraries"] == 2
+    engine = get_engine(default, parametric=True)
+    assert engine is get_engine(same, parametric=True)  # one engine per structure
+    assert engine is not get_engine(symmetric, parametric=True)
+
+
+def test_bad_inputs_are_clear_errors():
+    default, symmetric = CabParams.default(), CabParams.symmetric()
+    engine = get_engine(default, parametric=True)
+    with pytest.raises(ParameterError, match=r"structure .* differs"):
+        engine.cab_vector(symmetric)
+    with pytest.raises(ParameterError, match="compiled in"):
+        get_engine(default).cab_vector(symmetric)
+    with pytest.raises(ParameterError, match="lists of different lengths"):
+        sweep([default, default], EXCITATION, [Passive(), Passive(), Passive()], t_end=0.5)
+    with pytest.raises(ParameterError, match="no runs"):
+        sweep([], EXCITATION, t_end=0.5)
+    with pytest.raises(TypeError, match="expected a CabParams"):
+        sweep([default, "default"], EXCITATION, t_end=0.5)
+    with pytest.raises(ParameterError, match=r"params\[0\] .*x0.theta"):
+        sweep([default, symmetric], EXCITATION, t_end=0.5, x0={"theta": 1.0})
+    with pytest.raises(ParameterError, match="volume"):
+        design(default, 0.0, 1e4, "no volume")  # the design itself is checked
+    with pytest.raises(CabDependentError, match="damping_min"):
+        UNREADABLE_CAB.damping_min  # noqa: B018 - what a law reading the cab meets
