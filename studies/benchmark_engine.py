@@ -11,7 +11,9 @@ process with the compiled library cached, and with an empty cache (compile cost)
 compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``; (6)
 Floquet verdicts against simulated ones: a periodic orbit with its multipliers against the
 60 s simulation the parametric-roll scenario needs, a stability chart against one such
-simulation per point. Engine
+simulation per point; (7) a design sweep (mount spread and bellow stiffness) on the
+parametric step, designs/s and its compile count, and the metrics chunk of the parametric
+step against the constant-folded one, alternating in one process. Engine
 and baseline are timed in alternation (three rounds), so both see the same machine, whose
 speed drifts. Checks that baseline and engine agree (peak roll), prints the medians and the
 ratios; writes ``benchmark.json`` and ``benchmark.png``.
@@ -173,6 +175,110 @@ def floquet_timings(params: CabParams, quick: bool) -> dict:
     }
 
 
+def spread_and_stiffness(base: CabParams, n: int) -> list[CabParams]:
+    """``n`` x ``n`` designs of ``base``: mounts moved out by -5 .. +8 % in x and y, bellow
+    volumes divided by 0.8 .. 1.4 (stiffer)."""
+    import dataclasses
+
+    designs = []
+    for spread in np.linspace(-0.05, 0.08, n):
+        for stiffness in np.linspace(0.8, 1.4, n):
+            mounts = tuple(
+                dataclasses.replace(
+                    m,
+                    position=(
+                        m.position[0] * (1 + spread),
+                        m.position[1] * (1 + spread),
+                        m.position[2],
+                    ),
+                    spring=dataclasses.replace(m.spring, volume=m.spring.volume / stiffness),
+                )
+                for m in base.mounts
+            )
+            designs.append(
+                dataclasses.replace(base, mounts=mounts, name=f"{spread:+.3f} {stiffness:.2f}")
+            )
+    return designs
+
+
+def metrics_chunk_seconds(engine, params: CabParams, frames: np.ndarray):
+    """``run()``: the wall time of the metrics chunk's calls for 10 s of ``params`` [s]."""
+    law = Passive()
+    n = engine.control_steps(10.0)
+    n_chunks = engine.padded(n) // engine.chunk_steps
+    width = frames.shape[0] // n_chunks
+    plan, chunk, _ = engine.metrics_chunk(None)
+    s0, law_params = engine.initial_state(np.zeros(12), law), engine.parameter_vector(law)
+    cab = engine.cab_vector(params)
+    active = np.ones(engine.chunk_steps)
+    s_in, s_out = s0.copy(), np.empty_like(s0)
+    a_in = np.zeros(plan.size + 18)
+    a_out = np.empty_like(a_in)
+    buf, evaluate = chunk.buffer()
+    for i, array in ((0, s_in), (1, a_in), (3, active), (4, law_params)):
+        buf.set_arg(i, memoryview(array))
+    if engine.parametric:
+        buf.set_arg(5, memoryview(cab))
+    buf.set_res(0, memoryview(s_out))
+    buf.set_res(1, memoryview(a_out))
+
+    def run() -> float:
+        s_in[:], a_in[:] = s0, 0.0
+        start = time.perf_counter()
+        for c in range(n_chunks):
+            buf.set_arg(2, memoryview(frames[c * width : (c + 1) * width]))
+            evaluate()
+            s_in[:], a_in[:] = s_out, a_out
+        return time.perf_counter() - start
+
+    return run
+
+
+def design_sweep_timings(params: CabParams, quick: bool) -> dict:
+    """A design sweep of 10 s runs on the parametric step (one library), and the step's
+    cost against the constant-folded one's (alternating, one process)."""
+    from cabctl.compile import compile_counts
+
+    designs = spread_and_stiffness(params, 4 if quick else 10)
+    before = compile_counts()
+    first = sweep(designs, EXCITATION, t_end=10.0)
+    compiles_first = compile_counts()["compiles"] - before["compiles"]
+    times = []
+    for _ in range(2 if quick else 5):
+        start = time.perf_counter()
+        again = sweep(designs, EXCITATION, t_end=10.0)
+        times.append(time.perf_counter() - start)
+    constant, parametric = get_engine(params), get_engine(params, parametric=True)
+    frames = EXCITATION.inputs(constant.block_times(constant.control_steps(10.0)), params)
+    runs = {"constant": metrics_chunk_seconds(constant, params, frames)}
+    runs["parametric"] = metrics_chunk_seconds(parametric, params, frames)
+    step = {"constant": [], "parametric": []}
+    for _ in range(3 if quick else 15):
+        for name, run in runs.items():
+            step[name].append(run())
+    c, p = np.array(step["constant"]), np.array(step["parametric"])
+    return {
+        "designs": len(designs),
+        "libraries": again.info["libraries"],
+        "compiles_first_sweep": compiles_first,
+        "compiles_again": again.info["compiles"],
+        "sweep_s_median": float(np.median(times)),
+        "designs_per_s": len(designs) / float(np.median(times)),
+        "designs_per_s_best": len(designs) / float(np.min(times)),
+        "metrics_chunk_10s_s": {
+            "constant": {"min": float(c.min()), "median": float(np.median(c))},
+            "parametric": {"min": float(p.min()), "median": float(np.median(p))},
+        },
+        "parametric_over_constant": {
+            "min": float(p.min() / c.min()),
+            "median_of_pairs": float(np.median(p / c)),
+        },
+        "first_sweep_metrics_equal": bool(
+            all(np.array_equal(first.metrics[k], again.metrics[k]) for k in first.metrics)
+        ),
+    }
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/benchmark", help="output folder")
@@ -230,9 +336,11 @@ def main(argv=None) -> dict:
         cold_first = first_run_in_new_process(empty)
 
     floquet = floquet_timings(params, quick)
+    designs = design_sweep_timings(params, quick)
 
     result = {
         "floquet": floquet,
+        "design_sweep": designs,
         "machine": {"cpus": os.cpu_count()},
         "horizon_s": t_end,
         "quick": quick,
@@ -289,6 +397,17 @@ def main(argv=None) -> dict:
         f"  Floquet: {floquet['chart_points']}-point chart on 2 processes    : "
         f"{floquet['chart_s']:.1f} s, {floquet['chart_speedup_vs_simulation']:.0f} x faster "
         "than a 60 s simulation per point"
+    )
+
+    ratio = designs["parametric_over_constant"]
+    print(
+        f"  design sweep, {designs['designs']} designs of 10 s, 2 threads : "
+        f"{designs['designs_per_s']:9.0f} designs/s, {designs['libraries']} library, "
+        f"{designs['compiles_first_sweep']} compile(s) (then {designs['compiles_again']})"
+    )
+    print(
+        f"  metrics chunk 10 s, parametric / constant step      : "
+        f"{ratio['min']:.2f} x (min), {ratio['median_of_pairs']:.2f} x (median of pairs)"
     )
 
     out = Path(args.out)
