@@ -829,6 +829,18 @@ class FrequencyResponse:
         return fig
 
 
+def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
+    """The frame pattern, its direction and a positive amplitude [m], checked."""
+    from cabctl.errors import check_choice, check_number
+    from cabctl.signals import MOUNT_PATTERNS
+
+    return (
+        check_choice("pattern", pattern, MOUNT_PATTERNS),
+        check_choice("axis", axis, AXES),
+        check_number("amplitude_m", amplitude_m, "m", positive=True),
+    )
+
+
 def frequency_response(
     params: CabParams,
     pattern: str,
@@ -848,13 +860,9 @@ def frequency_response(
     number of steps all along (the lowest frequency's, at most :data:`CONTINUATION_STEP_S`
     each).
     """
-    from cabctl.errors import check_choice, check_number
     from cabctl.floquet.continuation import check_span, trace_branch
-    from cabctl.signals import MOUNT_PATTERNS
 
-    pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
-    axis = check_choice("axis", axis, AXES)
-    amplitude = check_number("amplitude_m", amplitude_m, "m", positive=True)
+    pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     k = resolve_damping(params, damping)
     sine = Sine(amplitude_m=amplitude, frequency_hz=f0, pattern=pattern, axis=axis)
@@ -907,15 +915,12 @@ def stepped_sine_response(
     """
     import dataclasses
 
-    from cabctl.errors import check_choice, check_number
+    from cabctl.errors import check_number
     from cabctl.floquet.continuation import SteppedSine
-    from cabctl.signals import MOUNT_PATTERNS
     from cabctl.simulation import simulate
     from controllers import Passive
 
-    pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
-    axis = check_choice("axis", axis, AXES)
-    amplitude = check_number("amplitude_m", amplitude_m, "m", positive=True)
+    pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
     f = np.asarray(frequencies_hz, dtype=float).ravel()
     if f.size < 2 or not np.all(np.isfinite(f)) or np.any(np.diff(f) <= 0) or f[0] <= 0:
         raise ParameterError(
