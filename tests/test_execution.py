@@ -1,0 +1,101 @@
+"""Sweep execution: threads, processes and Dask give the same rows; a lost Dask worker
+loses no point."""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from cabctl import ParameterError
+from cabctl.execution import Progress, batches, run_batches
+
+
+def square_batch(batch):
+    """The work of a batch: one row per point (module level: it travels by reference)."""
+    return [{"inputs": {"i": i}, "metrics": {"sq": i * i, "pid": os.getpid()}} for i in batch]
+
+
+def slow_batch(batch):
+    time.sleep(0.3)
+    return square_batch(batch)
+
+
+def collect(mode, **kw):
+    got = []
+    info = run_batches(batches(list(range(100)), 7), square_batch, got.extend, mode=mode, **kw)
+    return sorted((r["inputs"]["i"], r["metrics"]["sq"]) for r in got), info
+
+
+def test_batches_cut_in_order():
+    assert batches([1, 2, 3, 4, 5], 2) == [[1, 2], [3, 4], [5]]
+    with pytest.raises(ParameterError, match="batch size = 0"):
+        batches([1], 0)
+
+
+def test_threads_and_processes_give_the_same_rows():
+    expected = [(i, i * i) for i in range(100)]
+    for mode in ("threads", "processes"):
+        rows, info = collect(mode, workers=2)
+        assert rows == expected and info["batches"] == 15
+
+
+def test_dask_local_cluster_gives_the_same_rows():
+    pytest.importorskip("distributed")
+    rows, info = collect("dask", workers=2, cluster="local")
+    assert rows == [(i, i * i) for i in range(100)]
+    assert info["scheduler"].startswith("tcp://")
+
+
+def test_a_dask_worker_killed_mid_sweep_loses_no_point():
+    """Two workers; one is killed (SIGKILL) while batches run: the scheduler reschedules
+    its tasks, every point comes back exactly as computed, none twice from one batch."""
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    try:
+        with distributed.Client(cluster) as client:
+            pids = list(client.run(os.getpid).values())
+        killer = threading.Timer(1.0, os.kill, args=(pids[0], signal.SIGKILL))
+        killer.start()
+        got = []
+        run_batches(
+            batches(list(range(60)), 3),
+            slow_batch,
+            got.extend,
+            mode="dask",
+            cluster=cluster.scheduler_address,
+        )
+        killer.join()
+    finally:
+        cluster.close()
+    assert sorted(r["inputs"]["i"] for r in got) == list(range(60))
+    assert any(r["metrics"]["pid"] == pids[0] for r in got)  # it did work before dying
+    assert any(r["metrics"]["pid"] not in pids for r in got) or any(
+        r["metrics"]["pid"] == pids[1] for r in got
+    )
+
+
+def test_bad_modes_and_clusters_are_errors():
+    with pytest.raises(ParameterError, match="mode = 'gpu'"):
+        run_batches([[1]], square_batch, print, mode="gpu")
+    with pytest.raises(ParameterError, match="workers = 0"):
+        run_batches([[1]], square_batch, print, workers=0)
+    pytest.importorskip("distributed")
+    with pytest.raises(ParameterError, match="cluster = 'nowhere'"):
+        run_batches([[1]], square_batch, print, mode="dask", cluster="nowhere")
+
+
+def test_progress_line_counts_rate_and_time_left():
+    stream = io.StringIO()
+    p = Progress(total=10, stream=stream, force=True)
+    p.advance(5)
+    p._last = 0.0
+    p.advance(5)
+    text = stream.getvalue()
+    assert "10/10 points" in text and "/s" in text and text.endswith("\n")
