@@ -885,6 +885,50 @@ def cmd_stability(args, out: _Output) -> tuple[dict, str]:
     return doc, "\n".join(lines)
 
 
+def cmd_sweep(args, out: _Output) -> tuple[dict, str]:
+    from cabctl.design_sweep import STORE_NAME, run_study
+    from cabctl.execution import check_cluster
+    from cabctl.sweep_spec import load_spec
+
+    spec = load_spec(args.spec)  # every name and value checked before any run
+    if args.out is None:
+        raise UsageError("sweep: --out DIR is required (results are written there as they finish)")
+    given = args.workers is not None
+    workers = check_number("--workers", args.workers if given else 2, "-", positive=True)
+    batch = check_number("--batch", args.batch, "runs", positive=True)
+    if workers != int(workers) or batch != int(batch):
+        raise UsageError(f"--workers {workers:g} / --batch {batch:g}: expected whole numbers")
+    mode = (
+        "dask" if check_cluster(args.cluster) is not None else "processes" if given else "threads"
+    )
+    study = run_study(
+        spec,
+        args.out,
+        mode=mode,
+        workers=int(workers),
+        cluster=args.cluster,
+        batch_runs=int(batch),
+        progress=not args.json,
+    )
+    doc = study.to_dict()
+    for (scenario, law), front in study.fronts.items():
+        if len(front.names) >= 2:
+            out.figure(f"pareto_{scenario}_{law}.png", front.plot())
+    out.text("sweep.json", _dumps(doc))
+    lines = [
+        f"sweep: {study.runs} runs, {study.new} run now, {study.reused} already in "
+        f"{args.out}/{STORE_NAME} ({study.info['mode']}, {study.info['workers']} workers, "
+        f"{study.info['seconds']:.1f} s)"
+    ]
+    for (scenario, law), front in study.fronts.items():
+        lines.append(f"Pareto front, {scenario} / {law}: {len(front.indices)} designs")
+        for row in front.table(labels=study.labels[(scenario, law)]):
+            design = ", ".join(f"{k} = {v:g}" for k, v in row.pop("design").items())
+            values = ", ".join(f"{k} = {v:.4g}" for k, v in row.items())
+            lines.append(f"  {design}: {values}")
+    return doc, "\n".join(lines)
+
+
 def _hz_list(omega) -> str:
     """Angular frequencies [rad/s] as a list in Hz, or "none"."""
     return ", ".join(f"{w / (2 * math.pi):.3f}" for w in omega) or "none"
@@ -1097,6 +1141,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="follow only the main branch, not the branches crossing it at its branch points",
     )
     p.set_defaults(func=cmd_frequency_response)
+
+    p = sub.add_parser(
+        "sweep",
+        parents=[common],
+        help="a design study from a sweep spec: every run stored as it finishes, Pareto fronts",
+    )
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
+    p.add_argument(
+        "--workers",
+        type=float,
+        default=None,
+        help="worker processes, or the LocalCluster's workers (default: 2 threads here)",
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="local|tcp://HOST:PORT",
+        help="run on a Dask cluster: a LocalCluster of --workers, or a running scheduler",
+    )
+    p.add_argument("--batch", type=float, default=32, help="runs per task (default 32)")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
     p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")

@@ -146,6 +146,17 @@ def run_batches(
     return info
 
 
+def check_cluster(cluster) -> str | None:
+    """``None``, ``"local"`` or a scheduler address ``tcp://HOST:PORT`` (``tls://`` too)."""
+    if cluster is None or cluster == "local":
+        return cluster
+    if isinstance(cluster, str) and cluster.startswith(("tcp://", "tls://")):
+        return cluster
+    raise ParameterError(
+        f"cluster = {cluster!r}: expected 'local' or a scheduler address tcp://HOST:PORT"
+    )
+
+
 def _run_dask(work, evaluate, finished, workers: int, cluster: str | None) -> dict:
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -153,17 +164,13 @@ def _run_dask(work, evaluate, finished, workers: int, cluster: str | None) -> di
         raise ParameterError(
             "mode = 'dask' needs the cluster extra: pip install 'cabctl[cluster]'"
         ) from e
-    if cluster is None or cluster == "local":
+    if check_cluster(cluster) in (None, "local"):
         local = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
         )
         client = Client(local)
-    elif isinstance(cluster, str) and cluster.startswith(("tcp://", "tls://")):
-        local, client = None, Client(cluster)
     else:
-        raise ParameterError(
-            f"cluster = {cluster!r}: expected 'local' or a scheduler address tcp://HOST:PORT"
-        )
+        local, client = None, Client(cluster)
     try:
         futures = {}
         for k, batch in enumerate(work):

@@ -1,0 +1,188 @@
+"""A design study from a sweep spec: every run of :class:`cabctl.sweep_spec.SweepSpec` on
+threads, processes or a Dask cluster (:mod:`cabctl.execution`), each finished batch stored
+(:mod:`cabctl.results`), points already stored skipped, and the Pareto front of the designs
+(:mod:`cabctl.pareto`) per scenario and law.
+
+Runs are batched within one law of the spec (a batch shares its law's structure, so the
+batch is one call of :func:`cabctl.sweep.sweep`, its designs on one parametric engine).
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cabctl.errors import ParameterError, SimulationError
+from cabctl.execution import Progress, batches, run_batches
+from cabctl.pareto import pareto_front
+from cabctl.results import OUTPUT, ResultStore, point_key
+from cabctl.sweep_spec import SweepSpec
+
+#: The store's file in a study's folder.
+STORE_NAME = "results.sqlite"
+
+#: Runs per batch by default: a 10 s run takes tens of milliseconds, a Dask task round trip
+#: about one, so 32 runs keep scheduling below a few per cent.
+BATCH_RUNS = 32
+
+
+def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
+    """One batch: the runs (of one law) in one :func:`cabctl.sweep.sweep`; a row per run
+    with its inputs, metrics and status (``"diverged"`` with the reason, or ``"failed"``
+    for all the batch's runs with the error if the batch could not run)."""
+    from cabctl.sweep import sweep
+
+    start = time.perf_counter()
+    try:
+        designs = [spec.realise(run) for run in runs]
+        result = sweep(
+            [d[0] for d in designs],
+            [d[1] for d in designs],
+            [d[2] for d in designs],
+            t_end=spec.t_end,
+            threads=1,
+            metrics=spec.metrics,
+        )
+    except (ParameterError, SimulationError) as e:
+        seconds = (time.perf_counter() - start) / len(runs)
+        return [
+            {"inputs": run, "metrics": {}, "status": "failed", "reason": str(e), "seconds": seconds}
+            for run in runs
+        ]
+    seconds = (time.perf_counter() - start) / len(runs)
+    rows = []
+    for i, run in enumerate(runs):
+        diverged = bool(result.diverged[i])
+        rows.append(
+            {
+                "inputs": run,
+                "metrics": {m: float(result.metrics[m][i]) for m in spec.metrics},
+                "status": "diverged" if diverged else "ok",
+                "reason": (
+                    "diverged: a state went non-finite or past a limit of cabctl.limits"
+                    if diverged
+                    else None
+                ),
+                "seconds": seconds,
+            }
+        )
+    return rows
+
+
+@dataclass(frozen=True, eq=False)
+class StudyResult:
+    """What a design study wrote and found.
+
+    Attributes
+    ----------
+    store : Path
+        The results file (:class:`cabctl.results.ResultStore`).
+    runs, new, reused : int
+        Runs in the spec, run now, found already stored.
+    info : dict
+        How they ran (mode, workers, batches, seconds).
+    fronts : dict
+        ``(scenario, law) -> ParetoFront`` over the spec's metrics (all minimised).
+    labels : dict
+        ``(scenario, law) ->`` the swept values of each design of that front's values.
+    """
+
+    store: Path
+    runs: int
+    new: int
+    reused: int
+    info: dict
+    fronts: dict
+    labels: dict
+
+    def to_pandas(self):
+        """Every stored run as a ``pandas.DataFrame`` (needs the ``pandas`` extra)."""
+        with ResultStore(self.store) as store:
+            return store.to_pandas()
+
+    def to_dict(self) -> dict:
+        return {
+            "store": str(self.store),
+            "runs": self.runs,
+            "new": self.new,
+            "reused": self.reused,
+            "info": self.info,
+            "pareto": {
+                f"{s} / {law}": {
+                    "objectives": list(f.names),
+                    "front": f.table(labels=self.labels[(s, law)]),
+                }
+                for (s, law), f in self.fronts.items()
+            },
+        }
+
+
+def run_study(
+    spec: SweepSpec,
+    folder,
+    *,
+    mode: str = "threads",
+    workers: int = 2,
+    cluster: str | None = None,
+    batch_runs: int = BATCH_RUNS,
+    progress: bool = True,
+) -> StudyResult:
+    """Run every run of ``spec`` not yet stored in ``folder`` (:data:`STORE_NAME`), store
+    each batch as it finishes, and find the Pareto fronts (module docstring)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / STORE_NAME
+    runs = spec.runs()
+    with ResultStore(path) as store:
+        done = store.finished()
+        todo = [r for r in runs if point_key(r) not in done]
+        work = []
+        for law in spec.laws:
+            work += batches([r for r in todo if r["law"] == law], batch_runs)
+        bar = Progress(total=len(todo)) if progress else None
+        info = run_batches(
+            work,
+            functools.partial(evaluate_runs, spec),
+            store.write,
+            mode=mode,
+            workers=workers,
+            cluster=cluster,
+            progress=bar,
+        )
+        rows = store.rows()
+    return StudyResult(
+        store=path,
+        runs=len(runs),
+        new=len(todo),
+        reused=len(runs) - len(todo),
+        info=info,
+        **_fronts(spec, rows),
+    )
+
+
+def _fronts(spec: SweepSpec, rows: list[dict]) -> dict:
+    """``{"fronts": ..., "labels": ...}`` of the spec's runs among the stored ``rows``."""
+    keys = {point_key(r) for r in spec.runs()}
+    swept = [name for name in (spec.points[0] if spec.points else {})]
+    fronts, labels = {}, {}
+    for s in spec.scenarios:
+        for law in spec.laws:
+            mine = [
+                r for r in rows if r["in:scenario"] == s and r["in:law"] == law and r["key"] in keys
+            ]
+            if not mine:
+                continue
+            values = np.array(
+                [[_number(r.get(OUTPUT + m)) for m in spec.metrics] for r in mine], dtype=float
+            )
+            fronts[(s, law)] = pareto_front(values, spec.metrics, ["min"] * len(spec.metrics))
+            labels[(s, law)] = [{n: r.get("in:" + n) for n in swept} for r in mine]
+    return {"fronts": fronts, "labels": labels}
+
+
+def _number(value) -> float:
+    return np.nan if value is None else float(value)

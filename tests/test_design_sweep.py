@@ -1,0 +1,141 @@
+"""Design studies from a sweep spec: every execution mode gives the same table; a killed
+study resumes with no point lost or duplicated; a bad spec runs nothing."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cabctl.design_sweep import STORE_NAME, run_study
+from cabctl.sweep_spec import load_spec
+
+SPEC = {
+    "base": {"t_end": 1.0, "metrics": ["seat_weighted_rms_m_s2", "max_mount_stroke_m"]},
+    "scenarios": {"road": "road:class=C,speed_kmh=60,seed=1"},
+    "laws": {"passive": {"law": "Passive"}},
+    "sweep": {
+        "mounts.*.position.y": [0.6, 0.7],
+        "mounts.*.spring.volume": [0.008, 0.012],
+    },
+}
+
+
+def table(folder):
+    with sqlite3.connect(folder / STORE_NAME) as db:
+        rows = db.execute(
+            'SELECT key, status, "out:seat_weighted_rms_m_s2", "out:max_mount_stroke_m" '
+            "FROM points ORDER BY key"
+        ).fetchall()
+    return rows
+
+
+def test_threads_processes_and_dask_give_the_same_table(tmp_path):
+    spec = load_spec(SPEC)
+    modes = [("threads", None), ("processes", None)]
+    if __import__("importlib").util.find_spec("distributed"):
+        modes.append(("dask", "local"))
+    tables = []
+    for mode, cluster in modes:
+        study = run_study(
+            spec, tmp_path / mode, mode=mode, cluster=cluster, batch_runs=2, progress=False
+        )
+        assert (study.runs, study.new, study.reused) == (4, 4, 0)
+        tables.append(table(tmp_path / mode))
+    assert all(t == tables[0] for t in tables[1:])
+    assert len(tables[0]) == 4 and all(r[1] == "ok" for r in tables[0])
+    again = run_study(spec, tmp_path / "threads", batch_runs=2, progress=False)
+    assert (again.new, again.reused) == (0, 4)
+    assert set(study.to_pandas()["status"]) == {"ok"}
+    front = again.fronts[("road", "passive")]
+    assert front.on_front.any() and len(front.values) == 4
+
+
+def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text(
+        '[base]\nt_end = 1.0\n[sweep]\n"mounts.*.damping" = '
+        "[600.0, 700.0, 800.0, 900.0, 1000.0, 1100.0, 1200.0, 1300.0, 1400.0, 1500.0]\n"
+    )
+    out = tmp_path / "study"
+    cmd = [
+        sys.executable,
+        "-m",
+        "cabctl",
+        "sweep",
+        str(spec_file),
+        "--out",
+        str(out),
+        "--batch",
+        "1",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (out / STORE_NAME).exists() and len(table(out)) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    first = table(out)
+    assert 2 <= len(first) < 10
+    res = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["runs"] == 10 and doc["reused"] == len(first) and doc["new"] == 10 - len(first)
+    final = table(out)
+    assert len(final) == 10 and len({r[0] for r in final}) == 10
+    assert set(first) <= set(final)  # the points finished before the kill are kept as they were
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('[sweep]\n"mounts.*.dampingg" = [1.0]\n', "not a number of a mount"),
+        ('[sweep]\n"mass" = [1000.0, -3.0]\n', "mass"),
+        ('[laws]\nx = { law = "Skyhook" }\n', "law = 'Skyhook'"),
+    ],
+)
+def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text(text)
+    out = tmp_path / "study"
+    res = subprocess.run(
+        [sys.executable, "-m", "cabctl", "sweep", str(spec_file), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2
+    assert res.stderr.startswith("error:") and match in res.stderr and "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_an_unknown_cluster_is_refused_before_any_run(tmp_path):
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text('[sweep]\n"mass" = [1200.0]\n')
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cabctl",
+            "sweep",
+            str(spec_file),
+            "--out",
+            str(tmp_path / "o"),
+            "--cluster",
+            "nowhere",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2 and "cluster = 'nowhere'" in res.stderr
+    assert not (tmp_path / "o").exists()
+    assert os.listdir(tmp_path) == ["spec.toml"]
