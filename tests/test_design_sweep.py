@@ -27,6 +27,11 @@ SPEC = {
 }
 
 
+def sweep_command(spec_file, out, *extra) -> list[str]:
+    """``cabctl sweep`` as a subprocess command."""
+    return [sys.executable, "-m", "cabctl", "sweep", str(spec_file), "--out", str(out), *extra]
+
+
 def table(folder):
     with sqlite3.connect(folder / STORE_NAME) as db:
         rows = db.execute(
@@ -64,17 +69,7 @@ def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
         "[600.0, 700.0, 800.0, 900.0, 1000.0, 1100.0, 1200.0, 1300.0, 1400.0, 1500.0]\n"
     )
     out = tmp_path / "study"
-    cmd = [
-        sys.executable,
-        "-m",
-        "cabctl",
-        "sweep",
-        str(spec_file),
-        "--out",
-        str(out),
-        "--batch",
-        "1",
-    ]
+    cmd = sweep_command(spec_file, out, "--batch", "1")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:
@@ -106,12 +101,7 @@ def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):
     spec_file = tmp_path / "spec.toml"
     spec_file.write_text(text)
     out = tmp_path / "study"
-    res = subprocess.run(
-        [sys.executable, "-m", "cabctl", "sweep", str(spec_file), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    res = subprocess.run(sweep_command(spec_file, out), capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
     assert res.stderr.startswith("error:") and match in res.stderr and "Traceback" not in res.stderr
     assert not out.exists()
@@ -120,22 +110,8 @@ def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):
 def test_an_unknown_cluster_is_refused_before_any_run(tmp_path):
     spec_file = tmp_path / "spec.toml"
     spec_file.write_text('[sweep]\n"mass" = [1200.0]\n')
-    res = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "cabctl",
-            "sweep",
-            str(spec_file),
-            "--out",
-            str(tmp_path / "o"),
-            "--cluster",
-            "nowhere",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    command = sweep_command(spec_file, tmp_path / "o", "--cluster", "nowhere")
+    res = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "cluster = 'nowhere'" in res.stderr
     assert not (tmp_path / "o").exists()
     assert os.listdir(tmp_path) == ["spec.toml"]
