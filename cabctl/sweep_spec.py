@@ -344,7 +344,7 @@ def _set_excitation_key(spec: str, key: str, value) -> str:
     kind, _, body = spec.partition(":")
     pairs = [p.split("=", 1) for p in body.split(",") if p]
     keys = [k.strip().lower() for k, _ in pairs]
-    text = f"{value:g}" if isinstance(value, float) else str(value)
+    text = repr(float(value)) if isinstance(value, float) else str(value)  # every digit
     if key.lower() in keys:
         pairs[keys.index(key.lower())][1] = text
     else:
@@ -360,8 +360,10 @@ def load_spec(source) -> SweepSpec:
     from cabctl.excitation import parse_excitation
     from cabctl.metrics import metric_names
 
+    folder = Path.cwd()
     if isinstance(source, str | Path):
         path = Path(source)
+        folder = path.parent
         try:
             data = tomllib.loads(path.read_text())
         except OSError as e:
@@ -382,9 +384,9 @@ def load_spec(source) -> SweepSpec:
         raise ParameterError(
             f"[base]: unknown keys {', '.join(sorted(extra))}; expected params, t_end, metrics"
         )
-    base = (
-        CabParams.from_toml(base_table["params"]) if "params" in base_table else CabParams.default()
-    )
+    base = CabParams.default()
+    if "params" in base_table:  # a relative path is relative to the spec's folder
+        base = CabParams.from_toml(folder / Path(base_table["params"]))
     t_end = check_number("[base] t_end", base_table.get("t_end", 10.0), "s", positive=True)
     metrics = metric_names(base_table.get("metrics", DEFAULT_METRICS))
     scenarios = dict(data.get("scenarios", {})) or {"road": "road:class=C,speed_kmh=60,seed=1"}

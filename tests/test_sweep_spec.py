@@ -107,6 +107,20 @@ def test_bad_specs_are_rejected_before_any_run(change, match):
         load_spec(change)
 
 
+def test_a_base_cab_beside_the_spec_and_swept_excitation_values_keep_every_digit(tmp_path):
+    sub = tmp_path / "study"
+    sub.mkdir()
+    CAB.save(sub / "cab.toml")
+    spec_file = sub / "spec.toml"
+    spec_file.write_text(
+        '[base]\nparams = "cab.toml"\n[sweep]\n"excitation.speed_kmh" = [61.23456789]\n'
+    )
+    spec = load_spec(spec_file)  # read from elsewhere: the cab file is found beside it
+    assert spec.base.mass == CAB.mass
+    _, road, _ = spec.realise(spec.runs()[0])
+    assert road.speed_m_s == pytest.approx(61.23456789 / 3.6, rel=1e-12)
+
+
 def test_a_spec_file(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('[sweep]\n"mounts.*.damping" = [1000.0, 2000.0]\n')
