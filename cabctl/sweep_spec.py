@@ -102,11 +102,7 @@ def cab_names(params: CabParams) -> list[str]:
     """Every swept cab name of ``params`` (module docstring), mount selections spelled out
     for ``*`` only."""
     names = ["mass", "gravity", *(f"seat.{a}" for a in _XYZ), *(f"inertia.{k}" for k in _INERTIA)]
-    mount = params.mounts[0]
-    fields = [*_MOUNT_NUMBERS, *(f"position.{a}" for a in _XYZ)]
-    fields += [f"spring.{f}" for f in _spring_numbers(mount.spring)]
-    fields += [f"{stop}.{f}" for stop in ("bump_stop", "rebound_stop") for f in _STOP_NUMBERS]
-    return names + [f"mounts.*.{f}" for f in fields]
+    return names + [f"mounts.*.{f}" for f in _mount_fields(params.mounts[0])]
 
 
 def _spring_numbers(spring) -> list[str]:
@@ -177,11 +173,16 @@ def _set_mount(mount, path: list[str], value: float, name: str):
     )
 
 
-def _mount_listing(mount) -> str:
+def _mount_fields(mount) -> list[str]:
+    """The swept names of one mount's numbers, after ``mounts.<which>.``."""
     fields = [*_MOUNT_NUMBERS, *(f"position.{a}" for a in _XYZ)]
     fields += [f"spring.{f}" for f in _spring_numbers(mount.spring)]
     fields += [f"{s}.{f}" for s in ("bump_stop", "rebound_stop") for f in _STOP_NUMBERS]
-    return ", ".join(fields)
+    return fields
+
+
+def _mount_listing(mount) -> str:
+    return ", ".join(_mount_fields(mount))
 
 
 def _listing(params: CabParams) -> str:
@@ -311,10 +312,9 @@ def _law_has(law, path: str) -> bool:
 
 def _law_fields(law) -> list[str]:
     names = list(law.numeric_fields)
-    for field in ("base",):
-        inner = getattr(law, field, None)
-        if hasattr(inner, "numeric_fields"):
-            names += [f"{field}.{n}" for n in _law_fields(inner)]
+    base = getattr(law, "base", None)  # a supervisor's base law
+    if hasattr(base, "numeric_fields"):
+        names += [f"base.{n}" for n in _law_fields(base)]
     return names
 
 

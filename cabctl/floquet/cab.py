@@ -680,12 +680,6 @@ class FrequencyResponse:
         ``branch.amplitude`` has the rows of :data:`RESPONSE_ROWS`, ``branch.secondary``
         the branches that cross it at its branch points (for a left-right symmetric cab,
         the symmetric response giving way to a pair of mirror-image rolling ones).
-    frequencies_hz : ndarray
-        ``branch.omega / 2 pi`` [Hz], in branch order (it turns back at folds).
-    folds_hz : ndarray
-        Frequencies of the main branch's folds [Hz]: the jumps of a stepped sine.
-    branch_points_hz : ndarray
-        Frequencies of the main branch's branch points [Hz].
     pattern, axis : str
         The frame pattern and its direction.
     amplitude_m : float
@@ -699,15 +693,27 @@ class FrequencyResponse:
     """
 
     branch: object  # cabctl.floquet.continuation.Branch
-    frequencies_hz: np.ndarray
-    folds_hz: np.ndarray
-    branch_points_hz: np.ndarray
     pattern: str
     axis: str
     amplitude_m: float
     damping: np.ndarray
     marks_hz: dict
     cab: str
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        """``branch.omega / 2 pi`` [Hz], in branch order (it turns back at folds)."""
+        return self.branch.omega / (2 * math.pi)
+
+    @property
+    def folds_hz(self) -> np.ndarray:
+        """Frequencies of the main branch's folds [Hz]: the jumps of a stepped sine."""
+        return self.branch.folds / (2 * math.pi)
+
+    @property
+    def branch_points_hz(self) -> np.ndarray:
+        """Frequencies of the main branch's branch points [Hz]."""
+        return self.branch.branch_points / (2 * math.pi)
 
     @property
     def branches(self) -> tuple:
@@ -878,9 +884,6 @@ def frequency_response(
     marks = mode_marks(params, k)
     return FrequencyResponse(
         branch=branch,
-        frequencies_hz=branch.omega / (2 * math.pi),
-        folds_hz=branch.folds / (2 * math.pi),
-        branch_points_hz=branch.branch_points / (2 * math.pi),
         pattern=pattern,
         axis=axis,
         amplitude_m=amplitude,

@@ -366,13 +366,11 @@ class _Arclength:
         self.primary: _Trace | None = None
         self.secondary: list[_Trace] = []
 
-    def grow_scale(self, x) -> bool:
-        """Raise the state scale to ``|x|_max`` if that is over twice it; True if raised."""
+    def grow_scale(self, x) -> None:
+        """Raise the state scale to ``|x|_max`` if that is over twice it."""
         size = float(np.abs(x).max())
-        if size <= 2 * self.scale[0]:
-            return False
-        self.scale[: self.n] = size
-        return True
+        if size > 2 * self.scale[0]:
+            self.scale[: self.n] = size
 
     def hat(self, z):
         return z / self.scale
