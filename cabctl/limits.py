@@ -666,6 +666,75 @@ def check_step(
     return dt
 
 
+def check_steps(
+    designs, dt, bump_stops: bool = True, applied=None, labels=None, field: str = "dt"
+) -> float:
+    """:func:`check_step` and :func:`check_applied_damping` of many cabs at once (a design
+    sweep's): one batched eigenvalue solve and one :func:`rk4_radius` for all of them,
+    instead of a few milliseconds per cab; the same limits (to the eigensolver's
+    round-off), and the same error, naming the stiffest mode, for the first cab that fails.
+
+    Parameters
+    ----------
+    designs : sequence of CabParams
+        The cabs (checked already, :func:`cabctl.engine.check_params`).
+    dt : float
+        The step [s].
+    bump_stops : bool
+        Add the end stops' stiffness (:func:`rk4_step_limit`).
+    applied : sequence, optional
+        Per cab, the damping settings [N s/m] (arrays of 4) that laws which are not
+        semi-active apply as they are (:func:`check_applied_damping`), checked besides
+        the cab's own passive damping and semi-active range.
+    labels : sequence of str, optional
+        Per cab, what an error starts with (default ``params[i] ('<name>'): ``).
+    field : str
+        The step's name in an error.
+
+    Returns
+    -------
+    float
+        ``dt`` [s].
+
+    Raises
+    ------
+    ParameterError
+        As :func:`check_step`, prefixed with the failing cab's label.
+    """
+    dt = check_number(field, dt, "s", positive=True)
+    designs = list(designs)
+    applied = [()] * len(designs) if applied is None else list(applied)
+    if labels is None:
+        labels = [f"params[{i}] ({params.name!r}): " for i, params in enumerate(designs)]
+    matrices, owner, settings = [], [], []
+    for i, (params, extra) in enumerate(zip(designs, applied, strict=True)):
+        Minv, K, D0, axial, _ = _linear_parts(params, bool(bump_stops))
+        n = K.shape[0]
+        top = np.hstack([np.zeros((n, n)), np.eye(n)])
+        for k in (params.damping, params.damping_min, params.damping_max, *extra):
+            k = np.broadcast_to(np.asarray(k, dtype=float), (4,))
+            D = D0 + np.einsum("i,ij,ik->jk", k, axial, axial)
+            matrices.append(np.vstack([top, np.hstack([-Minv @ K, -Minv @ D])]))
+            owner.append(i)
+            settings.append(k)
+    if not matrices:
+        return dt
+    poles = np.linalg.eigvals(np.array(matrices))  # (n_settings, 2 n)
+    size = np.abs(poles)
+    # rigid or unstable modes are no step matter; one of each conjugate pair
+    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    steps = np.full(poles.shape, np.inf)
+    steps[keep] = rk4_radius(poles[keep] / size[keep]) / size[keep]
+    limit = steps.min(axis=1)
+    for j in np.flatnonzero(dt > STEP_MARGIN * limit):
+        i = owner[j]
+        try:
+            check_step(designs[i], dt, bump_stops, damping=settings[j], field=field)
+        except ParameterError as exc:
+            raise ParameterError(f"{labels[i]}{exc}") from None
+    return dt
+
+
 def check_applied_damping(params: CabParams, dt, bump_stops: bool, laws) -> None:
     """``dt`` checked (:func:`check_step`) against the damping that laws which are not
     semi-active apply as it is (``law.initial_damping``), once for all of them.
@@ -705,6 +774,7 @@ __all__ = [
     "check_applied_damping",
     "check_initial_state",
     "check_step",
+    "check_steps",
     "divergence",
     "limit_ratio",
     "rk4_amplification",

@@ -26,7 +26,7 @@ from cabctl.engine import (
     sample_frame,
 )
 from cabctl.errors import CabDependentError, ParameterError, check_number
-from cabctl.limits import check_applied_damping, check_step
+from cabctl.limits import check_steps
 from cabctl.metrics import metric_names
 from cabctl.params import CabParams
 from controllers.protocol import Layout, describe
@@ -114,6 +114,25 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
     ]
 
 
+def _extremes(dampings: list) -> tuple:
+    """The per-mount largest and smallest of ``dampings`` [N s/m] (arrays of 4), or none:
+    the two settings :func:`cabctl.limits.check_applied_damping` checks for them."""
+    if not dampings:
+        return ()
+    k = np.asarray(dampings, dtype=float)
+    return (k.max(axis=0), k.min(axis=0))
+
+
+def _sampling_key(excitation, cab: CabParams):
+    """What of ``cab`` the samples of ``excitation`` depend on
+    (:meth:`cabctl.excitation.Excitation.sampling_key`; all of it for an object of
+    another kind, nothing for no excitation)."""
+    if excitation is None:
+        return ()
+    key = getattr(excitation, "sampling_key", None)
+    return cab if key is None else key(cab)
+
+
 def _as_list(value) -> list | None:
     """``value`` as a list if it is one (a per-run sequence), else None (shared)."""
     return list(value) if isinstance(value, list | tuple) else None
@@ -199,6 +218,8 @@ def sweep(
             f"params, excitations and controllers: lists of different lengths {sorted(sizes)}"
         )
     n_runs = sizes.pop() if sizes else 1
+    if exc_list and all(e == exc_list[0] for e in exc_list):  # one excitation, given per run
+        excitations, exc_list = exc_list[0], None
     if n_runs < 1:
         raise ParameterError("sweep: no runs (empty list)")
     cabs = designs if per_design is not None else designs * n_runs
@@ -206,19 +227,26 @@ def sweep(
         laws = [as_law(controllers, "controllers")] * n_runs
     else:
         laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
-    # every design checked before anything is compiled
-    states0 = {}
+    # every design checked before anything is compiled, the step of all of them at once
+    states0, labels = {}, {}
     for i, cab in enumerate(cabs):
         if cab not in states0:
-            where = f"params[{i}] ({cab.name!r}): " if per_design is not None else ""
+            labels[cab] = f"params[{i}] ({cab.name!r}): " if per_design is not None else ""
             try:
                 states0[cab] = initial_state(x0, cab)
-                check_step(cab, dt, bump_stops)
             except ParameterError as exc:
-                raise ParameterError(f"{where}{exc}") from None
-    for cab in states0:
-        runs = [laws[i] for i in range(n_runs) if cabs[i] is cab or cabs[i] == cab]
-        check_applied_damping(cab, dt, bump_stops, runs)
+                raise ParameterError(f"{labels[cab]}{exc}") from None
+    fixed: dict = {}  # per cab, the damping of the laws that apply it as it is
+    for cab, law in zip(cabs, laws, strict=True):
+        if not law.semi_active:
+            fixed.setdefault(cab, []).append(law.initial_damping(cab))
+    check_steps(
+        list(states0),
+        dt,
+        bump_stops,
+        applied=[_extremes(fixed.get(cab, [])) for cab in states0],
+        labels=list(labels.values()),
+    )
     keys = {law.structure_key() for law in laws}
     if len(keys) > 1:
         raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
@@ -240,16 +268,15 @@ def sweep(
         # the row of the chunk input at the horizon's end: the last step's end time
         end_chunk, end_step = divmod(n_control - 1, n_chunk)
         end_row = end_step * (2 * m + 1) + 2 * m
-        # a shared excitation is sampled once per design (the frame points move with the
-        # mounts); a run's own one block-wise, as in simulate (chunk_sampler)
-        shared_frames = {}
-        if shared:
-            for r in runs:
-                if cabs[r] not in shared_frames:
-                    shared_frames[cabs[r]] = sample_frame(excitations, times, cabs[r])
+        # a shared excitation that reads nothing of the cabs that differs between them (a
+        # sine; a road under cabs of one mount layout) is sampled once, for the whole
+        # horizon; otherwise each run samples its own block-wise in its thread, as simulate
+        # does (chunk_sampler), so memory stays bounded however many designs there are
+        shared_frames = None
+        if shared and len({_sampling_key(excitations, cabs[r]) for r in runs}) == 1:
+            shared_frames = sample_frame(excitations, times, cabs[runs[0]])
         s0 = {r: engine.initial_state(states0[cabs[r]], laws[r], params=cabs[r]) for r in runs}
         vectors = {r: engine.parameter_vector(laws[r], cabs[r]) for r in runs}
-        cab_vectors = {r: engine.cab_vector(cabs[r]) for r in runs}
         if law_params is None:
             law_params = np.empty((n_runs, engine.layout.size))
         for r in runs:
@@ -277,7 +304,6 @@ def sweep(
             shared_frames=shared_frames,
             s0=s0,
             vectors=vectors,
-            cab_vectors=cab_vectors,
             n_threads=n_threads,
             parametric_group=parametric_group,
             acc_final=acc_final,
@@ -287,7 +313,7 @@ def sweep(
             parallel)."""
             buf, evaluate = chunk.buffer()
             end_buf, end_evaluate = final.buffer()
-            buffer = None if shared else engine._sample_buffer()
+            buffer = None if shared_frames is not None else engine._sample_buffer()
             s_in, acc_in = np.empty(engine.n_states), np.empty(n_acc)
             s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
             frame_end = np.empty(24)
@@ -298,15 +324,17 @@ def sweep(
             end_buf.set_arg(0, memoryview(acc_in))
             end_buf.set_arg(1, memoryview(frame_end))
             for r in runs[first::n_threads]:
-                if shared:
-                    frames_of = cut(shared_frames[cabs[r]], width)
+                if shared_frames is not None:
+                    frames_of = cut(shared_frames, width)
                 else:
-                    frames_of = chunk_sampler(exc_list[r], times, width, cabs[r], buffer)
+                    excitation = excitations if shared else exc_list[r]
+                    frames_of = chunk_sampler(excitation, times, width, cabs[r], buffer)
                 s_in[:], acc_in[:] = s0[r], 0.0
                 buf.set_arg(4, memoryview(vectors[r]))
-                if parametric_group:
-                    buf.set_arg(5, memoryview(cab_vectors[r]))
-                    end_buf.set_arg(2, memoryview(cab_vectors[r]))
+                if parametric_group:  # the cab vector, made here beside the other threads
+                    cab_vector = engine.cab_vector(cabs[r])
+                    buf.set_arg(5, memoryview(cab_vector))
+                    end_buf.set_arg(2, memoryview(cab_vector))
                 for c in range(n_chunks):
                     frames = frames_of(c)
                     if c == end_chunk:

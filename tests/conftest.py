@@ -76,3 +76,18 @@ def undamped(p: CabParams) -> CabParams:
         mounts=tuple(dataclasses.replace(m, damping=0.0, bushing_damping=0.0) for m in p.mounts),
         rods=tuple(dataclasses.replace(r, damping=0.0) for r in p.rods),
     )
+
+
+def design(base: CabParams, spread: float, stiffness: float, name: str) -> CabParams:
+    """``base`` with its mounts moved out by ``spread`` (x and y) and its springs
+    ``stiffness`` times as stiff (an air bellow: its volume divided)."""
+    mounts = []
+    for m in base.mounts:
+        x, y, z = m.position
+        position = (x * (1 + spread), y * (1 + spread), z)
+        if isinstance(m.spring, LinearSpring):
+            spring = LinearSpring(m.spring.stiffness * stiffness)
+        else:
+            spring = dataclasses.replace(m.spring, volume=m.spring.volume / stiffness)
+        mounts.append(dataclasses.replace(m, position=position, spring=spring))
+    return dataclasses.replace(base, mounts=tuple(mounts), name=name)

@@ -1,36 +1,19 @@
 """The parametric step (cabctl.cab_inputs): same motion as the constant-folded step, one
 library per structure in a design sweep, clear errors."""
 
-import dataclasses
-
 import numpy as np
 import pytest
+from conftest import design
 
 from cabctl import CabParams
 from cabctl.cab_inputs import UNREADABLE_CAB, cab_layout, cab_vector, structure_key
 from cabctl.engine import get_engine
 from cabctl.errors import CabDependentError, ParameterError
 from cabctl.excitation import Sine
-from cabctl.springs import LinearSpring
 from cabctl.sweep import sweep
 from controllers import Passive
 
 EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
-
-
-def design(base: CabParams, spread: float, stiffness: float, name: str) -> CabParams:
-    """``base`` with its mounts moved out by ``spread`` (x and y) and its springs
-    ``stiffness`` times as stiff (an air bellow: its volume divided)."""
-    mounts = []
-    for m in base.mounts:
-        x, y, z = m.position
-        position = (x * (1 + spread), y * (1 + spread), z)
-        if isinstance(m.spring, LinearSpring):
-            spring = LinearSpring(m.spring.stiffness * stiffness)
-        else:
-            spring = dataclasses.replace(m.spring, volume=m.spring.volume / stiffness)
-        mounts.append(dataclasses.replace(m, position=position, spring=spring))
-    return dataclasses.replace(base, mounts=tuple(mounts), name=name)
 
 
 def run(engine, params, t_end=10.0):

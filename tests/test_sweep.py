@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import design
 
 from cabctl import CabParams, ParameterError
 from cabctl.excitation import RoadExcitation, Sine
@@ -38,10 +39,10 @@ def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
     sweep as in simulate: 3 s at 400 m/s is a 1.2 km trip, past the 1 km unit, so a road
     sampled chunk by chunk would change within the run (the regression this guards)."""
     cab = CabParams.default()
-    road = RoadExcitation(road_class="B", speed_m_s=400.0, seed=3)
+    roads = [RoadExcitation(road_class="B", speed_m_s=400.0, seed=s) for s in (3, 4)]
     laws = [Passive(k_z=k) for k in (2000.0, 5000.0)]
-    result = sweep(cab, [road, road], laws, t_end=3.0)
-    for i, law in enumerate(laws):
+    result = sweep(cab, roads, laws, t_end=3.0)
+    for i, (road, law) in enumerate(zip(roads, laws, strict=True)):
         single = simulate(cab, road, law, t_end=3.0).summary()
         for name in SUMMARY_METRICS:
             assert result.metrics[name][i] == pytest.approx(single[name], rel=1e-12), name
@@ -78,3 +79,33 @@ def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
         sweep(CabParams.default(), None, [Passive(), SkyhookOnOff()], t_end=0.1)
     with pytest.raises(ParameterError, match=r"metrics = \['peak_rol'\]: unknown"):
         sweep(CabParams.default(), None, Passive(), t_end=0.1, metrics=["peak_rol"])
+
+
+def test_a_shared_excitation_is_sampled_once_per_cab_geometry_it_reads(monkeypatch):
+    """A sine moves the frame the same under every design: sampled once for the sweep; a
+    road reads the mounts' positions (wheelbase, tracks): each design whose mounts moved
+    samples its own in its thread. Either way each run's metrics equal the design's own
+    sweep on the same parametric engine, bit for bit up to the order of sums (1e-12)."""
+    import cabctl.sweep as sweep_module
+
+    base = CabParams.default()
+    designs = [design(base, spread, 1.0, f"d{i}") for i, spread in enumerate((-0.04, 0.0, 0.06))]
+    sine = Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion")
+    road = RoadExcitation(road_class="C", speed_m_s=15.0, seed=2)
+    assert {sine.sampling_key(d) for d in designs} == {()}
+    assert len({road.sampling_key(d) for d in designs}) == len(designs)
+    stiffer = design(base, 0.0, 1.3, "stiffer")  # mounts in place: the same road
+    assert road.sampling_key(stiffer) == road.sampling_key(base)
+    calls = []
+    original = sweep_module.sample_frame
+    monkeypatch.setattr(
+        sweep_module, "sample_frame", lambda *a: calls.append(a[2].name) or original(*a)
+    )
+    for excitation, sampled in ((sine, 1), (road, 0)):
+        calls.clear()
+        result = sweep(designs, [excitation] * len(designs), t_end=1.0)
+        assert len(calls) == sampled
+        for i, d in enumerate(designs):
+            alone = sweep(d, excitation, t_end=1.0, parametric=True)
+            for name, values in result.metrics.items():
+                assert values[i] == pytest.approx(alone.metrics[name][0], rel=1e-12), name

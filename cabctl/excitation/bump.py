@@ -87,6 +87,10 @@ class Bump(Excitation):
         delay = wheelbase(require_params(params, "Bump")) / self.speed_m_s
         return self.start_s + np.array([0.0, 0.0, delay, delay])
 
+    def sampling_key(self, params: CabParams | None) -> tuple:
+        """The wheelbase [m]: all the motion reads of the cab."""
+        return () if params is None else (wheelbase(params),)
+
     def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
         """Frame motion at the times ``t`` [s]; ``params`` gives the wheelbase."""
         t = check_times(t)

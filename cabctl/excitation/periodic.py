@@ -95,6 +95,10 @@ class _Oscillation(Excitation):
             label,
         )
 
+    def sampling_key(self, params: CabParams | None) -> tuple:
+        """``()``: the motion is the same under any cab."""
+        return ()
+
     def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
         """Frame motion at the times ``t`` [s] (``params`` is not needed)."""
         t, basis, weights, label = self._sampled(t)

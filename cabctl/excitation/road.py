@@ -429,6 +429,13 @@ class RoadExcitation(Excitation):
         trip = base + self.speed_m_s * max(float(t_max), 0.0)
         return DEFAULT_ROAD_UNIT_M * max(1, math.ceil(trip / DEFAULT_ROAD_UNIT_M))
 
+    def sampling_key(self, params: CabParams | None) -> tuple:
+        """The wheelbase and the mounts' lateral positions [m]: all the motion reads of the
+        cab."""
+        if params is None:
+            return ()
+        return (wheelbase(params), *(float(y) for y in params.positions[:, 1]))
+
     def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
         """Frame motion at the times ``t`` [s]; ``params`` gives the wheelbase."""
         t = check_times(t)
