@@ -17,8 +17,11 @@ damping range, mass, inertia and its inverse, the seat, the bars' rates, the rod
 brackets' frame weights, and the inverse stroke bounds of :func:`cabctl.limits.bounds`.
 
 A law or a metric that reads the cab's numbers while its step is built would compile the base
-cab's into a step shared by other designs: the parametric engine gives them
-:data:`UNREADABLE_CAB`, whose every attribute raises :class:`CabDependentError`.
+cab's into a step shared by other designs: the parametric engine gives them a
+:class:`DampingRangeCab`, which has the damping range as entries of the cab vector (what
+on-off laws and the raised-fraction metric read, through
+:func:`controllers.common.damping_range`) and raises :class:`CabDependentError` for any other
+number (:data:`UNREADABLE_CAB` has none).
 """
 
 from __future__ import annotations
@@ -129,8 +132,28 @@ class _UnreadableCab:
         return "<the cab of a parametric step: its numbers are inputs>"
 
 
-#: The cab a parametric step's law and metrics see (:class:`CabDependentError` on any use).
+#: A cab of no readable numbers (:class:`CabDependentError` on any use).
 UNREADABLE_CAB = _UnreadableCab()
+
+
+class DampingRangeCab(_UnreadableCab):
+    """The cab a parametric step's law and metrics see: its damping range, per mount, as
+    entries of the step's cab vector [N s/m]; any other number raises
+    :class:`CabDependentError`.
+
+    Parameters
+    ----------
+    damping_min, damping_max : casadi.SX, shape (4, 1)
+        The semi-active range's ends.
+    """
+
+    __slots__ = ("damping_max", "damping_min")
+
+    def __init__(self, damping_min, damping_max):
+        self.damping_min, self.damping_max = damping_min, damping_max
+
+    def __repr__(self) -> str:
+        return "<the cab of a parametric step: its damping range and numbers are inputs>"
 
 
 class CabNumbers:
@@ -234,6 +257,7 @@ __all__ = [
     "UNREADABLE_CAB",
     "CabDependentError",
     "CabNumbers",
+    "DampingRangeCab",
     "cab_layout",
     "cab_values",
     "cab_vector",

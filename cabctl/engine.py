@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from cabctl import limits
-from cabctl.cab_inputs import UNREADABLE_CAB, cab_vector, structure_key
+from cabctl.cab_inputs import DampingRangeCab, cab_vector, structure_key
 from cabctl.compile import chain, compiled_chain
 from cabctl.errors import ParameterError, SimulationError, check_number
 from cabctl.excitation import Excitation, parse_excitation
@@ -220,6 +220,7 @@ class Engine:
         self.n_states = 12 + 4 + 1 + self.law.n_states
         self.signal_names = tuple(self.law.signal_names)
         self._compile = compile
+        self._cab_symbol = None
         self._step = None
         self._record_chunk = None
         self._metrics: dict[tuple[str, ...], tuple] = {}
@@ -338,16 +339,16 @@ class Engine:
         if cab is None:
             built = build_step(law, z, sensors, law_params, self.params, self.control_period)
         else:  # the law sees no cab numbers, the damping range comes from the cab vector
-            view = self.cab_layout.view(cab)
+            seen = self._seen_cab(cab)
             built = build_step(
                 law,
                 z,
                 sensors,
                 law_params,
-                UNREADABLE_CAB,
+                seen,
                 self.control_period,
                 layout=self.layout,
-                damping_range=(view["damping_min"], view["damping_max"]),
+                damping_range=(seen.damping_min, seen.damping_max),
             )
         target, signals = built.target, built.signals
         if not law.semi_active:
@@ -366,11 +367,20 @@ class Engine:
                 k = law.actuator.advance(k, target, h)
         return ca.vertcat(x, k, time + self.control_period, built.state_next), samples
 
+    def _seen_cab(self, cab) -> DampingRangeCab:
+        """What the law and the metrics of a parametric step see of the cab vector ``cab``:
+        the damping range, the rest unreadable."""
+        view = self.cab_layout.view(cab)
+        return DampingRangeCab(view["damping_min"], view["damping_max"])
+
     def _symbols(self):
         """``(s, frames, law_params, cab)``: the step's inputs, ``cab`` None unless
-        parametric."""
+        parametric (one symbol for every function of the engine, which the metrics' plan
+        refers to)."""
         m = self.substeps
-        cab = ca.SX.sym("cab", self.cab_layout.size) if self.parametric else None
+        if self.parametric and self._cab_symbol is None:
+            self._cab_symbol = ca.SX.sym("cab", self.cab_layout.size)
+        cab = self._cab_symbol
         return (
             ca.SX.sym("s", self.n_states),
             ca.SX.sym("frames", 24, 2 * m + 1),
@@ -421,7 +431,8 @@ class Engine:
     # ------------------------------------------------------------------- metrics
     def metrics_plan(self, names) -> AccumulatorPlan:
         """The accumulators of the metrics ``names`` for this engine's cab and ``dt``."""
-        cab = UNREADABLE_CAB if self.parametric else self.params  # its numbers: inputs
+        # a parametric step's numbers are its inputs: the plan sees them as symbols
+        cab = self._seen_cab(self._symbols()[3]) if self.parametric else self.params
         return AccumulatorPlan.of(names, Context(params=cab, dt=self.dt))
 
     def _sample(self, x, y, k) -> Sample:

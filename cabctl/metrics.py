@@ -250,9 +250,11 @@ def _vdv_finish(acc, n, context):
 
 # ----------------------------------------------------------------------- damper setting
 def _raised_update(acc, sample, context):
-    k_min = ca.DM(context.params.damping_min)
-    span = np.asarray(context.params.damping_max) - np.asarray(context.params.damping_min)
-    setting = ca.sum1((sample.k_z - k_min) * ca.DM(1.0 / np.where(span > 0, span, 1.0))) / 4
+    from controllers.common import damping_range
+
+    k_min, k_max = damping_range(context.params)  # numbers, or a parametric step's inputs
+    span = k_max - k_min
+    setting = ca.sum1((sample.k_z - k_min) / ca.if_else(span > 0, span, 1.0)) / 4
     return acc + ca.if_else(setting > 0.5, 1, 0)
 
 

@@ -26,6 +26,7 @@ from cabctl.params import CabParams
 from controllers.common import (
     OnOffLaw,
     bounds,
+    damping_range,
     mount_signal_names,
     mount_signals,
     on_off,
@@ -115,7 +116,7 @@ class SHADD(ControlLaw):
         condition = ca.if_else(add_regime, a * v_rel > 0, v * v_rel > 0)
         signals = mount_signals("shadd_on", condition)
         signals["shadd_add_fraction"] = ca.sum1(add_regime) / 4
-        k = on_off(condition, ca.DM(bounds(cab)[0]), parameters["k_on"])
+        k = on_off(condition, damping_range(cab)[0], parameters["k_on"])
         return Step(k_command=k, signals=signals)
 
 

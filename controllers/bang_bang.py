@@ -11,7 +11,14 @@ import numpy as np
 from cabctl.errors import ParameterError
 from cabctl.lyapunov import LyapunovDesign, lyapunov_design, mount_force_input_matrix
 from cabctl.params import CabParams
-from controllers.common import bounds, mount_signal_names, mount_signals, on_off, per_mount
+from controllers.common import (
+    bounds,
+    damping_range,
+    mount_signal_names,
+    mount_signals,
+    on_off,
+    per_mount,
+)
 from controllers.protocol import ControlLaw, Step
 
 
@@ -85,7 +92,7 @@ class LyapunovBangBang(ControlLaw):
         condition = switching * sensors.stroke_rate > 0
         signals = mount_signals("lyapunov_on", condition)
         signals["lyapunov_V"] = ca.dot(x, Px)
-        k = on_off(condition, ca.DM(bounds(cab)[0]), parameters["k_on"])
+        k = on_off(condition, damping_range(cab)[0], parameters["k_on"])
         return Step(k_command=k, signals=signals)
 
 

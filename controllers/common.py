@@ -25,6 +25,16 @@ def bounds(cab: CabParams) -> tuple[np.ndarray, np.ndarray]:
     return np.array(cab.damping_min), np.array(cab.damping_max)
 
 
+def damping_range(cab) -> tuple:
+    """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
+    [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
+    gives for them (:class:`cabctl.cab_inputs.DampingRangeCab`)."""
+    k_min, k_max = cab.damping_min, cab.damping_max
+    if isinstance(k_min, ca.SX):
+        return k_min, k_max
+    return ca.DM(np.asarray(k_min, dtype=float)), ca.DM(np.asarray(k_max, dtype=float))
+
+
 def per_mount(name: str, value, unit: str, default=None) -> np.ndarray:
     """``value`` broadcast to the four mounts and checked non-negative (None: ``default``)."""
     if value is None:
@@ -99,7 +109,7 @@ class OnOffLaw(ControlLaw):
     def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
         (name,) = self.numeric_fields
         condition = self.condition(sensors, parameters)
-        k = on_off(condition, ca.DM(bounds(cab)[0]), parameters[name])
+        k = on_off(condition, damping_range(cab)[0], parameters[name])
         return Step(k_command=k, signals=mount_signals(self.signal_prefix, condition))
 
 
@@ -108,6 +118,7 @@ __all__ = [
     "DEFAULT_MIN_STROKE_RATE",
     "OnOffLaw",
     "bounds",
+    "damping_range",
     "guarded_ratio",
     "mount_signal_names",
     "mount_signals",

@@ -41,6 +41,7 @@ from controllers.common import (
     DEFAULT_MIN_STROKE_RATE,
     OnOffLaw,
     bounds,
+    damping_range,
     guarded_ratio,
     mount_signal_names,
     mount_signals,
@@ -119,7 +120,7 @@ class SkyhookContinuous(ControlLaw):
         return _hook_parameters("k_sky", self.k_sky, self.min_stroke_rate, cab)
 
     def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        k_min, k_max = (ca.DM(b) for b in bounds(cab))
+        k_min, k_max = damping_range(cab)
         v_abs, v_rel = sensors.mount_velocity, sensors.stroke_rate
         condition = v_abs * v_rel > 0
         ratio = guarded_ratio(v_abs, v_rel, parameters["min_stroke_rate"])
@@ -165,7 +166,7 @@ class Groundhook(ControlLaw):
         return _hook_parameters("k_ground", self.k_ground, self.min_stroke_rate, cab)
 
     def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        k_min, k_max = (ca.DM(b) for b in bounds(cab))
+        k_min, k_max = damping_range(cab)
         v_frame, v_rel = sensors.frame_velocity, sensors.stroke_rate
         condition = v_frame * v_rel < 0
         if self.on_off:

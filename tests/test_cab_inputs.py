@@ -1,6 +1,9 @@
 """The parametric step (cabctl.cab_inputs): same motion as the constant-folded step, one
 library per structure in a design sweep, clear errors."""
 
+import dataclasses
+import warnings
+
 import numpy as np
 import pytest
 from conftest import design
@@ -11,7 +14,7 @@ from cabctl.engine import get_engine
 from cabctl.errors import CabDependentError, ParameterError
 from cabctl.excitation import Sine
 from cabctl.sweep import sweep
-from controllers import Passive
+from controllers import ADD, LyapunovTriggered, Passive, SkyhookOnOff
 
 EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
 
@@ -125,3 +128,46 @@ def test_bad_inputs_are_clear_errors():
         design(default, 0.0, 1e4, "no volume")  # the design itself is checked
     with pytest.raises(CabDependentError, match="damping_min"):
         UNREADABLE_CAB.damping_min  # noqa: B018 - what a law reading the cab meets
+
+
+def with_range(cab: CabParams, k_min: float, k_max: float, name: str) -> CabParams:
+    mounts = tuple(dataclasses.replace(m, damping_min=k_min, damping_max=k_max) for m in cab.mounts)
+    return dataclasses.replace(cab, mounts=mounts, name=name)
+
+
+def test_on_off_laws_read_each_designs_damping_range_from_the_cab_vector():
+    """An on-off law switches between each design's own k_min and its on state, and the
+    raised fraction measures against each design's own range: on the one parametric
+    engine, as on each design's constant-folded one (1e-9: round-off, as above)."""
+    base = CabParams.default()
+    designs = [
+        with_range(design(base, 0.03, 1.0, "wide"), 300.0, 9000.0, "wide, soft range"),
+        with_range(base, 1500.0, 6000.0, "narrow range"),
+    ]
+    metrics = ["peak_roll_rad", "max_mount_stroke_m", "k_z_raised_fraction"]
+    for law in (SkyhookOnOff(), ADD()):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no fall-back to an engine per design
+            shared = sweep(designs, EXCITATION, law, t_end=2.0, metrics=metrics)
+        assert shared.info["engines"] == ["parametric"]
+        own = sweep(designs, EXCITATION, law, t_end=2.0, metrics=metrics, parametric=False)
+        assert own.info["engines"] == ["constant", "constant"]
+        for name in metrics:
+            np.testing.assert_allclose(shared.metrics[name], own.metrics[name], rtol=1e-9)
+        assert shared.metrics["k_z_raised_fraction"][0] != shared.metrics["k_z_raised_fraction"][1]
+
+
+def test_a_law_that_reads_the_cab_falls_back_to_an_engine_per_design():
+    """The triggered law's energy functions come from the cab's linear model while its step
+    is built: a design sweep warns and runs each design on its own constant-folded engine,
+    with the metrics of each design's single run."""
+    base = CabParams.default()
+    designs = [design(base, s, 1.0, f"d{i}") for i, s in enumerate((-0.03, 0.05))]
+    law = LyapunovTriggered()
+    with pytest.warns(RuntimeWarning, match=r"reads the cab's .*one constant-folded engine"):
+        result = sweep(designs, EXCITATION, law, t_end=1.0)
+    assert result.info["engines"] == ["constant", "constant"]
+    for i, d in enumerate(designs):
+        alone = sweep(d, EXCITATION, law, t_end=1.0)
+        for name, values in result.metrics.items():
+            assert values[i] == alone.metrics[name][0], name
