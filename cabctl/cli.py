@@ -893,13 +893,22 @@ def cmd_sweep(args, out: _Output) -> tuple[dict, str]:
     spec = load_spec(args.spec)  # every name and value checked before any run
     if args.out is None:
         raise UsageError("sweep: --out DIR is required (results are written there as they finish)")
-    given = args.workers is not None
-    workers = check_number("--workers", args.workers if given else 2, "-", positive=True)
+    workers = check_number(
+        "--workers", 2 if args.workers is None else args.workers, "-", positive=True
+    )
     batch = check_number("--batch", args.batch, "runs", positive=True)
     if workers != int(workers) or batch != int(batch):
         raise UsageError(f"--workers {workers:g} / --batch {batch:g}: expected whole numbers")
+    if args.threads and args.cluster is not None:
+        raise UsageError("sweep: --threads and --cluster exclude each other")
+    # processes by default: a run's Python preparation on one thread holds up the compiled
+    # calls of the others (docs/performance.md), so threads gain little
     mode = (
-        "dask" if check_cluster(args.cluster) is not None else "processes" if given else "threads"
+        "dask"
+        if check_cluster(args.cluster) is not None
+        else "threads"
+        if args.threads
+        else "processes"
     )
     study = run_study(
         spec,
@@ -1152,7 +1161,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=float,
         default=None,
-        help="worker processes, or the LocalCluster's workers (default: 2 threads here)",
+        help="worker processes, or the LocalCluster's workers (default 2)",
+    )
+    p.add_argument(
+        "--threads",
+        action="store_true",
+        help="run in --workers threads of this process instead of processes",
     )
     p.add_argument(
         "--cluster",

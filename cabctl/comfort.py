@@ -53,13 +53,15 @@ import functools
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
-from scipy import optimize, signal
 
 from cabctl.errors import ParameterError, check_choice, check_number
 from cabctl.signals import AXES
+
+if TYPE_CHECKING:
+    import control
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,8 @@ def weighting_factors(name: str) -> dict[str, control.TransferFunction]:
     dict of str to control.TransferFunction
         Each factor, from acceleration [m/s^2] to weighted acceleration [m/s^2].
     """
+    import control  # lazily: python-control loads scipy.signal and matplotlib
+
     name = _weighting_name(name)
     return {
         label: control.TransferFunction(np.trim_zeros(num, "f"), den)
@@ -236,6 +240,8 @@ def weighting(name: str) -> control.TransferFunction:
     ParameterError
         Unknown name (the message suggests the closest).
     """
+    import control
+
     name = _weighting_name(name)
     num, den = np.array([1.0]), np.array([1.0])
     for _, b, a, _ in _sections(name):
@@ -345,6 +351,8 @@ def _design(name: str, dt: float) -> DiscreteWeighting:
                 return np.inf
             return error(trial)
 
+        from scipy import optimize
+
         best = optimize.minimize(
             cost,
             np.log(corners[tuned]),
@@ -435,6 +443,8 @@ def weighted(signal_values, dt: float, name: str) -> np.ndarray:
     """
     design = discrete_weighting(name, dt)
     x = _signal("signal", signal_values, "m/s^2")
+    from scipy import signal
+
     return signal.sosfilt(np.array(design.sos), x)
 
 
@@ -491,6 +501,8 @@ def running_rms(a_w, dt: float, tau: float = DEFAULT_TAU, method: str = "linear"
         mean_square = window / n
     else:
         decay = math.exp(-dt / tau)
+        from scipy import signal
+
         mean_square = signal.lfilter([dt / tau], [1.0, -decay], square)
     return np.sqrt(np.maximum(mean_square, 0.0))
 

@@ -38,7 +38,7 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
 
     start = time.perf_counter()
     try:
-        designs = [spec.realise(run) for run in runs]
+        designs = _realised(spec, runs)
         result = sweep(
             [d[0] for d in designs],
             [d[1] for d in designs],
@@ -46,6 +46,7 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
             t_end=spec.t_end,
             threads=1,
             metrics=spec.metrics,
+            parametric=_parametric(spec),
         )
     except (ParameterError, SimulationError) as e:
         seconds = (time.perf_counter() - start) / len(runs)
@@ -71,6 +72,43 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
             }
         )
     return rows
+
+
+def _parametric(spec: SweepSpec) -> bool:
+    """Whether the spec's runs take the parametric engine: where it sweeps the cab, so
+    that every batch (even one of a single design) shares its one library."""
+    return any(spec.cab_values(point) for point in spec.points)
+
+
+def _prepare(spec: SweepSpec, laws) -> None:
+    """Build (or load) the engine of each of ``laws`` in this process before its workers
+    start: forked workers inherit it instead of each building its own (about a second
+    each: the step's graph and the seat weighting's design)."""
+    import warnings
+
+    from cabctl.engine import get_engine
+    from cabctl.errors import CabDependentError
+
+    for name in laws:
+        engine = get_engine(spec.base, spec.laws[name], parametric=_parametric(spec))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                engine.metrics_chunk(spec.metrics)
+        except CabDependentError:
+            continue  # this law runs an engine per design (cabctl.sweep), built per batch
+
+
+def _realised(spec: SweepSpec, runs: list[dict]) -> list[tuple]:
+    """``spec.realise`` of each run, the cab of a design built once for all its runs."""
+    cabs: dict = {}
+    out = []
+    for run in runs:
+        key = tuple(spec.cab_values(run).items())
+        if key not in cabs:
+            cabs[key] = spec.cab(run)
+        out.append(spec.realise(run, cabs[key]))
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +181,8 @@ def run_study(
         work = []
         for law in spec.laws:
             work += batches([r for r in todo if r["law"] == law], batch_runs)
+        if mode != "dask":
+            _prepare(spec, {r["law"] for r in todo})
         bar = Progress(total=len(todo)) if progress else None
         info = run_batches(
             work,

@@ -132,45 +132,75 @@ def _selected(params: CabParams, which: str) -> list[int]:
 def set_cab(params: CabParams, name: str, value: float) -> CabParams:
     """``params`` with the swept ``name`` set to ``value`` (module docstring); the result
     is validated as any :class:`CabParams` is."""
-    parts = name.split(".")
-    if name in ("mass", "gravity"):
-        return dataclasses.replace(params, **{name: value})
-    if parts[0] == "seat" and len(parts) == 2 and parts[1] in _XYZ:
-        seat = list(params.seat)
-        seat[_XYZ.index(parts[1])] = value
-        return dataclasses.replace(params, seat=tuple(seat))
-    if parts[0] == "inertia" and len(parts) == 2 and parts[1] in _INERTIA:
-        inertia = [list(row) for row in params.inertia]
-        i, j = _INERTIA[parts[1]]
-        inertia[i][j] = inertia[j][i] = value
-        return dataclasses.replace(params, inertia=tuple(tuple(r) for r in inertia))
-    if parts[0] == "mounts" and len(parts) >= 3:
-        mounts = list(params.mounts)
-        for i in _selected(params, parts[1]):
-            mounts[i] = _set_mount(mounts[i], parts[2:], value, name)
-        return dataclasses.replace(params, mounts=tuple(mounts))
-    raise ParameterError(f"{name}: not a swept cab quantity; expected one of {_listing(params)}")
+    return set_cab_values(params, {name: value})
 
 
-def _set_mount(mount, path: list[str], value: float, name: str):
+def set_cab_values(params: CabParams, values: dict) -> CabParams:
+    """``params`` with each swept name of ``values`` set to its value (module docstring),
+    in order, and the cab built and validated once (as any :class:`CabParams` is)."""
+    top: dict = {}
+    edits: list[dict] = [{} for _ in params.mounts]  # per mount: (part, field) -> value
+    for name, value in values.items():
+        parts = name.split(".")
+        if name in ("mass", "gravity"):
+            top[name] = value
+        elif parts[0] == "seat" and len(parts) == 2 and parts[1] in _XYZ:
+            seat = list(top.get("seat", params.seat))
+            seat[_XYZ.index(parts[1])] = value
+            top["seat"] = tuple(seat)
+        elif parts[0] == "inertia" and len(parts) == 2 and parts[1] in _INERTIA:
+            inertia = [list(row) for row in top.get("inertia", params.inertia)]
+            i, j = _INERTIA[parts[1]]
+            inertia[i][j] = inertia[j][i] = value
+            top["inertia"] = tuple(tuple(r) for r in inertia)
+        elif parts[0] == "mounts" and len(parts) >= 3:
+            for i in _selected(params, parts[1]):
+                edits[i][_mount_edit(params.mounts[i], parts[2:], name)] = value
+        else:
+            raise ParameterError(
+                f"{name}: not a swept cab quantity; expected one of {_listing(params)}"
+            )
+    if any(edits):
+        top["mounts"] = tuple(_edited(m, e) for m, e in zip(params.mounts, edits, strict=True))
+    return dataclasses.replace(params, **top) if top else params
+
+
+def _mount_edit(mount, path: list[str], name: str) -> tuple[str | None, str]:
+    """``(part, field)`` of a mount's swept number ``path`` (part None: the mount's own
+    field; ``"position"`` with the axis; ``"spring"``, ``"bump_stop"``, ``"rebound_stop"``)."""
     head = path[0]
     if len(path) == 1 and head in _MOUNT_NUMBERS:
-        return dataclasses.replace(mount, **{head: value})
-    if head == "position" and len(path) == 2 and path[1] in _XYZ:
-        k = _XYZ.index(path[1])
-        position = list(mount.position)
-        position[k] = math.copysign(abs(value), position[k]) if position[k] != 0 else value
-        return dataclasses.replace(mount, position=tuple(position))
-    if head == "spring" and len(path) == 2 and path[1] in _spring_numbers(mount.spring):
-        return dataclasses.replace(
-            mount, spring=dataclasses.replace(mount.spring, **{path[1]: value})
-        )
-    if head in ("bump_stop", "rebound_stop") and len(path) == 2 and path[1] in _STOP_NUMBERS:
-        stop = dataclasses.replace(getattr(mount, head), **{path[1]: value})
-        return dataclasses.replace(mount, **{head: stop})
+        return None, head
+    if len(path) == 2:
+        if head == "position" and path[1] in _XYZ:
+            return head, path[1]
+        if head == "spring" and path[1] in _spring_numbers(mount.spring):
+            return head, path[1]
+        if head in ("bump_stop", "rebound_stop") and path[1] in _STOP_NUMBERS:
+            return head, path[1]
     raise ParameterError(
         f"{name}: not a number of a mount; expected one of {_mount_listing(mount)}"
     )
+
+
+def _edited(mount, edits: dict):
+    """``mount`` with ``edits`` (:func:`_mount_edit` keys) applied, built once. A position
+    keeps its side: the value sets the coordinate's size where it is not 0."""
+    if not edits:
+        return mount
+    fields = {f: v for (part, f), v in edits.items() if part is None}
+    position = list(mount.position)
+    parts: dict[str, dict] = {}
+    for (part, f), value in edits.items():
+        if part == "position":
+            k = _XYZ.index(f)
+            position[k] = math.copysign(abs(value), position[k]) if position[k] != 0 else value
+            fields["position"] = tuple(position)
+        elif part is not None:
+            parts.setdefault(part, {})[f] = value
+    for part, changes in parts.items():
+        fields[part] = dataclasses.replace(getattr(mount, part), **changes)
+    return dataclasses.replace(mount, **fields)
 
 
 def _mount_fields(mount) -> list[str]:
@@ -283,23 +313,34 @@ class SweepSpec:
             for law in self.laws
         ]
 
-    def realise(self, run: dict):
-        """``(params, excitation, law)`` of one run of :meth:`runs`."""
+    def realise(self, run: dict, params: CabParams | None = None):
+        """``(params, excitation, law)`` of one run of :meth:`runs` (``params``, if given,
+        the run's cab, :meth:`cab`, made already)."""
         from cabctl.excitation import parse_excitation
 
-        params, law, spec = self.base, self.laws[run["law"]], self.scenarios[run["scenario"]]
+        law, spec = self.laws[run["law"]], self.scenarios[run["scenario"]]
         for name, value in run.items():
-            if name in ("scenario", "law"):
-                continue
             if name.startswith("law."):
                 law = _set_law(law, name[4:], value, name)
             elif name.startswith("excitation."):
                 key = name[len("excitation.") :]
                 if _kind_has(spec, key):
                     spec = _set_excitation_key(spec, key, value)
-            else:
-                params = set_cab(params, name, value)
-        return params, parse_excitation(spec), law
+        return self.cab(run) if params is None else params, parse_excitation(spec), law
+
+    def cab(self, run: dict) -> CabParams:
+        """The cab of one run of :meth:`runs` (or of a point): the base with the run's cab
+        values set (:func:`set_cab_values`)."""
+        return set_cab_values(self.base, self.cab_values(run))
+
+    @staticmethod
+    def cab_values(run: dict) -> dict:
+        """The swept cab values of a run or a point, by name."""
+        return {
+            name: value
+            for name, value in run.items()
+            if name not in ("scenario", "law") and not name.startswith(("law.", "excitation."))
+        }
 
 
 def _law_has(law, path: str) -> bool:
@@ -447,9 +488,14 @@ def load_spec(source) -> SweepSpec:
                 + "; ".join(f"{n}: {', '.join(_kind_keys(s))}" for n, s in scenarios.items())
             )
     spec = SweepSpec(base, scenarios, laws, points, metrics, t_end)
-    for run in spec.runs():  # every value checked before any run
+    for point in spec.points:  # every value checked before any run, each cab built once
+        run = point
         try:
-            spec.realise(run)
+            params = spec.cab(point)
+            for s in spec.scenarios:
+                for law in spec.laws:
+                    run = {"scenario": s, "law": law, **point}
+                    spec.realise(run, params)
         except ParameterError as e:
             raise ParameterError(f"sweep point {run}: {e}") from e
     return spec

@@ -73,8 +73,11 @@ def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:
-        if (out / STORE_NAME).exists() and len(table(out)) >= 2:
-            break
+        try:
+            if (out / STORE_NAME).exists() and len(table(out)) >= 2:
+                break
+        except sqlite3.OperationalError:  # the store is being made: no table or columns yet
+            pass
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()

@@ -99,9 +99,22 @@ def check_road_coherence(out: Path) -> None:
     assert len(list(out.glob("road_coherence_*.png"))) == 2
 
 
+def check_benchmark_sweep(out: Path) -> None:
+    """Every execution path (threads, processes, Dask, cold and warm) stores the same
+    numbers as one library call, bit for bit: the same compiled step on the same inputs."""
+    summary = json.loads((out / "benchmark_sweep.json").read_text())
+    assert summary["runs"] == summary["designs"] == 12
+    assert summary["compiles_first_sweep"] <= 1
+    assert len(summary["identical_results"]) == 8
+    assert all(summary["identical_results"].values())
+    assert summary["sweep_equals_study"] is True
+    assert summary["cluster_of_100_nodes"]["predicted_runs_per_s"] > 0
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
+    "benchmark_sweep": check_benchmark_sweep,
     "suppression": check_suppression,
     "reference_laws": check_reference_laws,
     "road_coherence": check_road_coherence,
