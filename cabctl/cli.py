@@ -929,6 +929,75 @@ def cmd_sweep(args, out: _Output) -> tuple[dict, str]:
     return doc, "\n".join(lines)
 
 
+def _parse_bounds(items) -> dict:
+    """``--bounds NAME=LOW:HIGH`` (or ``LOW:HIGH`` for the one tuned parameter, as
+    ``"*"``) as ``{name: (low, high)}``; the library checks the names and the values."""
+    bounds = {}
+    for text in items or []:
+        name, sep, span = text.rpartition("=")
+        name = name.strip() if sep else "*"
+        parts = span.split(":")
+        try:
+            low, high = (float(v) for v in parts)
+        except ValueError:
+            raise UsageError(
+                f"--bounds {text!r}: expected NAME=LOW:HIGH, e.g. k_z=1000:6000 [N s/m]"
+            ) from None
+        if name in bounds:
+            raise UsageError(f"--bounds {text!r}: {name} given twice")
+        bounds[name] = (low, high)
+    return bounds
+
+
+def _parse_seeds(text: str | None) -> list[int] | None:
+    """``--seeds 1,2,3`` as a list of whole numbers."""
+    if text is None:
+        return None
+    try:
+        return [int(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--seeds {text!r}: expected whole numbers separated by commas") from None
+
+
+def cmd_tune(args, out: _Output) -> tuple[dict, str]:
+    from cabctl.errors import check_choice
+    from cabctl.tune import LAWS, tune
+
+    p = _load_params(args)
+    law = check_choice("law", args.law, LAWS)
+    bounds = _parse_bounds(args.bounds)
+    if "*" in bounds:
+        if len(bounds) > 1 or args.per_axle or law == "triggered":
+            raise UsageError(
+                "--bounds LOW:HIGH without a name is for one tuned parameter only; give "
+                "NAME=LOW:HIGH (k_z_front, alarm_level, ...)"
+            )
+        bounds = {"k_z" if law == "passive" else "k_sky": bounds["*"]}
+    if args.stroke_limit is not None:
+        check_number("--stroke-limit", args.stroke_limit, "m", positive=True)
+    if args.roll_limit is not None:
+        check_number("--roll-limit", args.roll_limit, "rad", positive=True)
+    result = tune(
+        p,
+        law,
+        road=args.road,
+        seeds=_parse_seeds(args.seeds),
+        t_end=args.t_end,
+        stroke_limit_m=args.stroke_limit,
+        instability=None if args.no_stability else args.instability,
+        roll_limit_rad=args.roll_limit,
+        per_axle=args.per_axle,
+        bounds=bounds or None,
+        method=args.method,
+        points=args.points,
+        rounds=args.rounds,
+    ).require_feasible()  # no feasible point: one error line, nothing written
+    doc = {"cab": p.name, **result.to_dict()}
+    out.figure("tune.png", result.plot())
+    out.text("tune.json", _dumps(doc))
+    return doc, result.table()
+
+
 def _hz_list(omega) -> str:
     """Angular frequencies [rad/s] as a list in Hz, or "none"."""
     return ", ".join(f"{w / (2 * math.pi):.3f}" for w in omega) or "none"
@@ -1161,6 +1230,76 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--batch", type=float, default=32, help="runs per task (default 32)")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "tune",
+        parents=[common],
+        help="tune a damper law: least seat a_w on a road, within a stroke limit, stable",
+    )
+    p.add_argument("law", metavar="LAW", help="passive (k_z), skyhook (k_sky) or triggered")
+    p.add_argument(
+        "--road",
+        default="random_road",
+        metavar="SPEC|NAME",
+        help="the road: a scenario or an excitation spec (default random_road: ISO 8608 "
+        "class C, 60 km/h, seed 1, 30 s)",
+    )
+    p.add_argument(
+        "--seeds", metavar="N,N,...", help="road seeds to average a_w over (default the road's)"
+    )
+    p.add_argument("--t-end", type=float, metavar="S", help="road horizon [s] (default 30)")
+    p.add_argument(
+        "--stroke-limit",
+        type=float,
+        metavar="M",
+        help="largest mount stroke allowed on the road [m] (default: the free stroke to "
+        "the end stops, 0.035 on the default cab)",
+    )
+    stability = p.add_mutually_exclusive_group()
+    stability.add_argument(
+        "--instability",
+        default="parametric_roll",
+        metavar="SPEC|NAME",
+        help="where the law must stay stable (default parametric_roll): Floquet for "
+        "passive, a simulation for the switching laws",
+    )
+    stability.add_argument("--no-stability", action="store_true", help="do not check stability")
+    p.add_argument(
+        "--roll-limit",
+        type=float,
+        metavar="RAD",
+        help="switching laws: largest peak roll on the instability run [rad] (default "
+        "twice the initial roll, 0.002)",
+    )
+    p.add_argument("--per-axle", action="store_true", help="passive, skyhook: one value per axle")
+    p.add_argument(
+        "--bounds",
+        action="append",
+        metavar="NAME=LOW:HIGH",
+        help="search bounds of a tuned parameter; repeat for more (default k_min:k_max; "
+        "alarm_level=0.05:3, release_level=0:1, drift_per_s=0:1)",
+    )
+    p.add_argument(
+        "--method",
+        default="refine",
+        metavar="refine|brent|grid",
+        help="refine: a coarse grid, then grids at half the spacing around the best "
+        "point (default); brent: the coarse grid, then bounded Brent (one parameter); "
+        "grid: the coarse grid alone",
+    )
+    p.add_argument(
+        "--points",
+        type=int,
+        metavar="N",
+        help="coarse grid points per parameter (default 11, 7, 5 for 1, 2, 3 parameters)",
+    )
+    p.add_argument(
+        "--rounds",
+        type=int,
+        metavar="N",
+        help="refinement rounds, each halving the spacing (default 6, 5, 4)",
+    )
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
     p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")

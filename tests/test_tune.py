@@ -1,0 +1,430 @@
+"""Tuning a damper law (:mod:`cabctl.tune`): the search against known optima, constraint
+handling, the cab's objective against a dense brute-force grid, the command line.
+
+The cab runs are short (a few seconds of road) and coarse: what is tested is the search and
+its bookkeeping, which do not depend on the horizon."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cabctl import CabParams, ParameterError, simulate
+from cabctl.floquet import stability
+from cabctl.scenarios import scenario
+from cabctl.tune import brent_search, default_stroke_limit, refine_search, tune
+from controllers import LyapunovTriggered, Passive, SkyhookOnOff
+
+CAB = CabParams.default()
+#: A short road for the cab tests [s]: a_w against k_z is still unimodal on it (one change
+#: of slope sign over a 76-point grid, measured), the property the tolerances rely on.
+T_ROAD = 6.0
+
+
+# ------------------------------------------------------------- the search on known cases
+def quadratic(centre, margin_of=None):
+    """A batch objective ``sum (x - centre)^2`` and a margin (default: always feasible)."""
+    centre = np.asarray(centre, float)
+
+    def evaluate(X):
+        f = np.sum((X - centre) ** 2, axis=1)
+        m = np.full(len(X), -1.0) if margin_of is None else margin_of(X)
+        return f, m
+
+    return evaluate
+
+
+@pytest.mark.parametrize("centre", [0.3137, 0.0, 0.9999])
+def test_refine_finds_a_known_minimum_within_its_final_spacing(centre):
+    """Unconstrained quadratic on [0, 1]: the answer lies within the final spacing of the
+    true minimiser (the last round brackets it by one spacing on each side), also at the
+    bounds."""
+    trace = refine_search(quadratic([centre]), [0.0], [1.0], points=11, rounds=6)
+    assert trace.spacing[0] == pytest.approx(0.1 / 64)
+    assert abs(trace.points[trace.best, 0] - centre) <= trace.spacing[0]
+    assert trace.feasible[trace.best]
+
+
+def test_refine_in_two_dimensions_and_on_a_kink():
+    """A kinked objective |x - a| + 2 |y - b| (no gradient at the optimum) in 2-D: within
+    the final spacing in each coordinate."""
+
+    def evaluate(X):
+        return np.abs(X[:, 0] - 0.61) + 2 * np.abs(X[:, 1] - 1.7), np.full(len(X), -1.0)
+
+    trace = refine_search(evaluate, [0.0, 1.0], [1.0, 3.0], points=7, rounds=5)
+    best = trace.points[trace.best]
+    assert np.all(np.abs(best - [0.61, 1.7]) <= trace.spacing)
+
+
+def test_a_binding_constraint_moves_the_optimum_to_its_edge():
+    """Minimum at 0.3, feasible only for x >= 0.6: the answer is feasible and within the
+    final spacing of the edge, for both searches."""
+
+    def margin(X):
+        return (0.6 - X[:, 0]) / 0.6
+
+    evaluate = quadratic([0.3], margin)
+    trace = refine_search(evaluate, [0.0], [1.0], points=11, rounds=6)
+    x = trace.points[trace.best, 0]
+    assert trace.feasible[trace.best] and 0.6 <= x <= 0.6 + trace.spacing[0]
+    trace = brent_search(evaluate, 0.0, 1.0, points=11, xatol=1e-4)
+    x = trace.points[trace.best, 0]
+    assert trace.feasible[trace.best] and 0.6 <= x <= 0.6 + 2e-4
+
+
+def test_brent_finds_a_known_minimum_to_its_tolerance():
+    trace = brent_search(quadratic([0.4321]), 0.0, 1.0, points=11, xatol=1e-5)
+    assert abs(trace.points[trace.best, 0] - 0.4321) < 1e-4
+    assert len(trace) < 11 + 25  # the grid and a few Brent steps
+
+
+def test_no_feasible_point_gives_the_least_violating_one():
+    """Feasible nowhere (x >= 2 on [0, 1]): not a silent answer -- the trace's best is
+    infeasible, and it is the point of least violation."""
+
+    def margin(X):
+        return (2.0 - X[:, 0]) / 2.0
+
+    for trace in (
+        refine_search(quadratic([0.3], margin), [0.0], [1.0], points=5, rounds=3),
+        brent_search(quadratic([0.3], margin), 0.0, 1.0, points=5, xatol=1e-3),
+    ):
+        assert not trace.feasible.any()
+        assert trace.points[trace.best, 0] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_ties_go_to_the_default_and_invalid_points_are_skipped():
+    """A flat objective: the answer is the grid point nearest the default. Points that
+    ``valid`` rejects are never evaluated."""
+    calls = []
+
+    def evaluate(X):
+        calls.append(X.copy())
+        return np.zeros(len(X)), np.full(len(X), -1.0)
+
+    trace = refine_search(
+        evaluate,
+        [0.0, 0.0],
+        [1.0, 1.0],
+        points=5,
+        rounds=2,
+        default=[0.74, 0.26],
+        valid=lambda X: X[:, 1] <= X[:, 0],
+    )
+    assert np.allclose(trace.points[trace.best], [0.75, 0.25])
+    evaluated = np.vstack(calls)
+    assert np.all(evaluated[:, 1] <= evaluated[:, 0])
+    assert len(evaluated) == len(trace) == len({tuple(x) for x in evaluated})  # no repeats
+
+
+# ----------------------------------------------------------------------- on the cab
+@pytest.fixture(scope="module")
+def brute_force():
+    """The truth: a dense grid over k_min .. k_max (76 points, 100 N s/m apart)."""
+    return tune(CAB, "passive", t_end=T_ROAD, instability=None, method="grid", points=76)
+
+
+@pytest.mark.parametrize("method", ["refine", "brent"])
+def test_optimiser_agrees_with_a_dense_brute_force_grid(brute_force, method):
+    """The same objective on a grid 100 N s/m apart: the grid's best lies within half a
+    spacing of the true minimiser of this unimodal curve, the search's within its own
+    final spacing (11.7 N s/m), so they differ by at most 50 + 11.7 N s/m; and the
+    search's a_w is no worse than the grid's (it evaluates finer near the same minimum),
+    within 1e-4 relative for Brent's last step."""
+    grid = brute_force
+    assert grid.info["spacing"] == [100.0] and grid.info["evaluations"] == 76
+    result = tune(CAB, "passive", t_end=T_ROAD, instability=None, method=method)
+    k_grid, k_best = grid.optimum.values["k_z"], result.optimum.values["k_z"]
+    assert abs(k_best - k_grid) <= 50.0 + result.info["spacing"][0]
+    assert result.optimum.seat_weighted_rms_m_s2 <= grid.optimum.seat_weighted_rms_m_s2 * (1 + 1e-4)
+    assert result.info["evaluations"] < 30  # against the brute force's 76
+    assert grid.optimum.feasible and result.feasible
+
+
+def test_a_binding_stroke_limit_moves_the_optimum_to_the_boundary(brute_force):
+    """A limit of 25 mm binds (the unconstrained optimum strokes 35 mm): the optimum moves
+    up to where the stroke falls to the limit. The brute force's strokes locate that edge
+    independently, to within its spacing: the optimum lies in the grid cell where the
+    stroke crosses 25 mm, and strokes at least 99 % of the limit (the edge, not a point
+    well inside)."""
+    limit = 0.025
+    grid = brute_force
+    k, stroke = grid.trace.points[:, 0], grid.stroke_m
+    assert grid.optimum.max_mount_stroke_m > limit  # unconstrained: the limit binds
+    first_ok = k[np.argmax(stroke <= limit)]  # stroke falls with k_z on this grid
+    result = tune(CAB, "passive", t_end=T_ROAD, instability=None, stroke_limit_m=limit)
+    k_opt = result.optimum.values["k_z"]
+    assert result.feasible and result.optimum.stroke_ok
+    assert first_ok - 100.0 <= k_opt <= first_ok
+    assert 0.99 * limit <= result.optimum.max_mount_stroke_m <= limit
+    assert k_opt > grid.optimum.values["k_z"] + 1000.0
+    # the reported stroke is the one a recorded run of that law has
+    run = simulate(CAB, result.road[0].excitation, Passive(k_z=k_opt), t_end=T_ROAD)
+    assert run.metrics(["max_mount_stroke_m"])["max_mount_stroke_m"] == pytest.approx(
+        result.optimum.max_mount_stroke_m, rel=1e-9
+    )
+
+
+def test_an_infeasible_stroke_limit_is_said_not_answered():
+    """5 mm cannot be met (k_max strokes 20 mm on this road): ``feasible`` is False, the
+    optimum row is the least violating point (the stiffest damper) and
+    ``require_feasible`` raises with the limit and the best stroke found."""
+    result = tune(
+        CAB, "passive", t_end=3.0, instability=None, stroke_limit_m=0.005, points=4, rounds=1
+    )
+    assert not result.feasible and not result.optimum.feasible
+    assert result.optimum.values["k_z"] == pytest.approx(8000.0)
+    assert "NO FEASIBLE POINT" in result.table()
+    assert result.to_dict()["feasible"] is False
+    with pytest.raises(ParameterError, match=r"stroke_limit_m = 0\.005 \[m\] not reached"):
+        result.require_feasible()
+
+
+def test_floquet_constraint_binds_at_the_multiplier_limit():
+    """Asking for |mu|max <= 0.5 on the parametric roll (0.54 at 3000, 0.49 at 3500 N s/m)
+    moves the optimum above the unconstrained 2.2 kN s/m to the edge: Floquet at the
+    optimum meets the limit, a spacing below it does not."""
+    result = tune(CAB, "passive", t_end=T_ROAD, max_multiplier=0.5, points=11, rounds=5)
+    k_opt = result.optimum.values["k_z"]
+    sine = scenario("parametric_roll", CAB).excitation
+    assert result.feasible and 3000.0 < k_opt < 3500.0
+    assert result.optimum.stability <= 0.5
+    spacing = result.info["spacing"][0]
+    below = stability(CAB, sine, k_opt - spacing, settle_periods=10)
+    assert below.max_multiplier > 0.5
+    assert result.stability.kind == "floquet"
+    assert result.default.stability == pytest.approx(0.474, abs=1e-3)  # the cab's own k_z
+    assert result.info["floquet_orbits"] >= result.info["evaluations"]
+
+
+def test_skyhook_stability_by_simulation():
+    """Skyhook's stability is judged by a run of the parametric roll: k_sky = k_min lets
+    the roll grow past twice its start (2 mrad), the others hold it; the peak roll
+    reported is the one a recorded run of the optimum has."""
+    result = tune(CAB, "skyhook", t_end=4.0, instability_t_end=20.0, points=4, rounds=1, threads=2)
+    assert result.stability.kind == "simulation"
+    assert result.stability.limit == pytest.approx(2e-3)
+    k = result.trace.points[:, 0]
+    soft = np.isclose(k, 500.0)
+    assert result.stability_values[soft][0] > 2e-3
+    assert np.all(result.stability_values[~soft] <= 2e-3)
+    assert result.default.values == {"k_sky": 8000.0}
+    case = result.stability.case
+    run = simulate(CAB, case.excitation, result.optimum.law, t_end=case.t_end, x0=case.x0)
+    assert run.metrics(["peak_roll_rad"])["peak_roll_rad"] == pytest.approx(
+        result.optimum.stability, rel=1e-9
+    )
+    assert isinstance(result.optimum.law, SkyhookOnOff)
+
+
+def test_triggered_thresholds_keep_release_below_alarm():
+    """The triggered law's three thresholds: every point evaluated has release <= alarm
+    (its latch needs it), the default is the law's own (0.9, 0.25, 0.2)."""
+    result = tune(CAB, "triggered", t_end=4.0, instability=None, points=3, rounds=1)
+    names = result.names
+    assert names == ("alarm_level", "release_level", "drift_per_s")
+    x = result.trace.points
+    assert np.all(x[:, 1] <= x[:, 0])
+    assert result.default.values == {
+        "alarm_level": 0.9,
+        "release_level": 0.25,
+        "drift_per_s": 0.2,
+    }
+    assert isinstance(result.optimum.law, LyapunovTriggered)
+    assert result.optimum.law.alarm_level == result.optimum.values["alarm_level"]
+
+
+def test_per_axle_seeds_and_the_result_object():
+    """Per axle: two parameters, front and rear mounts set apart; a_w averaged over the
+    seeds and the stroke their largest; the JSON summary and the figure."""
+    result = tune(
+        CAB,
+        "passive",
+        per_axle=True,
+        seeds=[1, 2],
+        t_end=3.0,
+        instability=None,
+        points=3,
+        rounds=1,
+    )
+    assert result.names == ("k_z_front", "k_z_rear")
+    assert result.default.values == {"k_z_front": 4800.0, "k_z_rear": 2300.0}
+    law = result.optimum.law
+    k = law.parameters(CAB)["k_z"]
+    assert k[0] == k[1] == result.optimum.values["k_z_front"]
+    assert k[2] == k[3] == result.optimum.values["k_z_rear"]
+    assert [c.excitation.seed for c in result.road] == [1, 2]
+    runs = [simulate(CAB, c.excitation, law, t_end=3.0) for c in result.road]
+    metrics = [r.metrics(["seat_weighted_rms_m_s2", "max_mount_stroke_m"]) for r in runs]
+    assert result.optimum.seat_weighted_rms_m_s2 == pytest.approx(
+        np.mean([m["seat_weighted_rms_m_s2"] for m in metrics]), rel=1e-9
+    )
+    assert result.optimum.max_mount_stroke_m == pytest.approx(
+        max(m["max_mount_stroke_m"] for m in metrics), rel=1e-9
+    )
+    doc = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert doc["optimum"]["values"] == result.optimum.values
+    assert len(doc["evaluations"]) == result.info["evaluations"] == len(result.trace)
+    assert result.info["road_runs"] == 2 * (result.info["evaluations"] + 1)  # and the default
+    fig = result.plot()
+    labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
+    assert {"k_z_front [N s/m]", "k_z_rear [N s/m]", "largest stroke [mm]"} <= labels
+    assert "seat a_w [m/s²]" in labels
+
+
+def test_default_stroke_limit_is_the_free_stroke():
+    assert default_stroke_limit(CAB) == pytest.approx(0.035)
+
+
+BAD_INPUT = {
+    "unknown law": ({"law": "semi"}, r"law = 'semi': must be one of passive, skyhook"),
+    "unknown method": ({"method": "newton"}, r"method = 'newton': must be one of refine"),
+    "negative stroke limit": (
+        {"stroke_limit_m": -0.01},
+        r"stroke_limit_m = -0\.01 \[m\]: must be positive",
+    ),
+    "bounds reversed": (
+        {"bounds": {"k_z": (6000.0, 1000.0)}},
+        r"bounds\[k_z\] = \(6000, 1000\) \[N s/m\]: low must be below high",
+    ),
+    "unknown bound": ({"bounds": {"k_zz": (1, 2)}}, r"bounds name = 'k_zz'.*did you mean 'k_z'"),
+    "negative bound": (
+        {"bounds": {"k_z": (-1.0, 2.0)}},
+        r"bounds\[k_z\] low = -1\.0 \[N s/m\]: must not be negative",
+    ),
+    "skyhook above k_max": (
+        {"law": "skyhook", "bounds": {"k_sky": (500.0, 9000.0)}},
+        r"bounds\[k_sky\] high = 9000 \[N s/m\]: above the dampers' k_max",
+    ),
+    "unparsable road": ({"road": "road:class=Z"}, r"road\.class = 'Z': must be one of A"),
+    "neither scenario nor spec": (
+        {"road": "random_raod"},
+        r"road = 'random_raod': neither a scenario .* did you mean 'random_road'",
+    ),
+    "seeds on a sine": (
+        {"road": "sine:amplitude=0.005,frequency=1", "seeds": [1]},
+        r"seeds = \[1\]: the road .* is not a random road",
+    ),
+    "a seed twice": ({"seeds": [1, 1]}, r"seeds = \[1, 1\]: a seed given twice"),
+    "Floquet on a road": (
+        {"instability": "random_road"},
+        r"instability = 'random_road': .*needs a periodic excitation",
+    ),
+    "brent in 2-D": (
+        {"per_axle": True, "method": "brent"},
+        r"method = 'brent': tunes one parameter, here 2 \(k_z_front, k_z_rear\)",
+    ),
+    "triggered per axle": ({"law": "triggered", "per_axle": True}, r"per_axle = True: only"),
+    "one grid point": ({"points": 1}, r"points = 1 \[-\]: must be 2 \.\. 101"),
+    "rounds not a number": ({"rounds": 2.5}, r"rounds = 2\.5: expected a whole number"),
+    "negative roll limit": (
+        {"law": "skyhook", "roll_limit_rad": -1e-3},
+        r"roll_limit_rad = -0\.001 \[rad\]: must be positive",
+    ),
+    "zero multiplier": ({"max_multiplier": 0.0}, r"max_multiplier = 0\.0 \[-\]: must be positive"),
+}
+
+
+@pytest.mark.parametrize(("kwargs", "match"), BAD_INPUT.values(), ids=BAD_INPUT.keys())
+def test_bad_input_names_field_value_and_unit(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        tune(CAB, **{"law": "passive", **kwargs})
+
+
+# ---------------------------------------------------------------------- command line
+def run_cli(*args, **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run(
+        [sys.executable, "-m", "cabctl", "tune", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        **kwargs,
+    )
+
+
+QUICK = ("--t-end", "3", "--points", "5", "--rounds", "1")
+
+
+def test_cli_writes_the_figure_and_the_summary(tmp_path):
+    out = tmp_path / "tuned"
+    res = run_cli("passive", *QUICK, "--json", "--out", out)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert json.loads((out / "tune.json").read_text()) == doc
+    assert (out / "tune.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert doc["law"] == "passive" and doc["feasible"] is True
+    assert doc["stability"]["kind"] == "floquet"
+    assert doc["optimum"]["stable"] and doc["optimum"]["stroke_ok"]
+    assert set(doc["info"]) >= {"evaluations", "road_runs", "floquet_orbits", "seconds"}
+
+
+def test_cli_prints_the_table():
+    res = run_cli("skyhook", *QUICK, "--no-stability", "--bounds", "2000:6000")
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0].startswith("tune skyhook: a_w on random_road (3 s)")
+    assert "stability not checked" in lines[0]
+    assert any(line.startswith("default ") and "8000" in line for line in lines)
+    assert any(line.startswith("optimum ") for line in lines)
+    assert "points" in lines[-1] and "against the default" in lines[-1]
+
+
+CLI_ERRORS = {
+    "unknown law": (["semi"], r"^error: law = 'semi': must be one of"),
+    "negative stroke limit": (
+        ["passive", "--stroke-limit", "-0.01"],
+        r"^error: --stroke-limit = -0\.01 \[m\]: must be positive$",
+    ),
+    "bounds reversed": (
+        ["passive", "--bounds", "k_z=8000:500"],
+        r"^error: bounds\[k_z\] = \(8000, 500\) \[N s/m\]: low must be below high",
+    ),
+    "bounds unparsable": (["passive", "--bounds", "k_z=1:x"], r"^error: --bounds 'k_z=1:x'"),
+    "unparsable spec": (
+        ["passive", "--road", "road:speed_kmh=fast"],
+        r"^error: .*speed_kmh.*fast",
+    ),
+    "both stability options": (
+        ["passive", "--no-stability", "--instability", "parametric_roll"],
+        r"^error: argument --instability: not allowed with argument --no-stability$",
+    ),
+    "infeasible": (
+        ["passive", "--stroke-limit", "0.002", "--no-stability", *QUICK],
+        r"^error: tune passive: no feasible point in k_z 500 \.\. 8000 \[N s/m\]; "
+        r"stroke_limit_m = 0\.002 \[m\] not reached",
+    ),
+}
+
+
+@pytest.mark.parametrize(("args", "match"), CLI_ERRORS.values(), ids=CLI_ERRORS.keys())
+def test_cli_bad_input_is_one_error_line_and_nothing_written(tmp_path, args, match):
+    """Exit status 2, one ``error:`` line, no traceback, ``--out`` untouched (here it does
+    not exist before and must not after); as ``tests/test_cli_errors.py`` checks for every
+    command."""
+    out = tmp_path / "out"
+    res = run_cli(*args, "--out", out)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1 and re.search(match, lines[0]), res.stderr
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no temporary folder either
+    assert res.stdout == ""
+
+
+def test_tune_is_deterministic():
+    """Same inputs, same evaluations, bit for bit (fixed seeds and grids, no random step)."""
+    a, b = (tune(CAB, "passive", t_end=2.0, instability=None, points=4, rounds=2) for _ in range(2))
+    assert np.array_equal(a.trace.points, b.trace.points)
+    assert np.array_equal(a.trace.objective, b.trace.objective)
+    assert math.isfinite(a.info["seconds"])
