@@ -3,6 +3,7 @@ cab's verdicts against simulation."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import casadi as ca
@@ -198,6 +199,75 @@ def test_a_road_is_not_periodic():
         stability(CAB, RoadExcitation("C"))
     with pytest.raises(ParameterError, match=r"damping = 'medium': expected 'soft', 'hard'"):
         stability(CAB, Sine(amplitude_m=0.01, frequency_hz=1.0), "medium")
+
+
+def spread(cab: CabParams, factor: float, stiffness: float) -> CabParams:
+    """``cab`` with its mounts moved out by ``factor`` in x and y and its bellows
+    ``stiffness`` times as stiff (their volume divided): another design, same structure."""
+    mounts = tuple(
+        dataclasses.replace(
+            m,
+            position=(m.position[0] * (1 + factor), m.position[1] * (1 + factor), m.position[2]),
+            spring=dataclasses.replace(m.spring, volume=m.spring.volume / stiffness),
+        )
+        for m in cab.mounts
+    )
+    return dataclasses.replace(cab, mounts=mounts, name=f"{cab.name} {factor:+g} {stiffness:g}")
+
+
+HEAVE = Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave")
+
+
+def test_parametric_period_map_gives_the_constant_multipliers_to_round_off(monkeypatch):
+    """The parametric chunk, built on another design of the structure, against the default
+    cab's constant-folded one at the parametric-roll point (an orbit into the stops), from
+    the same guesses: the same RK4 of the same equations, the numbers read from an input
+    instead of folded in, so the operations round differently. Measured up to 6e-15 on the
+    multipliers (|mu| up to 3.6) and 2.5e-14 on the monodromy (entries up to 10); allowed
+    1e-11, far below the 1e-3 the stops' kinks leave in the multipliers themselves. Settled
+    from rest, the parametric path settles by its period map instead of a simulation:
+    another guess, the same orbit to Newton's tolerance (1e-10 of the state): 1e-8 on the
+    multipliers (measured 3e-12 here, 3e-10 at 1.32 Hz)."""
+    monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
+    stability(spread(CAB, 0.05, 1.2), HEAVE, "soft", settle_periods=10, parametric=True)
+    verdicts = []
+    # from the design pose: the rolling orbit; from the hard cab's: one without roll
+    for guess in (np.zeros(12), stability(CAB, HEAVE, "hard").orbit.x0):
+        constant = stability(CAB, HEAVE, "soft", x_guess=guess)
+        parametric = stability(CAB, HEAVE, "soft", x_guess=guess, parametric=True)
+        assert parametric.orbit.iterations == constant.orbit.iterations
+        np.testing.assert_allclose(parametric.multipliers, constant.multipliers, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(parametric.orbit.x0, constant.orbit.x0, rtol=0, atol=1e-11)
+        assert (parametric.motion, parametric.kind) == (constant.motion, constant.kind)
+        verdicts.append(constant)
+    assert not verdicts[0].stable and verdicts[0].motion == "roll"
+    assert abs(verdicts[0].max_multiplier - verdicts[1].max_multiplier) > 0.1  # two orbits
+    settled = stability(CAB, HEAVE, "soft", settle_periods=10)
+    settled_p = stability(CAB, HEAVE, "soft", settle_periods=10, parametric=True)
+    np.testing.assert_allclose(settled_p.multipliers, settled.multipliers, rtol=0, atol=1e-8)
+
+
+def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
+    """Designs of one structure: one library loaded for all of them (at most one compile,
+    on a cold cache); the chunk built again for another design, as a new process would,
+    finds that library on disk, its code the same to the byte: no compile."""
+    from cabctl.compile import compile_counts
+
+    monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
+    designs = [spread(CAB, f, k) for f, k in ((-0.05, 0.8), (0.0, 1.0), (0.04, 1.2))]
+    before = compile_counts()
+    rates = [
+        stability(d, HEAVE, "soft", settle_periods=10, parametric=True).growth_rate_per_s
+        for d in designs
+    ]
+    after = compile_counts()
+    assert after["loads"] - before["loads"] == 1
+    assert after["compiles"] - before["compiles"] <= 1
+    assert len(set(np.round(rates, 6))) == len(designs)  # the designs differ
+    monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
+    stability(spread(CAB, 0.08, 1.4), HEAVE, "soft", settle_periods=10, parametric=True)
+    again = compile_counts()
+    assert (again["compiles"] - after["compiles"], again["loads"] - after["loads"]) == (0, 1)
 
 
 def test_stability_chart_points_are_the_single_verdicts_and_it_plots():

@@ -10,7 +10,9 @@ which motion: a principal parametric roll is a roll-dominated multiplier leaving
 forcing one leaving through +1 (the default cab's, under heave into its stops).
 
 The period map takes RK4 steps of at most :data:`MAX_STEP_S` (the simulation's own step),
-the state and its sensitivity matrix together, in one compiled C loop per cab and axis.
+the state and its sensitivity matrix together, in one compiled C loop per cab and axis --
+or, with ``parametric=True``, per :func:`~cabctl.cab_inputs.structure_key` and axis, the
+cab's numbers an input, for design sweeps (:mod:`cabctl.design_metrics`).
 Accuracy, measured against 4x finer steps on the default cab under 35 mm of heave: an
 orbit that stays off the end stops has its multipliers to 1e-12; one that strikes the
 stops (a kink in the force, whose contact instants fall between steps) to about 1e-3
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass
 
 import casadi as ca
@@ -143,10 +146,17 @@ def forced_rhs(params: CabParams, axis: str, bump_stops: bool = True) -> ca.Func
     ``a_c,i sin(omega t) + a_s,i cos(omega t)``."""
     from cabctl.model import CabModel
 
-    model = CabModel(params, bump_stops=bump_stops)
+    return _forced_rhs(CabModel(params, bump_stops=bump_stops), axis)
+
+
+def _forced_rhs(model, axis: str) -> ca.Function:
+    """:func:`forced_rhs` of a :class:`~cabctl.model.CabModel`; a parametric model's takes
+    the cab vector (:func:`cabctl.cab_inputs.cab_vector`) last: ``(x, t, p, cab)``."""
     x, t, p = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13)
-    xdot = model.rhs(x, p[9:13], _frame(t, p, axis), ca.DM.zeros(6))
-    return ca.Function("cab_forced", [x, t, p], [xdot], ["x", "t", "p"], ["xdot"])
+    cab = [ca.SX.sym("cab", model.cab_layout.size)] if model.parametric else []
+    xdot = model.rhs(x, p[9:13], _frame(t, p, axis), ca.DM.zeros(6), *cab)
+    names = ["x", "t", "p", *(["cab"] if cab else [])]
+    return ca.Function("cab_forced", [x, t, p, *cab], [xdot], names, ["xdot"])
 
 
 def _frame(t, p, axis: str):
@@ -209,18 +219,53 @@ def _variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     compiled C loop (:mod:`cabctl.compile`) for every forcing and step size:
     ``(z = [x; vec(Phi)], t, p, h) -> (z, t)`` with ``Phi = dx/dx0`` stepped by RK4 of the
     variational equations (exactly the derivative of the RK4 map), ``J Phi`` with the
-    sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions."""
+    sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions.
+    The cab's numbers are constants of the code: one library per cab."""
+    return _variational_chain(forced_rhs(params, axis, bump_stops), f"cab_variational_{axis}")
+
+
+#: The parametric variational chunks built in this process, by ``(structure key, axis,
+#: bump stops)``: ``(chunk, cab layout)``.
+_PARAMETRIC_CHUNKS: dict[tuple, tuple] = {}
+_PARAMETRIC_LOCK = threading.Lock()
+
+
+def _parametric_variational_chunk(params: CabParams, axis: str, bump_stops: bool):
+    """``(chunk, layout)``: :func:`_variational_chunk` with the cab's numbers as its last
+    input ``cab`` (``(z, t, p, h, cab) -> (z, t)``, ``cab`` laid out by ``layout``), built
+    on the parametric :class:`~cabctl.model.CabModel`, so one library serves every cab of
+    ``params``'s :func:`~cabctl.cab_inputs.structure_key`."""
+    from cabctl.cab_inputs import structure_key
+    from cabctl.model import CabModel
+
+    key = (structure_key(params), axis, bool(bump_stops))
+    with _PARAMETRIC_LOCK:
+        built = _PARAMETRIC_CHUNKS.get(key)
+    if built is None:
+        model = CabModel(params, bump_stops=bump_stops, parametric=True)
+        chunk = _variational_chain(_forced_rhs(model, axis), f"cab_variational_parametric_{axis}")
+        with _PARAMETRIC_LOCK:
+            built = _PARAMETRIC_CHUNKS.setdefault(key, (chunk, model.cab_layout))
+    return built
+
+
+def _variational_chain(rhs: ca.Function, name: str):
+    """The compiled :data:`CHUNK_STEPS`-step variational chain of ``rhs`` ``(x, t, p[,
+    cab]) -> dx/dt`` (:func:`_variational_chunk`); inputs after ``p`` are constant over the
+    chunk, as ``p`` and ``h`` are."""
     from cabctl.compile import compiled_chain
 
-    rhs = forced_rhs(params, axis, bump_stops)
     x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
+    extra_names = [rhs.name_in(i) for i in range(3, rhs.n_in())]
+    extra = [ca.SX.sym(n, rhs.size_in(i)) for i, n in enumerate(extra_names, start=3)]
     phi = ca.SX.sym("phi", 12, 12)
-    xdot = rhs(x, t, p)
-    f_and_jac = ca.Function("f_and_jac", [x, t, p], [xdot, ca.jacobian(xdot, x)])  # J: 87 nz
+    xdot = rhs(x, t, p, *extra)
+    # J: 87 nonzeros
+    f_and_jac = ca.Function("f_and_jac", [x, t, p, *extra], [xdot, ca.jacobian(xdot, x)])
 
     x_next, phi_next = rk4_variational_step(
-        lambda xi, ti: f_and_jac(xi, ti, p)[0],
-        lambda xi, ti: f_and_jac(xi, ti, p)[1],
+        lambda xi, ti: f_and_jac(xi, ti, p, *extra)[0],
+        lambda xi, ti: f_and_jac(xi, ti, p, *extra)[1],
         x,
         phi,
         t,
@@ -229,36 +274,47 @@ def _variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     z = ca.vertcat(x, ca.reshape(phi, 144, 1))
     z_next = ca.vertcat(x_next, ca.reshape(phi_next, 144, 1))
     step = ca.Function(
-        f"cab_variational_{axis}",
-        [z, t, p, h],
+        name,
+        [z, t, p, h, *extra],
         [z_next, t + h],
-        ["z", "t", "p", "h"],
+        ["z", "t", "p", "h", *extra_names],
         ["z_next", "t_next"],
         {"cse": True},
     )
-    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
+    constant = (2, 3, *range(4, 4 + len(extra)))
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
 
 
-def compiled_period_map(params, axis: str, bump_stops: bool, period_s: float):
+def compiled_period_map(
+    params, axis: str, bump_stops: bool, period_s: float, parametric: bool = False
+):
     """``(evaluate(x0, T, p) -> (x(T), M), steps)``: the cab's period map, steps of at
-    most :data:`MAX_STEP_S`, a whole number of compiled :data:`CHUNK_STEPS`-step calls."""
-    chunk = _variational_chunk(params, axis, bool(bump_stops))
+    most :data:`MAX_STEP_S`, a whole number of compiled :data:`CHUNK_STEPS`-step calls;
+    ``parametric``: on the structure's parametric chunk, fed ``params``'s cab vector."""
+    if parametric:
+        from cabctl.cab_inputs import cab_vector
+
+        chunk, layout = _parametric_variational_chunk(params, axis, bool(bump_stops))
+        cab = (cab_vector(params, layout),)
+    else:
+        chunk, cab = _variational_chunk(params, axis, bool(bump_stops)), ()
     calls = math.ceil(steps_for(period_s) / CHUNK_STEPS)
     steps = calls * CHUNK_STEPS
 
     def evaluate(x0, T, p):
-        return _run_variational(chunk, calls, x0, T / steps, p)
+        return _run_variational(chunk, calls, x0, T / steps, p, cab)
 
     return evaluate, steps
 
 
-def _run_variational(chunk, calls: int, x0, h: float, p) -> tuple[np.ndarray, np.ndarray]:
-    """``calls`` compiled chunks from ``x0`` with the identity as sensitivity: the end state
-    and the monodromy ``dx/dx0`` (12, 12)."""
+def _run_variational(chunk, calls: int, x0, h: float, p, cab=()) -> tuple[np.ndarray, np.ndarray]:
+    """``calls`` compiled chunks from ``x0`` with the identity as sensitivity (and the cab
+    vector ``cab`` of a parametric chunk): the end state and the monodromy ``dx/dx0``
+    (12, 12)."""
     z = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")])
     t = 0.0
     for _ in range(calls):
-        z_dm, t_dm = chunk(z, t, p, h)
+        z_dm, t_dm = chunk(z, t, p, h, *cab)
         z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
     return z[:12], z[12:].reshape(12, 12, order="F")
 
@@ -295,6 +351,7 @@ def stability(
     x_guess=None,
     settle_periods: int = 0,
     bump_stops: bool = True,
+    parametric: bool = False,
 ) -> Stability:
     """Floquet stability of the cab's periodic response to a steady sine.
 
@@ -313,26 +370,65 @@ def stability(
         simulated from rest: the response the cab settles to, where several coexist.
     bump_stops : bool
         Include the end stops.
+    parametric : bool
+        False (default): the period map's compiled code has the cab's numbers folded in,
+        one library per cab, about 1.17x faster a step. True: they are an input (the cab
+        vector of :mod:`cabctl.cab_inputs`), so every cab of one
+        :func:`~cabctl.cab_inputs.structure_key` shares one library: a design sweep
+        compiles once. The multipliers are the same to round-off. ``settle_periods`` then
+        settles by the period map itself (a simulation would build the design's own
+        engine): the guess differs from the simulated one by the two step grids' error,
+        and Newton finds the same orbit from either where both lie in its basin.
 
     Raises
     ------
     ParameterError
         The excitation is not a steady sine, or the damping is invalid.
     SimulationError
-        The orbit search did not converge (the message says what to try).
+        The orbit search did not converge, or the settling response went non-finite (the
+        message says what to try).
     """
     sine = check_periodic(excitation)
     k = resolve_damping(params, damping)
     period = 1.0 / sine.frequency_hz
+    forcing = forcing_parameters(sine, k)
+    period_map, steps = compiled_period_map(
+        params, sine.axis, bump_stops, period, parametric=bool(parametric)
+    )
     if x_guess is not None:
         guess = np.asarray(x_guess, dtype=float)
+    elif settle_periods > 0 and parametric:
+        guess = settled_by_period_map(period_map, period, forcing, int(settle_periods))
     elif settle_periods > 0:
         guess = settled_state(params, sine, k, int(settle_periods), bump_stops)
     else:
         guess = np.zeros(12)
-    period_map, steps = compiled_period_map(params, sine.axis, bump_stops, period)
-    orbit = shoot(period_map, period, guess, forcing_parameters(sine, k), steps)
+    orbit = shoot(period_map, period, guess, forcing, steps)
     return Stability(orbit, k, sine, critical_motion(params, orbit))
+
+
+def settled_by_period_map(period_map, period_s: float, forcing, periods: int) -> np.ndarray:
+    """The state after ``periods`` applications of ``period_map`` (:func:`compiled_period_map`,
+    the forcing ``p`` = ``forcing``) from the design pose: the response the cab settles to,
+    on the period map's own steps.
+
+    Raises
+    ------
+    SimulationError
+        The state went non-finite.
+    """
+    from cabctl.errors import SimulationError
+
+    x = np.zeros(12)
+    for n in range(1, periods + 1):
+        x = period_map(x, period_s, forcing)[0]
+        if not np.all(np.isfinite(x)):
+            raise SimulationError(
+                f"settling from rest: the state went non-finite in forcing period {n} of "
+                f"{periods} (T = {period_s:.6g} s): no periodic response to analyse; try a "
+                "smaller amplitude or more damping"
+            )
+    return x
 
 
 def settled_state(
