@@ -4,7 +4,9 @@ threads, processes or a Dask cluster (:mod:`cabctl.execution`), each finished ba
 (:mod:`cabctl.pareto`) per scenario and law.
 
 Runs are batched within one law of the spec (a batch shares its law's structure, so the
-batch is one call of :func:`cabctl.sweep.sweep`, its designs on one parametric engine).
+batch is one call of :func:`cabctl.sweep.sweep`, its designs on one parametric engine). The
+spec's design metrics (:mod:`cabctl.design_metrics`) are computed once per distinct design
+in each process and stored in every run row of that design.
 """
 
 from __future__ import annotations
@@ -33,40 +35,59 @@ BATCH_RUNS = 32
 def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
     """One batch: the runs (of one law) in one :func:`cabctl.sweep.sweep`; a row per run
     with its inputs, metrics and status (``"diverged"`` with the reason, or ``"failed"``
-    for all the batch's runs with the error if the batch could not run)."""
+    for all the batch's runs with the error if the batch could not run).
+
+    The spec's design metrics (:mod:`cabctl.design_metrics`) are computed once per distinct
+    design of the batch (and kept for the process's later batches) and written into each
+    of its runs' rows. A design whose periodic orbit is not found gets NaN there, the
+    reason in its rows' ``reason``; its runs keep their own status.
+    """
+    from cabctl.design_metrics import design_values
     from cabctl.sweep import sweep
 
     start = time.perf_counter()
+    run_metrics, design_metrics = spec.run_metrics, spec.design_metrics
     try:
         designs = [spec.realise(run) for run in runs]
-        result = sweep(
-            [d[0] for d in designs],
-            [d[1] for d in designs],
-            [d[2] for d in designs],
-            t_end=spec.t_end,
-            threads=1,
-            metrics=spec.metrics,
-        )
+        result = None
+        if run_metrics:
+            result = sweep(
+                [d[0] for d in designs],
+                [d[1] for d in designs],
+                [d[2] for d in designs],
+                t_end=spec.t_end,
+                threads=1,
+                metrics=run_metrics,
+            )
     except (ParameterError, SimulationError) as e:
         seconds = (time.perf_counter() - start) / len(runs)
         return [
             {"inputs": run, "metrics": {}, "status": "failed", "reason": str(e), "seconds": seconds}
             for run in runs
         ]
+    per_design = {}
+    if design_metrics:
+        for params in dict.fromkeys(d[0] for d in designs):
+            per_design[params] = design_values(params, spec.stability, design_metrics)
     seconds = (time.perf_counter() - start) / len(runs)
     rows = []
     for i, run in enumerate(runs):
-        diverged = bool(result.diverged[i])
+        diverged = result is not None and bool(result.diverged[i])
+        metrics = {m: float(result.metrics[m][i]) for m in run_metrics}
+        reasons = []
+        if diverged:
+            reasons.append("diverged: a state went non-finite or past a limit of cabctl.limits")
+        if design_metrics:
+            values, why = per_design[designs[i][0]]
+            metrics.update(values)
+            if why is not None:
+                reasons.append(why)
         rows.append(
             {
                 "inputs": run,
-                "metrics": {m: float(result.metrics[m][i]) for m in spec.metrics},
+                "metrics": {m: metrics[m] for m in spec.metrics},
                 "status": "diverged" if diverged else "ok",
-                "reason": (
-                    "diverged: a state went non-finite or past a limit of cabctl.limits"
-                    if diverged
-                    else None
-                ),
+                "reason": "; ".join(reasons) or None,
                 "seconds": seconds,
             }
         )

@@ -27,6 +27,11 @@ A spec::
     n = 200                        # of the [sweep] bounds, { low = .., high = .. }
     seed = 1
 
+    [stability]                    # the periodic case of a design metric (below)
+    excitation = "sine:amplitude=0.035,frequency=1.32,pattern=heave"
+    damping = "soft"               # k_min (default); "hard", "passive" or [N s/m]
+    settle_periods = 10            # forcing periods from rest before the orbit search
+
 Swept names (dotted):
 
 - the cab: ``mass``, ``gravity``, ``seat.x|y|z``, ``inertia.xx|yy|zz|xy|xz|yz``, and per
@@ -45,6 +50,12 @@ Swept names (dotted):
 
 Values: a list, a range ``{start, stop, num}`` (``log = true`` for geometric spacing) or
 ``{start, stop, step}``; for ``[sample]``, bounds ``{low, high}``.
+
+Metrics: run metrics (:data:`cabctl.metrics.METRICS`) and design metrics
+(:data:`cabctl.design_metrics.DESIGN_METRICS`, one value per design: its Floquet growth
+rate in the ``[stability]`` case, which a spec asking for one must have and a spec asking
+for none must not). The case is the same for every run: ``excitation.*`` sweeps change the
+scenarios, not it; its damping is resolved per design (``"soft"``: that design's k_min).
 """
 
 from __future__ import annotations
@@ -57,7 +68,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cabctl.errors import ParameterError, check_number
+from cabctl.design_metrics import DESIGN_METRICS, StabilityCase, stability_case
+from cabctl.errors import ParameterError, check_number, short_repr
 from cabctl.params import CabParams
 
 #: The metrics of a spec that names none.
@@ -261,9 +273,12 @@ class SweepSpec:
     points : tuple of dict
         The swept values of each point (name -> value).
     metrics : tuple of str
-        Metric names (:data:`cabctl.metrics.METRICS`).
+        Metric names, run metrics (:data:`cabctl.metrics.METRICS`) and design metrics
+        (:data:`cabctl.design_metrics.DESIGN_METRICS`) in the order given.
     t_end : float
         Simulated time per run [s].
+    stability : StabilityCase or None
+        The periodic case of the design metrics (None: the spec asks for none).
     """
 
     base: CabParams
@@ -272,6 +287,17 @@ class SweepSpec:
     points: tuple
     metrics: tuple
     t_end: float
+    stability: StabilityCase | None = None
+
+    @property
+    def run_metrics(self) -> tuple:
+        """The metrics of each simulated run (:data:`cabctl.metrics.METRICS`)."""
+        return tuple(m for m in self.metrics if m not in DESIGN_METRICS)
+
+    @property
+    def design_metrics(self) -> tuple:
+        """The metrics of each design (:data:`cabctl.design_metrics.DESIGN_METRICS`)."""
+        return tuple(m for m in self.metrics if m in DESIGN_METRICS)
 
     def runs(self) -> list[dict]:
         """Every run: each point on each scenario with each law, as the run's inputs
@@ -358,7 +384,6 @@ def load_spec(source) -> SweepSpec:
     import tomllib
 
     from cabctl.excitation import parse_excitation
-    from cabctl.metrics import metric_names
 
     folder = Path.cwd()
     if isinstance(source, str | Path):
@@ -372,11 +397,11 @@ def load_spec(source) -> SweepSpec:
             raise ParameterError(f"sweep spec {str(path)!r}: not valid TOML ({e})") from e
     else:
         data = dict(source)
-    unknown = set(data) - {"base", "scenarios", "laws", "sweep", "sample"}
+    unknown = set(data) - {"base", "scenarios", "laws", "sweep", "sample", "stability"}
     if unknown:
         raise ParameterError(
             f"sweep spec: unknown tables {', '.join(sorted(unknown))}; expected base, "
-            "scenarios, laws, sweep, sample"
+            "scenarios, laws, sweep, sample, stability"
         )
     base_table = dict(data.get("base", {}))
     extra = set(base_table) - {"params", "t_end", "metrics"}
@@ -388,7 +413,22 @@ def load_spec(source) -> SweepSpec:
     if "params" in base_table:  # a relative path is relative to the spec's folder
         base = CabParams.from_toml(folder / Path(base_table["params"]))
     t_end = check_number("[base] t_end", base_table.get("t_end", 10.0), "s", positive=True)
-    metrics = metric_names(base_table.get("metrics", DEFAULT_METRICS))
+    metrics = _metrics(base_table.get("metrics", DEFAULT_METRICS))
+    case = None
+    design = [m for m in metrics if m in DESIGN_METRICS]
+    if design and "stability" not in data:
+        raise ParameterError(
+            f"[base] metrics: {', '.join(design)} needs a [stability] table naming the "
+            'periodic case: excitation = "sine:amplitude=..,frequency=..,pattern=..", '
+            'damping = "soft" (k_min, the default), "hard", "passive" or [N s/m]'
+        )
+    if "stability" in data:
+        if not design:
+            raise ParameterError(
+                "[stability]: no metric of [base] metrics uses it; add a design metric ("
+                f"{', '.join(DESIGN_METRICS)}) or leave the table out"
+            )
+        case = stability_case(data["stability"])
     scenarios = dict(data.get("scenarios", {})) or {"road": "road:class=C,speed_kmh=60,seed=1"}
     for name, spec in scenarios.items():
         try:
@@ -446,10 +486,42 @@ def load_spec(source) -> SweepSpec:
                 f"sweep {name!r}: no scenario's excitation has that key; theirs: "
                 + "; ".join(f"{n}: {', '.join(_kind_keys(s))}" for n, s in scenarios.items())
             )
-    spec = SweepSpec(base, scenarios, laws, points, metrics, t_end)
+    spec = SweepSpec(base, scenarios, laws, points, metrics, t_end, case)
+    checked = set()
     for run in spec.runs():  # every value checked before any run
         try:
-            spec.realise(run)
+            params = spec.realise(run)[0]
+            if case is not None and params not in checked:
+                try:
+                    case.damping_of(params)
+                except ParameterError as e:
+                    raise ParameterError(f"[stability] {e}") from None
+                checked.add(params)
         except ParameterError as e:
             raise ParameterError(f"sweep point {run}: {e}") from e
     return spec
+
+
+def _metrics(names) -> tuple[str, ...]:
+    """The ``[base] metrics`` names, each a run metric (:data:`cabctl.metrics.METRICS`) or a
+    design metric (:data:`cabctl.design_metrics.DESIGN_METRICS`)."""
+    from cabctl.metrics import METRICS, metric_names
+
+    if isinstance(names, str):
+        names = [names]
+    if (
+        not isinstance(names, list | tuple)
+        or not names
+        or not all(isinstance(n, str) for n in names)
+    ):
+        raise ParameterError(f"[base] metrics = {short_repr(names)}: expected a list of names")
+    unknown = [n for n in names if n not in METRICS and n not in DESIGN_METRICS]
+    if unknown:
+        raise ParameterError(
+            f"[base] metrics = {list(names)!r}: unknown {unknown}; run metrics: "
+            f"{', '.join(METRICS)}; design metrics: {', '.join(DESIGN_METRICS)}"
+        )
+    run = [n for n in names if n not in DESIGN_METRICS]
+    if run:
+        metric_names(run)
+    return tuple(names)

@@ -89,12 +89,101 @@ def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
     assert set(first) <= set(final)  # the points finished before the kill are kept as they were
 
 
+FLOQUET = "floquet_growth_rate_per_s"
+
+
+def test_a_study_stores_each_designs_floquet_growth_rate_once_and_fronts_use_it(
+    tmp_path, monkeypatch
+):
+    """Two designs, one scenario, two laws: the verdict is reached once per design (not per
+    law), on the parametric period map, and each run's row carries its design's growth
+    rate, equal to the verdict's own (the same computation: exact); the fronts minimise it
+    beside the run metric. The heave case at k_min: mounts 0.6 m from the centre line
+    stable (measured -0.14 1/s), 0.7 m unstable in roll (+0.86 1/s)."""
+    from cabctl import design_metrics
+
+    calls = []
+
+    def counted(params, case):
+        calls.append(params)
+        return verdict(params, case)
+
+    verdict = design_metrics.floquet_verdict
+    design_metrics.clear_design_values()
+    monkeypatch.setattr(design_metrics, "floquet_verdict", counted)
+    spec = load_spec(
+        {
+            "base": {"t_end": 0.5, "metrics": [*SPEC["base"]["metrics"], FLOQUET]},
+            "scenarios": SPEC["scenarios"],
+            "laws": {"soft": {"law": "Passive", "k_z": 800.0}, "firm": {"law": "Passive"}},
+            "sweep": {"mounts.*.position.y": [0.6, 0.7]},
+            "stability": {
+                "excitation": "sine:amplitude=0.035,frequency=1.3227,pattern=heave",
+                "settle_periods": 3,
+            },
+        }
+    )
+    try:
+        study = run_study(spec, tmp_path, batch_runs=1, progress=False)
+    finally:
+        design_metrics.clear_design_values()
+    assert (study.runs, study.new) == (4, 4)
+    assert len(calls) == 2 and len(set(calls)) == 2  # once per design, whatever the law
+    with sqlite3.connect(tmp_path / STORE_NAME) as db:
+        rows = db.execute(
+            f'SELECT "in:mounts.*.position.y", "in:law", status, reason, "out:{FLOQUET}", '
+            '"out:seat_weighted_rms_m_s2" FROM points'
+        ).fetchall()
+    for y, _law, status, reason, rate, rms in rows:
+        params = next(p for p in calls if abs(max(m.position[1] for m in p.mounts) - y) < 1e-12)
+        assert rate == verdict(params, spec.stability).growth_rate_per_s
+        assert (status, reason) == ("ok", None) and rms > 0
+        assert (rate < 0) == (y < 0.65)
+    front = study.fronts[("road", "soft")]
+    assert front.names == (*SPEC["base"]["metrics"], FLOQUET) and front.on_front.any()
+    assert all(FLOQUET in row for row in front.table())
+
+
+def test_a_periodic_case_without_an_orbit_is_nan_with_the_reason_and_the_runs_go_on(tmp_path):
+    """30 cm of frame heave at 2 Hz: Newton's method finds no orbit for either design. The
+    runs are stored with their run metric, the growth rate empty (NaN) and the reason; no
+    design is on a front (a NaN metric dominates nothing)."""
+    from cabctl import design_metrics
+
+    spec = load_spec(
+        {
+            "base": {"t_end": 0.5, "metrics": [*SPEC["base"]["metrics"], FLOQUET]},
+            "scenarios": SPEC["scenarios"],
+            "sweep": {"mounts.*.position.y": [0.6, 0.7]},
+            "stability": {
+                "excitation": "sine:amplitude=0.3,frequency=2.0,pattern=heave",
+                "settle_periods": 0,
+            },
+        }
+    )
+    try:
+        study = run_study(spec, tmp_path, batch_runs=2, progress=False)
+    finally:
+        design_metrics.clear_design_values()
+    with sqlite3.connect(tmp_path / STORE_NAME) as db:
+        rows = db.execute(
+            f'SELECT status, reason, "out:{FLOQUET}", "out:seat_weighted_rms_m_s2" FROM points'
+        ).fetchall()
+    assert len(rows) == 2
+    for status, reason, rate, rms in rows:
+        assert status == "ok" and rate is None and rms > 0
+        assert reason.startswith(f"{FLOQUET} (sine:amplitude=0.3,frequency=2.0,")
+        assert "Newton's method did not converge" in reason
+    assert not study.fronts[("road", "passive")].on_front.any()
+
+
 @pytest.mark.parametrize(
     "text, match",
     [
         ('[sweep]\n"mounts.*.dampingg" = [1.0]\n', "not a number of a mount"),
         ('[sweep]\n"mass" = [1000.0, -3.0]\n', "mass"),
         ('[laws]\nx = { law = "Skyhook" }\n', "law = 'Skyhook'"),
+        ('[base]\nmetrics = ["floquet_growth_rate_per_s"]\n', "needs a [stability] table"),
     ],
 )
 def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):

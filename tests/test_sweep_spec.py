@@ -107,6 +107,69 @@ def test_bad_specs_are_rejected_before_any_run(change, match):
         load_spec(change)
 
 
+STABILITY = {
+    "base": {"metrics": ["seat_weighted_rms_m_s2", "floquet_growth_rate_per_s"]},
+    "stability": {"excitation": "sine:amplitude=0.035,frequency=1.32,pattern=heave"},
+    "sweep": {"mounts.*.damping_min": [300.0, 600.0]},
+}
+
+
+def _case(**change) -> dict:
+    """:data:`STABILITY` with its [stability] table changed."""
+    return {**STABILITY, "stability": {**STABILITY["stability"], **change}}
+
+
+def test_a_spec_asks_for_the_floquet_metric_with_its_periodic_case():
+    spec = load_spec(STABILITY)
+    assert spec.metrics == ("seat_weighted_rms_m_s2", "floquet_growth_rate_per_s")
+    assert spec.run_metrics == ("seat_weighted_rms_m_s2",)
+    assert spec.design_metrics == ("floquet_growth_rate_per_s",)
+    case = spec.stability
+    assert (case.excitation.amplitude_m, case.excitation.frequency_hz) == (0.035, 1.32)
+    assert (case.damping, case.settle_periods) == ("soft", 10)  # the defaults: k_min, 10
+    for run in spec.runs():  # "soft" is each design's own k_min
+        params = spec.realise(run)[0]
+        assert list(case.damping_of(params)) == [run["mounts.*.damping_min"]] * 4
+    given = load_spec(_case(damping=[1e3, 1e3, 2e3, 2e3]))
+    assert list(given.stability.damping_of(CAB)) == [1e3, 1e3, 2e3, 2e3]
+    passive = load_spec(_case(damping="Passive"))  # the cab's own k_z
+    assert list(passive.stability.damping_of(CAB)) == list(CAB.damping)
+    assert load_spec(SPEC).stability is None
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        (
+            {"base": {"metrics": ["floquet_margin"]}},
+            r"unknown \['floquet_margin'\]; run .* design metrics: floquet_growth_rate_per_s",
+        ),
+        ({"base": {"metrics": ["floquet_growth_rate_per_s"]}}, r"needs a \[stability\] table"),
+        ({"stability": STABILITY["stability"]}, r"^\[stability\]: no metric of \[base\] metrics"),
+        (_case(excitation="road:class=C"), r"excitation = 'road:class=C': .* a steady sine"),
+        (
+            _case(excitation="sine:amplitude=-0.01,frequency=1.3"),
+            r"^\[stability\] excitation: sine.amplitude = -0.01 \[m\]: must not be negative",
+        ),
+        (_case(excitation="sine:amplitude=0.01,freq=1.3"), r"did you mean 'sine.frequency'"),
+        (_case(damping="medium"), r"^\[stability\] damping = 'medium': expected 'soft', 'hard'"),
+        (_case(damping=-4.0), r"^\[stability\] damping = -4.0 \[N s/m\]: must not be negative"),
+        (_case(damping=[1.0, 2.0, 3.0]), r"damping = \[1.0, 2.0, 3.0\]: expected 4 numbers"),
+        (
+            _case(damping=2e6),
+            r"sweep point .*\[stability\] mounts.front_left.damping = 2000000.0 \[N s/m\]",
+        ),
+        (_case(settle_periods=2.5), r"settle_periods = 2.5 \[-\]: expected a whole number"),
+        (_case(settle_periods=-1), r"settle_periods = -1.0 \[-\]: must not be negative"),
+        (_case(amplitude=0.1), r"^\[stability\]: unknown keys amplitude; expected excitation"),
+        ({**STABILITY, "stability": {}}, r"^\[stability\]: excitation is required"),
+    ],
+)
+def test_bad_stability_cases_are_rejected_before_any_run(spec, match):
+    with pytest.raises(ParameterError, match=match):
+        load_spec(spec)
+
+
 def test_a_base_cab_beside_the_spec_and_swept_excitation_values_keep_every_digit(tmp_path):
     sub = tmp_path / "study"
     sub.mkdir()
