@@ -13,7 +13,9 @@ Floquet verdicts against simulated ones: a periodic orbit with its multipliers a
 60 s simulation the parametric-roll scenario needs, a stability chart against one such
 simulation per point; (7) a design sweep (mount spread and bellow stiffness) on the
 parametric step, designs/s and its compile count, and the metrics chunk of the parametric
-step against the constant-folded one, alternating in one process. Engine
+step against the constant-folded one, alternating in one process; (8) the Floquet period
+map on the parametric chunk against the constant-folded one, alternating in one process,
+and the design metric ``floquet_growth_rate_per_s`` per design of such a sweep. Engine
 and baseline are timed in alternation (three rounds), so both see the same machine, whose
 speed drifts. Checks that baseline and engine agree (peak roll), prints the medians and the
 ratios; writes ``benchmark.json`` and ``benchmark.png``.
@@ -279,6 +281,67 @@ def design_sweep_timings(params: CabParams, quick: bool) -> dict:
     }
 
 
+def floquet_design_timings(params: CabParams, quick: bool) -> dict:
+    """The Floquet period map (one period at the parametric-roll point, k_min, from its
+    orbit) on the parametric chunk against the constant-folded one, alternating in one
+    process; then the design metric ``floquet_growth_rate_per_s`` of the heave case at
+    k_min (10 periods settled, then Newton) for each design of a spread-and-stiffness
+    sweep, the library already loaded, and the compiles and loads over those designs."""
+    from cabctl.compile import compile_counts
+    from cabctl.design_metrics import StabilityCase, design_values
+    from cabctl.floquet import stability
+    from cabctl.floquet.cab import compiled_period_map, forcing_parameters, resolve_damping
+    from cabctl.scenarios import scenario
+
+    metric = "floquet_growth_rate_per_s"
+    sine = scenario("parametric_roll", params).excitation
+    period = 1.0 / sine.frequency_hz
+    forcing = forcing_parameters(sine, resolve_damping(params, "soft"))
+    maps = {
+        name: compiled_period_map(params, sine.axis, True, period, parametric=name == "parametric")
+        for name in ("constant", "parametric")
+    }
+    x0 = stability(params, sine, "soft").orbit.x0
+    seconds = {name: [] for name in maps}
+    for _ in range(3 if quick else 15):
+        for name, (period_map, _) in maps.items():
+            start = time.perf_counter()
+            for _ in range(5):
+                period_map(x0, period, forcing)
+            seconds[name].append((time.perf_counter() - start) / 5)
+    c, p = np.array(seconds["constant"]), np.array(seconds["parametric"])
+    case = StabilityCase(Sine(amplitude_m=0.035, frequency_hz=sine.frequency_hz))
+    designs = spread_and_stiffness(params, 2 if quick else 4)
+    before = compile_counts()
+    per_design, rates = [], []
+    for design in designs:
+        start = time.perf_counter()
+        rates.append(design_values(design, case, [metric])[0][metric])
+        per_design.append(time.perf_counter() - start)
+    after = compile_counts()
+    return {
+        "period_map_s": {
+            "constant": {"min": float(c.min()), "median": float(np.median(c))},
+            "parametric": {"min": float(p.min()), "median": float(np.median(p))},
+            "steps": maps["constant"][1],
+        },
+        "parametric_over_constant": {
+            "min": float(p.min() / c.min()),
+            "median_of_pairs": float(np.median(p / c)),
+        },
+        "designs": len(designs),
+        "metric_per_design_s": {
+            "median": float(np.median(per_design)),
+            "min": float(np.min(per_design)),
+            "max": float(np.max(per_design)),
+        },
+        "growth_rate_per_s": {"min": float(np.nanmin(rates)), "max": float(np.nanmax(rates))},
+        "no_orbit": int(np.isnan(rates).sum()),
+        "compiles": after["compiles"] - before["compiles"],
+        "library_loads": after["loads"] - before["loads"],
+    }
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/benchmark", help="output folder")
@@ -337,10 +400,12 @@ def main(argv=None) -> dict:
 
     floquet = floquet_timings(params, quick)
     designs = design_sweep_timings(params, quick)
+    floquet_designs = floquet_design_timings(params, quick)
 
     result = {
         "floquet": floquet,
         "design_sweep": designs,
+        "floquet_design_metric": floquet_designs,
         "machine": {"cpus": os.cpu_count()},
         "horizon_s": t_end,
         "quick": quick,
@@ -408,6 +473,20 @@ def main(argv=None) -> dict:
     print(
         f"  metrics chunk 10 s, parametric / constant step      : "
         f"{ratio['min']:.2f} x (min), {ratio['median_of_pairs']:.2f} x (median of pairs)"
+    )
+    fd = floquet_designs
+    print(
+        f"  Floquet period map, parametric / constant chunk     : "
+        f"{fd['parametric_over_constant']['min']:.2f} x (min), "
+        f"{fd['parametric_over_constant']['median_of_pairs']:.2f} x (median of pairs); "
+        f"{fd['period_map_s']['constant']['median'] * 1e3:.1f} / "
+        f"{fd['period_map_s']['parametric']['median'] * 1e3:.1f} ms"
+    )
+    label = f"  floquet_growth_rate_per_s, {fd['designs']} designs"
+    print(
+        f"{label:<54}: "
+        f"{fd['metric_per_design_s']['median'] * 1e3:.0f} ms a design (median), "
+        f"{fd['compiles']} compile(s), {fd['library_loads']} load(s)"
     )
 
     out = Path(args.out)

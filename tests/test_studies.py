@@ -16,13 +16,16 @@ def check_benchmark(out: Path) -> None:
     """The speed comparison is between equal computations: peak roll of the solve_ivp
     baseline and the engine agree to 1e-4 passive (both integrate accurately) and to 2 %
     with skyhook (the engine applies each command one 1 ms sub-step later). The chunk as a
-    C loop and as CasADi's mapaccum record the same history to the last bit."""
+    C loop and as CasADi's mapaccum record the same history to the last bit. The Floquet
+    design metric's designs share the library its period map timing loaded."""
     summary = json.loads((out / "benchmark.json").read_text())
     assert summary["compiled_calls_identical"] is True
     assert summary["peak_roll_relative_difference"] < 1e-4
     assert summary["closed_loop_skyhook"]["peak_roll_relative_difference"] < 0.02
     floquet = summary["floquet"]
     assert floquet["chart_points"] == 6 and floquet["orbit_s"] > 0 and floquet["chart_s"] > 0
+    designs = summary["floquet_design_metric"]  # one library, already loaded, for them all
+    assert designs["designs"] == 4 and designs["compiles"] == designs["library_loads"] == 0
 
 
 def _recomputed(excitation, law, t_end, x0=None) -> dict:
