@@ -37,6 +37,7 @@ from rest and a Newton search of 3-5 more.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Mapping
@@ -72,11 +73,17 @@ class StabilityCase:
         Forcing periods from rest before the orbit search [-]: the orbit is then the
         response the cab settles to, as a rig started at rest would find it (0: Newton from
         the design pose, the orbit nearest it).
+    frequencies_hz : tuple of float
+        Forcing frequencies [Hz] to analyse the sine at instead of its own: the verdict
+        is the worst of them (the largest growth rate), so a design whose modes, and with
+        them its unstable band, move with its numbers is judged over a band rather than at
+        one frequency; empty: the sine's own frequency.
     """
 
     excitation: Sine
     damping: str | float | tuple = "soft"
     settle_periods: int = SETTLE_PERIODS
+    frequencies_hz: tuple = ()
 
     def __post_init__(self):
         from cabctl.floquet.cab import check_periodic
@@ -96,6 +103,19 @@ class StabilityCase:
                 "number of forcing periods"
             )
         object.__setattr__(self, "settle_periods", int(periods))
+        frequencies = tuple(
+            check_number(f"frequencies[{i}]", f, "Hz", positive=True)
+            for i, f in enumerate(self.frequencies_hz)
+        )
+        object.__setattr__(self, "frequencies_hz", frequencies)
+
+    def excitations(self) -> tuple[Sine, ...]:
+        """The sine at each frequency of the case (:attr:`frequencies_hz`, or its own)."""
+        if not self.frequencies_hz:
+            return (self.excitation,)
+        return tuple(
+            dataclasses.replace(self.excitation, frequency_hz=f) for f in self.frequencies_hz
+        )
 
     def damping_of(self, params: CabParams) -> np.ndarray:
         """The fixed k_z of each mount of the design ``params`` [N s/m].
@@ -116,6 +136,7 @@ class StabilityCase:
             "excitation": self.excitation.to_spec(),
             "damping": damping,
             "settle_periods": self.settle_periods,
+            "frequencies_hz": list(self.frequencies_hz),
         }
 
 
@@ -145,13 +166,14 @@ def check_damping(field: str, value) -> str | float | tuple:
 
 def stability_case(table: Mapping, where: str = "[stability]") -> StabilityCase:
     """A :class:`StabilityCase` from a spec's table: ``excitation`` (a sine spec, required,
-    :func:`cabctl.excitation.parse_excitation`), ``damping`` and ``settle_periods``;
-    errors name ``where`` and the key."""
+    :func:`cabctl.excitation.parse_excitation`), ``damping``, ``settle_periods`` and
+    ``frequencies`` (a list [Hz] or a range ``{start, stop, num}``); errors name ``where``
+    and the key."""
     from cabctl.excitation import parse_excitation
 
     if not isinstance(table, Mapping):
         raise ParameterError(f"{where} = {short_repr(table)}: expected a table")
-    keys = ("excitation", "damping", "settle_periods")
+    keys = ("excitation", "damping", "settle_periods", "frequencies")
     unknown = sorted(set(table) - set(keys))
     if unknown:
         raise ParameterError(
@@ -178,9 +200,30 @@ def stability_case(table: Mapping, where: str = "[stability]") -> StabilityCase:
             excitation,
             table.get("damping", "soft"),
             table.get("settle_periods", SETTLE_PERIODS),
+            _frequencies(table.get("frequencies", ())),
         )
     except ParameterError as e:
         raise ParameterError(f"{where} {e}") from None
+
+
+def _frequencies(value) -> tuple:
+    """``frequencies`` of a [stability] table: a list [Hz] or ``{start, stop, num}``."""
+    if isinstance(value, Mapping):
+        if set(value) != {"start", "stop", "num"}:
+            raise ParameterError(
+                f"frequencies = {short_repr(value)}: expected a list [Hz] or {{start, stop, num}}"
+            )
+        num = check_number("frequencies.num", value["num"], "-", positive=True, maximum=1000)
+        if num != int(num):
+            raise ParameterError(f"frequencies.num = {short_repr(value['num'])}: a whole number")
+        start = check_number("frequencies.start", value["start"], "Hz", positive=True)
+        stop = check_number("frequencies.stop", value["stop"], "Hz", positive=True)
+        return tuple(float(f) for f in np.linspace(start, stop, int(num)))
+    if not isinstance(value, list | tuple):
+        raise ParameterError(
+            f"frequencies = {short_repr(value)}: expected a list [Hz] or {{start, stop, num}}"
+        )
+    return tuple(value)
 
 
 @dataclass(frozen=True)
@@ -223,7 +266,8 @@ DESIGN_METRICS: dict[str, DesignMetric] = {
 
 def floquet_verdict(params: CabParams, case: StabilityCase):
     """The :class:`~cabctl.floquet.cab.Stability` of ``params`` in ``case``, on the
-    parametric period map (one library per structure).
+    parametric period map (one library per structure): at the worst of the case's
+    frequencies (:meth:`StabilityCase.excitations`), the largest growth rate.
 
     Raises
     ------
@@ -232,13 +276,18 @@ def floquet_verdict(params: CabParams, case: StabilityCase):
     """
     from cabctl.floquet import stability
 
-    return stability(
-        params,
-        case.excitation,
-        case.damping_of(params),
-        settle_periods=case.settle_periods,
-        parametric=True,
-    )
+    damping = case.damping_of(params)
+    worst = None
+    for excitation in case.excitations():
+        try:
+            verdict = stability(
+                params, excitation, damping, settle_periods=case.settle_periods, parametric=True
+            )
+        except SimulationError as e:
+            raise SimulationError(f"at {excitation.frequency_hz:g} Hz: {e}") from None
+        if worst is None or verdict.growth_rate_per_s > worst.growth_rate_per_s:
+            worst = verdict
+    return worst
 
 
 def load_period_map(params: CabParams, case: StabilityCase) -> None:

@@ -266,7 +266,9 @@ def main(argv=None) -> dict:
 
     fig = Figure(figsize=(11, 4.5), layout="constrained")
     ax, bx = fig.subplots(1, 2, width_ratios=(3, 2))
-    labels = [f"sweep()\n{t} thr." for t in direct] + [k.replace(", ", "\n") for k in rate]
+    labels = [f"sweep()\n{t} thr." for t in direct] + [
+        k.replace("processes", "proc.").replace(", ", "\n") for k in rate
+    ]
     values_ = [n / s for s in direct.values()] + list(rate.values())
     colors = ["tab:green"] * len(direct) + [
         "tab:blue"

@@ -207,3 +207,23 @@ def test_an_unknown_cluster_is_refused_before_any_run(tmp_path):
     assert res.returncode == 2 and "cluster = 'nowhere'" in res.stderr
     assert not (tmp_path / "o").exists()
     assert os.listdir(tmp_path) == ["spec.toml"]
+
+
+def test_a_band_of_frequencies_gives_the_worst_verdict():
+    """The case's verdict over a band is the largest growth rate of the verdicts at each
+    frequency (the same computations: exact). 0.8 and 1.3227 Hz at 35 mm, k_min: stable
+    and roll-unstable on the default cab."""
+    from cabctl import CabParams
+    from cabctl.design_metrics import StabilityCase, floquet_verdict
+    from cabctl.excitation import Sine
+    from cabctl.floquet import stability
+
+    cab = CabParams.default()
+    sine = Sine(amplitude_m=0.035, frequency_hz=0.8, pattern="heave")
+    case = StabilityCase(sine, settle_periods=3, frequencies_hz=(0.8, 1.3227))
+    alone = [
+        stability(cab, e, cab.damping_min, settle_periods=3, parametric=True).growth_rate_per_s
+        for e in case.excitations()
+    ]
+    assert alone[0] < 0 < alone[1]
+    assert floquet_verdict(cab, case).growth_rate_per_s == max(alone)

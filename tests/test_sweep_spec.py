@@ -135,6 +135,12 @@ def test_a_spec_asks_for_the_floquet_metric_with_its_periodic_case():
     passive = load_spec(_case(damping="Passive"))  # the cab's own k_z
     assert list(passive.stability.damping_of(CAB)) == list(CAB.damping)
     assert load_spec(SPEC).stability is None
+    band = load_spec(_case(frequencies={"start": 0.9, "stop": 1.5, "num": 4})).stability
+    assert band.frequencies_hz == pytest.approx((0.9, 1.1, 1.3, 1.5), rel=1e-15)
+    assert [e.frequency_hz for e in band.excitations()] == list(band.frequencies_hz)
+    assert {e.amplitude_m for e in band.excitations()} == {0.035}
+    assert load_spec(_case(frequencies=[1.1, 1.4])).stability.frequencies_hz == (1.1, 1.4)
+    assert [e.frequency_hz for e in case.excitations()] == [1.32]  # none given: its own
 
 
 @pytest.mark.parametrize(
@@ -163,6 +169,13 @@ def test_a_spec_asks_for_the_floquet_metric_with_its_periodic_case():
         (_case(settle_periods=-1), r"settle_periods = -1.0 \[-\]: must not be negative"),
         (_case(amplitude=0.1), r"^\[stability\]: unknown keys amplitude; expected excitation"),
         ({**STABILITY, "stability": {}}, r"^\[stability\]: excitation is required"),
+        (_case(frequencies=[1.0, -2.0]), r"^\[stability\] frequencies\[1\] = -2.0 \[Hz\]"),
+        (_case(frequencies=1.3), r"frequencies = 1.3: expected a list \[Hz\] or \{start"),
+        (_case(frequencies={"start": 1, "stop": 2}), r"frequencies = .*: expected a list"),
+        (
+            _case(frequencies={"start": 1, "stop": 2, "num": 2.5}),
+            r"frequencies.num = 2.5: a whole number",
+        ),
     ],
 )
 def test_bad_stability_cases_are_rejected_before_any_run(spec, match):
