@@ -20,8 +20,8 @@ A law or a metric that reads the cab's numbers while its step is built would com
 cab's into a step shared by other designs: the parametric engine gives them a
 :class:`DampingRangeCab`, which has the damping range as entries of the cab vector (what
 on-off laws and the raised-fraction metric read, through
-:func:`controllers.common.damping_range`) and raises :class:`CabDependentError` for any other
-number (:data:`UNREADABLE_CAB` has none).
+:func:`controllers.protocol.damping_range`) and raises :class:`CabDependentError` for any
+other use.
 """
 
 from __future__ import annotations
@@ -132,14 +132,12 @@ class _UnreadableCab:
         return "<the cab of a parametric step: its numbers are inputs>"
 
 
-#: A cab of no readable numbers (:class:`CabDependentError` on any use).
-UNREADABLE_CAB = _UnreadableCab()
-
-
 class DampingRangeCab(_UnreadableCab):
     """The cab a parametric step's law and metrics see: its damping range, per mount, as
-    entries of the step's cab vector [N s/m]; any other number raises
-    :class:`CabDependentError`.
+    entries of the step's cab vector [N s/m], through
+    :func:`controllers.protocol.damping_range` only; every attribute, ``damping_min`` and
+    ``damping_max`` too, raises :class:`CabDependentError` (numpy would read those symbols
+    as NaN without an error).
 
     Parameters
     ----------
@@ -147,10 +145,14 @@ class DampingRangeCab(_UnreadableCab):
         The semi-active range's ends.
     """
 
-    __slots__ = ("damping_max", "damping_min")
+    __slots__ = ("_k_max", "_k_min")
 
     def __init__(self, damping_min, damping_max):
-        self.damping_min, self.damping_max = damping_min, damping_max
+        self._k_min, self._k_max = damping_min, damping_max
+
+    def symbolic_damping_range(self) -> tuple:
+        """``(k_min, k_max)`` as the step's symbols."""
+        return self._k_min, self._k_max
 
     def __repr__(self) -> str:
         return "<the cab of a parametric step: its damping range and numbers are inputs>"
@@ -254,7 +256,6 @@ class CabNumbers:
 
 
 __all__ = [
-    "UNREADABLE_CAB",
     "CabDependentError",
     "CabNumbers",
     "DampingRangeCab",

@@ -1230,7 +1230,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=float,
         default=None,
-        help="worker processes, or the LocalCluster's workers (default 2)",
+        help="worker processes (threads with --threads; the LocalCluster's workers with "
+        "--cluster local) (default 2)",
     )
     p.add_argument(
         "--threads",
@@ -1283,7 +1284,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar="RAD",
         help="switching laws: largest peak roll on the instability run [rad] (default "
-        "twice the initial roll, 0.002)",
+        "twice the initial roll, 0.002; passive laws are judged by Floquet instead)",
     )
     p.add_argument("--per-axle", action="store_true", help="passive, skyhook: one value per axle")
     p.add_argument(

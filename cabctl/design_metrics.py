@@ -215,7 +215,9 @@ def _frequencies(value) -> tuple:
             )
         num = check_number("frequencies.num", value["num"], "-", positive=True, maximum=1000)
         if num != int(num):
-            raise ParameterError(f"frequencies.num = {short_repr(value['num'])}: a whole number")
+            raise ParameterError(
+                f"frequencies.num = {short_repr(value['num'])} [-]: expected a whole number"
+            )
         start = check_number("frequencies.start", value["start"], "Hz", positive=True)
         stop = check_number("frequencies.stop", value["stop"], "Hz", positive=True)
         return tuple(float(f) for f in np.linspace(start, stop, int(num)))
@@ -285,6 +287,10 @@ def floquet_verdict(params: CabParams, case: StabilityCase):
             )
         except SimulationError as e:
             raise SimulationError(f"at {excitation.frequency_hz:g} Hz: {e}") from None
+        if not np.isfinite(verdict.growth_rate_per_s):
+            raise SimulationError(
+                f"at {excitation.frequency_hz:g} Hz: the multipliers are not finite"
+            )
         if worst is None or verdict.growth_rate_per_s > worst.growth_rate_per_s:
             worst = verdict
     return worst

@@ -112,16 +112,19 @@ def _prepare(spec: SweepSpec, laws) -> None:
     from cabctl.engine import get_engine
     from cabctl.errors import CabDependentError
 
-    for name in laws if spec.run_metrics else ():
-        engine = get_engine(spec.base, spec.laws[name], parametric=_parametric(spec))
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                engine.metrics_chunk(spec.run_metrics)
-        except CabDependentError:
-            continue  # this law runs an engine per design (cabctl.sweep), built per batch
-    if spec.design_metrics:
-        load_period_map(spec.base, spec.stability)
+    try:
+        for name in laws if spec.run_metrics else ():
+            engine = get_engine(spec.base, spec.laws[name], parametric=_parametric(spec))
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    engine.metrics_chunk(spec.run_metrics)
+            except CabDependentError:
+                continue  # this law runs an engine per design (cabctl.sweep), built per batch
+        if spec.design_metrics and laws:
+            load_period_map(spec.base, spec.stability)
+    except (ParameterError, SimulationError):
+        return  # the batches meet it again, and report it in their rows
 
 
 def _realised(spec: SweepSpec, runs: list[dict]) -> list[tuple]:

@@ -220,7 +220,9 @@ class Engine:
         self.n_states = 12 + 4 + 1 + self.law.n_states
         self.signal_names = tuple(self.law.signal_names)
         self._compile = compile
-        self._cab_symbol = None
+        # one symbol for every function of a parametric engine (made here: threads may build
+        # its functions at once)
+        self._cab_symbol = ca.SX.sym("cab", self.cab_layout.size) if self.parametric else None
         self._step = None
         self._record_chunk = None
         self._metrics: dict[tuple[str, ...], tuple] = {}
@@ -339,16 +341,14 @@ class Engine:
         if cab is None:
             built = build_step(law, z, sensors, law_params, self.params, self.control_period)
         else:  # the law sees no cab numbers, the damping range comes from the cab vector
-            seen = self._seen_cab(cab)
             built = build_step(
                 law,
                 z,
                 sensors,
                 law_params,
-                seen,
+                self._seen_cab(cab),
                 self.control_period,
                 layout=self.layout,
-                damping_range=(seen.damping_min, seen.damping_max),
             )
         target, signals = built.target, built.signals
         if not law.semi_active:
@@ -378,8 +378,6 @@ class Engine:
         parametric (one symbol for every function of the engine, which the metrics' plan
         refers to)."""
         m = self.substeps
-        if self.parametric and self._cab_symbol is None:
-            self._cab_symbol = ca.SX.sym("cab", self.cab_layout.size)
         cab = self._cab_symbol
         return (
             ca.SX.sym("s", self.n_states),

@@ -666,7 +666,34 @@ def check_step(
     return dt
 
 
-def check_steps(
+#: System matrices per batched eigenvalue solve of :func:`check_design_steps` (bounds its
+#: memory: 4.6 kB a matrix).
+_BATCH = 2048
+
+
+def _batch_step_limits(matrices: list) -> np.ndarray:
+    """The RK4 step limit [s] of each first-order system matrix (:func:`rk4_step_limit`'s
+    rule), in one batched eigenvalue solve."""
+    poles = np.linalg.eigvals(np.array(matrices))  # (n, 2 n_dof)
+    size = np.abs(poles)
+    # rigid or unstable modes are no step matter; one of each conjugate pair
+    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    steps = np.full(poles.shape, np.inf)
+    steps[keep] = rk4_radius(poles[keep] / size[keep]) / size[keep]
+    return steps.min(axis=1)
+
+
+def applied_extremes(dampings) -> tuple:
+    """The per-mount largest and smallest of ``dampings`` [N s/m] (arrays of 4), or none:
+    the two settings that bound the step limit of every damping between them
+    (:func:`check_applied_damping`)."""
+    if len(dampings) == 0:
+        return ()
+    k = np.asarray(dampings, dtype=float)
+    return (k.max(axis=0), k.min(axis=0))
+
+
+def check_design_steps(
     designs, dt, bump_stops: bool = True, applied=None, labels=None, field: str = "dt"
 ) -> float:
     """:func:`check_step` and :func:`check_applied_damping` of many cabs at once (a design
@@ -719,13 +746,9 @@ def check_steps(
             settings.append(k)
     if not matrices:
         return dt
-    poles = np.linalg.eigvals(np.array(matrices))  # (n_settings, 2 n)
-    size = np.abs(poles)
-    # rigid or unstable modes are no step matter; one of each conjugate pair
-    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
-    steps = np.full(poles.shape, np.inf)
-    steps[keep] = rk4_radius(poles[keep] / size[keep]) / size[keep]
-    limit = steps.min(axis=1)
+    limit = np.concatenate(
+        [_batch_step_limits(matrices[a : a + _BATCH]) for a in range(0, len(matrices), _BATCH)]
+    )
     for j in np.flatnonzero(dt > STEP_MARGIN * limit):
         i = owner[j]
         try:
@@ -748,10 +771,7 @@ def check_applied_damping(params: CabParams, dt, bump_stops: bool, laws) -> None
     bounds it by 10 %), which :data:`STEP_MARGIN` (80 % of the limit) covers.
     """
     applied = [law.initial_damping(params) for law in laws if not law.semi_active]
-    if not applied:
-        return
-    dampings = np.asarray(applied, dtype=float)
-    for k in (dampings.max(axis=0), dampings.min(axis=0)):
+    for k in applied_extremes(applied):
         check_step(params, dt, bump_stops, damping=k)
 
 
@@ -770,11 +790,12 @@ __all__ = [
     "RowScan",
     "StepLimit",
     "Violation",
+    "applied_extremes",
     "bounds",
     "check_applied_damping",
+    "check_design_steps",
     "check_initial_state",
     "check_step",
-    "check_steps",
     "divergence",
     "limit_ratio",
     "rk4_amplification",

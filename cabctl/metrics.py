@@ -250,7 +250,7 @@ def _vdv_finish(acc, n, context):
 
 # ----------------------------------------------------------------------- damper setting
 def _raised_update(acc, sample, context):
-    from controllers.common import damping_range
+    from controllers.protocol import damping_range
 
     k_min, k_max = damping_range(context.params)  # numbers, or a parametric step's inputs
     span = k_max - k_min

@@ -26,7 +26,8 @@ from cabctl.engine import (
     sample_frame,
 )
 from cabctl.errors import CabDependentError, ParameterError, check_number
-from cabctl.limits import check_steps
+from cabctl.excitation import Excitation
+from cabctl.limits import applied_extremes, check_design_steps
 from cabctl.metrics import metric_names
 from cabctl.params import CabParams
 from controllers.protocol import Layout, describe
@@ -114,15 +115,6 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
     ]
 
 
-def _extremes(dampings: list) -> tuple:
-    """The per-mount largest and smallest of ``dampings`` [N s/m] (arrays of 4), or none:
-    the two settings :func:`cabctl.limits.check_applied_damping` checks for them."""
-    if not dampings:
-        return ()
-    k = np.asarray(dampings, dtype=float)
-    return (k.max(axis=0), k.min(axis=0))
-
-
 def _sampling_key(excitation, cab: CabParams):
     """What of ``cab`` the samples of ``excitation`` depend on
     (:meth:`cabctl.excitation.Excitation.sampling_key`; all of it for an object of
@@ -175,7 +167,9 @@ def sweep(
     params : CabParams or list of CabParams
         The cab, or one per run (a design sweep).
     excitations : excitation, str or list, optional
-        One excitation shared by all runs (sampled once), or one per run; a spec string is
+        One excitation shared by all runs (sampled once where the runs' cabs do not differ
+        in what it reads of them, :meth:`~cabctl.excitation.Excitation.sampling_key`, else
+        by each run in its thread), or one per run; a spec string is
         parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
     controllers : ControlLaw or list, optional
         One for all runs, or one per run (e.g. ``[Passive(k) for k in ...]``).
@@ -240,11 +234,11 @@ def sweep(
     for cab, law in zip(cabs, laws, strict=True):
         if not law.semi_active:
             fixed.setdefault(cab, []).append(law.initial_damping(cab))
-    check_steps(
+    check_design_steps(
         list(states0),
         dt,
         bump_stops,
-        applied=[_extremes(fixed.get(cab, [])) for cab in states0],
+        applied=[applied_extremes(fixed.get(cab, [])) for cab in states0],
         labels=list(labels.values()),
     )
     keys = {law.structure_key() for law in laws}
@@ -272,9 +266,15 @@ def sweep(
         # sine; a road under cabs of one mount layout) is sampled once, for the whole
         # horizon; otherwise each run samples its own block-wise in its thread, as simulate
         # does (chunk_sampler), so memory stays bounded however many designs there are
-        shared_frames = None
+        shared_frames, own_frames = None, {}
         if shared and len({_sampling_key(excitations, cabs[r]) for r in runs}) == 1:
             shared_frames = sample_frame(excitations, times, cabs[runs[0]])
+        elif shared and not isinstance(excitations, Excitation):
+            # an object of another kind may not be safe to sample from several threads:
+            # sampled here, once per cab
+            for r in runs:
+                if cabs[r] not in own_frames:
+                    own_frames[cabs[r]] = sample_frame(excitations, times, cabs[r])
         s0 = {r: engine.initial_state(states0[cabs[r]], laws[r], params=cabs[r]) for r in runs}
         vectors = {r: engine.parameter_vector(laws[r], cabs[r]) for r in runs}
         if law_params is None:
@@ -302,6 +302,7 @@ def sweep(
             end_chunk=end_chunk,
             end_row=end_row,
             shared_frames=shared_frames,
+            own_frames=own_frames,
             s0=s0,
             vectors=vectors,
             n_threads=n_threads,
@@ -313,7 +314,7 @@ def sweep(
             parallel)."""
             buf, evaluate = chunk.buffer()
             end_buf, end_evaluate = final.buffer()
-            buffer = None if shared_frames is not None else engine._sample_buffer()
+            buffer = engine._sample_buffer() if shared_frames is None else None
             s_in, acc_in = np.empty(engine.n_states), np.empty(n_acc)
             s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
             frame_end = np.empty(24)
@@ -326,6 +327,8 @@ def sweep(
             for r in runs[first::n_threads]:
                 if shared_frames is not None:
                     frames_of = cut(shared_frames, width)
+                elif cabs[r] in own_frames:
+                    frames_of = cut(own_frames[cabs[r]], width)
                 else:
                     excitation = excitations if shared else exc_list[r]
                     frames_of = chunk_sampler(excitation, times, width, cabs[r], buffer)

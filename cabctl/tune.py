@@ -93,7 +93,7 @@ DEFAULT_INITIAL_ROLL = 1e-3
 DEFAULT_INSTABILITY_T_END = 60.0
 #: Forcing periods simulated from rest before the Floquet orbit search (then more, once,
 #: if Newton's method does not converge from there).
-SETTLE_PERIODS = (10, 40)
+FLOQUET_SETTLE_TRIES = (10, 40)
 #: Most coarse grid points and refinement rounds accepted.
 MAX_POINTS = 101
 MAX_ROUNDS = 20
@@ -904,6 +904,11 @@ class _Problem:
         for name, unit, low, high, default in space:
             if name in bounds:
                 low, high = self._check_bounds(name, bounds[name], unit)
+            elif not low < high:  # the mounts' semi-active ranges do not overlap
+                raise ParameterError(
+                    f"{name}: no default bounds: the largest k_min {low:g} [N s/m] is not "
+                    f"below the smallest k_max {high:g} [N s/m]; give bounds for {name}"
+                )
             out.append(TunedParameter(name, unit, float(low), float(high), default))
         return tuple(out)
 
@@ -1035,7 +1040,7 @@ class _Problem:
         from cabctl.floquet import stability
 
         damping = law.parameters(self.params)["k_z"]
-        for periods in SETTLE_PERIODS:
+        for periods in FLOQUET_SETTLE_TRIES:
             self.counts["floquet_orbits"] += 1
             try:
                 s = stability(

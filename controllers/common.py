@@ -11,7 +11,7 @@ import numpy as np
 from cabctl.errors import ParameterError, check_number
 from cabctl.params import CabParams
 from cabctl.signals import MOUNT_NAMES
-from controllers.protocol import ControlLaw, Step
+from controllers.protocol import ControlLaw, Step, damping_range
 
 #: Default skyhook / groundhook coefficient per mount [N s/m]: on the default cab about 60 %
 #: of critical damping in heave (4 x 3000 N s/m against 2 sqrt(K M) = 20.2 kN s/m).
@@ -23,16 +23,6 @@ DEFAULT_MIN_STROKE_RATE = 1e-4
 def bounds(cab: CabParams) -> tuple[np.ndarray, np.ndarray]:
     """The semi-active range of each mount, ``(k_min, k_max)`` [N s/m]."""
     return np.array(cab.damping_min), np.array(cab.damping_max)
-
-
-def damping_range(cab) -> tuple:
-    """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
-    [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
-    gives for them (:class:`cabctl.cab_inputs.DampingRangeCab`)."""
-    k_min, k_max = cab.damping_min, cab.damping_max
-    if isinstance(k_min, ca.SX):
-        return k_min, k_max
-    return ca.DM(np.asarray(k_min, dtype=float)), ca.DM(np.asarray(k_max, dtype=float))
 
 
 def per_mount(name: str, value, unit: str, default=None) -> np.ndarray:

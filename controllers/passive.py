@@ -41,7 +41,9 @@ class Passive(ControlLaw):
         return np.asarray(self.parameters(cab)["k_z"], dtype=float)
 
     def structure_key(self) -> str:
-        return "Passive"  # every passive law compiles to the same code; k_z is an input
+        if type(self).symbolic_step is Passive.symbolic_step:
+            return "Passive"  # every passive law compiles to the same code; k_z is an input
+        return super().structure_key()  # a subclass with a step of its own
 
     @property
     def label(self) -> str:

@@ -492,16 +492,15 @@ def build_step(
     period: float,
     *,
     layout: Layout | None = None,
-    damping_range=None,
 ):
     """The law's step on the packed ``state`` and parameter vector ``law_params`` (CasADi).
 
     Built from :func:`structural_copy`, with named views of state and parameters; checks
     what the law returns and raises ``TypeError`` naming the law and the defect.
     ``layout`` (default :func:`parameter_layout` of ``law`` on ``cab``) lays out
-    ``law_params``; ``damping_range`` ``(k_min, k_max)`` (default ``cab``'s) clips a
-    semi-active command: the parametric step (:mod:`cabctl.engine`) passes both, with the
-    range as symbols and, as ``cab``, a stand-in whose use raises
+    ``law_params``; :func:`damping_range` of ``cab`` clips a semi-active command. The
+    parametric step (:mod:`cabctl.engine`) passes a layout and, as ``cab``, a stand-in
+    whose damping range is symbols and whose other use raises
     :class:`cabctl.errors.CabDependentError`, which is passed on as it is.
     """
     who = describe(law)
@@ -525,11 +524,22 @@ def build_step(
     signals = _pack_signals(law, step.signals, who)
     target = command
     if law.semi_active:
-        if damping_range is None:
-            damping_range = (ca.DM(cab.damping_min), ca.DM(cab.damping_max))
-        k_min, k_max = damping_range
+        k_min, k_max = damping_range(cab)
         target = ca.fmin(ca.fmax(command, k_min), k_max)
     return BuiltStep(state_next=state_next, command=command, target=target, signals=signals)
+
+
+def damping_range(cab) -> tuple:
+    """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
+    [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
+    gives for them (:class:`cabctl.cab_inputs.DampingRangeCab`, whose ``damping_min`` and
+    ``damping_max`` raise :class:`cabctl.errors.CabDependentError` like its other numbers)."""
+    symbolic = getattr(type(cab), "symbolic_damping_range", None)
+    if symbolic is not None:
+        return symbolic(cab)
+    return ca.DM(np.asarray(cab.damping_min, dtype=float)), ca.DM(
+        np.asarray(cab.damping_max, dtype=float)
+    )
 
 
 def _pack_signals(law: ControlLaw, signals, who: str):

@@ -4,9 +4,10 @@ and stability, its Pareto front, and the paper's recommendations measured.
 Every design runs a class-C road at 60 km/h under on-off skyhook (the semi-active law whose
 calm phases are k_min): the seat's ISO 2631-1 weighted acceleration a_w [m/s^2] and the
 largest mount stroke [m]; and its stability margin is the Floquet growth rate of its
-periodic response to 35 mm of frame heave at k_min, the worst over 0.85-1.5 Hz, the band of
-the default cab's parametric roll (``floquet_growth_rate_per_s`` [1/s]: > 0 unstable,
-e-folding in 1/rate s; < 0 stable, the margin). All three are minimised.
+periodic response to 35 mm of frame heave at k_min, the worst over 0.6-2 Hz, a band that
+holds the parametric roll of every design sampled (its roll mode runs from 0.44 to 0.98 Hz)
+(``floquet_growth_rate_per_s`` [1/s]: > 0 unstable, e-folding in 1/rate s; < 0 stable, the
+margin). All three are minimised.
 
 1. *Samples*: a seeded Latin hypercube over the lateral spread ``y0`` (|y| of every mount),
    the front and rear mounts' distance from the centre of mass ``x_f``, ``x_r``, the bellow
@@ -14,8 +15,9 @@ e-folding in 1/rate s; < 0 stable, the margin). All three are minimised.
    :func:`cabctl.design_sweep.run_study` (what ``cabctl sweep`` runs); the Pareto front,
    and each variable's effect on each metric: a least-squares fit on the five variables,
    the change of the metric across each one's range, and Spearman's rank correlation.
-2. *Lines* through the default design, one variable at a time: ``y0``, ``V``, ``k_min``, and
-   ``y0`` again with linear springs of the bellows' rate at the design load.
+2. *Lines* from the default design, one variable at a time set on every mount: ``y0``,
+   ``V``, ``k_min``, and ``y0`` again with linear springs of the bellows' rate at the design
+   load; and the default design itself.
 3. *The paper's recommendations*, read off those lines: mounts farther from the centre of
    mass, progressive (air) bellows instead of linear springs, more damping.
 
@@ -66,7 +68,7 @@ LINES = ("mounts.*.position.y", "mounts.*.spring.volume", "mounts.*.damping_min"
 def spec_text(sweep: str, *, quick: bool, params: str | None = None) -> str:
     """A spec of the study with the ``[sweep]`` or ``[sample]`` part ``sweep``."""
     road_s = 5.0 if quick else 20.0
-    band = "[0.9, 1.3227]" if quick else "{ start = 0.85, stop = 1.5, num = 6 }"
+    band = "[0.9, 1.3227]" if quick else "{ start = 0.6, stop = 2.0, num = 8 }"
     base = f'params = "{params}"\n' if params else ""
     return f"""[base]
 {base}t_end = {road_s}
@@ -194,7 +196,7 @@ def plot_lines(lines: dict, linear: dict | None):
     return fig
 
 
-def plot_samples(rows: list[dict]):
+def plot_samples(rows: list[dict], default: dict):
     fig = new_figure(12.0, 4.8)
     axes = fig.subplots(1, 3)
     y0 = np.array([r["in:mounts.*.position.y"] for r in rows])
@@ -205,8 +207,11 @@ def plot_samples(rows: list[dict]):
         dots = ax.scatter(y0, v, c=volume, s=14 + k_min / 100, cmap="viridis")
         ax.set_xlabel(VARIABLES["mounts.*.position.y"][0])
         ax.set_ylabel(METRICS[metric].replace("[m]", "[mm]"))
+        mine = default[OUTPUT + metric] * (1e3 if metric == STROKE else 1.0)
+        ax.axhline(mine, color="tab:red", ls="--", lw=1.0, label="the default design")
         if metric == GROWTH:
             ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.legend(fontsize=8)
     fig.colorbar(dots, ax=axes, label="bellow volume V [L] (dot size: k_min)")
     fig.suptitle(f"{len(rows)} Latin-hypercube designs of the default cab")
     return fig
@@ -244,6 +249,13 @@ def main(argv=None) -> dict:
             )
             for name in LINES
         }
+        default = study(
+            "default",
+            spec_text('[sweep]\n"mounts.*.damping_min" = [500.0]', quick=quick),
+            out,
+            work,
+            args.workers,
+        )[0]
         linear = None
         if not quick:
             cab_file = out / "design_study_linear_springs.toml"
@@ -271,6 +283,7 @@ def main(argv=None) -> dict:
         "pareto_front": front.table(labels=labels),
         "effects": effects(samples),
     }
+    summary["default_design"] = {m: default.get(OUTPUT + m) for m in METRICS}
     summary["lines"] = lines
     summary["linear_springs_y0_line"] = linear
     summary["recommendations"] = recommendations(lines, linear)
@@ -279,10 +292,19 @@ def main(argv=None) -> dict:
     fig.axes[0].set_xlabel(METRICS[AW])
     fig.axes[0].set_ylabel(METRICS[GROWTH])
     fig.axes[0].axhline(0.0, color="0.5", lw=0.8)
+    fig.axes[0].plot(
+        default[OUTPUT + AW],
+        default[OUTPUT + GROWTH],
+        "*",
+        color="tab:red",
+        ms=14,
+        label="the default design",
+    )
+    fig.axes[0].legend(fontsize=8)
     fig.axes[0].set_title(f"Pareto front of {len(samples)} designs (stroke the third objective)")
     fig.savefig(out / "design_study_pareto.png", dpi=110)
     plot_lines(lines, linear).savefig(out / "design_study_lines.png", dpi=110)
-    plot_samples(samples).savefig(out / "design_study_samples.png", dpi=110)
+    plot_samples(samples, default).savefig(out / "design_study_samples.png", dpi=110)
     print(json.dumps(summary["recommendations"], indent=2))
     return summary
 

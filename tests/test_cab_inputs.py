@@ -4,17 +4,20 @@ library per structure in a design sweep, clear errors."""
 import dataclasses
 import warnings
 
+import casadi as ca
 import numpy as np
 import pytest
 from conftest import design
 
 from cabctl import CabParams
-from cabctl.cab_inputs import UNREADABLE_CAB, cab_layout, cab_vector, structure_key
+from cabctl.cab_inputs import DampingRangeCab, cab_layout, cab_vector, structure_key
 from cabctl.engine import get_engine
 from cabctl.errors import CabDependentError, ParameterError
 from cabctl.excitation import Sine
 from cabctl.sweep import sweep
 from controllers import ADD, LyapunovTriggered, Passive, SkyhookOnOff
+from controllers.common import bounds
+from controllers.protocol import damping_range
 
 EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
 
@@ -126,8 +129,14 @@ def test_bad_inputs_are_clear_errors():
         sweep([default, symmetric], EXCITATION, t_end=0.5, x0={"theta": 1.0})
     with pytest.raises(ParameterError, match="volume"):
         design(default, 0.0, 1e4, "no volume")  # the design itself is checked
+    seen = DampingRangeCab(ca.SX.sym("k_min", 4), ca.SX.sym("k_max", 4))
+    for name in ("damping_min", "damping_max", "mass", "positions"):  # numpy would read NaN
+        with pytest.raises(CabDependentError, match=name):
+            getattr(seen, name)
     with pytest.raises(CabDependentError, match="damping_min"):
-        UNREADABLE_CAB.damping_min  # noqa: B018 - what a law reading the cab meets
+        bounds(seen)
+    k_min, k_max = damping_range(seen)  # the one way in: the symbols themselves
+    assert str(k_min) == str(seen.symbolic_damping_range()[0]) and k_max.shape == (4, 1)
 
 
 def with_range(cab: CabParams, k_min: float, k_max: float, name: str) -> CabParams:
@@ -171,3 +180,25 @@ def test_a_law_that_reads_the_cab_falls_back_to_an_engine_per_design():
         alone = sweep(d, EXCITATION, law, t_end=1.0)
         for name, values in result.metrics.items():
             assert values[i] == alone.metrics[name][0], name
+
+
+@dataclasses.dataclass(frozen=True)
+class _ReadsTheRange(Passive):
+    """A passive law whose step reads the damping range the old way, as numbers."""
+
+    def symbolic_step(self, state, sensors, parameters, cab, period):
+        from controllers.protocol import Step
+
+        return Step(k_command=ca.DM(np.asarray(cab.damping_min, dtype=float)))
+
+
+def test_a_law_reading_the_range_as_numbers_falls_back_instead_of_reading_nan():
+    """The parametric step's cab raises on ``damping_min`` (as numbers its symbols would be
+    NaN, and the law would silently command k_min): the sweep falls back to an engine per
+    design and the law commands each design's own k_min."""
+    base = CabParams.default()
+    designs = [with_range(base, k, 8000.0, f"k_min {k:g}") for k in (600.0, 2400.0)]
+    with pytest.warns(RuntimeWarning, match="reads the cab's 'damping_min'"):
+        result = sweep(designs, EXCITATION, _ReadsTheRange(), t_end=0.5)
+    assert result.info["engines"] == ["constant", "constant"]
+    assert result.metrics["peak_roll_rad"][0] > result.metrics["peak_roll_rad"][1]

@@ -548,28 +548,28 @@ def test_a_sweep_checks_the_step_once_for_its_passive_laws(monkeypatch):
 
 
 def test_the_batched_check_gives_every_cabs_limit_and_its_error():
-    """check_steps over many cabs passes exactly where check_step passes on each and raises
+    """check_design_steps over many cabs passes exactly where check_step passes on each and raises
     check_step's error, labelled, for the first that fails. The limits of the boundary
     cases are set from check_step's own: 1.001 and 0.999 of STEP_MARGIN times the limit, a
     margin far above the eigensolvers' round-off (1e-13 of |lambda|)."""
     cabs = list(CABS.values())
-    limits.check_steps(cabs, DEFAULT_DT, True)
-    limits.check_steps(cabs, DEFAULT_DT, False)
+    limits.check_design_steps(cabs, DEFAULT_DT, True)
+    limits.check_design_steps(cabs, DEFAULT_DT, False)
     worst = min(limits.rk4_step_limit(cab, True).dt_max for cab in cabs)
-    limits.check_steps(cabs, 0.999 * limits.STEP_MARGIN * worst, True)
+    limits.check_design_steps(cabs, 0.999 * limits.STEP_MARGIN * worst, True)
     too_large = 1.001 * limits.STEP_MARGIN * worst
     first = next(i for i, c in enumerate(cabs) if limits.rk4_step_limit(c, True).dt_max == worst)
     with pytest.raises(ParameterError) as single:
         limits.check_step(cabs[first], too_large, True)
     with pytest.raises(ParameterError) as batched:
-        limits.check_steps(cabs, too_large, True)
+        limits.check_design_steps(cabs, too_large, True)
     assert str(batched.value) == f"params[{first}] ({cabs[first].name!r}): {single.value}"
     # a damping a passive law applies as it is: checked besides the cab's own range
     applied = [(np.full(4, 1e6),) if i == 2 else () for i in range(len(cabs))]
     with pytest.raises(ParameterError, match=r"^params\[2\] \('mixed'\): dt = 0\.001 s"):
-        limits.check_steps(cabs, DEFAULT_DT, True, applied=applied)
+        limits.check_design_steps(cabs, DEFAULT_DT, True, applied=applied)
     with pytest.raises(ParameterError, match=r"^dt = -1\.0 \[s\]: must be positive"):
-        limits.check_steps(cabs, -1.0)
+        limits.check_design_steps(cabs, -1.0)
 
 
 def test_a_sweep_names_the_design_whose_step_is_too_large():

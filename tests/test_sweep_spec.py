@@ -174,7 +174,7 @@ def test_a_spec_asks_for_the_floquet_metric_with_its_periodic_case():
         (_case(frequencies={"start": 1, "stop": 2}), r"frequencies = .*: expected a list"),
         (
             _case(frequencies={"start": 1, "stop": 2, "num": 2.5}),
-            r"frequencies.num = 2.5: a whole number",
+            r"frequencies.num = 2.5 \[-\]: expected a whole number",
         ),
     ],
 )

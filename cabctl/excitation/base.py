@@ -246,9 +246,9 @@ class Excitation(ABC):
 
     def sampling_key(self, params: CabParams | None) -> tuple:
         """What of the cab ``params`` the samples depend on: two cabs with equal keys get
-        the same samples, so a sweep over designs samples a shared excitation once per key.
-        Every mount position unless a kind says less (a sine moves the frame the same under
-        any cab: ``()``)."""
+        the same samples, so a sweep whose designs all have one key samples a shared
+        excitation once (with several, each run samples its own). Every mount position
+        unless a kind says less (a sine moves the frame the same under any cab: ``()``)."""
         if params is None:
             return ()
         return tuple(float(v) for v in np.ravel(params.positions))
