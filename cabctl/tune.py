@@ -56,13 +56,14 @@ import math
 import numbers
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from cabctl.errors import ParameterError, SimulationError, check_choice, check_number
 from cabctl.params import CabParams
 from cabctl.plotting import new_figure
+from cabctl.scenarios import Scenario
 from cabctl.signals import MOUNT_NAMES
 from cabctl.text import Column, format_table
 
@@ -129,37 +130,6 @@ class TunedParameter:
 
 
 @dataclass(frozen=True)
-class Case:
-    """One run set-up: an excitation, a horizon and an initial state.
-
-    Attributes
-    ----------
-    name : str
-        Scenario name or the excitation's spec.
-    excitation : Excitation
-        The frame motion.
-    t_end : float
-        Simulated time [s].
-    x0 : dict
-        Initial state offsets [m, rad, m/s, rad/s].
-    """
-
-    name: str
-    excitation: object
-    t_end: float
-    x0: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        """JSON-ready description."""
-        return {
-            "name": self.name,
-            "excitation": self.excitation.to_spec(),
-            "t_end_s": self.t_end,
-            "x0": dict(self.x0),
-        }
-
-
-@dataclass(frozen=True)
 class StabilityCriterion:
     """How staying stable is judged.
 
@@ -169,14 +139,14 @@ class StabilityCriterion:
         ``"floquet"`` (passive: ``|mu|max`` of the periodic response below ``limit``),
         ``"simulation"`` (switching laws: the peak roll of a run below ``limit``) or
         ``"none"``.
-    case : Case or None
+    case : Scenario or None
         The instability scenario.
     limit : float
         ``max_multiplier`` [-] or ``roll_limit_rad`` [rad].
     """
 
     kind: str
-    case: Case | None = None
+    case: Scenario | None = None
     limit: float = math.nan
 
     @property
@@ -311,7 +281,7 @@ class TuneResult:
         Whether any point met the constraints.
     method : str
         The search (:data:`METHODS`).
-    road : tuple of Case
+    road : tuple of Scenario
         The road runs of each evaluation (one per seed).
     stroke_limit_m : float
         The stroke limit [m].
@@ -334,7 +304,7 @@ class TuneResult:
     default: TunePoint
     feasible: bool
     method: str
-    road: tuple[Case, ...]
+    road: tuple[Scenario, ...]
     stroke_limit_m: float
     stability: StabilityCriterion
     trace: Trace
@@ -797,9 +767,10 @@ def _check_count(name: str, value, minimum: int, maximum: int) -> int:
     return int(value)
 
 
-def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Case:
-    """A :class:`Case` from a scenario name (:data:`cabctl.scenarios.SCENARIOS`), an
-    excitation spec string, an excitation or a :class:`cabctl.scenarios.Scenario`.
+def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Scenario:
+    """A :class:`~cabctl.scenarios.Scenario` from a scenario name
+    (:data:`cabctl.scenarios.SCENARIOS`), an excitation spec string, an excitation or a
+    scenario itself.
 
     Parameters
     ----------
@@ -816,12 +787,12 @@ def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Case:
     """
     from cabctl.engine import as_excitation
     from cabctl.excitation import Excitation
-    from cabctl.scenarios import SCENARIOS, Scenario, scenario
+    from cabctl.scenarios import SCENARIOS, scenario
 
     if isinstance(spec, str) and spec.strip() in SCENARIOS:
         spec = scenario(spec.strip(), params)
     if isinstance(spec, Scenario):
-        case = Case(spec.name, spec.excitation, spec.t_end, dict(spec.x0))
+        case = spec
     else:
         if isinstance(spec, str) and ":" not in spec:
             import difflib
@@ -838,7 +809,8 @@ def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Case:
         hint = excitation.duration_hint
         default_t = DEFAULT_ROAD_T_END if role == "road" else DEFAULT_INSTABILITY_T_END
         x0 = {} if role == "road" else {"theta": DEFAULT_INITIAL_ROLL}
-        case = Case(excitation.to_spec(), excitation, hint or default_t, x0)
+        name = excitation.to_spec()
+        case = Scenario(name, f"{role}: {name}", excitation, hint or default_t, x0)
     if t_end is not None:
         case = dataclasses.replace(
             case, t_end=check_number(f"{role} t_end", t_end, "s", positive=True)
@@ -989,25 +961,29 @@ class _Problem:
         return {"per_mount": [float(v) for v in law.parameters(self.params)[name]]}
 
     # ----------------------------------------------------------------- evaluation
+    def _sweep(self, case: Scenario, laws, metrics):
+        """The laws on the cab in ``case``: one :func:`cabctl.sweep.sweep`."""
+        from cabctl.sweep import sweep
+
+        return sweep(
+            self.params,
+            case.excitation,
+            list(laws),
+            t_end=case.t_end,
+            x0=case.x0 or None,
+            threads=self.threads,
+            metrics=metrics,
+        )
+
     def run(self, laws) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
         """a_w (mean over seeds), largest stroke (over seeds), the stability quantity and
         a note per law; one sweep per road seed and one for the instability runs."""
-        from cabctl.sweep import sweep
-
         n = len(laws)
         a_w = np.zeros(n)
         stroke = np.zeros(n)
         notes = [""] * n
         for case in self.road:
-            s = sweep(
-                self.params,
-                case.excitation,
-                list(laws),
-                t_end=case.t_end,
-                x0=case.x0 or None,
-                threads=self.threads,
-                metrics=[OBJECTIVE, STROKE],
-            )
+            s = self._sweep(case, laws, [OBJECTIVE, STROKE])
             self.counts["road_runs"] += n
             a_w += s.metrics[OBJECTIVE] / len(self.road)
             stroke = np.maximum(stroke, s.metrics[STROKE])
@@ -1017,15 +993,7 @@ class _Problem:
         kind = self.criterion.kind
         if kind == "simulation":
             case = self.criterion.case
-            s = sweep(
-                self.params,
-                case.excitation,
-                list(laws),
-                t_end=case.t_end,
-                x0=case.x0 or None,
-                threads=self.threads,
-                metrics=[PEAK_ROLL],
-            )
+            s = self._sweep(case, laws, [PEAK_ROLL])
             self.counts["instability_runs"] += n
             stab = np.where(s.diverged, np.inf, s.metrics[PEAK_ROLL])
             for i in np.nonzero(s.diverged)[0]:
@@ -1315,7 +1283,6 @@ def tune(
 __all__ = [
     "LAWS",
     "METHODS",
-    "Case",
     "StabilityCriterion",
     "Trace",
     "TunePoint",

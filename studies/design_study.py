@@ -168,7 +168,16 @@ def line_table(rows: list[dict], name: str) -> dict:
     }
 
 
-def plot_lines(lines: dict, linear: dict | None):
+def default_values(params: CabParams) -> dict:
+    """The default design's value of each line's variable: its mounts' mean."""
+    return {
+        "mounts.*.position.y": float(np.mean(np.abs(params.positions[:, 1]))),
+        "mounts.*.spring.volume": float(np.mean([m.spring.volume for m in params.mounts])),
+        "mounts.*.damping_min": float(np.mean(params.damping_min)),
+    }
+
+
+def plot_lines(lines: dict, linear: dict | None, default: dict, at: dict):
     fig = new_figure(13.0, 7.5)
     axes = fig.subplots(2, len(LINES), sharex="col")
     for j, name in enumerate(LINES):
@@ -178,9 +187,19 @@ def plot_lines(lines: dict, linear: dict | None):
         label = VARIABLES[name][0].replace("m³", "L") if scale != 1.0 else VARIABLES[name][0]
         top, bottom = axes[0, j], axes[1, j]
         top.plot(x * scale, line[GROWTH], "o-", label="air bellows")
+        mark = {"marker": "*", "ms": 13, "ls": "none", "mec": "k"}
+        top.plot(
+            at[name] * scale,
+            default[OUTPUT + GROWTH],
+            **mark,
+            color="tab:blue",
+            label="the default design",
+        )
+        top.legend(fontsize=8)
         if linear is not None and name == "mounts.*.position.y":
             top.plot(np.array(linear["values"]), linear[GROWTH], "s--", label="linear springs")
             top.legend(fontsize=8)
+        bottom.plot(at[name] * scale, default[OUTPUT + AW], **mark, color="tab:green")
         top.axhline(0.0, color="0.5", lw=0.8)
         top.set_ylabel(METRICS[GROWTH])
         top.set_title(f"one at a time: {label}")
@@ -189,9 +208,11 @@ def plot_lines(lines: dict, linear: dict | None):
         twin = bottom.twinx()
         twin.plot(x * scale, np.array(line[STROKE]) * 1e3, "^-", color="tab:red")
         twin.set_ylabel("largest stroke [mm]", color="tab:red")
+        twin.plot(at[name] * scale, default[OUTPUT + STROKE] * 1e3, **mark, color="tab:red")
         bottom.set_xlabel(label)
     fig.suptitle(
-        "Lines through the default design (road C at 60 km/h, skyhook; heave 35 mm at k_min)"
+        "From the default design, one variable set on every mount: road C at 60 km/h under "
+        "skyhook, heave 35 mm at k_min\n(stars: the default design, at its mounts' mean value)"
     )
     return fig
 
@@ -303,7 +324,9 @@ def main(argv=None) -> dict:
     fig.axes[0].legend(fontsize=8)
     fig.axes[0].set_title(f"Pareto front of {len(samples)} designs (stroke the third objective)")
     fig.savefig(out / "design_study_pareto.png", dpi=110)
-    plot_lines(lines, linear).savefig(out / "design_study_lines.png", dpi=110)
+    plot_lines(lines, linear, default, default_values(base)).savefig(
+        out / "design_study_lines.png", dpi=110
+    )
     plot_samples(samples, default).savefig(out / "design_study_samples.png", dpi=110)
     print(json.dumps(summary["recommendations"], indent=2))
     return summary

@@ -109,3 +109,34 @@ def test_a_shared_excitation_is_sampled_once_per_cab_geometry_it_reads(monkeypat
             alone = sweep(d, excitation, t_end=1.0, parametric=True)
             for name, values in result.metrics.items():
                 assert values[i] == pytest.approx(alone.metrics[name][0], rel=1e-12), name
+
+
+class _Foreign:
+    """A user's excitation (not a cabctl Excitation), noting the thread of every call."""
+
+    def __init__(self, inner):
+        self.inner, self.threads = inner, []
+
+    def sample(self, t, params):
+        import threading
+
+        self.threads.append(threading.current_thread())
+        return self.inner.sample(t, params)
+
+
+def test_a_shared_excitation_of_another_kind_is_sampled_on_the_calling_thread():
+    """An object that is not a cabctl Excitation may not be safe to sample from several
+    threads: over designs whose mounts differ it is sampled once per design, on the thread
+    that called sweep, and each run equals the design's own sweep (1e-12: the same
+    samples)."""
+    import threading
+
+    base = CabParams.default()
+    designs = [design(base, spread, 1.0, f"d{i}") for i, spread in enumerate((-0.04, 0.05))]
+    road = _Foreign(RoadExcitation(road_class="C", speed_m_s=15.0, seed=2, length_m=1000.0))
+    result = sweep(designs, road, t_end=0.5)
+    assert len(road.threads) == 2 and set(road.threads) == {threading.current_thread()}
+    for i, d in enumerate(designs):
+        alone = sweep(d, road, t_end=0.5, parametric=True)
+        for name, values in result.metrics.items():
+            assert values[i] == pytest.approx(alone.metrics[name][0], rel=1e-12), name
