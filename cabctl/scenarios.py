@@ -5,11 +5,13 @@ with the dampers at their soft end, ``k_min``, where resonance and instability l
 
 - ``parametric_roll`` (default): vertical frame motion -- all four mounts in phase,
   35 mm at 1.85 times the soft cab's roll-mode frequency -- for 60 s, from a 1 mrad roll.
-  The air bellows' tangent stiffness n p A^2 / V rises and falls with the heave stroke, so
-  the roll stiffness is modulated at the excitation frequency: near twice the roll
-  frequency, the principal (Mathieu) parametric resonance. On the default cab (anti-roll
-  bar, progressive stops) the heave at these frequencies reaches 55 mm of stroke, into the
-  stops, and the band where the soft cab's roll grows lies below twice the roll mode:
+  The mounts' stiffness rises and falls with the heave stroke, so the roll stiffness is
+  modulated at the excitation frequency: near twice the roll frequency, the principal
+  (Mathieu) parametric resonance. On the default cab (anti-roll bar, progressive stops) the
+  heave at these frequencies reaches 55 mm of stroke, into the stops, and it is the stops
+  that pump the roll (Floquet, 0.98-1.37 Hz at k_min: growth up to +1.1 1/s with them,
+  -0.14 1/s without; linear springs of the bellows' rate alike), and the band where the
+  soft cab's roll grows lies below twice the roll mode:
   measured over 40 s at 35 mm, the roll grows from 1 mrad to 13, 10 and 4 mrad at 1.8,
   1.85 and 1.9 times the roll mode and decays at 1.95, 2.0 and 2.1 (and at 10 or 20 mm
   everywhere); the hard passive cab's decays.
