@@ -115,6 +115,11 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
     ]
 
 
+#: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
+#: sampled block-wise by each run, as simulate does (64 MB: 159 s at the default steps).
+SHARED_SAMPLE_BYTES = 64 * 2**20
+
+
 def _sampling_key(excitation, cab: CabParams):
     """What of ``cab`` the samples of ``excitation`` depend on
     (:meth:`cabctl.excitation.Excitation.sampling_key`; all of it for an object of
@@ -264,10 +269,12 @@ def sweep(
         end_row = end_step * (2 * m + 1) + 2 * m
         # a shared excitation that reads nothing of the cabs that differs between them (a
         # sine; a road under cabs of one mount layout) is sampled once, for the whole
-        # horizon; otherwise each run samples its own block-wise in its thread, as simulate
-        # does (chunk_sampler), so memory stays bounded however many designs there are
+        # horizon if that is not too long; otherwise each run samples its own block-wise in
+        # its thread, as simulate does (chunk_sampler), so memory stays bounded however many
+        # designs there are and however long the horizon
         shared_frames, own_frames = None, {}
-        if shared and len({_sampling_key(excitations, cabs[r]) for r in runs}) == 1:
+        held = times.size * 24 * 8 <= SHARED_SAMPLE_BYTES or not isinstance(excitations, Excitation)
+        if shared and held and len({_sampling_key(excitations, cabs[r]) for r in runs}) == 1:
             shared_frames = sample_frame(excitations, times, cabs[runs[0]])
         elif shared and not isinstance(excitations, Excitation):
             # an object of another kind may not be safe to sample from several threads:

@@ -84,8 +84,9 @@ def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
 def test_a_shared_excitation_is_sampled_once_per_cab_geometry_it_reads(monkeypatch):
     """A sine moves the frame the same under every design: sampled once for the sweep; a
     road reads the mounts' positions (wheelbase, tracks): each design whose mounts moved
-    samples its own in its thread. Either way each run's metrics equal the design's own
-    sweep on the same parametric engine, bit for bit up to the order of sums (1e-12)."""
+    samples its own in its thread, as each does where the horizon is too long to hold.
+    Either way each run's metrics equal the design's own sweep on the same parametric
+    engine, bit for bit up to the order of sums (1e-12)."""
     import cabctl.sweep as sweep_module
 
     base = CabParams.default()
@@ -101,8 +102,10 @@ def test_a_shared_excitation_is_sampled_once_per_cab_geometry_it_reads(monkeypat
     monkeypatch.setattr(
         sweep_module, "sample_frame", lambda *a: calls.append(a[2].name) or original(*a)
     )
-    for excitation, sampled in ((sine, 1), (road, 0)):
+    for excitation, sampled, limit in ((sine, 1, None), (road, 0, None), (sine, 0, 1000)):
         calls.clear()
+        if limit is not None:  # a horizon too long to hold: sampled block-wise per run
+            monkeypatch.setattr(sweep_module, "SHARED_SAMPLE_BYTES", limit)
         result = sweep(designs, [excitation] * len(designs), t_end=1.0)
         assert len(calls) == sampled
         for i, d in enumerate(designs):
