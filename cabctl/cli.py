@@ -885,14 +885,19 @@ def cmd_stability(args, out: _Output) -> tuple[dict, str]:
     return doc, "\n".join(lines)
 
 
+def _study_folder(args) -> str:
+    """A sweep's results folder without ``--out``: ``<spec>_study`` beside the spec, so
+    running the same spec again resumes it."""
+    spec = Path(args.spec)
+    return str(spec.with_name(f"{spec.stem}_study"))
+
+
 def cmd_sweep(args, out: _Output) -> tuple[dict, str]:
     from cabctl.design_sweep import STORE_NAME, run_study
     from cabctl.execution import check_cluster
     from cabctl.sweep_spec import load_spec
 
     spec = load_spec(args.spec)  # every name and value checked before any run
-    if args.out is None:
-        raise UsageError("sweep: --out DIR is required (results are written there as they finish)")
     workers = check_number(
         "--workers", 2 if args.workers is None else args.workers, "-", positive=True
     )
@@ -1244,7 +1249,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run on a Dask cluster: a LocalCluster of --workers, or a running scheduler",
     )
     p.add_argument("--batch", type=float, default=32, help="runs per task (default 32)")
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=cmd_sweep, default_out=_study_folder)
 
     p = sub.add_parser(
         "tune",
@@ -1333,6 +1338,8 @@ def _run(argv: list[str] | None, signals: _Signals, outputs: list[_Output]) -> i
     _check_paths(args)
     _import_libraries()
     _check_options(args)
+    if getattr(args, "out", None) is None and getattr(args, "default_out", None) is not None:
+        args.out = args.default_out(args)
     with signals.held():  # the temporary folder is made and registered, or not made
         out = _Output(getattr(args, "out", None))
         outputs.append(out)

@@ -199,6 +199,20 @@ def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):
     assert not out.exists()
 
 
+def test_without_out_the_study_goes_beside_its_spec_and_resumes_there(tmp_path):
+    """``cabctl sweep SPEC.toml`` alone writes to ``SPEC_study`` beside the spec; the same
+    command again finds every run stored."""
+    spec_file = tmp_path / "designs.toml"
+    spec_file.write_text('[base]\nt_end = 0.2\n[sweep]\n"mounts.*.damping" = [900.0, 1800.0]\n')
+    command = [sys.executable, "-m", "cabctl", "sweep", str(spec_file), "--json"]
+    first = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    assert (tmp_path / "designs_study" / STORE_NAME).is_file()
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    doc = json.loads(again.stdout)
+    assert (doc["runs"], doc["new"], doc["reused"]) == (2, 0, 2)
+
+
 def test_an_unknown_cluster_is_refused_before_any_run(tmp_path):
     spec_file = tmp_path / "spec.toml"
     spec_file.write_text('[sweep]\n"mass" = [1200.0]\n')
