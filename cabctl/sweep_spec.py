@@ -319,6 +319,14 @@ class SweepSpec:
     t_end: float
     stability: StabilityCase | None = None
 
+    def __post_init__(self):
+        if self.design_metrics and self.stability is None:
+            raise ParameterError(
+                f"metrics {', '.join(self.design_metrics)}: a design metric needs the "
+                "stability case it is measured in (stability=StabilityCase(...), in a "
+                "spec file a [stability] table)"
+            )
+
     @property
     def run_metrics(self) -> tuple:
         """The metrics of each simulated run (:data:`cabctl.metrics.METRICS`)."""

@@ -206,3 +206,10 @@ def test_a_spec_file(tmp_path):
         load_spec(tmp_path / "bad.toml")
     with pytest.raises(ParameterError, match="cannot read it"):
         load_spec(tmp_path / "missing.toml")
+
+
+def test_a_spec_made_in_code_with_a_design_metric_needs_its_case():
+    from cabctl.sweep_spec import SweepSpec
+
+    with pytest.raises(ParameterError, match="floquet_growth_rate_per_s: a design metric needs"):
+        SweepSpec(CAB, {}, {}, (), ("floquet_growth_rate_per_s",), 1.0)
