@@ -21,6 +21,7 @@ Modes:
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -135,8 +136,13 @@ def run_batches(
     if mode == "dask":
         info.update(_run_dask(work, evaluate, finished, workers, cluster))
     else:
-        pool = ThreadPoolExecutor if mode == "threads" else ProcessPoolExecutor
-        with pool(max_workers=workers) as executor:
+        if mode == "threads":
+            pool = ThreadPoolExecutor(max_workers=workers)
+        else:
+            pool = ProcessPoolExecutor(
+                max_workers=workers, initializer=_die_with_parent, initargs=(os.getpid(),)
+            )
+        with pool as executor:
             pending = {executor.submit(evaluate, batch): len(batch) for batch in work}
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -144,6 +150,22 @@ def run_batches(
                     finished(future.result(), pending.pop(future))
     info["seconds"] = time.perf_counter() - start
     return info
+
+
+def _die_with_parent(parent: int) -> None:
+    """A worker process's start: ask Linux to kill it when its parent dies (a killed study
+    leaves no orphan workers waiting on the task queue forever); elsewhere nothing."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
+        except (OSError, AttributeError):
+            return
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
 
 
 def check_cluster(cluster) -> str | None:

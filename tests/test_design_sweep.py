@@ -62,6 +62,24 @@ def test_threads_processes_and_dask_give_the_same_table(tmp_path):
     assert front.on_front.any() and len(front.values) == 4
 
 
+def _survivors(spec_file, wait_s: float = 5.0) -> list[int]:
+    """The processes still running the study of ``spec_file`` after up to ``wait_s`` [s]."""
+    deadline = time.time() + wait_s
+    while True:
+        alive = []
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    cmdline = open(f"/proc/{entry}/cmdline", "rb").read()
+                except OSError:
+                    continue
+                if str(spec_file).encode() in cmdline:
+                    alive.append(int(entry))
+        if not alive or time.time() > deadline:
+            return alive
+        time.sleep(0.1)
+
+
 def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
     spec_file = tmp_path / "spec.toml"
     spec_file.write_text(
@@ -81,6 +99,7 @@ def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    assert _survivors(spec_file) == [], "worker processes outlived the killed study"
     first = table(out)
     assert 2 <= len(first) < 10
     res = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=300)
