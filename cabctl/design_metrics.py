@@ -300,9 +300,9 @@ def load_period_map(params: CabParams, case: StabilityCase) -> None:
     """Build, or load from the disk cache, the compiled period map the verdicts of the
     designs of ``params``'s structure run on in ``case`` (a study does it before its
     workers fork, so they inherit it)."""
-    from cabctl.floquet.cab import _parametric_variational_chunk
+    from cabctl.floquet.cab import parametric_variational_chunk
 
-    _parametric_variational_chunk(params, case.excitation.axis, True)
+    parametric_variational_chunk(params, case.excitation.axis, True)
 
 
 #: Most (design, case, names) entries :func:`design_values` keeps in a process.

@@ -230,7 +230,7 @@ _PARAMETRIC_CHUNKS: dict[tuple, tuple] = {}
 _PARAMETRIC_LOCK = threading.Lock()
 
 
-def _parametric_variational_chunk(params: CabParams, axis: str, bump_stops: bool):
+def parametric_variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     """``(chunk, layout)``: :func:`_variational_chunk` with the cab's numbers as its last
     input ``cab`` (``(z, t, p, h, cab) -> (z, t)``, ``cab`` laid out by ``layout``), built
     on the parametric :class:`~cabctl.model.CabModel`, so one library serves every cab of
@@ -294,7 +294,7 @@ def compiled_period_map(
     if parametric:
         from cabctl.cab_inputs import cab_vector
 
-        chunk, layout = _parametric_variational_chunk(params, axis, bool(bump_stops))
+        chunk, layout = parametric_variational_chunk(params, axis, bool(bump_stops))
         cab = (cab_vector(params, layout),)
     else:
         chunk, cab = _variational_chunk(params, axis, bool(bump_stops)), ()
