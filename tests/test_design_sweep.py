@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -70,7 +71,7 @@ def _survivors(spec_file, wait_s: float = 5.0) -> list[int]:
         for entry in os.listdir("/proc"):
             if entry.isdigit():
                 try:
-                    cmdline = open(f"/proc/{entry}/cmdline", "rb").read()
+                    cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
                 except OSError:
                     continue
                 if str(spec_file).encode() in cmdline:
