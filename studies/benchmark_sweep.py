@@ -3,7 +3,9 @@
 The spec moves the mounts sideways (``mounts.*.position.y``) and lengthways
 (``mounts.*.position.x``) and changes the bellow volume (``mounts.*.spring.volume``): 10 s
 runs of the torsion sine with the cab's passive dampers. Timed in one run on this machine:
-(1) :func:`cabctl.sweep` given the list of cabs, on 1 and 2 threads, and its compile count;
+(1) :func:`cabctl.sweep` given the list of cabs, on 1 and 2 threads, and its compile count,
+against as many runs of one cab (passive k_z varied) on its constant-folded and on the
+parametric engine;
 (2) :func:`cabctl.design_sweep.run_study` (what ``cabctl sweep`` runs) on 1 and 2 threads and
 1 and 2 processes; (3) the same on a Dask ``LocalCluster`` of 1 and 2 single-threaded worker
 processes, cold (each worker builds its engine) and warm (a second study on the same
@@ -34,6 +36,7 @@ from cabctl.design_sweep import BATCH_RUNS, STORE_NAME, evaluate_runs, run_study
 from cabctl.results import OUTPUT, ResultStore, point_key
 from cabctl.sweep import sweep
 from cabctl.sweep_spec import load_spec
+from controllers import Passive
 
 SCENARIO = "sine:amplitude=0.005,frequency=0.9,pattern=torsion"
 METRICS = ("seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad")
@@ -164,6 +167,27 @@ def main(argv=None) -> dict:
                 sweep(designs, SCENARIO, t_end=spec.t_end, metrics=METRICS, threads=threads)
                 times.append(time.perf_counter() - start)
             direct[threads] = min(times)
+        # the baseline in the same run: as many runs of one cab (passive k_z varied), on
+        # its constant-folded engine and on the parametric one, 2 threads
+        laws = [Passive(k_z=k) for k in np.linspace(500.0, 8000.0, n)]
+        one_cab = {}
+        for name, parametric in (("constant", False), ("parametric", True)):
+            sweep(
+                spec.base, SCENARIO, laws, t_end=spec.t_end, metrics=METRICS, parametric=parametric
+            )
+            times = []
+            for _ in range(1 if args.quick else 2):
+                start = time.perf_counter()
+                sweep(
+                    spec.base,
+                    SCENARIO,
+                    laws,
+                    t_end=spec.t_end,
+                    metrics=METRICS,
+                    parametric=parametric,
+                )
+                times.append(time.perf_counter() - start)
+            one_cab[name] = n / min(times)
         # (2) the study, as cabctl sweep runs it
         paths, values = {}, {}
         for mode in ("threads", "processes"):
@@ -210,6 +234,8 @@ def main(argv=None) -> dict:
         "t_end_s": spec.t_end,
         "compiles_first_sweep": compiles,
         "sweep_designs_per_s": {f"{t} threads": n / s for t, s in direct.items()},
+        "one_cab_runs_per_s": one_cab,
+        "designs_over_one_cab_parametric": (n / direct[2]) / one_cab["parametric"],
         "study_runs_per_s": rate,
         "identical_results": identical,
         "dask": {
@@ -250,6 +276,8 @@ def main(argv=None) -> dict:
     )
     for t, s in direct.items():
         print(f"  cabctl.sweep, {t} thread(s)        : {n / s:7.1f} designs/s")
+    for name, r in one_cab.items():
+        print(f"  one cab, {n} k_z, {name:<10} : {r:7.1f} runs/s (2 threads)")
     for name, r in rate.items():
         print(f"  study, {name:<20}: {r:7.1f} runs/s  (same numbers: {identical[name]})")
     c = result["cluster_of_100_nodes"]
@@ -266,22 +294,27 @@ def main(argv=None) -> dict:
 
     fig = Figure(figsize=(11, 4.5), layout="constrained")
     ax, bx = fig.subplots(1, 2, width_ratios=(3, 2))
-    labels = [f"sweep()\n{t} thr." for t in direct] + [
+    labels = [f"one cab\n{k[:5]}." for k in one_cab]
+    labels += [f"sweep()\n{t} thr." for t in direct] + [
         k.replace("processes", "proc.").replace(", ", "\n") for k in rate
     ]
-    values_ = [n / s for s in direct.values()] + list(rate.values())
-    colors = ["tab:green"] * len(direct) + [
-        "tab:blue"
-        if k.startswith("threads")
-        else "tab:orange"
-        if k.startswith("proc")
-        else "tab:purple"
-        for k in rate
-    ]
+    values_ = list(one_cab.values()) + [n / s for s in direct.values()] + list(rate.values())
+    colors = (
+        ["0.6"] * len(one_cab)
+        + ["tab:green"] * len(direct)
+        + [
+            "tab:blue"
+            if k.startswith("threads")
+            else "tab:orange"
+            if k.startswith("proc")
+            else "tab:purple"
+            for k in rate
+        ]
+    )
     bars = ax.bar(labels, values_, color=colors)
     ax.bar_label(bars, labels=[f"{v:.0f}" for v in values_], fontsize=8)
     ax.set_ylabel("10 s designs per second [1/s]")
-    ax.set_title(f"{n} designs, this 2-core machine (workers: 1 or 2)")
+    ax.set_title(f"{n} designs (grey: {n} runs of one cab), this 2-core machine")
     ax.tick_params(axis="x", labelsize=8)
     nodes = np.unique(np.geomspace(1, NODES, 30).round())
     compute = 2 * nodes * per_worker * min(efficiency, 1.0)

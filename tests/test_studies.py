@@ -111,6 +111,7 @@ def check_benchmark_sweep(out: Path) -> None:
     assert len(summary["identical_results"]) == 8
     assert all(summary["identical_results"].values())
     assert summary["sweep_equals_study"] is True
+    assert set(summary["one_cab_runs_per_s"]) == {"constant", "parametric"}
     assert summary["cluster_of_100_nodes"]["predicted_runs_per_s"] > 0
 
 
