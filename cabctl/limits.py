@@ -603,24 +603,37 @@ def _range_step_limit(params: CabParams, bump_stops: bool) -> StepLimit:
 @functools.lru_cache(maxsize=256)
 def _step_limit(params: CabParams, bump_stops: bool, k: tuple[float, ...]) -> StepLimit:
     """:func:`rk4_step_limit` for one damping setting ``k`` [N s/m] (4)."""
-    Minv, K, D0, axial, elements = _linear_parts(params, bump_stops)
-    n = K.shape[0]
-    D = D0 + sum(ki * np.outer(a, a) for ki, a in zip(k, axial, strict=True))
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
-    poles, vectors = np.linalg.eig(A)
-    size = np.abs(poles)
-    # rigid or unstable modes are no step matter; one of each conjugate pair
-    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
-    if not keep.any():
+    *_, axial, elements = _linear_parts(params, bump_stops)
+    poles, vectors = np.linalg.eig(_system_matrix(params, bump_stops, k))
+    steps = _pole_step_limits(poles)
+    if not np.isfinite(steps).any():
         return StepLimit(np.inf, 0j, "none")
-    poles, vectors, size = poles[keep], vectors[:, keep], size[keep]
-    steps = rk4_radius(poles / size) / size
     j = int(np.argmin(steps))
+    n = len(poles) // 2
     lam = complex(poles[j])
     if abs(lam.imag) < 1e-9 * abs(lam):
         lam = complex(lam.real, 0.0)
     mode = _name_mode(lam, vectors[:n, j], elements, k, axial)
     return StepLimit(dt_max=float(steps[j]), pole=lam, mode=mode)
+
+
+def _system_matrix(params: CabParams, bump_stops: bool, k) -> np.ndarray:
+    """``[[0, I], [-M^-1 K, -M^-1 D]]`` of the design-pose linearisation
+    (:func:`_linear_parts`) with the axial damping ``k`` [N s/m] (4)."""
+    Minv, K, D0, axial, _ = _linear_parts(params, bool(bump_stops))
+    n = K.shape[0]
+    D = D0 + np.einsum("i,ij,ik->jk", np.asarray(k, dtype=float), axial, axial)
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
+
+
+def _pole_step_limits(poles: np.ndarray) -> np.ndarray:
+    """The RK4 step limit [s] of each pole (:func:`rk4_radius` over ``|lambda|``; inf for
+    a rigid or unstable mode, no step matter, and for the lower of a conjugate pair)."""
+    size = np.abs(poles)
+    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    steps = np.full(poles.shape, np.inf)
+    steps[keep] = rk4_radius(poles[keep] / size[keep]) / size[keep]
+    return steps
 
 
 def _name_mode(lam, shape, elements, k, axial) -> str:
@@ -674,13 +687,7 @@ _BATCH = 2048
 def _batch_step_limits(matrices: list) -> np.ndarray:
     """The RK4 step limit [s] of each first-order system matrix (:func:`rk4_step_limit`'s
     rule), in one batched eigenvalue solve."""
-    poles = np.linalg.eigvals(np.array(matrices))  # (n, 2 n_dof)
-    size = np.abs(poles)
-    # rigid or unstable modes are no step matter; one of each conjugate pair
-    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
-    steps = np.full(poles.shape, np.inf)
-    steps[keep] = rk4_radius(poles[keep] / size[keep]) / size[keep]
-    return steps.min(axis=1)
+    return _pole_step_limits(np.linalg.eigvals(np.array(matrices))).min(axis=1)
 
 
 def applied_extremes(dampings) -> tuple:
@@ -735,13 +742,9 @@ def check_design_steps(
         labels = [f"params[{i}] ({params.name!r}): " for i, params in enumerate(designs)]
     matrices, owner, settings = [], [], []
     for i, (params, extra) in enumerate(zip(designs, applied, strict=True)):
-        Minv, K, D0, axial, _ = _linear_parts(params, bool(bump_stops))
-        n = K.shape[0]
-        top = np.hstack([np.zeros((n, n)), np.eye(n)])
         for k in (params.damping, params.damping_min, params.damping_max, *extra):
             k = np.broadcast_to(np.asarray(k, dtype=float), (4,))
-            D = D0 + np.einsum("i,ij,ik->jk", k, axial, axial)
-            matrices.append(np.vstack([top, np.hstack([-Minv @ K, -Minv @ D])]))
+            matrices.append(_system_matrix(params, bump_stops, k))
             owner.append(i)
             settings.append(k)
     if not matrices:
