@@ -12,21 +12,21 @@ __version__ = "0.1.0"
 
 #: Public name -> the module that defines it.
 _EXPORTS = {
-    "MOUNT_NAMES": "cabctl.signals",
-    "STATES": "cabctl.signals",
-    "ParameterError": "cabctl.errors",
-    "SimulationError": "cabctl.errors",
-    "CabParams": "cabctl.params",
-    "Mount": "cabctl.params",
-    "AirSpring": "cabctl.springs",
-    "CubicSpring": "cabctl.springs",
-    "LinearSpring": "cabctl.springs",
-    "TabulatedSpring": "cabctl.springs",
-    "EndStop": "cabctl.stops",
-    "SimulationResult": "cabctl.result",
-    "simulate": "cabctl.simulation",
-    "SweepResult": "cabctl.sweep",
-    "sweep": "cabctl.sweep",
+    "MOUNT_NAMES": "cabctl.core.signals",
+    "STATES": "cabctl.core.signals",
+    "ParameterError": "cabctl.core.errors",
+    "SimulationError": "cabctl.core.errors",
+    "CabParams": "cabctl.cab.params",
+    "Mount": "cabctl.cab.params",
+    "AirSpring": "cabctl.cab.springs",
+    "CubicSpring": "cabctl.cab.springs",
+    "LinearSpring": "cabctl.cab.springs",
+    "TabulatedSpring": "cabctl.cab.springs",
+    "EndStop": "cabctl.cab.stops",
+    "SimulationResult": "cabctl.sim.result",
+    "simulate": "cabctl.sim.simulation",
+    "SweepResult": "cabctl.sim.batch",
+    "sweep": "cabctl.sim.batch",
 }
 __all__ = sorted(_EXPORTS)
 

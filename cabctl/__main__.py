@@ -2,6 +2,6 @@
 
 import sys
 
-from cabctl.cli import main
+from cabctl.cli.main import main
 
 sys.exit(main())

@@ -57,8 +57,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cabctl.errors import ParameterError, check_choice, check_number
-from cabctl.signals import AXES
+from cabctl.core.errors import ParameterError, check_choice, check_number
+from cabctl.core.signals import AXES
 
 if TYPE_CHECKING:
     import control
@@ -758,7 +758,7 @@ class SeatComfort:
         -------
         matplotlib.figure.Figure
         """
-        from cabctl.plotting import new_figure
+        from cabctl.core.plotting import new_figure
 
         fig = new_figure(10.0, 8.0)
         panels = fig.subplots(3, 1, sharex=True)
@@ -935,7 +935,7 @@ def seat_comfort_of(
 
     Parameters
     ----------
-    result : cabctl.simulation.SimulationResult
+    result : cabctl.sim.simulation.SimulationResult
         A simulation; its outputs ``seat_acceleration_x|y|z`` are the *kinematic*
         accelerations of the driver-seat point (second time derivative of its position),
         resolved in the cab's body frame, gravity excluded, sampled every ``dt``.
@@ -987,7 +987,7 @@ def plot_weightings(f_min: float = 0.01, f_max: float = 400.0, dt: float | None 
     -------
     matplotlib.figure.Figure
     """
-    from cabctl.plotting import new_figure
+    from cabctl.core.plotting import new_figure
 
     f_min = check_number("f_min", f_min, "Hz", positive=True)
     f_max = check_number("f_max", f_max, "Hz", positive=True)

@@ -20,9 +20,9 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import check_number
-from cabctl.linear import heave_invariant_frequency
-from cabctl.params import CabParams
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import check_number
+from cabctl.linear.models import heave_invariant_frequency
 from controllers.common import (
     OnOffLaw,
     bounds,
@@ -70,7 +70,7 @@ class SHADD(ControlLaw):
     motion at ``omega``, ``|a| = omega |v|``: the law is skyhook below ``alpha`` and ADD
     above it -- the crossover of the two laws' filtering. Savaresi and Spelta put ``alpha``
     where the skyhook and ADD responses cross; the default here is the cab's heave invariant
-    frequency (:func:`cabctl.linear.heave_invariant_frequency`, 1.83 Hz on the default cab),
+    frequency (:func:`cabctl.linear.models.heave_invariant_frequency`, 1.83 Hz on the default cab),
     where damping stops helping and starts hurting.
 
     Parameters

@@ -8,9 +8,9 @@ from typing import Any, ClassVar
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError
-from cabctl.lyapunov import LyapunovDesign, lyapunov_design, mount_force_input_matrix
-from cabctl.params import CabParams
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError
+from cabctl.model.lyapunov import LyapunovDesign, lyapunov_design, mount_force_input_matrix
 from controllers.common import (
     bounds,
     damping_range,
@@ -26,10 +26,10 @@ from controllers.protocol import ControlLaw, Step
 class LyapunovBangBang(ControlLaw):
     """Bang-bang law that makes ``dV/dt`` of a quadratic Lyapunov function most negative.
 
-    Design (:func:`cabctl.lyapunov.lyapunov_design`, from the cab): the general linear model
+    Design (:func:`cabctl.model.lyapunov.lyapunov_design`, from the cab): the general linear model
     (preload included) with every damper at ``k_min``, ``x' = A x + sum_i B_i f_i``, where
     ``f_i`` is the *extra* axial force of damper ``i`` on the cab beyond the ``k_min`` already
-    in ``A`` and ``B_i = [0; M^-1 J_i^T n]`` (``J_i`` = :func:`cabctl.kinematics.point_jacobian`
+    in ``A`` and ``B_i = [0; M^-1 J_i^T n]`` (``J_i`` = :func:`cabctl.core.kinematics.point_jacobian`
     of the mount position, ``n`` vertical). ``P`` solves ``A^T P + P A = -Q`` (``A`` is
     Hurwitz at ``k_min > 0``). Along the model,
 
@@ -41,7 +41,7 @@ class LyapunovBangBang(ControlLaw):
     It is most negative with ``k_i = k_on`` where ``s_i v_rel,i > 0`` and ``k_min`` elsewhere.
 
     ``x`` is ``sensors.x``: the design pose is the static equilibrium (levelling rule of
-    :mod:`cabctl.params`), so the state is already relative to it.
+    :mod:`cabctl.cab.params`), so the state is already relative to it.
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ class LyapunovBangBang(ControlLaw):
                 raise ParameterError(f"Q: expected a finite 12x12 matrix, got shape {Q.shape}")
 
     def design(self, cab: CabParams) -> LyapunovDesign:
-        """``A``, ``B``, ``Q`` and ``P`` for the cab (:func:`cabctl.lyapunov.lyapunov_design`)."""
+        """``A``, ``B``, ``Q`` and ``P`` for the cab (:func:`cabctl.model.lyapunov.lyapunov_design`)."""
         return lyapunov_design(cab, self.Q)
 
     def parameters(self, cab: CabParams) -> dict:

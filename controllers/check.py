@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError
-from cabctl.params import CabParams
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError
 from controllers.protocol import (
     _SENSOR_FIELDS,
     ControlLaw,

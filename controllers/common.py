@@ -8,9 +8,9 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError, check_number
-from cabctl.params import CabParams
-from cabctl.signals import MOUNT_NAMES
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.signals import MOUNT_NAMES
 from controllers.protocol import ControlLaw, Step, damping_range
 
 #: Default skyhook / groundhook coefficient per mount [N s/m]: on the default cab about 60 %

@@ -1,7 +1,7 @@
 """Skyhook and groundhook: semi-active emulations of a damper hooked to the sky or the ground.
 
 Every law here is written with CasADi operations, vectorised over the four mounts (SX vectors
-of length 4, order :data:`cabctl.signals.MOUNT_NAMES`). Their numeric parameters travel in
+of length 4, order :data:`cabctl.core.signals.MOUNT_NAMES`). Their numeric parameters travel in
 the parameter vector, so a sweep over them does not recompile.
 
 Sign convention
@@ -23,7 +23,7 @@ It always dissipates, ``P = F_cab v_rel = -k v_rel^2 <= 0`` (the model's ``dampe
 * **Groundhook**: the ideal force on the frame is ``-k_ground v_frame``; ``+k v_rel =
   -k_ground v_frame`` gives ``k = -k_ground v_frame / v_rel >= 0`` where
   ``v_frame v_rel < 0``. The frame motion is prescribed here (no frame dynamics in
-  :mod:`cabctl.model`), so groundhook can only be judged by what it does to the cab: it is a
+  :mod:`cabctl.model.nonlinear`), so groundhook can only be judged by what it does to the cab: it is a
   reference, not a candidate.
 """
 
@@ -34,8 +34,8 @@ from typing import ClassVar
 
 import casadi as ca
 
-from cabctl.errors import check_number
-from cabctl.params import CabParams
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import check_number
 from controllers.common import (
     DEFAULT_HOOK_DAMPING,
     DEFAULT_MIN_STROKE_RATE,

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cabctl.params import CabParams
+from cabctl.cab.params import CabParams
 from controllers.common import bounds, per_mount
 from controllers.protocol import ControlLaw, Step
 

@@ -24,7 +24,7 @@ and implements two methods:
   (``sensors["omega_x"]``, ``sensors.stroke_rate``); it returns the commanded ``k_z`` per
   mount [N s/m], the next state by name and the signals by name.
 
-The engine (:mod:`cabctl.engine`) builds the step once per structure through
+The engine (:mod:`cabctl.sim.engine`) builds the step once per structure through
 :func:`build_step`, from a copy of the law whose numeric fields cannot be read (reading one
 inside ``symbolic_step`` raises ``TypeError``: it would be compiled in as a constant and
 silently shared by every law of the same structure), and fuses it with the RK4 sub-steps
@@ -44,9 +44,9 @@ from typing import Any, ClassVar
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import CabDependentError, ParameterError, check_number
-from cabctl.params import CabParams
-from cabctl.signals import FRAME_INPUTS, SENSORS, STATES
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.core.signals import FRAME_INPUTS, SENSORS, STATES
 
 
 # --------------------------------------------------------------------------- named vectors
@@ -208,12 +208,12 @@ class Sensors:
     Attributes
     ----------
     x : SX (12)
-        The cab state (:data:`cabctl.signals.STATES`).
+        The cab state (:data:`cabctl.core.signals.STATES`).
     xdot : SX (12)
         Its time derivative at the applied damping.
     frame : SX (24)
         Frame displacement [m] and velocity [m/s] at the four frame points
-        (:data:`cabctl.signals.FRAME_INPUTS`).
+        (:data:`cabctl.core.signals.FRAME_INPUTS`).
     k_applied : SX (4)
         Damping applied during the previous control step [N s/m].
     stroke, stroke_rate : SX (4)
@@ -499,9 +499,9 @@ def build_step(
     what the law returns and raises ``TypeError`` naming the law and the defect.
     ``layout`` (default :func:`parameter_layout` of ``law`` on ``cab``) lays out
     ``law_params``; :func:`damping_range` of ``cab`` clips a semi-active command. The
-    parametric step (:mod:`cabctl.engine`) passes a layout and, as ``cab``, a stand-in
+    parametric step (:mod:`cabctl.sim.engine`) passes a layout and, as ``cab``, a stand-in
     whose damping range is symbols and whose other use raises
-    :class:`cabctl.errors.CabDependentError`, which is passed on as it is.
+    :class:`cabctl.core.errors.CabDependentError`, which is passed on as it is.
     """
     who = describe(law)
     states = state_layout(law)
@@ -532,8 +532,8 @@ def build_step(
 def damping_range(cab) -> tuple:
     """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
     [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
-    gives for them (:class:`cabctl.cab_inputs.DampingRangeCab`, whose ``damping_min`` and
-    ``damping_max`` raise :class:`cabctl.errors.CabDependentError` like its other numbers)."""
+    gives for them (:class:`cabctl.cab.vector.DampingRangeCab`, whose ``damping_min`` and
+    ``damping_max`` raise :class:`cabctl.core.errors.CabDependentError` like its other numbers)."""
     symbolic = getattr(type(cab), "symbolic_damping_range", None)
     if symbolic is not None:
         return symbolic(cab)

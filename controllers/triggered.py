@@ -3,7 +3,7 @@
 The law watches the energy of the three oscillating subsystems of Eq. 10 -- lateral-roll
 ``(y, theta)``, longitudinal-pitch ``(x, psi)`` and vertical ``(z)`` -- through a Lyapunov
 function ``V_s`` of each and its time derivative ``dV_s/dt`` *along the nonlinear model*
-(:mod:`cabctl.lyapunov`). It raises k_z to ``k_high`` when it detects *growth* -- an
+(:mod:`cabctl.model.lyapunov`). It raises k_z to ``k_high`` when it detects *growth* -- an
 instability or a build-up that carries a subsystem's energy well past the cab's energy
 scale -- and not mere motion: a stationary random response, however large, keeps its energy
 within a bounded band, an exponential growth does not. While calm, k_z is ``k_low`` or, in
@@ -51,11 +51,11 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError, check_choice, check_number
-from cabctl.kinematics import point_jacobian
-from cabctl.lyapunov import LYAPUNOV_FUNCTIONS, SUBSYSTEMS, lyapunov_functions
-from cabctl.params import CabParams
-from cabctl.signals import DOF
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError, check_choice, check_number
+from cabctl.core.kinematics import point_jacobian
+from cabctl.core.signals import DOF
+from cabctl.model.lyapunov import LYAPUNOV_FUNCTIONS, SUBSYSTEMS, lyapunov_functions
 from controllers.common import bounds
 from controllers.protocol import (
     ControlLaw,
@@ -92,7 +92,7 @@ BASE_PREFIX = "base_"
 
 
 def energy_scales(cab: CabParams, stroke_fraction: float, kind: str = "energy") -> np.ndarray:
-    """Energy scale ``E_s`` of each subsystem (order of :data:`cabctl.lyapunov.SUBSYSTEMS`).
+    """Energy scale ``E_s`` of each subsystem (order of :data:`cabctl.model.lyapunov.SUBSYSTEMS`).
 
     ``E_s`` is the subsystem's Lyapunov function at the amplitude ``q_ref`` of its
     coordinate (:data:`SCALE_COORDINATES`: roll angle, pitch angle, heave) at which the
@@ -108,9 +108,9 @@ def energy_scales(cab: CabParams, stroke_fraction: float, kind: str = "energy") 
     stroke_fraction : float
         Fraction of the free stroke [-].
     kind : str
-        ``"energy"`` or ``"paper"`` (:mod:`cabctl.lyapunov`).
+        ``"energy"`` or ``"paper"`` (:mod:`cabctl.model.lyapunov`).
     """
-    from cabctl.linear import general_model
+    from cabctl.linear.models import general_model
 
     clearance = min(min(m.bump_stop.clearance, m.rebound_stop.clearance) for m in cab.mounts)
     model = general_model(cab)
@@ -168,9 +168,9 @@ class LyapunovTriggered(ControlLaw):
         Calm time before a release, and the least time between two switches [s]; None:
         two windows.
     lyapunov : str
-        ``"energy"`` (default) or ``"paper"`` (Eq. 12), :mod:`cabctl.lyapunov`.
+        ``"energy"`` (default) or ``"paper"`` (Eq. 12), :mod:`cabctl.model.lyapunov`.
     watch : tuple of str
-        The subsystems whose CUSUM raises k_z (:data:`cabctl.lyapunov.SUBSYSTEMS`); default
+        The subsystems whose CUSUM raises k_z (:data:`cabctl.model.lyapunov.SUBSYSTEMS`); default
         :data:`WATCHED`.
 
     Defaults were chosen by measurement (``studies/detector.py``; README).
@@ -308,7 +308,7 @@ class LyapunovTriggered(ControlLaw):
         """The averaging window [s] for the cab."""
         if self.window_s is not None:
             return float(self.window_s)
-        from cabctl.modes import coupled_modes
+        from cabctl.linear.modes import coupled_modes
 
         k_low = self.damping_levels(cab)[0]
         ms = coupled_modes(cab.with_damping(k_low))

@@ -2,11 +2,11 @@
 
 Times, in one run on this machine: (1) the baseline a user would write -- scipy's
 ``solve_ivp`` (RK45) on a vectorized numpy right-hand side of the same equations
-(:class:`cabctl.numpy_twin.NumpyTwin`), restarted at every 5 ms control step with the damper
+(:class:`cabctl.model.numpy_twin.NumpyTwin`), restarted at every 5 ms control step with the damper
 command recomputed in Python; (2) :func:`cabctl.simulate` (controller + RK4 fused, compiled,
 whole horizon in a few calls); both for the passive cab and in closed loop with on-off
 skyhook (an ideal valve, so both sides hold each command over its control period); (3) a
-200-run :func:`cabctl.sweep` on two threads; (4) the first simulation in a fresh
+200-run :func:`cabctl.sim.batch` on two threads; (4) the first simulation in a fresh
 process with the compiled library cached, and with an empty cache (compile cost); (5) the
 compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``; (6)
 Floquet verdicts against simulated ones: a periodic orbit with its multipliers against the
@@ -39,18 +39,18 @@ from matplotlib.figure import Figure
 from scipy.integrate import solve_ivp
 
 from cabctl import CabParams
-from cabctl.compile import chain, compiled
-from cabctl.engine import (
+from cabctl.excitation import Sine
+from cabctl.model.numpy_twin import NumpyTwin
+from cabctl.sim.batch import sweep
+from cabctl.sim.compile import chain, compiled
+from cabctl.sim.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
     RECORD_CHAIN,
     get_engine,
     sample_frame,
 )
-from cabctl.excitation import Sine
-from cabctl.numpy_twin import NumpyTwin
-from cabctl.simulation import simulate
-from cabctl.sweep import sweep
+from cabctl.sim.simulation import simulate
 from controllers import DamperActuator, Passive, SkyhookOnOff
 from controllers.common import bounds
 
@@ -98,7 +98,7 @@ FIRST_RUN = """
 import time
 start = time.perf_counter()
 from cabctl import CabParams
-from cabctl.simulation import simulate
+from cabctl.sim.simulation import simulate
 simulate(CabParams.default(), t_end=10.0)
 print(time.perf_counter() - start)
 """
@@ -150,8 +150,8 @@ def floquet_timings(params: CabParams, quick: bool) -> dict:
     simulation) against the 60 s simulation that scenario needs, and the command line's
     40 x 30 stability chart on two worker processes against one such simulation per
     point."""
+    from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability, stability_chart
-    from cabctl.scenarios import scenario
 
     sc = scenario("parametric_roll", params)
     stability(params, sc.excitation, "soft", settle_periods=10)  # build and load once
@@ -239,7 +239,7 @@ def metrics_chunk_seconds(engine, params: CabParams, frames: np.ndarray):
 def design_sweep_timings(params: CabParams, quick: bool) -> dict:
     """A design sweep of 10 s runs on the parametric step (one library), and the step's
     cost against the constant-folded one's (alternating, one process)."""
-    from cabctl.compile import compile_counts
+    from cabctl.sim.compile import compile_counts
 
     designs = spread_and_stiffness(params, 4 if quick else 10)
     before = compile_counts()
@@ -287,11 +287,11 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     process; then the design metric ``floquet_growth_rate_per_s`` of the heave case at
     k_min (10 periods settled, then Newton) for each design of a spread-and-stiffness
     sweep, the library already loaded, and the compiles and loads over those designs."""
-    from cabctl.compile import compile_counts
-    from cabctl.design_metrics import StabilityCase, design_values
+    from cabctl.design.design_metrics import StabilityCase, design_values
+    from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability
     from cabctl.floquet.cab import compiled_period_map, forcing_parameters, resolve_damping
-    from cabctl.scenarios import scenario
+    from cabctl.sim.compile import compile_counts
 
     metric = "floquet_growth_rate_per_s"
     sine = scenario("parametric_roll", params).excitation

@@ -3,10 +3,10 @@
 The spec moves the mounts sideways (``mounts.*.position.y``) and lengthways
 (``mounts.*.position.x``) and changes the bellow volume (``mounts.*.spring.volume``): 10 s
 runs of the torsion sine with the cab's passive dampers. Timed in one run on this machine:
-(1) :func:`cabctl.sweep` given the list of cabs, on 1 and 2 threads, and its compile count,
+(1) :func:`cabctl.sim.batch` given the list of cabs, on 1 and 2 threads, and its compile count,
 against as many runs of one cab (passive k_z varied) on its constant-folded and on the
 parametric engine;
-(2) :func:`cabctl.design_sweep.run_study` (what ``cabctl sweep`` runs) on 1 and 2 threads and
+(2) :func:`cabctl.design.study.run_study` (what ``cabctl sweep`` runs) on 1 and 2 threads and
 1 and 2 processes; (3) the same on a Dask ``LocalCluster`` of 1 and 2 single-threaded worker
 processes, cold (each worker builds its engine) and warm (a second study on the same
 workers); (4) a Dask task's round trip and its payload, the scheduler's rate for empty tasks,
@@ -31,11 +31,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from cabctl.compile import compile_counts
-from cabctl.design_sweep import BATCH_RUNS, STORE_NAME, evaluate_runs, run_study
-from cabctl.results import OUTPUT, ResultStore, point_key
-from cabctl.sweep import sweep
-from cabctl.sweep_spec import load_spec
+from cabctl.design.store import OUTPUT, ResultStore, point_key
+from cabctl.design.study import BATCH_RUNS, STORE_NAME, evaluate_runs, run_study
+from cabctl.design.study_spec import load_spec
+from cabctl.sim.batch import sweep
+from cabctl.sim.compile import compile_counts
 from controllers import Passive
 
 SCENARIO = "sine:amplitude=0.005,frequency=0.9,pattern=torsion"
@@ -275,7 +275,7 @@ def main(argv=None) -> dict:
         f"{compiles} compile(s)"
     )
     for t, s in direct.items():
-        print(f"  cabctl.sweep, {t} thread(s)        : {n / s:7.1f} designs/s")
+        print(f"  cabctl.sim.batch, {t} thread(s)        : {n / s:7.1f} designs/s")
     for name, r in one_cab.items():
         print(f"  one cab, {n} k_z, {name:<10} : {r:7.1f} runs/s (2 threads)")
     for name, r in rate.items():

@@ -12,7 +12,7 @@ margin). All three are minimised.
 1. *Samples*: a seeded Latin hypercube over the lateral spread ``y0`` (|y| of every mount),
    the front and rear mounts' distance from the centre of mass ``x_f``, ``x_r``, the bellow
    volume ``V`` (every mount) and the dampers' calm setting ``k_min``, through
-   :func:`cabctl.design_sweep.run_study` (what ``cabctl sweep`` runs); the Pareto front,
+   :func:`cabctl.design.study.run_study` (what ``cabctl sweep`` runs); the Pareto front,
    and each variable's effect on each metric: a least-squares fit on the five variables,
    the change of the metric across each one's range, and Spearman's rank correlation.
 2. *Lines* from the default design, one variable at a time set on every mount: ``y0``,
@@ -40,11 +40,11 @@ import numpy as np
 from scipy import stats
 
 from cabctl import CabParams, LinearSpring
-from cabctl.design_sweep import run_study
-from cabctl.pareto import pareto_front
-from cabctl.plotting import new_figure
-from cabctl.results import OUTPUT, ResultStore
-from cabctl.sweep_spec import load_spec
+from cabctl.core.plotting import new_figure
+from cabctl.design.pareto import pareto_front
+from cabctl.design.store import OUTPUT, ResultStore
+from cabctl.design.study import run_study
+from cabctl.design.study_spec import load_spec
 
 #: The study's metrics, all minimised, and how the figures call them.
 METRICS = {

@@ -34,13 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from cabctl import CabParams
+from cabctl.core.plotting import new_figure
 from cabctl.excitation import Bump, RoadExcitation, Sine
 from cabctl.floquet import stability
-from cabctl.lyapunov import SUBSYSTEMS
-from cabctl.metrics import COMPARISON_METRICS
-from cabctl.modes import coupled_modes
-from cabctl.plotting import new_figure
-from cabctl.simulation import simulate
+from cabctl.linear.modes import coupled_modes
+from cabctl.model.lyapunov import SUBSYSTEMS
+from cabctl.sim.metrics import COMPARISON_METRICS
+from cabctl.sim.simulation import simulate
 from controllers import LyapunovTriggered, PassiveHard, PassiveSoft, SkyhookOnOff
 from controllers.triggered import WATCHED, energy_scales
 

@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 
 from cabctl import CabParams, simulate
 from cabctl.excitation import RoadExcitation, Sine
-from cabctl.metrics import COMPARISON_METRICS
-from cabctl.modes import coupled_modes
+from cabctl.linear.modes import coupled_modes
+from cabctl.sim.metrics import COMPARISON_METRICS
 from controllers import (
     ADD,
     SHADD,

@@ -24,6 +24,8 @@ import numpy as np
 from scipy import signal
 
 from cabctl import CabParams, simulate
+from cabctl.core.plotting import new_figure
+from cabctl.core.signals import STATES
 from cabctl.excitation import (
     DEFAULT_TRACK_M,
     RoadExcitation,
@@ -31,9 +33,7 @@ from cabctl.excitation import (
     iso8608_psd,
     isotropic_coherence,
 )
-from cabctl.modes import coupled_modes
-from cabctl.plotting import new_figure
-from cabctl.signals import STATES
+from cabctl.linear.modes import coupled_modes
 
 SPEED_M_S = 60 / 3.6
 ROAD_CLASS = "C"

@@ -23,9 +23,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from cabctl import CabParams, simulate
+from cabctl.design.scenarios import scenario
 from cabctl.floquet import frequency_response, stability_chart, stepped_sine_response
 from cabctl.floquet.cab import RESPONSE_ROWS
-from cabctl.scenarios import scenario
 from controllers import Passive
 
 #: Frame torsion amplitude of the torsion frequency response [m].

@@ -1,9 +1,9 @@
 """Closed-loop suppression: five damper laws on every scenario, judged by angle, stroke and
 ISO 2631-1 comfort.
 
-For each named scenario of :mod:`cabctl.scenarios` (parametric roll, roll and pitch
+For each named scenario of :mod:`cabctl.design.scenarios` (parametric roll, roll and pitch
 resonance, an accelerating sweep, a class C road) it simulates the laws of ``cabctl
-suppress`` (:func:`cabctl.suppress.default_laws`: passive soft and hard, the
+suppress`` (:func:`cabctl.design.suppress.default_laws`: passive soft and hard, the
 Lyapunov-triggered law alone and over on-off skyhook, skyhook) on the default cab, writes the time
 histories figure (angles, strokes, k_z, the detector signal with the triggered intervals
 shaded) and the metrics chart per scenario, and ``suppression.json`` with every metric.
@@ -18,8 +18,8 @@ import json
 from pathlib import Path
 
 from cabctl import CabParams
-from cabctl.scenarios import SCENARIOS
-from cabctl.suppress import compare_laws
+from cabctl.design.scenarios import SCENARIOS
+from cabctl.design.suppress import compare_laws
 
 
 def main(argv=None) -> dict:

@@ -6,7 +6,7 @@ import dataclasses
 import math
 
 from cabctl import CabParams, CubicSpring, LinearSpring, Mount
-from cabctl.linkage import AntiRollBar, Rod
+from cabctl.cab.linkage import AntiRollBar, Rod
 
 
 def with_clearance(mount: Mount, clearance: float) -> Mount:

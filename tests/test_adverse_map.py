@@ -1,4 +1,4 @@
-"""Tests of cabctl.adverse_map: the bands of adverse excitation frequency and their figure.
+"""Tests of cabctl.linear.adverse_map: the bands of adverse excitation frequency and their figure.
 
 The natural frequencies are picked by hand (``lam_hz``: lambda4 1 Hz, lambda5 1.5 Hz) so the
 band of every relation is known in closed form. Band edges are compared to 1e-12 relative,
@@ -17,8 +17,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from cabctl import CabParams, ParameterError
-from cabctl.adverse_map import AdverseMap, adverse_map
-from cabctl.ratios import DEFAULT_SOURCES, ExcitationSource, adverse_ratios, relations
+from cabctl.linear.adverse_map import AdverseMap, adverse_map
+from cabctl.linear.ratios import DEFAULT_SOURCES, ExcitationSource, adverse_ratios, relations
 
 TWO_PI = 2.0 * math.pi
 

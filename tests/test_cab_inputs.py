@@ -1,4 +1,4 @@
-"""The parametric step (cabctl.cab_inputs): same motion as the constant-folded step, one
+"""The parametric step (cabctl.cab.vector): same motion as the constant-folded step, one
 library per structure in a design sweep, clear errors."""
 
 import dataclasses
@@ -10,11 +10,11 @@ import pytest
 from conftest import design
 
 from cabctl import CabParams
-from cabctl.cab_inputs import DampingRangeCab, cab_layout, cab_vector, structure_key
-from cabctl.engine import get_engine
-from cabctl.errors import CabDependentError, ParameterError
+from cabctl.cab.vector import DampingRangeCab, cab_layout, cab_vector, structure_key
+from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.excitation import Sine
-from cabctl.sweep import sweep
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import get_engine
 from controllers import ADD, LyapunovTriggered, Passive, SkyhookOnOff
 from controllers.common import bounds
 from controllers.protocol import damping_range
@@ -74,7 +74,7 @@ def test_design_sweep_compiles_once(tmp_path, monkeypatch):
     metrics equal each design's own single-cab sweep on its constant-folded engine
     (1e-9: round-off, as above)."""
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
-    monkeypatch.setattr("cabctl.engine._ENGINES", {})
+    monkeypatch.setattr("cabctl.sim.engine._ENGINES", {})
     base = CabParams.default()
     designs = [
         design(base, spread, stiffness, f"d{i}")

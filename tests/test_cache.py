@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import cabctl.compile as cc
+import cabctl.sim.compile as cc
 
 TESTS = Path(__file__).resolve().parent
 X = [0.3, -1.2, 2.0]
@@ -68,7 +68,7 @@ def python(code: str, cache: Path, **env) -> subprocess.Popen:
 
 PRINT_TARGET = textwrap.dedent(
     """
-    import cabctl.compile as cc
+    import cabctl.sim.compile as cc
     from test_cache import hexes, target
     g = cc.compiled(target())
     assert g.is_a("External"), "not compiled"
@@ -89,7 +89,7 @@ def pristine(tmp_path_factory):
     library of ``foreign`` under the same function name."""
     root = tmp_path_factory.mktemp("pristine")
     numbers = finish(python(PRINT_TARGET, root / "target")).split()
-    code = "import cabctl.compile as cc\nfrom test_cache import foreign\ncc.compiled(foreign())"
+    code = "import cabctl.sim.compile as cc\nfrom test_cache import foreign\ncc.compiled(foreign())"
     finish(python(code, root / "foreign"))
     (library,) = (root / "target").glob("*.so")
     (foreign_library,) = (root / "foreign").glob("*.so")

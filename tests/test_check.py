@@ -15,7 +15,7 @@ import pytest
 
 import controllers
 from cabctl import CabParams, simulate
-from cabctl.signals import MOUNT_NAMES
+from cabctl.core.signals import MOUNT_NAMES
 from controllers import ControlLaw, DamperActuator, Step, check_law
 
 DEFAULT = CabParams.default()

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import cabctl.compile as cc
+import cabctl.sim.compile as cc
 
 
 def small_function() -> ca.Function:

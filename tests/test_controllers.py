@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError
-from cabctl.engine import get_engine
 from cabctl.excitation import RoadExcitation, Sine
-from cabctl.linear import heave_invariant_frequency
-from cabctl.simulation import simulate
-from cabctl.sweep import sweep
+from cabctl.linear.models import heave_invariant_frequency
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import get_engine
+from cabctl.sim.simulation import simulate
 from controllers import (
     ADD,
     SHADD,

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from cabctl.design_sweep import STORE_NAME, run_study
-from cabctl.sweep_spec import load_spec
+from cabctl.design.study import STORE_NAME, run_study
+from cabctl.design.study_spec import load_spec
 
 SPEC = {
     "base": {"t_end": 1.0, "metrics": ["seat_weighted_rms_m_s2", "max_mount_stroke_m"]},
@@ -123,7 +123,7 @@ def test_a_study_stores_each_designs_floquet_growth_rate_once_and_fronts_use_it(
     rate, equal to the verdict's own (the same computation: exact); the fronts minimise it
     beside the run metric. The heave case at k_min: mounts 0.6 m from the centre line
     stable (measured -0.14 1/s), 0.7 m unstable in roll (+0.86 1/s)."""
-    from cabctl import design_metrics
+    from cabctl.design import design_metrics
 
     calls = []
 
@@ -171,7 +171,7 @@ def test_a_periodic_case_without_an_orbit_is_nan_with_the_reason_and_the_runs_go
     """30 cm of frame heave at 2 Hz: Newton's method finds no orbit for either design. The
     runs are stored with their run metric, the growth rate empty (NaN) and the reason; no
     design is on a front (a NaN metric dominates nothing)."""
-    from cabctl import design_metrics
+    from cabctl.design import design_metrics
 
     spec = load_spec(
         {
@@ -248,7 +248,7 @@ def test_a_band_of_frequencies_gives_the_worst_verdict():
     frequency (the same computations: exact). 0.8 and 1.3227 Hz at 35 mm, k_min: stable
     and roll-unstable on the default cab."""
     from cabctl import CabParams
-    from cabctl.design_metrics import StabilityCase, floquet_verdict
+    from cabctl.design.design_metrics import StabilityCase, floquet_verdict
     from cabctl.excitation import Sine
     from cabctl.floquet import stability
 

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from cabctl import ParameterError
-from cabctl.execution import Progress, batches, run_batches
+from cabctl.design.execution import Progress, batches, run_batches
 
 
 def square_batch(batch):

@@ -152,7 +152,7 @@ def test_parametric_roll_growth_rate_matches_a_long_simulation():
     the simulated roll, started from a tiny roll so it stays linear while measured (fit of
     ln|theta| peaks over 8-20 s; the envelope fit's scatter sets the 10 % tolerance)."""
     from cabctl import simulate
-    from cabctl.scenarios import scenario
+    from cabctl.design.scenarios import scenario
     from controllers import Passive
 
     sc = scenario("parametric_roll", CAB)
@@ -251,7 +251,7 @@ def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
     """Designs of one structure: one library loaded for all of them (at most one compile,
     on a cold cache); the chunk built again for another design, as a new process would,
     finds that library on disk, its code the same to the byte: no compile."""
-    from cabctl.compile import compile_counts
+    from cabctl.sim.compile import compile_counts
 
     monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
     designs = [spread(CAB, f, k) for f, k in ((-0.05, 0.8), (0.0, 1.0), (0.04, 1.2))]
@@ -423,7 +423,7 @@ def test_parametric_roll_is_a_branch_point_and_its_rolling_branch_is_what_simula
     2 ms steps and the stops' kinks cost ~1e-3 in the map; both amplitudes are read off
     sampled periods (measured: within 1.5 %)."""
     from cabctl.floquet import frequency_response
-    from cabctl.simulation import simulate
+    from cabctl.sim.simulation import simulate
     from controllers import Passive
 
     fr = frequency_response(CAB, "heave", 0.035, (1.28, 1.40), "soft")

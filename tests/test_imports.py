@@ -25,7 +25,7 @@ def public_modules() -> list[str]:
 
 def test_there_are_modules_to_import():
     names = public_modules()
-    assert {"cabctl", "controllers", "controllers.protocol", "cabctl.engine"} <= set(names)
+    assert {"cabctl", "controllers", "controllers.protocol", "cabctl.sim.engine"} <= set(names)
 
 
 def test_each_public_module_imports_first_in_a_fresh_interpreter():

@@ -1,4 +1,4 @@
-"""The physical limits of a run (:mod:`cabctl.limits`): initial states refused, runs stopped
+"""The physical limits of a run (:mod:`cabctl.sim.limits`): initial states refused, runs stopped
 at the first recorded row beyond a limit, time steps beyond RK4's stability refused, and
 arguments of the wrong kind named in a TypeError."""
 
@@ -13,14 +13,16 @@ import numpy as np
 import pytest
 from conftest import mixed_cab, with_clearance
 
-import cabctl.engine
-from cabctl import CabParams, ParameterError, SimulationError, limits, params
-from cabctl.engine import DEFAULT_DT
+import cabctl.sim.engine
+from cabctl import CabParams, ParameterError, SimulationError
+from cabctl.cab import params
+from cabctl.cab.springs import AirSpring
+from cabctl.core.signals import MOUNT_NAMES, STATES
 from cabctl.excitation import Sine, parse_excitation
-from cabctl.signals import MOUNT_NAMES, STATES
-from cabctl.simulation import simulate
-from cabctl.springs import AirSpring
-from cabctl.sweep import sweep
+from cabctl.sim import limits
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import DEFAULT_DT
+from cabctl.sim.simulation import simulate
 from controllers import Passive, SkyhookOnOff
 
 DEFAULT = CabParams.default()
@@ -120,8 +122,8 @@ def test_initial_states_within_the_limits_pass_and_are_checked_before_compiling(
     def no_engine(*args, **kwargs):
         raise AssertionError("an engine was built for a refused state")
 
-    monkeypatch.setattr("cabctl.simulation.get_engine", no_engine)
-    monkeypatch.setattr("cabctl.sweep.get_engine", no_engine)
+    monkeypatch.setattr("cabctl.sim.simulation.get_engine", no_engine)
+    monkeypatch.setattr("cabctl.sim.batch.get_engine", no_engine)
     with pytest.raises(ParameterError, match=r"x0\.theta"):
         simulate(DEFAULT, x0={"theta": 3.1})
     with pytest.raises(ParameterError, match=r"x0\.theta"):
@@ -214,7 +216,7 @@ def test_divergence_fast_path_and_the_state_after_the_rows():
 def unlimited(monkeypatch):
     """Bounds wide open (the run records every row), and the real bounds to judge them;
     engines of their own (an engine keeps the bounds of its fast scan)."""
-    monkeypatch.setattr(cabctl.engine, "_ENGINES", {})
+    monkeypatch.setattr(cabctl.sim.engine, "_ENGINES", {})
     real = limits.bounds
 
     def wide(params):
@@ -267,7 +269,7 @@ def test_a_run_stops_at_the_first_recorded_row_beyond_a_limit(unlimited, cab, ru
     assert beyond.any() and beyond[0] == False  # noqa: E712 -- starts within
     t = free.t[np.argmax(beyond)]
     limits.bounds = unlimited  # the real limits again, in a new engine
-    cabctl.engine._ENGINES.clear()
+    cabctl.sim.engine._ENGINES.clear()
     with pytest.raises(SimulationError, match=rf"diverged at t = {t:.4f} s: .*{match}"):
         simulate(cab, **kwargs)
 

@@ -11,7 +11,8 @@ import pytest
 from conftest import bare_cab, linked_cab, mixed_cab
 
 from cabctl import CabParams, linear
-from cabctl.signals import DOF
+from cabctl.core.signals import DOF
+from cabctl.linear import models
 
 # A symmetric cab whose y0, z0 and x0 all differ, so a z0/y0 mix-up cannot hide.
 M, JX, JY, JZ = 1100.0, 1400.0, 1200.0, 1500.0
@@ -115,7 +116,7 @@ def test_eq10_is_the_general_model_with_the_block_couplings_removed():
     p = dataclasses.replace(bare_cab(), gravity=0.0)
     eq10, gen = linear.eq10_model(p), linear.general_model(p)
     mask = np.zeros((6, 6), bool)
-    for dofs, _ in linear.BLOCKS.values():
+    for dofs, _ in models.BLOCKS.values():
         idx = [DOF.index(d) for d in dofs]
         mask[np.ix_(idx, idx)] = True
     for name in ("stiffness", "damping"):
@@ -154,7 +155,7 @@ def _rotation(theta, psi, phi):
 def _wrench(p: CabParams, q, frame_points=None) -> np.ndarray:
     """Exact net force [N] and moment about the CG [N m] (fixed frame) at pose q.
 
-    Written independently of cabctl.linear: vectors along each element, its force law,
+    Written independently of cabctl.linear.models: vectors along each element, its force law,
     bushings on the X/Y displacement of the attachment point with their static shear,
     anti-roll bars on the exact stroke difference, rods as springs between their end
     points (a rod's bracket moves with the frame points by the bilinear weights), gravity
@@ -250,11 +251,11 @@ def test_rigid_frame_translation_carries_the_cab_along():
     dc = sys.dcgain()
     outs = sys.output_labels
     for axis in ("x", "y", "z"):
-        cols = [sys.input_labels.index(f"frame_{axis}_{m}") for m in linear.MOUNT_NAMES]
+        cols = [sys.input_labels.index(f"frame_{axis}_{m}") for m in models.MOUNT_NAMES]
         response = dc[:, cols].sum(axis=1)
         for d in DOF:
             assert response[outs.index(d)] == pytest.approx(float(d == axis), abs=1e-9)
-        for m in linear.MOUNT_NAMES:
+        for m in models.MOUNT_NAMES:
             assert response[outs.index(f"stroke_{m}")] == pytest.approx(0.0, abs=1e-9)
 
 

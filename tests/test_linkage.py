@@ -14,11 +14,11 @@ import pytest
 from conftest import linked_cab
 
 from cabctl import CabParams, LinearSpring, linear
-from cabctl.errors import ParameterError
-from cabctl.linkage import AntiRollBar, Rod, frame_weights
-from cabctl.lyapunov import mount_force_input_matrix
-from cabctl.model import CabModel
-from cabctl.numpy_twin import NumpyTwin
+from cabctl.cab.linkage import AntiRollBar, Rod, frame_weights
+from cabctl.core.errors import ParameterError
+from cabctl.model.lyapunov import mount_force_input_matrix
+from cabctl.model.nonlinear import CabModel
+from cabctl.model.numpy_twin import NumpyTwin
 
 X, Y, Z, TH, PS, PH = range(6)
 
@@ -102,7 +102,7 @@ def test_a_pitch_rod_above_the_mount_plane_raises_the_pitch_mode():
     """The default cab rocks in pitch about a point near its mount plane; a stiff
     longitudinal rod 0.3 m above the rear mounts moves the rocking centre up and the pitch
     frequency with it (and a rod at mount height hardly does)."""
-    from cabctl.modes import coupled_modes
+    from cabctl.linear.modes import coupled_modes
 
     base = dataclasses.replace(CabParams.default(), anti_roll_bars=(), rods=())
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, linear
-from cabctl.locus import damping_locus
-from cabctl.plotting import MOTION_COLOURS
+from cabctl.core.plotting import MOTION_COLOURS
+from cabctl.linear.locus import damping_locus
 
 
 def test_heave_branch_follows_the_closed_form():

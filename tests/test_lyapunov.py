@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, linear
+from cabctl.core.signals import STATES
+from cabctl.design.scenarios import scenario
 from cabctl.excitation import Sine
-from cabctl.lyapunov import lyapunov_derivative, lyapunov_functions, paper_eq14
-from cabctl.scenarios import scenario
-from cabctl.signals import STATES
-from cabctl.simulation import simulate
+from cabctl.model.lyapunov import lyapunov_derivative, lyapunov_functions, paper_eq14
+from cabctl.sim.simulation import simulate
 from controllers import LyapunovTriggered, PassiveHard, PassiveSoft
 
 CAB = CabParams.default()
@@ -154,7 +154,7 @@ def test_invalid_parameters(kwargs, match):
 
 def test_default_window_is_one_slow_mode_period():
     law = LyapunovTriggered()
-    from cabctl.modes import coupled_modes
+    from cabctl.linear.modes import coupled_modes
 
     ms = coupled_modes(CAB.with_damping(CAB.damping_min))
     assert law.window(CAB) == pytest.approx(1 / ms.by_motion("roll").natural_frequency_hz)

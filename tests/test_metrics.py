@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
+from cabctl.core.signals import MOUNT_NAMES, STATES
 from cabctl.excitation import RoadExcitation, Sine
-from cabctl.metrics import COMPARISON_METRICS, METRICS, SUMMARY_METRICS, evaluate
-from cabctl.result import SimulationResult
-from cabctl.signals import MOUNT_NAMES, STATES
-from cabctl.simulation import simulate
-from cabctl.sweep import sweep
+from cabctl.sim.batch import sweep
+from cabctl.sim.metrics import COMPARISON_METRICS, METRICS, SUMMARY_METRICS, evaluate
+from cabctl.sim.result import SimulationResult
+from cabctl.sim.simulation import simulate
 from controllers import LyapunovTriggered, PassiveSoft, SkyhookOnOff
 
 DEFAULT = CabParams.default()

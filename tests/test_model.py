@@ -11,8 +11,8 @@ from conftest import linked_cab, mixed_cab
 from conftest import undamped as without_dampers
 
 from cabctl import MOUNT_NAMES, AirSpring, CabParams, EndStop, TabulatedSpring, linear
-from cabctl.model import CabModel
-from cabctl.numpy_twin import NumpyTwin
+from cabctl.model.nonlinear import CabModel
+from cabctl.model.numpy_twin import NumpyTwin
 
 
 def sprung_cab() -> CabParams:
@@ -144,7 +144,7 @@ def test_linear_stops_reproduce_the_former_model():
     and energy in both stops and a 0.3 s run from 15 mm into them equal the numbers of the
     model before the end stops became elements (bit for bit on the machine they were
     taken on; 1e-14 here, round-off of a different build)."""
-    from cabctl.simulation import simulate
+    from cabctl.sim.simulation import simulate
 
     cab = CabParams.symmetric()
     model = CabModel(cab)
@@ -167,7 +167,7 @@ def test_energy_is_conserved_in_the_stops_when_undamped():
     RK4 run of 1 ms steps bouncing between them for 1 s keeps its 883 J to 1e-4 (measured
     1.6e-5: RK4 steps across a stop's contact, where the stiffness jumps, lose their
     fourth order)."""
-    from cabctl.simulation import simulate
+    from cabctl.sim.simulation import simulate
     from controllers import Passive
 
     cab = without_dampers(SPRUNG)

@@ -8,9 +8,9 @@ import pytest
 from conftest import bare_cab
 
 from cabctl import CabParams, linear
-from cabctl.modes import coupled_modes
-from cabctl.plotting import MOTION_COLOURS, pole_map
-from cabctl.signals import MOTION
+from cabctl.core.plotting import MOTION_COLOURS, pole_map
+from cabctl.core.signals import MOTION
+from cabctl.linear.modes import coupled_modes
 
 
 @pytest.mark.parametrize("model", ["general", "eq10"])

@@ -1,4 +1,4 @@
-"""Tests of cabctl.params: the cab parameters, the static load rule, TOML I/O, validation."""
+"""Tests of cabctl.cab.params: the cab parameters, the static load rule, TOML I/O, validation."""
 
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ from cabctl import (
     ParameterError,
     TabulatedSpring,
 )
-from cabctl.linkage import AntiRollBar, Rod
-from cabctl.params import MAX_FILE_BYTES, RANGES, STANDARD_GRAVITY, ranges_table
+from cabctl.cab.linkage import AntiRollBar, Rod
+from cabctl.cab.params import MAX_FILE_BYTES, RANGES, STANDARD_GRAVITY, ranges_table
 
 G = STANDARD_GRAVITY
 
@@ -901,9 +901,9 @@ def test_ranges_table_is_complete_and_documented():
         assert 0 < r.low < r.high and math.isfinite(r.high), field
         assert r.unit and r.reason, field
     table = ranges_table()
-    import cabctl.params
+    import cabctl.cab.params
 
-    assert table in cabctl.params.__doc__  # the module documents the one table
+    assert table in cabctl.cab.params.__doc__  # the module documents the one table
     for field in RANGES:
         assert f"| `{field}` |" in table
     assert "| `mass` | 10 .. 20000 | kg | a truck cab |" in table

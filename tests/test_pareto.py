@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cabctl import ParameterError
-from cabctl.pareto import pareto_front, pareto_mask
+from cabctl.design.pareto import pareto_front, pareto_mask
 
 
 def brute_force(values, senses):

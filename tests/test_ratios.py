@@ -1,4 +1,4 @@
-"""Tests of cabctl.ratios: Table 1 adverse frequency ratios and their detuning.
+"""Tests of cabctl.linear.ratios: Table 1 adverse frequency ratios and their detuning.
 
 The natural frequencies are picked by hand (a dict in rad/s) so that the relations that hold,
 and their detuning, are known exactly. Detuning is compared to 1e-9 % (pure arithmetic, only
@@ -17,8 +17,8 @@ import pytest
 from conftest import lam_hz
 
 from cabctl import CabParams, ParameterError
-from cabctl.linear import natural_frequencies
-from cabctl.ratios import (
+from cabctl.linear.models import natural_frequencies
+from cabctl.linear.ratios import (
     DEFAULT_SOURCES,
     RELATIONS,
     AdverseRatios,
@@ -322,17 +322,17 @@ def test_default_cab_table():
 
 
 def test_importing_ratios_and_the_map_leaves_matplotlib_unloaded():
-    """A process that imports cabctl.ratios, cabctl.adverse_map and cabctl.text, and
+    """A process that imports cabctl.linear.ratios, cabctl.linear.adverse_map and cabctl.core.text, and
     computes ratios and a map without drawing, has no matplotlib module loaded."""
     code = textwrap.dedent(
         """
         import sys
-        import cabctl.adverse_map
-        import cabctl.ratios
-        import cabctl.text
+        import cabctl.linear.adverse_map
+        import cabctl.linear.ratios
+        import cabctl.core.text
         p = cabctl.CabParams.default()
-        cabctl.ratios.adverse_ratios(p).table()
-        cabctl.adverse_map.adverse_map(p).to_dict()
+        cabctl.linear.ratios.adverse_ratios(p).table()
+        cabctl.linear.adverse_map.adverse_map(p).to_dict()
         print(",".join(m for m in sys.modules if m.split(".")[0] == "matplotlib"))
         """
     )

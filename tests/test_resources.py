@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
-from cabctl.engine import get_engine
+from cabctl.core.resources import check_memory, format_bytes, memory_limit
 from cabctl.excitation import RoadExcitation
-from cabctl.metrics import METRICS
-from cabctl.resources import check_memory, format_bytes, memory_limit
-from cabctl.simulation import simulate
+from cabctl.sim.engine import get_engine
+from cabctl.sim.metrics import METRICS
+from cabctl.sim.simulation import simulate
 from controllers import SkyhookOnOff
 
 DEFAULT = CabParams.default()

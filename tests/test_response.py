@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, linear
-from cabctl.response import pattern_weights, transmissibility
-from cabctl.signals import AXES, FRAME_PATTERNS, SEAT_OUTPUTS, frame_input_names
+from cabctl.core.signals import AXES, FRAME_PATTERNS, SEAT_OUTPUTS, frame_input_names
+from cabctl.linear.response import pattern_weights, transmissibility
 
 
 def test_heave_of_the_symmetric_cab_is_the_base_excited_oscillator():

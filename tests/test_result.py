@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams
+from cabctl.core.signals import MOUNT_NAMES, STATES
 from cabctl.excitation import Sine
-from cabctl.signals import MOUNT_NAMES, STATES
-from cabctl.simulation import simulate
+from cabctl.sim.simulation import simulate
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cabctl import ParameterError
-from cabctl.results import ResultStore, point_key
+from cabctl.design.store import ResultStore, point_key
 
 
 def rows(n, start=0):
@@ -82,7 +82,7 @@ WRITER = textwrap.dedent(
     """
     import sys, time
     sys.path.insert(0, {root!r})
-    from cabctl.results import ResultStore
+    from cabctl.design.store import ResultStore
     store = ResultStore({path!r})
     for b in range(10_000):
         store.write([

@@ -17,14 +17,14 @@ from scipy.integrate import solve_ivp
 from scipy.signal import find_peaks
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError, linear
-from cabctl.engine import sample_frame
-from cabctl.errors import SimulationError
+from cabctl.cab.params import LINEAR_STOP
+from cabctl.core.errors import SimulationError
+from cabctl.core.signals import STATES
 from cabctl.excitation import Sine
-from cabctl.model import CabModel
-from cabctl.modes import coupled_modes
-from cabctl.params import LINEAR_STOP
-from cabctl.signals import STATES
-from cabctl.simulation import simulate
+from cabctl.linear.modes import coupled_modes
+from cabctl.model.nonlinear import CabModel
+from cabctl.sim.engine import sample_frame
+from cabctl.sim.simulation import simulate
 from controllers import Passive
 
 
@@ -251,7 +251,7 @@ def test_blockwise_sampling_equals_whole_horizon_sampling(monkeypatch):
     """The engine samples cabctl excitations a few chunks at a time; a run spanning
     several sampling blocks (2 chunks each here, 5 chunks) equals the run fed the whole
     horizon at once (a foreign object), states and frame, to round-off."""
-    import cabctl.engine as engine
+    import cabctl.sim.engine as engine
     from cabctl.excitation import RoadExcitation
 
     monkeypatch.setattr(engine, "SAMPLED_CHUNKS", 2)

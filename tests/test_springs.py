@@ -1,4 +1,4 @@
-"""Tests of cabctl.springs: the force laws of the mount elastic elements.
+"""Tests of cabctl.cab.springs: the force laws of the mount elastic elements.
 
 Sign convention (module docstring): ``u`` is the axial *extension* [m] (``u > 0`` rebound,
 ``u < 0`` bump), ``F(u)`` the support force [N], ``F(0) = F0`` the static load share and the
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from cabctl import AirSpring, CubicSpring, EndStop, LinearSpring, ParameterError, TabulatedSpring
-from cabctl.springs import (
+from cabctl.cab.springs import (
     SPRING_KINDS,
     STANDARD_ATMOSPHERE,
     hermite_slopes,
@@ -715,7 +715,7 @@ def test_stop_force_potential_and_tangent_against_finite_differences(stop):
 def test_linear_stops_are_the_former_excess_law_bit_for_bit():
     """A linear stop pair at +-l gives the floats of the former end stop
     ``-k (max(u - l, 0) - max(-u - l, 0))``, in numpy and as the model's CasADi selects."""
-    from cabctl.model import _beyond
+    from cabctl.model.nonlinear import _beyond
 
     stop, k, c = STOPS["linear"], 300e3, 0.035
     u = np.linspace(-0.2, 0.2, 4001)

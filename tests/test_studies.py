@@ -30,7 +30,7 @@ def check_benchmark(out: Path) -> None:
 
 def _recomputed(excitation, law, t_end, x0=None) -> dict:
     from cabctl import CabParams, simulate
-    from cabctl.metrics import COMPARISON_METRICS
+    from cabctl.sim.metrics import COMPARISON_METRICS
 
     run = simulate(CabParams.default(), excitation, law, t_end=t_end, x0=x0)
     return run.metrics(COMPARISON_METRICS)
@@ -46,7 +46,7 @@ def _assert_same_metrics(reported: dict, recomputed: dict) -> None:
 
 def check_suppression(out: Path) -> None:
     from cabctl import CabParams
-    from cabctl.scenarios import scenario
+    from cabctl.design.scenarios import scenario
     from controllers import PassiveHard
 
     summary = json.loads((out / "suppression.json").read_text())
@@ -60,7 +60,7 @@ def check_suppression(out: Path) -> None:
 def check_reference_laws(out: Path) -> None:
     from cabctl import CabParams
     from cabctl.excitation import Sine
-    from cabctl.modes import coupled_modes
+    from cabctl.linear.modes import coupled_modes
     from controllers import SkyhookOnOff
 
     summary = json.loads((out / "reference_laws.json").read_text())

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
+from cabctl.core.signals import STATES
+from cabctl.design.scenarios import PARAMETRIC_RATIO, SCENARIOS, scenario
+from cabctl.design.suppress import compare_laws
 from cabctl.excitation import parse_excitation
-from cabctl.metrics import COMPARISON_METRICS, raised_fraction
-from cabctl.modes import coupled_modes
-from cabctl.scenarios import PARAMETRIC_RATIO, SCENARIOS, scenario
-from cabctl.signals import STATES
-from cabctl.simulation import simulate
-from cabctl.suppress import compare_laws
+from cabctl.linear.modes import coupled_modes
+from cabctl.sim.metrics import COMPARISON_METRICS, raised_fraction
+from cabctl.sim.simulation import simulate
 from controllers import PassiveHard, PassiveSoft
 
 CAB = CabParams.default()

@@ -8,9 +8,9 @@ from conftest import design
 
 from cabctl import CabParams, ParameterError
 from cabctl.excitation import RoadExcitation, Sine
-from cabctl.metrics import SUMMARY_METRICS
-from cabctl.simulation import simulate
-from cabctl.sweep import sweep
+from cabctl.sim.batch import sweep
+from cabctl.sim.metrics import SUMMARY_METRICS
+from cabctl.sim.simulation import simulate
 from controllers import Passive, SkyhookOnOff
 
 
@@ -87,7 +87,7 @@ def test_a_shared_excitation_is_sampled_once_per_cab_geometry_it_reads(monkeypat
     samples its own in its thread, as each does where the horizon is too long to hold.
     Either way each run's metrics equal the design's own sweep on the same parametric
     engine, bit for bit up to the order of sums (1e-12)."""
-    import cabctl.sweep as sweep_module
+    import cabctl.sim.batch as sweep_module
 
     base = CabParams.default()
     designs = [design(base, spread, 1.0, f"d{i}") for i, spread in enumerate((-0.04, 0.0, 0.06))]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
-from cabctl.sweep_spec import axis_values, latin_hypercube, load_spec, set_cab
+from cabctl.design.study_spec import axis_values, latin_hypercube, load_spec, set_cab
 
 CAB = CabParams.default()
 
@@ -209,7 +209,7 @@ def test_a_spec_file(tmp_path):
 
 
 def test_a_spec_made_in_code_with_a_design_metric_needs_its_case():
-    from cabctl.sweep_spec import SweepSpec
+    from cabctl.design.study_spec import SweepSpec
 
     with pytest.raises(ParameterError, match="floquet_growth_rate_per_s: a design metric needs"):
         SweepSpec(CAB, {}, {}, (), ("floquet_growth_rate_per_s",), 1.0)

@@ -1,4 +1,4 @@
-"""Tests of cabctl.text.format_table: widths, alignment, formats, headers and rules, and the
+"""Tests of cabctl.core.text.format_table: widths, alignment, formats, headers and rules, and the
 layouts of the tables cabctl prints."""
 
 from __future__ import annotations
@@ -8,8 +8,9 @@ import doctest
 import numpy as np
 import pytest
 
-from cabctl import ParameterError, text
-from cabctl.text import Column, format_table
+from cabctl import ParameterError
+from cabctl.core import text
+from cabctl.core.text import Column, format_table
 
 
 def test_docstring_example():

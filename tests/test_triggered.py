@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError
-from cabctl.engine import get_engine
+from cabctl.core.signals import STATES
 from cabctl.excitation import RoadExcitation
-from cabctl.linear import general_model
-from cabctl.lyapunov import SUBSYSTEMS
-from cabctl.signals import STATES
-from cabctl.simulation import simulate
-from cabctl.sweep import sweep
+from cabctl.linear.models import general_model
+from cabctl.model.lyapunov import SUBSYSTEMS
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import get_engine
+from cabctl.sim.simulation import simulate
 from controllers import LyapunovTriggered, Passive, SkyhookOnOff, check_law
 from controllers.protocol import law_function, parameter_vector, state_layout, state_vector
 from controllers.triggered import energy_scales

@@ -1,4 +1,4 @@
-"""Tuning a damper law (:mod:`cabctl.tune`): the search against known optima, constraint
+"""Tuning a damper law (:mod:`cabctl.design.tune`): the search against known optima, constraint
 handling, the cab's objective against a dense brute-force grid, the command line.
 
 The cab runs are short (a few seconds of road) and coarse: what is tested is the search and
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, simulate
+from cabctl.design.scenarios import scenario
+from cabctl.design.tune import brent_search, default_stroke_limit, refine_search, tune
 from cabctl.floquet import stability
-from cabctl.scenarios import scenario
-from cabctl.tune import brent_search, default_stroke_limit, refine_search, tune
 from controllers import LyapunovTriggered, Passive, SkyhookOnOff
 
 CAB = CabParams.default()

@@ -3,11 +3,11 @@
 An *excitation* describes how the four frame attachment points ``G_i`` of the cab mounts
 move. It is a small immutable object that samples to arrays: ``exc.sample(t, params)``
 returns a :class:`FrameMotion` with the displacement [m] and velocity [m/s] of every mount
-point, shape ``(n, 4, 3)``: mounts in the order of :data:`cabctl.signals.MOUNT_NAMES`,
+point, shape ``(n, 4, 3)``: mounts in the order of :data:`cabctl.core.signals.MOUNT_NAMES`,
 axes x, y, z (ISO 8855: X forward, Y left, Z up). The velocity is always the exact time
 derivative of the displacement (closed form, or the derivative of the interpolant), so a
 simulation driven by both sees a consistent base motion. ``displacement.reshape(n, 12)``
-is in the order of :func:`cabctl.signals.frame_input_names`.
+is in the order of :func:`cabctl.core.signals.frame_input_names`.
 
 The simulation engine calls ``exc.inputs(t, params)`` instead: the same motion as the
 model's 24 frame inputs, shape ``(n, 24)``, optionally into a given array. It samples a run
@@ -17,7 +17,7 @@ sampled (a road's default length), so every piece belongs to one excitation.
 Kinds
 -----
 :class:`Sine`
-    Steady sine, per-mount sign pattern (:data:`cabctl.signals.MOUNT_PATTERNS`) or
+    Steady sine, per-mount sign pattern (:data:`cabctl.core.signals.MOUNT_PATTERNS`) or
     per-mount amplitude and phase (:meth:`Sine.per_mount`), with an optional smooth
     ramp-in.
 :class:`Sweep`
@@ -44,7 +44,7 @@ A pattern gives each mount a sign (front_left, front_right, rear_left, rear_righ
 cab), ``bending`` (+ + - -: front up, rear down, frame bending in the vertical plane) and
 ``warp`` (+ - - +: FL and RR up, FR and RL down, the frame twisting between the front and
 the rear mount pair). ``heave``, ``torsion`` and ``bending`` are the vertical patterns of
-:data:`cabctl.signals.FRAME_PATTERNS`; the direction of motion is the ``axis`` argument.
+:data:`cabctl.core.signals.FRAME_PATTERNS`; the direction of motion is the ``axis`` argument.
 
 Modules
 -------

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from cabctl.errors import ParameterError, check_choice
-from cabctl.params import CabParams
-from cabctl.signals import AXES, MOUNT_NAMES
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError, check_choice
+from cabctl.core.signals import AXES, MOUNT_NAMES
 
 if TYPE_CHECKING:  # matplotlib loads with the first figure (import time)
     from matplotlib.figure import Figure
@@ -110,7 +110,7 @@ class FrameMotion:
         Times [s].
     displacement : ndarray, shape (n, 4, 3)
         Displacement of each frame point from its design position [m]: mounts in the order
-        of :data:`cabctl.signals.MOUNT_NAMES`, axes x, y, z.
+        of :data:`cabctl.core.signals.MOUNT_NAMES`, axes x, y, z.
     velocity : ndarray, shape (n, 4, 3)
         Its time derivative [m/s].
     label : str
@@ -161,7 +161,7 @@ class FrameMotion:
         matplotlib.figure.Figure
             One axes, one line per mount (front solid, rear dashed).
         """
-        from cabctl.plotting import new_figure
+        from cabctl.core.plotting import new_figure
 
         axis = check_choice("axis", axis, AXES)
         j = AXES.index(axis)

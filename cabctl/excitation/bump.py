@@ -7,14 +7,14 @@ from typing import ClassVar
 
 import numpy as np
 
+from cabctl.cab.params import CabParams
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
 from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
-from cabctl.params import CabParams
 
 #: Bump shapes (see :class:`Bump`).
 BUMP_SHAPES = ("cosine", "half_sine")
 
-#: Which mounts (order :data:`cabctl.signals.MOUNT_NAMES`) meet the bump, per side [-].
+#: Which mounts (order :data:`cabctl.core.signals.MOUNT_NAMES`) meet the bump, per side [-].
 MOUNT_SIDES = {
     "both": (1.0, 1.0, 1.0, 1.0),
     "left": (1.0, 0.0, 1.0, 0.0),
@@ -82,7 +82,7 @@ class Bump(Excitation):
         )
 
     def arrival_times(self, params: CabParams) -> np.ndarray:
-        """Time each mount (order :data:`cabctl.signals.MOUNT_NAMES`) reaches the bump's
+        """Time each mount (order :data:`cabctl.core.signals.MOUNT_NAMES`) reaches the bump's
         start [s]."""
         delay = wheelbase(require_params(params, "Bump")) / self.speed_m_s
         return self.start_s + np.array([0.0, 0.0, delay, delay])

@@ -20,8 +20,8 @@ import functools
 import numbers
 from dataclasses import dataclass
 
-from cabctl.errors import ParameterError, check_choice, check_number, check_vector
-from cabctl.signals import MOUNT_NAMES
+from cabctl.core.errors import ParameterError, check_choice, check_number, check_vector
+from cabctl.core.signals import MOUNT_NAMES
 
 #: Key of the :class:`FieldSpec` in a field's metadata.
 SPEC = "cabctl.excitation.spec"
@@ -85,7 +85,7 @@ class FieldSpec:
         return self.check_number(name, value)
 
     def check_number(self, name: str, value, unit: str | None = None, scale: float = 1.0) -> float:
-        """:func:`cabctl.errors.check_number` with this field's bounds.
+        """:func:`cabctl.core.errors.check_number` with this field's bounds.
 
         ``unit`` and ``scale`` are those of an :class:`Alias` when the value is given in
         its unit (the bounds are converted); by default the field's.

@@ -15,11 +15,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from cabctl.errors import ParameterError, check_number, check_vector
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError, check_number, check_vector
+from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.excitation.base import Excitation, check_times, inputs_out
 from cabctl.excitation.fields import check_fields, spec_field
-from cabctl.params import CabParams
-from cabctl.signals import AXES, MOUNT_PATTERNS
 
 #: Sweep laws: linear or logarithmic frequency in time.
 SWEEP_LAWS = ("linear", "log")
@@ -138,7 +138,7 @@ class Sine(_Oscillation):
     frequency_hz : float
         Frequency ``f`` [Hz], > 0.
     pattern : str
-        Sign pattern over the mounts (:data:`cabctl.signals.MOUNT_PATTERNS`: ``heave``,
+        Sign pattern over the mounts (:data:`cabctl.core.signals.MOUNT_PATTERNS`: ``heave``,
         ``torsion``, ``bending``, ``warp``) or ``"custom"`` with ``weights``.
     axis : str
         Direction of the motion: ``"x"``, ``"y"`` or ``"z"``.
@@ -199,7 +199,7 @@ class Sine(_Oscillation):
         Parameters
         ----------
         amplitudes : array_like, shape (4,)
-            Amplitude of each mount (order :data:`cabctl.signals.MOUNT_NAMES`) [m], >= 0.
+            Amplitude of each mount (order :data:`cabctl.core.signals.MOUNT_NAMES`) [m], >= 0.
         phases : array_like, shape (4,)
             Phase of each mount [rad].
         frequency_hz : float
@@ -284,7 +284,7 @@ class Sweep(_Oscillation):
     law : str
         ``"linear"`` or ``"log"``.
     pattern : str
-        Sign pattern over the mounts (:data:`cabctl.signals.MOUNT_PATTERNS`).
+        Sign pattern over the mounts (:data:`cabctl.core.signals.MOUNT_PATTERNS`).
     axis : str
         Direction of the motion.
     ramp_s : float

@@ -18,11 +18,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from cabctl.errors import ParameterError, check_choice, check_number
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError, check_choice, check_number
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
 from cabctl.excitation.chassis import frame_response
 from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
-from cabctl.params import CabParams
 
 #: ISO 8608 class mean displacement PSD ``Gd(n0)`` at ``n0 = 0.1`` cycles/m [m^3]; each
 #: class is 4x (6 dB in amplitude) above the previous one.

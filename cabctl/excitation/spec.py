@@ -11,13 +11,13 @@ import difflib
 import functools
 from dataclasses import MISSING, dataclass
 
-from cabctl.errors import ParameterError, check_choice, reject_unknown_keys
+from cabctl.core.errors import ParameterError, check_choice, reject_unknown_keys
+from cabctl.core.signals import MOUNT_NAMES
 from cabctl.excitation.base import Excitation
 from cabctl.excitation.bump import Bump
 from cabctl.excitation.fields import MOUNT_VECTOR, FieldSpec, field_specs
 from cabctl.excitation.periodic import Sine, Sweep
 from cabctl.excitation.road import RoadExcitation
-from cabctl.signals import MOUNT_NAMES
 
 #: The excitation class of each spec kind.
 KINDS: dict[str, type[Excitation]] = {cls.kind: cls for cls in (Sine, Sweep, Bump, RoadExcitation)}

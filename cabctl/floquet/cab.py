@@ -1,6 +1,6 @@
 """Floquet stability of the cab under periodic frame motion.
 
-The nonlinear cab (:class:`cabctl.model.CabModel`) driven by a steady :class:`~cabctl.
+The nonlinear cab (:class:`cabctl.model.nonlinear.CabModel`) driven by a steady :class:`~cabctl.
 excitation.Sine` -- ``A_i sin(2 pi f t + phi_i)`` at every mount along one axis, the ramp
 left out, since a periodic orbit is the state after it -- with fixed dampers has a periodic
 steady response. Its Floquet multipliers (:mod:`cabctl.floquet.orbits`) say whether that
@@ -11,8 +11,8 @@ forcing one leaving through +1 (the default cab's, under heave into its stops).
 
 The period map takes RK4 steps of at most :data:`MAX_STEP_S` (the simulation's own step),
 the state and its sensitivity matrix together, in one compiled C loop per cab and axis --
-or, with ``parametric=True``, per :func:`~cabctl.cab_inputs.structure_key` and axis, the
-cab's numbers an input, for design sweeps (:mod:`cabctl.design_metrics`).
+or, with ``parametric=True``, per :func:`~cabctl.cab.vector.structure_key` and axis, the
+cab's numbers an input, for design sweeps (:mod:`cabctl.design.design_metrics`).
 Accuracy, measured against 4x finer steps on the default cab under 35 mm of heave: an
 orbit that stays off the end stops has its multipliers to 1e-12; one that strikes the
 stops (a kink in the force, whose contact instants fall between steps) to about 1e-3
@@ -34,11 +34,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError
+from cabctl.core.signals import AXES, DOF, MOUNT_NAMES, STATES
 from cabctl.excitation import Excitation, Sine
 from cabctl.floquet.orbits import PeriodicOrbit, rk4_step, rk4_variational_step, shoot
-from cabctl.params import CabParams
-from cabctl.signals import AXES, DOF, MOUNT_NAMES, STATES
 
 #: Largest RK4 step of the cab's period map [s]: the simulation's default step.
 MAX_STEP_S = 1e-3
@@ -58,7 +58,7 @@ class Stability:
         The forcing.
     motion : str
         The motion the critical multiplier's eigenvector lies in (``"roll"``, ``"heave"``,
-        ...; :func:`cabctl.modes.motion_name`).
+        ...; :func:`cabctl.linear.modes.motion_name`).
     """
 
     orbit: PeriodicOrbit
@@ -144,14 +144,14 @@ def forced_rhs(params: CabParams, axis: str, bump_stops: bool = True) -> ca.Func
     """``(x, t, p) -> dx/dt`` of the cab under sine frame motion along ``axis``;
     ``p = (omega [rad/s], a_c (4) [m], a_s (4) [m], k_z (4) [N s/m])``: mount ``i`` moves
     ``a_c,i sin(omega t) + a_s,i cos(omega t)``."""
-    from cabctl.model import CabModel
+    from cabctl.model.nonlinear import CabModel
 
     return _forced_rhs(CabModel(params, bump_stops=bump_stops), axis)
 
 
 def _forced_rhs(model, axis: str) -> ca.Function:
-    """:func:`forced_rhs` of a :class:`~cabctl.model.CabModel`; a parametric model's takes
-    the cab vector (:func:`cabctl.cab_inputs.cab_vector`) last: ``(x, t, p, cab)``."""
+    """:func:`forced_rhs` of a :class:`~cabctl.model.nonlinear.CabModel`; a parametric model's takes
+    the cab vector (:func:`cabctl.cab.vector.cab_vector`) last: ``(x, t, p, cab)``."""
     x, t, p = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13)
     cab = [ca.SX.sym("cab", model.cab_layout.size)] if model.parametric else []
     xdot = model.rhs(x, p[9:13], _frame(t, p, axis), ca.DM.zeros(6), *cab)
@@ -183,8 +183,8 @@ RESPONSE_ROWS = (
 def _output_chunk(params: CabParams, axis: str, bump_stops: bool):
     """:data:`CHUNK_STEPS` RK4 steps of the forced cab recording :data:`RESPONSE_ROWS` at
     each step's start, compiled: ``(x, t, p, h) -> (x, t, rows)``."""
-    from cabctl.compile import compiled_chain
-    from cabctl.model import CabModel
+    from cabctl.model.nonlinear import CabModel
+    from cabctl.sim.compile import compiled_chain
 
     model = CabModel(params, bump_stops=bump_stops)
     rhs = forced_rhs(params, axis, bump_stops)
@@ -216,7 +216,7 @@ CHUNK_STEPS = 32
 @functools.lru_cache(maxsize=16)
 def _variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     """:data:`CHUNK_STEPS` RK4 steps of the forced cab with its sensitivity matrix, one
-    compiled C loop (:mod:`cabctl.compile`) for every forcing and step size:
+    compiled C loop (:mod:`cabctl.sim.compile`) for every forcing and step size:
     ``(z = [x; vec(Phi)], t, p, h) -> (z, t)`` with ``Phi = dx/dx0`` stepped by RK4 of the
     variational equations (exactly the derivative of the RK4 map), ``J Phi`` with the
     sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions.
@@ -233,10 +233,10 @@ _PARAMETRIC_LOCK = threading.Lock()
 def parametric_variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     """``(chunk, layout)``: :func:`_variational_chunk` with the cab's numbers as its last
     input ``cab`` (``(z, t, p, h, cab) -> (z, t)``, ``cab`` laid out by ``layout``), built
-    on the parametric :class:`~cabctl.model.CabModel`, so one library serves every cab of
-    ``params``'s :func:`~cabctl.cab_inputs.structure_key`."""
-    from cabctl.cab_inputs import structure_key
-    from cabctl.model import CabModel
+    on the parametric :class:`~cabctl.model.nonlinear.CabModel`, so one library serves every cab of
+    ``params``'s :func:`~cabctl.cab.vector.structure_key`."""
+    from cabctl.cab.vector import structure_key
+    from cabctl.model.nonlinear import CabModel
 
     key = (structure_key(params), axis, bool(bump_stops))
     with _PARAMETRIC_LOCK:
@@ -253,7 +253,7 @@ def _variational_chain(rhs: ca.Function, name: str):
     """The compiled :data:`CHUNK_STEPS`-step variational chain of ``rhs`` ``(x, t, p[,
     cab]) -> dx/dt`` (:func:`_variational_chunk`); inputs after ``p`` are constant over the
     chunk, as ``p`` and ``h`` are."""
-    from cabctl.compile import compiled_chain
+    from cabctl.sim.compile import compiled_chain
 
     x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
     extra_names = [rhs.name_in(i) for i in range(3, rhs.n_in())]
@@ -292,7 +292,7 @@ def compiled_period_map(
     most :data:`MAX_STEP_S`, a whole number of compiled :data:`CHUNK_STEPS`-step calls;
     ``parametric``: on the structure's parametric chunk, fed ``params``'s cab vector."""
     if parametric:
-        from cabctl.cab_inputs import cab_vector
+        from cabctl.cab.vector import cab_vector
 
         chunk, layout = parametric_variational_chunk(params, axis, bool(bump_stops))
         cab = (cab_vector(params, layout),)
@@ -373,8 +373,8 @@ def stability(
     parametric : bool
         False (default): the period map's compiled code has the cab's numbers folded in,
         one library per cab, about 1.17x faster a step. True: they are an input (the cab
-        vector of :mod:`cabctl.cab_inputs`), so every cab of one
-        :func:`~cabctl.cab_inputs.structure_key` shares one library: a design sweep
+        vector of :mod:`cabctl.cab.vector`), so every cab of one
+        :func:`~cabctl.cab.vector.structure_key` shares one library: a design sweep
         compiles once. The multipliers are the same to round-off. ``settle_periods`` then
         settles by the period map itself (a simulation would build the design's own
         engine): the guess differs from the simulated one by the two step grids' error,
@@ -417,7 +417,7 @@ def settled_by_period_map(period_map, period_s: float, forcing, periods: int) ->
     SimulationError
         The state went non-finite.
     """
-    from cabctl.errors import SimulationError
+    from cabctl.core.errors import SimulationError
 
     x = np.zeros(12)
     for n in range(1, periods + 1):
@@ -439,7 +439,7 @@ def settled_state(
     ends on the simulation's time grid nearest a whole number of periods."""
     import dataclasses
 
-    from cabctl.simulation import simulate
+    from cabctl.sim.simulation import simulate
     from controllers import Passive
 
     steady = dataclasses.replace(sine, ramp_s=0.0)
@@ -456,8 +456,8 @@ def settled_state(
 
 def critical_motion(params: CabParams, orbit: PeriodicOrbit) -> str:
     """The motion of the critical multiplier's eigenvector: its displacement part weighted
-    by mass and inertia, named as a mode is (:func:`cabctl.modes.motion_name`)."""
-    from cabctl.modes import motion_name
+    by mass and inertia, named as a mode is (:func:`cabctl.linear.modes.motion_name`)."""
+    from cabctl.linear.modes import motion_name
 
     mu, vectors = np.linalg.eig(orbit.monodromy)
     v = vectors[:, int(np.argmax(np.abs(mu)))]
@@ -550,7 +550,7 @@ class StabilityChart:
         ``(f [Hz], A [m])`` marks a case (a scenario)."""
         from matplotlib.colors import TwoSlopeNorm
 
-        from cabctl.plotting import new_figure
+        from cabctl.core.plotting import new_figure
 
         fig = None
         if ax is None:
@@ -587,7 +587,7 @@ def mode_marks(params: CabParams, damping: np.ndarray) -> dict[str, float]:
     """The frequencies of the :data:`MARKED_MODES` at ``damping`` and twice them [Hz]:
     ``{"f_roll": ..., "2 f_roll": ..., ...}``, the forced and the principal parametric
     resonances a chart marks."""
-    from cabctl.modes import coupled_modes
+    from cabctl.linear.modes import coupled_modes
 
     modes = coupled_modes(params.with_damping(damping))
     marks = {}
@@ -609,7 +609,7 @@ def draw_marks(ax, marks: dict, low: float, high: float, label_at=None, ha="left
 
 
 def _check_grid(name: str, values, unit: str, positive: bool) -> np.ndarray:
-    from cabctl.errors import check_number
+    from cabctl.core.errors import check_number
 
     try:
         items = [float(v) for v in np.asarray(values, dtype=float).ravel()]
@@ -665,8 +665,8 @@ def stability_chart(
     """
     from concurrent.futures import ProcessPoolExecutor
 
-    from cabctl.errors import check_choice
-    from cabctl.signals import MOUNT_PATTERNS
+    from cabctl.core.errors import check_choice
+    from cabctl.core.signals import MOUNT_PATTERNS
 
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -715,7 +715,7 @@ def stability_chart(
 
 def _chart_point(task):
     """One chart point in a worker: ``(|mu|max, growth rate, motion, kind)`` or None."""
-    from cabctl.errors import SimulationError
+    from cabctl.core.errors import SimulationError
 
     params, amplitude, frequency, pattern, axis, k, settle_periods, bump_stops = task
     sine = Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern=pattern, axis=axis)
@@ -861,8 +861,8 @@ class FrequencyResponse:
         drawn thinner, the stroke of each in its own colour. ``sweep``, a
         :func:`stepped_sine_response` of the same case, adds its up and down sweeps'
         largest stroke (triangles)."""
+        from cabctl.core.plotting import new_figure
         from cabctl.floquet.continuation import plot_branch
-        from cabctl.plotting import new_figure
 
         fig = new_figure(9.0, 7.0)
         top, bottom = fig.subplots(2, 1, sharex=True)
@@ -933,8 +933,8 @@ class FrequencyResponse:
 
 def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
     """The frame pattern, its direction and a positive amplitude [m], checked."""
-    from cabctl.errors import check_choice, check_number
-    from cabctl.signals import MOUNT_PATTERNS
+    from cabctl.core.errors import check_choice, check_number
+    from cabctl.core.signals import MOUNT_PATTERNS
 
     return (
         check_choice("pattern", pattern, MOUNT_PATTERNS),
@@ -1014,9 +1014,9 @@ def stepped_sine_response(
     """
     import dataclasses
 
-    from cabctl.errors import check_number
+    from cabctl.core.errors import check_number
     from cabctl.floquet.continuation import SteppedSine
-    from cabctl.simulation import simulate
+    from cabctl.sim.simulation import simulate
     from controllers import Passive
 
     pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.errors import ParameterError, SimulationError, check_number
+from cabctl.core.errors import ParameterError, SimulationError, check_number
 from cabctl.floquet.orbits import (
     DEFAULT_STEPS,
     MAX_ITERATIONS,
@@ -86,7 +86,7 @@ class Branch:
         """The amplitude of ``state`` against frequency [rad/s], this branch and its
         secondary ones: stable parts solid, unstable dashed, folds ``x``, branch points
         ``o``."""
-        from cabctl.plotting import new_figure
+        from cabctl.core.plotting import new_figure
 
         if ax is None:
             fig = new_figure(8.0, 5.0)
@@ -629,7 +629,7 @@ class SteppedSine:
 
     def plot(self, state: int = 0, ax=None, scale: float = 1.0):
         """Up (triangles up) and down (triangles down) sweeps of ``state``."""
-        from cabctl.plotting import new_figure
+        from cabctl.core.plotting import new_figure
 
         if ax is None:
             fig = new_figure(8.0, 5.0)

@@ -1,0 +1,962 @@
+"""Cab parameters: mass, inertia, the four mounts, the driver seat, gravity (SI units).
+
+Conventions (ISO 8855): X forward, Y left, Z up, body frame at the cab's centre of mass
+(CG). Mount ``i`` joins the cab point ``E_i`` (``position``, body frame, relative to the
+CG) to the frame point ``G_i``, which at the design pose lies ``length`` metres below
+``E_i`` along the mount's ``axis`` (default: straight below). The four mounts are, in this
+order, front-left, front-right, rear-left, rear-right. Anti-roll bars and rods
+(:mod:`cabctl.cab.linkage`) may join them.
+
+Static load rule
+----------------
+Four vertical supports carry the cab statically indeterminately (three equations: vertical
+force, roll and pitch moment about the CG; four loads). cabctl takes the **minimum-norm**
+load shares, ``F0 = A^T (A A^T)^-1 [M g, 0, 0]``: the loads are then an affine function of
+the mount position ``F0_i = a + b x_i + c y_i`` -- what a rigid cab on four equal springs
+settles to -- and levelling valves set each air bellow's pressure for its share.
+
+Tilted mounts carry their loads ``F0_i`` along their axes ``n_i``, so all six equations of
+the cab's balance, ``sum F0_i n_i = (0, 0, M g)`` and ``sum r_i x F0_i n_i = 0``, bind the
+four loads; a mirror-symmetric tilt balances exactly, as vertical mounts do. What the
+axial loads cannot balance -- the side thrust of mounts all leaning forward, say -- the
+rubber bushings carry as a static shear ``B0_i`` (X, Y), set at assembly: cabctl takes the
+least shear (minimum norm) that leaves the axial loads a balance they can carry, then the
+minimum-norm axial loads, so the design pose is an exact equilibrium. Anti-roll bars and
+rods are unloaded at the design pose.
+
+Plausible ranges
+----------------
+Every number must be finite and lie in the range :data:`RANGES` gives its field
+(generous bounds for a truck cab; inclusive; "0 or" means 0 switches the element off).
+The table below is generated from :data:`RANGES`, the one home of the bounds, which the
+checks use too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import stat
+import tomllib
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from cabctl.cab.linkage import AntiRollBar, Rod, frame_weights
+from cabctl.cab.springs import (
+    AirSpring,
+    CubicSpring,
+    LinearSpring,
+    Spring,
+    TabulatedSpring,
+    spring_to_mapping,
+)
+from cabctl.cab.stops import EndStop, stop_to_mapping
+from cabctl.core.errors import (
+    ParameterError,
+    Range,
+    check_number,
+    check_vector,
+    short_repr,
+)
+from cabctl.core.signals import MOUNT_NAMES
+
+#: Standard gravity [m/s^2].
+STANDARD_GRAVITY = 9.80665
+
+#: Physically plausible values of every parameter field: field -> Range(low, high, unit,
+#: reason, zero). Checked by CabParams, Mount and the springs; rendered by
+#: :func:`ranges_table` (module docstring, README) and quoted in the TOML template.
+#: Vector fields (``position``, ``seat``) bound the magnitude of each coordinate;
+#: ``inertia`` bounds the principal moments.
+RANGES: dict[str, Range] = {
+    # cab
+    "mass": Range(10.0, 20e3, "kg", "a truck cab"),
+    "inertia": Range(
+        1.0, 100e3, "kg m^2", "principal moments of a truck cab; the default's are ~1300-1500"
+    ),
+    "gravity": Range(1.0, 30.0, "m/s^2", "9.81 on Earth, at most 3 g on a test rig", zero=True),
+    "seat": Range(1e-3, 5.0, "m", "a point in the cab, from its CG", zero=True),
+    # mounts
+    "position": Range(
+        1e-3, 5.0, "m", "a mount's lever arm from the CG: a cab is < 3 m long and wide", zero=True
+    ),
+    "length": Range(0.02, 2.0, "m", "an element between cab and frame"),
+    # end stops (EndStop.ranges maps their fields to these keys)
+    "clearance": Range(
+        1e-3, 0.5, "m", "free travel of a cab mount to its end stop, typically 20-60 mm"
+    ),
+    "stop_stiffness": Range(
+        1e3, 1e8, "N/m", "an end stop's rate at contact; write 0 for a purely cubic stop", zero=True
+    ),
+    "stop_cubic": Range(
+        1e3, 1e13, "N/m^3", "an end stop's progressive term; write 0 for a linear stop", zero=True
+    ),
+    "damping": Range(
+        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for no damping", zero=True
+    ),
+    "damping_min": Range(
+        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for none", zero=True
+    ),
+    "damping_max": Range(
+        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for none", zero=True
+    ),
+    "bushing_stiffness": Range(100.0, 1e8, "N/m", "a rubber bushing, typically 50-500 kN/m"),
+    "bushing_damping": Range(
+        1e-6, 1e6, "N s/m", "a rubber bushing; write 0 for no damping", zero=True
+    ),
+    # springs
+    "stiffness": Range(100.0, 1e8, "N/m", "a cab mount spring, typically 10-50 kN/m"),
+    "cubic": Range(1.0, 1e12, "N/m^3", "progressive hardening; write 0 for none", zero=True),
+    "effective_area": Range(
+        1e-4, 1.0, "m^2", "an air bellow, 1 cm^2 to 1 m^2; the default is 95 cm^2"
+    ),
+    "volume": Range(1e-5, 1.0, "m^3", "air in a bellow, 10 cm^3 to 1000 l; the default is 2.3 l"),
+    "polytropic_index": Range(1.0, 1.4, "-", "1.0 isothermal to 1.4 adiabatic air"),
+    "ambient_pressure": Range(
+        10e3, 200e3, "Pa", "absolute air pressure around the bellow, 101.3 kPa at sea level"
+    ),
+    "area_slope": Range(
+        1e-5,
+        1.0,
+        "m^2/m",
+        "magnitude of a rolling-lobe bellow's dA_e/du, a few 0.01; write 0 for a constant area",
+        zero=True,
+    ),
+    "deflection": Range(
+        1e-5, 1.0, "m", "a point of a spring's curve, compression from its free length", zero=True
+    ),
+    "load": Range(
+        1e-3, 1e7, "N", "a point of a spring's curve, its force (TOML key force)", zero=True
+    ),
+    # mount-set elements
+    "torsional_stiffness": Range(
+        10.0, 1e6, "N m/rad", "a cab stabilizer bar, typically 1-5 kN m/rad"
+    ),
+    "arm_length": Range(0.05, 1.0, "m", "a stabilizer bar's arm, typically 0.2-0.4 m"),
+    "rod_stiffness": Range(1e3, 1e9, "N/m", "a rod with rubber end bushings, typically 1-10 MN/m"),
+    "rod_damping": Range(
+        1e-6, 1e6, "N s/m", "a rod's rubber end bushings; write 0 for none", zero=True
+    ),
+    "rod_length": Range(0.05, 3.0, "m", "a link between the cab and a frame bracket"),
+}
+
+
+def ranges_table() -> str:
+    """The plausible ranges of :data:`RANGES` as a Markdown table (field, range, unit, why)."""
+    lines = ["| field | accepted | unit | why |", "|---|---|---|---|"]
+    for field, r in RANGES.items():
+        accepted = f"{'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
+        lines.append(f"| `{field}` | {accepted} | {r.unit} | {r.reason} |")
+    return "\n".join(lines)
+
+
+if __doc__ is not None:  # python -OO strips docstrings
+    __doc__ += "\n" + ranges_table() + "\n"
+
+#: Largest tilt of a mount's axis from the vertical [deg]: beyond it a strut carries the
+#: cab's weight mostly as side thrust.
+MAX_AXIS_TILT_DEG = 60.0
+
+#: Largest parameter file :meth:`CabParams.from_toml` reads [bytes] (a cab takes ~3 KiB).
+MAX_FILE_BYTES = 1 << 20
+
+#: Deepest nesting of tables and arrays in a parameter file (a cab's is 4).
+MAX_DEPTH = 8
+
+
+#: A mount's end stops unless given (the symmetric cab's): linear 300 kN/m from 35 mm.
+LINEAR_STOP = EndStop(clearance=0.035, stiffness=300e3)
+#: The default cab's bump stop: progressive rubber, contact 35 mm into bump, 100 kN/m there
+#: and ``k + 3 k3 e^2`` = 160 / 340 / 640 kN/m 10 / 20 / 30 mm into it (CabParams.default).
+DEFAULT_BUMP_STOP = EndStop(clearance=0.035, stiffness=100e3, cubic=2e8)
+#: The default cab's rebound stop: a strap, linear 300 kN/m from 35 mm of rebound.
+DEFAULT_REBOUND_STOP = EndStop(clearance=0.035, stiffness=300e3)
+
+#: Sign of (x, y) of each mount's position: front x > 0, left y > 0.
+_QUADRANTS = {
+    "front_left": (1, 1),
+    "front_right": (1, -1),
+    "rear_left": (-1, 1),
+    "rear_right": (-1, -1),
+}
+
+
+@dataclass(frozen=True)
+class Mount:
+    """One elastic/damping mount between the cab and the frame.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`MOUNT_NAMES`.
+    position : tuple of float
+        Cab attachment point ``E_i`` relative to the CG, body frame [m].
+    spring : LinearSpring | CubicSpring | AirSpring | TabulatedSpring
+        Axial elastic element.
+    damping : float
+        Passive axial damping coefficient ``k_z`` [N s/m] (0 is allowed: undamped analysis).
+    damping_min, damping_max : float
+        Range of the semi-active damper ``k_min .. k_max`` [N s/m].
+    bushing_stiffness : float
+        Horizontal rubber-bushing stiffness ``c_xy``, same in X and Y [N/m].
+    bushing_damping : float
+        Horizontal rubber-bushing damping ``k_xy`` [N s/m].
+    length : float
+        Length of the element at the design pose, ``|E_i - G_i|`` [m]; sets the pendulum
+        stiffness ``-F0 / length`` of the preloaded element.
+    bump_stop, rebound_stop : EndStop
+        The end stops in bump (at ``u = -clearance``) and in rebound (``u = +clearance``);
+        by default both linear, 300 kN/m at 35 mm.
+    axis : tuple of float
+        Direction of the element at the design pose, from the frame point up to the cab
+        point [-] (normalised on construction; default vertical). A tilted axis gives the
+        element a horizontal share of its stiffness and of its static load.
+
+    Raises
+    ------
+    ParameterError
+        A value outside its :data:`RANGES` entry, a position in the wrong quadrant, or an
+        air bellow that goes solid (its volume used up) before the bump stop or whose
+        effective area vanishes before either stop.
+    """
+
+    name: str
+    position: tuple[float, float, float]
+    spring: Spring
+    damping: float
+    damping_min: float
+    damping_max: float
+    bushing_stiffness: float
+    bushing_damping: float
+    length: float = 0.30
+    bump_stop: EndStop = LINEAR_STOP
+    rebound_stop: EndStop = LINEAR_STOP
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    units: ClassVar[dict[str, str]] = {
+        "position": "m",
+        "damping": "N s/m",
+        "damping_min": "N s/m",
+        "damping_max": "N s/m",
+        "bushing_stiffness": "N/m",
+        "bushing_damping": "N s/m",
+        "length": "m",
+        "axis": "-",
+    }
+
+    def __post_init__(self) -> None:
+        where = f"mounts.{self.name}"
+        if self.name not in MOUNT_NAMES:
+            raise ParameterError(
+                f"mount name {self.name!r}: must be one of {', '.join(MOUNT_NAMES)}"
+            )
+        set_ = object.__setattr__
+        set_(self, "position", check_vector(f"{where}.position", self.position, "m"))
+        if not isinstance(self.spring, LinearSpring | CubicSpring | AirSpring | TabulatedSpring):
+            raise ParameterError(
+                f"{where}.spring = {short_repr(self.spring)}: not an elastic element "
+                "(expected a LinearSpring, CubicSpring, AirSpring or TabulatedSpring)"
+            )
+        for name in ("bump_stop", "rebound_stop"):
+            if not isinstance(getattr(self, name), EndStop):
+                raise ParameterError(
+                    f"{where}.{name} = {short_repr(getattr(self, name))}: expected an EndStop"
+                )
+        for name, kw in (
+            ("damping", {"nonnegative": True}),
+            ("damping_min", {"nonnegative": True}),
+            ("damping_max", {"nonnegative": True}),
+            ("bushing_stiffness", {"positive": True}),
+            ("bushing_damping", {"nonnegative": True}),
+            ("length", {"positive": True}),
+        ):
+            value = check_number(
+                f"{where}.{name}", getattr(self, name), self.units[name], limits=RANGES[name], **kw
+            )
+            set_(self, name, value)
+        if self.damping_min > self.damping_max:
+            raise ParameterError(
+                f"{where}.damping_min = {self.damping_min:g} [N s/m] exceeds "
+                f"{where}.damping_max = {self.damping_max:g} [N s/m]"
+            )
+        sx, sy = _QUADRANTS[self.name]
+        x, y, _ = self.position
+        if sx * x <= 0 or sy * y <= 0:
+            raise ParameterError(
+                f"{where}.position = {list(self.position)} [m]: a {self.name.replace('_', '-')} "
+                f"mount needs x {'>' if sx > 0 else '<'} 0 and y {'>' if sy > 0 else '<'} 0 "
+                "(X forward, Y left, origin at the CG)"
+            )
+        check_vector(f"{where}.position", self.position, "m", limits=RANGES["position"])
+        set_(self, "axis", _check_axis(f"{where}.axis", self.axis))
+        spring = self.spring
+        bump, rebound = self.bump_stop.clearance, self.rebound_stop.clearance
+        if isinstance(spring, AirSpring) and spring.stroke_to_solid() <= bump:
+            slope = f" (area slope {spring.area_slope:g} m^2/m)" if spring.area_slope else ""
+            raise ParameterError(
+                f"{where}: the air bellow goes solid before the bump stop: its volume "
+                f"{spring.volume:g} m^3 over its effective area {spring.effective_area:g} m^2"
+                f"{slope} is used up after {1e3 * spring.stroke_to_solid():.4g} mm of bump, "
+                f"before the bump stop at bump_stop.clearance = {1e3 * bump:.4g} mm; give it "
+                "more volume, less area or a smaller bump_stop.clearance"
+            )
+        if isinstance(spring, AirSpring) and spring.area(rebound) <= 0:
+            raise ParameterError(
+                f"{where}: the air bellow's effective area {spring.effective_area:g} m^2 "
+                f"with area_slope = {spring.area_slope:g} [m^2/m] vanishes after "
+                f"{1e3 * spring.effective_area / -spring.area_slope:.4g} mm of rebound, before "
+                f"the rebound stop at rebound_stop.clearance = {1e3 * rebound:.4g} mm; give "
+                "it a smaller area slope or a smaller rebound_stop.clearance"
+            )
+
+
+@dataclass(frozen=True)
+class CabParams:
+    """Parameters of a suspended cab, SI units; validated on construction.
+
+    Parameters
+    ----------
+    mass : float
+        Cab mass ``M`` [kg].
+    inertia : tuple of tuple of float
+        Inertia tensor about the CG in body axes [kg m^2]; products of inertia allowed.
+    mounts : tuple of Mount
+        The four mounts, in the order of :data:`MOUNT_NAMES`.
+    seat : tuple of float
+        Driver-seat point relative to the CG, body frame [m].
+    gravity : float
+        Gravitational acceleration [m/s^2]; 0 turns the preload (and its geometric
+        stiffness) off.
+    anti_roll_bars : tuple of AntiRollBar
+        Stabilizer bars, at most one per axle (:mod:`cabctl.cab.linkage`).
+    rods : tuple of Rod
+        Rods between the cab and the frame, uniquely named (:mod:`cabctl.cab.linkage`).
+    name : str
+        A label for plots and reports.
+
+    Raises
+    ------
+    ParameterError
+        A value outside its :data:`RANGES` entry, an inertia tensor that is not
+        symmetric positive definite (or no rigid body's), mounts that are not the four
+        :class:`Mount` objects in order, or a layout that cannot carry the cab.
+    """
+
+    mass: float
+    inertia: tuple[tuple[float, float, float], ...]
+    mounts: tuple[Mount, ...]
+    seat: tuple[float, float, float]
+    gravity: float = STANDARD_GRAVITY
+    anti_roll_bars: tuple[AntiRollBar, ...] = ()
+    rods: tuple[Rod, ...] = ()
+    name: str = "cab"
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(
+            self,
+            "mass",
+            check_number("mass", self.mass, "kg", positive=True, limits=RANGES["mass"]),
+        )
+        set_(
+            self,
+            "gravity",
+            check_number(
+                "gravity", self.gravity, "m/s^2", nonnegative=True, limits=RANGES["gravity"]
+            ),
+        )
+        set_(self, "seat", check_vector("seat", self.seat, "m", limits=RANGES["seat"]))
+        set_(self, "inertia", _check_inertia(self.inertia))
+        expected = f"the four Mount objects {', '.join(MOUNT_NAMES)}, in this order"
+        if isinstance(self.mounts, str | bytes | dict) or not hasattr(self.mounts, "__iter__"):
+            raise ParameterError(f"mounts = {short_repr(self.mounts)}: expected {expected}")
+        mounts = tuple(self.mounts)
+        for i, m in enumerate(mounts):
+            if not isinstance(m, Mount):
+                raise ParameterError(
+                    f"mounts[{i}] = {short_repr(m)}: expected a Mount ({expected})"
+                )
+        names = tuple(m.name for m in mounts)
+        if names != MOUNT_NAMES:
+            raise ParameterError(
+                f"mounts = {list(names)}: expected exactly the four mounts {list(MOUNT_NAMES)}"
+            )
+        set_(self, "mounts", mounts)
+        if not isinstance(self.name, str):
+            raise ParameterError(f"name = {short_repr(self.name)}: expected a string")
+        set_(self, "anti_roll_bars", _check_elements("anti_roll_bars", self.anti_roll_bars))
+        set_(self, "rods", _check_elements("rods", self.rods))
+        axles = [bar.axle for bar in self.anti_roll_bars]
+        for axle in set(axles):
+            if axles.count(axle) > 1:
+                raise ParameterError(
+                    f"anti_roll_bars: {axles.count(axle)} bars on the {axle} axle; "
+                    "at most one per axle"
+                )
+        names = [rod.name for rod in self.rods]
+        for label in set(names):
+            if names.count(label) > 1:
+                raise ParameterError(f"rods: two rods named {label!r}; rod names must be unique")
+        if self.rods:
+            self.rod_frame_weights  # noqa: B018 - the frame points must span the frame
+        for mount, load in zip(mounts, self.static_loads, strict=True):
+            if self.gravity > 0 and load <= 0:
+                raise ParameterError(
+                    f"mounts.{mount.name}: static load share {load:.1f} [N] is not positive "
+                    "under the minimum-norm load rule (loads affine in mount x, y); "
+                    "the mounts cannot carry the cab, move them towards a rectangle about the CG"
+                )
+            if isinstance(mount.spring, TabulatedSpring):
+                low, high = mount.spring.load_range
+                if not low <= load <= high:
+                    cause = " (gravity = 0: no preload)" if self.gravity == 0 else ""
+                    raise ParameterError(
+                        f"mounts.{mount.name}.spring: static load share {load:.1f} [N]{cause} "
+                        f"outside the table's force range {low:g} .. {high:g} [N] "
+                        f"(deflection {1e3 * mount.spring.deflection[0]:g} .. "
+                        f"{1e3 * mount.spring.deflection[-1]:g} mm); the mount must sit on "
+                        "its curve: extend the table to the load"
+                    )
+
+    # ----------------------------------------------------------------------------- layout
+    @cached_property
+    def positions(self) -> np.ndarray:
+        """Cab attachment points ``E_i`` relative to the CG, shape (4, 3) [m]."""
+        return _frozen(np.array([m.position for m in self.mounts], dtype=float))
+
+    @cached_property
+    def axes(self) -> np.ndarray:
+        """Unit axis ``n_i`` of each mount at the design pose, frame to cab, (4, 3) [-]."""
+        return _frozen(np.array([m.axis for m in self.mounts], dtype=float))
+
+    @cached_property
+    def frame_points(self) -> np.ndarray:
+        """Frame attachment points ``G_i = E_i - L_i n_i`` at the design pose, (4, 3) [m]."""
+        lengths = np.array([m.length for m in self.mounts])
+        return _frozen(self.positions - lengths[:, None] * self.axes)
+
+    @cached_property
+    def rod_frame_weights(self) -> np.ndarray:
+        """Weights of the four mount frame points in each rod's frame bracket motion,
+        shape (number of rods, 4) [-] (:func:`cabctl.cab.linkage.frame_weights`)."""
+        points = [rod.frame_point for rod in self.rods]
+        return _frozen(frame_weights(self.frame_points, np.reshape(points, (-1, 3))))
+
+    @cached_property
+    def inertia_matrix(self) -> np.ndarray:
+        """Inertia tensor about the CG, shape (3, 3) [kg m^2]."""
+        return _frozen(np.array(self.inertia, dtype=float))
+
+    @cached_property
+    def _static_balance(self) -> tuple[np.ndarray, np.ndarray]:
+        return _static_loads(self.mass * self.gravity, self.positions, self.axes)
+
+    @cached_property
+    def static_loads(self) -> np.ndarray:
+        """Static axial load of each mount ``F0_i`` [N] (minimum-norm rule, module doc)."""
+        return _frozen(self._static_balance[0])
+
+    @cached_property
+    def static_bushing_loads(self) -> np.ndarray:
+        """Static shear ``B0_i`` of each mount's bushings in X, Y, (4, 2) [N]: zero unless
+        tilted mounts leave a side thrust the axial loads cannot balance (module doc)."""
+        return _frozen(self._static_balance[1])
+
+    @cached_property
+    def vertical_stiffness(self) -> np.ndarray:
+        """Tangent axial stiffness of each mount at the design pose [N/m]."""
+        return _frozen(
+            np.array(
+                [
+                    m.spring.tangent_stiffness(f)
+                    for m, f in zip(self.mounts, self.static_loads, strict=True)
+                ]
+            )
+        )
+
+    def _per_mount(self, name: str) -> np.ndarray:
+        return _frozen(np.array([getattr(m, name) for m in self.mounts], dtype=float))
+
+    @property
+    def damping(self) -> np.ndarray:
+        """Passive axial damping of each mount ``k_z`` [N s/m]."""
+        return self._per_mount("damping")
+
+    @property
+    def damping_min(self) -> np.ndarray:
+        """Lower bound of each semi-active damper ``k_min`` [N s/m]."""
+        return self._per_mount("damping_min")
+
+    @property
+    def damping_max(self) -> np.ndarray:
+        """Upper bound of each semi-active damper ``k_max`` [N s/m]."""
+        return self._per_mount("damping_max")
+
+    @property
+    def bushing_stiffness(self) -> np.ndarray:
+        """Horizontal bushing stiffness of each mount ``c_xy`` [N/m]."""
+        return self._per_mount("bushing_stiffness")
+
+    @property
+    def bushing_damping(self) -> np.ndarray:
+        """Horizontal bushing damping of each mount ``k_xy`` [N s/m]."""
+        return self._per_mount("bushing_damping")
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Element length of each mount at the design pose [m]."""
+        return self._per_mount("length")
+
+    def with_damping(self, damping) -> CabParams:
+        """A copy with the passive axial damping ``k_z`` changed.
+
+        Parameters
+        ----------
+        damping : float or sequence of 4 float
+            One value for every mount, or one per mount in the order of
+            :data:`MOUNT_NAMES` [N s/m].
+
+        Raises
+        ------
+        ParameterError
+            ``damping`` is not a number or four numbers, or a value is out of range.
+        """
+        try:
+            values = np.asarray(damping)
+        except (ValueError, TypeError):  # ragged nesting and the like
+            values = None
+        if values is None or values.dtype.kind not in "iuf" or values.shape not in ((), (4,)):
+            raise ParameterError(
+                f"damping = {short_repr(damping)}: expected a number or 4 numbers "
+                f"({', '.join(MOUNT_NAMES)}) [N s/m]"
+            )
+        values = np.broadcast_to(values.astype(float), (4,))
+        mounts = tuple(
+            dataclasses.replace(m, damping=float(k))
+            for m, k in zip(self.mounts, values, strict=True)
+        )
+        return dataclasses.replace(self, mounts=mounts)
+
+    # ----------------------------------------------------------------------- constructors
+    @classmethod
+    def default(cls) -> CabParams:
+        """The built-in real cab (MathWorks Simscape 3-axle truck cab, adapted; README).
+
+        Mass, inertia and mount positions are the published ones. The published progressive
+        springs (front 13.5 kN/m rebound / 40 kN/m bump, rear 13.8 / 20 kN/m, the rate
+        rising steeply, to hundreds of kN/m, near +-35 mm) are represented by polytropic air
+        bellows (A_e = 95 cm^2, n = 1.35, V0 = 2.3 l front / 2.8 l rear: tangent stiffness
+        23.7 / 17.2 kN/m at the design pose, 17 / 34 kN/m front and 13 / 23 kN/m rear at
+        +-35 mm) and end stops at +-35 mm (:data:`DEFAULT_BUMP_STOP`,
+        :data:`DEFAULT_REBOUND_STOP`): a progressive rubber bump stop, 100 kN/m at contact
+        rising to 160 / 340 / 640 kN/m 10 / 20 / 30 mm into it, where it carries 1.2 / 3.6
+        / 8.4 kN (about 1 / 3 static load shares at 20 / 30 mm), and a linear 300 kN/m
+        rebound strap. Passive damping is the mean of the published bump and rebound values
+        (front 4.8, rear 2.3 kN s/m); the semi-active range is 0.5 .. 8 kN s/m. Bushings
+        (not published) are 200 kN/m and 2 kN s/m per mount (loss factor ~0.2 at 3 Hz).
+
+        On bellows and bushings alone the cab rocks about a point near its mount plane, its
+        centre of mass 1.05 m above: roll 0.42 Hz and pitch 0.73 Hz, below the published
+        0.6-0.9 and 0.9-1.2 Hz (which are the frequencies of the cab turning about its
+        centre of mass on the published spring rates). Two elements that are not in the
+        published data, with typical values, bring them into range (roll 0.72 Hz, pitch
+        1.02 Hz, :mod:`cabctl.cab.linkage`): a front anti-roll bar of 2 kN m/rad (a 24 mm steel
+        bar 1.3 m long) on 0.30 m arms, and a longitudinal reaction rod from the cab's back
+        wall, 0.33 m above the rear mounts, to a frame bracket 0.60 m behind: 1 MN/m and
+        2 kN s/m with its rubber end bushings.
+        """
+        area = 95e-4
+
+        def mount(name, position, volume, damping):
+            return Mount(
+                name=name,
+                position=position,
+                spring=AirSpring(effective_area=area, volume=volume),
+                damping=damping,
+                damping_min=500.0,
+                damping_max=8000.0,
+                bushing_stiffness=200e3,
+                bushing_damping=2e3,
+                bump_stop=DEFAULT_BUMP_STOP,
+                rebound_stop=DEFAULT_REBOUND_STOP,
+            )
+
+        return cls(
+            mass=1242.63,
+            inertia=((1490.0, 0.0, 0.0), (0.0, 1273.0, 0.0), (0.0, 0.0, 1476.4)),
+            mounts=(
+                mount("front_left", (0.828, 0.655, -1.016), 2.3e-3, 4800.0),
+                mount("front_right", (0.828, -0.655, -1.016), 2.3e-3, 4800.0),
+                mount("rear_left", (-0.972, 0.600, -1.075), 2.8e-3, 2300.0),
+                mount("rear_right", (-0.972, -0.600, -1.075), 2.8e-3, 2300.0),
+            ),
+            seat=(0.45, 0.50, -0.40),
+            anti_roll_bars=(
+                AntiRollBar(axle="front", torsional_stiffness=2000.0, arm_length=0.30),
+            ),
+            rods=(
+                Rod(
+                    name="pitch",
+                    cab_point=(-1.10, 0.0, -0.75),
+                    frame_point=(-1.70, 0.0, -0.75),
+                    stiffness=1e6,
+                    damping=2000.0,
+                ),
+            ),
+            name="default",
+        )
+
+    @classmethod
+    def symmetric(
+        cls,
+        mass: float = 1242.63,
+        Jx: float = 1490.0,
+        Jy: float = 1273.0,
+        Jz: float = 1476.4,
+        x0: float = 0.90,
+        y0: float = 0.6275,
+        z0: float = 1.0455,
+        c_z: float = 20.5e3,
+        k_z: float = 3.55e3,
+        c_xy: float = 200e3,
+        k_xy: float = 2e3,
+        *,
+        k_min: float = 500.0,
+        k_max: float = 8000.0,
+        seat: tuple[float, float, float] = (0.45, 0.50, -0.40),
+        gravity: float = STANDARD_GRAVITY,
+        length: float = 0.30,
+        name: str = "symmetric",
+    ) -> CabParams:
+        """The paper's symmetric layout: 4 equal linear mounts at ``(+-x0, +-y0, -z0)``.
+
+        Defaults are the default cab averaged to a symmetric one.
+
+        Parameters
+        ----------
+        mass : float
+            Cab mass ``M`` [kg].
+        Jx, Jy, Jz : float
+            Principal moments of inertia about X (roll), Y (pitch), Z (yaw) [kg m^2].
+        x0, y0, z0 : float
+            Mount distances from the CG: forward/back, sideways, below [m].
+        c_z, k_z : float
+            Vertical stiffness [N/m] and damping [N s/m] of each mount.
+        c_xy, k_xy : float
+            Horizontal bushing stiffness [N/m] and damping [N s/m] of each mount.
+        k_min, k_max : float
+            Semi-active damper range [N s/m].
+        seat : tuple of float
+            Driver-seat point relative to the CG [m].
+        gravity : float
+            Gravitational acceleration [m/s^2].
+        length : float
+            Element length at the design pose [m].
+        name : str
+            Label.
+        """
+        for label, value, unit in (("x0", x0, "m"), ("y0", y0, "m"), ("z0", z0, "m")):
+            check_number(label, value, unit, positive=True)
+        mounts = tuple(
+            Mount(
+                name=n,
+                position=(sx * x0, sy * y0, -z0),
+                spring=LinearSpring(c_z),
+                damping=k_z,
+                damping_min=k_min,
+                damping_max=k_max,
+                bushing_stiffness=c_xy,
+                bushing_damping=k_xy,
+                length=length,
+            )
+            for n, (sx, sy) in _QUADRANTS.items()
+        )
+        inertia = ((Jx, 0.0, 0.0), (0.0, Jy, 0.0), (0.0, 0.0, Jz))
+        return cls(mass=mass, inertia=inertia, mounts=mounts, seat=seat, gravity=gravity, name=name)
+
+    # ------------------------------------------------------------------------------ TOML
+    @classmethod
+    def from_toml(cls, path: str | Path) -> CabParams:
+        """Read parameters from a TOML file (format: ``cabctl params --template``).
+
+        Keys left out keep the built-in default cab's value; a ``spring`` table whose
+        ``kind`` differs from the default must be complete. A tabulated spring's ``csv``
+        file is found relative to the TOML file's folder.
+
+        The file must be a regular file of at most :data:`MAX_FILE_BYTES` bytes of UTF-8
+        text, nested at most :data:`MAX_DEPTH` levels deep; every number must be finite
+        and in its :data:`RANGES`.
+
+        Raises
+        ------
+        ParameterError
+            Unreadable file (missing, not a regular file, too large, not UTF-8), TOML
+            syntax error, too deep nesting, unknown key (with the closest known one),
+            wrong type or invalid value.
+        """
+        path = Path(path)
+        text = _read_parameter_file(path)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"{path}: invalid TOML: {exc}") from None
+        except RecursionError:
+            raise ParameterError(
+                f"{path}: invalid parameter file: tables and arrays nested more than "
+                f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
+            ) from None
+        except ValueError as exc:  # e.g. an integer of more digits than Python converts
+            raise ParameterError(f"{path}: invalid TOML: {' '.join(str(exc).split())}") from None
+        if _depth(data) > MAX_DEPTH:
+            raise ParameterError(
+                f"{path}: invalid parameter file: tables and arrays nested more than "
+                f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
+            )
+        from cabctl.cab import _toml
+
+        _toml.resolve_csv_paths(data, path.parent)
+        try:
+            return cls.from_mapping(data)
+        except ParameterError as exc:
+            raise ParameterError(f"{path}: {exc}") from None
+
+    @classmethod
+    def from_mapping(cls, data: dict, base: CabParams | None = None) -> CabParams:
+        """Build parameters from a nested mapping (parsed TOML) on top of ``base``."""
+        from cabctl.cab import _toml
+
+        return _toml.params_from_mapping(cls, data, base if base is not None else cls.default())
+
+    def to_mapping(self) -> dict:
+        """Nested mapping of all parameters, the inverse of :meth:`from_mapping`."""
+        return {
+            "name": self.name,
+            "mass": self.mass,
+            "inertia": [list(row) for row in self.inertia],
+            "seat": list(self.seat),
+            "gravity": self.gravity,
+            "mounts": {
+                m.name: {
+                    **{
+                        f.name: (list(v) if isinstance(v := getattr(m, f.name), tuple) else v)
+                        for f in dataclasses.fields(m)
+                        if f.name not in ("name", "spring", "bump_stop", "rebound_stop")
+                    },
+                    "spring": spring_to_mapping(m.spring),
+                    "bump_stop": stop_to_mapping(m.bump_stop),
+                    "rebound_stop": stop_to_mapping(m.rebound_stop),
+                }
+                for m in self.mounts
+            },
+            "anti_roll_bars": [_element_mapping(bar) for bar in self.anti_roll_bars],
+            "rods": [_element_mapping(rod) for rod in self.rods],
+        }
+
+    def to_toml(self) -> str:
+        """Annotated TOML text that :meth:`from_toml` reads back to an equal object."""
+        from cabctl.cab import _toml
+
+        return _toml.dumps(self.to_mapping())
+
+    def save(self, path: str | Path) -> None:
+        """Write :meth:`to_toml` to ``path``."""
+        Path(path).write_text(self.to_toml(), encoding="utf-8")
+
+
+def _element_mapping(element) -> dict:
+    """The TOML table of an anti-roll bar or a rod (field -> value, vectors as lists)."""
+    return {
+        f.name: list(v) if isinstance(v := getattr(element, f.name), tuple) else v
+        for f in dataclasses.fields(element)
+    }
+
+
+def _read_parameter_file(path: Path) -> str:
+    """The text of parameter file ``path``: a regular file of UTF-8 text, size-capped.
+
+    Opened without blocking (a FIFO must not hang the reader) and checked with ``fstat``
+    on the open file, so what is checked is what is read.
+    """
+    where = f"cannot read parameter file {short_repr(str(path))}"
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise ParameterError(f"{where}: {exc.strerror}") from None
+    except ValueError as exc:  # an embedded NUL character
+        raise ParameterError(f"{where}: {exc}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = (
+                "a directory"
+                if stat.S_ISDIR(mode)
+                else "a FIFO"
+                if stat.S_ISFIFO(mode)
+                else "a device"
+                if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+                else "a socket"
+                if stat.S_ISSOCK(mode)
+                else "a special file"
+            )
+            raise ParameterError(f"{where}: not a regular file ({kind})")
+        with os.fdopen(fd, "rb", closefd=False) as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(f"{where}: {exc.strerror}") from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_FILE_BYTES:
+        raise ParameterError(
+            f"{where}: larger than {MAX_FILE_BYTES >> 20} MiB (a cab's parameters take about 3 KiB)"
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(
+            f"{where}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
+        ) from None
+    return text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
+
+
+def _depth(data) -> int:
+    """Nesting depth of parsed TOML (tables and arrays), without recursion."""
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        node, level = stack.pop()
+        deepest = max(deepest, level)
+        if level > MAX_DEPTH:
+            break  # deep enough to reject; no need to walk the rest
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((c, level + 1) for c in children if isinstance(c, dict | list))
+    return deepest
+
+
+def _check_axis(field: str, value) -> tuple[float, float, float]:
+    """A mount axis as a unit vector pointing up, tilted at most ``RANGES["axis"]``."""
+    given = check_vector(field, value, "-")
+    vector = np.array(given)
+    norm = float(np.linalg.norm(vector))
+    if not norm > 0:
+        raise ParameterError(f"{field} = {list(given)} [-]: a direction cannot be zero")
+    unit = vector if abs(norm - 1.0) < 1e-12 else vector / norm  # idempotent: TOML round trip
+    tilt = float(np.degrees(np.arccos(np.clip(unit[2], -1.0, 1.0))))
+    if not tilt <= MAX_AXIS_TILT_DEG:
+        raise ParameterError(
+            f"{field} = {list(given)} [-]: tilted {tilt:.4g} deg from the vertical; must "
+            f"point up from the frame point to the cab point, at most {MAX_AXIS_TILT_DEG:g} "
+            "deg from the vertical (beyond it a strut carries the cab's weight mostly as "
+            "side thrust)"
+        )
+    if tilt == 0.0:
+        return (0.0, 0.0, 1.0)
+    return (float(unit[0]), float(unit[1]), float(unit[2]))
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def _check_inertia(value) -> tuple[tuple[float, float, float], ...]:
+    """Validate an inertia tensor [kg m^2]: symmetric, positive definite, principal moments
+    in ``RANGES["inertia"]``, triangle rule."""
+    limits = RANGES["inertia"]
+    if isinstance(value, str | bytes) or not hasattr(value, "__iter__"):
+        raise ParameterError(f"inertia = {short_repr(value)}: expected a 3x3 tensor [kg m^2]")
+    try:
+        rows = [check_vector(f"inertia[{i}]", row, "kg m^2") for i, row in enumerate(value)]
+    except TypeError:
+        rows = []
+    if len(rows) != 3:
+        raise ParameterError(f"inertia = {short_repr(value)}: expected a 3x3 tensor [kg m^2]")
+    for i, row in enumerate(rows):
+        for j, v in enumerate(row):
+            # no moment or product of inertia of a body exceeds its largest principal moment
+            if abs(v) > limits.high or (i == j and 0 < v < limits.low):
+                raise ParameterError(
+                    f"inertia[{i}][{j}] = {v!r} [kg m^2]: must be {limits.describe()} "
+                    f"({limits.reason})"
+                    + ("" if i == j else " in magnitude, as no product of inertia exceeds them")
+                )
+    J = np.array(rows)
+    if not np.allclose(J, J.T, rtol=1e-12, atol=1e-9 * np.abs(J).max()):
+        raise ParameterError(f"inertia = {J.tolist()} [kg m^2]: must be symmetric")
+    principal = np.linalg.eigvalsh(J)
+    if principal[0] <= 0:
+        raise ParameterError(
+            f"inertia = {J.tolist()} [kg m^2]: not positive definite "
+            f"(principal moments {np.round(principal, 3).tolist()})"
+        )
+    slack = 1e-9  # round-off of the eigenvalues of a tensor right at a bound
+    if any(m < limits.low * (1 - slack) or m > limits.high * (1 + slack) for m in principal):
+        raise ParameterError(
+            f"inertia = {J.tolist()} [kg m^2]: principal moments "
+            f"{np.round(principal, 6).tolist()} must be {limits.describe()} ({limits.reason})"
+        )
+    a, b, c = principal
+    if a + b < c * (1 - 1e-12):
+        raise ParameterError(
+            f"inertia = {J.tolist()} [kg m^2]: principal moments {np.round(principal, 3).tolist()} "
+            "violate the triangle inequality J1 + J2 >= J3 (no rigid body has them)"
+        )
+    return tuple(tuple(float(v) for v in row) for row in rows)
+
+
+def _static_loads(
+    weight: float, positions: np.ndarray, axes: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Static axial loads (4) and bushing shears (4, 2) [N] of the minimum-norm rule
+    (module docstring)."""
+    if np.all(axes[:, 2] == 1.0):  # vertical mounts: three equations in closed form
+        A = np.vstack([np.ones(len(positions)), positions[:, 0], positions[:, 1]])
+        if np.linalg.matrix_rank(A) < 3:
+            raise ParameterError(
+                "mounts.position: the mounts are collinear and cannot carry the cab's roll "
+                "and pitch"
+            )
+        loads = A.T @ np.linalg.solve(A @ A.T, np.array([weight, 0.0, 0.0]))
+        return loads, np.zeros((len(positions), 2))
+
+    def wrench(r, f):  # force and moment about the CG per unit force along f at r
+        return np.concatenate([f, np.cross(r, f)])
+
+    target = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
+    axial = np.column_stack([wrench(r, n) for r, n in zip(positions, axes, strict=True)])
+    bushing = np.column_stack([wrench(r, e) for r in positions for e in np.eye(3)[:2]])
+    # the least shear that leaves the axial loads a wrench they can carry exactly ...
+    U, sv, _ = np.linalg.svd(axial, full_matrices=False)
+    span = U[:, sv > 1e-12 * sv.max()]
+    off = np.eye(6) - span @ span.T  # projector off the axial loads' wrenches
+    shear = np.linalg.lstsq(off @ bushing, off @ target, rcond=None)[0]
+    shear[np.abs(shear) < 1e-9 * max(weight, 1.0)] = 0.0  # none needed: exactly none
+    # ... and the minimum-norm axial loads that carry it
+    loads = np.linalg.lstsq(axial, target - bushing @ shear, rcond=None)[0]
+    rest = target - axial @ loads - bushing @ shear
+    shear = shear.reshape(-1, 2)
+    if np.abs(rest).max() > 1e-9 * max(weight, 1.0):
+        raise ParameterError(
+            f"mounts.axis: the mounts cannot carry the cab's weight {weight:.1f} [N]: a "
+            f"residual force {np.round(rest[:3], 1).tolist()} [N] and moment "
+            f"{np.round(rest[3:], 1).tolist()} [N m] remain; tilt the axes less or "
+            "mirror them left to right"
+        )
+    return loads, shear
+
+
+def _check_elements(field: str, value) -> tuple:
+    """Anti-roll bars or rods: a sequence of elements of the right class."""
+    cls = {"anti_roll_bars": AntiRollBar, "rods": Rod}[field]
+    if isinstance(value, str | bytes | dict) or not hasattr(value, "__iter__"):
+        raise ParameterError(
+            f"{field} = {short_repr(value)}: expected a list of {cls.__name__} objects"
+        )
+    items = tuple(value)
+    for i, item in enumerate(items):
+        if not isinstance(item, cls):
+            raise ParameterError(f"{field}[{i}] = {short_repr(item)}: expected a {cls.__name__}")
+    return items

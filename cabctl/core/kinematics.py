@@ -1,0 +1,30 @@
+"""Small-motion rigid-body kinematics of the cab.
+
+Generalized coordinates ``q = (x, y, z, theta, psi, phi)``
+(:data:`cabctl.core.signals.DOF`): CG displacement [m] in the fixed
+frame and the small rotations about X (roll theta), Y (pitch psi), Z (yaw phi) [rad]. A cab
+point at ``r`` (body frame, relative to the CG) moves by ``t + alpha x r`` to first order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def skew(r) -> np.ndarray:
+    """Cross-product matrix ``[r]x`` with ``skew(r) @ v == cross(r, v)``."""
+    x, y, z = np.asarray(r, dtype=float)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def point_jacobian(r) -> np.ndarray:
+    """Map ``q`` to the small displacement of the cab point ``r`` [m]: ``[I, -[r]x]`` (3x6)."""
+    return np.hstack([np.eye(3), -skew(r)])
+
+
+def rigid_body_mass_matrix(mass: float, inertia) -> np.ndarray:
+    """Mass matrix ``blockdiag(M I, J)`` of the coordinates ``q`` (6x6) [kg, kg m^2]."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = mass * np.eye(3)
+    out[3:, 3:] = np.asarray(inertia, dtype=float)
+    return out

@@ -1,0 +1,256 @@
+"""A design study from a sweep spec: every run of :class:`cabctl.design.study_spec.SweepSpec` on
+threads, processes or a Dask cluster (:mod:`cabctl.design.execution`), each finished batch stored
+(:mod:`cabctl.design.store`), points already stored skipped, and the Pareto front of the designs
+(:mod:`cabctl.design.pareto`) per scenario and law.
+
+Runs are batched within one law of the spec (a batch shares its law's structure, so the
+batch is one call of :func:`cabctl.sim.batch.sweep`, its designs on one parametric engine). The
+spec's design metrics (:mod:`cabctl.design.design_metrics`) are computed once per distinct design
+in each process and stored in every run row of that design.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.design.execution import Progress, batches, run_batches
+from cabctl.design.pareto import pareto_front
+from cabctl.design.store import OUTPUT, ResultStore, point_key
+from cabctl.design.study_spec import SweepSpec
+
+#: The store's file in a study's folder.
+STORE_NAME = "results.sqlite"
+
+#: Runs per batch by default: a 10 s run takes tens of milliseconds, a Dask task round trip
+#: about one, so 32 runs keep scheduling below a few per cent.
+BATCH_RUNS = 32
+
+
+def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
+    """One batch: the runs (of one law) in one :func:`cabctl.sim.batch.sweep`; a row per run
+    with its inputs, metrics and status (``"diverged"`` with the reason, or ``"failed"``
+    for all the batch's runs with the error if the batch could not run).
+
+    The spec's design metrics (:mod:`cabctl.design.design_metrics`) are computed once per distinct
+    design of the batch (and kept for the process's later batches) and written into each
+    of its runs' rows. A design whose periodic orbit is not found gets NaN there, the
+    reason in its rows' ``reason``; its runs keep their own status.
+    """
+    from cabctl.design.design_metrics import design_values
+    from cabctl.sim.batch import sweep
+
+    start = time.perf_counter()
+    run_metrics, design_metrics = spec.run_metrics, spec.design_metrics
+    try:
+        designs = _realised(spec, runs)
+        result = None
+        if run_metrics:
+            result = sweep(
+                [d[0] for d in designs],
+                [d[1] for d in designs],
+                [d[2] for d in designs],
+                t_end=spec.t_end,
+                threads=1,
+                metrics=run_metrics,
+                parametric=_parametric(spec),
+            )
+    except (ParameterError, SimulationError) as e:
+        seconds = (time.perf_counter() - start) / len(runs)
+        return [
+            {"inputs": run, "metrics": {}, "status": "failed", "reason": str(e), "seconds": seconds}
+            for run in runs
+        ]
+    per_design = {}
+    if design_metrics:
+        for params in dict.fromkeys(d[0] for d in designs):
+            per_design[params] = design_values(params, spec.stability, design_metrics)
+    seconds = (time.perf_counter() - start) / len(runs)
+    rows = []
+    for i, run in enumerate(runs):
+        diverged = result is not None and bool(result.diverged[i])
+        metrics = {m: float(result.metrics[m][i]) for m in run_metrics}
+        reasons = []
+        if diverged:
+            reasons.append("diverged: a state went non-finite or past a limit of cabctl.sim.limits")
+        if design_metrics:
+            values, why = per_design[designs[i][0]]
+            metrics.update(values)
+            if why is not None:
+                reasons.append(why)
+        rows.append(
+            {
+                "inputs": run,
+                "metrics": {m: metrics[m] for m in spec.metrics},
+                "status": "diverged" if diverged else "ok",
+                "reason": "; ".join(reasons) or None,
+                "seconds": seconds,
+            }
+        )
+    return rows
+
+
+def _parametric(spec: SweepSpec) -> bool:
+    """Whether the spec's runs take the parametric engine: where it sweeps the cab, so
+    that every batch (even one of a single design) shares its one library."""
+    return any(spec.cab_values(point) for point in spec.points)
+
+
+def _prepare(spec: SweepSpec, laws) -> None:
+    """Build (or load) the engine of each of ``laws`` in this process before its workers
+    start: forked workers inherit it instead of each building its own (about a second
+    each: the step's graph and the seat weighting's design), and the design metrics'
+    library likewise."""
+    import warnings
+
+    from cabctl.core.errors import CabDependentError
+    from cabctl.design.design_metrics import load_period_map
+    from cabctl.sim.engine import get_engine
+
+    try:
+        for name in laws if spec.run_metrics else ():
+            engine = get_engine(spec.base, spec.laws[name], parametric=_parametric(spec))
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    engine.metrics_chunk(spec.run_metrics)
+            except CabDependentError:
+                continue  # this law runs an engine per design (cabctl.sim.batch), built per batch
+        if spec.design_metrics and laws:
+            load_period_map(spec.base, spec.stability)
+    except (ParameterError, SimulationError):
+        return  # the batches meet it again, and report it in their rows
+
+
+def _realised(spec: SweepSpec, runs: list[dict]) -> list[tuple]:
+    """``spec.realise`` of each run, the cab of a design built once for all its runs."""
+    cabs: dict = {}
+    out = []
+    for run in runs:
+        key = tuple(spec.cab_values(run).items())
+        if key not in cabs:
+            cabs[key] = spec.cab(run)
+        out.append(spec.realise(run, cabs[key]))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class StudyResult:
+    """What a design study wrote and found.
+
+    Attributes
+    ----------
+    store : Path
+        The results file (:class:`cabctl.design.store.ResultStore`).
+    runs, new, reused : int
+        Runs in the spec, run now, found already stored.
+    info : dict
+        How they ran (mode, workers, batches, seconds).
+    fronts : dict
+        ``(scenario, law) -> ParetoFront`` over the spec's metrics (all minimised).
+    labels : dict
+        ``(scenario, law) ->`` the swept values of each design of that front's values.
+    """
+
+    store: Path
+    runs: int
+    new: int
+    reused: int
+    info: dict
+    fronts: dict
+    labels: dict
+
+    def to_pandas(self):
+        """Every stored run as a ``pandas.DataFrame`` (needs the ``pandas`` extra)."""
+        with ResultStore(self.store) as store:
+            return store.to_pandas()
+
+    def to_dict(self) -> dict:
+        return {
+            "store": str(self.store),
+            "runs": self.runs,
+            "new": self.new,
+            "reused": self.reused,
+            "info": self.info,
+            "pareto": {
+                f"{s} / {law}": {
+                    "objectives": list(f.names),
+                    "front": f.table(labels=self.labels[(s, law)]),
+                }
+                for (s, law), f in self.fronts.items()
+            },
+        }
+
+
+def run_study(
+    spec: SweepSpec,
+    folder,
+    *,
+    mode: str = "threads",
+    workers: int = 2,
+    cluster: str | None = None,
+    batch_runs: int = BATCH_RUNS,
+    progress: bool = True,
+) -> StudyResult:
+    """Run every run of ``spec`` not yet stored in ``folder`` (:data:`STORE_NAME`), store
+    each batch as it finishes, and find the Pareto fronts (module docstring)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / STORE_NAME
+    runs = spec.runs()
+    with ResultStore(path) as store:
+        done = store.finished()
+        todo = [r for r in runs if point_key(r) not in done]
+        work = []
+        for law in spec.laws:
+            work += batches([r for r in todo if r["law"] == law], batch_runs)
+        if mode != "dask":
+            _prepare(spec, {r["law"] for r in todo})
+        bar = Progress(total=len(todo)) if progress else None
+        info = run_batches(
+            work,
+            functools.partial(evaluate_runs, spec),
+            store.write,
+            mode=mode,
+            workers=workers,
+            cluster=cluster,
+            progress=bar,
+        )
+        rows = store.rows()
+    return StudyResult(
+        store=path,
+        runs=len(runs),
+        new=len(todo),
+        reused=len(runs) - len(todo),
+        info=info,
+        **_fronts(spec, rows),
+    )
+
+
+def _fronts(spec: SweepSpec, rows: list[dict]) -> dict:
+    """``{"fronts": ..., "labels": ...}`` of the spec's runs among the stored ``rows``."""
+    keys = {point_key(r) for r in spec.runs()}
+    swept = [name for name in (spec.points[0] if spec.points else {})]
+    fronts, labels = {}, {}
+    for s in spec.scenarios:
+        for law in spec.laws:
+            mine = [
+                r for r in rows if r["in:scenario"] == s and r["in:law"] == law and r["key"] in keys
+            ]
+            if not mine:
+                continue
+            values = np.array(
+                [[_number(r.get(OUTPUT + m)) for m in spec.metrics] for r in mine], dtype=float
+            )
+            fronts[(s, law)] = pareto_front(values, spec.metrics, ["min"] * len(spec.metrics))
+            labels[(s, law)] = [{n: r.get("in:" + n) for n in swept} for r in mine]
+    return {"fronts": fronts, "labels": labels}
+
+
+def _number(value) -> float:
+    return np.nan if value is None else float(value)

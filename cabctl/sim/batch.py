@@ -1,0 +1,391 @@
+"""Many simulations of one cab in parallel, keeping per-run metrics only: :func:`sweep`."""
+
+from __future__ import annotations
+
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cabctl.cab.params import CabParams
+from cabctl.cab.vector import structure_key
+from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.excitation import Excitation
+from cabctl.sim.compile import compile_counts
+from cabctl.sim.engine import (
+    DEFAULT_CONTROL_PERIOD,
+    DEFAULT_DT,
+    GUARD_SLOTS,
+    as_excitation,
+    as_law,
+    check_count,
+    check_flag,
+    check_params,
+    chunk_sampler,
+    cut,
+    get_engine,
+    initial_state,
+    sample_frame,
+)
+from cabctl.sim.limits import applied_extremes, check_design_steps
+from cabctl.sim.metrics import metric_names
+from controllers.protocol import Layout, describe
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Per-run metrics of a :func:`sweep`.
+
+    Attributes
+    ----------
+    metrics : dict
+        Each requested metric (:data:`cabctl.sim.metrics.METRICS`), an array over the runs (NaN
+        for a diverged run).
+    diverged : ndarray of bool
+        Runs that went non-finite or past a limit of :mod:`cabctl.sim.limits` (roll, pitch, a
+        rate, a strut through the frame, a stroke beyond the mount's travel).
+    layout : Layout
+        Names and shapes of the laws' numeric parameters.
+    parameter_vectors : ndarray, shape (n_runs, layout.size)
+        The laws' numeric parameters per run, packed [SI] (``k_z`` for passive runs).
+    info : dict
+        How the sweep was made.
+    """
+
+    metrics: dict[str, np.ndarray]
+    diverged: np.ndarray
+    layout: Layout
+    parameter_vectors: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.diverged)
+
+    @property
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The laws' numeric parameters by name, arrays of shape ``(n_runs, *shape)``."""
+        rows = [self.layout.unpack(v) for v in self.parameter_vectors]
+        return {name: np.array([row[name] for row in rows]) for name in self.layout.names}
+
+    def to_pandas(self):
+        """The parameters and metrics as a ``pandas.DataFrame``, one row per run (needs
+        pandas); a parameter array gets one column per element, ``k_sky[0]`` ..."""
+        import pandas as pd
+
+        names = self.layout.element_names()
+        data = {name: self.parameter_vectors[:, j] for j, name in enumerate(names)}
+        data.update(self.metrics)
+        data["diverged"] = self.diverged
+        return pd.DataFrame(data)
+
+
+def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric):
+    """``[(engine, runs)]``: the engines of the runs' cabs ``cabs`` and the runs of each,
+    one parametric engine per structure (default where the cabs differ) or one
+    constant-folded engine per cab; a law or metrics that read the cab
+    (:class:`cabctl.core.errors.CabDependentError`) fall back to the latter, with a warning."""
+    distinct = list(dict.fromkeys(cabs))
+    if parametric is None:
+        parametric = len(distinct) > 1
+    if parametric:
+        groups: dict = {}
+        try:
+            for r, cab in enumerate(cabs):
+                key = structure_key(cab)
+                if key not in groups:
+                    engine = get_engine(cab, law, dt, control_period, bump_stops, parametric=True)
+                    engine.metrics_chunk(names)  # builds the step: a CabDependentError shows here
+                    groups[key] = (engine, [])
+                groups[key][1].append(r)
+            return list(groups.values())
+        except CabDependentError as exc:
+            warnings.warn(
+                f"cabctl.sim.batch: {describe(law)} or the metrics {list(names)} {exc}; running "
+                f"one constant-folded engine per design ({len(distinct)})",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    runs_of: dict = {}
+    for r, cab in enumerate(cabs):
+        runs_of.setdefault(cab, []).append(r)
+    return [
+        (get_engine(cab, law, dt, control_period, bump_stops, True), runs)
+        for cab, runs in runs_of.items()
+    ]
+
+
+#: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
+#: sampled block-wise by each run, as simulate does (64 MB: 159 s at the default steps).
+SHARED_SAMPLE_BYTES = 64 * 2**20
+
+
+def _sampling_key(excitation, cab: CabParams):
+    """What of ``cab`` the samples of ``excitation`` depend on
+    (:meth:`cabctl.excitation.Excitation.sampling_key`; all of it for an object of
+    another kind, nothing for no excitation)."""
+    if excitation is None:
+        return ()
+    key = getattr(excitation, "sampling_key", None)
+    return cab if key is None else key(cab)
+
+
+def _as_list(value) -> list | None:
+    """``value`` as a list if it is one (a per-run sequence), else None (shared)."""
+    return list(value) if isinstance(value, list | tuple) else None
+
+
+def sweep(
+    params: CabParams,
+    excitations=None,
+    controllers=None,
+    t_end: float = 10.0,
+    dt: float = DEFAULT_DT,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    x0=None,
+    bump_stops: bool = True,
+    threads: int = 2,
+    metrics=None,
+    parametric: bool | None = None,
+) -> SweepResult:
+    """Many simulations of one cab in parallel, keeping per-run metrics only.
+
+    The compiled metrics step updates the metrics' accumulators (:mod:`cabctl.sim.metrics`)
+    sample by sample, so no histories are stored; ``threads`` threads each run every
+    ``threads``-th run to its end on their own CasADi buffer (it releases the GIL), sampling
+    per-run excitations block-wise as :func:`cabctl.simulate` does. Laws must share one
+    structure; their numeric parameters (``k_z`` for :class:`controllers.Passive`) vary per
+    run without recompiling. Every metric equals the one of the recorded run
+    (:meth:`cabctl.sim.result.SimulationResult.metrics`) to round-off.
+
+    A design sweep gives ``params`` as a list, one cab per run: the cabs of one structure
+    (:func:`cabctl.cab.vector.structure_key`: spring kinds, bars, rods) then share one
+    parametric engine, whose compiled step takes the cab's numbers as an input, so the
+    sweep compiles (at most) once per structure; ``info["compiles"]`` counts the C
+    compiler's runs during the sweep, ``info["libraries"]`` the engines used. A law or a
+    metric that reads the cab's numbers while its step is built
+    (:class:`cabctl.core.errors.CabDependentError`) cannot share a parametric step: its sweep runs
+    one constant-folded engine per design instead, with a ``RuntimeWarning``.
+
+    Parameters
+    ----------
+    params : CabParams or list of CabParams
+        The cab, or one per run (a design sweep).
+    excitations : excitation, str or list, optional
+        One excitation shared by all runs (sampled once where the runs' cabs do not differ
+        in what it reads of them, :meth:`~cabctl.excitation.Excitation.sampling_key`, else
+        by each run in its thread), or one per run; a spec string is
+        parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
+    controllers : ControlLaw or list, optional
+        One for all runs, or one per run (e.g. ``[Passive(k) for k in ...]``).
+    t_end, dt, control_period, x0, bump_stops
+        As in :func:`cabctl.simulate`.
+    threads : int
+        Parallel threads.
+    metrics : sequence of str, optional
+        Metric names (default :data:`cabctl.sim.metrics.SUMMARY_METRICS`).
+    parametric : bool, optional
+        Run on parametric engines (True) or one constant-folded engine per design (False);
+        default: parametric when the runs have more than one cab.
+
+    Raises
+    ------
+    ParameterError, TypeError
+        As :func:`cabctl.simulate`; ``threads`` not an integer >= 1, unknown metrics.
+    """
+    designs = _as_list(params)
+    if designs is None:
+        designs = [check_params(params)]
+    else:
+        designs = [check_params(d) for d in designs]
+        if not designs:
+            raise ParameterError("sweep: no runs (empty list of cabs)")
+    t_end = check_number("t_end", t_end, "s", positive=True)
+    bump_stops = check_flag("bump_stops", bump_stops)
+    threads = check_count("threads", threads)
+    names = metric_names(metrics)
+    exc_list = _as_list(excitations)
+    if exc_list is None:
+        excitations = as_excitation(excitations, "excitations")
+    else:
+        exc_list = [as_excitation(e, f"excitations[{i}]") for i, e in enumerate(exc_list)]
+    ctrl_list = _as_list(controllers)
+    per_design = designs if len(designs) > 1 or isinstance(params, list | tuple) else None
+    sizes = {len(v) for v in (exc_list, ctrl_list, per_design) if v is not None}
+    if len(sizes) > 1:
+        raise ParameterError(
+            f"params, excitations and controllers: lists of different lengths {sorted(sizes)}"
+        )
+    n_runs = sizes.pop() if sizes else 1
+    if exc_list and all(e == exc_list[0] for e in exc_list):  # one excitation, given per run
+        excitations, exc_list = exc_list[0], None
+    if n_runs < 1:
+        raise ParameterError("sweep: no runs (empty list)")
+    cabs = designs if per_design is not None else designs * n_runs
+    if ctrl_list is None:
+        laws = [as_law(controllers, "controllers")] * n_runs
+    else:
+        laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
+    # every design checked before anything is compiled, the step of all of them at once
+    states0, labels = {}, {}
+    for i, cab in enumerate(cabs):
+        if cab not in states0:
+            labels[cab] = f"params[{i}] ({cab.name!r}): " if per_design is not None else ""
+            try:
+                states0[cab] = initial_state(x0, cab)
+            except ParameterError as exc:
+                raise ParameterError(f"{labels[cab]}{exc}") from None
+    fixed: dict = {}  # per cab, the damping of the laws that apply it as it is
+    for cab, law in zip(cabs, laws, strict=True):
+        if not law.semi_active:
+            fixed.setdefault(cab, []).append(law.initial_damping(cab))
+    check_design_steps(
+        list(states0),
+        dt,
+        bump_stops,
+        applied=[applied_extremes(fixed.get(cab, [])) for cab in states0],
+        labels=list(labels.values()),
+    )
+    keys = {law.structure_key() for law in laws}
+    if len(keys) > 1:
+        raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
+    counts_before = compile_counts()
+    groups = _engine_groups(cabs, laws[0], names, dt, control_period, bump_stops, parametric)
+    shared = exc_list is None
+    n_acc = None
+    acc_final = None
+    law_params = None
+    engine = None
+    for engine, runs in groups:
+        m, n_chunk = engine.substeps, engine.chunk_steps
+        n_control = engine.control_steps(t_end)
+        n_chunks = engine.padded(n_control) // n_chunk
+        width = (2 * m + 1) * n_chunk
+        times = engine.block_times(n_control)
+        # 1 for a real control step, 0 for the padding of the last chunk
+        active = (np.arange(n_chunks * n_chunk) < n_control).astype(float).reshape(n_chunks, -1)
+        # the row of the chunk input at the horizon's end: the last step's end time
+        end_chunk, end_step = divmod(n_control - 1, n_chunk)
+        end_row = end_step * (2 * m + 1) + 2 * m
+        # a shared excitation that reads nothing of the cabs that differs between them (a
+        # sine; a road under cabs of one mount layout) is sampled once, for the whole
+        # horizon if that is not too long; otherwise each run samples its own block-wise in
+        # its thread, as simulate does (chunk_sampler), so memory stays bounded however many
+        # designs there are and however long the horizon
+        shared_frames, own_frames = None, {}
+        held = times.size * 24 * 8 <= SHARED_SAMPLE_BYTES or not isinstance(excitations, Excitation)
+        if shared and held and len({_sampling_key(excitations, cabs[r]) for r in runs}) == 1:
+            shared_frames = sample_frame(excitations, times, cabs[runs[0]])
+        elif shared and not isinstance(excitations, Excitation):
+            # an object of another kind may not be safe to sample from several threads:
+            # sampled here, once per cab
+            for r in runs:
+                if cabs[r] not in own_frames:
+                    own_frames[cabs[r]] = sample_frame(excitations, times, cabs[r])
+        s0 = {r: engine.initial_state(states0[cabs[r]], laws[r], params=cabs[r]) for r in runs}
+        vectors = {r: engine.parameter_vector(laws[r], cabs[r]) for r in runs}
+        if law_params is None:
+            law_params = np.empty((n_runs, engine.layout.size))
+        for r in runs:
+            law_params[r] = vectors[r]
+        n_threads = min(threads, len(runs))
+        plan, chunk, final = engine.metrics_chunk(names)  # built once, before the threads
+        n_acc = plan.size + GUARD_SLOTS
+        if acc_final is None:
+            acc_final = np.full((n_runs, n_acc), np.nan)
+        parametric_group = engine.parametric
+
+        def run_all(
+            first: int,
+            runs=runs,
+            engine=engine,
+            chunk=chunk,
+            final=final,
+            n_acc=n_acc,
+            n_chunks=n_chunks,
+            active=active,
+            width=width,
+            times=times,
+            end_chunk=end_chunk,
+            end_row=end_row,
+            shared_frames=shared_frames,
+            own_frames=own_frames,
+            s0=s0,
+            vectors=vectors,
+            n_threads=n_threads,
+            parametric_group=parametric_group,
+            acc_final=acc_final,
+        ) -> None:
+            """Runs ``first, first + threads, ...`` of the group, each to the end, on one
+            CasADi buffer (it releases the GIL while it evaluates, so the threads run in
+            parallel)."""
+            buf, evaluate = chunk.buffer()
+            end_buf, end_evaluate = final.buffer()
+            buffer = engine._sample_buffer() if shared_frames is None else None
+            s_in, acc_in = np.empty(engine.n_states), np.empty(n_acc)
+            s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
+            frame_end = np.empty(24)
+            for i, array in ((0, s_in), (1, acc_in)):
+                buf.set_arg(i, memoryview(array))
+            buf.set_res(0, memoryview(s_out))
+            buf.set_res(1, memoryview(acc_out))
+            end_buf.set_arg(0, memoryview(acc_in))
+            end_buf.set_arg(1, memoryview(frame_end))
+            for r in runs[first::n_threads]:
+                if shared_frames is not None:
+                    frames_of = cut(shared_frames, width)
+                elif cabs[r] in own_frames:
+                    frames_of = cut(own_frames[cabs[r]], width)
+                else:
+                    excitation = excitations if shared else exc_list[r]
+                    frames_of = chunk_sampler(excitation, times, width, cabs[r], buffer)
+                s_in[:], acc_in[:] = s0[r], 0.0
+                buf.set_arg(4, memoryview(vectors[r]))
+                if parametric_group:  # the cab vector, made here beside the other threads
+                    cab_vector = engine.cab_vector(cabs[r])
+                    buf.set_arg(5, memoryview(cab_vector))
+                    end_buf.set_arg(2, memoryview(cab_vector))
+                for c in range(n_chunks):
+                    frames = frames_of(c)
+                    if c == end_chunk:
+                        frame_end[:] = frames[end_row]
+                    buf.set_arg(2, memoryview(frames))
+                    buf.set_arg(3, memoryview(active[c]))
+                    evaluate()
+                    s_in[:], acc_in[:] = s_out, acc_out
+                end_buf.set_res(0, memoryview(acc_final[r]))
+                end_evaluate()  # the sample at the horizon's end
+
+        with ThreadPoolExecutor(max_workers=n_threads) as pool:
+            list(pool.map(run_all, range(n_threads)))  # list(): re-raises a thread's exception
+    counts_after = compile_counts()
+    n_samples = n_control * m + 1
+    values = [plan.finish(acc, n_samples) for acc in acc_final]
+    bad, peak_ratio = acc_final[:, plan.size], acc_final[:, plan.size + 1]
+    diverged = ~np.isfinite(acc_final[:, : plan.size + 2]).all(axis=1) | (bad > 0)
+    diverged |= peak_ratio > 1.0  # beyond a limit of cabctl.sim.limits
+    result = {name: np.array([v[name] for v in values]) for name in names}
+    for column in result.values():
+        column[diverged] = np.nan
+    return SweepResult(
+        metrics=result,
+        diverged=diverged,
+        layout=engine.layout,
+        parameter_vectors=law_params,
+        info={
+            "runs": n_runs,
+            "t_end_s": n_control * engine.control_period,
+            "shared_excitation": shared,
+            "threads": int(threads),
+            "controller": type(laws[0]).__name__,
+            "metrics": list(names),
+            "designs": len(set(cabs)),
+            "engines": [("parametric" if e.parametric else "constant") for e, _ in groups],
+            "libraries": len(groups),
+            "compiles": counts_after["compiles"] - counts_before["compiles"],
+            "library_loads": counts_after["loads"] - counts_before["loads"],
+        },
+    )
+
+
+__all__ = ["SweepResult", "sweep"]

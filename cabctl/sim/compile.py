@@ -1,0 +1,936 @@
+"""Compile CasADi functions to C once, and cache the shared library on disk.
+
+``compiled(f)`` generates C code for ``f``, keys it by the SHA-256 of that code, the
+compiler command, the CasADi version and the processor, and loads ``<cache>/<name>-<key>.so``
+-- compiling it with the system C compiler only when it is not there yet. A second process
+therefore pays no compile time. Where no C compiler works, it warns once and returns ``f``
+itself, evaluated by CasADi's virtual machine (slower, same numbers).
+
+``compiled_chain(step, n, carried, constant)`` compiles a step function repeated ``n``
+times -- a simulation's time loop -- as a plain C loop over the step's generated code, the
+states carried between steps in two ping-pong buffers and each step reading and writing its
+slice of the inputs and outputs in place. It computes what :func:`chain` (CasADi's
+``mapaccum``) computes, bit for bit, without ``mapaccum``'s nested copies of every output
+(four copies of a recorded history, and a megabyte of work memory, for a 200-step chain).
+
+The cache
+---------
+Where
+    ``$CABCTL_CACHE``, else ``~/.cache/cabctl`` (created if need be). Where that cannot
+    hold the cache (a file, a folder without write permission, a path that cannot be
+    created), a ``RuntimeWarning`` names ``CABCTL_CACHE`` and the problem, and the process
+    uses a temporary folder ``cabctl-cache-*`` instead, removed at exit.
+Entries
+    ``<name>-<key>.so`` (the library), ``<name>-<key>.json`` (its sidecar) and
+    ``<name>-<key>.lock`` (the lock file of its builds). The sidecar is a JSON object:
+    ``format`` (1), ``name``, ``key``, ``library`` (file name), ``size`` [bytes], ``sha256``
+    (hex digest of the library file), ``symbols`` (what it exports for
+    ``casadi.external``, checked in the built file), ``compiler`` (command and flags),
+    ``casadi`` (version) and ``built`` (UTC time).
+Verification
+    A library is loaded only once its size and SHA-256 match its sidecar, and the
+    sidecar's name, key and symbols match the function asked for: a damaged file is never
+    handed to the dynamic loader (a truncated library it maps is a bus error), and a valid
+    library of something else under the name fails the hash. On any mismatch -- sidecar
+    missing or damaged, wrong size, wrong hash, wrong symbols -- a ``RuntimeWarning`` says
+    what was wrong and the library is rebuilt. The hash is computed once per process per
+    library file (a fraction of a millisecond for the ~0.1-0.6 MB libraries of a cab).
+Concurrency
+    A build holds an exclusive ``flock`` on the entry's lock file and checks again, under
+    it, whether another process has built the entry meanwhile: processes starting on an
+    empty cache compile once and all load the one library. The build happens in a folder
+    ``<name>-<key>.<random>.tmp`` in the cache; library, then sidecar, enter by
+    ``os.replace`` (atomic), so no process sees a half-written file.
+Interruptions
+    Any exception during a build (``KeyboardInterrupt``, the ``SystemExit`` of a SIGTERM
+    handler) kills the compiler with every process it started and removes the temporary
+    folder. Temporaries left by a killed process (SIGKILL) are removed by a later build
+    once :data:`STALE_AGE_S` (1 h) old, and by pruning or ``cabctl cache --clear`` at once,
+    provided no build holds the entry's lock.
+Size cap
+    After each build, if the entries take more than ``$CABCTL_CACHE_MAX_MB`` (default
+    :data:`CACHE_MAX_MB`, 200 MB of 10**6 bytes), the least recently loaded ones are
+    deleted down to the cap, never the one just built (:func:`prune_cache`). Each load
+    sets the library's access time, which is what "recently loaded" reads.
+``cabctl cache [--clear] [--json]``
+    Shows the folder, the number of entries, their size [MB] and the cap
+    (:func:`cache_info`); ``--clear`` removes every entry and temporary not in use by a
+    running build (:func:`clear_cache`).
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import dataclasses
+import fcntl
+import hashlib
+import json
+import math
+import numbers
+import os
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+#: Compiler flags: no fast-math, so NaN/inf survive for divergence detection;
+#: -fno-semantic-interposition lets the generated helpers (casadi_sq, ...) inline, and
+#: -fno-plt calls libm (exp, log, sincos) without the PLT detour (each about 5 % of a step).
+CFLAGS = (
+    "-O3",
+    "-march=native",
+    "-fno-math-errno",
+    "-fno-semantic-interposition",
+    "-fno-plt",
+    "-fPIC",
+    "-shared",
+)
+#: Flags any C compiler takes: the retry when :data:`CFLAGS` are rejected.
+PORTABLE_CFLAGS = ("-O2", "-fPIC", "-shared")
+_warned = False
+_counts = {"compiles": 0, "loads": 0}
+_counts_lock = threading.Lock()
+
+
+def compile_counts() -> dict[str, int]:
+    """What this process has done so far: ``compiles``, the libraries it built with the C
+    compiler (a cache miss), and ``loads``, the libraries it loaded (built or found in the
+    cache). A sweep reports the differences over its run (:func:`cabctl.sim.batch`)."""
+    with _counts_lock:
+        return dict(_counts)
+
+
+def _count(what: str) -> None:
+    with _counts_lock:
+        _counts[what] += 1
+
+
+def c_compiler() -> str | None:
+    """The C compiler to use: ``$CC``, else ``cc`` or ``gcc`` on the PATH, else None."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def compiled(f: ca.Function) -> ca.Function:
+    """``f`` as a compiled, disk-cached external function (or ``f`` itself, with a warning,
+    where no C compiler works).
+
+    Tries :data:`CFLAGS` first and, should the compiler reject them, the plain
+    :data:`PORTABLE_CFLAGS`; each build is cached under its own key.
+    """
+    return _compiled_source(f.name(), _generated(f), fallback=f)
+
+
+def chain(step: ca.Function, n: int, carried: dict[int, int], constant=(), name=None):
+    """``step`` repeated ``n`` times, as a CasADi function (``mapaccum``).
+
+    Parameters
+    ----------
+    step : casadi.Function
+        One step, all inputs and outputs dense.
+    n : int
+        Number of steps.
+    carried : dict
+        ``{input index: output index}``: each such output of a step is that input of the
+        next (a state); the chain takes its initial value and returns its final value.
+    constant : sequence of int
+        Inputs that every step reads whole (parameters).
+    name : str, optional
+        The chain's name (default ``<step>_chain``).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs and outputs as ``step``. A carried input is the initial value and a
+        carried output the final one; a constant input is as ``step``'s; every other input
+        and output is the steps' columns side by side, ``(rows, n columns)``.
+    """
+    name = name or f"{step.name()}_chain"
+    _check_chain(step, n, carried, constant)
+    inputs = list(carried)
+    steps = step.mapaccum(f"{name}_steps", n, inputs, [carried[i] for i in inputs])
+    args, call = [], []
+    for i in range(step.n_in()):
+        rows, cols = step.size_in(i)
+        per_step = i not in carried and i not in constant
+        arg = ca.MX.sym(step.name_in(i), rows, cols * n if per_step else cols)
+        args.append(arg)
+        call.append(ca.repmat(arg, 1, n) if i in constant else arg)
+    outs = steps(*call)
+    outs = [outs] if step.n_out() == 1 else outs
+    finals = set(carried.values())
+    results = [out[:, -step.size_out(j)[1] :] if j in finals else out for j, out in enumerate(outs)]
+    return ca.Function(name, args, results, step.name_in(), step.name_out())
+
+
+def compiled_chain(step: ca.Function, n: int, carried: dict[int, int], constant=(), name=None):
+    """:func:`chain` compiled as a C loop over ``step``'s generated code (module
+    docstring), cached like :func:`compiled`; where no C compiler works, the warning and
+    :func:`chain` itself."""
+    name = name or f"{step.name()}_chain"
+    _check_chain(step, n, carried, constant)
+    if name == step.name():
+        raise ValueError(f"name = {name!r}: the chain needs a name other than its step's")
+    source = _generated(step) + _chain_driver(step, n, carried, constant, name)
+    return _compiled_source(name, source, fallback=lambda: chain(step, n, carried, constant, name))
+
+
+def _check_chain(step: ca.Function, n: int, carried: dict[int, int], constant) -> None:
+    if not (isinstance(n, numbers.Integral) and n >= 1):
+        raise ValueError(f"n = {n!r}: the number of steps must be a whole number >= 1")
+    for i, j in carried.items():
+        if step.sparsity_in(i) != step.sparsity_out(j):
+            raise ValueError(
+                f"carried input {i} ({step.name_in(i)}) and output {j} ({step.name_out(j)}) "
+                "differ in shape"
+            )
+    for i in constant:
+        if i in carried:
+            raise ValueError(f"input {i} ({step.name_in(i)}) is both carried and constant")
+    for sp in [*(step.sparsity_in(i) for i in range(step.n_in()))] + [
+        step.sparsity_out(j) for j in range(step.n_out())
+    ]:
+        if not sp.is_dense():
+            raise ValueError(f"{step.name()}: chain() needs dense inputs and outputs")
+
+
+def _chain_driver(step, n: int, carried: dict[int, int], constant, name: str) -> str:
+    """C source of the chain ``name``: the loop and the external-function interface."""
+    n_in, n_out = step.n_in(), step.n_out()
+    offsets, n_carry = {}, 0  # where each carried output lives in a ping-pong buffer
+    for j in sorted(carried.values()):
+        offsets[j] = n_carry
+        n_carry += step.nnz_out(j)
+    carried_by_out = {j: i for i, j in carried.items()}
+    lines = [
+        "",
+        f"/* {name}: {step.name()} repeated {n} times (cabctl.sim.compile.compiled_chain) */",
+        f"CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res, "
+        "casadi_int* iw, casadi_real* w, int mem) {",
+        f"  const casadi_real** a = arg + {n_in};",
+        f"  casadi_real** r = res + {n_out};",
+        "  casadi_real* carry[2];",
+        "  casadi_real* next;",
+        "  const casadi_real* prev;",
+        "  casadi_int k, i;",
+        f"  carry[0] = w + {step.sz_w()};",
+        f"  carry[1] = carry[0] + {n_carry};",
+        f"  for (k = 0; k < {n}; ++k) {{",
+        "    next = carry[k & 1];",
+        "    prev = carry[(k + 1) & 1];",
+    ]
+    for i in range(n_in):
+        if i in carried:
+            lines.append(f"    a[{i}] = k ? prev + {offsets[carried[i]]} : arg[{i}];")
+        elif i in constant:
+            lines.append(f"    a[{i}] = arg[{i}];")
+        else:
+            lines.append(f"    a[{i}] = arg[{i}] ? arg[{i}] + k * {step.nnz_in(i)} : 0;")
+    for j in range(n_out):
+        if j in carried_by_out:
+            lines.append(f"    r[{j}] = next + {offsets[j]};")
+        else:
+            lines.append(f"    r[{j}] = res[{j}] ? res[{j}] + k * {step.nnz_out(j)} : 0;")
+    lines += [f"    if ({step.name()}(a, r, iw, w, 0)) return 1;", "  }"]
+    for j in sorted(carried_by_out):
+        lines += [
+            f"  if (res[{j}]) for (i = 0; i < {step.nnz_out(j)}; ++i) "
+            f"res[{j}][i] = carry[{(n - 1) % 2}][{offsets[j]} + i];",
+        ]
+    lines += ["  (void) mem;", "  return 0;", "}", ""]
+
+    def shape(i, out):
+        rows, cols = step.size_out(i) if out else step.size_in(i)
+        per_step = (i not in carried_by_out) if out else (i not in carried and i not in constant)
+        return rows, cols * n if per_step else cols
+
+    for kind, count, out in (("in", n_in, False), ("out", n_out, True)):
+        for i in range(count):
+            rows, cols = shape(i, out)
+            lines.append(f"static const casadi_int {name}_s{kind}{i}[3] = {{{rows}, {cols}, 1}};")
+    names_in = " ".join(f'case {i}: return "{step.name_in(i)}";' for i in range(n_in))
+    names_out = " ".join(f'case {j}: return "{step.name_out(j)}";' for j in range(n_out))
+    sp_in = " ".join(f"case {i}: return {name}_sin{i};" for i in range(n_in))
+    sp_out = " ".join(f"case {j}: return {name}_sout{j};" for j in range(n_out))
+    sizes = (
+        n_in + step.sz_arg(),
+        n_out + step.sz_res(),
+        step.sz_iw(),
+        step.sz_w() + 2 * n_carry,
+    )
+    export = "CASADI_SYMBOL_EXPORT"
+    lines += [
+        f"{export} int {name}_checkout(void) {{ return 0; }}",
+        f"{export} void {name}_release(int mem) {{ (void) mem; }}",
+        f"{export} void {name}_incref(void) {{}}",
+        f"{export} void {name}_decref(void) {{}}",
+        f"{export} casadi_int {name}_n_in(void) {{ return {n_in}; }}",
+        f"{export} casadi_int {name}_n_out(void) {{ return {n_out}; }}",
+        f"{export} casadi_real {name}_default_in(casadi_int i) {{ (void) i; return 0; }}",
+        f"{export} const char* {name}_name_in(casadi_int i) {{",
+        f"  switch (i) {{ {names_in} default: return 0; }}",
+        "}",
+        f"{export} const char* {name}_name_out(casadi_int i) {{",
+        f"  switch (i) {{ {names_out} default: return 0; }}",
+        "}",
+        f"{export} const casadi_int* {name}_sparsity_in(casadi_int i) {{",
+        f"  switch (i) {{ {sp_in} default: return 0; }}",
+        "}",
+        f"{export} const casadi_int* {name}_sparsity_out(casadi_int i) {{",
+        f"  switch (i) {{ {sp_out} default: return 0; }}",
+        "}",
+        f"{export} int {name}_work(casadi_int* sz_arg, casadi_int* sz_res, "
+        "casadi_int* sz_iw, casadi_int* sz_w) {",
+        f"  if (sz_arg) *sz_arg = {sizes[0]};",
+        f"  if (sz_res) *sz_res = {sizes[1]};",
+        f"  if (sz_iw) *sz_iw = {sizes[2]};",
+        f"  if (sz_w) *sz_w = {sizes[3]};",
+        "  return 0;",
+        "}",
+        f"{export} int {name}_work_bytes(casadi_int* sz_arg, casadi_int* sz_res, "
+        "casadi_int* sz_iw, casadi_int* sz_w) {",
+        f"  if (sz_arg) *sz_arg = {sizes[0]} * sizeof(const casadi_real*);",
+        f"  if (sz_res) *sz_res = {sizes[1]} * sizeof(casadi_real*);",
+        f"  if (sz_iw) *sz_iw = {sizes[2]} * sizeof(casadi_int);",
+        f"  if (sz_w) *sz_w = {sizes[3]} * sizeof(casadi_real);",
+        "  return 0;",
+        "}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _generated(f: ca.Function) -> str:
+    """C source of ``f`` from CasADi's code generator."""
+    with tempfile.TemporaryDirectory(prefix="cabctl-cg-") as tmp:
+        gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
+        gen.add(f)
+        gen.generate(tmp + os.sep)
+        return Path(tmp, f"{f.name()}.c").read_text()
+
+
+def _compiled_source(name: str, source: str, fallback) -> ca.Function:
+    """The external function ``name`` of the C ``source``, compiled and cached (module
+    docstring); else the one warning and ``fallback`` (a function, or a callable that
+    makes one)."""
+    cc = c_compiler()
+    if cc is None:
+        return _fallback(fallback, "no C compiler found")
+    try:
+        folder = cache_dir()
+    except OSError as exc:
+        return _fallback(fallback, f"no folder for compiled libraries ({exc})")
+    errors = []
+    for flags in (CFLAGS, PORTABLE_CFLAGS):
+        entry = _Entry(folder, f"{name}-{_key(source.encode(), cc, flags)}")
+        try:
+            function, error = _load_or_build(entry, cc, flags, source)
+        except OSError as exc:
+            function, error = None, f"cannot build in {folder}: {exc}"
+        if function is not None:
+            return function
+        errors.append(error)
+    return _fallback(fallback, errors[-1][:300])
+
+
+def _key(source: bytes, cc: str, flags: tuple[str, ...]) -> str:
+    """Cache key: the generated code, the compiler command, CasADi's version and the
+    processor (``-march=native`` code runs only where it was built)."""
+    text = " ".join((cc, *flags, ca.__version__, _processor()))
+    return hashlib.sha256(source + text.encode()).hexdigest()[:24]
+
+
+def _processor() -> str:
+    """Identity of this processor (model and feature flags), since -march=native code runs
+    only where it was built."""
+    import platform
+
+    text = platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            for line in info:
+                if line.startswith(("model name", "flags", "Features")):
+                    text += line
+                if line.strip() == "":
+                    break  # the first processor is enough
+    except OSError:
+        text += platform.processor()
+    return text
+
+
+def _fallback(f, why: str) -> ca.Function:
+    """The one warning, and ``f`` (made first, if it is a maker of the function)."""
+    global _warned
+    if not _warned:
+        warnings.warn(
+            f"cabctl: {why}; simulating with CasADi's virtual machine (slower)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        _warned = True
+    return f if isinstance(f, ca.Function) else f()
+
+
+# ----------------------------------------------------------------------------- the cache
+#: Default cap of the cache [MB, 10**6 bytes]; ``$CABCTL_CACHE_MAX_MB`` overrides it.
+CACHE_MAX_MB = 200.0
+#: Age [s] from which a build removes a temporary left in the cache by a killed process.
+STALE_AGE_S = 3600.0
+#: Layout version of the sidecar ``<name>-<key>.json``.
+SIDECAR_FORMAT = 1
+#: What follows a function's name in the symbols its library must export.
+_SYMBOL_SUFFIXES = (
+    "",
+    "_checkout",
+    "_release",
+    "_incref",
+    "_decref",
+    "_default_in",
+    "_n_in",
+    "_n_out",
+    "_name_in",
+    "_name_out",
+    "_sparsity_in",
+    "_sparsity_out",
+    "_work",
+    "_work_bytes",
+)
+_STEM = re.compile(r"[A-Za-z_][A-Za-z0-9_]*-[0-9a-f]{24}")  # "<name>-<key>" of an entry
+_KINDS = ("so", "json", "lock")  # an entry's files: library, sidecar, lock
+_MISSING = "is not built yet"  # the one problem that needs no warning
+_state = threading.Lock()  # guards the process-wide tables below
+_folders: dict[str, Path] = {}  # configured folder -> folder in use (itself or a temporary)
+_temporary: list[Path] = []  # this process's fallback folder, made at most once
+_verified: dict[str, tuple[int, int, int, int]] = {}  # library -> (dev, inode, size, mtime)
+
+
+def configured_cache_dir() -> Path:
+    """The cache folder asked for: ``$CABCTL_CACHE``, else ``~/.cache/cabctl``."""
+    return Path(os.environ.get("CABCTL_CACHE") or Path.home() / ".cache" / "cabctl")
+
+
+def cache_dir() -> Path:
+    """The folder of compiled libraries in use, created if need be.
+
+    Returns
+    -------
+    pathlib.Path
+        :func:`configured_cache_dir` where it is usable. Where it is not (a file, a folder
+        without write permission, a path that cannot be created), a ``RuntimeWarning``
+        naming ``CABCTL_CACHE`` and the problem, once per process, and a temporary folder
+        ``cabctl-cache-*`` for this process, removed at exit.
+
+    Raises
+    ------
+    OSError
+        Where not even the temporary folder can be made.
+    """
+    configured = configured_cache_dir()
+    with _state:
+        folder = _folders.get(str(configured))
+        if folder is None:
+            problem = _unusable(configured)
+            folder = configured if problem is None else _temporary_folder()
+            if problem is not None:
+                warnings.warn(
+                    f"cabctl: {_describe(configured)} cannot hold compiled libraries: "
+                    f"{problem}; using the temporary folder {folder} for this process "
+                    "(removed at exit). Point CABCTL_CACHE at a writable folder.",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            _folders[str(configured)] = folder
+    return folder
+
+
+def cache_cap_mb() -> float:
+    """The cache's cap [MB, 10**6 bytes]: ``$CABCTL_CACHE_MAX_MB``, else
+    :data:`CACHE_MAX_MB` (with a warning where the variable is not a number >= 0)."""
+    text = os.environ.get("CABCTL_CACHE_MAX_MB", "").strip()
+    if not text:
+        return CACHE_MAX_MB
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        warnings.warn(
+            f"cabctl: CABCTL_CACHE_MAX_MB = {text!r} is not a size in MB >= 0; "
+            f"capping the cache at the default {CACHE_MAX_MB:g} MB",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return CACHE_MAX_MB
+    return value
+
+
+def cache_info(folder: Path | str | None = None) -> dict:
+    """What the cache holds, without changing it.
+
+    Parameters
+    ----------
+    folder : path, optional
+        The cache folder (default :func:`configured_cache_dir`).
+
+    Returns
+    -------
+    dict
+        ``folder``; ``configured_by`` (``"CABCTL_CACHE"`` or ``"default"``); ``usable`` and
+        ``problem`` (None, or why builds would go to a temporary folder); ``entries``
+        (compiled libraries); ``size_mb`` (their libraries, sidecars and locks) [MB];
+        ``cap_mb`` [MB]; ``temporaries`` (unfinished builds' files and folders).
+    """
+    folder = configured_cache_dir() if folder is None else Path(folder)
+    problem = _unusable(folder, create=False)
+    present = problem is None and folder.is_dir()
+    entries = _entries(folder) if present else {}
+    temporaries = list(folder.glob("*.tmp")) if present else []
+    return {
+        "folder": str(folder),
+        "configured_by": "CABCTL_CACHE" if os.environ.get("CABCTL_CACHE") else "default",
+        "usable": problem is None,
+        "problem": problem,
+        "entries": sum(1 for e in entries.values() if e["files"] - {"lock"}),
+        "size_mb": sum(e["bytes"] for e in entries.values()) / 1e6,
+        "cap_mb": cache_cap_mb(),
+        "temporaries": len(temporaries),
+    }
+
+
+def clear_cache(folder: Path | str | None = None) -> dict:
+    """Remove every entry of the cache and every temporary no build is using.
+
+    Only the cache's own files (``<name>-<key>.so/.json/.lock`` and ``*.tmp``) go; an entry
+    another process is building is left (counted in ``busy``).
+
+    Parameters
+    ----------
+    folder : path, optional
+        The cache folder (default :func:`configured_cache_dir`).
+
+    Returns
+    -------
+    dict
+        ``entries`` removed, ``size_mb`` they took [MB], ``temporaries`` removed, ``busy``
+        (entries left because a build holds their lock).
+    """
+    folder = configured_cache_dir() if folder is None else Path(folder)
+    done = {"entries": 0, "size_mb": 0.0, "temporaries": 0, "busy": 0}
+    if not folder.is_dir():
+        return done
+    for stem, entry in _entries(folder).items():
+        if _remove_entry(folder, stem) is None:
+            done["busy"] += 1
+        elif entry["files"] - {"lock"}:
+            done["entries"] += 1
+            done["size_mb"] += entry["bytes"] / 1e6
+    done["temporaries"] = _sweep(folder, min_age_s=0.0)
+    return done
+
+
+def prune_cache(folder: Path | str | None = None, cap_mb: float | None = None, keep=()) -> dict:
+    """Delete least-recently-loaded entries until the cache is within its cap, and the
+    temporaries no build is using.
+
+    Parameters
+    ----------
+    folder : path, optional
+        The cache folder (default :func:`cache_dir`).
+    cap_mb : float, optional
+        The cap [MB] (default :func:`cache_cap_mb`).
+    keep : iterable of str
+        Entries (``<name>-<key>``) never to delete, such as the one just built.
+
+    Returns
+    -------
+    dict
+        ``entries`` deleted, ``size_mb`` the cache now takes [MB], ``temporaries`` removed.
+    """
+    folder = cache_dir() if folder is None else Path(folder)
+    cap = (cache_cap_mb() if cap_mb is None else cap_mb) * 1e6
+    entries = _entries(folder)
+    total = sum(e["bytes"] for e in entries.values())
+    deleted = 0
+    for stem, entry in sorted(entries.items(), key=lambda item: item[1]["used"]):
+        if total <= cap:
+            break
+        if stem not in keep and _remove_entry(folder, stem) is not None:
+            total -= entry["bytes"]
+            deleted += 1
+    return {"entries": deleted, "size_mb": total / 1e6, "temporaries": _sweep(folder, 0.0)}
+
+
+def _describe(folder: Path) -> str:
+    if os.environ.get("CABCTL_CACHE"):
+        return f"CABCTL_CACHE = {str(folder)!r}"
+    return f"the default cache folder {str(folder)!r} (CABCTL_CACHE is unset)"
+
+
+def _unusable(folder: Path, create: bool = True) -> str | None:
+    """Why ``folder`` cannot hold the cache (created first where ``create``), or None."""
+    if folder.exists():
+        if not folder.is_dir():
+            return "it is a file, not a folder"
+    else:
+        blocker = next((p for p in folder.parents if p.exists()), None)
+        if blocker is not None and not blocker.is_dir():
+            return f"it cannot be created, {str(blocker)!r} being a file"
+        if not create:
+            ok = blocker is not None and os.access(blocker, os.W_OK | os.X_OK)
+            return None if ok else f"it cannot be created in {str(blocker)!r} (not writable)"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            return f"it cannot be created ({exc.strerror or exc})"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return "it is not writable"
+    return None
+
+
+def _temporary_folder() -> Path:
+    """This process's fallback cache folder, removed at exit."""
+    if not _temporary:
+        folder = Path(tempfile.mkdtemp(prefix="cabctl-cache-"))
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+        _temporary.append(folder)
+    return _temporary[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Entry:
+    """One cached library: ``<folder>/<name>-<key>.so``, its sidecar and its lock file."""
+
+    folder: Path
+    stem: str
+
+    @property
+    def name(self) -> str:
+        return self.stem.rsplit("-", 1)[0]
+
+    @property
+    def key(self) -> str:
+        return self.stem.rsplit("-", 1)[1]
+
+    @property
+    def library(self) -> Path:
+        return self.folder / f"{self.stem}.so"
+
+    @property
+    def sidecar(self) -> Path:
+        return self.folder / f"{self.stem}.json"
+
+    @property
+    def lock(self) -> Path:
+        return self.folder / f"{self.stem}.lock"
+
+
+def _symbols(name: str) -> list[str]:
+    """The symbols the library of the function ``name`` exports for ``casadi.external``."""
+    return [name + suffix for suffix in _SYMBOL_SUFFIXES]
+
+
+def _load_or_build(entry: _Entry, cc: str, flags, source: str):
+    """``(function, None)``: ``entry`` loaded, verified first and (re)built under its lock
+    if it is missing or fails verification; or ``(None, why)`` where it cannot be built."""
+    for attempt in (1, 2):
+        built = False
+        if _verify(entry) is not None:
+            entry.folder.mkdir(parents=True, exist_ok=True)
+            with _locked(entry.lock):
+                problem = _verify(entry)  # another process may have built it meanwhile
+                if problem is not None:
+                    if problem is not _MISSING:
+                        _warn(f"compiled library {entry.library} {problem}; rebuilding it")
+                    try:
+                        _sweep(entry.folder, STALE_AGE_S)
+                        error = _build(cc, flags, source, entry)
+                    finally:
+                        if not entry.library.exists():  # failed or interrupted
+                            entry.lock.unlink(missing_ok=True)
+                    if error is not None:
+                        return None, f"{cc} failed: {error}"
+                    built = True
+                    _count("compiles")
+        try:
+            function = _load(entry)
+        except RuntimeError as exc:  # verified, yet the loader refuses it
+            reason = " ".join(str(exc).split())[:300]
+            if attempt == 2:
+                return None, f"{entry.library} was rebuilt and still does not load: {reason}"
+            _warn(f"compiled library {entry.library} does not load ({reason}); rebuilding it")
+            _remove_entry(entry.folder, entry.stem, wait=True)
+            continue
+        if built and _size(entry.folder) > cache_cap_mb() * 1e6:
+            prune_cache(entry.folder, keep={entry.stem})
+        _count("loads")
+        return function, None
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _load(entry: _Entry) -> ca.Function:
+    """The verified library of ``entry`` through ``casadi.external``, its access time set
+    to now: the cache's "recently used"."""
+    try:
+        os.utime(entry.library, ns=(time.time_ns(), entry.library.stat().st_mtime_ns))
+    except OSError:
+        pass  # another user's cache: least-recently-used by build time then
+    return ca.external(entry.name, str(entry.library))
+
+
+def _verify(entry: _Entry) -> str | None:
+    """None if ``entry``'s library is the file its sidecar describes (size, SHA-256, name,
+    key and symbols), else what is wrong, as words to follow the library's path
+    (:data:`_MISSING` when neither file is there). Hashes a file once per process."""
+    try:
+        handle = open(entry.library, "rb")  # closed below, after the hash
+    except FileNotFoundError:
+        return "is missing (its sidecar is left)" if entry.sidecar.exists() else _MISSING
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    with handle:
+        st = os.fstat(handle.fileno())
+        signature = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        if _verified.get(str(entry.library)) == signature:
+            return None
+        meta, problem = _read_sidecar(entry)
+        if problem is not None:
+            return problem
+        if st.st_size != meta["size"]:
+            return (
+                f"is {st.st_size} bytes where its sidecar says {meta['size']} "
+                "(truncated or overwritten)"
+            )
+        if hashlib.file_digest(handle, "sha256").hexdigest() != meta["sha256"]:
+            return "does not match the SHA-256 in its sidecar (overwritten by another file)"
+    _verified[str(entry.library)] = signature
+    return None
+
+
+def _read_sidecar(entry: _Entry) -> tuple[dict | None, str | None]:
+    """``(sidecar, None)``, or ``(None, what is wrong with it)``."""
+    try:
+        text = entry.sidecar.read_bytes()
+    except FileNotFoundError:
+        return None, f"has no sidecar {entry.sidecar.name} (its size and SHA-256) to verify it"
+    except OSError as exc:
+        return None, f"has an unreadable sidecar {entry.sidecar.name} ({exc.strerror})"
+    try:
+        meta = json.loads(text)
+    except ValueError:  # JSONDecodeError and UnicodeDecodeError
+        meta = None
+    if not isinstance(meta, dict):
+        return None, f"has a damaged sidecar {entry.sidecar.name} (not a JSON object)"
+    if meta.get("format") != SIDECAR_FORMAT:
+        return None, f"has a sidecar of unknown format {meta.get('format')!r}"
+    if (meta.get("name"), meta.get("key")) != (entry.name, entry.key):
+        other = f"{meta.get('name')}-{meta.get('key')}"
+        return None, f"has a sidecar that describes another library ({other})"
+    if meta.get("symbols") != _symbols(entry.name):
+        return None, f"has a sidecar listing other symbols than {entry.name}'s"
+    size, digest = meta.get("size"), meta.get("sha256")
+    if not (
+        isinstance(size, int)
+        and isinstance(digest, str)
+        and re.fullmatch(r"[0-9a-f]{64}", digest) is not None
+    ):
+        return None, "has a sidecar without a valid size and SHA-256"
+    return meta, None
+
+
+def _build(cc: str, flags: tuple[str, ...], source: str, entry: _Entry) -> str | None:
+    """Compile ``source`` and publish ``entry`` (library, then sidecar), holding its lock;
+    the compiler's message on failure, else None.
+
+    Everything is made in a folder ``<name>-<key>.<random>.tmp`` of the cache, removed on
+    any exit (a failure, ``KeyboardInterrupt``, ``SystemExit``); the library and the
+    sidecar enter the cache by ``os.replace``, which is atomic.
+    """
+    work = Path(tempfile.mkdtemp(prefix=f"{entry.stem}.", suffix=".tmp", dir=entry.folder))
+    try:
+        c_file = work / f"{entry.name}.c"
+        c_file.write_text(source)
+        partial = work / entry.library.name
+        error = _run_compiler([cc, *flags, "-o", str(partial), str(c_file), "-lm"])
+        if error is not None:
+            return error
+        data = partial.read_bytes()
+        symbols = _symbols(entry.name)
+        missing = [s for s in symbols if b"\0" + s.encode() + b"\0" not in data]
+        if missing:
+            return f"the library does not export {', '.join(missing)}"
+        meta = {
+            "format": SIDECAR_FORMAT,
+            "name": entry.name,
+            "key": entry.key,
+            "library": entry.library.name,
+            "size": len(data),
+            "sha256": hashlib.sha256(data).hexdigest(),
+            "symbols": symbols,
+            "compiler": [cc, *flags],
+            "casadi": ca.__version__,
+            "built": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        sidecar = work / entry.sidecar.name
+        sidecar.write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+        entry.sidecar.unlink(missing_ok=True)  # until both are in, a reader waits for the lock
+        os.replace(partial, entry.library)
+        os.replace(sidecar, entry.sidecar)
+        return None
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _run_compiler(cmd: list[str]) -> str | None:
+    """Run the compiler in a process group of its own; its message on failure, else None.
+    Killed, with every process it started, if anything interrupts the wait."""
+    process = subprocess.Popen(
+        cmd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        _, err = process.communicate()
+    except BaseException:
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except OSError:
+            process.kill()
+        process.wait()
+        raise
+    if process.returncode != 0:
+        return err.strip() or f"exit status {process.returncode}"
+    return None
+
+
+def _acquire(path: Path, wait: bool = True) -> int | None:
+    """A descriptor holding an exclusive ``flock`` on ``path`` (created if need be), or
+    None where ``wait`` is false and another holds it. Where the file system has no
+    ``flock``, the descriptor unlocked (the atomic replacement still guards loads)."""
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        except OSError:  # no flock here
+            return fd
+        except BaseException:
+            os.close(fd)
+            raise
+        try:
+            held = os.fstat(fd)
+            now = os.stat(path)
+            if (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino):
+                return fd
+        except FileNotFoundError:
+            pass
+        os.close(fd)  # the lock file was removed while we waited: lock its successor
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    fd = _acquire(path)
+    try:
+        yield
+    finally:
+        os.close(fd)
+
+
+def _remove_entry(folder: Path, stem: str, wait: bool = False) -> int | None:
+    """Delete the entry ``stem`` (sidecar, library, lock file) holding its lock; the bytes
+    freed, or None where another process holds the lock and ``wait`` is false."""
+    entry = _Entry(folder, stem)
+    fd = _acquire(entry.lock, wait)
+    if fd is None:
+        return None
+    freed = 0
+    try:
+        _verified.pop(str(entry.library), None)
+        for path in (entry.sidecar, entry.library, entry.lock):  # the lock file while held
+            try:
+                freed += path.stat().st_size
+                path.unlink()
+            except FileNotFoundError:
+                pass
+    finally:
+        os.close(fd)
+    return freed
+
+
+def _sweep(folder: Path, min_age_s: float) -> int:
+    """Remove the temporaries ``*.tmp`` in ``folder`` at least ``min_age_s`` old [s] whose
+    entry's lock is free (no build is making them); how many went."""
+    removed = 0
+    now = time.time()
+    for path in folder.glob("*.tmp"):
+        try:
+            if now - path.lstat().st_mtime < min_age_s:
+                continue
+        except FileNotFoundError:
+            continue
+        stem = path.name.split(".", 1)[0]
+        fd = _acquire(folder / f"{stem}.lock", wait=False) if _STEM.fullmatch(stem) else -1
+        if fd is None:
+            continue  # its build is running
+        try:
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
+            removed += not path.exists()
+            entry = _Entry(folder, stem)
+            if fd >= 0 and not (entry.library.exists() or entry.sidecar.exists()):
+                entry.lock.unlink(missing_ok=True)  # held: a waiter would lock its successor
+        finally:
+            if fd >= 0:
+                os.close(fd)
+    return removed
+
+
+def _entries(folder: Path) -> dict[str, dict]:
+    """The entries in ``folder``: ``{stem: {"files", "bytes", "used"}}``, ``used`` the
+    library's access time (when it was last loaded) [ns]."""
+    entries: dict[str, dict] = {}
+    try:
+        items = list(os.scandir(folder))
+    except OSError:
+        return entries
+    for item in items:
+        stem, _, kind = item.name.rpartition(".")
+        if kind not in _KINDS or not _STEM.fullmatch(stem):
+            continue
+        try:
+            st = item.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        entry = entries.setdefault(stem, {"files": set(), "bytes": 0, "used": 0})
+        entry["files"].add(kind)
+        entry["bytes"] += st.st_size
+        if kind == "so":
+            entry["used"] = st.st_atime_ns
+        elif "so" not in entry["files"]:
+            entry["used"] = max(entry["used"], st.st_mtime_ns)
+    return entries
+
+
+def _size(folder: Path) -> int:
+    """Bytes the entries in ``folder`` take."""
+    return sum(e["bytes"] for e in _entries(folder).values())
+
+
+def _warn(message: str) -> None:
+    warnings.warn(f"cabctl: {message}", RuntimeWarning, stacklevel=5)

@@ -1,0 +1,158 @@
+"""Closed-loop simulation of the nonlinear cab: :func:`simulate`.
+
+The work is done by the compiled engine (:mod:`cabctl.sim.engine`); the result is a
+:class:`cabctl.sim.result.SimulationResult`.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.resources import check_memory, check_steps
+from cabctl.core.signals import STATES
+from cabctl.sim.engine import (
+    DEFAULT_CONTROL_PERIOD,
+    DEFAULT_DT,
+    as_excitation,
+    as_law,
+    check_flag,
+    check_params,
+    get_engine,
+    initial_state,
+)
+from cabctl.sim.limits import check_applied_damping, check_step
+from cabctl.sim.metrics import metric_names
+from cabctl.sim.result import SimulationResult
+
+
+def simulate(
+    params: CabParams,
+    excitation=None,
+    controller=None,
+    t_end: float = 10.0,
+    dt: float = DEFAULT_DT,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    x0=None,
+    bump_stops: bool = True,
+    compile: bool = True,
+    record_every: int = 1,
+    metrics=None,
+    memory_limit_mb: float | None = None,
+) -> SimulationResult:
+    """Simulate the nonlinear cab in closed loop.
+
+    Parameters
+    ----------
+    params : CabParams
+        The cab.
+    excitation : object or str, optional
+        Frame motion with ``sample(t, params)`` (:mod:`cabctl.excitation`), or a spec string
+        parsed as on the command line (``"sine:amplitude=0.005,frequency=0.45"``,
+        :func:`cabctl.excitation.parse_excitation`); default none.
+    controller : ControlLaw, optional
+        Damper control law (:mod:`controllers`); default passive ``k_z`` from ``params``.
+    t_end : float
+        Simulated time [s], rounded up to whole control periods.
+    dt : float
+        RK4 step [s], within RK4's stability limit on this cab
+        (:func:`cabctl.sim.limits.check_step`).
+    control_period : float
+        Controller period [s], a whole multiple of ``dt``.
+    x0 : array or dict, optional
+        Initial state (12 numbers, :data:`cabctl.core.signals.STATES`) or ``{name: value}``
+        [m, rad, m/s, rad/s]; default the static equilibrium. Checked against the cab's
+        limits (:mod:`cabctl.sim.limits`) before anything is compiled.
+    bump_stops : bool
+        Model the end stops.
+    compile : bool
+        Compile the step to C (cached on disk); False runs CasADi's virtual machine.
+    record_every : int
+        Keep every ``record_every``-th integration step (and the final point) in the
+        result; the run itself streams chunk by chunk, so a long run's memory follows the
+        kept rows. With more than 1, the ``metrics`` are accumulated over every step.
+    metrics : sequence of str, optional
+        With ``record_every`` > 1: the metrics (:data:`cabctl.sim.metrics.METRICS`) to
+        accumulate at full resolution; default :data:`cabctl.sim.metrics.SUMMARY_METRICS`.
+    memory_limit_mb : float, optional
+        Refuse a run whose record would exceed this [MB] (default: half the available
+        memory, or ``$CABCTL_MEMORY_LIMIT_MB``; :mod:`cabctl.core.resources`).
+
+    Raises
+    ------
+    ParameterError
+        A value out of range: ``t_end``, ``dt`` (beyond RK4's stability limit), ``x0``
+        (beyond the cab's limits), ``record_every``, an excitation spec that does not
+        parse; or a run that would exceed the step or memory limits (:mod:`cabctl.core.resources`).
+    SimulationError
+        The run left the cab's limits (:func:`cabctl.sim.limits.divergence`: non-finite, roll or
+        pitch beyond 30 deg, a rate, a strut through the frame, a stroke beyond the mount's
+        travel): names the time, the state and the limit.
+    TypeError
+        An argument of the wrong kind (``params``, ``excitation``, ``x0``, ``bump_stops``,
+        ``compile``), or ``controller`` is not a control law or does not follow the
+        protocol (:func:`controllers.check_law`).
+    """
+    params = check_params(params)
+    t_end = check_number("t_end", t_end, "s", positive=True)
+    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral):
+        raise ParameterError(f"record_every = {record_every!r}: expected a whole number >= 1")
+    record_every = int(check_number("record_every", record_every, "-", minimum=1))
+    dt = check_number("dt", dt, "s", positive=True)
+    check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
+    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
+    law = as_law(controller)
+    excitation = as_excitation(excitation)
+    x0 = initial_state(x0, params)  # checked before anything is compiled
+    check_step(params, dt, bump_stops)
+    check_applied_damping(params, dt, bump_stops, [law])
+    engine = get_engine(params, law, dt, control_period, bump_stops, compile)
+    n_control = engine.control_steps(t_end)
+    check_memory(
+        f"t_end = {t_end:g} s recorded every {record_every} step(s)",
+        engine.record_bytes(n_control, record_every),
+        memory_limit_mb,
+        "record every N-th step (record_every, --record-every) or shorten the run",
+    )
+    plan = engine.metrics_plan(metric_names(metrics)) if record_every > 1 else None
+    law_params = engine.parameter_vector(law)
+    s0 = engine.initial_state(x0, law)
+    record, frame, accumulated = engine.run(
+        s0, excitation, law_params, n_control, record_every, plan
+    )
+    n_y, n_sig = len(engine.recorded_outputs), len(engine.signal_names)
+    x, y, k = record[:, :12], record[:, 12 : 12 + n_y], record[:, -4:]
+    signals = record[:, 12 + n_y : 12 + n_y + n_sig]
+    recorded = {name: y[:, i] for i, name in enumerate(engine.recorded_outputs)}
+    outputs = {
+        name: x[:, STATES.index(name)] if name in STATES else recorded[name]
+        for name in engine.output_names
+    }
+    n_steps = n_control * engine.substeps
+    steps = np.arange(0, n_steps + 1, record_every)
+    if steps[-1] != n_steps:
+        steps = np.append(steps, n_steps)
+    return SimulationResult(
+        t=steps * engine.dt,
+        x=x,
+        k_z=k,
+        outputs=outputs,
+        frame=frame,
+        signals={name: signals[:, i] for i, name in enumerate(engine.signal_names)},
+        info={
+            "dt_s": engine.dt,
+            "control_period_s": engine.control_period,
+            "record_every": record_every,
+            "controller": law.label,
+            "compiled": engine.compiled,
+            "excitation": excitation.describe() if hasattr(excitation, "describe") else None,
+        },
+        params=params,
+        accumulated={} if plan is None else plan.finish(accumulated, n_steps + 1),
+    )
+
+
+__all__ = ["simulate"]
