@@ -2,6 +2,6 @@
 
 import sys
 
-from cabctl.cli.main import main
+from cabctl.cli.app import main
 
 sys.exit(main())

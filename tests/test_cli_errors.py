@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from cabctl.cli import main as cli
-from cabctl.cli.main import TEMP_PREFIX
+from cabctl.cli import app as cli
+from cabctl.cli.app import TEMP_PREFIX
 
 #: What a failing command would have overwritten, and a file of the user's.
 OLD_FILES = {"keep.txt": b"the user's file\n", "modes.json": b"old modes\n"}
@@ -196,7 +196,7 @@ def test_unexpected_exception_is_one_internal_error_line(tmp_path, out):
     """The last resort: any exception of a command, one line naming its type."""
     code = (
         "import sys\n"
-        "import cabctl.cli.main as cli\n"
+        "import cabctl.cli.app as cli\n"
         "def boom(args, out):\n"
         "    out.text('modes.json', 'half')\n"
         "    raise ZeroDivisionError('float division\\nby zero')\n"

@@ -1,1 +1,5 @@
-"""cabctl.cli."""
+"""The ``cabctl`` command line: a thin layer over the library."""
+
+from cabctl.cli.app import main
+
+__all__ = ["main"]
