@@ -19,10 +19,10 @@ from cabctl import MOUNT_NAMES, CabParams, ParameterError
 from cabctl.excitation import (
     ROAD_CLASSES,
     Bump,
+    Chirp,
     FrameMotion,
     RoadExcitation,
     Sine,
-    Sweep,
     chassis_transfer,
     frame_response,
     iso8608_profile,
@@ -40,8 +40,8 @@ EXCITATIONS = {
     "sine heave ramp": Sine(0.005, 3.0, ramp_s=0.7),
     "sine per mount": Sine.per_mount([0.001, 0.004, 0.0, 0.002], [0.0, 1.0, 2.0, -0.5], 1.3),
     "sine lateral": Sine(0.002, 2.0, pattern="torsion", axis="y", phase_rad=0.3),
-    "sweep linear up": Sweep(0.004, 0.5, 8.0, 1.5, pattern="bending"),
-    "sweep log down ramp": Sweep(0.004, 8.0, 0.5, 1.5, law="log", pattern="warp", ramp_s=0.4),
+    "sweep linear up": Chirp(0.004, 0.5, 8.0, 1.5, pattern="bending"),
+    "sweep log down ramp": Chirp(0.004, 8.0, 0.5, 1.5, law="log", pattern="warp", ramp_s=0.4),
     "bump cosine": Bump(0.04, 0.6, 8.0, start_s=0.2),
     "pothole half sine": Bump(-0.03, 0.5, 5.0, start_s=0.1, shape="half_sine", side="left"),
     "road chassis": RoadExcitation("D", seed=3),
@@ -151,7 +151,7 @@ def test_pattern_signs_per_mount(pattern, signs, kind):
         exc = Sine(a, 1.0, pattern=pattern, phase_rad=np.pi / 2)
         t = np.array([0.0])
     else:
-        exc = Sweep(a, 1.0, 1.0, 5.0, pattern=pattern)  # constant 1 Hz: crest at 0.25 s
+        exc = Chirp(a, 1.0, 1.0, 5.0, pattern=pattern)  # constant 1 Hz: crest at 0.25 s
         t = np.array([0.25])
     z = exc.sample(t).displacement[0, :, 2]
     expected = [a * signs[m] for m in MOUNT_NAMES]
@@ -187,7 +187,7 @@ def test_sweep_instantaneous_frequency_matches_zero_crossings(law, f0, f1):
     formula; the integral is a fine trapezoid, error < 1e-6). Includes 4 s past the end,
     where the sweep continues at ``f_end``."""
     T = 20.0
-    exc = Sweep(0.005, f0, f1, T, law=law)
+    exc = Chirp(0.005, f0, f1, T, law=law)
     t = np.arange(0.0, T + 4.0, 1e-4)
     z = exc.sample(t).displacement[:, 0, 2]
     f = exc.instantaneous_frequency(t)
@@ -203,9 +203,9 @@ def test_sweep_instantaneous_frequency_matches_zero_crossings(law, f0, f1):
 
 def test_sweep_phase_closed_forms():
     """Spot values of the documented phase laws (exact, round-off)."""
-    lin = Sweep(1.0, 1.0, 3.0, 10.0)
+    lin = Chirp(1.0, 1.0, 3.0, 10.0)
     assert lin.phase(10.0)[0] == pytest.approx(2 * np.pi * (10.0 + 2.0 * 100 / 20))
-    log = Sweep(1.0, 1.0, 4.0, 10.0, law="log")
+    log = Chirp(1.0, 1.0, 4.0, 10.0, law="log")
     assert log.phase(5.0)[0] == pytest.approx(2 * np.pi * 10.0 / np.log(4.0) * (2.0 - 1.0))
     assert log.phase(12.0)[0] == pytest.approx(log.phase(10.0)[0] + 2 * np.pi * 4.0 * 2.0)
 
@@ -401,7 +401,7 @@ def test_road_without_chassis_filter_is_the_profile():
         ("sine:amplitude=0.005,frequency=1.0,pattern=torsion", Sine(0.005, 1.0, "torsion")),
         (
             "sweep:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log,pattern=heave",
-            Sweep(0.005, 0.5, 5.0, 20.0, law="log"),
+            Chirp(0.005, 0.5, 5.0, 20.0, law="log"),
         ),
         ("bump:height=0.04,length=0.6,speed=8", Bump(0.04, 0.6, 8.0)),
         ("road:class=C,speed_kmh=60,seed=1", RoadExcitation("C", 60 / 3.6, seed=1)),
@@ -444,7 +444,7 @@ def test_parse_excitation_documents_every_key_with_its_unit(kind):
     "exc",
     [
         Sine.per_mount([0.001, 0.002, 0.0, 0.003], [0.3, -1.0, 2.0, 0.1], 2.7, ramp_s=1.0),
-        Sweep(0.003, 7.0, 0.4, 12.5, law="linear", pattern="warp", axis="x", ramp_s=0.5),
+        Chirp(0.003, 7.0, 0.4, 12.5, law="linear", pattern="warp", axis="x", ramp_s=0.5),
         Bump(-0.05, 1.2, 13.9, start_s=1.0, shape="half_sine"),
         RoadExcitation("E", 22.2, seed=None, length_m=2000.0, dx_m=0.02, waviness=2.5),
     ],
@@ -525,8 +525,8 @@ INVALID_CONSTRUCTORS = [
     (lambda: Sine(0.001, 1.0, axis="w"), r"axis = 'w': must be one of x, y, z"),
     (lambda: Sine(0.001, 1.0, weights=(1, 1, 1, 1)), r"need pattern = 'custom'"),
     (lambda: Sine.per_mount([0.001, -0.001, 0, 0], [0] * 4, 1.0), r"amplitudes\[1\] = -0\.001"),
-    (lambda: Sweep(0.001, 1.0, 2.0, 0.0), r"duration_s = 0\.0 \[s\]: must be positive"),
-    (lambda: Sweep(0.001, 1.0, 2.0, 5.0, pattern="custom"), r"pattern = 'custom': must be one"),
+    (lambda: Chirp(0.001, 1.0, 2.0, 0.0), r"duration_s = 0\.0 \[s\]: must be positive"),
+    (lambda: Chirp(0.001, 1.0, 2.0, 5.0, pattern="custom"), r"pattern = 'custom': must be one"),
     (lambda: Bump(0.04, -0.6, 8.0), r"length_m = -0\.6 \[m\]: must be positive"),
     (lambda: Bump(0.04, 0.6, 8.0, shape="square"), r"shape = 'square'"),
     (lambda: RoadExcitation("Z"), r"road_class = 'Z': must be one of A, B"),
@@ -722,7 +722,7 @@ def test_every_mount_value_of_a_vector_is_checked(key, unit):
 
 def test_duration_hints():
     assert Sine(0.001, 1.0).duration_hint is None
-    assert Sweep(0.001, 1.0, 2.0, 17.0).duration_hint == 17.0
+    assert Chirp(0.001, 1.0, 2.0, 17.0).duration_hint == 17.0
     assert Bump(0.04, 0.6, 8.0, start_s=0.5).duration_hint == pytest.approx(0.5 + 3.6 / 8 + 3)
     assert RoadExcitation().duration_hint is None
 
@@ -732,7 +732,7 @@ def test_duration_hints():
     [
         Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion", ramp_s=0.5),
         Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="heave", axis="y"),
-        Sweep(amplitude_m=0.003, f_start_hz=0.5, f_end_hz=3.0, duration_s=4.0, law="log"),
+        Chirp(amplitude_m=0.003, f_start_hz=0.5, f_end_hz=3.0, duration_s=4.0, law="log"),
         Bump(height_m=0.03, length_m=0.5, speed_m_s=8.0),
         RoadExcitation("C", 60 / 3.6, seed=2),
     ],

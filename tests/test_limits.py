@@ -312,7 +312,7 @@ def test_a_too_large_step_is_refused_with_the_limit_and_the_mode():
         simulate(DEFAULT, dt=0.02, control_period=0.02)
     # a passive law applies its damping unclipped: 1 MN s/m sets a real pole at -3291 1/s
     with pytest.raises(ParameterError, match=r"dampers of rear_left, rear_right, a real pole"):
-        simulate(DEFAULT, controller=Passive(k_z=1e6), t_end=0.1, compile=False)
+        simulate(DEFAULT, law=Passive(k_z=1e6), t_end=0.1, compile=False)
 
 
 CABS = {

@@ -183,7 +183,7 @@ def test_energy_is_conserved_in_the_stops_when_undamped():
             xv = np.concatenate([[0, 0, z], rng.normal(0, 0.005, 3), rng.normal(0, 0.5, 6)])
             assert abs(float(dE(xv))) < 1e-6  # [W], terms ~1e4 W
     x0 = {"z": -0.06, "theta": 0.004}  # in the bump stops, bouncing into the rebound ones
-    run = simulate(cab, controller=Passive(k_z=0.0), x0=x0, t_end=1.0, compile=False)
+    run = simulate(cab, law=Passive(k_z=0.0), x0=x0, t_end=1.0, compile=False)
     energy = np.array([model.energy(row) for row in run.x])
     strokes = run.outputs["stroke_front_left"]
     assert strokes.min() < -0.03 - 0.01 and strokes.max() > 0.04  # both stops engaged

@@ -49,7 +49,7 @@ def test_energy_is_conserved_without_damping_from_a_large_displacement():
             dt=dt,
             control_period=10 * dt,
             bump_stops=False,
-            controller=Passive(k_z=0.0),
+            law=Passive(k_z=0.0),
         )
         energy = np.array([model.energy(x) for x in r.x[::20]])
         drift[dt] = np.abs(energy - energy[0]).max() / energy[0]

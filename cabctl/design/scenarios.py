@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
-from cabctl.excitation import RoadExcitation, Sine, Sweep
+from cabctl.excitation import Chirp, RoadExcitation, Sine
 from cabctl.linear.modes import coupled_modes
 
 
@@ -121,7 +121,7 @@ def accelerating(params: CabParams) -> Scenario:
     return Scenario(
         "accelerating",
         "frame torsion 3 mm, log sweep 0.2 -> 3 Hz over 60 s (vehicle accelerating)",
-        Sweep(
+        Chirp(
             amplitude_m=0.003,
             f_start_hz=0.2,
             f_end_hz=3.0,

@@ -20,7 +20,7 @@ Kinds
     Steady sine, per-mount sign pattern (:data:`cabctl.core.signals.MOUNT_PATTERNS`) or
     per-mount amplitude and phase (:meth:`Sine.per_mount`), with an optional smooth
     ramp-in.
-:class:`Sweep`
+:class:`Chirp`
     Linear or logarithmic chirp, up (vehicle accelerating) or down (braking).
 :class:`Bump`
     A (1 - cos) bump or pothole passed at constant speed; the rear mounts meet it
@@ -53,7 +53,7 @@ Modules
 :mod:`~cabctl.excitation.fields`
     The field metadata (unit, checks, spec key) and the one validation built on it.
 :mod:`~cabctl.excitation.periodic`
-    :class:`Sine`, :class:`Sweep` and their oscillation basis.
+    :class:`Sine`, :class:`Chirp` and their oscillation basis.
 :mod:`~cabctl.excitation.bump`
     :class:`Bump`.
 :mod:`~cabctl.excitation.road`
@@ -67,7 +67,7 @@ Modules
 from cabctl.excitation.base import Excitation, FrameMotion, wheelbase
 from cabctl.excitation.bump import Bump
 from cabctl.excitation.chassis import chassis_transfer, frame_response
-from cabctl.excitation.periodic import Sine, Sweep
+from cabctl.excitation.periodic import Chirp, Sine
 from cabctl.excitation.road import (
     DEFAULT_ROAD_UNIT_M,
     DEFAULT_TRACK_M,
@@ -90,12 +90,12 @@ __all__ = [
     "REFERENCE_SPATIAL_FREQUENCY",
     "ROAD_CLASSES",
     "Bump",
+    "Chirp",
     "Excitation",
     "FrameMotion",
     "RoadExcitation",
     "RoadProfile",
     "Sine",
-    "Sweep",
     "chassis_transfer",
     "frame_response",
     "iso8608_profile",

@@ -1,4 +1,4 @@
-"""Oscillating frame motion: the steady :class:`Sine` and the chirp :class:`Sweep`.
+"""Oscillating frame motion: the steady :class:`Sine` and the chirp :class:`Chirp`.
 
 Both move every mount as ``A_i r(t) sin(phase(t) + phi_i)`` along one axis, with a ramp
 ``r(t)`` and a per-mount amplitude ``A_i`` and phase offset ``phi_i``; they are sampled as
@@ -21,7 +21,7 @@ from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.excitation.base import Excitation, check_times, inputs_out
 from cabctl.excitation.fields import check_fields, spec_field
 
-#: Sweep laws: linear or logarithmic frequency in time.
+#: Chirp laws: linear or logarithmic frequency in time.
 SWEEP_LAWS = ("linear", "log")
 
 #: Rows per block of the basis-times-weights product in :meth:`_Oscillation.inputs`.
@@ -255,9 +255,9 @@ class Sine(_Oscillation):
         return out
 
 
-# -------------------------------------------------------------------------------- Sweep
+# -------------------------------------------------------------------------------- Chirp
 @dataclass(frozen=True)
-class Sweep(_Oscillation):
+class Chirp(_Oscillation):
     """Chirp: sine of constant amplitude whose frequency runs from ``f_start`` to ``f_end``.
 
     ``f_end > f_start`` is an up-sweep (a vehicle accelerating over a periodic road
@@ -280,7 +280,7 @@ class Sweep(_Oscillation):
     f_start_hz, f_end_hz : float
         Start and end frequency ``f0``, ``f1`` [Hz], > 0 (equal: a plain sine).
     duration_s : float
-        Sweep time ``T`` [s], > 0.
+        Chirp time ``T`` [s], > 0.
     law : str
         ``"linear"`` or ``"log"``.
     pattern : str
@@ -300,7 +300,7 @@ class Sweep(_Oscillation):
     axis: str = spec_field("axis", default="z", choices=AXES)
     ramp_s: float = spec_field("ramp", "s", default=0.0, nonnegative=True)
 
-    kind: ClassVar[str] = "sweep"
+    kind: ClassVar[str] = "chirp"
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -323,7 +323,7 @@ class Sweep(_Oscillation):
         return f0 * np.exp(self._log_rate() * tau)
 
     def phase(self, t) -> np.ndarray:
-        """Sweep phase ``Phi(t)`` [rad] at the times ``t`` [s] (continued at ``f_start`` /
+        """Chirp phase ``Phi(t)`` [rad] at the times ``t`` [s] (continued at ``f_start`` /
         ``f_end`` outside the sweep)."""
         t = check_times(t)
         f0, f1, T = self.f_start_hz, self.f_end_hz, self.duration_s

@@ -16,11 +16,14 @@ from cabctl.core.signals import MOUNT_NAMES
 from cabctl.excitation.base import Excitation
 from cabctl.excitation.bump import Bump
 from cabctl.excitation.fields import MOUNT_VECTOR, FieldSpec, field_specs
-from cabctl.excitation.periodic import Sine, Sweep
+from cabctl.excitation.periodic import Chirp, Sine
 from cabctl.excitation.road import RoadExcitation
 
 #: The excitation class of each spec kind.
-KINDS: dict[str, type[Excitation]] = {cls.kind: cls for cls in (Sine, Sweep, Bump, RoadExcitation)}
+KINDS: dict[str, type[Excitation]] = {cls.kind: cls for cls in (Sine, Chirp, Bump, RoadExcitation)}
+
+#: Older spelling of a kind, still read: the chirp was once called ``sweep``.
+KIND_ALIASES: dict[str, str] = {"sweep": "chirp"}
 
 #: Spec values that give None to a field declared with ``spec_none``.
 _NONE_WORDS = ("none", "off")
@@ -103,9 +106,9 @@ def parse_excitation(spec: str) -> Excitation:
       [rad], ``ramp`` [s], ``weights`` [-] and ``phases`` [rad] as 4 values ``a/b/c/d`` per
       mount (``weights`` implies ``pattern=custom``).
       Example ``sine:amplitude=0.005,frequency=1.0,pattern=torsion``.
-    - ``sweep`` (:class:`~cabctl.excitation.Sweep`): ``amplitude`` [m], ``f_start`` [Hz],
+    - ``chirp`` (:class:`~cabctl.excitation.Chirp`; ``sweep`` is read as ``chirp``): ``amplitude`` [m], ``f_start`` [Hz],
       ``f_end`` [Hz], ``duration`` [s], ``law`` (linear, log), ``pattern``, ``axis``,
-      ``ramp`` [s]. Example ``sweep:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log``.
+      ``ramp`` [s]. Example ``chirp:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log``.
     - ``bump`` (:class:`~cabctl.excitation.Bump`): ``height`` [m] (negative: pothole),
       ``length`` [m], ``speed`` [m/s] or ``speed_kmh`` [km/h], ``start`` [s], ``side``
       (both, left, right), ``shape`` (cosine, half_sine).
@@ -141,6 +144,7 @@ def parse_excitation(spec: str) -> Excitation:
         raise ParameterError(f"excitation = {spec!r}: expected a string KIND:key=value,...")
     kind, _, rest = spec.strip().partition(":")
     kind = kind.strip().lower()
+    kind = KIND_ALIASES.get(kind, kind)
     if kind not in KINDS:
         close = difflib.get_close_matches(kind, list(KINDS), n=1, cutoff=0.5)
         hint = f"; did you mean {close[0]!r}?" if close else ""

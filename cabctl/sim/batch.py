@@ -138,7 +138,7 @@ def _as_list(value) -> list | None:
 def sweep(
     params: CabParams,
     excitations=None,
-    controllers=None,
+    laws=None,
     t_end: float = 10.0,
     dt: float = DEFAULT_DT,
     control_period: float = DEFAULT_CONTROL_PERIOD,
@@ -176,7 +176,7 @@ def sweep(
         in what it reads of them, :meth:`~cabctl.excitation.Excitation.sampling_key`, else
         by each run in its thread), or one per run; a spec string is
         parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
-    controllers : ControlLaw or list, optional
+    laws : ControlLaw or list, optional
         One for all runs, or one per run (e.g. ``[Passive(k) for k in ...]``).
     t_end, dt, control_period, x0, bump_stops
         As in :func:`cabctl.simulate`.
@@ -209,12 +209,12 @@ def sweep(
         excitations = as_excitation(excitations, "excitations")
     else:
         exc_list = [as_excitation(e, f"excitations[{i}]") for i, e in enumerate(exc_list)]
-    ctrl_list = _as_list(controllers)
+    ctrl_list = _as_list(laws)
     per_design = designs if len(designs) > 1 or isinstance(params, list | tuple) else None
     sizes = {len(v) for v in (exc_list, ctrl_list, per_design) if v is not None}
     if len(sizes) > 1:
         raise ParameterError(
-            f"params, excitations and controllers: lists of different lengths {sorted(sizes)}"
+            f"params, excitations and laws: lists of different lengths {sorted(sizes)}"
         )
     n_runs = sizes.pop() if sizes else 1
     if exc_list and all(e == exc_list[0] for e in exc_list):  # one excitation, given per run
@@ -223,9 +223,9 @@ def sweep(
         raise ParameterError("sweep: no runs (empty list)")
     cabs = designs if per_design is not None else designs * n_runs
     if ctrl_list is None:
-        laws = [as_law(controllers, "controllers")] * n_runs
+        laws = [as_law(laws, "laws")] * n_runs
     else:
-        laws = [as_law(c, f"controllers[{i}]") for i, c in enumerate(ctrl_list)]
+        laws = [as_law(c, f"laws[{i}]") for i, c in enumerate(ctrl_list)]
     # every design checked before anything is compiled, the step of all of them at once
     states0, labels = {}, {}
     for i, cab in enumerate(cabs):
@@ -248,7 +248,7 @@ def sweep(
     )
     keys = {law.structure_key() for law in laws}
     if len(keys) > 1:
-        raise ParameterError(f"controllers: one structure per sweep, got {sorted(keys)}")
+        raise ParameterError(f"laws: one structure per sweep, got {sorted(keys)}")
     counts_before = compile_counts()
     groups = _engine_groups(cabs, laws[0], names, dt, control_period, bump_stops, parametric)
     shared = exc_list is None

@@ -32,7 +32,7 @@ from cabctl.sim.result import SimulationResult
 def simulate(
     params: CabParams,
     excitation=None,
-    controller=None,
+    law=None,
     t_end: float = 10.0,
     dt: float = DEFAULT_DT,
     control_period: float = DEFAULT_CONTROL_PERIOD,
@@ -53,7 +53,7 @@ def simulate(
         Frame motion with ``sample(t, params)`` (:mod:`cabctl.excitation`), or a spec string
         parsed as on the command line (``"sine:amplitude=0.005,frequency=0.45"``,
         :func:`cabctl.excitation.parse_excitation`); default none.
-    controller : ControlLaw, optional
+    law : ControlLaw, optional
         Damper control law (:mod:`controllers`); default passive ``k_z`` from ``params``.
     t_end : float
         Simulated time [s], rounded up to whole control periods.
@@ -93,7 +93,7 @@ def simulate(
         travel): names the time, the state and the limit.
     TypeError
         An argument of the wrong kind (``params``, ``excitation``, ``x0``, ``bump_stops``,
-        ``compile``), or ``controller`` is not a control law or does not follow the
+        ``compile``), or ``law`` is not a control law or does not follow the
         protocol (:func:`controllers.check_law`).
     """
     params = check_params(params)
@@ -104,7 +104,7 @@ def simulate(
     dt = check_number("dt", dt, "s", positive=True)
     check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
     bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
-    law = as_law(controller)
+    law = as_law(law)
     excitation = as_excitation(excitation)
     x0 = initial_state(x0, params)  # checked before anything is compiled
     check_step(params, dt, bump_stops)
