@@ -29,9 +29,9 @@ class LyapunovBangBang(ControlLaw):
     Design (:func:`cabctl.model.lyapunov.lyapunov_design`, from the cab): the general linear model
     (preload included) with every damper at ``k_min``, ``x' = A x + sum_i B_i f_i``, where
     ``f_i`` is the *extra* axial force of damper ``i`` on the cab beyond the ``k_min`` already
-    in ``A`` and ``B_i = [0; M^-1 J_i^T n]`` (``J_i`` = :func:`cabctl.core.kinematics.point_jacobian`
-    of the mount position, ``n`` vertical). ``P`` solves ``A^T P + P A = -Q`` (``A`` is
-    Hurwitz at ``k_min > 0``). Along the model,
+    in ``A`` and ``B_i = [0; M^-1 J_i^T n]`` (``J_i`` =
+    :func:`cabctl.core.kinematics.point_jacobian` of the mount position, ``n`` vertical).
+    ``P`` solves ``A^T P + P A = -Q`` (``A`` is Hurwitz at ``k_min > 0``). Along the model,
 
         dV/dt = d(x^T P x)/dt = -x^T Q x + 2 sum_i (x^T P B_i) f_i,
 
@@ -74,7 +74,8 @@ class LyapunovBangBang(ControlLaw):
                 raise ParameterError(f"Q: expected a finite 12x12 matrix, got shape {Q.shape}")
 
     def design(self, cab: CabParams) -> LyapunovDesign:
-        """``A``, ``B``, ``Q`` and ``P`` for the cab (:func:`cabctl.model.lyapunov.lyapunov_design`)."""
+        """``A``, ``B``, ``Q`` and ``P`` for the cab
+        (:func:`cabctl.model.lyapunov.lyapunov_design`)."""
         return lyapunov_design(cab, self.Q)
 
     def parameters(self, cab: CabParams) -> dict:

@@ -23,8 +23,8 @@ It always dissipates, ``P = F_cab v_rel = -k v_rel^2 <= 0`` (the model's ``dampe
 * **Groundhook**: the ideal force on the frame is ``-k_ground v_frame``; ``+k v_rel =
   -k_ground v_frame`` gives ``k = -k_ground v_frame / v_rel >= 0`` where
   ``v_frame v_rel < 0``. The frame motion is prescribed here (no frame dynamics in
-  :mod:`cabctl.model.nonlinear`), so groundhook can only be judged by what it does to the cab: it is a
-  reference, not a candidate.
+  :mod:`cabctl.model.nonlinear`), so groundhook can only be judged by what it does to the
+  cab: it is a reference, not a candidate.
 """
 
 from __future__ import annotations

@@ -322,7 +322,8 @@ def test_default_cab_table():
 
 
 def test_importing_ratios_and_the_map_leaves_matplotlib_unloaded():
-    """A process that imports cabctl.linear.ratios, cabctl.linear.adverse_map and cabctl.core.text, and
+    """A process that imports cabctl.linear.ratios, cabctl.linear.adverse_map and
+    cabctl.core.text, and
     computes ratios and a map without drawing, has no matplotlib module loaded."""
     code = textwrap.dedent(
         """

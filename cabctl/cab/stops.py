@@ -9,7 +9,8 @@ potential is ``k e**2 / 2 + k3 e**4 / 4`` [J], its tangent stiffness ``k + 3 k3 
 
 The laws use only ``+ - * **``, so they evaluate on numpy arrays and on CasADi symbols
 alike; the penetration itself (a comparison) is left to the model, which writes it as a
-branch-free select (:mod:`cabctl.model.nonlinear`) or with ``numpy.maximum`` (:mod:`cabctl.model.numpy_twin`).
+branch-free select (:mod:`cabctl.model.nonlinear`) or with ``numpy.maximum``
+(:mod:`cabctl.model.numpy_twin`).
 """
 
 from __future__ import annotations

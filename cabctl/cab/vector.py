@@ -1,7 +1,7 @@
 """The cab's numbers as an input of the compiled step, so one library serves a design sweep.
 
-The constant-folded step (:class:`cabctl.model.nonlinear.CabModel` by default) compiles every number of
-a :class:`~cabctl.cab.params.CabParams` into its code: each design is a library of its own. The
+The constant-folded step (:class:`cabctl.model.CabModel` by default) compiles every number
+of a :class:`~cabctl.cab.params.CabParams` into its code: each design is a library of its own. The
 *parametric* step (``CabModel(params, parametric=True)``) reads them from one more input, the
 cab vector of :func:`cab_vector`, laid out by :func:`cab_layout`; what cannot be an input --
 the number of anti-roll bars and rods, which axle a bar is on, each spring's kind, an

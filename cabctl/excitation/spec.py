@@ -106,7 +106,8 @@ def parse_excitation(spec: str) -> Excitation:
       [rad], ``ramp`` [s], ``weights`` [-] and ``phases`` [rad] as 4 values ``a/b/c/d`` per
       mount (``weights`` implies ``pattern=custom``).
       Example ``sine:amplitude=0.005,frequency=1.0,pattern=torsion``.
-    - ``chirp`` (:class:`~cabctl.excitation.Chirp`; ``sweep`` is read as ``chirp``): ``amplitude`` [m], ``f_start`` [Hz],
+    - ``chirp`` (:class:`~cabctl.excitation.Chirp`; ``sweep`` is read as ``chirp``):
+      ``amplitude`` [m], ``f_start`` [Hz],
       ``f_end`` [Hz], ``duration`` [s], ``law`` (linear, log), ``pattern``, ``axis``,
       ``ramp`` [s]. Example ``chirp:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log``.
     - ``bump`` (:class:`~cabctl.excitation.Bump`): ``height`` [m] (negative: pothole),

@@ -146,7 +146,8 @@ class AdverseMap:
             Axes to draw in; a new :class:`matplotlib.figure.Figure` if omitted.
         sources : iterable of ExcitationSource, optional
             Sources drawn as labelled vertical dashed lines (default
-            :data:`cabctl.linear.ratios.DEFAULT_SOURCES`); those outside the map's range are left out.
+            :data:`cabctl.linear.ratios.DEFAULT_SOURCES`); those outside the map's range are
+            left out.
 
         Returns
         -------

@@ -385,7 +385,8 @@ RELATIONS: tuple[AdverseRelation, ...] = (
 
 
 def relations(include_parametric: bool = True) -> tuple[AdverseRelation, ...]:
-    """The relations checked by :func:`adverse_ratios` and :func:`cabctl.linear.adverse_map.adverse_map`.
+    """The relations checked by :func:`adverse_ratios` and
+    :func:`cabctl.linear.adverse_map.adverse_map`.
 
     Parameters
     ----------
