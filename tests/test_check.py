@@ -242,7 +242,7 @@ def test_a_law_that_is_not_frozen_cannot_be_defined():
 def test_the_engine_checks_a_new_structure_before_it_compiles():
     with pytest.raises(TypeError, match=r"_ReadsSelf\).symbolic_step reads the numeric field"):
         simulate(DEFAULT, None, _ReadsSelf(), t_end=0.1)
-    with pytest.raises(TypeError, match=r"controller = 'skyhook': expected a control law"):
+    with pytest.raises(TypeError, match=r"law = 'skyhook': expected a control law"):
         simulate(DEFAULT, None, "skyhook", t_end=0.1)
     assert check_law(_Base(), DEFAULT).checked_fields == ("k_on",)
     r = simulate(DEFAULT, None, _Base(), t_end=0.1)

@@ -1,5 +1,5 @@
-"""The physical limits of a run (:mod:`cabctl.sim.limits`): initial states refused, runs stopped
-at the first recorded row beyond a limit, time steps beyond RK4's stability refused, and
+"""The physical limits of a run (:mod:`cabctl.cab.state_limits`): initial states refused, runs
+stopped at the first recorded row beyond a limit, time steps beyond RK4's stability refused, and
 arguments of the wrong kind named in a TypeError."""
 
 from __future__ import annotations
@@ -15,11 +15,12 @@ from conftest import mixed_cab, with_clearance
 
 import cabctl.sim.engine
 from cabctl import CabParams, ParameterError, SimulationError
-from cabctl.cab import params
+from cabctl.cab import params, state_limits
 from cabctl.cab.springs import AirSpring
 from cabctl.core.signals import MOUNT_NAMES, STATES
 from cabctl.excitation import Sine, parse_excitation
-from cabctl.sim import limits
+from cabctl.sim import divergence as run_checks
+from cabctl.sim import step_limit
 from cabctl.sim.batch import sweep
 from cabctl.sim.engine import DEFAULT_DT
 from cabctl.sim.simulation import simulate
@@ -117,7 +118,7 @@ def test_initial_states_within_the_limits_pass_and_are_checked_before_compiling(
         (TALL, state(theta=0.52, psi=-0.52)),
         (SHORT, state(z=-0.089)),  # a 11 mm strut
     ):
-        limits.check_initial_state(x0, cab)
+        state_limits.check_initial_state(x0, cab)
 
     def no_engine(*args, **kwargs):
         raise AssertionError("an engine was built for a refused state")
@@ -133,11 +134,11 @@ def test_initial_states_within_the_limits_pass_and_are_checked_before_compiling(
 def test_strut_lengths_are_signed():
     """Through the frame the strut length is negative, not the distance (the 0.2 m the
     unsigned model stroke would report as -0.1 m)."""
-    np.testing.assert_allclose(limits.strut_lengths(state(z=-0.5), DEFAULT), [-0.2] * 4)
-    np.testing.assert_allclose(limits.strut_lengths(state(), DEFAULT), DEFAULT.lengths)
+    np.testing.assert_allclose(state_limits.strut_lengths(state(z=-0.5), DEFAULT), [-0.2] * 4)
+    np.testing.assert_allclose(state_limits.strut_lengths(state(), DEFAULT), DEFAULT.lengths)
     frame = np.zeros(24)
     frame[2] = 0.1  # front_left's frame point up 0.1 m
-    np.testing.assert_allclose(limits.strut_lengths(state(), DEFAULT, frame)[0], 0.2)
+    np.testing.assert_allclose(state_limits.strut_lengths(state(), DEFAULT, frame)[0], 0.2)
 
 
 # ------------------------------------------------------------------------------ divergence
@@ -190,7 +191,7 @@ def test_divergence_names_the_first_row_beyond_a_limit(cab, at, row, match):
     """Each kind at the first row beyond it; a non-finite state before any other kind, the
     strokes (the mount's reason) before the angles of the same row."""
     x, strokes = rows(**at)
-    violation = limits.divergence(np.hstack([x, strokes]), x[-1], cab, strokes_at=12)
+    violation = run_checks.divergence(np.hstack([x, strokes]), x[-1], cab, strokes_at=12)
     assert violation is not None and violation.row == row
     assert __import__("re").search(match, violation.what), violation.what
     np.testing.assert_array_equal(violation.state, x[row])
@@ -199,17 +200,17 @@ def test_divergence_names_the_first_row_beyond_a_limit(cab, at, row, match):
 def test_divergence_fast_path_and_the_state_after_the_rows():
     x, strokes = rows(theta=(0, 0.5), stroke_front_left=(0, 0.139))
     record = np.hstack([x, np.full((len(x), 3), 1e3), strokes])  # other outputs between
-    scan = limits.RowScan(DEFAULT, strokes_at=15, rows=len(x))
+    scan = run_checks.RowScan(DEFAULT, strokes_at=15, rows=len(x))
     assert scan.clear(record, x[-1])
-    assert limits.divergence(record, x[-1], DEFAULT, 15, scan) is None
+    assert run_checks.divergence(record, x[-1], DEFAULT, 15, scan) is None
     final = state(v_z=np.nan)
-    violation = limits.divergence(record, final, DEFAULT, 15, scan)
+    violation = run_checks.divergence(record, final, DEFAULT, 15, scan)
     assert violation.row == len(x) and violation.what == "state v_z = nan"
-    assert limits.divergence(x, x[-1], DEFAULT) is None  # states only: no strokes
+    assert run_checks.divergence(x, x[-1], DEFAULT) is None  # states only: no strokes
     # the fast path's test of asymmetric stroke bounds is sufficient, the exact scan decides
     short = np.hstack([x, rows(stroke_rear_left=(0, 0.12))[1]])
-    assert not limits.RowScan(SHORT, 12, len(x)).clear(short, x[-1])
-    assert limits.divergence(short, x[-1], SHORT, 12) is None
+    assert not run_checks.RowScan(SHORT, 12, len(x)).clear(short, x[-1])
+    assert run_checks.divergence(short, x[-1], SHORT, 12) is None
 
 
 @pytest.fixture
@@ -217,14 +218,15 @@ def unlimited(monkeypatch):
     """Bounds wide open (the run records every row), and the real bounds to judge them;
     engines of their own (an engine keeps the bounds of its fast scan)."""
     monkeypatch.setattr(cabctl.sim.engine, "_ENGINES", {})
-    real = limits.bounds
+    real = state_limits.bounds
 
     def wide(params):
         b = real(params)
         inf = np.full(4, np.inf)
         return dataclasses.replace(b, state=np.full(12, np.inf), stroke_min=-inf, stroke_max=inf)
 
-    monkeypatch.setattr(limits, "bounds", wide)
+    monkeypatch.setattr(state_limits, "bounds", wide)  # x0's check reads these
+    monkeypatch.setattr(run_checks, "bounds", wide)  # the run's checks these
     return real
 
 
@@ -268,7 +270,7 @@ def test_a_run_stops_at_the_first_recorded_row_beyond_a_limit(unlimited, cab, ru
     )
     assert beyond.any() and beyond[0] == False  # noqa: E712 -- starts within
     t = free.t[np.argmax(beyond)]
-    limits.bounds = unlimited  # the real limits again, in a new engine
+    state_limits.bounds = run_checks.bounds = unlimited  # the real limits again, new engine
     cabctl.sim.engine._ENGINES.clear()
     with pytest.raises(SimulationError, match=rf"diverged at t = {t:.4f} s: .*{match}"):
         simulate(cab, **kwargs)
@@ -335,15 +337,15 @@ def test_the_default_step_passes_on_every_cab_and_damping_extreme(name):
     cab = CABS[name]
     for bump_stops in (True, False):
         for damping in (None, 0.0, cab.damping_max):
-            limits.check_step(cab, DEFAULT_DT, bump_stops, damping)
-            assert limits.rk4_step_limit(cab, bump_stops, damping).dt_max > 8 * DEFAULT_DT
+            step_limit.check_step(cab, DEFAULT_DT, bump_stops, damping)
+            assert step_limit.rk4_step_limit(cab, bump_stops, damping).dt_max > 8 * DEFAULT_DT
 
 
 def test_rk4_region_on_the_axes():
     """The region's reach: 2.785 on the negative real axis, 2 sqrt(2) on the imaginary
     axis (to 1e-9: bisection to round-off)."""
-    np.testing.assert_allclose(limits.rk4_radius([-1.0, 1j]), [2.785294, 2 * np.sqrt(2)], 1e-6)
-    assert limits.rk4_amplification(-2.7) < 1 < limits.rk4_amplification(-2.8)
+    np.testing.assert_allclose(step_limit.rk4_radius([-1.0, 1j]), [2.785294, 2 * np.sqrt(2)], 1e-6)
+    assert step_limit.rk4_amplification(-2.7) < 1 < step_limit.rk4_amplification(-2.8)
 
 
 def _stable(cab, dt, bump_stops, x0, n=400):
@@ -377,14 +379,14 @@ def test_the_step_limit_is_the_engines_stability_boundary(monkeypatch, unlimited
     to show (|R| > 1.003, about 1 % past the boundary); the linear model is the nonlinear
     one to ~1e-4 at this amplitude. With end stops: a 1 um free stroke keeps them engaged
     all the time (the limits are opened, the 4 um travel would stop the run at once)."""
-    monkeypatch.setattr(limits, "STEP_MARGIN", 10.0)  # let the check pass the unstable steps
+    monkeypatch.setattr(step_limit, "STEP_MARGIN", 10.0)  # let the check pass the unstable steps
     cab = CabParams.symmetric()
     if bump_stops:  # a free stroke far below any real mount's, so the stops stay engaged
         low = params.RANGES["clearance"]
         monkeypatch.setitem(params.RANGES, "clearance", dataclasses.replace(low, low=1e-7))
         cab = with_mounts(cab, "always_on_the_stops", clearance=1e-6)
     x0 = {name: 1e-4 for name in STATES[:6]}
-    estimate = limits.rk4_step_limit(cab, bump_stops, cab.damping).dt_max
+    estimate = step_limit.rk4_step_limit(cab, bump_stops, cab.damping).dt_max
     empirical = _empirical_limit(cab, estimate, bump_stops, x0)
     assert empirical == pytest.approx(estimate, rel=0.03)
 
@@ -417,13 +419,13 @@ SINE = Sine(amplitude_m=0.005, frequency_hz=0.45)
     [
         ({"params": "default"}, r"^params = 'default': expected a CabParams"),
         (
-            {"controller": "skyhook"},
-            r"^controller = 'skyhook': expected a control law .* not "
+            {"law": "skyhook"},
+            r"^law = 'skyhook': expected a control law .* not "
             r"its name",
         ),
-        ({"controller": 42}, r"^controller = 42: expected a control law"),
+        ({"law": 42}, r"^law = 42: expected a control law"),
         (
-            {"controller": SkyhookOnOff},
+            {"law": SkyhookOnOff},
             r"expected a control law .* \(the class: make one, "
             r"SkyhookOnOff\(\)\)$",
         ),
@@ -528,25 +530,31 @@ def test_the_damping_envelope_bounds_the_step_limit_of_settings_between_its_ends
             ends = rng.uniform(0.0, 2e4, (2, 4))
             low, high = ends.min(axis=0), ends.max(axis=0)
             inside = low + rng.uniform(0.0, 1.0, 4) * (high - low)
-            bound = min(limits.rk4_step_limit(DEFAULT, bump_stops, k).dt_max for k in (low, high))
-            worst = min(worst, limits.rk4_step_limit(DEFAULT, bump_stops, inside).dt_max / bound)
+            bound = min(
+                step_limit.rk4_step_limit(DEFAULT, bump_stops, k).dt_max for k in (low, high)
+            )
+            worst = min(
+                worst, step_limit.rk4_step_limit(DEFAULT, bump_stops, inside).dt_max / bound
+            )
         assert worst >= 0.9, (bump_stops, worst)
-        assert worst >= limits.STEP_MARGIN
+        assert worst >= step_limit.STEP_MARGIN
 
 
 def test_a_sweep_checks_the_step_once_for_its_passive_laws(monkeypatch):
     calls = []
-    original = limits.check_step
+    original = step_limit.check_step
     monkeypatch.setattr(
-        limits, "check_step", lambda *a, **k: calls.append(k.get("damping")) or original(*a, **k)
+        step_limit,
+        "check_step",
+        lambda *a, **k: calls.append(k.get("damping")) or original(*a, **k),
     )
     laws = [Passive(k_z=k) for k in np.linspace(500.0, 8000.0, 50)]
-    limits.check_applied_damping(DEFAULT, DEFAULT_DT, True, laws)
+    step_limit.check_applied_damping(DEFAULT, DEFAULT_DT, True, laws)
     assert len(calls) == 2
     np.testing.assert_array_equal(calls[0], np.full(4, 8000.0))
     np.testing.assert_array_equal(calls[1], np.full(4, 500.0))
     with pytest.raises(ParameterError, match=r"dt = 0\.001 s is too large"):
-        limits.check_applied_damping(DEFAULT, DEFAULT_DT, True, [*laws, Passive(k_z=1e6)])
+        step_limit.check_applied_damping(DEFAULT, DEFAULT_DT, True, [*laws, Passive(k_z=1e6)])
 
 
 def test_the_batched_check_gives_every_cabs_limit_and_its_error():
@@ -555,23 +563,25 @@ def test_the_batched_check_gives_every_cabs_limit_and_its_error():
     cases are set from check_step's own: 1.001 and 0.999 of STEP_MARGIN times the limit, a
     margin far above the eigensolvers' round-off (1e-13 of |lambda|)."""
     cabs = list(CABS.values())
-    limits.check_design_steps(cabs, DEFAULT_DT, True)
-    limits.check_design_steps(cabs, DEFAULT_DT, False)
-    worst = min(limits.rk4_step_limit(cab, True).dt_max for cab in cabs)
-    limits.check_design_steps(cabs, 0.999 * limits.STEP_MARGIN * worst, True)
-    too_large = 1.001 * limits.STEP_MARGIN * worst
-    first = next(i for i, c in enumerate(cabs) if limits.rk4_step_limit(c, True).dt_max == worst)
+    step_limit.check_design_steps(cabs, DEFAULT_DT, True)
+    step_limit.check_design_steps(cabs, DEFAULT_DT, False)
+    worst = min(step_limit.rk4_step_limit(cab, True).dt_max for cab in cabs)
+    step_limit.check_design_steps(cabs, 0.999 * step_limit.STEP_MARGIN * worst, True)
+    too_large = 1.001 * step_limit.STEP_MARGIN * worst
+    first = next(
+        i for i, c in enumerate(cabs) if step_limit.rk4_step_limit(c, True).dt_max == worst
+    )
     with pytest.raises(ParameterError) as single:
-        limits.check_step(cabs[first], too_large, True)
+        step_limit.check_step(cabs[first], too_large, True)
     with pytest.raises(ParameterError) as batched:
-        limits.check_design_steps(cabs, too_large, True)
+        step_limit.check_design_steps(cabs, too_large, True)
     assert str(batched.value) == f"params[{first}] ({cabs[first].name!r}): {single.value}"
     # a damping a passive law applies as it is: checked besides the cab's own range
     applied = [(np.full(4, 1e6),) if i == 2 else () for i in range(len(cabs))]
     with pytest.raises(ParameterError, match=r"^params\[2\] \('mixed'\): dt = 0\.001 s"):
-        limits.check_design_steps(cabs, DEFAULT_DT, True, applied=applied)
+        step_limit.check_design_steps(cabs, DEFAULT_DT, True, applied=applied)
     with pytest.raises(ParameterError, match=r"^dt = -1\.0 \[s\]: must be positive"):
-        limits.check_design_steps(cabs, -1.0)
+        step_limit.check_design_steps(cabs, -1.0)
 
 
 def test_a_sweep_names_the_design_whose_step_is_too_large():

@@ -187,7 +187,7 @@ def test_divergence_after_the_horizon_is_not_an_error():
         ({"dt": 1e-3, "control_period": 2.5e-3}, "control_period = 0.0025 .* whole multiple"),
         ({"x0": {"rol": 0.1}}, "unknown state 'rol'"),
         ({"x0": [0.0] * 5}, "x0: expected 12"),
-        ({"controller": Passive(k_z=-5.0)}, r"k_z\[front_left\] = -5\.0 \[N s/m\]"),
+        ({"law": Passive(k_z=-5.0)}, r"k_z\[front_left\] = -5\.0 \[N s/m\]"),
     ],
 )
 def test_invalid_arguments(kwargs, match):

@@ -14,7 +14,7 @@ static shear (:mod:`cabctl.cab.params`: a least-squares solve, not worth writing
 and the design pose is then exactly the equilibrium of each design as in a single run), each
 spring's numbers (a table's curve resolved at its static load), the stops, the bushings, the
 damping range, mass, inertia and its inverse, the seat, the bars' rates, the rods and their
-brackets' frame weights, and the inverse stroke bounds of :func:`cabctl.sim.limits.bounds`.
+brackets' frame weights, and the inverse stroke bounds of :func:`cabctl.cab.state_limits.bounds`.
 
 A law or a metric that reads the cab's numbers while its step is built would compile the base
 cab's into a step shared by other designs: the parametric engine gives them a
@@ -30,10 +30,10 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.cab.springs import spring_inputs, spring_structure, symbolic_spring
+from cabctl.cab.state_limits import bounds
 from cabctl.cab.stops import EndStop
 from cabctl.core.errors import CabDependentError
-from cabctl.sim.limits import bounds
-from controllers.protocol import Layout
+from cabctl.core.layout import Layout
 
 #: The fields of an end stop that enter the cab vector, per mount.
 STOP_FIELDS = ("clearance", "stiffness", "cubic")

@@ -222,7 +222,7 @@ def _check_options(args) -> None:
         from cabctl.cab.params import RANGES
 
         check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
-    # --x0 values are checked by the library against the cab's limits (cabctl.sim.limits)
+    # --x0 values are checked by the library against the cab's limits (cabctl.cab.state_limits)
 
 
 def _check_paths(args) -> None:

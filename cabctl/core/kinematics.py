@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["point_jacobian", "rigid_body_mass_matrix", "rotation", "skew"]
+
 
 def skew(r) -> np.ndarray:
     """Cross-product matrix ``[r]x`` with ``skew(r) @ v == cross(r, v)``."""
@@ -28,3 +30,14 @@ def rigid_body_mass_matrix(mass: float, inertia) -> np.ndarray:
     out[:3, :3] = mass * np.eye(3)
     out[3:, 3:] = np.asarray(inertia, dtype=float)
     return out
+
+
+def rotation(theta: float, psi: float, phi: float) -> np.ndarray:
+    """Rotation matrix body -> fixed of the Tait-Bryan Z-Y-X angles [rad] (numpy)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    cf, sf = np.cos(phi), np.sin(phi)
+    Rx = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cf, -sf, 0], [sf, cf, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx

@@ -77,7 +77,9 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
         metrics = {m: float(result.metrics[m][i]) for m in run_metrics}
         reasons = []
         if diverged:
-            reasons.append("diverged: a state went non-finite or past a limit of cabctl.sim.limits")
+            reasons.append(
+                "diverged: a state went non-finite or past a limit of cabctl.cab.state_limits"
+            )
         if design_metrics:
             values, why = per_design[designs[i][0]]
             metrics.update(values)

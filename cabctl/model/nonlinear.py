@@ -50,7 +50,7 @@ if TYPE_CHECKING:  # python-control loads when a state space is built
 
 #: Index ranges of the state vector.
 POSITION, ANGLES, VELOCITY, RATE = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
-# The cab's roll, pitch, rate and stroke limits live in cabctl.sim.limits.
+# The cab's roll, pitch, rate and stroke limits live in cabctl.cab.state_limits.
 
 
 def rotation(theta, psi, phi):

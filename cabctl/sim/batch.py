@@ -11,6 +11,7 @@ import numpy as np
 from cabctl.cab.params import CabParams
 from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.core.layout import Layout
 from cabctl.excitation import Excitation
 from cabctl.sim.compile import compile_counts
 from cabctl.sim.engine import (
@@ -28,9 +29,9 @@ from cabctl.sim.engine import (
     initial_state,
     sample_frame,
 )
-from cabctl.sim.limits import applied_extremes, check_design_steps
 from cabctl.sim.metrics import metric_names
-from controllers.protocol import Layout, describe
+from cabctl.sim.step_limit import applied_extremes, check_design_steps
+from controllers.protocol import describe
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class SweepResult:
         Each requested metric (:data:`cabctl.sim.metrics.METRICS`), an array over the runs (NaN
         for a diverged run).
     diverged : ndarray of bool
-        Runs that went non-finite or past a limit of :mod:`cabctl.sim.limits` (roll, pitch, a
+        Runs that went non-finite or past a limit of :mod:`cabctl.cab.state_limits` (roll, pitch, a
         rate, a strut through the frame, a stroke beyond the mount's travel).
     layout : Layout
         Names and shapes of the laws' numeric parameters.
@@ -363,7 +364,7 @@ def sweep(
     values = [plan.finish(acc, n_samples) for acc in acc_final]
     bad, peak_ratio = acc_final[:, plan.size], acc_final[:, plan.size + 1]
     diverged = ~np.isfinite(acc_final[:, : plan.size + 2]).all(axis=1) | (bad > 0)
-    diverged |= peak_ratio > 1.0  # beyond a limit of cabctl.sim.limits
+    diverged |= peak_ratio > 1.0  # beyond a limit of cabctl.cab.state_limits
     result = {name: np.array([v[name] for v in values]) for name in names}
     for column in result.values():
         column[diverged] = np.nan

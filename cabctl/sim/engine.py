@@ -26,13 +26,14 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.cab.state_limits import check_initial_state
 from cabctl.cab.vector import DampingRangeCab, cab_vector, structure_key
 from cabctl.core.errors import ParameterError, SimulationError, check_number
 from cabctl.core.signals import MOUNT_NAMES, SENSORS, STATE_UNIT, STATES
 from cabctl.excitation import Excitation, parse_excitation
 from cabctl.model.nonlinear import CabModel
-from cabctl.sim import limits
 from cabctl.sim.compile import chain, compiled_chain
+from cabctl.sim.divergence import RowScan, divergence, limit_ratio
 from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
 from controllers.check import check_law
 from controllers.passive import Passive
@@ -67,32 +68,32 @@ PARAMETRIC_METRICS_CHAIN = ({0: 0, 1: 1}, (4, 5))
 
 #: Slots the metrics chunk keeps after the registry's accumulators: the count of non-finite
 #: samples, the peak ratio of a bounded state or stroke to its limit
-#: (:func:`cabctl.sim.limits.limit_ratio`, > 1: beyond), the state at the horizon's end (12) and
+#: (:func:`cabctl.sim.divergence.limit_ratio`, > 1: beyond), the state at the horizon's end (12) and
 #: the k_z applied over its last sub-step (4) [N s/m].
 GUARD_SLOTS = 1 + 1 + 12 + 4
 
 
-def as_law(controller, argument: str = "controller") -> ControlLaw:
-    """``controller`` (None: :class:`controllers.Passive`) checked to be a control law.
+def as_law(law, argument: str = "law") -> ControlLaw:
+    """``law`` (None: :class:`laws.Passive`) checked to be a control law.
 
     Raises
     ------
     TypeError
         Anything else (a law's name, its class instead of an instance), naming ``argument``.
     """
-    if controller is None:
+    if law is None:
         return Passive()
-    if not isinstance(controller, ControlLaw):
+    if not isinstance(law, ControlLaw):
         hint = ""
-        if isinstance(controller, type) and issubclass(controller, ControlLaw):
-            hint = f" (the class: make one, {controller.__name__}())"
-        elif isinstance(controller, str):
+        if isinstance(law, type) and issubclass(law, ControlLaw):
+            hint = f" (the class: make one, {law.__name__}())"
+        elif isinstance(law, str):
             hint = " (a law object, not its name)"
         raise TypeError(
-            f"{argument} = {controller!r}: expected a control law (a controllers.ControlLaw, "
-            f"e.g. controllers.SkyhookOnOff()) or None for the cab's passive dampers{hint}"
+            f"{argument} = {law!r}: expected a control law (a laws.ControlLaw, "
+            f"e.g. laws.SkyhookOnOff()) or None for the cab's passive dampers{hint}"
         )
-    return controller
+    return law
 
 
 def as_excitation(excitation, argument: str = "excitation"):
@@ -257,7 +258,7 @@ class Engine:
 
         ``x0`` (12) is taken as it is: the callers check it once against the cab's limits
         (:func:`initial_state`), and the step against the damping of a law that is not
-        clipped to the semi-active range (:func:`cabctl.sim.limits.check_applied_damping`).
+        clipped to the semi-active range (:func:`cabctl.sim.step_limit.check_applied_damping`).
         """
         cab = self.params if params is None else params
         k0 = np.asarray(law.initial_damping(cab), dtype=float)
@@ -393,7 +394,7 @@ class Engine:
     def _control_step(self) -> ca.Function:
         """(s, frames, law_params) -> (s_next, record), record columns
         ``[x; y (the :attr:`recorded_outputs`); signals; limit ratio; k]``: the limit ratio
-        (:func:`cabctl.sim.limits.limit_ratio`, > 1 beyond a limit) is what :meth:`_check` reads
+        (:func:`cabctl.sim.divergence.limit_ratio`, > 1 beyond a limit) is what :meth:`_check` reads
         of a row, computed here while the row is in registers."""
         s, frames, law_params, cab = self._symbols()
         s_next, samples = self._integrate(s, frames, law_params, cab)
@@ -412,14 +413,14 @@ class Engine:
         )
 
     def _limit_ratio(self, x, y, cab=None):
-        """:func:`cabctl.sim.limits.limit_ratio` of the state ``x`` and the outputs ``y`` (the
+        """:func:`cabctl.sim.divergence.limit_ratio` of the state ``x`` and the outputs ``y`` (the
         stroke bounds from the cab vector ``cab`` of a parametric step)."""
         strokes = [y[self.output_names.index(f"stroke_{m}")] for m in MOUNT_NAMES]
         if cab is None:
-            return limits.limit_ratio(x, strokes, self.params)
+            return limit_ratio(x, strokes, self.params)
         view = self.cab_layout.view(cab)
         inverse = (view["inverse_stroke_max"], view["inverse_stroke_min"])
-        return limits.limit_ratio(x, strokes, self.params, inverse)
+        return limit_ratio(x, strokes, self.params, inverse)
 
     @property
     def limit_column(self) -> int:
@@ -721,7 +722,7 @@ class Engine:
 
     def _check(self, rows: np.ndarray, final: np.ndarray, start: int, params=None) -> None:
         """Raise SimulationError at the first recorded row beyond the cab's limits
-        (:func:`cabctl.sim.limits.divergence`: non-finite, roll or pitch, a rate, a strut
+        (:func:`cabctl.sim.divergence.divergence`: non-finite, roll or pitch, a rate, a strut
         through the frame, a stroke beyond the mount's travel), naming time, state, limit.
 
         ``rows`` are a chunk's recorded rows, ``final`` its end state, ``start`` the first
@@ -729,18 +730,18 @@ class Engine:
         (:meth:`_control_step`) -- the rows come from memory, not the cache, so it costs
         what reading the pitch did -- and the finite ``final`` (a NaN, which compares
         false, never leaves the state once there); the exact scan runs only past it.
-        Rows of the states alone (12 columns) get :class:`cabctl.sim.limits.RowScan`.
+        Rows of the states alone (12 columns) get :class:`cabctl.sim.divergence.RowScan`.
         ``params``: the cab run (default the engine's).
         """
         params = self.params if params is None else params
         if rows.shape[1] <= self.limit_column:  # the states alone
-            scan = limits.RowScan(params, None, len(rows))
-            violation = limits.divergence(rows, final, params, None, scan)
+            scan = RowScan(params, None, len(rows))
+            violation = divergence(rows, final, params, None, scan)
         elif np.isfinite(final).all() and rows[:, self.limit_column].max() <= 1.0:
             return
         else:
             strokes_at = 12 + self.recorded_outputs.index(f"stroke_{MOUNT_NAMES[0]}")
-            violation = limits.divergence(rows, final, params, strokes_at)
+            violation = divergence(rows, final, params, strokes_at)
         if violation is not None:
             t = (start + violation.row) * self.dt  # row j holds the state at step start + j
             raise SimulationError(violation.message(t))
@@ -783,7 +784,7 @@ def get_engine(
 def initial_state(x0, params: CabParams | None = None) -> np.ndarray:
     """The cab's initial state (12, :data:`cabctl.core.signals.STATES`) from None (the static
     equilibrium), a ``{name: value}`` mapping or 12 numbers (a 1-D sequence), checked
-    against ``params``'s limits (:func:`cabctl.sim.limits.check_initial_state`) if given.
+    against ``params``'s limits (:func:`cabctl.cab.state_limits.check_initial_state`) if given.
 
     Raises
     ------
@@ -824,7 +825,7 @@ def initial_state(x0, params: CabParams | None = None) -> np.ndarray:
         for j, name in enumerate(STATES):
             check_number(f"x0.{name}", state[j], STATE_UNIT[name])  # finite
     if params is not None:
-        limits.check_initial_state(state, params)
+        check_initial_state(state, params)
     return state
 
 

@@ -24,9 +24,9 @@ from cabctl.sim.engine import (
     get_engine,
     initial_state,
 )
-from cabctl.sim.limits import check_applied_damping, check_step
 from cabctl.sim.metrics import metric_names
 from cabctl.sim.result import SimulationResult
+from cabctl.sim.step_limit import check_applied_damping, check_step
 
 
 def simulate(
@@ -59,13 +59,13 @@ def simulate(
         Simulated time [s], rounded up to whole control periods.
     dt : float
         RK4 step [s], within RK4's stability limit on this cab
-        (:func:`cabctl.sim.limits.check_step`).
+        (:func:`cabctl.sim.step_limit.check_step`).
     control_period : float
         Controller period [s], a whole multiple of ``dt``.
     x0 : array or dict, optional
         Initial state (12 numbers, :data:`cabctl.core.signals.STATES`) or ``{name: value}``
         [m, rad, m/s, rad/s]; default the static equilibrium. Checked against the cab's
-        limits (:mod:`cabctl.sim.limits`) before anything is compiled.
+        limits (:mod:`cabctl.cab.state_limits`) before anything is compiled.
     bump_stops : bool
         Model the end stops.
     compile : bool
@@ -88,7 +88,7 @@ def simulate(
         (beyond the cab's limits), ``record_every``, an excitation spec that does not
         parse; or a run that would exceed the step or memory limits (:mod:`cabctl.core.resources`).
     SimulationError
-        The run left the cab's limits (:func:`cabctl.sim.limits.divergence`: non-finite, roll or
+        The run left the cab's limits (:func:`cabctl.sim.divergence.divergence`: non-finite, roll or
         pitch beyond 30 deg, a rate, a strut through the frame, a stroke beyond the mount's
         travel): names the time, the state and the limit.
     TypeError
