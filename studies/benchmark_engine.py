@@ -42,7 +42,7 @@ from cabctl import CabParams
 from cabctl.excitation import Sine
 from cabctl.model.numpy_twin import NumpyTwin
 from cabctl.sim.batch import sweep
-from cabctl.sim.compile import chain, compiled
+from cabctl.sim.codegen import chain, compiled
 from cabctl.sim.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
@@ -239,7 +239,7 @@ def metrics_chunk_seconds(engine, params: CabParams, frames: np.ndarray):
 def design_sweep_timings(params: CabParams, quick: bool) -> dict:
     """A design sweep of 10 s runs on the parametric step (one library), and the step's
     cost against the constant-folded one's (alternating, one process)."""
-    from cabctl.sim.compile import compile_counts
+    from cabctl.sim.library_cache import compile_counts
 
     designs = spread_and_stiffness(params, 4 if quick else 10)
     before = compile_counts()
@@ -291,7 +291,7 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability
     from cabctl.floquet.cab import compiled_period_map, forcing_parameters, resolve_damping
-    from cabctl.sim.compile import compile_counts
+    from cabctl.sim.library_cache import compile_counts
 
     metric = "floquet_growth_rate_per_s"
     sine = scenario("parametric_roll", params).excitation

@@ -35,7 +35,7 @@ from cabctl.design.store import OUTPUT, ResultStore, point_key
 from cabctl.design.study import BATCH_RUNS, STORE_NAME, evaluate_runs, run_study
 from cabctl.design.study_spec import load_spec
 from cabctl.sim.batch import sweep
-from cabctl.sim.compile import compile_counts
+from cabctl.sim.library_cache import compile_counts
 from controllers import Passive
 
 SCENARIO = "sine:amplitude=0.005,frequency=0.9,pattern=torsion"

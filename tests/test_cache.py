@@ -24,7 +24,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import cabctl.sim.compile as cc
+import cabctl.sim.codegen as codegen
+import cabctl.sim.library_cache as library_cache
 
 TESTS = Path(__file__).resolve().parent
 X = [0.3, -1.2, 2.0]
@@ -68,9 +69,9 @@ def python(code: str, cache: Path, **env) -> subprocess.Popen:
 
 PRINT_TARGET = textwrap.dedent(
     """
-    import cabctl.sim.compile as cc
+    import cabctl.sim.codegen as codegen
     from test_cache import hexes, target
-    g = cc.compiled(target())
+    g = codegen.compiled(target())
     assert g.is_a("External"), "not compiled"
     print(" ".join(hexes(g)))
     """
@@ -89,7 +90,10 @@ def pristine(tmp_path_factory):
     library of ``foreign`` under the same function name."""
     root = tmp_path_factory.mktemp("pristine")
     numbers = finish(python(PRINT_TARGET, root / "target")).split()
-    code = "import cabctl.sim.compile as cc\nfrom test_cache import foreign\ncc.compiled(foreign())"
+    code = (
+        "import cabctl.sim.codegen as codegen\nfrom test_cache import foreign\n"
+        "codegen.compiled(foreign())"
+    )
     finish(python(code, root / "foreign"))
     (library,) = (root / "target").glob("*.so")
     (foreign_library,) = (root / "foreign").glob("*.so")
@@ -99,9 +103,9 @@ def pristine(tmp_path_factory):
 @pytest.fixture
 def fresh_state(monkeypatch):
     """The cache module as in a new process: no folders resolved, nothing verified."""
-    monkeypatch.setattr(cc, "_folders", {})
-    monkeypatch.setattr(cc, "_temporary", [])
-    monkeypatch.setattr(cc, "_verified", {})
+    monkeypatch.setattr(library_cache, "_folders", {})
+    monkeypatch.setattr(library_cache, "_temporary", [])
+    monkeypatch.setattr(library_cache, "_verified", {})
     monkeypatch.delenv("CABCTL_CACHE_MAX_MB", raising=False)
 
 
@@ -174,17 +178,17 @@ def test_a_damaged_entry_is_rebuilt_with_a_warning(
     damage(library, library.with_suffix(".json"), other)
     monkeypatch.setenv("CABCTL_CACHE", str(cache))
     with pytest.warns(RuntimeWarning, match=f"{re.escape(name)} ({reported}).*; rebuilding it"):
-        g = cc.compiled(target())
+        g = codegen.compiled(target())
     assert g.is_a("External")
     assert hexes(g) == numbers
     meta = json.loads(library.with_suffix(".json").read_text())
     assert meta["size"] == library.stat().st_size
-    assert meta["sha256"] == cc.hashlib.sha256(library.read_bytes()).hexdigest()
+    assert meta["sha256"] == library_cache.hashlib.sha256(library.read_bytes()).hexdigest()
     assert not list(cache.glob("*.tmp"))
-    monkeypatch.setattr(cc, "_verified", {})  # as a new process would: verify again
+    monkeypatch.setattr(library_cache, "_verified", {})  # as a new process would: verify again
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert hexes(cc.compiled(target())) == numbers
+        assert hexes(codegen.compiled(target())) == numbers
 
 
 def test_the_foreign_library_would_mislead(pristine):
@@ -196,12 +200,14 @@ def test_verification_hashes_a_library_once_per_process(pristine, tmp_path, monk
     folder, _, numbers, _ = pristine
     shutil.copytree(folder, tmp_path / "cache")
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(cc, "_verified", {})
+    monkeypatch.setattr(library_cache, "_verified", {})
     calls = []
-    digest = cc.hashlib.file_digest
-    monkeypatch.setattr(cc.hashlib, "file_digest", lambda *a: calls.append(1) or digest(*a))
+    digest = library_cache.hashlib.file_digest
+    monkeypatch.setattr(
+        library_cache.hashlib, "file_digest", lambda *a: calls.append(1) or digest(*a)
+    )
     for _ in range(3):
-        assert hexes(cc.compiled(target())) == numbers
+        assert hexes(codegen.compiled(target())) == numbers
     assert len(calls) == 1
 
 
@@ -215,7 +221,7 @@ def test_processes_racing_on_an_empty_cache_compile_once(pristine, tmp_path):
     """Four processes start on an empty cache at once (the compiler slowed down so that
     all arrive during the build): one compiles, the others wait for its lock, and all
     load the one library."""
-    log = tmp_path / "cc.log"
+    log = tmp_path / "library_cache.log"
     wrapper = compiler_wrapper(tmp_path / "cc", f'echo call >> {log}\nsleep 1\nexec cc "$@"')
     cache = tmp_path / "cache"
     racers = [python(PRINT_TARGET, cache, CC=str(wrapper)) for _ in range(4)]
@@ -282,13 +288,13 @@ def test_stale_temporaries_are_swept_by_the_next_build(tmp_path, monkeypatch, fr
     fcntl.flock(lock, fcntl.LOCK_EX)  # a build of that entry is running
     try:
         monkeypatch.setenv("CABCTL_CACHE", str(cache))
-        assert cc.compiled(target()).is_a("External")
+        assert codegen.compiled(target()).is_a("External")
         assert sorted(p.name for p in cache.glob("*.tmp")) == sorted([young.name, busy.name])
         assert not list(cache.glob("cabctl_old_*"))  # nor their lock files
-        assert cc.prune_cache(cache)["temporaries"] == 1  # the young one
+        assert library_cache.prune_cache(cache)["temporaries"] == 1  # the young one
     finally:
         os.close(lock)
-    assert cc.prune_cache(cache)["temporaries"] == 1  # the busy one, now free
+    assert library_cache.prune_cache(cache)["temporaries"] == 1  # the busy one, now free
     assert len(list(cache.glob("cabctl_cache_f-*.so"))) == 1  # within the cap: kept
 
 
@@ -298,20 +304,23 @@ def test_the_cap_prunes_the_least_recently_loaded(tmp_path, monkeypatch, fresh_s
     cache = tmp_path / "cache"
     monkeypatch.setenv("CABCTL_CACHE", str(cache))
     functions = {n: lru_function(f"cabctl_lru_{n}") for n in "abcd"}
-    cc.compiled(functions["a"])
+    codegen.compiled(functions["a"])
     time.sleep(0.02)
-    cc.compiled(functions["b"])
+    codegen.compiled(functions["b"])
     time.sleep(0.02)
-    cc.compiled(functions["a"])  # a load, not a build: "used" now
-    sizes = {stem: e["bytes"] for stem, e in cc._entries(cache).items()}
+    codegen.compiled(functions["a"])  # a load, not a build: "used" now
+    sizes = {stem: e["bytes"] for stem, e in library_cache._entries(cache).items()}
     assert len(sizes) == 2
     monkeypatch.setenv("CABCTL_CACHE_MAX_MB", str(1.25 * sum(sizes.values()) / 1e6))
     time.sleep(0.02)
-    cc.compiled(functions["c"])  # three entries where two and a half fit
-    assert sorted(s.split("-")[0] for s in cc._entries(cache)) == ["cabctl_lru_a", "cabctl_lru_c"]
+    codegen.compiled(functions["c"])  # three entries where two and a half fit
+    assert sorted(s.split("-")[0] for s in library_cache._entries(cache)) == [
+        "cabctl_lru_a",
+        "cabctl_lru_c",
+    ]
     monkeypatch.setenv("CABCTL_CACHE_MAX_MB", "0")
-    g = cc.compiled(functions["d"])
-    assert [s.split("-")[0] for s in cc._entries(cache)] == ["cabctl_lru_d"]
+    g = codegen.compiled(functions["d"])
+    assert [s.split("-")[0] for s in library_cache._entries(cache)] == ["cabctl_lru_d"]
     np.testing.assert_array_equal(np.asarray(g(X)), np.asarray(functions["d"](X)))
     assert not list(cache.glob("*.tmp"))
 
@@ -319,9 +328,9 @@ def test_the_cap_prunes_the_least_recently_loaded(tmp_path, monkeypatch, fresh_s
 def test_a_bad_cap_warns_and_uses_the_default(monkeypatch):
     monkeypatch.setenv("CABCTL_CACHE_MAX_MB", "lots")
     with pytest.warns(RuntimeWarning, match="CABCTL_CACHE_MAX_MB = 'lots'.*200 MB"):
-        assert cc.cache_cap_mb() == cc.CACHE_MAX_MB
+        assert library_cache.cache_cap_mb() == library_cache.CACHE_MAX_MB
     monkeypatch.setenv("CABCTL_CACHE_MAX_MB", "12.5")
-    assert cc.cache_cap_mb() == 12.5
+    assert library_cache.cache_cap_mb() == 12.5
 
 
 def test_a_file_as_the_cache_falls_back_to_a_temporary_folder(
@@ -331,14 +340,14 @@ def test_a_file_as_the_cache_falls_back_to_a_temporary_folder(
     file.write_text("")
     monkeypatch.setenv("CABCTL_CACHE", str(file))
     with pytest.warns(RuntimeWarning, match=r"CABCTL_CACHE = .*not-a-folder.* is a file") as got:
-        g = cc.compiled(target())
+        g = codegen.compiled(target())
     assert len(got) == 1  # and no virtual-machine fallback
     assert hexes(g) == pristine[2]
-    (folder,) = cc._temporary
+    (folder,) = library_cache._temporary
     assert folder.name.startswith("cabctl-cache-") and list(folder.glob("*.so"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # warned once per process
-        assert cc.cache_dir() == folder
+        assert library_cache.cache_dir() == folder
 
 
 def test_a_cache_under_a_file_warns_and_its_stand_in_is_removed_at_exit(pristine, tmp_path):
@@ -346,7 +355,10 @@ def test_a_cache_under_a_file_warns_and_its_stand_in_is_removed_at_exit(pristine
     the temporary folder gone once the process has ended."""
     file = tmp_path / "file"
     file.write_text("")
-    code = PRINT_TARGET + "print(cc.cache_dir())\n"
+    code = (
+        PRINT_TARGET
+        + "import cabctl.sim.library_cache as library_cache\nprint(library_cache.cache_dir())\n"
+    )
     out, err = python(code, file / "sub", TMPDIR=str(tmp_path)).communicate(timeout=240)
     assert re.search(r"CABCTL_CACHE = .*file/sub.* cannot be created, .*file.* being a file", err)
     numbers, folder = out.splitlines()
@@ -361,7 +373,7 @@ def test_an_unwritable_cache_falls_back(tmp_path, monkeypatch, fresh_state):
     folder.mkdir(mode=0o500)
     monkeypatch.setenv("CABCTL_CACHE", str(folder))
     with pytest.warns(RuntimeWarning, match="CABCTL_CACHE = .* it is not writable"):
-        assert cc.compiled(target()).is_a("External")
+        assert codegen.compiled(target()).is_a("External")
 
 
 def cabctl(*args, cache: Path):
@@ -415,9 +427,9 @@ def test_clear_leaves_an_entry_being_built(pristine, tmp_path):
     lock = os.open((cache / pristine[1]).with_suffix(".lock"), os.O_RDWR | os.O_CREAT)
     fcntl.flock(lock, fcntl.LOCK_EX)
     try:
-        assert cc.clear_cache(cache)["busy"] == 1
+        assert library_cache.clear_cache(cache)["busy"] == 1
         assert (cache / pristine[1]).exists()
     finally:
         os.close(lock)
-    assert cc.clear_cache(cache)["entries"] == 1
+    assert library_cache.clear_cache(cache)["entries"] == 1
     assert not list(cache.iterdir())

@@ -6,7 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import cabctl.sim.compile as cc
+import cabctl.sim.codegen as codegen
+import cabctl.sim.library_cache as library_cache
 
 
 def small_function() -> ca.Function:
@@ -17,12 +18,12 @@ def small_function() -> ca.Function:
 def test_compiles_once_and_reuses_the_library(tmp_path, monkeypatch):
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
     f = small_function()
-    g = cc.compiled(f)
+    g = codegen.compiled(f)
     assert g.is_a("External")
     libraries = list(tmp_path.glob("*.so"))
     assert len(libraries) == 1
     stamp = libraries[0].stat().st_mtime_ns
-    h = cc.compiled(small_function())  # same content: same key, no rebuild
+    h = codegen.compiled(small_function())  # same content: same key, no rebuild
     assert libraries[0].stat().st_mtime_ns == stamp
     x = np.array([0.3, -1.2, 2.0])
     np.testing.assert_allclose(np.asarray(h(x)).ravel(), np.asarray(f(x)).ravel(), rtol=1e-15)
@@ -31,10 +32,10 @@ def test_compiles_once_and_reuses_the_library(tmp_path, monkeypatch):
 def test_falls_back_to_the_virtual_machine_with_one_warning(tmp_path, monkeypatch):
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
     monkeypatch.setenv("CC", "false")  # a "compiler" that always fails
-    monkeypatch.setattr(cc, "_warned", False)
+    monkeypatch.setattr(codegen, "_warned", False)
     f = small_function()
     with pytest.warns(RuntimeWarning, match="virtual machine"):
-        g = cc.compiled(f)
+        g = codegen.compiled(f)
     assert g is f
     assert not list(tmp_path.glob("*.so"))  # nothing half-written left behind
     assert not list(tmp_path.glob("*.tmp"))
@@ -42,17 +43,17 @@ def test_falls_back_to_the_virtual_machine_with_one_warning(tmp_path, monkeypatc
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert cc.compiled(f) is f  # warned once only
+        assert codegen.compiled(f) is f  # warned once only
 
 
 def test_rejected_tuned_flags_retry_with_portable_ones(tmp_path, monkeypatch):
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
-    monkeypatch.setattr(cc, "CFLAGS", ("-O3", "--no-such-flag-for-cabctl", "-fPIC", "-shared"))
+    monkeypatch.setattr(codegen, "CFLAGS", ("-O3", "--no-such-flag-for-cabctl", "-fPIC", "-shared"))
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # compiled, so no virtual-machine warning
-        g = cc.compiled(small_function())
+        g = codegen.compiled(small_function())
     assert g.is_a("External")
     assert len(list(tmp_path.glob("*.so"))) == 1
     assert not list(tmp_path.glob("*.tmp"))
@@ -61,9 +62,9 @@ def test_rejected_tuned_flags_retry_with_portable_ones(tmp_path, monkeypatch):
 def test_cache_key_names_the_processor(tmp_path, monkeypatch):
     """-march=native code must not be loaded on another processor sharing the cache."""
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
-    cc.compiled(small_function())
-    monkeypatch.setattr(cc, "_processor", lambda: "some other processor")
-    cc.compiled(small_function())
+    codegen.compiled(small_function())
+    monkeypatch.setattr(library_cache, "_processor", lambda: "some other processor")
+    codegen.compiled(small_function())
     assert len(list(tmp_path.glob("*.so"))) == 2
 
 
@@ -74,7 +75,7 @@ def test_threads_building_the_same_library_at_once(tmp_path, monkeypatch):
 
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
     with ThreadPoolExecutor(max_workers=4) as pool:
-        built = list(pool.map(lambda _: cc.compiled(small_function()), range(4)))
+        built = list(pool.map(lambda _: codegen.compiled(small_function()), range(4)))
     assert all(g.is_a("External") for g in built)
     assert len(list(tmp_path.glob("*.so"))) == 1
     assert not list(tmp_path.glob("*.tmp"))
@@ -110,19 +111,21 @@ def test_compiled_chain_equals_the_loop_and_mapaccum_bit_for_bit(tmp_path, monke
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
     step, n = damped_step(), 7
     carried = {0: 0, 1: 2}
-    fast = cc.compiled_chain(step, n, carried, constant=(3,), name="cabctl_test_chain")
+    fast = codegen.compiled_chain(step, n, carried, constant=(3,), name="cabctl_test_chain")
     assert fast.is_a("External")
     assert fast.name_in() == step.name_in() and fast.name_out() == step.name_out()
     assert fast.size_in(2) == (1, 2 * n) and fast.size_out(1) == (2, 2 * n)
     x0, acc0, u, theta = chain_inputs(n)
     got = [np.asarray(v) for v in fast(x0, acc0, u, theta)]
-    one_step = cc.compiled(step)
+    one_step = codegen.compiled(step)
     x, acc, records = x0, acc0, []
     for k in range(n):
         x, record, acc = (np.asarray(v) for v in one_step(x, acc, u[:, 2 * k : 2 * k + 2], theta))
         records.append(record)
-    mapaccum = cc.compiled(cc.chain(step, n, carried, constant=(3,), name="cabctl_test_map"))
-    vm = cc.chain(step, n, carried, constant=(3,))
+    mapaccum = codegen.compiled(
+        codegen.chain(step, n, carried, constant=(3,), name="cabctl_test_map")
+    )
+    vm = codegen.chain(step, n, carried, constant=(3,))
     for j, loop in enumerate([x, np.hstack(records), acc]):
         np.testing.assert_array_equal(got[j], loop)
         np.testing.assert_array_equal(got[j], np.asarray(mapaccum(x0, acc0, u, theta)[j]))
@@ -132,13 +135,15 @@ def test_compiled_chain_equals_the_loop_and_mapaccum_bit_for_bit(tmp_path, monke
 def test_compiled_chain_falls_back_to_mapaccum(tmp_path, monkeypatch):
     monkeypatch.setenv("CABCTL_CACHE", str(tmp_path))
     monkeypatch.setenv("CC", "false")
-    monkeypatch.setattr(cc, "_warned", False)
+    monkeypatch.setattr(codegen, "_warned", False)
     with pytest.warns(RuntimeWarning, match="virtual machine"):
-        f = cc.compiled_chain(damped_step(), 3, {0: 0, 1: 2}, constant=(3,))
+        f = codegen.compiled_chain(damped_step(), 3, {0: 0, 1: 2}, constant=(3,))
     assert not f.is_a("External")
     np.testing.assert_allclose(
         np.asarray(f(*chain_inputs(3))[0]),
-        np.asarray(cc.chain(damped_step(), 3, {0: 0, 1: 2}, constant=(3,))(*chain_inputs(3))[0]),
+        np.asarray(
+            codegen.chain(damped_step(), 3, {0: 0, 1: 2}, constant=(3,))(*chain_inputs(3))[0]
+        ),
         rtol=0,
     )
 
@@ -154,10 +159,10 @@ def test_compiled_chain_falls_back_to_mapaccum(tmp_path, monkeypatch):
 )
 def test_chain_rejects_bad_structure(n, carried, constant, match):
     with pytest.raises(ValueError, match=match):
-        cc.chain(damped_step(), n, carried, constant)
+        codegen.chain(damped_step(), n, carried, constant)
 
 
 def test_compiled_chain_needs_its_own_name():
     step = damped_step()
     with pytest.raises(ValueError, match="other than its step's"):
-        cc.compiled_chain(step, 3, {0: 0, 1: 2}, constant=(3,), name=step.name())
+        codegen.compiled_chain(step, 3, {0: 0, 1: 2}, constant=(3,), name=step.name())

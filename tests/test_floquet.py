@@ -251,7 +251,7 @@ def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
     """Designs of one structure: one library loaded for all of them (at most one compile,
     on a cold cache); the chunk built again for another design, as a new process would,
     finds that library on disk, its code the same to the byte: no compile."""
-    from cabctl.sim.compile import compile_counts
+    from cabctl.sim.library_cache import compile_counts
 
     monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
     designs = [spread(CAB, f, k) for f, k in ((-0.05, 0.8), (0.0, 1.0), (0.04, 1.2))]

@@ -783,7 +783,7 @@ def cmd_suppress(args, out: _Output) -> tuple[dict, str]:
 
 
 def cmd_cache(args, out: _Output) -> tuple[dict, str]:
-    from cabctl.sim.compile import cache_info, clear_cache
+    from cabctl.sim.library_cache import cache_info, clear_cache
 
     cleared = clear_cache() if args.clear else None
     info = cache_info()

@@ -184,7 +184,7 @@ def _output_chunk(params: CabParams, axis: str, bump_stops: bool):
     """:data:`CHUNK_STEPS` RK4 steps of the forced cab recording :data:`RESPONSE_ROWS` at
     each step's start, compiled: ``(x, t, p, h) -> (x, t, rows)``."""
     from cabctl.model.nonlinear import CabModel
-    from cabctl.sim.compile import compiled_chain
+    from cabctl.sim.codegen import compiled_chain
 
     model = CabModel(params, bump_stops=bump_stops)
     rhs = forced_rhs(params, axis, bump_stops)
@@ -216,7 +216,7 @@ CHUNK_STEPS = 32
 @functools.lru_cache(maxsize=16)
 def _variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     """:data:`CHUNK_STEPS` RK4 steps of the forced cab with its sensitivity matrix, one
-    compiled C loop (:mod:`cabctl.sim.compile`) for every forcing and step size:
+    compiled C loop (:mod:`cabctl.sim.codegen`) for every forcing and step size:
     ``(z = [x; vec(Phi)], t, p, h) -> (z, t)`` with ``Phi = dx/dx0`` stepped by RK4 of the
     variational equations (exactly the derivative of the RK4 map), ``J Phi`` with the
     sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions.
@@ -253,7 +253,7 @@ def _variational_chain(rhs: ca.Function, name: str):
     """The compiled :data:`CHUNK_STEPS`-step variational chain of ``rhs`` ``(x, t, p[,
     cab]) -> dx/dt`` (:func:`_variational_chunk`); inputs after ``p`` are constant over the
     chunk, as ``p`` and ``h`` are."""
-    from cabctl.sim.compile import compiled_chain
+    from cabctl.sim.codegen import compiled_chain
 
     x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
     extra_names = [rhs.name_in(i) for i in range(3, rhs.n_in())]

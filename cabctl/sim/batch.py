@@ -13,7 +13,6 @@ from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError, check_number
 from cabctl.core.layout import Layout
 from cabctl.excitation import Excitation
-from cabctl.sim.compile import compile_counts
 from cabctl.sim.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
@@ -29,6 +28,7 @@ from cabctl.sim.engine import (
     initial_state,
     sample_frame,
 )
+from cabctl.sim.library_cache import compile_counts
 from cabctl.sim.metrics import metric_names
 from cabctl.sim.step_limit import applied_extremes, check_design_steps
 from controllers.protocol import describe

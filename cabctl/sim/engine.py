@@ -6,7 +6,7 @@ per mount, then ``m`` RK4 sub-steps of ``dt`` (default 1 ms) integrate the cab w
 motion sampled at every RK4 stage time (the half-step grid), recording the state, the named
 outputs and the applied ``k_z`` after every sub-step. ``chunk_steps`` control steps are
 chained into one function, compiled with the system C compiler as a C loop over the step and
-cached on disk (:func:`cabctl.sim.compile.compiled_chain`); the horizon is a handful of calls of
+cached on disk (:func:`cabctl.sim.codegen.compiled_chain`); the horizon is a handful of calls of
 that function, with no Python in the time loop.
 
 Semi-active commands pass through the damper actuator (bounds, valve lag, rate limit)
@@ -32,7 +32,7 @@ from cabctl.core.errors import ParameterError, SimulationError, check_number
 from cabctl.core.signals import MOUNT_NAMES, SENSORS, STATE_UNIT, STATES
 from cabctl.excitation import Excitation, parse_excitation
 from cabctl.model.nonlinear import CabModel
-from cabctl.sim.compile import chain, compiled_chain
+from cabctl.sim.codegen import chain, compiled_chain
 from cabctl.sim.divergence import RowScan, divergence, limit_ratio
 from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
 from controllers.check import check_law
@@ -57,7 +57,7 @@ CHUNK_STEPS = 200
 #: instead of ten, while a long run's inputs stay bounded.
 SAMPLED_CHUNKS = 10
 
-#: How a chunk chains its steps (:func:`cabctl.sim.compile.chain`): ``(carried, constant)``.
+#: How a chunk chains its steps (:func:`cabctl.sim.codegen.chain`): ``(carried, constant)``.
 #: The history step (s, frames, law_params): s carried, law_params constant, frames per step.
 RECORD_CHAIN = ({0: 0}, (2,))
 #: The metrics step (s, acc, frames, active, law_params): s and acc carried, law_params constant.
@@ -497,7 +497,7 @@ class Engine:
         return self._metrics[plan.names]
 
     def _chain(self, step: ca.Function, carried, constant, name: str) -> ca.Function:
-        """``chunk_steps`` of ``step`` in one function (:func:`cabctl.sim.compile.chain`):
+        """``chunk_steps`` of ``step`` in one function (:func:`cabctl.sim.codegen.chain`):
         compiled as a C loop, or for CasADi's virtual machine."""
         make = compiled_chain if self._compile else chain
         return make(step, self.chunk_steps, carried, constant, name)
