@@ -57,8 +57,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cabctl.core.errors import ParameterError, check_choice, check_number
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import AXES
+from cabctl.core.validation import check_choice, check_number
 
 if TYPE_CHECKING:
     import control

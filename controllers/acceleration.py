@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import check_number
+from cabctl.core.validation import check_number
 from cabctl.linear.models import heave_invariant_frequency
 from controllers.common import (
     OnOffLaw,

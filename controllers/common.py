@@ -9,8 +9,9 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.validation import check_number
 from controllers.protocol import ControlLaw, Step, damping_range
 
 #: Default skyhook / groundhook coefficient per mount [N s/m]: on the default cab about 60 %

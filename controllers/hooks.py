@@ -35,7 +35,7 @@ from typing import ClassVar
 import casadi as ca
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import check_number
+from cabctl.core.validation import check_number
 from controllers.common import (
     DEFAULT_HOOK_DAMPING,
     DEFAULT_MIN_STROKE_RATE,

@@ -45,9 +45,10 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout, NamedValues, as_expression
 from cabctl.core.signals import FRAME_INPUTS, SENSORS, STATES
+from cabctl.core.validation import check_number
 
 
 # --------------------------------------------------------------------------------- sensors

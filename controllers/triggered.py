@@ -52,9 +52,10 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_choice, check_number
+from cabctl.core.errors import ParameterError
 from cabctl.core.kinematics import point_jacobian
 from cabctl.core.signals import DOF
+from cabctl.core.validation import check_choice, check_number
 from cabctl.model.lyapunov import LYAPUNOV_FUNCTIONS, SUBSYSTEMS, lyapunov_functions
 from controllers.common import bounds
 from controllers.protocol import (

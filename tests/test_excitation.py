@@ -143,7 +143,7 @@ def test_importing_the_excitations_loads_no_analysis_library():
         ("warp", {"front_left": 1, "front_right": -1, "rear_left": -1, "rear_right": 1}),
     ],
 )
-@pytest.mark.parametrize("kind", ["sine", "sweep"])
+@pytest.mark.parametrize("kind", ["sine", "chirp"])
 def test_pattern_signs_per_mount(pattern, signs, kind):
     """At a crest (sin = 1) each mount is at +-A with the pattern's sign (exact)."""
     a = 0.003
@@ -400,7 +400,7 @@ def test_road_without_chassis_filter_is_the_profile():
     [
         ("sine:amplitude=0.005,frequency=1.0,pattern=torsion", Sine(0.005, 1.0, "torsion")),
         (
-            "sweep:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log,pattern=heave",
+            "chirp:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log,pattern=heave",
             Chirp(0.005, 0.5, 5.0, 20.0, law="log"),
         ),
         ("bump:height=0.04,length=0.6,speed=8", Bump(0.04, 0.6, 8.0)),
@@ -458,7 +458,7 @@ def test_to_spec_round_trips(exc):
 
 INVALID_SPECS = [
     ("sinus:amplitude=0.005,frequency=1", r"kind 'sinus'.*did you mean 'sine'\?"),
-    ("", r"excitation kind ''.*known: bump, road, sine, sweep"),
+    ("", r"excitation kind ''.*known: bump, chirp, road, sine"),
     (
         "sine:amplitdue=0.005,frequency=1",
         r"unknown key 'sine\.amplitdue'; did you mean 'sine\.amplitude'",
@@ -484,16 +484,16 @@ INVALID_SPECS = [
     ),
     ("sine:amplitude=0.005,frequency=1,ramp=-1", r"sine\.ramp = -1\.0 \[s\]: must not be negative"),
     (
-        "sweep:amplitude=0.005,f_start=0.5,f_end=5,duration=-20",
-        r"sweep\.duration = -20\.0 \[s\]: must be positive",
+        "chirp:amplitude=0.005,f_start=0.5,f_end=5,duration=-20",
+        r"chirp\.duration = -20\.0 \[s\]: must be positive",
     ),
     (
-        "sweep:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=exp",
-        r"sweep\.law = 'exp': must be one of linear, log",
+        "chirp:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=exp",
+        r"chirp\.law = 'exp': must be one of linear, log",
     ),
     (
-        "sweep:amplitude=0.005,f_start=0,f_end=5,duration=20",
-        r"sweep\.f_start = 0\.0 \[Hz\]: must be positive",
+        "chirp:amplitude=0.005,f_start=0,f_end=5,duration=20",
+        r"chirp\.f_start = 0\.0 \[Hz\]: must be positive",
     ),
     ("bump:height=0.04,length=0.6", r"bump\.speed \[m/s\] or bump\.speed_kmh \[km/h\] is required"),
     ("bump:height=0.04,length=0.6,speed=8,speed_kmh=30", r"either bump\.speed or bump\.speed_kmh"),
@@ -555,7 +555,7 @@ def test_invalid_constructor_arguments_are_rejected(make, match):
 # The required arguments of each kind, as constructor fields and as spec keys.
 REQUIRED = {
     "sine": ({"amplitude_m": 0.005, "frequency_hz": 1.0}, {"amplitude": "0.005", "frequency": "1"}),
-    "sweep": (
+    "chirp": (
         {"amplitude_m": 0.005, "f_start_hz": 0.5, "f_end_hz": 5.0, "duration_s": 20.0},
         {"amplitude": "0.005", "f_start": "0.5", "f_end": "5", "duration": "20"},
     ),
@@ -573,11 +573,11 @@ NUMBER_KEYS = [
     ("sine", "frequency", "frequency_hz", "Hz", 0.0, "must be positive"),
     ("sine", "phase", "phase_rad", "rad", None, None),
     ("sine", "ramp", "ramp_s", "s", -1.0, "must not be negative"),
-    ("sweep", "amplitude", "amplitude_m", "m", -0.002, "must not be negative"),
-    ("sweep", "f_start", "f_start_hz", "Hz", 0.0, "must be positive"),
-    ("sweep", "f_end", "f_end_hz", "Hz", -5.0, "must be positive"),
-    ("sweep", "duration", "duration_s", "s", 0.0, "must be positive"),
-    ("sweep", "ramp", "ramp_s", "s", -0.5, "must not be negative"),
+    ("chirp", "amplitude", "amplitude_m", "m", -0.002, "must not be negative"),
+    ("chirp", "f_start", "f_start_hz", "Hz", 0.0, "must be positive"),
+    ("chirp", "f_end", "f_end_hz", "Hz", -5.0, "must be positive"),
+    ("chirp", "duration", "duration_s", "s", 0.0, "must be positive"),
+    ("chirp", "ramp", "ramp_s", "s", -0.5, "must not be negative"),
     ("bump", "height", "height_m", "m", None, None),
     ("bump", "length", "length_m", "m", 0.0, "must be positive"),
     ("bump", "speed", "speed_m_s", "m/s", -8.0, "must be positive"),
@@ -646,9 +646,9 @@ OTHER_KEYS = [
         for kind, key, field, bad, choices in [
             ("sine", "pattern", "pattern", "twist", "heave, torsion, bending, warp, custom"),
             ("sine", "axis", "axis", "w", "x, y, z"),
-            ("sweep", "law", "law", "exp", "linear, log"),
-            ("sweep", "pattern", "pattern", "custom", "heave, torsion, bending, warp"),
-            ("sweep", "axis", "axis", "v", "x, y, z"),
+            ("chirp", "law", "law", "exp", "linear, log"),
+            ("chirp", "pattern", "pattern", "custom", "heave, torsion, bending, warp"),
+            ("chirp", "axis", "axis", "v", "x, y, z"),
             ("bump", "side", "side", "top", "both, left, right"),
             ("bump", "shape", "shape", "square", "cosine, half_sine"),
             ("road", "class", "road_class", "Z", "A, B, C, D, E, F, G, H"),
@@ -790,3 +790,11 @@ def test_inputs_into_a_given_array(name):
     for bad in (np.empty((500, 24)), np.empty((501, 24), dtype=np.float32), np.empty((24, 501)).T):
         with pytest.raises(ParameterError, match="out: expected a writeable C-contiguous"):
             exc.inputs(t, P, out=bad)
+
+
+def test_the_older_kind_name_sweep_reads_as_a_chirp():
+    """``sweep:`` was the chirp's spec kind before it was named ``chirp``: old specs still
+    parse, to the same excitation."""
+    spec = "amplitude=0.004,f_start=0.5,f_end=5,duration=20,law=log"
+    assert parse_excitation(f"sweep:{spec}") == parse_excitation(f"chirp:{spec}")
+    assert parse_excitation(f"sweep:{spec}").to_spec().startswith("chirp:")

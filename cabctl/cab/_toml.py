@@ -6,7 +6,8 @@ import dataclasses
 
 from cabctl.cab.springs import SPRING_KINDS, TabulatedSpring, spring_from_mapping, spring_to_mapping
 from cabctl.cab.stops import EndStop, stop_from_mapping
-from cabctl.core.errors import ParameterError, reject_unknown_keys, short_repr
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import reject_unknown_keys, short_repr
 
 _TOP_UNITS = {
     "name": None,

@@ -27,8 +27,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from cabctl.core.errors import ParameterError, check_choice, check_number, check_vector, short_repr
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.validation import check_choice, check_number, check_vector, short_repr
 
 #: The mounts (left, right) that an anti-roll bar joins, by axle.
 AXLES: dict[str, tuple[int, int]] = {

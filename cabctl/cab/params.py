@@ -55,14 +55,9 @@ from cabctl.cab.springs import (
     spring_to_mapping,
 )
 from cabctl.cab.stops import EndStop, stop_to_mapping
-from cabctl.core.errors import (
-    ParameterError,
-    Range,
-    check_number,
-    check_vector,
-    short_repr,
-)
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.validation import Range, check_number, check_vector, short_repr
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
@@ -960,3 +955,13 @@ def _check_elements(field: str, value) -> tuple:
         if not isinstance(item, cls):
             raise ParameterError(f"{field}[{i}] = {short_repr(item)}: expected a {cls.__name__}")
     return items
+
+
+def check_params(params) -> CabParams:
+    """``params`` checked to be a :class:`CabParams`, else TypeError."""
+    if not isinstance(params, CabParams):
+        raise TypeError(
+            f"params = {params!r}: expected a CabParams (CabParams.default(), "
+            "CabParams.from_toml(path), CabParams.symmetric(...))"
+        )
+    return params

@@ -27,7 +27,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from cabctl.core.errors import ParameterError, check_number, short_repr
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_number, short_repr
 
 #: Standard atmosphere [Pa].
 STANDARD_ATMOSPHERE = 101_325.0
@@ -613,7 +614,8 @@ SPRING_KINDS: dict[str, type] = {
 
 def spring_from_mapping(data: dict, where: str) -> Spring:
     """Build an elastic element from a TOML table ``{"kind": ..., **parameters}``."""
-    from cabctl.core.errors import ParameterError, reject_unknown_keys, short_repr
+    from cabctl.core.errors import ParameterError
+    from cabctl.core.validation import reject_unknown_keys, short_repr
 
     kind = data.get("kind")
     if not isinstance(kind, str) or kind not in SPRING_KINDS:
@@ -654,7 +656,7 @@ def _table_from_mapping(data: dict, where: str) -> TabulatedSpring:
     """A :class:`TabulatedSpring` from ``{"kind": "table", "deflection": [...], "force":
     [...]}`` or ``{"kind": "table", "csv": "file.csv"}`` (a path as given: the TOML reader
     resolves it against the TOML file's folder)."""
-    from cabctl.core.errors import reject_unknown_keys
+    from cabctl.core.validation import reject_unknown_keys
 
     keys = set(data) - {"kind"}
     columns = set(TabulatedSpring.keys.values())

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from cabctl.cab.springs import is_zero
-from cabctl.core.errors import ParameterError, check_number, reject_unknown_keys, short_repr
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_number, reject_unknown_keys, short_repr
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,8 @@ import threading
 import warnings
 from pathlib import Path
 
-from cabctl.core.errors import ParameterError, SimulationError, check_number
+from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.validation import check_number
 
 #: numpy and :class:`cabctl.cab.params.CabParams`, imported by :func:`main` once its signal
 #: handlers are installed, so that an interrupt during the slow imports is reported too.
@@ -206,7 +207,7 @@ _OPTION_RANGES = {
 def _check_options(args) -> None:
     """Reject numeric options outside :data:`_OPTION_RANGES` with the range and why;
     values the library refuses anyway (zero, negative, reversed) are left to it."""
-    from cabctl.core.errors import Range
+    from cabctl.core.validation import Range
 
     for attr, (option, low, high, unit, reason) in _OPTION_RANGES.items():
         value = getattr(args, attr, None)
@@ -974,7 +975,7 @@ def _parse_seeds(text: str | None) -> list[int] | None:
 
 
 def cmd_tune(args, out: _Output) -> tuple[dict, str]:
-    from cabctl.core.errors import check_choice
+    from cabctl.core.validation import check_choice
     from cabctl.design.tune import LAWS, tune
 
     p = _load_params(args)

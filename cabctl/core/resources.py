@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import os
 
-from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_number
 
 #: Share of the available memory a computation may take by default [-].
 DEFAULT_MEMORY_FRACTION = 0.5

@@ -27,7 +27,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from cabctl.core.errors import ParameterError, check_choice
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_choice
 
 __all__ = ["ALIGNMENTS", "RULES", "Column", "format_table"]
 

@@ -46,7 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, SimulationError, check_number, short_repr
+from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.validation import check_number, short_repr
 from cabctl.excitation import Sine
 
 #: The words a case's damping can be: k_min, k_max, the cab's own k_z.

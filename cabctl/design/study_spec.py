@@ -69,7 +69,8 @@ from pathlib import Path
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number, short_repr
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_number, short_repr
 from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stability_case
 
 #: The metrics of a spec that names none.

@@ -61,10 +61,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, SimulationError, check_choice, check_number
+from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
+from cabctl.core.validation import check_choice, check_number
 from cabctl.design.scenarios import Scenario
 
 #: The laws :func:`tune` tunes.
@@ -1147,8 +1148,8 @@ def tune(
         Floquet criterion on an excitation that is not a sine, ``brent`` with more than one
         parameter.
     """
+    from cabctl.cab.params import check_params
     from cabctl.excitation import RoadExcitation
-    from cabctl.sim.engine import check_params
 
     start = time.perf_counter()
     params = check_params(params)

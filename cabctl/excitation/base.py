@@ -16,8 +16,9 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_choice
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import AXES, MOUNT_NAMES
+from cabctl.core.validation import check_choice
 
 if TYPE_CHECKING:  # matplotlib loads with the first figure (import time)
     from matplotlib.figure import Figure

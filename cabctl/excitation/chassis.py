@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cabctl.core.errors import check_number
+from cabctl.core.validation import check_number
 
 
 def chassis_transfer(frequency_hz, chassis_hz: float, chassis_damping: float) -> np.ndarray:

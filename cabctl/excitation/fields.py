@@ -17,11 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import numbers
 from dataclasses import dataclass
 
-from cabctl.core.errors import ParameterError, check_choice, check_number, check_vector
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.validation import check_choice, check_number, check_seed, check_vector
 
 #: Key of the :class:`FieldSpec` in a field's metadata.
 SPEC = "cabctl.excitation.spec"
@@ -177,12 +176,3 @@ def check_fields(obj) -> None:
     """Check and normalise, in place, every :func:`spec_field` of a frozen dataclass."""
     for f, spec in field_specs(type(obj)):
         object.__setattr__(obj, f.name, spec.check(f.name, getattr(obj, f.name)))
-
-
-def check_seed(field: str, value) -> int | None:
-    """``value`` as an int seed (None passes) or :class:`ParameterError` naming ``field``."""
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-        raise ParameterError(f"{field} = {value!r}: expected a non-negative integer [-]")
-    return int(value)

@@ -16,8 +16,9 @@ from typing import ClassVar
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number, check_vector
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
+from cabctl.core.validation import check_number, check_vector
 from cabctl.excitation.base import Excitation, check_times, inputs_out
 from cabctl.excitation.fields import check_fields, spec_field
 

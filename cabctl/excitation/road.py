@@ -19,7 +19,8 @@ from typing import ClassVar
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_choice, check_number
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
 from cabctl.excitation.chassis import frame_response
 from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field

@@ -11,8 +11,9 @@ import difflib
 import functools
 from dataclasses import MISSING, dataclass
 
-from cabctl.core.errors import ParameterError, check_choice, reject_unknown_keys
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.validation import check_choice, reject_unknown_keys
 from cabctl.excitation.base import Excitation
 from cabctl.excitation.bump import Bump
 from cabctl.excitation.fields import MOUNT_VECTOR, FieldSpec, field_specs

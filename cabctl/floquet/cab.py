@@ -609,7 +609,7 @@ def draw_marks(ax, marks: dict, low: float, high: float, label_at=None, ha="left
 
 
 def _check_grid(name: str, values, unit: str, positive: bool) -> np.ndarray:
-    from cabctl.core.errors import check_number
+    from cabctl.core.validation import check_number
 
     try:
         items = [float(v) for v in np.asarray(values, dtype=float).ravel()]
@@ -665,8 +665,8 @@ def stability_chart(
     """
     from concurrent.futures import ProcessPoolExecutor
 
-    from cabctl.core.errors import check_choice
     from cabctl.core.signals import MOUNT_PATTERNS
+    from cabctl.core.validation import check_choice
 
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -933,8 +933,8 @@ class FrequencyResponse:
 
 def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
     """The frame pattern, its direction and a positive amplitude [m], checked."""
-    from cabctl.core.errors import check_choice, check_number
     from cabctl.core.signals import MOUNT_PATTERNS
+    from cabctl.core.validation import check_choice, check_number
 
     return (
         check_choice("pattern", pattern, MOUNT_PATTERNS),
@@ -1014,7 +1014,7 @@ def stepped_sine_response(
     """
     import dataclasses
 
-    from cabctl.core.errors import check_number
+    from cabctl.core.validation import check_number
     from cabctl.floquet.continuation import SteppedSine
     from cabctl.sim.simulation import simulate
     from controllers import Passive

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.core.errors import ParameterError, SimulationError, check_number
+from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.validation import check_number
 from cabctl.floquet.orbits import (
     DEFAULT_STEPS,
     MAX_ITERATIONS,

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.core.errors import ParameterError, SimulationError, check_number
+from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.validation import check_number
 
 #: RK4 steps per forcing period by default [-].
 DEFAULT_STEPS = 400

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_number
 from cabctl.linear.ratios import (
     DEFAULT_SOURCES,
     ExcitationSource,

@@ -15,8 +15,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import MODEL_NAMES, MOTION_COLOURS, damping_ratio_rays, new_figure
+from cabctl.core.validation import check_number
 from cabctl.linear.models import second_order
 from cabctl.linear.modes import modes_of
 

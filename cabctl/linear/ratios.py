@@ -51,8 +51,9 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number, reject_unknown_keys
+from cabctl.core.errors import ParameterError
 from cabctl.core.text import Column, format_table
+from cabctl.core.validation import check_number, reject_unknown_keys
 from cabctl.linear.models import natural_frequencies
 
 __all__ = [

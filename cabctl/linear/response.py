@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_choice, check_number
+from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import MODEL_NAMES, new_figure
 from cabctl.core.signals import (
     AXES,
@@ -27,6 +27,7 @@ from cabctl.core.signals import (
     SEAT_OUTPUTS,
     frame_input_names,
 )
+from cabctl.core.validation import check_choice, check_number
 from cabctl.linear.models import second_order, to_state_space
 
 

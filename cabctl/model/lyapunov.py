@@ -29,9 +29,10 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_choice
+from cabctl.core.errors import ParameterError
 from cabctl.core.kinematics import point_jacobian, rigid_body_mass_matrix
 from cabctl.core.signals import DOF, STATES
+from cabctl.core.validation import check_choice
 from cabctl.linear.models import general_model, natural_frequencies
 from cabctl.model.nonlinear import CabModel
 

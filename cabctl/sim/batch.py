@@ -8,10 +8,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.vector import structure_key
-from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout
+from cabctl.core.validation import check_count, check_flag, check_number
 from cabctl.excitation import Excitation
 from cabctl.sim.engine import (
     DEFAULT_CONTROL_PERIOD,
@@ -19,9 +20,6 @@ from cabctl.sim.engine import (
     GUARD_SLOTS,
     as_excitation,
     as_law,
-    check_count,
-    check_flag,
-    check_params,
     chunk_sampler,
     cut,
     get_engine,

@@ -25,11 +25,12 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.state_limits import check_initial_state
 from cabctl.cab.vector import DampingRangeCab, cab_vector, structure_key
-from cabctl.core.errors import ParameterError, SimulationError, check_number
+from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.signals import MOUNT_NAMES, SENSORS, STATE_UNIT, STATES
+from cabctl.core.validation import check_flag, check_number
 from cabctl.excitation import Excitation, parse_excitation
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import chain, compiled_chain
@@ -125,34 +126,6 @@ def as_excitation(excitation, argument: str = "excitation"):
         "sample(t, params), or a spec string such as 'sine:amplitude=0.005,frequency=1') "
         "or None for the frame at rest"
     )
-
-
-def check_flag(argument: str, value) -> bool:
-    """``value`` checked to be a bool (numpy's included), else TypeError naming
-    ``argument``: a string such as ``"no"`` would count as true."""
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    raise TypeError(f"{argument} = {value!r}: expected True or False")
-
-
-def check_count(argument: str, value, minimum: int = 1) -> int:
-    """``value`` checked to be an integer (not a bool) of at least ``minimum``: TypeError for
-    another kind, ParameterError below ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{argument} = {value!r}: expected an integer >= {minimum}")
-    if value < minimum:
-        raise ParameterError(f"{argument} = {value!r} [-]: must be >= {minimum}")
-    return int(value)
-
-
-def check_params(params) -> CabParams:
-    """``params`` checked to be a :class:`CabParams`, else TypeError."""
-    if not isinstance(params, CabParams):
-        raise TypeError(
-            f"params = {params!r}: expected a CabParams (CabParams.default(), "
-            "CabParams.from_toml(path), CabParams.symmetric(...))"
-        )
-    return params
 
 
 class Engine:
@@ -888,9 +861,6 @@ __all__ = [
     "Engine",
     "as_excitation",
     "as_law",
-    "check_count",
-    "check_flag",
-    "check_params",
     "chunk_sampler",
     "get_engine",
     "initial_state",

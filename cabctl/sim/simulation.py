@@ -10,17 +10,16 @@ import numbers
 
 import numpy as np
 
-from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number
+from cabctl.cab.params import CabParams, check_params
+from cabctl.core.errors import ParameterError
 from cabctl.core.resources import check_memory, check_steps
 from cabctl.core.signals import STATES
+from cabctl.core.validation import check_flag, check_number
 from cabctl.sim.engine import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DT,
     as_excitation,
     as_law,
-    check_flag,
-    check_params,
     get_engine,
     initial_state,
 )

@@ -20,9 +20,10 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.cab.state_limits import bounds
-from cabctl.core.errors import ParameterError, check_number
+from cabctl.core.errors import ParameterError
 from cabctl.core.kinematics import point_jacobian
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.validation import check_number
 from cabctl.linear.models import general_model
 
 __all__ = [
