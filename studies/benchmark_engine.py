@@ -43,13 +43,8 @@ from cabctl.excitation import Sine
 from cabctl.model.numpy_twin import NumpyTwin
 from cabctl.sim.batch import sweep
 from cabctl.sim.codegen import chain, compiled
-from cabctl.sim.engine import (
-    DEFAULT_CONTROL_PERIOD,
-    DEFAULT_DT,
-    RECORD_CHAIN,
-    get_engine,
-    sample_frame,
-)
+from cabctl.sim.engine import RECORD_CHAIN, get_engine, sample_frame
+from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD, DEFAULT_DT
 from cabctl.sim.simulation import simulate
 from controllers import DamperActuator, Passive, SkyhookOnOff
 from controllers.common import bounds

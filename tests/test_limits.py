@@ -22,7 +22,7 @@ from cabctl.excitation import Sine, parse_excitation
 from cabctl.sim import divergence as run_checks
 from cabctl.sim import step_limit
 from cabctl.sim.batch import sweep
-from cabctl.sim.engine import DEFAULT_DT
+from cabctl.sim.settings import DEFAULT_DT
 from cabctl.sim.simulation import simulate
 from controllers import Passive, SkyhookOnOff
 
@@ -258,7 +258,7 @@ def test_a_run_stops_at_the_first_recorded_row_beyond_a_limit(unlimited, cab, ru
     rows beyond a real limit (judged here with numpy) is where and when the checked run
     stops, by the kind named. In CasADi's virtual machine: the compiled C is generated from
     the same step function (equal to round-off, tests/test_simulate.py)."""
-    kwargs = {"t_end": 0.06, "compile": False, **run}
+    kwargs = {"t_end": 0.06, "compiled": False, **run}
     free = simulate(cab, **kwargs)
     b = unlimited(cab)
     strokes = np.column_stack([free.outputs[f"stroke_{m}"] for m in MOUNT_NAMES])
@@ -280,7 +280,7 @@ def test_a_run_stops_where_the_frame_turns_non_finite():
     """Frame samples NaN from 30.5 ms on: the step from 30 ms samples the frame at its
     midpoint, 30.5 ms, so the state at 31 ms is the first non-finite one."""
     with pytest.raises(SimulationError, match=r"diverged at t = 0\.0310 s: state x = nan"):
-        simulate(DEFAULT, _Broken(0.0305), t_end=0.1, compile=False)
+        simulate(DEFAULT, _Broken(0.0305), t_end=0.1, compiled=False)
 
 
 def test_sweep_flags_the_runs_a_simulation_stops():
@@ -314,7 +314,7 @@ def test_a_too_large_step_is_refused_with_the_limit_and_the_mode():
         simulate(DEFAULT, dt=0.02, control_period=0.02)
     # a passive law applies its damping unclipped: 1 MN s/m sets a real pole at -3291 1/s
     with pytest.raises(ParameterError, match=r"dampers of rear_left, rear_right, a real pole"):
-        simulate(DEFAULT, law=Passive(k_z=1e6), t_end=0.1, compile=False)
+        simulate(DEFAULT, law=Passive(k_z=1e6), t_end=0.1, compiled=False)
 
 
 CABS = {
@@ -353,7 +353,13 @@ def _stable(cab, dt, bump_stops, x0, n=400):
     started (an unstable mode grows by |R| per step: e^4 over 400 steps for |R| = 1.01)."""
     try:
         r = simulate(
-            cab, x0=x0, t_end=n * dt, dt=dt, control_period=dt, bump_stops=bump_stops, compile=False
+            cab,
+            x0=x0,
+            t_end=n * dt,
+            dt=dt,
+            control_period=dt,
+            bump_stops=bump_stops,
+            compiled=False,
         )
     except SimulationError:  # the growth reached non-finite states
         return False
@@ -407,7 +413,7 @@ def test_the_step_limit_is_the_engines_stability_boundary(monkeypatch, unlimited
 )
 def test_times_must_be_plausible(kwargs, match):
     with pytest.raises(ParameterError, match=match):
-        simulate(DEFAULT, **{"t_end": 0.1, "compile": False, **kwargs})
+        simulate(DEFAULT, **{"t_end": 0.1, "compiled": False, **kwargs})
 
 
 # ------------------------------------------------------------------------------ arg kinds
@@ -440,7 +446,8 @@ SINE = Sine(amplitude_m=0.005, frequency_hz=0.45)
         ({"x0": {"z": True}}, r"^x0\.z = True: expected a number \[m\]"),
         ({"bump_stops": "no"}, r"^bump_stops = 'no': expected True or False$"),
         ({"bump_stops": 1}, r"^bump_stops = 1: expected True or False$"),
-        ({"compile": None}, r"^compile = None: expected True or False$"),
+        ({"compiled": "yes"}, r"^compiled = 'yes': expected True or False$"),
+        ({"settings": {"dt": 1e-3}}, r"^settings = \{'dt': 0\.001\}: expected a RunSettings"),
     ],
 )
 def test_simulate_names_an_argument_of_the_wrong_kind(kwargs, match):
@@ -452,9 +459,9 @@ def test_simulate_names_an_argument_of_the_wrong_kind(kwargs, match):
 @pytest.mark.parametrize(
     ("args", "kwargs", "match"),
     [
-        ((SINE, [Passive(), "skyhook"]), {}, r"^controllers\[1\] = 'skyhook': expected a law"),
-        ((SINE, [object()]), {}, r"^controllers\[0\] = <object .*>: expected a control law"),
-        ((SINE, 42), {}, r"^controllers = 42: expected a control law"),
+        ((SINE, [Passive(), "skyhook"]), {}, r"^laws\[1\] = 'skyhook': expected a law"),
+        ((SINE, [object()]), {}, r"^laws\[0\] = <object .*>: expected a control law"),
+        ((SINE, 42), {}, r"^laws = 42: expected a control law"),
         (([SINE, object()],), {}, r"^excitations\[1\] = <object .*>: expected an excitation"),
         ((42,), {}, r"^excitations = 42: expected an excitation"),
         ((), {"threads": 2.5}, r"^threads = 2\.5: expected an integer >= 1$"),

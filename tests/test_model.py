@@ -154,7 +154,7 @@ def test_linear_stops_reproduce_the_former_model():
               38.29293248941274, -12.432960408423801]  # fmt: skip
     np.testing.assert_allclose(model.derivative(x), before, rtol=1e-14, atol=1e-14)
     assert model.energy(x) == pytest.approx(2744.069956780094, rel=1e-14)
-    run = simulate(cab, x0={"z": 0.045, "psi": -0.01}, t_end=0.3, compile=False)
+    run = simulate(cab, x0={"z": 0.045, "psi": -0.01}, t_end=0.3, compiled=False)
     after = [0.008923640238979347, 0.0, -0.003361668948821569, 0.0, 0.008548598902596662, 0.0,
              0.027621964079662262, 0.0, -0.031410313263334856, 0.0, -0.0069831981896230425,
              0.0]  # fmt: skip
@@ -183,7 +183,7 @@ def test_energy_is_conserved_in_the_stops_when_undamped():
             xv = np.concatenate([[0, 0, z], rng.normal(0, 0.005, 3), rng.normal(0, 0.5, 6)])
             assert abs(float(dE(xv))) < 1e-6  # [W], terms ~1e4 W
     x0 = {"z": -0.06, "theta": 0.004}  # in the bump stops, bouncing into the rebound ones
-    run = simulate(cab, law=Passive(k_z=0.0), x0=x0, t_end=1.0, compile=False)
+    run = simulate(cab, law=Passive(k_z=0.0), x0=x0, t_end=1.0, compiled=False)
     energy = np.array([model.energy(row) for row in run.x])
     strokes = run.outputs["stroke_front_left"]
     assert strokes.min() < -0.03 - 0.01 and strokes.max() > 0.04  # both stops engaged

@@ -145,7 +145,7 @@ def test_virtual_machine_gives_the_compiled_numbers():
     cab = CabParams.default()
     exc = Sine(amplitude_m=0.005, frequency_hz=0.8, pattern="torsion")
     a = simulate(cab, exc, t_end=1.0)
-    b = simulate(cab, exc, t_end=1.0, compile=False)
+    b = simulate(cab, exc, t_end=1.0, compiled=False)
     assert a.info["compiled"] and not b.info["compiled"]
     np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-15)
 
@@ -174,10 +174,10 @@ def test_divergence_after_the_horizon_is_not_an_error():
     cab = CabParams.symmetric(length=1.0)
     cab = dataclasses.replace(cab, mounts=tuple(with_clearance(m, 0.3) for m in cab.mounts))
     spinning = {"theta": -0.4, "omega_x": 9.5}
-    result = simulate(cab, x0=spinning, t_end=0.005, bump_stops=False, compile=False)
+    result = simulate(cab, x0=spinning, t_end=0.005, bump_stops=False, compiled=False)
     assert result.t[-1] == pytest.approx(0.005) and np.abs(result.x[:, 9]).max() < 10.0
     with pytest.raises(SimulationError, match=r"t = 0\.0060 s: omega_x = 10\.0\d rad/s beyond"):
-        simulate(cab, x0=spinning, t_end=0.01, bump_stops=False, compile=False)
+        simulate(cab, x0=spinning, t_end=0.01, bump_stops=False, compiled=False)
 
 
 @pytest.mark.parametrize(

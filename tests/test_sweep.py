@@ -73,7 +73,7 @@ def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
     assert list(df.columns[:4]) == [f"k_sky[{i}]" for i in range(4)]
     np.testing.assert_array_equal(df["k_sky[2]"], [1000.0, 2000.0])
     assert set(SUMMARY_METRICS) <= set(df.columns) and "diverged" in df
-    with pytest.raises(TypeError, match=r"controllers\[1\] = 'skyhook': expected a control law"):
+    with pytest.raises(TypeError, match=r"laws\[1\] = 'skyhook': expected a control law"):
         sweep(CabParams.default(), None, [Passive(), "skyhook"], t_end=0.1)
     with pytest.raises(ParameterError, match="one structure per sweep"):
         sweep(CabParams.default(), None, [Passive(), SkyhookOnOff()], t_end=0.1)

@@ -12,11 +12,9 @@ from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout
-from cabctl.core.validation import check_count, check_flag, check_number
+from cabctl.core.validation import check_count, check_number
 from cabctl.excitation import Excitation
 from cabctl.sim.engine import (
-    DEFAULT_CONTROL_PERIOD,
-    DEFAULT_DT,
     GUARD_SLOTS,
     as_excitation,
     as_law,
@@ -28,6 +26,7 @@ from cabctl.sim.engine import (
 )
 from cabctl.sim.library_cache import compile_counts
 from cabctl.sim.metrics import metric_names
+from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import applied_extremes, check_design_steps
 from controllers.protocol import describe
 
@@ -79,7 +78,7 @@ class SweepResult:
         return pd.DataFrame(data)
 
 
-def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric):
+def _engine_groups(cabs, law, names, settings, parametric):
     """``[(engine, runs)]``: the engines of the runs' cabs ``cabs`` and the runs of each,
     one parametric engine per structure (default where the cabs differ) or one
     constant-folded engine per cab; a law or metrics that read the cab
@@ -93,7 +92,7 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
             for r, cab in enumerate(cabs):
                 key = structure_key(cab)
                 if key not in groups:
-                    engine = get_engine(cab, law, dt, control_period, bump_stops, parametric=True)
+                    engine = get_engine(cab, law, settings, parametric=True)
                     engine.metrics_chunk(names)  # builds the step: a CabDependentError shows here
                     groups[key] = (engine, [])
                 groups[key][1].append(r)
@@ -108,10 +107,7 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
     runs_of: dict = {}
     for r, cab in enumerate(cabs):
         runs_of.setdefault(cab, []).append(r)
-    return [
-        (get_engine(cab, law, dt, control_period, bump_stops, True), runs)
-        for cab, runs in runs_of.items()
-    ]
+    return [(get_engine(cab, law, settings), runs) for cab, runs in runs_of.items()]
 
 
 #: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
@@ -139,10 +135,13 @@ def sweep(
     excitations=None,
     laws=None,
     t_end: float = 10.0,
-    dt: float = DEFAULT_DT,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
+    *,
     x0=None,
-    bump_stops: bool = True,
+    settings: RunSettings | None = None,
+    dt: float | None = None,
+    control_period: float | None = None,
+    bump_stops: bool | None = None,
+    compiled: bool | None = None,
     threads: int = 2,
     metrics=None,
     parametric: bool | None = None,
@@ -177,7 +176,7 @@ def sweep(
         parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
     laws : ControlLaw or list, optional
         One for all runs, or one per run (e.g. ``[Passive(k) for k in ...]``).
-    t_end, dt, control_period, x0, bump_stops
+    t_end, x0, settings, dt, control_period, bump_stops, compiled
         As in :func:`cabctl.simulate`.
     threads : int
         Parallel threads.
@@ -200,7 +199,9 @@ def sweep(
         if not designs:
             raise ParameterError("sweep: no runs (empty list of cabs)")
     t_end = check_number("t_end", t_end, "s", positive=True)
-    bump_stops = check_flag("bump_stops", bump_stops)
+    settings = RunSettings.resolve(
+        settings, dt=dt, control_period=control_period, bump_stops=bump_stops, compiled=compiled
+    )
     threads = check_count("threads", threads)
     names = metric_names(metrics)
     exc_list = _as_list(excitations)
@@ -240,8 +241,8 @@ def sweep(
             fixed.setdefault(cab, []).append(law.initial_damping(cab))
     check_design_steps(
         list(states0),
-        dt,
-        bump_stops,
+        settings.dt,
+        settings.bump_stops,
         applied=[applied_extremes(fixed.get(cab, [])) for cab in states0],
         labels=list(labels.values()),
     )
@@ -249,7 +250,7 @@ def sweep(
     if len(keys) > 1:
         raise ParameterError(f"laws: one structure per sweep, got {sorted(keys)}")
     counts_before = compile_counts()
-    groups = _engine_groups(cabs, laws[0], names, dt, control_period, bump_stops, parametric)
+    groups = _engine_groups(cabs, laws[0], names, settings, parametric)
     shared = exc_list is None
     n_acc = None
     acc_final = None

@@ -36,6 +36,7 @@ from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import chain, compiled_chain
 from cabctl.sim.divergence import RowScan, divergence, limit_ratio
 from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
+from cabctl.sim.settings import RunSettings
 from controllers.check import check_law
 from controllers.passive import Passive
 from controllers.protocol import (
@@ -48,10 +49,6 @@ from controllers.protocol import (
     state_vector,
 )
 
-#: Default integration step [s].
-DEFAULT_DT = 1e-3
-#: Default control period [s].
-DEFAULT_CONTROL_PERIOD = 5e-3
 #: Control steps per compiled call.
 CHUNK_STEPS = 200
 #: Chunks of frame inputs sampled in one go (10 s at the defaults): one sampling call
@@ -138,14 +135,9 @@ class Engine:
     law : ControlLaw, optional
         A control law (:mod:`controllers.protocol`); default :class:`controllers.Passive`.
         Checked once (:func:`controllers.check_law`): a defect raises ``TypeError``.
-    dt : float
-        RK4 step [s].
-    control_period : float
-        Controller period [s], a whole multiple of ``dt``.
-    bump_stops : bool
-        Model the end stops.
-    compile : bool
-        Compile to C (default); False evaluates in CasADi's virtual machine.
+    settings : RunSettings, optional
+        RK4 step, control period, end stops, compiled (:class:`cabctl.sim.settings.RunSettings`;
+        default its defaults).
     chunk_steps : int
         Control steps per compiled call.
     parametric : bool
@@ -161,30 +153,24 @@ class Engine:
         self,
         params: CabParams,
         law: ControlLaw | None = None,
-        dt: float = DEFAULT_DT,
-        control_period: float = DEFAULT_CONTROL_PERIOD,
-        bump_stops: bool = True,
-        compile: bool = True,
+        settings: RunSettings | None = None,
         chunk_steps: int = CHUNK_STEPS,
         parametric: bool = False,
     ):
         self.params = params
         self.parametric = check_flag("parametric", parametric)
         self.law = as_law(law)
-        self.dt = check_number("dt", dt, "s", positive=True)
-        period = check_number("control_period", control_period, "s", positive=True)
-        ratio = period / self.dt
-        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
-            raise ParameterError(
-                f"control_period = {period:g} [s]: must be a whole multiple of dt = {dt:g} [s]"
-            )
-        self.substeps = round(ratio)
-        self.control_period = self.substeps * self.dt
+        self.settings = RunSettings.resolve(settings)
+        self.dt = self.settings.dt
+        self.substeps = self.settings.substeps
+        self.control_period = self.settings.period
         self.chunk_steps = int(chunk_steps)
         check_law(self.law, params, self.control_period)
         self.structure_key = self.law.structure_key()
         self.layout: Layout = parameter_layout(self.law, params)
-        self.model = CabModel(params, bump_stops=bump_stops, parametric=self.parametric)
+        self.model = CabModel(
+            params, bump_stops=self.settings.bump_stops, parametric=self.parametric
+        )
         self.cab_layout = self.model.cab_layout  # None: the cab compiled in
         self.cab_structure = structure_key(params)
         self.output_names = self.model.output_names
@@ -193,7 +179,6 @@ class Engine:
         self._recorded = [self.output_names.index(n) for n in self.recorded_outputs]
         self.n_states = 12 + 4 + 1 + self.law.n_states
         self.signal_names = tuple(self.law.signal_names)
-        self._compile = compile
         # one symbol for every function of a parametric engine (made here: threads may build
         # its functions at once)
         self._cab_symbol = ca.SX.sym("cab", self.cab_layout.size) if self.parametric else None
@@ -472,7 +457,7 @@ class Engine:
     def _chain(self, step: ca.Function, carried, constant, name: str) -> ca.Function:
         """``chunk_steps`` of ``step`` in one function (:func:`cabctl.sim.codegen.chain`):
         compiled as a C loop, or for CasADi's virtual machine."""
-        make = compiled_chain if self._compile else chain
+        make = compiled_chain if self.settings.compiled else chain
         return make(step, self.chunk_steps, carried, constant, name)
 
     # ---------------------------------------------------------------------- running
@@ -642,7 +627,7 @@ class Engine:
             rows = self.chunk_steps * self.substeps
             self._row_metrics[plan.names] = (
                 one,
-                (compiled_chain if self._compile else chain)(
+                (compiled_chain if self.settings.compiled else chain)(
                     one, rows, {0: 0}, (), "cab_row_metrics_chunk"
                 ),
             )
@@ -727,10 +712,7 @@ _ENGINES_LOCK = threading.Lock()
 def get_engine(
     params: CabParams,
     law: ControlLaw | None = None,
-    dt: float = DEFAULT_DT,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
-    bump_stops: bool = True,
-    compile: bool = True,
+    settings: RunSettings | None = None,
     parametric: bool = False,
 ) -> Engine:
     """An :class:`Engine`, reused within the process for the same compiled structure (the
@@ -739,14 +721,14 @@ def get_engine(
     built on the first); a new structure's law is checked (:func:`controllers.check_law`)
     when its engine is built."""
     law = as_law(law)
-    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
+    settings = RunSettings.resolve(settings)
     parametric = check_flag("parametric", parametric)
     cab = ("parametric", structure_key(params)) if parametric else params
-    key = (cab, law.structure_key(), float(dt), float(control_period), bump_stops, compile)
+    key = (cab, law.structure_key(), settings)
     with _ENGINES_LOCK:
         engine = _ENGINES.get(key)
     if engine is None:
-        engine = Engine(params, law, dt, control_period, bump_stops, compile, parametric=parametric)
+        engine = Engine(params, law, settings, parametric=parametric)
         with _ENGINES_LOCK:
             if len(_ENGINES) >= 16:
                 _ENGINES.pop(next(iter(_ENGINES)))
@@ -855,8 +837,6 @@ def sample_frame(excitation, t: np.ndarray, params: CabParams) -> np.ndarray:
 
 __all__ = [
     "CHUNK_STEPS",
-    "DEFAULT_CONTROL_PERIOD",
-    "DEFAULT_DT",
     "SAMPLED_CHUNKS",
     "Engine",
     "as_excitation",

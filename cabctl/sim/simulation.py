@@ -14,17 +14,11 @@ from cabctl.cab.params import CabParams, check_params
 from cabctl.core.errors import ParameterError
 from cabctl.core.resources import check_memory, check_steps
 from cabctl.core.signals import STATES
-from cabctl.core.validation import check_flag, check_number
-from cabctl.sim.engine import (
-    DEFAULT_CONTROL_PERIOD,
-    DEFAULT_DT,
-    as_excitation,
-    as_law,
-    get_engine,
-    initial_state,
-)
+from cabctl.core.validation import check_number
+from cabctl.sim.engine import as_excitation, as_law, get_engine, initial_state
 from cabctl.sim.metrics import metric_names
 from cabctl.sim.result import SimulationResult
+from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import check_applied_damping, check_step
 
 
@@ -33,11 +27,13 @@ def simulate(
     excitation=None,
     law=None,
     t_end: float = 10.0,
-    dt: float = DEFAULT_DT,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
+    *,
     x0=None,
-    bump_stops: bool = True,
-    compile: bool = True,
+    settings: RunSettings | None = None,
+    dt: float | None = None,
+    control_period: float | None = None,
+    bump_stops: bool | None = None,
+    compiled: bool | None = None,
     record_every: int = 1,
     metrics=None,
     memory_limit_mb: float | None = None,
@@ -56,19 +52,17 @@ def simulate(
         Damper control law (:mod:`controllers`); default passive ``k_z`` from ``params``.
     t_end : float
         Simulated time [s], rounded up to whole control periods.
-    dt : float
-        RK4 step [s], within RK4's stability limit on this cab
-        (:func:`cabctl.sim.step_limit.check_step`).
-    control_period : float
-        Controller period [s], a whole multiple of ``dt``.
     x0 : array or dict, optional
         Initial state (12 numbers, :data:`cabctl.core.signals.STATES`) or ``{name: value}``
         [m, rad, m/s, rad/s]; default the static equilibrium. Checked against the cab's
         limits (:mod:`cabctl.cab.state_limits`) before anything is compiled.
-    bump_stops : bool
-        Model the end stops.
-    compile : bool
-        Compile the step to C (cached on disk); False runs CasADi's virtual machine.
+    settings : RunSettings, optional
+        RK4 step, control period, end stops, compiled
+        (:class:`cabctl.sim.settings.RunSettings`; default its defaults: 1 ms, 5 ms, end
+        stops modelled, compiled to C). The step must lie within RK4's stability limit on
+        this cab (:func:`cabctl.sim.step_limit.check_step`).
+    dt, control_period, bump_stops, compiled : optional
+        Each replaces that field of ``settings`` ([s], [s], bool, bool).
     record_every : int
         Keep every ``record_every``-th integration step (and the final point) in the
         result; the run itself streams chunk by chunk, so a long run's memory follows the
@@ -91,8 +85,8 @@ def simulate(
         pitch beyond 30 deg, a rate, a strut through the frame, a stroke beyond the mount's
         travel): names the time, the state and the limit.
     TypeError
-        An argument of the wrong kind (``params``, ``excitation``, ``x0``, ``bump_stops``,
-        ``compile``), or ``law`` is not a control law or does not follow the
+        An argument of the wrong kind (``params``, ``excitation``, ``x0``, ``settings``,
+        ``bump_stops``, ``compiled``), or ``law`` is not a control law or does not follow the
         protocol (:func:`controllers.check_law`).
     """
     params = check_params(params)
@@ -100,15 +94,17 @@ def simulate(
     if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral):
         raise ParameterError(f"record_every = {record_every!r}: expected a whole number >= 1")
     record_every = int(check_number("record_every", record_every, "-", minimum=1))
-    dt = check_number("dt", dt, "s", positive=True)
+    settings = RunSettings.resolve(
+        settings, dt=dt, control_period=control_period, bump_stops=bump_stops, compiled=compiled
+    )
+    dt = settings.dt
     check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
-    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
     law = as_law(law)
     excitation = as_excitation(excitation)
     x0 = initial_state(x0, params)  # checked before anything is compiled
-    check_step(params, dt, bump_stops)
-    check_applied_damping(params, dt, bump_stops, [law])
-    engine = get_engine(params, law, dt, control_period, bump_stops, compile)
+    check_step(params, dt, settings.bump_stops)
+    check_applied_damping(params, dt, settings.bump_stops, [law])
+    engine = get_engine(params, law, settings)
     n_control = engine.control_steps(t_end)
     check_memory(
         f"t_end = {t_end:g} s recorded every {record_every} step(s)",
