@@ -58,8 +58,44 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cabctl.core.errors import ParameterError
+from cabctl.core.plotting import new_figure
 from cabctl.core.signals import AXES
 from cabctl.core.validation import check_choice, check_number
+
+__all__ = [
+    "AXIS_FACTORS",
+    "COMFORT_LABEL_THRESHOLDS",
+    "COMFORT_REACTIONS",
+    "DEFAULT_TAU",
+    "DESIGN_BANDS_HZ",
+    "RUNNING_RMS_METHODS",
+    "SEAT_WEIGHTINGS",
+    "WARN_ERROR",
+    "WEIGHTINGS",
+    "WEIGHTING_PARAMETERS",
+    "AxisComfort",
+    "DiscreteWeighting",
+    "SeatComfort",
+    "WeightingParameters",
+    "axis_factors",
+    "combined_value",
+    "combined_vdv",
+    "comfort_label",
+    "comfort_labels",
+    "crest_factor",
+    "discrete_weighting",
+    "mtvv",
+    "plot_weightings",
+    "running_rms",
+    "seat_comfort",
+    "seat_comfort_of",
+    "vdv",
+    "weighted",
+    "weighted_rms",
+    "weighting",
+    "weighting_factors",
+    "weighting_magnitude",
+]
 
 if TYPE_CHECKING:
     import control
@@ -759,8 +795,6 @@ class SeatComfort:
         -------
         matplotlib.figure.Figure
         """
-        from cabctl.core.plotting import new_figure
-
         fig = new_figure(10.0, 8.0)
         panels = fig.subplots(3, 1, sharex=True)
         for ax, result in zip(panels, self.axes, strict=True):
@@ -988,8 +1022,6 @@ def plot_weightings(f_min: float = 0.01, f_max: float = 400.0, dt: float | None 
     -------
     matplotlib.figure.Figure
     """
-    from cabctl.core.plotting import new_figure
-
     f_min = check_number("f_min", f_min, "Hz", positive=True)
     f_max = check_number("f_max", f_max, "Hz", positive=True)
     if f_max <= f_min:

@@ -56,6 +56,8 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.kinematics import point_jacobian
 from cabctl.core.signals import DOF
 from cabctl.core.validation import check_choice, check_number
+from cabctl.linear.models import general_model
+from cabctl.linear.modes import coupled_modes
 from cabctl.model.lyapunov import LYAPUNOV_FUNCTIONS, SUBSYSTEMS, lyapunov_functions
 from controllers.common import bounds
 from controllers.protocol import (
@@ -111,8 +113,6 @@ def energy_scales(cab: CabParams, stroke_fraction: float, kind: str = "energy") 
     kind : str
         ``"energy"`` or ``"paper"`` (:mod:`cabctl.model.lyapunov`).
     """
-    from cabctl.linear.models import general_model
-
     clearance = min(min(m.bump_stop.clearance, m.rebound_stop.clearance) for m in cab.mounts)
     model = general_model(cab)
     V = lyapunov_functions(cab, kind)
@@ -309,7 +309,6 @@ class LyapunovTriggered(ControlLaw):
         """The averaging window [s] for the cab."""
         if self.window_s is not None:
             return float(self.window_s)
-        from cabctl.linear.modes import coupled_modes
 
         k_low = self.damping_levels(cab)[0]
         ms = coupled_modes(cab.with_damping(k_low))

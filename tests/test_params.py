@@ -24,7 +24,9 @@ from cabctl import (
     TabulatedSpring,
 )
 from cabctl.cab.linkage import AntiRollBar, Rod
-from cabctl.cab.params import MAX_FILE_BYTES, RANGES, STANDARD_GRAVITY, ranges_table
+from cabctl.cab.params import STANDARD_GRAVITY
+from cabctl.cab.ranges import RANGES, ranges_table
+from cabctl.core.files import MAX_FILE_BYTES
 
 G = STANDARD_GRAVITY
 

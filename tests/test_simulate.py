@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from scipy.signal import find_peaks
 
 from cabctl import MOUNT_NAMES, CabParams, ParameterError, linear
-from cabctl.cab.params import LINEAR_STOP
+from cabctl.cab.mount import LINEAR_STOP
 from cabctl.core.errors import SimulationError
 from cabctl.core.signals import STATES
 from cabctl.excitation import Sine

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
+from cabctl.cab.linkage import AntiRollBar, Rod
+from cabctl.cab.mount import Mount
+from cabctl.cab.ranges import MAX_AXIS_TILT_DEG, RANGES
 from cabctl.cab.springs import SPRING_KINDS, TabulatedSpring, spring_from_mapping, spring_to_mapping
 from cabctl.cab.stops import EndStop, stop_from_mapping
 from cabctl.core.errors import ParameterError
+from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import reject_unknown_keys, short_repr
 
 _TOP_UNITS = {
@@ -77,8 +82,6 @@ _RANGE_KEYS = {"force": "load"}
 
 def params_from_mapping(cls, data: dict, base):
     """Build ``cls`` (CabParams) from parsed TOML, keys left out taken from ``base``."""
-    from cabctl.cab.params import MOUNT_NAMES, Mount
-
     if not isinstance(data, dict):
         raise ParameterError(f"parameters must be a table, got {type(data).__name__}")
     reject_unknown_keys(data, [*_TOP_UNITS, "mounts", *_ELEMENTS], "")
@@ -144,7 +147,6 @@ def params_from_mapping(cls, data: dict, base):
 
 
 def _element_classes() -> dict:
-    from cabctl.cab.linkage import AntiRollBar, Rod
 
     return {"anti_roll_bars": AntiRollBar, "rods": Rod}
 
@@ -196,7 +198,7 @@ def _elements(key: str, value) -> tuple:
 
 def _number(field: str, value, unit: str):
     """``value`` if it is a TOML number, else ParameterError; the classes check the rest
-    (sign, finiteness, :data:`cabctl.cab.params.RANGES`) with their own messages."""
+    (sign, finiteness, :data:`cabctl.cab.ranges.RANGES`) with their own messages."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ParameterError(f"{field} = {short_repr(value)}: expected a number [{unit}]")
     return value
@@ -258,8 +260,6 @@ def resolve_csv_paths(data, folder) -> None:
     """Make each relative ``mounts.<name>.spring.csv`` path of parsed TOML ``data``
     relative to ``folder`` (the TOML file's), in place; anything else is left to the
     checks."""
-    from pathlib import Path
-
     mounts = data.get("mounts") if isinstance(data, dict) else None
     if not isinstance(mounts, dict):
         return
@@ -272,8 +272,6 @@ def resolve_csv_paths(data, folder) -> None:
 
 
 def _line(key: str, value, unit: str | None, help_: str, range_key: str | None = None) -> str:
-    from cabctl.cab.params import RANGES
-
     text = f"{key} = {_value(value)}"
     note = f"[{unit}] {help_}" if unit else help_
     range_key = range_key or key
@@ -285,8 +283,6 @@ def _line(key: str, value, unit: str | None, help_: str, range_key: str | None =
 
 def dumps(mapping: dict) -> str:
     """Annotated TOML of a parameter mapping (``CabParams.to_mapping()``)."""
-    from cabctl.cab.params import MAX_AXIS_TILT_DEG, Mount
-
     lines = [
         "# cabctl cab parameters, SI units. Axes ISO 8855: X forward, Y left, Z up,",
         "# origin at the cab's centre of mass (CG). Keys left out keep the built-in",

@@ -27,9 +27,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from cabctl.cab.ranges import RANGES
 from cabctl.core.errors import ParameterError
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_choice, check_number, check_vector, short_repr
+
+__all__ = ["AXLES", "AntiRollBar", "Rod", "frame_weights"]
 
 #: The mounts (left, right) that an anti-roll bar joins, by axle.
 AXLES: dict[str, tuple[int, int]] = {
@@ -39,8 +42,6 @@ AXLES: dict[str, tuple[int, int]] = {
 
 
 def _ranges():
-    from cabctl.cab.params import RANGES  # params imports this module
-
     return RANGES
 
 

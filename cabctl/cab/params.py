@@ -24,289 +24,43 @@ least shear (minimum norm) that leaves the axial loads a balance they can carry,
 minimum-norm axial loads, so the design pose is an exact equilibrium. Anti-roll bars and
 rods are unloaded at the design pose.
 
-Plausible ranges
-----------------
-Every number must be finite and lie in the range :data:`RANGES` gives its field
-(generous bounds for a truck cab; inclusive; "0 or" means 0 switches the element off).
-The table below is generated from :data:`RANGES`, the one home of the bounds, which the
-checks use too.
+The plausible range of every number is :mod:`cabctl.cab.ranges`'s; a mount is a
+:class:`cabctl.cab.mount.Mount`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
-import stat
 import tomllib
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 
+from cabctl.cab import _toml
 from cabctl.cab.linkage import AntiRollBar, Rod, frame_weights
+from cabctl.cab.mount import DEFAULT_BUMP_STOP, DEFAULT_REBOUND_STOP, QUADRANTS, Mount
+from cabctl.cab.ranges import RANGES
 from cabctl.cab.springs import (
     AirSpring,
-    CubicSpring,
     LinearSpring,
-    Spring,
     TabulatedSpring,
     spring_to_mapping,
 )
-from cabctl.cab.stops import EndStop, stop_to_mapping
+from cabctl.cab.stops import stop_to_mapping
 from cabctl.core.errors import ParameterError
+from cabctl.core.files import read_parameter_file
 from cabctl.core.signals import MOUNT_NAMES
-from cabctl.core.validation import Range, check_number, check_vector, short_repr
+from cabctl.core.validation import check_number, check_vector, short_repr
+
+__all__ = ["MAX_DEPTH", "STANDARD_GRAVITY", "CabParams", "check_params"]
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
 
-#: Physically plausible values of every parameter field: field -> Range(low, high, unit,
-#: reason, zero). Checked by CabParams, Mount and the springs; rendered by
-#: :func:`ranges_table` (module docstring, README) and quoted in the TOML template.
-#: Vector fields (``position``, ``seat``) bound the magnitude of each coordinate;
-#: ``inertia`` bounds the principal moments.
-RANGES: dict[str, Range] = {
-    # cab
-    "mass": Range(10.0, 20e3, "kg", "a truck cab"),
-    "inertia": Range(
-        1.0, 100e3, "kg m^2", "principal moments of a truck cab; the default's are ~1300-1500"
-    ),
-    "gravity": Range(1.0, 30.0, "m/s^2", "9.81 on Earth, at most 3 g on a test rig", zero=True),
-    "seat": Range(1e-3, 5.0, "m", "a point in the cab, from its CG", zero=True),
-    # mounts
-    "position": Range(
-        1e-3, 5.0, "m", "a mount's lever arm from the CG: a cab is < 3 m long and wide", zero=True
-    ),
-    "length": Range(0.02, 2.0, "m", "an element between cab and frame"),
-    # end stops (EndStop.ranges maps their fields to these keys)
-    "clearance": Range(
-        1e-3, 0.5, "m", "free travel of a cab mount to its end stop, typically 20-60 mm"
-    ),
-    "stop_stiffness": Range(
-        1e3, 1e8, "N/m", "an end stop's rate at contact; write 0 for a purely cubic stop", zero=True
-    ),
-    "stop_cubic": Range(
-        1e3, 1e13, "N/m^3", "an end stop's progressive term; write 0 for a linear stop", zero=True
-    ),
-    "damping": Range(
-        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for no damping", zero=True
-    ),
-    "damping_min": Range(
-        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for none", zero=True
-    ),
-    "damping_max": Range(
-        1e-6, 1e6, "N s/m", "1 MN s/m locks any cab mount; write 0 for none", zero=True
-    ),
-    "bushing_stiffness": Range(100.0, 1e8, "N/m", "a rubber bushing, typically 50-500 kN/m"),
-    "bushing_damping": Range(
-        1e-6, 1e6, "N s/m", "a rubber bushing; write 0 for no damping", zero=True
-    ),
-    # springs
-    "stiffness": Range(100.0, 1e8, "N/m", "a cab mount spring, typically 10-50 kN/m"),
-    "cubic": Range(1.0, 1e12, "N/m^3", "progressive hardening; write 0 for none", zero=True),
-    "effective_area": Range(
-        1e-4, 1.0, "m^2", "an air bellow, 1 cm^2 to 1 m^2; the default is 95 cm^2"
-    ),
-    "volume": Range(1e-5, 1.0, "m^3", "air in a bellow, 10 cm^3 to 1000 l; the default is 2.3 l"),
-    "polytropic_index": Range(1.0, 1.4, "-", "1.0 isothermal to 1.4 adiabatic air"),
-    "ambient_pressure": Range(
-        10e3, 200e3, "Pa", "absolute air pressure around the bellow, 101.3 kPa at sea level"
-    ),
-    "area_slope": Range(
-        1e-5,
-        1.0,
-        "m^2/m",
-        "magnitude of a rolling-lobe bellow's dA_e/du, a few 0.01; write 0 for a constant area",
-        zero=True,
-    ),
-    "deflection": Range(
-        1e-5, 1.0, "m", "a point of a spring's curve, compression from its free length", zero=True
-    ),
-    "load": Range(
-        1e-3, 1e7, "N", "a point of a spring's curve, its force (TOML key force)", zero=True
-    ),
-    # mount-set elements
-    "torsional_stiffness": Range(
-        10.0, 1e6, "N m/rad", "a cab stabilizer bar, typically 1-5 kN m/rad"
-    ),
-    "arm_length": Range(0.05, 1.0, "m", "a stabilizer bar's arm, typically 0.2-0.4 m"),
-    "rod_stiffness": Range(1e3, 1e9, "N/m", "a rod with rubber end bushings, typically 1-10 MN/m"),
-    "rod_damping": Range(
-        1e-6, 1e6, "N s/m", "a rod's rubber end bushings; write 0 for none", zero=True
-    ),
-    "rod_length": Range(0.05, 3.0, "m", "a link between the cab and a frame bracket"),
-}
-
-
-def ranges_table() -> str:
-    """The plausible ranges of :data:`RANGES` as a Markdown table (field, range, unit, why)."""
-    lines = ["| field | accepted | unit | why |", "|---|---|---|---|"]
-    for field, r in RANGES.items():
-        accepted = f"{'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
-        lines.append(f"| `{field}` | {accepted} | {r.unit} | {r.reason} |")
-    return "\n".join(lines)
-
-
-if __doc__ is not None:  # python -OO strips docstrings
-    __doc__ += "\n" + ranges_table() + "\n"
-
-#: Largest tilt of a mount's axis from the vertical [deg]: beyond it a strut carries the
-#: cab's weight mostly as side thrust.
-MAX_AXIS_TILT_DEG = 60.0
-
-#: Largest parameter file :meth:`CabParams.from_toml` reads [bytes] (a cab takes ~3 KiB).
-MAX_FILE_BYTES = 1 << 20
-
 #: Deepest nesting of tables and arrays in a parameter file (a cab's is 4).
 MAX_DEPTH = 8
-
-
-#: A mount's end stops unless given (the symmetric cab's): linear 300 kN/m from 35 mm.
-LINEAR_STOP = EndStop(clearance=0.035, stiffness=300e3)
-#: The default cab's bump stop: progressive rubber, contact 35 mm into bump, 100 kN/m there
-#: and ``k + 3 k3 e^2`` = 160 / 340 / 640 kN/m 10 / 20 / 30 mm into it (CabParams.default).
-DEFAULT_BUMP_STOP = EndStop(clearance=0.035, stiffness=100e3, cubic=2e8)
-#: The default cab's rebound stop: a strap, linear 300 kN/m from 35 mm of rebound.
-DEFAULT_REBOUND_STOP = EndStop(clearance=0.035, stiffness=300e3)
-
-#: Sign of (x, y) of each mount's position: front x > 0, left y > 0.
-_QUADRANTS = {
-    "front_left": (1, 1),
-    "front_right": (1, -1),
-    "rear_left": (-1, 1),
-    "rear_right": (-1, -1),
-}
-
-
-@dataclass(frozen=True)
-class Mount:
-    """One elastic/damping mount between the cab and the frame.
-
-    Parameters
-    ----------
-    name : str
-        One of :data:`MOUNT_NAMES`.
-    position : tuple of float
-        Cab attachment point ``E_i`` relative to the CG, body frame [m].
-    spring : LinearSpring | CubicSpring | AirSpring | TabulatedSpring
-        Axial elastic element.
-    damping : float
-        Passive axial damping coefficient ``k_z`` [N s/m] (0 is allowed: undamped analysis).
-    damping_min, damping_max : float
-        Range of the semi-active damper ``k_min .. k_max`` [N s/m].
-    bushing_stiffness : float
-        Horizontal rubber-bushing stiffness ``c_xy``, same in X and Y [N/m].
-    bushing_damping : float
-        Horizontal rubber-bushing damping ``k_xy`` [N s/m].
-    length : float
-        Length of the element at the design pose, ``|E_i - G_i|`` [m]; sets the pendulum
-        stiffness ``-F0 / length`` of the preloaded element.
-    bump_stop, rebound_stop : EndStop
-        The end stops in bump (at ``u = -clearance``) and in rebound (``u = +clearance``);
-        by default both linear, 300 kN/m at 35 mm.
-    axis : tuple of float
-        Direction of the element at the design pose, from the frame point up to the cab
-        point [-] (normalised on construction; default vertical). A tilted axis gives the
-        element a horizontal share of its stiffness and of its static load.
-
-    Raises
-    ------
-    ParameterError
-        A value outside its :data:`RANGES` entry, a position in the wrong quadrant, or an
-        air bellow that goes solid (its volume used up) before the bump stop or whose
-        effective area vanishes before either stop.
-    """
-
-    name: str
-    position: tuple[float, float, float]
-    spring: Spring
-    damping: float
-    damping_min: float
-    damping_max: float
-    bushing_stiffness: float
-    bushing_damping: float
-    length: float = 0.30
-    bump_stop: EndStop = LINEAR_STOP
-    rebound_stop: EndStop = LINEAR_STOP
-    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-
-    units: ClassVar[dict[str, str]] = {
-        "position": "m",
-        "damping": "N s/m",
-        "damping_min": "N s/m",
-        "damping_max": "N s/m",
-        "bushing_stiffness": "N/m",
-        "bushing_damping": "N s/m",
-        "length": "m",
-        "axis": "-",
-    }
-
-    def __post_init__(self) -> None:
-        where = f"mounts.{self.name}"
-        if self.name not in MOUNT_NAMES:
-            raise ParameterError(
-                f"mount name {self.name!r}: must be one of {', '.join(MOUNT_NAMES)}"
-            )
-        set_ = object.__setattr__
-        set_(self, "position", check_vector(f"{where}.position", self.position, "m"))
-        if not isinstance(self.spring, LinearSpring | CubicSpring | AirSpring | TabulatedSpring):
-            raise ParameterError(
-                f"{where}.spring = {short_repr(self.spring)}: not an elastic element "
-                "(expected a LinearSpring, CubicSpring, AirSpring or TabulatedSpring)"
-            )
-        for name in ("bump_stop", "rebound_stop"):
-            if not isinstance(getattr(self, name), EndStop):
-                raise ParameterError(
-                    f"{where}.{name} = {short_repr(getattr(self, name))}: expected an EndStop"
-                )
-        for name, kw in (
-            ("damping", {"nonnegative": True}),
-            ("damping_min", {"nonnegative": True}),
-            ("damping_max", {"nonnegative": True}),
-            ("bushing_stiffness", {"positive": True}),
-            ("bushing_damping", {"nonnegative": True}),
-            ("length", {"positive": True}),
-        ):
-            value = check_number(
-                f"{where}.{name}", getattr(self, name), self.units[name], limits=RANGES[name], **kw
-            )
-            set_(self, name, value)
-        if self.damping_min > self.damping_max:
-            raise ParameterError(
-                f"{where}.damping_min = {self.damping_min:g} [N s/m] exceeds "
-                f"{where}.damping_max = {self.damping_max:g} [N s/m]"
-            )
-        sx, sy = _QUADRANTS[self.name]
-        x, y, _ = self.position
-        if sx * x <= 0 or sy * y <= 0:
-            raise ParameterError(
-                f"{where}.position = {list(self.position)} [m]: a {self.name.replace('_', '-')} "
-                f"mount needs x {'>' if sx > 0 else '<'} 0 and y {'>' if sy > 0 else '<'} 0 "
-                "(X forward, Y left, origin at the CG)"
-            )
-        check_vector(f"{where}.position", self.position, "m", limits=RANGES["position"])
-        set_(self, "axis", _check_axis(f"{where}.axis", self.axis))
-        spring = self.spring
-        bump, rebound = self.bump_stop.clearance, self.rebound_stop.clearance
-        if isinstance(spring, AirSpring) and spring.stroke_to_solid() <= bump:
-            slope = f" (area slope {spring.area_slope:g} m^2/m)" if spring.area_slope else ""
-            raise ParameterError(
-                f"{where}: the air bellow goes solid before the bump stop: its volume "
-                f"{spring.volume:g} m^3 over its effective area {spring.effective_area:g} m^2"
-                f"{slope} is used up after {1e3 * spring.stroke_to_solid():.4g} mm of bump, "
-                f"before the bump stop at bump_stop.clearance = {1e3 * bump:.4g} mm; give it "
-                "more volume, less area or a smaller bump_stop.clearance"
-            )
-        if isinstance(spring, AirSpring) and spring.area(rebound) <= 0:
-            raise ParameterError(
-                f"{where}: the air bellow's effective area {spring.effective_area:g} m^2 "
-                f"with area_slope = {spring.area_slope:g} [m^2/m] vanishes after "
-                f"{1e3 * spring.effective_area / -spring.area_slope:.4g} mm of rebound, before "
-                f"the rebound stop at rebound_stop.clearance = {1e3 * rebound:.4g} mm; give "
-                "it a smaller area slope or a smaller rebound_stop.clearance"
-            )
 
 
 @dataclass(frozen=True)
@@ -668,7 +422,7 @@ class CabParams:
                 bushing_damping=k_xy,
                 length=length,
             )
-            for n, (sx, sy) in _QUADRANTS.items()
+            for n, (sx, sy) in QUADRANTS.items()
         )
         inertia = ((Jx, 0.0, 0.0), (0.0, Jy, 0.0), (0.0, 0.0, Jz))
         return cls(mass=mass, inertia=inertia, mounts=mounts, seat=seat, gravity=gravity, name=name)
@@ -694,7 +448,7 @@ class CabParams:
             wrong type or invalid value.
         """
         path = Path(path)
-        text = _read_parameter_file(path)
+        text = read_parameter_file(path)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -711,8 +465,6 @@ class CabParams:
                 f"{path}: invalid parameter file: tables and arrays nested more than "
                 f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
             )
-        from cabctl.cab import _toml
-
         _toml.resolve_csv_paths(data, path.parent)
         try:
             return cls.from_mapping(data)
@@ -722,8 +474,6 @@ class CabParams:
     @classmethod
     def from_mapping(cls, data: dict, base: CabParams | None = None) -> CabParams:
         """Build parameters from a nested mapping (parsed TOML) on top of ``base``."""
-        from cabctl.cab import _toml
-
         return _toml.params_from_mapping(cls, data, base if base is not None else cls.default())
 
     def to_mapping(self) -> dict:
@@ -753,8 +503,6 @@ class CabParams:
 
     def to_toml(self) -> str:
         """Annotated TOML text that :meth:`from_toml` reads back to an equal object."""
-        from cabctl.cab import _toml
-
         return _toml.dumps(self.to_mapping())
 
     def save(self, path: str | Path) -> None:
@@ -770,54 +518,6 @@ def _element_mapping(element) -> dict:
     }
 
 
-def _read_parameter_file(path: Path) -> str:
-    """The text of parameter file ``path``: a regular file of UTF-8 text, size-capped.
-
-    Opened without blocking (a FIFO must not hang the reader) and checked with ``fstat``
-    on the open file, so what is checked is what is read.
-    """
-    where = f"cannot read parameter file {short_repr(str(path))}"
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise ParameterError(f"{where}: {exc.strerror}") from None
-    except ValueError as exc:  # an embedded NUL character
-        raise ParameterError(f"{where}: {exc}") from None
-    try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            kind = (
-                "a directory"
-                if stat.S_ISDIR(mode)
-                else "a FIFO"
-                if stat.S_ISFIFO(mode)
-                else "a device"
-                if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
-                else "a socket"
-                if stat.S_ISSOCK(mode)
-                else "a special file"
-            )
-            raise ParameterError(f"{where}: not a regular file ({kind})")
-        with os.fdopen(fd, "rb", closefd=False) as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ParameterError(f"{where}: {exc.strerror}") from None
-    finally:
-        os.close(fd)
-    if len(data) > MAX_FILE_BYTES:
-        raise ParameterError(
-            f"{where}: larger than {MAX_FILE_BYTES >> 20} MiB (a cab's parameters take about 3 KiB)"
-        )
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ParameterError(
-            f"{where}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
-        ) from None
-    return text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
-
-
 def _depth(data) -> int:
     """Nesting depth of parsed TOML (tables and arrays), without recursion."""
     deepest, stack = 0, [(data, 1)]
@@ -829,27 +529,6 @@ def _depth(data) -> int:
         children = node.values() if isinstance(node, dict) else node
         stack.extend((c, level + 1) for c in children if isinstance(c, dict | list))
     return deepest
-
-
-def _check_axis(field: str, value) -> tuple[float, float, float]:
-    """A mount axis as a unit vector pointing up, tilted at most ``RANGES["axis"]``."""
-    given = check_vector(field, value, "-")
-    vector = np.array(given)
-    norm = float(np.linalg.norm(vector))
-    if not norm > 0:
-        raise ParameterError(f"{field} = {list(given)} [-]: a direction cannot be zero")
-    unit = vector if abs(norm - 1.0) < 1e-12 else vector / norm  # idempotent: TOML round trip
-    tilt = float(np.degrees(np.arccos(np.clip(unit[2], -1.0, 1.0))))
-    if not tilt <= MAX_AXIS_TILT_DEG:
-        raise ParameterError(
-            f"{field} = {list(given)} [-]: tilted {tilt:.4g} deg from the vertical; must "
-            f"point up from the frame point to the cab point, at most {MAX_AXIS_TILT_DEG:g} "
-            "deg from the vertical (beyond it a strut carries the cab's weight mostly as "
-            "side thrust)"
-        )
-    if tilt == 0.0:
-        return (0.0, 0.0, 1.0)
-    return (float(unit[0]), float(unit[1]), float(unit[2]))
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ the work of the preload against gravity).
 The force laws use only ``+ - * / **`` (and, for a table, comparisons written as selects:
 ``numpy.where`` on numbers, ``casadi.if_else`` on symbols, which CasADi compiles to
 branch-free code), so they evaluate on numpy arrays and on CasADi symbols alike. Every
-parameter is checked against its entry of :data:`cabctl.cab.params.RANGES` (a
+parameter is checked against its entry of :data:`cabctl.cab.ranges.RANGES` (a
 :class:`cabctl.core.errors.ParameterError` names the field, the value, the unit and the accepted
 range); inside those ranges no force, energy or stiffness overflows. A mechanical spring
 (linear, cubic, tabulated) has no levelling valve: the design pose is where it carries
@@ -27,18 +27,36 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from cabctl.cab.ranges import RANGES
 from cabctl.core.errors import ParameterError
-from cabctl.core.validation import check_number, short_repr
+from cabctl.core.files import read_parameter_file
+from cabctl.core.validation import check_number, reject_unknown_keys, short_repr
+
+__all__ = [
+    "MAX_TABLE_POINTS",
+    "SPRING_KINDS",
+    "STANDARD_ATMOSPHERE",
+    "AirSpring",
+    "CubicSpring",
+    "LinearSpring",
+    "Spring",
+    "TabulatedSpring",
+    "hermite_slopes",
+    "is_zero",
+    "spring_from_mapping",
+    "spring_inputs",
+    "spring_structure",
+    "spring_to_mapping",
+    "symbolic_spring",
+]
 
 #: Standard atmosphere [Pa].
 STANDARD_ATMOSPHERE = 101_325.0
 
 
 def _set_checked(spring, name: str, signed: bool = False, **sign) -> None:
-    """Validate field ``name`` of a frozen spring (sign, then :data:`cabctl.cab.params.RANGES`,
+    """Validate field ``name`` of a frozen spring (sign, then :data:`cabctl.cab.ranges.RANGES`,
     on the magnitude of a ``signed`` field) and store it as a float."""
-    from cabctl.cab.params import RANGES  # params imports this module
-
     limits = RANGES[name]
     unit = spring.units[name]
     value = check_number(
@@ -337,7 +355,7 @@ class TabulatedSpring:
     ------
     ParameterError
         Fewer than 3 or more than :data:`MAX_TABLE_POINTS` points, unequal lengths, a value
-        not finite or outside its :data:`cabctl.cab.params.RANGES` entry, or values that do not
+        not finite or outside its :data:`cabctl.cab.ranges.RANGES` entry, or values that do not
         increase strictly; the message names the field, the point, the value and the unit.
     """
 
@@ -360,7 +378,7 @@ class TabulatedSpring:
 
         Separators ``,``, ``;``, tabs or blanks; blank lines and ``#`` comments are skipped,
         and a first line that is not numbers (a header) too. The file must be a regular
-        UTF-8 text file of at most :data:`cabctl.cab.params.MAX_FILE_BYTES`.
+        UTF-8 text file of at most :data:`cabctl.core.files.MAX_FILE_BYTES`.
 
         Raises
         ------
@@ -370,10 +388,8 @@ class TabulatedSpring:
         """
         from pathlib import Path
 
-        from cabctl.cab.params import _read_parameter_file
-
         path = Path(path)
-        text = _read_parameter_file(path)
+        text = read_parameter_file(path)
         deflection, load = [], []
         seen_data = False
         for number, line in enumerate(text.splitlines(), start=1):
@@ -457,8 +473,6 @@ class TabulatedSpring:
 def _check_table(deflection, load, name_d: str, name_f: str):
     """The two columns of a table checked (lengths, numbers, ranges, strictly increasing),
     as tuples of float; ``name_d``, ``name_f`` name them in messages."""
-    from cabctl.cab.params import RANGES
-
     columns = []
     for name, values, field in ((name_d, deflection, "deflection"), (name_f, load, "load")):
         unit = TabulatedSpring.units[field]
@@ -614,8 +628,6 @@ SPRING_KINDS: dict[str, type] = {
 
 def spring_from_mapping(data: dict, where: str) -> Spring:
     """Build an elastic element from a TOML table ``{"kind": ..., **parameters}``."""
-    from cabctl.core.errors import ParameterError
-    from cabctl.core.validation import reject_unknown_keys, short_repr
 
     kind = data.get("kind")
     if not isinstance(kind, str) or kind not in SPRING_KINDS:
@@ -656,7 +668,6 @@ def _table_from_mapping(data: dict, where: str) -> TabulatedSpring:
     """A :class:`TabulatedSpring` from ``{"kind": "table", "deflection": [...], "force":
     [...]}`` or ``{"kind": "table", "csv": "file.csv"}`` (a path as given: the TOML reader
     resolves it against the TOML file's folder)."""
-    from cabctl.core.validation import reject_unknown_keys
 
     keys = set(data) - {"kind"}
     columns = set(TabulatedSpring.keys.values())

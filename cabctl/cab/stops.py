@@ -18,9 +18,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from cabctl.cab.ranges import RANGES
 from cabctl.cab.springs import is_zero
 from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_number, reject_unknown_keys, short_repr
+
+__all__ = ["EndStop", "stop_from_mapping", "stop_to_mapping"]
 
 
 @dataclass(frozen=True)
@@ -39,7 +42,7 @@ class EndStop:
     Raises
     ------
     ParameterError
-        A value outside its :data:`cabctl.cab.params.RANGES` entry (the keys of
+        A value outside its :data:`cabctl.cab.ranges.RANGES` entry (the keys of
         :attr:`ranges`), naming the field, the value and the unit.
     """
 
@@ -47,7 +50,7 @@ class EndStop:
     stiffness: float
     cubic: float = 0.0
     units: ClassVar[dict[str, str]] = {"clearance": "m", "stiffness": "N/m", "cubic": "N/m^3"}
-    #: Field -> its :data:`cabctl.cab.params.RANGES` key (a stop is stiffer than a spring).
+    #: Field -> its :data:`cabctl.cab.ranges.RANGES` key (a stop is stiffer than a spring).
     ranges: ClassVar[dict[str, str]] = {
         "clearance": "clearance",
         "stiffness": "stop_stiffness",
@@ -55,8 +58,6 @@ class EndStop:
     }
 
     def __post_init__(self) -> None:
-        from cabctl.cab.params import RANGES  # params imports this module
-
         for name, sign in (
             ("clearance", {"positive": True}),
             ("stiffness", {"nonnegative": True}),

@@ -8,7 +8,7 @@ Errors and exit status
 Every failure ends in exactly one ``error: ...`` line on stderr and no traceback:
 
 * exit status 2: bad input (arguments, parameter file, parameters out of their
-  :data:`cabctl.cab.params.RANGES`), a diverged simulation, an unwritable ``--out`` or stdout,
+  :data:`cabctl.cab.ranges.RANGES`), a diverged simulation, an unwritable ``--out`` or stdout,
   and -- as ``error: internal error: <type>: <message> (please report)`` -- any
   unexpected exception;
 * 128 + the signal number when interrupted: ``error: interrupted`` and status 130 for
@@ -220,7 +220,7 @@ def _check_options(args) -> None:
                 f"{option} = {value!r} [{unit}]: must be {limits.describe()} ({reason})"
             )
     if isinstance(getattr(args, "damping", None), float):
-        from cabctl.cab.params import RANGES
+        from cabctl.cab.ranges import RANGES
 
         check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
     # --x0 values are checked by the library against the cab's limits (cabctl.cab.state_limits)
@@ -839,7 +839,7 @@ def _damping_choice(text: str | None):
     """``--damping`` of the stability commands: None, soft, hard or a number [N s/m]."""
     if text is None or text in ("soft", "hard"):
         return text
-    from cabctl.cab.params import RANGES
+    from cabctl.cab.ranges import RANGES
 
     try:
         value = float(text)

@@ -10,6 +10,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cabctl.core.signals import AXES, MOUNT_NAMES
+
+__all__ = [
+    "MODEL_NAMES",
+    "MOTION_COLOURS",
+    "damping_ratio_rays",
+    "new_figure",
+    "pole_map",
+    "simulation_figure",
+]
+
 if TYPE_CHECKING:  # matplotlib loads with the first figure, not with cabctl
     from matplotlib.figure import Figure
 
@@ -116,8 +127,6 @@ def pole_map(*mode_sets, title: str = "Pole map", zoom_hz: float = 2.0) -> Figur
 def simulation_figure(result) -> Figure:
     """Angles [deg], mount strokes [mm], seat accelerations [m/s²] and k_z [kN s/m] of a
     :class:`cabctl.sim.result.SimulationResult` over time [s]."""
-    from cabctl.core.signals import AXES, MOUNT_NAMES
-
     fig = new_figure(11.0, 9.0)
     ax = fig.subplots(4, 1, sharex=True)
     for name, label in (("theta", "roll θ"), ("psi", "pitch ψ"), ("phi", "yaw φ")):

@@ -30,7 +30,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Range:
-    """The physically plausible values of a field (see :data:`cabctl.cab.params.RANGES`).
+    """The physically plausible values of a field (see :data:`cabctl.cab.ranges.RANGES`).
 
     Parameters
     ----------

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 from cabctl.core.errors import ParameterError
 
+__all__ = ["MODES", "Progress", "batches", "check_cluster", "run_batches"]
+
 #: The execution modes.
 MODES = ("threads", "processes", "dask")
 

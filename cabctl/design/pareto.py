@@ -16,6 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.core.errors import ParameterError
+from cabctl.core.plotting import new_figure
+
+__all__ = ["SENSES", "ParetoFront", "pareto_front", "pareto_mask"]
 
 #: The two senses an objective can have.
 SENSES = ("min", "max")
@@ -110,8 +113,6 @@ class ParetoFront:
     def plot(self, x: int = 0, y: int = 1, ax=None):
         """Objective ``y`` against objective ``x``: every design faint, the front's designs
         solid and joined in the order of ``x``."""
-        from cabctl.core.plotting import new_figure
-
         if ax is None:
             ax = new_figure(7.0, 5.5).subplots()
         v = self.values

@@ -38,6 +38,18 @@ from cabctl.core.errors import ParameterError
 from cabctl.excitation import Chirp, RoadExcitation, Sine
 from cabctl.linear.modes import coupled_modes
 
+__all__ = [
+    "PARAMETRIC_RATIO",
+    "SCENARIOS",
+    "Scenario",
+    "accelerating",
+    "parametric_roll",
+    "pitch_resonance",
+    "random_road",
+    "roll_resonance",
+    "scenario",
+]
+
 
 @dataclass(frozen=True)
 class Scenario:

@@ -27,6 +27,8 @@ from pathlib import Path
 
 from cabctl.core.errors import ParameterError
 
+__all__ = ["STATUSES", "ResultStore", "point_key"]
+
 #: The statuses a point can have.
 STATUSES = ("ok", "diverged", "failed")
 

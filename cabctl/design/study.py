@@ -18,11 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
-from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.errors import CabDependentError, ParameterError, SimulationError
+from cabctl.design.design_metrics import design_values, load_period_map
 from cabctl.design.execution import Progress, batches, run_batches
 from cabctl.design.pareto import pareto_front
 from cabctl.design.store import OUTPUT, ResultStore, point_key
 from cabctl.design.study_spec import SweepSpec
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import get_engine
+
+__all__ = ["BATCH_RUNS", "STORE_NAME", "StudyResult", "evaluate_runs", "run_study"]
 
 #: The store's file in a study's folder.
 STORE_NAME = "results.sqlite"
@@ -42,8 +47,6 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
     of its runs' rows. A design whose periodic orbit is not found gets NaN there, the
     reason in its rows' ``reason``; its runs keep their own status.
     """
-    from cabctl.design.design_metrics import design_values
-    from cabctl.sim.batch import sweep
 
     start = time.perf_counter()
     run_metrics, design_metrics = spec.run_metrics, spec.design_metrics
@@ -109,10 +112,6 @@ def _prepare(spec: SweepSpec, laws) -> None:
     each: the step's graph and the seat weighting's design), and the design metrics'
     library likewise."""
     import warnings
-
-    from cabctl.core.errors import CabDependentError
-    from cabctl.design.design_metrics import load_period_map
-    from cabctl.sim.engine import get_engine
 
     try:
         for name in laws if spec.run_metrics else ():

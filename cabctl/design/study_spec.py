@@ -68,10 +68,26 @@ from pathlib import Path
 
 import numpy as np
 
+import controllers
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_number, short_repr
 from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stability_case
+from cabctl.excitation import parse_excitation
+from cabctl.excitation.spec import KINDS, spec_keys
+from cabctl.sim.metrics import METRICS, metric_names
+
+__all__ = [
+    "DEFAULT_METRICS",
+    "SweepSpec",
+    "axis_values",
+    "cab_names",
+    "latin_hypercube",
+    "law_classes",
+    "load_spec",
+    "set_cab",
+    "set_cab_values",
+]
 
 #: The metrics of a spec that names none.
 DEFAULT_METRICS = ("seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad")
@@ -99,8 +115,6 @@ _INERTIA = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2)
 
 def law_classes() -> dict:
     """The laws a spec can name: ``{class name: class}``."""
-    import controllers
-
     return {
         name: getattr(controllers, name)
         for name in controllers.__all__
@@ -351,8 +365,6 @@ class SweepSpec:
     def realise(self, run: dict, params: CabParams | None = None):
         """``(params, excitation, law)`` of one run of :meth:`runs` (``params``, if given,
         the run's cab, :meth:`cab`, made already)."""
-        from cabctl.excitation import parse_excitation
-
         law, spec = self.laws[run["law"]], self.scenarios[run["scenario"]]
         for name, value in run.items():
             if name.startswith("law."):
@@ -395,8 +407,6 @@ def _law_fields(law) -> list[str]:
 
 
 def _kind_keys(spec: str) -> list[str]:
-    from cabctl.excitation.spec import KINDS, spec_keys
-
     kind = spec.partition(":")[0].strip().lower()
     return list(spec_keys(KINDS[kind])) if kind in KINDS else []
 
@@ -432,8 +442,6 @@ def load_spec(source) -> SweepSpec:
     """A :class:`SweepSpec` from a TOML file (a path) or its parsed mapping, every name and
     value checked, and every run's cab, excitation and law built once, before any run."""
     import tomllib
-
-    from cabctl.excitation import parse_excitation
 
     folder = Path.cwd()
     if isinstance(source, str | Path):
@@ -558,8 +566,6 @@ def load_spec(source) -> SweepSpec:
 def _metrics(names) -> tuple[str, ...]:
     """The ``[base] metrics`` names, each a run metric (:data:`cabctl.sim.metrics.METRICS`) or a
     design metric (:data:`cabctl.design.design_metrics.DESIGN_METRICS`)."""
-    from cabctl.sim.metrics import METRICS, metric_names
-
     if isinstance(names, str):
         names = [names]
     if (

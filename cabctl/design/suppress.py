@@ -22,6 +22,8 @@ from cabctl.sim.result import SimulationResult
 from cabctl.sim.simulation import simulate
 from controllers import LyapunovTriggered, PassiveHard, PassiveSoft, SkyhookOnOff
 
+__all__ = ["Comparison", "compare_laws", "default_laws", "run_metrics"]
+
 
 def default_laws() -> dict:
     """The five laws of ``cabctl suppress``: passive soft and hard, Lyapunov-triggered

@@ -899,7 +899,7 @@ class _Problem:
                 "empty bounds)"
             )
         if unit == "N s/m":
-            from cabctl.cab.params import RANGES
+            from cabctl.cab.ranges import RANGES
 
             check_number(f"{field_} high", high, unit, limits=RANGES["damping"])
             if self.law == "skyhook" and high > float(np.min(self.params.damping_max)) * (

@@ -61,7 +61,7 @@ Modules
 :mod:`~cabctl.excitation.chassis`
     The truck's primary-suspension filter from road to frame.
 :mod:`~cabctl.excitation.spec`
-    :func:`parse_excitation` and its inverse :func:`~cabctl.excitation.spec.to_spec`.
+    :func:`parse_excitation`; its inverse is :func:`~cabctl.excitation.fields.to_spec`.
 """
 
 from cabctl.excitation.base import Excitation, FrameMotion, wheelbase

@@ -17,8 +17,12 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
+from cabctl.core.plotting import new_figure
 from cabctl.core.signals import AXES, MOUNT_NAMES
 from cabctl.core.validation import check_choice
+from cabctl.excitation.fields import to_spec
+
+__all__ = ["Excitation", "FrameMotion", "check_times", "inputs_out", "require_params", "wheelbase"]
 
 if TYPE_CHECKING:  # matplotlib loads with the first figure (import time)
     from matplotlib.figure import Figure
@@ -162,8 +166,6 @@ class FrameMotion:
         matplotlib.figure.Figure
             One axes, one line per mount (front solid, rear dashed).
         """
-        from cabctl.core.plotting import new_figure
-
         axis = check_choice("axis", axis, AXES)
         j = AXES.index(axis)
         fig = new_figure(9.0, 4.5)
@@ -270,7 +272,5 @@ class Excitation(ABC):
 
     def to_spec(self) -> str:
         """The :func:`~cabctl.excitation.parse_excitation` string of this excitation
-        (exact round trip); see :func:`cabctl.excitation.spec.to_spec`."""
-        from cabctl.excitation.spec import to_spec  # spec imports the kinds, which import this
-
+        (exact round trip); see :func:`cabctl.excitation.fields.to_spec`."""
         return to_spec(self)

@@ -11,6 +11,8 @@ from cabctl.cab.params import CabParams
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
 from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
 
+__all__ = ["BUMP_SHAPES", "MOUNT_SIDES", "Bump"]
+
 #: Bump shapes (see :class:`Bump`).
 BUMP_SHAPES = ("cosine", "half_sine")
 

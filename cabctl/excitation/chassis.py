@@ -12,6 +12,8 @@ import numpy as np
 
 from cabctl.core.validation import check_number
 
+__all__ = ["chassis_transfer", "frame_response"]
+
 
 def chassis_transfer(frequency_hz, chassis_hz: float, chassis_damping: float) -> np.ndarray:
     """Primary-suspension transmissibility ``H(j 2 pi f)`` from road to frame [-].

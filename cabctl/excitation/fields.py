@@ -22,6 +22,18 @@ from dataclasses import dataclass
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_choice, check_number, check_seed, check_vector
 
+__all__ = [
+    "MOUNT_VECTOR",
+    "SPEC",
+    "SPEED_KMH",
+    "Alias",
+    "FieldSpec",
+    "check_fields",
+    "field_specs",
+    "spec_field",
+    "to_spec",
+]
+
 #: Key of the :class:`FieldSpec` in a field's metadata.
 SPEC = "cabctl.excitation.spec"
 
@@ -176,3 +188,27 @@ def check_fields(obj) -> None:
     """Check and normalise, in place, every :func:`spec_field` of a frozen dataclass."""
     for f, spec in field_specs(type(obj)):
         object.__setattr__(obj, f.name, spec.check(f.name, getattr(obj, f.name)))
+
+
+def to_spec(excitation) -> str:
+    """The :func:`~cabctl.excitation.parse_excitation` string of an excitation (exact round trip).
+
+    Every field is written under its key (not its aliases): floats as ``repr`` (exact),
+    vectors as ``a/b/c/d``, None as ``key=none`` where the spec accepts it and left out
+    (the default) elsewhere.
+    """
+    parts = []
+    for f, spec in field_specs(type(excitation)):
+        value = getattr(excitation, f.name)
+        if value is None:
+            if spec.spec_none:
+                parts.append(f"{spec.key}=none")
+            continue
+        if isinstance(value, tuple):
+            text = "/".join(repr(v) for v in value)
+        elif isinstance(value, float):
+            text = repr(value)
+        else:
+            text = str(value)
+        parts.append(f"{spec.key}={text}")
+    return f"{excitation.kind}:" + ",".join(parts)

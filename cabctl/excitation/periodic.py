@@ -22,6 +22,8 @@ from cabctl.core.validation import check_number, check_vector
 from cabctl.excitation.base import Excitation, check_times, inputs_out
 from cabctl.excitation.fields import check_fields, spec_field
 
+__all__ = ["SWEEP_LAWS", "Chirp", "Sine"]
+
 #: Chirp laws: linear or logarithmic frequency in time.
 SWEEP_LAWS = ("linear", "log")
 

@@ -25,6 +25,21 @@ from cabctl.excitation.base import Excitation, check_times, require_params, whee
 from cabctl.excitation.chassis import frame_response
 from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
 
+__all__ = [
+    "DEFAULT_ROAD_UNIT_M",
+    "DEFAULT_TRACK_M",
+    "MIN_SPATIAL_FREQUENCY",
+    "REFERENCE_SPATIAL_FREQUENCY",
+    "ROAD_CLASSES",
+    "PeriodicHermite",
+    "RoadExcitation",
+    "RoadProfile",
+    "iso8608_profile",
+    "iso8608_psd",
+    "isotropic_coherence",
+    "track_weights",
+]
+
 #: ISO 8608 class mean displacement PSD ``Gd(n0)`` at ``n0 = 0.1`` cycles/m [m^3]; each
 #: class is 4x (6 dB in amplitude) above the previous one.
 ROAD_CLASSES = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}

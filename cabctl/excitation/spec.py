@@ -20,6 +20,8 @@ from cabctl.excitation.fields import MOUNT_VECTOR, FieldSpec, field_specs
 from cabctl.excitation.periodic import Chirp, Sine
 from cabctl.excitation.road import RoadExcitation
 
+__all__ = ["KINDS", "KIND_ALIASES", "SpecKey", "parse_excitation", "spec_keys"]
+
 #: The excitation class of each spec kind.
 KINDS: dict[str, type[Excitation]] = {cls.kind: cls for cls in (Sine, Chirp, Bump, RoadExcitation)}
 
@@ -188,27 +190,3 @@ def parse_excitation(spec: str) -> Excitation:
         return cls._from_spec(kwargs)
     except ParameterError as exc:
         raise ParameterError(f"excitation {kind}: {exc}") from None
-
-
-def to_spec(excitation: Excitation) -> str:
-    """The :func:`parse_excitation` string of an excitation (exact round trip).
-
-    Every field is written under its key (not its aliases): floats as ``repr`` (exact),
-    vectors as ``a/b/c/d``, None as ``key=none`` where the spec accepts it and left out
-    (the default) elsewhere.
-    """
-    parts = []
-    for f, spec in field_specs(type(excitation)):
-        value = getattr(excitation, f.name)
-        if value is None:
-            if spec.spec_none:
-                parts.append(f"{spec.key}=none")
-            continue
-        if isinstance(value, tuple):
-            text = "/".join(repr(v) for v in value)
-        elif isinstance(value, float):
-            text = repr(value)
-        else:
-            text = str(value)
-        parts.append(f"{spec.key}={text}")
-    return f"{excitation.kind}:" + ",".join(parts)

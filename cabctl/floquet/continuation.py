@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.plotting import new_figure
 from cabctl.core.validation import check_number
 from cabctl.floquet.orbits import (
     DEFAULT_STEPS,
@@ -34,6 +35,21 @@ from cabctl.floquet.orbits import (
     _state_size,
     rk4_step,
 )
+
+__all__ = [
+    "MAX_TURN_RAD",
+    "STALL_SPAN",
+    "STALL_TURNS",
+    "Branch",
+    "SteppedSine",
+    "check_span",
+    "continue_orbits",
+    "duffing_backbone",
+    "duffing_harmonic_balance",
+    "plot_branch",
+    "stepped_sine",
+    "trace_branch",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,8 +103,6 @@ class Branch:
         """The amplitude of ``state`` against frequency [rad/s], this branch and its
         secondary ones: stable parts solid, unstable dashed, folds ``x``, branch points
         ``o``."""
-        from cabctl.core.plotting import new_figure
-
         if ax is None:
             fig = new_figure(8.0, 5.0)
             ax = fig.subplots()
@@ -630,8 +644,6 @@ class SteppedSine:
 
     def plot(self, state: int = 0, ax=None, scale: float = 1.0):
         """Up (triangles up) and down (triangles down) sweeps of ``state``."""
-        from cabctl.core.plotting import new_figure
-
         if ax is None:
             fig = new_figure(8.0, 5.0)
             ax = fig.subplots()

@@ -32,6 +32,19 @@ import numpy as np
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.validation import check_number
 
+__all__ = [
+    "DEFAULT_STEPS",
+    "MAX_ITERATIONS",
+    "PeriodicOrbit",
+    "floquet_multipliers",
+    "multiplier_kind",
+    "period_map",
+    "periodic_orbit",
+    "rk4_step",
+    "rk4_variational_step",
+    "shoot",
+]
+
 #: RK4 steps per forcing period by default [-].
 DEFAULT_STEPS = 400
 

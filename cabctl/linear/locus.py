@@ -21,6 +21,8 @@ from cabctl.core.validation import check_number
 from cabctl.linear.models import second_order
 from cabctl.linear.modes import modes_of
 
+__all__ = ["MAX_STEPS", "DampingLocus", "damping_locus"]
+
 
 @dataclass(frozen=True)
 class DampingLocus:

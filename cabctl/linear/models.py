@@ -37,6 +37,24 @@ from cabctl.cab.params import CabParams
 from cabctl.core.kinematics import point_jacobian, rigid_body_mass_matrix
 from cabctl.core.signals import AXES, DOF, FORCE_INPUTS, MOUNT_NAMES, RATES, frame_input_names
 
+__all__ = [
+    "BLOCKS",
+    "MODELS",
+    "SecondOrderModel",
+    "eq10_model",
+    "general_model",
+    "general_state_space",
+    "geometric_stiffness",
+    "heave_invariant_frequency",
+    "linkage_matrices",
+    "natural_frequencies",
+    "second_order",
+    "state_space",
+    "stroke_maps",
+    "subsystems",
+    "to_state_space",
+]
+
 if TYPE_CHECKING:  # python-control loads when a state space is built
     import control
 

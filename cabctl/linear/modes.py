@@ -27,6 +27,16 @@ from cabctl.core.signals import DOF, MOTION
 from cabctl.core.text import Column, format_table
 from cabctl.linear.models import SecondOrderModel, second_order
 
+__all__ = [
+    "MODAL_LAMBDAS",
+    "Mode",
+    "ModeSet",
+    "coupled_modes",
+    "modal_frequencies",
+    "modes_of",
+    "motion_name",
+]
+
 
 @dataclass(frozen=True)
 class Mode:

@@ -30,6 +30,8 @@ from cabctl.core.signals import (
 from cabctl.core.validation import check_choice, check_number
 from cabctl.linear.models import second_order, to_state_space
 
+__all__ = ["Transmissibility", "pattern_weights", "transmissibility"]
+
 
 def pattern_weights(pattern: str, axes=AXES) -> tuple[np.ndarray, np.ndarray]:
     """Weights of a frame-motion pattern on the frame inputs of the linear model.

@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.cab.vector import CabNumbers, cab_layout, cab_vector
 from cabctl.core.signals import (
     AXES,
     DOF,
@@ -44,6 +45,8 @@ from cabctl.core.signals import (
     MOUNT_NAMES,
     STATES,
 )
+
+__all__ = ["CabModel", "Equilibrium", "angle_rates", "rotation"]
 
 if TYPE_CHECKING:  # python-control loads when a state space is built
     import control
@@ -139,8 +142,6 @@ class CabModel:
     """
 
     def __init__(self, params: CabParams, bump_stops: bool = True, parametric: bool = False):
-        from cabctl.cab.vector import CabNumbers, cab_layout, cab_vector
-
         self.params = params
         self.bump_stops = bool(bump_stops)
         self.parametric = bool(parametric)

@@ -12,6 +12,8 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 
+__all__ = ["NumpyTwin", "rotation_matrix"]
+
 
 def rotation_matrix(theta: float, psi: float, phi: float) -> np.ndarray:
     """Tait-Bryan Z-Y-X rotation ``Rz(phi) Ry(psi) Rx(theta)`` (body -> fixed)."""

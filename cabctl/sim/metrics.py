@@ -27,7 +27,18 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.comfort import (
+    SEAT_WEIGHTINGS,
+    combined_value,
+    combined_vdv,
+    discrete_weighting,
+    vdv,
+    weighted,
+    weighted_rms,
+)
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import AXES, STATES, STROKE_OUTPUTS
+from controllers.protocol import damping_range
 
 
 @dataclass(frozen=True)
@@ -176,8 +187,6 @@ def _rms_metric(axis: str) -> Metric:
 @functools.lru_cache(maxsize=8)
 def _seat_sections(dt: float) -> tuple[np.ndarray, ...]:
     """The discrete seat weighting of each axis (:func:`cabctl.comfort.discrete_weighting`)."""
-    from cabctl.comfort import SEAT_WEIGHTINGS, discrete_weighting  # lazily: scipy.signal
-
     return tuple(np.array(discrete_weighting(SEAT_WEIGHTINGS[a], dt).sos) for a in AXES)
 
 
@@ -218,8 +227,6 @@ def _weighted_sums(acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _weighted_histories(result, context) -> list[np.ndarray]:
-    from cabctl.comfort import SEAT_WEIGHTINGS, weighted
-
     return [
         weighted(result.outputs[f"seat_acceleration_{a}"], context.dt, SEAT_WEIGHTINGS[a])
         for a in AXES
@@ -227,8 +234,6 @@ def _weighted_histories(result, context) -> list[np.ndarray]:
 
 
 def _weighted_rms_reduce(result, context):
-    from cabctl.comfort import combined_value, weighted_rms
-
     return combined_value(*(weighted_rms(a) for a in _weighted_histories(result, context)))
 
 
@@ -238,8 +243,6 @@ def _weighted_rms_finish(acc, n, context):
 
 
 def _vdv_reduce(result, context):
-    from cabctl.comfort import combined_vdv, vdv
-
     return combined_vdv(*(vdv(a, context.dt) for a in _weighted_histories(result, context)))
 
 
@@ -250,8 +253,6 @@ def _vdv_finish(acc, n, context):
 
 # ----------------------------------------------------------------------- damper setting
 def _raised_update(acc, sample, context):
-    from controllers.protocol import damping_range
-
     k_min, k_max = damping_range(context.params)  # numbers, or a parametric step's inputs
     span = k_max - k_min
     setting = ca.sum1((sample.k_z - k_min) / ca.if_else(span > 0, span, 1.0)) / 4
@@ -329,8 +330,6 @@ COMPARISON_METRICS = (
 
 def metric_names(names=None) -> tuple[str, ...]:
     """``names`` checked against the registry (None: :data:`SUMMARY_METRICS`)."""
-    from cabctl.core.errors import ParameterError
-
     if names is None:
         return SUMMARY_METRICS
     if isinstance(names, str):

@@ -9,7 +9,9 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
+from cabctl.core.plotting import simulation_figure
 from cabctl.core.signals import MOUNT_NAMES, STATES
+from cabctl.sim.metrics import evaluate, metric_names
 
 
 @dataclass(frozen=True)
@@ -67,8 +69,6 @@ class SimulationResult:
         Of a run recorded at every step, from its histories; of a thinned record
         (``record_every`` > 1), the ones accumulated at full resolution during the run.
         """
-        from cabctl.sim.metrics import evaluate, metric_names
-
         every = self.info.get("record_every", 1)
         if every == 1:
             return evaluate(self, names)
@@ -121,8 +121,6 @@ class SimulationResult:
     def plot(self):
         """Angles, strokes, seat accelerations and k_z over time
         (:func:`cabctl.core.plotting.simulation_figure`)."""
-        from cabctl.core.plotting import simulation_figure
-
         return simulation_figure(self)
 
 
