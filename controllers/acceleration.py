@@ -96,27 +96,27 @@ class SHADD(ControlLaw):
     )
     label = "SH-ADD"
 
-    def crossover(self, cab: CabParams) -> float:
+    def crossover(self, params: CabParams) -> float:
         """The crossover frequency [Hz]."""
         if self.crossover_hz is None:
-            return heave_invariant_frequency(cab)
+            return heave_invariant_frequency(params)
         return check_number("crossover_hz", self.crossover_hz, "Hz", positive=True)
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """``{"k_on": [N s/m] per mount, "crossover_hz": [Hz]}``."""
         return {
-            "k_on": per_mount("k_on", self.k_on, "N s/m", default=bounds(cab)[1]),
-            "crossover_hz": self.crossover(cab),
+            "k_on": per_mount("k_on", self.k_on, "N s/m", default=bounds(params)[1]),
+            "crossover_hz": self.crossover(params),
         }
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
         v, a, v_rel = sensors.mount_velocity, sensors.mount_acceleration, sensors.stroke_rate
         alpha = 2 * np.pi * parameters["crossover_hz"]  # [rad/s]
         add_regime = a**2 - alpha**2 * v**2 > 0
         condition = ca.if_else(add_regime, a * v_rel > 0, v * v_rel > 0)
         signals = mount_signals("shadd_on", condition)
         signals["shadd_add_fraction"] = ca.sum1(add_regime) / 4
-        k = on_off(condition, damping_range(cab)[0], parameters["k_on"])
+        k = on_off(condition, damping_range(params)[0], parameters["k_on"])
         return Step(k_command=k, signals=signals)
 
 

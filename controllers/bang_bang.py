@@ -73,27 +73,27 @@ class LyapunovBangBang(ControlLaw):
             if Q.shape != (12, 12) or not np.all(np.isfinite(Q)):
                 raise ParameterError(f"Q: expected a finite 12x12 matrix, got shape {Q.shape}")
 
-    def design(self, cab: CabParams) -> LyapunovDesign:
+    def design(self, params: CabParams) -> LyapunovDesign:
         """``A``, ``B``, ``Q`` and ``P`` for the cab
         (:func:`cabctl.model.lyapunov.lyapunov_design`)."""
-        return lyapunov_design(cab, self.Q)
+        return lyapunov_design(params, self.Q)
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """``{"P": (12, 12) [J s per (state unit)^2], "k_on": per mount [N s/m]}``."""
         return {
-            "P": self.design(cab).P,
-            "k_on": per_mount("k_on", self.k_on, "N s/m", default=bounds(cab)[1]),
+            "P": self.design(params).P,
+            "k_on": per_mount("k_on", self.k_on, "N s/m", default=bounds(params)[1]),
         }
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        B = ca.DM(mount_force_input_matrix(cab))
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
+        B = ca.DM(mount_force_input_matrix(params))
         x = sensors.x
         Px = parameters["P"] @ x
         switching = B.T @ Px  # s_i = x^T P B_i (P symmetric)
         condition = switching * sensors.stroke_rate > 0
         signals = mount_signals("lyapunov_on", condition)
         signals["lyapunov_V"] = ca.dot(x, Px)
-        k = on_off(condition, damping_range(cab)[0], parameters["k_on"])
+        k = on_off(condition, damping_range(params)[0], parameters["k_on"])
         return Step(k_command=k, signals=signals)
 
 

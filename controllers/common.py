@@ -21,9 +21,9 @@ DEFAULT_HOOK_DAMPING = 3000.0
 DEFAULT_MIN_STROKE_RATE = 1e-4
 
 
-def bounds(cab: CabParams) -> tuple[np.ndarray, np.ndarray]:
+def bounds(params: CabParams) -> tuple[np.ndarray, np.ndarray]:
     """The semi-active range of each mount, ``(k_min, k_max)`` [N s/m]."""
-    return np.array(cab.damping_min), np.array(cab.damping_max)
+    return np.array(params.damping_min), np.array(params.damping_max)
 
 
 def per_mount(name: str, value, unit: str, default=None) -> np.ndarray:
@@ -92,15 +92,15 @@ class OnOffLaw(ControlLaw):
     def condition(self, sensors, parameters):
         """Where the damper goes to its on state (CasADi, one value per mount)."""
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """``{<the on-state field>: damping per mount [N s/m]}``."""
         (name,) = self.numeric_fields
-        return {name: per_mount(name, getattr(self, name), "N s/m", default=bounds(cab)[1])}
+        return {name: per_mount(name, getattr(self, name), "N s/m", default=bounds(params)[1])}
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
         (name,) = self.numeric_fields
         condition = self.condition(sensors, parameters)
-        k = on_off(condition, damping_range(cab)[0], parameters[name])
+        k = on_off(condition, damping_range(params)[0], parameters[name])
         return Step(k_command=k, signals=mount_signals(self.signal_prefix, condition))
 
 

@@ -51,11 +51,11 @@ from controllers.common import (
 from controllers.protocol import ControlLaw, Step
 
 
-def _hook_parameters(name: str, k_hook, min_stroke_rate, cab: CabParams) -> dict:
+def _hook_parameters(name: str, k_hook, min_stroke_rate, params: CabParams) -> dict:
     """The parameters of a continuous hook law, checked: the hook coefficient per mount
     [N s/m] and the stroke-rate floor of the division [m/s]."""
     return {
-        name: per_mount(name, k_hook, "N s/m", default=bounds(cab)[1]),
+        name: per_mount(name, k_hook, "N s/m", default=bounds(params)[1]),
         "min_stroke_rate": check_number("min_stroke_rate", min_stroke_rate, "m/s", positive=True),
     }
 
@@ -115,12 +115,12 @@ class SkyhookContinuous(ControlLaw):
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("skyhook_on")
     label = "skyhook continuous"
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """``{"k_sky": [N s/m] per mount, "min_stroke_rate": [m/s]}``."""
-        return _hook_parameters("k_sky", self.k_sky, self.min_stroke_rate, cab)
+        return _hook_parameters("k_sky", self.k_sky, self.min_stroke_rate, params)
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        k_min, k_max = damping_range(cab)
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
+        k_min, k_max = damping_range(params)
         v_abs, v_rel = sensors.mount_velocity, sensors.stroke_rate
         condition = v_abs * v_rel > 0
         ratio = guarded_ratio(v_abs, v_rel, parameters["min_stroke_rate"])
@@ -161,12 +161,12 @@ class Groundhook(ControlLaw):
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_ground", "min_stroke_rate")
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("groundhook_on")
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """``{"k_ground": [N s/m] per mount, "min_stroke_rate": [m/s]}``."""
-        return _hook_parameters("k_ground", self.k_ground, self.min_stroke_rate, cab)
+        return _hook_parameters("k_ground", self.k_ground, self.min_stroke_rate, params)
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
-        k_min, k_max = damping_range(cab)
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
+        k_min, k_max = damping_range(params)
         v_frame, v_rel = sensors.frame_velocity, sensors.stroke_rate
         condition = v_frame * v_rel < 0
         if self.on_off:

@@ -29,16 +29,16 @@ class Passive(ControlLaw):
     semi_active: ClassVar[bool] = False
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_z",)
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """``{"k_z": damping per mount [N s/m]}``."""
-        return {"k_z": per_mount("k_z", self.k_z, "N s/m", default=cab.damping)}
+        return {"k_z": per_mount("k_z", self.k_z, "N s/m", default=params.damping)}
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
         return Step(k_command=parameters["k_z"])
 
-    def initial_damping(self, cab: CabParams) -> np.ndarray:
+    def initial_damping(self, params: CabParams) -> np.ndarray:
         """Its own damping [N s/m]: a passive damper is never anything else."""
-        return np.asarray(self.parameters(cab)["k_z"], dtype=float)
+        return np.asarray(self.parameters(params)["k_z"], dtype=float)
 
     def structure_key(self) -> str:
         if type(self).symbolic_step is Passive.symbolic_step:
@@ -56,8 +56,8 @@ class _RangeEnd(Passive):
     numeric_fields: ClassVar[tuple[str, ...]] = ()
     end: ClassVar[int] = 0
 
-    def parameters(self, cab: CabParams) -> dict:
-        return {"k_z": bounds(cab)[self.end]}
+    def parameters(self, params: CabParams) -> dict:
+        return {"k_z": bounds(params)[self.end]}
 
 
 @dataclass(frozen=True)

@@ -16,13 +16,17 @@ A control law is a frozen dataclass deriving from :class:`ControlLaw`. It declar
 
 and implements two methods:
 
-- ``parameters(cab) -> {name: value}`` -- its numeric parameters [SI], numbers or arrays,
+- ``parameters(params) -> {name: value}`` -- its numeric parameters [SI], numbers or arrays,
   by name; the engine packs them into one vector (:class:`Layout`);
-- ``symbolic_step(state, sensors, parameters, cab, period) -> Step`` -- one control step
+- ``symbolic_step(state, sensors, parameters, params, period) -> Step`` -- one control step
   written with CasADi operations: ``state`` and ``parameters`` are read by name
   (``parameters["k_on"]``), the :class:`Sensors` by name or attribute
   (``sensors["omega_x"]``, ``sensors.stroke_rate``); it returns the commanded ``k_z`` per
   mount [N s/m], the next state by name and the signals by name.
+
+``params`` is the cab the law runs on (a :class:`~cabctl.cab.params.CabParams`, or a
+stand-in whose numbers are symbols, :class:`~cabctl.cab.vector.DampingRangeCab`);
+``parameters`` are the law's own numbers.
 
 The engine (:mod:`cabctl.sim.engine`) builds the step once per structure through
 :func:`build_step`, from a copy of the law whose numeric fields cannot be read (reading one
@@ -218,22 +222,22 @@ class ControlLaw(ABC):
         return type(self).__name__
 
     @abstractmethod
-    def parameters(self, cab: CabParams) -> Mapping[str, Any]:
+    def parameters(self, params: CabParams) -> Mapping[str, Any]:
         """The numeric parameters by name [SI]: numbers or arrays, the same names and
         shapes for every instance of one structure."""
 
     @abstractmethod
     def symbolic_step(
-        self, state: NamedValues, sensors: Sensors, parameters: NamedValues, cab, period: float
+        self, state: NamedValues, sensors: Sensors, parameters: NamedValues, params, period: float
     ) -> Step:
         """One control step of ``period`` [s] on CasADi expressions (module docstring)."""
 
-    def initial_damping(self, cab: CabParams) -> np.ndarray:
+    def initial_damping(self, params: CabParams) -> np.ndarray:
         """The damping applied before the first control step [N s/m] (what the first
         step's sensors see): the cab's passive values, clipped to the damper range."""
-        return np.clip(cab.damping, cab.damping_min, cab.damping_max)
+        return np.clip(params.damping, params.damping_min, params.damping_max)
 
-    def initial_state(self, cab: CabParams) -> Mapping[str, Any]:
+    def initial_state(self, params: CabParams) -> Mapping[str, Any]:
         """The law's state at t = 0 by name (zeros unless the law says otherwise)."""
         return {name: np.zeros(n) if n > 1 else 0.0 for name, n in self.state_sizes.items()}
 
@@ -343,7 +347,7 @@ def build_step(
     state,
     sensors: Sensors,
     law_params,
-    cab: CabParams,
+    params: CabParams,
     period: float,
     *,
     layout: Layout | None = None,
@@ -360,10 +364,12 @@ def build_step(
     """
     who = describe(law)
     states = state_layout(law)
-    layout = parameter_layout(law, cab) if layout is None else layout
+    layout = parameter_layout(law, params) if layout is None else layout
     twin = structural_copy(law)
     try:
-        step = twin.symbolic_step(states.view(state), sensors, layout.view(law_params), cab, period)
+        step = twin.symbolic_step(
+            states.view(state), sensors, layout.view(law_params), params, period
+        )
     except (ParameterError, CabDependentError):
         raise
     except Exception as exc:
@@ -379,21 +385,21 @@ def build_step(
     signals = _pack_signals(law, step.signals, who)
     target = command
     if law.semi_active:
-        k_min, k_max = damping_range(cab)
+        k_min, k_max = damping_range(params)
         target = ca.fmin(ca.fmax(command, k_min), k_max)
     return BuiltStep(state_next=state_next, command=command, target=target, signals=signals)
 
 
-def damping_range(cab) -> tuple:
+def damping_range(params) -> tuple:
     """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
     [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
     gives for them (:class:`cabctl.cab.vector.DampingRangeCab`, whose ``damping_min`` and
     ``damping_max`` raise :class:`cabctl.core.errors.CabDependentError` like its other numbers)."""
-    symbolic = getattr(type(cab), "symbolic_damping_range", None)
+    symbolic = getattr(type(params), "symbolic_damping_range", None)
     if symbolic is not None:
-        return symbolic(cab)
-    return ca.DM(np.asarray(cab.damping_min, dtype=float)), ca.DM(
-        np.asarray(cab.damping_max, dtype=float)
+        return symbolic(params)
+    return ca.DM(np.asarray(params.damping_min, dtype=float)), ca.DM(
+        np.asarray(params.damping_max, dtype=float)
     )
 
 
@@ -422,22 +428,24 @@ def _pack_signals(law: ControlLaw, signals, who: str):
     return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
 
 
-def parameter_layout(law: ControlLaw, cab: CabParams) -> Layout:
-    """The layout of ``law.parameters(cab)``."""
-    return Layout.of(law.parameters(cab), f"{describe(law)}: parameters()")
+def parameter_layout(law: ControlLaw, params: CabParams) -> Layout:
+    """The layout of ``law.parameters(params)``."""
+    return Layout.of(law.parameters(params), f"{describe(law)}: parameters()")
 
 
-def parameter_vector(law: ControlLaw, cab: CabParams, layout: Layout | None = None) -> np.ndarray:
-    """``law.parameters(cab)`` packed (by ``layout``, default its own)."""
-    values = law.parameters(cab)
+def parameter_vector(
+    law: ControlLaw, params: CabParams, layout: Layout | None = None
+) -> np.ndarray:
+    """``law.parameters(params)`` packed (by ``layout``, default its own)."""
+    values = law.parameters(params)
     layout = Layout.of(values, f"{describe(law)}: parameters()") if layout is None else layout
     return layout.pack(values, f"{describe(law)}: parameters()")
 
 
-def state_vector(law: ControlLaw, cab: CabParams, state=None) -> np.ndarray:
+def state_vector(law: ControlLaw, params: CabParams, state=None) -> np.ndarray:
     """The law's initial state packed (``state``: a mapping by name, default its own)."""
     layout = state_layout(law)
-    values = law.initial_state(cab) if state is None else state
+    values = law.initial_state(params) if state is None else state
     if not isinstance(values, Mapping):
         values = np.asarray(values, dtype=float).ravel()
         if values.shape != (layout.size,):
@@ -448,7 +456,7 @@ def state_vector(law: ControlLaw, cab: CabParams, state=None) -> np.ndarray:
     return layout.pack(values, f"{describe(law)}: initial_state()")
 
 
-def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Function:
+def law_function(law: ControlLaw, params: CabParams, period: float = 5e-3) -> ca.Function:
     """The law's step as a numeric CasADi function, for inspection and tests.
 
     Inputs: ``state`` (packed), the :class:`Sensors` fields by name, ``parameters``
@@ -457,8 +465,8 @@ def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Fu
     """
     sensors = Sensors.symbols()
     state = ca.SX.sym("state", state_layout(law).size)
-    law_params = ca.SX.sym("parameters", parameter_layout(law, cab).size)
-    built = build_step(law, state, sensors, law_params, cab, period)
+    law_params = ca.SX.sym("parameters", parameter_layout(law, params).size)
+    built = build_step(law, state, sensors, law_params, params, period)
     inputs = [state, *(getattr(sensors, n) for n in _SENSOR_FIELDS), law_params]
     return ca.Function(
         "law_step",

@@ -94,7 +94,7 @@ WATCHED = ("lateral_roll", "longitudinal_pitch")
 BASE_PREFIX = "base_"
 
 
-def energy_scales(cab: CabParams, stroke_fraction: float, kind: str = "energy") -> np.ndarray:
+def energy_scales(params: CabParams, stroke_fraction: float, kind: str = "energy") -> np.ndarray:
     """Energy scale ``E_s`` of each subsystem (order of :data:`cabctl.model.lyapunov.SUBSYSTEMS`).
 
     ``E_s`` is the subsystem's Lyapunov function at the amplitude ``q_ref`` of its
@@ -113,9 +113,9 @@ def energy_scales(cab: CabParams, stroke_fraction: float, kind: str = "energy") 
     kind : str
         ``"energy"`` or ``"paper"`` (:mod:`cabctl.model.lyapunov`).
     """
-    clearance = min(min(m.bump_stop.clearance, m.rebound_stop.clearance) for m in cab.mounts)
-    model = general_model(cab)
-    V = lyapunov_functions(cab, kind)
+    clearance = min(min(m.bump_stop.clearance, m.rebound_stop.clearance) for m in params.mounts)
+    model = general_model(params)
+    V = lyapunov_functions(params, kind)
     scales = []
     for i, name in enumerate(SUBSYSTEMS):
         j = DOF.index(SCALE_COORDINATES[name])
@@ -123,7 +123,7 @@ def energy_scales(cab: CabParams, stroke_fraction: float, kind: str = "energy") 
         unit[j] = 1.0
         lever = max(
             abs(float(n @ point_jacobian(r) @ unit))
-            for r, n in zip(cab.positions, cab.axes, strict=True)
+            for r, n in zip(params.positions, params.axes, strict=True)
         )
         q_ref = stroke_fraction * clearance / lever
         omega = np.sqrt(model.stiffness[j, j] / model.mass[j, j])
@@ -297,43 +297,43 @@ class LyapunovTriggered(ControlLaw):
         text = "Lyapunov-triggered" + (" (paper V)" if self.lyapunov == "paper" else "")
         return text if self.base is None else f"{text} over {self.base.label}"
 
-    def initial_state(self, cab: CabParams) -> dict:
+    def initial_state(self, params: CabParams) -> dict:
         state = {n: np.zeros(k) if k > 1 else 0.0 for n, k in self.own_state_sizes.items()}
         if self.base is not None:
-            base = self.base.initial_state(cab)
+            base = self.base.initial_state(params)
             state.update({BASE_PREFIX + n: v for n, v in base.items()})
         return state
 
     # ------------------------------------------------------------------- parameters
-    def window(self, cab: CabParams) -> float:
+    def window(self, params: CabParams) -> float:
         """The averaging window [s] for the cab."""
         if self.window_s is not None:
             return float(self.window_s)
 
-        k_low = self.damping_levels(cab)[0]
-        ms = coupled_modes(cab.with_damping(k_low))
+        k_low = self.damping_levels(params)[0]
+        ms = coupled_modes(params.with_damping(k_low))
         slowest = min(ms.by_motion(m).natural_frequency_hz for m in ("roll", "pitch"))
         return 1.0 / slowest
 
-    def damping_levels(self, cab: CabParams) -> tuple[np.ndarray, np.ndarray]:
+    def damping_levels(self, params: CabParams) -> tuple[np.ndarray, np.ndarray]:
         """``(k_low, k_high)`` per mount [N s/m] (``k_low``: the calm damping without a
         base; ``k_min`` in supervisor mode, for the default window)."""
-        k_min, k_max = bounds(cab)
+        k_min, k_max = bounds(params)
         low = k_min if self.k_low is None else np.full(4, float(self.k_low))
         high = k_max if self.k_high is None else np.full(4, float(self.k_high))
         return low, high
 
-    def parameters(self, cab: CabParams) -> dict:
+    def parameters(self, params: CabParams) -> dict:
         """Damping levels per mount [N s/m], window [s], energy scales per subsystem [J],
         drift [1/s], CUSUM levels [-], start-up and hold times [s], then the base's
         parameters (``base_<name>``)."""
-        low, high = self.damping_levels(cab)
-        window = self.window(cab)
+        low, high = self.damping_levels(params)
+        window = self.window(params)
         out = {
             "k_low": low,
             "k_high": high,
             "window_s": window,
-            "energy_scale": energy_scales(cab, self.stroke_fraction, self.lyapunov),
+            "energy_scale": energy_scales(params, self.stroke_fraction, self.lyapunov),
             "drift_per_s": self.drift_per_s,
             "max_rate_per_s": self.max_rate_per_s,
             "alarm_level": self.alarm_level,
@@ -342,27 +342,27 @@ class LyapunovTriggered(ControlLaw):
             "hold_s": 2 * window if self.hold_s is None else float(self.hold_s),
         }
         if self.base is not None:
-            out.update({BASE_PREFIX + n: v for n, v in self.base.parameters(cab).items()})
+            out.update({BASE_PREFIX + n: v for n, v in self.base.parameters(params).items()})
         return out
 
     # ------------------------------------------------------------------------ the step
-    def _base_command(self, state, sensors, parameters, cab, period):
+    def _base_command(self, state, sensors, parameters, params, period):
         """The base law's step on its part of the state and parameters: (k, state, signals)."""
         base = self.base
-        states, layout = state_layout(base), parameter_layout(base, cab)
+        states, layout = state_layout(base), parameter_layout(base, params)
         z = _column(state, states)
         theta = _column(parameters, layout)
         step = structural_copy(base).symbolic_step(
-            NamedValues(states, z), sensors, NamedValues(layout, theta), cab, period
+            NamedValues(states, z), sensors, NamedValues(layout, theta), params, period
         )
         if not isinstance(step, Step):
             raise TypeError(f"{describe(base)}: symbolic_step returned {type(step).__name__}")
         next_state = {BASE_PREFIX + n: v for n, v in (step.state or {}).items()}
         return ca.SX(step.k_command), next_state, dict(step.signals or {})
 
-    def symbolic_step(self, state, sensors, parameters, cab, period) -> Step:
+    def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
         p = parameters
-        V_fun = lyapunov_functions(cab, self.lyapunov)
+        V_fun = lyapunov_functions(params, self.lyapunov)
         x_sym = ca.SX.sym("x", 12)
         gradient = ca.Function("dV_dx", [x_sym], [ca.jacobian(V_fun(x_sym), x_sym)])
         V = V_fun(sensors.x)
@@ -397,7 +397,7 @@ class LyapunovTriggered(ControlLaw):
             k_calm, base_signals = p["k_low"], {}
         else:
             k_calm, next_state, base_signals = self._base_command(
-                state, sensors, parameters, cab, period
+                state, sensors, parameters, params, period
             )
         signals = {f"V_{s}": V[i] for i, s in enumerate(SUBSYSTEMS)}
         signals.update({f"dV_dt_{s}": dV_dt[i] for i, s in enumerate(SUBSYSTEMS)})

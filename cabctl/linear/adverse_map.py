@@ -297,7 +297,7 @@ _KIND_LEGEND = {
 
 
 def adverse_map(
-    p_or_frequencies: CabParams | Mapping[str, float],
+    params: CabParams | Mapping[str, float],
     f_min_hz: float = 0.2,
     f_max_hz: float = 20.0,
     tolerance_percent: float = 10.0,
@@ -311,7 +311,7 @@ def adverse_map(
 
     Parameters
     ----------
-    p_or_frequencies : CabParams or mapping
+    params : CabParams or mapping
         A cab or the natural frequencies ``lambda1 .. lambda6`` [rad/s].
     f_min_hz, f_max_hz : float, optional
         Excitation frequency range [Hz], ``0 < f_min_hz < f_max_hz``; bands are clipped to it
@@ -332,7 +332,7 @@ def adverse_map(
     ParameterError
         For bad frequencies, range or tolerance.
     """
-    lam = check_frequencies(p_or_frequencies)
+    lam = check_frequencies(params)
     f_min = check_number("f_min", f_min_hz, "Hz", positive=True)
     f_max = check_number("f_max", f_max_hz, "Hz", positive=True)
     if f_min >= f_max:

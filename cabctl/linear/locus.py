@@ -120,7 +120,7 @@ class DampingLocus:
 MAX_STEPS = 10_000
 
 
-def damping_locus(p: CabParams, steps: int = 61, model: str = "general") -> DampingLocus:
+def damping_locus(params: CabParams, steps: int = 61, model: str = "general") -> DampingLocus:
     """Follow the cab's poles as every damper goes from ``k_min`` to ``k_max``.
 
     Parameters
@@ -139,11 +139,11 @@ def damping_locus(p: CabParams, steps: int = 61, model: str = "general") -> Damp
         raise ParameterError(f"steps = {steps!r}: expected a whole number of settings [-]")
     steps = int(check_number("steps", steps, "-", minimum=2, maximum=MAX_STEPS))
     fraction = np.linspace(0.0, 1.0, steps)
-    k_min, k_max = p.damping_min, p.damping_max
+    k_min, k_max = params.damping_min, params.damping_max
     damping = k_min + np.outer(fraction, k_max - k_min)
 
     def eigenvalues(k):
-        return np.linalg.eigvals(second_order(p.with_damping(k), model).state_matrix())
+        return np.linalg.eigvals(second_order(params.with_damping(k), model).state_matrix())
 
     tracks = np.empty((steps, 12), dtype=complex)
     tracks[0] = eigenvalues(damping[0])
@@ -153,7 +153,7 @@ def damping_locus(p: CabParams, steps: int = 61, model: str = "general") -> Damp
         _, col = linear_sum_assignment(cost)
         tracks[i] = current[col]
 
-    start = modes_of(second_order(p.with_damping(damping[0]), model))
+    start = modes_of(second_order(params.with_damping(damping[0]), model))
     keep, labels = [], []
     for mode in start:
         j = int(np.argmin(np.abs(tracks[0] - mode.pole)))

@@ -112,7 +112,7 @@ class SecondOrderModel:
 
 
 # ------------------------------------------------------------------------------- Eq. 11
-def natural_frequencies(p: CabParams) -> dict[str, float]:
+def natural_frequencies(params: CabParams) -> dict[str, float]:
     """Partial natural frequencies ``lambda1 .. lambda6`` of Eq. 11 [rad/s].
 
     ``lambda1^2 = lambda2^2 = 4 c_xy / M``, ``lambda3^2 = 4 c_z / M``,
@@ -122,12 +122,12 @@ def natural_frequencies(p: CabParams) -> dict[str, float]:
     ``4 (...)`` for a layout that is not symmetric. ``c_z`` is each mount's tangent
     stiffness at the design pose.
     """
-    K = _eq10_stiffness(p)
-    lam = np.sqrt(np.diag(K) / _eq10_mass(p))
+    K = _eq10_stiffness(params)
+    lam = np.sqrt(np.diag(K) / _eq10_mass(params))
     return {f"lambda{i + 1}": float(v) for i, v in enumerate(lam)}
 
 
-def heave_invariant_frequency(p: CabParams) -> float:
+def heave_invariant_frequency(params: CabParams) -> float:
     """The heave invariant frequency ``sqrt(2) lambda3 / (2 pi)`` of the cab [Hz].
 
     For a base-excited mass on a spring and damper every transmissibility curve, whatever
@@ -135,20 +135,24 @@ def heave_invariant_frequency(p: CabParams) -> float:
     transmissibility, above it less damping does. ``lambda3 = sqrt(sum c_z / M)`` is the
     uncoupled heave frequency of Eq. 11 (:func:`natural_frequencies`).
     """
-    return float(np.sqrt(2.0) * natural_frequencies(p)["lambda3"] / (2 * np.pi))
+    return float(np.sqrt(2.0) * natural_frequencies(params)["lambda3"] / (2 * np.pi))
 
 
-def _eq10_mass(p: CabParams) -> np.ndarray:
-    J = p.inertia_matrix
-    return np.array([p.mass, p.mass, p.mass, J[0, 0], J[1, 1], J[2, 2]])
+def _eq10_mass(params: CabParams) -> np.ndarray:
+    J = params.inertia_matrix
+    return np.array([params.mass, params.mass, params.mass, J[0, 0], J[1, 1], J[2, 2]])
 
 
-def _eq10_coefficients(p: CabParams, axial: np.ndarray, bushing: np.ndarray) -> np.ndarray:
+def _eq10_coefficients(params: CabParams, axial: np.ndarray, bushing: np.ndarray) -> np.ndarray:
     """The Eq. 10 coefficient matrix for axial (c_z or k_z) and bushing (c_xy or k_xy) values.
 
     Row ``i`` holds the coefficients of the equation of ``q_i`` times its mass/inertia.
     """
-    x, y, h = p.positions[:, 0], p.positions[:, 1], -p.positions[:, 2]  # h: CG above mount
+    x, y, h = (
+        params.positions[:, 0],
+        params.positions[:, 1],
+        -params.positions[:, 2],
+    )  # h: CG above mount
     X, Y, Z, TH, PS, PH = range(6)
     C = np.zeros((6, 6))
     C[X, X] = bushing.sum()  # lambda1^2 M
@@ -164,21 +168,23 @@ def _eq10_coefficients(p: CabParams, axial: np.ndarray, bushing: np.ndarray) -> 
     return C
 
 
-def _eq10_stiffness(p: CabParams) -> np.ndarray:
-    return _eq10_coefficients(p, p.vertical_stiffness, p.bushing_stiffness)
+def _eq10_stiffness(params: CabParams) -> np.ndarray:
+    return _eq10_coefficients(params, params.vertical_stiffness, params.bushing_stiffness)
 
 
-def _frame_inputs(p: CabParams, with_preload: bool, axes=None) -> tuple[np.ndarray, np.ndarray]:
+def _frame_inputs(
+    params: CabParams, with_preload: bool, axes=None
+) -> tuple[np.ndarray, np.ndarray]:
     """``B_g``, ``B_v``: mount point stiffness/damping mapped to generalized forces."""
     Bg, Bv = np.zeros((6, 12)), np.zeros((6, 12))
-    for i, (Kp, Dp) in enumerate(_mount_point_matrices(p, with_preload, axes)):
-        J = point_jacobian(p.positions[i])
+    for i, (Kp, Dp) in enumerate(_mount_point_matrices(params, with_preload, axes)):
+        J = point_jacobian(params.positions[i])
         Bg[:, 3 * i : 3 * i + 3] = J.T @ Kp
         Bv[:, 3 * i : 3 * i + 3] = J.T @ Dp
     return Bg, Bv
 
 
-def _mount_point_matrices(p: CabParams, with_preload: bool, axes=None):
+def _mount_point_matrices(params: CabParams, with_preload: bool, axes=None):
     """Per mount, the 3x3 stiffness and damping of the cab point relative to the frame.
 
     ``K_p = c n n^T + c_xy P_h - (F0 / L) (I - n n^T)``, ``D_p = k n n^T + k_xy P_h``: axial
@@ -186,16 +192,16 @@ def _mount_point_matrices(p: CabParams, with_preload: bool, axes=None):
     the pendulum stiffness of the preloaded element (negative: a strut under compression
     below the cab tips over).
     """
-    axes = p.axes if axes is None else axes
-    loads = p.static_loads if with_preload else np.zeros(4)
+    axes = params.axes if axes is None else axes
+    loads = params.static_loads if with_preload else np.zeros(4)
     for n, c, k, cxy, kxy, f0, length in zip(
         axes,
-        p.vertical_stiffness,
-        p.damping,
-        p.bushing_stiffness,
-        p.bushing_damping,
+        params.vertical_stiffness,
+        params.damping,
+        params.bushing_stiffness,
+        params.bushing_damping,
         loads,
-        p.lengths,
+        params.lengths,
         strict=True,
     ):
         nn = np.outer(n, n)
@@ -204,24 +210,24 @@ def _mount_point_matrices(p: CabParams, with_preload: bool, axes=None):
         yield Kp, Dp
 
 
-def stroke_maps(p: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray]:
+def stroke_maps(params: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray]:
     """Each mount's small axial extension ``u = S q + S_g g`` [m]: ``S`` (4, 6) per
     coordinate, ``n_i^T J_i``; ``S_g`` (4, 12) per frame displacement, ``-n_i^T`` on the
     mount's own frame point (``axes`` default the mounts')."""
-    axes = p.axes if axes is None else axes
-    S = np.array([n @ point_jacobian(r) for r, n in zip(p.positions, axes, strict=True)])
+    axes = params.axes if axes is None else axes
+    S = np.array([n @ point_jacobian(r) for r, n in zip(params.positions, axes, strict=True)])
     S_g = np.zeros((4, 12))
     for i, n in enumerate(axes):
         S_g[i, 3 * i : 3 * i + 3] = -n
     return S, S_g
 
 
-def _output_maps(p: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    seat = point_jacobian(p.seat)
-    return (seat, *stroke_maps(p, axes))
+def _output_maps(params: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    seat = point_jacobian(params.seat)
+    return (seat, *stroke_maps(params, axes))
 
 
-def linkage_matrices(p: CabParams) -> dict[str, np.ndarray]:
+def linkage_matrices(params: CabParams) -> dict[str, np.ndarray]:
     """Stiffness ``K``, damping ``D`` (6, 6) and frame inputs ``B_g``, ``B_v`` (6, 12) of
     the anti-roll bars and rods (:mod:`cabctl.cab.linkage`), for the general model.
 
@@ -240,26 +246,26 @@ def linkage_matrices(p: CabParams) -> dict[str, np.ndarray]:
         out["D"] += damping * np.outer(s, s)
         out["Bv"] -= damping * np.outer(s, s_g)
 
-    S, S_g = stroke_maps(p)
-    for bar in p.anti_roll_bars:
+    S, S_g = stroke_maps(params)
+    for bar in params.anti_roll_bars:
         left, right = bar.mounts
         add(bar.rate, 0.0, S[left] - S[right], S_g[left] - S_g[right])
-    for rod, weights in zip(p.rods, p.rod_frame_weights, strict=True):
+    for rod, weights in zip(params.rods, params.rod_frame_weights, strict=True):
         d = rod.direction
         add(rod.stiffness, rod.damping, d @ point_jacobian(rod.cab_point), -np.kron(weights, d))
     return out
 
 
-def eq10_model(p: CabParams) -> SecondOrderModel:
+def eq10_model(params: CabParams) -> SecondOrderModel:
     """The paper's Eq. 10 (typo fixed) in second-order form (vertical mounts: the axes,
     anti-roll bars and rods of ``p`` are left out)."""
     vertical = np.tile(_VERTICAL, (4, 1))
-    Bg, Bv = _frame_inputs(p, with_preload=False, axes=vertical)
-    seat, strokes, stroke_frame = _output_maps(p, vertical)
+    Bg, Bv = _frame_inputs(params, with_preload=False, axes=vertical)
+    seat, strokes, stroke_frame = _output_maps(params, vertical)
     return SecondOrderModel(
-        mass=np.diag(_eq10_mass(p)),
-        damping=_eq10_coefficients(p, p.damping, p.bushing_damping),
-        stiffness=_eq10_stiffness(p),
+        mass=np.diag(_eq10_mass(params)),
+        damping=_eq10_coefficients(params, params.damping, params.bushing_damping),
+        stiffness=_eq10_stiffness(params),
         frame_stiffness=Bg,
         frame_damping=Bv,
         seat_map=seat,
@@ -270,7 +276,7 @@ def eq10_model(p: CabParams) -> SecondOrderModel:
 
 
 # ------------------------------------------------------------------------ general model
-def geometric_stiffness(p: CabParams) -> np.ndarray:
+def geometric_stiffness(params: CabParams) -> np.ndarray:
     """Stiffness of the static loads acting on the moving cab [N/m, N, N m/rad] (6x6).
 
     ``K_geo = -sum_i [F0_i J_i^T (I - n_i n_i^T) J_i / L_i + blockdiag(0, S(f_i, r_i))]``
@@ -287,7 +293,12 @@ def geometric_stiffness(p: CabParams) -> np.ndarray:
 
     K = np.zeros((6, 6))
     for r, n, f0, b0, length in zip(
-        p.positions, p.axes, p.static_loads, p.static_bushing_loads, p.lengths, strict=True
+        params.positions,
+        params.axes,
+        params.static_loads,
+        params.static_bushing_loads,
+        params.lengths,
+        strict=True,
     ):
         J = point_jacobian(r)
         K -= f0 * (J.T @ (np.eye(3) - np.outer(n, n)) @ J / length)
@@ -295,20 +306,22 @@ def geometric_stiffness(p: CabParams) -> np.ndarray:
     return K
 
 
-def general_model(p: CabParams) -> SecondOrderModel:
+def general_model(params: CabParams) -> SecondOrderModel:
     """The exact small-motion model of the layout, with preload, in second-order form."""
     K = np.zeros((6, 6))
     D = np.zeros((6, 6))
-    for r, (Kp, Dp) in zip(p.positions, _mount_point_matrices(p, with_preload=False), strict=True):
+    for r, (Kp, Dp) in zip(
+        params.positions, _mount_point_matrices(params, with_preload=False), strict=True
+    ):
         J = point_jacobian(r)
         K += J.T @ Kp @ J
         D += J.T @ Dp @ J
-    K += geometric_stiffness(p)  # the pendulum part of K_p with preload, plus the lever arms
-    Bg, Bv = _frame_inputs(p, with_preload=True)
-    links = linkage_matrices(p)
-    seat, strokes, stroke_frame = _output_maps(p)
+    K += geometric_stiffness(params)  # the pendulum part of K_p with preload, plus the lever arms
+    Bg, Bv = _frame_inputs(params, with_preload=True)
+    links = linkage_matrices(params)
+    seat, strokes, stroke_frame = _output_maps(params)
     return SecondOrderModel(
-        mass=rigid_body_mass_matrix(p.mass, p.inertia_matrix),
+        mass=rigid_body_mass_matrix(params.mass, params.inertia_matrix),
         damping=D + links["D"],
         stiffness=K + links["K"],
         frame_stiffness=Bg + links["Bg"],
@@ -398,32 +411,32 @@ def to_state_space(
     )
 
 
-def state_space(p: CabParams) -> control.StateSpace:
+def state_space(params: CabParams) -> control.StateSpace:
     """The full 12-state Eq. 10 model (typo fixed) as a named ``control.StateSpace``."""
-    return to_state_space(eq10_model(p), name="eq10")
+    return to_state_space(eq10_model(params), name="eq10")
 
 
-def subsystems(p: CabParams) -> dict[str, control.StateSpace]:
+def subsystems(params: CabParams) -> dict[str, control.StateSpace]:
     """The four decoupled Eq. 10 blocks: ``vertical``, ``yaw``, ``longitudinal_pitch``,
     ``lateral_roll``, each a named ``control.StateSpace`` (see :func:`to_state_space`)."""
-    model = eq10_model(p)
+    model = eq10_model(params)
     return {
         name: to_state_space(model, dofs, axes, name=name) for name, (dofs, axes) in BLOCKS.items()
     }
 
 
-def general_state_space(p: CabParams) -> control.StateSpace:
+def general_state_space(params: CabParams) -> control.StateSpace:
     """Exact small-motion model of a general layout, with the preload's geometric
     stiffness, as a named ``control.StateSpace`` with the signals of :func:`state_space`."""
-    return to_state_space(general_model(p), name="general")
+    return to_state_space(general_model(params), name="general")
 
 
 MODELS = {"general": general_model, "eq10": eq10_model}
 
 
-def second_order(p: CabParams, model: str = "general") -> SecondOrderModel:
+def second_order(params: CabParams, model: str = "general") -> SecondOrderModel:
     """The second-order form of ``model`` (``"general"`` or ``"eq10"``) for ``p``."""
     try:
-        return MODELS[model](p)
+        return MODELS[model](params)
     except KeyError:
         raise ValueError(f"model = {model!r}: must be one of {', '.join(MODELS)}") from None

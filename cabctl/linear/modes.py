@@ -195,9 +195,9 @@ def motion_name(phi: np.ndarray, energy: np.ndarray) -> str:
     return MOTION[DOF[k]]
 
 
-def coupled_modes(p: CabParams, model: str = "general") -> ModeSet:
+def coupled_modes(params: CabParams, model: str = "general") -> ModeSet:
     """Coupled modes of the cab ``p`` in the ``"general"`` or ``"eq10"`` linear model."""
-    return modes_of(second_order(p, model))
+    return modes_of(second_order(params, model))
 
 
 #: Which coupled mode stands in for each Eq. 11 frequency in :func:`modal_frequencies`.
@@ -211,7 +211,7 @@ MODAL_LAMBDAS = {
 }
 
 
-def modal_frequencies(p: CabParams, model: str = "general") -> dict[str, float]:
+def modal_frequencies(params: CabParams, model: str = "general") -> dict[str, float]:
     """Coupled-mode natural frequencies in the roles of Eq. 11's ``lambda1 .. lambda6``
     [rad/s]: ``lambda4`` is the roll mode, ``lambda5`` the pitch mode, and so on
     (:data:`MODAL_LAMBDAS`).
@@ -220,7 +220,7 @@ def modal_frequencies(p: CabParams, model: str = "general") -> dict[str, float]:
     (longitudinally); with stiff bushings they lie far above the roll and pitch modes a
     cab actually shows, so Table 1 is better checked with these.
     """
-    ms = coupled_modes(p, model)
+    ms = coupled_modes(params, model)
     return {
         key: 2 * np.pi * ms.by_motion(motion).natural_frequency_hz
         for key, motion in MODAL_LAMBDAS.items()

@@ -523,7 +523,7 @@ class AdverseRatios:
 
 # -------------------------------------------------------------------------- functions
 def adverse_ratios(
-    p_or_frequencies: CabParams | Mapping[str, float],
+    params: CabParams | Mapping[str, float],
     sources: Iterable[ExcitationSource] = DEFAULT_SOURCES,
     tolerance_percent: float = 10.0,
     include_parametric: bool = True,
@@ -532,7 +532,7 @@ def adverse_ratios(
 
     Parameters
     ----------
-    p_or_frequencies : CabParams or mapping
+    params : CabParams or mapping
         A cab (its Eq. 11 frequencies are used) or the natural frequencies
         ``{"lambda1": ..., ..., "lambda6": ...}`` [rad/s].
     sources : iterable of ExcitationSource or "NAME=HZ" text, optional
@@ -554,7 +554,7 @@ def adverse_ratios(
     ParameterError
         For bad frequencies, sources or tolerance.
     """
-    lam = check_frequencies(p_or_frequencies)
+    lam = check_frequencies(params)
     sources = check_sources(sources)
     tol = check_tolerance(tolerance_percent)
     matches = []
@@ -590,12 +590,12 @@ def adverse_ratios(
 
 
 # ---------------------------------------------------------------------------- helpers
-def check_frequencies(p_or_frequencies: CabParams | Mapping[str, float]) -> dict[str, float]:
+def check_frequencies(params: CabParams | Mapping[str, float]) -> dict[str, float]:
     """The natural frequencies ``lambda1 .. lambda6`` [rad/s] of a cab or a checked mapping.
 
     Parameters
     ----------
-    p_or_frequencies : CabParams or mapping
+    params : CabParams or mapping
         A cab (its Eq. 11 frequencies, :func:`cabctl.linear.models.natural_frequencies`) or
         ``{"lambda1": ..., ..., "lambda6": ...}`` [rad/s], each finite and not negative.
 
@@ -609,22 +609,22 @@ def check_frequencies(p_or_frequencies: CabParams | Mapping[str, float]) -> dict
     ParameterError
         For a key that is missing or unknown, or a value that is not a finite number >= 0.
     """
-    if isinstance(p_or_frequencies, CabParams):
-        return {k: float(v) for k, v in natural_frequencies(p_or_frequencies).items()}
-    if not isinstance(p_or_frequencies, Mapping):
+    if isinstance(params, CabParams):
+        return {k: float(v) for k, v in natural_frequencies(params).items()}
+    if not isinstance(params, Mapping):
         raise ParameterError(
-            f"natural frequencies = {p_or_frequencies!r}: expected a CabParams or a dict "
+            f"natural frequencies = {params!r}: expected a CabParams or a dict "
             "of lambda1 .. lambda6 [rad/s]"
         )
-    reject_unknown_keys(p_or_frequencies.keys(), FREQUENCY_NAMES, "natural_frequencies")
-    missing = [k for k in FREQUENCY_NAMES if k not in p_or_frequencies]
+    reject_unknown_keys(params.keys(), FREQUENCY_NAMES, "natural_frequencies")
+    missing = [k for k in FREQUENCY_NAMES if k not in params]
     if missing:
         raise ParameterError(
             f"natural_frequencies: missing {', '.join(missing)} [rad/s]; "
             "expected lambda1 .. lambda6"
         )
     return {
-        k: check_number(f"natural_frequencies.{k}", p_or_frequencies[k], "rad/s", nonnegative=True)
+        k: check_number(f"natural_frequencies.{k}", params[k], "rad/s", nonnegative=True)
         for k in FREQUENCY_NAMES
     }
 
