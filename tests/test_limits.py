@@ -15,7 +15,9 @@ from conftest import mixed_cab, with_clearance
 
 import cabctl.sim.engine
 from cabctl import CabParams, ParameterError, SimulationError
-from cabctl.cab import params, state_limits
+from cabctl.cab import state_limits
+from cabctl.cab.mount import LINEAR_STOP
+from cabctl.cab.ranges import RANGES
 from cabctl.cab.springs import AirSpring
 from cabctl.core.signals import MOUNT_NAMES, STATES
 from cabctl.excitation import Sine, parse_excitation
@@ -39,7 +41,7 @@ def with_mounts(cab: CabParams, name: str, clearance=None, **changes) -> CabPara
 
 #: The default cab on linear 300 kN/m bump stops (the rebound stop is one already): at
 #: 5 m/s onto them, it passes the 0.14 m travel, which the progressive stops keep it within.
-LINEAR_STOPS = with_mounts(DEFAULT, "linear_stops", bump_stop=params.LINEAR_STOP)
+LINEAR_STOPS = with_mounts(DEFAULT, "linear_stops", bump_stop=LINEAR_STOP)
 #: 0.1 m struts: 4 x 35 mm of travel is more than the strut, its length binds first.
 SHORT = with_mounts(DEFAULT, "short", length=0.1)
 #: 0.5 l bellows: solid 53 mm below the design pose, before the travel.
@@ -388,8 +390,8 @@ def test_the_step_limit_is_the_engines_stability_boundary(monkeypatch, unlimited
     monkeypatch.setattr(step_limit, "STEP_MARGIN", 10.0)  # let the check pass the unstable steps
     cab = CabParams.symmetric()
     if bump_stops:  # a free stroke far below any real mount's, so the stops stay engaged
-        low = params.RANGES["clearance"]
-        monkeypatch.setitem(params.RANGES, "clearance", dataclasses.replace(low, low=1e-7))
+        low = RANGES["clearance"]
+        monkeypatch.setitem(RANGES, "clearance", dataclasses.replace(low, low=1e-7))
         cab = with_mounts(cab, "always_on_the_stops", clearance=1e-6)
     x0 = {name: 1e-4 for name in STATES[:6]}
     estimate = step_limit.rk4_step_limit(cab, bump_stops, cab.damping).dt_max
