@@ -1,26 +1,46 @@
-"""Tuning a damper law (:mod:`cabctl.design.tune`): the search against known optima, constraint
-handling, the cab's objective against a dense brute-force grid, the command line.
+"""Tuning a damper law (:mod:`cabctl.design.tune`): any law's numeric fields (a user's own
+law, per-mount groups, the Floquet criterion of a constant-damping law), the presets of the
+command line, the cab's objective against a dense brute-force grid, constraint handling, the
+command line. The searches themselves are tested in ``tests/test_search.py``.
 
 The cab runs are short (a few seconds of road) and coarse: what is tested is the search and
 its bookkeeping, which do not depend on the horizon."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import re
 import subprocess
 import sys
+from typing import ClassVar
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, simulate
 from cabctl.design.scenarios import scenario
-from cabctl.design.tune import brent_search, default_stroke_limit, refine_search, tune
+from cabctl.design.tune import (
+    TunedParameter,
+    TuneSetup,
+    default_stroke_limit,
+    preset,
+    tune,
+    tune_preset,
+)
 from cabctl.floquet import stability
-from controllers import LyapunovTriggered, Passive, SkyhookOnOff
+from controllers import (
+    ControlLaw,
+    LyapunovBangBang,
+    LyapunovTriggered,
+    Passive,
+    PassiveSoft,
+    SkyhookOnOff,
+    Step,
+)
 
 CAB = CabParams.default()
 #: A short road for the cab tests [s]: a_w against k_z is still unimodal on it (one change
@@ -28,108 +48,11 @@ CAB = CabParams.default()
 T_ROAD = 6.0
 
 
-# ------------------------------------------------------------- the search on known cases
-def quadratic(centre, margin_of=None):
-    """A batch objective ``sum (x - centre)^2`` and a margin (default: always feasible)."""
-    centre = np.asarray(centre, float)
-
-    def evaluate(X):
-        f = np.sum((X - centre) ** 2, axis=1)
-        m = np.full(len(X), -1.0) if margin_of is None else margin_of(X)
-        return f, m
-
-    return evaluate
-
-
-@pytest.mark.parametrize("centre", [0.3137, 0.0, 0.9999])
-def test_refine_finds_a_known_minimum_within_its_final_spacing(centre):
-    """Unconstrained quadratic on [0, 1]: the answer lies within the final spacing of the
-    true minimiser (the last round brackets it by one spacing on each side), also at the
-    bounds."""
-    trace = refine_search(quadratic([centre]), [0.0], [1.0], points=11, rounds=6)
-    assert trace.spacing[0] == pytest.approx(0.1 / 64)
-    assert abs(trace.points[trace.best, 0] - centre) <= trace.spacing[0]
-    assert trace.feasible[trace.best]
-
-
-def test_refine_in_two_dimensions_and_on_a_kink():
-    """A kinked objective |x - a| + 2 |y - b| (no gradient at the optimum) in 2-D: within
-    the final spacing in each coordinate."""
-
-    def evaluate(X):
-        return np.abs(X[:, 0] - 0.61) + 2 * np.abs(X[:, 1] - 1.7), np.full(len(X), -1.0)
-
-    trace = refine_search(evaluate, [0.0, 1.0], [1.0, 3.0], points=7, rounds=5)
-    best = trace.points[trace.best]
-    assert np.all(np.abs(best - [0.61, 1.7]) <= trace.spacing)
-
-
-def test_a_binding_constraint_moves_the_optimum_to_its_edge():
-    """Minimum at 0.3, feasible only for x >= 0.6: the answer is feasible and within the
-    final spacing of the edge, for both searches."""
-
-    def margin(X):
-        return (0.6 - X[:, 0]) / 0.6
-
-    evaluate = quadratic([0.3], margin)
-    trace = refine_search(evaluate, [0.0], [1.0], points=11, rounds=6)
-    x = trace.points[trace.best, 0]
-    assert trace.feasible[trace.best] and 0.6 <= x <= 0.6 + trace.spacing[0]
-    trace = brent_search(evaluate, 0.0, 1.0, points=11, xatol=1e-4)
-    x = trace.points[trace.best, 0]
-    assert trace.feasible[trace.best] and 0.6 <= x <= 0.6 + 2e-4
-
-
-def test_brent_finds_a_known_minimum_to_its_tolerance():
-    trace = brent_search(quadratic([0.4321]), 0.0, 1.0, points=11, xatol=1e-5)
-    assert abs(trace.points[trace.best, 0] - 0.4321) < 1e-4
-    assert len(trace) < 11 + 25  # the grid and a few Brent steps
-
-
-def test_no_feasible_point_gives_the_least_violating_one():
-    """Feasible nowhere (x >= 2 on [0, 1]): not a silent answer -- the trace's best is
-    infeasible, and it is the point of least violation."""
-
-    def margin(X):
-        return (2.0 - X[:, 0]) / 2.0
-
-    for trace in (
-        refine_search(quadratic([0.3], margin), [0.0], [1.0], points=5, rounds=3),
-        brent_search(quadratic([0.3], margin), 0.0, 1.0, points=5, xatol=1e-3),
-    ):
-        assert not trace.feasible.any()
-        assert trace.points[trace.best, 0] == pytest.approx(1.0, abs=1e-3)
-
-
-def test_ties_go_to_the_default_and_invalid_points_are_skipped():
-    """A flat objective: the answer is the grid point nearest the default. Points that
-    ``valid`` rejects are never evaluated."""
-    calls = []
-
-    def evaluate(X):
-        calls.append(X.copy())
-        return np.zeros(len(X)), np.full(len(X), -1.0)
-
-    trace = refine_search(
-        evaluate,
-        [0.0, 0.0],
-        [1.0, 1.0],
-        points=5,
-        rounds=2,
-        default=[0.74, 0.26],
-        valid=lambda X: X[:, 1] <= X[:, 0],
-    )
-    assert np.allclose(trace.points[trace.best], [0.75, 0.25])
-    evaluated = np.vstack(calls)
-    assert np.all(evaluated[:, 1] <= evaluated[:, 0])
-    assert len(evaluated) == len(trace) == len({tuple(x) for x in evaluated})  # no repeats
-
-
 # ----------------------------------------------------------------------- on the cab
 @pytest.fixture(scope="module")
 def brute_force():
     """The truth: a dense grid over k_min .. k_max (76 points, 100 N s/m apart)."""
-    return tune(CAB, "passive", t_end=T_ROAD, instability=None, method="grid", points=76)
+    return tune_preset(CAB, "passive", t_end=T_ROAD, instability=None, method="grid", points=76)
 
 
 @pytest.mark.parametrize("method", ["refine", "brent"])
@@ -141,7 +64,7 @@ def test_optimiser_agrees_with_a_dense_brute_force_grid(brute_force, method):
     within 1e-4 relative for Brent's last step."""
     grid = brute_force
     assert grid.info["spacing"] == [100.0] and grid.info["evaluations"] == 76
-    result = tune(CAB, "passive", t_end=T_ROAD, instability=None, method=method)
+    result = tune_preset(CAB, "passive", t_end=T_ROAD, instability=None, method=method)
     k_grid, k_best = grid.optimum.values["k_z"], result.optimum.values["k_z"]
     assert abs(k_best - k_grid) <= 50.0 + result.info["spacing"][0]
     assert result.optimum.seat_weighted_rms_m_s2 <= grid.optimum.seat_weighted_rms_m_s2 * (1 + 1e-4)
@@ -160,7 +83,7 @@ def test_a_binding_stroke_limit_moves_the_optimum_to_the_boundary(brute_force):
     k, stroke = grid.trace.points[:, 0], grid.stroke_m
     assert grid.optimum.max_mount_stroke_m > limit  # unconstrained: the limit binds
     first_ok = k[np.argmax(stroke <= limit)]  # stroke falls with k_z on this grid
-    result = tune(CAB, "passive", t_end=T_ROAD, instability=None, stroke_limit_m=limit)
+    result = tune_preset(CAB, "passive", t_end=T_ROAD, instability=None, stroke_limit_m=limit)
     k_opt = result.optimum.values["k_z"]
     assert result.feasible and result.optimum.stroke_ok
     assert first_ok - 100.0 <= k_opt <= first_ok
@@ -177,7 +100,7 @@ def test_an_infeasible_stroke_limit_is_said_not_answered():
     """5 mm cannot be met (k_max strokes 20 mm on this road): ``feasible`` is False, the
     optimum row is the least violating point (the stiffest damper) and
     ``require_feasible`` raises with the limit and the best stroke found."""
-    result = tune(
+    result = tune_preset(
         CAB, "passive", t_end=3.0, instability=None, stroke_limit_m=0.005, points=4, rounds=1
     )
     assert not result.feasible and not result.optimum.feasible
@@ -192,7 +115,7 @@ def test_floquet_constraint_binds_at_the_multiplier_limit():
     """Asking for |mu|max <= 0.5 on the parametric roll (0.54 at 3000, 0.49 at 3500 N s/m)
     moves the optimum above the unconstrained 2.2 kN s/m to the edge: Floquet at the
     optimum meets the limit, a spacing below it does not."""
-    result = tune(CAB, "passive", t_end=T_ROAD, max_multiplier=0.5, points=11, rounds=5)
+    result = tune_preset(CAB, "passive", t_end=T_ROAD, max_multiplier=0.5, points=11, rounds=5)
     k_opt = result.optimum.values["k_z"]
     sine = scenario("parametric_roll", CAB).excitation
     assert result.feasible and 3000.0 < k_opt < 3500.0
@@ -209,7 +132,9 @@ def test_skyhook_stability_by_simulation():
     """Skyhook's stability is judged by a run of the parametric roll: k_sky = k_min lets
     the roll grow past twice its start (2 mrad), the others hold it; the peak roll
     reported is the one a recorded run of the optimum has."""
-    result = tune(CAB, "skyhook", t_end=4.0, instability_t_end=20.0, points=4, rounds=1, threads=2)
+    result = tune_preset(
+        CAB, "skyhook", t_end=4.0, instability_t_end=20.0, points=4, rounds=1, threads=2
+    )
     assert result.stability.kind == "simulation"
     assert result.stability.limit == pytest.approx(2e-3)
     k = result.trace.points[:, 0]
@@ -228,7 +153,7 @@ def test_skyhook_stability_by_simulation():
 def test_triggered_thresholds_keep_release_below_alarm():
     """The triggered law's three thresholds: every point evaluated has release <= alarm
     (its latch needs it), the default is the law's own (0.9, 0.25, 0.2)."""
-    result = tune(CAB, "triggered", t_end=4.0, instability=None, points=3, rounds=1)
+    result = tune_preset(CAB, "triggered", t_end=4.0, instability=None, points=3, rounds=1)
     names = result.names
     assert names == ("alarm_level", "release_level", "drift_per_s")
     x = result.trace.points
@@ -245,7 +170,7 @@ def test_triggered_thresholds_keep_release_below_alarm():
 def test_per_axle_seeds_and_the_result_object():
     """Per axle: two parameters, front and rear mounts set apart; a_w averaged over the
     seeds and the stroke their largest; the JSON summary and the figure."""
-    result = tune(
+    result = tune_preset(
         CAB,
         "passive",
         per_axle=True,
@@ -257,6 +182,7 @@ def test_per_axle_seeds_and_the_result_object():
     )
     assert result.names == ("k_z_front", "k_z_rear")
     assert result.default.values == {"k_z_front": 4800.0, "k_z_rear": 2300.0}
+    assert result.label == "passive" and result.to_dict()["law"] == "passive"
     law = result.optimum.law
     k = law.parameters(CAB)["k_z"]
     assert k[0] == k[1] == result.optimum.values["k_z_front"]
@@ -284,8 +210,8 @@ def test_default_stroke_limit_is_the_free_stroke():
     assert default_stroke_limit(CAB) == pytest.approx(0.035)
 
 
-BAD_INPUT = {
-    "unknown law": ({"law": "semi"}, r"law = 'semi': must be one of passive, skyhook"),
+PRESET_BAD_INPUT = {
+    "unknown preset": ({"name": "semi"}, r"preset = 'semi': must be one of passive, skyhook"),
     "unknown method": ({"method": "newton"}, r"method = 'newton': must be one of refine"),
     "negative stroke limit": (
         {"stroke_limit_m": -0.01},
@@ -301,7 +227,7 @@ BAD_INPUT = {
         r"bounds\[k_z\] low = -1\.0 \[N s/m\]: must not be negative",
     ),
     "skyhook above k_max": (
-        {"law": "skyhook", "bounds": {"k_sky": (500.0, 9000.0)}},
+        {"name": "skyhook", "bounds": {"k_sky": (500.0, 9000.0)}},
         r"bounds\[k_sky\] high = 9000 \[N s/m\]: above the dampers' k_max",
     ),
     "unparsable road": ({"road": "road:class=Z"}, r"road\.class = 'Z': must be one of A"),
@@ -322,21 +248,313 @@ BAD_INPUT = {
         {"per_axle": True, "method": "brent"},
         r"method = 'brent': tunes one parameter, here 2 \(k_z_front, k_z_rear\)",
     ),
-    "triggered per axle": ({"law": "triggered", "per_axle": True}, r"per_axle = True: only"),
+    "triggered per axle": ({"name": "triggered", "per_axle": True}, r"per_axle = True: only"),
+    "alarm level zero": (
+        {"name": "triggered", "bounds": {"alarm_level": (0.0, 1.0)}},
+        r"bounds\[alarm_level\] low = 0 \[-\]: alarm_level must be positive",
+    ),
+    "per axle not a flag": ({"per_axle": "yes"}, r"per_axle = 'yes': expected True or False"),
     "one grid point": ({"points": 1}, r"points = 1 \[-\]: must be 2 \.\. 101"),
     "rounds not a number": ({"rounds": 2.5}, r"rounds = 2\.5: expected a whole number"),
     "negative roll limit": (
-        {"law": "skyhook", "roll_limit_rad": -1e-3},
+        {"name": "skyhook", "roll_limit_rad": -1e-3},
         r"roll_limit_rad = -0\.001 \[rad\]: must be positive",
     ),
     "zero multiplier": ({"max_multiplier": 0.0}, r"max_multiplier = 0\.0 \[-\]: must be positive"),
 }
 
 
-@pytest.mark.parametrize(("kwargs", "match"), BAD_INPUT.values(), ids=BAD_INPUT.keys())
-def test_bad_input_names_field_value_and_unit(kwargs, match):
+@pytest.mark.parametrize(
+    ("kwargs", "match"), PRESET_BAD_INPUT.values(), ids=PRESET_BAD_INPUT.keys()
+)
+def test_preset_bad_input_names_field_value_and_unit(kwargs, match):
     with pytest.raises(ParameterError, match=match):
-        tune(CAB, **{"law": "passive", **kwargs})
+        tune_preset(CAB, **{"name": "passive", **kwargs})
+
+
+# ------------------------------------------------------------------ any law, any fields
+@dataclasses.dataclass(frozen=True)
+class RollRateDamper(ControlLaw):
+    """A user's law: k_z = k_min + gain |omega_x| on every mount (semi-active)."""
+
+    gain: float = 1e5  # [N s/m per rad/s]
+
+    numeric_fields: ClassVar = ("gain",)
+    label = "roll-rate damper"
+
+    def parameters(self, cab):
+        return {"gain": self.gain, "k_min": cab.damping_min}
+
+    def symbolic_step(self, state, sensors, parameters, cab, period):
+        return Step(
+            k_command=parameters["k_min"] + parameters["gain"] * ca.fabs(sensors["omega_x"])
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class AxleDampers(ControlLaw):
+    """A user's law of constant damping: k_front on the front mounts, k_rear on the rear
+    (semi-active: the engine clips them to k_min .. k_max)."""
+
+    k_front: float = 3000.0  # [N s/m]
+    k_rear: float = 2000.0  # [N s/m]
+
+    numeric_fields: ClassVar = ("k_front", "k_rear")
+
+    def parameters(self, cab):
+        return {"k_front": self.k_front, "k_rear": self.k_rear}
+
+    def symbolic_step(self, state, sensors, parameters, cab, period):
+        front, rear = parameters["k_front"], parameters["k_rear"]
+        return Step(k_command=ca.vertcat(front, front, rear, rear))
+
+
+def test_a_users_law_is_tuned_end_to_end():
+    """A law defined here, tuned on a short road: its command depends on the roll rate, so
+    its stability is simulated; the optimum is a law of its own class with the tuned gain,
+    every candidate shares the given law's structure (one compiled step), and the numbers
+    reported for the optimum are those of recorded runs of it."""
+    law = RollRateDamper()
+    unit = "N s/m per rad/s"
+    result = tune(
+        CAB,
+        law,
+        {"gain": (0.0, 4e5)},
+        units={"gain": unit},
+        t_end=3.0,
+        instability_t_end=10.0,
+        points=3,
+        rounds=1,
+    )
+    assert result.parameters == (TunedParameter("gain", unit, 0.0, 4e5, 1e5, "gain", None),)
+    assert result.label == "roll-rate damper" and result.stability.kind == "simulation"
+    assert result.default.law is law and result.default.values == {"gain": 1e5}
+    best = result.optimum.law
+    assert isinstance(best, RollRateDamper) and best.gain == result.optimum.values["gain"]
+    assert result.info["evaluations"] == len(result.trace) >= 3
+    keys = {dataclasses.replace(law, gain=float(g)).structure_key() for (g,) in result.trace.points}
+    assert keys == {law.structure_key()}
+    road = simulate(CAB, result.road[0].excitation, best, t_end=3.0)
+    metrics = road.metrics(["seat_weighted_rms_m_s2", "max_mount_stroke_m"])
+    assert result.optimum.seat_weighted_rms_m_s2 == pytest.approx(
+        metrics["seat_weighted_rms_m_s2"], rel=1e-9
+    )
+    assert result.optimum.max_mount_stroke_m == pytest.approx(
+        metrics["max_mount_stroke_m"], rel=1e-9
+    )
+    case = result.stability.case
+    run = simulate(CAB, case.excitation, best, t_end=case.t_end, x0=case.x0)
+    assert run.metrics(["peak_roll_rad"])["peak_roll_rad"] == pytest.approx(
+        result.optimum.stability, rel=1e-9
+    )
+    assert f"gain [{unit}]" in result.table().splitlines()[1]
+    doc = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert doc["law"] == "roll-rate damper" and doc["parameters"][0]["unit"] == unit
+
+
+def test_a_law_of_constant_damping_is_judged_by_floquet():
+    """A user's law whose command depends on its parameters alone gets the Floquet
+    criterion, at the damping the engine applies: the law's command clipped to k_min ..
+    k_max (its k_rear = 0 is the cab at k_min on the rear mounts)."""
+    result = tune(
+        CAB,
+        AxleDampers(),
+        {"k_rear": (0.0, 4000.0)},
+        units={"k_rear": "N s/m"},
+        t_end=2.0,
+        points=3,
+        rounds=0,
+    )
+    assert result.stability.kind == "floquet" and result.info["floquet_orbits"] >= 4
+    sine = scenario("parametric_roll", CAB).excitation
+    k_min = CAB.damping_min[2]
+    for k_rear, multiplier in zip(result.trace.points[:, 0], result.stability_values, strict=True):
+        k = max(k_rear, k_min)  # clipped as the engine clips it
+        expected = stability(CAB, sine, (3000.0, 3000.0, k, k), settle_periods=10)
+        assert multiplier == expected.max_multiplier
+    assert result.trace.points[0, 0] == 0.0
+
+
+def test_per_mount_groups_of_a_field():
+    """``k_z_rear`` alone: the rear mounts take the tuned value, the front keep the law's
+    own (the cab's 4800 N s/m); the law as given is a point of this space (the cab's rear
+    2300 N s/m)."""
+    result = tune(
+        CAB,
+        Passive(),
+        {"k_z_rear": (500.0, 4000.0)},
+        units={"k_z": "N s/m"},
+        t_end=2.0,
+        instability=None,
+        points=3,
+        rounds=0,
+    )
+    (p,) = result.parameters
+    assert (p.name, p.unit, p.law_field, p.mounts, p.default) == (
+        "k_z_rear",
+        "N s/m",
+        "k_z",
+        (2, 3),
+        2300.0,
+    )
+    k = np.array(result.optimum.law.parameters(CAB)["k_z"])
+    assert np.array_equal(k, [4800.0, 4800.0, *[result.optimum.values["k_z_rear"]] * 2])
+    assert result.default.values == {"k_z_rear": 2300.0}
+
+
+def test_presets_are_a_law_bounds_and_units():
+    """The command line's named problems are plain tune arguments."""
+    assert preset("passive", CAB, per_axle=True) == TuneSetup(
+        "passive",
+        Passive(),
+        {"k_z_front": (500.0, 8000.0), "k_z_rear": (500.0, 8000.0)},
+        {"k_z": "N s/m"},
+    )
+    assert preset("skyhook", CAB, bounds={"k_sky": (2000, 6000)}) == TuneSetup(
+        "skyhook", SkyhookOnOff(), {"k_sky": (2000.0, 6000.0)}, {"k_sky": "N s/m"}
+    )
+    setup = preset("triggered", CAB, bounds={"drift_per_s": (0.1, 0.5)})
+    assert setup.law == LyapunovTriggered()
+    assert setup.bounds == {
+        "alarm_level": (0.05, 3.0),
+        "release_level": (0.0, 1.0),
+        "drift_per_s": (0.1, 0.5),
+    }
+    assert setup.units == {"alarm_level": "-", "release_level": "-", "drift_per_s": "1/s"}
+
+
+GAIN = {"units": {"gain": "N s/m per rad/s"}}
+SKY = {"units": {"k_sky": "N s/m"}}
+GENERIC_BAD_INPUT = {
+    "not a law": (
+        "passive",
+        {"k_z": (1, 2)},
+        {},
+        r"law = 'passive': expected a control law .*use tune_preset\(params, 'passive'\)",
+    ),
+    "a law without numeric fields": (
+        PassiveSoft(),
+        {"k_z": (1, 2)},
+        {},
+        r"law = passive soft \(PassiveSoft\): it has no numeric fields to tune",
+    ),
+    "nothing to tune": (
+        SkyhookOnOff(),
+        {},
+        {},
+        r"bounds = \{\}: nothing to tune; .* \(k_sky\)",
+    ),
+    "bounds not a mapping": (
+        SkyhookOnOff(),
+        [("k_sky", (1, 2))],
+        {},
+        r"bounds = \[.*\]: expected a mapping name -> \(low, high\)",
+    ),
+    "wrong field name": (
+        SkyhookOnOff(),
+        {"k_skyy": (500, 8000)},
+        {},
+        r"bounds name = 'k_skyy': must be one of k_sky, k_sky_front, .*did you mean 'k_sky'",
+    ),
+    "a structural field": (
+        LyapunovTriggered(),
+        {"lyapunov": (0, 1)},
+        {},
+        r"bounds name = 'lyapunov': lyapunov = 'energy' is a structural field of "
+        r"Lyapunov-triggered \(LyapunovTriggered\), not one of its numeric fields",
+    ),
+    "a matrix field": (
+        LyapunovBangBang(Q=np.eye(12)),
+        {"Q": (0, 1)},
+        {},
+        r"bounds name = 'Q': Q of .* holds \(12, 12\) values \[\?\], not a number or one",
+    ),
+    "a group of a field that is one number": (
+        LyapunovTriggered(),
+        {"alarm_level_front": (0.1, 1)},
+        {},
+        r"bounds name = 'alarm_level_front': alarm_level of .* does not reach its step as one "
+        r"value per mount",
+    ),
+    "a group of a field the law takes as one value": (
+        LyapunovTriggered(),
+        {"k_high_rear": (500, 8000)},
+        {},
+        r"bounds name = 'k_high_rear': .* takes k_high as one value, not one per mount",
+    ),
+    "a field and its group": (
+        Passive(),
+        {"k_z": (500, 8000), "k_z_front": (500, 8000)},
+        {"units": {"k_z": "N s/m"}},
+        r"bounds\[k_z_front\]: sets k_z where bounds\[k_z\] does too",
+    ),
+    "reversed": (
+        RollRateDamper(),
+        {"gain": (5e5, 1e5)},
+        GAIN,
+        r"bounds\[gain\] = \(500000, 100000\) \[N s/m per rad/s\]: low must be below high",
+    ),
+    "empty": (
+        SkyhookOnOff(),
+        {"k_sky": (3000, 3000)},
+        SKY,
+        r"bounds\[k_sky\] = \(3000, 3000\) \[N s/m\]: low must be below high",
+    ),
+    "infinite": (
+        SkyhookOnOff(),
+        {"k_sky": (500, math.inf)},
+        SKY,
+        r"bounds\[k_sky\] high = inf \[N s/m\]: must be finite",
+    ),
+    "not a number": (
+        SkyhookOnOff(),
+        {"k_sky": (math.nan, 8000)},
+        SKY,
+        r"bounds\[k_sky\] low = nan \[N s/m\]: must be finite",
+    ),
+    "text": (
+        SkyhookOnOff(),
+        {"k_sky": ("low", 8000)},
+        SKY,
+        r"bounds\[k_sky\] low = 'low': expected a number \[N s/m\]",
+    ),
+    "not a pair": (
+        SkyhookOnOff(),
+        {"k_sky": 8000},
+        SKY,
+        r"bounds\[k_sky\] = 8000 \[N s/m\]: expected \(low, high\)",
+    ),
+    "unit not given": (
+        RollRateDamper(),
+        {"gain": (5e5, 1e5)},
+        {},
+        r"bounds\[gain\] = \(500000, 100000\) \[\?\]: low must be below high",
+    ),
+    "unit of another field": (
+        SkyhookOnOff(),
+        {"k_sky": (500, 8000)},
+        {"units": {"k_skk": "N s/m"}},
+        r"units name = 'k_skk': must be one of k_sky; did you mean 'k_sky'",
+    ),
+    "no point the law accepts": (
+        LyapunovTriggered(),
+        {"alarm_level": (0.05, 0.1), "release_level": (0.5, 1.0)},
+        {},
+        r"tune: no valid point on the coarse grid \(nothing was evaluated\); "
+        r"Lyapunov-triggered \(LyapunovTriggered\) refuses alarm_level = 0\.05, "
+        r"release_level = 0\.5: release_level = 0\.5 \[-\] exceeds alarm_level",
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    ("law", "bounds", "kwargs", "match"),
+    GENERIC_BAD_INPUT.values(),
+    ids=GENERIC_BAD_INPUT.keys(),
+)
+def test_bad_fields_and_bounds_name_field_value_and_unit(law, bounds, kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        tune(CAB, law, bounds, instability=None, t_end=1.0, points=2, rounds=0, **kwargs)
 
 
 # ---------------------------------------------------------------------- command line
@@ -424,7 +642,10 @@ def test_cli_bad_input_is_one_error_line_and_nothing_written(tmp_path, args, mat
 
 def test_tune_is_deterministic():
     """Same inputs, same evaluations, bit for bit (fixed seeds and grids, no random step)."""
-    a, b = (tune(CAB, "passive", t_end=2.0, instability=None, points=4, rounds=2) for _ in range(2))
+    a, b = (
+        tune_preset(CAB, "passive", t_end=2.0, instability=None, points=4, rounds=2)
+        for _ in range(2)
+    )
     assert np.array_equal(a.trace.points, b.trace.points)
     assert np.array_equal(a.trace.objective, b.trace.objective)
     assert math.isfinite(a.info["seconds"])

@@ -975,10 +975,10 @@ def _parse_seeds(text: str | None) -> list[int] | None:
 
 def cmd_tune(args, out: _Output) -> tuple[dict, str]:
     from cabctl.core.errors import check_choice
-    from cabctl.design.tune import LAWS, tune
+    from cabctl.design.tune import PRESETS, tune_preset
 
     p = _load_params(args)
-    law = check_choice("law", args.law, LAWS)
+    law = check_choice("law", args.law, PRESETS)
     bounds = _parse_bounds(args.bounds)
     if "*" in bounds:
         if len(bounds) > 1 or args.per_axle or law == "triggered":
@@ -991,7 +991,7 @@ def cmd_tune(args, out: _Output) -> tuple[dict, str]:
         check_number("--stroke-limit", args.stroke_limit, "m", positive=True)
     if args.roll_limit is not None:
         check_number("--roll-limit", args.roll_limit, "rad", positive=True)
-    result = tune(
+    result = tune_preset(
         p,
         law,
         road=args.road,

@@ -1,80 +1,134 @@
 """Tuning a damper law: the least seat vibration on a road, within a stroke limit, stable.
 
-:func:`tune` chooses the numeric parameters of one law -- passive ``k_z``
-(:class:`controllers.Passive`, one value or one per axle), the on-off skyhook's ``k_sky``
-(:class:`controllers.SkyhookOnOff`, likewise) or the triggered law's detector thresholds
-``alarm_level``, ``release_level`` and ``drift_per_s`` (:class:`controllers.LyapunovTriggered`,
-calm at ``k_min``) -- to
+:func:`tune` chooses numeric fields of any control law (a frozen dataclass deriving from
+:class:`controllers.protocol.ControlLaw`: a law of :mod:`controllers` or one of your own)
+within bounds, to
 
     minimise   a_w, the ISO 2631-1 seat value on the road (mean over the road's seeds),
     subject to the largest mount stroke on the road (over every seed) <= the stroke limit,
                and staying stable on the instability scenario.
 
+What is tuned is named by the ``bounds``: ``{name: (low, high)}``, where ``name`` is one of
+the law's ``numeric_fields`` (one value for the field), or, for a field that holds one value
+per mount, ``<field>_<group>`` with ``group`` an axle (``front``, ``rear``) or a mount
+(``front_left``, ...; :data:`MOUNT_GROUPS`): one value for those mounts, the others keeping
+the law's own. ``tune(params, Passive(), {"k_z_front": (500, 8000), "k_z_rear": (500,
+8000)})`` tunes passive k_z per axle. Each candidate is ``dataclasses.replace(law,
+**values)``: the numeric fields reach the compiled step as parameters, so every candidate
+shares one compiled library. Points the law refuses to be built with (its ``__post_init__``
+raises :class:`~cabctl.core.errors.ParameterError`, e.g. the triggered law's
+``release_level`` above ``alarm_level``) are skipped: that constraint is the law's own.
+
 Stability is judged two ways, by what the law is:
 
-- **passive dampers, by Floquet** (:func:`cabctl.floquet.stability`): with fixed ``k_z`` the
-  cab under the scenario's steady sine has a periodic response whose largest Floquet
-  multiplier decides exactly whether a disturbance grows; required ``|mu|max <=
-  max_multiplier`` (1 by default). The orbit is searched from the state ten forcing periods
-  into a run from rest, which keeps a left-right symmetric cab on its symmetric (non-rolling)
-  response, the one whose roll stability is the question.
-- **switching laws, by simulation**: an on-off or triggered law has no fixed damping and a
-  state of its own (latches, filters, timers); its closed loop switches, so it has no smooth
-  period map to take multipliers of. The instability scenario is simulated from its initial
-  roll (1 mrad on ``parametric_roll``) and the peak roll must stay within
-  ``roll_limit_rad`` (default twice the initial roll): a stable loop never rolls beyond its
-  start (the forcing is a symmetric heave), an unstable one grows tenfold (10.2 mrad at
-  ``k_min`` over the scenario's 60 s).
+- **constant damping, by Floquet** (:func:`cabctl.floquet.stability`): where the law's
+  command depends on its parameters alone -- not on its sensors, its state or the time (a
+  passive damper; found from the law's symbolic step) -- the cab under the scenario's steady
+  sine has a periodic response whose largest Floquet multiplier decides exactly whether a
+  disturbance grows; required ``|mu|max <= max_multiplier`` (1 by default). The orbit is
+  searched from the state ten forcing periods into a run from rest, which keeps a
+  left-right symmetric cab on its symmetric (non-rolling) response, the one whose roll
+  stability is the question.
+- **any other law, by simulation**: an on-off, triggered or user law has no fixed damping
+  and may have a state of its own (latches, filters, timers); its closed loop switches, so
+  it has no smooth period map to take multipliers of. The instability scenario is
+  simulated from its initial roll (1 mrad on ``parametric_roll``) and the peak roll must
+  stay within ``roll_limit_rad`` (default twice the initial roll): a stable loop never
+  rolls beyond its start (the forcing is a symmetric heave), an unstable one grows tenfold
+  (10.2 mrad at ``k_min`` over the scenario's 60 s).
 
-The search (``method``):
+The search (``method``, :mod:`cabctl.design.search`):
 
 - ``"refine"`` (default): a coarse grid over the bounds, every point one batch of
-  :func:`cabctl.sim.batch.sweep` runs (both threads, one compiled library), then rounds of grid
-  refinement: each round evaluates the 3^d grid at half the previous spacing around the best
-  point so far, so the spacing after ``r`` rounds is the coarse one over 2^r. It needs no
-  gradient and no smoothness -- on-off laws and end stops make the objective kinked and
-  rough -- it handles the constraints as a filter (only feasible points can be the answer;
-  a bound constraint's edge is approached within the final spacing), and each round is one
-  parallel batch.
-- ``"brent"`` (one parameter): the same coarse grid, then :func:`scipy.optimize.
-  minimize_scalar` (bounded Brent) within the two grid cells around the best point, whose
-  ends are first moved to the constraint's edge where a neighbour is infeasible
-  (:func:`scipy.optimize.brentq` on the constraint margin); one run per evaluation, so it
-  takes fewer runs on a smooth objective but no parallel batches.
+  :func:`cabctl.sim.batch.sweep` runs (both threads, one compiled library), then rounds of
+  grid refinement (:func:`~cabctl.design.search.refine_search`): each round evaluates the
+  3^d grid at half the previous spacing around the best point so far, so the spacing after
+  ``r`` rounds is the coarse one over 2^r. It needs no gradient and no smoothness -- on-off
+  laws and end stops make the objective kinked and rough -- it handles the constraints as a
+  filter (only feasible points can be the answer; a bound constraint's edge is approached
+  within the final spacing), and each round is one parallel batch.
+- ``"brent"`` (one parameter, :func:`~cabctl.design.search.brent_search`): the same coarse
+  grid, then bounded Brent within the two grid cells around the best point, whose ends are
+  first moved to the constraint's edge where a neighbour is infeasible; one run per
+  evaluation, so it takes fewer runs on a smooth objective but no parallel batches.
 - ``"grid"``: the coarse grid alone (``points`` per parameter): the brute-force reference.
 
 Every method answers with the best *feasible* point evaluated (ties: the one nearest the
-default); with none, the result says so (``feasible`` False, the least violating point as
-``optimum``) and :meth:`TuneResult.require_feasible` raises. Everything is deterministic:
+law as given); with none, the result says so (``feasible`` False, the least violating point
+as ``optimum``) and :meth:`TuneResult.require_feasible` raises. Everything is deterministic:
 the road's seeds are fixed, the grids are fixed, the search has no random step.
+
+The named problems of the command line (``cabctl tune passive|skyhook|triggered``) are
+presets (:func:`preset`, :func:`tune_preset`): passive ``k_z`` (:class:`controllers.Passive`,
+one value or one per axle), the on-off skyhook's ``k_sky`` (:class:`controllers.SkyhookOnOff`,
+likewise) or the triggered law's detector thresholds ``alarm_level``, ``release_level`` and
+``drift_per_s`` (:class:`controllers.LyapunovTriggered`, calm at ``k_min``), each with its
+default bounds and units.
+
+Units: a law does not declare the units of its fields (the protocol has no place for them;
+its docstring states them), so :func:`tune` takes them in ``units`` (the presets give
+theirs); a field without one is shown as ``[?]``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import numbers
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
-from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, SimulationError, check_choice, check_number
+from cabctl.cab.params import RANGES, CabParams
+from cabctl.core.errors import (
+    ParameterError,
+    SimulationError,
+    check_choice,
+    check_number,
+    short_repr,
+)
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
-from cabctl.design.scenarios import Scenario
+from cabctl.design.scenarios import SCENARIOS, Scenario, scenario
+from cabctl.design.search import NoValidPointError, Trace, brent_search, refine_search
+from cabctl.excitation import Excitation, RoadExcitation
+from cabctl.floquet import stability
+from cabctl.floquet.cab import check_periodic
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import DEFAULT_CONTROL_PERIOD, as_excitation, check_params
+from controllers import LyapunovTriggered, Passive, SkyhookOnOff
+from controllers.protocol import (
+    ControlLaw,
+    Sensors,
+    build_step,
+    describe,
+    parameter_layout,
+    parameter_vector,
+    state_layout,
+)
 
-#: The laws :func:`tune` tunes.
-LAWS = ("passive", "skyhook", "triggered")
+#: The named problems of :func:`preset` (``cabctl tune LAW``).
+PRESETS = ("passive", "skyhook", "triggered")
 #: The search methods (module docstring).
 METHODS = ("refine", "brent", "grid")
 #: The objective and the stroke metric (:data:`cabctl.sim.metrics.METRICS`).
 OBJECTIVE = "seat_weighted_rms_m_s2"
 STROKE = "max_mount_stroke_m"
 PEAK_ROLL = "peak_roll_rad"
+#: Mount groups of a per-mount field (``k_z_front``): the axles, then each mount, by the
+#: mount indices they hold (order of :data:`cabctl.core.signals.MOUNT_NAMES`).
+MOUNT_GROUPS: dict[str, tuple[int, ...]] = {
+    **{
+        axle: tuple(i for i, m in enumerate(MOUNT_NAMES) if m.startswith(axle))
+        for axle in ("front", "rear")
+    },
+    **{m: (i,) for i, m in enumerate(MOUNT_NAMES)},
+}
 #: Bounds of the triggered law's thresholds by default: ``(low, high)`` [-], [-], [1/s].
 TRIGGERED_BOUNDS = {
     "alarm_level": (0.05, 3.0),
@@ -83,7 +137,8 @@ TRIGGERED_BOUNDS = {
 }
 _TRIGGERED_UNITS = {"alarm_level": "-", "release_level": "-", "drift_per_s": "1/s"}
 #: Coarse grid points per parameter and refinement rounds by default, by the number of
-#: tuned parameters: the final spacing is 1/640, 1/192 and 1/64 of each range.
+#: tuned parameters (from three on, the values for three): the final spacing is 1/640,
+#: 1/192 and 1/64 of each range.
 DEFAULT_POINTS = {1: 11, 2: 7, 3: 5}
 DEFAULT_ROUNDS = {1: 6, 2: 5, 3: 4}
 #: Road horizon when the road is a spec without a natural length [s].
@@ -98,6 +153,8 @@ FLOQUET_SETTLE_TRIES = (10, 40)
 #: Most coarse grid points and refinement rounds accepted.
 MAX_POINTS = 101
 MAX_ROUNDS = 20
+#: The unit shown for a tuned field whose unit is not given.
+UNKNOWN_UNIT = "?"
 
 
 # ------------------------------------------------------------------------------ inputs
@@ -114,8 +171,13 @@ class TunedParameter:
     low, high : float
         The search bounds [unit].
     default : float or None
-        The default law's value [unit]; None where the default is not one point of this
+        The value of the law as given [unit]; None where that law is not one point of this
         space (the cab's own k_z differs per axle, but one k_z is tuned).
+    law_field : str or None
+        The law's field it sets (None: ``name``).
+    mounts : tuple of int or None
+        The mounts it sets in that field (indices into
+        :data:`cabctl.core.signals.MOUNT_NAMES`); None: the whole field, one value.
     """
 
     name: str
@@ -123,10 +185,18 @@ class TunedParameter:
     low: float
     high: float
     default: float | None = None
+    law_field: str | None = None
+    mounts: tuple[int, ...] | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready description."""
-        return dataclasses.asdict(self)
+        return {
+            "name": self.name,
+            "unit": self.unit,
+            "low": self.low,
+            "high": self.high,
+            "default": self.default,
+        }
 
 
 @dataclass(frozen=True)
@@ -136,9 +206,9 @@ class StabilityCriterion:
     Attributes
     ----------
     kind : str
-        ``"floquet"`` (passive: ``|mu|max`` of the periodic response below ``limit``),
-        ``"simulation"`` (switching laws: the peak roll of a run below ``limit``) or
-        ``"none"``.
+        ``"floquet"`` (constant damping: ``|mu|max`` of the periodic response below
+        ``limit``), ``"simulation"`` (any other law: the peak roll of a run below
+        ``limit``) or ``"none"``.
     case : Scenario or None
         The instability scenario.
     limit : float
@@ -177,7 +247,8 @@ class TunePoint:
         ``"optimum"`` or ``"default"``.
     values : dict
         The tuned parameters by name [their units]; for a default outside the tuned space
-        (one k_z, the cab's per axle), the default law's own values.
+        (one k_z, the cab's per axle), the law's own values per mount, ``{"per_mount":
+        [4 values]}`` (one tuned field) or ``{"per_mount": {field: values}}`` (several).
     law : ControlLaw
         The law evaluated.
     seat_weighted_rms_m_s2 : float
@@ -224,59 +295,20 @@ class TunePoint:
 
 
 @dataclass(frozen=True, eq=False)
-class Trace:
-    """Every point a search evaluated, in order.
-
-    Attributes
-    ----------
-    points : ndarray, shape (n, d)
-        The tuned parameters of each point [their units].
-    objective : ndarray (n)
-        The objective [m/s^2 for :func:`tune`].
-    margin : ndarray (n)
-        The constraint margin [-]: the largest relative excess over a limit, ``max_c
-        (value_c - limit_c) / limit_c``; feasible where ``<= 0``; +inf for a run that
-        diverged or a stability that could not be decided.
-    stage : ndarray of int (n)
-        0 for the coarse grid, 1, 2, ... for the refinement round (or the order of the
-        Brent and edge evaluations, all 1).
-    best : int
-        Index of the answer: the best feasible point, or the least violating one.
-    spacing : ndarray (d)
-        The final grid spacing of each parameter [their units] (the coarse one for
-        ``"grid"``; Brent's ``xatol`` for ``"brent"``).
-    """
-
-    points: np.ndarray
-    objective: np.ndarray
-    margin: np.ndarray
-    stage: np.ndarray
-    best: int
-    spacing: np.ndarray
-
-    @property
-    def feasible(self) -> np.ndarray:
-        """Where the constraints hold."""
-        return self.margin <= 0.0
-
-    def __len__(self) -> int:
-        return len(self.objective)
-
-
-@dataclass(frozen=True, eq=False)
 class TuneResult:
-    """The tuned law against its defaults.
+    """The tuned law against the law as given.
 
     Attributes
     ----------
-    law : str
-        ``"passive"``, ``"skyhook"`` or ``"triggered"``.
+    label : str
+        What was tuned, in titles, the table and the JSON summary (``"law"``): a preset's
+        name (``"passive"``, ``"skyhook"``, ``"triggered"``) or the law's label.
     parameters : tuple of TunedParameter
         The tuned numbers and their bounds.
     optimum : TunePoint
         The best feasible point (or, if ``feasible`` is False, the least violating one).
     default : TunePoint
-        The default law's parameters, evaluated the same way.
+        The law as given (its ``default``), evaluated the same way.
     feasible : bool
         Whether any point met the constraints.
     method : str
@@ -298,7 +330,7 @@ class TuneResult:
         ``seconds``, ``spacing`` per parameter.
     """
 
-    law: str
+    label: str
     parameters: tuple[TunedParameter, ...]
     optimum: TunePoint
     default: TunePoint
@@ -349,7 +381,7 @@ class TuneResult:
                 f"{value}{f', {o.note}' if o.note else ''}"
             )
         raise ParameterError(
-            f"tune {self.law}: no feasible point in {space}; {'; '.join(failed)} (least "
+            f"tune {self.label}: no feasible point in {space}; {'; '.join(failed)} (least "
             f"violating point: {where}); relax the limit or widen the bounds"
         )
 
@@ -357,7 +389,7 @@ class TuneResult:
         """JSON-ready summary: the set-up, optimum and default, every evaluation."""
         names = self.names
         return {
-            "law": self.law,
+            "law": self.label,
             "method": self.method,
             "parameters": [p.to_dict() for p in self.parameters],
             "objective": OBJECTIVE,
@@ -399,8 +431,8 @@ class TuneResult:
         rows = []
         for point in (self.default, self.optimum):
             row = [point.label]
-            for n in self.names:
-                row.append(point.values.get(n, _per_axle_text(point.values)))
+            for p in self.parameters:
+                row.append(point.values.get(p.name, _per_mount_text(point.values, p)))
             row += [point.seat_weighted_rms_m_s2, 1e3 * point.max_mount_stroke_m]
             if stab:
                 s = point.stability
@@ -418,7 +450,7 @@ class TuneResult:
         }[self.stability.kind]
         where = "" if self.stability.case is None else f" on {self.stability.case.name}"
         title = [
-            f"tune {self.law}: a_w on {road.name} ({road.t_end:g} s"
+            f"tune {self.label}: a_w on {road.name} ({road.t_end:g} s"
             + (f", seeds {', '.join(map(str, seeds))}" if len(seeds) > 1 else "")
             + f"), stroke <= {1e3 * self.stroke_limit_m:.1f} mm, stability {stability}{where}",
         ]
@@ -441,7 +473,7 @@ class TuneResult:
         """Objective and constraints against each tuned parameter: every evaluated point
         (feasible filled, infeasible open), the limits, the optimum (star) and the default
         (diamond; a dashed line where it is not one point of the tuned space)."""
-        from matplotlib.ticker import FuncFormatter
+        from matplotlib.ticker import FuncFormatter  # lazily: matplotlib, optional and heavy
 
         stab = self.stability.kind != "none"
         rows = 3 if stab else 2
@@ -511,7 +543,7 @@ class TuneResult:
             axes[0, j].legend(fontsize=7, loc="best")
         verdict = "" if self.feasible else " -- no feasible point"
         fig.suptitle(
-            f"Tuning {self.law} ({self.method}, {self.info['evaluations']} points){verdict}\n"
+            f"Tuning {self.label} ({self.method}, {self.info['evaluations']} points){verdict}\n"
             f"seat a_w {o.seat_weighted_rms_m_s2:.3f} m/s² at the optimum, "
             f"{dflt.seat_weighted_rms_m_s2:.3f} m/s² by default"
         )
@@ -529,235 +561,20 @@ def _value_format(unit: str):
     return lambda v: v if isinstance(v, str) else format(v, spec)
 
 
-def _per_axle_text(values: Mapping) -> str:
-    """The default law's own per-mount values where they are not a tuned point."""
+def _per_mount_text(values: Mapping, parameter: TunedParameter) -> str:
+    """The law's own per-mount values where they are not a tuned point."""
     k = values.get("per_mount")
+    if isinstance(k, Mapping):
+        k = k.get(parameter.law_field or parameter.name)
     if k is None:
         return "-"
-    return "/".join(f"{v:.0f}" for v in k)
+    spec = ".0f" if parameter.unit == "N s/m" else ".4g"
+    if np.ndim(k) == 0:
+        return format(float(k), spec)
+    return "/".join(format(float(v), spec) for v in k)
 
 
-# ------------------------------------------------------------------------------ search
-def _rank(objective: np.ndarray, margin: np.ndarray, distance: np.ndarray) -> int:
-    """Index of the best point: feasible first (then the least objective), else the least
-    margin; ties go to the point nearest the default, then to the first evaluated."""
-    infeasible = ~(margin <= 0.0)
-    order = np.lexsort(
-        (
-            np.arange(len(objective)),
-            distance,
-            np.where(infeasible, 0.0, np.nan_to_num(objective, nan=np.inf)),
-            np.where(infeasible, np.nan_to_num(margin, nan=np.inf), 0.0),
-            infeasible,
-        )
-    )
-    return int(order[0])
-
-
-class _Evaluator:
-    """Caches the evaluations of a batch function ``evaluate(X) -> (objective, margin)``
-    by point, keeps them in order with their stage, and skips invalid points."""
-
-    def __init__(self, evaluate, lows, highs, default=None, valid=None):
-        self.evaluate = evaluate
-        self.lows, self.highs = np.asarray(lows, float), np.asarray(highs, float)
-        self.span = np.where(self.highs > self.lows, self.highs - self.lows, 1.0)
-        self.default = None if default is None else np.asarray(default, float)
-        self.valid = valid
-        self.index: dict[tuple, int] = {}
-        self.points: list[np.ndarray] = []
-        self.objective: list[float] = []
-        self.margin: list[float] = []
-        self.stage: list[int] = []
-
-    def key(self, x) -> tuple:
-        return tuple(np.round((np.asarray(x, float) - self.lows) / self.span, 9))
-
-    def __call__(self, X, stage: int) -> list[int]:
-        """Evaluate the new valid points of ``X`` (in the bounds) as one batch; the indices
-        of all the valid points of ``X``."""
-        X = np.clip(np.atleast_2d(np.asarray(X, float)), self.lows, self.highs)
-        if self.valid is not None:
-            X = X[np.asarray(self.valid(X), dtype=bool)]
-        new, seen = [], set()
-        for x in X:
-            k = self.key(x)
-            if k not in self.index and k not in seen:
-                seen.add(k)
-                new.append(x)
-        if new:
-            objective, margin = self.evaluate(np.array(new))
-            for x, f, m in zip(new, objective, margin, strict=True):
-                self.index[self.key(x)] = len(self.points)
-                self.points.append(np.array(x))
-                self.objective.append(float(f))
-                self.margin.append(float(m) if np.isfinite(f) else math.inf)
-                self.stage.append(stage)
-        return [self.index[self.key(x)] for x in X]
-
-    def best(self) -> int:
-        P = np.array(self.points)
-        if self.default is None:
-            distance = np.zeros(len(P))
-        else:
-            distance = np.linalg.norm((P - self.default) / self.span, axis=1)
-        return _rank(np.array(self.objective), np.array(self.margin), distance)
-
-    def trace(self, spacing) -> Trace:
-        if not self.points:
-            raise ParameterError("tune: no valid point in the bounds (nothing was evaluated)")
-        return Trace(
-            points=np.array(self.points),
-            objective=np.array(self.objective),
-            margin=np.array(self.margin),
-            stage=np.array(self.stage),
-            best=self.best(),
-            spacing=np.asarray(spacing, float),
-        )
-
-
-def _coarse_grid(lows, highs, points: int) -> tuple[np.ndarray, np.ndarray]:
-    """The full grid of ``points`` per parameter, and its spacing."""
-    axes = [np.linspace(lo, hi, points) for lo, hi in zip(lows, highs, strict=True)]
-    spacing = (np.asarray(highs) - np.asarray(lows)) / (points - 1)
-    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T
-    return grid, spacing
-
-
-def refine_search(
-    evaluate: Callable,
-    lows: Sequence[float],
-    highs: Sequence[float],
-    points: int,
-    rounds: int,
-    *,
-    default=None,
-    valid: Callable | None = None,
-) -> Trace:
-    """Coarse grid, then grid refinement around the best point, each round one batch.
-
-    Round ``r`` evaluates the 3^d points ``x* + {-1, 0, 1} h_r`` (clipped to the bounds),
-    ``x*`` the best point so far (the best feasible, else the least violating) and ``h_r``
-    the coarse spacing over ``2^r``. Points evaluated before are not evaluated again.
-
-    Parameters
-    ----------
-    evaluate : callable
-        ``evaluate(X) -> (objective, margin)`` for an array of points ``X`` (m, d): the
-        objective (to minimise; NaN for a failed run) and the constraint margin (feasible
-        where ``<= 0``).
-    lows, highs : sequence of float
-        Bounds of each parameter.
-    points : int
-        Coarse grid points per parameter (>= 2).
-    rounds : int
-        Refinement rounds (0: the coarse grid alone).
-    default : sequence of float, optional
-        Ties between equal objectives go to the point nearest it.
-    valid : callable, optional
-        ``valid(X) -> bool array``: points to evaluate at all (the others are skipped).
-
-    Returns
-    -------
-    Trace
-    """
-    lows, highs = np.asarray(lows, float), np.asarray(highs, float)
-    ev = _Evaluator(evaluate, lows, highs, default, valid)
-    grid, spacing = _coarse_grid(lows, highs, points)
-    ev(grid, 0)
-    if not ev.points:
-        raise ParameterError("tune: no valid point on the coarse grid (nothing was evaluated)")
-    h = spacing
-    d = len(lows)
-    offsets = np.array(np.meshgrid(*([(-1.0, 0.0, 1.0)] * d), indexing="ij")).reshape(d, -1).T
-    for r in range(1, rounds + 1):
-        h = spacing / 2**r
-        centre = ev.points[ev.best()]
-        ev(centre + offsets * h, r)
-    return ev.trace(h if rounds else spacing)
-
-
-def brent_search(
-    evaluate: Callable,
-    low: float,
-    high: float,
-    points: int,
-    xatol: float,
-    *,
-    default: float | None = None,
-) -> Trace:
-    """Coarse grid, then bounded Brent within the two cells around the best grid point.
-
-    Where a neighbour of the best feasible grid point is infeasible, the bracket's end on
-    that side is first moved to the constraint's edge (:func:`scipy.optimize.brentq` on the
-    margin, to ``xatol``); Brent's method (:func:`scipy.optimize.minimize_scalar`, bounded)
-    then minimises the objective, penalised outside the constraints, in the bracket. With
-    no feasible grid point, it minimises the margin instead. One parameter only.
-
-    Parameters
-    ----------
-    evaluate : callable
-        As :func:`refine_search` (called with one point at a time after the grid).
-    low, high : float
-        Bounds.
-    points : int
-        Coarse grid points (>= 3).
-    xatol : float
-        Absolute tolerance of the edge and of Brent's method [the parameter's unit].
-    default : float, optional
-        As :func:`refine_search`.
-
-    Returns
-    -------
-    Trace
-    """
-    from scipy.optimize import brentq, minimize_scalar
-
-    ev = _Evaluator(evaluate, [low], [high], None if default is None else [default])
-    grid, (h,) = _coarse_grid([low], [high], points)
-    ev(grid, 0)
-    best = ev.best()
-    x_best = float(ev.points[best][0])
-
-    def at(x: float) -> tuple[float, float]:
-        i = ev([[x]], 1)[0]
-        return ev.objective[i], ev.margin[i]
-
-    def margin_of(x: float) -> float:
-        m = at(x)[1]
-        return m if math.isfinite(m) else 1e6
-
-    feasible = ev.margin[best] <= 0.0
-    ends = [max(low, x_best - h), min(high, x_best + h)]
-    if feasible:
-        for side, end in enumerate(ends):
-            if end != x_best and not margin_of(end) <= 0.0:
-                ends[side] = brentq(margin_of, x_best, end, xtol=xatol)
-
-        def objective(x: float) -> float:
-            f, m = at(x)
-            if not math.isfinite(f):
-                return 1e6
-            return f if m <= 0.0 else f + (abs(f) + 1.0) * (1.0 + m)
-
-    else:
-
-        def objective(x: float) -> float:
-            return margin_of(x)
-
-    if ends[1] > ends[0]:
-        minimize_scalar(objective, bounds=tuple(ends), method="bounded", options={"xatol": xatol})
-    return ev.trace([xatol])
-
-
-# ------------------------------------------------------------------------------ problem
-def _axle_mounts() -> dict[str, list[int]]:
-    return {
-        axle: [i for i, m in enumerate(MOUNT_NAMES) if m.startswith(axle)]
-        for axle in ("front", "rear")
-    }
-
-
+# ------------------------------------------------------------------------------ inputs
 def _check_count(name: str, value, minimum: int, maximum: int) -> int:
     """``value`` as a whole number within ``minimum .. maximum``, or a ParameterError."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
@@ -765,6 +582,25 @@ def _check_count(name: str, value, minimum: int, maximum: int) -> int:
     if not minimum <= value <= maximum:
         raise ParameterError(f"{name} = {value!r} [-]: must be {minimum} .. {maximum}")
     return int(value)
+
+
+def _check_bounds(name: str, value, unit: str, nonnegative: bool = False) -> tuple[float, float]:
+    """``bounds[name]`` as ``(low, high)``: two finite numbers, ``low < high``."""
+    field_ = f"bounds[{name}]"
+    try:
+        low, high = value
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{field_} = {short_repr(value)} [{unit}]: expected (low, high)"
+        ) from None
+    low = check_number(f"{field_} low", low, unit, nonnegative=nonnegative)
+    high = check_number(f"{field_} high", high, unit, nonnegative=nonnegative)
+    if not low < high:
+        raise ParameterError(
+            f"{field_} = ({low:g}, {high:g}) [{unit}]: low must be below high (reversed or "
+            "empty bounds)"
+        )
+    return low, high
 
 
 def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Scenario:
@@ -785,18 +621,12 @@ def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Scenario:
         Horizon [s]; default the scenario's, the excitation's natural length, or
         :data:`DEFAULT_ROAD_T_END` / :data:`DEFAULT_INSTABILITY_T_END`.
     """
-    from cabctl.design.scenarios import SCENARIOS, scenario
-    from cabctl.excitation import Excitation
-    from cabctl.sim.engine import as_excitation
-
     if isinstance(spec, str) and spec.strip() in SCENARIOS:
         spec = scenario(spec.strip(), params)
     if isinstance(spec, Scenario):
         case = spec
     else:
         if isinstance(spec, str) and ":" not in spec:
-            import difflib
-
             close = difflib.get_close_matches(spec.strip(), list(SCENARIOS), n=1, cutoff=0.5)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ParameterError(
@@ -818,153 +648,262 @@ def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Scenario:
     return case
 
 
-class _Problem:
-    """The law's tuned space, its laws, and the batch evaluation of points."""
+def default_stroke_limit(params: CabParams) -> float:
+    """The smallest free stroke to an end stop of the cab's mounts [m]: the largest stroke
+    that keeps every mount off its stops (35 mm on the default cab)."""
+    return float(min(min(m.bump_stop.clearance, m.rebound_stop.clearance) for m in params.mounts))
 
-    def __init__(self, params, law, per_axle, bounds, road, stroke_limit, criterion, threads):
+
+# ------------------------------------------------------------------------- the tuned space
+class _Space:
+    """The tuned numbers of a law: each name's field and mounts, bounds, unit and default;
+    the candidate law at a point."""
+
+    def __init__(self, params: CabParams, law: ControlLaw, bounds, units):
         self.params = params
         self.law = law
-        self.per_axle = per_axle
-        self.road = road
-        self.stroke_limit = stroke_limit
-        self.criterion = criterion
-        self.threads = threads
-        self.parameters = self._parameters(bounds)
-        self.counts = {"road_runs": 0, "instability_runs": 0, "floquet_orbits": 0}
-        self.stroke: dict[tuple, float] = {}
-        self.stability: dict[tuple, float] = {}
-        self.notes: dict[tuple, str] = {}
+        self.own = law.parameters(params)
+        self.layout = parameter_layout(law, params)
+        #: The first point the law refused to be built with, and why.
+        self.rejected: tuple[dict, str] | None = None
+        self.parameters = self._parameters(bounds, units)
 
-    # ------------------------------------------------------------------- the space
-    def _parameters(self, bounds) -> tuple[TunedParameter, ...]:
-        p = self.params
-        k_min = float(np.max(p.damping_min))
-        k_max = float(np.min(p.damping_max))
-        if self.law == "triggered":
-            if self.per_axle:
-                raise ParameterError(
-                    "per_axle = True: only passive k_z and skyhook k_sky are per axle; the "
-                    "triggered law's thresholds are one set for the cab"
-                )
-            defaults = {
-                f.name: f.default
-                for f in dataclasses.fields(_law_class("triggered"))
-                if f.name in TRIGGERED_BOUNDS
-            }
-            space = [
-                (n, _TRIGGERED_UNITS[n], *TRIGGERED_BOUNDS[n], defaults[n])
-                for n in TRIGGERED_BOUNDS
-            ]
-        else:
-            field_name = "k_z" if self.law == "passive" else "k_sky"
-            per_mount = np.array(p.damping) if self.law == "passive" else np.array(p.damping_max)
-            names = [f"{field_name}_{a}" for a in _axle_mounts()] if self.per_axle else [field_name]
-            groups = list(_axle_mounts().values()) if self.per_axle else [list(range(4))]
-            space = []
-            for name, mounts in zip(names, groups, strict=True):
-                values = per_mount[mounts]
-                default = float(values[0]) if np.all(values == values[0]) else None
-                space.append((name, "N s/m", k_min, k_max, default))
-        bounds = {} if bounds is None else bounds
+    # ------------------------------------------------------------------- the names
+    def _own_values(self, field_name: str) -> np.ndarray | None:
+        """The law's own value of a field: its number, else what reaches its step (a field
+        left None takes the cab's values), else the field as an array; None if unknown."""
+        value = getattr(self.law, field_name, None)
+        if isinstance(value, numbers.Real) and not isinstance(value, bool):
+            return np.asarray(float(value))
+        if field_name in self.own:
+            return np.asarray(self.own[field_name], dtype=float)
+        if value is None:
+            return None
+        try:
+            return np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return None
+
+    def _per_mount(self, field_name: str) -> bool:
+        """Whether the field reaches the step as one value per mount."""
+        return np.shape(self.own.get(field_name)) == (len(MOUNT_NAMES),)
+
+    def _names(self) -> tuple[str, ...]:
+        numeric = tuple(self.law.numeric_fields)
+        grouped = tuple(f"{f}_{g}" for f in numeric if self._per_mount(f) for g in MOUNT_GROUPS)
+        return numeric + grouped
+
+    def _resolve(self, name) -> tuple[str, str, tuple[int, ...] | None]:
+        """``(name, field, mounts)`` of a bounds name (case as the law spells it)."""
+        law = self.law
+        if not isinstance(name, str):
+            raise ParameterError(f"bounds name = {short_repr(name)}: expected a field name")
+        numeric = tuple(law.numeric_fields)
+        if name in numeric:
+            return name, name, None
+        for field_name in sorted(numeric, key=len, reverse=True):
+            for group, mounts in MOUNT_GROUPS.items():
+                if name == f"{field_name}_{group}":
+                    self._check_per_mount(name, field_name)
+                    return name, field_name, mounts
+        value = getattr(law, name, None)
+        if name in (f.name for f in dataclasses.fields(law)):
+            raise ParameterError(
+                f"bounds name = {name!r}: {name} = {short_repr(value)} is a structural field "
+                f"of {describe(law)}, not one of its numeric fields "
+                f"({', '.join(numeric) or 'none'}); a change of it changes the compiled code"
+            )
+        return self._resolve(check_choice("bounds name", name, self._names()))
+
+    def _check_per_mount(self, name: str, field_name: str) -> None:
+        """A group name needs a field that takes one value per mount."""
+        law = self.law
+        if not self._per_mount(field_name):
+            raise ParameterError(
+                f"bounds name = {name!r}: {field_name} of {describe(law)} does not reach its "
+                f"step as one value per mount (shape {np.shape(self.own.get(field_name))}); "
+                f"tune {field_name} as a whole"
+            )
+        own = tuple(float(v) for v in self.own[field_name])
+        try:
+            dataclasses.replace(law, **{field_name: own}).parameters(self.params)
+        except (ParameterError, TypeError, ValueError) as exc:
+            raise ParameterError(
+                f"bounds name = {name!r}: {describe(law)} takes {field_name} as one value, "
+                f"not one per mount ({exc})"
+            ) from None
+
+    def _check_shape(self, name: str, field_name: str, unit: str) -> None:
+        """A field tuned as a whole must hold one number or one per mount."""
+        values = self._own_values(field_name)
+        if values is not None and values.ndim != 0 and values.shape != (len(MOUNT_NAMES),):
+            raise ParameterError(
+                f"bounds name = {name!r}: {field_name} of {describe(self.law)} holds "
+                f"{values.shape} values [{unit}], not a number or one per mount; one tuned "
+                "number cannot stand for it"
+            )
+
+    def _parameters(self, bounds, units) -> tuple[TunedParameter, ...]:
+        law = self.law
+        numeric = tuple(law.numeric_fields)
+        if not numeric:
+            raise ParameterError(f"law = {describe(law)}: it has no numeric fields to tune")
         if not isinstance(bounds, Mapping):
-            raise ParameterError(f"bounds = {bounds!r}: expected a mapping name -> (low, high)")
-        known = [s[0] for s in space]
-        for name in bounds:
-            if name not in known:
-                check_choice("bounds name", name, known)
-        out = []
-        for name, unit, low, high, default in space:
-            if name in bounds:
-                low, high = self._check_bounds(name, bounds[name], unit)
-            elif not low < high:  # the mounts' semi-active ranges do not overlap
-                raise ParameterError(
-                    f"{name}: no default bounds: the largest k_min {low:g} [N s/m] is not "
-                    f"below the smallest k_max {high:g} [N s/m]; give bounds for {name}"
+            raise ParameterError(
+                f"bounds = {short_repr(bounds)}: expected a mapping name -> (low, high)"
+            )
+        if not bounds:
+            raise ParameterError(
+                f"bounds = {{}}: nothing to tune; give (low, high) for one or more of the "
+                f"numeric fields of {describe(law)} ({', '.join(numeric)})"
+            )
+        units = {} if units is None else units
+        if not isinstance(units, Mapping):
+            raise ParameterError(f"units = {short_repr(units)}: expected a mapping name -> unit")
+        for key, unit in units.items():
+            if not isinstance(unit, str):
+                raise ParameterError(f"units[{key}] = {short_repr(unit)}: expected a unit text")
+        resolved = [self._resolve(name) for name in bounds]
+        known = {n for n, _, _ in resolved} | set(numeric)
+        for key in units:
+            if key not in known:
+                check_choice("units name", key, sorted(known))
+        out: list[TunedParameter] = []
+        for (name, field_name, mounts), value in zip(resolved, bounds.values(), strict=True):
+            unit = units.get(name, units.get(field_name, UNKNOWN_UNIT))
+            if mounts is None:
+                self._check_shape(name, field_name, unit)
+            for other in out:
+                if other.law_field == field_name and (
+                    other.mounts is None or mounts is None or set(other.mounts) & set(mounts)
+                ):
+                    raise ParameterError(
+                        f"bounds[{name}]: sets {field_name} where bounds[{other.name}] does "
+                        "too; give one or the other"
+                    )
+            low, high = _check_bounds(name, value, unit)
+            out.append(
+                TunedParameter(
+                    name, unit, low, high, self._default(field_name, mounts), field_name, mounts
                 )
-            out.append(TunedParameter(name, unit, float(low), float(high), default))
+            )
         return tuple(out)
 
-    def _check_bounds(self, name: str, value, unit: str) -> tuple[float, float]:
-        field_ = f"bounds[{name}]"
-        try:
-            low, high = value
-        except (TypeError, ValueError):
-            raise ParameterError(f"{field_} = {value!r} [{unit}]: expected (low, high)") from None
-        low = check_number(f"{field_} low", low, unit, nonnegative=True)
-        high = check_number(f"{field_} high", high, unit, nonnegative=True)
-        if not low < high:
-            raise ParameterError(
-                f"{field_} = ({low:g}, {high:g}) [{unit}]: low must be below high (reversed or "
-                "empty bounds)"
-            )
-        if unit == "N s/m":
-            from cabctl.cab.params import RANGES
+    def _default(self, field_name: str, mounts) -> float | None:
+        """The law's own value of one tuned number; None where it is not one number."""
+        values = self._own_values(field_name)
+        if values is None:
+            return None
+        if mounts is not None:
+            values = np.broadcast_to(values, (len(MOUNT_NAMES),))[list(mounts)]
+        values = np.ravel(values)
+        return float(values[0]) if values.size and np.all(values == values[0]) else None
 
-            check_number(f"{field_} high", high, unit, limits=RANGES["damping"])
-            if self.law == "skyhook" and high > float(np.min(self.params.damping_max)) * (
-                1 + 1e-12
-            ):
-                raise ParameterError(
-                    f"{field_} high = {high:g} [{unit}]: above the dampers' k_max "
-                    f"{float(np.min(self.params.damping_max)):g} N s/m, where the actuator "
-                    "clips k_sky anyway"
-                )
-        if name == "alarm_level" and low <= 0.0:
-            raise ParameterError(f"{field_} low = {low:g} [-]: alarm_level must be positive")
-        return low, high
-
+    # ------------------------------------------------------------------ the points
     @property
-    def lows(self):
+    def lows(self) -> list[float]:
         return [p.low for p in self.parameters]
 
     @property
-    def highs(self):
+    def highs(self) -> list[float]:
         return [p.high for p in self.parameters]
 
     @property
-    def default_point(self):
+    def default_point(self) -> list[float] | None:
         values = [p.default for p in self.parameters]
         return None if any(v is None for v in values) else values
-
-    def valid(self, X) -> np.ndarray:
-        """The triggered law's latch needs release <= alarm."""
-        if self.law != "triggered":
-            return np.ones(len(X), dtype=bool)
-        names = [p.name for p in self.parameters]
-        return X[:, names.index("release_level")] <= X[:, names.index("alarm_level")]
-
-    # -------------------------------------------------------------------- the laws
-    def law_at(self, x):
-        cls = _law_class(self.law)
-        if self.law == "triggered":
-            return cls(**{p.name: float(v) for p, v in zip(self.parameters, x, strict=True)})
-        field_name = "k_z" if self.law == "passive" else "k_sky"
-        if not self.per_axle:
-            return cls(**{field_name: float(x[0])})
-        k = np.empty(4)
-        for value, mounts in zip(x, _axle_mounts().values(), strict=True):
-            k[mounts] = value
-        return cls(**{field_name: tuple(float(v) for v in k)})
-
-    def default_law(self):
-        return _law_class(self.law)()
 
     def values_of(self, x) -> dict:
         return {p.name: float(v) for p, v in zip(self.parameters, x, strict=True)}
 
     def default_values(self) -> dict:
+        """The law as given: its tuned values, or its own per-mount values where it is not
+        one point of the tuned space."""
         point = self.default_point
         if point is not None:
             return self.values_of(point)
-        law = self.default_law()
-        (name,) = law.numeric_fields
-        return {"per_mount": [float(v) for v in law.parameters(self.params)[name]]}
+        own = {}
+        for p in self.parameters:
+            if p.law_field not in own:
+                values = self._own_values(p.law_field)
+                own[p.law_field] = (
+                    None
+                    if values is None
+                    else float(values)
+                    if values.ndim == 0
+                    else [float(v) for v in values.ravel()]
+                )
+        return {"per_mount": next(iter(own.values())) if len(own) == 1 else own}
 
-    # ----------------------------------------------------------------- evaluation
+    def field_values(self, x) -> dict:
+        """The law's fields at point ``x``: a number, or a tuple per mount."""
+        values: dict = {}
+        for p, v in zip(self.parameters, x, strict=True):
+            if p.mounts is None:
+                values[p.law_field] = float(v)
+                continue
+            k = values.get(p.law_field)
+            if k is None:
+                own = self._own_values(p.law_field)
+                k = np.array(np.broadcast_to(own, (len(MOUNT_NAMES),)), dtype=float)
+            k[list(p.mounts)] = v
+            values[p.law_field] = k
+        return {
+            name: v if isinstance(v, float) else tuple(float(e) for e in v)
+            for name, v in values.items()
+        }
+
+    def law_at(self, x) -> ControlLaw:
+        """The candidate law at ``x``: ``dataclasses.replace(law, **fields)``."""
+        return dataclasses.replace(self.law, **self.field_values(x))
+
+    def valid(self, X) -> np.ndarray:
+        """Where the law can be built (its own checks pass: e.g. release <= alarm)."""
+        ok = np.ones(len(X), dtype=bool)
+        for i, x in enumerate(X):
+            try:
+                self.law_at(x)
+            except ParameterError as exc:
+                ok[i] = False
+                if self.rejected is None:
+                    self.rejected = (self.values_of(x), str(exc))
+        return ok
+
+
+def _constant_damping(law: ControlLaw, params: CabParams) -> ca.Function | None:
+    """The law's damping per mount as a function of its parameter vector, where its command
+    depends on nothing else (not on its sensors, its state or the time): ``(parameters) ->
+    k_z (4)`` [N s/m], clipped to the damper range for a semi-active law; else None."""
+    sensors = Sensors.symbols()
+    state = ca.SX.sym("state", state_layout(law).size)
+    theta = ca.SX.sym("parameters", parameter_layout(law, params).size)
+    built = build_step(law, state, sensors, theta, params, DEFAULT_CONTROL_PERIOD)
+    inputs = ca.vertcat(state, *(getattr(sensors, f.name) for f in dataclasses.fields(Sensors)))
+    if ca.depends_on(built.target, inputs):
+        return None
+    return ca.Function("constant_damping", [theta], [built.target])
+
+
+# ------------------------------------------------------------------------- evaluation
+class _Problem:
+    """The batch evaluation of points: the road runs, the stability of each law."""
+
+    def __init__(self, space: _Space, road, stroke_limit, criterion, damping, threads):
+        self.space = space
+        self.params = space.params
+        self.road = road
+        self.stroke_limit = stroke_limit
+        self.criterion = criterion
+        self.damping = damping
+        self.threads = threads
+        self.counts = {"road_runs": 0, "instability_runs": 0, "floquet_orbits": 0}
+        self.stroke: dict[tuple, float] = {}
+        self.stability: dict[tuple, float] = {}
+        self.notes: dict[tuple, str] = {}
+        self._layout_checked = False
+
     def _sweep(self, case: Scenario, laws, metrics):
         """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`."""
-        from cabctl.sim.batch import sweep
-
         return sweep(
             self.params,
             case.excitation,
@@ -1005,9 +944,8 @@ class _Problem:
         return a_w, stroke, stab, notes
 
     def _floquet(self, law) -> tuple[float, str]:
-        from cabctl.floquet import stability
-
-        damping = law.parameters(self.params)["k_z"]
+        theta = parameter_vector(law, self.params, self.space.layout)
+        damping = np.asarray(self.damping(theta), dtype=float).ravel()
         for periods in FLOQUET_SETTLE_TRIES:
             self.counts["floquet_orbits"] += 1
             try:
@@ -1023,14 +961,27 @@ class _Problem:
         return math.inf, "no periodic orbit found"
 
     def margins(self, stroke, stab) -> np.ndarray:
-        """The constraint margin of each point (:class:`Trace`)."""
+        """The constraint margin of each point (:class:`~cabctl.design.search.Trace`)."""
         margin = stroke / self.stroke_limit - 1.0
         if self.criterion.kind != "none":
             margin = np.maximum(margin, stab / self.criterion.limit - 1.0)
         return np.where(np.isfinite(stroke), margin, np.inf)
 
+    def _check_layout(self, x, law) -> None:
+        """A candidate's parameters have the shapes of the law's (one compiled step)."""
+        layout = parameter_layout(law, self.params)
+        if layout != self.space.layout:
+            raise ParameterError(
+                f"bounds: {describe(law)} at {self.space.values_of(x)} has parameters "
+                f"{dict(layout.entries)}, the law as given {dict(self.space.layout.entries)}: "
+                "a tuned field must keep its shape (a number, or one per mount)"
+            )
+        self._layout_checked = True
+
     def evaluate(self, X) -> tuple[np.ndarray, np.ndarray]:
-        laws = [self.law_at(x) for x in X]
+        laws = [self.space.law_at(x) for x in X]
+        if not self._layout_checked:
+            self._check_layout(X[0], laws[0])
         a_w, stroke, stab, notes = self.run(laws)
         for x, s, q, note in zip(X, stroke, stab, notes, strict=True):
             key = tuple(map(float, x))
@@ -1052,23 +1003,65 @@ class _Problem:
         )
 
 
-def _law_class(law: str):
-    from controllers import LyapunovTriggered, Passive, SkyhookOnOff
+def _road_cases(params: CabParams, road, seeds, t_end) -> tuple[Scenario, ...]:
+    """The road runs of each evaluation: the road, or one per seed."""
+    road_case = resolve_case(road, params, "road", t_end)
+    if seeds is None:
+        return (road_case,)
+    if not isinstance(road_case.excitation, RoadExcitation):
+        raise ParameterError(
+            f"seeds = {seeds!r}: the road {road_case.name!r} is not a random road "
+            "(only an ISO 8608 road has seeds)"
+        )
+    if isinstance(seeds, str | bytes) or not isinstance(seeds, Sequence) or not seeds:
+        raise ParameterError(f"seeds = {seeds!r}: expected one or more whole numbers [-]")
+    seeds = [_check_count(f"seeds[{i}]", s, 0, 2**63 - 1) for i, s in enumerate(seeds)]
+    if len(set(seeds)) != len(seeds):
+        raise ParameterError(f"seeds = {seeds!r}: a seed given twice")
+    return tuple(
+        dataclasses.replace(
+            road_case,
+            name=f"{road_case.name} (seed {s})",
+            excitation=dataclasses.replace(road_case.excitation, seed=s),
+        )
+        for s in seeds
+    )
 
-    return {"passive": Passive, "skyhook": SkyhookOnOff, "triggered": LyapunovTriggered}[law]
 
-
-def default_stroke_limit(params: CabParams) -> float:
-    """The smallest free stroke to an end stop of the cab's mounts [m]: the largest stroke
-    that keeps every mount off its stops (35 mm on the default cab)."""
-    return float(min(min(m.bump_stop.clearance, m.rebound_stop.clearance) for m in params.mounts))
+def _criterion(law, params, instability, t_end, max_multiplier, roll_limit_rad):
+    """How stability is judged (module docstring), and the constant damping's function."""
+    if instability is None:
+        return StabilityCriterion("none"), None
+    case = resolve_case(instability, params, "instability", t_end)
+    damping = _constant_damping(law, params)
+    if damping is not None:
+        try:
+            check_periodic(case.excitation)
+        except ParameterError as exc:
+            raise ParameterError(f"instability = {case.name!r}: {exc}") from None
+        limit = check_number("max_multiplier", max_multiplier, "-", positive=True)
+        return StabilityCriterion("floquet", case, limit), damping
+    if roll_limit_rad is None:
+        initial = abs(float(case.x0.get("theta", 0.0)))
+        if initial == 0.0:
+            raise ParameterError(
+                f"instability = {case.name!r}: it starts without roll, so the default roll "
+                "limit (twice the initial roll) is undefined; give roll_limit_rad"
+            )
+        limit = 2.0 * initial
+    else:
+        limit = check_number("roll_limit_rad", roll_limit_rad, "rad", positive=True)
+    return StabilityCriterion("simulation", case, limit), None
 
 
 # --------------------------------------------------------------------------------- tune
 def tune(
     params: CabParams,
-    law: str = "passive",
+    law: ControlLaw,
+    bounds: Mapping[str, tuple[float, float]],
     *,
+    units: Mapping[str, str] | None = None,
+    label: str | None = None,
     road="random_road",
     seeds: Sequence[int] | None = None,
     t_end: float | None = None,
@@ -1077,23 +1070,36 @@ def tune(
     instability_t_end: float | None = None,
     max_multiplier: float = 1.0,
     roll_limit_rad: float | None = None,
-    per_axle: bool = False,
-    bounds: Mapping | None = None,
     method: str = "refine",
     points: int | None = None,
     rounds: int | None = None,
     threads: int = 2,
 ) -> TuneResult:
-    """Tune a damper law: the least seat a_w on a road, within a stroke limit, stable.
+    """Tune numeric fields of a damper law: the least seat a_w on a road, within a stroke
+    limit, stable.
 
     Parameters
     ----------
     params : CabParams
         The cab.
-    law : str
-        ``"passive"`` (``k_z``), ``"skyhook"`` (on-off skyhook ``k_sky``) or
-        ``"triggered"`` (:class:`controllers.LyapunovTriggered` alone, calm at ``k_min``:
-        ``alarm_level``, ``release_level``, ``drift_per_s``).
+    law : ControlLaw
+        The law to tune, as a frozen dataclass of :mod:`controllers` or your own
+        (``SkyhookOnOff()``, ``Passive()``, ...): the candidates are
+        ``dataclasses.replace(law, **values)``, and the law as given is the result's
+        ``default``.
+    bounds : mapping
+        ``{name: (low, high)}`` [its unit]: what is tuned, in this order. ``name`` is one
+        of the law's ``numeric_fields`` (one value for the whole field), or
+        ``<field>_<group>`` for a field that reaches the step as one value per mount,
+        ``group`` an axle or a mount (:data:`MOUNT_GROUPS`: ``k_z_front``,
+        ``k_sky_rear_left``): that value on those mounts, the law's own on the others.
+    units : mapping, optional
+        Unit of each tuned field or name (``{"k_sky": "N s/m"}``), for the messages, the
+        table, the figure and the summary: a law does not declare its units; without one,
+        ``[?]``.
+    label : str, optional
+        What was tuned, in titles, the table and the summary's ``"law"``; default the law's
+        ``label``.
     road : str, Excitation or Scenario
         The road: a scenario name (default ``"random_road"``: ISO 8608 class C at 60 km/h,
         seed 1, 30 s) or an excitation spec (``"road:class=C,speed_kmh=60,seed=1"``).
@@ -1107,23 +1113,17 @@ def tune(
         an end stop (:func:`default_stroke_limit`, 35 mm on the default cab).
     instability : str, Excitation, Scenario or None
         Where the law must stay stable (default ``"parametric_roll"``); None: not checked.
-        Passive: Floquet at its steady sine (a sine is needed); other laws: simulated from
-        the scenario's initial state (a spec: 1 mrad of roll, 60 s).
+        A law of constant damping: Floquet at its steady sine (a sine is needed); any other
+        law: simulated from the scenario's initial state (a spec: 1 mrad of roll, 60 s).
     instability_t_end : float, optional
-        Switching laws: horizon of the instability run [s]; default the scenario's (60 s
+        Simulated laws: horizon of the instability run [s]; default the scenario's (60 s
         for ``parametric_roll``).
     max_multiplier : float
-        Passive: the largest Floquet multiplier allowed, ``|mu|max <= max_multiplier``
-        [-] (default 1: stable).
+        Constant damping: the largest Floquet multiplier allowed, ``|mu|max <=
+        max_multiplier`` [-] (default 1: stable).
     roll_limit_rad : float, optional
-        Switching laws: the largest peak roll allowed on the instability run [rad];
+        Simulated laws: the largest peak roll allowed on the instability run [rad];
         default twice the initial roll (2 mrad).
-    per_axle : bool
-        Passive and skyhook: one value per axle (front, rear) instead of one for all.
-    bounds : mapping, optional
-        ``{name: (low, high)}`` for tuned parameters [their units]; default the dampers'
-        common ``k_min .. k_max`` (500 .. 8000 N s/m on the default cab) or
-        :data:`TRIGGERED_BOUNDS`.
     method : str
         ``"refine"`` (default), ``"brent"`` (one parameter) or ``"grid"`` (module
         docstring).
@@ -1142,119 +1142,106 @@ def tune(
     Raises
     ------
     ParameterError
-        An unknown law or method, bounds reversed or out of range, a stroke limit that is
-        not positive, a spec that does not parse, seeds on a road that has none, a
-        Floquet criterion on an excitation that is not a sine, ``brent`` with more than one
-        parameter.
-    """
-    from cabctl.excitation import RoadExcitation
-    from cabctl.sim.engine import check_params
+        A law that is not a control law, a bounds name that is not a numeric field of it
+        (or a structural one, or a group of a field that is not per mount), bounds that are
+        not two finite numbers in order, an unknown method, a stroke limit that is not
+        positive, a spec that does not parse, seeds on a road that has none, a Floquet
+        criterion on an excitation that is not a sine, ``brent`` with more than one
+        parameter, no point of the coarse grid the law can be built with.
 
+    Examples
+    --------
+    >>> from cabctl import CabParams
+    >>> from controllers import SkyhookOnOff
+    >>> r = tune(CabParams.default(), SkyhookOnOff(), {"k_sky": (500.0, 8000.0)},
+    ...          units={"k_sky": "N s/m"}, t_end=3.0, points=3, rounds=1)  # doctest: +SKIP
+    >>> r.optimum.values, r.optimum.law  # doctest: +SKIP
+    """
     start = time.perf_counter()
     params = check_params(params)
-    law = check_choice("law", law, LAWS)
+    if not isinstance(law, ControlLaw) or not dataclasses.is_dataclass(law):
+        hint = (
+            f"; for the named problem use tune_preset(params, {law!r})"
+            if isinstance(law, str) and law.strip().lower() in PRESETS
+            else ""
+        )
+        raise ParameterError(
+            f"law = {short_repr(law)}: expected a control law (a controllers.ControlLaw "
+            f"dataclass, e.g. SkyhookOnOff()){hint}"
+        )
+    if label is None:
+        label = law.label
+    elif not isinstance(label, str):
+        raise ParameterError(f"label = {short_repr(label)}: expected a text")
     method = check_choice("method", method, METHODS)
-    if not isinstance(per_axle, bool):
-        raise ParameterError(f"per_axle = {per_axle!r}: expected True or False")
     threads = _check_count("threads", threads, 1, 64)
     if stroke_limit_m is None:
         stroke_limit = default_stroke_limit(params)
     else:
         stroke_limit = check_number("stroke_limit_m", stroke_limit_m, "m", positive=True)
-    road_case = resolve_case(road, params, "road", t_end)
-    if seeds is None:
-        cases = (road_case,)
+    cases = _road_cases(params, road, seeds, t_end)
+    criterion, damping = _criterion(
+        law, params, instability, instability_t_end, max_multiplier, roll_limit_rad
+    )
+    space = _Space(params, law, bounds, units)
+    problem = _Problem(space, cases, stroke_limit, criterion, damping, threads)
+    d = len(space.parameters)
+    if points is None:
+        points = DEFAULT_POINTS.get(d, DEFAULT_POINTS[3])
     else:
-        if not isinstance(road_case.excitation, RoadExcitation):
-            raise ParameterError(
-                f"seeds = {seeds!r}: the road {road_case.name!r} is not a random road "
-                "(only an ISO 8608 road has seeds)"
-            )
-        if isinstance(seeds, str | bytes) or not isinstance(seeds, Sequence) or not seeds:
-            raise ParameterError(f"seeds = {seeds!r}: expected one or more whole numbers [-]")
-        seeds = [_check_count(f"seeds[{i}]", s, 0, 2**63 - 1) for i, s in enumerate(seeds)]
-        if len(set(seeds)) != len(seeds):
-            raise ParameterError(f"seeds = {seeds!r}: a seed given twice")
-        cases = tuple(
-            dataclasses.replace(
-                road_case,
-                name=f"{road_case.name} (seed {s})",
-                excitation=dataclasses.replace(road_case.excitation, seed=s),
-            )
-            for s in seeds
-        )
-    if instability is None:
-        criterion = StabilityCriterion("none")
+        points = _check_count("points", points, 2, MAX_POINTS)
+    if rounds is None:
+        rounds = DEFAULT_ROUNDS.get(d, DEFAULT_ROUNDS[3])
     else:
-        case = resolve_case(instability, params, "instability", instability_t_end)
-        if law == "passive":
-            from cabctl.floquet.cab import check_periodic
-
-            try:
-                check_periodic(case.excitation)
-            except ParameterError as exc:
-                raise ParameterError(f"instability = {case.name!r}: {exc}") from None
-            limit = check_number("max_multiplier", max_multiplier, "-", positive=True)
-            criterion = StabilityCriterion("floquet", case, limit)
-        else:
-            if roll_limit_rad is None:
-                initial = abs(float(case.x0.get("theta", 0.0)))
-                if initial == 0.0:
-                    raise ParameterError(
-                        f"instability = {case.name!r}: it starts without roll, so the "
-                        "default roll limit (twice the initial roll) is undefined; give "
-                        "roll_limit_rad"
-                    )
-                limit = 2.0 * initial
-            else:
-                limit = check_number("roll_limit_rad", roll_limit_rad, "rad", positive=True)
-            criterion = StabilityCriterion("simulation", case, limit)
-    problem = _Problem(params, law, per_axle, bounds, cases, stroke_limit, criterion, threads)
-    d = len(problem.parameters)
-    points = DEFAULT_POINTS[d] if points is None else _check_count("points", points, 2, MAX_POINTS)
-    rounds = DEFAULT_ROUNDS[d] if rounds is None else _check_count("rounds", rounds, 0, MAX_ROUNDS)
+        rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:
         raise ParameterError(f"points = {points}: {points}^{d} grid points, at most 20000")
-    if method == "brent":
-        if d != 1:
-            raise ParameterError(
-                f"method = 'brent': tunes one parameter, here {d} "
-                f"({', '.join(p.name for p in problem.parameters)}); use 'refine'"
+    try:
+        if method == "brent":
+            if d != 1:
+                raise ParameterError(
+                    f"method = 'brent': tunes one parameter, here {d} "
+                    f"({', '.join(p.name for p in space.parameters)}); use 'refine'"
+                )
+            if points < 3:
+                raise ParameterError(f"points = {points}: 'brent' needs at least 3 grid points")
+            p = space.parameters[0]
+            xatol = (p.high - p.low) / ((points - 1) * 2**rounds)
+            trace = brent_search(
+                problem.evaluate, p.low, p.high, points, xatol, default=p.default, valid=space.valid
             )
-        if points < 3:
-            raise ParameterError(f"points = {points}: 'brent' needs at least 3 grid points")
-        p = problem.parameters[0]
-        xatol = (p.high - p.low) / ((points - 1) * 2**rounds)
-        trace = brent_search(problem.evaluate, p.low, p.high, points, xatol, default=p.default)
-    else:
-        trace = refine_search(
-            problem.evaluate,
-            problem.lows,
-            problem.highs,
-            points,
-            rounds if method == "refine" else 0,
-            default=problem.default_point,
-            valid=problem.valid,
-        )
+        else:
+            trace = refine_search(
+                problem.evaluate,
+                space.lows,
+                space.highs,
+                points,
+                rounds if method == "refine" else 0,
+                default=space.default_point,
+                valid=space.valid,
+            )
+    except NoValidPointError as exc:
+        why = ""
+        if space.rejected is not None:
+            values, message = space.rejected
+            where = ", ".join(f"{k} = {v:g}" for k, v in values.items())
+            why = f"; {describe(law)} refuses {where}: {message}"
+        raise ParameterError(f"tune: {exc}{why}") from None
     keys = [tuple(map(float, x)) for x in trace.points]
     stroke = np.array([problem.stroke[k] for k in keys])
     stab = np.array([problem.stability[k] for k in keys])
     b = trace.best
-    best_law = problem.law_at(trace.points[b])
     optimum = problem.point(
         "optimum",
-        problem.values_of(trace.points[b]),
-        best_law,
+        space.values_of(trace.points[b]),
+        space.law_at(trace.points[b]),
         trace.objective[b],
         stroke[b],
         stab[b],
         problem.notes[keys[b]],
     )
-    default_law = problem.default_law()
-    a_w, s, q, notes = problem.run([default_law])
-    default = problem.point(
-        "default", problem.default_values(), default_law, a_w[0], s[0], q[0], notes[0]
-    )
+    a_w, s, q, notes = problem.run([law])
+    default = problem.point("default", space.default_values(), law, a_w[0], s[0], q[0], notes[0])
     info = {
         "evaluations": len(trace),
         **problem.counts,
@@ -1264,8 +1251,8 @@ def tune(
         "rounds": rounds if method != "grid" else 0,
     }
     return TuneResult(
-        law=law,
-        parameters=problem.parameters,
+        label=label,
+        parameters=space.parameters,
         optimum=optimum,
         default=default,
         feasible=bool(trace.margin[b] <= 0.0),
@@ -1280,17 +1267,163 @@ def tune(
     )
 
 
+# ------------------------------------------------------------------------------ presets
+@dataclass(frozen=True)
+class TuneSetup:
+    """A named tuning problem: what :func:`tune` takes for it.
+
+    Attributes
+    ----------
+    name : str
+        The preset (:data:`PRESETS`), the result's ``label``.
+    law : ControlLaw
+        The law as given: ``Passive()`` (the cab's own dampers), ``SkyhookOnOff()``
+        (``k_sky`` at ``k_max``) or ``LyapunovTriggered()`` (alone, calm at ``k_min``).
+    bounds : dict
+        ``{name: (low, high)}`` [its unit], in the order tuned.
+    units : dict
+        Unit of each tuned field.
+    """
+
+    name: str
+    law: ControlLaw
+    bounds: Mapping[str, tuple[float, float]]
+    units: Mapping[str, str]
+
+
+def preset(name: str, params: CabParams, *, per_axle: bool = False, bounds=None) -> TuneSetup:
+    """The named tuning problem of ``cabctl tune NAME``: its law, bounds and units.
+
+    ============  ==========================================  ================================
+    name          tuned [unit]                                default bounds
+    ============  ==========================================  ================================
+    ``passive``   ``k_z`` of :class:`controllers.Passive`,    the dampers' common ``k_min ..
+                  or ``k_z_front``, ``k_z_rear`` [N s/m]      k_max`` (500 .. 8000 N s/m on
+                                                              the default cab)
+    ``skyhook``   ``k_sky`` of :class:`controllers.           likewise, at most ``k_max``
+                  SkyhookOnOff`` (or per axle) [N s/m]
+    ``triggered`` ``alarm_level`` [-], ``release_level`` [-], :data:`TRIGGERED_BOUNDS`
+                  ``drift_per_s`` [1/s] of
+                  :class:`controllers.LyapunovTriggered`
+    ============  ==========================================  ================================
+
+    Parameters
+    ----------
+    name : str
+        ``"passive"``, ``"skyhook"`` or ``"triggered"``.
+    params : CabParams
+        The cab (its damper range sets the default bounds).
+    per_axle : bool
+        Passive and skyhook: one value per axle (front, rear) instead of one for all.
+    bounds : mapping, optional
+        ``{name: (low, high)}`` replacing default bounds [their units].
+
+    Raises
+    ------
+    ParameterError
+        An unknown name, per axle for the triggered law, a bounds name the preset does not
+        tune, bounds reversed, negative, out of the dampers' range (or, for ``k_sky``,
+        above ``k_max``, where the actuator clips it anyway), ``alarm_level`` not positive.
+    """
+    params = check_params(params)
+    name = check_choice("preset", name, PRESETS)
+    if not isinstance(per_axle, bool):
+        raise ParameterError(f"per_axle = {per_axle!r}: expected True or False")
+    if name == "triggered":
+        if per_axle:
+            raise ParameterError(
+                "per_axle = True: only passive k_z and skyhook k_sky are per axle; the "
+                "triggered law's thresholds are one set for the cab"
+            )
+        law: ControlLaw = LyapunovTriggered()
+        space = dict(TRIGGERED_BOUNDS)
+        units = dict(_TRIGGERED_UNITS)
+        unit_of = dict(_TRIGGERED_UNITS)
+    else:
+        field_name = "k_z" if name == "passive" else "k_sky"
+        law = Passive() if name == "passive" else SkyhookOnOff()
+        span = (float(np.max(params.damping_min)), float(np.min(params.damping_max)))
+        names = [f"{field_name}_{a}" for a in ("front", "rear")] if per_axle else [field_name]
+        space = dict.fromkeys(names, span)
+        units = {field_name: "N s/m"}
+        unit_of = dict.fromkeys(names, "N s/m")
+    bounds = {} if bounds is None else bounds
+    if not isinstance(bounds, Mapping):
+        raise ParameterError(f"bounds = {bounds!r}: expected a mapping name -> (low, high)")
+    known = list(space)
+    given = {}
+    for key, value in bounds.items():
+        given[key if key in known else check_choice("bounds name", key, known)] = value
+    out = {}
+    for n, (low, high) in space.items():
+        if n in given:
+            low, high = _check_preset_bounds(name, n, given[n], unit_of[n], params)
+        elif not low < high:  # the mounts' semi-active ranges do not overlap
+            raise ParameterError(
+                f"{n}: no default bounds: the largest k_min {low:g} [N s/m] is not "
+                f"below the smallest k_max {high:g} [N s/m]; give bounds for {n}"
+            )
+        out[n] = (float(low), float(high))
+    return TuneSetup(name, law, out, units)
+
+
+def _check_preset_bounds(name: str, key: str, value, unit: str, params) -> tuple[float, float]:
+    """A preset's bounds: non-negative, in order, a damping within the dampers' range."""
+    low, high = _check_bounds(key, value, unit, nonnegative=True)
+    field_ = f"bounds[{key}]"
+    if unit == "N s/m":
+        check_number(f"{field_} high", high, unit, limits=RANGES["damping"])
+        k_max = float(np.min(params.damping_max))
+        if name == "skyhook" and high > k_max * (1 + 1e-12):
+            raise ParameterError(
+                f"{field_} high = {high:g} [{unit}]: above the dampers' k_max {k_max:g} N s/m, "
+                "where the actuator clips k_sky anyway"
+            )
+    if key == "alarm_level" and low <= 0.0:
+        raise ParameterError(f"{field_} low = {low:g} [-]: alarm_level must be positive")
+    return low, high
+
+
+def tune_preset(
+    params: CabParams, name: str, *, per_axle: bool = False, bounds=None, **options
+) -> TuneResult:
+    """:func:`tune` on a named problem (:func:`preset`): ``cabctl tune NAME``.
+
+    Parameters
+    ----------
+    params : CabParams
+        The cab.
+    name : str
+        ``"passive"``, ``"skyhook"`` or ``"triggered"``.
+    per_axle : bool
+        Passive and skyhook: one value per axle (front, rear).
+    bounds : mapping, optional
+        Bounds replacing the preset's [their units].
+    **options
+        The other options of :func:`tune` (``road``, ``seeds``, ``t_end``,
+        ``stroke_limit_m``, ``instability``, ``method``, ``points``, ...).
+
+    Returns
+    -------
+    TuneResult
+        Its ``label`` is ``name``.
+    """
+    setup = preset(name, params, per_axle=per_axle, bounds=bounds)
+    return tune(params, setup.law, setup.bounds, units=setup.units, label=setup.name, **options)
+
+
 __all__ = [
-    "LAWS",
     "METHODS",
+    "MOUNT_GROUPS",
+    "PRESETS",
     "StabilityCriterion",
-    "Trace",
     "TunePoint",
     "TuneResult",
+    "TuneSetup",
     "TunedParameter",
-    "brent_search",
     "default_stroke_limit",
-    "refine_search",
+    "preset",
     "resolve_case",
     "tune",
+    "tune_preset",
 ]
