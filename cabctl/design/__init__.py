@@ -14,7 +14,7 @@ from cabctl.design.pareto import ParetoFront, pareto_front
 from cabctl.design.scenarios import SCENARIOS, Scenario, scenario
 from cabctl.design.store import ResultStore
 from cabctl.design.study import StudyResult, run_study
-from cabctl.design.study_spec import SweepSpec, load_spec
+from cabctl.design.study_spec import StudySpec, load_spec
 from cabctl.design.suppress import Comparison, compare_laws
 from cabctl.design.tune import TuneResult, tune
 
@@ -25,7 +25,7 @@ __all__ = [
     "ResultStore",
     "Scenario",
     "StudyResult",
-    "SweepSpec",
+    "StudySpec",
     "TuneResult",
     "compare_laws",
     "load_spec",

@@ -1,4 +1,4 @@
-"""A design study from a sweep spec: every run of :class:`cabctl.design.study_spec.SweepSpec` on
+"""A design study from a sweep spec: every run of :class:`cabctl.design.study_spec.StudySpec` on
 threads, processes or a Dask cluster (:mod:`cabctl.design.execution`), each finished batch stored
 (:mod:`cabctl.design.store`), points already stored skipped, and the Pareto front of the designs
 (:mod:`cabctl.design.pareto`) per scenario and law.
@@ -23,7 +23,7 @@ from cabctl.design.design_metrics import design_values, load_period_map
 from cabctl.design.execution import Progress, batches, run_batches
 from cabctl.design.pareto import pareto_front
 from cabctl.design.store import OUTPUT, ResultStore, point_key
-from cabctl.design.study_spec import SweepSpec
+from cabctl.design.study_spec import StudySpec
 from cabctl.sim.batch import sweep
 from cabctl.sim.engine import get_engine
 
@@ -37,7 +37,7 @@ STORE_NAME = "results.sqlite"
 BATCH_RUNS = 32
 
 
-def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
+def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:
     """One batch: the runs (of one law) in one :func:`cabctl.sim.batch.sweep`; a row per run
     with its inputs, metrics and status (``"diverged"`` with the reason, or ``"failed"``
     for all the batch's runs with the error if the batch could not run).
@@ -100,13 +100,13 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
     return rows
 
 
-def _parametric(spec: SweepSpec) -> bool:
+def _parametric(spec: StudySpec) -> bool:
     """Whether the spec's runs take the parametric engine: where it sweeps the cab, so
     that every batch (even one of a single design) shares its one library."""
     return any(spec.cab_values(point) for point in spec.points)
 
 
-def _prepare(spec: SweepSpec, laws) -> None:
+def _prepare(spec: StudySpec, laws) -> None:
     """Build (or load) the engine of each of ``laws`` in this process before its workers
     start: forked workers inherit it instead of each building its own (about a second
     each: the step's graph and the seat weighting's design), and the design metrics'
@@ -128,7 +128,7 @@ def _prepare(spec: SweepSpec, laws) -> None:
         return  # the batches meet it again, and report it in their rows
 
 
-def _realised(spec: SweepSpec, runs: list[dict]) -> list[tuple]:
+def _realised(spec: StudySpec, runs: list[dict]) -> list[tuple]:
     """``spec.realise`` of each run, the cab of a design built once for all its runs."""
     cabs: dict = {}
     out = []
@@ -189,7 +189,7 @@ class StudyResult:
 
 
 def run_study(
-    spec: SweepSpec,
+    spec: StudySpec,
     folder,
     *,
     mode: str = "threads",
@@ -233,7 +233,7 @@ def run_study(
     )
 
 
-def _fronts(spec: SweepSpec, rows: list[dict]) -> dict:
+def _fronts(spec: StudySpec, rows: list[dict]) -> dict:
     """``{"fronts": ..., "labels": ...}`` of the spec's runs among the stored ``rows``."""
     keys = {point_key(r) for r in spec.runs()}
     swept = [name for name in (spec.points[0] if spec.points else {})]

@@ -79,7 +79,7 @@ from cabctl.sim.metrics import METRICS, metric_names
 
 __all__ = [
     "DEFAULT_METRICS",
-    "SweepSpec",
+    "StudySpec",
     "axis_values",
     "cab_names",
     "latin_hypercube",
@@ -304,7 +304,7 @@ def latin_hypercube(bounds: dict[str, tuple[float, float]], n: int, seed: int) -
 
 # ------------------------------------------------------------------------------ the spec
 @dataclass(frozen=True)
-class SweepSpec:
+class StudySpec:
     """A validated design study (module docstring).
 
     Attributes
@@ -438,8 +438,8 @@ def _set_excitation_key(spec: str, key: str, value) -> str:
     return f"{kind}:" + ",".join(f"{k}={v}" for k, v in pairs)
 
 
-def load_spec(source) -> SweepSpec:
-    """A :class:`SweepSpec` from a TOML file (a path) or its parsed mapping, every name and
+def load_spec(source) -> StudySpec:
+    """A :class:`StudySpec` from a TOML file (a path) or its parsed mapping, every name and
     value checked, and every run's cab, excitation and law built once, before any run."""
     import tomllib
 
@@ -544,7 +544,7 @@ def load_spec(source) -> SweepSpec:
                 f"sweep {name!r}: no scenario's excitation has that key; theirs: "
                 + "; ".join(f"{n}: {', '.join(_kind_keys(s))}" for n, s in scenarios.items())
             )
-    spec = SweepSpec(base, scenarios, laws, points, metrics, t_end, case)
+    spec = StudySpec(base, scenarios, laws, points, metrics, t_end, case)
     for point in spec.points:  # every value checked before any run, each cab built once
         run = point
         try:

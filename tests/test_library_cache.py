@@ -70,7 +70,7 @@ def python(code: str, cache: Path, **env) -> subprocess.Popen:
 PRINT_TARGET = textwrap.dedent(
     """
     import cabctl.sim.codegen as codegen
-    from test_cache import hexes, target
+    from test_library_cache import hexes, target
     g = codegen.compiled(target())
     assert g.is_a("External"), "not compiled"
     print(" ".join(hexes(g)))
@@ -91,7 +91,7 @@ def pristine(tmp_path_factory):
     root = tmp_path_factory.mktemp("pristine")
     numbers = finish(python(PRINT_TARGET, root / "target")).split()
     code = (
-        "import cabctl.sim.codegen as codegen\nfrom test_cache import foreign\n"
+        "import cabctl.sim.codegen as codegen\nfrom test_library_cache import foreign\n"
         "codegen.compiled(foreign())"
     )
     finish(python(code, root / "foreign"))

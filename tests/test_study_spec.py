@@ -209,7 +209,7 @@ def test_a_spec_file(tmp_path):
 
 
 def test_a_spec_made_in_code_with_a_design_metric_needs_its_case():
-    from cabctl.design.study_spec import SweepSpec
+    from cabctl.design.study_spec import StudySpec
 
     with pytest.raises(ParameterError, match="floquet_growth_rate_per_s: a design metric needs"):
-        SweepSpec(CAB, {}, {}, (), ("floquet_growth_rate_per_s",), 1.0)
+        StudySpec(CAB, {}, {}, (), ("floquet_growth_rate_per_s",), 1.0)
