@@ -11,8 +11,6 @@ import reprlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-import numpy as np
-
 from cabctl.core.errors import ParameterError
 
 __all__ = [
@@ -215,7 +213,7 @@ def reject_unknown_keys(keys: Iterable[str], allowed: Iterable[str], where: str)
 def check_flag(argument: str, value) -> bool:
     """``value`` checked to be a bool (numpy's included), else TypeError naming
     ``argument``: a string such as ``"no"`` would count as true."""
-    if isinstance(value, bool | np.bool_):
+    if isinstance(value, bool) or _is_numpy_bool(value):
         return bool(value)
     raise TypeError(f"{argument} = {value!r}: expected True or False")
 
@@ -237,3 +235,10 @@ def check_seed(field: str, value) -> int | None:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
         raise ParameterError(f"{field} = {value!r}: expected a non-negative integer [-]")
     return int(value)
+
+
+def _is_numpy_bool(value) -> bool:
+    """Whether ``value`` is a numpy bool scalar (tested by its dtype: this module, the
+    command line's first import, does not load numpy)."""
+    dtype = getattr(value, "dtype", None)
+    return getattr(dtype, "kind", None) == "b" and getattr(value, "shape", None) == ()
