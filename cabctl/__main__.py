@@ -2,6 +2,6 @@
 
 import sys
 
-from cabctl.cli.app import main
+from cabctl.cli import main
 
 sys.exit(main())

@@ -11,6 +11,8 @@ import sys
 import pytest
 
 from cabctl import CabParams, linear
+from cabctl.cli import commands
+from cabctl.cli.parser import build_parser
 
 
 def run(*args, cwd=None):
@@ -21,6 +23,26 @@ def run(*args, cwd=None):
         cwd=cwd,
         timeout=120,
     )
+
+
+def test_every_command_of_the_parser_has_its_function():
+    (sub,) = (a for a in build_parser()._actions if a.dest == "command")
+    assert set(sub.choices) == set(commands.COMMANDS)
+    for name in sub.choices:
+        assert callable(commands.load(name)), name
+
+
+def test_help_imports_no_command_module():
+    """``cabctl --help`` stays light: the commands and numpy load only when one runs."""
+    code = (
+        "import contextlib, io, sys\n"
+        "from cabctl.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['--help']) == 0\n"
+        "loaded = [m for m in sys.modules if m.startswith(('numpy', 'cabctl.cli.commands.'))]\n"
+        "assert not loaded, loaded\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def test_modes_json_contract():

@@ -19,8 +19,12 @@ from pathlib import Path
 
 import pytest
 
-from cabctl.cli import app as cli
-from cabctl.cli.app import TEMP_PREFIX
+from cabctl.cli import main
+from cabctl.cli import output as cli_output
+from cabctl.cli.commands import modes
+from cabctl.cli.errors import UsageError
+from cabctl.cli.interrupts import Interrupted, Signals
+from cabctl.cli.output import TEMP_PREFIX, Output
 
 #: What a failing command would have overwritten, and a file of the user's.
 OLD_FILES = {"keep.txt": b"the user's file\n", "modes.json": b"old modes\n"}
@@ -196,12 +200,13 @@ def test_unexpected_exception_is_one_internal_error_line(tmp_path, out):
     """The last resort: any exception of a command, one line naming its type."""
     code = (
         "import sys\n"
-        "import cabctl.cli.app as cli\n"
+        "import cabctl.cli\n"
+        "import cabctl.cli.commands.modes as modes\n"
         "def boom(args, out):\n"
         "    out.text('modes.json', 'half')\n"
         "    raise ZeroDivisionError('float division\\nby zero')\n"
-        "cli.cmd_modes = boom\n"
-        f"sys.exit(cli.main(['modes', '--out', {str(out)!r}]))\n"
+        "modes.cmd_modes = boom\n"
+        f"sys.exit(cabctl.cli.main(['modes', '--out', {str(out)!r}]))\n"
     )
     before = snapshot(out.parent)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -261,11 +266,12 @@ def test_new_out_with_missing_parents(tmp_path):
 
 
 class _Fails:
-    """Stands in for ``cli._place``: the ``n``-th move fails (or records a signal)."""
+    """Stands in for ``cabctl.cli.output._place``: the ``n``-th move fails (or records a
+    signal)."""
 
     def __init__(self, n: int, error: BaseException | None = None, signals=None):
         self.n, self.error, self.signals, self.calls = n, error, signals, 0
-        self.real = cli._place
+        self.real = cli_output._place
 
     def __call__(self, source, dest):
         self.calls += 1
@@ -278,7 +284,7 @@ class _Fails:
 
 
 def _staged(tmp_path, target):
-    output = cli._Output(str(target))
+    output = Output(str(target))
     for name in ("a.json", "modes.json", "c.json"):
         output.text(name, f"new {name}\n")
     return output
@@ -293,8 +299,8 @@ def test_commit_failure_restores_every_file(tmp_path, out, monkeypatch, links):
     (out / "a.json").write_bytes(b"old a\n")
     before = snapshot(out)
     output = _staged(tmp_path, out)
-    monkeypatch.setattr(cli, "_place", _Fails(2, OSError(28, "No space left on device")))
-    with pytest.raises(cli.UsageError, match=r"cannot write modes\.json: No space left.*as it was"):
+    monkeypatch.setattr(cli_output, "_place", _Fails(2, OSError(28, "No space left on device")))
+    with pytest.raises(UsageError, match=r"cannot write modes\.json: No space left.*as it was"):
         output.commit()
     output.close()
     assert snapshot(out) == before
@@ -328,8 +334,8 @@ def test_move_across_filesystems(tmp_path, out, monkeypatch):
 def test_commit_failure_removes_the_folders_it_made(tmp_path, monkeypatch):
     target = tmp_path / "new" / "deeper"
     output = _staged(tmp_path, target)
-    monkeypatch.setattr(cli, "_place", _Fails(3, OSError(13, "Permission denied")))
-    with pytest.raises(cli.UsageError, match="Permission denied"):
+    monkeypatch.setattr(cli_output, "_place", _Fails(3, OSError(13, "Permission denied")))
+    with pytest.raises(UsageError, match="Permission denied"):
         output.commit()
     output.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == []
@@ -338,9 +344,9 @@ def test_commit_failure_removes_the_folders_it_made(tmp_path, monkeypatch):
 def test_signal_during_commit_rolls_it_back(tmp_path, out, monkeypatch):
     before = snapshot(out)
     output = _staged(tmp_path, out)
-    signals = cli._Signals()
-    monkeypatch.setattr(cli, "_place", _Fails(2, signals=signals))
-    with pytest.raises(cli.Interrupted):
+    signals = Signals()
+    monkeypatch.setattr(cli_output, "_place", _Fails(2, signals=signals))
+    with pytest.raises(Interrupted):
         output.commit(signals)
     output.close()
     assert snapshot(out) == before
@@ -350,14 +356,14 @@ def test_commit_checks_every_destination_first(tmp_path, out):
     (out / "c.json").mkdir()
     before = snapshot(out)
     output = _staged(tmp_path, out)
-    with pytest.raises(cli.UsageError, match=r"c\.json' is a directory"):
+    with pytest.raises(UsageError, match=r"c\.json' is a directory"):
         output.commit()
     output.close()
     assert snapshot(out) == before
 
 
 def test_temporary_folder_is_inside_the_out_parent(tmp_path, out):
-    output = cli._Output(str(out))
+    output = Output(str(out))
     try:
         assert output.path("x").parent.parent == out.parent
         assert output.path("x").parent.name.startswith(TEMP_PREFIX)
@@ -539,7 +545,7 @@ def test_interrupt(tmp_path, out, sig, status):
 # ----------------------------------------------------------------- in-process main
 def test_main_restores_the_signal_handlers(capsys):
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    assert cli.main(["modes", "--params="]) == 2
+    assert main(["modes", "--params="]) == 2
     assert {s: signal.getsignal(s) for s in before} == before
     assert capsys.readouterr().err == "error: --params: empty path\n"
 
@@ -548,7 +554,7 @@ def test_main_restores_the_signal_handlers(capsys):
     ("exc", "status", "line"),
     [
         (KeyboardInterrupt(), 130, "error: interrupted"),
-        (cli.Interrupted(signal.SIGTERM), 143, "error: interrupted"),
+        (Interrupted(signal.SIGTERM), 143, "error: interrupted"),
         (MemoryError(), 2, "error: out of memory"),
         (RecursionError("maximum recursion depth exceeded"), 2, "error: internal error: "),
         (KeyError("lambda7"), 2, "error: internal error: KeyError: 'lambda7' (please report)"),
@@ -562,8 +568,8 @@ def test_main_turns_every_exception_into_one_line(monkeypatch, capsys, tmp_path,
         warnings.warn("dropped with the failure", RuntimeWarning, stacklevel=1)
         raise exc
 
-    monkeypatch.setattr(cli, "cmd_modes", command)
-    assert cli.main(["modes", "--out", str(tmp_path / "D")]) == status
+    monkeypatch.setattr(modes, "cmd_modes", command)
+    assert main(["modes", "--out", str(tmp_path / "D")]) == status
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err.count("\n") == 1 and captured.err.startswith(line), captured.err
@@ -575,8 +581,8 @@ def test_warnings_of_a_successful_run_are_one_line_each(monkeypatch, capsys):
         warnings.warn("slower\nthan usual", RuntimeWarning, stacklevel=1)
         return {}, "done"
 
-    monkeypatch.setattr(cli, "cmd_modes", command)
-    assert cli.main(["modes"]) == 0
+    monkeypatch.setattr(modes, "cmd_modes", command)
+    assert main(["modes"]) == 0
     captured = capsys.readouterr()
     assert captured.out == "done\n"
     assert captured.err == "warning: RuntimeWarning: slower than usual\n"

@@ -1,4 +1,4 @@
-"""The ``cabctl`` command line: a thin layer over the library."""
+"""The ``cabctl`` command line: a thin layer over the library (entry: :func:`main`)."""
 
 from cabctl.cli.app import main
 

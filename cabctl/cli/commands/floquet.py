@@ -1,0 +1,135 @@
+"""``cabctl stability`` and ``cabctl frequency-response``: the cab under a frame sine, by
+periodic orbits and their Floquet multipliers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cabctl.cab.params import RANGES
+from cabctl.cli.commands._common import load_params
+from cabctl.cli.document import dumps
+from cabctl.cli.errors import UsageError
+from cabctl.cli.output import Output
+from cabctl.core.validation import check_number
+from cabctl.floquet import frequency_response, stability_chart
+
+__all__ = ["cmd_frequency_response", "cmd_stability"]
+
+
+def _span(option: str, text: str, unit: str) -> tuple[float, float]:
+    """``LOW:HIGH`` as two increasing positive numbers, or a UsageError naming the option."""
+    parts = text.split(":")
+    try:
+        low, high = (float(v) for v in parts)
+    except ValueError:
+        raise UsageError(f"{option} = {text!r}: expected LOW:HIGH [{unit}], e.g. 0.3:3") from None
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
+        raise UsageError(f"{option} = {text!r} [{unit}]: expected 0 < LOW < HIGH")
+    return low, high
+
+
+def _grid(text: str) -> tuple[int, int]:
+    """``NFxNA``: frequencies by amplitudes, each 2 .. 200."""
+    try:
+        nf, na = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--grid = {text!r}: expected NFxNA, e.g. 40x30") from None
+    if not (2 <= nf <= 200 and 2 <= na <= 200):
+        raise UsageError(f"--grid = {text!r}: each count must be 2 .. 200")
+    return nf, na
+
+
+def _damping_choice(text: str | None):
+    """``--damping`` of the stability commands: None, soft, hard or a number [N s/m]."""
+    if text is None or text in ("soft", "hard"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(
+            f"--damping = {text!r}: expected soft, hard or a damping [N s/m]"
+        ) from None
+    return check_number("--damping", value, "N s/m", nonnegative=True, limits=RANGES["damping"])
+
+
+def cmd_stability(args, out: Output) -> tuple[dict, str]:
+    """``cabctl stability``: the threshold amplitude per frequency; writes
+    ``stability_chart.png`` and ``stability.json``."""
+    params = load_params(args)
+    f0, f1 = _span("--f-span", args.f_span, "Hz")
+    a0, a1 = _span("--a-span", args.a_span, "m")
+    nf, na = _grid(args.grid)
+    chart = stability_chart(
+        params,
+        args.pattern,
+        np.linspace(f0, f1, nf),
+        np.linspace(a0, a1, na),
+        _damping_choice(args.damping),
+        axis=args.axis,
+    )
+    doc = chart.to_dict()
+    out.figure("stability_chart.png", chart.plot())
+    out.text("stability.json", dumps(doc))
+    lines = [
+        f"Floquet stability, frame {chart.pattern} ({chart.axis}), {nf} x {na} points: "
+        f"{doc['unstable_points']} unstable",
+        f"{'f [Hz]':>8}  {'threshold [mm]':>14}  {'worst rate [1/s]':>16}  motion",
+    ]
+    for j, f in enumerate(chart.frequencies_hz):
+        unstable = np.nonzero(chart.unstable[:, j])[0]
+        if unstable.size == 0:
+            continue
+        i = unstable[0]
+        worst = unstable[int(np.nanargmax(chart.growth_rate_per_s[unstable, j]))]
+        lines.append(
+            f"{f:>8.3f}  {1e3 * chart.amplitudes_m[i]:>14.1f}  "
+            f"{chart.growth_rate_per_s[worst, j]:>16.3f}  {chart.motion[worst, j]}"
+        )
+    return doc, "\n".join(lines)
+
+
+def _hz_list(omega) -> str:
+    """Angular frequencies [rad/s] as a list in Hz, or "none"."""
+    return ", ".join(f"{w / (2 * math.pi):.3f}" for w in omega) or "none"
+
+
+def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
+    """``cabctl frequency-response``: each branch, its folds and branch points; writes
+    ``frequency_response.png`` and ``frequency_response.json``."""
+    params = load_params(args)
+    f0, f1 = _span("--f-span", args.f_span, "Hz")
+    fr = frequency_response(
+        params,
+        args.pattern,
+        args.amplitude,
+        (f0, f1),
+        _damping_choice(args.damping),
+        axis=args.axis,
+        switch=not args.main_only,
+    )
+    doc = fr.to_dict()
+    out.figure("frequency_response.png", fr.plot())
+    out.text("frequency_response.json", dumps(doc))
+    lines = [
+        f"frequency response, frame {fr.pattern} {1e3 * fr.amplitude_m:g} mm ({fr.axis}), "
+        f"{len(fr.branches)} branch(es)"
+    ]
+    for k, b in enumerate(fr.branches):
+        f = b.omega / (2 * math.pi)
+        seat = np.max([fr.response(f"seat_acceleration_{a}", k) for a in "xyz"], axis=0)
+        i = int(np.argmax(seat))
+        unstable = f[~b.stable]
+        lines += [
+            f"branch {k + 1}{' (main)' if k == 0 else ''}: {len(f)} points, "
+            f"{f.min():.3f} .. {f.max():.3f} Hz, ends: {b.end}",
+            f"  folds (jumps) [Hz]             : {_hz_list(b.folds)}",
+            f"  branch points [Hz]             : {_hz_list(b.branch_points)}",
+            f"  largest seat acceleration      : {seat[i]:.3f} m/s^2 at {f[i]:.3f} Hz",
+            f"  largest stroke amplitude       : {1e3 * fr.largest_stroke_m(k).max():.1f} mm",
+            "  unstable response [Hz]         : "
+            + (f"{unstable.min():.3f} .. {unstable.max():.3f}" if unstable.size else "none"),
+        ]
+    return doc, "\n".join(lines)

@@ -1,0 +1,95 @@
+"""``cabctl simulate``: one run of the nonlinear cab, its summary, figure and histories."""
+
+from __future__ import annotations
+
+from cabctl.cli.commands._common import load_params
+from cabctl.cli.document import dumps
+from cabctl.cli.errors import UsageError
+from cabctl.cli.output import Output
+from cabctl.core.resources import check_memory
+from cabctl.core.validation import check_number
+from cabctl.excitation import parse_excitation
+from cabctl.sim.engine import get_engine
+from cabctl.sim.simulation import simulate
+from controllers import Passive
+
+__all__ = ["cmd_simulate"]
+
+
+def _parse_x0(items) -> dict[str, float]:
+    x0 = {}
+    for text in items or []:
+        name, sep, value = text.partition("=")
+        if not sep:
+            raise UsageError(f"--x0 {text!r}: expected NAME=VALUE, e.g. theta=0.01")
+        try:
+            x0[name.strip()] = float(value)
+        except ValueError:
+            raise UsageError(f"--x0 {text!r}: {value!r} is not a number") from None
+    return x0
+
+
+#: What the figure and the files of ``cabctl simulate`` take, as a multiple of the record:
+#: matplotlib keeps float copies and paths of the 14 plotted lines (about 1.3 records).
+_SIMULATE_OUTPUT_FACTOR = 2.5
+
+
+def _check_simulation_memory(params, law, horizon: str, t_end: float, every: int, limit_mb) -> None:
+    """Refuse a simulation whose record, figure and files would exceed the memory limit,
+    before anything is computed (the engine's estimate needs no compilation)."""
+    if every < 1:
+        raise UsageError(f"--record-every {every}: must be a whole number >= 1")
+    if limit_mb is not None:
+        check_number("--memory-limit", limit_mb, "MB", positive=True)
+    engine = get_engine(params, law)
+    n_control = engine.control_steps(t_end)
+    check_memory(
+        f"{horizon} with --record-every {every}",
+        _SIMULATE_OUTPUT_FACTOR * engine.record_bytes(n_control, every),
+        limit_mb,
+        "record every N-th step (--record-every N), shorten the run or raise --memory-limit",
+    )
+
+
+def cmd_simulate(args, out: Output) -> tuple[dict, str]:
+    """``cabctl simulate``: the run's summary; writes ``simulation.png``, the histories
+    (``simulation.npz`` or ``.csv``) and ``simulation.json``."""
+    params = load_params(args)
+    excitation = None if args.excitation == "none" else parse_excitation(args.excitation)
+    t_end = args.t_end
+    if t_end is None:
+        hint = getattr(excitation, "duration_hint", None)
+        t_end = hint if hint else 10.0
+    law = None
+    if args.damping is not None:
+        law = Passive(k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True))
+    every = args.record_every
+    horizon = f"--t-end {t_end:g} s" if args.t_end is not None else f"t_end {t_end:g} s"
+    if args.t_end is None and t_end != 10.0:
+        horizon = f"the excitation's length {t_end:g} s (give --t-end to shorten it)"
+    _check_simulation_memory(params, law, horizon, t_end, every, args.memory_limit)
+    result = simulate(
+        params,
+        excitation,
+        law,
+        t_end=t_end,
+        x0=_parse_x0(args.x0),
+        record_every=every,
+        memory_limit_mb=args.memory_limit,
+    )
+    summary = result.summary()
+    doc = {
+        "cab": params.name,
+        "excitation": args.excitation,
+        "controller": result.info["controller"],
+        "summary": summary,
+    }
+    out.figure("simulation.png", result.plot())
+    histories = f"simulation.{args.format}"
+    path = out.path(histories)
+    result.save(path)
+    out.files[histories] = path
+    out.text("simulation.json", dumps(doc))
+    lines = [f"simulated {summary['t_end_s']:.3f} s of the {params.name} cab, {args.excitation}"]
+    lines += [f"  {k:<22} {v:.6g}" for k, v in summary.items() if k != "t_end_s"]
+    return doc, "\n".join(lines)

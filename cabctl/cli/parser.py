@@ -1,0 +1,329 @@
+"""The command-line parser: every command, its options, and the checks of their values.
+
+The checks here run before a command starts: an empty path, and a numeric option outside
+its plausible range (:data:`_OPTION_RANGES`), each a :class:`~cabctl.cli.errors.UsageError`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from cabctl.cli.errors import UsageError
+
+__all__ = ["build_parser", "check_options", "check_paths"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, no usage dump
+        raise UsageError(message)
+
+
+#: Plausible ranges of the numeric options [option: (low, high, unit, reason)]; the
+#: library checks the sign (and its own ranges) with its own messages.
+_OPTION_RANGES = {
+    "t_end": ("--t-end", 0.01, 86400.0, "s", "from a few control steps to a day"),
+    "fmin": ("--fmin", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
+    "fmax": ("--fmax", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
+    "speed": ("--speed", 0.1, 300.0, "km/h", "a truck"),
+    "wavelength": ("--wavelength", 0.01, 1000.0, "m", "a road unevenness"),
+    "steps": ("--steps", 2, 10000, "-", "damper settings of a locus"),
+}
+
+
+def check_options(args) -> None:
+    """Reject numeric options outside :data:`_OPTION_RANGES` with the range and why;
+    values the library refuses anyway (zero, negative, reversed) are left to it."""
+    # lazily: cabctl.core.validation imports numpy, which `cabctl --help` does not need
+    # (at the top of this module it makes --help 3-4 times slower: 0.32 s against 0.08 s)
+    from cabctl.core.validation import Range, check_number
+
+    for attr, (option, low, high, unit, reason) in _OPTION_RANGES.items():
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        number = check_number(option, value, unit)  # finite
+        if number > 0 and not low <= number <= high:
+            limits = Range(low, high, unit, reason)
+            raise UsageError(
+                f"{option} = {value!r} [{unit}]: must be {limits.describe()} ({reason})"
+            )
+    if isinstance(getattr(args, "damping", None), float):
+        from cabctl.cab.params import RANGES  # lazily, as above: numpy
+
+        check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
+    # --x0 values are checked by the library against the cab's limits (cabctl.cab.state_limits)
+
+
+def check_paths(args) -> None:
+    """Reject an empty ``--out=`` or ``--params=`` (argparse takes the empty string)."""
+    for option in ("out", "params"):
+        if getattr(args, option, None) == "":
+            raise UsageError(f"--{option}: empty path")
+
+
+def _study_folder(args) -> str:
+    """A sweep's results folder without ``--out``: ``<spec>_study`` beside the spec, so
+    running the same spec again resumes it."""
+    spec = Path(args.spec)
+    return str(spec.with_name(f"{spec.stem}_study"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command (its name in ``command``; see :mod:`cabctl.cli.commands`)."""
+    common = _Parser(add_help=False)
+    common.add_argument(
+        "--params", metavar="FILE.toml", help="cab parameters (default: built-in cab)"
+    )
+    common.add_argument("--json", action="store_true", help="print one JSON document")
+    common.add_argument("--out", metavar="DIR", help="write figures and a JSON summary here")
+    model = _Parser(add_help=False)
+    model.add_argument(
+        "--model",
+        choices=("general", "eq10"),
+        default="general",
+        help="linear model: exact small-motion with preload, or the paper's Eq. 10",
+    )
+
+    parser = _Parser(prog="cabctl", description="Semi-active damping of suspended truck cabs.")
+    parser.add_argument("--version", action="version", version="cabctl 0.1.0")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("params", parents=[common], help="print the effective parameters")
+    p.add_argument("--template", action="store_true", help="print an annotated template")
+
+    p = sub.add_parser("modes", parents=[common, model], help="natural frequencies and modes")
+
+    p = sub.add_parser("ratios", parents=[common], help="adverse frequency ratios (Table 1)")
+    p.add_argument(
+        "--source",
+        action="append",
+        metavar="NAME=HZ",
+        help="an excitation source; repeat for more (default: typical truck set)",
+    )
+    p.add_argument("--speed", type=float, metavar="KM/H", help="vehicle speed [km/h]")
+    p.add_argument("--wavelength", type=float, metavar="M", help="road wavelength [m]")
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=10.0,
+        metavar="PCT",
+        help="detuning tolerance [%%] (default 10)",
+    )
+    p.add_argument(
+        "--frequencies",
+        choices=("eq11", "modal"),
+        default="eq11",
+        help="lambda1..6 from Eq. 11 (partial, the paper's) or from the coupled "
+        "modes of the general model (lambda4 = roll mode, lambda5 = pitch, ...)",
+    )
+    p.add_argument("--fmin", type=float, default=0.2, help="map range start [Hz]")
+    p.add_argument("--fmax", type=float, default=20.0, help="map range end [Hz]")
+
+    p = sub.add_parser("bode", parents=[common, model], help="frame-to-seat transmissibility")
+    p.add_argument("--fmin", type=float, default=0.1, help="start frequency [Hz]")
+    p.add_argument("--fmax", type=float, default=30.0, help="end frequency [Hz]")
+
+    p = sub.add_parser("poles", parents=[common], help="pole map of both linear models")
+
+    p = sub.add_parser("simulate", parents=[common], help="simulate the nonlinear cab")
+    p.add_argument(
+        "--excitation",
+        default="none",
+        metavar="SPEC",
+        help="frame motion, e.g. sine:amplitude=0.005,frequency=1,pattern=torsion; "
+        "sweep:..., bump:..., road:class=C,speed_kmh=60 (default none)",
+    )
+    p.add_argument(
+        "--t-end",
+        type=float,
+        metavar="S",
+        help="simulated time [s] (default: the excitation's natural length or 10)",
+    )
+    p.add_argument(
+        "--x0",
+        action="append",
+        metavar="NAME=VALUE",
+        help="initial state offset, e.g. theta=0.01 [rad]; repeat for more",
+    )
+    p.add_argument(
+        "--record-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="keep every N-th integration step (and the last) in the files and figure; "
+        "the summary stays exact (default 1)",
+    )
+    p.add_argument(
+        "--memory-limit",
+        type=float,
+        metavar="MB",
+        help="refuse a run that would need more memory [MB] (default: half of the "
+        "available memory, or $CABCTL_MEMORY_LIMIT_MB)",
+    )
+    p.add_argument(
+        "--damping",
+        type=float,
+        metavar="N_S_M",
+        help="passive damping of every mount [N s/m] (default: the cab's)",
+    )
+    p.add_argument(
+        "--format",
+        choices=("npz", "csv"),
+        default="npz",
+        help="time-history file format (default npz)",
+    )
+
+    p = sub.add_parser(
+        "suppress", parents=[common], help="compare damper laws on a scenario (the main job)"
+    )
+    p.add_argument(
+        "--scenario",
+        default="parametric_roll",
+        help="parametric_roll (default), roll_resonance, pitch_resonance, "
+        "accelerating, random_road",
+    )
+    p.add_argument(
+        "--road",
+        default="random_road",
+        help="a second scenario run alongside, for comfort where the cab is stable "
+        "(default random_road; none: skip)",
+    )
+
+    p = sub.add_parser("locus", parents=[common, model], help="poles versus damper setting")
+    p.add_argument("--steps", type=int, default=61, help="number of k_z settings")
+
+    def periodic(p):
+        p.add_argument(
+            "--pattern",
+            default="heave",
+            choices=("heave", "torsion", "bending", "warp"),
+            help="frame pattern (default heave)",
+        )
+        p.add_argument("--axis", default="z", choices=("x", "y", "z"), help="direction")
+        p.add_argument(
+            "--damping",
+            metavar="soft|hard|N_S_M",
+            help="fixed dampers: k_min, k_max or one value [N s/m] (default: the cab's)",
+        )
+
+    p = sub.add_parser(
+        "stability", parents=[common], help="Floquet stability chart under a frame sine"
+    )
+    periodic(p)
+    p.add_argument("--f-span", default="0.3:3", metavar="LOW:HIGH", help="frequencies [Hz]")
+    p.add_argument("--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="amplitudes [m]")
+    p.add_argument("--grid", default="40x30", metavar="NFxNA", help="points (default 40x30)")
+
+    p = sub.add_parser(
+        "frequency-response",
+        parents=[common],
+        help="branches of periodic responses over frequency, with folds (jumps)",
+    )
+    periodic(p)
+    p.add_argument("--amplitude", type=float, default=0.005, help="frame amplitude [m]")
+    p.add_argument("--f-span", default="0.2:2", metavar="LOW:HIGH", help="frequencies [Hz]")
+    p.add_argument(
+        "--main-only",
+        action="store_true",
+        help="follow only the main branch, not the branches crossing it at its branch points",
+    )
+
+    p = sub.add_parser(
+        "sweep",
+        parents=[common],
+        help="a design study from a sweep spec: every run stored as it finishes, Pareto fronts",
+    )
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
+    p.add_argument(
+        "--workers",
+        type=float,
+        default=None,
+        help="worker processes (threads with --threads; the LocalCluster's workers with "
+        "--cluster local) (default 2)",
+    )
+    p.add_argument(
+        "--threads",
+        action="store_true",
+        help="run in --workers threads of this process instead of processes",
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="local|tcp://HOST:PORT",
+        help="run on a Dask cluster: a LocalCluster of --workers, or a running scheduler",
+    )
+    p.add_argument("--batch", type=float, default=32, help="runs per task (default 32)")
+    p.set_defaults(default_out=_study_folder)
+
+    p = sub.add_parser(
+        "tune",
+        parents=[common],
+        help="tune a damper law: least seat a_w on a road, within a stroke limit, stable",
+    )
+    p.add_argument("law", metavar="LAW", help="passive (k_z), skyhook (k_sky) or triggered")
+    p.add_argument(
+        "--road",
+        default="random_road",
+        metavar="SPEC|NAME",
+        help="the road: a scenario or an excitation spec (default random_road: ISO 8608 "
+        "class C, 60 km/h, seed 1, 30 s)",
+    )
+    p.add_argument(
+        "--seeds", metavar="N,N,...", help="road seeds to average a_w over (default the road's)"
+    )
+    p.add_argument("--t-end", type=float, metavar="S", help="road horizon [s] (default 30)")
+    p.add_argument(
+        "--stroke-limit",
+        type=float,
+        metavar="M",
+        help="largest mount stroke allowed on the road [m] (default: the free stroke to "
+        "the end stops, 0.035 on the default cab)",
+    )
+    stability = p.add_mutually_exclusive_group()
+    stability.add_argument(
+        "--instability",
+        default="parametric_roll",
+        metavar="SPEC|NAME",
+        help="where the law must stay stable (default parametric_roll): Floquet for "
+        "passive, a simulation for the switching laws",
+    )
+    stability.add_argument("--no-stability", action="store_true", help="do not check stability")
+    p.add_argument(
+        "--roll-limit",
+        type=float,
+        metavar="RAD",
+        help="switching laws: largest peak roll on the instability run [rad] (default "
+        "twice the initial roll, 0.002; passive laws are judged by Floquet instead)",
+    )
+    p.add_argument("--per-axle", action="store_true", help="passive, skyhook: one value per axle")
+    p.add_argument(
+        "--bounds",
+        action="append",
+        metavar="NAME=LOW:HIGH",
+        help="search bounds of a tuned parameter; repeat for more (default k_min:k_max; "
+        "alarm_level=0.05:3, release_level=0:1, drift_per_s=0:1)",
+    )
+    p.add_argument(
+        "--method",
+        default="refine",
+        metavar="refine|brent|grid",
+        help="refine: a coarse grid, then grids at half the spacing around the best "
+        "point (default); brent: the coarse grid, then bounded Brent (one parameter); "
+        "grid: the coarse grid alone",
+    )
+    p.add_argument(
+        "--points",
+        type=int,
+        metavar="N",
+        help="coarse grid points per parameter (default 11, 7, 5 for 1, 2, 3 parameters)",
+    )
+    p.add_argument(
+        "--rounds",
+        type=int,
+        metavar="N",
+        help="refinement rounds, each halving the spacing (default 6, 5, 4)",
+    )
+
+    p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
+    p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")
+    return parser
