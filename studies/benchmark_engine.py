@@ -285,7 +285,8 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     from cabctl.design.design_metrics import StabilityCase, design_values
     from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability
-    from cabctl.floquet.cab import compiled_period_map, forcing_parameters, resolve_damping
+    from cabctl.floquet.cab_period_map import compiled_period_map, forcing_parameters
+    from cabctl.floquet.cab_stability import resolve_damping
     from cabctl.sim.library_cache import compile_counts
 
     metric = "floquet_growth_rate_per_s"

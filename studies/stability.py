@@ -24,8 +24,12 @@ from matplotlib.figure import Figure
 
 from cabctl import CabParams, simulate
 from cabctl.design.scenarios import scenario
-from cabctl.floquet import frequency_response, stability_chart, stepped_sine_response
-from cabctl.floquet.cab import RESPONSE_ROWS
+from cabctl.floquet import (
+    RESPONSE_ROWS,
+    frequency_response,
+    stability_chart,
+    stepped_sine_response,
+)
 from controllers import Passive
 
 #: Frame torsion amplitude of the torsion frequency response [m].

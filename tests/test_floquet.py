@@ -228,7 +228,7 @@ def test_parametric_period_map_gives_the_constant_multipliers_to_round_off(monke
     from rest, the parametric path settles by its period map instead of a simulation:
     another guess, the same orbit to Newton's tolerance (1e-10 of the state): 1e-8 on the
     multipliers (measured 3e-12 here, 3e-10 at 1.32 Hz)."""
-    monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
+    monkeypatch.setattr("cabctl.floquet.cab_period_map._PARAMETRIC_CHUNKS", {})
     stability(spread(CAB, 0.05, 1.2), HEAVE, "soft", settle_periods=10, parametric=True)
     verdicts = []
     # from the design pose: the rolling orbit; from the hard cab's: one without roll
@@ -253,7 +253,7 @@ def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
     finds that library on disk, its code the same to the byte: no compile."""
     from cabctl.sim.library_cache import compile_counts
 
-    monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
+    monkeypatch.setattr("cabctl.floquet.cab_period_map._PARAMETRIC_CHUNKS", {})
     designs = [spread(CAB, f, k) for f, k in ((-0.05, 0.8), (0.0, 1.0), (0.04, 1.2))]
     before = compile_counts()
     rates = [
@@ -264,7 +264,7 @@ def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
     assert after["loads"] - before["loads"] == 1
     assert after["compiles"] - before["compiles"] <= 1
     assert len(set(np.round(rates, 6))) == len(designs)  # the designs differ
-    monkeypatch.setattr("cabctl.floquet.cab._PARAMETRIC_CHUNKS", {})
+    monkeypatch.setattr("cabctl.floquet.cab_period_map._PARAMETRIC_CHUNKS", {})
     stability(spread(CAB, 0.08, 1.4), HEAVE, "soft", settle_periods=10, parametric=True)
     again = compile_counts()
     assert (again["compiles"] - after["compiles"], again["loads"] - after["loads"]) == (0, 1)

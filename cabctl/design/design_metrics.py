@@ -48,7 +48,9 @@ import numpy as np
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.validation import check_number, short_repr
-from cabctl.excitation import Sine
+from cabctl.excitation import Sine, parse_excitation
+from cabctl.floquet.cab_period_map import parametric_variational_chunk
+from cabctl.floquet.cab_stability import check_periodic, resolve_damping, stability
 
 #: The words a case's damping can be: k_min, k_max, the cab's own k_z.
 DAMPING_WORDS = ("soft", "hard", "passive")
@@ -87,8 +89,6 @@ class StabilityCase:
     frequencies_hz: tuple = ()
 
     def __post_init__(self):
-        from cabctl.floquet.cab import check_periodic
-
         check_periodic(self.excitation)
         object.__setattr__(self, "damping", check_damping("damping", self.damping))
         periods = check_number(
@@ -126,8 +126,6 @@ class StabilityCase:
         ParameterError
             A numeric damping outside the design's plausible range.
         """
-        from cabctl.floquet.cab import resolve_damping
-
         return resolve_damping(params, None if self.damping == "passive" else self.damping)
 
     def to_dict(self) -> dict:
@@ -170,8 +168,6 @@ def stability_case(table: Mapping, where: str = "[stability]") -> StabilityCase:
     :func:`cabctl.excitation.parse_excitation`), ``damping``, ``settle_periods`` and
     ``frequencies`` (a list [Hz] or a range ``{start, stop, num}``); errors name ``where``
     and the key."""
-    from cabctl.excitation import parse_excitation
-
     if not isinstance(table, Mapping):
         raise ParameterError(f"{where} = {short_repr(table)}: expected a table")
     keys = ("excitation", "damping", "settle_periods", "frequencies")
@@ -268,7 +264,7 @@ DESIGN_METRICS: dict[str, DesignMetric] = {
 
 
 def floquet_verdict(params: CabParams, case: StabilityCase):
-    """The :class:`~cabctl.floquet.cab.Stability` of ``params`` in ``case``, on the
+    """The :class:`~cabctl.floquet.cab_stability.Stability` of ``params`` in ``case``, on the
     parametric period map (one library per structure): at the worst of the case's
     frequencies (:meth:`StabilityCase.excitations`), the largest growth rate.
 
@@ -277,8 +273,6 @@ def floquet_verdict(params: CabParams, case: StabilityCase):
     SimulationError
         No periodic orbit found (the message says why).
     """
-    from cabctl.floquet import stability
-
     damping = case.damping_of(params)
     worst = None
     for excitation in case.excitations():
@@ -301,8 +295,6 @@ def load_period_map(params: CabParams, case: StabilityCase) -> None:
     """Build, or load from the disk cache, the compiled period map the verdicts of the
     designs of ``params``'s structure run on in ``case`` (a study does it before its
     workers fork, so they inherit it)."""
-    from cabctl.floquet.cab import parametric_variational_chunk
-
     parametric_variational_chunk(params, case.excitation.axis, True)
 
 

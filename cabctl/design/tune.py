@@ -1189,7 +1189,7 @@ def tune(
     else:
         case = resolve_case(instability, params, "instability", instability_t_end)
         if law == "passive":
-            from cabctl.floquet.cab import check_periodic
+            from cabctl.floquet.cab_stability import check_periodic
 
             try:
                 check_periodic(case.excitation)

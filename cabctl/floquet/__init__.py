@@ -5,20 +5,21 @@ Generic tools for any CasADi system ``(x, t[, p]) -> dx/dt`` (:mod:`cabctl.floqu
 at ``w``, ``(x, t, w) -> dx/dt`` (:mod:`cabctl.floquet.continuation`): :func:`continue_orbits`
 (branches through folds), :func:`stepped_sine` (the test-bench sweep),
 :func:`duffing_harmonic_balance` and :func:`duffing_backbone` (closed-form overlays).
-For the cab under a steady sine (:mod:`cabctl.floquet.cab`): :func:`stability`,
-:func:`stability_chart`, :func:`frequency_response` (with the branches crossing it at its
-branch points), :func:`stepped_sine_response` (the rig's sweep, simulated).
+For the cab under a steady sine: :func:`stability` (:mod:`cabctl.floquet.cab_stability`),
+:func:`stability_chart` (:mod:`cabctl.floquet.cab_chart`), :func:`frequency_response` (with
+the branches crossing it at its branch points) and :func:`stepped_sine_response` (the rig's
+sweep, simulated; :mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
+(:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`).
 """
 
-from cabctl.floquet.cab import (
+from cabctl.floquet.cab_chart import StabilityChart, stability_chart
+from cabctl.floquet.cab_period_map import RESPONSE_ROWS
+from cabctl.floquet.cab_response import (
     FrequencyResponse,
-    Stability,
-    StabilityChart,
     frequency_response,
-    stability,
-    stability_chart,
     stepped_sine_response,
 )
+from cabctl.floquet.cab_stability import Stability, stability
 from cabctl.floquet.continuation import (
     Branch,
     SteppedSine,
@@ -36,6 +37,7 @@ from cabctl.floquet.orbits import (
 )
 
 __all__ = [
+    "RESPONSE_ROWS",
     "Branch",
     "FrequencyResponse",
     "PeriodicOrbit",

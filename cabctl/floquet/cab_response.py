@@ -1,0 +1,359 @@
+"""Frequency responses of the cab under a steady sine of fixed amplitude.
+
+:func:`frequency_response` continues the cab's periodic responses over frequency
+(:func:`cabctl.floquet.continuation.trace_branch` on the cab's period map), through its
+folds and onto the branches crossing it at its branch points; :func:`stepped_sine_response`
+is the rig's view of the same case, a simulated sine stepped up and back down in frequency.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError
+from cabctl.core.plotting import new_figure
+from cabctl.core.signals import AXES, MOUNT_NAMES, MOUNT_PATTERNS, STATES
+from cabctl.core.validation import check_choice, check_number
+from cabctl.excitation import Sine
+from cabctl.floquet.cab_chart import draw_marks, mode_marks
+from cabctl.floquet.cab_period_map import (
+    CHUNK_STEPS,
+    RESPONSE_ROWS,
+    forcing_parameters,
+    output_chunk,
+    run_outputs,
+    run_variational,
+    settled_state,
+    variational_chunk,
+)
+from cabctl.floquet.cab_stability import resolve_damping
+from cabctl.floquet.continuation import (
+    Branch,
+    SteppedSine,
+    check_span,
+    plot_branch,
+    trace_branch,
+)
+from cabctl.sim.simulation import simulate
+from controllers import Passive
+
+__all__ = [
+    "CONTINUATION_STEP_S",
+    "FrequencyResponse",
+    "frequency_response",
+    "stepped_sine_response",
+]
+
+
+#: Largest RK4 step along a frequency response [s]: twice the simulation's, since each
+#: branch point needs several period maps (measured: multipliers within 1e-3 of the 1 ms
+#: ones off the stops, where the orbits are smooth).
+CONTINUATION_STEP_S = 2e-3
+
+
+class _CabBranchMap:
+    """The cab's period map over the forcing frequency for :func:`trace_branch`: a fixed
+    number of steps (so the map is smooth in ``w``), ``dx(T)/dw`` by a one-sided difference."""
+
+    def __init__(self, params, sine: Sine, k, steps: int, bump_stops: bool):
+        self.chunk = variational_chunk(params, sine.axis, bump_stops)
+        self.outputs = output_chunk(params, sine.axis, bump_stops)
+        self.forcing = forcing_parameters(sine, k)
+        self.calls = steps // CHUNK_STEPS
+        self.steps = steps
+        self.n = 12
+
+    def _p(self, w):
+        p = self.forcing.copy()
+        p[0] = w
+        return p
+
+    def advance(self, x0, w):
+        return run_variational(self.chunk, self.calls, x0, 2 * math.pi / w / self.steps, self._p(w))
+
+    def __call__(self, x0, w):
+        xT, M = self.advance(x0, w)
+        dw = 1e-7 * w  # one-sided: the truncation error 1e-7 relative is below Newton's tol
+        dxdw = (self._states(x0, w + dw)[0] - xT) / dw
+        return xT, M, dxdw
+
+    def _states(self, x0, w):
+        """The end state and the recorded rows over one period (no sensitivities)."""
+        return run_outputs(self.outputs, self.calls, x0, 2 * math.pi / w / self.steps, self._p(w))
+
+    def amplitude(self, x0, w):
+        rows = self._states(x0, w)[1]
+        return 0.5 * (rows.max(axis=1) - rows.min(axis=1))
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyResponse:
+    """The cab's periodic responses over frequency under a steady sine of fixed amplitude.
+
+    Attributes
+    ----------
+    branch : Branch
+        The branch continued from the response the cab settles to at the first frequency;
+        ``branch.amplitude`` has the rows of :data:`RESPONSE_ROWS`, ``branch.secondary``
+        the branches that cross it at its branch points (for a left-right symmetric cab,
+        the symmetric response giving way to a pair of mirror-image rolling ones).
+    pattern, axis : str
+        The frame pattern and its direction.
+    amplitude_m : float
+        The frame amplitude [m].
+    damping : ndarray (4,)
+        The fixed k_z [N s/m].
+    marks_hz : dict
+        Mode frequencies and twice them [Hz].
+    cab : str
+        The cab's name.
+    """
+
+    branch: Branch
+    pattern: str
+    axis: str
+    amplitude_m: float
+    damping: np.ndarray
+    marks_hz: dict
+    cab: str
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        """``branch.omega / 2 pi`` [Hz], in branch order (it turns back at folds)."""
+        return self.branch.omega / (2 * math.pi)
+
+    @property
+    def folds_hz(self) -> np.ndarray:
+        """Frequencies of the main branch's folds [Hz]: the jumps of a stepped sine."""
+        return self.branch.folds / (2 * math.pi)
+
+    @property
+    def branch_points_hz(self) -> np.ndarray:
+        """Frequencies of the main branch's branch points [Hz]."""
+        return self.branch.branch_points / (2 * math.pi)
+
+    @property
+    def branches(self) -> tuple:
+        """The main branch, then its secondary branches."""
+        return self.branch.branches
+
+    def response(self, row: str, branch: int = 0) -> np.ndarray:
+        """Half the peak-to-peak of one of :data:`RESPONSE_ROWS` along a branch (0: the
+        main one, k: its k-th secondary branch)."""
+        return self.branches[branch].amplitude[:, RESPONSE_ROWS.index(row)]
+
+    def largest_stroke_m(self, branch: int = 0) -> np.ndarray:
+        """The largest mount's stroke amplitude along a branch [m]."""
+        return np.max([self.response(f"stroke_{m}", branch) for m in MOUNT_NAMES], axis=0)
+
+    def _branch_dict(self, k: int) -> dict:
+        b = self.branches[k]
+        return {
+            "frequencies_hz": (b.omega / (2 * math.pi)).tolist(),
+            "stable": b.stable.tolist(),
+            "max_multiplier": np.abs(b.multipliers[:, 0]).tolist(),
+            "folds_hz": (b.folds / (2 * math.pi)).tolist(),
+            "branch_points_hz": (b.branch_points / (2 * math.pi)).tolist(),
+            "end": b.end,
+            "seat_acceleration_amplitude_m_s2": {
+                a: self.response(f"seat_acceleration_{a}", k).tolist() for a in AXES
+            },
+            "largest_stroke_amplitude_m": self.largest_stroke_m(k).tolist(),
+        }
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: the main branch's points at the top level, the secondary
+        branches under ``"secondary"``."""
+        return {
+            "cab": self.cab,
+            "pattern": self.pattern,
+            "axis": self.axis,
+            "amplitude_m": self.amplitude_m,
+            "damping_n_s_m": self.damping.tolist(),
+            **self._branch_dict(0),
+            "secondary": [self._branch_dict(k) for k in range(1, len(self.branches))],
+            "marks_hz": dict(self.marks_hz),
+        }
+
+    def plot(self, sweep=None):
+        """Seat acceleration amplitude (three axes) and the largest stroke amplitude against
+        frequency, every branch: stable parts solid, unstable dashed, folds (grey lines) and
+        branch points (circles) marked, mode frequencies dotted. Secondary branches are
+        drawn thinner, the stroke of each in its own colour. ``sweep``, a
+        :func:`stepped_sine_response` of the same case, adds its up and down sweeps'
+        largest stroke (triangles)."""
+        fig = new_figure(9.0, 7.0)
+        top, bottom = fig.subplots(2, 1, sharex=True)
+        colours = {a: f"C{i}" for i, a in enumerate(AXES)}
+        for k, b in enumerate(self.branches):
+            f = b.omega / (2 * math.pi)
+            lw = 1.8 if k == 0 else 0.9
+            for a in AXES:
+                plot_branch(
+                    top,
+                    f,
+                    self.response(f"seat_acceleration_{a}", k),
+                    b.stable,
+                    label=a if k == 0 else None,
+                    color=colours[a],
+                    lw=lw,
+                )
+            stroke = 1e3 * self.largest_stroke_m(k)
+            colour = "k" if k == 0 else f"C{k + 2}"
+            plot_branch(
+                bottom,
+                f,
+                stroke,
+                b.stable,
+                label=f"branch {k + 1}" if k else "main branch",
+                color=colour,
+                lw=lw,
+            )
+            for w in b.branch_points / (2 * math.pi):
+                i = int(np.argmin(np.abs(f - w)))
+                bottom.plot(w, stroke[i], "o", mfc="none", mec="k", ms=7)
+        for ax in (top, bottom):
+            for w in np.concatenate([b.folds for b in self.branches]) / (2 * math.pi):
+                ax.axvline(w, color="k", lw=0.8, alpha=0.4)
+            ax.grid(True, alpha=0.3)
+        low = min(b.omega.min() for b in self.branches) / (2 * math.pi)
+        high = max(b.omega.max() for b in self.branches) / (2 * math.pi)
+        draw_marks(top, self.marks_hz, low, high, label_at=top.get_ylim()[1])
+        draw_marks(bottom, self.marks_hz, low, high)
+        top.set_ylabel("seat acceleration amplitude [m/s²]")
+        top.legend(title="seat axis (dashed: unstable)")
+        bottom.set_ylabel("largest stroke amplitude [mm]")
+        bottom.set_xlabel("excitation frequency [Hz]")
+        if sweep is not None:
+            for name, w, amp, marker in (
+                ("stepped up", sweep.omega_up, sweep.amplitude_up, "^"),
+                ("stepped down", sweep.omega_down, sweep.amplitude_down, "v"),
+            ):
+                strokes = [RESPONSE_ROWS.index(f"stroke_{m}") for m in MOUNT_NAMES]
+                bottom.plot(
+                    w / (2 * math.pi),
+                    1e3 * amp[:, strokes].max(axis=1),
+                    marker,
+                    ms=4,
+                    mfc="none",
+                    color="0.35",
+                    label=f"{name} (simulated)",
+                )
+        if len(self.branches) > 1 or sweep is not None:
+            bottom.legend(title="o: branch point", fontsize="small")
+        k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
+        top.set_title(
+            f"Frequency response, {self.cab} cab, frame {self.pattern} "
+            f"{1e3 * self.amplitude_m:g} mm, k_z = {k} kN s/m (grey lines: folds)"
+        )
+        return fig
+
+
+def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
+    """The frame pattern, its direction and a positive amplitude [m], checked."""
+    return (
+        check_choice("pattern", pattern, MOUNT_PATTERNS),
+        check_choice("axis", axis, AXES),
+        check_number("amplitude_m", amplitude_m, "m", positive=True),
+    )
+
+
+def frequency_response(
+    params: CabParams,
+    pattern: str,
+    amplitude_m: float,
+    f_span_hz,
+    damping=None,
+    *,
+    axis: str = "z",
+    ds: float = 0.02,
+    bump_stops: bool = True,
+    switch: bool = True,
+) -> FrequencyResponse:
+    """The cab's branch of periodic responses over ``f_span_hz = (f_start, f_end)`` [Hz]
+    under a sine of ``amplitude_m`` [m] with the frame ``pattern``, by pseudo-arclength
+    continuation from the response the cab settles to at ``f_start``
+    (:func:`cabctl.floquet.continuation.trace_branch`). The period map takes the same
+    number of steps all along (the lowest frequency's, at most :data:`CONTINUATION_STEP_S`
+    each).
+    """
+    pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
+    f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
+    k = resolve_damping(params, damping)
+    sine = Sine(amplitude_m=amplitude, frequency_hz=f0, pattern=pattern, axis=axis)
+    # the same steps all along, so the map is smooth in w: the lowest frequency's, each at
+    # most CONTINUATION_STEP_S long
+    low = min(f0, f1)
+    steps = CHUNK_STEPS * max(4, math.ceil(1.0 / low / CONTINUATION_STEP_S / CHUNK_STEPS))
+    P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
+    start = settled_state(params, sine, k, 10, bump_stops)
+    branch = trace_branch(
+        P, 12, 2 * math.pi * f0, 2 * math.pi * f1, start, ds=ds, tol=1e-9, switch=switch
+    )
+    marks = mode_marks(params, k)
+    return FrequencyResponse(
+        branch=branch,
+        pattern=pattern,
+        axis=axis,
+        amplitude_m=amplitude,
+        damping=k,
+        marks_hz=marks,
+        cab=params.name,
+    )
+
+
+def stepped_sine_response(
+    params: CabParams,
+    pattern: str,
+    amplitude_m: float,
+    frequencies_hz,
+    damping=None,
+    *,
+    axis: str = "z",
+    settle_periods: int = 40,
+    bump_stops: bool = True,
+):
+    """The rig's view of a frequency response, by simulation (:func:`cabctl.simulate`, its
+    own 1 ms steps): a steady sine of ``amplitude_m`` [m] with the frame ``pattern`` stepped
+    up through ``frequencies_hz`` (increasing) [Hz] from rest and back down, each step
+    ``settle_periods`` periods long and starting from the previous step's end state, so
+    the jumps at the folds and their hysteresis show as a test bench records them.
+
+    Returns
+    -------
+    cabctl.floquet.SteppedSine
+        ``omega_*`` [rad/s]; ``amplitude_*`` half the peak-to-peak over each step's last
+        period of each of :data:`RESPONSE_ROWS` (columns).
+    """
+    pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
+    f = np.asarray(frequencies_hz, dtype=float).ravel()
+    if f.size < 2 or not np.all(np.isfinite(f)) or np.any(np.diff(f) <= 0) or f[0] <= 0:
+        raise ParameterError(
+            f"frequencies_hz = {frequencies_hz!r}: expected at least 2 increasing positive "
+            "values [Hz]"
+        )
+    periods = check_number("settle_periods", settle_periods, "-", positive=True)
+    law = Passive(k_z=tuple(float(v) for v in resolve_damping(params, damping)))
+    sine = Sine(amplitude_m=amplitude, frequency_hz=float(f[0]), pattern=pattern, axis=axis)
+
+    def sweep(order, x):
+        amps = []
+        for fk in order:
+            step = dataclasses.replace(sine, frequency_hz=float(fk), ramp_s=0.0)
+            run = simulate(params, step, law, t_end=int(periods) / fk, x0=x, bump_stops=bump_stops)
+            last = np.asarray(run.t) >= run.t[-1] - 1.0 / fk
+            rows = [np.asarray(run.x)[last, i] for i in range(len(STATES))]
+            rows += [np.asarray(run.outputs[r])[last] for r in RESPONSE_ROWS[len(STATES) :]]
+            amps.append([0.5 * np.ptp(r) for r in rows])
+            x = np.array(run.x[-1])
+        return np.array(amps), x
+
+    up, x = sweep(f, None)
+    down, _ = sweep(f[::-1], x)
+    w = 2 * math.pi * f
+    return SteppedSine(w, up, w[::-1].copy(), down)
