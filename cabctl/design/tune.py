@@ -93,8 +93,7 @@ from cabctl.core.validation import check_choice, check_number, short_repr
 from cabctl.design.scenarios import SCENARIOS, Scenario, scenario
 from cabctl.design.search import NoValidPointError, Trace, brent_search, refine_search
 from cabctl.excitation import Excitation, RoadExcitation
-from cabctl.floquet import stability
-from cabctl.floquet.cab import check_periodic
+from cabctl.floquet.cab_stability import check_periodic, stability
 from cabctl.sim.batch import sweep
 from cabctl.sim.engine import as_excitation
 from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD
