@@ -6,7 +6,7 @@ control laws of :mod:`controllers` can be imported before or after it.
 
 from __future__ import annotations
 
-import importlib
+from cabctl.core.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -62,14 +62,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'cabctl' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -8,20 +8,19 @@ stops (:mod:`~cabctl.cab.stops`), anti-roll bars and rods join them
 :mod:`~cabctl.cab.vector` lays its numbers out as the input of a parametric compiled step.
 """
 
-from cabctl.cab.linkage import AntiRollBar, Rod
-from cabctl.cab.mount import Mount
-from cabctl.cab.params import CabParams
-from cabctl.cab.springs import AirSpring, CubicSpring, LinearSpring, TabulatedSpring
-from cabctl.cab.stops import EndStop
+from cabctl.core.lazy import lazy_exports
 
-__all__ = [
-    "AirSpring",
-    "AntiRollBar",
-    "CabParams",
-    "CubicSpring",
-    "EndStop",
-    "LinearSpring",
-    "Mount",
-    "Rod",
-    "TabulatedSpring",
-]
+#: Public name -> the module that defines it (loaded on first use).
+_EXPORTS = {
+    "AirSpring": "cabctl.cab.springs",
+    "AntiRollBar": "cabctl.cab.linkage",
+    "CabParams": "cabctl.cab.params",
+    "CubicSpring": "cabctl.cab.springs",
+    "EndStop": "cabctl.cab.stops",
+    "LinearSpring": "cabctl.cab.springs",
+    "Mount": "cabctl.cab.mount",
+    "Rod": "cabctl.cab.linkage",
+    "TabulatedSpring": "cabctl.cab.springs",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -10,27 +10,24 @@ threads, processes or a Dask cluster by :mod:`~cabctl.design.execution`, stored 
 (:mod:`~cabctl.design.design_metrics`) and Pareto fronts (:mod:`~cabctl.design.pareto`).
 """
 
-from cabctl.design.pareto import ParetoFront, pareto_front
-from cabctl.design.scenarios import SCENARIOS, Scenario, scenario
-from cabctl.design.store import ResultStore
-from cabctl.design.study import StudyResult, run_study
-from cabctl.design.study_spec import StudySpec, load_spec
-from cabctl.design.suppress import Comparison, compare_laws
-from cabctl.design.tune import TuneResult, tune
+from cabctl.core.lazy import lazy_exports
 
-__all__ = [
-    "SCENARIOS",
-    "Comparison",
-    "ParetoFront",
-    "ResultStore",
-    "Scenario",
-    "StudyResult",
-    "StudySpec",
-    "TuneResult",
-    "compare_laws",
-    "load_spec",
-    "pareto_front",
-    "run_study",
-    "scenario",
-    "tune",
-]
+#: Public name -> the module that defines it (loaded on first use).
+_EXPORTS = {
+    "SCENARIOS": "cabctl.design.scenarios",
+    "Comparison": "cabctl.design.suppress",
+    "ParetoFront": "cabctl.design.pareto",
+    "ResultStore": "cabctl.design.store",
+    "Scenario": "cabctl.design.scenarios",
+    "StudyResult": "cabctl.design.study",
+    "StudySpec": "cabctl.design.study_spec",
+    "TuneResult": "cabctl.design.tune",
+    "compare_laws": "cabctl.design.suppress",
+    "load_spec": "cabctl.design.study_spec",
+    "pareto_front": "cabctl.design.pareto",
+    "run_study": "cabctl.design.study",
+    "scenario": "cabctl.design.scenarios",
+    "tune": "cabctl.design.tune",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

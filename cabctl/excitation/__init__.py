@@ -64,44 +64,30 @@ Modules
     :func:`parse_excitation`; its inverse is :func:`~cabctl.excitation.fields.to_spec`.
 """
 
-from cabctl.excitation.base import Excitation, FrameMotion, wheelbase
-from cabctl.excitation.bump import Bump
-from cabctl.excitation.chassis import chassis_transfer, frame_response
-from cabctl.excitation.periodic import Chirp, Sine
-from cabctl.excitation.road import (
-    DEFAULT_ROAD_UNIT_M,
-    DEFAULT_TRACK_M,
-    MIN_SPATIAL_FREQUENCY,
-    REFERENCE_SPATIAL_FREQUENCY,
-    ROAD_CLASSES,
-    RoadExcitation,
-    RoadProfile,
-    iso8608_profile,
-    iso8608_psd,
-    isotropic_coherence,
-    track_weights,
-)
-from cabctl.excitation.spec import parse_excitation
+from cabctl.core.lazy import lazy_exports
 
-__all__ = [
-    "DEFAULT_ROAD_UNIT_M",
-    "DEFAULT_TRACK_M",
-    "MIN_SPATIAL_FREQUENCY",
-    "REFERENCE_SPATIAL_FREQUENCY",
-    "ROAD_CLASSES",
-    "Bump",
-    "Chirp",
-    "Excitation",
-    "FrameMotion",
-    "RoadExcitation",
-    "RoadProfile",
-    "Sine",
-    "chassis_transfer",
-    "frame_response",
-    "iso8608_profile",
-    "iso8608_psd",
-    "isotropic_coherence",
-    "parse_excitation",
-    "track_weights",
-    "wheelbase",
-]
+#: Public name -> the module that defines it (loaded on first use).
+_EXPORTS = {
+    "DEFAULT_ROAD_UNIT_M": "cabctl.excitation.road",
+    "DEFAULT_TRACK_M": "cabctl.excitation.road",
+    "MIN_SPATIAL_FREQUENCY": "cabctl.excitation.road",
+    "REFERENCE_SPATIAL_FREQUENCY": "cabctl.excitation.road",
+    "ROAD_CLASSES": "cabctl.excitation.road",
+    "Bump": "cabctl.excitation.bump",
+    "Chirp": "cabctl.excitation.periodic",
+    "Excitation": "cabctl.excitation.base",
+    "FrameMotion": "cabctl.excitation.base",
+    "RoadExcitation": "cabctl.excitation.road",
+    "RoadProfile": "cabctl.excitation.road",
+    "Sine": "cabctl.excitation.periodic",
+    "chassis_transfer": "cabctl.excitation.chassis",
+    "frame_response": "cabctl.excitation.chassis",
+    "iso8608_profile": "cabctl.excitation.road",
+    "iso8608_psd": "cabctl.excitation.road",
+    "isotropic_coherence": "cabctl.excitation.road",
+    "parse_excitation": "cabctl.excitation.spec",
+    "track_weights": "cabctl.excitation.road",
+    "wheelbase": "cabctl.excitation.base",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

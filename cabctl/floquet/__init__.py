@@ -12,48 +12,29 @@ sweep, simulated; :mod:`cabctl.floquet.cab_response`), all on the cab's compiled
 (:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`).
 """
 
-from cabctl.floquet.cab_chart import StabilityChart, stability_chart
-from cabctl.floquet.cab_period_map import RESPONSE_ROWS
-from cabctl.floquet.cab_response import (
-    FrequencyResponse,
-    frequency_response,
-    stepped_sine_response,
-)
-from cabctl.floquet.cab_stability import Stability, stability
-from cabctl.floquet.continuation import (
-    Branch,
-    SteppedSine,
-    continue_orbits,
-    duffing_backbone,
-    duffing_harmonic_balance,
-    stepped_sine,
-)
-from cabctl.floquet.orbits import (
-    PeriodicOrbit,
-    floquet_multipliers,
-    multiplier_kind,
-    period_map,
-    periodic_orbit,
-)
+from cabctl.core.lazy import lazy_exports
 
-__all__ = [
-    "RESPONSE_ROWS",
-    "Branch",
-    "FrequencyResponse",
-    "PeriodicOrbit",
-    "Stability",
-    "StabilityChart",
-    "SteppedSine",
-    "continue_orbits",
-    "duffing_backbone",
-    "duffing_harmonic_balance",
-    "floquet_multipliers",
-    "frequency_response",
-    "multiplier_kind",
-    "period_map",
-    "periodic_orbit",
-    "stability",
-    "stability_chart",
-    "stepped_sine",
-    "stepped_sine_response",
-]
+#: Public name -> the module that defines it (loaded on first use).
+_EXPORTS = {
+    "RESPONSE_ROWS": "cabctl.floquet.cab_period_map",
+    "Branch": "cabctl.floquet.continuation",
+    "FrequencyResponse": "cabctl.floquet.cab_response",
+    "PeriodicOrbit": "cabctl.floquet.orbits",
+    "Stability": "cabctl.floquet.cab_stability",
+    "StabilityChart": "cabctl.floquet.cab_chart",
+    "SteppedSine": "cabctl.floquet.continuation",
+    "continue_orbits": "cabctl.floquet.continuation",
+    "duffing_backbone": "cabctl.floquet.continuation",
+    "duffing_harmonic_balance": "cabctl.floquet.continuation",
+    "floquet_multipliers": "cabctl.floquet.orbits",
+    "frequency_response": "cabctl.floquet.cab_response",
+    "multiplier_kind": "cabctl.floquet.orbits",
+    "period_map": "cabctl.floquet.orbits",
+    "periodic_orbit": "cabctl.floquet.orbits",
+    "stability": "cabctl.floquet.cab_stability",
+    "stability_chart": "cabctl.floquet.cab_chart",
+    "stepped_sine": "cabctl.floquet.continuation",
+    "stepped_sine_response": "cabctl.floquet.cab_response",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

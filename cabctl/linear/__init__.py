@@ -8,46 +8,33 @@ adverse frequency ratios), :mod:`~cabctl.linear.response` (frame-to-seat transmi
 Bode) and :mod:`~cabctl.linear.locus` (poles versus damping).
 """
 
-from cabctl.linear.adverse_map import AdverseMap, adverse_map
-from cabctl.linear.locus import DampingLocus, damping_locus
-from cabctl.linear.models import (
-    SecondOrderModel,
-    eq10_model,
-    general_model,
-    general_state_space,
-    geometric_stiffness,
-    heave_invariant_frequency,
-    natural_frequencies,
-    second_order,
-    state_space,
-    subsystems,
-)
-from cabctl.linear.modes import Mode, ModeSet, coupled_modes, modal_frequencies
-from cabctl.linear.ratios import AdverseRatios, ExcitationSource, adverse_ratios
-from cabctl.linear.response import Transmissibility, transmissibility
+from cabctl.core.lazy import lazy_exports
 
-__all__ = [
-    "AdverseMap",
-    "AdverseRatios",
-    "DampingLocus",
-    "ExcitationSource",
-    "Mode",
-    "ModeSet",
-    "SecondOrderModel",
-    "Transmissibility",
-    "adverse_map",
-    "adverse_ratios",
-    "coupled_modes",
-    "damping_locus",
-    "eq10_model",
-    "general_model",
-    "general_state_space",
-    "geometric_stiffness",
-    "heave_invariant_frequency",
-    "modal_frequencies",
-    "natural_frequencies",
-    "second_order",
-    "state_space",
-    "subsystems",
-    "transmissibility",
-]
+#: Public name -> the module that defines it (loaded on first use).
+_EXPORTS = {
+    "AdverseMap": "cabctl.linear.adverse_map",
+    "AdverseRatios": "cabctl.linear.ratios",
+    "DampingLocus": "cabctl.linear.locus",
+    "ExcitationSource": "cabctl.linear.ratios",
+    "Mode": "cabctl.linear.modes",
+    "ModeSet": "cabctl.linear.modes",
+    "SecondOrderModel": "cabctl.linear.models",
+    "Transmissibility": "cabctl.linear.response",
+    "adverse_map": "cabctl.linear.adverse_map",
+    "adverse_ratios": "cabctl.linear.ratios",
+    "coupled_modes": "cabctl.linear.modes",
+    "damping_locus": "cabctl.linear.locus",
+    "eq10_model": "cabctl.linear.models",
+    "general_model": "cabctl.linear.models",
+    "general_state_space": "cabctl.linear.models",
+    "geometric_stiffness": "cabctl.linear.models",
+    "heave_invariant_frequency": "cabctl.linear.models",
+    "modal_frequencies": "cabctl.linear.modes",
+    "natural_frequencies": "cabctl.linear.models",
+    "second_order": "cabctl.linear.models",
+    "state_space": "cabctl.linear.models",
+    "subsystems": "cabctl.linear.models",
+    "transmissibility": "cabctl.linear.response",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -10,9 +10,15 @@ run's divergence checks (:mod:`~cabctl.sim.divergence`) and the run metrics
 (:mod:`~cabctl.sim.metrics`).
 """
 
-from cabctl.sim.batch import SweepResult, sweep
-from cabctl.sim.result import SimulationResult
-from cabctl.sim.settings import RunSettings
-from cabctl.sim.simulation import simulate
+from cabctl.core.lazy import lazy_exports
 
-__all__ = ["RunSettings", "SimulationResult", "SweepResult", "simulate", "sweep"]
+#: Public name -> the module that defines it (loaded on first use).
+_EXPORTS = {
+    "RunSettings": "cabctl.sim.settings",
+    "SimulationResult": "cabctl.sim.result",
+    "SweepResult": "cabctl.sim.batch",
+    "simulate": "cabctl.sim.simulation",
+    "sweep": "cabctl.sim.batch",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
