@@ -512,9 +512,13 @@ def test_parameter_files_that_are_not_parameter_files(tmp_path, out, make, match
 
 # ------------------------------------------------------------------- interrupts
 def _interrupted(tmp_path, out, sig) -> subprocess.CompletedProcess:
-    """Start ``cabctl suppress --out out``, wait until it is working, send ``sig``."""
+    """Start a long ``cabctl simulate --out out`` (10 min of road: seconds of work, while
+    the suppression scenarios take well under a second once compiled), wait until it is
+    working, send ``sig``."""
+    road = "road:class=C,speed_kmh=60,seed=1"
+    argv = ["simulate", "--excitation", road, "--t-end", "600", "--record-every", "100"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cabctl", "suppress", "--out", str(out)],
+        [sys.executable, "-m", "cabctl", *argv, "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -903,9 +903,9 @@ def test_ranges_table_is_complete_and_documented():
         assert 0 < r.low < r.high and math.isfinite(r.high), field
         assert r.unit and r.reason, field
     table = ranges_table()
-    import cabctl.cab.params
+    import cabctl.cab.ranges
 
-    assert table in cabctl.cab.params.__doc__  # the module documents the one table
+    assert table in cabctl.cab.ranges.__doc__  # the module documents the one table
     for field in RANGES:
         assert f"| `{field}` |" in table
     assert "| `mass` | 10 .. 20000 | kg | a truck cab |" in table
