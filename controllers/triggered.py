@@ -173,7 +173,7 @@ class LyapunovTriggered(ControlLaw):
         The subsystems whose CUSUM raises k_z (:data:`cabctl.model.lyapunov.SUBSYSTEMS`); default
         :data:`WATCHED`.
 
-    Defaults were chosen by measurement (``studies/detector.py``; README).
+    Defaults were chosen by measurement (``studies/detector.py``; docs/results.md).
 
     Signals
     -------

@@ -1,12 +1,10 @@
-"""check_law, the protocol's conformance checker: it passes every law of the package and a
-user's law, and names the law and the defect of each kind of broken law, also when the
-engine meets it."""
+"""check_law, the protocol's conformance checker: it passes every law of the package (the
+documentation's example law: ``tests/test_docs.py``) and names the law and the defect of
+each kind of broken law, also when the engine meets it."""
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import ClassVar
 
 import casadi as ca
@@ -46,28 +44,6 @@ def test_every_law_of_the_package_conforms(law):
     for name in law.numeric_fields:
         if name != "Q":  # None resolves to a P of another name: nothing to vary
             assert name in report.checked_fields, name
-
-
-# ------------------------------------------------------------------- a user's good law
-def readme_law_source() -> str:
-    """The example of the README's "Write your own damper law" section."""
-    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
-    section = text.split("## Write your own damper law", 1)[1]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
-
-
-def test_the_readme_example_law_runs_and_conforms():
-    namespace: dict = {}
-    exec(compile(readme_law_source(), "README.md", "exec"), namespace)
-    law = namespace["RollRateDamping"]()
-    report = check_law(law, DEFAULT)
-    assert report.checked_fields == ("gain",)
-    r = simulate(DEFAULT, None, law, t_end=1.0, x0={"theta": 0.02})
-    # k_z = k_min + gain |omega_x|, clipped to the range, after the valve lag
-    assert r.k_z.max() > DEFAULT.damping_min.max() and r.k_z.min() >= DEFAULT.damping_min.min()
-    np.testing.assert_allclose(r.signals["roll_rate"][::5][1:-1], r.x[::5, 9][1:-1], atol=1e-12)
-    stiffer = namespace["RollRateDamping"](gain=4 * law.gain)
-    assert stiffer.structure_key() == law.structure_key()  # no recompilation for a new gain
 
 
 # ------------------------------------------------------------------------ broken laws
@@ -258,36 +234,3 @@ def test_sensors_by_name():
     with pytest.raises(KeyError, match=r"sensors\['roll'\]: not a state"):
         sensors["roll"]
     assert len(MOUNT_NAMES) == sensors.stroke.numel()
-
-
-README_MISTAKES = {
-    # the README's table: a change to the example law, and the message check_law gives
-    "reads self.gain": (
-        ('parameters["gain"] * ca.fabs', "self.gain * ca.fabs"),
-        "roll-rate damping (RollRateDamping).symbolic_step reads the numeric field 'gain' "
-        "from self: it would be compiled in as a constant and shared by every law of the "
-        "same structure; read parameters['gain'] instead",
-    ),
-    "leaves gain out": (
-        (
-            '{"gain": self.gain, "k_min": cab.damping_min}',
-            '{"gain": 2e5, "k_min": cab.damping_min}',
-        ),
-        "the numeric field 'gain' does not reach parameters(): two laws that differ in 'gain' "
-        "get the same parameter vector",
-    ),
-}
-
-
-@pytest.mark.parametrize("case", README_MISTAKES)
-def test_the_readme_mistakes_give_the_messages_it_shows(case):
-    (old, new), message = README_MISTAKES[case]
-    source = readme_law_source()
-    assert old in source
-    namespace: dict = {}
-    exec(compile(source.replace(old, new), "README.md", "exec"), namespace)
-    with pytest.raises(TypeError) as info:
-        check_law(namespace["RollRateDamping"](), DEFAULT)
-    assert message in str(info.value)
-    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
-    assert message.split(": ", 1)[-1][:60] in readme.replace("`", "")

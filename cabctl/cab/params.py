@@ -69,7 +69,8 @@ STANDARD_GRAVITY = 9.80665
 
 #: Physically plausible values of every parameter field: field -> Range(low, high, unit,
 #: reason, zero). Checked by CabParams, Mount and the springs; rendered by
-#: :func:`ranges_table` (module docstring, README) and quoted in the TOML template.
+#: :func:`ranges_table` (module docstring, docs/errors-and-limits.md) and quoted in the TOML
+#: template.
 #: Vector fields (``position``, ``seat``) bound the magnitude of each coordinate;
 #: ``inertia`` bounds the principal moments.
 RANGES: dict[str, Range] = {
@@ -544,8 +545,9 @@ class CabParams:
     # ----------------------------------------------------------------------- constructors
     @classmethod
     def default(cls) -> CabParams:
-        """The built-in real cab (MathWorks Simscape 3-axle truck cab, adapted; README).
+        """The built-in real cab (MathWorks Simscape 3-axle truck cab, adapted).
 
+        The adaptations are tabulated in ``docs/model-and-conventions.md``.
         Mass, inertia and mount positions are the published ones. The published progressive
         springs (front 13.5 kN/m rebound / 40 kN/m bump, rear 13.8 / 20 kN/m, the rate
         rising steeply, to hundreds of kN/m, near +-35 mm) are represented by polytropic air

@@ -23,7 +23,7 @@ The metric, in :data:`DESIGN_METRICS`:
 The damping of the case is by default ``"soft"``: every mount's k_min, the softest setting
 a semi-active law commands (the triggered law's calm state, an on-off law's off phases),
 where the cab's parametric instabilities live (at k_max the default cab is stable over the
-whole heave chart of the README). A negative rate there says the design stays stable in
+whole heave chart of docs/results.md). A negative rate there says the design stays stable in
 that case without the law raising the damping; a positive one, that it relies on the law
 to, and how fast the motion grows until it does. The other choices are ``"hard"`` (k_max),
 ``"passive"`` (the cab's own k_z: a passive damper of that rate) and a number or four

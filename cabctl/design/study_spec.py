@@ -19,7 +19,7 @@ A spec::
 
     [sweep]                        # a grid: every combination
     "mounts.*.position.y" = { start = 0.55, stop = 0.75, num = 5 }
-    "mounts.*.spring.volume" = [0.008, 0.010, 0.012]
+    "mounts.*.spring.volume" = [0.0020, 0.0025, 0.0030]   # [m^3]; default 2.3 / 2.8 l
     "law.k_sky" = [2000.0, 4000.0]
     "excitation.speed_kmh" = [30, 60, 90]
 
