@@ -16,13 +16,17 @@ A control law is a frozen dataclass deriving from :class:`ControlLaw`. It declar
 
 and implements two methods:
 
-- ``parameters(cab) -> {name: value}`` -- its numeric parameters [SI], numbers or arrays,
+- ``parameters(params) -> {name: value}`` -- its numeric parameters [SI], numbers or arrays,
   by name; the engine packs them into one vector (:class:`Layout`);
-- ``symbolic_step(state, sensors, parameters, cab, period) -> Step`` -- one control step
+- ``symbolic_step(state, sensors, parameters, params, period) -> Step`` -- one control step
   written with CasADi operations: ``state`` and ``parameters`` are read by name
   (``parameters["k_on"]``), the :class:`Sensors` by name or attribute
   (``sensors["omega_x"]``, ``sensors.stroke_rate``); it returns the commanded ``k_z`` per
   mount [N s/m], the next state by name and the signals by name.
+
+``params`` is the cab the law runs on (a :class:`~cabctl.cab.params.CabParams`, or a
+stand-in whose numbers are symbols, :class:`~cabctl.cab.vector.DampingRangeCab`);
+``parameters`` are the law's own numbers.
 
 The engine (:mod:`cabctl.sim.engine`) builds the step once per structure through
 :func:`build_step`, from a copy of the law whose numeric fields cannot be read (reading one
@@ -45,155 +49,10 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.core.errors import CabDependentError, ParameterError
+from cabctl.core.layout import Layout, NamedValues, as_expression
 from cabctl.core.signals import FRAME_INPUTS, SENSORS, STATES
-
-
-# --------------------------------------------------------------------------- named vectors
-@dataclass(frozen=True)
-class Layout:
-    """Names and shapes of the entries of a flat vector.
-
-    Each entry is stored column-major (``ravel(order="F")``), as CasADi reshapes.
-
-    Attributes
-    ----------
-    entries : tuple of (str, tuple of int)
-        Name and shape of each entry, in order (shape ``()`` for a number).
-    """
-
-    entries: tuple[tuple[str, tuple[int, ...]], ...] = ()
-
-    @classmethod
-    def of(cls, values: Mapping[str, Any], what: str = "values") -> Layout:
-        """The layout of a mapping of names to numbers or arrays."""
-        if not isinstance(values, Mapping):
-            raise TypeError(f"{what}: expected a mapping of names to numbers or arrays")
-        entries = []
-        for name, value in values.items():
-            if not isinstance(name, str) or not name.isidentifier():
-                raise TypeError(f"{what}: name {name!r} is not an identifier")
-            entries.append((name, tuple(int(n) for n in np.shape(value))))
-        return cls(tuple(entries))
-
-    @classmethod
-    def of_sizes(cls, sizes: Mapping[str, int]) -> Layout:
-        """A layout of vectors of the given sizes (``{"filter": 3, "latch": 1}``)."""
-        return cls(tuple((name, () if n == 1 else (int(n),)) for name, n in sizes.items()))
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """The entry names."""
-        return tuple(name for name, _ in self.entries)
-
-    @property
-    def size(self) -> int:
-        """Length of the packed vector."""
-        return sum(_count(shape) for _, shape in self.entries)
-
-    def _slices(self):
-        start = 0
-        for name, shape in self.entries:
-            n = _count(shape)
-            yield name, shape, slice(start, start + n)
-            start += n
-
-    def pack(self, values: Mapping[str, Any], what: str = "values") -> np.ndarray:
-        """The flat float vector of ``values`` (same names and shapes as the layout)."""
-        if set(values) != set(self.names):
-            raise TypeError(
-                f"{what}: names {sorted(values)} differ from the layout's {sorted(self.names)}"
-            )
-        out = np.empty(self.size)
-        for name, shape, part in self._slices():
-            value = np.asarray(values[name], dtype=float)
-            if value.shape != shape:
-                raise TypeError(f"{what}[{name!r}]: shape {value.shape}, layout has {shape}")
-            out[part] = value.ravel(order="F")
-        return out
-
-    def unpack(self, vector) -> dict[str, Any]:
-        """The entries of a packed numeric vector by name (numbers and arrays)."""
-        vector = np.asarray(vector, dtype=float)
-        if vector.shape != (self.size,):
-            raise TypeError(f"vector of shape {vector.shape}, layout has {self.size} values")
-        out = {}
-        for name, shape, part in self._slices():
-            value = vector[part].reshape(shape, order="F") if shape else float(vector[part][0])
-            out[name] = value
-        return out
-
-    def pack_symbolic(self, values: Mapping[str, Any], what: str = "values"):
-        """The CasADi column of ``values`` (each an expression of its entry's shape)."""
-        if set(values) != set(self.names):
-            missing = sorted(set(self.names) - set(values))
-            extra = sorted(set(values) - set(self.names))
-            raise TypeError(f"{what}: missing {missing}, not declared {extra}")
-        parts = []
-        for name, shape, _ in self._slices():
-            value = _expression(values[name], f"{what}[{name!r}]")
-            if value.numel() != _count(shape) or (len(shape) == 2 and value.shape != shape):
-                raise TypeError(
-                    f"{what}[{name!r}]: shape {value.shape}, expected {shape or 'a number'}"
-                )
-            parts.append(ca.vec(value))
-        return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
-
-    def view(self, vector) -> NamedValues:
-        """Named access to the entries of a CasADi column laid out by this layout."""
-        return NamedValues(self, vector)
-
-    def element_names(self) -> tuple[str, ...]:
-        """One name per element of the packed vector: ``k_on[0]``, ``P[3,1]``, ``gain``."""
-        names = []
-        for name, shape, _ in self._slices():
-            if not shape:
-                names.append(name)
-            else:
-                for index in np.ndindex(*shape[::-1]):  # column-major order
-                    names.append(f"{name}[{','.join(str(i) for i in index[::-1])}]")
-        return tuple(names)
-
-
-def _count(shape: tuple[int, ...]) -> int:
-    return int(np.prod(shape, dtype=int)) if shape else 1
-
-
-def _expression(value, what: str):
-    """``value`` as a CasADi SX expression, or TypeError naming ``what``."""
-    try:
-        return ca.SX(value)
-    except Exception as exc:
-        raise TypeError(f"{what} is {type(value).__name__}, not a CasADi expression") from exc
-
-
-class NamedValues(Mapping):
-    """Read-only named view of a CasADi column laid out by a :class:`Layout`.
-
-    ``values["k_on"]`` is the entry reshaped to its shape (a column for a vector, a matrix
-    for a 2-D entry, 1x1 for a number).
-    """
-
-    def __init__(self, layout: Layout, vector):
-        self._layout = layout
-        self._parts = {}
-        for name, shape, part in layout._slices():
-            value = vector[part]
-            if len(shape) == 2:
-                value = ca.reshape(value, shape[0], shape[1])
-            self._parts[name] = value
-
-    def __getitem__(self, name: str):
-        try:
-            return self._parts[name]
-        except KeyError:
-            raise KeyError(f"{name!r}: not one of {', '.join(self._parts) or 'no names'}") from None
-
-    def __iter__(self):
-        return iter(self._parts)
-
-    def __len__(self) -> int:
-        return len(self._parts)
+from cabctl.core.validation import check_number
 
 
 # --------------------------------------------------------------------------------- sensors
@@ -363,22 +222,22 @@ class ControlLaw(ABC):
         return type(self).__name__
 
     @abstractmethod
-    def parameters(self, cab: CabParams) -> Mapping[str, Any]:
+    def parameters(self, params: CabParams) -> Mapping[str, Any]:
         """The numeric parameters by name [SI]: numbers or arrays, the same names and
         shapes for every instance of one structure."""
 
     @abstractmethod
     def symbolic_step(
-        self, state: NamedValues, sensors: Sensors, parameters: NamedValues, cab, period: float
+        self, state: NamedValues, sensors: Sensors, parameters: NamedValues, params, period: float
     ) -> Step:
         """One control step of ``period`` [s] on CasADi expressions (module docstring)."""
 
-    def initial_damping(self, cab: CabParams) -> np.ndarray:
+    def initial_damping(self, params: CabParams) -> np.ndarray:
         """The damping applied before the first control step [N s/m] (what the first
         step's sensors see): the cab's passive values, clipped to the damper range."""
-        return np.clip(cab.damping, cab.damping_min, cab.damping_max)
+        return np.clip(params.damping, params.damping_min, params.damping_max)
 
-    def initial_state(self, cab: CabParams) -> Mapping[str, Any]:
+    def initial_state(self, params: CabParams) -> Mapping[str, Any]:
         """The law's state at t = 0 by name (zeros unless the law says otherwise)."""
         return {name: np.zeros(n) if n > 1 else 0.0 for name, n in self.state_sizes.items()}
 
@@ -488,7 +347,7 @@ def build_step(
     state,
     sensors: Sensors,
     law_params,
-    cab: CabParams,
+    params: CabParams,
     period: float,
     *,
     layout: Layout | None = None,
@@ -505,17 +364,19 @@ def build_step(
     """
     who = describe(law)
     states = state_layout(law)
-    layout = parameter_layout(law, cab) if layout is None else layout
+    layout = parameter_layout(law, params) if layout is None else layout
     twin = structural_copy(law)
     try:
-        step = twin.symbolic_step(states.view(state), sensors, layout.view(law_params), cab, period)
+        step = twin.symbolic_step(
+            states.view(state), sensors, layout.view(law_params), params, period
+        )
     except (ParameterError, CabDependentError):
         raise
     except Exception as exc:
         raise TypeError(f"{who}: symbolic_step raised {type(exc).__name__}: {exc}") from exc
     if not isinstance(step, Step):
         raise TypeError(f"{who}: symbolic_step returned {type(step).__name__}, not a Step")
-    command = _expression(step.k_command, f"{who}: k_command")
+    command = as_expression(step.k_command, f"{who}: k_command")
     if command.shape != (4, 1):
         raise TypeError(
             f"{who}: k_command has shape {command.shape}; expected one value per mount (4, 1)"
@@ -524,21 +385,21 @@ def build_step(
     signals = _pack_signals(law, step.signals, who)
     target = command
     if law.semi_active:
-        k_min, k_max = damping_range(cab)
+        k_min, k_max = damping_range(params)
         target = ca.fmin(ca.fmax(command, k_min), k_max)
     return BuiltStep(state_next=state_next, command=command, target=target, signals=signals)
 
 
-def damping_range(cab) -> tuple:
+def damping_range(params) -> tuple:
     """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
     [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
     gives for them (:class:`cabctl.cab.vector.DampingRangeCab`, whose ``damping_min`` and
     ``damping_max`` raise :class:`cabctl.core.errors.CabDependentError` like its other numbers)."""
-    symbolic = getattr(type(cab), "symbolic_damping_range", None)
+    symbolic = getattr(type(params), "symbolic_damping_range", None)
     if symbolic is not None:
-        return symbolic(cab)
-    return ca.DM(np.asarray(cab.damping_min, dtype=float)), ca.DM(
-        np.asarray(cab.damping_max, dtype=float)
+        return symbolic(params)
+    return ca.DM(np.asarray(params.damping_min, dtype=float)), ca.DM(
+        np.asarray(params.damping_max, dtype=float)
     )
 
 
@@ -560,29 +421,31 @@ def _pack_signals(law: ControlLaw, signals, who: str):
         )
     parts = []
     for name in names:
-        value = _expression(signals[name], f"{who}: signal {name!r}")
+        value = as_expression(signals[name], f"{who}: signal {name!r}")
         if value.numel() != 1:
             raise TypeError(f"{who}: signal {name!r} has shape {value.shape}; expected a number")
         parts.append(value)
     return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
 
 
-def parameter_layout(law: ControlLaw, cab: CabParams) -> Layout:
-    """The layout of ``law.parameters(cab)``."""
-    return Layout.of(law.parameters(cab), f"{describe(law)}: parameters()")
+def parameter_layout(law: ControlLaw, params: CabParams) -> Layout:
+    """The layout of ``law.parameters(params)``."""
+    return Layout.of(law.parameters(params), f"{describe(law)}: parameters()")
 
 
-def parameter_vector(law: ControlLaw, cab: CabParams, layout: Layout | None = None) -> np.ndarray:
-    """``law.parameters(cab)`` packed (by ``layout``, default its own)."""
-    values = law.parameters(cab)
+def parameter_vector(
+    law: ControlLaw, params: CabParams, layout: Layout | None = None
+) -> np.ndarray:
+    """``law.parameters(params)`` packed (by ``layout``, default its own)."""
+    values = law.parameters(params)
     layout = Layout.of(values, f"{describe(law)}: parameters()") if layout is None else layout
     return layout.pack(values, f"{describe(law)}: parameters()")
 
 
-def state_vector(law: ControlLaw, cab: CabParams, state=None) -> np.ndarray:
+def state_vector(law: ControlLaw, params: CabParams, state=None) -> np.ndarray:
     """The law's initial state packed (``state``: a mapping by name, default its own)."""
     layout = state_layout(law)
-    values = law.initial_state(cab) if state is None else state
+    values = law.initial_state(params) if state is None else state
     if not isinstance(values, Mapping):
         values = np.asarray(values, dtype=float).ravel()
         if values.shape != (layout.size,):
@@ -593,7 +456,7 @@ def state_vector(law: ControlLaw, cab: CabParams, state=None) -> np.ndarray:
     return layout.pack(values, f"{describe(law)}: initial_state()")
 
 
-def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Function:
+def law_function(law: ControlLaw, params: CabParams, period: float = 5e-3) -> ca.Function:
     """The law's step as a numeric CasADi function, for inspection and tests.
 
     Inputs: ``state`` (packed), the :class:`Sensors` fields by name, ``parameters``
@@ -602,8 +465,8 @@ def law_function(law: ControlLaw, cab: CabParams, period: float = 5e-3) -> ca.Fu
     """
     sensors = Sensors.symbols()
     state = ca.SX.sym("state", state_layout(law).size)
-    law_params = ca.SX.sym("parameters", parameter_layout(law, cab).size)
-    built = build_step(law, state, sensors, law_params, cab, period)
+    law_params = ca.SX.sym("parameters", parameter_layout(law, params).size)
+    built = build_step(law, state, sensors, law_params, params, period)
     inputs = [state, *(getattr(sensors, n) for n in _SENSOR_FIELDS), law_params]
     return ca.Function(
         "law_step",
@@ -618,8 +481,6 @@ __all__ = [
     "BuiltStep",
     "ControlLaw",
     "DamperActuator",
-    "Layout",
-    "NamedValues",
     "Sensors",
     "Step",
     "build_step",

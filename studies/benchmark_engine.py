@@ -42,14 +42,9 @@ from cabctl import CabParams
 from cabctl.excitation import Sine
 from cabctl.model.numpy_twin import NumpyTwin
 from cabctl.sim.batch import sweep
-from cabctl.sim.compile import chain, compiled
-from cabctl.sim.engine import (
-    DEFAULT_CONTROL_PERIOD,
-    DEFAULT_DT,
-    RECORD_CHAIN,
-    get_engine,
-    sample_frame,
-)
+from cabctl.sim.codegen import chain, compiled
+from cabctl.sim.engine import RECORD_CHAIN, get_engine, sample_frame
+from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD, DEFAULT_DT
 from cabctl.sim.simulation import simulate
 from controllers import DamperActuator, Passive, SkyhookOnOff
 from controllers.common import bounds
@@ -239,7 +234,7 @@ def metrics_chunk_seconds(engine, params: CabParams, frames: np.ndarray):
 def design_sweep_timings(params: CabParams, quick: bool) -> dict:
     """A design sweep of 10 s runs on the parametric step (one library), and the step's
     cost against the constant-folded one's (alternating, one process)."""
-    from cabctl.sim.compile import compile_counts
+    from cabctl.sim.library_cache import compile_counts
 
     designs = spread_and_stiffness(params, 4 if quick else 10)
     before = compile_counts()
@@ -290,8 +285,9 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     from cabctl.design.design_metrics import StabilityCase, design_values
     from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability
-    from cabctl.floquet.cab import compiled_period_map, forcing_parameters, resolve_damping
-    from cabctl.sim.compile import compile_counts
+    from cabctl.floquet.cab_period_map import compiled_period_map, forcing_parameters
+    from cabctl.floquet.cab_stability import resolve_damping
+    from cabctl.sim.library_cache import compile_counts
 
     metric = "floquet_growth_rate_per_s"
     sine = scenario("parametric_roll", params).excitation

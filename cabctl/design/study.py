@@ -1,4 +1,4 @@
-"""A design study from a sweep spec: every run of :class:`cabctl.design.study_spec.SweepSpec` on
+"""A design study from a sweep spec: every run of :class:`cabctl.design.study_spec.StudySpec` on
 threads, processes or a Dask cluster (:mod:`cabctl.design.execution`), each finished batch stored
 (:mod:`cabctl.design.store`), points already stored skipped, and the Pareto front of the designs
 (:mod:`cabctl.design.pareto`) per scenario and law.
@@ -18,11 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
-from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.errors import CabDependentError, ParameterError, SimulationError
+from cabctl.design.design_metrics import design_values, load_period_map
 from cabctl.design.execution import Progress, batches, run_batches
 from cabctl.design.pareto import pareto_front
 from cabctl.design.store import OUTPUT, ResultStore, point_key
-from cabctl.design.study_spec import SweepSpec
+from cabctl.design.study_spec import StudySpec
+from cabctl.sim.batch import sweep
+from cabctl.sim.engine import get_engine
+
+__all__ = ["BATCH_RUNS", "STORE_NAME", "StudyResult", "evaluate_runs", "run_study"]
 
 #: The store's file in a study's folder.
 STORE_NAME = "results.sqlite"
@@ -32,7 +37,7 @@ STORE_NAME = "results.sqlite"
 BATCH_RUNS = 32
 
 
-def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
+def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:
     """One batch: the runs (of one law) in one :func:`cabctl.sim.batch.sweep`; a row per run
     with its inputs, metrics and status (``"diverged"`` with the reason, or ``"failed"``
     for all the batch's runs with the error if the batch could not run).
@@ -42,8 +47,6 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
     of its runs' rows. A design whose periodic orbit is not found gets NaN there, the
     reason in its rows' ``reason``; its runs keep their own status.
     """
-    from cabctl.design.design_metrics import design_values
-    from cabctl.sim.batch import sweep
 
     start = time.perf_counter()
     run_metrics, design_metrics = spec.run_metrics, spec.design_metrics
@@ -77,7 +80,9 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
         metrics = {m: float(result.metrics[m][i]) for m in run_metrics}
         reasons = []
         if diverged:
-            reasons.append("diverged: a state went non-finite or past a limit of cabctl.sim.limits")
+            reasons.append(
+                "diverged: a state went non-finite or past a limit of cabctl.cab.state_limits"
+            )
         if design_metrics:
             values, why = per_design[designs[i][0]]
             metrics.update(values)
@@ -95,22 +100,18 @@ def evaluate_runs(spec: SweepSpec, runs: list[dict]) -> list[dict]:
     return rows
 
 
-def _parametric(spec: SweepSpec) -> bool:
+def _parametric(spec: StudySpec) -> bool:
     """Whether the spec's runs take the parametric engine: where it sweeps the cab, so
     that every batch (even one of a single design) shares its one library."""
     return any(spec.cab_values(point) for point in spec.points)
 
 
-def _prepare(spec: SweepSpec, laws) -> None:
+def _prepare(spec: StudySpec, laws) -> None:
     """Build (or load) the engine of each of ``laws`` in this process before its workers
     start: forked workers inherit it instead of each building its own (about a second
     each: the step's graph and the seat weighting's design), and the design metrics'
     library likewise."""
     import warnings
-
-    from cabctl.core.errors import CabDependentError
-    from cabctl.design.design_metrics import load_period_map
-    from cabctl.sim.engine import get_engine
 
     try:
         for name in laws if spec.run_metrics else ():
@@ -127,7 +128,7 @@ def _prepare(spec: SweepSpec, laws) -> None:
         return  # the batches meet it again, and report it in their rows
 
 
-def _realised(spec: SweepSpec, runs: list[dict]) -> list[tuple]:
+def _realised(spec: StudySpec, runs: list[dict]) -> list[tuple]:
     """``spec.realise`` of each run, the cab of a design built once for all its runs."""
     cabs: dict = {}
     out = []
@@ -188,7 +189,7 @@ class StudyResult:
 
 
 def run_study(
-    spec: SweepSpec,
+    spec: StudySpec,
     folder,
     *,
     mode: str = "threads",
@@ -232,7 +233,7 @@ def run_study(
     )
 
 
-def _fronts(spec: SweepSpec, rows: list[dict]) -> dict:
+def _fronts(spec: StudySpec, rows: list[dict]) -> dict:
     """``{"fronts": ..., "labels": ...}`` of the spec's runs among the stored ``rows``."""
     keys = {point_key(r) for r in spec.runs()}
     swept = [name for name in (spec.points[0] if spec.points else {})]

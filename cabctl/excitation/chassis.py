@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from cabctl.core.errors import check_number
+from cabctl.core.validation import check_number
+
+__all__ = ["chassis_transfer", "frame_response"]
 
 
 def chassis_transfer(frequency_hz, chassis_hz: float, chassis_damping: float) -> np.ndarray:

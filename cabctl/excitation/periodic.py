@@ -16,10 +16,13 @@ from typing import ClassVar
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, check_number, check_vector
+from cabctl.core.errors import ParameterError
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
+from cabctl.core.validation import check_number, check_vector
 from cabctl.excitation.base import Excitation, check_times, inputs_out
 from cabctl.excitation.fields import check_fields, spec_field
+
+__all__ = ["SWEEP_LAWS", "Chirp", "Sine"]
 
 #: Chirp laws: linear or logarithmic frequency in time.
 SWEEP_LAWS = ("linear", "log")

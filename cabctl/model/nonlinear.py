@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.cab.vector import CabNumbers, cab_layout, cab_vector
 from cabctl.core.signals import (
     AXES,
     DOF,
@@ -45,12 +46,14 @@ from cabctl.core.signals import (
     STATES,
 )
 
+__all__ = ["CabModel", "Equilibrium", "angle_rates", "rotation"]
+
 if TYPE_CHECKING:  # python-control loads when a state space is built
     import control
 
 #: Index ranges of the state vector.
 POSITION, ANGLES, VELOCITY, RATE = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
-# The cab's roll, pitch, rate and stroke limits live in cabctl.sim.limits.
+# The cab's roll, pitch, rate and stroke limits live in cabctl.cab.state_limits.
 
 
 def rotation(theta, psi, phi):
@@ -139,8 +142,6 @@ class CabModel:
     """
 
     def __init__(self, params: CabParams, bump_stops: bool = True, parametric: bool = False):
-        from cabctl.cab.vector import CabNumbers, cab_layout, cab_vector
-
         self.params = params
         self.bump_stops = bool(bump_stops)
         self.parametric = bool(parametric)

@@ -8,29 +8,27 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.vector import structure_key
-from cabctl.core.errors import CabDependentError, ParameterError, check_number
+from cabctl.core.errors import CabDependentError, ParameterError
+from cabctl.core.layout import Layout
+from cabctl.core.validation import check_count, check_number
 from cabctl.excitation import Excitation
-from cabctl.sim.compile import compile_counts
 from cabctl.sim.engine import (
-    DEFAULT_CONTROL_PERIOD,
-    DEFAULT_DT,
     GUARD_SLOTS,
     as_excitation,
     as_law,
-    check_count,
-    check_flag,
-    check_params,
     chunk_sampler,
     cut,
     get_engine,
     initial_state,
     sample_frame,
 )
-from cabctl.sim.limits import applied_extremes, check_design_steps
+from cabctl.sim.library_cache import compile_counts
 from cabctl.sim.metrics import metric_names
-from controllers.protocol import Layout, describe
+from cabctl.sim.settings import RunSettings
+from cabctl.sim.step_limit import applied_extremes, check_design_steps
+from controllers.protocol import describe
 
 
 @dataclass(frozen=True)
@@ -43,7 +41,7 @@ class SweepResult:
         Each requested metric (:data:`cabctl.sim.metrics.METRICS`), an array over the runs (NaN
         for a diverged run).
     diverged : ndarray of bool
-        Runs that went non-finite or past a limit of :mod:`cabctl.sim.limits` (roll, pitch, a
+        Runs that went non-finite or past a limit of :mod:`cabctl.cab.state_limits` (roll, pitch, a
         rate, a strut through the frame, a stroke beyond the mount's travel).
     layout : Layout
         Names and shapes of the laws' numeric parameters.
@@ -80,7 +78,7 @@ class SweepResult:
         return pd.DataFrame(data)
 
 
-def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric):
+def _engine_groups(cabs, law, names, settings, parametric):
     """``[(engine, runs)]``: the engines of the runs' cabs ``cabs`` and the runs of each,
     one parametric engine per structure (default where the cabs differ) or one
     constant-folded engine per cab; a law or metrics that read the cab
@@ -94,7 +92,7 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
             for r, cab in enumerate(cabs):
                 key = structure_key(cab)
                 if key not in groups:
-                    engine = get_engine(cab, law, dt, control_period, bump_stops, parametric=True)
+                    engine = get_engine(cab, law, settings, parametric=True)
                     engine.metrics_chunk(names)  # builds the step: a CabDependentError shows here
                     groups[key] = (engine, [])
                 groups[key][1].append(r)
@@ -109,10 +107,7 @@ def _engine_groups(cabs, law, names, dt, control_period, bump_stops, parametric)
     runs_of: dict = {}
     for r, cab in enumerate(cabs):
         runs_of.setdefault(cab, []).append(r)
-    return [
-        (get_engine(cab, law, dt, control_period, bump_stops, True), runs)
-        for cab, runs in runs_of.items()
-    ]
+    return [(get_engine(cab, law, settings), runs) for cab, runs in runs_of.items()]
 
 
 #: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
@@ -140,10 +135,13 @@ def sweep(
     excitations=None,
     laws=None,
     t_end: float = 10.0,
-    dt: float = DEFAULT_DT,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
+    *,
     x0=None,
-    bump_stops: bool = True,
+    settings: RunSettings | None = None,
+    dt: float | None = None,
+    control_period: float | None = None,
+    bump_stops: bool | None = None,
+    compiled: bool | None = None,
     threads: int = 2,
     metrics=None,
     parametric: bool | None = None,
@@ -178,7 +176,7 @@ def sweep(
         parsed as on the command line (:func:`cabctl.excitation.parse_excitation`).
     laws : ControlLaw or list, optional
         One for all runs, or one per run (e.g. ``[Passive(k) for k in ...]``).
-    t_end, dt, control_period, x0, bump_stops
+    t_end, x0, settings, dt, control_period, bump_stops, compiled
         As in :func:`cabctl.simulate`.
     threads : int
         Parallel threads.
@@ -201,7 +199,9 @@ def sweep(
         if not designs:
             raise ParameterError("sweep: no runs (empty list of cabs)")
     t_end = check_number("t_end", t_end, "s", positive=True)
-    bump_stops = check_flag("bump_stops", bump_stops)
+    settings = RunSettings.resolve(
+        settings, dt=dt, control_period=control_period, bump_stops=bump_stops, compiled=compiled
+    )
     threads = check_count("threads", threads)
     names = metric_names(metrics)
     exc_list = _as_list(excitations)
@@ -241,8 +241,8 @@ def sweep(
             fixed.setdefault(cab, []).append(law.initial_damping(cab))
     check_design_steps(
         list(states0),
-        dt,
-        bump_stops,
+        settings.dt,
+        settings.bump_stops,
         applied=[applied_extremes(fixed.get(cab, [])) for cab in states0],
         labels=list(labels.values()),
     )
@@ -250,7 +250,7 @@ def sweep(
     if len(keys) > 1:
         raise ParameterError(f"laws: one structure per sweep, got {sorted(keys)}")
     counts_before = compile_counts()
-    groups = _engine_groups(cabs, laws[0], names, dt, control_period, bump_stops, parametric)
+    groups = _engine_groups(cabs, laws[0], names, settings, parametric)
     shared = exc_list is None
     n_acc = None
     acc_final = None
@@ -363,7 +363,7 @@ def sweep(
     values = [plan.finish(acc, n_samples) for acc in acc_final]
     bad, peak_ratio = acc_final[:, plan.size], acc_final[:, plan.size + 1]
     diverged = ~np.isfinite(acc_final[:, : plan.size + 2]).all(axis=1) | (bad > 0)
-    diverged |= peak_ratio > 1.0  # beyond a limit of cabctl.sim.limits
+    diverged |= peak_ratio > 1.0  # beyond a limit of cabctl.cab.state_limits
     result = {name: np.array([v[name] for v in values]) for name in names}
     for column in result.values():
         column[diverged] = np.nan

@@ -6,7 +6,7 @@ per mount, then ``m`` RK4 sub-steps of ``dt`` (default 1 ms) integrate the cab w
 motion sampled at every RK4 stage time (the half-step grid), recording the state, the named
 outputs and the applied ``k_z`` after every sub-step. ``chunk_steps`` control steps are
 chained into one function, compiled with the system C compiler as a C loop over the step and
-cached on disk (:func:`cabctl.sim.compile.compiled_chain`); the horizon is a handful of calls of
+cached on disk (:func:`cabctl.sim.codegen.compiled_chain`); the horizon is a handful of calls of
 that function, with no Python in the time loop.
 
 Semi-active commands pass through the damper actuator (bounds, valve lag, rate limit)
@@ -25,15 +25,18 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
+from cabctl.cab.state_limits import check_initial_state
 from cabctl.cab.vector import DampingRangeCab, cab_vector, structure_key
-from cabctl.core.errors import ParameterError, SimulationError, check_number
+from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.signals import MOUNT_NAMES, SENSORS, STATE_UNIT, STATES
+from cabctl.core.validation import check_flag, check_number
 from cabctl.excitation import Excitation, parse_excitation
 from cabctl.model.nonlinear import CabModel
-from cabctl.sim import limits
-from cabctl.sim.compile import chain, compiled_chain
+from cabctl.sim.codegen import chain, compiled_chain
+from cabctl.sim.divergence import RowScan, divergence, limit_ratio
 from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
+from cabctl.sim.settings import RunSettings
 from controllers.check import check_law
 from controllers.passive import Passive
 from controllers.protocol import (
@@ -46,17 +49,13 @@ from controllers.protocol import (
     state_vector,
 )
 
-#: Default integration step [s].
-DEFAULT_DT = 1e-3
-#: Default control period [s].
-DEFAULT_CONTROL_PERIOD = 5e-3
 #: Control steps per compiled call.
 CHUNK_STEPS = 200
 #: Chunks of frame inputs sampled in one go (10 s at the defaults): one sampling call
 #: instead of ten, while a long run's inputs stay bounded.
 SAMPLED_CHUNKS = 10
 
-#: How a chunk chains its steps (:func:`cabctl.sim.compile.chain`): ``(carried, constant)``.
+#: How a chunk chains its steps (:func:`cabctl.sim.codegen.chain`): ``(carried, constant)``.
 #: The history step (s, frames, law_params): s carried, law_params constant, frames per step.
 RECORD_CHAIN = ({0: 0}, (2,))
 #: The metrics step (s, acc, frames, active, law_params): s and acc carried, law_params constant.
@@ -67,32 +66,32 @@ PARAMETRIC_METRICS_CHAIN = ({0: 0, 1: 1}, (4, 5))
 
 #: Slots the metrics chunk keeps after the registry's accumulators: the count of non-finite
 #: samples, the peak ratio of a bounded state or stroke to its limit
-#: (:func:`cabctl.sim.limits.limit_ratio`, > 1: beyond), the state at the horizon's end (12) and
+#: (:func:`cabctl.sim.divergence.limit_ratio`, > 1: beyond), the state at the horizon's end (12) and
 #: the k_z applied over its last sub-step (4) [N s/m].
 GUARD_SLOTS = 1 + 1 + 12 + 4
 
 
-def as_law(controller, argument: str = "controller") -> ControlLaw:
-    """``controller`` (None: :class:`controllers.Passive`) checked to be a control law.
+def as_law(law, argument: str = "law") -> ControlLaw:
+    """``law`` (None: :class:`laws.Passive`) checked to be a control law.
 
     Raises
     ------
     TypeError
         Anything else (a law's name, its class instead of an instance), naming ``argument``.
     """
-    if controller is None:
+    if law is None:
         return Passive()
-    if not isinstance(controller, ControlLaw):
+    if not isinstance(law, ControlLaw):
         hint = ""
-        if isinstance(controller, type) and issubclass(controller, ControlLaw):
-            hint = f" (the class: make one, {controller.__name__}())"
-        elif isinstance(controller, str):
+        if isinstance(law, type) and issubclass(law, ControlLaw):
+            hint = f" (the class: make one, {law.__name__}())"
+        elif isinstance(law, str):
             hint = " (a law object, not its name)"
         raise TypeError(
-            f"{argument} = {controller!r}: expected a control law (a controllers.ControlLaw, "
-            f"e.g. controllers.SkyhookOnOff()) or None for the cab's passive dampers{hint}"
+            f"{argument} = {law!r}: expected a control law (a laws.ControlLaw, "
+            f"e.g. laws.SkyhookOnOff()) or None for the cab's passive dampers{hint}"
         )
-    return controller
+    return law
 
 
 def as_excitation(excitation, argument: str = "excitation"):
@@ -126,34 +125,6 @@ def as_excitation(excitation, argument: str = "excitation"):
     )
 
 
-def check_flag(argument: str, value) -> bool:
-    """``value`` checked to be a bool (numpy's included), else TypeError naming
-    ``argument``: a string such as ``"no"`` would count as true."""
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    raise TypeError(f"{argument} = {value!r}: expected True or False")
-
-
-def check_count(argument: str, value, minimum: int = 1) -> int:
-    """``value`` checked to be an integer (not a bool) of at least ``minimum``: TypeError for
-    another kind, ParameterError below ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{argument} = {value!r}: expected an integer >= {minimum}")
-    if value < minimum:
-        raise ParameterError(f"{argument} = {value!r} [-]: must be >= {minimum}")
-    return int(value)
-
-
-def check_params(params) -> CabParams:
-    """``params`` checked to be a :class:`CabParams`, else TypeError."""
-    if not isinstance(params, CabParams):
-        raise TypeError(
-            f"params = {params!r}: expected a CabParams (CabParams.default(), "
-            "CabParams.from_toml(path), CabParams.symmetric(...))"
-        )
-    return params
-
-
 class Engine:
     """The compiled closed loop of one cab, law structure and time grid.
 
@@ -164,14 +135,9 @@ class Engine:
     law : ControlLaw, optional
         A control law (:mod:`controllers.protocol`); default :class:`controllers.Passive`.
         Checked once (:func:`controllers.check_law`): a defect raises ``TypeError``.
-    dt : float
-        RK4 step [s].
-    control_period : float
-        Controller period [s], a whole multiple of ``dt``.
-    bump_stops : bool
-        Model the end stops.
-    compile : bool
-        Compile to C (default); False evaluates in CasADi's virtual machine.
+    settings : RunSettings, optional
+        RK4 step, control period, end stops, compiled (:class:`cabctl.sim.settings.RunSettings`;
+        default its defaults).
     chunk_steps : int
         Control steps per compiled call.
     parametric : bool
@@ -187,30 +153,24 @@ class Engine:
         self,
         params: CabParams,
         law: ControlLaw | None = None,
-        dt: float = DEFAULT_DT,
-        control_period: float = DEFAULT_CONTROL_PERIOD,
-        bump_stops: bool = True,
-        compile: bool = True,
+        settings: RunSettings | None = None,
         chunk_steps: int = CHUNK_STEPS,
         parametric: bool = False,
     ):
         self.params = params
         self.parametric = check_flag("parametric", parametric)
         self.law = as_law(law)
-        self.dt = check_number("dt", dt, "s", positive=True)
-        period = check_number("control_period", control_period, "s", positive=True)
-        ratio = period / self.dt
-        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
-            raise ParameterError(
-                f"control_period = {period:g} [s]: must be a whole multiple of dt = {dt:g} [s]"
-            )
-        self.substeps = round(ratio)
-        self.control_period = self.substeps * self.dt
+        self.settings = RunSettings.resolve(settings)
+        self.dt = self.settings.dt
+        self.substeps = self.settings.substeps
+        self.control_period = self.settings.period
         self.chunk_steps = int(chunk_steps)
         check_law(self.law, params, self.control_period)
         self.structure_key = self.law.structure_key()
         self.layout: Layout = parameter_layout(self.law, params)
-        self.model = CabModel(params, bump_stops=bump_stops, parametric=self.parametric)
+        self.model = CabModel(
+            params, bump_stops=self.settings.bump_stops, parametric=self.parametric
+        )
         self.cab_layout = self.model.cab_layout  # None: the cab compiled in
         self.cab_structure = structure_key(params)
         self.output_names = self.model.output_names
@@ -219,7 +179,6 @@ class Engine:
         self._recorded = [self.output_names.index(n) for n in self.recorded_outputs]
         self.n_states = 12 + 4 + 1 + self.law.n_states
         self.signal_names = tuple(self.law.signal_names)
-        self._compile = compile
         # one symbol for every function of a parametric engine (made here: threads may build
         # its functions at once)
         self._cab_symbol = ca.SX.sym("cab", self.cab_layout.size) if self.parametric else None
@@ -257,7 +216,7 @@ class Engine:
 
         ``x0`` (12) is taken as it is: the callers check it once against the cab's limits
         (:func:`initial_state`), and the step against the damping of a law that is not
-        clipped to the semi-active range (:func:`cabctl.sim.limits.check_applied_damping`).
+        clipped to the semi-active range (:func:`cabctl.sim.step_limit.check_applied_damping`).
         """
         cab = self.params if params is None else params
         k0 = np.asarray(law.initial_damping(cab), dtype=float)
@@ -393,7 +352,7 @@ class Engine:
     def _control_step(self) -> ca.Function:
         """(s, frames, law_params) -> (s_next, record), record columns
         ``[x; y (the :attr:`recorded_outputs`); signals; limit ratio; k]``: the limit ratio
-        (:func:`cabctl.sim.limits.limit_ratio`, > 1 beyond a limit) is what :meth:`_check` reads
+        (:func:`cabctl.sim.divergence.limit_ratio`, > 1 beyond a limit) is what :meth:`_check` reads
         of a row, computed here while the row is in registers."""
         s, frames, law_params, cab = self._symbols()
         s_next, samples = self._integrate(s, frames, law_params, cab)
@@ -412,14 +371,14 @@ class Engine:
         )
 
     def _limit_ratio(self, x, y, cab=None):
-        """:func:`cabctl.sim.limits.limit_ratio` of the state ``x`` and the outputs ``y`` (the
+        """:func:`cabctl.sim.divergence.limit_ratio` of the state ``x`` and the outputs ``y`` (the
         stroke bounds from the cab vector ``cab`` of a parametric step)."""
         strokes = [y[self.output_names.index(f"stroke_{m}")] for m in MOUNT_NAMES]
         if cab is None:
-            return limits.limit_ratio(x, strokes, self.params)
+            return limit_ratio(x, strokes, self.params)
         view = self.cab_layout.view(cab)
         inverse = (view["inverse_stroke_max"], view["inverse_stroke_min"])
-        return limits.limit_ratio(x, strokes, self.params, inverse)
+        return limit_ratio(x, strokes, self.params, inverse)
 
     @property
     def limit_column(self) -> int:
@@ -496,9 +455,9 @@ class Engine:
         return self._metrics[plan.names]
 
     def _chain(self, step: ca.Function, carried, constant, name: str) -> ca.Function:
-        """``chunk_steps`` of ``step`` in one function (:func:`cabctl.sim.compile.chain`):
+        """``chunk_steps`` of ``step`` in one function (:func:`cabctl.sim.codegen.chain`):
         compiled as a C loop, or for CasADi's virtual machine."""
-        make = compiled_chain if self._compile else chain
+        make = compiled_chain if self.settings.compiled else chain
         return make(step, self.chunk_steps, carried, constant, name)
 
     # ---------------------------------------------------------------------- running
@@ -668,7 +627,7 @@ class Engine:
             rows = self.chunk_steps * self.substeps
             self._row_metrics[plan.names] = (
                 one,
-                (compiled_chain if self._compile else chain)(
+                (compiled_chain if self.settings.compiled else chain)(
                     one, rows, {0: 0}, (), "cab_row_metrics_chunk"
                 ),
             )
@@ -721,7 +680,7 @@ class Engine:
 
     def _check(self, rows: np.ndarray, final: np.ndarray, start: int, params=None) -> None:
         """Raise SimulationError at the first recorded row beyond the cab's limits
-        (:func:`cabctl.sim.limits.divergence`: non-finite, roll or pitch, a rate, a strut
+        (:func:`cabctl.sim.divergence.divergence`: non-finite, roll or pitch, a rate, a strut
         through the frame, a stroke beyond the mount's travel), naming time, state, limit.
 
         ``rows`` are a chunk's recorded rows, ``final`` its end state, ``start`` the first
@@ -729,18 +688,18 @@ class Engine:
         (:meth:`_control_step`) -- the rows come from memory, not the cache, so it costs
         what reading the pitch did -- and the finite ``final`` (a NaN, which compares
         false, never leaves the state once there); the exact scan runs only past it.
-        Rows of the states alone (12 columns) get :class:`cabctl.sim.limits.RowScan`.
+        Rows of the states alone (12 columns) get :class:`cabctl.sim.divergence.RowScan`.
         ``params``: the cab run (default the engine's).
         """
         params = self.params if params is None else params
         if rows.shape[1] <= self.limit_column:  # the states alone
-            scan = limits.RowScan(params, None, len(rows))
-            violation = limits.divergence(rows, final, params, None, scan)
+            scan = RowScan(params, None, len(rows))
+            violation = divergence(rows, final, params, None, scan)
         elif np.isfinite(final).all() and rows[:, self.limit_column].max() <= 1.0:
             return
         else:
             strokes_at = 12 + self.recorded_outputs.index(f"stroke_{MOUNT_NAMES[0]}")
-            violation = limits.divergence(rows, final, params, strokes_at)
+            violation = divergence(rows, final, params, strokes_at)
         if violation is not None:
             t = (start + violation.row) * self.dt  # row j holds the state at step start + j
             raise SimulationError(violation.message(t))
@@ -753,10 +712,7 @@ _ENGINES_LOCK = threading.Lock()
 def get_engine(
     params: CabParams,
     law: ControlLaw | None = None,
-    dt: float = DEFAULT_DT,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
-    bump_stops: bool = True,
-    compile: bool = True,
+    settings: RunSettings | None = None,
     parametric: bool = False,
 ) -> Engine:
     """An :class:`Engine`, reused within the process for the same compiled structure (the
@@ -765,14 +721,14 @@ def get_engine(
     built on the first); a new structure's law is checked (:func:`controllers.check_law`)
     when its engine is built."""
     law = as_law(law)
-    bump_stops, compile = check_flag("bump_stops", bump_stops), check_flag("compile", compile)
+    settings = RunSettings.resolve(settings)
     parametric = check_flag("parametric", parametric)
     cab = ("parametric", structure_key(params)) if parametric else params
-    key = (cab, law.structure_key(), float(dt), float(control_period), bump_stops, compile)
+    key = (cab, law.structure_key(), settings)
     with _ENGINES_LOCK:
         engine = _ENGINES.get(key)
     if engine is None:
-        engine = Engine(params, law, dt, control_period, bump_stops, compile, parametric=parametric)
+        engine = Engine(params, law, settings, parametric=parametric)
         with _ENGINES_LOCK:
             if len(_ENGINES) >= 16:
                 _ENGINES.pop(next(iter(_ENGINES)))
@@ -783,7 +739,7 @@ def get_engine(
 def initial_state(x0, params: CabParams | None = None) -> np.ndarray:
     """The cab's initial state (12, :data:`cabctl.core.signals.STATES`) from None (the static
     equilibrium), a ``{name: value}`` mapping or 12 numbers (a 1-D sequence), checked
-    against ``params``'s limits (:func:`cabctl.sim.limits.check_initial_state`) if given.
+    against ``params``'s limits (:func:`cabctl.cab.state_limits.check_initial_state`) if given.
 
     Raises
     ------
@@ -824,7 +780,7 @@ def initial_state(x0, params: CabParams | None = None) -> np.ndarray:
         for j, name in enumerate(STATES):
             check_number(f"x0.{name}", state[j], STATE_UNIT[name])  # finite
     if params is not None:
-        limits.check_initial_state(state, params)
+        check_initial_state(state, params)
     return state
 
 
@@ -881,15 +837,10 @@ def sample_frame(excitation, t: np.ndarray, params: CabParams) -> np.ndarray:
 
 __all__ = [
     "CHUNK_STEPS",
-    "DEFAULT_CONTROL_PERIOD",
-    "DEFAULT_DT",
     "SAMPLED_CHUNKS",
     "Engine",
     "as_excitation",
     "as_law",
-    "check_count",
-    "check_flag",
-    "check_params",
     "chunk_sampler",
     "get_engine",
     "initial_state",
