@@ -256,8 +256,8 @@ LAW_MISTAKES = {
     ),
     "leaves gain out": (
         (
-            '{"gain": self.gain, "k_min": cab.damping_min}',
-            '{"gain": 2e5, "k_min": cab.damping_min}',
+            '{"gain": self.gain, "k_min": params.damping_min}',
+            '{"gain": 2e5, "k_min": params.damping_min}',
         ),
         "the numeric field 'gain' does not reach parameters(): two laws that differ in 'gain' "
         "get the same parameter vector",
