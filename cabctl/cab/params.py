@@ -293,7 +293,9 @@ class CabParams:
     # ----------------------------------------------------------------------- constructors
     @classmethod
     def default(cls) -> CabParams:
-        """The built-in real cab (MathWorks Simscape 3-axle truck cab, adapted; README).
+        """The built-in real cab (MathWorks Simscape 3-axle truck cab, adapted).
+
+        The adaptations are tabulated in ``docs/model-and-conventions.md``.
 
         Mass, inertia and mount positions are the published ones. The published progressive
         springs (front 13.5 kN/m rebound / 40 kN/m bump, rear 13.8 / 20 kN/m, the rate

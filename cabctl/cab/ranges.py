@@ -14,7 +14,8 @@ __all__ = ["MAX_AXIS_TILT_DEG", "RANGES", "ranges_table"]
 
 #: Physically plausible values of every parameter field: field -> Range(low, high, unit,
 #: reason, zero). Checked by CabParams, Mount and the springs; rendered by
-#: :func:`ranges_table` (module docstring, README) and quoted in the TOML template.
+#: :func:`ranges_table` (module docstring, docs/errors-and-limits.md) and quoted in the TOML
+#: template.
 #: Vector fields (``position``, ``seat``) bound the magnitude of each coordinate;
 #: ``inertia`` bounds the principal moments.
 RANGES: dict[str, Range] = {
