@@ -4,6 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= out/demo
+# pytest worker processes (pytest-xdist): both cores of a two-core machine
+WORKERS ?= 2
 
 .PHONY: demo test check bench format venv clean
 
@@ -26,13 +28,13 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(WORKERS) --dist worksteal
 
-# the fast tier: every module, no slow test (pytest -m "not slow"); about 2 min
+# the fast tier: every module, no slow test (pytest -m "not slow")
 check: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -n $(WORKERS) --dist worksteal -m "not slow"
 
 format: $(STAMP)
 	$(BIN)/ruff format .

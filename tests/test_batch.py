@@ -14,6 +14,7 @@ from cabctl.sim.simulation import simulate
 from controllers import Passive, SkyhookOnOff
 
 
+@pytest.mark.slow
 def test_sweep_metrics_equal_single_simulations():
     """The compiled accumulators see the samples a history has, the final one included:
     peaks equal exactly, sums to round-off (1e-12 relative covers the different order of
@@ -34,6 +35,7 @@ def test_sweep_metrics_equal_single_simulations():
     assert per_run.metrics["peak_roll_rad"][1] < per_run.metrics["peak_roll_rad"][0]
 
 
+@pytest.mark.slow
 def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
     """A road whose length follows the horizon (length_m=None) must be the same road in a
     sweep as in simulate: 3 s at 400 m/s is a 1.2 km trip, past the 1 km unit, so a road
@@ -48,6 +50,7 @@ def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
             assert result.metrics[name][i] == pytest.approx(single[name], rel=1e-12), name
 
 
+@pytest.mark.slow
 def test_sweep_flags_a_diverged_run_and_keeps_the_others():
     cab = CabParams.default()
     calm = Sine(amplitude_m=0.002, frequency_hz=1.0)
@@ -63,6 +66,7 @@ def test_sweep_rejects_mismatched_lists():
         sweep(CabParams.default(), [None, None], [Passive(), Passive(), Passive()], t_end=0.1)
 
 
+@pytest.mark.slow
 def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
     pd = pytest.importorskip("pandas")
     result = sweep(
@@ -81,6 +85,7 @@ def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
         sweep(CabParams.default(), None, Passive(), t_end=0.1, metrics=["peak_rol"])
 
 
+@pytest.mark.slow
 def test_a_shared_excitation_is_sampled_once_per_cab_geometry_it_reads(monkeypatch):
     """A sine moves the frame the same under every design: sampled once for the sweep; a
     road reads the mounts' positions (wheelbase, tracks): each design whose mounts moved
@@ -127,6 +132,7 @@ class _Foreign:
         return self.inner.sample(t, params)
 
 
+@pytest.mark.slow
 def test_a_shared_excitation_of_another_kind_is_sampled_on_the_calling_thread():
     """An object that is not a cabctl Excitation may not be safe to sample from several
     threads: over designs whose mounts differ it is sampled once per design, on the thread

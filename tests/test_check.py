@@ -215,6 +215,7 @@ def test_a_law_that_is_not_frozen_cannot_be_defined():
             k_on: float = 4000.0
 
 
+@pytest.mark.slow
 def test_the_engine_checks_a_new_structure_before_it_compiles():
     with pytest.raises(TypeError, match=r"_ReadsSelf\).symbolic_step reads the numeric field"):
         simulate(DEFAULT, None, _ReadsSelf(), t_end=0.1)

@@ -96,6 +96,7 @@ def png_size(path) -> tuple[int, int]:
         ("ratios", "adverse_map.png", (10.0, 3.2 + 0.36 * 15)),  # 15 relations
     ],
 )
+@pytest.mark.slow
 def test_figure_commands_write_figure_and_summary(tmp_path, command, figure, size_in):
     """The figure written is the library's figure (its size at 110 dpi), the JSON summary
     equals the document on stdout; what a figure shows is tested with the library."""
@@ -130,6 +131,7 @@ def test_ratios_with_sources_and_speed():
         (["ratios", "--speed", "60"], "--speed and --wavelength go together"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_exits_2_with_one_error_line(tmp_path, args, message):
     out = tmp_path / "out"
     res = run(*args, "--out", str(out), cwd=tmp_path)
@@ -152,6 +154,7 @@ def test_bad_input_exits_2_with_one_error_line(tmp_path, args, message):
         ("mass = [\n", "invalid TOML"),
     ],
 )
+@pytest.mark.slow
 def test_bad_parameter_file(tmp_path, toml, message):
     path = tmp_path / "bad.toml"
     path.write_text(toml)
@@ -164,6 +167,7 @@ def test_bad_parameter_file(tmp_path, toml, message):
 
 
 @pytest.mark.parametrize("fmt", ["npz", "csv"])
+@pytest.mark.slow
 def test_simulate_writes_histories_figure_and_summary(tmp_path, fmt):
     out = tmp_path / "out"
     res = run(
@@ -208,6 +212,7 @@ def test_simulate_bad_input(tmp_path, args, message):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_stability_and_frequency_response_commands(tmp_path):
     """The Floquet commands write their figure and JSON and print a summary; bad spans,
     grids and damping exit 2 with one error line."""

@@ -219,6 +219,7 @@ def test_unexpected_exception_is_one_internal_error_line(tmp_path, out):
 
 
 # ---------------------------------------------------------------- 2. half-written
+@pytest.mark.slow
 def test_destination_that_is_a_directory(out):
     """The tester's case: D/simulation.npz is a folder; nothing at all may be moved."""
     (out / "simulation.npz" / "simulation.npz").mkdir(parents=True)
@@ -537,6 +538,7 @@ def _interrupted(tmp_path, out, sig) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize(
     ("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"]
 )
+@pytest.mark.slow
 def test_interrupt(tmp_path, out, sig, status):
     before, parent = snapshot(out), snapshot(out.parent)
     res = _interrupted(tmp_path, out, sig)

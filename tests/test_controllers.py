@@ -47,6 +47,7 @@ EXCITATIONS = {
 
 # ------------------------------------------------------------------------------ passivity
 @pytest.mark.parametrize("law", [PassiveSoft(), PassiveHard(), *SEMI_ACTIVE], ids=lambda c: c.label)
+@pytest.mark.slow
 def test_dampers_only_dissipate_and_stay_in_range(law):
     """``damper_power = -k u'^2`` is <= 0 in exact arithmetic and its sign survives
     floating point (a product of a non-negative k and -u'*u'); the bound 1e-9 W only
@@ -236,6 +237,7 @@ def test_clipped_skyhook_follows_the_ideal_skyhook_transmissibility():
     assert heave_transmissibility(cab, law, f_n, control_period=1e-3) < 0.8 * passive_peak
 
 
+@pytest.mark.slow
 def test_on_off_skyhook_beats_passive_soft_at_resonance_and_passive_hard_above_it():
     """Karnopp's result, on the same heave reduction with the default range 0.5-8 kN s/m
     and the default valve (15 ms lag, 5 ms period). At resonance (1.29 Hz) both skyhooks
@@ -279,6 +281,7 @@ def test_lyapunov_design_solves_the_lyapunov_equation_with_a_positive_definite_p
     np.testing.assert_array_equal(b[:6], 0.0)
 
 
+@pytest.mark.slow
 def test_lyapunov_function_decreases_monotonically_in_free_roll_decay():
     """From 1.7 deg roll (nonlinear model, gravity, air bellows, 15 ms valve), V = x^T P x
     sampled at every control period never rises: V falls in every 5 ms period, and the
@@ -332,6 +335,7 @@ def test_numeric_parameters_do_not_change_the_compiled_structure():
     assert len(labels) == len(SEMI_ACTIVE)
 
 
+@pytest.mark.slow
 def test_skyhook_sweep_runs_without_recompiling_and_gives_distinct_metrics():
     """One compiled engine for every k_sky (the parameter is an input); the sweep's
     metrics equal a single simulation's (the same samples, tests/test_metrics.py)."""

@@ -138,7 +138,22 @@ def exec_source(source: str, where: str) -> dict:
 
 
 # ----------------------------------------------------------------------------- the pages
-@pytest.mark.parametrize("page", PAGES, ids=_page_id)
+#: Pages whose examples simulate for seconds: in the whole suite, not the fast tier.
+SLOW_PAGES = (
+    "README.md",
+    "control-laws.md",
+    "design-studies.md",
+    "linear-analysis.md",
+    "simulation.md",
+    "stability.md",
+)
+
+
+@pytest.mark.parametrize(
+    "page",
+    [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW_PAGES else p for p in PAGES],
+    ids=_page_id,
+)
 def test_the_python_blocks_of_the_page_run(page, in_tmp):
     run_page(page)
 
@@ -189,6 +204,7 @@ def test_every_command_line_of_the_page_parses(page):
                 pytest.fail(f"{block.where}: {line!r} does not parse: {exc!r}")
 
 
+@pytest.mark.slow
 def test_the_fast_commands_of_the_command_line_page_run(in_tmp):
     """Run as typed (through a shell, in order), with a private cache: ``cabctl cache
     --clear`` empties that one."""

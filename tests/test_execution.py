@@ -44,6 +44,7 @@ def test_threads_and_processes_give_the_same_rows():
         assert rows == expected and info["batches"] == 15
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_rows():
     pytest.importorskip("distributed")
     rows, info = collect("dask", workers=2, cluster="local")
@@ -51,6 +52,7 @@ def test_dask_local_cluster_gives_the_same_rows():
     assert info["scheduler"].startswith("tcp://")
 
 
+@pytest.mark.slow
 def test_a_dask_worker_killed_mid_sweep_loses_no_point():
     """Two workers; one is killed (SIGKILL) while batches run: the scheduler reschedules
     its tasks, every point comes back exactly as computed, none twice from one batch."""

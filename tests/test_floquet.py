@@ -130,6 +130,7 @@ def test_bad_rhs_and_period_are_rejected():
 CAB = CabParams.default()
 
 
+@pytest.mark.slow
 def test_unforced_undamped_cab_multipliers_are_its_linear_modes():
     """No forcing, no damping: the design pose is an orbit of any period T, its
     multipliers exp(lambda T) with lambda the general linear model's poles (lambda = +-i w).
@@ -147,6 +148,7 @@ def test_unforced_undamped_cab_multipliers_are_its_linear_modes():
     assert s.max_multiplier == pytest.approx(1.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_parametric_roll_growth_rate_matches_a_long_simulation():
     """The scenario's point at k_min: the Floquet growth rate against the envelope growth of
     the simulated roll, started from a tiny roll so it stays linear while measured (fit of
@@ -173,6 +175,7 @@ def test_parametric_roll_growth_rate_matches_a_long_simulation():
     assert rate == pytest.approx(s.growth_rate_per_s, rel=0.10)
 
 
+@pytest.mark.slow
 def test_the_hard_cab_is_stable_where_the_soft_one_is_not_as_simulation_shows():
     """The verdicts at k_min and k_max against 20 s simulations from 1 mrad of roll: the
     soft cab's roll grows past fivefold (it saturates near 10 mrad), the hard cab's decays
@@ -218,6 +221,7 @@ def spread(cab: CabParams, factor: float, stiffness: float) -> CabParams:
 HEAVE = Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave")
 
 
+@pytest.mark.slow
 def test_parametric_period_map_gives_the_constant_multipliers_to_round_off(monkeypatch):
     """The parametric chunk, built on another design of the structure, against the default
     cab's constant-folded one at the parametric-roll point (an orbit into the stops), from
@@ -247,6 +251,7 @@ def test_parametric_period_map_gives_the_constant_multipliers_to_round_off(monke
     np.testing.assert_allclose(settled_p.multipliers, settled.multipliers, rtol=0, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
     """Designs of one structure: one library loaded for all of them (at most one compile,
     on a cold cache); the chunk built again for another design, as a new process would,
@@ -328,6 +333,7 @@ def duffing_branch():
     return continue_orbits(DUFFING, (0.5, 2.0))
 
 
+@pytest.mark.slow
 def test_duffing_folds_against_harmonic_balance(duffing_branch):
     """Both folds of the continued branch against first-order harmonic balance. Its error
     is the neglected third harmonic, of relative size a A^2 / 32 ~ 2 % at A = 0.83: allow
@@ -353,6 +359,7 @@ def test_duffing_middle_branch_is_unstable_and_the_outer_ones_stable(duffing_bra
     assert b.omega[0] == pytest.approx(0.5) and b.omega[-1] >= 2.0
 
 
+@pytest.mark.slow
 def test_linear_oscillator_branch_is_the_exact_response():
     """a = 0: the continued amplitude is F / sqrt((1 - w^2)^2 + (2 zeta w)^2), no fold, all
     stable. The amplitude is read off the 800 RK4 points of a period, which can miss the
@@ -368,6 +375,7 @@ def test_linear_oscillator_branch_is_the_exact_response():
     assert b.folds.size == 0 and b.stable.all()
 
 
+@pytest.mark.slow
 def test_stepped_sine_jumps_at_the_folds_within_a_step(duffing_branch):
     from cabctl.floquet import stepped_sine
 
@@ -387,6 +395,7 @@ def test_branch_and_stepped_sine_plot(duffing_branch):
     assert fig.axes[0].get_xlabel() == "forcing frequency ω [rad/s]"
 
 
+@pytest.mark.slow
 def test_heave_frequency_response_has_coexisting_orbits_between_its_folds():
     """35 mm of heave at k_min: the branch turns back twice (the stops bend the resonance
     over); between the folds several periodic responses coexist, each a periodic orbit
@@ -415,6 +424,7 @@ def test_heave_frequency_response_has_coexisting_orbits_between_its_folds():
     assert fr.to_dict()["folds_hz"] == fr.folds_hz.tolist()
 
 
+@pytest.mark.slow
 def test_parametric_roll_is_a_branch_point_and_its_rolling_branch_is_what_simulation_settles_to():
     """35 mm of heave at k_min from 1.28 Hz: the symmetric (roll-free) response loses
     stability in roll at a branch point, where stability() sees the largest multiplier
@@ -495,6 +505,8 @@ def pitchfork_branch():
     return continue_orbits(PITCHFORK, (0.5, 1.5), switch=True)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_branch_points_against_their_closed_form(pitchfork_branch):
     """Both branch points where C X(w)^2 = K, located by the sign change of the bordered
     Jacobian's determinant to 1e-9 of a step (steps ~0.03 rad/s): allow 1e-8 rad/s. No
@@ -512,6 +524,7 @@ def test_branch_points_against_their_closed_form(pitchfork_branch):
     assert not b.stable[inside].any() and b.stable[outside].all()
 
 
+@pytest.mark.slow
 def test_secondary_branches_are_the_mirror_pair_of_asymmetric_responses(pitchfork_branch):
     """Switching at the first branch point follows both halves (y > 0 and y < 0); each
     rejoins the symmetric response at the second branch point, and from there nothing new

@@ -28,6 +28,7 @@ def test_there_are_modules_to_import():
     assert {"cabctl", "controllers", "controllers.protocol", "cabctl.sim.engine"} <= set(names)
 
 
+@pytest.mark.slow
 def test_each_public_module_imports_first_in_a_fresh_interpreter():
     """One interpreter per module, two at a time (the machine's cores)."""
     names = public_modules()
@@ -57,6 +58,7 @@ def test_each_public_module_imports_first_in_a_fresh_interpreter():
 
 
 @pytest.mark.parametrize("first", ["controllers", "cabctl"])
+@pytest.mark.slow
 def test_both_orders_and_the_public_names(first):
     second = "cabctl" if first == "controllers" else "controllers"
     code = (

@@ -217,6 +217,7 @@ def compiler_wrapper(path: Path, body: str) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_processes_racing_on_an_empty_cache_compile_once(pristine, tmp_path):
     """Four processes start on an empty cache at once (the compiler slowed down so that
     all arrive during the build): one compiles, the others wait for its lock, and all

@@ -481,6 +481,7 @@ def test_sweep_names_an_argument_of_the_wrong_kind(args, kwargs, match):
         sweep(DEFAULT, *args, **{"t_end": 0.1, **kwargs})
 
 
+@pytest.mark.slow
 def test_an_excitation_spec_string_is_parsed_as_on_the_command_line():
     spec = "sine:amplitude=0.005,frequency=0.45"
     by_spec = simulate(DEFAULT, spec, t_end=0.5)
@@ -527,6 +528,7 @@ def test_cli_refuses_impossible_initial_states_with_one_error_line():
         assert cases[x0] in lines[0], lines[0]
 
 
+@pytest.mark.slow
 def test_the_damping_envelope_bounds_the_step_limit_of_settings_between_its_ends():
     """check_applied_damping checks a sweep's passive laws at the per-mount largest and
     smallest damping only. Any setting between them (200 random per-mount ranges up to

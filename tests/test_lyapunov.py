@@ -20,6 +20,7 @@ CAB = CabParams.default()
 NEVER = LyapunovTriggered(alarm_level=1e9)  # the detector runs, k_z stays at k_low
 
 
+@pytest.mark.slow
 def test_symbolic_dv_dt_equals_finite_differences_along_a_trajectory():
     """Recorded V and dV/dt (once per 5 ms control step) on a smooth (ramped) forced run:
     central differences of V agree with dV/dt to 2e-3 of its range. The difference

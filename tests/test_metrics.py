@@ -84,6 +84,7 @@ def test_reducers_against_closed_forms():
     ],
     ids=["skyhook-road", "triggered-sine", "passive-torsion"],
 )
+@pytest.mark.slow
 def test_every_metric_agrees_between_the_reducer_and_the_compiled_accumulator(law, excitation):
     """The same run recorded (simulate, numpy reducers) and accumulated (sweep, compiled):
     both see the same n + 1 samples, so they agree to round-off. 1e-10 relative covers the

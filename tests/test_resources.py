@@ -39,6 +39,7 @@ def test_memory_limit_sources(monkeypatch):
         check_memory("t_end = 9", 2**30, 1.0)
 
 
+@pytest.mark.slow
 def test_the_record_estimate_is_what_a_run_allocates():
     """The engine's estimate against the arrays a run returns (8 bytes per value; the
     estimate may round up to whole chunks, so 0 to 2 % above for a 10 s run)."""
@@ -102,6 +103,7 @@ def test_a_thinned_record_is_the_full_record_s_rows_and_its_metrics_are_full_res
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_one_hour_of_class_c_road_streams_in_under_500_mb():
     """3.6 million steps, recorded every 100th: the peak resident memory of the whole
     process (interpreter, numpy, CasADi, the 61 km road and the record) stays under
@@ -152,6 +154,7 @@ def test_the_command_line_refuses_before_it_computes(args, match, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_command_line_streams_a_long_run(tmp_path):
     out = tmp_path / "out"
     res = subprocess.run(

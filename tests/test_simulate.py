@@ -28,6 +28,7 @@ from cabctl.sim.simulation import simulate
 from controllers import Passive
 
 
+@pytest.mark.slow
 def test_energy_is_conserved_without_damping_from_a_large_displacement():
     """Undamped, unexcited, from 30 mm heave, 3.4 deg roll, 2.3 deg pitch, with rates.
 
@@ -89,6 +90,7 @@ def _damped_oscillation(t, signal):
     return 1 / period, zeta
 
 
+@pytest.mark.slow
 def test_free_heave_frequency_and_log_decrement_equal_the_linear_model():
     """Symmetric cab, light damping, 1 mm heave: only the heave mode moves. Frequency and
     damping ratio from the peaks within 0.2 % and 1 % (peak timing on a 1 ms grid with
@@ -150,6 +152,7 @@ def test_virtual_machine_gives_the_compiled_numbers():
     np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_divergence_raises_with_time_and_state():
     """Falling onto linear 300 kN/m bump stops at 5 m/s: the strokes pass the mount's 0.14 m
     travel (4 x the bump stop's 35 mm clearance) at 42 ms; the error names the time, the
@@ -195,6 +198,7 @@ def test_invalid_arguments(kwargs, match):
         simulate(CabParams.default(), **{"t_end": 0.1, **kwargs})
 
 
+@pytest.mark.slow
 def test_a_second_process_pays_no_compile_time(tmp_path):
     """The compiled library is cached on disk by content: a fresh process with the same
     cab loads it instead of calling the C compiler (a logging compiler wrapper counts)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -126,6 +127,23 @@ CHECKS = {
 
 
 @pytest.mark.parametrize("script", STUDIES, ids=[s.stem for s in STUDIES])
+def test_every_study_imports_against_the_package_and_takes_quick_and_out(script):
+    """The fast tier's check of the studies: each imports (every name it takes from cabctl
+    and controllers exists) without running, and offers ``--quick`` and ``--out``."""
+    spec = importlib.util.spec_from_file_location(f"study_{script.stem}", script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # as a script's: its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[spec.name]
+    assert callable(module.main)
+    source = script.read_text(encoding="utf-8")
+    assert '"--quick"' in source and '"--out"' in source
+
+
+@pytest.mark.parametrize("script", STUDIES, ids=[s.stem for s in STUDIES])
+@pytest.mark.slow
 def test_study_runs_in_quick_mode(tmp_path, script):
     res = subprocess.run(
         [sys.executable, str(script), "--quick", "--out", str(tmp_path)],

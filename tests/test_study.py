@@ -42,6 +42,7 @@ def table(folder):
     return rows
 
 
+@pytest.mark.slow
 def test_threads_processes_and_dask_give_the_same_table(tmp_path):
     spec = load_spec(SPEC)
     modes = [("threads", None), ("processes", None)]
@@ -81,6 +82,7 @@ def _survivors(spec_file, wait_s: float = 5.0) -> list[int]:
         time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
     spec_file = tmp_path / "spec.toml"
     spec_file.write_text(
@@ -115,6 +117,7 @@ def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
 FLOQUET = "floquet_growth_rate_per_s"
 
 
+@pytest.mark.slow
 def test_a_study_stores_each_designs_floquet_growth_rate_once_and_fronts_use_it(
     tmp_path, monkeypatch
 ):
@@ -167,6 +170,7 @@ def test_a_study_stores_each_designs_floquet_growth_rate_once_and_fronts_use_it(
     assert all(FLOQUET in row for row in front.table())
 
 
+@pytest.mark.slow
 def test_a_periodic_case_without_an_orbit_is_nan_with_the_reason_and_the_runs_go_on(tmp_path):
     """30 cm of frame heave at 2 Hz: Newton's method finds no orbit for either design. The
     runs are stored with their run metric, the growth rate empty (NaN) and the reason; no
@@ -219,6 +223,7 @@ def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_without_out_the_study_goes_beside_its_spec_and_resumes_there(tmp_path):
     """``cabctl sweep SPEC.toml`` alone writes to ``SPEC_study`` beside the spec; the same
     command again finds every run stored."""
@@ -243,6 +248,7 @@ def test_an_unknown_cluster_is_refused_before_any_run(tmp_path):
     assert os.listdir(tmp_path) == ["spec.toml"]
 
 
+@pytest.mark.slow
 def test_a_band_of_frequencies_gives_the_worst_verdict():
     """The case's verdict over a band is the largest growth rate of the verdicts at each
     frequency (the same computations: exact). 0.8 and 1.3227 Hz at 35 mm, k_min: stable

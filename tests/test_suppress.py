@@ -85,6 +85,7 @@ def test_comparison_metrics_and_figures(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_cli_suppress_json_contract(tmp_path):
     out = tmp_path / "out"
     res = subprocess.run(

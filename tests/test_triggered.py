@@ -98,6 +98,7 @@ def test_supervised_law_equals_its_base_exactly_when_never_triggered():
         np.testing.assert_array_equal(supervised.signals[name], alone.signals[name])
 
 
+@pytest.mark.slow
 def test_supervisor_raises_all_mounts_to_k_high_when_triggered():
     """Passive soft base at 1 kN s/m; a tiny alarm level, no start-up, a 1 s hold: the
     first step over the level raises k_z to k_max on every mount."""
@@ -116,6 +117,7 @@ def test_supervisor_raises_all_mounts_to_k_high_when_triggered():
     np.testing.assert_allclose(settled, np.broadcast_to(CAB.damping_max, settled.shape), rtol=1e-4)
 
 
+@pytest.mark.slow
 def test_check_law_checks_the_bases_parameters_and_a_sweep_does_not_recompile():
     law = LyapunovTriggered(base=SkyhookOnOff())
     report = check_law(law, CAB)

@@ -56,6 +56,7 @@ def brute_force():
 
 
 @pytest.mark.parametrize("method", ["refine", "brent"])
+@pytest.mark.slow
 def test_optimiser_agrees_with_a_dense_brute_force_grid(brute_force, method):
     """The same objective on a grid 100 N s/m apart: the grid's best lies within half a
     spacing of the true minimiser of this unimodal curve, the search's within its own
@@ -72,6 +73,7 @@ def test_optimiser_agrees_with_a_dense_brute_force_grid(brute_force, method):
     assert grid.optimum.feasible and result.feasible
 
 
+@pytest.mark.slow
 def test_a_binding_stroke_limit_moves_the_optimum_to_the_boundary(brute_force):
     """A limit of 25 mm binds (the unconstrained optimum strokes 35 mm): the optimum moves
     up to where the stroke falls to the limit. The brute force's strokes locate that edge
@@ -111,6 +113,7 @@ def test_an_infeasible_stroke_limit_is_said_not_answered():
         result.require_feasible()
 
 
+@pytest.mark.slow
 def test_floquet_constraint_binds_at_the_multiplier_limit():
     """Asking for |mu|max <= 0.5 on the parametric roll (0.54 at 3000, 0.49 at 3500 N s/m)
     moves the optimum above the unconstrained 2.2 kN s/m to the edge: Floquet at the
@@ -128,6 +131,7 @@ def test_floquet_constraint_binds_at_the_multiplier_limit():
     assert result.info["floquet_orbits"] >= result.info["evaluations"]
 
 
+@pytest.mark.slow
 def test_skyhook_stability_by_simulation():
     """Skyhook's stability is judged by a run of the parametric roll: k_sky = k_min lets
     the roll grow past twice its start (2 mrad), the others hold it; the peak roll
@@ -150,6 +154,7 @@ def test_skyhook_stability_by_simulation():
     assert isinstance(result.optimum.law, SkyhookOnOff)
 
 
+@pytest.mark.slow
 def test_triggered_thresholds_keep_release_below_alarm():
     """The triggered law's three thresholds: every point evaluated has release <= alarm
     (its latch needs it), the default is the law's own (0.9, 0.25, 0.2)."""
@@ -309,6 +314,7 @@ class AxleDampers(ControlLaw):
         return Step(k_command=ca.vertcat(front, front, rear, rear))
 
 
+@pytest.mark.slow
 def test_a_users_law_is_tuned_end_to_end():
     """A law defined here, tuned on a short road: its command depends on the roll rate, so
     its stability is simulated; the optimum is a law of its own class with the tuned gain,
@@ -352,6 +358,7 @@ def test_a_users_law_is_tuned_end_to_end():
     assert doc["law"] == "roll-rate damper" and doc["parameters"][0]["unit"] == unit
 
 
+@pytest.mark.slow
 def test_a_law_of_constant_damping_is_judged_by_floquet():
     """A user's law whose command depends on its parameters alone gets the Floquet
     criterion, at the damping the engine applies: the law's command clipped to k_min ..
@@ -573,6 +580,7 @@ def run_cli(*args, **kwargs) -> subprocess.CompletedProcess:
 QUICK = ("--t-end", "3", "--points", "5", "--rounds", "1")
 
 
+@pytest.mark.slow
 def test_cli_writes_the_figure_and_the_summary(tmp_path):
     out = tmp_path / "tuned"
     res = run_cli("passive", *QUICK, "--json", "--out", out)
@@ -586,6 +594,7 @@ def test_cli_writes_the_figure_and_the_summary(tmp_path):
     assert set(doc["info"]) >= {"evaluations", "road_runs", "floquet_orbits", "seconds"}
 
 
+@pytest.mark.slow
 def test_cli_prints_the_table():
     res = run_cli("skyhook", *QUICK, "--no-stability", "--bounds", "2000:6000")
     assert res.returncode == 0, res.stderr

@@ -15,11 +15,17 @@ from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.excitation import Sine
 from cabctl.sim.batch import sweep
 from cabctl.sim.engine import get_engine
+from cabctl.sim.settings import RunSettings
 from controllers import ADD, LyapunovTriggered, Passive, SkyhookOnOff
 from controllers.common import bounds
 from controllers.protocol import damping_range
 
 EXCITATION = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
+#: The reference runs of a design, on its own constant-folded step, evaluated by CasADi's
+#: virtual machine: the same operations in the same order as the generated C (the chunk's C
+#: loop and the virtual machine agree bit for bit, tests/test_codegen.py), without a compile
+#: per design.
+REFERENCE = RunSettings(compiled=False)
 
 
 def run(engine, params, t_end=10.0):
@@ -41,6 +47,7 @@ def run(engine, params, t_end=10.0):
     ],
     ids=lambda cab: cab.name,
 )
+@pytest.mark.slow
 def test_parametric_step_moves_as_the_constant_one(cab):
     """One parametric engine per structure, built on the *base* cab, runs another design as
     that design's own constant-folded engine does, over 10 s. Tolerance: the two evaluate
@@ -52,7 +59,7 @@ def test_parametric_step_moves_as_the_constant_one(cab):
     up to 3e-10): 1e-8 of their peak."""
     base = CabParams.symmetric() if cab.name.startswith("symmetric") else CabParams.default()
     parametric = get_engine(base, parametric=True)
-    constant = get_engine(cab)
+    constant = get_engine(cab, settings=REFERENCE)
     got, want = run(parametric, cab), run(constant, cab)
     assert got.shape == want.shape
     peak = np.abs(want).max(axis=0)
@@ -68,6 +75,7 @@ def test_parametric_step_moves_as_the_constant_one(cab):
     assert np.abs(got[:, :12]).max() > 1e-3  # the cab moved
 
 
+@pytest.mark.slow
 def test_design_sweep_compiles_once(tmp_path, monkeypatch):
     """N designs differing in stiffness and mount positions, a fresh cache: one compile
     (the metrics chunk of the one parametric engine), none for a second sweep; the
@@ -92,11 +100,12 @@ def test_design_sweep_compiles_once(tmp_path, monkeypatch):
         np.testing.assert_allclose(again.metrics[name][::-1], values, rtol=1e-12)
     roll = result.metrics["peak_roll_rad"]
     assert len(set(np.round(roll, 9))) == len(designs)  # the designs differ
-    single = sweep(designs[2], EXCITATION, t_end=2.0, parametric=False)
+    single = sweep(designs[2], EXCITATION, t_end=2.0, parametric=False, settings=REFERENCE)
     for name, values in result.metrics.items():
         np.testing.assert_allclose(values[2], single.metrics[name][0], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_structures_get_their_own_libraries():
     default, symmetric = CabParams.default(), CabParams.symmetric()
     assert structure_key(default) != structure_key(symmetric)
@@ -144,6 +153,7 @@ def with_range(cab: CabParams, k_min: float, k_max: float, name: str) -> CabPara
     return dataclasses.replace(cab, mounts=mounts, name=name)
 
 
+@pytest.mark.slow
 def test_on_off_laws_read_each_designs_damping_range_from_the_cab_vector():
     """An on-off law switches between each design's own k_min and its on state, and the
     raised fraction measures against each design's own range: on the one parametric
@@ -159,13 +169,22 @@ def test_on_off_laws_read_each_designs_damping_range_from_the_cab_vector():
             warnings.simplefilter("error")  # no fall-back to an engine per design
             shared = sweep(designs, EXCITATION, law, t_end=2.0, metrics=metrics)
         assert shared.info["engines"] == ["parametric"]
-        own = sweep(designs, EXCITATION, law, t_end=2.0, metrics=metrics, parametric=False)
+        own = sweep(
+            designs,
+            EXCITATION,
+            law,
+            t_end=2.0,
+            metrics=metrics,
+            parametric=False,
+            settings=REFERENCE,
+        )
         assert own.info["engines"] == ["constant", "constant"]
         for name in metrics:
             np.testing.assert_allclose(shared.metrics[name], own.metrics[name], rtol=1e-9)
         assert shared.metrics["k_z_raised_fraction"][0] != shared.metrics["k_z_raised_fraction"][1]
 
 
+@pytest.mark.slow
 def test_a_law_that_reads_the_cab_falls_back_to_an_engine_per_design():
     """The triggered law's energy functions come from the cab's linear model while its step
     is built: a design sweep warns and runs each design on its own constant-folded engine,
@@ -174,10 +193,10 @@ def test_a_law_that_reads_the_cab_falls_back_to_an_engine_per_design():
     designs = [design(base, s, 1.0, f"d{i}") for i, s in enumerate((-0.03, 0.05))]
     law = LyapunovTriggered()
     with pytest.warns(RuntimeWarning, match=r"reads the cab's .*one constant-folded engine"):
-        result = sweep(designs, EXCITATION, law, t_end=1.0)
+        result = sweep(designs, EXCITATION, law, t_end=1.0, settings=REFERENCE)
     assert result.info["engines"] == ["constant", "constant"]
     for i, d in enumerate(designs):
-        alone = sweep(d, EXCITATION, law, t_end=1.0)
+        alone = sweep(d, EXCITATION, law, t_end=1.0, settings=REFERENCE)
         for name, values in result.metrics.items():
             assert values[i] == alone.metrics[name][0], name
 
@@ -192,6 +211,7 @@ class _ReadsTheRange(Passive):
         return Step(k_command=ca.DM(np.asarray(cab.damping_min, dtype=float)))
 
 
+@pytest.mark.slow
 def test_a_law_reading_the_range_as_numbers_falls_back_instead_of_reading_nan():
     """The parametric step's cab raises on ``damping_min`` (as numbers its symbols would be
     NaN, and the law would silently command k_min): the sweep falls back to an engine per
@@ -199,6 +219,6 @@ def test_a_law_reading_the_range_as_numbers_falls_back_instead_of_reading_nan():
     base = CabParams.default()
     designs = [with_range(base, k, 8000.0, f"k_min {k:g}") for k in (600.0, 2400.0)]
     with pytest.warns(RuntimeWarning, match="reads the cab's 'damping_min'"):
-        result = sweep(designs, EXCITATION, _ReadsTheRange(), t_end=0.5)
+        result = sweep(designs, EXCITATION, _ReadsTheRange(), t_end=0.5, settings=REFERENCE)
     assert result.info["engines"] == ["constant", "constant"]
     assert result.metrics["peak_roll_rad"][0] > result.metrics["peak_roll_rad"][1]
