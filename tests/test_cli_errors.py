@@ -582,6 +582,29 @@ def test_main_turns_every_exception_into_one_line(monkeypatch, capsys, tmp_path,
     assert sorted(tmp_path.iterdir()) == []
 
 
+def test_a_signal_whose_interrupt_a_library_swallowed_still_ends_the_run(
+    monkeypatch, capsys, tmp_path
+):
+    """The handler raises once; code that catches what it raised (a library calling back
+    into Python) cannot make the run succeed: no stdout, nothing in --out, 130."""
+
+    def command(args, out):
+        out.text("modes.json", "{}")
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler runs here
+        except KeyboardInterrupt:
+            pass  # swallowed
+        return {}, "done"
+
+    monkeypatch.setattr(modes, "cmd_modes", command)
+    assert main(["modes", "--out", str(tmp_path / "D")]) == 130
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == "error: interrupted\n"
+    assert sorted(tmp_path.iterdir()) == []
+
+
 def test_warnings_of_a_successful_run_are_one_line_each(monkeypatch, capsys):
     def command(args, out):
         warnings.warn("slower\nthan usual", RuntimeWarning, stacklevel=1)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import pkgutil
+import importlib
 import subprocess
 import sys
 from pathlib import Path
@@ -69,3 +70,28 @@ def test_both_orders_and_the_public_names(first):
         "assert not missing, missing\n"
     )
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120)
+
+
+#: The library contract other code relies on: module -> the names it must offer.
+CONTRACT = {
+    "cabctl": ("CabParams", "simulate", "sweep", "stability", "stability_chart", "tune"),
+    "cabctl.linear": ("natural_frequencies", "subsystems", "state_space"),
+    "cabctl.model": ("CabModel",),
+    "cabctl.floquet": (
+        "floquet_multipliers",
+        "periodic_orbit",
+        "continue_orbits",
+        "stability",
+        "stability_chart",
+        "frequency_response",
+    ),
+    "controllers": ("ControlLaw", "check_law", "Passive", "SkyhookOnOff", "LyapunovTriggered"),
+}
+
+
+@pytest.mark.parametrize("module", CONTRACT)
+def test_the_library_contract_names_import_from_where_it_says(module):
+    imported = importlib.import_module(module)
+    for name in CONTRACT[module]:
+        assert callable(getattr(imported, name)), f"{module}.{name}"
+        assert name in imported.__all__, f"{module}.__all__ lacks {name}"

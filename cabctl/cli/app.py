@@ -66,6 +66,9 @@ def _run(argv: list[str] | None, signals: Signals, outputs: list[Output]) -> int
             result = dumps(doc) + "\n"
         else:
             result = text + "\n" + "".join(f"wrote {path}\n" for path in destinations)
+    # a signal whose Interrupted a library swallowed on its way up (one raised inside a
+    # CasADi call, say) still ends the run here, before anything reaches stdout
+    signals.raise_pending()
     # stdout first: if it fails, --out is untouched; the commit then rolls itself back on
     # any failure, and a signal from here on is honoured by that rollback
     try:

@@ -84,7 +84,8 @@ class Signals:
             self.raise_pending()
 
     def raise_pending(self) -> None:
-        """Raise :class:`Interrupted` if a signal arrived (used by the commit to roll back)."""
+        """Raise :class:`Interrupted` if a signal arrived, also when one was raised already
+        and swallowed on its way up (used before stdout, and by the commit to roll back)."""
         if self.pending is not None:
             self.raised = True
             raise Interrupted(self.pending)
