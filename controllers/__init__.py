@@ -10,10 +10,12 @@ from controllers.check import LawReport, check_law
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
 from controllers.passive import Passive, PassiveHard, PassiveSoft
 from controllers.protocol import ControlLaw, DamperActuator, Sensors, Step
+from controllers.spec import LAWS, law_spec, parse_law
 from controllers.triggered import LyapunovTriggered
 
 __all__ = [
     "ADD",
+    "LAWS",
     "SHADD",
     "ControlLaw",
     "DamperActuator",
@@ -29,4 +31,6 @@ __all__ = [
     "SkyhookOnOff",
     "Step",
     "check_law",
+    "law_spec",
+    "parse_law",
 ]

@@ -158,7 +158,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="refuse a run that would need more memory [MB] (default: half of the "
         "available memory, or $CABCTL_MEMORY_LIMIT_MB)",
     )
-    p.add_argument(
+    law = p.add_mutually_exclusive_group()
+    law.add_argument(
+        "--law",
+        metavar="SPEC",
+        help="the damper law, e.g. skyhook_on_off:k_sky=4000, "
+        "triggered:base=skyhook_on_off, mypkg.laws:MyLaw(gain=3) (cabctl laws lists "
+        "them; default: the cab's own passive dampers)",
+    )
+    law.add_argument(
         "--damping",
         type=float,
         metavar="N_S_M",
@@ -185,6 +193,34 @@ def build_parser() -> argparse.ArgumentParser:
         default="random_road",
         help="a second scenario run alongside, for comfort where the cab is stable "
         "(default random_road; none: skip)",
+    )
+    p.add_argument(
+        "--law",
+        action="append",
+        metavar="[NAME=]SPEC",
+        help="a law to compare, e.g. sky=skyhook_on_off:k_sky=4000 or "
+        "mypkg.laws:MyLaw(gain=3); repeat for more; 'defaults' adds the six default "
+        "laws (default: those six)",
+    )
+    p.add_argument(
+        "--excitation",
+        action="append",
+        metavar="[NAME=]SPEC",
+        help="a case to compare the laws on, instead of --scenario and --road: a scenario "
+        "name or an excitation spec, e.g. hump=bump:height=0.05; repeat for more",
+    )
+    p.add_argument(
+        "--t-end",
+        type=float,
+        metavar="S",
+        help="simulated time of every case [s] (default: each scenario's; an excitation's "
+        "natural length or 10)",
+    )
+    p.add_argument(
+        "--x0",
+        action="append",
+        metavar="NAME=VALUE",
+        help="initial state offset of an --excitation case, e.g. theta=0.001 [rad]",
     )
 
     p = sub.add_parser("locus", parents=[common, model], help="poles versus damper setting")
@@ -319,6 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         metavar="N",
         help="refinement rounds, each halving the spacing (default 6, 5, 4)",
+    )
+
+    sub.add_parser(
+        "laws", parents=[common], help="the damper laws, their fields, defaults and units"
     )
 
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")

@@ -31,18 +31,22 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
+from cabctl.core.validation import check_number
 from cabctl.excitation import Chirp, RoadExcitation, Sine
+from cabctl.excitation.base import Excitation
 from cabctl.linear.modes import coupled_modes
+from cabctl.sim.engine import as_excitation
 
 __all__ = [
     "PARAMETRIC_RATIO",
     "SCENARIOS",
     "Scenario",
     "accelerating",
+    "as_scenario",
     "parametric_roll",
     "pitch_resonance",
     "random_road",
@@ -170,3 +174,61 @@ def scenario(name: str, params: CabParams) -> Scenario:
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ParameterError(f"scenario = {name!r}: unknown{hint} (known: {', '.join(SCENARIOS)})")
     return SCENARIOS[name](params)
+
+
+def as_scenario(
+    spec,
+    params: CabParams,
+    *,
+    name: str | None = None,
+    role: str = "scenario",
+    t_end: float | None = None,
+    default_t_end: float = 10.0,
+    x0: dict | None = None,
+) -> Scenario:
+    """A :class:`Scenario` from a scenario name, an excitation spec string, an excitation
+    or a scenario itself.
+
+    Parameters
+    ----------
+    spec : str, Excitation or Scenario
+        What to run: a name of :data:`SCENARIOS` (built for ``params``), a spec
+        ``KIND:key=value,...`` (:func:`cabctl.excitation.parse_excitation`) or an object.
+    params : CabParams
+        The cab (a named scenario's frequencies follow its modes).
+    name : str, optional
+        The scenario's name; default the name, or the excitation's spec.
+    role : str
+        What ``spec`` is, in error messages (``"scenario"``, ``"road"``, ...).
+    t_end : float, optional
+        Horizon [s], replacing the scenario's.
+    default_t_end : float
+        Horizon of a bare excitation without a natural length [s].
+    x0 : dict, optional
+        Initial state offsets of a bare excitation (a named scenario keeps its own).
+    """
+    if isinstance(spec, str) and spec.strip() in SCENARIOS:
+        spec = scenario(spec.strip(), params)
+    if isinstance(spec, Scenario):
+        case = spec
+    else:
+        if isinstance(spec, str) and ":" not in spec:
+            close = difflib.get_close_matches(spec.strip(), list(SCENARIOS), n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ParameterError(
+                f"{role} = {spec!r}: neither a scenario ({', '.join(SCENARIOS)}) nor an "
+                f"excitation spec KIND:key=value,...{hint}"
+            )
+        excitation = as_excitation(spec, role)
+        if not isinstance(excitation, Excitation):
+            raise ParameterError(f"{role} = {spec!r}: expected a scenario name or a spec")
+        text = excitation.to_spec()  # every field, defaults included
+        given = spec.strip() if isinstance(spec, str) else text
+        horizon = excitation.duration_hint or default_t_end
+        description = text if (name or given) != text else f"{excitation.kind} frame motion"
+        case = Scenario(name or given, description, excitation, horizon, dict(x0 or {}))
+    if name is not None and case.name != name:
+        case = replace(case, name=name)
+    if t_end is not None:
+        case = replace(case, t_end=check_number(f"{role} t_end", t_end, "s", positive=True))
+    return case

@@ -8,7 +8,7 @@ share of time the dampers were raised.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -16,25 +16,52 @@ from cabctl.cab.params import CabParams
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
-from cabctl.design.scenarios import Scenario, scenario
+from cabctl.design.scenarios import Scenario, as_scenario
 from cabctl.sim.metrics import COMPARISON_METRICS, evaluate
 from cabctl.sim.result import SimulationResult
 from cabctl.sim.simulation import simulate
-from controllers import LyapunovTriggered, PassiveHard, PassiveSoft, SkyhookOnOff
+from controllers import LyapunovTriggered, Passive, PassiveHard, PassiveSoft, SkyhookOnOff
+from controllers.spec import parse_law
 
-__all__ = ["Comparison", "compare_laws", "default_laws", "run_metrics"]
+__all__ = [
+    "BEST_IS_LEAST",
+    "TIE_TOLERANCE",
+    "Comparison",
+    "compare_laws",
+    "default_laws",
+    "run_metrics",
+]
 
 
 def default_laws() -> dict:
-    """The five laws of ``cabctl suppress``: passive soft and hard, Lyapunov-triggered
-    (calm k_min), on-off skyhook, and the triggered law supervising skyhook."""
+    """The six laws of ``cabctl suppress``: the cab's own passive dampers (its design
+    ``damping``, the baseline a semi-active law must beat), passive soft and hard,
+    Lyapunov-triggered (calm k_min), on-off skyhook, and the triggered law supervising
+    skyhook."""
     return {
+        "passive_design": Passive(),
         "passive_soft": PassiveSoft(),
         "passive_hard": PassiveHard(),
         "lyapunov_triggered": LyapunovTriggered(),
         "skyhook": SkyhookOnOff(),
         "triggered_over_skyhook": LyapunovTriggered(base=SkyhookOnOff()),
     }
+
+
+#: The comparison metrics where less is better, with their short names in tables
+#: (the share of time raised is a cost of a semi-active law, not a quality: not ranked).
+BEST_IS_LEAST = {
+    "peak_roll_rad": "roll",
+    "peak_pitch_rad": "pitch",
+    "max_mount_stroke_m": "stroke",
+    "seat_weighted_rms_m_s2": "a_v",
+    "vdv_m_s1_75": "VDV",
+}
+
+
+#: Relative difference within which two laws tie on a metric [-] (below the tables'
+#: precision).
+TIE_TOLERANCE = 1e-3
 
 
 def run_metrics(result: SimulationResult, params: CabParams) -> dict[str, float]:
@@ -63,9 +90,29 @@ class Comparison:
     metrics: dict[str, dict[str, float]]
     labels: dict[str, str]
 
+    @property
+    def best(self) -> dict[str, list[str]]:
+        """Metric -> the laws with its least value, for each metric of
+        :data:`BEST_IS_LEAST`: the least, and any within :data:`TIE_TOLERANCE` of it (a
+        supervisor that never triggered runs as its base)."""
+        best = {}
+        for metric in BEST_IS_LEAST:
+            values = {name: m[metric] for name, m in self.metrics.items()}
+            if not values:
+                continue
+            least = min(values.values())
+            best[metric] = [n for n, v in values.items() if v <= least + TIE_TOLERANCE * abs(least)]
+        return best
+
     def to_dict(self) -> dict:
-        """JSON-ready summary: the scenario and ``runs`` with the metrics of each law."""
-        return {"scenario": self.scenario.to_dict(), "runs": self.metrics}
+        """JSON-ready summary: the scenario, ``runs`` with the metrics of each law, the
+        laws' labels, and ``best``: the law with the least value of each metric."""
+        return {
+            "scenario": self.scenario.to_dict(),
+            "runs": self.metrics,
+            "labels": self.labels,
+            "best": self.best,
+        }
 
     def table(self) -> str:
         """Plain-text table of the metrics (:func:`cabctl.core.text.format_table`)."""
@@ -91,7 +138,11 @@ class Comparison:
             for name, m in self.metrics.items()
         ]
         title = f"{self.scenario.name}: {self.scenario.description}"
-        return format_table(columns, rows, title=title, rule="header")
+        table = format_table(columns, rows, title=title, rule="header")
+        best = ", ".join(
+            f"{BEST_IS_LEAST[m]} {' = '.join(names)}" for m, names in self.best.items()
+        )
+        return f"{table}\nleast: {best}"
 
     def plot_histories(self):
         """Roll, pitch, largest stroke, mean k_z over time per law, and the triggered laws'
@@ -173,31 +224,40 @@ def _shade(ax, t, mask) -> None:
 
 def compare_laws(
     params: CabParams,
-    scenario_name: str = "parametric_roll",
+    case="parametric_roll",
     laws=None,
     t_end: float | None = None,
+    *,
+    x0: dict | None = None,
+    name: str | None = None,
 ) -> Comparison:
-    """Simulate ``scenario_name`` with each law (default :func:`default_laws`).
+    """Simulate one case with each law (default :func:`default_laws`).
 
     Parameters
     ----------
     params : CabParams
         The cab.
-    scenario_name : str
-        A name from :data:`cabctl.design.scenarios.SCENARIOS`.
+    case : str, Excitation or Scenario
+        A name from :data:`cabctl.design.scenarios.SCENARIOS`, an excitation spec
+        (``"sine:amplitude=0.01,frequency=1.2,pattern=torsion"``), an excitation or a
+        scenario (:func:`cabctl.design.scenarios.as_scenario`).
     laws : dict, optional
-        Name -> control law.
+        Name -> control law, or law spec string (:func:`controllers.spec.parse_law`).
     t_end : float, optional
-        Override the scenario's horizon [s].
+        Override the case's horizon [s] (a bare excitation: default its natural length or
+        10 s).
+    x0 : dict, optional
+        Initial state offsets of a bare excitation (a named scenario keeps its own).
+    name : str, optional
+        The case's name in tables and figures.
     """
-    sc = scenario(scenario_name, params)
-    if t_end is not None:
-        sc = replace(sc, t_end=float(t_end))
+    sc = as_scenario(case, params, name=name, t_end=t_end, x0=x0)
     laws = default_laws() if laws is None else laws
+    laws = {key: parse_law(law) if isinstance(law, str) else law for key, law in laws.items()}
     results, metrics, labels = {}, {}, {}
-    for name, law in laws.items():
+    for key, law in laws.items():
         result = simulate(params, sc.excitation, law, t_end=sc.t_end, x0=sc.x0)
-        results[name] = result
-        metrics[name] = run_metrics(result, params)
-        labels[name] = law.label
+        results[key] = result
+        metrics[key] = run_metrics(result, params)
+        labels[key] = law.label
     return Comparison(scenario=sc, results=results, metrics=metrics, labels=labels)

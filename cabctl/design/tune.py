@@ -73,7 +73,6 @@ theirs); a field without one is shown as ``[?]``.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import numbers
 import time
@@ -90,12 +89,11 @@ from cabctl.core.plotting import new_figure
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
 from cabctl.core.validation import check_choice, check_number, short_repr
-from cabctl.design.scenarios import SCENARIOS, Scenario, scenario
+from cabctl.design.scenarios import Scenario, as_scenario
 from cabctl.design.search import NoValidPointError, Trace, brent_search, refine_search
-from cabctl.excitation import Excitation, RoadExcitation
+from cabctl.excitation import RoadExcitation
 from cabctl.floquet.cab_stability import check_periodic, stability
 from cabctl.sim.batch import sweep
-from cabctl.sim.engine import as_excitation
 from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD
 from controllers import LyapunovTriggered, Passive, SkyhookOnOff
 from controllers.protocol import (
@@ -617,31 +615,14 @@ def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Scenario:
         Horizon [s]; default the scenario's, the excitation's natural length, or
         :data:`DEFAULT_ROAD_T_END` / :data:`DEFAULT_INSTABILITY_T_END`.
     """
-    if isinstance(spec, str) and spec.strip() in SCENARIOS:
-        spec = scenario(spec.strip(), params)
-    if isinstance(spec, Scenario):
-        case = spec
-    else:
-        if isinstance(spec, str) and ":" not in spec:
-            close = difflib.get_close_matches(spec.strip(), list(SCENARIOS), n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ParameterError(
-                f"{role} = {spec!r}: neither a scenario ({', '.join(SCENARIOS)}) nor an "
-                f"excitation spec KIND:key=value,...{hint}"
-            )
-        excitation = as_excitation(spec, role)
-        if not isinstance(excitation, Excitation):
-            raise ParameterError(f"{role} = {spec!r}: expected a scenario name or a spec")
-        hint = excitation.duration_hint
-        default_t = DEFAULT_ROAD_T_END if role == "road" else DEFAULT_INSTABILITY_T_END
-        x0 = {} if role == "road" else {"theta": DEFAULT_INITIAL_ROLL}
-        name = excitation.to_spec()
-        case = Scenario(name, f"{role}: {name}", excitation, hint or default_t, x0)
-    if t_end is not None:
-        case = dataclasses.replace(
-            case, t_end=check_number(f"{role} t_end", t_end, "s", positive=True)
-        )
-    return case
+    return as_scenario(
+        spec,
+        params,
+        role=role,
+        t_end=t_end,
+        default_t_end=DEFAULT_ROAD_T_END if role == "road" else DEFAULT_INSTABILITY_T_END,
+        x0={} if role == "road" else {"theta": DEFAULT_INITIAL_ROLL},
+    )
 
 
 def default_stroke_limit(params: CabParams) -> float:

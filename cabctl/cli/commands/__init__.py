@@ -28,6 +28,7 @@ COMMANDS = {
     "frequency-response": "floquet",
     "sweep": "sweep",
     "tune": "tune",
+    "laws": "laws",
     "cache": "cache",
 }
 

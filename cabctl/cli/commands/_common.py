@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from cabctl.cab.params import CabParams
@@ -9,7 +11,9 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.signals import DOF, MOTION
 from cabctl.linear.models import general_model
 
-__all__ = ["check_standing", "load_params"]
+__all__ = ["check_standing", "load_params", "named_specs", "slug"]
+
+_NAMED = re.compile(r"([A-Za-z_][\w-]*)=(.+)\Z", re.S)
 
 
 def load_params(args) -> CabParams:
@@ -36,3 +40,24 @@ def check_standing(params) -> None:
             "exceeds what the bushings and springs hold; use stiffer bushings, longer "
             "elements or a lighter cab"
         )
+
+
+def named_specs(items, option: str) -> dict[str, str]:
+    """``[NAME=]SPEC`` items of a repeatable option as ``{name: spec}``; an item without a
+    name is named by its spec. ``NAME`` is a plain word: ``skyhook_on_off:k_sky=4000``
+    has none (its ``=`` follows a ``:``), ``sky=skyhook_on_off:k_sky=4000`` is named."""
+    named: dict[str, str] = {}
+    for item in items or []:
+        match = _NAMED.match(item.strip())
+        name, spec = (match.group(1), match.group(2)) if match else (item.strip(), item.strip())
+        if not spec:
+            raise ParameterError(f"{option} {item!r}: empty")
+        if name in named:
+            raise ParameterError(f"{option} {item!r}: the name {name!r} is given twice")
+        named[name] = spec
+    return named
+
+
+def slug(name: str) -> str:
+    """``name`` as a file-name part: letters, digits, ``_`` and ``-``."""
+    return re.sub(r"[^A-Za-z0-9_-]+", "_", name).strip("_") or "case"

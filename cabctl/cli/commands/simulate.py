@@ -11,12 +11,12 @@ from cabctl.core.validation import check_number
 from cabctl.excitation import parse_excitation
 from cabctl.sim.engine import get_engine
 from cabctl.sim.simulation import simulate
-from controllers import Passive
+from controllers import Passive, check_law, law_spec, parse_law
 
-__all__ = ["cmd_simulate"]
+__all__ = ["cmd_simulate", "parse_x0"]
 
 
-def _parse_x0(items) -> dict[str, float]:
+def parse_x0(items) -> dict[str, float]:
     x0 = {}
     for text in items or []:
         name, sep, value = text.partition("=")
@@ -63,6 +63,9 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     law = None
     if args.damping is not None:
         law = Passive(k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True))
+    if args.law is not None:
+        law = parse_law(args.law)
+        check_law(law, params)  # before anything is compiled: the defect, named
     every = args.record_every
     horizon = f"--t-end {t_end:g} s" if args.t_end is not None else f"t_end {t_end:g} s"
     if args.t_end is None and t_end != 10.0:
@@ -73,7 +76,7 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         excitation,
         law,
         t_end=t_end,
-        x0=_parse_x0(args.x0),
+        x0=parse_x0(args.x0),
         record_every=every,
         memory_limit_mb=args.memory_limit,
     )
@@ -82,6 +85,7 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         "cab": params.name,
         "excitation": args.excitation,
         "controller": result.info["controller"],
+        "law": law_spec(law if law is not None else Passive()),
         "summary": summary,
     }
     out.figure("simulation.png", result.plot())

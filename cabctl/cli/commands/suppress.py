@@ -1,30 +1,68 @@
-"""``cabctl suppress``: the damper laws compared on a scenario, and on a road."""
+"""``cabctl suppress``: damper laws compared on a scenario and a road, or on given cases."""
 
 from __future__ import annotations
 
-from cabctl.cli.commands._common import load_params
+from cabctl.cli.commands._common import load_params, named_specs, slug
+from cabctl.cli.commands.simulate import parse_x0
 from cabctl.cli.document import dumps
+from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
-from cabctl.design.scenarios import scenario
-from cabctl.design.suppress import compare_laws
+from cabctl.design.scenarios import as_scenario
+from cabctl.design.suppress import compare_laws, default_laws
+from controllers import check_law, parse_law
 
 __all__ = ["cmd_suppress"]
 
 
+def _laws(args, params) -> dict | None:
+    """The laws of ``--law`` (``defaults``: the six default laws), parsed and checked
+    before any run; None without ``--law``."""
+    if not args.law:
+        return None
+    laws = {}
+    for name, spec in named_specs(args.law, "--law").items():
+        if spec == "defaults":
+            laws.update(default_laws())
+            continue
+        law = parse_law(spec)
+        check_law(law, params)
+        laws[name] = law
+    return laws
+
+
 def cmd_suppress(args, out: Output) -> tuple[dict, str]:
-    """``cabctl suppress``: the comparison of the laws (and on ``--road``); writes their
-    figures and ``suppress.json``."""
+    """``cabctl suppress``: the comparison of the laws on ``--scenario`` and ``--road``, or
+    on each ``--excitation``; writes their figures and ``suppress.json``."""
     params = load_params(args)
-    scenario(args.scenario, params)  # both names checked before any run
+    laws = _laws(args, params)
+    if args.excitation:
+        x0 = parse_x0(args.x0)
+        cases = {
+            name: as_scenario(spec, params, name=name, role="--excitation", x0=x0)
+            for name, spec in named_specs(args.excitation, "--excitation").items()
+        }
+        doc: dict = {"cab": params.name, "cases": {}}
+        texts = []
+        for name, case in cases.items():  # every case built and checked before any run
+            comparison = compare_laws(params, case, laws, t_end=args.t_end)
+            doc["cases"][name] = comparison.to_dict()
+            out.figure(f"suppress_{slug(name)}_histories.png", comparison.plot_histories())
+            out.figure(f"suppress_{slug(name)}_metrics.png", comparison.plot_metrics())
+            texts.append(comparison.table())
+        out.text("suppress.json", dumps(doc))
+        return doc, "\n\n".join(texts)
+    if args.x0:
+        raise UsageError("--x0 is for --excitation cases: a named scenario has its own")
+    as_scenario(args.scenario, params, role="--scenario")  # both checked before any run
     if args.road != "none":
-        scenario(args.road, params)
-    comparison = compare_laws(params, args.scenario)
+        as_scenario(args.road, params, role="--road")
+    comparison = compare_laws(params, args.scenario, laws, t_end=args.t_end)
     doc = {"cab": params.name, **comparison.to_dict()}
     out.figure("suppress_histories.png", comparison.plot_histories())
     out.figure("suppress_metrics.png", comparison.plot_metrics())
     text = comparison.table()
     if args.road != "none":  # comfort where the cab is stable, next to suppression
-        road = compare_laws(params, args.road)
+        road = compare_laws(params, args.road, laws, t_end=args.t_end)
         doc["road"] = road.to_dict()
         out.figure("suppress_road_histories.png", road.plot_histories())
         out.figure("suppress_road_metrics.png", road.plot_metrics())
