@@ -43,7 +43,7 @@ MAX_SKIPS = 1
 README_LINES = 250
 #: Commands the command-line page's examples run (the others are parsed only: they simulate
 #: for seconds to minutes).
-FAST_COMMANDS = ("params", "modes", "ratios", "bode", "poles", "locus", "cache")
+FAST_COMMANDS = ("params", "modes", "ratios", "bode", "poles", "locus", "laws", "cache")
 
 _FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```[ \t]*$", re.M | re.S)
 _MARK = re.compile(r"<!--\s*(no-test|file):\s*(.*?)\s*-->\s*$")

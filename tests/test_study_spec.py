@@ -95,7 +95,9 @@ def test_a_sampled_spec():
         ({"sweep": {"excitation.colour": [1]}}, "no scenario's excitation has that key"),
         ({"sweep": {"mass": [1000.0, -5.0]}}, r"sweep point .*mass"),
         ({"sweep": {"mass": {"start": 1, "stop": 2}}}, "expected keys start, stop and num"),
-        ({"laws": {"x": {"law": "Nope"}}}, "law = 'Nope'; expected one of"),
+        ({"laws": {"x": {"law": "Nope"}}}, "law = 'Nope': unknown law 'Nope'; expected one of"),
+        ({"laws": {"x": "skyhok"}}, r"law = 'skyhok': unknown law 'skyhok' \(did you mean"),
+        ({"laws": {"x": {"law": "SkyhookOnOff", "k_skyy": 3}}}, "has no field 'k_skyy'"),
         ({"scenarios": {"r": "road:clas=C"}}, r"\[scenarios\] r"),
         ({"base": {"metrics": ["comfort"]}}, "comfort"),
         ({"bases": {}}, "unknown tables bases"),
@@ -213,3 +215,24 @@ def test_a_spec_made_in_code_with_a_design_metric_needs_its_case():
 
     with pytest.raises(ParameterError, match="floquet_growth_rate_per_s: a design metric needs"):
         StudySpec(CAB, {}, {}, (), ("floquet_growth_rate_per_s",), 1.0)
+
+
+def test_laws_as_spec_strings_or_tables_give_the_same_laws():
+    from controllers import LyapunovTriggered, SkyhookOnOff
+
+    strings = load_spec(
+        {"laws": {"sky": "skyhook_on_off:k_sky=3000", "sup": "triggered:base=skyhook_on_off"}}
+    )
+    tables = load_spec(
+        {
+            "laws": {
+                "sky": {"law": "SkyhookOnOff", "k_sky": 3000.0},
+                "sup": {"law": "lyapunov_triggered", "base": "SkyhookOnOff"},
+            }
+        }
+    )
+    assert strings.laws == tables.laws
+    assert strings.laws == {
+        "sky": SkyhookOnOff(k_sky=3000.0),
+        "sup": LyapunovTriggered(base=SkyhookOnOff()),
+    }

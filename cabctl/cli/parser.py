@@ -293,7 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[common],
         help="tune a damper law: least seat a_w on a road, within a stroke limit, stable",
     )
-    p.add_argument("law", metavar="LAW", help="passive (k_z), skyhook (k_sky) or triggered")
+    p.add_argument(
+        "law",
+        metavar="LAW",
+        help="passive (k_z), skyhook (k_sky), triggered, or any law spec with --bounds "
+        "(skyhook_on_off --bounds k_sky=500:8000)",
+    )
     p.add_argument(
         "--road",
         default="random_road",

@@ -12,10 +12,10 @@ A spec::
     road = "road:class=C,speed_kmh=60,seed=1"
     parametric = "sine:amplitude=0.035,frequency=1.32,pattern=heave"
 
-    [laws]
+    [laws]                         # a law spec (cabctl laws), or a table of its fields
     skyhook = { law = "SkyhookOnOff", k_sky = 3000.0 }
-    soft = { law = "PassiveSoft" }
-    supervised = { law = "LyapunovTriggered", base = "SkyhookOnOff" }
+    soft = "passive_soft"
+    supervised = "triggered:base=skyhook_on_off(k_sky=3000)"
 
     [sweep]                        # a grid: every combination
     "mounts.*.position.y" = { start = 0.55, stop = 0.75, num = 5 }
@@ -76,6 +76,7 @@ from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stabilit
 from cabctl.excitation import parse_excitation
 from cabctl.excitation.spec import KINDS, spec_keys
 from cabctl.sim.metrics import METRICS, metric_names
+from controllers.spec import parse_law
 
 __all__ = [
     "DEFAULT_METRICS",
@@ -390,6 +391,42 @@ class StudySpec:
         }
 
 
+def _named_law(name: str, field: str, kind):
+    """The law a ``[laws]`` entry names in ``field``: a class name of :mod:`controllers`
+    (``"SkyhookOnOff"``) or a law spec (``"skyhook_on_off:k_sky=3000"``)."""
+    classes = law_classes()
+    if kind in classes:
+        return classes[kind]()
+    if not isinstance(kind, str):
+        raise ParameterError(f"[laws] {name}: {field} = {kind!r}; expected a law name or spec")
+    try:
+        return parse_law(kind)
+    except ParameterError as e:
+        reason = str(e).removeprefix(f"law {kind!r}: ")
+        raise ParameterError(f"[laws] {name}: {field} = {kind!r}: {reason}") from None
+
+
+def _spec_law(name: str, value):
+    """A ``[laws]`` entry: a law spec string, or a table ``{law = NAME, field = value}``."""
+    if not isinstance(value, dict):
+        return _named_law(name, "law", value)
+    table = dict(value)
+    law = _named_law(name, "law", table.pop("law", None))
+    if "base" in table:
+        table["base"] = _named_law(name, "base", table.pop("base"))
+    fields = {f.name for f in dataclasses.fields(law) if f.init}
+    unknown = sorted(set(table) - fields)
+    if unknown:
+        raise ParameterError(
+            f"[laws] {name}: {type(law).__name__} has no field {unknown[0]!r}; "
+            f"its fields: {', '.join(sorted(fields))}"
+        )
+    try:
+        return dataclasses.replace(law, **table)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"[laws] {name}: {e}") from None
+
+
 def _law_has(law, path: str) -> bool:
     head, _, rest = path.partition(".")
     if rest:
@@ -493,23 +530,10 @@ def load_spec(source) -> StudySpec:
             parse_excitation(spec)
         except ParameterError as e:
             raise ParameterError(f"[scenarios] {name}: {e}") from e
-    classes = law_classes()
-    laws = {}
-    for name, table in (dict(data.get("laws", {})) or {"passive": {"law": "Passive"}}).items():
-        table = dict(table)
-        kind = table.pop("law", None)
-        if kind not in classes:
-            raise ParameterError(
-                f"[laws] {name}: law = {kind!r}; expected one of {', '.join(classes)}"
-            )
-        if "base" in table:
-            base_kind = table.pop("base")
-            if base_kind not in classes:
-                raise ParameterError(
-                    f"[laws] {name}: base = {base_kind!r}; expected one of {', '.join(classes)}"
-                )
-            table["base"] = classes[base_kind]()
-        laws[name] = classes[kind](**table)
+    laws = {
+        name: _spec_law(name, value)
+        for name, value in (dict(data.get("laws", {})) or {"passive": {"law": "Passive"}}).items()
+    }
     sweep = dict(data.get("sweep", {}))
     if "sample" in data:
         sample = dict(data["sample"])
