@@ -1,10 +1,11 @@
-"""Closed-loop suppression: five damper laws on every scenario, judged by angle, stroke and
+"""Closed-loop suppression: six damper laws on every scenario, judged by angle, stroke and
 ISO 2631-1 comfort.
 
 For each named scenario of :mod:`cabctl.design.scenarios` (parametric roll, roll and pitch
 resonance, an accelerating sweep, a class C road) it simulates the laws of ``cabctl
-suppress`` (:func:`cabctl.design.suppress.default_laws`: passive soft and hard, the
-Lyapunov-triggered law alone and over on-off skyhook, skyhook) on the default cab, writes the time
+suppress`` (:func:`cabctl.design.suppress.default_laws`: the cab's own passive dampers,
+passive soft and hard, the Lyapunov-triggered law alone and over on-off skyhook, skyhook) on
+the default cab, writes the time
 histories figure (angles, strokes, k_z, the detector signal with the triggered intervals
 shaded) and the metrics chart per scenario, and ``suppression.json`` with every metric.
 

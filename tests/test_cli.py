@@ -257,3 +257,91 @@ def test_stability_and_frequency_response_commands(tmp_path):
     ):
         res = run(*args)
         assert res.returncode == 2 and res.stderr.startswith(f"error: {message}"), res.stderr
+
+
+# ------------------------------------------------------------------------ laws by spec
+def test_laws_lists_every_law_with_fields_defaults_and_units():
+    from controllers.spec import LAWS
+
+    res = run("laws", "--json")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert [law["name"] for law in doc["laws"]] == list(LAWS)
+    sky = next(law for law in doc["laws"] if law["name"] == "skyhook_on_off")
+    fields = {f["name"]: f for f in sky["fields"]}
+    assert fields["k_sky"] == {
+        "name": "k_sky",
+        "default": "none",
+        "unit": "N s/m",
+        "numeric": True,
+        "doc": fields["k_sky"]["doc"],
+    }
+    assert fields["actuator.time_constant_s"]["default"] == "0.015"
+    assert doc["aliases"]["skyhook"] == "skyhook_on_off"
+    text = run("laws").stdout
+    assert "skyhook_on_off (also skyhook): " in text and "    k_sky = none [N s/m]" in text
+
+
+def test_simulate_runs_any_law_by_its_spec(tmp_path):
+    law = "triggered:base=skyhook_on_off(k_sky=3000),alarm_level=1.2"
+    res = run("simulate", "--law", law, "--x0", "theta=0.001", "--t-end", "0.5", "--json")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["law"] == "lyapunov_triggered:base=skyhook_on_off(k_sky=3000.0),alarm_level=1.2"
+    assert "Lyapunov-triggered" in doc["controller"]
+    plain = json.loads(run("simulate", "--t-end", "0.5", "--json").stdout)
+    assert plain["law"] == "passive"  # the cab's own dampers
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--law", "skyhok"], r"^error: law 'skyhok': unknown law 'skyhok' \(did you mean"),
+        (["--law", "skyhook:k_sky=-5"], r"^error: k_sky\[front_left\] = -5.0 \[N s/m\]"),
+        (["--law", "passive", "--damping", "3000"], r"not allowed with argument --law"),
+    ],
+)
+def test_simulate_refuses_a_bad_law_in_one_line(tmp_path, args, message):
+    import re
+
+    res = run("simulate", *args, "--out", str(tmp_path / "o"))
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.count("\n") == 1 and re.search(message, res.stderr), res.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_tune_takes_any_law_with_the_fields_to_tune(tmp_path):
+    args = ["--t-end", "1", "--points", "3", "--rounds", "1", "--no-stability", "--json"]
+    res = run("tune", "skyhook_continuous", "--bounds", "k_sky=500:6000", *args)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert [p["name"] for p in doc["parameters"]] == ["k_sky"]
+    assert doc["parameters"][0]["unit"] == "N s/m"  # from the law's docstring
+    res = run("tune", "skyhook_continuous", *args)
+    assert res.returncode == 2 and "needs the fields to tune" in res.stderr
+
+
+# ---------------------------------------------------------------------------------- help
+def test_bare_cabctl_prints_the_help_and_succeeds():
+    res = run()
+    assert res.returncode == 0 and res.stderr == ""
+    assert res.stdout.startswith("usage: cabctl") and "laws" in res.stdout
+
+
+def test_every_command_describes_itself_and_shows_its_defaults():
+    import contextlib
+    import io
+
+    parser = build_parser()
+    (sub,) = (a for a in parser._actions if a.dest == "command")
+    for choice in sub._choices_actions:
+        assert choice.help and len(choice.help) < 90, choice.dest  # one line in --help
+        assert sub.choices[choice.dest].description, choice.dest
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text), pytest.raises(SystemExit):
+        parser.parse_args(["stability", "--help"])
+    helped = " ".join(text.getvalue().split())
+    for shown in ("(default 0.3:3)", "(default 0.005:0.04)", "(default z)", "(default heave)"):
+        assert shown in helped, shown
+    assert "(default: the cab's) (default" not in helped  # a default is said once

@@ -12,7 +12,7 @@ import pytest
 from cabctl import CabParams, ParameterError
 from cabctl.core.signals import STATES
 from cabctl.design.scenarios import PARAMETRIC_RATIO, SCENARIOS, scenario
-from cabctl.design.suppress import compare_laws
+from cabctl.design.suppress import BEST_IS_LEAST, TIE_TOLERANCE, compare_laws
 from cabctl.excitation import parse_excitation
 from cabctl.linear.modes import coupled_modes
 from cabctl.sim.metrics import COMPARISON_METRICS, raised_fraction
@@ -97,7 +97,7 @@ def test_cli_suppress_json_contract(tmp_path):
     assert res.returncode == 0, res.stderr
     doc = json.loads(res.stdout)
     runs = doc["runs"]
-    laws = {"passive_soft", "passive_hard", "lyapunov_triggered", "skyhook"}
+    laws = {"passive_design", "passive_soft", "passive_hard", "lyapunov_triggered", "skyhook"}
     laws.add("triggered_over_skyhook")
     assert set(runs) == laws
     # the road alongside: comfort where the cab is stable; the supervisor over skyhook
@@ -121,6 +121,11 @@ def test_cli_suppress_json_contract(tmp_path):
     soft_roll = runs["passive_soft"]["peak_roll_rad"]
     assert runs["triggered_over_skyhook"]["peak_roll_rad"] <= 0.25 * soft_roll
     assert runs["lyapunov_triggered"]["peak_roll_rad"] < soft_roll
+    # the cab's own dampers are in the comparison, and each metric names its best law
+    assert doc["labels"]["passive_design"] == "passive"
+    for metric, names in doc["best"].items():
+        least = min(m[metric] for m in runs.values())
+        assert all(runs[n][metric] <= least * (1 + 1e-3) for n in names), metric
     assert json.loads((out / "suppress.json").read_text()) == doc
     names = ("suppress_histories.png", "suppress_metrics.png", "suppress_road_metrics.png")
     for name in names:
@@ -146,3 +151,54 @@ def test_cli_suppress_bad_scenario(tmp_path, option):
     )
     assert res.returncode == 2 and res.stderr.startswith("error: scenario = 'bogus'")
     assert not (tmp_path / "o").exists()
+
+
+def test_laws_compared_on_any_case_by_spec():
+    """A case as an excitation spec, laws as specs beside objects: named as given, the
+    least value of each metric named in the table and the summary."""
+    laws = {"design": "passive", "sky": "skyhook_on_off:k_sky=4000", "hard": PassiveHard()}
+    c = compare_laws(
+        CAB, "sine:amplitude=0.003,frequency=0.7,pattern=torsion", laws, t_end=1.0, name="tors"
+    )
+    assert list(c.metrics) == ["design", "sky", "hard"]
+    assert c.scenario.name == "tors" and c.scenario.t_end == 1.0
+    assert c.labels == {"design": "passive", "sky": "skyhook on-off", "hard": "passive hard"}
+    assert set(c.best) == set(BEST_IS_LEAST)
+    for metric, names in c.best.items():
+        least = min(m[metric] for m in c.metrics.values())
+        assert c.metrics[names[0]][metric] == least
+        assert all(c.metrics[n][metric] <= least * (1 + TIE_TOLERANCE) for n in names)
+    last = c.table().splitlines()[-1]
+    assert last.startswith("least: roll ") and "a_v " in last
+    assert c.to_dict()["best"] == c.best
+    with pytest.raises(ParameterError, match=r"law 'skyhok': unknown law"):
+        compare_laws(CAB, "roll_resonance", {"x": "skyhok"}, t_end=0.1)
+    with pytest.raises(ParameterError, match=r"neither a scenario .* nor an excitation spec"):
+        compare_laws(CAB, "roll_resonanse", t_end=0.1)
+
+
+def test_cli_suppress_any_laws_on_any_cases(tmp_path):
+    out = tmp_path / "out"
+    args = ["--law", "design=passive", "--law", "skyhook_on_off:k_sky=4000"]
+    args += ["--excitation", "tors=sine:amplitude=0.003,frequency=0.7,pattern=torsion"]
+    args += ["--excitation", "bump:height=0.02,length=0.5,speed=5", "--t-end", "0.5"]
+    res = subprocess.run(
+        [sys.executable, "-m", "cabctl", "suppress", *args, "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert list(doc["cases"]) == ["tors", "bump:height=0.02,length=0.5,speed=5"]
+    for case in doc["cases"].values():
+        assert list(case["runs"]) == ["design", "skyhook_on_off:k_sky=4000"]
+        assert case["scenario"]["t_end_s"] == 0.5
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [
+        "suppress.json",
+        "suppress_bump_height_0_02_length_0_5_speed_5_histories.png",
+        "suppress_bump_height_0_02_length_0_5_speed_5_metrics.png",
+        "suppress_tors_histories.png",
+        "suppress_tors_metrics.png",
+    ]

@@ -40,6 +40,9 @@ __all__ = ["main"]
 def _run(argv: list[str] | None, signals: Signals, outputs: list[Output]) -> int:
     """Parse, run the command, write stdout, commit ``--out``; the exit status."""
     parser = build_parser()
+    if not (sys.argv[1:] if argv is None else argv):  # bare `cabctl`: the help, no error
+        write_stdout(parser.format_help())
+        return 0
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version: argparse printed, and exits

@@ -16,7 +16,27 @@ from cabctl.core.validation import Range, check_number
 __all__ = ["build_parser", "check_options", "check_paths"]
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the help already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if (
+            action.option_strings
+            and default not in (None, False, argparse.SUPPRESS)
+            and "default" not in text
+            and "%(default)" not in text
+        ):
+            text += " (default %(default)s)"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line, no usage dump
         raise UsageError(message)
 
@@ -233,7 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
             choices=("heave", "torsion", "bending", "warp"),
             help="frame pattern (default heave)",
         )
-        p.add_argument("--axis", default="z", choices=("x", "y", "z"), help="direction")
+        p.add_argument(
+            "--axis", default="z", choices=("x", "y", "z"), help="direction of the frame motion"
+        )
         p.add_argument(
             "--damping",
             metavar="soft|hard|N_S_M",
@@ -245,7 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     periodic(p)
     p.add_argument("--f-span", default="0.3:3", metavar="LOW:HIGH", help="frequencies [Hz]")
-    p.add_argument("--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="amplitudes [m]")
+    p.add_argument(
+        "--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="frame amplitudes [m]"
+    )
     p.add_argument("--grid", default="40x30", metavar="NFxNA", help="points (default 40x30)")
 
     p = sub.add_parser(
@@ -368,4 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
     p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")
+    for choice in sub._choices_actions:  # each command's --help starts with its one line
+        command = sub.choices[choice.dest]
+        if command.description is None:
+            command.description = choice.help[:1].upper() + choice.help[1:] + "."
     return parser
