@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -49,18 +50,36 @@ from cabctl.cab.springs import (
     spring_to_mapping,
 )
 from cabctl.cab.stops import stop_to_mapping
-from cabctl.core.errors import ParameterError
+from cabctl.core.errors import ImplausibleValueWarning, ParameterError
 from cabctl.core.files import read_parameter_file
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_number, check_vector, short_repr
 
-__all__ = ["MAX_DEPTH", "STANDARD_GRAVITY", "CabParams", "check_params"]
+__all__ = ["MAX_DEPTH", "STANDARD_GRAVITY", "CabParams", "check_params", "warn_implausible_damping"]
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
 
 #: Deepest nesting of tables and arrays in a parameter file (a cab's is 4).
 MAX_DEPTH = 8
+
+
+def warn_implausible_damping(params: CabParams, where: str) -> None:
+    """An :class:`~cabctl.core.errors.ImplausibleValueWarning` for each mount whose passive
+    ``damping`` lies outside its semi-active range ``damping_min .. damping_max`` by more
+    than a factor of ten: a value in kN s/m written where N s/m is meant, most likely
+    (``damping = 4.8`` for 4.8 kN s/m)."""
+    for m in params.mounts:
+        low, high = m.damping_min, m.damping_max
+        if high <= 0 or m.damping == 0 or 0.1 * low <= m.damping <= 10 * high:
+            continue
+        warnings.warn(
+            f"{where}: mount {m.name}: damping = {m.damping:g} [N s/m] is far outside its "
+            f"semi-active range {low:g} .. {high:g} N s/m; damping is in N s/m "
+            f"({m.damping:g} kN s/m would be {1e3 * m.damping:g})",
+            ImplausibleValueWarning,
+            stacklevel=3,
+        )
 
 
 @dataclass(frozen=True)
@@ -469,9 +488,11 @@ class CabParams:
             )
         _toml.resolve_csv_paths(data, path.parent)
         try:
-            return cls.from_mapping(data)
+            params = cls.from_mapping(data)
         except ParameterError as exc:
             raise ParameterError(f"{path}: {exc}") from None
+        warn_implausible_damping(params, str(path))
+        return params
 
     @classmethod
     def from_mapping(cls, data: dict, base: CabParams | None = None) -> CabParams:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CabDependentError", "ParameterError", "SimulationError"]
+__all__ = ["CabDependentError", "ImplausibleValueWarning", "ParameterError", "SimulationError"]
 
 
 class ParameterError(ValueError):
@@ -17,3 +17,8 @@ class CabDependentError(TypeError):
     """A law or a metric read the cab's numbers while its part of a parametric step was
     built (:mod:`cabctl.cab.vector`): they would be the base cab's, compiled into a step
     that other designs share."""
+
+
+class ImplausibleValueWarning(UserWarning):
+    """A value that is valid but far outside what a truck cab meets: a unit mistake, most
+    likely (a road at 60 m/s, a 35 m amplitude, a damping of 4.8 N s/m)."""

@@ -9,7 +9,7 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
-from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
+from cabctl.excitation.fields import PLAUSIBLE_SPEED, SPEED_KMH, check_fields, spec_field
 
 __all__ = ["BUMP_SHAPES", "MOUNT_SIDES", "Bump"]
 
@@ -57,9 +57,11 @@ class Bump(Excitation):
         ``"cosine"`` or ``"half_sine"``.
     """
 
-    height_m: float = spec_field("height", "m")
+    height_m: float = spec_field("height", "m", plausible=(0.3, "a bump or pothole"))
     length_m: float = spec_field("length", "m", positive=True)
-    speed_m_s: float = spec_field("speed", "m/s", positive=True, aliases=(SPEED_KMH,))
+    speed_m_s: float = spec_field(
+        "speed", "m/s", positive=True, aliases=(SPEED_KMH,), plausible=PLAUSIBLE_SPEED
+    )
     start_s: float = spec_field("start", "s", default=0.5, nonnegative=True)
     side: str = spec_field("side", default="both", choices=MOUNT_SIDES)
     shape: str = spec_field("shape", default="cosine", choices=BUMP_SHAPES)

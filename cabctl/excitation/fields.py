@@ -17,13 +17,16 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import warnings
 from dataclasses import dataclass
 
+from cabctl.core.errors import ImplausibleValueWarning
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_choice, check_number, check_seed, check_vector
 
 __all__ = [
     "MOUNT_VECTOR",
+    "PLAUSIBLE_SPEED",
     "SPEC",
     "SPEED_KMH",
     "Alias",
@@ -63,6 +66,9 @@ class Alias:
 #: The ``speed_kmh`` spec key of a vehicle speed field in [m/s].
 SPEED_KMH = Alias("speed_kmh", "km/h", 1 / 3.6)
 
+#: The largest plausible vehicle speed [m/s] and why (``plausible`` of a speed field).
+PLAUSIBLE_SPEED = (50.0, "a truck: 180 km/h")
+
 
 @dataclass(frozen=True)
 class FieldSpec:
@@ -81,6 +87,22 @@ class FieldSpec:
     optional: bool = False
     spec_none: bool = False
     aliases: tuple[Alias, ...] = ()
+    plausible: tuple[float, str] | None = None
+
+    def warn_if_implausible(self, owner: str, value) -> None:
+        """A :class:`ImplausibleValueWarning` when ``|value|`` exceeds the plausible
+        bound: a value in the wrong unit, most likely."""
+        if self.plausible is None or value is None or isinstance(value, str):
+            return
+        bound, reason = self.plausible
+        if abs(float(value)) > bound:
+            warnings.warn(
+                f"{owner}.{self.key} = {float(value):g} [{self.unit}] is above {bound:g} "
+                f"{self.unit} ({reason}); if it is in another unit, write the unit with the "
+                "number (e.g. 60km/h, 35mm)",
+                ImplausibleValueWarning,
+                stacklevel=4,
+            )
 
     def check(self, name: str, value):
         """``value`` checked and normalised, or :class:`ParameterError` naming ``name``,
@@ -127,6 +149,7 @@ def spec_field(
     optional: bool = False,
     spec_none: bool = False,
     aliases: tuple[Alias, ...] = (),
+    plausible: tuple[float, str] | None = None,
 ) -> dataclasses.Field:
     """A dataclass field with its unit, checks and spec key in the metadata.
 
@@ -155,6 +178,9 @@ def spec_field(
         writes ``key=none`` (for a field whose default is not None).
     aliases : tuple of Alias
         Further keys in other units (``speed_kmh``).
+    plausible : (float, str), optional
+        The largest plausible magnitude [``unit``] and why: a larger one is accepted
+        with an :class:`ImplausibleValueWarning` (a value in another unit, most likely).
 
     Returns
     -------
@@ -174,6 +200,7 @@ def spec_field(
         optional=optional,
         spec_none=spec_none,
         aliases=tuple(aliases),
+        plausible=plausible,
     )
     return dataclasses.field(default=default, metadata={SPEC: spec})
 
@@ -187,7 +214,9 @@ def field_specs(cls: type) -> tuple[tuple[dataclasses.Field, FieldSpec], ...]:
 def check_fields(obj) -> None:
     """Check and normalise, in place, every :func:`spec_field` of a frozen dataclass."""
     for f, spec in field_specs(type(obj)):
-        object.__setattr__(obj, f.name, spec.check(f.name, getattr(obj, f.name)))
+        value = spec.check(f.name, getattr(obj, f.name))
+        object.__setattr__(obj, f.name, value)
+        spec.warn_if_implausible(getattr(obj, "kind", type(obj).__name__), value)
 
 
 def to_spec(excitation) -> str:

@@ -158,8 +158,12 @@ class Sine(_Oscillation):
         Per-mount phase offsets ``phi_i`` [rad] (default 0), with any pattern.
     """
 
-    amplitude_m: float = spec_field("amplitude", "m", nonnegative=True)
-    frequency_hz: float = spec_field("frequency", "Hz", positive=True)
+    amplitude_m: float = spec_field(
+        "amplitude", "m", nonnegative=True, plausible=(0.2, "a frame's motion: mm to cm")
+    )
+    frequency_hz: float = spec_field(
+        "frequency", "Hz", positive=True, plausible=(100.0, "cab dynamics: below 30 Hz")
+    )
     pattern: str = spec_field("pattern", default="heave", choices=(*MOUNT_PATTERNS, "custom"))
     axis: str = spec_field("axis", default="z", choices=AXES)
     phase_rad: float = spec_field("phase", "rad", default=0.0)
@@ -294,7 +298,9 @@ class Chirp(_Oscillation):
         Ramp-in time of the amplitude [s] (as :class:`Sine`), default 0.
     """
 
-    amplitude_m: float = spec_field("amplitude", "m", nonnegative=True)
+    amplitude_m: float = spec_field(
+        "amplitude", "m", nonnegative=True, plausible=(0.2, "a frame's motion: mm to cm")
+    )
     f_start_hz: float = spec_field("f_start", "Hz", positive=True)
     f_end_hz: float = spec_field("f_end", "Hz", positive=True)
     duration_s: float = spec_field("duration", "s", positive=True)

@@ -23,7 +23,7 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
 from cabctl.excitation.chassis import frame_response
-from cabctl.excitation.fields import SPEED_KMH, check_fields, spec_field
+from cabctl.excitation.fields import PLAUSIBLE_SPEED, SPEED_KMH, check_fields, spec_field
 
 __all__ = [
     "DEFAULT_ROAD_UNIT_M",
@@ -383,7 +383,12 @@ class RoadExcitation(Excitation):
 
     road_class: str = spec_field("class", default="C", choices=ROAD_CLASSES)
     speed_m_s: float = spec_field(
-        "speed", "m/s", default=60.0 / 3.6, positive=True, aliases=(SPEED_KMH,)
+        "speed",
+        "m/s",
+        default=60.0 / 3.6,
+        positive=True,
+        aliases=(SPEED_KMH,),
+        plausible=PLAUSIBLE_SPEED,
     )
     seed: int | None = spec_field("seed", default=0, seed=True, optional=True)
     length_m: float | None = spec_field("length", "m", default=None, positive=True, optional=True)

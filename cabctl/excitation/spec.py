@@ -13,6 +13,7 @@ from dataclasses import MISSING, dataclass
 
 from cabctl.core.errors import ParameterError
 from cabctl.core.signals import MOUNT_NAMES
+from cabctl.core.units import parse_quantity
 from cabctl.core.validation import check_choice, reject_unknown_keys
 from cabctl.excitation.base import Excitation
 from cabctl.excitation.bump import Bump
@@ -92,8 +93,8 @@ def _convert(name: str, raw: str, key: SpecKey):
         label = f"{name}[{i}]" if spec.vector else name
         try:
             number = float(text)
-        except ValueError:
-            raise ParameterError(f"{label} = {text!r}: expected a number [{key.unit}]") from None
+        except ValueError:  # a number with its unit: 60km/h, 35mm
+            number = parse_quantity(text, key.unit, label)
         number = spec.check_number(label, number, key.unit, key.scale)
         values.append(number * key.scale if key.scale != 1.0 else number)
     return tuple(values) if spec.vector else values[0]
@@ -124,8 +125,10 @@ def parse_excitation(spec: str) -> Excitation:
       ``chassis_hz`` [Hz] or ``none``, ``chassis_damping`` [-], ``dx`` [m], ``waviness``
       [-]. Example ``road:class=C,speed_kmh=60,seed=1``.
 
-    Keys and choice values are case-insensitive. :meth:`Excitation.to_spec` is the
-    inverse.
+    Keys and choice values are case-insensitive. A number may carry its unit
+    (``speed=60km/h``, ``amplitude=35mm``, ``ramp=500ms``; :mod:`cabctl.core.units`): it
+    is converted to the key's unit; a bare number is in the key's unit.
+    :meth:`Excitation.to_spec` is the inverse.
 
     Parameters
     ----------

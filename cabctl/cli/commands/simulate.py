@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from cabctl.cli.commands._common import load_params
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
@@ -51,6 +53,31 @@ def _check_simulation_memory(params, law, horizon: str, t_end: float, every: int
     )
 
 
+#: How the summary's SI names read in the text: suffix -> (unit shown, factor), as the
+#: other commands show them (angles in deg, strokes in mm); the JSON keeps SI.
+_DISPLAY = (
+    ("_m_s1_75", "m/s^1.75", 1.0),
+    ("_m_s2", "m/s2", 1.0),
+    ("_rad", "deg", 180.0 / math.pi),
+    ("_m", "mm", 1e3),
+)
+
+
+def _displayed(summary: dict) -> list[tuple[str, float]]:
+    """The summary's entries as ``(name [unit], value)`` in the text's units."""
+    rows = []
+    for key, value in summary.items():
+        if key == "t_end_s":
+            continue
+        for suffix, unit, factor in _DISPLAY:
+            if key.endswith(suffix):
+                rows.append((f"{key[: -len(suffix)]} [{unit}]", value * factor))
+                break
+        else:
+            rows.append((key, value))
+    return rows
+
+
 def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     """``cabctl simulate``: the run's summary; writes ``simulation.png``, the histories
     (``simulation.npz`` or ``.csv``) and ``simulation.json``."""
@@ -95,5 +122,6 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     out.files[histories] = path
     out.text("simulation.json", dumps(doc))
     lines = [f"simulated {summary['t_end_s']:.3f} s of the {params.name} cab, {args.excitation}"]
-    lines += [f"  {k:<22} {v:.6g}" for k, v in summary.items() if k != "t_end_s"]
+    lines.append(f"  law: {doc['law']}")
+    lines += [f"  {label:<30} {value:.6g}" for label, value in _displayed(summary)]
     return doc, "\n".join(lines)
