@@ -61,11 +61,11 @@ def test_comparison_metrics_and_figures(tmp_path):
         "roll θ [deg]",
         "pitch ψ [deg]",
         "largest |stroke| [mm]",
-        "mean k_z [kN s/m]",
+        "mean k_z, 0.25 s\nmoving average [kN s/m]",
         "detector S [-]",
     ]
     roll = histories.axes[0].get_lines()
-    assert [line.get_label() for line in roll] == ["passive soft", "passive hard"]
+    assert [line.get_label() for line in roll] == ["passive_soft", "passive_hard"]
     np.testing.assert_allclose(
         roll[1].get_ydata(), np.degrees(c.results["passive_hard"].outputs["theta"])
     )
@@ -74,7 +74,7 @@ def test_comparison_metrics_and_figures(tmp_path):
     heights = [p.get_height() for p in bars[0].patches]
     expected = [np.degrees(c.metrics[n]["peak_roll_rad"]) for n in laws]
     np.testing.assert_allclose(heights, expected)
-    assert bars[3].get_title() == "seat a_v, ISO 2631-1 [m/s²]"
+    assert bars[3].get_title() == "seat a_v, ISO 2631-1 [m/s²] (least outlined)"
     lines = c.table().splitlines()
     assert lines[0].startswith("roll_resonance: ")
     assert lines[1].split()[:3] == ["law", "roll", "[deg]"] and set(lines[2]) == {"-"}
@@ -202,3 +202,57 @@ def test_cli_suppress_any_laws_on_any_cases(tmp_path):
         "suppress_tors_histories.png",
         "suppress_tors_metrics.png",
     ]
+
+
+def test_the_comparison_figures_keep_many_runs_apart():
+    """Twelve runs, two of one law: each named as given, in its own colour, the legend
+    outside the axes, each triggered law's raised time shaded in its colour, the damper
+    panel a moving average (a switching law's duty cycle, not a solid block)."""
+    from cabctl.design.suppress import moving_average
+    from controllers import LyapunovTriggered, Passive, SkyhookOnOff
+
+    laws = {f"sky {k:g}": SkyhookOnOff(k_sky=k) for k in (1000.0, 2000.0, 3000.0, 4000.0)}
+    laws |= {f"passive {k:g}": Passive(k_z=k) for k in (1000.0, 2000.0, 4000.0, 6000.0)}
+    laws |= {"soft": PassiveSoft(), "hard": PassiveHard()}
+    eager = {"startup_s": 0.0, "alarm_level": 0.05, "release_level": 0.0, "drift_per_s": 0.0}
+    laws |= {"trig": LyapunovTriggered(**eager)}  # raises within 4 s on the torsion
+    laws |= {"trig over sky": LyapunovTriggered(base=SkyhookOnOff(), startup_s=0.0)}
+    c = compare_laws(CAB, "roll_resonance", laws, t_end=4.0)
+    fig = c.plot_histories()
+    for ax in fig.axes[:4]:
+        lines = ax.get_lines()
+        assert [line.get_label() for line in lines] == list(laws)
+        styles = {(line.get_color(), line.get_linestyle()) for line in lines}
+        assert len({line.get_color() for line in lines}) == 12 and len(styles) == 12
+        assert ax.get_legend() is None  # no legend over the data
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == list(laws)
+    detector = fig.axes[4]
+    assert [line.get_label() for line in detector.get_lines()] == ["trig", "trig over sky"]
+    raised = c.results["trig"].signals["raised"] > 0.5
+    assert raised.any()  # the eager detector raised: its shading is drawn in its colour
+    colour = detector.get_lines()[0].get_color()
+    from matplotlib.colors import to_rgba
+
+    shaded = [p for p in detector.patches if p.get_facecolor()[:3] == to_rgba(colour)[:3]]
+    assert shaded
+    sky = c.results["sky 4000"]
+    drawn = fig.axes[3].get_lines()[3].get_ydata()
+    np.testing.assert_allclose(drawn, moving_average(sky.t, sky.k_z.mean(axis=1), 0.25) / 1e3)
+    assert np.ptp(drawn) < np.ptp(sky.k_z.mean(axis=1) / 1e3)  # smoother than the command
+    bars = c.plot_metrics().axes[0]
+    assert [t.get_text() for t in bars.get_xticklabels()] == list(laws)
+    outlined = [p for p in bars.patches if p.get_linewidth() == 2.0]
+    assert len(outlined) == len(c.best["peak_roll_rad"])
+
+
+def test_moving_average_keeps_the_mean_and_the_length():
+    from cabctl.design.suppress import moving_average
+
+    t = np.arange(0.0, 2.0, 0.001)
+    square = np.where((t * 20) % 1 < 0.5, 8.0, 0.5)  # 20 Hz switching, duty 50 %
+    smooth = moving_average(t, square, 0.25)
+    assert smooth.shape == square.shape
+    np.testing.assert_allclose(smooth[300:-300], 4.25, atol=0.05)  # the duty cycle's mean
+    assert moving_average(t, square, 0.0) is not None
+    np.testing.assert_array_equal(moving_average(t, square, 0.0005), square)

@@ -15,9 +15,11 @@ from cabctl.core.signals import AXES, MOUNT_NAMES
 __all__ = [
     "MODEL_NAMES",
     "MOTION_COLOURS",
+    "RUN_COLOURS",
     "damping_ratio_rays",
     "new_figure",
     "pole_map",
+    "run_style",
     "simulation_figure",
 ]
 
@@ -33,9 +35,36 @@ MOTION_COLOURS = {
     "lateral": "tab:orange",
     "longitudinal": "tab:brown",
 }
+#: Colours of the runs of a comparison, in order: twelve that read apart (matplotlib's
+#: ten, then black and olive).
+RUN_COLOURS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+    "black",
+    "#8c6d00",
+)
+_RUN_LINESTYLES = ("-", "--", "-.", ":")
 _MARKERS = {"general": "o", "eq10": "x"}
 #: Display name of each linear model.
 MODEL_NAMES = {"general": "general (with preload)", "eq10": "Eq. 10"}
+
+
+def run_style(i: int) -> dict:
+    """Colour and line style of the ``i``-th run of a comparison: twelve distinct colours,
+    and the line style cycling over four, so neighbours differ in both (and the runs read
+    apart in grey print too); beyond twelve the colours repeat with another style."""
+    return {
+        "color": RUN_COLOURS[i % len(RUN_COLOURS)],
+        "linestyle": _RUN_LINESTYLES[(i + i // len(RUN_COLOURS)) % len(_RUN_LINESTYLES)],
+    }
 
 
 def new_figure(width: float = 9.0, height: float = 6.0) -> Figure:

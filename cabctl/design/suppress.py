@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.plotting import new_figure
+from cabctl.core.plotting import new_figure, run_style
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
 from cabctl.design.scenarios import Scenario, as_scenario
@@ -25,10 +25,12 @@ from controllers.spec import parse_law
 
 __all__ = [
     "BEST_IS_LEAST",
+    "DAMPER_SMOOTHING_S",
     "TIE_TOLERANCE",
     "Comparison",
     "compare_laws",
     "default_laws",
+    "moving_average",
     "run_metrics",
 ]
 
@@ -58,6 +60,11 @@ BEST_IS_LEAST = {
     "vdv_m_s1_75": "VDV",
 }
 
+
+#: The moving window of the damper panel of the law comparison's histories [s]: 50 control
+#: steps, long against a switching law's chatter (one step, 5 ms), short against the roll
+#: and pitch periods (1-1.4 s).
+DAMPER_SMOOTHING_S = 0.25
 
 #: Relative difference within which two laws tie on a metric [-] (below the tables'
 #: precision).
@@ -144,42 +151,51 @@ class Comparison:
         )
         return f"{table}\nleast: {best}"
 
-    def plot_histories(self):
-        """Roll, pitch, largest stroke, mean k_z over time per law, and the triggered laws'
-        CUSUM statistic with the first triggered law's raised intervals shaded."""
-        fig = new_figure(12.0, 11.0)
+    def plot_histories(self, smoothing_s: float = DAMPER_SMOOTHING_S):
+        """Roll, pitch, largest stroke and mean k_z over time per law, and the triggered
+        laws' CUSUM statistic with each one's raised intervals shaded in its colour.
+
+        Runs are named as in :attr:`metrics` (the names given), each with its own colour
+        and line style (:func:`cabctl.core.plotting.run_style`); the legend sits outside
+        the axes. The damper panel shows the mean k_z of the four mounts averaged over a
+        moving window of ``smoothing_s`` [s] (a switching law's raw command fills the panel
+        with a solid block; its moving average is the duty cycle in N s/m).
+        """
+        fig = new_figure(13.0, 11.0)
         ax = fig.subplots(5, 1, sharex=True)
-        for name, r in self.results.items():
-            label = self.labels[name]
-            ax[0].plot(r.t, np.degrees(r.outputs["theta"]), label=label, lw=0.9)
-            ax[1].plot(r.t, np.degrees(r.outputs["psi"]), label=label, lw=0.9)
+        for i, (name, r) in enumerate(self.results.items()):
+            style = {**run_style(i), "lw": 1.0, "label": name}
+            ax[0].plot(r.t, np.degrees(r.outputs["theta"]), **style)
+            ax[1].plot(r.t, np.degrees(r.outputs["psi"]), **style)
             strokes = np.column_stack([r.outputs[f"stroke_{m}"] for m in MOUNT_NAMES])
-            ax[2].plot(r.t, 1e3 * np.abs(strokes).max(axis=1), label=label, lw=0.9)
-            ax[3].plot(r.t, r.k_z.mean(axis=1) / 1e3, label=label, lw=0.9)
-        triggered = {n: r for n, r in self.results.items() if "cusum" in r.signals}
-        for i, (name, r) in enumerate(triggered.items()):
-            ax[4].plot(r.t, r.signals["cusum"], lw=0.9, label=f"S, {self.labels[name]}")
-            if i == 0:
-                for a in ax:
-                    _shade(a, r.t, r.signals["raised"] > 0.5)
+            ax[2].plot(r.t, 1e3 * np.abs(strokes).max(axis=1), **style)
+            ax[3].plot(r.t, moving_average(r.t, r.k_z.mean(axis=1), smoothing_s) / 1e3, **style)
+            if "cusum" in r.signals:
+                ax[4].plot(r.t, r.signals["cusum"], **style)
+                _shade(ax[4], r.t, r.signals["raised"] > 0.5, run_style(i)["color"])
         ax[0].set_ylabel("roll θ [deg]")
         ax[1].set_ylabel("pitch ψ [deg]")
         ax[2].set_ylabel("largest |stroke| [mm]")
-        ax[3].set_ylabel("mean k_z [kN s/m]")
+        ax[3].set_ylabel(f"mean k_z, {smoothing_s:g} s\nmoving average [kN s/m]")
         ax[4].set_ylabel("detector S [-]")
         ax[4].set_xlabel("time [s]")
+        if not ax[4].lines:
+            ax[4].text(
+                0.5, 0.5, "no triggered law", transform=ax[4].transAxes, ha="center", va="center"
+            )
         for a in ax:
             a.grid(True, alpha=0.3)
-            if a.get_legend_handles_labels()[0]:
-                a.legend(fontsize=8, loc="upper right", ncols=2)
+        handles, labels = ax[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside right upper", fontsize=9, title="law")
         fig.suptitle(
             f"{self.scenario.name}: {self.scenario.description}\n"
-            "(shaded: the Lyapunov-triggered law raised k_z)"
+            "(shaded in the detector panel: where a triggered law raised k_z)"
         )
         return fig
 
     def plot_metrics(self):
-        """Bar chart of every metric, per law."""
+        """Bar chart of every metric, per law (named as given), the least value's bar
+        outlined on the metrics where less is better."""
         fig = new_figure(13.0, 6.5)
         axes = fig.subplots(2, 3).ravel()
         names = list(self.metrics)
@@ -197,29 +213,46 @@ class Comparison:
             "vdv_m_s1_75": "VDV [m/s^1.75]",
             "k_z_raised_fraction": "k_z raised [% time]",
         }
-        colours = ["tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
-        colours = (colours * 2)[: max(len(names), 1)]
+        colours = [run_style(i)["color"] for i in range(len(names))]
+        best = self.best
         for ax, metric in zip(axes, COMPARISON_METRICS, strict=True):
             values = [self.metrics[n][metric] * scale.get(metric, 1.0) for n in names]
-            bars = ax.bar(range(len(names)), values, color=colours[: len(names)])
+            bars = ax.bar(range(len(names)), values, color=colours)
+            for bar, name in zip(bars, names, strict=True):
+                if name in best.get(metric, ()):
+                    bar.set_edgecolor("black")
+                    bar.set_linewidth(2.0)
             ax.bar_label(bars, fmt="%.3g", fontsize=8)
             ax.margins(y=0.12)  # room for the labels above the tallest bar
-            ax.set_xticks(
-                range(len(names)), [self.labels[n] for n in names], rotation=20, fontsize=8
-            )
-            ax.set_title(units[metric], fontsize=10)
+            ax.set_xticks(range(len(names)), names, rotation=25, ha="right", fontsize=8)
+            title = units[metric] + (" (least outlined)" if metric in best else "")
+            ax.set_title(title, fontsize=10)
             ax.grid(True, axis="y", alpha=0.3)
         fig.suptitle(f"Control laws compared: {self.scenario.name}")
         return fig
 
 
-def _shade(ax, t, mask) -> None:
-    """Shade the intervals where ``mask`` holds."""
+def moving_average(t, values, window_s: float):
+    """``values`` averaged over a centred moving window of ``window_s`` [s] (sampled at the
+    times ``t``, uniformly); ``window_s`` no longer than a sample: ``values`` as they are."""
+    values = np.asarray(values, dtype=float)
+    if len(t) < 2:
+        return values
+    n = round(window_s / (t[1] - t[0]))
+    if n <= 1:
+        return values
+    kernel = np.ones(n) / n
+    padded = np.pad(values, (n // 2, n - 1 - n // 2), mode="edge")
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def _shade(ax, t, mask, colour: str = "tab:green") -> None:
+    """Shade the intervals where ``mask`` holds, in ``colour``."""
     if not mask.any():
         return
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
-        ax.axvspan(t[start], t[min(stop, len(t) - 1)], color="tab:green", alpha=0.12, lw=0)
+        ax.axvspan(t[start], t[min(stop, len(t) - 1)], color=colour, alpha=0.12, lw=0)
 
 
 def compare_laws(
