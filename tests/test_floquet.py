@@ -302,6 +302,46 @@ def test_stability_chart_points_are_the_single_verdicts_and_it_plots():
     assert doc["unstable_points"] == int(chart.unstable.sum())
 
 
+def test_a_chart_marks_points_without_a_verdict_and_describes_every_unstable_band():
+    """A point with no periodic orbit is drawn grey and hatched with its count, never as
+    the white of zero growth; a column unstable, stable, then unstable again has two bands
+    (the threshold alone would read as 'unstable from there up')."""
+    from cabctl.floquet.cab_chart import StabilityChart
+
+    nan = np.nan
+    mu = np.array(  # rows: amplitudes 1..5 mm; columns: 1.0, 1.1, 1.2 Hz
+        [[0.9, 1.2, 0.9], [0.9, 0.95, nan], [1.1, 1.3, 0.8], [1.2, 0.9, 0.8], [nan, 1.1, 0.7]]
+    )
+    chart = StabilityChart(
+        frequencies_hz=np.array([1.0, 1.1, 1.2]),
+        amplitudes_m=1e-3 * np.arange(1.0, 6.0),
+        max_multiplier=mu,
+        growth_rate_per_s=np.log(mu),
+        motion=np.where(np.isfinite(mu), "roll", ""),
+        kind=np.where(np.isfinite(mu), "real", ""),
+        pattern="heave",
+        axis="z",
+        damping=np.full(4, 500.0),
+        marks_hz={},
+        cab="test",
+    )
+    assert chart.no_orbit.sum() == 2 and not chart.unstable[~np.isfinite(mu)].any()
+    ranges = chart.unstable_ranges()
+    assert ranges[0] == [pytest.approx((0.003, 0.004))]
+    assert ranges[1] == [pytest.approx((0.001, 0.001)), pytest.approx((0.003, 0.003)),
+                         pytest.approx((0.005, 0.005))]  # fmt: skip
+    assert ranges[2] == []
+    doc = chart.to_dict()
+    assert doc["no_orbit_points"] == 2 and doc["unstable_points"] == 5
+    assert doc["unstable_ranges_m"][0] == [pytest.approx([0.003, 0.004])]
+    ax = chart.plot().axes[0]
+    (marks,) = [c for c in ax.collections if c.get_label().startswith("no periodic orbit")]
+    assert marks.get_label() == "no periodic orbit: no verdict (2 points)"
+    assert len(marks.get_offsets()) == 2
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["no periodic orbit: no verdict (2 points)"]
+
+
 def test_stability_chart_rejects_bad_grids():
     from cabctl.floquet import stability_chart
 

@@ -87,6 +87,28 @@ class StabilityChart:
         with np.errstate(invalid="ignore"):
             return self.max_multiplier > 1.0
 
+    @property
+    def no_orbit(self) -> np.ndarray:
+        """Where no periodic orbit was found, so there is no verdict (n_a, n_f)."""
+        return ~np.isfinite(self.max_multiplier)
+
+    def unstable_ranges(self) -> list[list[tuple[float, float]]]:
+        """Per frequency, the amplitude ranges ``(low, high)`` [m] of consecutive unstable
+        grid rows: a column stable again above an unstable band has two or more (the
+        lowest ``low`` is the threshold amplitude, which alone would hide them)."""
+        ranges = []
+        for j in range(len(self.frequencies_hz)):
+            column, bands, start = self.unstable[:, j], [], None
+            for i, bad in enumerate(column):
+                if bad and start is None:
+                    start = i
+                if start is not None and (not bad or i == len(column) - 1):
+                    stop = i if bad else i - 1
+                    bands.append((float(self.amplitudes_m[start]), float(self.amplitudes_m[stop])))
+                    start = None
+            ranges.append(bands)
+        return ranges
+
     def to_dict(self) -> dict:
         """JSON-ready summary (NaN as None)."""
 
@@ -106,6 +128,8 @@ class StabilityChart:
             "critical_kind": self.kind.tolist(),
             "marks_hz": dict(self.marks_hz),
             "unstable_points": int(self.unstable.sum()),
+            "no_orbit_points": int(self.no_orbit.sum()),
+            "unstable_ranges_m": [[list(b) for b in bands] for bands in self.unstable_ranges()],
         }
 
     def plot(self, ax=None, point=None):
@@ -129,12 +153,28 @@ class StabilityChart:
             f, a, rate, shading="nearest", cmap="RdBu_r", norm=TwoSlopeNorm(0.0, low, top)
         )
         fig.colorbar(mesh, ax=ax, label="Floquet growth rate ln|μ|max / T [1/s]")
+        missing = self.no_orbit
+        if missing.any():  # no verdict: grey and hatched, never the white of zero growth
+            from matplotlib.colors import ListedColormap
+
+            grey = np.ma.masked_where(~missing, np.ones_like(rate))
+            ax.pcolormesh(f, a, grey, shading="nearest", cmap=ListedColormap(["0.6"]))
+            ff, aa = np.meshgrid(f, a)
+            ax.scatter(
+                ff[missing],
+                aa[missing],
+                marker="x",
+                color="0.2",
+                s=18,
+                label=f"no periodic orbit: no verdict ({int(missing.sum())} points)",
+            )
         if np.nanmax(self.max_multiplier) > 1.0 > np.nanmin(self.max_multiplier):
             ax.contour(f, a, self.max_multiplier, levels=[1.0], colors="k", linewidths=1.5)
         draw_marks(ax, self.marks_hz, f[0], f[-1], label_at=a[-1], ha="right")
         if point is not None:
             ax.plot(point[0], 1e3 * point[1], "k*", ms=14, label="scenario")
-            ax.legend(loc="lower right")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), fontsize=8, ncols=2)
         k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
         ax.set_title(
             f"Floquet stability, {self.cab} cab, frame {self.pattern} ({self.axis}), "

@@ -73,20 +73,25 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
     doc = chart.to_dict()
     out.figure("stability_chart.png", chart.plot())
     out.text("stability.json", dumps(doc))
+    missing = doc["no_orbit_points"]
     lines = [
         f"Floquet stability, frame {chart.pattern} ({chart.axis}), {nf} x {na} points: "
-        f"{doc['unstable_points']} unstable",
-        f"{'f [Hz]':>8}  {'threshold [mm]':>14}  {'worst rate [1/s]':>16}  motion",
+        f"{doc['unstable_points']} unstable, {missing} without a periodic orbit (no verdict)",
+        f"{'f [Hz]':>8}  {'threshold [mm]':>14}  {'worst rate [1/s]':>16}  "
+        f"{'motion':<14}  unstable amplitudes [mm]",
     ]
-    for j, f in enumerate(chart.frequencies_hz):
+    for j, (f, bands) in enumerate(zip(chart.frequencies_hz, chart.unstable_ranges(), strict=True)):
         unstable = np.nonzero(chart.unstable[:, j])[0]
         if unstable.size == 0:
             continue
-        i = unstable[0]
         worst = unstable[int(np.nanargmax(chart.growth_rate_per_s[unstable, j]))]
+        spans = ", ".join(
+            f"{1e3 * low:.1f}" if low == high else f"{1e3 * low:.1f}-{1e3 * high:.1f}"
+            for low, high in bands
+        )
         lines.append(
-            f"{f:>8.3f}  {1e3 * chart.amplitudes_m[i]:>14.1f}  "
-            f"{chart.growth_rate_per_s[worst, j]:>16.3f}  {chart.motion[worst, j]}"
+            f"{f:>8.3f}  {1e3 * bands[0][0]:>14.1f}  "
+            f"{chart.growth_rate_per_s[worst, j]:>16.3f}  {chart.motion[worst, j]:<14}  {spans}"
         )
     return doc, "\n".join(lines)
 
