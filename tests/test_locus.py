@@ -25,6 +25,30 @@ def test_heave_branch_follows_the_closed_form():
     np.testing.assert_allclose(branch[underdamped], s[underdamped], rtol=1e-9)
 
 
+def test_an_overdamped_pair_keeps_its_natural_frequency_and_reports_both_real_poles():
+    """The same closed form past critical damping: the heave pair's two real poles
+    s1 s2 = 4c/M, so its natural frequency stays sqrt(4c/M) / 2 pi through the change
+    (one real pole alone would read as a jump) and zeta = 4k / (2 sqrt(4 c M)) exceeds 1;
+    both real poles are reported at k_max."""
+    p = CabParams.symmetric(gravity=0.0)
+    loc = damping_locus(p, steps=41, model="eq10")
+    j = loc.labels.index("heave")
+    m, c = p.mass, p.vertical_stiffness[0]
+    k = loc.damping[:, 0]
+    assert loc.overdamped[-1, j] and not loc.overdamped[0, j]
+    np.testing.assert_allclose(loc.natural_frequency_hz[:, j], np.sqrt(4 * c / m) / (2 * np.pi))
+    np.testing.assert_allclose(loc.damping_ratio[:, j], 4 * k / (2 * np.sqrt(4 * c * m)))
+    disc = np.sqrt(16 * k[-1] ** 2 - 16 * m * c)
+    real = sorted(
+        abs(r) / (2 * np.pi) for r in ((-4 * k[-1] + disc) / (2 * m), (-4 * k[-1] - disc) / (2 * m))
+    )
+    (branch,) = [b for b in loc.to_dict()["branches"] if b["motion"] == "heave"]
+    assert branch["overdamped_at_k_max"]
+    np.testing.assert_allclose(branch["real_poles_hz_at_k_max"], real, rtol=1e-9)
+    oscillating = [b for b in loc.to_dict()["branches"] if not b["overdamped_at_k_max"]]
+    assert all(b["real_poles_hz_at_k_max"] is None for b in oscillating)
+
+
 def test_end_points_are_the_eigenvalues_at_k_min_and_k_max():
     p = CabParams.default()
     loc = damping_locus(p, steps=11)
@@ -68,7 +92,7 @@ def test_plot_draws_every_branch_and_its_damping_ratio():
         np.testing.assert_array_equal(line.get_ydata(), loc.poles[:, j].imag)
         assert ends["o"][j] == (colour, loc.poles[0, j].real)
         assert ends["s"][j] == (colour, loc.poles[-1, j].real)
-    zeta_lines = ax_z.get_lines()
+    zeta_lines = [line for line in ax_z.get_lines() if len(line.get_xdata()) == 11]
     assert [line.get_label() for line in zeta_lines] == list(loc.labels)
     for j, line in enumerate(zeta_lines):
         np.testing.assert_allclose(line.get_xdata(), loc.damping.mean(axis=1) / 1e3)

@@ -60,6 +60,9 @@ def test_summary_peaks_are_the_maxima_of_the_response():
     for pattern, resp in tr.response.items():
         for axis, row in zip(AXES, np.abs(resp), strict=True):
             i = int(np.argmax(row))
+            if row[i] < 1e-9:  # a pattern that does not move the axis: no peak
+                assert axis not in peaks[pattern]
+                continue
             assert peaks[pattern][axis] == {"peak": row[i], "frequency_hz": tr.frequency_hz[i]}
     assert peaks["heave"]["z"]["peak"] > 1.0  # a resonance above rigid following
     assert 0.5 < peaks["heave"]["z"]["frequency_hz"] < 2.0
@@ -116,3 +119,16 @@ def test_bode_plot_draws_the_computed_response():
 def test_invalid_arguments(kwargs, match):
     with pytest.raises((ParameterError, ValueError), match=match):
         transmissibility(CabParams.default(), **kwargs)
+
+
+def test_the_peaks_leave_out_an_axis_a_pattern_does_not_move():
+    """Frame heave of the symmetric cab moves no seat y: no 'peak' of round-off is listed."""
+    from cabctl import CabParams
+    from cabctl.linear.response import ZERO_RESPONSE, transmissibility
+
+    tr = transmissibility(CabParams.symmetric(), model="eq10")
+    peaks = tr.peaks()
+    assert "y" not in peaks["heave"] and {"x", "z"} <= set(peaks["heave"]) | {"x"}
+    for pattern, by_axis in peaks.items():
+        for axis, v in by_axis.items():
+            assert v["peak"] >= ZERO_RESPONSE, (pattern, axis)

@@ -36,6 +36,11 @@ class DampingLocus:
         Damping coefficient of each mount [N s/m].
     poles : ndarray, shape (n, b)
         One column per branch with ``Im s >= 0`` at ``k_min`` [rad/s].
+    partner_poles : ndarray, shape (n, b)
+        The other pole of each branch's pair: the track that starts at the conjugate of
+        the branch's pole [rad/s]. While the pair oscillates it is the conjugate; once the
+        damping overdamps it, the pair's two poles are real and distinct, the branch
+        following one of them.
     labels : tuple of str
         Dominant motion of each branch at ``k_min``.
     model : str
@@ -45,6 +50,7 @@ class DampingLocus:
     fraction: np.ndarray
     damping: np.ndarray
     poles: np.ndarray
+    partner_poles: np.ndarray
     labels: tuple[str, ...]
     model: str
 
@@ -54,22 +60,41 @@ class DampingLocus:
         return self.damping.mean(axis=1)
 
     @property
+    def natural_frequency_hz(self) -> np.ndarray:
+        """The pair's natural frequency ``sqrt(p q) / 2 pi`` [Hz], shape (n, b): ``|p| / 2
+        pi`` while it oscillates, and, overdamped, the geometric mean of its two real
+        poles (continuous through the change; one real pole alone would read as a jump)."""
+        return np.sqrt(np.abs(self.poles * self.partner_poles)) / (2 * np.pi)
+
+    @property
     def damping_ratio(self) -> np.ndarray:
-        """``-Re s / |s|`` of every branch at every setting [-], shape (n, b)."""
-        return -self.poles.real / np.abs(self.poles)
+        """The pair's damping ratio ``-(p + q) / (2 sqrt(p q))`` [-], shape (n, b):
+        ``-Re p / |p|`` while it oscillates, above 1 once overdamped."""
+        pair_sum = (self.poles + self.partner_poles).real
+        return -pair_sum / (2 * np.sqrt(np.abs(self.poles * self.partner_poles)))
+
+    @property
+    def overdamped(self) -> np.ndarray:
+        """Where a pair's two poles are real, shape (n, b)."""
+        tol = 1e-9 * np.abs(self.poles)
+        return (np.abs(self.poles.imag) <= tol) & (np.abs(self.partner_poles.imag) <= tol)
 
     def to_dict(self) -> dict:
         """JSON-ready summary: per branch, frequency and damping ratio at both ends and the
         best setting."""
-        zeta = self.damping_ratio
+        zeta, f_n = self.damping_ratio, self.natural_frequency_hz
         branches = []
         for j, label in enumerate(self.labels):
-            best = int(np.argmax(zeta[:, j]))
+            best = int(np.argmax(np.minimum(zeta[:, j], 1.0)))  # the first critical setting
+            ends = (self.poles[-1, j], self.partner_poles[-1, j])
+            real_hz = sorted(float(abs(p.real) / (2 * np.pi)) for p in ends)
             branches.append(
                 {
                     "motion": label,
-                    "natural_frequency_hz_at_k_min": float(abs(self.poles[0, j]) / (2 * np.pi)),
-                    "natural_frequency_hz_at_k_max": float(abs(self.poles[-1, j]) / (2 * np.pi)),
+                    "natural_frequency_hz_at_k_min": float(f_n[0, j]),
+                    "natural_frequency_hz_at_k_max": float(f_n[-1, j]),
+                    "overdamped_at_k_max": bool(self.overdamped[-1, j]),
+                    "real_poles_hz_at_k_max": real_hz if self.overdamped[-1, j] else None,
                     "damping_ratio_at_k_min": float(zeta[0, j]),
                     "damping_ratio_at_k_max": float(zeta[-1, j]),
                     "best_fraction": float(self.fraction[best]),
@@ -84,7 +109,8 @@ class DampingLocus:
         }
 
     def plot(self):
-        """The locus in the s-plane (coloured by motion) and damping ratio versus ``k_z``."""
+        """The locus in the s-plane (coloured by motion) and the pairs' damping ratio versus
+        ``k_z`` (above 1 where a pair is overdamped: two real poles)."""
         fig = new_figure(13.0, 6.0)
         ax_s, ax_z = fig.subplots(1, 2)
         radius = np.abs(self.poles).max() * 1.05
@@ -107,6 +133,8 @@ class DampingLocus:
         ax_s.set_title("Poles versus damper setting k_z")
         ax_s.legend(fontsize=8, loc="upper left")
         ax_s.grid(True, alpha=0.3)
+        if self.damping_ratio.max() > 1.0:
+            ax_z.axhline(1.0, color="k", lw=0.8, ls="--", label="ζ = 1: overdamped above")
         ax_z.set_xlabel("mean damper coefficient k_z [kN s/m]")
         ax_z.set_ylabel("damping ratio ζ [-]")
         ax_z.set_title("Modal damping versus k_z")
@@ -154,15 +182,19 @@ def damping_locus(params: CabParams, steps: int = 61, model: str = "general") ->
         tracks[i] = current[col]
 
     start = modes_of(second_order(params.with_damping(damping[0]), model))
-    keep, labels = [], []
+    keep, partners, labels = [], [], []
     for mode in start:
         j = int(np.argmin(np.abs(tracks[0] - mode.pole)))
+        distance = np.abs(tracks[0] - np.conj(mode.pole))
+        distance[j] = np.inf  # a real start pole's partner is another track
         keep.append(j)
+        partners.append(int(np.argmin(distance)))
         labels.append(mode.motion)
     return DampingLocus(
         fraction=fraction,
         damping=damping,
         poles=tracks[:, keep],
+        partner_poles=tracks[:, partners],
         labels=tuple(labels),
         model=start.model,
     )

@@ -30,7 +30,7 @@ from cabctl.core.signals import (
 from cabctl.core.validation import check_choice, check_number
 from cabctl.linear.models import second_order, to_state_space
 
-__all__ = ["Transmissibility", "pattern_weights", "transmissibility"]
+__all__ = ["ZERO_RESPONSE", "Transmissibility", "pattern_weights", "transmissibility"]
 
 
 def pattern_weights(pattern: str, axes=AXES) -> tuple[np.ndarray, np.ndarray]:
@@ -61,6 +61,11 @@ def pattern_weights(pattern: str, axes=AXES) -> tuple[np.ndarray, np.ndarray]:
     wd = np.array([by_name.get(n, 0.0) for n in disp])
     wv = np.array([by_name.get(n.replace("frame_v", "frame_"), 0.0) for n in vel])
     return wd, wv
+
+
+#: Largest transmissibility [-] that counts as no response: the round-off of a pattern
+#: that, by symmetry, does not move a seat axis (exactly zero in exact arithmetic).
+ZERO_RESPONSE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -97,11 +102,15 @@ class Transmissibility:
         )
 
     def peaks(self) -> dict[str, dict[str, dict[str, float]]]:
-        """Per pattern and seat axis, the peak magnitude [-] and its frequency [Hz]."""
+        """Per pattern and seat axis, the peak magnitude [-] and its frequency [Hz]; an axis
+        the pattern does not move (peak below :data:`ZERO_RESPONSE`, round-off of a
+        symmetry) has no peak and is left out."""
         out = {}
         for pattern, resp in self.response.items():
             out[pattern] = {}
             for axis, row in zip(AXES, np.abs(resp), strict=True):
+                if row.max() < ZERO_RESPONSE:
+                    continue
                 i = int(np.argmax(row))
                 out[pattern][axis] = {
                     "peak": float(row[i]),
@@ -116,7 +125,8 @@ class Transmissibility:
     def plot(self):
         """Bode plot: magnitude and phase per seat axis, one line per pattern.
 
-        A pattern that does not move an axis (peak magnitude below 1e-9) is left out of that
+        A pattern that does not move an axis (peak magnitude below :data:`ZERO_RESPONSE`) is
+        left out of that
         axis's panels.
 
         Returns
@@ -130,7 +140,7 @@ class Transmissibility:
         for pattern, resp in self.response.items():
             for j in range(len(AXES)):
                 mag = np.abs(resp[j])
-                if mag.max() < 1e-9:
+                if mag.max() < ZERO_RESPONSE:
                     continue  # a pattern that does not move this axis
                 axes[0, j].loglog(self.frequency_hz, mag, label=pattern)
                 axes[1, j].semilogx(

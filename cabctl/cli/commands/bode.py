@@ -21,10 +21,12 @@ def cmd_bode(args, out: Output) -> tuple[dict, str]:
     out.figure("bode.png", tr.plot())
     out.text("bode.json", dumps(doc))
 
-    def peak(v: dict) -> str:
+    def peak(v: dict | None) -> str:
+        if v is None:  # the pattern does not move that axis
+            return "-"
         return f"{v['peak']:>10.3f} @ {v['frequency_hz']:6.2f} Hz"
 
     columns = (Column("pattern", 14), *(Column(f"seat {a}", 22, ">", peak) for a in AXES))
-    rows = [(pattern, *(by_axis[a] for a in AXES)) for pattern, by_axis in tr.peaks().items()]
+    rows = [(pattern, *(by_axis.get(a) for a in AXES)) for pattern, by_axis in tr.peaks().items()]
     title = f"peak transmissibility frame -> seat acceleration ({args.model} model)"
     return doc, format_table(columns, rows, title=title)

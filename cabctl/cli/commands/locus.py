@@ -24,9 +24,13 @@ def cmd_locus(args, out: Output) -> tuple[dict, str]:
             b["motion"],
             (b["natural_frequency_hz_at_k_min"], b["natural_frequency_hz_at_k_max"]),
             (b["damping_ratio_at_k_min"], b["damping_ratio_at_k_max"]),
+            b["real_poles_hz_at_k_max"],
         )
         for b in doc["branches"]
     ]
+
+    def real_poles(v) -> str:
+        return "overdamped: " + ", ".join(f"{f:.3f}" for f in v) + " Hz"
 
     def ends(v: tuple[float, float]) -> str:
         return f"{v[0]:>8.3f} -> {v[1]:<6.3f}"
@@ -35,6 +39,7 @@ def cmd_locus(args, out: Output) -> tuple[dict, str]:
         Column(("motion", ""), 13),
         Column(("f_n [Hz]", "k_min -> k_max"), 18, ">", ends),
         Column(("zeta [-]", "k_min -> k_max"), 18, ">", ends),
+        Column(("at k_max", "real poles"), 0, "<", real_poles, missing="", gap="  "),
     )
     title = f"damping locus, k_z from k_min to k_max ({args.model} model)"
     return doc, format_table(columns, rows, title=title)
