@@ -53,3 +53,37 @@ def test_a_small_known_front():
 def test_bad_input_is_an_error(values, senses, match):
     with pytest.raises(ParameterError, match=match):
         pareto_mask(values, senses)
+
+
+def test_the_front_plots_every_objective_in_engineering_units_with_its_key_designs():
+    """Three objectives: three panels (every pair once), strokes in mm, the Floquet rate
+    visible; the knee, the best design of each objective and the default design marked
+    and named by their swept values."""
+    names = ["seat_weighted_rms_m_s2", "max_mount_stroke_m", "floquet_growth_rate_per_s"]
+    values = np.array(
+        [[0.50, 0.030, -0.2], [0.40, 0.040, 0.1], [0.45, 0.032, -0.1], [0.60, 0.050, 0.3]]
+    )
+    front = pareto_front(values, names, ["min", "min", "min"])
+    assert front.on_front.tolist() == [True, True, True, False]
+    assert front.best() == {names[0]: 1, names[1]: 0, names[2]: 0}
+    assert front.knee == 2  # the balanced one: near the best of all three
+    labels = [{"mounts.*.position.y": y} for y in (0.55, 0.6, 0.65, 0.7)]
+    fig = front.plot_matrix(labels=labels, default=[0.55, 0.035, 0.0])
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 3
+    pairs = {(ax.get_xlabel(), ax.get_ylabel()) for ax in panels}
+    a_v, stroke, rate = (
+        "seat weighted rms [m/s²] (min)",
+        "max mount stroke [mm] (min)",
+        "floquet growth rate [1/s] (min)",
+    )
+    assert pairs == {(a_v, stroke), (a_v, rate), (stroke, rate)}
+    (panel,) = [ax for ax in panels if ax.get_xlabel() == a_v and ax.get_ylabel() == stroke]
+    lines = {line.get_label(): line for line in panel.get_lines()}
+    np.testing.assert_allclose(lines["dominated"].get_ydata(), 1e3 * values[:, 1])
+    assert "knee: y = 0.65" in lines and "best max mount stroke: y = 0.55" in lines
+    assert lines["the default design"].get_ydata()[0] == pytest.approx(35.0)
+    (legend,) = fig.legends
+    assert "best floquet growth rate: y = 0.55" in [t.get_text() for t in legend.get_texts()]
+    with pytest.raises(ParameterError, match="needs 2 objectives"):
+        pareto_front(values[:, :1], names[:1], ["min"]).plot_matrix()

@@ -12,7 +12,7 @@ import re
 
 from cabctl.core.errors import ParameterError
 
-__all__ = ["UNITS", "parse_quantity", "unit_factor"]
+__all__ = ["DISPLAY_UNITS", "UNITS", "display", "parse_quantity", "unit_factor"]
 
 #: Unit spelling -> (dimension, factor to the dimension's SI unit).
 UNITS: dict[str, tuple[str, float]] = {
@@ -93,3 +93,26 @@ def parse_quantity(text: str, unit: str, name: str) -> float:
     if want is None or have[0] != want[0]:
         raise ParameterError(f"{name} = {text!r}: {given} is not a unit of [{unit}]")
     return number * have[1] / want[1]
+
+
+#: How an SI-suffixed name reads for an engineer: suffix -> (unit shown, factor from SI),
+#: longest suffixes first (angles in deg, strokes in mm, as every table of cabctl).
+DISPLAY_UNITS = (
+    ("_m_s1_75", "m/s^1.75", 1.0),
+    ("_m_s2", "m/s²", 1.0),
+    ("_per_s", "1/s", 1.0),
+    ("_rad", "deg", 180.0 / math.pi),
+    ("_hz", "Hz", 1.0),
+    ("_m", "mm", 1e3),
+    ("_s", "s", 1.0),
+)
+
+
+def display(name: str) -> tuple[str, str, float]:
+    """``(label, unit, factor)`` of a name with an SI suffix: ``"max_mount_stroke_m"`` ->
+    ``("max mount stroke", "mm", 1000.0)``; a name without one: ``(name, "", 1.0)``.
+    Multiply the SI value by ``factor`` to show it in ``unit``."""
+    for suffix, unit, factor in DISPLAY_UNITS:
+        if name.endswith(suffix) and len(name) > len(suffix):
+            return name[: -len(suffix)].replace("_", " "), unit, factor
+    return name, "", 1.0

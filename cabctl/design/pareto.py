@@ -17,6 +17,7 @@ import numpy as np
 
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import new_figure
+from cabctl.core.units import display
 
 __all__ = ["SENSES", "ParetoFront", "pareto_front", "pareto_mask"]
 
@@ -125,6 +126,98 @@ class ParetoFront:
         ax.grid(True, alpha=0.3)
         ax.legend()
         return ax.figure
+
+    @property
+    def knee(self) -> int | None:
+        """The front's design nearest the ideal point (the best value of every objective)
+        once each objective is scaled to the front's range: the balanced compromise; None
+        for an empty front."""
+        front = self.indices
+        if front.size == 0:
+            return None
+        v = _oriented(self.values[front], self.senses)  # every objective minimised
+        span = np.ptp(v, axis=0)
+        scaled = (v - v.min(axis=0)) / np.where(span > 0, span, 1.0)
+        return int(front[int(np.argmin(np.linalg.norm(scaled, axis=1)))])
+
+    def best(self) -> dict[str, int]:
+        """Objective name -> the design with its best value (among the designs with every
+        objective defined)."""
+        v = _oriented(self.values, self.senses)
+        finite = np.isfinite(v).all(axis=1)
+        out = {}
+        for k, name in enumerate(self.names):
+            if finite.any():
+                column = np.where(finite, v[:, k], np.inf)
+                out[name] = int(np.argmin(column))
+        return out
+
+    def plot_matrix(self, labels=None, default=None):
+        """Every pair of objectives, in engineering units (:func:`cabctl.core.units.display`:
+        strokes in mm, angles in deg): every design faint, the front solid, and marked in
+        every panel the default design (``default``: its objective values, in the order of
+        ``names`` [SI]), the best design of each objective and the knee
+        (:attr:`knee`), named in the legend by their ``labels`` (one per design: a mapping
+        of swept name -> value, or text).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            ``k - 1`` by ``k - 1`` panels for ``k`` objectives (the lower triangle).
+        """
+        k = len(self.names)
+        if k < 2:
+            raise ParameterError(f"names = {self.names!r}: a Pareto plot needs 2 objectives")
+        shown = [display(n) for n in self.names]
+        scale = np.array([f for _, _, f in shown])
+        v = self.values * scale
+        axis_label = [f"{lab} [{u}] ({sense})" if u else f"{lab} ({sense})"
+                      for (lab, u, _), sense in zip(shown, self.senses, strict=True)]  # fmt: skip
+        size = 4.2 * (k - 1) + 2.5
+        fig = new_figure(size, 4.2 * (k - 1))
+        grid = np.atleast_2d(fig.subplots(k - 1, k - 1, squeeze=False))
+        front = self.indices
+        marks = [("knee", self.knee, "D", "black")] if self.knee is not None else []
+        colours = ("tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
+        for n, (name, i) in enumerate(self.best().items()):
+            marks.append((f"best {display(name)[0]}", i, "^", colours[n % len(colours)]))
+        for r in range(k - 1):
+            for c in range(k - 1):
+                ax = grid[r, c]
+                if c > r:
+                    ax.set_visible(False)
+                    continue
+                x, y = c, r + 1
+                ax.plot(v[:, x], v[:, y], "o", color="0.6", alpha=0.35, ms=4, label="dominated")
+                order = front[np.argsort(v[front, x], kind="stable")]
+                ax.plot(v[order, x], v[order, y], "o-", color="tab:red", ms=5, label="Pareto front")
+                for text, i, marker, colour in marks:
+                    ax.plot(v[i, x], v[i, y], marker, color=colour, ms=9, mfc="none", mew=2,
+                            label=f"{text}: {_label(labels, i)}")  # fmt: skip
+                if default is not None:
+                    d = np.asarray(default, dtype=float) * scale
+                    ax.plot(d[x], d[y], "*", color="black", ms=14, label="the default design")
+                ax.set_xlabel(axis_label[x])
+                ax.set_ylabel(axis_label[y])
+                ax.grid(True, alpha=0.3)
+        handles, texts = grid[0, 0].get_legend_handles_labels()
+        fig.legend(handles, texts, loc="outside right upper", fontsize=8)
+        fig.suptitle(f"Pareto front: {len(front)} of {len(v)} designs, {k} objectives")
+        return fig
+
+
+def _label(labels, i: int) -> str:
+    """Design ``i`` as text: its label's swept values (``y = 0.65, volume = 0.0025``)."""
+    if labels is None:
+        return f"design {i}"
+    label = labels[i]
+    if isinstance(label, dict):
+        return ", ".join(
+            f"{name.rsplit('.', 1)[-1]} = "
+            + (f"{value:g}" if isinstance(value, int | float) else str(value))
+            for name, value in label.items()
+        )
+    return str(label)
 
 
 def pareto_front(values, names, senses) -> ParetoFront:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
-
 from cabctl.cli.commands._common import load_params
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.resources import check_memory
+from cabctl.core.units import display
 from cabctl.core.validation import check_number
 from cabctl.excitation import parse_excitation
 from cabctl.sim.engine import get_engine
@@ -53,28 +52,15 @@ def _check_simulation_memory(params, law, horizon: str, t_end: float, every: int
     )
 
 
-#: How the summary's SI names read in the text: suffix -> (unit shown, factor), as the
-#: other commands show them (angles in deg, strokes in mm); the JSON keeps SI.
-_DISPLAY = (
-    ("_m_s1_75", "m/s^1.75", 1.0),
-    ("_m_s2", "m/s2", 1.0),
-    ("_rad", "deg", 180.0 / math.pi),
-    ("_m", "mm", 1e3),
-)
-
-
 def _displayed(summary: dict) -> list[tuple[str, float]]:
-    """The summary's entries as ``(name [unit], value)`` in the text's units."""
+    """The summary's entries as ``(name [unit], value)`` in engineering units (deg, mm),
+    as the other commands show them; the JSON keeps SI."""
     rows = []
     for key, value in summary.items():
         if key == "t_end_s":
             continue
-        for suffix, unit, factor in _DISPLAY:
-            if key.endswith(suffix):
-                rows.append((f"{key[: -len(suffix)]} [{unit}]", value * factor))
-                break
-        else:
-            rows.append((key, value))
+        label, unit, factor = display(key)
+        rows.append((f"{label} [{unit}]" if unit else key, value * factor))
     return rows
 
 

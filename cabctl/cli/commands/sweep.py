@@ -46,7 +46,8 @@ def cmd_sweep(args, out: Output) -> tuple[dict, str]:
     doc = study.to_dict()
     for (scenario, law), front in study.fronts.items():
         if len(front.names) >= 2:
-            out.figure(f"pareto_{scenario}_{law}.png", front.plot())
+            labels = study.labels[(scenario, law)]
+            out.figure(f"pareto_{scenario}_{law}.png", front.plot_matrix(labels=labels))
     out.text("sweep.json", dumps(doc))
     lines = [
         f"sweep: {study.runs} runs, {study.new} run now, {study.reused} already in "
