@@ -201,6 +201,7 @@ def test_sweep_instantaneous_frequency_matches_zero_crossings(law, f0, f1):
         assert abs(count - expected) <= 1.0 + 1e-6, (a, count, expected)
 
 
+@pytest.mark.filterwarnings("ignore::cabctl.core.errors.ImplausibleValueWarning")  # 1 m
 def test_sweep_phase_closed_forms():
     """Spot values of the documented phase laws (exact, round-off)."""
     lin = Chirp(1.0, 1.0, 3.0, 10.0)

@@ -262,7 +262,6 @@ def test_track_spec_key_and_defaults():
     [
         ("-1", -1.0, "-1.0 [m]: must not be negative"),
         ("inf", float("inf"), "inf [m]: must be finite"),
-        ("2m", "2m", "'2m': expected a number [m]"),
     ],
 )
 def test_bad_track_values_name_field_value_and_unit(raw, value, message):
@@ -322,3 +321,13 @@ def test_frame_points_interpolate_between_the_tracks():
         np.testing.assert_allclose(mean, tracks.mean(axis=1), rtol=0, atol=1e-15)
         if chassis_hz is None:
             np.testing.assert_allclose(tracks[:, 0], left.height[:400], rtol=0, atol=1e-15)
+
+
+def test_a_track_with_its_unit_in_a_spec_and_a_string_in_the_constructor():
+    """A spec's number may carry its unit (``track=190cm``); a unit of another kind is
+    refused naming both; the constructor takes numbers only."""
+    assert parse_excitation("road:track=190cm").track_m == pytest.approx(1.9)
+    with pytest.raises(ParameterError, match=re.escape("road.track = '2kg': kg is not a unit")):
+        parse_excitation("road:track=2kg")
+    with pytest.raises(ParameterError, match=re.escape("track_m = '2m': expected a number [m]")):
+        RoadExcitation(track_m="2m")
