@@ -209,7 +209,7 @@ def test_a_periodic_case_without_an_orbit_is_nan_with_the_reason_and_the_runs_go
     [
         ('[sweep]\n"mounts.*.dampingg" = [1.0]\n', "not a number of a mount"),
         ('[sweep]\n"mass" = [1000.0, -3.0]\n', "mass"),
-        ('[laws]\nx = { law = "Skyhook" }\n', "law = 'Skyhook'"),
+        ('[laws]\nx = { law = "Skyhok" }\n', "law = 'Skyhok': unknown law"),
         ('[base]\nmetrics = ["floquet_growth_rate_per_s"]\n', "needs a [stability] table"),
     ],
 )

@@ -149,7 +149,8 @@ def test_cli_suppress_bad_scenario(tmp_path, option):
         text=True,
         timeout=120,
     )
-    assert res.returncode == 2 and res.stderr.startswith("error: scenario = 'bogus'")
+    assert res.returncode == 2
+    assert res.stderr.startswith(f"error: {option} = 'bogus': neither a scenario"), res.stderr
     assert not (tmp_path / "o").exists()
 
 

@@ -607,7 +607,7 @@ def test_cli_prints_the_table():
 
 
 CLI_ERRORS = {
-    "unknown law": (["semi"], r"^error: law = 'semi': must be one of"),
+    "unknown law": (["semi"], r"^error: law 'semi': unknown law 'semi'; expected one of passive"),
     "negative stroke limit": (
         ["passive", "--stroke-limit", "-0.01"],
         r"^error: --stroke-limit = -0\.01 \[m\]: must be positive$",
