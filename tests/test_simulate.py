@@ -36,7 +36,9 @@ def test_energy_is_conserved_without_damping_from_a_large_displacement():
     the force law stays smooth). RK4's energy error is then pure truncation, O(h^4): at
     h = 1 ms the drift over 5 s must stay below 1e-6 of E0, about an order of magnitude
     above what RK4's truncation gives here, and halving h must shrink the drift by >= 10x
-    (16x for a 4th-order method).
+    (16x for a 4th-order method). The runs are evaluated by CasADi's virtual machine: the
+    same RK4 graph as the compiled chunk (bit for bit, tests/test_codegen.py), without two
+    compiles of a cab of its own.
     """
     cab = undamped(CabParams.default())
     model = CabModel(cab, bump_stops=False)
@@ -51,6 +53,7 @@ def test_energy_is_conserved_without_damping_from_a_large_displacement():
             control_period=10 * dt,
             bump_stops=False,
             law=Passive(k_z=0.0),
+            compiled=False,
         )
         energy = np.array([model.energy(x) for x in r.x[::20]])
         drift[dt] = np.abs(energy - energy[0]).max() / energy[0]
