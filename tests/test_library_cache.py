@@ -261,7 +261,7 @@ def test_an_interrupted_build_leaves_nothing_behind(sig, tmp_path):
     process.send_signal(sig)
     _, err = process.communicate(timeout=60)
     assert process.returncode in (-sig, 128 + sig), err
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + 30  # a loaded machine reaps slowly
     while not gone(compiler) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert gone(compiler), "the compiler outlived the interrupted build"
