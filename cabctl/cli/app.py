@@ -1,7 +1,8 @@
 """The ``cabctl`` command line: a thin layer over the library.
 
 Every command takes ``--params FILE.toml`` (default: the built-in cab), ``--json`` (stdout
-is one JSON document) and ``--out DIR`` (figures and a JSON summary). :func:`main` parses
+is one JSON document), ``--out DIR`` (figures and a JSON summary) and ``--quiet`` (no
+progress line, no compile notice on stderr; ``--json`` implies it). :func:`main` parses
 (:mod:`cabctl.cli.parser`), runs one command (:mod:`cabctl.cli.commands`), writes stdout
 and commits ``--out`` (:mod:`cabctl.cli.output`).
 
@@ -33,6 +34,7 @@ from cabctl.cli.errors import EXIT_ERROR, StdoutError, describe, one_line, repor
 from cabctl.cli.interrupts import Interrupted, Signals
 from cabctl.cli.output import Output, settle_stdout, write_stdout
 from cabctl.cli.parser import build_parser, check_options, check_paths
+from cabctl.core.progress import Progress, enable_notices
 
 __all__ = ["main"]
 
@@ -50,6 +52,10 @@ def _run(argv: list[str] | None, signals: Signals, outputs: list[Output]) -> int
         return exc.code if isinstance(exc.code, int) else 0
     check_paths(args)
     check_options(args)
+    # a progress line and the compile notices on stderr, on a terminal, unless --json or
+    # --quiet (cabctl.core.progress); the commands pass args.progress to the library
+    args.progress = not (getattr(args, "json", False) or getattr(args, "quiet", False))
+    enable_notices(args.progress)
     if getattr(args, "out", None) is None and getattr(args, "default_out", None) is not None:
         args.out = args.default_out(args)
     with signals.held():  # the temporary folder is made and registered, or not made
@@ -72,6 +78,7 @@ def _run(argv: list[str] | None, signals: Signals, outputs: list[Output]) -> int
     # a signal whose Interrupted a library swallowed on its way up (one raised inside a
     # CasADi call, say) still ends the run here, before anything reaches stdout
     signals.raise_pending()
+    Progress.clear_all()  # no half-drawn progress line before the output
     # stdout first: if it fails, --out is untouched; the commit then rolls itself back on
     # any failure, and a signal from here on is honoured by that rollback
     try:
@@ -90,6 +97,7 @@ def _run(argv: list[str] | None, signals: Signals, outputs: list[Output]) -> int
 def _failure(exc: BaseException, signals: Signals) -> int:
     """Report ``exc`` as the one ``error:`` line; the exit status (a ``SystemExit`` from
     a command, not argparse's, is an internal error too)."""
+    Progress.clear_all()  # the error line never follows half a progress line
     if isinstance(exc, KeyboardInterrupt) or signals.raised:
         # a signal, or whatever it broke on its way (an exception of a C extension)
         signum = exc.signum if isinstance(exc, Interrupted) else signals.pending
@@ -121,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         :class:`~cabctl.cli.interrupts.Interrupted`.
     """
     signals = Signals()
+    notices = enable_notices(False)
     outputs: list[Output] = []
     status = EXIT_ERROR
     try:
@@ -140,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         settle_stdout()
         signals.restore()
+        enable_notices(notices)
     return status
 
 

@@ -94,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     common.add_argument("--json", action="store_true", help="print one JSON document")
     common.add_argument("--out", metavar="DIR", help="write figures and a JSON summary here")
+    common.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress line or compile notice on stderr (--json implies it)",
+    )
     model = _Parser(add_help=False)
     model.add_argument(
         "--model",

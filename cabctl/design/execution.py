@@ -20,16 +20,16 @@ Modes:
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
-from dataclasses import dataclass
 
 from cabctl.core.errors import ParameterError
+from cabctl.core.progress import Progress, Reporter
 
+# Progress lives in cabctl.core.progress; the name stays importable from here
 __all__ = ["MODES", "Progress", "batches", "check_cluster", "run_batches"]
 
 #: The execution modes.
@@ -43,54 +43,6 @@ def batches(points: Sequence, size: int) -> list[list]:
     return [list(points[i : i + size]) for i in range(0, len(points), size)]
 
 
-@dataclass
-class Progress:
-    """A one-line progress bar on a terminal: points done, rate, time left.
-
-    Parameters
-    ----------
-    total : int
-        Points to run.
-    stream : file, optional
-        Where to draw (default ``sys.stderr``); nothing is drawn unless it is a terminal or
-        ``force`` is set.
-    """
-
-    total: int
-    stream: object = None
-    force: bool = False
-    done: int = 0
-    started: float = 0.0
-    _last: float = 0.0
-
-    def __post_init__(self):
-        self.stream = sys.stderr if self.stream is None else self.stream
-        self.started = time.perf_counter()
-        self.enabled = self.force or bool(getattr(self.stream, "isatty", lambda: False)())
-
-    def line(self) -> str:
-        elapsed = max(time.perf_counter() - self.started, 1e-9)
-        rate = self.done / elapsed
-        left = (self.total - self.done) / rate if rate > 0 else math.inf
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        eta = "--:--" if math.isinf(left) else f"{int(left // 60):02d}:{int(left % 60):02d}"
-        return (
-            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} points, "
-            f"{rate:.1f}/s, {eta} left"
-        )
-
-    def advance(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if self.enabled and (now - self._last > 0.2 or self.done >= self.total):
-            self._last = now
-            self.stream.write("\r" + self.line())
-            if self.done >= self.total:
-                self.stream.write("\n")
-            self.stream.flush()
-
-
 def run_batches(
     work: Sequence[list],
     evaluate: Callable[[list], list],
@@ -99,7 +51,7 @@ def run_batches(
     mode: str = "threads",
     workers: int = 2,
     cluster: str | None = None,
-    progress: Progress | None = None,
+    progress: Progress | Reporter | None = None,
 ) -> dict:
     """Run ``evaluate(batch) -> rows`` on every batch of ``work``; hand each finished batch's
     rows to ``on_result`` in this process, in completion order.
@@ -115,8 +67,8 @@ def run_batches(
     mode, workers, cluster
         Where to run (module docstring): ``workers`` threads or processes; for ``"dask"``,
         ``cluster`` is ``"local"`` or a scheduler address.
-    progress : Progress, optional
-        Advanced by each batch's length.
+    progress : Progress or Reporter, optional
+        Advanced by each batch's length (:mod:`cabctl.core.progress`).
 
     Returns
     -------

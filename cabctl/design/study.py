@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from cabctl.core.errors import CabDependentError, ParameterError, SimulationError
+from cabctl.core.progress import progress_for
 from cabctl.design.design_metrics import design_values, load_period_map
-from cabctl.design.execution import Progress, batches, run_batches
+from cabctl.design.execution import batches, run_batches
 from cabctl.design.pareto import pareto_front
 from cabctl.design.store import OUTPUT, ResultStore, point_key
 from cabctl.design.study_spec import StudySpec
@@ -196,10 +197,14 @@ def run_study(
     workers: int = 2,
     cluster: str | None = None,
     batch_runs: int = BATCH_RUNS,
-    progress: bool = True,
+    progress=False,
 ) -> StudyResult:
     """Run every run of ``spec`` not yet stored in ``folder`` (:data:`STORE_NAME`), store
-    each batch as it finishes, and find the Pareto fronts (module docstring)."""
+    each batch as it finishes, and find the Pareto fronts (module docstring).
+
+    ``progress``: ``True`` for a progress line on stderr (on a terminal), or a callable
+    ``progress(done, total)`` called with the runs done after each batch
+    (:func:`cabctl.core.progress.progress_for`); default nothing."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / STORE_NAME
@@ -212,16 +217,17 @@ def run_study(
             work += batches([r for r in todo if r["law"] == law], batch_runs)
         if mode != "dask":
             _prepare(spec, {r["law"] for r in todo})
-        bar = Progress(total=len(todo)) if progress else None
-        info = run_batches(
-            work,
-            functools.partial(evaluate_runs, spec),
-            store.write,
-            mode=mode,
-            workers=workers,
-            cluster=cluster,
-            progress=bar,
-        )
+        with progress_for(progress, len(todo), unit="runs", label="sweep") as bar:
+            info = run_batches(
+                work,
+                functools.partial(evaluate_runs, spec),
+                store.write,
+                mode=mode,
+                workers=workers,
+                cluster=cluster,
+                progress=bar,
+            )
+            bar.finish()
         rows = store.rows()
     return StudyResult(
         store=path,

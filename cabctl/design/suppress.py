@@ -14,6 +14,7 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.plotting import new_figure
+from cabctl.core.progress import progress_for
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
 from cabctl.design.scenarios import Scenario, as_scenario
@@ -230,6 +231,7 @@ def compare_laws(
     *,
     x0: dict | None = None,
     name: str | None = None,
+    progress=False,
 ) -> Comparison:
     """Simulate one case with each law (default :func:`default_laws`).
 
@@ -250,14 +252,21 @@ def compare_laws(
         Initial state offsets of a bare excitation (a named scenario keeps its own).
     name : str, optional
         The case's name in tables and figures.
+    progress : bool or callable
+        ``True``: a progress line on stderr (on a terminal); a callable
+        ``progress(done, total)``: called after each law's run with the laws done
+        (:func:`cabctl.core.progress.progress_for`); default nothing.
     """
     sc = as_scenario(case, params, name=name, t_end=t_end, x0=x0)
     laws = default_laws() if laws is None else laws
     laws = {key: parse_law(law) if isinstance(law, str) else law for key, law in laws.items()}
     results, metrics, labels = {}, {}, {}
-    for key, law in laws.items():
-        result = simulate(params, sc.excitation, law, t_end=sc.t_end, x0=sc.x0)
-        results[key] = result
-        metrics[key] = run_metrics(result, params)
-        labels[key] = law.label
+    with progress_for(progress, len(laws), unit="laws", label=sc.name) as bar:
+        for key, law in laws.items():
+            result = simulate(params, sc.excitation, law, t_end=sc.t_end, x0=sc.x0)
+            results[key] = result
+            metrics[key] = run_metrics(result, params)
+            labels[key] = law.label
+            bar.advance(1)
+        bar.finish()
     return Comparison(scenario=sc, results=results, metrics=metrics, labels=labels)

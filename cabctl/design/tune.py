@@ -86,6 +86,7 @@ from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.ranges import RANGES
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.plotting import new_figure
+from cabctl.core.progress import progress_for
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
 from cabctl.core.validation import check_choice, check_number, short_repr
@@ -878,6 +879,7 @@ class _Problem:
         self.stability: dict[tuple, float] = {}
         self.notes: dict[tuple, str] = {}
         self._layout_checked = False
+        self.progress = None  # a cabctl.core.progress.Reporter, advanced per batch
 
     def _sweep(self, case: Scenario, laws, metrics):
         """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`."""
@@ -963,6 +965,8 @@ class _Problem:
         for x, s, q, note in zip(X, stroke, stab, notes, strict=True):
             key = tuple(map(float, x))
             self.stroke[key], self.stability[key], self.notes[key] = s, q, note
+        if self.progress is not None:
+            self.progress.advance(len(X))
         return a_w, self.margins(stroke, stab)
 
     def point(self, label, values, law, a_w, stroke, stab, note) -> TunePoint:
@@ -1051,6 +1055,7 @@ def tune(
     points: int | None = None,
     rounds: int | None = None,
     threads: int = 2,
+    progress=False,
 ) -> TuneResult:
     """Tune numeric fields of a damper law: the least seat a_w on a road, within a stroke
     limit, stable.
@@ -1111,6 +1116,12 @@ def tune(
         ``"brent"`` Brent's tolerance is the range over ``(points - 1) 2^rounds``.
     threads : int
         Threads of each sweep.
+    progress : bool or callable
+        ``True``: a progress line on stderr (on a terminal); a callable
+        ``progress(done, total)``: called after each batch with the points evaluated
+        (the law as given included) and the total expected, an estimate for the refinement
+        rounds and Brent's steps revised as the search goes, ``done == total`` at the end
+        (:func:`cabctl.core.progress.progress_for`); default nothing.
 
     Returns
     -------
@@ -1173,6 +1184,68 @@ def tune(
         rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:
         raise ParameterError(f"points = {points}: {points}^{d} grid points, at most 20000")
+    with progress_for(
+        progress, _expected_points(method, d, points, rounds), label=f"tune {label}"
+    ) as bar:
+        problem.progress = bar
+        trace = _search(problem, space, law, method, points, rounds)
+        keys = [tuple(map(float, x)) for x in trace.points]
+        stroke = np.array([problem.stroke[k] for k in keys])
+        stab = np.array([problem.stability[k] for k in keys])
+        b = trace.best
+        optimum = problem.point(
+            "optimum",
+            space.values_of(trace.points[b]),
+            space.law_at(trace.points[b]),
+            trace.objective[b],
+            stroke[b],
+            stab[b],
+            problem.notes[keys[b]],
+        )
+        a_w, s, q, notes = problem.run([law])
+        bar.advance(1)
+        bar.finish()
+    default = problem.point("default", space.default_values(), law, a_w[0], s[0], q[0], notes[0])
+    info = {
+        "evaluations": len(trace),
+        **problem.counts,
+        "seconds": time.perf_counter() - start,
+        "spacing": [float(v) for v in trace.spacing],
+        "points": points,
+        "rounds": rounds if method != "grid" else 0,
+    }
+    return TuneResult(
+        label=label,
+        parameters=space.parameters,
+        optimum=optimum,
+        default=default,
+        feasible=bool(trace.margin[b] <= 0.0),
+        method=method,
+        road=cases,
+        stroke_limit_m=stroke_limit,
+        stability=criterion,
+        trace=trace,
+        stroke_m=stroke,
+        stability_values=stab,
+        info=info,
+    )
+
+
+def _expected_points(method: str, d: int, points: int, rounds: int) -> int:
+    """Points a search is expected to evaluate, the law as given included: the coarse grid,
+    each refinement round's new points (at most ``3^d - 1``) or Brent's steps (about 1.5
+    per halving of the bracket)."""
+    total = points**d + 1
+    if method == "refine":
+        total += rounds * (3**d - 1)
+    elif method == "brent":
+        total += math.ceil(1.5 * (rounds + 1))
+    return total
+
+
+def _search(problem: _Problem, space: _Space, law, method: str, points: int, rounds: int):
+    """The search's :class:`~cabctl.design.search.Trace`."""
+    d = len(space.parameters)
     try:
         if method == "brent":
             if d != 1:
@@ -1204,44 +1277,7 @@ def tune(
             where = ", ".join(f"{k} = {v:g}" for k, v in values.items())
             why = f"; {describe(law)} refuses {where}: {message}"
         raise ParameterError(f"tune: {exc}{why}") from None
-    keys = [tuple(map(float, x)) for x in trace.points]
-    stroke = np.array([problem.stroke[k] for k in keys])
-    stab = np.array([problem.stability[k] for k in keys])
-    b = trace.best
-    optimum = problem.point(
-        "optimum",
-        space.values_of(trace.points[b]),
-        space.law_at(trace.points[b]),
-        trace.objective[b],
-        stroke[b],
-        stab[b],
-        problem.notes[keys[b]],
-    )
-    a_w, s, q, notes = problem.run([law])
-    default = problem.point("default", space.default_values(), law, a_w[0], s[0], q[0], notes[0])
-    info = {
-        "evaluations": len(trace),
-        **problem.counts,
-        "seconds": time.perf_counter() - start,
-        "spacing": [float(v) for v in trace.spacing],
-        "points": points,
-        "rounds": rounds if method != "grid" else 0,
-    }
-    return TuneResult(
-        label=label,
-        parameters=space.parameters,
-        optimum=optimum,
-        default=default,
-        feasible=bool(trace.margin[b] <= 0.0),
-        method=method,
-        road=cases,
-        stroke_limit_m=stroke_limit,
-        stability=criterion,
-        trace=trace,
-        stroke_m=stroke,
-        stability_values=stab,
-        info=info,
-    )
+    return trace
 
 
 # ------------------------------------------------------------------------------ presets

@@ -8,7 +8,7 @@ each point of a grid of sine frequencies and amplitudes, in worker processes;
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +16,7 @@ import numpy as np
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.plotting import new_figure
+from cabctl.core.progress import progress_for
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation import Sine
@@ -194,6 +195,7 @@ def stability_chart(
     workers: int = 2,
     settle_periods: int = 10,
     bump_stops: bool = True,
+    progress=False,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
@@ -220,6 +222,12 @@ def stability_chart(
         Processes (1: in this one).
     settle_periods : int
         Forcing periods simulated from rest before the orbit search.
+    bump_stops : bool
+        Model the end stops.
+    progress : bool or callable
+        ``True``: a progress line on stderr (on a terminal); a callable
+        ``progress(done, total)``: called with the grid points done [points]
+        (:func:`cabctl.core.progress.progress_for`); default nothing.
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -242,11 +250,9 @@ def stability_chart(
         (params, float(a[i]), float(f[j]), pattern, axis, tuple(k), settle_periods, bump_stops)
         for i, j in points
     ]
-    if workers > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
-            results = list(pool.map(_chart_point, tasks, chunksize=max(1, len(tasks) // 32)))
-    else:
-        results = [_chart_point(task) for task in tasks]
+    with progress_for(progress, len(tasks), label="stability chart") as bar:
+        results = _run_points(tasks, int(workers), bar)
+        bar.finish()
     for (i, j), result in zip(points, results, strict=True):
         if result is not None:
             mu[i, j], rate[i, j], motion[i, j], kind[i, j] = result
@@ -264,6 +270,36 @@ def stability_chart(
         marks_hz=marks,
         cab=params.name,
     )
+
+
+def _run_points(tasks: list, workers: int, bar) -> list:
+    """The result of every task, in order: in ``workers`` processes, in chunks of about a
+    64th of the grid (at most 8 points, so the bar moves), each chunk reported to ``bar``
+    as it finishes."""
+    if workers <= 1 or len(tasks) <= 1:
+        results = []
+        for task in tasks:
+            results.append(_chart_point(task))
+            bar.advance(1)
+        return results
+    size = min(8, max(1, len(tasks) // 64))
+    chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
+    results: list = [None] * len(tasks)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(_chart_points, chunk): k for k, chunk in chunks}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                k = pending.pop(future)
+                rows = future.result()
+                results[k : k + len(rows)] = rows
+                bar.advance(len(rows))
+    return results
+
+
+def _chart_points(tasks: list) -> list:
+    """A chunk of chart points in a worker."""
+    return [_chart_point(task) for task in tasks]
 
 
 def _chart_point(task):

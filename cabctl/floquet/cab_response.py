@@ -274,6 +274,7 @@ def frequency_response(
     ds: float = 0.02,
     bump_stops: bool = True,
     switch: bool = True,
+    progress=False,
 ) -> FrequencyResponse:
     """The cab's branch of periodic responses over ``f_span_hz = (f_start, f_end)`` [Hz]
     under a sine of ``amplitude_m`` [m] with the frame ``pattern``, by pseudo-arclength
@@ -281,6 +282,12 @@ def frequency_response(
     (:func:`cabctl.floquet.continuation.trace_branch`). The period map takes the same
     number of steps all along (the lowest frequency's, at most :data:`CONTINUATION_STEP_S`
     each).
+
+    ``progress``: ``True`` for a progress line on stderr (on a terminal), or a callable
+    ``progress(done, total)`` called after each continuation step with the share of the
+    span covered [%]: 100 for the main branch, 100 more for each way off each of its
+    branch points (with ``switch``), the total growing when they are found
+    (:func:`cabctl.core.progress.progress_for`); default nothing.
     """
     pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
@@ -293,7 +300,16 @@ def frequency_response(
     P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
     start = settled_state(params, sine, k, 10, bump_stops)
     branch = trace_branch(
-        P, 12, 2 * math.pi * f0, 2 * math.pi * f1, start, ds=ds, tol=1e-9, switch=switch
+        P,
+        12,
+        2 * math.pi * f0,
+        2 * math.pi * f1,
+        start,
+        ds=ds,
+        tol=1e-9,
+        switch=switch,
+        progress=progress,
+        label="frequency response",
     )
     marks = mode_marks(params, k)
     return FrequencyResponse(

@@ -27,6 +27,7 @@ import numpy as np
 
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.plotting import new_figure
+from cabctl.core.progress import progress_for
 from cabctl.core.validation import check_number
 from cabctl.floquet.orbits import (
     DEFAULT_STEPS,
@@ -268,24 +269,76 @@ def continue_orbits(
 
 
 def trace_branch(
-    P, n: int, w0: float, w1: float, x, *, ds=0.02, max_points=2000, tol=1e-10, switch=False
+    P,
+    n: int,
+    w0: float,
+    w1: float,
+    x,
+    *,
+    ds=0.02,
+    max_points=2000,
+    tol=1e-10,
+    switch=False,
+    progress=False,
+    label: str = "continuation",
 ) -> Branch:
     """Pseudo-arclength continuation (module docstring) with a period map ``P(x0, w) ->
     (x(T), M, dx(T)/dw)`` that also has ``P.amplitude(x0, w)`` (half the peak-to-peak of
     what the branch reports), from the orbit near ``x`` at ``w0`` towards ``w1``; with
-    ``switch``, the branches crossing it at its branch points too (one level deep)."""
+    ``switch``, the branches crossing it at its branch points too (one level deep).
+
+    ``progress`` (:func:`cabctl.core.progress.progress_for`, ``label`` before its line)
+    counts the share of the span covered [%] after each continuation step: 100 for the
+    branch, and 100 more for each way off each branch point once they are known."""
     x = _orbit_at(P, x, w0, tol, MAX_ITERATIONS)
     arc = _Arclength(P, n, (w0, w1), tol)
     arc.grow_scale(P.amplitude(x, w0)[:n])
     z = np.concatenate([x, [w0]])
     _, A, M = arc.evaluate(arc.hat(z))
     t = arc.first_tangent(A, math.copysign(1.0, w1 - w0))
-    trace = arc.primary = arc.trace(z, t, A, M, ds, max_points)
-    if switch:
-        for z_bp, t_bp in trace.branch_points:
-            for sense in (1.0, -1.0):
-                arc.branch_off(z_bp, t_bp, sense, ds, max_points)
+    with progress_for(progress, 100, unit="% of the span", label=label) as bar:
+        span = arc.progress = _SpanProgress(bar, (w0, w1))
+        span.leg(w0)
+        trace = arc.primary = arc.trace(z, t, A, M, ds, max_points)
+        span.end_leg(2 * len(trace.branch_points) if switch else 0)
+        if switch:
+            for z_bp, t_bp in trace.branch_points:
+                for sense in (1.0, -1.0):
+                    span.leg(z_bp[n])
+                    arc.branch_off(z_bp, t_bp, sense, ds, max_points)
+                    span.end_leg()
+        bar.finish()
     return trace.branch(tuple(s.branch() for s in arc.secondary))
+
+
+class _SpanProgress:
+    """A continuation's progress as the share of the span covered [%]: each leg (the
+    branch, each way off each branch point) counts 100, the part of a leg done the largest
+    distance in ``w`` from its start over the farther end of the span from there."""
+
+    def __init__(self, bar, span: tuple[float, float]):
+        self.bar = bar
+        self.lo, self.hi = min(span), max(span)
+        self.finished = 0  # legs done
+        self.legs = 1  # legs known
+        self.start = self.lo
+        self.covered = 0.0
+
+    def leg(self, w: float) -> None:
+        """A leg starts at ``w`` [rad/s]."""
+        self.start, self.covered = float(w), 0.0
+
+    def point(self, w: float) -> None:
+        """The leg has reached ``w`` [rad/s]."""
+        reach = max(self.start - self.lo, self.hi - self.start, 1e-300)
+        self.covered = max(self.covered, min(abs(float(w) - self.start) / reach, 0.99))
+        self.bar.update(100 * self.finished + int(100 * self.covered), 100 * self.legs)
+
+    def end_leg(self, more: int = 0) -> None:
+        """The leg is done; ``more`` legs are now known to follow."""
+        self.finished += 1
+        self.legs += more
+        self.bar.update(100 * self.finished, 100 * self.legs)
 
 
 #: Largest angle between the tangents at two successive points, in the scaled unknowns
@@ -380,6 +433,7 @@ class _Arclength:
         self.scale = np.concatenate([np.full(n, 1e-9), [self.span[1] - self.span[0]]])
         self.primary: _Trace | None = None
         self.secondary: list[_Trace] = []
+        self.progress: _SpanProgress | None = None
 
     def grow_scale(self, x) -> None:
         """Raise the state scale to ``|x|_max`` if that is over twice it."""
@@ -497,6 +551,8 @@ class _Arclength:
             for _, z_s, t_s, M_s in sorted(special, key=lambda item: item[0]):
                 out.add(z_s, t_s, M_s)  # the branch passes exactly through them
             out.add(z_new, t_new * self.scale, M_new)
+            if self.progress is not None:
+                self.progress.point(z_new[n])
             test = test_new
             reason = _stall_reason(out.z, out.t, hi - lo)
             if reason:

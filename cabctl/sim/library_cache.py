@@ -71,8 +71,12 @@ from pathlib import Path
 
 import casadi as ca
 
+from cabctl.core.progress import notice
+
 __all__ = [
     "CACHE_MAX_MB",
+    "COMPILE_S_PER_KB",
+    "NOTICE_FROM_S",
     "SIDECAR_FORMAT",
     "STALE_AGE_S",
     "cache_cap_mb",
@@ -80,10 +84,34 @@ __all__ = [
     "cache_info",
     "clear_cache",
     "compile_counts",
+    "compile_notice",
     "configured_cache_dir",
     "load_library",
     "prune_cache",
 ]
+
+#: Compile time per kB of generated C source, low and high [s/kB], for the notice said
+#: when a compile starts: gcc -O2 on an empty cache, two cores busy with other work,
+#: measured 38.3 s for the 640 kB variational chain of ``cabctl stability`` (0.060 s/kB),
+#: 9.7 s for the 304 kB simulation chunk (0.032 s/kB), 0.3 s for a 9 kB metrics chunk.
+COMPILE_S_PER_KB = (0.03, 0.06)
+
+#: Shortest expected compile that gets a notice [s].
+NOTICE_FROM_S = 2.0
+
+
+def compile_notice(name: str, source_bytes: int) -> str | None:
+    """The one line said when the library ``name`` of ``source_bytes`` of C starts to
+    compile (once per cache), with its expected time; None for a compile too short to
+    mention (under :data:`NOTICE_FROM_S`)."""
+    kb = source_bytes / 1e3
+    low, high = (max(1, round(kb * rate)) for rate in COMPILE_S_PER_KB)
+    if kb * COMPILE_S_PER_KB[1] < NOTICE_FROM_S:
+        return None
+    return (
+        f"compiling the cab model ({name}, {kb:.0f} kB of C), once for this cache: ~{low}-{high} s"
+    )
+
 
 _counts = {"compiles": 0, "loads": 0}
 _counts_lock = threading.Lock()
@@ -396,6 +424,9 @@ def _load_or_build(entry: _Entry, cc: str, flags, source: str):
                         _warn(f"compiled library {entry.library} {problem}; rebuilding it")
                     try:
                         _sweep(entry.folder, STALE_AGE_S)
+                        said = compile_notice(entry.name, len(source.encode()))
+                        if said is not None:
+                            notice(said)
                         error = _build(cc, flags, source, entry)
                     finally:
                         if not entry.library.exists():  # failed or interrupted

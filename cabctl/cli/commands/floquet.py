@@ -69,6 +69,7 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
         np.linspace(a0, a1, na),
         _damping_choice(args.damping),
         axis=args.axis,
+        progress=args.progress,
     )
     doc = chart.to_dict()
     out.figure("stability_chart.png", chart.plot())
@@ -109,6 +110,7 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
         _damping_choice(args.damping),
         axis=args.axis,
         switch=not args.main_only,
+        progress=args.progress,
     )
     doc = fr.to_dict()
     out.figure("frequency_response.png", fr.plot())

@@ -44,7 +44,7 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
         doc: dict = {"cab": params.name, "cases": {}}
         texts = []
         for name, case in cases.items():  # every case built and checked before any run
-            comparison = compare_laws(params, case, laws, t_end=args.t_end)
+            comparison = compare_laws(params, case, laws, t_end=args.t_end, progress=args.progress)
             doc["cases"][name] = comparison.to_dict()
             out.figure(f"suppress_{slug(name)}_histories.png", comparison.plot_histories())
             out.figure(f"suppress_{slug(name)}_metrics.png", comparison.plot_metrics())
@@ -56,13 +56,13 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
     as_scenario(args.scenario, params, role="--scenario")  # both checked before any run
     if args.road != "none":
         as_scenario(args.road, params, role="--road")
-    comparison = compare_laws(params, args.scenario, laws, t_end=args.t_end)
+    comparison = compare_laws(params, args.scenario, laws, t_end=args.t_end, progress=args.progress)
     doc = {"cab": params.name, **comparison.to_dict()}
     out.figure("suppress_histories.png", comparison.plot_histories())
     out.figure("suppress_metrics.png", comparison.plot_metrics())
     text = comparison.table()
     if args.road != "none":  # comfort where the cab is stable, next to suppression
-        road = compare_laws(params, args.road, laws, t_end=args.t_end)
+        road = compare_laws(params, args.road, laws, t_end=args.t_end, progress=args.progress)
         doc["road"] = road.to_dict()
         out.figure("suppress_road_histories.png", road.plot_histories())
         out.figure("suppress_road_metrics.png", road.plot_metrics())

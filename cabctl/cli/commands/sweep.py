@@ -41,7 +41,7 @@ def cmd_sweep(args, out: Output) -> tuple[dict, str]:
         workers=int(workers),
         cluster=args.cluster,
         batch_runs=int(batch),
-        progress=not args.json,
+        progress=args.progress,
     )
     doc = study.to_dict()
     for (scenario, law), front in study.fronts.items():

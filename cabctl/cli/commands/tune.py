@@ -60,6 +60,7 @@ def _common_options(args) -> dict:
         method=args.method,
         points=args.points,
         rounds=args.rounds,
+        progress=args.progress,
     )
 
 
