@@ -93,7 +93,10 @@ def test_bad_modes_and_clusters_are_errors():
         run_batches([[1]], square_batch, print, mode="dask", cluster="nowhere")
 
 
-def test_progress_line_counts_rate_and_time_left():
+def test_progress_moved_to_core_and_still_importable_from_here():
+    from cabctl.core.progress import Progress as CoreProgress
+
+    assert Progress is CoreProgress  # drawn and tested in tests/test_progress.py
     stream = io.StringIO()
     p = Progress(total=10, stream=stream, force=True)
     p.advance(5)

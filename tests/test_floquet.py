@@ -570,3 +570,37 @@ def test_frequency_response_amplitudes_match_a_steady_simulation():
         y = run.outputs[row][last]
         simulated = 0.5 * (y.max() - y.min())
         assert fr.response(row)[k] == pytest.approx(simulated, rel=1e-3), row
+
+
+def _recorder():
+    calls = []
+    return calls, lambda done, total: calls.append((done, total))
+
+
+def _check_progress_calls(calls, total=None):
+    """Done counts never decrease, never pass the total, and end at the total."""
+    assert calls
+    dones = [d for d, _ in calls]
+    assert dones == sorted(dones) and all(d <= t for d, t in calls)
+    assert calls[-1][0] == calls[-1][1]
+    if total is not None:
+        assert calls[-1] == (total, total) and all(t == total for _, t in calls)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_stability_chart_reports_its_points_to_a_progress_callback(workers):
+    from cabctl.floquet import stability_chart
+
+    calls, record = _recorder()
+    f, a = [1.0, 2.0], [0.005, 0.01]
+    stability_chart(CAB, "heave", f, a, "soft", workers=workers, progress=record)
+    _check_progress_calls(calls, total=4)
+
+
+def test_frequency_response_reports_the_span_covered_to_a_progress_callback():
+    from cabctl.floquet import frequency_response
+
+    calls, record = _recorder()
+    frequency_response(CAB, "heave", 0.005, (1.5, 1.6), "soft", switch=False, progress=record)
+    _check_progress_calls(calls, total=100)
+    assert len(calls) > 2  # after each continuation step

@@ -202,3 +202,10 @@ def test_cli_suppress_any_laws_on_any_cases(tmp_path):
         "suppress_tors_histories.png",
         "suppress_tors_metrics.png",
     ]
+
+
+def test_compare_laws_reports_each_law_to_a_progress_callback():
+    calls = []
+    laws = {"soft": PassiveSoft(), "hard": PassiveHard()}
+    compare_laws(CAB, "roll_resonance", laws, t_end=0.1, progress=lambda *c: calls.append(c))
+    assert calls == [(1, 2), (2, 2)]

@@ -658,3 +658,21 @@ def test_tune_is_deterministic():
     assert np.array_equal(a.trace.points, b.trace.points)
     assert np.array_equal(a.trace.objective, b.trace.objective)
     assert math.isfinite(a.info["seconds"])
+
+
+def test_tune_reports_its_evaluations_to_a_progress_callback():
+    calls = []
+    result = tune(
+        CAB,
+        SkyhookOnOff(),
+        {"k_sky": (500.0, 8000.0)},
+        instability=None,
+        t_end=0.5,
+        points=3,
+        rounds=1,
+        progress=lambda done, total: calls.append((done, total)),
+    )
+    dones = [d for d, _ in calls]
+    assert dones == sorted(dones) and all(d <= t for d, t in calls)
+    assert calls[0] == (3, 3 + 2 + 1)  # the coarse grid of the expected 3 + 2 new + default
+    assert calls[-1] == (len(result.trace) + 1, len(result.trace) + 1)

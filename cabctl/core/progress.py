@@ -199,6 +199,7 @@ class Reporter:
         self._target = target
         self.done = 0
         self.total = max(int(total), 0)
+        self._reported: tuple[int, int] | None = None
 
     def update(self, done: int, total: int | None = None) -> None:
         if total is not None:
@@ -206,7 +207,8 @@ class Reporter:
         self.done = max(self.done, int(done))
         if self.done > self.total:  # an estimate exceeded: more to come, until finish()
             self.total = self.done + 1
-        if self._target is not None:
+        if self._target is not None and (self.done, self.total) != self._reported:
+            self._reported = (self.done, self.total)  # each state reported once
             self._target(self.done, self.total)
 
     def advance(self, n: int = 1) -> None:
