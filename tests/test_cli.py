@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import struct
@@ -11,7 +12,7 @@ import sys
 import pytest
 
 from cabctl import CabParams, linear
-from cabctl.cli import commands
+from cabctl.cli import commands, main
 from cabctl.cli.parser import build_parser
 
 
@@ -345,3 +346,81 @@ def test_every_command_describes_itself_and_shows_its_defaults():
     for shown in ("(default 0.3:3)", "(default 0.005:0.04)", "(default z)", "(default heave)"):
         assert shown in helped, shown
     assert "(default: the cab's) (default" not in helped  # a default is said once
+
+
+# ------------------------------------------------------------------ progress on stderr
+class Terminal(io.StringIO):
+    """A stderr that says it is a terminal (a subprocess's captured stderr is not one)."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+#: Two laws on a short hump: a fast suppress, in this process.
+SUPPRESS = [
+    "suppress",
+    "--excitation",
+    "hump=bump:height=0.02,length=0.5,speed_kmh=30",
+    "--law",
+    "passive_soft",
+    "--law",
+    "passive_hard",
+    "--t-end",
+    "0.2",
+]
+
+
+def test_progress_line_on_a_terminal_ends_before_the_output(monkeypatch, capsys, tmp_path):
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    stderr = Terminal()
+    monkeypatch.setattr(sys, "stderr", stderr)
+    assert main(["stability", "--grid", "2x2", "--out", str(tmp_path)]) == 0
+    text = stderr.getvalue()
+    assert "stability chart: [" in text and "4/4 points" in text and "left" in text
+    assert text.endswith("left\n") and text.count("\n") == 1  # the bar ended, nothing else
+    assert capsys.readouterr().out.startswith("Floquet stability")
+    assert main(SUPPRESS) == 0
+    assert "hump: [" in stderr.getvalue() and "2/2 laws" in stderr.getvalue()
+
+
+@pytest.mark.parametrize("option", ["--json", "--quiet"])
+def test_json_and_quiet_draw_no_progress(monkeypatch, capsys, option):
+    stderr = Terminal()
+    monkeypatch.setattr(sys, "stderr", stderr)
+    assert main([*SUPPRESS, option]) == 0
+    assert stderr.getvalue() == ""
+    out = capsys.readouterr().out
+    if option == "--json":
+        assert json.loads(out)["cases"]["hump"]  # stdout: exactly one JSON document
+    else:
+        assert out.startswith("hump: bump:")
+
+
+def test_a_failure_clears_the_progress_line_before_its_error(monkeypatch, capsys):
+    from cabctl.core.errors import SimulationError
+    from cabctl.design import suppress
+
+    real, runs = suppress.simulate, []
+
+    def fail_second(*args, **kwargs):
+        runs.append(1)
+        if len(runs) == 2:
+            raise SimulationError("the second law diverged")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(suppress, "simulate", fail_second)
+    stderr = Terminal()
+    monkeypatch.setattr(sys, "stderr", stderr)
+    assert main(SUPPRESS) == 2
+    text = stderr.getvalue()
+    drawn, _, error = text.rpartition("\r")
+    assert "1/2 laws" in drawn  # the bar was drawn, then blanked: the error starts a line
+    assert error == "error: the second law diverged\n"
+    assert capsys.readouterr().out == ""
+
+
+def test_quiet_is_an_option_of_every_command():
+    parser = build_parser()
+    for name in commands.COMMANDS:
+        extra = {"sweep": ["spec.toml"], "tune": ["passive"]}.get(name, [])
+        assert parser.parse_args([name, *extra, "--quiet"]).quiet
