@@ -674,5 +674,6 @@ def test_tune_reports_its_evaluations_to_a_progress_callback():
     )
     dones = [d for d, _ in calls]
     assert dones == sorted(dones) and all(d <= t for d, t in calls)
-    assert calls[0] == (3, 3 + 2 + 1)  # the coarse grid of the expected 3 + 2 new + default
+    # a road run per point, no stability check: the coarse grid of 3 + 2 new + the default
+    assert calls[0] == (3, 3 + 2 + 1)
     assert calls[-1] == (len(result.trace) + 1, len(result.trace) + 1)

@@ -879,7 +879,9 @@ class _Problem:
         self.stability: dict[tuple, float] = {}
         self.notes: dict[tuple, str] = {}
         self._layout_checked = False
-        self.progress = None  # a cabctl.core.progress.Reporter, advanced per batch
+        self.progress = None  # a cabctl.core.progress.Reporter, advanced per run
+        #: road runs and stability checks of one point: the units of the progress
+        self.runs_per_point = len(road) + (criterion.kind != "none")
 
     def _sweep(self, case: Scenario, laws, metrics):
         """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`."""
@@ -903,6 +905,7 @@ class _Problem:
         for case in self.road:
             s = self._sweep(case, laws, [OBJECTIVE, STROKE])
             self.counts["road_runs"] += n
+            self._advance(n)
             a_w += s.metrics[OBJECTIVE] / len(self.road)
             stroke = np.maximum(stroke, s.metrics[STROKE])
             for i in np.nonzero(s.diverged)[0]:
@@ -913,6 +916,7 @@ class _Problem:
             case = self.criterion.case
             s = self._sweep(case, laws, [PEAK_ROLL])
             self.counts["instability_runs"] += n
+            self._advance(n)
             stab = np.where(s.diverged, np.inf, s.metrics[PEAK_ROLL])
             for i in np.nonzero(s.diverged)[0]:
                 notes[i] = notes[i] or f"diverged on {case.name}"
@@ -920,7 +924,12 @@ class _Problem:
             for i, law in enumerate(laws):
                 stab[i], note = self._floquet(law)
                 notes[i] = notes[i] or note
+                self._advance(1)
         return a_w, stroke, stab, notes
+
+    def _advance(self, runs: int) -> None:
+        if self.progress is not None:
+            self.progress.advance(runs)
 
     def _floquet(self, law) -> tuple[float, str]:
         theta = parameter_vector(law, self.params, self.space.layout)
@@ -965,8 +974,6 @@ class _Problem:
         for x, s, q, note in zip(X, stroke, stab, notes, strict=True):
             key = tuple(map(float, x))
             self.stroke[key], self.stability[key], self.notes[key] = s, q, note
-        if self.progress is not None:
-            self.progress.advance(len(X))
         return a_w, self.margins(stroke, stab)
 
     def point(self, label, values, law, a_w, stroke, stab, note) -> TunePoint:
@@ -1118,9 +1125,10 @@ def tune(
         Threads of each sweep.
     progress : bool or callable
         ``True``: a progress line on stderr (on a terminal); a callable
-        ``progress(done, total)``: called after each batch with the points evaluated
-        (the law as given included) and the total expected, an estimate for the refinement
-        rounds and Brent's steps revised as the search goes, ``done == total`` at the end
+        ``progress(done, total)``: called as the runs of each batch finish (a road run per
+        seed and a stability check per point, the law as given included) with the runs
+        done and the total expected, an estimate for the refinement rounds and Brent's
+        steps revised as the search goes, ``done == total`` at the end
         (:func:`cabctl.core.progress.progress_for`); default nothing.
 
     Returns
@@ -1184,9 +1192,8 @@ def tune(
         rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:
         raise ParameterError(f"points = {points}: {points}^{d} grid points, at most 20000")
-    with progress_for(
-        progress, _expected_points(method, d, points, rounds), label=f"tune {label}"
-    ) as bar:
+    expected = _expected_points(method, d, points, rounds) * problem.runs_per_point
+    with progress_for(progress, expected, unit="runs", label=f"tune {label}") as bar:
         problem.progress = bar
         trace = _search(problem, space, law, method, points, rounds)
         keys = [tuple(map(float, x)) for x in trace.points]
@@ -1203,7 +1210,6 @@ def tune(
             problem.notes[keys[b]],
         )
         a_w, s, q, notes = problem.run([law])
-        bar.advance(1)
         bar.finish()
     default = problem.point("default", space.default_values(), law, a_w[0], s[0], q[0], notes[0])
     info = {
