@@ -434,3 +434,29 @@ def test_clear_leaves_an_entry_being_built(pristine, tmp_path):
         os.close(lock)
     assert library_cache.clear_cache(cache)["entries"] == 1
     assert not list(cache.iterdir())
+
+
+def test_a_compile_says_so_once_as_it_starts(tmp_path, monkeypatch, fresh_state):
+    """The notice is said when the compiler starts, not when the library is found."""
+    from cabctl.core import progress
+
+    said = []
+    monkeypatch.setattr(library_cache, "notice", said.append)
+    monkeypatch.setattr(library_cache, "NOTICE_FROM_S", 0.0)
+    monkeypatch.setenv("CABCTL_CACHE", str(tmp_path / "cache"))
+    assert library_cache.notice is not progress.notice
+    codegen.compiled(lru_function("cabctl_notice_f"))
+    assert len(said) == 1 and said[0].startswith("compiling the cab model (cabctl_notice_f, ")
+    assert said[0].endswith(" s")
+    monkeypatch.setattr(library_cache, "_verified", {})
+    codegen.compiled(lru_function("cabctl_notice_f"))  # loaded from the cache: nothing said
+    assert len(said) == 1
+
+
+def test_the_compile_notice_quotes_the_measured_time_per_kb():
+    text = library_cache.compile_notice("cab_variational_z_chain", 640_000)
+    assert text == (
+        "compiling the cab model (cab_variational_z_chain, 640 kB of C), once for this "
+        "cache: ~19-38 s"
+    )
+    assert library_cache.compile_notice("tiny", 9_000) is None  # well under 2 s: not said
