@@ -7,6 +7,7 @@ import io
 import pytest
 
 from cabctl.core import progress as progress_module
+from cabctl.core.errors import ParameterError
 from cabctl.core.progress import (
     Progress,
     enable_notices,
@@ -123,5 +124,5 @@ def test_progress_for_accepts_false_true_a_callback_or_a_progress(monkeypatch):
     mine = Progress(2, Terminal())
     progress_for(mine, 2).advance(2)
     assert mine.done == 2 and mine.finished
-    with pytest.raises(TypeError, match="progress = 3"):
+    with pytest.raises(ParameterError, match="progress = 3: expected True, False"):
         progress_for(3, 1)

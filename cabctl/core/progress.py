@@ -30,6 +30,9 @@ import threading
 import time
 from collections.abc import Callable
 
+from cabctl.core.errors import ParameterError
+from cabctl.core.validation import short_repr
+
 __all__ = [
     "Progress",
     "ProgressCallback",
@@ -241,7 +244,7 @@ def progress_for(
 
     Raises
     ------
-    TypeError
+    ParameterError
         ``progress`` is none of these.
     """
     if progress is None or progress is False:
@@ -250,8 +253,8 @@ def progress_for(
         return Reporter(Progress(total, stream, unit=unit, label=label), total)
     if callable(progress):
         return Reporter(progress, total)
-    raise TypeError(
-        f"progress = {progress!r}: expected True, False, a Progress or a callable "
+    raise ParameterError(
+        f"progress = {short_repr(progress)}: expected True, False, a Progress or a callable "
         "progress(done, total)"
     )
 
