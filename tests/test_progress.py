@@ -126,3 +126,12 @@ def test_progress_for_accepts_false_true_a_callback_or_a_progress(monkeypatch):
     assert mine.done == 2 and mine.finished
     with pytest.raises(ParameterError, match="progress = 3: expected True, False"):
         progress_for(3, 1)
+
+
+def test_progress_line_fits_the_terminal_width():
+    bar = Progress(100, io.StringIO(), label="frequency response", unit="% of the span")
+    bar.done = 40
+    wide, narrow = bar.line(), bar.line(60)
+    assert f"[{'#' * 12}{'.' * 18}]" in wide
+    assert len(narrow) <= 59 and "[" in narrow  # the bar shortened, then the text cut
+    assert bar.line(80).endswith("left") and len(bar.line(80)) <= 79

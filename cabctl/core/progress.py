@@ -24,7 +24,9 @@ once :func:`enable_notices` has turned notices on (the command line does, unless
 
 from __future__ import annotations
 
+import io
 import math
+import os
 import sys
 import threading
 import time
@@ -73,6 +75,14 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60:02d}:{seconds % 60:02d}"
 
 
+def _columns(stream) -> int | None:
+    """The width of the terminal behind ``stream`` [characters], or None if unknown."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns or None
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        return None
+
+
 class Progress:
     """A one-line progress bar on a terminal: units done, rate, time left.
 
@@ -111,17 +121,21 @@ class Progress:
         self._last = -math.inf
         self._width = 0  # characters of the line on the stream now
 
-    def line(self) -> str:
-        """The bar's text: ``[###...] done/total unit, rate/s, mm:ss left``."""
+    def line(self, columns: int | None = None) -> str:
+        """The bar's text: ``[###...] done/total unit, rate/s, mm:ss left``, within
+        ``columns - 1`` characters if given (the bar shortened first, to 10), so that it
+        does not wrap and can be redrawn in place."""
         elapsed = max(time.perf_counter() - self.started, 1e-9)
         rate = self.done / elapsed
         left = max(self.total - self.done, 0) / rate if rate > 0 else math.inf
-        filled = min(BAR_WIDTH, int(BAR_WIDTH * self.done / max(self.total, 1)))
         head = f"{self.label}: " if self.label else ""
-        return (
-            f"{head}[{'#' * filled}{'.' * (BAR_WIDTH - filled)}] {self.done}/{self.total} "
-            f"{self.unit}, {rate:.1f}/s, {_clock(left)} left"
-        )
+        tail = f" {self.done}/{self.total} {self.unit}, {rate:.1f}/s, {_clock(left)} left"
+        width = BAR_WIDTH
+        if columns is not None:
+            width = max(10, min(BAR_WIDTH, columns - 1 - len(head) - len(tail) - 2))
+        filled = min(width, int(width * self.done / max(self.total, 1)))
+        text = f"{head}[{'#' * filled}{'.' * (width - filled)}]{tail}"
+        return text if columns is None else text[: max(columns - 1, 1)]
 
     def advance(self, n: int = 1) -> None:
         """Count ``n`` more units done."""
@@ -140,7 +154,7 @@ class Progress:
         complete = self.done >= self.total
         if self.enabled and (complete or now - self._last >= REDRAW_S):
             self._last = now
-            self._draw(self.line(), end=complete)
+            self._draw(self.line(_columns(self.stream)), end=complete)
         if complete:
             self.finished = True
 
