@@ -257,3 +257,10 @@ def test_moving_average_keeps_the_mean_and_the_length():
     np.testing.assert_allclose(smooth[300:-300], 4.25, atol=0.05)  # the duty cycle's mean
     assert moving_average(t, square, 0.0) is not None
     np.testing.assert_array_equal(moving_average(t, square, 0.0005), square)
+
+
+def test_compare_laws_reports_each_law_to_a_progress_callback():
+    calls = []
+    laws = {"soft": PassiveSoft(), "hard": PassiveHard()}
+    compare_laws(CAB, "roll_resonance", laws, t_end=0.1, progress=lambda *c: calls.append(c))
+    assert calls == [(1, 2), (2, 2)]
