@@ -282,3 +282,16 @@ def test_reused_sample_buffer_does_not_leak_between_runs():
     again = simulate(cab, Sine(amplitude_m=0.004, frequency_hz=0.9, pattern="torsion"), t_end=1.0)
     np.testing.assert_array_equal(again.x, first.x)
     np.testing.assert_array_equal(again.frame, first.frame)
+
+
+def test_a_simulation_reports_each_chunk_to_a_progress_callback():
+    """One call per compiled chunk (1 s of simulated time), the last with done == total;
+    the run is the same with and without it."""
+    calls = []
+    cab = CabParams.default()
+    with_progress = simulate(
+        cab, t_end=2.5, x0={"theta": 0.01}, progress=lambda *c: calls.append(c)
+    )
+    assert calls == [(1, 3), (2, 3), (3, 3)]
+    plain = simulate(cab, t_end=2.5, x0={"theta": 0.01})
+    np.testing.assert_array_equal(with_progress.x, plain.x)

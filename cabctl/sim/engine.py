@@ -509,6 +509,7 @@ class Engine:
         record_every: int = 1,
         plan: AccumulatorPlan | None = None,
         params: CabParams | None = None,
+        progress=None,
     ):
         """Integrate ``n_control`` control steps under ``excitation`` from the augmented
         state ``s0`` (:meth:`initial_state`).
@@ -526,7 +527,8 @@ class Engine:
         ``accumulated``: with a ``plan`` (:mod:`cabctl.sim.metrics`), its accumulators over
         every sub-step and the final point (full resolution, whatever is kept), else None.
         ``params``: the cab to run, default the engine's; another one (of the same
-        structure) only on a parametric engine (:meth:`cab_vector`).
+        structure) only on a parametric engine (:meth:`cab_vector`). ``progress``: called
+        as ``progress(chunks_done, chunks)`` after each chunk, if given.
         """
         design = self.params if params is None else params
         cab = self.cab_vector(design)
@@ -589,6 +591,8 @@ class Engine:
                 frame[dest : dest + len(kept_here)] = chunk_frame[first:end:r]
             if accumulate is not None:
                 acc = accumulate(acc, target, end)
+            if progress is not None:
+                progress(c + 1, n_pad // n_chunk)
         final_row, final_frame_row = (
             record[-1] if r > 1 else record[n],
             frame[-1] if r > 1 else frame[n],

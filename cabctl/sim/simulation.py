@@ -12,6 +12,7 @@ import numpy as np
 
 from cabctl.cab.params import CabParams, check_params
 from cabctl.core.errors import ParameterError
+from cabctl.core.progress import progress_for
 from cabctl.core.resources import check_memory, check_steps
 from cabctl.core.signals import STATES
 from cabctl.core.validation import check_number
@@ -37,6 +38,7 @@ def simulate(
     record_every: int = 1,
     metrics=None,
     memory_limit_mb: float | None = None,
+    progress=False,
 ) -> SimulationResult:
     """Simulate the nonlinear cab in closed loop.
 
@@ -73,6 +75,11 @@ def simulate(
     memory_limit_mb : float, optional
         Refuse a run whose record would exceed this [MB] (default: half the available
         memory, or ``$CABCTL_MEMORY_LIMIT_MB``; :mod:`cabctl.core.resources`).
+    progress : bool or callable
+        ``True``: a progress line on stderr (on a terminal) in simulated seconds; a
+        callable ``progress(done, total)``: called after each compiled chunk (1 s of
+        simulated time by default) with the chunks done (:func:`cabctl.core.progress.
+        progress_for`); default nothing.
 
     Raises
     ------
@@ -115,9 +122,12 @@ def simulate(
     plan = engine.metrics_plan(metric_names(metrics)) if record_every > 1 else None
     law_params = engine.parameter_vector(law)
     s0 = engine.initial_state(x0, law)
-    record, frame, accumulated = engine.run(
-        s0, excitation, law_params, n_control, record_every, plan
-    )
+    chunks = engine.padded(n_control) // engine.chunk_steps
+    with progress_for(progress, chunks, unit="s simulated", label="simulate") as bar:
+        record, frame, accumulated = engine.run(
+            s0, excitation, law_params, n_control, record_every, plan, progress=bar.update
+        )
+        bar.finish()
     n_y, n_sig = len(engine.recorded_outputs), len(engine.signal_names)
     x, y, k = record[:, :12], record[:, 12 : 12 + n_y], record[:, -4:]
     signals = record[:, 12 + n_y : 12 + n_y + n_sig]

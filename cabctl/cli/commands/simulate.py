@@ -92,6 +92,7 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         x0=parse_x0(args.x0),
         record_every=every,
         memory_limit_mb=args.memory_limit,
+        progress=args.progress,
     )
     summary = result.summary()
     doc = {
