@@ -36,6 +36,7 @@ def test_sweep_metrics_equal_single_simulations():
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::cabctl.core.errors.ImplausibleValueWarning")  # on purpose
 def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
     """A road whose length follows the horizon (length_m=None) must be the same road in a
     sweep as in simulate: 3 s at 400 m/s is a 1.2 km trip, past the 1 km unit, so a road
@@ -51,6 +52,7 @@ def test_sweep_sees_the_same_road_as_simulate_beyond_one_kilometre():
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::cabctl.core.errors.ImplausibleValueWarning")  # on purpose
 def test_sweep_flags_a_diverged_run_and_keeps_the_others():
     cab = CabParams.default()
     calm = Sine(amplitude_m=0.002, frequency_hz=1.0)

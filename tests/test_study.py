@@ -171,6 +171,7 @@ def test_a_study_stores_each_designs_floquet_growth_rate_once_and_fronts_use_it(
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::cabctl.core.errors.ImplausibleValueWarning")  # on purpose
 def test_a_periodic_case_without_an_orbit_is_nan_with_the_reason_and_the_runs_go_on(tmp_path):
     """30 cm of frame heave at 2 Hz: Newton's method finds no orbit for either design. The
     runs are stored with their run metric, the growth rate empty (NaN) and the reason; no
