@@ -16,7 +16,27 @@ from cabctl.core.validation import Range, check_number
 __all__ = ["build_parser", "check_options", "check_paths"]
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the help already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if (
+            action.option_strings
+            and default not in (None, False, argparse.SUPPRESS)
+            and "default" not in text
+            and "%(default)" not in text
+        ):
+            text += " (default %(default)s)"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line, no usage dump
         raise UsageError(message)
 
@@ -74,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     common.add_argument("--json", action="store_true", help="print one JSON document")
     common.add_argument("--out", metavar="DIR", help="write figures and a JSON summary here")
+    common.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress line or compile notice on stderr (--json implies it)",
+    )
     model = _Parser(add_help=False)
     model.add_argument(
         "--model",
@@ -158,7 +183,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="refuse a run that would need more memory [MB] (default: half of the "
         "available memory, or $CABCTL_MEMORY_LIMIT_MB)",
     )
-    p.add_argument(
+    law = p.add_mutually_exclusive_group()
+    law.add_argument(
+        "--law",
+        metavar="SPEC",
+        help="the damper law, e.g. skyhook_on_off:k_sky=4000, "
+        "triggered:base=skyhook_on_off, mypkg.laws:MyLaw(gain=3) (cabctl laws lists "
+        "them; default: the cab's own passive dampers)",
+    )
+    law.add_argument(
         "--damping",
         type=float,
         metavar="N_S_M",
@@ -186,6 +219,34 @@ def build_parser() -> argparse.ArgumentParser:
         help="a second scenario run alongside, for comfort where the cab is stable "
         "(default random_road; none: skip)",
     )
+    p.add_argument(
+        "--law",
+        action="append",
+        metavar="[NAME=]SPEC",
+        help="a law to compare, e.g. sky=skyhook_on_off:k_sky=4000 or "
+        "mypkg.laws:MyLaw(gain=3); repeat for more; 'defaults' adds the six default "
+        "laws (default: those six)",
+    )
+    p.add_argument(
+        "--excitation",
+        action="append",
+        metavar="[NAME=]SPEC",
+        help="a case to compare the laws on, instead of --scenario and --road: a scenario "
+        "name or an excitation spec, e.g. hump=bump:height=0.05; repeat for more",
+    )
+    p.add_argument(
+        "--t-end",
+        type=float,
+        metavar="S",
+        help="simulated time of every case [s] (default: each scenario's; an excitation's "
+        "natural length or 10)",
+    )
+    p.add_argument(
+        "--x0",
+        action="append",
+        metavar="NAME=VALUE",
+        help="initial state offset of an --excitation case, e.g. theta=0.001 [rad]",
+    )
 
     p = sub.add_parser("locus", parents=[common, model], help="poles versus damper setting")
     p.add_argument("--steps", type=int, default=61, help="number of k_z settings")
@@ -197,7 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
             choices=("heave", "torsion", "bending", "warp"),
             help="frame pattern (default heave)",
         )
-        p.add_argument("--axis", default="z", choices=("x", "y", "z"), help="direction")
+        p.add_argument(
+            "--axis", default="z", choices=("x", "y", "z"), help="direction of the frame motion"
+        )
         p.add_argument(
             "--damping",
             metavar="soft|hard|N_S_M",
@@ -209,7 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     periodic(p)
     p.add_argument("--f-span", default="0.3:3", metavar="LOW:HIGH", help="frequencies [Hz]")
-    p.add_argument("--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="amplitudes [m]")
+    p.add_argument(
+        "--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="frame amplitudes [m]"
+    )
     p.add_argument("--grid", default="40x30", metavar="NFxNA", help="points (default 40x30)")
 
     p = sub.add_parser(
@@ -257,7 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[common],
         help="tune a damper law: least seat a_w on a road, within a stroke limit, stable",
     )
-    p.add_argument("law", metavar="LAW", help="passive (k_z), skyhook (k_sky) or triggered")
+    p.add_argument(
+        "law",
+        metavar="LAW",
+        help="passive (k_z), skyhook (k_sky), triggered, or any law spec with --bounds "
+        "(skyhook_on_off --bounds k_sky=500:8000)",
+    )
     p.add_argument(
         "--road",
         default="random_road",
@@ -321,6 +391,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="refinement rounds, each halving the spacing (default 6, 5, 4)",
     )
 
+    sub.add_parser(
+        "laws", parents=[common], help="the damper laws, their fields, defaults and units"
+    )
+
     p = sub.add_parser("cache", parents=[common], help="the compiled-library cache")
     p.add_argument("--clear", action="store_true", help="remove every cached library and temporary")
+    for choice in sub._choices_actions:  # each command's --help starts with its one line
+        command = sub.choices[choice.dest]
+        if command.description is None:
+            command.description = choice.help[:1].upper() + choice.help[1:] + "."
     return parser

@@ -73,7 +73,6 @@ theirs); a field without one is shown as ``[?]``.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import numbers
 import time
@@ -87,15 +86,15 @@ from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.ranges import RANGES
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.plotting import new_figure
+from cabctl.core.progress import progress_for
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
 from cabctl.core.validation import check_choice, check_number, short_repr
-from cabctl.design.scenarios import SCENARIOS, Scenario, scenario
+from cabctl.design.scenarios import Scenario, as_scenario
 from cabctl.design.search import NoValidPointError, Trace, brent_search, refine_search
-from cabctl.excitation import Excitation, RoadExcitation
+from cabctl.excitation import RoadExcitation
 from cabctl.floquet.cab_stability import check_periodic, stability
 from cabctl.sim.batch import sweep
-from cabctl.sim.engine import as_excitation
 from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD
 from controllers import LyapunovTriggered, Passive, SkyhookOnOff
 from controllers.protocol import (
@@ -617,31 +616,14 @@ def resolve_case(spec, params: CabParams, role: str, t_end=None) -> Scenario:
         Horizon [s]; default the scenario's, the excitation's natural length, or
         :data:`DEFAULT_ROAD_T_END` / :data:`DEFAULT_INSTABILITY_T_END`.
     """
-    if isinstance(spec, str) and spec.strip() in SCENARIOS:
-        spec = scenario(spec.strip(), params)
-    if isinstance(spec, Scenario):
-        case = spec
-    else:
-        if isinstance(spec, str) and ":" not in spec:
-            close = difflib.get_close_matches(spec.strip(), list(SCENARIOS), n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ParameterError(
-                f"{role} = {spec!r}: neither a scenario ({', '.join(SCENARIOS)}) nor an "
-                f"excitation spec KIND:key=value,...{hint}"
-            )
-        excitation = as_excitation(spec, role)
-        if not isinstance(excitation, Excitation):
-            raise ParameterError(f"{role} = {spec!r}: expected a scenario name or a spec")
-        hint = excitation.duration_hint
-        default_t = DEFAULT_ROAD_T_END if role == "road" else DEFAULT_INSTABILITY_T_END
-        x0 = {} if role == "road" else {"theta": DEFAULT_INITIAL_ROLL}
-        name = excitation.to_spec()
-        case = Scenario(name, f"{role}: {name}", excitation, hint or default_t, x0)
-    if t_end is not None:
-        case = dataclasses.replace(
-            case, t_end=check_number(f"{role} t_end", t_end, "s", positive=True)
-        )
-    return case
+    return as_scenario(
+        spec,
+        params,
+        role=role,
+        t_end=t_end,
+        default_t_end=DEFAULT_ROAD_T_END if role == "road" else DEFAULT_INSTABILITY_T_END,
+        x0={} if role == "road" else {"theta": DEFAULT_INITIAL_ROLL},
+    )
 
 
 def default_stroke_limit(params: CabParams) -> float:
@@ -897,6 +879,9 @@ class _Problem:
         self.stability: dict[tuple, float] = {}
         self.notes: dict[tuple, str] = {}
         self._layout_checked = False
+        self.progress = None  # a cabctl.core.progress.Reporter, advanced per run
+        #: road runs and stability checks of one point: the units of the progress
+        self.runs_per_point = len(road) + (criterion.kind != "none")
 
     def _sweep(self, case: Scenario, laws, metrics):
         """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`."""
@@ -920,6 +905,7 @@ class _Problem:
         for case in self.road:
             s = self._sweep(case, laws, [OBJECTIVE, STROKE])
             self.counts["road_runs"] += n
+            self._advance(n)
             a_w += s.metrics[OBJECTIVE] / len(self.road)
             stroke = np.maximum(stroke, s.metrics[STROKE])
             for i in np.nonzero(s.diverged)[0]:
@@ -930,6 +916,7 @@ class _Problem:
             case = self.criterion.case
             s = self._sweep(case, laws, [PEAK_ROLL])
             self.counts["instability_runs"] += n
+            self._advance(n)
             stab = np.where(s.diverged, np.inf, s.metrics[PEAK_ROLL])
             for i in np.nonzero(s.diverged)[0]:
                 notes[i] = notes[i] or f"diverged on {case.name}"
@@ -937,7 +924,12 @@ class _Problem:
             for i, law in enumerate(laws):
                 stab[i], note = self._floquet(law)
                 notes[i] = notes[i] or note
+                self._advance(1)
         return a_w, stroke, stab, notes
+
+    def _advance(self, runs: int) -> None:
+        if self.progress is not None:
+            self.progress.advance(runs)
 
     def _floquet(self, law) -> tuple[float, str]:
         theta = parameter_vector(law, self.params, self.space.layout)
@@ -1070,6 +1062,7 @@ def tune(
     points: int | None = None,
     rounds: int | None = None,
     threads: int = 2,
+    progress=False,
 ) -> TuneResult:
     """Tune numeric fields of a damper law: the least seat a_w on a road, within a stroke
     limit, stable.
@@ -1130,6 +1123,13 @@ def tune(
         ``"brent"`` Brent's tolerance is the range over ``(points - 1) 2^rounds``.
     threads : int
         Threads of each sweep.
+    progress : bool or callable
+        ``True``: a progress line on stderr (on a terminal); a callable
+        ``progress(done, total)``: called as the runs of each batch finish (a road run per
+        seed and a stability check per point, the law as given included) with the runs
+        done and the total expected, an estimate for the refinement rounds and Brent's
+        steps revised as the search goes, ``done == total`` at the end
+        (:func:`cabctl.core.progress.progress_for`); default nothing.
 
     Returns
     -------
@@ -1192,6 +1192,66 @@ def tune(
         rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:
         raise ParameterError(f"points = {points}: {points}^{d} grid points, at most 20000")
+    expected = _expected_points(method, d, points, rounds) * problem.runs_per_point
+    with progress_for(progress, expected, unit="runs", label=f"tune {label}") as bar:
+        problem.progress = bar
+        trace = _search(problem, space, law, method, points, rounds)
+        keys = [tuple(map(float, x)) for x in trace.points]
+        stroke = np.array([problem.stroke[k] for k in keys])
+        stab = np.array([problem.stability[k] for k in keys])
+        b = trace.best
+        optimum = problem.point(
+            "optimum",
+            space.values_of(trace.points[b]),
+            space.law_at(trace.points[b]),
+            trace.objective[b],
+            stroke[b],
+            stab[b],
+            problem.notes[keys[b]],
+        )
+        a_w, s, q, notes = problem.run([law])
+        bar.finish()
+    default = problem.point("default", space.default_values(), law, a_w[0], s[0], q[0], notes[0])
+    info = {
+        "evaluations": len(trace),
+        **problem.counts,
+        "seconds": time.perf_counter() - start,
+        "spacing": [float(v) for v in trace.spacing],
+        "points": points,
+        "rounds": rounds if method != "grid" else 0,
+    }
+    return TuneResult(
+        label=label,
+        parameters=space.parameters,
+        optimum=optimum,
+        default=default,
+        feasible=bool(trace.margin[b] <= 0.0),
+        method=method,
+        road=cases,
+        stroke_limit_m=stroke_limit,
+        stability=criterion,
+        trace=trace,
+        stroke_m=stroke,
+        stability_values=stab,
+        info=info,
+    )
+
+
+def _expected_points(method: str, d: int, points: int, rounds: int) -> int:
+    """Points a search is expected to evaluate, the law as given included: the coarse grid,
+    each refinement round's new points (at most ``3^d - 1``) or Brent's steps (about 1.5
+    per halving of the bracket)."""
+    total = points**d + 1
+    if method == "refine":
+        total += rounds * (3**d - 1)
+    elif method == "brent":
+        total += math.ceil(1.5 * (rounds + 1))
+    return total
+
+
+def _search(problem: _Problem, space: _Space, law, method: str, points: int, rounds: int):
+    """The search's :class:`~cabctl.design.search.Trace`."""
+    d = len(space.parameters)
     try:
         if method == "brent":
             if d != 1:
@@ -1223,44 +1283,7 @@ def tune(
             where = ", ".join(f"{k} = {v:g}" for k, v in values.items())
             why = f"; {describe(law)} refuses {where}: {message}"
         raise ParameterError(f"tune: {exc}{why}") from None
-    keys = [tuple(map(float, x)) for x in trace.points]
-    stroke = np.array([problem.stroke[k] for k in keys])
-    stab = np.array([problem.stability[k] for k in keys])
-    b = trace.best
-    optimum = problem.point(
-        "optimum",
-        space.values_of(trace.points[b]),
-        space.law_at(trace.points[b]),
-        trace.objective[b],
-        stroke[b],
-        stab[b],
-        problem.notes[keys[b]],
-    )
-    a_w, s, q, notes = problem.run([law])
-    default = problem.point("default", space.default_values(), law, a_w[0], s[0], q[0], notes[0])
-    info = {
-        "evaluations": len(trace),
-        **problem.counts,
-        "seconds": time.perf_counter() - start,
-        "spacing": [float(v) for v in trace.spacing],
-        "points": points,
-        "rounds": rounds if method != "grid" else 0,
-    }
-    return TuneResult(
-        label=label,
-        parameters=space.parameters,
-        optimum=optimum,
-        default=default,
-        feasible=bool(trace.margin[b] <= 0.0),
-        method=method,
-        road=cases,
-        stroke_limit_m=stroke_limit,
-        stability=criterion,
-        trace=trace,
-        stroke_m=stroke,
-        stability_values=stab,
-        info=info,
-    )
+    return trace
 
 
 # ------------------------------------------------------------------------------ presets

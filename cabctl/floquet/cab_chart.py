@@ -8,7 +8,7 @@ each point of a grid of sine frequencies and amplitudes, in worker processes;
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +16,7 @@ import numpy as np
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError, SimulationError
 from cabctl.core.plotting import new_figure
+from cabctl.core.progress import progress_for
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation import Sine
@@ -87,6 +88,28 @@ class StabilityChart:
         with np.errstate(invalid="ignore"):
             return self.max_multiplier > 1.0
 
+    @property
+    def no_orbit(self) -> np.ndarray:
+        """Where no periodic orbit was found, so there is no verdict (n_a, n_f)."""
+        return ~np.isfinite(self.max_multiplier)
+
+    def unstable_ranges(self) -> list[list[tuple[float, float]]]:
+        """Per frequency, the amplitude ranges ``(low, high)`` [m] of consecutive unstable
+        grid rows: a column stable again above an unstable band has two or more (the
+        lowest ``low`` is the threshold amplitude, which alone would hide them)."""
+        ranges = []
+        for j in range(len(self.frequencies_hz)):
+            column, bands, start = self.unstable[:, j], [], None
+            for i, bad in enumerate(column):
+                if bad and start is None:
+                    start = i
+                if start is not None and (not bad or i == len(column) - 1):
+                    stop = i if bad else i - 1
+                    bands.append((float(self.amplitudes_m[start]), float(self.amplitudes_m[stop])))
+                    start = None
+            ranges.append(bands)
+        return ranges
+
     def to_dict(self) -> dict:
         """JSON-ready summary (NaN as None)."""
 
@@ -106,6 +129,8 @@ class StabilityChart:
             "critical_kind": self.kind.tolist(),
             "marks_hz": dict(self.marks_hz),
             "unstable_points": int(self.unstable.sum()),
+            "no_orbit_points": int(self.no_orbit.sum()),
+            "unstable_ranges_m": [[list(b) for b in bands] for bands in self.unstable_ranges()],
         }
 
     def plot(self, ax=None, point=None):
@@ -129,12 +154,28 @@ class StabilityChart:
             f, a, rate, shading="nearest", cmap="RdBu_r", norm=TwoSlopeNorm(0.0, low, top)
         )
         fig.colorbar(mesh, ax=ax, label="Floquet growth rate ln|μ|max / T [1/s]")
+        missing = self.no_orbit
+        if missing.any():  # no verdict: grey and hatched, never the white of zero growth
+            from matplotlib.colors import ListedColormap
+
+            grey = np.ma.masked_where(~missing, np.ones_like(rate))
+            ax.pcolormesh(f, a, grey, shading="nearest", cmap=ListedColormap(["0.6"]))
+            ff, aa = np.meshgrid(f, a)
+            ax.scatter(
+                ff[missing],
+                aa[missing],
+                marker="x",
+                color="0.2",
+                s=18,
+                label=f"no periodic orbit: no verdict ({int(missing.sum())} points)",
+            )
         if np.nanmax(self.max_multiplier) > 1.0 > np.nanmin(self.max_multiplier):
             ax.contour(f, a, self.max_multiplier, levels=[1.0], colors="k", linewidths=1.5)
         draw_marks(ax, self.marks_hz, f[0], f[-1], label_at=a[-1], ha="right")
         if point is not None:
             ax.plot(point[0], 1e3 * point[1], "k*", ms=14, label="scenario")
-            ax.legend(loc="lower right")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), fontsize=8, ncols=2)
         k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
         ax.set_title(
             f"Floquet stability, {self.cab} cab, frame {self.pattern} ({self.axis}), "
@@ -194,6 +235,7 @@ def stability_chart(
     workers: int = 2,
     settle_periods: int = 10,
     bump_stops: bool = True,
+    progress=False,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
@@ -220,6 +262,12 @@ def stability_chart(
         Processes (1: in this one).
     settle_periods : int
         Forcing periods simulated from rest before the orbit search.
+    bump_stops : bool
+        Model the end stops.
+    progress : bool or callable
+        ``True``: a progress line on stderr (on a terminal); a callable
+        ``progress(done, total)``: called with the grid points done [points]
+        (:func:`cabctl.core.progress.progress_for`); default nothing.
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -242,11 +290,9 @@ def stability_chart(
         (params, float(a[i]), float(f[j]), pattern, axis, tuple(k), settle_periods, bump_stops)
         for i, j in points
     ]
-    if workers > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
-            results = list(pool.map(_chart_point, tasks, chunksize=max(1, len(tasks) // 32)))
-    else:
-        results = [_chart_point(task) for task in tasks]
+    with progress_for(progress, len(tasks), label="stability chart") as bar:
+        results = _run_points(tasks, int(workers), bar)
+        bar.finish()
     for (i, j), result in zip(points, results, strict=True):
         if result is not None:
             mu[i, j], rate[i, j], motion[i, j], kind[i, j] = result
@@ -264,6 +310,36 @@ def stability_chart(
         marks_hz=marks,
         cab=params.name,
     )
+
+
+def _run_points(tasks: list, workers: int, bar) -> list:
+    """The result of every task, in order: in ``workers`` processes, in chunks of about a
+    64th of the grid (at most 8 points, so the bar moves), each chunk reported to ``bar``
+    as it finishes."""
+    if workers <= 1 or len(tasks) <= 1:
+        results = []
+        for task in tasks:
+            results.append(_chart_point(task))
+            bar.advance(1)
+        return results
+    size = min(8, max(1, len(tasks) // 64))
+    chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
+    results: list = [None] * len(tasks)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(_chart_points, chunk): k for k, chunk in chunks}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                k = pending.pop(future)
+                rows = future.result()
+                results[k : k + len(rows)] = rows
+                bar.advance(len(rows))
+    return results
+
+
+def _chart_points(tasks: list) -> list:
+    """A chunk of chart points in a worker."""
+    return [_chart_point(task) for task in tasks]
 
 
 def _chart_point(task):

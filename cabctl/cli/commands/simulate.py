@@ -7,16 +7,17 @@ from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.resources import check_memory
+from cabctl.core.units import display
 from cabctl.core.validation import check_number
 from cabctl.excitation import parse_excitation
 from cabctl.sim.engine import get_engine
 from cabctl.sim.simulation import simulate
-from controllers import Passive
+from controllers import Passive, check_law, law_spec, parse_law
 
-__all__ = ["cmd_simulate"]
+__all__ = ["cmd_simulate", "parse_x0"]
 
 
-def _parse_x0(items) -> dict[str, float]:
+def parse_x0(items) -> dict[str, float]:
     x0 = {}
     for text in items or []:
         name, sep, value = text.partition("=")
@@ -51,6 +52,18 @@ def _check_simulation_memory(params, law, horizon: str, t_end: float, every: int
     )
 
 
+def _displayed(summary: dict) -> list[tuple[str, float]]:
+    """The summary's entries as ``(name [unit], value)`` in engineering units (deg, mm),
+    as the other commands show them; the JSON keeps SI."""
+    rows = []
+    for key, value in summary.items():
+        if key == "t_end_s":
+            continue
+        label, unit, factor = display(key)
+        rows.append((f"{label} [{unit}]" if unit else key, value * factor))
+    return rows
+
+
 def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     """``cabctl simulate``: the run's summary; writes ``simulation.png``, the histories
     (``simulation.npz`` or ``.csv``) and ``simulation.json``."""
@@ -63,6 +76,9 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     law = None
     if args.damping is not None:
         law = Passive(k_z=check_number("--damping", args.damping, "N s/m", nonnegative=True))
+    if args.law is not None:
+        law = parse_law(args.law)
+        check_law(law, params)  # before anything is compiled: the defect, named
     every = args.record_every
     horizon = f"--t-end {t_end:g} s" if args.t_end is not None else f"t_end {t_end:g} s"
     if args.t_end is None and t_end != 10.0:
@@ -73,15 +89,17 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         excitation,
         law,
         t_end=t_end,
-        x0=_parse_x0(args.x0),
+        x0=parse_x0(args.x0),
         record_every=every,
         memory_limit_mb=args.memory_limit,
+        progress=args.progress,
     )
     summary = result.summary()
     doc = {
         "cab": params.name,
         "excitation": args.excitation,
         "controller": result.info["controller"],
+        "law": law_spec(law if law is not None else Passive()),
         "summary": summary,
     }
     out.figure("simulation.png", result.plot())
@@ -91,5 +109,6 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     out.files[histories] = path
     out.text("simulation.json", dumps(doc))
     lines = [f"simulated {summary['t_end_s']:.3f} s of the {params.name} cab, {args.excitation}"]
-    lines += [f"  {k:<22} {v:.6g}" for k, v in summary.items() if k != "t_end_s"]
+    lines.append(f"  law: {doc['law']}")
+    lines += [f"  {label:<30} {value:.6g}" for label, value in _displayed(summary)]
     return doc, "\n".join(lines)
