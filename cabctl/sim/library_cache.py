@@ -91,7 +91,8 @@ __all__ = [
 ]
 
 #: Compile time per kB of generated C source, low and high [s/kB], for the notice said
-#: when a compile starts: gcc -O2 on an empty cache, two cores busy with other work,
+#: when a compile starts: gcc with the flags of cabctl.sim.codegen (-O3), an empty cache,
+#: two cores busy with other work,
 #: measured 38.3 s for the 640 kB variational chain of ``cabctl stability`` (0.060 s/kB),
 #: 9.7 s for the 304 kB simulation chunk (0.032 s/kB), 0.3 s for a 9 kB metrics chunk.
 COMPILE_S_PER_KB = (0.03, 0.06)
