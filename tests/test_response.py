@@ -122,13 +122,15 @@ def test_invalid_arguments(kwargs, match):
 
 
 def test_the_peaks_leave_out_an_axis_a_pattern_does_not_move():
-    """Frame heave of the symmetric cab moves no seat y: no 'peak' of round-off is listed."""
+    """Frame heave of the symmetric cab moves neither seat x nor y: no 'peak' of round-off
+    is listed for them."""
     from cabctl import CabParams
     from cabctl.linear.response import ZERO_RESPONSE, transmissibility
 
     tr = transmissibility(CabParams.symmetric(), model="eq10")
     peaks = tr.peaks()
-    assert "y" not in peaks["heave"] and {"x", "z"} <= set(peaks["heave"]) | {"x"}
+    assert set(peaks["heave"]) == {"z"}
+    assert set(peaks["torsion"]) == {"y", "z"}
     for pattern, by_axis in peaks.items():
         for axis, v in by_axis.items():
             assert v["peak"] >= ZERO_RESPONSE, (pattern, axis)

@@ -255,8 +255,8 @@ def test_moving_average_keeps_the_mean_and_the_length():
     smooth = moving_average(t, square, 0.25)
     assert smooth.shape == square.shape
     np.testing.assert_allclose(smooth[300:-300], 4.25, atol=0.05)  # the duty cycle's mean
-    assert moving_average(t, square, 0.0) is not None
-    np.testing.assert_array_equal(moving_average(t, square, 0.0005), square)
+    np.testing.assert_array_equal(moving_average(t, square, 0.0), square)  # no window
+    np.testing.assert_array_equal(moving_average(t, square, 0.0005), square)  # under a sample
 
 
 def test_compare_laws_reports_each_law_to_a_progress_callback():

@@ -97,17 +97,13 @@ class StabilityChart:
         """Per frequency, the amplitude ranges ``(low, high)`` [m] of consecutive unstable
         grid rows: a column stable again above an unstable band has two or more (the
         lowest ``low`` is the threshold amplitude, which alone would hide them)."""
+        a = self.amplitudes_m
         ranges = []
-        for j in range(len(self.frequencies_hz)):
-            column, bands, start = self.unstable[:, j], [], None
-            for i, bad in enumerate(column):
-                if bad and start is None:
-                    start = i
-                if start is not None and (not bad or i == len(column) - 1):
-                    stop = i if bad else i - 1
-                    bands.append((float(self.amplitudes_m[start]), float(self.amplitudes_m[stop])))
-                    start = None
-            ranges.append(bands)
+        for column in self.unstable.T:
+            # the rows where a run of unstable rows starts and where it has just ended
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], column.astype(int), [0]])))
+            runs = zip(edges[::2], edges[1::2], strict=True)
+            ranges.append([(float(a[i]), float(a[j - 1])) for i, j in runs])
         return ranges
 
     def to_dict(self) -> dict:
