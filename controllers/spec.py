@@ -26,12 +26,14 @@ import dataclasses
 import difflib
 import importlib
 import importlib.util
+import math
 import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from cabctl.core.errors import ParameterError
+from cabctl.core.validation import short_repr
 from controllers.acceleration import ADD, SHADD
 from controllers.bang_bang import LyapunovBangBang
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
@@ -39,7 +41,16 @@ from controllers.passive import Passive, PassiveHard, PassiveSoft
 from controllers.protocol import ControlLaw, DamperActuator
 from controllers.triggered import LyapunovTriggered
 
-__all__ = ["LAWS", "LAW_ALIASES", "FieldInfo", "LawInfo", "describe", "law_spec", "parse_law"]
+__all__ = [
+    "LAWS",
+    "LAW_ALIASES",
+    "FieldInfo",
+    "LawInfo",
+    "describe",
+    "law_from_table",
+    "law_spec",
+    "parse_law",
+]
 
 #: The laws of the package by spec name.
 LAWS: dict[str, type[ControlLaw]] = {
@@ -257,12 +268,7 @@ def _parse(text: str, spec: str) -> ControlLaw:
             raise ParameterError(f"law {spec!r}: {item.strip()!r} is not key=value")
         head, dot, sub = key.partition(".")
         if head not in fields:
-            close = difflib.get_close_matches(head, list(fields), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ParameterError(
-                f"law {spec!r}: {cls.__name__} has no field {head!r}{hint}; "
-                f"its fields: {', '.join(fields)}"
-            )
+            raise ParameterError(f"law {spec!r}: {_takes(cls, [head])}")
         if dot:
             nested.setdefault(head, {})[sub] = raw
         else:
@@ -274,13 +280,124 @@ def _parse(text: str, spec: str) -> ControlLaw:
         inner_fields = _fields(type(inner))
         unknown = sorted(set(values) - set(inner_fields))
         if unknown:
-            raise ParameterError(
-                f"law {spec!r}: {head} has no field {unknown[0]!r}; "
-                f"its fields: {', '.join(inner_fields)}"
-            )
+            raise ParameterError(f"law {spec!r}: {head}: {_takes(type(inner), unknown)}")
         changes = {k: _value(v, inner_fields[k], spec) for k, v in values.items()}
         direct[head] = _build(type(inner), {**_as_dict(inner), **changes}, spec)
     return _build(cls, direct, spec)
+
+
+def _takes(cls: type, unknown: list[str]) -> str:
+    """``"Passive takes k_z [N s/m]; got nonsense"``: every field a spec of ``cls`` may set,
+    with its unit, and the names given that are not among them (the closest suggested)."""
+    infos = _infos(cls) if issubclass(cls, ControlLaw) else _infos_of_part(cls)
+    takes = ", ".join(f"{i.name} [{i.unit}]" if i.unit else i.name for i in infos) or "no field"
+    names = [i.name for i in infos] + list(_fields(cls))
+    close = difflib.get_close_matches(str(unknown[0]), names, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"{cls.__name__} takes {takes}; got {', '.join(map(str, unknown))}{hint}"
+
+
+def _infos_of_part(cls: type) -> list[FieldInfo]:
+    """The fields of a part of a law (a dataclass such as the actuator), with units."""
+    docs = _field_docs(cls)
+    return [
+        FieldInfo(f.name, _default(f), _unit(docs.get(f.name, "")), "", False)
+        for f in _fields(cls).values()
+    ]
+
+
+def law_from_table(table, where: str = "law") -> ControlLaw:
+    """The control law a table names: ``{law = NAME or spec, field = value, ...}`` (a sweep
+    spec's ``[laws]`` entry, parsed TOML).
+
+    ``law`` is a spec name, a class name of the package (``"SkyhookOnOff"``) or a law spec
+    (:func:`parse_law`); the other keys set fields: a number or a list of numbers (one per
+    mount, :data:`cabctl.core.signals.MOUNT_NAMES` order) for a numeric field, a law (a spec
+    string or a table like this one) for a field that holds one (``base``), a table for a
+    part of the law (``actuator = {time_constant_s = 0.02}``), else a word, a number or a
+    boolean as the field takes it.
+
+    Raises
+    ------
+    ParameterError
+        No ``law``, an unknown law, a key the law does not take (the message lists every
+        field it takes, with units), or a value its field refuses; ``where`` begins the
+        message.
+    """
+    if isinstance(table, str):
+        return _named(table, where)
+    if not isinstance(table, dict):
+        raise ParameterError(
+            f"{where} = {short_repr(table)}: expected a law spec (a string, cabctl laws lists "
+            "them) or a table {law = NAME, field = value, ...}"
+        )
+    values = dict(table)
+    if "law" not in values:
+        raise ParameterError(
+            f"{where}: no law = NAME in {short_repr(table)} (a spec name such as skyhook_on_off, "
+            "a class name such as SkyhookOnOff, or a law spec)"
+        )
+    law = _named(values.pop("law"), f"{where}: law")
+    return _with_table(law, values, where)
+
+
+def _named(name, where: str) -> ControlLaw:
+    """The law ``name`` names: a class name of the package or a law spec string."""
+    classes = {cls.__name__: cls for cls in LAWS.values()}
+    if isinstance(name, str) and name.strip() in classes:
+        return classes[name.strip()]()
+    if not isinstance(name, str):
+        raise ParameterError(
+            f"{where} = {short_repr(name)}: expected a law name or spec (a string)"
+        )
+    try:
+        return parse_law(name)
+    except ParameterError as e:
+        reason = str(e).removeprefix(f"law {name!r}: ")
+        raise ParameterError(f"{where} = {name!r}: {reason}") from None
+
+
+def _with_table(obj, values: dict, where: str):
+    """``obj`` (a law or a part of one) with the fields of ``values`` set from TOML values."""
+    cls = type(obj)
+    fields = _fields(cls)
+    unknown = [k for k in values if k not in fields]
+    if unknown:
+        raise ParameterError(f"{where}: {_takes(cls, unknown)}")
+    numeric = set(getattr(cls, "numeric_fields", ()))
+    units = {i.name: i.unit for i in _infos_of_part(cls)}
+    changes = {}
+    for key, value in values.items():
+        field, here = fields[key], f"{where}: {key}"
+        current = getattr(obj, key)
+        if "ControlLaw" in str(field.type) and not (isinstance(value, str) and value == "none"):
+            changes[key] = law_from_table(value, here)
+        elif isinstance(value, dict):
+            if not dataclasses.is_dataclass(current) or isinstance(current, ControlLaw):
+                raise ParameterError(f"{here} = {short_repr(value)}: {key} has no fields to set")
+            changes[key] = _with_table(current, value, here)
+        elif key in numeric:
+            changes[key] = _numbers(here, value, units.get(key) or "-")
+        elif isinstance(value, list):
+            changes[key] = tuple(value)
+        else:
+            changes[key] = None if value == "none" else value
+    try:
+        return dataclasses.replace(obj, **changes)
+    except (ParameterError, ValueError, TypeError) as exc:
+        raise ParameterError(f"{where}: {str(exc).splitlines()[0]}") from None
+
+
+def _numbers(where: str, value, unit: str):
+    """A numeric field's value: a finite number, or a list of them (one per mount)."""
+    items = value if isinstance(value, list) else [value]
+    if not items or any(
+        isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in items
+    ):
+        raise ParameterError(
+            f"{where} = {short_repr(value)}: expected a finite number [{unit}] or one per mount"
+        )
+    return tuple(float(v) for v in items) if isinstance(value, list) else float(value)
 
 
 def _as_dict(obj) -> dict:

@@ -96,11 +96,14 @@ def test_a_sampled_spec():
         ({"sweep": {"mass": [1000.0, -5.0]}}, r"sweep point .*mass"),
         ({"sweep": {"mass": {"start": 1, "stop": 2}}}, "expected keys start, stop and num"),
         ({"laws": {"x": {"law": "Nope"}}}, "law = 'Nope': unknown law 'Nope'; expected one of"),
-        ({"laws": {"x": "skyhok"}}, r"law = 'skyhok': unknown law 'skyhok' \(did you mean"),
-        ({"laws": {"x": {"law": "SkyhookOnOff", "k_skyy": 3}}}, "has no field 'k_skyy'"),
+        ({"laws": {"x": "skyhok"}}, r"x = 'skyhok': unknown law 'skyhok' \(did you mean"),
+        (
+            {"laws": {"x": {"law": "SkyhookOnOff", "k_skyy": 3}}},
+            r"x: SkyhookOnOff takes k_sky \[N s/m\], actuator.time_constant_s \[s\].*; got k_skyy",
+        ),
         ({"scenarios": {"r": "road:clas=C"}}, r"\[scenarios\] r"),
         ({"base": {"metrics": ["comfort"]}}, "comfort"),
-        ({"bases": {}}, "unknown tables bases"),
+        ({"bases": {}}, "unknown key 'bases'; did you mean 'base'"),
         ({"sweep": {"mass": [1.0]}, "sample": {"n": 4}}, "with \\[sample\\], expected"),
     ],
 )
@@ -204,9 +207,9 @@ def test_a_spec_file(tmp_path):
     path.write_text('[sweep]\n"mounts.*.damping" = [1000.0, 2000.0]\n')
     assert len(load_spec(path).points) == 2
     (tmp_path / "bad.toml").write_text("[sweep\n")
-    with pytest.raises(ParameterError, match="not valid TOML"):
+    with pytest.raises(ParameterError, match="bad.toml: invalid TOML"):
         load_spec(tmp_path / "bad.toml")
-    with pytest.raises(ParameterError, match="cannot read it"):
+    with pytest.raises(ParameterError, match="cannot read sweep spec .*missing.toml"):
         load_spec(tmp_path / "missing.toml")
 
 

@@ -31,7 +31,6 @@ The plausible range of every number is :mod:`cabctl.cab.ranges`'s; a mount is a
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 import warnings
 from dataclasses import dataclass
 from functools import cached_property
@@ -51,7 +50,7 @@ from cabctl.cab.springs import (
 )
 from cabctl.cab.stops import stop_to_mapping
 from cabctl.core.errors import ImplausibleValueWarning, ParameterError
-from cabctl.core.files import read_parameter_file
+from cabctl.core.files import MAX_DEPTH, read_toml_file
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_number, check_vector, short_repr
 
@@ -59,9 +58,6 @@ __all__ = ["MAX_DEPTH", "STANDARD_GRAVITY", "CabParams", "check_params", "warn_i
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
-
-#: Deepest nesting of tables and arrays in a parameter file (a cab's is 4).
-MAX_DEPTH = 8
 
 
 def warn_implausible_damping(params: CabParams, where: str) -> None:
@@ -469,23 +465,7 @@ class CabParams:
             wrong type or invalid value.
         """
         path = Path(path)
-        text = read_parameter_file(path)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"{path}: invalid TOML: {exc}") from None
-        except RecursionError:
-            raise ParameterError(
-                f"{path}: invalid parameter file: tables and arrays nested more than "
-                f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
-            ) from None
-        except ValueError as exc:  # e.g. an integer of more digits than Python converts
-            raise ParameterError(f"{path}: invalid TOML: {' '.join(str(exc).split())}") from None
-        if _depth(data) > MAX_DEPTH:
-            raise ParameterError(
-                f"{path}: invalid parameter file: tables and arrays nested more than "
-                f"{MAX_DEPTH} levels deep (a cab's parameters nest 4)"
-            )
+        data = read_toml_file(path)
         _toml.resolve_csv_paths(data, path.parent)
         try:
             params = cls.from_mapping(data)
@@ -539,19 +519,6 @@ def _element_mapping(element) -> dict:
         f.name: list(v) if isinstance(v := getattr(element, f.name), tuple) else v
         for f in dataclasses.fields(element)
     }
-
-
-def _depth(data) -> int:
-    """Nesting depth of parsed TOML (tables and arrays), without recursion."""
-    deepest, stack = 0, [(data, 1)]
-    while stack:
-        node, level = stack.pop()
-        deepest = max(deepest, level)
-        if level > MAX_DEPTH:
-            break  # deep enough to reject; no need to walk the rest
-        children = node.values() if isinstance(node, dict) else node
-        stack.extend((c, level + 1) for c in children if isinstance(c, dict | list))
-    return deepest
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from cabctl.cab.ranges import RANGES
 from cabctl.cli.errors import UsageError
+from cabctl.core.resources import DURATION
 from cabctl.core.validation import Range, check_number
 
 __all__ = ["build_parser", "check_options", "check_paths"]
@@ -44,7 +45,7 @@ class _Parser(argparse.ArgumentParser):
 #: Plausible ranges of the numeric options [option: (low, high, unit, reason)]; the
 #: library checks the sign (and its own ranges) with its own messages.
 _OPTION_RANGES = {
-    "t_end": ("--t-end", 0.01, 86400.0, "s", "from a few control steps to a day"),
+    "t_end": ("--t-end", DURATION.low, DURATION.high, DURATION.unit, DURATION.reason),
     "fmin": ("--fmin", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
     "fmax": ("--fmax", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
     "speed": ("--speed", 0.1, 300.0, "km/h", "a truck"),

@@ -12,13 +12,20 @@ from __future__ import annotations
 import os
 
 from cabctl.core.errors import ParameterError
-from cabctl.core.validation import check_number
+from cabctl.core.validation import Range, check_number
 
 #: Share of the available memory a computation may take by default [-].
 DEFAULT_MEMORY_FRACTION = 0.5
 #: Largest number of integration steps of one simulation [-]: about 15 minutes of compute
 #: at the engine's speed on a small machine.
 MAX_STEPS = 10**9
+
+#: The simulated time one run may take [s], wherever a duration is given (``--t-end``, a sweep
+#: spec's ``t_end``).
+DURATION = Range(0.01, 86400.0, "s", "from a few control steps to a day")
+#: Largest memory limit accepted [MB] (MiB): a petabyte, far above any machine, and a
+#: number whose bytes are an integer.
+MAX_MEMORY_LIMIT_MB = 1e9
 
 _MIB = 2**20
 
@@ -48,16 +55,21 @@ def memory_limit(limit_mb: float | None = None) -> tuple[int, str]:
         available memory.
     """
     if limit_mb is not None:
-        value = check_number("memory_limit_mb", limit_mb, "MB", positive=True)
+        value = check_number(
+            "memory_limit_mb", limit_mb, "MB", positive=True, maximum=MAX_MEMORY_LIMIT_MB
+        )
         return int(value * _MIB), f"memory_limit_mb = {value:g} MB"
     env = os.environ.get("CABCTL_MEMORY_LIMIT_MB")
     if env:
         try:
-            value = check_number("CABCTL_MEMORY_LIMIT_MB", float(env), "MB", positive=True)
+            number = float(env)
         except ValueError:
             raise ParameterError(
                 f"CABCTL_MEMORY_LIMIT_MB = {env!r}: expected a positive number [MB]"
             ) from None
+        value = check_number(
+            "CABCTL_MEMORY_LIMIT_MB", number, "MB", positive=True, maximum=MAX_MEMORY_LIMIT_MB
+        )
         return int(value * _MIB), f"CABCTL_MEMORY_LIMIT_MB = {value:g} MB"
     available = available_memory()
     limit = int(DEFAULT_MEMORY_FRACTION * available)
@@ -109,6 +121,8 @@ def check_steps(what: str, steps: float) -> None:
 
 __all__ = [
     "DEFAULT_MEMORY_FRACTION",
+    "DURATION",
+    "MAX_MEMORY_LIMIT_MB",
     "MAX_STEPS",
     "available_memory",
     "check_memory",

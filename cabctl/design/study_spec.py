@@ -63,32 +63,46 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-import controllers
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
-from cabctl.core.validation import check_number, short_repr
+from cabctl.core.files import MAX_DEPTH, read_toml_file, toml_depth
+from cabctl.core.resources import DURATION
+from cabctl.core.validation import (
+    check_count,
+    check_number,
+    check_seed,
+    reject_unknown_keys,
+    short_repr,
+)
 from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stability_case
 from cabctl.excitation import parse_excitation
 from cabctl.excitation.spec import KINDS, spec_keys
 from cabctl.sim.metrics import METRICS, metric_names
-from controllers.spec import parse_law
+from controllers.protocol import parameter_vector
+from controllers.spec import law_from_table
 
 __all__ = [
     "DEFAULT_METRICS",
+    "MAX_RUNS",
     "StudySpec",
+    "axis_size",
     "axis_values",
     "cab_names",
     "latin_hypercube",
-    "law_classes",
     "load_spec",
     "set_cab",
     "set_cab_values",
 ]
+
+#: The most runs a spec may ask for unless told otherwise (``max_runs=``, ``cabctl sweep
+#: --max-runs``): about 15 minutes of 10 s runs on two cores, and a store of about 60 MB.
+MAX_RUNS = 250_000
 
 #: The metrics of a spec that names none.
 DEFAULT_METRICS = ("seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad")
@@ -112,17 +126,6 @@ _MOUNT_NUMBERS = (
 _STOP_NUMBERS = ("clearance", "stiffness", "cubic")
 _XYZ = ("x", "y", "z")
 _INERTIA = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
-
-
-def law_classes() -> dict:
-    """The laws a spec can name: ``{class name: class}``."""
-    return {
-        name: getattr(controllers, name)
-        for name in controllers.__all__
-        if isinstance(getattr(controllers, name), type)
-        and issubclass(getattr(controllers, name), controllers.ControlLaw)
-        and getattr(controllers, name) is not controllers.ControlLaw
-    }
 
 
 # ------------------------------------------------------------------------------ the cab
@@ -248,40 +251,73 @@ def _listing(params: CabParams) -> str:
 
 
 # ------------------------------------------------------------------------------ values
-def axis_values(name: str, value) -> tuple[float | str, ...]:
-    """The values of one swept quantity: a list, ``{start, stop, num[, log]}`` or
-    ``{start, stop, step}``."""
+def axis_size(name: str, value) -> int:
+    """The number of values of one swept quantity (:func:`axis_values`), without making
+    them: a range of a billion values is sized, not built."""
     if isinstance(value, list | tuple):
         if not value:
             raise ParameterError(f"sweep {name!r}: an empty list")
-        return tuple(value)
-    if not isinstance(value, dict):
+        for i, item in enumerate(value):
+            if isinstance(item, bool) or not isinstance(item, int | float | str):
+                raise ParameterError(
+                    f"sweep {name!r}[{i}] = {short_repr(item)}: expected a number (or a word, "
+                    "for an excitation key such as class)"
+                )
+            if isinstance(item, float) and not math.isfinite(item):
+                raise ParameterError(f"sweep {name!r}[{i}] = {item!r}: must be finite")
+        return len(value)
+    if not isinstance(value, Mapping):
         raise ParameterError(
-            f"sweep {name!r} = {value!r}: expected a list or {{start, stop, num}} / "
+            f"sweep {name!r} = {short_repr(value)}: expected a list or {{start, stop, num}} / "
             "{start, stop, step}"
         )
     unknown = set(value) - {"start", "stop", "num", "step", "log"}
     if unknown or "start" not in value or "stop" not in value or not {"num", "step"} & set(value):
-        extra = f"; unknown: {', '.join(sorted(unknown))}" if unknown else ""
+        extra = f"; unknown: {', '.join(sorted(map(str, unknown)))}" if unknown else ""
         raise ParameterError(
-            f"sweep {name!r} = {value!r}: expected keys start, stop and num or step "
+            f"sweep {name!r} = {short_repr(value)}: expected keys start, stop and num or step "
             f"(log = true for geometric spacing){extra}"
         )
+    if {"num", "step"} <= set(value):
+        raise ParameterError(f"sweep {name!r}: give num or step, not both")
     start = check_number(f"sweep {name!r}.start", value["start"], "-")
     stop = check_number(f"sweep {name!r}.stop", value["stop"], "-")
+    if "log" in value and not isinstance(value["log"], bool):
+        raise ParameterError(
+            f"sweep {name!r}.log = {short_repr(value['log'])}: expected true or false"
+        )
     if "num" in value:
         num = check_number(f"sweep {name!r}.num", value["num"], "-", positive=True)
         if num != int(num):
             raise ParameterError(f"sweep {name!r}.num = {value['num']!r}: expected a whole number")
-        if value.get("log", False):
-            if start <= 0 or stop <= 0:
-                raise ParameterError(f"sweep {name!r}: a log range needs start, stop > 0")
-            return tuple(float(v) for v in np.geomspace(start, stop, int(num)))
-        return tuple(float(v) for v in np.linspace(start, stop, int(num)))
+        if value.get("log", False) and (start <= 0 or stop <= 0):
+            raise ParameterError(f"sweep {name!r}: a log range needs start, stop > 0")
+        return int(num)
+    if value.get("log", False):
+        raise ParameterError(f"sweep {name!r}: log = true needs num, not step")
     step = check_number(f"sweep {name!r}.step", value.get("step"), "-", positive=True)
-    n = math.floor((stop - start) / step + 1e-9) + 1
-    if n < 1:
+    if stop < start:
         raise ParameterError(f"sweep {name!r}: stop below start")
+    n = (stop - start) / step
+    if not math.isfinite(n) or n > 1e12:
+        raise ParameterError(
+            f"sweep {name!r}: (stop - start) / step = {n:.3g} values; make the step larger"
+        )
+    return math.floor(n + 1e-9) + 1
+
+
+def axis_values(name: str, value) -> tuple[float | str, ...]:
+    """The values of one swept quantity: a list, ``{start, stop, num[, log]}`` or
+    ``{start, stop, step}`` (checked by :func:`axis_size`)."""
+    n = axis_size(name, value)
+    if isinstance(value, list | tuple):
+        return tuple(value)
+    start, stop = float(value["start"]), float(value["stop"])
+    if "num" in value:
+        if value.get("log", False):
+            return tuple(float(v) for v in np.geomspace(start, stop, n))
+        return tuple(float(v) for v in np.linspace(start, stop, n))
+    step = float(value["step"])
     return tuple(float(start + k * step) for k in range(n))
 
 
@@ -381,6 +417,35 @@ class StudySpec:
         values set (:func:`set_cab_values`)."""
         return set_cab_values(self.base, self.cab_values(run))
 
+    def check(self) -> None:
+        """Build every run's cab, excitation and law once, and each law's parameters on its
+        cabs, so that any value a run would refuse is refused now, naming the point.
+        Cabs and excitations shared by several runs are built once."""
+        cabs: dict = {}
+        laws: set = set()
+        for point in self.points:
+            run = point
+            try:
+                key = tuple(self.cab_values(point).items())
+                params = cabs.get(key)
+                if params is None:
+                    params = cabs[key] = self.cab(point)
+                    if self.stability is not None:
+                        try:
+                            self.stability.damping_of(params)
+                        except ParameterError as e:
+                            raise ParameterError(f"[stability] {e}") from None
+                for s in self.scenarios:
+                    for name in self.laws:
+                        run = {"scenario": s, "law": name, **point}
+                        _, _, law = self.realise(run, params)
+                        if (law, key) not in laws:
+                            laws.add((law, key))
+                            parameter_vector(law, params)
+            except (ParameterError, TypeError) as e:
+                where = f"sweep point {short_repr(run)}" if point else f"[laws] {run['law']}"
+                raise ParameterError(f"{where}: {e}") from None
+
     @staticmethod
     def cab_values(run: dict) -> dict:
         """The swept cab values of a run or a point, by name."""
@@ -389,42 +454,6 @@ class StudySpec:
             for name, value in run.items()
             if name not in ("scenario", "law") and not name.startswith(("law.", "excitation."))
         }
-
-
-def _named_law(name: str, field: str, kind):
-    """The law a ``[laws]`` entry names in ``field``: a class name of :mod:`controllers`
-    (``"SkyhookOnOff"``) or a law spec (``"skyhook_on_off:k_sky=3000"``)."""
-    classes = law_classes()
-    if kind in classes:
-        return classes[kind]()
-    if not isinstance(kind, str):
-        raise ParameterError(f"[laws] {name}: {field} = {kind!r}; expected a law name or spec")
-    try:
-        return parse_law(kind)
-    except ParameterError as e:
-        reason = str(e).removeprefix(f"law {kind!r}: ")
-        raise ParameterError(f"[laws] {name}: {field} = {kind!r}: {reason}") from None
-
-
-def _spec_law(name: str, value):
-    """A ``[laws]`` entry: a law spec string, or a table ``{law = NAME, field = value}``."""
-    if not isinstance(value, dict):
-        return _named_law(name, "law", value)
-    table = dict(value)
-    law = _named_law(name, "law", table.pop("law", None))
-    if "base" in table:
-        table["base"] = _named_law(name, "base", table.pop("base"))
-    fields = {f.name for f in dataclasses.fields(law) if f.init}
-    unknown = sorted(set(table) - fields)
-    if unknown:
-        raise ParameterError(
-            f"[laws] {name}: {type(law).__name__} has no field {unknown[0]!r}; "
-            f"its fields: {', '.join(sorted(fields))}"
-        )
-    try:
-        return dataclasses.replace(law, **table)
-    except (TypeError, ValueError) as e:
-        raise ParameterError(f"[laws] {name}: {e}") from None
 
 
 def _law_has(law, path: str) -> bool:
@@ -475,86 +504,197 @@ def _set_excitation_key(spec: str, key: str, value) -> str:
     return f"{kind}:" + ",".join(f"{k}={v}" for k, v in pairs)
 
 
-def load_spec(source) -> StudySpec:
-    """A :class:`StudySpec` from a TOML file (a path) or its parsed mapping, every name and
-    value checked, and every run's cab, excitation and law built once, before any run."""
-    import tomllib
+def load_spec(source, *, max_runs: int | None = None, check: bool = True) -> StudySpec:
+    """A :class:`StudySpec` from a TOML file (a path) or its parsed mapping, every table,
+    name, value and unit checked before any run.
 
-    folder = Path.cwd()
-    if isinstance(source, str | Path):
-        path = Path(source)
-        folder = path.parent
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as e:
-            raise ParameterError(f"sweep spec {str(path)!r}: cannot read it ({e.strerror})") from e
-        except tomllib.TOMLDecodeError as e:
-            raise ParameterError(f"sweep spec {str(path)!r}: not valid TOML ({e})") from e
-    else:
-        data = dict(source)
-    unknown = set(data) - {"base", "scenarios", "laws", "sweep", "sample", "stability"}
-    if unknown:
-        raise ParameterError(
-            f"sweep spec: unknown tables {', '.join(sorted(unknown))}; expected base, "
-            "scenarios, laws, sweep, sample, stability"
-        )
-    base_table = dict(data.get("base", {}))
-    extra = set(base_table) - {"params", "t_end", "metrics"}
-    if extra:
-        raise ParameterError(
-            f"[base]: unknown keys {', '.join(sorted(extra))}; expected params, t_end, metrics"
-        )
+    Parameters
+    ----------
+    source : str, Path or mapping
+        The spec file, or its parsed TOML.
+    max_runs : int, optional
+        The most runs the spec may ask for (default :data:`MAX_RUNS`); checked before the
+        points are made, so a spec of a million runs is refused at once.
+    check : bool
+        Also build every run's cab, excitation and law once (:meth:`StudySpec.check`);
+        False leaves that to the caller (who may first show the plan of a large study).
+
+    Raises
+    ------
+    ParameterError
+        Anything a spec must not be: an unreadable or invalid file, a table given as a
+        value, an unknown table or key, a value of the wrong type or out of range, a law
+        keyword the law does not take, more runs than ``max_runs``; the message names the
+        table and key.
+    """
+    limit = MAX_RUNS if max_runs is None else check_count("max_runs", max_runs)
+    data, folder = _read(source)
+    tables = _tables(data)
+    base_table = tables["base"]
+    reject_unknown_keys(base_table, ("params", "t_end", "metrics"), "[base]")
     base = CabParams.default()
     if "params" in base_table:  # a relative path is relative to the spec's folder
-        base = CabParams.from_toml(folder / Path(base_table["params"]))
-    t_end = check_number("[base] t_end", base_table.get("t_end", 10.0), "s", positive=True)
+        name = base_table["params"]
+        if not isinstance(name, str) or not name.strip():
+            raise ParameterError(
+                f"[base] params = {short_repr(name)}: expected the name of a cab parameter "
+                "file (a string)"
+            )
+        base = CabParams.from_toml(folder / Path(name))
+    t_end = check_number(
+        "[base] t_end", base_table.get("t_end", 10.0), "s", positive=True, limits=DURATION
+    )
     metrics = _metrics(base_table.get("metrics", DEFAULT_METRICS))
-    case = None
+    case = _stability_table(tables["stability"], "stability" in data, metrics)
+    scenarios = _scenarios(tables["scenarios"])
+    laws = {
+        name: law_from_table(value, f"[laws] {name}")
+        for name, value in (tables["laws"] or {"passive": "passive"}).items()
+    }
+    sweep = tables["sweep"]
+    per_point = len(scenarios) * len(laws)
+    if "sample" in data:
+        points = _sample(tables["sample"], sweep, per_point, limit)
+    else:
+        points = _grid(sweep, per_point, limit)
+    _check_swept_names(sweep, laws, scenarios)
+    spec = StudySpec(base, scenarios, laws, points, metrics, t_end, case)
+    if check:
+        spec.check()
+    return spec
+
+
+#: The tables of a spec and what each holds (for messages).
+_TABLES = {
+    "base": "params, t_end, metrics",
+    "scenarios": "name = excitation spec",
+    "laws": "name = law spec or {law = NAME, field = value}",
+    "sweep": "quantity = a list or {start, stop, num}",
+    "sample": "n, seed",
+    "stability": "excitation, damping, settle_periods, frequencies",
+}
+
+
+def _read(source) -> tuple[dict, Path]:
+    """The parsed spec and the folder its relative paths start from."""
+    if isinstance(source, str | Path):
+        path = Path(source)
+        return read_toml_file(path, "sweep spec", "a spec nests 4"), path.parent
+    if not isinstance(source, Mapping):
+        raise TypeError(
+            f"sweep spec: expected a path or a mapping (parsed TOML), got {type(source).__name__}"
+        )
+    if toml_depth(source) > MAX_DEPTH:
+        raise ParameterError(
+            f"sweep spec: tables and arrays nested more than {MAX_DEPTH} levels deep "
+            "(a spec nests 4)"
+        )
+    return dict(source), Path.cwd()
+
+
+def _tables(data: dict) -> dict[str, dict]:
+    """Each table of the spec (empty where it is left out), each checked to be a table with
+    names for keys."""
+    reject_unknown_keys(data, _TABLES, "")
+    tables = {}
+    for name, holds in _TABLES.items():
+        table = data.get(name, {})
+        if not isinstance(table, Mapping):
+            raise ParameterError(
+                f"{name} = {short_repr(table)}: expected a table [{name}] ({holds})"
+            )
+        for key in table:
+            if not isinstance(key, str) or not key.strip():
+                raise ParameterError(f"[{name}]: key {short_repr(key)}: expected a name")
+        tables[name] = dict(table)
+    return tables
+
+
+def _stability_table(table: dict, given: bool, metrics: tuple) -> StabilityCase | None:
+    """The ``[stability]`` case, which a spec asking for a design metric must have and one
+    asking for none must not."""
     design = [m for m in metrics if m in DESIGN_METRICS]
-    if design and "stability" not in data:
+    if design and not given:
         raise ParameterError(
             f"[base] metrics: {', '.join(design)} needs a [stability] table naming the "
             'periodic case: excitation = "sine:amplitude=..,frequency=..,pattern=..", '
             'damping = "soft" (k_min, the default), "hard", "passive" or [N s/m]'
         )
-    if "stability" in data:
-        if not design:
-            raise ParameterError(
-                "[stability]: no metric of [base] metrics uses it; add a design metric ("
-                f"{', '.join(DESIGN_METRICS)}) or leave the table out"
-            )
-        case = stability_case(data["stability"])
-    scenarios = dict(data.get("scenarios", {})) or {"road": "road:class=C,speed_kmh=60,seed=1"}
+    if given and not design:
+        raise ParameterError(
+            "[stability]: no metric of [base] metrics uses it; add a design metric ("
+            f"{', '.join(DESIGN_METRICS)}) or leave the table out"
+        )
+    return stability_case(table) if given else None
+
+
+def _scenarios(table: dict) -> dict[str, str]:
+    """``[scenarios]``: name -> excitation spec, each parsed once."""
+    scenarios = table or {"road": "road:class=C,speed_kmh=60,seed=1"}
     for name, spec in scenarios.items():
+        if not isinstance(spec, str):
+            raise ParameterError(
+                f"[scenarios] {name} = {short_repr(spec)}: expected an excitation spec (a "
+                'string such as "road:class=C,speed_kmh=60,seed=1")'
+            )
         try:
             parse_excitation(spec)
         except ParameterError as e:
-            raise ParameterError(f"[scenarios] {name}: {e}") from e
-    laws = {
-        name: _spec_law(name, value)
-        for name, value in (dict(data.get("laws", {})) or {"passive": {"law": "Passive"}}).items()
-    }
-    sweep = dict(data.get("sweep", {}))
-    if "sample" in data:
-        sample = dict(data["sample"])
-        n = int(check_number("[sample] n", sample.get("n"), "-", positive=True))
-        seed = int(check_number("[sample] seed", sample.get("seed", 0), "-", nonnegative=True))
-        bounds = {}
-        for name, b in sweep.items():
-            if not (isinstance(b, dict) and set(b) == {"low", "high"}):
-                raise ParameterError(
-                    f"sweep {name!r} = {b!r}: with [sample], expected {{low, high}}"
-                )
-            bounds[name] = (
-                check_number(f"sweep {name!r}.low", b["low"], "-"),
-                check_number(f"sweep {name!r}.high", b["high"], "-"),
-            )
-        points = tuple(latin_hypercube(bounds, n, seed))
-    else:
-        axes = {name: axis_values(name, v) for name, v in sweep.items()}
-        points = tuple(
-            dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())
+            raise ParameterError(f"[scenarios] {name}: {e}") from None
+    return dict(scenarios)
+
+
+def _too_many(runs: int, limit: int, how: str) -> ParameterError:
+    return ParameterError(
+        f"sweep spec: {_count(runs)} runs ({how}), more than max_runs = {_count(limit)}; "
+        "split the study or raise the limit (cabctl sweep --max-runs)"
+    )
+
+
+def _count(n: int) -> str:
+    """``1 000 000``: a count with its thousands apart."""
+    return f"{n:,}".replace(",", " ")
+
+
+def _grid(sweep: dict, per_point: int, limit: int) -> tuple[dict, ...]:
+    """The points of a ``[sweep]`` grid: every combination, its size checked against
+    ``limit`` (runs) before any is made."""
+    sizes = {name: axis_size(name, value) for name, value in sweep.items()}
+    runs = math.prod(sizes.values()) * per_point
+    if runs > limit:
+        shape = " x ".join(f"{n} {name}" for name, n in sizes.items())
+        raise _too_many(runs, limit, f"{shape} values x {per_point} scenario-law pairs")
+    axes = {name: axis_values(name, v) for name, v in sweep.items()}
+    return tuple(dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values()))
+
+
+def _sample(table: dict, sweep: dict, per_point: int, limit: int) -> tuple[dict, ...]:
+    """The points of ``[sample]``: Latin-hypercube samples of the ``[sweep]`` bounds."""
+    reject_unknown_keys(table, ("n", "seed"), "[sample]")
+    n = check_number("[sample] n", table.get("n"), "-", positive=True)
+    if n != int(n):
+        raise ParameterError(f"[sample] n = {short_repr(table.get('n'))} [-]: a whole number")
+    if int(n) * per_point > limit:
+        raise _too_many(
+            int(n) * per_point, limit, f"{_count(int(n))} samples x {per_point} scenario-law pairs"
         )
+    seed = check_seed("[sample] seed", table.get("seed", 0))
+    bounds = {}
+    for name, b in sweep.items():
+        if not (isinstance(b, Mapping) and set(b) == {"low", "high"}):
+            raise ParameterError(
+                f"sweep {name!r} = {short_repr(b)}: with [sample], expected {{low, high}}"
+            )
+        bounds[name] = (
+            check_number(f"sweep {name!r}.low", b["low"], "-"),
+            check_number(f"sweep {name!r}.high", b["high"], "-"),
+        )
+    return tuple(latin_hypercube(bounds, int(n), seed))
+
+
+def _check_swept_names(sweep: dict, laws: dict, scenarios: dict) -> None:
+    """Every ``law.*`` and ``excitation.*`` name is a number of at least one law or
+    scenario (cab names are checked with their values, :meth:`StudySpec.check`)."""
     for name in sweep:
         if name.startswith("law.") and not any(_law_has(law, name[4:]) for law in laws.values()):
             raise ParameterError(
@@ -568,23 +708,6 @@ def load_spec(source) -> StudySpec:
                 f"sweep {name!r}: no scenario's excitation has that key; theirs: "
                 + "; ".join(f"{n}: {', '.join(_kind_keys(s))}" for n, s in scenarios.items())
             )
-    spec = StudySpec(base, scenarios, laws, points, metrics, t_end, case)
-    for point in spec.points:  # every value checked before any run, each cab built once
-        run = point
-        try:
-            params = spec.cab(point)
-            if case is not None:
-                try:
-                    case.damping_of(params)
-                except ParameterError as e:
-                    raise ParameterError(f"[stability] {e}") from None
-            for s in spec.scenarios:
-                for law in spec.laws:
-                    run = {"scenario": s, "law": law, **point}
-                    spec.realise(run, params)
-        except ParameterError as e:
-            raise ParameterError(f"sweep point {run}: {e}") from e
-    return spec
 
 
 def _metrics(names) -> tuple[str, ...]:

@@ -174,14 +174,15 @@ def _iso8608_spectrum(road_class, length_m, dx_m, seed, waviness):
     w = check_number("waviness", waviness, "-", positive=True)
     if isinstance(seed, bool) or (isinstance(seed, numbers.Integral) and seed < 0):
         raise ParameterError(f"seed = {seed!r}: expected a non-negative integer [-]")
-    n_points = round(length / dx)
+    ratio = length / dx  # inf for extreme values: checked before it is rounded
+    n_points = round(ratio) if ratio <= _MAX_PROFILE_POINTS else math.inf
     if n_points < 4:
         raise ParameterError(
             f"length_m = {length:g} [m] with dx_m = {dx:g} [m]: fewer than 4 samples"
         )
     if n_points > _MAX_PROFILE_POINTS:
         raise ParameterError(
-            f"length_m = {length:g} [m] with dx_m = {dx:g} [m]: {n_points} samples, more "
+            f"length_m = {length:g} [m] with dx_m = {dx:g} [m]: {ratio:.3g} samples, more "
             f"than {_MAX_PROFILE_POINTS}; use a coarser dx_m or a shorter road"
         )
     period = n_points * dx

@@ -6,7 +6,7 @@ from cabctl.cli.commands._common import load_params
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
-from cabctl.core.resources import check_memory
+from cabctl.core.resources import MAX_MEMORY_LIMIT_MB, check_memory
 from cabctl.core.units import display
 from cabctl.core.validation import check_number
 from cabctl.excitation import parse_excitation
@@ -41,7 +41,7 @@ def _check_simulation_memory(params, law, horizon: str, t_end: float, every: int
     if every < 1:
         raise UsageError(f"--record-every {every}: must be a whole number >= 1")
     if limit_mb is not None:
-        check_number("--memory-limit", limit_mb, "MB", positive=True)
+        check_number("--memory-limit", limit_mb, "MB", positive=True, maximum=MAX_MEMORY_LIMIT_MB)
     engine = get_engine(params, law)
     n_control = engine.control_steps(t_end)
     check_memory(
