@@ -13,6 +13,7 @@ from cabctl.cab.ranges import RANGES
 from cabctl.cli.errors import UsageError
 from cabctl.core.resources import DURATION
 from cabctl.core.validation import Range, check_number
+from cabctl.core.work import MAX_RUNS, MAX_WORK_HOURS
 
 __all__ = ["build_parser", "check_options", "check_paths"]
 
@@ -99,6 +100,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet",
         action="store_true",
         help="no progress line or compile notice on stderr (--json implies it)",
+    )
+    work = _Parser(add_help=False)  # the commands whose work is sized before it starts
+    work.add_argument(
+        "--max-hours",
+        type=float,
+        default=MAX_WORK_HOURS,
+        metavar="H",
+        help="refuse work estimated to take longer [h]",
+    )
+    work.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check the inputs, print the plan (work, estimated time) and stop",
     )
     model = _Parser(add_help=False)
     model.add_argument(
@@ -249,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="initial state offset of an --excitation case, e.g. theta=0.001 [rad]",
     )
 
-    p = sub.add_parser("locus", parents=[common, model], help="poles versus damper setting")
+    p = sub.add_parser("locus", parents=[common, model, work], help="poles versus damper setting")
     p.add_argument("--steps", type=int, default=61, help="number of k_z settings")
 
     def periodic(p):
@@ -269,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
 
     p = sub.add_parser(
-        "stability", parents=[common], help="Floquet stability chart under a frame sine"
+        "stability", parents=[common, work], help="Floquet stability chart under a frame sine"
     )
     periodic(p)
     p.add_argument("--f-span", default="0.3:3", metavar="LOW:HIGH", help="frequencies [Hz]")
@@ -280,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "frequency-response",
-        parents=[common],
+        parents=[common, work],
         help="branches of periodic responses over frequency, with folds (jumps)",
     )
     periodic(p)
@@ -294,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "sweep",
-        parents=[common],
+        parents=[common, work],
         help="a design study from a sweep spec: every run stored as it finishes, Pareto fronts",
     )
     p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
@@ -316,11 +330,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="run on a Dask cluster: a LocalCluster of --workers, or a running scheduler",
     )
     p.add_argument("--batch", type=float, default=32, help="runs per task (default 32)")
+    p.add_argument(
+        "--max-runs",
+        type=float,
+        default=MAX_RUNS,
+        metavar="N",
+        help="refuse a spec of more runs, before any is made",
+    )
     p.set_defaults(default_out=_study_folder)
 
     p = sub.add_parser(
         "tune",
-        parents=[common],
+        parents=[common, work],
         help="tune a damper law: least seat a_w on a road, within a stroke limit, stable",
     )
     p.add_argument(

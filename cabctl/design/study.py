@@ -20,15 +20,24 @@ import numpy as np
 
 from cabctl.core.errors import CabDependentError, ParameterError, SimulationError
 from cabctl.core.progress import progress_for
+from cabctl.core.work import WorkPlan
 from cabctl.design.design_metrics import design_values, load_period_map
 from cabctl.design.execution import batches, run_batches
 from cabctl.design.pareto import pareto_front
 from cabctl.design.store import OUTPUT, ResultStore, point_key
 from cabctl.design.study_spec import StudySpec
-from cabctl.sim.batch import sweep
+from cabctl.floquet.cab_stability import ORBIT_SECONDS
+from cabctl.sim.batch import RUN_SECONDS_PER_SIMULATED_S, sweep
 from cabctl.sim.engine import get_engine
 
-__all__ = ["BATCH_RUNS", "STORE_NAME", "StudyResult", "evaluate_runs", "run_study"]
+__all__ = [
+    "BATCH_RUNS",
+    "STORE_NAME",
+    "StudyResult",
+    "evaluate_runs",
+    "plan_study",
+    "run_study",
+]
 
 #: The store's file in a study's folder.
 STORE_NAME = "results.sqlite"
@@ -36,6 +45,41 @@ STORE_NAME = "results.sqlite"
 #: Runs per batch by default: a 10 s run takes tens of milliseconds, a Dask task round trip
 #: about one, so 32 runs keep scheduling below a few per cent.
 BATCH_RUNS = 32
+
+
+#: Bytes a stored run takes, per column (its inputs and metrics), and for the row itself
+#: (a 400-run study of 6 columns: 174 bytes a run).
+_STORE_BYTES_PER_COLUMN, _STORE_BYTES_PER_ROW = 22.0, 40.0
+
+
+def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
+    """What :func:`run_study` of ``spec`` will take on ``workers``: its runs, the compiled
+    libraries it builds or loads, the time estimated from the rates measured
+    (:data:`cabctl.sim.batch.RUN_SECONDS_PER_SIMULATED_S` a run,
+    :data:`cabctl.floquet.cab_stability.ORBIT_SECONDS` a design's Floquet metric) and the
+    size of the store. Runs already stored are counted as well (they are skipped)."""
+    workers = max(1, int(workers))
+    runs = len(spec.points) * len(spec.scenarios) * len(spec.laws)
+    parametric = _parametric(spec)
+    seconds = (
+        runs * spec.t_end * RUN_SECONDS_PER_SIMULATED_S[parametric] if spec.run_metrics else 0.0
+    )
+    libraries = len(spec.laws) if spec.run_metrics else 0
+    if spec.design_metrics:
+        designs = len({tuple(spec.cab_values(p).items()) for p in spec.points})
+        seconds += designs * ORBIT_SECONDS
+        libraries += 1
+    columns = len(spec.points[0]) + 2 + len(spec.metrics) if spec.points else 2
+    return WorkPlan(
+        what="sweep",
+        count=runs,
+        unit="runs",
+        seconds=seconds / workers,
+        workers=workers,
+        libraries=libraries,
+        store_bytes=runs * (_STORE_BYTES_PER_ROW + _STORE_BYTES_PER_COLUMN * columns),
+        basis="rates measured on a two-core machine (cabctl.design.study)",
+    )
 
 
 def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:

@@ -80,6 +80,7 @@ from cabctl.core.validation import (
     reject_unknown_keys,
     short_repr,
 )
+from cabctl.core.work import MAX_RUNS, format_count
 from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stability_case
 from cabctl.excitation import parse_excitation
 from cabctl.excitation.spec import KINDS, spec_keys
@@ -88,8 +89,8 @@ from controllers.protocol import parameter_vector
 from controllers.spec import law_from_table
 
 __all__ = [
+    "CHECK_ALL_DESIGNS",
     "DEFAULT_METRICS",
-    "MAX_RUNS",
     "StudySpec",
     "axis_size",
     "axis_values",
@@ -100,9 +101,9 @@ __all__ = [
     "set_cab_values",
 ]
 
-#: The most runs a spec may ask for unless told otherwise (``max_runs=``, ``cabctl sweep
-#: --max-runs``): about 15 minutes of 10 s runs on two cores, and a store of about 60 MB.
-MAX_RUNS = 250_000
+#: Distinct cabs up to which :meth:`StudySpec.check` builds every combination of the swept
+#: values (about 4 s); above, each value is checked on its own.
+CHECK_ALL_DESIGNS = 2000
 
 #: The metrics of a spec that names none.
 DEFAULT_METRICS = ("seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad")
@@ -418,33 +419,44 @@ class StudySpec:
         return set_cab_values(self.base, self.cab_values(run))
 
     def check(self) -> None:
-        """Build every run's cab, excitation and law once, and each law's parameters on its
-        cabs, so that any value a run would refuse is refused now, naming the point.
-        Cabs and excitations shared by several runs are built once."""
+        """Build runs' cabs, excitations and laws once, and each law's parameters on its
+        cabs, so that a value a run would refuse is refused now, naming the point.
+
+        Every value of every swept quantity is checked on its own (on the base cab, with
+        each scenario and law); every combination as well when the spec has at most
+        :data:`CHECK_ALL_DESIGNS` distinct cabs. Beyond that (a cab takes about 2 ms to
+        build and check) a combination only the pair refuses (``damping_min`` above
+        ``damping_max`` from two quantities) fails its own runs, stored with the reason.
+        """
         cabs: dict = {}
         laws: set = set()
-        for point in self.points:
-            run = point
-            try:
-                key = tuple(self.cab_values(point).items())
-                params = cabs.get(key)
-                if params is None:
-                    params = cabs[key] = self.cab(point)
-                    if self.stability is not None:
-                        try:
-                            self.stability.damping_of(params)
-                        except ParameterError as e:
-                            raise ParameterError(f"[stability] {e}") from None
-                for s in self.scenarios:
-                    for name in self.laws:
-                        run = {"scenario": s, "law": name, **point}
-                        _, _, law = self.realise(run, params)
-                        if (law, key) not in laws:
-                            laws.add((law, key))
-                            parameter_vector(law, params)
-            except (ParameterError, TypeError) as e:
-                where = f"sweep point {short_repr(run)}" if point else f"[laws] {run['law']}"
-                raise ParameterError(f"{where}: {e}") from None
+        designs = {tuple(self.cab_values(p).items()) for p in self.points}
+        points = self.points if len(designs) <= CHECK_ALL_DESIGNS else _one_at_a_time(self.points)
+        for point in points:
+            self._check_point(point, cabs, laws)
+
+    def _check_point(self, point: dict, cabs: dict, laws: set) -> None:
+        run = point
+        try:
+            key = tuple(self.cab_values(point).items())
+            params = cabs.get(key)
+            if params is None:
+                params = cabs[key] = self.cab(point)
+                if self.stability is not None:
+                    try:
+                        self.stability.damping_of(params)
+                    except ParameterError as e:
+                        raise ParameterError(f"[stability] {e}") from None
+            for s in self.scenarios:
+                for name in self.laws:
+                    run = {"scenario": s, "law": name, **point}
+                    _, _, law = self.realise(run, params)
+                    if (law, key) not in laws:
+                        laws.add((law, key))
+                        parameter_vector(law, params)
+        except (ParameterError, TypeError) as e:
+            where = f"sweep point {short_repr(run)}" if point else f"[laws] {run['law']}"
+            raise ParameterError(f"{where}: {e}") from None
 
     @staticmethod
     def cab_values(run: dict) -> dict:
@@ -454,6 +466,23 @@ class StudySpec:
             for name, value in run.items()
             if name not in ("scenario", "law") and not name.startswith(("law.", "excitation."))
         }
+
+
+def _one_at_a_time(points) -> list[dict]:
+    """Points that set one swept quantity each: every distinct value of it among
+    ``points``, or, for more than a thousand (a range or samples, monotone between), its
+    least and largest."""
+    values: dict = {}
+    for point in points:
+        for name, value in point.items():
+            values.setdefault(name, set()).add(value)
+    checked = []
+    for name, seen in values.items():
+        ordered = sorted(seen, key=lambda v: (isinstance(v, str), v))
+        if len(ordered) > 1000:
+            ordered = [ordered[0], ordered[-1]]
+        checked += [{name: v} for v in ordered]
+    return checked
 
 
 def _law_has(law, path: str) -> bool:
@@ -513,8 +542,8 @@ def load_spec(source, *, max_runs: int | None = None, check: bool = True) -> Stu
     source : str, Path or mapping
         The spec file, or its parsed TOML.
     max_runs : int, optional
-        The most runs the spec may ask for (default :data:`MAX_RUNS`); checked before the
-        points are made, so a spec of a million runs is refused at once.
+        The most runs the spec may ask for (default :data:`cabctl.core.work.MAX_RUNS`);
+        checked before the points are made, so a spec of a million runs is refused at once.
     check : bool
         Also build every run's cab, excitation and law once (:meth:`StudySpec.check`);
         False leaves that to the caller (who may first show the plan of a large study).
@@ -646,14 +675,9 @@ def _scenarios(table: dict) -> dict[str, str]:
 
 def _too_many(runs: int, limit: int, how: str) -> ParameterError:
     return ParameterError(
-        f"sweep spec: {_count(runs)} runs ({how}), more than max_runs = {_count(limit)}; "
-        "split the study or raise the limit (cabctl sweep --max-runs)"
+        f"sweep spec: {format_count(runs)} runs ({how}), more than max_runs = "
+        f"{format_count(limit)}; split the study or raise the limit (cabctl sweep --max-runs)"
     )
-
-
-def _count(n: int) -> str:
-    """``1 000 000``: a count with its thousands apart."""
-    return f"{n:,}".replace(",", " ")
 
 
 def _grid(sweep: dict, per_point: int, limit: int) -> tuple[dict, ...]:
@@ -676,7 +700,9 @@ def _sample(table: dict, sweep: dict, per_point: int, limit: int) -> tuple[dict,
         raise ParameterError(f"[sample] n = {short_repr(table.get('n'))} [-]: a whole number")
     if int(n) * per_point > limit:
         raise _too_many(
-            int(n) * per_point, limit, f"{_count(int(n))} samples x {per_point} scenario-law pairs"
+            int(n) * per_point,
+            limit,
+            f"{format_count(int(n))} samples x {per_point} scenario-law pairs",
         )
     seed = check_seed("[sample] seed", table.get("seed", 0))
     bounds = {}

@@ -90,10 +90,11 @@ from cabctl.core.progress import progress_for
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
 from cabctl.core.validation import check_choice, check_number, short_repr
+from cabctl.core.work import WorkPlan
 from cabctl.design.scenarios import Scenario, as_scenario
 from cabctl.design.search import NoValidPointError, Trace, brent_search, refine_search
 from cabctl.excitation import RoadExcitation
-from cabctl.floquet.cab_stability import check_periodic, stability
+from cabctl.floquet.cab_stability import ORBIT_SECONDS, check_periodic, stability
 from cabctl.sim.batch import sweep
 from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD
 from controllers import LyapunovTriggered, Passive, SkyhookOnOff
@@ -142,6 +143,11 @@ DEFAULT_ROAD_T_END = 30.0
 DEFAULT_INITIAL_ROLL = 1e-3
 #: Horizon of the instability run when the instability is a spec, not a scenario [s].
 DEFAULT_INSTABILITY_T_END = 60.0
+#: Wall-clock time of a search's runs per simulated second of a point [s/s], for sizing a
+#: search before it starts: a batch holds a few laws and samples its road, so the rate is
+#: well below a large sweep's; 4.6 ms measured from on-off skyhook's default search on
+#: 30 s against 60 s roads (23 evaluations each) on two threads of a two-core machine.
+SECONDS_PER_SIMULATED_S = 4.6e-3
 #: Forcing periods simulated from rest before the Floquet orbit search (then more, once,
 #: if Newton's method does not converge from there).
 FLOQUET_SETTLE_TRIES = (10, 40)
@@ -883,6 +889,27 @@ class _Problem:
         #: road runs and stability checks of one point: the units of the progress
         self.runs_per_point = len(road) + (criterion.kind != "none")
 
+    def plan(self, what: str, evaluations: int) -> WorkPlan:
+        """The :class:`~cabctl.core.work.WorkPlan` of ``evaluations`` points: their road and
+        instability runs at :data:`SECONDS_PER_SIMULATED_S`, and a Floquet orbit
+        (:data:`cabctl.floquet.cab_stability.ORBIT_SECONDS`) each where that is the
+        criterion."""
+        simulated = sum(case.t_end for case in self.road)
+        if self.criterion.kind == "simulation":
+            simulated += self.criterion.case.t_end
+        per_point = simulated * SECONDS_PER_SIMULATED_S
+        if self.criterion.kind == "floquet":
+            per_point += ORBIT_SECONDS
+        return WorkPlan(
+            what,
+            evaluations,
+            "evaluations",
+            evaluations * per_point,
+            workers=self.threads,
+            libraries=1 + (self.criterion.kind == "floquet"),
+            basis="rates measured on a two-core machine (cabctl.design.tune)",
+        )
+
     def _sweep(self, case: Scenario, laws, metrics):
         """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`."""
         return sweep(
@@ -1063,6 +1090,7 @@ def tune(
     rounds: int | None = None,
     threads: int = 2,
     progress=False,
+    on_plan=None,
 ) -> TuneResult:
     """Tune numeric fields of a damper law: the least seat a_w on a road, within a stroke
     limit, stable.
@@ -1130,6 +1158,10 @@ def tune(
         done and the total expected, an estimate for the refinement rounds and Brent's
         steps revised as the search goes, ``done == total`` at the end
         (:func:`cabctl.core.progress.progress_for`); default nothing.
+    on_plan : callable, optional
+        Called with the :class:`~cabctl.core.work.WorkPlan` of the search (its expected
+        evaluations and time) once the inputs are checked, before any run; it may raise to
+        refuse it (the command line's ``--max-hours`` and ``--dry-run``).
 
     Returns
     -------
@@ -1192,7 +1224,10 @@ def tune(
         rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:
         raise ParameterError(f"points = {points}: {points}^{d} grid points, at most 20000")
-    expected = _expected_points(method, d, points, rounds) * problem.runs_per_point
+    evaluations = _expected_points(method, d, points, rounds)
+    expected = evaluations * problem.runs_per_point
+    if on_plan is not None:
+        on_plan(problem.plan(f"tune {label}", evaluations))
     with progress_for(progress, expected, unit="runs", label=f"tune {label}") as bar:
         problem.progress = bar
         trace = _search(problem, space, law, method, points, rounds)
@@ -1435,6 +1470,7 @@ __all__ = [
     "METHODS",
     "MOUNT_GROUPS",
     "PRESETS",
+    "SECONDS_PER_SIMULATED_S",
     "StabilityCriterion",
     "TunePoint",
     "TuneResult",

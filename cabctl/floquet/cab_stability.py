@@ -34,12 +34,18 @@ from cabctl.floquet.orbits import PeriodicOrbit, shoot
 from cabctl.linear.modes import motion_name
 
 __all__ = [
+    "ORBIT_SECONDS",
     "Stability",
     "check_periodic",
     "critical_motion",
     "resolve_damping",
     "stability",
 ]
+
+#: Wall-clock time of one stability verdict [s]: the settled start, the periodic orbit and
+#: its Floquet multipliers, 0.21-0.24 s for the default cab on a two-core machine; for
+#: sizing work before it starts (:class:`cabctl.core.work.WorkPlan`).
+ORBIT_SECONDS = 0.25
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,10 +18,11 @@ from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import MODEL_NAMES, MOTION_COLOURS, damping_ratio_rays, new_figure
 from cabctl.core.validation import check_number
+from cabctl.core.work import WorkPlan
 from cabctl.linear.models import second_order
 from cabctl.linear.modes import modes_of
 
-__all__ = ["MAX_STEPS", "DampingLocus", "damping_locus"]
+__all__ = ["MAX_STEPS", "SECONDS_PER_STEP", "DampingLocus", "damping_locus"]
 
 
 @dataclass(frozen=True)
@@ -148,7 +149,13 @@ class DampingLocus:
 MAX_STEPS = 10_000
 
 
-def damping_locus(params: CabParams, steps: int = 61, model: str = "general") -> DampingLocus:
+#: Wall-clock time of one damper setting of a locus [s]: 4.0-4.2 ms on a two-core machine.
+SECONDS_PER_STEP = 4.2e-3
+
+
+def damping_locus(
+    params: CabParams, steps: int = 61, model: str = "general", *, on_plan=None
+) -> DampingLocus:
     """Follow the cab's poles as every damper goes from ``k_min`` to ``k_max``.
 
     Parameters
@@ -157,15 +164,21 @@ def damping_locus(params: CabParams, steps: int = 61, model: str = "general") ->
         The cab; its mounts' ``damping_min`` / ``damping_max`` give the range.
     steps : int
         Number of settings, 2 .. :data:`MAX_STEPS` (each is an eigenvalue problem and a
-        pole assignment: about a millisecond).
+        pole assignment: :data:`SECONDS_PER_STEP`).
     model : str
         ``"general"`` or ``"eq10"``.
+    on_plan : callable, optional
+        Called with the :class:`~cabctl.core.work.WorkPlan` once the inputs are checked,
+        before any work; it may raise to refuse it (the command line's ``--max-hours`` and
+        ``--dry-run``).
     """
     if isinstance(steps, float) and steps.is_integer():
         steps = int(steps)
     if isinstance(steps, bool) or not isinstance(steps, numbers.Integral):
         raise ParameterError(f"steps = {steps!r}: expected a whole number of settings [-]")
     steps = int(check_number("steps", steps, "-", minimum=2, maximum=MAX_STEPS))
+    if on_plan is not None:
+        on_plan(WorkPlan("locus", steps, "damper settings", steps * SECONDS_PER_STEP))
     fraction = np.linspace(0.0, 1.0, steps)
     k_min, k_max = params.damping_min, params.damping_max
     damping = k_min + np.outer(fraction, k_max - k_min)

@@ -30,6 +30,13 @@ from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import applied_extremes, check_design_steps
 from controllers.protocol import describe
 
+#: Wall-clock time of a run per simulated second on one worker [s/s], at the default step,
+#: for sizing work before it starts (:class:`cabctl.core.work.WorkPlan`): 10 s runs at
+#: 310-330 runs/s on two threads of one cab's engine (``"shared"``), and 66-80 designs/s
+#: on two processes of the parametric engine, a cab per run (``"parametric"``), on a
+#: two-core machine (docs/performance.md).
+RUN_SECONDS_PER_SIMULATED_S = {"shared": 6.4e-4, "parametric": 2.7e-3}
+
 
 @dataclass(frozen=True)
 class SweepResult:
@@ -388,4 +395,4 @@ def sweep(
     )
 
 
-__all__ = ["SweepResult", "sweep"]
+__all__ = ["RUN_SECONDS_PER_SIMULATED_S", "SweepResult", "sweep"]

@@ -2,16 +2,28 @@
 
 from __future__ import annotations
 
+import functools
 import re
 
 import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
+from cabctl.core.progress import notice
 from cabctl.core.signals import DOF, MOTION
+from cabctl.core.work import WorkPlan
 from cabctl.linear.models import general_model
 
-__all__ = ["check_standing", "load_params", "named_specs", "slug"]
+__all__ = [
+    "DryRun",
+    "check_standing",
+    "load_params",
+    "named_specs",
+    "sized",
+    "slug",
+    "start_work",
+    "work_hook",
+]
 
 _NAMED = re.compile(r"([A-Za-z_][\w-]*)=(.+)\Z", re.S)
 
@@ -61,3 +73,45 @@ def named_specs(items, option: str) -> dict[str, str]:
 def slug(name: str) -> str:
     """``name`` as a file-name part: letters, digits, ``_`` and ``-``."""
     return re.sub(r"[^A-Za-z0-9_-]+", "_", name).strip("_") or "case"
+
+
+class DryRun(Exception):  # noqa: N818 - not an error: the end of a --dry-run
+    """The work's plan, raised instead of doing it (``--dry-run``); :func:`sized` makes it
+    the command's result."""
+
+    def __init__(self, plan: WorkPlan):
+        super().__init__(plan.describe())
+        self.plan = plan
+
+
+def start_work(plan: WorkPlan, args) -> None:
+    """Refuse ``plan`` beyond ``--max-hours`` (exit 2, the plan in the message), else say
+    it on stderr (a notice: on a terminal, unless ``--quiet`` or ``--json``)."""
+    plan.check(max_hours=args.max_hours, hours_option="--max-hours")
+    notice(plan.describe())
+
+
+def work_hook(args):
+    """The ``on_plan`` of a library call: :func:`start_work`, then, with ``--dry-run``,
+    :class:`DryRun` instead of the work."""
+
+    def on_plan(plan: WorkPlan) -> None:
+        start_work(plan, args)
+        if args.dry_run:
+            raise DryRun(plan)
+
+    return on_plan
+
+
+def sized(command):
+    """A command whose work is sized before it starts: with ``--dry-run`` its result (the
+    JSON document and the text) is the plan, and it writes no file."""
+
+    @functools.wraps(command)
+    def run(args, out):
+        try:
+            return command(args, out)
+        except DryRun as stop:
+            return {"plan": stop.plan.to_dict()}, stop.plan.describe()
+
+    return run

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cabctl.cli.commands._common import load_params
+from cabctl.cli.commands._common import load_params, sized, work_hook
 from cabctl.cli.document import dumps
 from cabctl.cli.output import Output
 from cabctl.core.text import Column, format_table
@@ -11,11 +11,12 @@ from cabctl.linear.locus import damping_locus
 __all__ = ["cmd_locus"]
 
 
+@sized
 def cmd_locus(args, out: Output) -> tuple[dict, str]:
     """``cabctl locus``: each branch from k_min to k_max; writes ``locus.png`` and
     ``locus.json``."""
     params = load_params(args)
-    loc = damping_locus(params, steps=args.steps, model=args.model)
+    loc = damping_locus(params, steps=args.steps, model=args.model, on_plan=work_hook(args))
     doc = {"cab": params.name, **loc.to_dict()}
     out.figure("locus.png", loc.plot())
     out.text("locus.json", dumps(doc))

@@ -2,27 +2,38 @@
 
 from __future__ import annotations
 
+from cabctl.cli.commands._common import DryRun, sized, start_work
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.validation import check_number
 from cabctl.design.execution import check_cluster
-from cabctl.design.study import STORE_NAME, run_study
+from cabctl.design.study import STORE_NAME, plan_study, run_study
 from cabctl.design.study_spec import load_spec
 
 __all__ = ["cmd_sweep"]
 
 
+@sized
 def cmd_sweep(args, out: Output) -> tuple[dict, str]:
     """``cabctl sweep``: the study's runs and Pareto fronts; writes the fronts' figures and
     ``sweep.json`` (the store itself is written by the study, as it runs)."""
-    spec = load_spec(args.spec)  # every name and value checked before any run
     workers = check_number(
-        "--workers", 2 if args.workers is None else args.workers, "-", positive=True
+        "--workers", 2 if args.workers is None else args.workers, "-", positive=True, maximum=4096
     )
-    batch = check_number("--batch", args.batch, "runs", positive=True)
+    batch = check_number("--batch", args.batch, "runs", positive=True, maximum=1e6)
     if workers != int(workers) or batch != int(batch):
         raise UsageError(f"--workers {workers:g} / --batch {batch:g}: expected whole numbers")
+    max_runs = check_number("--max-runs", args.max_runs, "runs", positive=True, maximum=1e12)
+    if max_runs != int(max_runs):
+        raise UsageError(f"--max-runs {max_runs:g}: expected a whole number")
+    # the size first: a million-run spec is refused before its points are made
+    spec = load_spec(args.spec, max_runs=int(max_runs), check=False)
+    plan = plan_study(spec, int(workers))
+    start_work(plan, args)
+    spec.check()  # every name and value checked before any run
+    if args.dry_run:
+        raise DryRun(plan)
     if args.threads and args.cluster is not None:
         raise UsageError("sweep: --threads and --cluster exclude each other")
     # processes by default: a run's Python preparation on one thread holds up the compiled

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cabctl.cli.commands._common import load_params
+from cabctl.cli.commands._common import load_params, sized, work_hook
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
@@ -61,6 +61,7 @@ def _common_options(args) -> dict:
         points=args.points,
         rounds=args.rounds,
         progress=args.progress,
+        on_plan=work_hook(args),
     )
 
 
@@ -88,6 +89,7 @@ def _tune_law(args, params, bounds: dict, out: Output) -> tuple[dict, str]:
     return _finish(params, result, out)
 
 
+@sized
 def cmd_tune(args, out: Output) -> tuple[dict, str]:
     """``cabctl tune``: the optimum against the default; writes ``tune.png`` and
     ``tune.json``."""
