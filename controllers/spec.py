@@ -26,14 +26,13 @@ import dataclasses
 import difflib
 import importlib
 import importlib.util
-import math
 import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from cabctl.core.errors import ParameterError
-from cabctl.core.validation import short_repr
+from cabctl.core.validation import check_number, short_repr
 from controllers.acceleration import ADD, SHADD
 from controllers.bang_bang import LyapunovBangBang
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
@@ -390,14 +389,11 @@ def _with_table(obj, values: dict, where: str):
 
 def _numbers(where: str, value, unit: str):
     """A numeric field's value: a finite number, or a list of them (one per mount)."""
-    items = value if isinstance(value, list) else [value]
-    if not items or any(
-        isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in items
-    ):
-        raise ParameterError(
-            f"{where} = {short_repr(value)}: expected a finite number [{unit}] or one per mount"
-        )
-    return tuple(float(v) for v in items) if isinstance(value, list) else float(value)
+    if isinstance(value, list):
+        if not value:
+            raise ParameterError(f"{where} = []: expected a number [{unit}] or one per mount")
+        return tuple(check_number(f"{where}[{i}]", v, unit) for i, v in enumerate(value))
+    return check_number(where, value, unit)
 
 
 def _as_dict(obj) -> dict:

@@ -167,9 +167,12 @@ def _check_axis(field: str, value) -> tuple[float, float, float]:
     """A mount axis as a unit vector pointing up, tilted at most ``RANGES["axis"]``."""
     given = check_vector(field, value, "-")
     vector = np.array(given)
-    norm = float(np.linalg.norm(vector))
-    if not norm > 0:
+    scale = float(np.max(np.abs(vector)))
+    if not scale > 0:
         raise ParameterError(f"{field} = {list(given)} [-]: a direction cannot be zero")
+    if not 1e-100 < scale < 1e100:  # its square would overflow or vanish: scale it first
+        vector = vector / scale
+    norm = float(np.linalg.norm(vector))
     unit = vector if abs(norm - 1.0) < 1e-12 else vector / norm  # idempotent: TOML round trip
     tilt = float(np.degrees(np.arccos(np.clip(unit[2], -1.0, 1.0))))
     if not tilt <= MAX_AXIS_TILT_DEG:

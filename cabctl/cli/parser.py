@@ -43,8 +43,8 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-#: Plausible ranges of the numeric options [option: (low, high, unit, reason)]; the
-#: library checks the sign (and its own ranges) with its own messages.
+#: Plausible ranges of the numeric options [option: (low, high, unit, reason)], each a
+#: positive quantity; the library checks its own ranges with its own messages.
 _OPTION_RANGES = {
     "t_end": ("--t-end", DURATION.low, DURATION.high, DURATION.unit, DURATION.reason),
     "fmin": ("--fmin", 1e-3, 1e3, "Hz", "cab dynamics live within 0.1 .. 30 Hz"),
@@ -52,19 +52,21 @@ _OPTION_RANGES = {
     "speed": ("--speed", 0.1, 300.0, "km/h", "a truck"),
     "wavelength": ("--wavelength", 0.01, 1000.0, "m", "a road unevenness"),
     "steps": ("--steps", 2, 10000, "-", "damper settings of a locus"),
+    "amplitude": ("--amplitude", 1e-6, 0.5, "m", "a frame motion at the cab mounts"),
+    "max_hours": ("--max-hours", 1e-4, 1e4, "h", "from a second to a year of work"),
 }
 
 
 def check_options(args) -> None:
-    """Reject numeric options outside :data:`_OPTION_RANGES` with the range and why;
-    values the library refuses anyway (zero, negative, reversed) are left to it."""
+    """Reject numeric options outside :data:`_OPTION_RANGES` (zero and negative values
+    too) with the option, the range and why."""
     # (at the top of this module it makes --help 3-4 times slower: 0.32 s against 0.08 s)
     for attr, (option, low, high, unit, reason) in _OPTION_RANGES.items():
         value = getattr(args, attr, None)
         if value is None:
             continue
         number = check_number(option, value, unit)  # finite
-        if number > 0 and not low <= number <= high:
+        if not low <= number <= high:
             limits = Range(low, high, unit, reason)
             raise UsageError(
                 f"{option} = {value!r} [{unit}]: must be {limits.describe()} ({reason})"

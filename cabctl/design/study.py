@@ -60,10 +60,8 @@ def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
     size of the store. Runs already stored are counted as well (they are skipped)."""
     workers = max(1, int(workers))
     runs = len(spec.points) * len(spec.scenarios) * len(spec.laws)
-    parametric = _parametric(spec)
-    seconds = (
-        runs * spec.t_end * RUN_SECONDS_PER_SIMULATED_S[parametric] if spec.run_metrics else 0.0
-    )
+    rate = RUN_SECONDS_PER_SIMULATED_S["parametric" if _parametric(spec) else "shared"]
+    seconds = runs * spec.t_end * rate if spec.run_metrics else 0.0
     libraries = len(spec.laws) if spec.run_metrics else 0
     if spec.design_metrics:
         designs = len({tuple(spec.cab_values(p).items()) for p in spec.points})

@@ -264,8 +264,8 @@ def axis_size(name: str, value) -> int:
                     f"sweep {name!r}[{i}] = {short_repr(item)}: expected a number (or a word, "
                     "for an excitation key such as class)"
                 )
-            if isinstance(item, float) and not math.isfinite(item):
-                raise ParameterError(f"sweep {name!r}[{i}] = {item!r}: must be finite")
+            if not isinstance(item, str):
+                check_number(f"sweep {name!r}[{i}]", item, "-")  # finite, within floats
         return len(value)
     if not isinstance(value, Mapping):
         raise ParameterError(

@@ -6,7 +6,7 @@ from cabctl.cli.commands._common import load_params
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
-from cabctl.core.resources import MAX_MEMORY_LIMIT_MB, check_memory
+from cabctl.core.resources import DURATION, MAX_MEMORY_LIMIT_MB, check_memory
 from cabctl.core.units import display
 from cabctl.core.validation import check_number
 from cabctl.excitation import parse_excitation
@@ -83,6 +83,8 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     horizon = f"--t-end {t_end:g} s" if args.t_end is not None else f"t_end {t_end:g} s"
     if args.t_end is None and t_end != 10.0:
         horizon = f"the excitation's length {t_end:g} s (give --t-end to shorten it)"
+        if not DURATION.accepts(t_end):
+            raise UsageError(f"{horizon}: must be {DURATION.describe()} ({DURATION.reason})")
     _check_simulation_memory(params, law, horizon, t_end, every, args.memory_limit)
     result = simulate(
         params,
