@@ -207,9 +207,9 @@ def test_a_spec_file(tmp_path):
     path.write_text('[sweep]\n"mounts.*.damping" = [1000.0, 2000.0]\n')
     assert len(load_spec(path).points) == 2
     (tmp_path / "bad.toml").write_text("[sweep\n")
-    with pytest.raises(ParameterError, match="bad.toml: invalid TOML"):
+    with pytest.raises(ParameterError, match=r"bad\.toml: invalid TOML"):
         load_spec(tmp_path / "bad.toml")
-    with pytest.raises(ParameterError, match="cannot read sweep spec .*missing.toml"):
+    with pytest.raises(ParameterError, match=r"cannot read sweep spec .*missing\.toml"):
         load_spec(tmp_path / "missing.toml")
 
 
