@@ -280,7 +280,7 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     """The Floquet period map (one period at the parametric-roll point, k_min, from its
     orbit) on the parametric chunk against the constant-folded one, alternating in one
     process; then the design metric ``floquet_growth_rate_per_s`` of the heave case at
-    k_min (10 periods settled, then Newton) for each design of a spread-and-stiffness
+    k_min (settled from rest, then Newton) for each design of a spread-and-stiffness
     sweep, the library already loaded, and the compiles and loads over those designs."""
     from cabctl.design.design_metrics import StabilityCase, design_values
     from cabctl.design.scenarios import scenario

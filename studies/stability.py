@@ -99,11 +99,20 @@ def main(argv=None) -> dict:
     for d, c in charts.items():
         print(
             f"{d}: {int(c.unstable.sum())} of {c.unstable.size} points unstable, "
+            f"{int(c.no_orbit.sum())} without a verdict {c.no_verdict_counts()}, "
+            f"{int(c.continued.sum())} continued from a neighbour, "
             f"{seconds[d]:.1f} s ({summary['speedup_over_simulation'][d]:.0f} x faster than "
             f"60 s simulations at {per_run:.2f} s each)"
         )
+        for line in c.no_verdict_lines(most=5):
+            print(f"  no verdict at {line}")
     for name, fr in (("heave", response), ("torsion", torsion)):
         for k, b in enumerate(fr.branches):
+            for failure in b.failures:
+                print(f"{name} branch {k + 1}: failed at {failure.to_dict()}")
+            if not b.omega.size:
+                print(f"{name} branch {k + 1}: no points, ends: {b.end}")
+                continue
             folds = ", ".join(f"{v / (2 * np.pi):.3f}" for v in b.folds) or "none"
             points = ", ".join(f"{v / (2 * np.pi):.4f}" for v in b.branch_points) or "none"
             print(

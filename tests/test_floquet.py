@@ -3,7 +3,10 @@ cab's verdicts against simulation."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
+import json
 import math
 
 import casadi as ca
@@ -110,11 +113,62 @@ def test_forced_linear_oscillator_orbit_is_the_steady_state_response():
 
 
 def test_an_orbit_that_does_not_converge_is_an_error_naming_the_residual():
+    """x'' = x^2 + 1 has no periodic orbit: the line search finds no step that lowers the
+    residual (before it, Newton ran out of its 5 iterations), and says so with it."""
     unstable_growth = ca.Function("g", [X, T], [ca.vertcat(X[1], X[0] ** 2 + 1.0)])
     with pytest.raises(
-        SimulationError, match=r"did not converge in 5 iterations \(residual .*\); try a guess"
-    ):
+        SimulationError,
+        match=r"did not converge in 1 iteration \(residual \|x\(T\) - x\(0\)\| = 1\.02: "
+        r"no step along Newton's direction lowers it\); try a guess",
+    ) as error:
         periodic_orbit(unstable_growth, 1.0, [0.0, 0.0], max_iterations=5)
+    reason = error.value.reason
+    assert reason.kind == "search failed" and reason.residual == pytest.approx(1.02, abs=0.005)
+
+
+def _atan_map(domain: float = 3.0):
+    """A 1-state period map with its orbit at x = 1, ``x(T) = x - atan(x - 1)``, not finite
+    beyond ``x = domain`` (a model leaving its domain), recording every x it is given.
+    Plain Newton, ``x - (x - 1) - atan(x - 1) (1 + (x - 1)^2)``, overshoots from
+    ``|x - 1| > 1.39``: from x = -2 its first step lands at 10.5, where the map is NaN."""
+    seen = []
+
+    def evaluate(x, period, parameters):
+        seen.append(float(x[0]))
+        u = x[0] - 1.0
+        if x[0] > domain:
+            return np.array([np.nan]), np.array([[np.nan]])
+        return np.array([x[0] - math.atan(u)]), np.array([[1.0 - 1.0 / (1.0 + u * u)]])
+
+    return evaluate, seen
+
+
+def test_the_line_search_shortens_a_newton_step_into_nan_and_converges():
+    """From x = -2 plain Newton's first step evaluates NaN (and plain Newton on atan
+    diverges from there in any case); the line search halves it until the residual falls,
+    and converges to the orbit. No accepted iterate has a non-finite map."""
+    from cabctl.floquet.orbits import shoot
+
+    evaluate, seen = _atan_map()
+    orbit = shoot(evaluate, 1.0, np.array([-2.0]), (), steps=1)
+    assert orbit.x0[0] == pytest.approx(1.0, abs=1e-10) and orbit.residual <= 1e-10 * 2
+    assert seen[1] == pytest.approx(-2.0 + math.atan(3.0) * 10.0)  # the full step: NaN
+    assert seen[1] > 3.0 and any(x <= 3.0 for x in seen[2:])  # shortened, not taken
+    assert orbit.stable and orbit.multipliers[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_guess_where_the_map_is_not_finite_is_a_reason_not_a_nan_search():
+    """At a guess where the period map is NaN there is no Newton direction: the search
+    stops at once with its reason (kind "search failed", no residual), evaluating nothing
+    more."""
+    from cabctl.core.errors import NoVerdictError
+    from cabctl.floquet.orbits import shoot
+
+    evaluate, seen = _atan_map()
+    with pytest.raises(NoVerdictError, match="the period map is not finite at the guess") as e:
+        shoot(evaluate, 1.0, np.array([5.0]), (), steps=1)
+    assert e.value.reason.kind == "search failed" and math.isnan(e.value.reason.residual)
+    assert seen == [5.0]
 
 
 def test_bad_rhs_and_period_are_rejected():
@@ -204,6 +258,140 @@ def test_a_road_is_not_periodic():
         stability(CAB, Sine(amplitude_m=0.01, frequency_hz=1.0), "medium")
 
 
+def test_settling_periods_are_the_slowest_modes_decay_by_its_closed_form():
+    """N = ceil(ln(1 / 1e-3) / (sigma T)), sigma = zeta w_n of the least damped mode (a
+    damped mode decays as exp(-zeta w_n t)): at k_min the roll mode (zeta 0.030 at 0.715
+    Hz, sigma 0.136 1/s), 51 s, 61 periods at 1.2 Hz. The free roll of the simulated
+    nonlinear cab from 0.1 mrad decays at that sigma: the envelope (the largest |theta| of
+    each roll period, after 5 s, when the 5.5 Hz lateral-roll mode has died out) falls at
+    sigma within 3 % (measured 0.4 %: the roll is small enough to be linear, the peaks
+    are resolved to the 1 ms step)."""
+    from cabctl import simulate
+    from cabctl.floquet.cab_period_map import MAX_SETTLE_PERIODS, SETTLE_DECAY, settling_periods
+    from cabctl.linear.modes import coupled_modes
+    from controllers import Passive
+
+    soft = np.array(CAB.damping_min)
+    modes = coupled_modes(CAB.with_damping(soft))
+    sigma = min(m.damping_ratio * 2 * math.pi * m.natural_frequency_hz for m in modes)
+    roll = modes.by_motion("roll")
+    assert sigma == pytest.approx(roll.damping_ratio * 2 * math.pi * roll.natural_frequency_hz)
+    period = 1 / 1.2
+    n = settling_periods(CAB, soft, period)
+    assert n == math.ceil(math.log(1 / SETTLE_DECAY) / (sigma * period)) == 61
+    assert math.exp(-sigma * n * period) <= SETTLE_DECAY < math.exp(-sigma * (n - 1) * period)
+    run = simulate(CAB, None, Passive(k_z=float(soft[0])), t_end=n * period, x0={"theta": 1e-4})
+    theta, t = np.abs(run.outputs["theta"]), run.t
+    cycle = np.floor(t / (1 / roll.damped_frequency_hz)).astype(int)
+    late = t > 5.0
+    peaks = [(t[late & (cycle == c)].mean(), theta[late & (cycle == c)].max()) for c in
+             np.unique(cycle[late])[:-1]]  # fmt: skip
+    times, values = np.array(peaks).T
+    assert -np.polyfit(times, np.log(values), 1)[0] == pytest.approx(sigma, rel=0.03)
+    # more damping, fewer periods (the passive dampers: roll zeta 0.22); none, the cap
+    assert settling_periods(CAB, np.array(CAB.damping), period) < n / 4
+    assert settling_periods(CAB, np.zeros(4), period) <= MAX_SETTLE_PERIODS
+
+
+def test_settling_ends_once_the_excited_transient_has_decayed():
+    """Under heave the symmetric cab's roll, its slowest mode, is not excited: settling
+    ends when the heave and pitch transient has decayed by 1e-3 (measured: 16 of the 61
+    periods the roll would need), and that state is within Newton's basin (2 steps)."""
+    from cabctl.floquet.cab_period_map import settling_periods
+
+    sine = Sine(amplitude_m=0.03, frequency_hz=1.2, pattern="heave")
+    s = stability(CAB, sine, "soft")
+    budget = settling_periods(CAB, np.array(CAB.damping_min), 1 / 1.2)
+    assert 3 <= s.settle_periods < budget / 2 and s.orbit.iterations <= 3
+    assert s.found_by == f"settled {s.settle_periods} periods from rest"
+    exact = stability(CAB, sine, "soft", settle_periods=budget)  # every period of the budget
+    assert exact.settle_periods == budget
+    np.testing.assert_allclose(exact.multipliers, s.multipliers, rtol=0, atol=1e-9)
+
+
+def test_a_response_of_four_periods_has_no_verdict_and_says_so_with_its_evidence():
+    """Heave of 50 mm at 1.7 Hz at k_min: the cab settles to a response that repeats every
+    four forcing periods (a line at exactly a quarter of the forcing frequency), and no
+    orbit of the forcing period is found from it: a NoVerdictError (a SimulationError) of
+    kind "subharmonic", its evidence and its final residual in the reason."""
+    from cabctl.core.errors import NoVerdictError
+
+    with pytest.raises(NoVerdictError, match=r"^subharmonic: at 1.7 Hz, 50 mm, after \d+ "
+                       r"periods from rest the response repeats every 4 periods") as e:  # fmt: skip
+        stability(CAB, Sine(amplitude_m=0.05, frequency_hz=1.7, pattern="heave"), "soft")
+    reason = e.value.reason
+    assert isinstance(e.value, SimulationError) and reason.kind == "subharmonic"
+    evidence = reason.evidence
+    assert evidence.return_lag == 4 and evidence.line_frequency == pytest.approx(0.25)
+    assert evidence.spread > 0.1  # not periodic at the forcing period
+    assert reason.residual > 1e-3 and f"residual {reason.residual:.3g}" in reason.reason
+
+
+def simulated_growth(s, t_end: float = 30.0, offset: float = 1e-6) -> float:
+    """The growth rate [1/s] of a disturbance of the orbit of ``s`` (a Stability) in a long
+    simulation (:func:`cabctl.simulate`: its own engine, not the period map): two runs of
+    the steady sine, from the orbit's state and from it moved by ``offset`` in every state;
+    the fit of ln of the largest difference in each forcing period, after 3 s (the faster
+    multipliers' share gone) and while it stays below 1e-3 (linear)."""
+    from cabctl import simulate
+    from controllers import Passive
+
+    sine = dataclasses.replace(s.excitation, ramp_s=0.0)
+    law = Passive(k_z=tuple(float(v) for v in s.damping))
+    x0 = np.array(s.orbit.x0)
+    a = simulate(CAB, sine, law, t_end=t_end, x0=x0)
+    b = simulate(CAB, sine, law, t_end=t_end, x0=x0 + offset)
+    d = np.abs(np.asarray(b.x) - np.asarray(a.x)).max(axis=1)
+    period = np.floor(np.asarray(a.t) / s.period_s).astype(int)
+    envelope = np.array([d[period == k].max() for k in range(period.max())])
+    t = (np.arange(envelope.size) + 0.5) * s.period_s
+    use = (t > 3.0) & (np.maximum.accumulate(envelope) < 1e-3)
+    return float(np.polyfit(t[use], np.log(envelope[use]), 1)[0])
+
+
+#: The heave grid around the default cab's parametric band (k_min): 6 amplitudes by 8
+#: frequencies.
+GRID_AMPLITUDES_M = np.linspace(0.024, 0.036, 6)
+GRID_FREQUENCIES_HZ = np.linspace(1.0, 1.4, 8)
+
+
+@pytest.mark.parametrize(
+    "amplitude, frequency, stable",
+    [(0.024, GRID_FREQUENCIES_HZ[4], True), (0.0312, GRID_FREQUENCIES_HZ[2], False)],
+)
+def test_a_verdict_is_what_a_long_simulation_shows(amplitude, frequency, stable):
+    """Two points of the heave grid at k_min, settled from rest: the Floquet verdict and
+    growth rate against a disturbance's growth in two long simulations. The rates agree
+    within 5 % (measured 1.3 % and 0.05 %: the fit of the envelope over 3-30 s of a
+    disturbance decaying at 0.15 1/s, over 3-9 s of one growing at 0.94 1/s)."""
+    s = stability(CAB, Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern="heave"), "soft")
+    assert s.stable is stable and s.found_by.startswith("settled")
+    assert simulated_growth(s) == pytest.approx(s.growth_rate_per_s, rel=0.05)
+
+
+@pytest.mark.slow
+def test_every_point_of_the_heave_grid_has_a_verdict_and_it_is_what_simulation_shows():
+    """The 6 x 8 grid of heave at k_min (24-36 mm, 1.0-1.4 Hz): a verdict at every point
+    (required: at least 47) under stability()'s defaults, each the same as a long
+    simulation's where its growth rate is clear of zero by 0.005 1/s (the envelope fit's
+    resolution over 27 s; measured: every point, the closest +0.010 against +0.027 1/s).
+    The cab's own dampers: every point a verdict, all stable."""
+    verdicts, agree = 0, 0
+    for a in GRID_AMPLITUDES_M:
+        for f in GRID_FREQUENCIES_HZ:
+            sine = Sine(amplitude_m=a, frequency_hz=f, pattern="heave")
+            try:
+                s = stability(CAB, sine, "soft")
+            except SimulationError:
+                continue
+            verdicts += 1
+            if abs(s.growth_rate_per_s) > 0.005:
+                assert (simulated_growth(s) > 0) is (not s.stable), (a, f)
+                agree += 1
+            assert stability(CAB, sine).stable  # the passive dampers
+    assert verdicts >= 47 and agree >= verdicts - 1
+
+
 def spread(cab: CabParams, factor: float, stiffness: float) -> CabParams:
     """``cab`` with its mounts moved out by ``factor`` in x and y and its bellows
     ``stiffness`` times as stiff (their volume divided): another design, same structure."""
@@ -253,12 +441,15 @@ def test_parametric_period_map_gives_the_constant_multipliers_to_round_off(monke
 
 @pytest.mark.slow
 def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
-    """Designs of one structure: one library loaded for all of them (at most one compile,
-    on a cold cache); the chunk built again for another design, as a new process would,
-    finds that library on disk, its code the same to the byte: no compile."""
+    """Designs of one structure: one pair of libraries (the variational period map and the
+    state map the cab settles on) loaded for all of them (at most two compiles, on a cold
+    cache); the chunks built again for another design, as a new process would, find those
+    libraries on disk, their code the same to the byte: no compile."""
     from cabctl.sim.library_cache import compile_counts
 
-    monkeypatch.setattr("cabctl.floquet.cab_period_map._PARAMETRIC_CHUNKS", {})
+    chunks = ("_PARAMETRIC_CHUNKS", "_PARAMETRIC_STATE_CHUNKS")
+    for name in chunks:
+        monkeypatch.setattr(f"cabctl.floquet.cab_period_map.{name}", {})
     designs = [spread(CAB, f, k) for f, k in ((-0.05, 0.8), (0.0, 1.0), (0.04, 1.2))]
     before = compile_counts()
     rates = [
@@ -266,18 +457,20 @@ def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
         for d in designs
     ]
     after = compile_counts()
-    assert after["loads"] - before["loads"] == 1
-    assert after["compiles"] - before["compiles"] <= 1
+    assert after["loads"] - before["loads"] == 2
+    assert after["compiles"] - before["compiles"] <= 2
     assert len(set(np.round(rates, 6))) == len(designs)  # the designs differ
-    monkeypatch.setattr("cabctl.floquet.cab_period_map._PARAMETRIC_CHUNKS", {})
+    for name in chunks:
+        monkeypatch.setattr(f"cabctl.floquet.cab_period_map.{name}", {})
     stability(spread(CAB, 0.08, 1.4), HEAVE, "soft", settle_periods=10, parametric=True)
     again = compile_counts()
-    assert (again["compiles"] - after["compiles"], again["loads"] - after["loads"]) == (0, 1)
+    assert (again["compiles"] - after["compiles"], again["loads"] - after["loads"]) == (0, 2)
 
 
 def test_stability_chart_points_are_the_single_verdicts_and_it_plots():
-    """A small chart on two worker processes equals stability() from rest at each point,
-    bit for bit (the same computation), and draws its labelled figure."""
+    """A small chart on two worker processes equals stability() (its defaults: settled from
+    rest) at each point, bit for bit (the same computation), and draws its labelled
+    figure."""
     from cabctl.floquet import stability_chart
 
     f, a = [1.2, 1.3227], [0.01, 0.035]
@@ -288,9 +481,9 @@ def test_stability_chart_points_are_the_single_verdicts_and_it_plots():
                 CAB,
                 Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern="heave"),
                 "soft",
-                settle_periods=10,
             )
             assert chart.max_multiplier[i, j] == single.max_multiplier
+            assert chart.found_by[i, j] == single.found_by
             assert chart.motion[i, j] == single.motion
     assert chart.unstable[1, 1] and not chart.unstable[0, 0]  # the scenario's point, 10 mm
     assert set(chart.marks_hz) >= {"f_roll", "2 f_roll", "f_heave"}
@@ -340,6 +533,102 @@ def test_a_chart_marks_points_without_a_verdict_and_describes_every_unstable_ban
     assert len(marks.get_offsets()) == 2
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert legend == ["no periodic orbit: no verdict (2 points)"]
+
+
+def _failing_from_rest(monkeypatch, frequency_hz: float):
+    """Make every chart point at ``frequency_hz`` find no orbit from rest (a search that
+    failed there, residual 0.25), as a point whose settled response is not periodic does."""
+    import cabctl.floquet.cab_chart as cab_chart
+    from cabctl.core.errors import NoVerdictError
+    from cabctl.floquet.verdict import NoVerdict
+
+    real = cab_chart.stability
+
+    def from_rest(params, sine, damping=None, **kwargs):
+        if sine.frequency_hz == frequency_hz:
+            why = f"search failed: at {frequency_hz:g} Hz, from rest (residual 0.25)"
+            raise NoVerdictError(why, NoVerdict("search failed", why, 0.25))
+        return real(params, sine, damping, **kwargs)
+
+    monkeypatch.setattr(cab_chart, "stability", from_rest)
+
+
+CHART_CASE = dict(frequencies_hz=[1.2, 1.25, 1.3], amplitudes_m=[0.03], damping="soft")
+
+
+def test_a_chart_point_without_an_orbit_from_rest_is_continued_from_its_neighbour(monkeypatch):
+    """The middle point finds no orbit from rest: its orbit is continued from its
+    neighbour at 1.2 Hz (the first one tried) and is the one stability() finds there from
+    rest (the same orbit: multipliers to Newton's tolerance, 1e-9); it says how it was
+    found, and why not from rest, in the chart, its JSON and its figure."""
+    from cabctl.floquet import stability_chart
+
+    _failing_from_rest(monkeypatch, 1.25)
+    chart = stability_chart(CAB, "heave", **CHART_CASE, workers=1)
+    direct = stability(CAB, Sine(amplitude_m=0.03, frequency_hz=1.25, pattern="heave"), "soft")
+    assert chart.max_multiplier[0, 1] == pytest.approx(direct.max_multiplier, abs=1e-9)
+    assert not chart.no_orbit.any() and chart.continued.tolist() == [[False, True, False]]
+    assert chart.found_by[0, 1] == (
+        "continued from 1.2 Hz, 30 mm; from rest, search failed: at 1.25 Hz, from rest "
+        "(residual 0.25)"
+    )
+    assert chart.found_by[0, 0].startswith("settled ") and chart.reason.tolist() == [[""] * 3]
+    doc = chart.to_dict()
+    assert doc["continued_points"] == 1 and doc["no_verdict_points"] == {}
+    assert doc["found_by"][0][1] == chart.found_by[0, 1] and doc["reason"] == [[None] * 3]
+    legend = [t.get_text() for t in chart.plot().axes[0].get_legend().get_texts()]
+    assert legend == ["orbit continued from a neighbour (1 point)"]
+
+
+def test_a_chart_point_without_any_orbit_carries_its_reason_everywhere(monkeypatch, tmp_path):
+    """Continuation from the neighbours fails too: the point is NaN, its reason the one
+    from rest and the continuation's, its kind "search failed", in the chart, the JSON,
+    the figure's legend and the text of `cabctl stability`."""
+    import cabctl.floquet.cab_chart as cab_chart
+    from cabctl.cli import main
+    from cabctl.core.errors import NoVerdictError
+    from cabctl.floquet import stability_chart
+    from cabctl.floquet.verdict import NoVerdict
+
+    _failing_from_rest(monkeypatch, 1.25)
+
+    def stalls(params, excitation, damping, start, start_x0, **kwargs):
+        why = f"search failed: continuation from {start.frequency_hz:g} Hz stalled (residual 0.5)"
+        raise NoVerdictError(why, NoVerdict("search failed", why, 0.5))
+
+    monkeypatch.setattr(cab_chart, "stability_by_continuation", stalls)
+    chart = stability_chart(CAB, "heave", **CHART_CASE, workers=1)
+    assert chart.no_orbit.tolist() == [[False, True, False]]
+    assert chart.no_verdict_kind.tolist() == [["", "search failed", ""]]
+    reason = (
+        "search failed: at 1.25 Hz, from rest (residual 0.25); continuation from the "
+        "neighbours failed too (search failed: continuation from 1.3 Hz stalled (residual 0.5))"
+    )
+    assert chart.reason[0, 1] == reason and chart.found_by[0, 1] == ""
+    doc = chart.to_dict()
+    assert doc["reason"][0] == [None, reason, None] and doc["no_orbit_points"] == 1
+    assert doc["no_verdict_points"] == {"search failed": 1}
+    assert doc["no_verdict_kind"][0][1] == "search failed"
+    ax = chart.plot().axes[0]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "no verdict: the orbit search failed (1 point)"
+    ]
+    assert chart.no_verdict_lines() == [f"1.250 Hz, 30.0 mm: {reason}"]
+
+    monkeypatch.setattr("cabctl.cli.commands.floquet.stability_chart", lambda *a, **k: chart)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    out = tmp_path / "out"
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        assert main(["stability", "--grid", "3x2", "--out", str(out)]) == 0
+    lines = text.getvalue().splitlines()
+    assert lines[0].endswith(
+        "1 without a verdict (1 search failed), 0 continued from a neighbour (no orbit from rest)"
+    )
+    listed = lines.index("no verdict (every point's reason is in stability.json):")
+    assert lines[listed + 1] == f"  1.250 Hz, 30.0 mm: {reason}"
+    saved = json.loads((out / "stability.json").read_text())
+    assert saved["reason"][0][1] == reason and saved["no_verdict_kind"][0][1] == "search failed"
 
 
 def test_stability_chart_rejects_bad_grids():
@@ -500,6 +789,64 @@ def test_parametric_roll_is_a_branch_point_and_its_rolling_branch_is_what_simula
     assert fr.response("theta", k)[i] > 0.003  # it does roll (the main branch does not)
     assert fr.response("theta")[np.isfinite(fr.response("theta"))].max() < 1e-6
     assert len(fr.to_dict()["secondary"]) == len(fr.branches) - 1
+
+
+def test_a_branch_without_an_orbit_at_its_start_is_empty_with_the_reason():
+    """x'' = x^2 + 1 + cos(w t) has no periodic orbit: no error, a branch of no points whose
+    end and failures say why, with the residual."""
+    from cabctl.floquet import BranchFailure, continue_orbits
+
+    w = ca.SX.sym("w")
+    forced = ca.Function("g", [X, T, w], [ca.vertcat(X[1], X[0] ** 2 + 1.0 + ca.cos(w * T))])
+    b = continue_orbits(forced, (1.0, 2.0))
+    assert b.omega.size == 0 and b.amplitude.shape == (0, 2) and b.secondary == ()
+    assert b.end.startswith("no orbit at the start: search failed: no periodic orbit found at ")
+    assert "(residual " in b.end
+    assert b.failures == (BranchFailure(1.0, b.end),)
+    assert b.failures[0].to_dict() == {"frequency_hz": 1 / (2 * math.pi), "reason": b.end}
+
+
+def test_a_frequency_response_without_an_orbit_at_its_first_frequency_starts_at_the_next(
+    monkeypatch, tmp_path
+):
+    """No orbit at 1.5 Hz: the response starts at the next frequency tried (1/50 of the
+    span on), says so, and keeps the first frequency's reason among its failures, in the
+    object, its JSON and the text of `cabctl frequency-response`."""
+    import cabctl.floquet.cab_response as cab_response
+    from cabctl.cli import main
+    from cabctl.core.errors import NoVerdictError
+    from cabctl.floquet import frequency_response
+    from cabctl.floquet.verdict import NoVerdict
+
+    real = cab_response.stability
+
+    def not_at_the_first(params, sine, damping=None, **kwargs):
+        if sine.frequency_hz == 1.5:
+            why = "not periodic: at 1.5 Hz (evidence)"
+            raise NoVerdictError(why, NoVerdict("not periodic", why))
+        return real(params, sine, damping, **kwargs)
+
+    monkeypatch.setattr(cab_response, "stability", not_at_the_first)
+    fr = frequency_response(CAB, "heave", 0.005, (1.5, 1.7), "soft", ds=0.1, switch=False)
+    b = fr.branch
+    assert fr.frequencies_hz[0] == pytest.approx(1.504) and b.end == "span"
+    assert b.start == "orbit at 1.504 Hz, the first frequency from 1.5 Hz with one"
+    assert [(f.omega, f.reason) for f in b.failures] == [
+        (2 * math.pi * 1.5, "no start at 1.5 Hz: not periodic: at 1.5 Hz (evidence)")
+    ]
+    doc = fr.to_dict()
+    assert doc["failures"] == [{"frequency_hz": pytest.approx(1.5), "reason": b.failures[0].reason}]
+    assert doc["start"] == b.start
+    fr.plot()  # the failure marked
+
+    monkeypatch.setattr("cabctl.cli.commands.floquet.frequency_response", lambda *a, **k: fr)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        assert main(["frequency-response", "--out", str(tmp_path)]) == 0
+    lines = text.getvalue().splitlines()
+    assert f"starts: {b.start}, ends: span" in lines[1]
+    assert "  failed at 1.500 Hz: no start at 1.5 Hz: not periodic: at 1.5 Hz (evidence)" in lines
 
 
 def test_a_branch_going_back_and_forth_at_one_frequency_ends_with_the_reason():

@@ -128,7 +128,11 @@ def test_a_spec_asks_for_the_floquet_metric_with_its_periodic_case():
     assert spec.design_metrics == ("floquet_growth_rate_per_s",)
     case = spec.stability
     assert (case.excitation.amplitude_m, case.excitation.frequency_hz) == (0.035, 1.32)
-    assert (case.damping, case.settle_periods) == ("soft", 10)  # the defaults: k_min, 10
+    # the defaults: k_min, and settling for as long as the slowest mode needs (None)
+    assert (case.damping, case.settle_periods) == ("soft", None)
+    assert case.to_dict()["settle_periods"] == "auto"
+    assert load_spec(_case(settle_periods="auto")).stability.settle_periods is None
+    assert load_spec(_case(settle_periods=10)).stability.settle_periods == 10
     for run in spec.runs():  # "soft" is each design's own k_min
         params = spec.realise(run)[0]
         assert list(case.damping_of(params)) == [run["mounts.*.damping_min"]] * 4
@@ -169,6 +173,7 @@ def test_a_spec_asks_for_the_floquet_metric_with_its_periodic_case():
         ),
         (_case(settle_periods=2.5), r"settle_periods = 2.5 \[-\]: expected a whole number"),
         (_case(settle_periods=-1), r"settle_periods = -1.0 \[-\]: must not be negative"),
+        (_case(settle_periods="long"), r"settle_periods = 'long': expected 'auto' or a whole"),
         (_case(amplitude=0.1), r"^\[stability\]: unknown keys amplitude; expected excitation"),
         ({**STABILITY, "stability": {}}, r"^\[stability\]: excitation is required"),
         (_case(frequencies=[1.0, -2.0]), r"^\[stability\] frequencies\[1\] = -2.0 \[Hz\]"),

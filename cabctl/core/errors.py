@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["CabDependentError", "ImplausibleValueWarning", "ParameterError", "SimulationError"]
+__all__ = [
+    "CabDependentError",
+    "ImplausibleValueWarning",
+    "NoVerdictError",
+    "ParameterError",
+    "SimulationError",
+]
 
 
 class ParameterError(ValueError):
@@ -11,6 +17,20 @@ class ParameterError(ValueError):
 
 class SimulationError(RuntimeError):
     """A simulation diverged; the message names the time and the state."""
+
+
+class NoVerdictError(SimulationError):
+    """No Floquet verdict: no periodic orbit was found. ``reason`` (a
+    :class:`cabctl.floquet.verdict.NoVerdict`, or None) says why, with its evidence: no
+    periodic orbit (the response is not periodic, or diverged) or the search failed (its
+    final residual)."""
+
+    def __init__(self, message: str, reason=None):
+        super().__init__(message)
+        self.reason = reason
+
+    def __reduce__(self):  # pickled with its reason (worker processes)
+        return (type(self), (str(self), self.reason))
 
 
 class CabDependentError(TypeError):

@@ -29,10 +29,18 @@ to, and how fast the motion grows until it does. The other choices are ``"hard"`
 ``"passive"`` (the cab's own k_z: a passive damper of that rate) and a number or four
 [N s/m].
 
-Cost: the period map with its sensitivities on the parametric compiled chunk
-(:func:`cabctl.floquet.stability` with ``parametric=True``), one library for every design
-of a :func:`~cabctl.cab.vector.structure_key`; per design, ``settle_periods`` period maps
-from rest and a Newton search of 3-5 more.
+The verdict is found as :func:`cabctl.floquet.stability` finds it: the design settles from
+rest (by default for as many periods as its slowest linear mode needs to decay by 1e-3,
+ending sooner once the measured transient has), then Newton's method with a line search,
+and where that fails the stroboscopic evidence and a second search. Where there is no
+verdict the value is NaN and the reason (:class:`~cabctl.floquet.verdict.NoVerdict`: the
+response is not periodic, with the evidence, or the search failed, with its residual) is
+stored with the design's rows.
+
+Cost: the state-only and the variational period maps on the parametric compiled chunks
+(:func:`cabctl.floquet.stability` with ``parametric=True``), one library each for every
+design of a :func:`~cabctl.cab.vector.structure_key`; per design, the settling on the
+state map and a Newton search of 2-4 variational period maps.
 """
 
 from __future__ import annotations
@@ -46,17 +54,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.errors import NoVerdictError, ParameterError, SimulationError
 from cabctl.core.validation import check_number, short_repr
 from cabctl.excitation import Sine, parse_excitation
-from cabctl.floquet.cab_period_map import parametric_variational_chunk
+from cabctl.floquet.cab_period_map import parametric_state_chunk, parametric_variational_chunk
 from cabctl.floquet.cab_stability import check_periodic, resolve_damping, stability
+from cabctl.floquet.verdict import SEARCH_FAILED, NoVerdict
 
 #: The words a case's damping can be: k_min, k_max, the cab's own k_z.
 DAMPING_WORDS = ("soft", "hard", "passive")
 
-#: Forcing periods from rest before the orbit search, by default and at most [-].
-SETTLE_PERIODS = 10
+#: A case's ``settle_periods`` by default: from the slowest mode's decay
+#: (:func:`cabctl.floquet.cab_period_map.settling_periods`).
+SETTLE_AUTO = "auto"
+
+#: Forcing periods from rest before the orbit search at most, where a case gives them [-].
 MAX_SETTLE_PERIODS = 1000
 
 
@@ -72,10 +84,12 @@ class StabilityCase:
         Fixed k_z of the mounts: ``"soft"`` (k_min, the default), ``"hard"`` (k_max),
         ``"passive"`` (the cab's k_z), or a value or one per mount [N s/m]; resolved per
         design (:meth:`damping_of`), so a design with another damping range has its own.
-    settle_periods : int
+    settle_periods : int or None
         Forcing periods from rest before the orbit search [-]: the orbit is then the
-        response the cab settles to, as a rig started at rest would find it (0: Newton from
-        the design pose, the orbit nearest it).
+        response the cab settles to, as a rig started at rest would find it. None (or
+        ``"auto"``, the default): as many as the design's slowest linear mode needs to
+        decay by 1e-3, ending sooner once settled (:func:`cabctl.floquet.stability`); 0:
+        Newton from the design pose, the orbit nearest it.
     frequencies_hz : tuple of float
         Forcing frequencies [Hz] to analyse the sine at instead of its own: the verdict
         is the worst of them (the largest growth rate), so a design whose modes, and with
@@ -85,25 +99,13 @@ class StabilityCase:
 
     excitation: Sine
     damping: str | float | tuple = "soft"
-    settle_periods: int = SETTLE_PERIODS
+    settle_periods: int | None = None
     frequencies_hz: tuple = ()
 
     def __post_init__(self):
         check_periodic(self.excitation)
         object.__setattr__(self, "damping", check_damping("damping", self.damping))
-        periods = check_number(
-            "settle_periods",
-            self.settle_periods,
-            "-",
-            nonnegative=True,
-            maximum=MAX_SETTLE_PERIODS,
-        )
-        if periods != int(periods):
-            raise ParameterError(
-                f"settle_periods = {short_repr(self.settle_periods)} [-]: expected a whole "
-                "number of forcing periods"
-            )
-        object.__setattr__(self, "settle_periods", int(periods))
+        object.__setattr__(self, "settle_periods", check_settle_periods(self.settle_periods))
         frequencies = tuple(
             check_number(f"frequencies[{i}]", f, "Hz", positive=True)
             for i, f in enumerate(self.frequencies_hz)
@@ -134,9 +136,29 @@ class StabilityCase:
         return {
             "excitation": self.excitation.to_spec(),
             "damping": damping,
-            "settle_periods": self.settle_periods,
+            "settle_periods": SETTLE_AUTO if self.settle_periods is None else self.settle_periods,
             "frequencies_hz": list(self.frequencies_hz),
         }
+
+
+def check_settle_periods(value) -> int | None:
+    """A case's ``settle_periods`` checked: None or ``"auto"`` (from the slowest mode's
+    decay) as None, else a whole number of periods up to :data:`MAX_SETTLE_PERIODS`."""
+    if value is None or (isinstance(value, str) and value.strip().lower() == SETTLE_AUTO):
+        return None
+    if isinstance(value, str):
+        raise ParameterError(
+            f"settle_periods = {value!r}: expected {SETTLE_AUTO!r} or a whole number of "
+            "forcing periods"
+        )
+    periods = check_number(
+        "settle_periods", value, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
+    )
+    if periods != int(periods):
+        raise ParameterError(
+            f"settle_periods = {short_repr(value)} [-]: expected a whole number of forcing periods"
+        )
+    return int(periods)
 
 
 def check_damping(field: str, value) -> str | float | tuple:
@@ -165,7 +187,8 @@ def check_damping(field: str, value) -> str | float | tuple:
 
 def stability_case(table: Mapping, where: str = "[stability]") -> StabilityCase:
     """A :class:`StabilityCase` from a spec's table: ``excitation`` (a sine spec, required,
-    :func:`cabctl.excitation.parse_excitation`), ``damping``, ``settle_periods`` and
+    :func:`cabctl.excitation.parse_excitation`), ``damping``, ``settle_periods`` (a number
+    or ``"auto"``) and
     ``frequencies`` (a list [Hz] or a range ``{start, stop, num}``); errors name ``where``
     and the key."""
     if not isinstance(table, Mapping):
@@ -196,7 +219,7 @@ def stability_case(table: Mapping, where: str = "[stability]") -> StabilityCase:
         return StabilityCase(
             excitation,
             table.get("damping", "soft"),
-            table.get("settle_periods", SETTLE_PERIODS),
+            table.get("settle_periods"),
             _frequencies(table.get("frequencies", ())),
         )
     except ParameterError as e:
@@ -270,22 +293,25 @@ def floquet_verdict(params: CabParams, case: StabilityCase):
 
     Raises
     ------
-    SimulationError
-        No periodic orbit found (the message says why).
+    NoVerdictError
+        No periodic orbit found at one of the frequencies (a
+        :class:`~cabctl.core.errors.SimulationError`; its ``reason``, a
+        :class:`~cabctl.floquet.verdict.NoVerdict`, says why, and the message names the
+        frequency).
     """
     damping = case.damping_of(params)
     worst = None
     for excitation in case.excitations():
+        at = f"at {excitation.frequency_hz:g} Hz"
         try:
             verdict = stability(
                 params, excitation, damping, settle_periods=case.settle_periods, parametric=True
             )
-        except SimulationError as e:
-            raise SimulationError(f"at {excitation.frequency_hz:g} Hz: {e}") from None
+        except NoVerdictError as e:
+            raise NoVerdictError(f"{at}: {e}", e.reason) from None
         if not np.isfinite(verdict.growth_rate_per_s):
-            raise SimulationError(
-                f"at {excitation.frequency_hz:g} Hz: the multipliers are not finite"
-            )
+            reason = f"search failed: {at} the multipliers are not finite"
+            raise NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason))
         if worst is None or verdict.growth_rate_per_s > worst.growth_rate_per_s:
             worst = verdict
     return worst
@@ -296,6 +322,7 @@ def load_period_map(params: CabParams, case: StabilityCase) -> None:
     designs of ``params``'s structure run on in ``case`` (a study does it before its
     workers fork, so they inherit it)."""
     parametric_variational_chunk(params, case.excitation.axis, True)
+    parametric_state_chunk(params, case.excitation.axis, True)
 
 
 #: Most (design, case, names) entries :func:`design_values` keeps in a process.
@@ -358,8 +385,10 @@ def _evaluate(params: CabParams, case: StabilityCase, names: tuple) -> tuple:
 __all__ = [
     "DAMPING_WORDS",
     "DESIGN_METRICS",
+    "SETTLE_AUTO",
     "DesignMetric",
     "StabilityCase",
+    "check_settle_periods",
     "clear_design_values",
     "design_values",
     "floquet_verdict",

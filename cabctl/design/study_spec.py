@@ -30,7 +30,8 @@ A spec::
     [stability]                    # the periodic case of a design metric (below)
     excitation = "sine:amplitude=0.035,frequency=1.32,pattern=heave"
     damping = "soft"               # k_min (default); "hard", "passive" or [N s/m]
-    settle_periods = 10            # forcing periods from rest before the orbit search
+    settle_periods = "auto"        # periods from rest before the orbit search (default:
+                                   # the slowest mode's decay by 1e-3; 0: none)
 
 Swept names (dotted):
 

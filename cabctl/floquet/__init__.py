@@ -5,7 +5,9 @@ Generic tools for any CasADi system ``(x, t[, p]) -> dx/dt`` (:mod:`cabctl.floqu
 at ``w``, ``(x, t, w) -> dx/dt`` (:mod:`cabctl.floquet.continuation`): :func:`continue_orbits`
 (branches through folds), :func:`stepped_sine` (the test-bench sweep),
 :func:`duffing_harmonic_balance` and :func:`duffing_backbone` (closed-form overlays).
-For the cab under a steady sine: :func:`stability` (:mod:`cabctl.floquet.cab_stability`),
+For the cab under a steady sine: :func:`stability` (:mod:`cabctl.floquet.cab_stability`;
+where it finds no orbit, a :class:`NoVerdictError` whose :class:`NoVerdict` says why,
+:mod:`cabctl.floquet.verdict`), :func:`stability_by_continuation`,
 :func:`stability_chart` (:mod:`cabctl.floquet.cab_chart`), :func:`frequency_response` (with
 the branches crossing it at its branch points) and :func:`stepped_sine_response` (the rig's
 sweep, simulated; :mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
@@ -18,6 +20,9 @@ from cabctl.core.lazy import lazy_exports
 _EXPORTS = {
     "RESPONSE_ROWS": "cabctl.floquet.cab_period_map",
     "Branch": "cabctl.floquet.continuation",
+    "BranchFailure": "cabctl.floquet.continuation",
+    "NoVerdict": "cabctl.floquet.verdict",
+    "NoVerdictError": "cabctl.core.errors",
     "FrequencyResponse": "cabctl.floquet.cab_response",
     "PeriodicOrbit": "cabctl.floquet.orbits",
     "Stability": "cabctl.floquet.cab_stability",
@@ -32,6 +37,7 @@ _EXPORTS = {
     "period_map": "cabctl.floquet.orbits",
     "periodic_orbit": "cabctl.floquet.orbits",
     "stability": "cabctl.floquet.cab_stability",
+    "stability_by_continuation": "cabctl.floquet.cab_stability",
     "stability_chart": "cabctl.floquet.cab_chart",
     "stepped_sine": "cabctl.floquet.continuation",
     "stepped_sine_response": "cabctl.floquet.cab_response",

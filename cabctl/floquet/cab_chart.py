@@ -8,20 +8,26 @@ each point of a grid of sine frequencies and amplitudes, in worker processes;
 
 from __future__ import annotations
 
+import dataclasses
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.progress import progress_for
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation import Sine
-from cabctl.floquet.cab_period_map import variational_chunk
-from cabctl.floquet.cab_stability import resolve_damping, stability
+from cabctl.floquet.cab_period_map import state_chunk, variational_chunk
+from cabctl.floquet.cab_stability import (
+    resolve_damping,
+    stability,
+    stability_by_continuation,
+)
+from cabctl.floquet.verdict import NoVerdict
 from cabctl.linear.modes import coupled_modes
 
 __all__ = [
@@ -68,6 +74,20 @@ class StabilityChart:
         twice them, the principal parametric and the forced resonances [Hz].
     cab : str
         The cab's name.
+    reason : ndarray of str (n_a, n_f)
+        Why a point has no verdict, with the evidence (not periodic: the stroboscopic
+        samples' spread, return and spectrum; the search failed: its final residual;
+        :class:`~cabctl.floquet.verdict.NoVerdict`), and that continuation from its
+        neighbours failed too; ``""`` where there is a verdict.
+    no_verdict_kind : ndarray of str (n_a, n_f)
+        The kind of each missing verdict (:data:`~cabctl.floquet.verdict.NO_VERDICT_KINDS`,
+        ``"unknown"`` where none was recorded); ``""`` where there is a verdict.
+    found_by : ndarray of str (n_a, n_f)
+        How each point's orbit was found (``"settled N periods from rest"``, ``"continued
+        from F Hz, A mm ..."``: from a neighbour, :func:`stability_chart`); ``""`` where
+        there is no verdict.
+
+    The last three default to what ``max_multiplier`` alone says (a chart built by hand).
     """
 
     frequencies_hz: np.ndarray
@@ -81,6 +101,36 @@ class StabilityChart:
     damping: np.ndarray
     marks_hz: dict
     cab: str
+    reason: np.ndarray | None = None
+    no_verdict_kind: np.ndarray | None = None
+    found_by: np.ndarray | None = None
+
+    def __post_init__(self):
+        missing = ~np.isfinite(self.max_multiplier)
+        defaults = {
+            "reason": np.where(missing, "no periodic orbit found (no reason recorded)", ""),
+            "no_verdict_kind": np.where(missing, "unknown", ""),
+            "found_by": np.where(missing, "", "not recorded"),
+        }
+        for name, default in defaults.items():
+            value = getattr(self, name)
+            value = default if value is None else np.asarray(value, dtype=str)
+            if value.shape != missing.shape:
+                raise ParameterError(
+                    f"{name}: expected the grid's shape {missing.shape}, got {value.shape}"
+                )
+            object.__setattr__(self, name, value.astype(str))
+
+    @property
+    def continued(self) -> np.ndarray:
+        """Where the orbit was continued from a neighbouring point (n_a, n_f): no orbit was
+        found from rest there."""
+        return np.char.startswith(self.found_by, "continued")
+
+    def no_verdict_counts(self) -> dict[str, int]:
+        """The points without a verdict, per kind (only the kinds present)."""
+        kinds, counts = np.unique(self.no_verdict_kind[self.no_orbit], return_counts=True)
+        return {str(k): int(c) for k, c in zip(kinds, counts, strict=True)}
 
     @property
     def unstable(self) -> np.ndarray:
@@ -90,7 +140,8 @@ class StabilityChart:
 
     @property
     def no_orbit(self) -> np.ndarray:
-        """Where no periodic orbit was found, so there is no verdict (n_a, n_f)."""
+        """Where no periodic orbit was found, so there is no verdict (n_a, n_f); why, in
+        :attr:`reason`."""
         return ~np.isfinite(self.max_multiplier)
 
     def unstable_ranges(self) -> list[list[tuple[float, float]]]:
@@ -112,6 +163,9 @@ class StabilityChart:
         def plain(a):
             return [[None if not np.isfinite(v) else float(v) for v in row] for row in a]
 
+        def words(a):
+            return [[str(v) or None for v in row] for row in a]
+
         return {
             "cab": self.cab,
             "pattern": self.pattern,
@@ -126,8 +180,26 @@ class StabilityChart:
             "marks_hz": dict(self.marks_hz),
             "unstable_points": int(self.unstable.sum()),
             "no_orbit_points": int(self.no_orbit.sum()),
+            "no_verdict_points": self.no_verdict_counts(),
+            "continued_points": int(self.continued.sum()),
             "unstable_ranges_m": [[list(b) for b in bands] for bands in self.unstable_ranges()],
+            "reason": words(self.reason),
+            "no_verdict_kind": words(self.no_verdict_kind),
+            "found_by": words(self.found_by),
         }
+
+    def no_verdict_lines(self, most: int | None = None) -> list[str]:
+        """One line per point without a verdict, ``f [Hz], A [mm]: reason``, at most
+        ``most`` of them (then a line saying how many more)."""
+        i, j = np.nonzero(self.no_orbit)
+        lines = [
+            f"{self.frequencies_hz[b]:.3f} Hz, {1e3 * self.amplitudes_m[a]:.1f} mm: "
+            f"{self.reason[a, b]}"
+            for a, b in zip(i, j, strict=True)
+        ]
+        if most is not None and len(lines) > most:
+            lines = [*lines[:most], f"... and {len(lines) - most} more"]
+        return lines
 
     def plot(self, ax=None, point=None):
         """The growth rate over the grid: unstable tongues shaded, the stability boundary
@@ -151,21 +223,40 @@ class StabilityChart:
         )
         fig.colorbar(mesh, ax=ax, label="Floquet growth rate ln|μ|max / T [1/s]")
         missing = self.no_orbit
-        if missing.any():  # no verdict: grey and hatched, never the white of zero growth
+        if missing.any():  # no verdict: grey, never the white of zero growth; marked by kind
             from matplotlib.colors import ListedColormap
 
             grey = np.ma.masked_where(~missing, np.ones_like(rate))
             ax.pcolormesh(f, a, grey, shading="nearest", cmap=ListedColormap(["0.6"]))
             ff, aa = np.meshgrid(f, a)
+            for kind in sorted(set(self.no_verdict_kind[missing])):
+                cells = missing & (self.no_verdict_kind == kind)
+                label, marker = _NO_VERDICT_MARKS.get(kind, _NO_VERDICT_MARKS["unknown"])
+                n = int(cells.sum())
+                ax.scatter(
+                    ff[cells],
+                    aa[cells],
+                    marker=marker,
+                    color="0.1",
+                    s=22,
+                    label=f"{label} ({n} point{'s' if n != 1 else ''})",
+                )
+        continued = self.continued
+        if continued.any():
+            ff, aa = np.meshgrid(f, a)
+            n = int(continued.sum())
             ax.scatter(
-                ff[missing],
-                aa[missing],
-                marker="x",
-                color="0.2",
-                s=18,
-                label=f"no periodic orbit: no verdict ({int(missing.sum())} points)",
+                ff[continued],
+                aa[continued],
+                marker="o",
+                facecolors="none",
+                edgecolors="0.1",
+                s=26,
+                label=f"orbit continued from a neighbour ({n} point{'s' if n != 1 else ''})",
             )
-        if np.nanmax(self.max_multiplier) > 1.0 > np.nanmin(self.max_multiplier):
+        mu = self.max_multiplier
+        crossed = finite.size and np.nanmax(mu) > 1.0 > np.nanmin(mu)
+        if crossed and min(mu.shape) >= 2:  # a contour needs two rows and two columns
             ax.contour(f, a, self.max_multiplier, levels=[1.0], colors="k", linewidths=1.5)
         draw_marks(ax, self.marks_hz, f[0], f[-1], label_at=a[-1], ha="right")
         if point is not None:
@@ -180,6 +271,16 @@ class StabilityChart:
         ax.set_xlabel("excitation frequency [Hz]")
         ax.set_ylabel("excitation amplitude [mm]")
         return fig
+
+
+#: How a chart's figure marks a point without a verdict, per kind: (legend text, marker).
+_NO_VERDICT_MARKS = {
+    "not periodic": ("no periodic orbit: not periodic (quasi-periodic or irregular)", "x"),
+    "subharmonic": ("no orbit of the forcing period: a subharmonic response", "s"),
+    "diverged": ("no periodic orbit: the response diverged", "^"),
+    "search failed": ("no verdict: the orbit search failed", "+"),
+    "unknown": ("no periodic orbit: no verdict", "x"),
+}
 
 
 def mode_marks(params: CabParams, damping: np.ndarray) -> dict[str, float]:
@@ -229,18 +330,27 @@ def stability_chart(
     *,
     axis: str = "z",
     workers: int = 2,
-    settle_periods: int = 10,
+    settle_periods: int | None = None,
     bump_stops: bool = True,
     progress=False,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
-    Each point is the periodic response the cab settles to from rest: ``settle_periods``
-    forcing periods simulated from the design pose, then Newton's method from there
-    (:func:`stability`); so where a bent-over resonance has several responses, the chart
-    shows the one a rig started at that point would find (the others are the frequency
-    response's branches). Points run in ``workers`` processes (the compiled libraries are
-    shared through the cache); one whose orbit is not found is NaN.
+    Each point is the periodic response the cab settles to from rest, found as
+    :func:`stability` finds it (settling from rest, Newton's method with a line search,
+    the stroboscopic evidence and a second search); so where a bent-over resonance has
+    several responses, the chart shows the one a rig started at that point would find (the
+    others are the frequency response's branches). Points run in ``workers`` processes
+    (the compiled libraries are shared through the cache).
+
+    A point whose orbit is not found from rest is then continued from each neighbouring
+    point (the same frequency first, then the same amplitude) whose orbit was found:
+    natural-parameter continuation in amplitude or frequency from that orbit
+    (:func:`~cabctl.floquet.cab_stability.stability_by_continuation`), in waves until no
+    more points are found. Such a point's verdict is of the orbit continued from there
+    (``found_by`` says which), which need not be what the cab settles to from rest (that
+    failed: its response may not be periodic). A point with no verdict at all is NaN, and
+    ``reason`` says why.
 
     Parameters
     ----------
@@ -256,14 +366,16 @@ def stability_chart(
         Direction of the frame motion.
     workers : int
         Processes (1: in this one).
-    settle_periods : int
-        Forcing periods simulated from rest before the orbit search.
+    settle_periods : int, optional
+        Forcing periods the cab settles for from rest before the orbit search (None: from
+        the slowest mode's decay, :func:`stability`).
     bump_stops : bool
         Model the end stops.
     progress : bool or callable
         ``True``: a progress line on stderr (on a terminal); a callable
         ``progress(done, total)``: called with the grid points done [points]
-        (:func:`cabctl.core.progress.progress_for`); default nothing.
+        (:func:`cabctl.core.progress.progress_for`); default nothing. The continuation
+        from neighbours runs after the last point is reported.
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -274,78 +386,175 @@ def stability_chart(
             f"grid of {f.size} x {a.size} = {f.size * a.size} points: at most {MAX_CHART_POINTS}"
         )
     k = resolve_damping(params, damping)
-    shape = (a.size, f.size)
-    mu = np.full(shape, np.nan)
-    rate = np.full(shape, np.nan)
-    motion = np.full(shape, "", dtype=object)
-    kind = np.full(shape, "", dtype=object)
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
+    state_chunk(params, axis, bool(bump_stops))
 
+    case = (params, pattern, axis, tuple(k), bump_stops)
     points = [(i, j) for j in range(f.size) for i in range(a.size)]
-    tasks = [
-        (params, float(a[i]), float(f[j]), pattern, axis, tuple(k), settle_periods, bump_stops)
-        for i, j in points
-    ]
+    tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
     with progress_for(progress, len(tasks), label="stability chart") as bar:
-        results = _run_points(tasks, int(workers), bar)
+        found = dict(zip(points, _run_points(_chart_point, tasks, int(workers), bar), strict=True))
         bar.finish()
-    for (i, j), result in zip(points, results, strict=True):
-        if result is not None:
-            mu[i, j], rate[i, j], motion[i, j], kind[i, j] = result
-    marks = mode_marks(params, k)
+    _continue_from_neighbours(found, case, a, f, int(workers))
+
+    shape = (a.size, f.size)
+    mu, rate = np.full(shape, np.nan), np.full(shape, np.nan)
+    text = {name: np.full(shape, "", dtype=object) for name in _TEXT_FIELDS}
+    for (i, j), point in found.items():
+        if isinstance(point, NoVerdict):
+            text["reason"][i, j], text["no_verdict_kind"][i, j] = point.reason, point.kind
+        else:
+            mu[i, j], rate[i, j] = point.max_multiplier, point.growth_rate_per_s
+            text["motion"][i, j], text["kind"][i, j] = point.motion, point.kind
+            text["found_by"][i, j] = point.found_by
     return StabilityChart(
         frequencies_hz=f,
         amplitudes_m=a,
         max_multiplier=mu,
         growth_rate_per_s=rate,
-        motion=motion.astype(str),
-        kind=kind.astype(str),
         pattern=pattern,
         axis=axis,
         damping=k,
-        marks_hz=marks,
+        marks_hz=mode_marks(params, k),
         cab=params.name,
+        **{name: value.astype(str) for name, value in text.items()},
     )
 
 
-def _run_points(tasks: list, workers: int, bar) -> list:
-    """The result of every task, in order: in ``workers`` processes, in chunks of about a
-    64th of the grid (at most 8 points, so the bar moves), each chunk reported to ``bar``
-    as it finishes."""
+#: The chart's fields of text, one per point.
+_TEXT_FIELDS = ("motion", "kind", "reason", "no_verdict_kind", "found_by")
+
+
+@dataclass(frozen=True)
+class _Point:
+    """A chart point's verdict, as a worker returns it (small, picklable)."""
+
+    max_multiplier: float
+    growth_rate_per_s: float
+    motion: str
+    kind: str
+    found_by: str
+    x0: np.ndarray
+
+
+def _continue_from_neighbours(found: dict, case, a, f, workers: int) -> None:
+    """Replace, in ``found``, each :class:`NoVerdict` with a neighbour's continued orbit
+    where one is found, in waves (a point found in one wave is a start for the next); a
+    point left without says so in its reason."""
+    tried: dict = {}
+    while True:
+        wave = []
+        for (i, j), point in found.items():
+            if not isinstance(point, NoVerdict):
+                continue
+            starts = [
+                (n, found[n])
+                for n in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
+                if n in found and isinstance(found[n], _Point) and n not in tried.get((i, j), ())
+            ]
+            if starts:
+                tried.setdefault((i, j), set()).update(n for n, _ in starts)
+                start = [(float(a[n[0]]), float(f[n[1]]), p.x0) for n, p in starts]
+                wave.append(((i, j), (case, float(a[i]), float(f[j]), start, point.reason)))
+        if not wave:
+            break
+        results = _run_points(_continued_point, [t for _, t in wave], workers, None)
+        for (ij, _), result in zip(wave, results, strict=True):
+            if isinstance(result, _Point):
+                found[ij] = result
+            else:
+                found[ij] = _with_continuation(found[ij], result)
+
+
+def _with_continuation(first: NoVerdict, failed: NoVerdict) -> NoVerdict:
+    """``first``, its reason saying that continuation from the neighbours failed too."""
+    if "; continuation from" in first.reason:  # a later wave: keep the first account
+        return first
+    return dataclasses.replace(
+        first,
+        reason=f"{first.reason}; continuation from the neighbours failed too ({failed.reason})",
+    )
+
+
+def _run_points(function, tasks: list, workers: int, bar) -> list:
+    """``function(task)`` of every task, in order: in ``workers`` processes, in chunks of
+    about a 64th of the tasks (at most 8, so the bar moves), each chunk reported to
+    ``bar`` (if any) as it finishes."""
     if workers <= 1 or len(tasks) <= 1:
         results = []
         for task in tasks:
-            results.append(_chart_point(task))
-            bar.advance(1)
+            results.append(function(task))
+            if bar is not None:
+                bar.advance(1)
         return results
     size = min(8, max(1, len(tasks) // 64))
     chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
     results: list = [None] * len(tasks)
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(_chart_points, chunk): k for k, chunk in chunks}
+        pending = {pool.submit(_chart_points, function, chunk): k for k, chunk in chunks}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 k = pending.pop(future)
                 rows = future.result()
                 results[k : k + len(rows)] = rows
-                bar.advance(len(rows))
+                if bar is not None:
+                    bar.advance(len(rows))
     return results
 
 
-def _chart_points(tasks: list) -> list:
+def _chart_points(function, tasks: list) -> list:
     """A chunk of chart points in a worker."""
-    return [_chart_point(task) for task in tasks]
+    return [function(task) for task in tasks]
+
+
+def _sine(case, amplitude: float, frequency: float) -> Sine:
+    _, pattern, axis, _, _ = case
+    return Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern=pattern, axis=axis)
+
+
+def _point(s) -> _Point:
+    return _Point(
+        s.max_multiplier, s.growth_rate_per_s, s.motion, s.kind, s.found_by, s.orbit.x0.copy()
+    )
 
 
 def _chart_point(task):
-    """One chart point in a worker: ``(|mu|max, growth rate, motion, kind)`` or None."""
-    params, amplitude, frequency, pattern, axis, k, settle_periods, bump_stops = task
-    sine = Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern=pattern, axis=axis)
+    """One chart point from rest in a worker: a :class:`_Point` or the :class:`NoVerdict`."""
+    case, amplitude, frequency, settle_periods = task
+    params, _, _, k, bump_stops = case
     try:
         s = stability(
-            params, sine, np.array(k), settle_periods=settle_periods, bump_stops=bump_stops
+            params,
+            _sine(case, amplitude, frequency),
+            np.array(k),
+            settle_periods=settle_periods,
+            bump_stops=bump_stops,
         )
-    except SimulationError:
-        return None
-    return s.max_multiplier, s.growth_rate_per_s, s.motion, s.kind
+    except NoVerdictError as e:
+        return e.reason
+    return _point(s)
+
+
+def _continued_point(task):
+    """One chart point continued from its neighbours ``(A, f, x0)`` in turn: the first
+    :class:`_Point` found (``found_by`` adding why there was none from rest), else the
+    last neighbour's :class:`NoVerdict`."""
+    case, amplitude, frequency, starts, from_rest = task
+    params, _, _, k, bump_stops = case
+    failed = None
+    for a0, f0, x0 in starts:
+        try:
+            s = stability_by_continuation(
+                params,
+                _sine(case, amplitude, frequency),
+                np.array(k),
+                _sine(case, a0, f0),
+                x0,
+                bump_stops=bump_stops,
+            )
+        except NoVerdictError as e:
+            failed = e.reason
+            continue
+        return dataclasses.replace(_point(s), found_by=f"{s.found_by}; from rest, {from_rest}")
+    return failed

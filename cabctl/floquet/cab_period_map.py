@@ -14,10 +14,15 @@ C loop per cab and axis (:func:`variational_chunk`) -- or, with ``parametric=Tru
 default cab under 35 mm of heave: an orbit that stays off the end stops has its multipliers
 to 1e-12; one that strikes the stops (a kink in the force, whose contact instants fall
 between steps) to about 1e-3 relative. :func:`output_chunk` steps the state alone,
-recording :data:`RESPONSE_ROWS` (the frequency response's amplitudes).
+recording :data:`RESPONSE_ROWS` (the frequency response's amplitudes);
+:func:`compiled_state_map` (:func:`state_chunk`) steps the state alone on the period map's
+steps, one call from Python a period (:func:`chained_calls`).
 
-The guess of the response the cab settles to from rest: :func:`settled_state` (simulated)
-or :func:`settled_by_period_map` (on the period map's own steps).
+The response the cab settles to from rest: :func:`settle` on the state map, for as many
+periods as the slowest linear mode needs to decay by :data:`SETTLE_DECAY`
+(:func:`settling_periods`), ending sooner once the measured transient has; or
+:func:`settled_state` (simulated) and :func:`settled_by_period_map` (on the variational
+map).
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import dataclasses
 import functools
 import math
 import threading
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -36,6 +42,7 @@ from cabctl.core.errors import SimulationError
 from cabctl.core.signals import AXES, MOUNT_NAMES, STATES
 from cabctl.excitation import Sine
 from cabctl.floquet.orbits import rk4_step, rk4_variational_step
+from cabctl.linear.modes import coupled_modes
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import compiled_chain
 from cabctl.sim.simulation import simulate
@@ -43,17 +50,25 @@ from controllers import Passive
 
 __all__ = [
     "CHUNK_STEPS",
+    "MAX_SETTLE_PERIODS",
     "MAX_STEP_S",
+    "MIN_SETTLE_PERIODS",
     "RESPONSE_ROWS",
+    "SETTLE_DECAY",
     "compiled_period_map",
+    "compiled_state_map",
     "forced_rhs",
     "forcing_parameters",
     "output_chunk",
+    "parametric_state_chunk",
     "parametric_variational_chunk",
     "run_outputs",
     "run_variational",
+    "settle",
     "settled_by_period_map",
     "settled_state",
+    "settling_periods",
+    "state_chunk",
     "steps_for",
     "variational_chunk",
 ]
@@ -194,6 +209,53 @@ def _variational_chain(rhs: ca.Function, name: str):
     return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
 
 
+@functools.lru_cache(maxsize=16)
+def state_chunk(params: CabParams, axis: str, bump_stops: bool):
+    """:data:`CHUNK_STEPS` RK4 steps of the forced cab, the state alone (no sensitivities,
+    no outputs), compiled: ``(x, t, p, h) -> (x, t)``. The steps of :func:`variational_chunk`
+    without its sensitivity matrix, so the same discrete period map, at about a tenth of
+    its cost: what settling and the stroboscopic samples of
+    :func:`~cabctl.floquet.cab_stability.stability` step with."""
+    return _state_chain(forced_rhs(params, axis, bump_stops), f"cab_state_{axis}")
+
+
+#: The parametric state chunks built in this process (as :data:`_PARAMETRIC_CHUNKS`).
+_PARAMETRIC_STATE_CHUNKS: dict[tuple, tuple] = {}
+
+
+def parametric_state_chunk(params: CabParams, axis: str, bump_stops: bool):
+    """``(chunk, layout)``: :func:`state_chunk` with the cab's numbers as its last input
+    ``cab`` (as :func:`parametric_variational_chunk`), one library per structure."""
+    key = (structure_key(params), axis, bool(bump_stops))
+    with _PARAMETRIC_LOCK:
+        built = _PARAMETRIC_STATE_CHUNKS.get(key)
+    if built is None:
+        model = CabModel(params, bump_stops=bump_stops, parametric=True)
+        chunk = _state_chain(_forced_rhs(model, axis), f"cab_state_parametric_{axis}")
+        with _PARAMETRIC_LOCK:
+            built = _PARAMETRIC_STATE_CHUNKS.setdefault(key, (chunk, model.cab_layout))
+    return built
+
+
+def _state_chain(rhs: ca.Function, name: str):
+    """The compiled :data:`CHUNK_STEPS`-step chain of ``rhs`` ``(x, t, p[, cab]) -> dx/dt``,
+    the state alone: ``(x, t, p, h[, cab]) -> (x, t)``."""
+    x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
+    extra_names = [rhs.name_in(i) for i in range(3, rhs.n_in())]
+    extra = [ca.SX.sym(n, rhs.size_in(i)) for i, n in enumerate(extra_names, start=3)]
+    x_next = rk4_step(lambda xi, ti: rhs(xi, ti, p, *extra), x, t, h)
+    step = ca.Function(
+        name,
+        [x, t, p, h, *extra],
+        [x_next, t + h],
+        ["x", "t", "p", "h", *extra_names],
+        ["x_next", "t_next"],
+        {"cse": True},
+    )
+    constant = (2, 3, *range(4, 4 + len(extra)))
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
+
+
 def compiled_period_map(
     params, axis: str, bump_stops: bool, period_s: float, parametric: bool = False
 ):
@@ -214,16 +276,97 @@ def compiled_period_map(
     return evaluate, steps
 
 
+class StateMap:
+    """The cab's period map on the state alone (:func:`compiled_state_map`), on the same
+    steps as :func:`compiled_period_map`'s, so its fixed points are that map's.
+
+    Attributes
+    ----------
+    steps : int
+        RK4 steps per period.
+    calls : int
+        Compiled :data:`CHUNK_STEPS`-step calls per period.
+    """
+
+    def __init__(self, chunk, calls: int, cab=()):
+        self.chunk, self.calls, self.cab = chunk, calls, tuple(cab)
+        self.steps = calls * CHUNK_STEPS
+
+    def advance(self, x0, period_s: float, p) -> np.ndarray:
+        """The state one period ``period_s`` [s] after ``x0`` (phase zero), forcing ``p``."""
+        period = chained_calls(self.chunk, self.calls)
+        x = period(np.asarray(x0, dtype=float), p, period_s / self.steps, *self.cab)
+        return np.asarray(x, dtype=float).ravel()
+
+    def strobe(self, x0, period_s: float, p, periods: int) -> np.ndarray:
+        """The stroboscopic samples: the state at phase zero after each of ``periods``
+        periods from ``x0``, ``x0`` first (``(periods + 1, 12)``); ending early, with it,
+        at the first state that is not finite."""
+        x = np.asarray(x0, dtype=float)
+        samples = [x]
+        for _ in range(int(periods)):
+            x = self.advance(x, period_s, p)
+            samples.append(x)
+            if not np.all(np.isfinite(x)):
+                break
+        return np.array(samples)
+
+    def within_period(self, x0, period_s: float, p) -> np.ndarray:
+        """The states at the end of each compiled call over one period from ``x0``,
+        ``x0`` first: ``(calls + 1, 12)``, every :data:`CHUNK_STEPS` steps."""
+        h, x, t = period_s / self.steps, np.asarray(x0, dtype=float), 0.0
+        states = [x]
+        for _ in range(self.calls):
+            x_dm, t_dm = self.chunk(x, t, p, h, *self.cab)
+            x, t = np.asarray(x_dm, dtype=float).ravel(), float(t_dm)
+            states.append(x)
+        return np.array(states)
+
+
+def compiled_state_map(
+    params,
+    axis: str,
+    bump_stops: bool,
+    period_s: float,
+    parametric: bool = False,
+    max_step_s: float = MAX_STEP_S,
+) -> StateMap:
+    """The :class:`StateMap` of the cab at ``period_s`` [s]: :func:`compiled_period_map`'s
+    steps without the sensitivities (:func:`state_chunk`, or with ``parametric`` the
+    structure's :func:`parametric_state_chunk`, fed ``params``'s cab vector); with a
+    ``max_step_s`` [s] other than :data:`MAX_STEP_S`, steps of at most that instead (the
+    same compiled chunk, fewer calls)."""
+    if parametric:
+        chunk, layout = parametric_state_chunk(params, axis, bool(bump_stops))
+        cab = (cab_vector(params, layout),)
+    else:
+        chunk, cab = state_chunk(params, axis, bool(bump_stops)), ()
+    steps = steps_for(period_s, max_step_s)
+    return StateMap(chunk, math.ceil(steps / CHUNK_STEPS), cab)
+
+
 def run_variational(chunk, calls: int, x0, h: float, p, cab=()) -> tuple[np.ndarray, np.ndarray]:
     """``calls`` compiled chunks from ``x0`` with the identity as sensitivity (and the cab
     vector ``cab`` of a parametric chunk): the end state and the monodromy ``dx/dx0``
     (12, 12)."""
     z = np.concatenate([np.asarray(x0, dtype=float), np.eye(12).ravel(order="F")])
-    t = 0.0
-    for _ in range(calls):
-        z_dm, t_dm = chunk(z, t, p, h, *cab)
-        z, t = np.asarray(z_dm, dtype=float).ravel(), float(t_dm)
+    z = np.asarray(chained_calls(chunk, calls)(z, p, h, *cab), dtype=float).ravel()
     return z[:12], z[12:].reshape(12, 12, order="F")
+
+
+@functools.lru_cache(maxsize=256)
+def chained_calls(chunk: ca.Function, calls: int) -> ca.Function:
+    """``calls`` calls of a compiled chunk ``(z, t, p, h[, cab]) -> (z, t)`` from ``t = 0``
+    as one CasADi function ``(z0, p, h[, cab]) -> z``, so a period is one call from Python:
+    each call from Python costs about 60 us more than one inside CasADi (measured: 8 % of
+    a variational period, three quarters of a state-only one). The same arithmetic in the
+    same order: the numbers are those of calling the chunk in a loop, to the bit."""
+    z0 = ca.MX.sym("z0", chunk.size_in(0))
+    rest = [ca.MX.sym(chunk.name_in(i), chunk.size_in(i)) for i in range(2, chunk.n_in())]
+    z, t = z0, ca.MX(0.0)
+    for _ in range(int(calls)):
+        z, t = chunk(z, t, *rest)
+    return ca.Function(f"{chunk.name()}_x{calls}", [z0, *rest], [z])
 
 
 def run_outputs(chunk, calls: int, x0, h: float, p) -> tuple[np.ndarray, np.ndarray]:
@@ -245,15 +388,103 @@ def forcing_parameters(excitation: Sine, damping: np.ndarray) -> np.ndarray:
     return np.concatenate([[omega], a * np.cos(phi), a * np.sin(phi), damping])
 
 
-def steps_for(period_s: float) -> int:
-    """RK4 steps per period: steps of at most :data:`MAX_STEP_S`, at least 100."""
-    return max(100, math.ceil(period_s / MAX_STEP_S))
+def steps_for(period_s: float, max_step_s: float = MAX_STEP_S) -> int:
+    """RK4 steps per period: steps of at most ``max_step_s`` [s], at least 100."""
+    return max(100, math.ceil(period_s / max_step_s))
+
+
+#: The share of its start to which the slowest linear mode's transient decays while the
+#: cab settles from rest [-]: 1e-3, e^-6.9 (the settled state is then within 0.1 % of the
+#: transient's size from the orbit it settles to, well inside Newton's basin).
+SETTLE_DECAY = 1e-3
+
+#: The fewest and the most forcing periods the cab settles for by default [-]. 200 periods
+#: of the state map cost about 0.5 s (measured: 2.5 ms a period of 864 steps).
+MIN_SETTLE_PERIODS = 3
+MAX_SETTLE_PERIODS = 200
+
+
+def settling_periods(params: CabParams, damping, period_s: float, decay: float = SETTLE_DECAY):
+    """The forcing periods the cab settles for from rest by default: enough for the slowest
+    mode of the linear cab at ``damping`` [N s/m] to decay by ``decay``,
+    ``ceil(ln(1 / decay) / (sigma T))`` with ``sigma = min -Re(s)`` over its poles ``s``
+    [1/s] (a mode ``exp(s t)`` decays by ``exp(-sigma T)`` a period ``T``), within
+    [:data:`MIN_SETTLE_PERIODS`, :data:`MAX_SETTLE_PERIODS`] (the most where no mode
+    decays)."""
+    sigma = _slowest_decay_rate(params, tuple(float(v) for v in np.ravel(damping)))
+    if not sigma > 0:
+        return MAX_SETTLE_PERIODS
+    periods = math.ceil(math.log(1.0 / decay) / (sigma * period_s))
+    return int(min(max(periods, MIN_SETTLE_PERIODS), MAX_SETTLE_PERIODS))
+
+
+@functools.lru_cache(maxsize=256)
+def _slowest_decay_rate(params: CabParams, damping: tuple) -> float:
+    """``min -Re(s)`` over the poles of the general linear cab at ``damping`` [1/s]."""
+    return min(-m.pole.real for m in coupled_modes(params.with_damping(damping)))
+
+
+@dataclass(frozen=True, eq=False)
+class Settling:
+    """The cab's settling from rest under a steady sine (:func:`settle`).
+
+    Attributes
+    ----------
+    state : ndarray (12,)
+        The state at phase zero after :attr:`periods` (the last finite one, if it diverged).
+    periods : int
+        Forcing periods run [-].
+    budget : int
+        The most periods allowed [-].
+    decay : float
+        The last period's change of the state over the largest change of any period [-]:
+        how far the transient has decayed (NaN if it diverged).
+    diverged : bool
+        Whether the state went non-finite (in period ``periods + 1``).
+    """
+
+    state: np.ndarray
+    periods: int
+    budget: int
+    decay: float
+    diverged: bool
+
+
+def settle(
+    state_map: StateMap,
+    period_s: float,
+    forcing,
+    budget: int,
+    *,
+    decay: float = SETTLE_DECAY,
+    early: bool = True,
+    x0=None,
+) -> Settling:
+    """Step the cab from rest (or ``x0``) by its period map ``state_map`` for at most
+    ``budget`` periods of ``period_s`` [s] under the forcing ``forcing``; with ``early``,
+    end sooner, once the change of the state over a period (``|x_(n+1) - x_n|_inf``) has
+    been at most ``decay`` times the largest change for two periods running: the
+    transient has decayed by that much, measured, in the modes the forcing excites (a
+    mode it does not excite, such as the roll of a left-right symmetric cab under heave,
+    need not be waited for)."""
+    x = np.zeros(12) if x0 is None else np.asarray(x0, dtype=float)
+    largest, change, quiet, n = 0.0, 0.0, 0, 0
+    for n in range(1, int(budget) + 1):
+        x_new = state_map.advance(x, period_s, forcing)
+        if not np.all(np.isfinite(x_new)):
+            return Settling(x, n - 1, int(budget), math.nan, True)
+        change = float(np.abs(x_new - x).max())
+        largest, x = max(largest, change), x_new
+        quiet = quiet + 1 if change <= decay * largest else 0
+        if early and quiet >= 2 and n >= MIN_SETTLE_PERIODS:
+            break
+    return Settling(x, n, int(budget), change / largest if largest > 0 else 0.0, False)
 
 
 def settled_by_period_map(period_map, period_s: float, forcing, periods: int) -> np.ndarray:
     """The state after ``periods`` applications of ``period_map`` (:func:`compiled_period_map`,
-    the forcing ``p`` = ``forcing``) from the design pose: the response the cab settles to,
-    on the period map's own steps.
+    the forcing ``p`` = ``forcing``) from the design pose, on the period map's own steps
+    (:func:`settle` does the same on the cheaper state map).
 
     Raises
     ------

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError
+from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import AXES, MOUNT_NAMES, MOUNT_PATTERNS, STATES
 from cabctl.core.validation import check_choice, check_number
@@ -28,14 +28,16 @@ from cabctl.floquet.cab_period_map import (
     output_chunk,
     run_outputs,
     run_variational,
-    settled_state,
     variational_chunk,
 )
-from cabctl.floquet.cab_stability import resolve_damping
+from cabctl.floquet.cab_stability import resolve_damping, stability
 from cabctl.floquet.continuation import (
     Branch,
+    BranchFailure,
     SteppedSine,
     check_span,
+    empty_branch,
+    orbit_at,
     plot_branch,
     trace_branch,
 )
@@ -44,6 +46,8 @@ from controllers import Passive
 
 __all__ = [
     "CONTINUATION_STEP_S",
+    "MAX_RESTARTS",
+    "START_TRIES",
     "FrequencyResponse",
     "frequency_response",
     "stepped_sine_response",
@@ -98,10 +102,13 @@ class FrequencyResponse:
     Attributes
     ----------
     branch : Branch
-        The branch continued from the response the cab settles to at the first frequency;
+        The branch continued from the response the cab settles to at the first frequency
+        (or at the first frequency of the span with an orbit, ``branch.start``);
         ``branch.amplitude`` has the rows of :data:`RESPONSE_ROWS`, ``branch.secondary``
         the branches that cross it at its branch points (for a left-right symmetric cab,
-        the symmetric response giving way to a pair of mirror-image rolling ones).
+        the symmetric response giving way to a pair of mirror-image rolling ones) and
+        those restarted past a failure of the continuation; ``branch.failures`` every
+        place where the continuation failed, and why.
     pattern, axis : str
         The frame pattern and its direction.
     amplitude_m : float
@@ -159,7 +166,9 @@ class FrequencyResponse:
             "max_multiplier": np.abs(b.multipliers[:, 0]).tolist(),
             "folds_hz": (b.folds / (2 * math.pi)).tolist(),
             "branch_points_hz": (b.branch_points / (2 * math.pi)).tolist(),
+            "start": b.start,
             "end": b.end,
+            "failures": [failure.to_dict() for failure in b.failures],
             "seat_acceleration_amplitude_m_s2": {
                 a: self.response(f"seat_acceleration_{a}", k).tolist() for a in AXES
             },
@@ -221,8 +230,21 @@ class FrequencyResponse:
             for w in np.concatenate([b.folds for b in self.branches]) / (2 * math.pi):
                 ax.axvline(w, color="k", lw=0.8, alpha=0.4)
             ax.grid(True, alpha=0.3)
-        low = min(b.omega.min() for b in self.branches) / (2 * math.pi)
-        high = max(b.omega.max() for b in self.branches) / (2 * math.pi)
+        failed = np.array([f.omega for b in self.branches for f in b.failures]) / (2 * math.pi)
+        if failed.size:  # where the continuation failed: its reasons in to_dict()
+            bottom.plot(
+                failed,
+                np.zeros_like(failed),
+                "x",
+                color="C3",
+                ms=8,
+                mew=2,
+                clip_on=False,
+                label=f"continuation failed ({failed.size}: reasons in the JSON)",
+            )
+        reached = [b.omega for b in self.branches if b.omega.size] + [2 * math.pi * failed]
+        low = min(w.min() for w in reached if w.size) / (2 * math.pi)
+        high = max(w.max() for w in reached if w.size) / (2 * math.pi)
         draw_marks(top, self.marks_hz, low, high, label_at=top.get_ylim()[1])
         draw_marks(bottom, self.marks_hz, low, high)
         top.set_ylabel("seat acceleration amplitude [m/s²]")
@@ -244,7 +266,7 @@ class FrequencyResponse:
                     color="0.35",
                     label=f"{name} (simulated)",
                 )
-        if len(self.branches) > 1 or sweep is not None:
+        if len(self.branches) > 1 or sweep is not None or failed.size:
             bottom.legend(title="o: branch point", fontsize="small")
         k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
         top.set_title(
@@ -283,6 +305,15 @@ def frequency_response(
     number of steps all along (the lowest frequency's, at most :data:`CONTINUATION_STEP_S`
     each).
 
+    Nothing is raised where no orbit is found; the branches say where and why
+    (``Branch.failures``). The start is the orbit :func:`stability` finds at ``f_start``
+    (settling from rest, Newton's method with a line search), or, where there is none, at
+    the first frequency with one, stepping by 1/:data:`START_TRIES` of the span (none in
+    the whole span: a main branch of no points). Where the corrector fails at its
+    smallest step, the branch ends there, and the continuation restarts at the next
+    frequency with an orbit beyond it (at most :data:`MAX_RESTARTS` times): the restarted
+    branch is among the secondary ones, its ``start`` saying so.
+
     ``progress``: ``True`` for a progress line on stderr (on a terminal), or a callable
     ``progress(done, total)`` called after each continuation step with the share of the
     span covered [%]: 100 for the main branch, 100 more for each way off each of its
@@ -298,19 +329,8 @@ def frequency_response(
     low = min(f0, f1)
     steps = CHUNK_STEPS * max(4, math.ceil(1.0 / low / CONTINUATION_STEP_S / CHUNK_STEPS))
     P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
-    start = settled_state(params, sine, k, 10, bump_stops)
-    branch = trace_branch(
-        P,
-        12,
-        2 * math.pi * f0,
-        2 * math.pi * f1,
-        start,
-        ds=ds,
-        tol=1e-9,
-        switch=switch,
-        progress=progress,
-        label="frequency response",
-    )
+    search = _Starts(params, sine, k, bool(bump_stops), P, (f0, f1))
+    branch = search.trace(f0, ds, switch, progress)
     marks = mode_marks(params, k)
     return FrequencyResponse(
         branch=branch,
@@ -321,6 +341,98 @@ def frequency_response(
         marks_hz=marks,
         cab=params.name,
     )
+
+
+#: Frequencies a frequency response tries across its span for an orbit to start from, or
+#: to restart from past a failure of the continuation [-]: every 1/50 of the span.
+START_TRIES = 50
+
+#: Restarts past failures of the continuation at most, per frequency response [-].
+MAX_RESTARTS = 3
+
+
+class _Starts:
+    """Where a frequency response starts, and restarts past a failure: the first frequency,
+    stepping by 1/:data:`START_TRIES` of the span, at which :func:`stability` finds the
+    orbit the cab settles to and the branch map's Newton refines it."""
+
+    def __init__(self, params, sine: Sine, k, bump_stops: bool, P, span):
+        self.params, self.sine, self.k, self.bump_stops, self.P = params, sine, k, bump_stops, P
+        self.f0, self.f1 = span
+        self.step = (self.f1 - self.f0) / START_TRIES
+        self.failures: list[BranchFailure] = []
+
+    def find(self, f_from: float):
+        """``(f [Hz], x0)`` of the first frequency from ``f_from`` towards the span's end
+        with an orbit, or None; each frequency without one recorded in :attr:`failures`."""
+        for m in range(START_TRIES + 1):
+            f = f_from + m * self.step
+            if (f - self.f1) * (self.f1 - self.f0) > 1e-12 * abs(self.f1 - self.f0):
+                break
+            w = 2 * math.pi * f
+            try:
+                orbit = stability(
+                    self.params,
+                    dataclasses.replace(self.sine, frequency_hz=f),
+                    self.k,
+                    bump_stops=self.bump_stops,
+                ).orbit
+                return f, orbit_at(self.P, orbit.x0, w, tol=1e-9)
+            except NoVerdictError as e:
+                self.failures.append(BranchFailure(w, f"no start at {f:.5g} Hz: {e}"))
+        return None
+
+    def trace(self, f_start: float, ds: float, switch: bool, progress) -> Branch:
+        """The main branch from the first frequency with an orbit, and the branches
+        restarted past each failure of the corrector (at most :data:`MAX_RESTARTS`) among
+        its secondary ones; every failure in the main branch's ``failures``."""
+        w1 = 2 * math.pi * self.f1
+        found = self.find(f_start)
+        if found is None:
+            reason = (
+                f"no orbit at the start: none found at any of {START_TRIES + 1} frequencies "
+                f"from {self.f0:g} to {self.f1:g} Hz (each one's reason in failures)"
+            )
+            return dataclasses.replace(
+                empty_branch(12, 2 * math.pi * f_start, reason),
+                failures=tuple(self.failures),
+            )
+        f, x = found
+        main = trace_branch(
+            self.P,
+            12,
+            2 * math.pi * f,
+            w1,
+            x,
+            ds=ds,
+            tol=1e-9,
+            switch=switch,
+            progress=progress,
+            label="frequency response",
+        )
+        if f != f_start:
+            main = dataclasses.replace(
+                main, start=f"orbit at {f:.5g} Hz, the first frequency from {f_start:g} Hz with one"
+            )
+        extra, current = [], main
+        for _ in range(MAX_RESTARTS):
+            if not current.end.startswith("corrector failed"):
+                break
+            failed_hz = current.failures[-1].omega / (2 * math.pi)
+            found = self.find(failed_hz + self.step)
+            if found is None:
+                break
+            f, x = found
+            current = trace_branch(
+                self.P, 12, 2 * math.pi * f, w1, x, ds=ds, tol=1e-9, switch=switch
+            )
+            start = f"restarted at {f:.5g} Hz past the failure at {failed_hz:.5g} Hz"
+            extra += [dataclasses.replace(current, start=start, secondary=()), *current.secondary]
+        return dataclasses.replace(
+            main,
+            secondary=(*main.secondary, *extra),
+            failures=(*self.failures, *main.failures),
+        )
 
 
 def stepped_sine_response(

@@ -10,35 +10,69 @@ cab's, under heave into its stops).
 
 Where several periodic responses coexist (a resonance bent over by the progressive
 stops: between its folds, a large and a small orbit and an unstable one between them),
-Newton's method finds the one nearest its guess; :func:`stability` starts from the design
-pose unless given ``x_guess``, for example the end state of a simulation.
+Newton's method finds the one nearest its guess. :func:`stability` therefore starts it
+from the response the cab settles to from rest -- the one a rig started at rest finds --
+unless given ``x_guess``:
+
+1. settle: step the period map from rest for as many periods as the slowest mode of the
+   linear cab at this damping needs to decay by 1e-3, ending sooner once the measured
+   transient has (:func:`~cabctl.floquet.cab_period_map.settle`);
+2. Newton's method with a backtracking line search from there
+   (:func:`~cabctl.floquet.orbits.shoot`): a step into a region where the map is not
+   finite, or one that does not lower the residual, is shortened, never taken;
+3. where it does not converge, :data:`RECURRENCE_PERIODS` more periods: their stroboscopic
+   samples are the evidence of what the response is (periodic, subharmonic, quasi-periodic
+   or irregular; :func:`~cabctl.floquet.verdict.recurrence`), and Newton's method starts
+   once more from the last of them;
+4. where that fails too, no verdict: a :class:`~cabctl.core.errors.NoVerdictError` whose
+   ``reason`` (:class:`~cabctl.floquet.verdict.NoVerdict`) names why, with the evidence or
+   the final residual.
+
+A chart (:mod:`cabctl.floquet.cab_chart`) then tries natural-parameter continuation from
+a neighbouring point whose orbit was found (:func:`stability_by_continuation`).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.errors import ParameterError
+from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.signals import DOF, STATES
+from cabctl.core.validation import check_number
 from cabctl.excitation import Excitation, Sine
 from cabctl.floquet.cab_period_map import (
     compiled_period_map,
+    compiled_state_map,
     forcing_parameters,
-    settled_by_period_map,
-    settled_state,
+    settle,
+    settling_periods,
 )
-from cabctl.floquet.orbits import PeriodicOrbit, shoot
+from cabctl.floquet.orbits import MAX_ITERATIONS, PeriodicOrbit, shoot
+from cabctl.floquet.verdict import (
+    DIVERGED,
+    NOT_PERIODIC,
+    SEARCH_FAILED,
+    SUBHARMONIC,
+    NoVerdict,
+    Recurrence,
+    recurrence,
+)
 from cabctl.linear.modes import motion_name
 
 __all__ = [
+    "CONTINUATION_ITERATIONS",
+    "RECURRENCE_PERIODS",
     "Stability",
     "check_periodic",
     "critical_motion",
     "resolve_damping",
     "stability",
+    "stability_by_continuation",
 ]
 
 
@@ -57,12 +91,20 @@ class Stability:
     motion : str
         The motion the critical multiplier's eigenvector lies in (``"roll"``, ``"heave"``,
         ...; :func:`cabctl.linear.modes.motion_name`).
+    settle_periods : int
+        Forcing periods the cab settled for from rest before the search that found the
+        orbit [-] (0: none).
+    found_by : str
+        How the orbit was found: ``"settled N periods from rest"``, ``"Newton's method from
+        the guess"``, ``"continued from F Hz, A mm ..."``.
     """
 
     orbit: PeriodicOrbit
     damping: np.ndarray
     excitation: Sine
     motion: str
+    settle_periods: int = 0
+    found_by: str = ""
 
     @property
     def multipliers(self) -> np.ndarray:
@@ -107,6 +149,8 @@ class Stability:
             "critical_kind": self.kind,
             "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
             "orbit_residual": self.orbit.residual,
+            "settle_periods": self.settle_periods,
+            "found_by": self.found_by,
         }
 
 
@@ -143,11 +187,18 @@ def stability(
     damping=None,
     *,
     x_guess=None,
-    settle_periods: int = 0,
+    settle_periods: int | None = None,
     bump_stops: bool = True,
     parametric: bool = False,
 ) -> Stability:
     """Floquet stability of the cab's periodic response to a steady sine.
+
+    The orbit search (module docstring): the cab settles from rest on the period map's
+    own steps, then Newton's method with a line search (:func:`~cabctl.floquet.orbits.shoot`)
+    starts from the settled state; where it does not converge, the cab runs
+    :data:`RECURRENCE_PERIODS` more periods, whose stroboscopic samples are the evidence of
+    what the response is (:func:`~cabctl.floquet.verdict.recurrence`), and Newton starts
+    once more from the last of them.
 
     Parameters
     ----------
@@ -158,10 +209,18 @@ def stability(
     damping : None, "soft", "hard", float or 4 floats
         Fixed k_z [N s/m]: None the cab's passive dampers, "soft"/"hard" k_min/k_max.
     x_guess : array_like (12), optional
-        Guess of the orbit's state at phase zero; default the design pose.
-    settle_periods : int
-        If > 0 (and no ``x_guess``), the guess is the state after that many forcing periods
-        simulated from rest: the response the cab settles to, where several coexist.
+        Guess of the orbit's state at phase zero: Newton's method starts there, with no
+        settling.
+    settle_periods : int, optional
+        Forcing periods the cab settles for from rest before the search [-]. None
+        (default): as many as the slowest mode of the linear cab at this damping needs to
+        decay by :data:`~cabctl.floquet.cab_period_map.SETTLE_DECAY`
+        (:func:`~cabctl.floquet.cab_period_map.settling_periods`, 3 to 200), ending sooner
+        once the measured transient has decayed by that much
+        (:func:`~cabctl.floquet.cab_period_map.settle`). A number: exactly that many. 0:
+        Newton's method from the design pose (the orbit nearest it, which need not be the
+        one the cab settles to; where the pose is far from every orbit, the search may
+        fail).
     bump_stops : bool
         Include the end stops.
     parametric : bool
@@ -169,36 +228,219 @@ def stability(
         one library per cab, about 1.17x faster a step. True: they are an input (the cab
         vector of :mod:`cabctl.cab.vector`), so every cab of one
         :func:`~cabctl.cab.vector.structure_key` shares one library: a design sweep
-        compiles once. The multipliers are the same to round-off. ``settle_periods`` then
-        settles by the period map itself (a simulation would build the design's own
-        engine): the guess differs from the simulated one by the two step grids' error,
-        and Newton finds the same orbit from either where both lie in its basin.
+        compiles once. The multipliers are the same to round-off.
+
+    Returns
+    -------
+    Stability
+        With :attr:`~Stability.settle_periods` and :attr:`~Stability.found_by` saying how
+        the orbit was found.
 
     Raises
     ------
     ParameterError
-        The excitation is not a steady sine, or the damping is invalid.
-    SimulationError
-        The orbit search did not converge, or the settling response went non-finite (the
-        message says what to try).
+        The excitation is not a steady sine, or the damping or the guess is invalid.
+    NoVerdictError
+        No periodic orbit found (a :class:`~cabctl.core.errors.SimulationError`); its
+        ``reason`` (:class:`~cabctl.floquet.verdict.NoVerdict`) says why: the response is
+        not periodic or diverged (with the evidence), or the search failed (with its final
+        residual).
     """
     sine = check_periodic(excitation)
     k = resolve_damping(params, damping)
-    period = 1.0 / sine.frequency_hz
-    forcing = forcing_parameters(sine, k)
-    period_map, steps = compiled_period_map(
-        params, sine.axis, bump_stops, period, parametric=bool(parametric)
-    )
+    search = _Search(params, sine, k, bump_stops, parametric)
     if x_guess is not None:
-        guess = np.asarray(x_guess, dtype=float)
-    elif settle_periods > 0 and parametric:
-        guess = settled_by_period_map(period_map, period, forcing, int(settle_periods))
-    elif settle_periods > 0:
-        guess = settled_state(params, sine, k, int(settle_periods), bump_stops)
-    else:
-        guess = np.zeros(12)
-    orbit = shoot(period_map, period, guess, forcing, steps)
-    return Stability(orbit, k, sine, critical_motion(params, orbit))
+        guess = np.asarray(x_guess, dtype=float).ravel()
+        if guess.shape != (12,) or not np.all(np.isfinite(guess)):
+            raise ParameterError(f"x_guess: expected 12 finite numbers (the state), got {guess}")
+        return search.verdict(search.shoot(guess), 0, "Newton's method from the guess")
+    if settle_periods is not None:
+        periods = check_number("settle_periods", settle_periods, "-", nonnegative=True)
+        if periods != int(periods):
+            raise ParameterError(
+                f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"
+            )
+        if periods == 0:
+            return search.verdict(search.shoot(np.zeros(12)), 0, "Newton's method from rest")
+        return search.settled(int(periods), early=False)
+    return search.settled(settling_periods(params, k, search.period), early=True)
+
+
+#: Periods run after a failed search from the settled state: the stroboscopic samples that
+#: are the evidence of what the response is, and the start of a second search [-].
+RECURRENCE_PERIODS = 64
+
+#: Largest RK4 step while the cab settles from rest [s]: twice the period map's. Settling
+#: only gives Newton's method its start, within the settling tolerance of the orbit, far
+#: above the two step sizes' difference; it costs half as much.
+SETTLE_STEP_S = 2e-3
+
+
+class _Search:
+    """The orbit search of :func:`stability` for one cab, sine and damping."""
+
+    def __init__(self, params, sine: Sine, k, bump_stops: bool, parametric: bool):
+        self.params, self.sine, self.k = params, sine, k
+        self.period = 1.0 / sine.frequency_hz
+        self.forcing = forcing_parameters(sine, k)
+        self.map, self.steps = compiled_period_map(
+            params, sine.axis, bool(bump_stops), self.period, parametric=bool(parametric)
+        )
+        self.states = compiled_state_map(
+            params, sine.axis, bool(bump_stops), self.period, parametric=bool(parametric)
+        )
+        self.coarse = compiled_state_map(
+            params, sine.axis, bool(bump_stops), self.period, bool(parametric), SETTLE_STEP_S
+        )
+
+    def shoot(self, x0, max_iterations: int = MAX_ITERATIONS) -> PeriodicOrbit:
+        return shoot(
+            self.map, self.period, x0, self.forcing, self.steps, max_iterations=max_iterations
+        )
+
+    def verdict(self, orbit: PeriodicOrbit, periods: int, found_by: str) -> Stability:
+        motion = critical_motion(self.params, orbit)
+        return Stability(orbit, self.k, self.sine, motion, periods, found_by)
+
+    def settled(self, budget: int, early: bool) -> Stability:
+        """Settle from rest for ``budget`` periods (``early``: until settled), then search;
+        on failure the recurrence evidence and a second search (:func:`stability`)."""
+        settling = settle(self.coarse, self.period, self.forcing, budget, early=early)
+        if settling.diverged:
+            self.diverged(settling.periods + 1, f"of at most {budget} from rest")
+        try:
+            orbit = self.shoot(settling.state)
+        except NoVerdictError:
+            pass
+        else:
+            return self.verdict(
+                orbit, settling.periods, f"settled {settling.periods} periods from rest"
+            )
+        samples = self.states.strobe(settling.state, self.period, self.forcing, RECURRENCE_PERIODS)
+        if not np.all(np.isfinite(samples[-1])):
+            self.diverged(settling.periods + len(samples) - 1, "from rest")
+        amplitude = 0.5 * np.ptp(
+            self.states.within_period(samples[-1], self.period, self.forcing), axis=0
+        )
+        evidence = recurrence(samples[1:], amplitude)
+        periods = settling.periods + RECURRENCE_PERIODS
+        try:
+            orbit = self.shoot(samples[-1])
+        except NoVerdictError as e:
+            raise self.no_orbit(evidence, periods, e.reason) from None
+        return self.verdict(orbit, periods, f"settled {periods} periods from rest")
+
+    def diverged(self, period: int, budget: str):
+        f, a = self.sine.frequency_hz, self.sine.amplitude_m
+        reason = (
+            f"diverged: at {f:g} Hz, {1e3 * a:g} mm the response went non-finite in period "
+            f"{period} {budget} (the model left its domain): no periodic response to "
+            "analyse; try a smaller amplitude or more damping"
+        )
+        raise NoVerdictError(reason, NoVerdict(DIVERGED, reason))
+
+    def no_orbit(self, evidence: Recurrence, periods: int, failed) -> NoVerdictError:
+        """The error of a search that failed twice, its kind from ``evidence``."""
+        f, a = self.sine.frequency_hz, self.sine.amplitude_m
+        where = f"at {f:g} Hz, {1e3 * a:g} mm, after {periods} periods from rest"
+        residual = failed.residual if failed is not None else math.nan
+        kind = evidence.kind
+        if kind == "subharmonic":
+            reason = (
+                f"subharmonic: {where} the response repeats every {evidence.return_lag} "
+                f"periods, not every one ({evidence.describe()}); an orbit of the forcing "
+                "period, if any, is unstable and Newton's method did not find it "
+                f"(residual {residual:.3g})"
+            )
+            return NoVerdictError(reason, NoVerdict(SUBHARMONIC, reason, residual, evidence))
+        if kind in ("quasi-periodic", "irregular"):
+            what = (
+                "quasi-periodic (a few incommensurate lines)"
+                if kind == "quasi-periodic"
+                else "irregular (broadband: chaotic, or a transient slower than the samples)"
+            )
+            reason = (
+                f"not periodic: {where} the response is {what}: {evidence.describe()}; "
+                f"Newton's method found no orbit of the forcing period (residual "
+                f"{residual:.3g})"
+            )
+            return NoVerdictError(reason, NoVerdict(NOT_PERIODIC, reason, residual, evidence))
+        reason = (
+            f"search failed: {where} the response settles to a periodic one "
+            f"({evidence.describe()}), but Newton's method did not converge from it: final "
+            f"residual |x(T) - x(0)| = {residual:.3g}"
+        )
+        return NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason, residual, evidence))
+
+
+def stability_by_continuation(
+    params: CabParams,
+    excitation: Sine,
+    damping,
+    start: Sine,
+    start_x0,
+    *,
+    bump_stops: bool = True,
+    parametric: bool = False,
+    max_halvings: int = 3,
+) -> Stability:
+    """The Floquet verdict at ``excitation`` by natural-parameter continuation from a known
+    orbit: ``start_x0``, the orbit's state at phase zero under the sine ``start`` (of the
+    same pattern and axis; a neighbouring point of a chart). Amplitude and frequency move
+    together from ``start``'s to ``excitation``'s, in one step where Newton's method
+    converges from the last orbit (predicted along the secant of the last two), else in
+    half steps, down to ``2**-max_halvings`` of the way.
+
+    Raises
+    ------
+    NoVerdictError
+        The continuation stalled: its reason, of kind ``"search failed"``, says where and
+        gives the last residual.
+    """
+    target = check_periodic(excitation)
+    k = resolve_damping(params, damping)
+    a0, f0 = start.amplitude_m, start.frequency_hz
+    a1, f1 = target.amplitude_m, target.frequency_hz
+    s, step = 0.0, 1.0
+    known = [(0.0, np.asarray(start_x0, dtype=float))]
+    residual = math.nan
+    while True:
+        s_next = min(1.0, s + step)
+        sine = dataclasses.replace(
+            target, amplitude_m=a0 + s_next * (a1 - a0), frequency_hz=f0 + s_next * (f1 - f0)
+        )
+        guess = known[-1][1]
+        if len(known) > 1:  # the secant of the last two orbits
+            (s_a, x_a), (s_b, x_b) = known[-2], known[-1]
+            guess = x_b + (s_next - s_b) / (s_b - s_a) * (x_b - x_a)
+        search = _Search(params, sine, k, bump_stops, parametric)
+        try:
+            orbit = search.shoot(guess, max_iterations=CONTINUATION_ITERATIONS)
+        except NoVerdictError as e:
+            residual = e.reason.residual
+            step /= 2
+            if step < 2.0**-max_halvings:
+                break
+            continue
+        if s_next == 1.0:
+            return search.verdict(
+                orbit,
+                0,
+                f"continued from {f0:g} Hz, {1e3 * a0:g} mm",
+            )
+        known.append((s_next, orbit.x0))
+        s = s_next
+        step = min(2 * step, 1.0)
+    reason = (
+        f"search failed: continuation from {f0:g} Hz, {1e3 * a0:g} mm stalled "
+        f"{s:.3g} of the way to {f1:g} Hz, {1e3 * a1:g} mm (residual {residual:.3g})"
+    )
+    raise NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason, residual))
+
+
+#: Newton iterations at most for each step of :func:`stability_by_continuation` [-]: from
+#: a neighbouring orbit Newton converges in a few or not at all.
+CONTINUATION_ITERATIONS = 12
 
 
 def critical_motion(params: CabParams, orbit: PeriodicOrbit) -> str:

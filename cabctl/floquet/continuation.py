@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.progress import progress_for
 from cabctl.core.validation import check_number
@@ -35,18 +35,23 @@ from cabctl.floquet.orbits import (
     _check_steps,
     _state_size,
     rk4_step,
+    shoot,
 )
+from cabctl.floquet.verdict import SEARCH_FAILED, NoVerdict
 
 __all__ = [
     "MAX_TURN_RAD",
     "STALL_SPAN",
     "STALL_TURNS",
     "Branch",
+    "BranchFailure",
     "SteppedSine",
     "check_span",
     "continue_orbits",
     "duffing_backbone",
     "duffing_harmonic_balance",
+    "empty_branch",
+    "orbit_at",
     "plot_branch",
     "stepped_sine",
     "trace_branch",
@@ -81,8 +86,17 @@ class Branch:
         point.
     end : str
         Why the branch ends: ``"span"``, ``"max_points"``, ``"branch_point"`` (a secondary
-        branch rejoining), or ``"stalled: ..."`` / ``"corrector failed: ..."`` with where
-        and why.
+        branch rejoining), or ``"stalled: ..."`` / ``"corrector failed: ..."`` /
+        ``"no orbit at the start: ..."`` with where and why.
+    start : str
+        How the branch starts: ``"orbit at the start"``, ``"branch point at ..."``, or
+        where a frequency response restarted it past a failure.
+    failures : tuple of BranchFailure
+        Where the continuation failed on or off this branch, and why: no orbit at the
+        start (the branch then has no points), the corrector failing at its smallest step
+        (the branch ends there), no orbit next to a branch point (no branch followed off
+        it that way), a frequency with no orbit where a frequency response looked for one
+        to restart.
     """
 
     omega: np.ndarray
@@ -94,6 +108,8 @@ class Branch:
     branch_points: np.ndarray
     secondary: tuple
     end: str
+    start: str = "orbit at the start"
+    failures: tuple = ()
 
     @property
     def branches(self) -> tuple:
@@ -118,6 +134,26 @@ class Branch:
         ax.set_ylabel(f"amplitude of state {state}")
         ax.grid(True, alpha=0.3)
         return ax.figure
+
+
+@dataclass(frozen=True)
+class BranchFailure:
+    """A place where a continuation failed, and why.
+
+    Attributes
+    ----------
+    omega : float
+        The forcing frequency where it failed [rad/s].
+    reason : str
+        Why, with the last residual where a search ran.
+    """
+
+    omega: float
+    reason: str
+
+    def to_dict(self) -> dict:
+        """JSON-ready, the frequency in Hz."""
+        return {"frequency_hz": self.omega / (2 * math.pi), "reason": self.reason}
 
 
 def plot_branch(ax, x, y, stable, label=None, **style):
@@ -204,18 +240,34 @@ class _Map:
         return self.advance(x0, w)[1]
 
 
-def _orbit_at(P: _Map, x, w, tol, max_iterations):
-    """Newton on ``P(x, w) - x`` at fixed ``w``."""
-    for _ in range(max_iterations):
-        xT, M, _ = P(x, w)
-        r = xT - x
-        if np.abs(r).max() <= tol * (1 + np.abs(x).max()):
-            return x
-        x = x + np.linalg.lstsq(M - np.eye(P.n), -r, rcond=None)[0]
-    raise SimulationError(
-        f"continuation: no periodic orbit found at w = {w:.6g} rad/s from the guess "
-        f"(residual {np.abs(r).max():.3g}); give x_guess near the response there"
-    )
+def orbit_at(P, x, w: float, tol: float, max_iterations: int = MAX_ITERATIONS) -> np.ndarray:
+    """The orbit of ``P(x0, w) -> (x(T), M, ...)`` near ``x`` at fixed ``w`` [rad/s]:
+    Newton's method with the line search of :func:`~cabctl.floquet.orbits.shoot`.
+
+    Raises
+    ------
+    NoVerdictError
+        Not found; the message names ``w`` and the residual.
+    """
+
+    def evaluate(x0, period, parameters):
+        xT, M = P(x0, w)[:2]
+        return np.asarray(xT, dtype=float), np.asarray(M, dtype=float)
+
+    x = np.asarray(x, dtype=float).ravel()
+    if not np.all(np.isfinite(x)):
+        reason = f"search failed: at w = {w:.6g} rad/s the guess is not finite"
+        raise NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason))
+    try:
+        return shoot(evaluate, 2 * math.pi / w, x, (), 0, tol, max_iterations).x0.copy()
+    except NoVerdictError as e:
+        residual = e.reason.residual
+        reason = (
+            f"search failed: no periodic orbit found at w = {w:.6g} rad/s "
+            f"({w / (2 * math.pi):.5g} Hz) from the guess (residual {residual:.3g}); give "
+            "x_guess near the response there"
+        )
+        raise NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason, residual)) from None
 
 
 def continue_orbits(
@@ -252,11 +304,12 @@ def continue_orbits(
         Also follow, both ways, the branch that crosses this one at each of its branch
         points (``Branch.secondary``).
 
-    Raises
-    ------
-    SimulationError
-        No orbit at ``w_start``. A branch on which the corrector fails at the smallest
-        step ends there, with the reason in its ``end``.
+    Returns
+    -------
+    Branch
+        Where no orbit is found at ``w_start``, a branch of no points whose ``end`` says
+        so; a branch on which the corrector fails at the smallest step ends there. Either
+        way the reason, with its residual, is in ``end`` and ``failures``.
     """
     n = _state_size(rhs)
     if rhs.n_in() != 3 or rhs.numel_in(2) != 1:
@@ -289,8 +342,14 @@ def trace_branch(
 
     ``progress`` (:func:`cabctl.core.progress.progress_for`, ``label`` before its line)
     counts the share of the span covered [%] after each continuation step: 100 for the
-    branch, and 100 more for each way off each branch point once they are known."""
-    x = _orbit_at(P, x, w0, tol, MAX_ITERATIONS)
+    branch, and 100 more for each way off each branch point once they are known.
+
+    Where no orbit is found at ``w0`` the branch has no points and its ``end`` and
+    ``failures`` give the reason (:class:`BranchFailure`); nothing is raised."""
+    try:
+        x = orbit_at(P, x, w0, tol)
+    except NoVerdictError as e:
+        return empty_branch(n, w0, f"no orbit at the start: {e}")
     arc = _Arclength(P, n, (w0, w1), tol)
     arc.grow_scale(P.amplitude(x, w0)[:n])
     z = np.concatenate([x, [w0]])
@@ -308,7 +367,24 @@ def trace_branch(
                     arc.branch_off(z_bp, t_bp, sense, ds, max_points)
                     span.end_leg()
         bar.finish()
-    return trace.branch(tuple(s.branch() for s in arc.secondary))
+    return trace.branch(tuple(s.branch() for s in arc.secondary), tuple(arc.failures))
+
+
+def empty_branch(n: int, w: float, reason: str, start: str = "orbit at the start") -> Branch:
+    """A branch of no points, ended (and failed) at ``w`` [rad/s] for ``reason``."""
+    return Branch(
+        omega=np.zeros(0),
+        amplitude=np.zeros((0, n)),
+        stable=np.zeros(0, dtype=bool),
+        multipliers=np.zeros((0, n), dtype=complex),
+        x0=np.zeros((0, n)),
+        folds=np.zeros(0),
+        branch_points=np.zeros(0),
+        secondary=(),
+        end=reason,
+        start=start,
+        failures=(BranchFailure(float(w), reason),),
+    )
 
 
 class _SpanProgress:
@@ -395,13 +471,15 @@ class _Trace:
         self.z, self.t, self.M = [], [], []  # (x0, w), unscaled tangent, monodromy
         self.folds, self.branch_points = [], []  # w; (z, unscaled tangent)
         self.end = "span"
+        self.start = "orbit at the start"
+        self.failures: list[BranchFailure] = []
 
     def add(self, z, t, M):
         self.z.append(z)
         self.t.append(t)
         self.M.append(M)
 
-    def branch(self, secondary=()) -> Branch:
+    def branch(self, secondary=(), failures=()) -> Branch:
         n = self.arc.n
         zs = np.array(self.z)
         mults = []
@@ -419,6 +497,8 @@ class _Trace:
             branch_points=np.array([z[n] for z, _ in self.branch_points]),
             secondary=tuple(secondary),
             end=self.end,
+            start=self.start,
+            failures=(*self.failures, *failures),
         )
 
 
@@ -434,6 +514,8 @@ class _Arclength:
         self.primary: _Trace | None = None
         self.secondary: list[_Trace] = []
         self.progress: _SpanProgress | None = None
+        self.failures: list[BranchFailure] = []  # off the branch points
+        self.residual = math.nan  # the last failed correction's
 
     def grow_scale(self, x) -> None:
         """Raise the state scale to ``|x|_max`` if that is over twice it."""
@@ -479,10 +561,15 @@ class _Arclength:
         return float(sign * math.exp(min(log, 700.0)))
 
     def correct(self, y_pred, t):
-        """Newton on ``P(x0, w) - x0 = 0``, ``t . (y - y_pred) = 0``: ``(y, A, M)`` or None."""
+        """Newton on ``P(x0, w) - x0 = 0``, ``t . (y - y_pred) = 0``: ``(y, A, M)`` or None
+        (then :attr:`residual` is the last finite residual, unscaled, state units)."""
         y = y_pred.copy()
+        self.residual = math.nan
         for _ in range(8):
             r, A, M = self.evaluate(y)
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(A))):
+                return None  # the map left its domain: a shorter step may not
+            self.residual = float(np.abs(r).max() * self.scale[0])
             r = np.concatenate([r, [t @ (y - y_pred)]])
             if np.abs(r).max() <= self.tol * (1 + np.abs(y[: self.n]).max()):
                 return y, A, M
@@ -515,11 +602,13 @@ class _Arclength:
             smallest = step / 2 < ds / 64
             if new is None:
                 if smallest:
+                    w_last = out.z[-1][n]
                     out.end = (
                         f"corrector failed: no orbit found at the smallest step from w = "
-                        f"{out.z[-1][n]:.6g} rad/s ({out.z[-1][n] / (2 * math.pi):.5g} Hz); "
-                        "more steps per period or a smaller ds may pass"
+                        f"{w_last:.6g} rad/s ({w_last / (2 * math.pi):.5g} Hz), last residual "
+                        f"{self.residual:.3g}; more steps per period or a smaller ds may pass"
                     )
+                    out.failures.append(BranchFailure(float(w_last), out.end))
                     break
                 step /= 2
                 continue
@@ -628,6 +717,17 @@ class _Arclength:
             if got is not None and np.linalg.norm(got[0] - y_bp) < 4 * h:
                 break  # next to the crossing: on the other branch, not back on this one
         else:
+            w = float(z_bp[self.n])
+            way = "up" if t2[-1] >= 0 else "down"
+            self.failures.append(
+                BranchFailure(
+                    w,
+                    f"no branch followed off the branch point at {w / (2 * math.pi):.5g} Hz "
+                    f"going {way} in frequency: "
+                    f"no orbit found next to the crossing from {ds:g} down to {ds / 32:g} "
+                    f"along it (last residual {self.residual:.3g})",
+                )
+            )
             return
         y, A_new, M_new = got
         for known in (self.primary, *self.secondary):
@@ -639,6 +739,7 @@ class _Arclength:
         trace.z.insert(0, z_bp)
         trace.t.insert(0, t2 * self.scale)
         trace.M.insert(0, M)
+        trace.start = f"branch point at {z_bp[self.n] / (2 * math.pi):.5g} Hz"
         self.secondary.append(trace)
 
 

@@ -24,17 +24,21 @@ needs no orbit at all.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from cabctl.core.errors import ParameterError, SimulationError
+from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.validation import check_number
+from cabctl.floquet.verdict import SEARCH_FAILED, NoVerdict
 
 __all__ = [
     "DEFAULT_STEPS",
+    "EVALUATIONS_PER_ITERATION",
     "MAX_ITERATIONS",
+    "MIN_STEP",
     "PeriodicOrbit",
     "floquet_multipliers",
     "multiplier_kind",
@@ -50,6 +54,15 @@ DEFAULT_STEPS = 400
 
 #: Newton iterations at most [-].
 MAX_ITERATIONS = 30
+
+#: The shortest step of the line search, as a share of Newton's step [-]: ten halvings.
+MIN_STEP = 2.0**-10
+
+#: Period maps evaluated at most by one search, every trial of the line search counted, per
+#: Newton iteration allowed [-], and one whole line search more (the eleven trials from the
+#: full step down to :data:`MIN_STEP`): a search that backtracks at every step still ends
+#: in time.
+EVALUATIONS_PER_ITERATION = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,8 +243,10 @@ def periodic_orbit(
 
     Raises
     ------
-    SimulationError
-        Newton did not converge: the message names the residual and what to try.
+    NoVerdictError
+        Newton did not converge (a :class:`~cabctl.core.errors.SimulationError`): the
+        message names the residual and what to try; :func:`shoot` says how the step is
+        globalised.
     """
     n = _state_size(rhs)
     T = check_number("period", period, "s", positive=True)
@@ -256,17 +271,42 @@ def shoot(
     tol: float = 1e-10,
     max_iterations: int = MAX_ITERATIONS,
 ) -> PeriodicOrbit:
-    """Newton's method on ``x(T) - x(0)`` with a period map ``evaluate(x0, T, parameters)
-    -> (x(T), M)`` (module docstring); see :func:`periodic_orbit`."""
+    """Newton's method on ``r(x0) = x(T) - x(0)`` with a period map ``evaluate(x0, T,
+    parameters) -> (x(T), M)`` (module docstring), globalised by a backtracking line
+    search; see :func:`periodic_orbit`.
+
+    Each Newton step ``dx`` solves ``(M - I) dx = -r``; the trial ``x0 + s dx`` is accepted
+    where its residual is finite and ``|r|_2`` falls by at least ``1e-4 s`` relative
+    (Armijo's condition), else ``s`` is halved, down to :data:`MIN_STEP`. A full step that
+    lowers the residual costs nothing more than plain Newton (the trial's map and monodromy
+    are the next iteration's); a step into a region where the map is not finite (the model
+    leaving its domain) or uphill is shortened, never taken. ``max_iterations`` counts the
+    Newton steps; all trials together are at most :data:`EVALUATIONS_PER_ITERATION` times
+    as many, and one line search more.
+
+    Raises
+    ------
+    NoVerdictError
+        Not converged (its ``reason``, a :class:`~cabctl.floquet.verdict.NoVerdict` of kind
+        ``"search failed"``, has the final residual): too many iterations, no step along
+        Newton's direction lowers the residual (a local minimum of ``|r|``, or a singular
+        ``M - I`` at a fold), or the map is not finite at the guess.
+    """
     x = np.array(x_guess, dtype=float)
     n, T = x.size, period
-    residual = np.inf
+    trials = 1 + round(-math.log2(MIN_STEP))  # one whole line search
+    evaluations, most = 1, EVALUATIONS_PER_ITERATION * max_iterations + trials
+    xT, M = evaluate(x, T, parameters)
+    r = xT - x
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(M))):
+        _search_failed(
+            "periodic orbit: the period map is not finite at the guess (the state leaves "
+            "the model's domain within one period); try a guess nearer the orbit",
+            math.nan,
+        )
+    why = ""
     for iteration in range(max_iterations + 1):
-        xT, M = evaluate(x, T, parameters)
-        r = xT - x
         residual = float(np.abs(r).max())
-        if not np.isfinite(residual):
-            break
         if residual <= tol * (1.0 + np.abs(x).max()):
             return _orbit(x, T, M, residual, iteration, steps)
         if iteration == max_iterations:
@@ -276,13 +316,42 @@ def shoot(
             dx = np.linalg.solve(A, -r)
         except np.linalg.LinAlgError:
             dx = np.linalg.lstsq(A, -r, rcond=None)[0]
-        x = x + dx
-    raise SimulationError(
-        f"periodic orbit: Newton's method did not converge in {max_iterations} iterations "
-        f"(residual |x(T) - x(0)| = {residual:.3g}); try a guess nearer the orbit (for "
-        "example the end state of a simulation of a few periods), more steps, or continue "
-        "from a nearby forcing where the orbit is known"
+        norm, s, accepted = float(np.linalg.norm(r)), 1.0, False
+        while s >= MIN_STEP and evaluations < most:
+            x_try = x + s * dx
+            xT_try, M_try = evaluate(x_try, T, parameters)
+            evaluations += 1
+            r_try = xT_try - x_try
+            finite = np.all(np.isfinite(r_try)) and np.all(np.isfinite(M_try))
+            if finite and np.linalg.norm(r_try) <= (1.0 - 1e-4 * s) * norm:
+                x, r, M, accepted = x_try, r_try, M_try, True
+                break
+            s *= 0.5
+        if not accepted:
+            why = (
+                f" (residual |x(T) - x(0)| = {residual:.3g}: "
+                + (
+                    f"{most} period maps evaluated"
+                    if evaluations >= most
+                    else "no step along Newton's direction lowers it"
+                )
+                + ")"
+            )
+            break
+    residual = float(np.abs(r).max())
+    _search_failed(
+        f"periodic orbit: Newton's method did not converge in {iteration} "
+        + ("iteration" if iteration == 1 else "iterations")
+        + (why or f" (residual |x(T) - x(0)| = {residual:.3g})")
+        + "; try a guess nearer the orbit (for example the end state of a simulation of a "
+        "few periods), more steps, or continue from a nearby forcing where the orbit is known",
+        residual,
     )
+
+
+def _search_failed(message: str, residual: float):
+    """Raise the :class:`~cabctl.core.errors.NoVerdictError` of a failed search."""
+    raise NoVerdictError(message, NoVerdict(SEARCH_FAILED, message, residual))
 
 
 def _orbit(x, T, M, residual, iterations, steps) -> PeriodicOrbit:

@@ -16,7 +16,7 @@ from cabctl.cli.output import Output
 from cabctl.core.validation import check_number
 from cabctl.floquet import frequency_response, stability_chart
 
-__all__ = ["cmd_frequency_response", "cmd_stability"]
+__all__ = ["NO_VERDICT_LINES", "cmd_frequency_response", "cmd_stability"]
 
 
 def _span(option: str, text: str, unit: str) -> tuple[float, float]:
@@ -75,9 +75,12 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
     out.figure("stability_chart.png", chart.plot())
     out.text("stability.json", dumps(doc))
     missing = doc["no_orbit_points"]
+    kinds = ", ".join(f"{n} {kind}" for kind, n in doc["no_verdict_points"].items())
     lines = [
         f"Floquet stability, frame {chart.pattern} ({chart.axis}), {nf} x {na} points: "
-        f"{doc['unstable_points']} unstable, {missing} without a periodic orbit (no verdict)",
+        f"{doc['unstable_points']} unstable, {missing} without a verdict"
+        + (f" ({kinds})" if kinds else "")
+        + f", {doc['continued_points']} continued from a neighbour (no orbit from rest)",
         f"{'f [Hz]':>8}  {'threshold [mm]':>14}  {'worst rate [1/s]':>16}  "
         f"{'motion':<14}  unstable amplitudes [mm]",
     ]
@@ -94,7 +97,14 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
             f"{f:>8.3f}  {1e3 * bands[0][0]:>14.1f}  "
             f"{chart.growth_rate_per_s[worst, j]:>16.3f}  {chart.motion[worst, j]:<14}  {spans}"
         )
+    if missing:
+        lines.append("no verdict (every point's reason is in stability.json):")
+        lines += [f"  {line}" for line in chart.no_verdict_lines(most=NO_VERDICT_LINES)]
     return doc, "\n".join(lines)
+
+
+#: Points without a verdict whose reason the text of ``cabctl stability`` lists [-].
+NO_VERDICT_LINES = 20
 
 
 def _hz_list(omega) -> str:
@@ -126,17 +136,23 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
     ]
     for k, b in enumerate(fr.branches):
         f = b.omega / (2 * math.pi)
+        failures = [f"  failed at {x.omega / (2 * math.pi):.3f} Hz: {x.reason}" for x in b.failures]
+        if not f.size:
+            lines += [f"branch {k + 1}{' (main)' if k == 0 else ''}: no points, ends: {b.end}"]
+            lines += failures
+            continue
         seat = np.max([fr.response(f"seat_acceleration_{a}", k) for a in "xyz"], axis=0)
         i = int(np.argmax(seat))
         unstable = f[~b.stable]
         lines += [
             f"branch {k + 1}{' (main)' if k == 0 else ''}: {len(f)} points, "
-            f"{f.min():.3f} .. {f.max():.3f} Hz, ends: {b.end}",
+            f"{f.min():.3f} .. {f.max():.3f} Hz, starts: {b.start}, ends: {b.end}",
             f"  folds (jumps) [Hz]             : {_hz_list(b.folds)}",
             f"  branch points [Hz]             : {_hz_list(b.branch_points)}",
             f"  largest seat acceleration      : {seat[i]:.3f} m/s^2 at {f[i]:.3f} Hz",
             f"  largest stroke amplitude       : {1e3 * fr.largest_stroke_m(k).max():.1f} mm",
             "  unstable response [Hz]         : "
             + (f"{unstable.min():.3f} .. {unstable.max():.3f}" if unstable.size else "none"),
+            *failures,
         ]
     return doc, "\n".join(lines)
