@@ -20,6 +20,7 @@ from cabctl.core.plotting import new_figure
 from cabctl.core.progress import progress_for
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.core.validation import check_choice, check_number
+from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
 from cabctl.floquet.cab_period_map import state_chunk, variational_chunk
 from cabctl.floquet.cab_stability import (
@@ -33,6 +34,7 @@ from cabctl.linear.modes import coupled_modes
 __all__ = [
     "MARKED_MODES",
     "MAX_CHART_POINTS",
+    "SECONDS_PER_POINT",
     "StabilityChart",
     "draw_marks",
     "mode_marks",
@@ -42,6 +44,10 @@ __all__ = [
 
 #: Largest stability-chart grid [points].
 MAX_CHART_POINTS = 40_000
+#: Wall-clock time of a chart point on one worker [s], for sizing a chart before it
+#: starts: 0.07 s a point on two workers, a 10 x 8 heave chart of the default cab on a
+#: loaded two-core machine.
+SECONDS_PER_POINT = 0.14
 
 
 #: Modes whose frequency and twice it a chart marks on its frequency axis.
@@ -333,6 +339,7 @@ def stability_chart(
     settle_periods: int | None = None,
     bump_stops: bool = True,
     progress=False,
+    on_plan=None,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
@@ -376,6 +383,10 @@ def stability_chart(
         ``progress(done, total)``: called with the grid points done [points]
         (:func:`cabctl.core.progress.progress_for`); default nothing. The continuation
         from neighbours runs after the last point is reported.
+    on_plan : callable, optional
+        Called with the :class:`~cabctl.core.work.WorkPlan` of the chart (its points, the
+        time at :data:`SECONDS_PER_POINT`) once the inputs are checked, before any work;
+        it may raise to refuse it (the command line's ``--max-hours`` and ``--dry-run``).
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -386,6 +397,19 @@ def stability_chart(
             f"grid of {f.size} x {a.size} = {f.size * a.size} points: at most {MAX_CHART_POINTS}"
         )
     k = resolve_damping(params, damping)
+    if on_plan is not None:
+        workers_used = max(1, min(int(workers), f.size * a.size))
+        on_plan(
+            WorkPlan(
+                "stability chart",
+                f.size * a.size,
+                "points",
+                f.size * a.size * SECONDS_PER_POINT / workers_used,
+                workers=workers_used,
+                libraries=2,
+                basis="rate measured on a two-core machine (cabctl.floquet.cab_chart)",
+            )
+        )
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
     state_chunk(params, axis, bool(bump_stops))
 

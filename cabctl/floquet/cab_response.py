@@ -19,6 +19,7 @@ from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import AXES, MOUNT_NAMES, MOUNT_PATTERNS, STATES
 from cabctl.core.validation import check_choice, check_number
+from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
 from cabctl.floquet.cab_chart import draw_marks, mode_marks
 from cabctl.floquet.cab_period_map import (
@@ -47,8 +48,11 @@ from controllers import Passive
 __all__ = [
     "CONTINUATION_STEP_S",
     "MAX_RESTARTS",
+    "POINTS_PER_HZ",
+    "SECONDS_HZ_PER_POINT",
     "START_TRIES",
     "FrequencyResponse",
+    "branch_plan",
     "frequency_response",
     "stepped_sine_response",
 ]
@@ -285,6 +289,30 @@ def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
     )
 
 
+#: Points of a branch per hertz of its span [1/Hz] and the time of a point per hertz of
+#: the span's lowest frequency [s Hz], for sizing a branch before it starts: 62 points over
+#: 0.2-2 Hz at 5 mm in 14-15 s, 41 over 0.5-2.5 Hz at 20 mm in 3.9 s (the period map's
+#: steps grow as the lowest frequency falls), default cab, loaded two-core machine.
+POINTS_PER_HZ, SECONDS_HZ_PER_POINT = 30.0, 0.05
+
+
+def branch_plan(f_span_hz) -> WorkPlan:
+    """The :class:`~cabctl.core.work.WorkPlan` of a main branch over ``f_span_hz`` [Hz]
+    (:data:`POINTS_PER_HZ`, :data:`SECONDS_HZ_PER_POINT`); each branch switched to at a
+    branch point adds about as much again."""
+    low, high = sorted(float(f) for f in f_span_hz)
+    points = max(2, math.ceil(POINTS_PER_HZ * (high - low)))
+    return WorkPlan(
+        "frequency response",
+        points,
+        "branch points (main branch)",
+        points * SECONDS_HZ_PER_POINT / low,
+        libraries=1,
+        basis="rates measured on a two-core machine; each branch switched to adds about "
+        "as much again (cabctl.floquet.cab_response)",
+    )
+
+
 def frequency_response(
     params: CabParams,
     pattern: str,
@@ -297,6 +325,7 @@ def frequency_response(
     bump_stops: bool = True,
     switch: bool = True,
     progress=False,
+    on_plan=None,
 ) -> FrequencyResponse:
     """The cab's branch of periodic responses over ``f_span_hz = (f_start, f_end)`` [Hz]
     under a sine of ``amplitude_m`` [m] with the frame ``pattern``, by pseudo-arclength
@@ -319,10 +348,16 @@ def frequency_response(
     span covered [%]: 100 for the main branch, 100 more for each way off each of its
     branch points (with ``switch``), the total growing when they are found
     (:func:`cabctl.core.progress.progress_for`); default nothing.
+
+    ``on_plan``: called with the :class:`~cabctl.core.work.WorkPlan` of the main branch
+    (:func:`branch_plan`) once the inputs are checked, before any work; it may raise to
+    refuse it (the command line's ``--max-hours`` and ``--dry-run``).
     """
     pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     k = resolve_damping(params, damping)
+    if on_plan is not None:
+        on_plan(branch_plan((f0, f1)))
     sine = Sine(amplitude_m=amplitude, frequency_hz=f0, pattern=pattern, axis=axis)
     # the same steps all along, so the map is smooth in w: the lowest frequency's, each at
     # most CONTINUATION_STEP_S long

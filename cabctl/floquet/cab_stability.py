@@ -77,9 +77,10 @@ __all__ = [
 ]
 
 #: Wall-clock time of one stability verdict [s]: the settled start, the periodic orbit and
-#: its Floquet multipliers, 0.21-0.24 s for the default cab on a two-core machine; for
-#: sizing work before it starts (:class:`cabctl.core.work.WorkPlan`).
-ORBIT_SECONDS = 0.25
+#: its Floquet multipliers, 0.05-0.13 s (median 0.07) for the default cab on heave sines of
+#: 24-36 mm at 1.0-1.4 Hz on a loaded two-core machine; for sizing work before it starts
+#: (:class:`cabctl.core.work.WorkPlan`).
+ORBIT_SECONDS = 0.07
 
 
 @dataclass(frozen=True, eq=False)

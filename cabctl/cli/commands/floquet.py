@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from cabctl.cab.ranges import RANGES
-from cabctl.cli.commands._common import load_params
+from cabctl.cli.commands._common import load_params, sized, work_hook
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
@@ -55,6 +55,7 @@ def _damping_choice(text: str | None):
     return check_number("--damping", value, "N s/m", nonnegative=True, limits=RANGES["damping"])
 
 
+@sized
 def cmd_stability(args, out: Output) -> tuple[dict, str]:
     """``cabctl stability``: the threshold amplitude per frequency; writes
     ``stability_chart.png`` and ``stability.json``."""
@@ -70,6 +71,7 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
         _damping_choice(args.damping),
         axis=args.axis,
         progress=args.progress,
+        on_plan=work_hook(args),
     )
     doc = chart.to_dict()
     out.figure("stability_chart.png", chart.plot())
@@ -112,6 +114,7 @@ def _hz_list(omega) -> str:
     return ", ".join(f"{w / (2 * math.pi):.3f}" for w in omega) or "none"
 
 
+@sized
 def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
     """``cabctl frequency-response``: each branch, its folds and branch points; writes
     ``frequency_response.png`` and ``frequency_response.json``."""
@@ -126,6 +129,7 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
         axis=args.axis,
         switch=not args.main_only,
         progress=args.progress,
+        on_plan=work_hook(args),
     )
     doc = fr.to_dict()
     out.figure("frequency_response.png", fr.plot())
