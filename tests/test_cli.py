@@ -198,7 +198,7 @@ def test_simulate_writes_histories_figure_and_summary(tmp_path, fmt):
     [
         (["--excitation", "sin:amplitude=1"], "did you mean 'sine'"),
         (["--excitation", "sine:amplitude=-1,frequency=1"], "sine.amplitude = -1"),
-        (["--t-end", "-2"], "t_end = -2"),
+        (["--t-end", "-2"], "--t-end = -2.0 [s]: must be between 0.01 s and 86400 s"),
         (["--x0", "theta"], "expected NAME=VALUE"),
         (["--x0", "psi=1.5"], "x0.psi = 1.5 [rad]: pitch beyond the cab's limit"),
         (["--damping", "-10"], "--damping = -10"),
@@ -377,7 +377,9 @@ def test_progress_line_on_a_terminal_ends_before_the_output(monkeypatch, capsys,
     assert main(["stability", "--grid", "2x2", "--out", str(tmp_path)]) == 0
     text = stderr.getvalue()
     assert "stability chart: [" in text and "4/4 points" in text and "left" in text
-    assert text.endswith("left\n") and text.count("\n") == 1  # the bar ended, nothing else
+    plan, bar = text.split("\n", 1)  # the plan first, then the bar, ended, and nothing else
+    assert plan.startswith("stability chart: 4 points, ") and "on 2 workers" in plan
+    assert bar.endswith("left\n") and bar.count("\n") == 1
     assert capsys.readouterr().out.startswith("Floquet stability")
     assert main(SUPPRESS) == 0
     assert "hump: [" in stderr.getvalue() and "2/2 laws" in stderr.getvalue()

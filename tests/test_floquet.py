@@ -640,7 +640,7 @@ def test_stability_chart_rejects_bad_grids():
         stability_chart(CAB, "heave", [1.0], [0.02, 0.01])
     with pytest.raises(ParameterError, match=r"^pattern = 'twist': must be one of"):
         stability_chart(CAB, "twist", [1.0], [0.01])
-    with pytest.raises(ParameterError, match=r"points: at most 40000"):
+    with pytest.raises(ParameterError, match=r"a grid of .* points, at most 40000"):
         stability_chart(CAB, "heave", np.linspace(1, 2, 300), np.linspace(0, 0.04, 300))
 
 

@@ -287,3 +287,65 @@ def test_every_malformed_parameter_file_is_refused_naming_the_field(case):
     except ParameterError as e:
         names = [str(p) for p in path if isinstance(p, str)]
         assert any(name in str(e) for name in names), (names, str(e))
+
+
+# ----------------------------------------------------------------------------- library
+def _library_corpus():
+    import numpy as np
+
+    from cabctl import simulate
+    from cabctl.excitation import Sine
+    from cabctl.floquet import frequency_response, stability, stability_chart
+    from cabctl.linear.response import transmissibility
+    from cabctl.sim.batch import sweep
+
+    cab = CabParams.default()
+    sine = Sine(amplitude_m=0.01, frequency_hz=1.0, pattern="heave")
+    calls = {
+        "simulate dt": lambda x: simulate(cab, sine, t_end=0.1, dt=x),
+        "simulate control_period": lambda x: simulate(cab, sine, t_end=0.1, control_period=x),
+        "simulate record_every": lambda x: simulate(cab, sine, t_end=0.1, record_every=x),
+        "simulate t_end": lambda x: simulate(cab, sine, t_end=x),
+        "simulate memory_limit_mb": lambda x: simulate(cab, sine, t_end=0.1, memory_limit_mb=x),
+        "sweep t_end": lambda x: sweep(cab, sine, [None], t_end=x),
+        "sweep threads": lambda x: sweep(cab, sine, [None], t_end=0.1, threads=x),
+        "stability settle_periods": lambda x: stability(cab, sine, settle_periods=x),
+        "frequency_response ds": lambda x: frequency_response(
+            cab, "heave", 0.005, (0.5, 0.6), ds=x, switch=False
+        ),
+        "stability_chart workers": lambda x: stability_chart(
+            cab, "heave", [1.0, 1.1], [0.01, 0.02], workers=x
+        ),
+        "transmissibility f_max_hz": lambda x: transmissibility(cab, f_max_hz=x),
+        "stability_chart amplitudes_m": lambda x: stability_chart(
+            cab, "heave", np.linspace(0.5, 2, 300), [*np.linspace(0.01, 0.02, 299), x]
+        ),
+    }
+    values = [1e308, -1e308, 1e-308, math.nan, math.inf, 10**400]
+    return [(name, call, value) for name, call in calls.items() for value in values]
+
+
+LIBRARY_CORPUS = _library_corpus()
+
+
+@pytest.mark.parametrize(
+    "case", LIBRARY_CORPUS, ids=[f"{name}={value!r:.8}" for name, _, value in LIBRARY_CORPUS]
+)
+def test_every_number_that_sizes_work_is_checked_before_it_is_used(case):
+    """Durations, steps, counts and grids at the ends of the float range: a clear refusal
+    (a ParameterError naming the argument, a TypeError for a count that is not one), never
+    an overflow, a hang or a numpy warning."""
+    import warnings
+
+    from cabctl.core.errors import SimulationError
+
+    name, call, value = case
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        try:
+            call(value)
+        except (ParameterError, TypeError) as e:
+            argument = name.split()[-1]
+            assert argument in str(e) or "t_end" in str(e), str(e)
+        except SimulationError:
+            pass  # a valid request whose run leaves what a cab can do

@@ -125,12 +125,19 @@ def test_a_users_law_by_module_and_by_file(tmp_path, monkeypatch):
     ("spec", "message"),
     [
         ("skyhok", r"unknown law 'skyhok' \(did you mean 'skyhook'\?\); expected one of passive"),
-        ("skyhook_on_off:k_skyy=3", r"SkyhookOnOff has no field 'k_skyy' \(did you mean 'k_sky'"),
-        ("passive_soft:k_z=3", r"PassiveSoft has no field 'k_z'; its fields: actuator"),
+        (
+            "skyhook_on_off:k_skyy=3",
+            r"SkyhookOnOff takes k_sky \[N s/m\], actuator.time_constant_s \[s\], "
+            r"actuator.rate_limit \[N s/m/s\]; got k_skyy \(did you mean 'k_sky'",
+        ),
+        ("passive_soft:k_z=3", r"PassiveSoft takes no field; got k_z"),
         ("skyhook_on_off:k_sky", r"'k_sky' is not key=value"),
         ("passive:k_z=1/soft", r"mixes numbers and words"),
         ("triggered:base=skyhook(", r"a '\(' without its '\)'"),
-        ("skyhook_on_off:actuator.lag=0.1", r"actuator has no field 'lag'"),
+        (
+            "skyhook_on_off:actuator.lag=0.1",
+            r"actuator: DamperActuator takes time_constant_s \[s\], .*; got lag",
+        ),
         ("no_such_module_here:Law", r"cannot import 'no_such_module_here'"),
         ("cabctl.core.errors:ParameterError", r"has no control law 'ParameterError'"),
         ("/nowhere/laws.py:Law", r"no file '/nowhere/laws.py'"),

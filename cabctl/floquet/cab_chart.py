@@ -19,7 +19,7 @@ from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.progress import progress_for
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
-from cabctl.core.validation import check_choice, check_number
+from cabctl.core.validation import check_choice, check_count, check_number
 from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
 from cabctl.floquet.cab_period_map import state_chunk, variational_chunk
@@ -315,8 +315,8 @@ def draw_marks(ax, marks: dict, low: float, high: float, label_at=None, ha="left
 def _check_grid(name: str, values, unit: str, positive: bool) -> np.ndarray:
     try:
         items = [float(v) for v in np.asarray(values, dtype=float).ravel()]
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: expected numbers [{unit}]") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name}: expected finite numbers [{unit}]") from None
     if not items:
         raise ParameterError(f"{name}: expected at least one value [{unit}]")
     for i, v in enumerate(items):
@@ -394,11 +394,15 @@ def stability_chart(
     a = _check_grid("amplitudes_m", amplitudes_m, "m", positive=False)
     if f.size * a.size > MAX_CHART_POINTS:
         raise ParameterError(
-            f"grid of {f.size} x {a.size} = {f.size * a.size} points: at most {MAX_CHART_POINTS}"
+            f"frequencies_hz x amplitudes_m: a grid of {f.size} x {a.size} = "
+            f"{f.size * a.size} points, at most {MAX_CHART_POINTS}"
         )
     k = resolve_damping(params, damping)
+    workers = check_count("workers", workers)
+    if workers > 256:
+        raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
     if on_plan is not None:
-        workers_used = max(1, min(int(workers), f.size * a.size))
+        workers_used = min(workers, f.size * a.size)
         on_plan(
             WorkPlan(
                 "stability chart",

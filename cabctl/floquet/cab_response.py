@@ -355,6 +355,8 @@ def frequency_response(
     """
     pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
+    # a step below 1e-4 of the span's arclength would take a million points
+    ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
     k = resolve_damping(params, damping)
     if on_plan is not None:
         on_plan(branch_plan((f0, f1)))

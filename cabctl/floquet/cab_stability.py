@@ -66,6 +66,7 @@ from cabctl.linear.modes import motion_name
 
 __all__ = [
     "CONTINUATION_ITERATIONS",
+    "MAX_SETTLE_PERIODS",
     "ORBIT_SECONDS",
     "RECURRENCE_PERIODS",
     "Stability",
@@ -81,6 +82,9 @@ __all__ = [
 #: 24-36 mm at 1.0-1.4 Hz on a loaded two-core machine; for sizing work before it starts
 #: (:class:`cabctl.core.work.WorkPlan`).
 ORBIT_SECONDS = 0.07
+#: Most forcing periods a settling may be asked for [-]: 10 000 periods of a 1 Hz sine
+#: take about 15 s here (1000 took 1.4 s), a 0.1 Hz one ten times longer.
+MAX_SETTLE_PERIODS = 10_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -262,7 +266,9 @@ def stability(
             raise ParameterError(f"x_guess: expected 12 finite numbers (the state), got {guess}")
         return search.verdict(search.shoot(guess), 0, "Newton's method from the guess")
     if settle_periods is not None:
-        periods = check_number("settle_periods", settle_periods, "-", nonnegative=True)
+        periods = check_number(
+            "settle_periods", settle_periods, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
+        )
         if periods != int(periods):
             raise ParameterError(
                 f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"

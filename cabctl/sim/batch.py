@@ -12,6 +12,7 @@ from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout
+from cabctl.core.resources import check_steps
 from cabctl.core.validation import check_count, check_number
 from cabctl.excitation import Excitation
 from cabctl.sim.engine import (
@@ -209,6 +210,7 @@ def sweep(
     settings = RunSettings.resolve(
         settings, dt=dt, control_period=control_period, bump_stops=bump_stops, compiled=compiled
     )
+    check_steps(f"t_end = {t_end:g} s at dt = {settings.dt:g} s", t_end / settings.dt)
     threads = check_count("threads", threads)
     names = metric_names(metrics)
     exc_list = _as_list(excitations)

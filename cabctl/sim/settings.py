@@ -53,8 +53,12 @@ class RunSettings:
     compiled: bool = True
 
     def __post_init__(self) -> None:
-        dt = check_number("dt", self.dt, "s", positive=True)
-        period = check_number("control_period", self.control_period, "s", positive=True)
+        # a step below a microsecond resolves nothing a cab does; a control period beyond a
+        # second controls nothing: both bound the step counts made from them
+        dt = check_number("dt", self.dt, "s", positive=True, minimum=1e-6)
+        period = check_number(
+            "control_period", self.control_period, "s", positive=True, maximum=1.0
+        )
         ratio = period / dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ParameterError(
