@@ -164,14 +164,27 @@ def parametric_variational_chunk(params: CabParams, axis: str, bump_stops: bool)
     input ``cab`` (``(z, t, p, h, cab) -> (z, t)``, ``cab`` laid out by ``layout``), built
     on the parametric :class:`~cabctl.model.nonlinear.CabModel`, so one library serves every cab of
     ``params``'s :func:`~cabctl.cab.vector.structure_key`."""
+    return _parametric(
+        _PARAMETRIC_CHUNKS,
+        _variational_chain,
+        "cab_variational_parametric",
+        params,
+        axis,
+        bump_stops,
+    )
+
+
+def _parametric(cache: dict, chain, name: str, params: CabParams, axis: str, bump_stops: bool):
+    """``(chunk, layout)`` of ``chain`` on the parametric model of ``params``'s structure,
+    built once per process (``cache``, by structure, axis and bump stops)."""
     key = (structure_key(params), axis, bool(bump_stops))
     with _PARAMETRIC_LOCK:
-        built = _PARAMETRIC_CHUNKS.get(key)
+        built = cache.get(key)
     if built is None:
         model = CabModel(params, bump_stops=bump_stops, parametric=True)
-        chunk = _variational_chain(_forced_rhs(model, axis), f"cab_variational_parametric_{axis}")
+        chunk = chain(_forced_rhs(model, axis), f"{name}_{axis}")
         with _PARAMETRIC_LOCK:
-            built = _PARAMETRIC_CHUNKS.setdefault(key, (chunk, model.cab_layout))
+            built = cache.setdefault(key, (chunk, model.cab_layout))
     return built
 
 
@@ -226,15 +239,9 @@ _PARAMETRIC_STATE_CHUNKS: dict[tuple, tuple] = {}
 def parametric_state_chunk(params: CabParams, axis: str, bump_stops: bool):
     """``(chunk, layout)``: :func:`state_chunk` with the cab's numbers as its last input
     ``cab`` (as :func:`parametric_variational_chunk`), one library per structure."""
-    key = (structure_key(params), axis, bool(bump_stops))
-    with _PARAMETRIC_LOCK:
-        built = _PARAMETRIC_STATE_CHUNKS.get(key)
-    if built is None:
-        model = CabModel(params, bump_stops=bump_stops, parametric=True)
-        chunk = _state_chain(_forced_rhs(model, axis), f"cab_state_parametric_{axis}")
-        with _PARAMETRIC_LOCK:
-            built = _PARAMETRIC_STATE_CHUNKS.setdefault(key, (chunk, model.cab_layout))
-    return built
+    return _parametric(
+        _PARAMETRIC_STATE_CHUNKS, _state_chain, "cab_state_parametric", params, axis, bump_stops
+    )
 
 
 def _state_chain(rhs: ca.Function, name: str):
