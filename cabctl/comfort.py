@@ -59,6 +59,7 @@ import numpy as np
 
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import new_figure
+from cabctl.core.rational import rational_response
 from cabctl.core.signals import AXES
 from cabctl.core.validation import check_choice, check_number
 
@@ -294,7 +295,7 @@ def weighting_magnitude(name: str, frequency) -> np.ndarray:
     s = 2j * np.pi * np.asarray(frequency, dtype=float)
     h = np.ones_like(s)
     for _, b, a, _ in _sections(name):
-        h = h * np.polyval(b, s) / np.polyval(a, s)
+        h = h * rational_response(b, a, s)
     return np.abs(h)
 
 

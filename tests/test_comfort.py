@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from decimal import Decimal
 from types import SimpleNamespace
 
@@ -516,3 +517,19 @@ def test_plot_weightings_with_the_digital_filters():
     x0, x1 = band.get_x(), band.get_x() + band.get_width()
     assert (x0, x1) == pytest.approx((0.5, 80.0))
     assert [t.get_text() for t in fig.legends[0].get_texts()] == [*labels, "0.5-80 Hz (Wk, Wd, We)"]
+
+
+@pytest.mark.parametrize("name", cf.WEIGHTINGS)
+def test_weighting_magnitude_over_the_whole_float_range_warns_nothing(name):
+    """From 1e-300 to 1e307 Hz: no warning (errors here; the product of polyvals overflowed
+    to inf/inf = nan above about 1e153 Hz), finite and not negative; inside the Annex A
+    range the values are the ones the direct product gives (1e-12 relative)."""
+    f = np.geomspace(1e-300, 1e307, 300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        magnitude = cf.weighting_magnitude(name, f)
+    assert np.isfinite(magnitude).all() and (magnitude >= 0.0).all()
+    band = np.geomspace(0.01, 1000.0, 41)
+    np.testing.assert_allclose(
+        cf.weighting_magnitude(name, band), np.abs(_annex_a(name, band)), rtol=1e-12
+    )

@@ -9,6 +9,7 @@ import re
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import numpy as np
 import pytest
@@ -799,3 +800,16 @@ def test_the_older_kind_name_sweep_reads_as_a_chirp():
     spec = "amplitude=0.004,f_start=0.5,f_end=5,duration=20,law=log"
     assert parse_excitation(f"sweep:{spec}") == parse_excitation(f"chirp:{spec}")
     assert parse_excitation(f"sweep:{spec}").to_spec().startswith("chirp:")
+
+
+def test_chassis_transfer_over_the_whole_float_range_warns_nothing():
+    """From 1e-300 to 1e307 Hz: no warning (errors here), static following (H = 1) at the
+    bottom and the damper's roll-off ``2 zeta w_n / s`` at the top (1e-12 relative)."""
+    f = np.geomspace(1e-300, 1e307, 200)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        h = chassis_transfer(f, 1.8, 0.25)
+    assert np.isfinite(h).all()
+    assert h[0] == pytest.approx(1.0, rel=1e-12)
+    s = 2j * np.pi * f[-1]
+    assert h[-1] == pytest.approx(2 * 0.25 * 2 * np.pi * 1.8 / s, rel=1e-12)

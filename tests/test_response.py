@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import warnings
+
 import control
 import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, linear
 from cabctl.core.signals import AXES, FRAME_PATTERNS, SEAT_OUTPUTS, frame_input_names
-from cabctl.linear.response import pattern_weights, transmissibility
+from cabctl.linear.models import second_order
+from cabctl.linear.response import (
+    MAX_FREQUENCY_HZ,
+    ZERO_RESPONSE,
+    pattern_weights,
+    transmissibility,
+)
 
 
 def test_heave_of_the_symmetric_cab_is_the_base_excited_oscillator():
@@ -134,3 +142,85 @@ def test_the_peaks_leave_out_an_axis_a_pattern_does_not_move():
     for pattern, by_axis in peaks.items():
         for axis, v in by_axis.items():
             assert v["peak"] >= ZERO_RESPONSE, (pattern, axis)
+
+
+def _interconnection(p, pattern):
+    """python-control's frame-acceleration-to-seat system of a pattern (double integrator
+    into the general plant), for second opinions."""
+    plant = linear.general_state_space(p)
+    wd, wv = pattern_weights(pattern)
+    disp, vel = frame_input_names()
+    frame = control.ss(
+        [[0, 1], [0, 0]],
+        [[0], [1]],
+        np.vstack([np.outer(wd, [1, 0]), np.outer(wv, [0, 1])]),
+        0,
+        inputs=["a"],
+        outputs=disp + vel,
+        states=["g", "gdot"],
+        name="frame",
+    )
+    return control.interconnect([frame, plant], inplist=["a"], outlist=list(SEAT_OUTPUTS))
+
+
+@pytest.mark.filterwarnings("ignore:Unused:UserWarning")
+def test_high_frequencies_warn_nothing_and_agree_with_python_control():
+    """Up to 1e12 Hz no floating-point warning (they are errors here) and every point of
+    every axis a pattern moves agrees with python-control's ``frequency_response`` of the
+    interconnection to 1e-9 relative (measured: 6e-11 at worst), the high-frequency tail
+    (|T| ~ 1e-13 at 1e12 Hz) included."""
+    p = CabParams.default()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tr = transmissibility(p, f_min_hz=0.1, f_max_hz=1e12, n=53)
+        tr.plot().canvas.draw()  # the figure of the range draws without a warning too
+    for pattern in FRAME_PATTERNS:
+        ref = control.frequency_response(_interconnection(p, pattern), tr.omega).complex
+        ref = ref.reshape(3, -1)
+        got = tr.response[pattern]
+        assert np.isfinite(got).all() and np.isfinite(ref).all()
+        for j in range(3):
+            if np.abs(ref[j]).max() < ZERO_RESPONSE:  # an axis the pattern does not move
+                continue
+            np.testing.assert_allclose(got[j], ref[j], rtol=1e-9, atol=0.0)
+
+
+@pytest.mark.parametrize("model", ["general", "eq10"])
+def test_the_whole_float_range_of_frequency_is_finite_and_asymptotic(model):
+    """From 1e-300 Hz to MAX_FREQUENCY_HZ: no warning, finite values; at the bottom the
+    static deflection, ``T -> S K^-1 B_g w_d`` (rigid following, heave z = 1, for the general
+    model), at the top the dampers alone pass the motion,
+    ``T s -> S M^-1 B_v w_v`` (the next term is smaller by ``|D| / (|M| w)``, below 1e-15
+    from 1e20 Hz). Underflow (to 0 or subnormal) is not a warning numpy shows, nor one
+    here."""
+    p = CabParams.default()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tr = transmissibility(p, f_min_hz=1e-300, f_max_hz=MAX_FREQUENCY_HZ, n=200, model=model)
+    assert tr.frequency_hz[-1] == MAX_FREQUENCY_HZ
+    sm = second_order(p, model)
+    top = tr.frequency_hz > 1e20
+    for pattern, resp in tr.response.items():
+        assert np.isfinite(resp).all(), pattern
+        _, wv = pattern_weights(pattern)
+        tail = sm.seat_map @ np.linalg.solve(sm.mass, sm.frame_damping @ wv)
+        s = 2j * np.pi * tr.frequency_hz[top]
+        np.testing.assert_allclose(
+            resp[:, top] * s, tail[:, None] * np.ones(s.size), rtol=1e-12, atol=1e-12
+        )
+        wd, _ = pattern_weights(pattern)
+        static = sm.seat_map @ np.linalg.solve(sm.stiffness, sm.frame_stiffness @ wd)
+        np.testing.assert_allclose(resp[:, 0], static, rtol=1e-12, atol=1e-12)
+    if model == "general":  # exact for any layout: the cab follows a slow heave rigidly
+        assert tr.response["heave"][2, 0] == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("field", ["f_min_hz", "f_max_hz"])
+def test_a_frequency_beyond_the_float_range_of_omega_is_refused(field):
+    """Above MAX_FREQUENCY_HZ the angular frequency 2 pi f is not a finite float: refused
+    with the field, the value and the unit."""
+    kwargs = {"f_min_hz": 1.0, "f_max_hz": 1e308}
+    if field == "f_min_hz":
+        kwargs = {"f_min_hz": 1e308, "f_max_hz": 1.5e308}
+    with pytest.raises(ParameterError, match=rf"{field} = 1e\+308 \[Hz\]: must be <= 2\.86"):
+        transmissibility(CabParams.default(), **kwargs)

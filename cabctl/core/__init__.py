@@ -6,7 +6,8 @@ axes, states, inputs, sensors, outputs, frame patterns), :mod:`~cabctl.core.kine
 (skew matrices, rotations, point Jacobians, the rigid-body mass matrix),
 :mod:`~cabctl.core.layout` (named vectors), :mod:`~cabctl.core.files` (reading the files
 a user gives), :mod:`~cabctl.core.resources` (memory and step budgets),
-:mod:`~cabctl.core.text` (text tables), :mod:`~cabctl.core.plotting` (shared figure
+:mod:`~cabctl.core.text` (text tables), :mod:`~cabctl.core.rational` (rational functions
+of s without overflow), :mod:`~cabctl.core.plotting` (shared figure
 helpers; matplotlib loads with the first figure) and :mod:`~cabctl.core.progress` (the
 progress line on a terminal, the ``progress=`` argument, the compile notice).
 """

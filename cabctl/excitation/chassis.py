@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cabctl.core.rational import rational_response
 from cabctl.core.validation import check_number
 
 __all__ = ["chassis_transfer", "frame_response"]
@@ -40,7 +41,7 @@ def chassis_transfer(frequency_hz, chassis_hz: float, chassis_damping: float) ->
     w = 2.0 * np.pi * f_n
     omega = 2.0 * np.pi * np.atleast_1d(np.asarray(frequency_hz, dtype=float))
     s = 1j * omega
-    h = (2.0 * zeta * w * s + w**2) / (s**2 + 2.0 * zeta * w * s + w**2)
+    h = rational_response([2.0 * zeta * w, w**2], [1.0, 2.0 * zeta * w, w**2], s)
     return h.reshape(np.shape(frequency_hz))
 
 

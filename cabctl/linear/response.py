@@ -7,6 +7,13 @@ plane), ``torsion`` (left up, right down: frame torsion), ``lateral`` and ``long
 frame acceleration [m/s^2] of the pattern, ``T(jw) = (G_g(jw) w + jw G_v(jw) w) / (jw)^2``
 with ``G_g``, ``G_v`` the model's responses to frame displacement and velocity and ``w`` the
 pattern's weights.
+
+It is evaluated from the second-order form ``M q'' + D q' + K q = B_g g + B_v g'`` without
+forming ``(jw)^2`` on its own, which overflows above about 1e153 Hz and underflows below about
+1e-162 Hz: ``T = S (M s^2 + D s + K)^-1 (B_g w_d + s B_v w_v)`` for ``|s| <= 1`` and the
+same divided through by ``s^2``, ``T = S (M + D/s + K/s^2)^-1 (B_g w_d/s^2 + B_v w_v/s)``,
+above (``s = jw``, ``S`` the seat map), so every frequency whose angular frequency is a
+finite float gives a finite value without a floating-point warning.
 """
 
 from __future__ import annotations
@@ -21,16 +28,21 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import MODEL_NAMES, new_figure
 from cabctl.core.signals import (
     AXES,
-    FORCE_INPUTS,
     FRAME_PATTERNS,
     MOUNT_NAMES,
     SEAT_OUTPUTS,
     frame_input_names,
 )
 from cabctl.core.validation import check_choice, check_number
-from cabctl.linear.models import second_order, to_state_space
+from cabctl.linear.models import SecondOrderModel, second_order
 
-__all__ = ["ZERO_RESPONSE", "Transmissibility", "pattern_weights", "transmissibility"]
+__all__ = [
+    "MAX_FREQUENCY_HZ",
+    "ZERO_RESPONSE",
+    "Transmissibility",
+    "pattern_weights",
+    "transmissibility",
+]
 
 
 def pattern_weights(pattern: str, axes=AXES) -> tuple[np.ndarray, np.ndarray]:
@@ -66,6 +78,10 @@ def pattern_weights(pattern: str, axes=AXES) -> tuple[np.ndarray, np.ndarray]:
 #: Largest transmissibility [-] that counts as no response: the round-off of a pattern
 #: that, by symmetry, does not move a seat axis (exactly zero in exact arithmetic).
 ZERO_RESPONSE = 1e-9
+
+#: Highest frequency [Hz] a transmissibility is evaluated at: the largest whose angular
+#: frequency ``2 pi f`` [rad/s] is a finite float.
+MAX_FREQUENCY_HZ = float(np.finfo(float).max / (2 * np.pi))
 
 
 @dataclass(frozen=True)
@@ -137,6 +153,8 @@ class Transmissibility:
         """
         fig = new_figure(13.0, 7.0)
         axes = fig.subplots(2, 3, sharex=True)
+        for ax in axes.flat:  # the computed range, no margin: past ~1e300 Hz it overflows
+            ax.set_xmargin(0.0)
         for pattern, resp in self.response.items():
             for j in range(len(AXES)):
                 mag = np.abs(resp[j])
@@ -176,30 +194,62 @@ def transmissibility(
     patterns : sequence of str
         Names from :data:`cabctl.core.signals.FRAME_PATTERNS`.
     f_min_hz, f_max_hz : float
-        Frequency range [Hz], log-spaced.
+        Frequency range [Hz], log-spaced, positive and at most :data:`MAX_FREQUENCY_HZ`.
     n : int
         Number of frequencies.
     model : str
         ``"general"`` or ``"eq10"``.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown pattern or a frequency range that is not positive, finite, increasing
+        and at most :data:`MAX_FREQUENCY_HZ`.
     """
-    f_min = check_number("f_min_hz", f_min_hz, "Hz", positive=True)
-    f_max = check_number("f_max_hz", f_max_hz, "Hz", positive=True)
+    f_min = check_number("f_min_hz", f_min_hz, "Hz", positive=True, maximum=MAX_FREQUENCY_HZ)
+    f_max = check_number("f_max_hz", f_max_hz, "Hz", positive=True, maximum=MAX_FREQUENCY_HZ)
     if f_min >= f_max:
         raise ParameterError(f"f_min_hz = {f_min:g} [Hz] must be below f_max_hz = {f_max:g} [Hz]")
+    patterns = [check_choice("pattern", pattern, FRAME_PATTERNS) for pattern in patterns]
     freq = np.logspace(np.log10(f_min), np.log10(f_max), int(n))
-    sys = to_state_space(second_order(p, model))
-    jw = 2j * np.pi * freq
-    out_idx = [sys.output_labels.index(o) for o in SEAT_OUTPUTS]
-    n_force = len(FORCE_INPUTS)
-    n_frame = len(frame_input_names()[0])
-    G = sys.horner(jw)[out_idx]  # (3, n_inputs, n_freq)
-    Gd = G[:, n_force : n_force + n_frame]
-    Gv = G[:, n_force + n_frame :]
+    # logspace's last point can round a hair past f_max, which overflows 2 pi f at the top
+    freq = np.clip(freq, f_min, f_max)
+    sm = second_order(p, model)
+    s = 2j * np.pi * freq
     response = {}
     for pattern in patterns:
-        pattern = check_choice("pattern", pattern, FRAME_PATTERNS)
         wd, wv = pattern_weights(pattern)
-        response[pattern] = (
-            np.einsum("oif,i->of", Gd, wd) / jw**2 + np.einsum("oif,i->of", Gv, wv) / jw
-        )
-    return Transmissibility(frequency_hz=freq, response=response, model=sys.name)
+        response[pattern] = _seat_per_frame_acceleration(sm, s, wd, wv)
+    return Transmissibility(frequency_hz=freq, response=response, model=sm.label)
+
+
+def _seat_per_frame_acceleration(
+    sm: SecondOrderModel, s: np.ndarray, wd: np.ndarray, wv: np.ndarray
+) -> np.ndarray:
+    """Seat acceleration per frame acceleration [-] of the pattern ``(wd, wv)`` at ``s``.
+
+    With the frame displacement ``g = w_d a / s^2`` and velocity ``g' = w_v a / s``, the seat
+    acceleration ``S s^2 q`` is ``S (M s^2 + D s + K)^-1 (B_g w_d + s B_v w_v) a``; above
+    ``|s| = 1`` numerator and denominator are divided by ``s^2``, so no power of ``s`` is
+    formed that could overflow, nor one that could underflow to zero and be divided by.
+
+    Returns
+    -------
+    ndarray
+        Complex, shape (3, len(s)): seat x, y, z.
+    """
+    stiff = sm.frame_stiffness @ wd  # generalized force per frame displacement
+    damp = sm.frame_damping @ wv  # generalized force per frame velocity
+    M, D, K = sm.mass, sm.damping, sm.stiffness
+    lhs = np.empty((s.size, *M.shape), dtype=complex)
+    rhs = np.empty((s.size, M.shape[0]), dtype=complex)
+    high = np.abs(s) > 1.0
+    low = ~high
+    r = 1.0 / s[high]  # |r| < 1
+    lhs[high] = M + D * r[:, None, None] + K * (r * r)[:, None, None]
+    rhs[high] = stiff * (r * r)[:, None] + damp * r[:, None]
+    sl = s[low]  # |sl| <= 1
+    lhs[low] = M * (sl * sl)[:, None, None] + D * sl[:, None, None] + K
+    rhs[low] = stiff + damp * sl[:, None]
+    q_acc = np.linalg.solve(lhs, rhs[..., None])[..., 0]  # s^2 q per frame acceleration
+    return sm.seat_map @ q_acc.T
