@@ -1,7 +1,7 @@
-"""``python -m cabctl``."""
+"""``python -m cabctl``: the ``cabctl`` program (:func:`cabctl.cli.console`)."""
 
 import sys
 
-from cabctl.cli import main
+from cabctl.cli import console
 
-sys.exit(main())
+sys.exit(console())

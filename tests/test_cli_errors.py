@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 import warnings
 from pathlib import Path
@@ -512,40 +514,181 @@ def test_parameter_files_that_are_not_parameter_files(tmp_path, out, make, match
 
 
 # ------------------------------------------------------------------- interrupts
-def _interrupted(tmp_path, out, sig) -> subprocess.CompletedProcess:
-    """Start a long ``cabctl simulate --out out`` (10 min of road: seconds of work, while
-    the suppression scenarios take well under a second once compiled), wait until it is
-    working, send ``sig``."""
-    road = "road:class=C,speed_kmh=60,seed=1"
-    argv = ["simulate", "--excitation", road, "--t-end", "600", "--record-every", "100"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "cabctl", *argv, "--out", str(out)],
+#: How long a phase of a run may take to be reached on two busy cores [s]: a generous
+#: deadline, not a timing the test depends on (it waits for what it can see).
+DEADLINE = 240.0
+
+#: The bit of SIGTERM in /proc/PID/status's SigCgt mask: set once cabctl's handlers are in
+#: (Python itself catches SIGINT only).
+_SIGTERM_CAUGHT = 1 << (signal.SIGTERM - 1)
+
+#: A run long enough never to end before its signal: 10 min of road (seconds of work).
+ROAD = "road:class=C,speed_kmh=60,seed=1"
+
+
+def _status(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text()
+    except (FileNotFoundError, ProcessLookupError):
+        return ""
+
+
+def handlers_installed(proc) -> bool:
+    """Whether cabctl's signal handlers are in (SIGTERM caught, per /proc)."""
+    found = re.search(r"^SigCgt:\s*([0-9a-f]+)", _status(proc.pid), re.M)
+    return bool(found and int(found.group(1), 16) & _SIGTERM_CAUGHT)
+
+
+def mapped(proc, text: str) -> bool:
+    """Whether a file whose path contains ``text`` is mapped into the process (a loaded
+    extension module or compiled library)."""
+    try:
+        return text in Path(f"/proc/{proc.pid}/maps").read_text()
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
+def _staged_files(parent: Path) -> list[Path]:
+    return [f for t in parent.glob(TEMP_PREFIX + "*") for f in t.iterdir()]
+
+
+#: The phases of a run, each the observable state the test waits for before it signals:
+#: the handlers in (then the command line's imports and the parsing follow); numpy loaded
+#: (the command's own imports: numpy, CasADi, python-control, matplotlib); a build in an
+#: empty cache (the compiler runs); the compiled library of a warm cache mapped (the run);
+#: a first output file staged (the figure and the histories being written).
+PHASES = {
+    "parsing": lambda proc, cache, out: handlers_installed(proc),
+    "imports": lambda proc, cache, out: mapped(proc, "numpy"),
+    "compile": lambda proc, cache, out: any(cache.glob("*.tmp")),
+    "run": lambda proc, cache, out: mapped(proc, str(cache)),
+    "outputs": lambda proc, cache, out: bool(_staged_files(out.parent)),
+}
+
+
+def start_cabctl(argv, cache: Path) -> subprocess.Popen:
+    """``python -m cabctl ARGV`` with ``cache`` as its CABCTL_CACHE, SIGINT as a terminal
+    delivers it."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "cabctl", *map(str, argv)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, "CABCTL_CACHE": str(cache)},
         preexec_fn=_default_sigint,
     )
-    deadline = time.monotonic() + 60
-    while not temporaries(out.parent) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert temporaries(out.parent), "the temporary folder never appeared"
-    time.sleep(0.5)  # into the simulations
-    proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=60)
+
+
+def wait_for(proc, condition, what: str) -> None:
+    """Poll ``condition()`` every 5 ms until it holds; fail if the process ends first or
+    :data:`DEADLINE` passes."""
+    deadline = time.monotonic() + DEADLINE
+    while not condition():
+        if proc.poll() is not None:
+            _, err = proc.communicate()
+            pytest.fail(f"the run ended ({proc.returncode}) before {what}: {err[-2000:]}")
+        assert time.monotonic() < deadline, f"{what}: not within {DEADLINE:g} s"
+        time.sleep(0.005)
+
+
+def interrupt_at(phase: str, sig, out: Path, cache: Path, delay: float = 0.0):
+    """Run a long ``cabctl simulate --out out``, wait for ``phase`` (:data:`PHASES`), then
+    ``delay`` more seconds, send ``sig``; the finished process."""
+    t_end = "20" if phase == "outputs" else "600"  # outputs: the run must reach them
+    argv = ["simulate", "--excitation", ROAD, "--t-end", t_end, "--record-every", "100"]
+    proc = start_cabctl([*argv, "--out", out], cache)
+    try:
+        wait_for(proc, lambda: PHASES[phase](proc, cache, out), phase)
+        if delay:
+            time.sleep(delay)
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=DEADLINE)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
 
-@pytest.mark.parametrize(
-    ("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"]
-)
-@pytest.mark.slow
-def test_interrupt(tmp_path, out, sig, status):
-    before, parent = snapshot(out), snapshot(out.parent)
-    res = _interrupted(tmp_path, out, sig)
-    assert_one_error(res, status, match=r"^error: interrupted$")
+def assert_interrupted(res, sig, out: Path, before: dict, cache: Path) -> None:
+    """One ``error: interrupted`` line, 128 + the signal, nothing on stdout, ``--out`` and
+    its parent as they were (``before``: no temporaries), and the cache holds whole entries
+    only (a library with its sidecar, no build left over)."""
+    assert_one_error(res, 128 + sig, match=r"^error: interrupted$")
     assert res.stdout == ""
-    assert snapshot(out) == before
-    assert snapshot(out.parent) == parent  # the temporary folder is gone
+    assert snapshot(out.parent) == before  # --out as it was, no temporary folder left
+    if cache.exists():
+        assert not list(cache.glob("*.tmp")), sorted(cache.iterdir())
+        libraries = {p.stem for p in cache.glob("*.so")}
+        assert libraries == {p.stem for p in cache.glob("*.json")}, sorted(cache.iterdir())
+
+
+@pytest.fixture(scope="module")
+def warm_cache(tmp_path_factory) -> Path:
+    """A cache holding the libraries ``cabctl simulate`` of :data:`ROAD` needs."""
+    cache = tmp_path_factory.mktemp("warm") / "cache"
+    argv = ["simulate", "--excitation", ROAD, "--t-end", "1", "--quiet"]
+    proc = start_cabctl(argv, cache)
+    _, err = proc.communicate(timeout=DEADLINE)
+    assert proc.returncode == 0, err
+    return cache
+
+
+SIGNALS = [signal.SIGINT, signal.SIGTERM]
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("phase", ["parsing", "imports", "compile"])
+def test_an_interrupt_before_the_run_is_one_line(tmp_path, out, phase, sig):
+    """SIGINT or SIGTERM as the command line loads, as the command imports its libraries,
+    as it compiles into an empty cache: status 128 + the signal, the one line, nothing
+    written, no build left in the cache."""
+    cache, before = tmp_path / "cache", snapshot(out.parent)
+    res = interrupt_at(phase, sig, out, cache)
+    assert_interrupted(res, sig, out, before, cache)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", SIGNALS, ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("phase", ["run", "outputs"])
+def test_an_interrupt_in_the_run_or_its_outputs_is_one_line(tmp_path, out, warm_cache, phase, sig):
+    """The same while the compiled run goes and while its files are written."""
+    cache, before = tmp_path / "cache", snapshot(out.parent)
+    shutil.copytree(warm_cache, cache)
+    res = interrupt_at(phase, sig, out, cache)
+    assert_interrupted(res, sig, out, before, cache)
+
+
+def test_the_handlers_are_in_before_the_command_line_loads():
+    """``cabctl.cli`` loads nothing of the command line; ``console`` installs the handlers
+    before ``cabctl.cli.app`` is imported (seen by an import hook) and leaves the signals
+    ignored for the exit, so a signal from the first line of cabctl's own code on is
+    caught (only the interpreter's start, before it, is Python's)."""
+    code = textwrap.dedent(
+        """
+        import contextlib, io, signal, sys
+        before = set(sys.modules)
+        import cabctl.cli
+        new = sorted(m for m in set(sys.modules) - before if m.startswith("cabctl"))
+        assert new == ["cabctl", "cabctl.cli", "cabctl.core", "cabctl.core.errors",
+                       "cabctl.core.lazy"], new
+        seen = {}
+        class Spy:
+            def find_spec(self, name, path=None, target=None):
+                if name == "cabctl.cli.app":
+                    seen.update({s.name: signal.getsignal(s) for s in
+                                 (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)})
+        sys.meta_path.insert(0, Spy())
+        sys.argv = ["cabctl", "--help"]
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert cabctl.cli.console() == 0
+        from cabctl.cli.interrupts import Signals
+        assert {type(getattr(h, "__self__", None)) for h in seen.values()} == {Signals}, seen
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        """
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 # ----------------------------------------------------------------- in-process main

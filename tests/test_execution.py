@@ -6,7 +6,6 @@ from __future__ import annotations
 import io
 import os
 import signal
-import threading
 import time
 
 import pytest
@@ -54,33 +53,37 @@ def test_dask_local_cluster_gives_the_same_rows():
 
 @pytest.mark.slow
 def test_a_dask_worker_killed_mid_sweep_loses_no_point():
-    """Two workers; one is killed (SIGKILL) while batches run: the scheduler reschedules
-    its tasks, every point comes back exactly as computed, none twice from one batch."""
+    """Two workers; one is killed (SIGKILL) as soon as its first batch comes back, while
+    the others run: the scheduler reschedules its tasks, every point comes back exactly as
+    computed, none twice from one batch."""
     distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     )
+    got, killed = [], []
+
+    def collect_and_kill(rows):
+        got.extend(rows)
+        if not killed and any(r["metrics"]["pid"] == pids[0] for r in rows):
+            os.kill(pids[0], signal.SIGKILL)  # an observed state, not a moment
+            killed.append(len(got))
+
     try:
         with distributed.Client(cluster) as client:
             pids = list(client.run(os.getpid).values())
-        killer = threading.Timer(1.0, os.kill, args=(pids[0], signal.SIGKILL))
-        killer.start()
-        got = []
         run_batches(
             batches(list(range(60)), 3),
             slow_batch,
-            got.extend,
+            collect_and_kill,
             mode="dask",
             cluster=cluster.scheduler_address,
         )
-        killer.join()
     finally:
         cluster.close()
+    assert killed and killed[0] < 60, "the worker was not killed mid-sweep"
     assert sorted(r["inputs"]["i"] for r in got) == list(range(60))
     assert any(r["metrics"]["pid"] == pids[0] for r in got)  # it did work before dying
-    assert any(r["metrics"]["pid"] not in pids for r in got) or any(
-        r["metrics"]["pid"] == pids[1] for r in got
-    )
+    assert any(r["metrics"]["pid"] != pids[0] for r in got[killed[0] :])  # others finished
 
 
 def test_bad_modes_and_clusters_are_errors():

@@ -259,7 +259,7 @@ def test_an_interrupted_build_leaves_nothing_behind(sig, tmp_path):
         time.sleep(0.05)
     compiler = int(started.read_text())
     process.send_signal(sig)
-    _, err = process.communicate(timeout=60)
+    _, err = process.communicate(timeout=240)  # generous: a loaded machine is slow to unwind
     assert process.returncode in (-sig, 128 + sig), err
     deadline = time.monotonic() + 30  # a loaded machine reaps slowly
     while not gone(compiler) and time.monotonic() < deadline:

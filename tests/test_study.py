@@ -64,7 +64,7 @@ def test_threads_processes_and_dask_give_the_same_table(tmp_path):
     assert front.on_front.any() and len(front.values) == 4
 
 
-def _survivors(spec_file, wait_s: float = 5.0) -> list[int]:
+def _survivors(spec_file, wait_s: float = 60.0) -> list[int]:
     """The processes still running the study of ``spec_file`` after up to ``wait_s`` [s]."""
     deadline = time.time() + wait_s
     while True:
@@ -82,36 +82,79 @@ def _survivors(spec_file, wait_s: float = 5.0) -> list[int]:
         time.sleep(0.1)
 
 
+#: Points of the killed study.
+POINTS = 20
+
+
 @pytest.mark.slow
 def test_a_study_killed_midway_resumes_without_loss_or_duplicate(tmp_path):
-    spec_file = tmp_path / "spec.toml"
-    spec_file.write_text(
-        '[base]\nt_end = 1.0\n[sweep]\n"mounts.*.damping" = '
-        "[600.0, 700.0, 800.0, 900.0, 1000.0, 1100.0, 1200.0, 1300.0, 1400.0, 1500.0]\n"
-    )
+    # 20 points of 4 s: after the second row, the rest take about 0.8 s on two idle cores
+    # (rows 2 -> 20 measured 3.04 -> 3.81 s), and longer on busy ones: the kill, sent as
+    # soon as two rows are seen, lands mid-sweep with room to spare
+    spec_file = _study_spec(tmp_path)
     out = tmp_path / "study"
     cmd = sweep_command(spec_file, out, "--batch", "1")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        try:
-            if (out / STORE_NAME).exists() and len(table(out)) >= 2:
-                break
-        except sqlite3.OperationalError:  # the store is being made: no table or columns yet
-            pass
-        time.sleep(0.05)
+    _wait_for_rows(proc, out, 2)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert _survivors(spec_file) == [], "worker processes outlived the killed study"
     first = table(out)
-    assert 2 <= len(first) < 10
+    assert 2 <= len(first) < POINTS
     res = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     doc = json.loads(res.stdout)
-    assert doc["runs"] == 10 and doc["reused"] == len(first) and doc["new"] == 10 - len(first)
+    assert doc["runs"] == POINTS and doc["reused"] == len(first)
+    assert doc["new"] == POINTS - len(first)
     final = table(out)
-    assert len(final) == 10 and len({r[0] for r in final}) == 10
+    assert len(final) == POINTS and len({r[0] for r in final}) == POINTS
     assert set(first) <= set(final)  # the points finished before the kill are kept as they were
+
+
+def _study_spec(tmp_path) -> Path:
+    """A study of :data:`POINTS` points of 4 s each."""
+    damping = ", ".join(f"{600.0 + 50.0 * i:.1f}" for i in range(POINTS))
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text(f'[base]\nt_end = 4.0\n[sweep]\n"mounts.*.damping" = [{damping}]\n')
+    return spec_file
+
+
+def _wait_for_rows(proc, out, n: int) -> None:
+    """Poll the store until it holds ``n`` rows (a state, with a generous deadline)."""
+    deadline = time.time() + 240
+    while True:
+        assert proc.poll() is None, f"the study ended before {n} rows were seen"
+        assert time.time() < deadline, f"no {n} rows within 240 s"
+        try:
+            if (out / STORE_NAME).exists() and len(table(out)) >= n:
+                return
+        except sqlite3.OperationalError:  # the store is being made: no table or columns yet
+            pass
+        time.sleep(0.005)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_sweep_says_so_keeps_its_rows_and_resumes(tmp_path, sig):
+    """SIGINT or SIGTERM once the store holds two rows: one ``error: interrupted`` line,
+    128 + the signal, no worker left, the rows stored so far whole, and the same command
+    finishes the study reusing them."""
+    spec_file = _study_spec(tmp_path)
+    out = tmp_path / "study"
+    cmd = sweep_command(spec_file, out, "--batch", "1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_rows(proc, out, 2)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=240)
+    assert (proc.returncode, stdout, stderr) == (128 + sig, "", "error: interrupted\n")
+    assert _survivors(spec_file) == [], "worker processes outlived the interrupted study"
+    first = table(out)
+    assert 2 <= len(first) < POINTS and all(r[1] == "ok" for r in first)
+    res = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert (doc["runs"], doc["reused"]) == (POINTS, len(first))
+    assert set(first) <= set(table(out))
 
 
 FLOQUET = "floquet_growth_rate_per_s"

@@ -2,9 +2,10 @@
 
 Every command takes ``--params FILE.toml`` (default: the built-in cab), ``--json`` (stdout
 is one JSON document), ``--out DIR`` (figures and a JSON summary) and ``--quiet`` (no
-progress line, no compile notice on stderr; ``--json`` implies it). :func:`main` parses
+progress line, no compile notice on stderr; ``--json`` implies it). :func:`run` parses
 (:mod:`cabctl.cli.parser`), runs one command (:mod:`cabctl.cli.commands`), writes stdout
-and commits ``--out`` (:mod:`cabctl.cli.output`).
+and commits ``--out`` (:mod:`cabctl.cli.output`), under the signal handlers the entry
+points of :mod:`cabctl.cli` installed before this module loaded.
 
 Errors and exit status
 ----------------------
@@ -36,7 +37,7 @@ from cabctl.cli.output import Output, settle_stdout, write_stdout
 from cabctl.cli.parser import build_parser, check_options, check_paths
 from cabctl.core.progress import Progress, enable_notices
 
-__all__ = ["main"]
+__all__ = ["run"]
 
 
 def _run(argv: list[str] | None, signals: Signals, outputs: list[Output]) -> int:
@@ -112,29 +113,32 @@ def _close(outputs: list[Output]) -> None:
         out.close()
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status.
+def run(argv: list[str] | None, signals: Signals) -> int:
+    """Run the command line with ``signals`` installed; returns the exit status.
+
+    The entry points (:func:`cabctl.cli.main`, :func:`cabctl.cli.console`) install the
+    handlers before this module is imported and restore or settle them after.
 
     Parameters
     ----------
-    argv : list of str, optional
-        The arguments (default ``sys.argv[1:]``).
+    argv : list of str or None
+        The arguments (``None``: ``sys.argv[1:]``).
+    signals : Signals
+        The installed handlers of the run.
 
     Returns
     -------
     int
         0 on success; 2 on any error (one ``error:`` line on stderr, no traceback);
-        128 + the signal number after SIGINT (130), SIGTERM (143) or SIGHUP (129),
-        which a handler installed for the run turns into
-        :class:`~cabctl.cli.interrupts.Interrupted`.
+        128 + the signal number after SIGINT (130), SIGTERM (143) or SIGHUP (129).
     """
-    signals = Signals()
     notices = enable_notices(False)
     outputs: list[Output] = []
     status = EXIT_ERROR
+    unraisable = sys.unraisablehook
     try:
         try:
-            signals.install()
+            sys.unraisablehook = _unraisable(signals, unraisable)
             status = _run(argv, signals, outputs)
         except BaseException as exc:
             signals.defer()
@@ -148,10 +152,20 @@ def main(argv: list[str] | None = None) -> int:
         _close(outputs)
     finally:
         settle_stdout()
-        signals.restore()
         enable_notices(notices)
+        sys.unraisablehook = unraisable
     return status
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+def _unraisable(signals: Signals, previous):
+    """A ``sys.unraisablehook`` that drops the run's own interrupt: raised where Python
+    cannot pass it on (a ``__del__``, a weakref callback), it would print a traceback
+    ("Exception ignored in ...") although the run still ends on it (the signal is pending
+    and :meth:`Signals.raise_pending` raises it again); anything else goes to ``previous``."""
+
+    def hook(unraisable) -> None:
+        if isinstance(unraisable.exc_value, Interrupted) and signals.pending is not None:
+            return
+        previous(unraisable)
+
+    return hook

@@ -26,7 +26,8 @@ class Interrupted(KeyboardInterrupt):
 
 
 class Signals:
-    """SIGINT, SIGTERM and SIGHUP as :class:`Interrupted`, while :func:`cabctl.cli.main` runs.
+    """SIGINT, SIGTERM and SIGHUP as :class:`Interrupted`, while a command line runs
+    (:func:`cabctl.cli.main`, :func:`cabctl.cli.console`).
 
     At most one :class:`Interrupted` is raised per run; after :meth:`defer` (cleanup,
     commit) or after the first, signals are only recorded in :attr:`pending`.
@@ -54,6 +55,17 @@ class Signals:
             try:
                 signal.signal(sig, handler)
             except (OSError, TypeError, ValueError):  # pragma: no cover
+                pass
+        self.previous.clear()
+
+    def ignore(self) -> None:
+        """Ignore the signals handled so far, to the exit of the process (the run's outcome is
+        settled; at its shutdown the interpreter would hand them to the default action,
+        which kills the process without its line)."""
+        for sig in self.previous:
+            try:
+                signal.signal(sig, signal.SIG_IGN)
+            except (OSError, ValueError):  # pragma: no cover
                 pass
         self.previous.clear()
 

@@ -4,7 +4,7 @@ share :mod:`cabctl.cli.commands.floquet`).
 A command is a function ``cmd_<name>(args, out)`` returning its JSON document and its text;
 it writes its files through ``out`` (a :class:`cabctl.cli.output.Output`). Each module
 imports its libraries at its top; :func:`load` imports the one module a run needs, after
-:func:`cabctl.cli.main` has installed its signal handlers.
+the entry point (:mod:`cabctl.cli`) has installed its signal handlers.
 """
 
 from __future__ import annotations
