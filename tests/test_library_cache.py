@@ -106,6 +106,7 @@ def fresh_state(monkeypatch):
     monkeypatch.setattr(library_cache, "_folders", {})
     monkeypatch.setattr(library_cache, "_temporary", [])
     monkeypatch.setattr(library_cache, "_verified", {})
+    monkeypatch.setattr(library_cache, "_trusts", {})
     monkeypatch.delenv("CABCTL_CACHE_MAX_MB", raising=False)
 
 
@@ -375,6 +376,300 @@ def test_an_unwritable_cache_falls_back(tmp_path, monkeypatch, fresh_state):
     monkeypatch.setenv("CABCTL_CACHE", str(folder))
     with pytest.warns(RuntimeWarning, match="CABCTL_CACHE = .* it is not writable"):
         assert codegen.compiled(target()).is_a("External")
+
+
+# ------------------------------------------------------- read-only, full, shared, tampered
+def entry_files(cache: Path) -> list[str]:
+    """What the cache holds besides lock files (a lock without its entry is harmless)."""
+    return sorted(p.name for p in cache.iterdir() if not p.name.endswith(".lock"))
+
+
+def not_writable(monkeypatch, folder: Path) -> None:
+    """``folder`` as another user's, to this process: ``os.access`` says it cannot be
+    written (these tests run as root too, whom permissions do not stop)."""
+    real = os.access
+
+    def access(path, mode, *args, **kwargs):
+        if Path(path) == folder and mode & os.W_OK:
+            return False
+        return real(path, mode, *args, **kwargs)
+
+    monkeypatch.setattr(os, "access", access)
+
+
+def snapshot(folder: Path) -> dict:
+    """Each file of ``folder``: its mode, owner and bytes."""
+    return {p.name: (p.stat().st_mode, p.stat().st_uid, p.read_bytes()) for p in folder.iterdir()}
+
+
+def built(what) -> int:
+    """How many libraries ``what()`` compiled (a cache miss each)."""
+    before = library_cache.compile_counts()["compiles"]
+    what()
+    return library_cache.compile_counts()["compiles"] - before
+
+
+def test_a_read_only_cache_is_loaded_from_and_builds_elsewhere(
+    pristine, tmp_path, monkeypatch, fresh_state
+):
+    """Another user's cache (read, not written): its verified library is loaded as it is,
+    one warning names CABCTL_CACHE and says so, a library it lacks is built in the
+    temporary folder, and nothing in the cache changes."""
+    cache = tmp_path / "theirs"
+    shutil.copytree(pristine[0], cache)
+    os.chown(cache, 4242, 4242)
+    for path in cache.iterdir():
+        os.chown(path, 4242, 4242)  # the folder's owner built them
+    not_writable(monkeypatch, cache)
+    monkeypatch.setenv("CABCTL_CACHE", str(cache))
+    before = snapshot(cache)
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        assert built(lambda: hexes(codegen.compiled(target()))) == 0
+        g = codegen.compiled(target())
+        other = codegen.compiled(lru_function("cabctl_read_only_f"))
+    messages = [str(w.message) for w in got]
+    assert len(messages) == 1, messages
+    assert re.search(
+        r"CABCTL_CACHE = .*theirs.* cannot hold compiled libraries: it is not writable; "
+        r"loading the libraries it holds, building new ones in the temporary folder",
+        messages[0],
+    )
+    assert hexes(g) == pristine[2]
+    assert snapshot(cache) == before
+    (temporary,) = library_cache._temporary
+    assert [p.name.split("-")[0] for p in temporary.glob("*.so")] == ["cabctl_read_only_f"]
+    info = library_cache.cache_info(cache)
+    assert (info["usable"], info["readable"], info["entries"]) == (False, True, 1)
+    np.testing.assert_array_equal(
+        np.asarray(other(X)), np.asarray(lru_function("cabctl_read_only_f")(X))
+    )
+
+
+def no_space_compiler(path: Path, cache: Path) -> Path:
+    """A compiler that cannot write its output into ``cache`` (the linker's message of a
+    full disk, as GNU ld says it), and is ``cc`` anywhere else."""
+    return compiler_wrapper(
+        path,
+        f'case "$*" in *{cache}/*) echo "/usr/bin/ld: final link failed: No space left on '
+        f'device" >&2; exit 1;; esac\nexec cc "$@"',
+    )
+
+
+def enospc(*args, **kwargs):
+    raise OSError(28, "No space left on device")
+
+
+def _fail_sidecar_write(monkeypatch, cache: Path) -> None:
+    real = Path.write_text
+
+    def write_text(self, *args, **kwargs):
+        if self.suffix == ".json" and cache in self.parents:
+            enospc()
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", write_text)
+
+
+def _fail_sidecar_publish(monkeypatch, cache: Path) -> None:
+    """The library is in place, the sidecar's rename fails: the library must go again."""
+    real = os.replace
+
+    def replace(source, dest, *args, **kwargs):
+        if str(dest).endswith(".json") and Path(dest).parent == cache:
+            enospc()
+        return real(source, dest, *args, **kwargs)
+
+    monkeypatch.setattr(os, "replace", replace)
+
+
+def _fail_linker(monkeypatch, cache: Path) -> None:
+    monkeypatch.setenv("CC", str(no_space_compiler(cache.parent / "cc", cache)))
+
+
+@pytest.mark.parametrize(
+    "fill",
+    [_fail_linker, _fail_sidecar_write, _fail_sidecar_publish],
+    ids=["linker", "sidecar write", "sidecar rename"],
+)
+def test_a_full_disk_falls_back_cleanly(pristine, tmp_path, monkeypatch, fresh_state, fill):
+    """ENOSPC while the library or its sidecar is written: one warning naming CABCTL_CACHE
+    and the problem, no entry and no temporary left in the cache, the library built in
+    the temporary folder with the same flags (the numbers of a normal cache, to the bit);
+    the next library of the process goes there at once, without a second warning."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    fill(monkeypatch, cache)
+    monkeypatch.setenv("CABCTL_CACHE", str(cache))
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        g = codegen.compiled(target())
+        second = codegen.compiled(lru_function("cabctl_full_disk_f"))
+    messages = [str(w.message) for w in got]
+    assert len(messages) == 1, messages  # and no virtual-machine fallback
+    assert re.search(
+        r"CABCTL_CACHE = .*cache.* cannot take a new compiled library \(No space left on "
+        r"device.*\); loading the libraries it holds, building new ones in the temporary",
+        messages[0],
+    )
+    assert g.is_a("External") and second.is_a("External")
+    assert hexes(g) == pristine[2]
+    assert entry_files(cache) == []
+    (temporary,) = library_cache._temporary
+    assert len(list(temporary.glob("*.so"))) == len(list(temporary.glob("*.json"))) == 2
+
+
+def test_a_full_temporary_folder_too_leaves_the_virtual_machine(tmp_path, monkeypatch, fresh_state):
+    """Where the temporary folder cannot be made either, the run still works: CasADi's
+    virtual machine, with its warning, and nothing left in the cache."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    _fail_linker(monkeypatch, cache)
+    monkeypatch.setenv("CABCTL_CACHE", str(cache))
+    monkeypatch.setattr(library_cache, "_temporary_folder", enospc)  # the same full disk
+    monkeypatch.setattr(codegen, "_warned", False)
+    with pytest.warns(RuntimeWarning, match="virtual machine"):
+        g = codegen.compiled(target())
+    assert not g.is_a("External")
+    np.testing.assert_array_equal(np.asarray(g(X)), np.asarray(target()(X)))
+    assert entry_files(cache) == []
+
+
+def tampered_world_writable(library: Path) -> None:
+    library.chmod(0o777)
+
+
+def tampered_owner(library: Path) -> None:
+    os.chown(library, 4343, 4343)  # neither us, root, nor the folder's owner
+
+
+def tampered_group_writable(library: Path) -> None:
+    os.chown(library, -1, 4343)
+    library.chmod(0o775)  # writable by a group the folder is not shared with
+
+
+def tampered_symlink(library: Path) -> None:
+    elsewhere = library.parent.parent / "elsewhere.so"
+    shutil.move(library, elsewhere)
+    library.symlink_to(elsewhere)
+
+
+@pytest.mark.parametrize(
+    "tamper, reported",
+    [
+        (tampered_world_writable, "is writable by every user"),
+        (tampered_owner, "belongs to the user 4343, who is not you, root, the cache folder's"),
+        (tampered_group_writable, "is writable by the group 4343, which the cache folder is"),
+        (tampered_symlink, "is a symbolic link"),
+    ],
+    ids=lambda v: v.__name__ if callable(v) else None,
+)
+def test_a_library_others_could_have_written_is_not_loaded(
+    pristine, tmp_path, monkeypatch, fresh_state, tamper, reported
+):
+    """A valid library (its hash matches) that someone untrusted could have written: not
+    loaded (that would run their code), a warning says why, it is rebuilt as the
+    process's own (mode 0755), with the numbers of a normal cache."""
+    cache = tmp_path / "cache"
+    shutil.copytree(pristine[0], cache)
+    library = cache / pristine[1]
+    tamper(library)
+    monkeypatch.setenv("CABCTL_CACHE", str(cache))
+    loaded = []
+    real = library_cache._load
+    monkeypatch.setattr(library_cache, "_load", lambda e: loaded.append(e.library) or real(e))
+    with pytest.warns(RuntimeWarning, match=f"{re.escape(pristine[1])} {reported}.*; rebuilding"):
+        assert built(lambda: hexes(codegen.compiled(target()))) == 1
+    st = library.lstat()
+    assert stat_mode(st) == 0o755 and st.st_uid == os.geteuid() and not library.is_symlink()
+    assert hexes(codegen.compiled(target())) == pristine[2]
+    assert len(loaded) >= 1 and all(not p.is_symlink() for p in loaded)
+
+
+def stat_mode(st) -> int:
+    return st.st_mode & 0o7777
+
+
+def test_a_cache_anyone_could_swap_libraries_in_is_not_read(
+    pristine, tmp_path, monkeypatch, fresh_state
+):
+    """World-writable without the sticky bit: its valid library is not loaded, the warning
+    says why, the process builds in the temporary folder."""
+    cache = tmp_path / "open"
+    shutil.copytree(pristine[0], cache)
+    cache.chmod(0o777)
+    monkeypatch.setenv("CABCTL_CACHE", str(cache))
+    with pytest.warns(RuntimeWarning, match=r"writable by every user, without the sticky bit"):
+        assert built(lambda: codegen.compiled(target())) == 1
+    (temporary,) = library_cache._temporary
+    assert len(list(temporary.glob("*.so"))) == 1
+    assert not library_cache.cache_info(cache)["readable"]
+
+
+def test_a_shared_sticky_folder_loads_the_trusted_and_rebuilds_the_rest(
+    pristine, tmp_path, monkeypatch, fresh_state
+):
+    """A world-writable folder with the sticky bit (as /tmp), owned by another user: their
+    library is loaded (only its owner could replace it); a stranger's is not."""
+    cache = tmp_path / "shared"
+    shutil.copytree(pristine[0], cache)
+    os.chown(cache, 4242, 4242)
+    cache.chmod(0o1777)
+    for path in cache.iterdir():
+        os.chown(path, 4242, 4242)
+    monkeypatch.setenv("CABCTL_CACHE", str(cache))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert built(lambda: codegen.compiled(target())) == 0
+    monkeypatch.setattr(library_cache, "_verified", {})  # a new process
+    os.chown(cache / pristine[1], 4343, 4343)
+    with pytest.warns(RuntimeWarning, match="belongs to the user 4343"):
+        assert built(lambda: codegen.compiled(target())) == 1
+    assert hexes(codegen.compiled(target())) == pristine[2]
+
+
+@pytest.mark.slow
+def test_simulations_through_every_fallback_equal_a_normal_cache_bit_for_bit(tmp_path):
+    """The same simulation in fresh processes: a normal cache; a full disk (the linker's
+    ENOSPC); a read-only one; its states and outputs are the same bytes."""
+    code = textwrap.dedent(
+        """
+        import hashlib, os, sys, warnings
+        from pathlib import Path
+        warnings.simplefilter("ignore")
+        if os.environ.get("READ_ONLY"):
+            real = os.access
+            folder = Path(os.environ["CABCTL_CACHE"])
+            os.access = lambda p, m, *a, **k: False if Path(p) == folder and m & os.W_OK \
+                else real(p, m, *a, **k)
+        import cabctl
+        r = cabctl.simulate(cabctl.CabParams.default(), "sine:amplitude=0.005,frequency=1.5",
+                            t_end=2.0)
+        digest = hashlib.sha256(r.x.tobytes())
+        for name in sorted(r.outputs):
+            digest.update(r.outputs[name].tobytes())
+        print(digest.hexdigest())
+        """
+    )
+
+    def run(cache, **env):
+        res = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "CABCTL_CACHE": str(cache), **env},
+            timeout=600,
+        )
+        assert res.returncode == 0, res.stderr
+        return res.stdout.strip()
+
+    normal = run(tmp_path / "normal")
+    full = tmp_path / "full"
+    full.mkdir()
+    wrapper = no_space_compiler(tmp_path / "cc", full)
+    assert run(full, CC=str(wrapper)) == normal
+    assert entry_files(full) == []
+    assert run(tmp_path / "normal", READ_ONLY="1") == normal
 
 
 def cabctl(*args, cache: Path):

@@ -63,7 +63,11 @@ def compiled(f: ca.Function) -> ca.Function:
     Tries :data:`CFLAGS` first and, should the compiler reject them, the plain
     :data:`PORTABLE_CFLAGS`; each build is cached under its own key.
     """
-    return _compiled_source(f.name(), _generated(f), fallback=f)
+    try:
+        source = _generated(f)
+    except OSError as exc:  # no room for the generated file (a full temporary folder)
+        return _fallback(f, f"cannot write the generated C code ({exc.strerror or exc})")
+    return _compiled_source(f.name(), source, fallback=f)
 
 
 def chain(step: ca.Function, n: int, carried: dict[int, int], constant=(), name=None):
@@ -116,8 +120,15 @@ def compiled_chain(step: ca.Function, n: int, carried: dict[int, int], constant=
     _check_chain(step, n, carried, constant)
     if name == step.name():
         raise ValueError(f"name = {name!r}: the chain needs a name other than its step's")
-    source = _generated(step) + _chain_driver(step, n, carried, constant, name)
-    return _compiled_source(name, source, fallback=lambda: chain(step, n, carried, constant, name))
+
+    def fallback() -> ca.Function:  # made only where it is needed
+        return chain(step, n, carried, constant, name)
+
+    try:
+        source = _generated(step) + _chain_driver(step, n, carried, constant, name)
+    except OSError as exc:  # no room for the generated file (a full temporary folder)
+        return _fallback(fallback, f"cannot write the generated C code ({exc.strerror or exc})")
+    return _compiled_source(name, source, fallback=fallback)
 
 
 def _check_chain(step: ca.Function, n: int, carried: dict[int, int], constant) -> None:

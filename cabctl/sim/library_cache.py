@@ -7,9 +7,18 @@ compile time. The C source comes from :mod:`cabctl.sim.codegen`.
 
 Where
     ``$CABCTL_CACHE``, else ``~/.cache/cabctl`` (created if need be). Where that cannot
-    hold the cache (a file, a folder without write permission, a path that cannot be
-    created), a ``RuntimeWarning`` names ``CABCTL_CACHE`` and the problem, and the process
-    uses a temporary folder ``cabctl-cache-*`` instead, removed at exit.
+    hold the cache (a file, a path that cannot be created, a folder others could replace
+    libraries in), a ``RuntimeWarning`` names ``CABCTL_CACHE`` and the problem, and the
+    process uses a temporary folder ``cabctl-cache-*`` instead, removed at exit. A folder
+    it can read but not write (another user's, a shared one) is read-only: its libraries
+    are loaded, after the same checks, and new ones are built in the temporary folder,
+    with one warning. A folder that refuses a new library while one is built (a full disk,
+    a quota, a read-only file system, permissions: ``ENOSPC``, ``EDQUOT``, ``EROFS``,
+    ``EACCES``, ``EPERM``, from cabctl's own writes or the compiler's) becomes read-only
+    for the rest of the process the same way: one warning, nothing of the failed build
+    left behind, the library built again in the temporary folder with the same compiler
+    and flags (so the same numbers, to the bit). Only where that fails too is the run left
+    to CasADi's virtual machine (:mod:`cabctl.sim.codegen`).
 Entries
     ``<name>-<key>.so`` (the library), ``<name>-<key>.json`` (its sidecar) and
     ``<name>-<key>.lock`` (the lock file of its builds). The sidecar is a JSON object:
@@ -25,6 +34,19 @@ Verification
     missing or damaged, wrong size, wrong hash, wrong symbols -- a ``RuntimeWarning`` says
     what was wrong and the library is rebuilt. The hash is computed once per process per
     library file (a fraction of a millisecond for the ~0.1-0.6 MB libraries of a cab).
+Trust
+    Loading a library runs its code, and its sidecar is written by whoever wrote the
+    library, so the hash proves the file intact, not harmless. A library is loaded only
+    where no one but the trusted could have written it: it is a regular file (not a
+    symbolic link), not writable by every user, writable by its group only if that is the
+    cache folder's group and the folder is shared with it (group-writable, and you are a
+    member), and it belongs to you, to root, to the cache folder's owner or to a member
+    of that shared group. A cache folder writable by every user (or by a group you are not
+    in) without the sticky bit is refused as a whole: anyone could replace a library in it.
+    A library that fails these checks is treated as damaged: a warning says why, and it is
+    rebuilt (in the temporary folder where the cache cannot take it). The folders above
+    the cache folder are not checked. cabctl's own libraries are published with mode 0755
+    (sidecars 0644), whatever the umask.
 Concurrency
     A build holds an exclusive ``flock`` on the entry's lock file and checks again, under
     it, whether another process has built the entry meanwhile: processes starting on an
@@ -53,15 +75,19 @@ from __future__ import annotations
 import atexit
 import contextlib
 import dataclasses
+import errno
 import fcntl
+import grp
 import hashlib
 import json
 import math
 import os
 import platform
+import pwd
 import re
 import shutil
 import signal
+import stat
 import subprocess
 import tempfile
 import threading
@@ -180,10 +206,37 @@ _SYMBOL_SUFFIXES = (
 _STEM = re.compile(r"[A-Za-z_][A-Za-z0-9_]*-[0-9a-f]{24}")  # "<name>-<key>" of an entry
 _KINDS = ("so", "json", "lock")  # an entry's files: library, sidecar, lock
 _MISSING = "is not built yet"  # the one problem that needs no warning
+#: The errors that mean "this folder takes no new file" (full disk, quota, read-only file
+#: system, permissions): a build there is moved to the temporary folder.
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM})
+#: The same, as the compiler reports them (the system's message for the error).
+_WRITE_MESSAGES = tuple(os.strerror(code) for code in sorted(_WRITE_ERRNOS))
+#: Why trust matters, said once with each problem of trust.
+_RUNS_CODE = "loading a library runs its code"
 _state = threading.Lock()  # guards the process-wide tables below
-_folders: dict[str, Path] = {}  # configured folder -> folder in use (itself or a temporary)
+_folders: dict[str, _Place] = {}  # configured folder -> where its libraries are loaded, built
 _temporary: list[Path] = []  # this process's fallback folder, made at most once
-_verified: dict[str, tuple[int, int, int, int]] = {}  # library -> (dev, inode, size, mtime)
+_verified: dict[str, tuple] = {}  # library -> (dev, inode, size, mtime, mode, owner, group)
+_trusts: dict[str, _Trust] = {}  # folder -> who may have written its libraries
+
+
+@dataclasses.dataclass
+class _Place:
+    """Where the libraries of one configured cache folder are loaded from and built in."""
+
+    configured: Path
+    read: Path | None  # the configured folder, where its libraries may be loaded
+    write: Path  # where builds go: the configured folder, or this process's temporary one
+
+
+@dataclasses.dataclass(frozen=True)
+class _Trust:
+    """Who may have written the libraries of a folder: ``users`` (you, root, the folder's
+    owner) and the folder's ``group`` where the folder is shared with it (group-writable,
+    and you are a member), else None."""
+
+    users: frozenset[int]
+    group: int | None
 
 
 def configured_cache_dir() -> Path:
@@ -192,37 +245,172 @@ def configured_cache_dir() -> Path:
 
 
 def cache_dir() -> Path:
-    """The folder of compiled libraries in use, created if need be.
+    """The folder compiled libraries are built in, created if need be.
 
     Returns
     -------
     pathlib.Path
         :func:`configured_cache_dir` where it is usable. Where it is not (a file, a folder
-        without write permission, a path that cannot be created), a ``RuntimeWarning``
-        naming ``CABCTL_CACHE`` and the problem, once per process, and a temporary folder
-        ``cabctl-cache-*`` for this process, removed at exit.
+        without write permission, a path that cannot be created, a folder others could
+        replace libraries in), a ``RuntimeWarning`` naming ``CABCTL_CACHE`` and the
+        problem, once per process, and a temporary folder ``cabctl-cache-*`` for this
+        process, removed at exit (the configured folder's libraries are still loaded where
+        it can be read and is safe: module docstring).
 
     Raises
     ------
     OSError
         Where not even the temporary folder can be made.
     """
+    return _place().write
+
+
+def _place() -> _Place:
+    """The configured folder's :class:`_Place`, resolved once per process (with its
+    warning)."""
     configured = configured_cache_dir()
     with _state:
-        folder = _folders.get(str(configured))
-        if folder is None:
-            problem = _unusable(configured)
-            folder = configured if problem is None else _temporary_folder()
-            if problem is not None:
-                warnings.warn(
-                    f"cabctl: {_describe(configured)} cannot hold compiled libraries: "
-                    f"{problem}; using the temporary folder {folder} for this process "
-                    "(removed at exit). Point CABCTL_CACHE at a writable folder.",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
-            _folders[str(configured)] = folder
-    return folder
+        place = _folders.get(str(configured))
+        if place is None:
+            place = _resolve(configured)
+            _folders[str(configured)] = place
+    return place
+
+
+def _resolve(configured: Path) -> _Place:
+    """Where ``configured``'s libraries are loaded from and built in; the warning where it
+    cannot take builds."""
+    problem = _unusable(configured)
+    readable = _readable(configured)
+    if problem is None:
+        return _Place(configured, configured, configured)
+    folder = _temporary_folder()
+    if readable:
+        what = "loading the libraries it holds, building new ones in"
+    else:
+        what = "using"
+    warnings.warn(
+        f"cabctl: {_describe(configured)} cannot hold compiled libraries: {problem}; "
+        f"{what} the temporary folder {folder} for this process (removed at exit). "
+        "Point CABCTL_CACHE at a writable folder.",
+        RuntimeWarning,
+        stacklevel=4,
+    )
+    return _Place(configured, configured if readable else None, folder)
+
+
+def _divert(place: _Place, folder: Path, exc: OSError) -> bool:
+    """After ``folder`` (the place's build folder) refused a build with ``exc``: from now on
+    build in the temporary folder, with the one warning. False where builds already go to
+    the temporary folder (nothing to divert to)."""
+    with _state:
+        if place.write != folder:
+            return True  # another thread diverted meanwhile
+        if folder != place.configured:
+            return False
+        temporary = _temporary_folder()
+        place.write = temporary
+    reason = exc.strerror or str(exc)
+    warnings.warn(
+        f"cabctl: {_describe(place.configured)} cannot take a new compiled library "
+        f"({reason}); loading the libraries it holds, building new ones in the temporary "
+        f"folder {temporary} for this process (removed at exit)",
+        RuntimeWarning,
+        stacklevel=4,
+    )
+    return True
+
+
+def _readable(folder: Path) -> bool:
+    """Whether ``folder`` is a folder whose libraries may be loaded: it can be read and no
+    untrusted user could replace a library in it."""
+    try:
+        st = os.stat(folder)
+    except OSError:
+        return False
+    if not stat.S_ISDIR(st.st_mode) or _unsafe(st) is not None:
+        return False
+    return os.access(folder, os.R_OK | os.X_OK)
+
+
+def _my_groups() -> set[int]:
+    return {os.getegid(), *os.getgroups()}
+
+
+def _group_name(gid: int) -> str:
+    try:
+        return repr(grp.getgrgid(gid).gr_name)
+    except KeyError:
+        return str(gid)
+
+
+def _unsafe(st: os.stat_result) -> str | None:
+    """Why a cache folder of status ``st`` lets an untrusted user replace a library in it:
+    writable by every user, or by a group you are not in, without the sticky bit (with
+    it, only a file's owner can replace the file)."""
+    if st.st_mode & stat.S_ISVTX:
+        return None
+    who = None
+    if st.st_mode & stat.S_IWOTH:
+        who = "every user"
+    elif st.st_mode & stat.S_IWGRP and st.st_gid not in _my_groups():
+        who = f"the group {_group_name(st.st_gid)}, which you are not in"
+    if who is None:
+        return None
+    return (
+        f"it is writable by {who}, without the sticky bit, so anyone of them could replace "
+        f"a library in it ({_RUNS_CODE})"
+    )
+
+
+def _trust(folder: Path) -> _Trust:
+    """Who may have written the libraries of ``folder`` (:class:`_Trust`), once per
+    process per folder."""
+    with _state:
+        trust = _trusts.get(str(folder))
+    if trust is None:
+        st = os.stat(folder)
+        shared = st.st_mode & stat.S_IWGRP and st.st_gid in _my_groups()
+        trust = _Trust(frozenset({os.geteuid(), 0, st.st_uid}), st.st_gid if shared else None)
+        with _state:
+            _trusts[str(folder)] = trust
+    return trust
+
+
+def _member(uid: int, gid: int) -> bool:
+    """Whether the user ``uid`` belongs to the group ``gid`` (primary or listed)."""
+    try:
+        user = pwd.getpwuid(uid)
+    except KeyError:
+        return False
+    if user.pw_gid == gid:
+        return True
+    try:
+        return user.pw_name in grp.getgrgid(gid).gr_mem
+    except KeyError:
+        return False
+
+
+def _untrusted(st: os.stat_result, trust: _Trust) -> str | None:
+    """Why a library of status ``st`` may have been written by someone not trusted
+    (module docstring), as words to follow its path; None where it may be loaded."""
+    if not stat.S_ISREG(st.st_mode):
+        return f"is not a regular file ({_RUNS_CODE})"
+    if st.st_mode & stat.S_IWOTH:
+        return f"is writable by every user ({_RUNS_CODE})"
+    if st.st_mode & stat.S_IWGRP and st.st_gid != trust.group:
+        return (
+            f"is writable by the group {_group_name(st.st_gid)}, which the cache folder is "
+            f"not shared with ({_RUNS_CODE})"
+        )
+    if st.st_uid in trust.users:
+        return None
+    if trust.group is not None and _member(st.st_uid, trust.group):
+        return None
+    return (
+        f"belongs to the user {st.st_uid}, who is not you, root, the cache folder's owner "
+        f"or a member of a group it is shared with ({_RUNS_CODE})"
+    )
 
 
 def cache_cap_mb() -> float:
@@ -258,13 +446,14 @@ def cache_info(folder: Path | str | None = None) -> dict:
     -------
     dict
         ``folder``; ``configured_by`` (``"CABCTL_CACHE"`` or ``"default"``); ``usable`` and
-        ``problem`` (None, or why builds would go to a temporary folder); ``entries``
+        ``problem`` (None, or why builds would go to a temporary folder); ``readable``
+        (whether its libraries are loaded: usable, or read-only); ``entries``
         (compiled libraries); ``size_mb`` (their libraries, sidecars and locks) [MB];
         ``cap_mb`` [MB]; ``temporaries`` (unfinished builds' files and folders).
     """
     folder = configured_cache_dir() if folder is None else Path(folder)
     problem = _unusable(folder, create=False)
-    present = problem is None and folder.is_dir()
+    present = folder.is_dir() and (problem is None or _readable(folder))
     entries = _entries(folder) if present else {}
     temporaries = list(folder.glob("*.tmp")) if present else []
     return {
@@ -272,6 +461,7 @@ def cache_info(folder: Path | str | None = None) -> dict:
         "configured_by": "CABCTL_CACHE" if os.environ.get("CABCTL_CACHE") else "default",
         "usable": problem is None,
         "problem": problem,
+        "readable": present,
         "entries": sum(1 for e in entries.values() if e["files"] - {"lock"}),
         "size_mb": sum(e["bytes"] for e in entries.values()) / 1e6,
         "cap_mb": cache_cap_mb(),
@@ -364,6 +554,12 @@ def _unusable(folder: Path, create: bool = True) -> str | None:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             return f"it cannot be created ({exc.strerror or exc})"
+    try:
+        unsafe = _unsafe(os.stat(folder))
+    except OSError as exc:
+        return f"it cannot be read ({exc.strerror or exc})"
+    if unsafe is not None:
+        return unsafe
     if not os.access(folder, os.W_OK | os.X_OK):
         return "it is not writable"
     return None
@@ -464,19 +660,33 @@ def _load(entry: _Entry) -> ca.Function:
 
 def _verify(entry: _Entry) -> str | None:
     """None if ``entry``'s library is the file its sidecar describes (size, SHA-256, name,
-    key and symbols), else what is wrong, as words to follow the library's path
-    (:data:`_MISSING` when neither file is there). Hashes a file once per process."""
-    try:
-        handle = open(entry.library, "rb")  # closed below, after the hash
+    key and symbols) and only the trusted could have written it (module docstring), else
+    what is wrong, as words to follow the library's path (:data:`_MISSING` when neither
+    file is there). Hashes a file once per process."""
+    try:  # not through a symbolic link: what it points to is anyone's
+        fd = os.open(entry.library, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
     except FileNotFoundError:
         return "is missing (its sidecar is left)" if entry.sidecar.exists() else _MISSING
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return f"is a symbolic link ({_RUNS_CODE})"
         return f"cannot be read ({exc.strerror})"
-    with handle:
+    with open(fd, "rb") as handle:  # closed below, after the hash
         st = os.fstat(handle.fileno())
-        signature = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        signature = (
+            st.st_dev,
+            st.st_ino,
+            st.st_size,
+            st.st_mtime_ns,
+            st.st_mode,
+            st.st_uid,
+            st.st_gid,
+        )
         if _verified.get(str(entry.library)) == signature:
             return None
+        untrusted = _untrusted(st, _trust(entry.folder))
+        if untrusted is not None:
+            return untrusted
         meta, problem = _read_sidecar(entry)
         if problem is not None:
             return problem
@@ -537,6 +747,11 @@ def _build(cc: str, flags: tuple[str, ...], source: str, entry: _Entry) -> str |
         partial = work / entry.library.name
         error = _run_compiler([cc, *flags, "-o", str(partial), str(c_file), "-lm"])
         if error is not None:
+            refused = next((m for m in _WRITE_MESSAGES if m in error), None)
+            if refused is not None:  # the folder refused the compiler's output
+                code = next(c for c in _WRITE_ERRNOS if os.strerror(c) == refused)
+                said = " ".join(error.split())[:200]
+                raise OSError(code, f"{refused} (the compiler: {said})")
             return error
         data = partial.read_bytes()
         symbols = _symbols(entry.name)
@@ -557,9 +772,15 @@ def _build(cc: str, flags: tuple[str, ...], source: str, entry: _Entry) -> str |
         }
         sidecar = work / entry.sidecar.name
         sidecar.write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+        os.chmod(partial, 0o755)  # whatever the umask: writable by its owner only
+        os.chmod(sidecar, 0o644)
         entry.sidecar.unlink(missing_ok=True)  # until both are in, a reader waits for the lock
         os.replace(partial, entry.library)
-        os.replace(sidecar, entry.sidecar)
+        try:
+            os.replace(sidecar, entry.sidecar)
+        except BaseException:  # no library without its sidecar
+            entry.library.unlink(missing_ok=True)
+            raise
         return None
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -567,16 +788,26 @@ def _build(cc: str, flags: tuple[str, ...], source: str, entry: _Entry) -> str |
 
 def _run_compiler(cmd: list[str]) -> str | None:
     """Run the compiler in a process group of its own; its message on failure, else None.
-    Killed, with every process it started, if anything interrupts the wait."""
-    process = subprocess.Popen(
-        cmd,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    Killed, with every process it started, if anything interrupts the wait.
+
+    The terminating signals are held while it starts (:func:`_held_signals`): one raised
+    after the fork but before ``process`` is known would leave the compiler running on
+    (seen under load: SIGINT as the wrapper of a test compiler had just started)."""
+    release = _held_signals()
     try:
+        process = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+    except BaseException:
+        release()
+        raise
+    try:
+        release()  # a signal held meanwhile is raised here, where the compiler is known
         _, err = process.communicate()
     except BaseException:
         try:
@@ -590,12 +821,43 @@ def _run_compiler(cmd: list[str]) -> str | None:
     return None
 
 
+#: The signals :func:`_held_signals` holds.
+_HELD = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+def _held_signals():
+    """Hold SIGINT, SIGTERM and SIGHUP (those with a Python handler) in the main thread;
+    returns the function that puts the handlers back and raises again, through them, the
+    signals that arrived meanwhile. In another thread (no handler can be set there)
+    nothing is held: the signal is the main thread's then, and this build goes on."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    arrived: list[int] = []
+    previous = {}
+    for sig in _HELD:
+        handler = signal.getsignal(sig)
+        if callable(handler):  # not SIG_DFL / SIG_IGN / a handler set outside Python
+            previous[sig] = signal.signal(sig, lambda signum, frame: arrived.append(signum))
+
+    def release() -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        previous.clear()
+        for sig in dict.fromkeys(arrived):
+            signal.raise_signal(sig)
+
+    return release
+
+
 def _acquire(path: Path, wait: bool = True) -> int | None:
     """A descriptor holding an exclusive ``flock`` on ``path`` (created if need be), or
     None where ``wait`` is false and another holds it. Where the file system has no
     ``flock``, the descriptor unlocked (the atomic replacement still guards loads)."""
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except PermissionError:  # another user's lock file: a lock needs no write access
+            fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -715,6 +977,10 @@ def load_library(name: str, source: str, cc: str, flags) -> tuple[ca.Function | 
     """The external function ``name`` of the C ``source``, built with ``cc`` and ``flags``
     where the cache does not hold it yet (module docstring).
 
+    A read-only cache folder's library is loaded where it verifies; else it is built in
+    the temporary folder. A build the cache folder refuses (a full disk, permissions) is
+    made again in the temporary folder, with one warning.
+
     Returns
     -------
     (casadi.Function, None), or (None, why)
@@ -725,9 +991,43 @@ def load_library(name: str, source: str, cc: str, flags) -> tuple[ca.Function | 
     OSError
         Where no cache folder can be had (:func:`cache_dir`).
     """
-    folder = cache_dir()
-    entry = _Entry(folder, f"{name}-{_key(source.encode(), cc, flags)}")
+    place = _place()
+    stem = f"{name}-{_key(source.encode(), cc, flags)}"
+    if place.read is not None and place.read != place.write:
+        function, problem = _load_read_only(_Entry(place.read, stem))
+        if function is not None:
+            return function, None
+        if problem is not _MISSING:
+            library = place.read / f"{stem}.so"
+            _warn(f"compiled library {library} {problem}; building it in {place.write}")
+    while True:
+        folder = place.write
+        try:
+            return _load_or_build(_Entry(folder, stem), cc, flags, source)
+        except OSError as exc:
+            diverted = exc.errno in _WRITE_ERRNOS and _divert_safely(place, folder, exc)
+            if not diverted:
+                return None, f"cannot build in {folder}: {exc}"
+
+
+def _divert_safely(place: _Place, folder: Path, exc: OSError) -> bool:
+    """:func:`_divert`, False where not even the temporary folder can be made."""
     try:
-        return _load_or_build(entry, cc, flags, source)
-    except OSError as exc:
-        return None, f"cannot build in {folder}: {exc}"
+        return _divert(place, folder, exc)
+    except OSError:
+        return False
+
+
+def _load_read_only(entry: _Entry) -> tuple[ca.Function | None, str | None]:
+    """``entry`` of a folder this process does not build in, loaded if it verifies:
+    ``(function, None)``, or ``(None, what is wrong)`` (:data:`_MISSING` where it is not
+    there)."""
+    problem = _verify(entry)
+    if problem is not None:
+        return None, problem
+    try:
+        function = _load(entry)
+    except RuntimeError as exc:  # verified, yet the loader refuses it
+        return None, f"does not load ({' '.join(str(exc).split())[:300]})"
+    _count("loads")
+    return function, None

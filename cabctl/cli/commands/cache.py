@@ -18,7 +18,12 @@ def cmd_cache(args, out: Output) -> tuple[dict, str]:
     out.text("cache.json", dumps(doc))
     source = "CABCTL_CACHE" if info["configured_by"] == "CABCTL_CACHE" else "default"
     lines = [f"cache folder   {info['folder']} ({source})"]
-    if not info["usable"]:
+    if not info["usable"] and info["readable"]:
+        lines.append(
+            f"  read-only: {info['problem']}; its libraries are loaded, new ones are built "
+            "in a temporary folder each run"
+        )
+    elif not info["usable"]:
         lines.append(f"  not usable: {info['problem']}; runs use a temporary folder each")
     lines += [
         f"entries        {info['entries']} compiled libraries, {info['size_mb']:.2f} MB",
