@@ -270,6 +270,46 @@ def test_an_interrupted_build_leaves_nothing_behind(sig, tmp_path):
     assert sorted(p.name for p in tmp.iterdir()) == []
 
 
+#: In the child: the moment after the compiler's fork, before the build knows its
+#: process, widened to a second (under load it was long enough for a test's signal).
+SLOW_SPAWN = textwrap.dedent(
+    """
+    import subprocess, time
+    class SlowToReturn(subprocess.Popen):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            time.sleep(1.0)
+    subprocess.Popen = SlowToReturn
+    """
+)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_as_the_compiler_starts_does_not_orphan_it(sig, tmp_path):
+    """The signal arrives while the compiler has just been started and the build does not
+    know its process yet: held until it does, then the compiler is killed as in any
+    interrupted build."""
+    started = tmp_path / "compiler.pid"
+    wrapper = compiler_wrapper(tmp_path / "cc", f"sleep 120 &\necho $! > {started}\nwait")
+    cache = tmp_path / "cache"
+    code = "import signal\nsignal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + 15))\n"
+    process = python(code + SLOW_SPAWN + PRINT_TARGET, cache, CC=str(wrapper))
+    deadline = time.monotonic() + 120
+    while not (started.exists() and started.read_text().strip()):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "the compiler never started"
+        time.sleep(0.01)
+    compiler = int(started.read_text())
+    process.send_signal(sig)  # within the second the spawn is slowed by
+    _, err = process.communicate(timeout=240)
+    assert process.returncode in (-sig, 128 + sig), err
+    deadline = time.monotonic() + 30
+    while not gone(compiler) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert gone(compiler), "the compiler outlived the build it was started for"
+    assert sorted(p.name for p in cache.iterdir()) == []
+
+
 def test_stale_temporaries_are_swept_by_the_next_build(tmp_path, monkeypatch, fresh_state):
     """A build removes temporaries over an hour old whose entry no build holds; a young
     one, or one whose lock is held, stays; pruning removes any whose lock is free."""
