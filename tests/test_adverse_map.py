@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -220,3 +221,25 @@ def test_default_cab_map_is_json_ready():
         "lambda4 ≈ 2 lambda2",
         "lambda5 ≈ 2 lambda1",
     }
+
+
+@pytest.mark.parametrize(
+    "lam",
+    [
+        {f"lambda{i}": 1e308 for i in range(1, 7)},  # sums overflow to inf
+        {f"lambda{i}": 5e-324 for i in range(1, 7)},  # the smallest positive float
+        None,  # the default cab
+    ],
+    ids=["huge", "tiny", "default"],
+)
+def test_extreme_frequencies_warn_nothing(lam):
+    """The ratio table, the map and its drawn figure at the ends of the float range: no
+    floating-point warning (errors here). Checked with the transmissibility's overflow,
+    which these paths never had; this keeps it so."""
+    params = CabParams.default() if lam is None else lam
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        adverse_ratios(params).table()
+        for f_min, f_max in [(5e-324, 1e-300), (5e-324, 1.7e308)]:
+            figure = adverse_map(params, f_min_hz=f_min, f_max_hz=f_max).plot()
+            figure.canvas.draw()
