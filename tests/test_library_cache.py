@@ -282,31 +282,59 @@ SLOW_SPAWN = textwrap.dedent(
     subprocess.Popen = SlowToReturn
     """
 )
+#: The same for the build's folder: made in the cache, not yet known to the build (a
+#: stress run of the command line's interrupt test left one there once).
+SLOW_FOLDER = textwrap.dedent(
+    """
+    import tempfile, time
+    real_mkdtemp = tempfile.mkdtemp
+    def mkdtemp(*args, **kwargs):
+        folder = real_mkdtemp(*args, **kwargs)
+        if folder.endswith(".tmp"):
+            time.sleep(1.0)
+        return folder
+    tempfile.mkdtemp = mkdtemp
+    """
+)
+
+
+def _compiler_started(started: Path, cache: Path) -> bool:
+    return started.exists() and bool(started.read_text().strip())
+
+
+def _folder_made(started: Path, cache: Path) -> bool:
+    return cache.exists() and any(cache.glob("*.tmp"))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_signal_as_the_compiler_starts_does_not_orphan_it(sig, tmp_path):
-    """The signal arrives while the compiler has just been started and the build does not
-    know its process yet: held until it does, then the compiler is killed as in any
-    interrupted build."""
+@pytest.mark.parametrize(
+    ("slowed", "reached"),
+    [(SLOW_SPAWN, _compiler_started), (SLOW_FOLDER, _folder_made)],
+    ids=["compiler", "build folder"],
+)
+def test_a_signal_as_the_build_makes_something_leaves_nothing(sig, slowed, reached, tmp_path):
+    """The signal arrives while the build has just made its folder or started the compiler
+    and does not know it yet: held until it does, then the build is undone as any
+    interrupted one (no compiler left running, nothing left in the cache)."""
     started = tmp_path / "compiler.pid"
     wrapper = compiler_wrapper(tmp_path / "cc", f"sleep 120 &\necho $! > {started}\nwait")
     cache = tmp_path / "cache"
     code = "import signal\nsignal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + 15))\n"
-    process = python(code + SLOW_SPAWN + PRINT_TARGET, cache, CC=str(wrapper))
+    process = python(code + slowed + PRINT_TARGET, cache, CC=str(wrapper))
     deadline = time.monotonic() + 120
-    while not (started.exists() and started.read_text().strip()):
+    while not reached(started, cache):
         assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "the compiler never started"
+        assert time.monotonic() < deadline, "the build never got there"
         time.sleep(0.01)
-    compiler = int(started.read_text())
-    process.send_signal(sig)  # within the second the spawn is slowed by
+    process.send_signal(sig)  # within the second the slowed step takes
     _, err = process.communicate(timeout=240)
     assert process.returncode in (-sig, 128 + sig), err
-    deadline = time.monotonic() + 30
-    while not gone(compiler) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert gone(compiler), "the compiler outlived the build it was started for"
+    if started.exists() and started.read_text().strip():
+        compiler = int(started.read_text())
+        deadline = time.monotonic() + 30
+        while not gone(compiler) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert gone(compiler), "the compiler outlived the build it was started for"
     assert sorted(p.name for p in cache.iterdir()) == []
 
 

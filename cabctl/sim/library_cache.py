@@ -738,10 +738,15 @@ def _build(cc: str, flags: tuple[str, ...], source: str, entry: _Entry) -> str |
 
     Everything is made in a folder ``<name>-<key>.<random>.tmp`` of the cache, removed on
     any exit (a failure, ``KeyboardInterrupt``, ``SystemExit``); the library and the
-    sidecar enter the cache by ``os.replace``, which is atomic.
+    sidecar enter the cache by ``os.replace``, which is atomic. The folder is made with the
+    terminating signals held (:func:`_made_holding_signals`), so it is never made without
+    being removed.
     """
-    work = Path(tempfile.mkdtemp(prefix=f"{entry.stem}.", suffix=".tmp", dir=entry.folder))
+    work, release = _made_holding_signals(
+        lambda: Path(tempfile.mkdtemp(prefix=f"{entry.stem}.", suffix=".tmp", dir=entry.folder))
+    )
     try:
+        release()  # a signal held meanwhile is raised here, where the folder is known
         c_file = work / f"{entry.name}.c"
         c_file.write_text(source)
         partial = work / entry.library.name
@@ -775,11 +780,12 @@ def _build(cc: str, flags: tuple[str, ...], source: str, entry: _Entry) -> str |
         os.chmod(partial, 0o755)  # whatever the umask: writable by its owner only
         os.chmod(sidecar, 0o644)
         entry.sidecar.unlink(missing_ok=True)  # until both are in, a reader waits for the lock
-        os.replace(partial, entry.library)
         try:
+            os.replace(partial, entry.library)
             os.replace(sidecar, entry.sidecar)
-        except BaseException:  # no library without its sidecar
-            entry.library.unlink(missing_ok=True)
+        except BaseException:  # no library without its sidecar (a failure, or a signal)
+            if not entry.sidecar.exists():
+                entry.library.unlink(missing_ok=True)
             raise
         return None
     finally:
@@ -793,9 +799,8 @@ def _run_compiler(cmd: list[str]) -> str | None:
     The terminating signals are held while it starts (:func:`_held_signals`): one raised
     after the fork but before ``process`` is known would leave the compiler running on
     (seen under load: SIGINT as the wrapper of a test compiler had just started)."""
-    release = _held_signals()
-    try:
-        process = subprocess.Popen(
+    process, release = _made_holding_signals(
+        lambda: subprocess.Popen(
             cmd,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
@@ -803,9 +808,7 @@ def _run_compiler(cmd: list[str]) -> str | None:
             text=True,
             start_new_session=True,
         )
-    except BaseException:
-        release()
-        raise
+    )
     try:
         release()  # a signal held meanwhile is raised here, where the compiler is known
         _, err = process.communicate()
@@ -819,6 +822,19 @@ def _run_compiler(cmd: list[str]) -> str | None:
     if process.returncode != 0:
         return err.strip() or f"exit status {process.returncode}"
     return None
+
+
+def _made_holding_signals(make):
+    """``(make(), release)``: ``make()`` run with the terminating signals held
+    (:func:`_held_signals`), so that what it makes (a folder, a process) is never made
+    without its maker knowing it. Call ``release`` first thing in the block that cleans it
+    up: a signal held meanwhile is raised there."""
+    release = _held_signals()
+    try:
+        return make(), release
+    except BaseException:
+        release()
+        raise
 
 
 #: The signals :func:`_held_signals` holds.
