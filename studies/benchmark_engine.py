@@ -282,7 +282,7 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     process; then the design metric ``floquet_growth_rate_per_s`` of the heave case at
     k_min (settled from rest, then Newton) for each design of a spread-and-stiffness
     sweep, the library already loaded, and the compiles and loads over those designs."""
-    from cabctl.design.design_metrics import StabilityCase, design_values
+    from cabctl.design.design_metrics import StabilityCase, design_values, load_period_map
     from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability
     from cabctl.floquet.cab_period_map import compiled_period_map, forcing_parameters
@@ -308,6 +308,7 @@ def floquet_design_timings(params: CabParams, quick: bool) -> dict:
     c, p = np.array(seconds["constant"]), np.array(seconds["parametric"])
     case = StabilityCase(Sine(amplitude_m=0.035, frequency_hz=sine.frequency_hz))
     designs = spread_and_stiffness(params, 2 if quick else 4)
+    load_period_map(params, case)  # the libraries the metric runs on, as a study does first
     before = compile_counts()
     per_design, rates = [], []
     for design in designs:

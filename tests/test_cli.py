@@ -254,7 +254,7 @@ def test_stability_and_frequency_response_commands(tmp_path):
         (("stability", "--f-span", "3:1"), "--f-span = '3:1' [Hz]: expected 0 < LOW < HIGH"),
         (("stability", "--grid", "40"), "--grid = '40': expected NFxNA"),
         (("stability", "--damping", "firm"), "--damping = 'firm': expected soft, hard"),
-        (("frequency-response", "--amplitude", "-1"), "amplitude_m = -1.0 [m]: must be"),
+        (("frequency-response", "--amplitude", "-1"), "--amplitude = -1.0 [m]: must be between"),
     ):
         res = run(*args)
         assert res.returncode == 2 and res.stderr.startswith(f"error: {message}"), res.stderr
