@@ -288,21 +288,12 @@ def _parse(text: str, spec: str) -> ControlLaw:
 def _takes(cls: type, unknown: list[str]) -> str:
     """``"Passive takes k_z [N s/m]; got nonsense"``: every field a spec of ``cls`` may set,
     with its unit, and the names given that are not among them (the closest suggested)."""
-    infos = _infos(cls) if issubclass(cls, ControlLaw) else _infos_of_part(cls)
+    infos = _infos(cls)
     takes = ", ".join(f"{i.name} [{i.unit}]" if i.unit else i.name for i in infos) or "no field"
     names = [i.name for i in infos] + list(_fields(cls))
     close = difflib.get_close_matches(str(unknown[0]), names, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return f"{cls.__name__} takes {takes}; got {', '.join(map(str, unknown))}{hint}"
-
-
-def _infos_of_part(cls: type) -> list[FieldInfo]:
-    """The fields of a part of a law (a dataclass such as the actuator), with units."""
-    docs = _field_docs(cls)
-    return [
-        FieldInfo(f.name, _default(f), _unit(docs.get(f.name, "")), "", False)
-        for f in _fields(cls).values()
-    ]
 
 
 def law_from_table(table, where: str = "law") -> ControlLaw:
@@ -364,7 +355,7 @@ def _with_table(obj, values: dict, where: str):
     if unknown:
         raise ParameterError(f"{where}: {_takes(cls, unknown)}")
     numeric = set(getattr(cls, "numeric_fields", ()))
-    units = {i.name: i.unit for i in _infos_of_part(cls)}
+    units = {i.name: i.unit for i in _infos(cls)}
     changes = {}
     for key, value in values.items():
         field, here = fields[key], f"{where}: {key}"

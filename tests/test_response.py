@@ -37,21 +37,7 @@ def test_transmissibility_equals_python_control_interconnection(pattern):
     frame displacement and velocity out) with control.interconnect, evaluate with control."""
     p = CabParams.default()
     tr = transmissibility(p, patterns=[pattern], n=7, f_min_hz=0.2, f_max_hz=20.0)
-    plant = linear.general_state_space(p)
-    wd, wv = pattern_weights(pattern)
-    disp, vel = frame_input_names()
-    frame = control.ss(
-        [[0, 1], [0, 0]],
-        [[0], [1]],
-        np.vstack([np.outer(wd, [1, 0]), np.outer(wv, [0, 1])]),
-        0,
-        inputs=["a"],
-        outputs=disp + vel,
-        states=["g", "gdot"],
-        name="frame",
-    )
-    loop = control.interconnect([frame, plant], inplist=["a"], outlist=list(SEAT_OUTPUTS))
-    ref = loop(1j * tr.omega)[:, 0, :]
+    ref = _interconnection(p, pattern)(1j * tr.omega)[:, 0, :]
     np.testing.assert_allclose(tr.response[pattern], ref, rtol=1e-7, atol=1e-9)
 
 

@@ -64,8 +64,7 @@ def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
     seconds = runs * spec.t_end * rate if spec.run_metrics else 0.0
     libraries = len(spec.laws) if spec.run_metrics else 0
     if spec.design_metrics:
-        designs = len({tuple(spec.cab_values(p).items()) for p in spec.points})
-        seconds += designs * ORBIT_SECONDS
+        seconds += spec.design_count() * ORBIT_SECONDS
         libraries += 1
     columns = len(spec.points[0]) + 2 + len(spec.metrics) if spec.points else 2
     return WorkPlan(
@@ -176,7 +175,7 @@ def _realised(spec: StudySpec, runs: list[dict]) -> list[tuple]:
     cabs: dict = {}
     out = []
     for run in runs:
-        key = tuple(spec.cab_values(run).items())
+        key = spec.design_key(run)
         if key not in cabs:
             cabs[key] = spec.cab(run)
         out.append(spec.realise(run, cabs[key]))

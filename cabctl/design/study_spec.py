@@ -431,15 +431,15 @@ class StudySpec:
         """
         cabs: dict = {}
         laws: set = set()
-        designs = {tuple(self.cab_values(p).items()) for p in self.points}
-        points = self.points if len(designs) <= CHECK_ALL_DESIGNS else _one_at_a_time(self.points)
+        every = self.design_count() <= CHECK_ALL_DESIGNS
+        points = self.points if every else _one_at_a_time(self.points)
         for point in points:
             self._check_point(point, cabs, laws)
 
     def _check_point(self, point: dict, cabs: dict, laws: set) -> None:
         run = point
         try:
-            key = tuple(self.cab_values(point).items())
+            key = self.design_key(point)
             params = cabs.get(key)
             if params is None:
                 params = cabs[key] = self.cab(point)
@@ -458,6 +458,15 @@ class StudySpec:
         except (ParameterError, TypeError) as e:
             where = f"sweep point {short_repr(run)}" if point else f"[laws] {run['law']}"
             raise ParameterError(f"{where}: {e}") from None
+
+    def design_count(self) -> int:
+        """The distinct cabs of the spec's points."""
+        return len({self.design_key(p) for p in self.points})
+
+    @classmethod
+    def design_key(cls, run: dict) -> tuple:
+        """The design of a run or a point, hashable: its swept cab values, in order."""
+        return tuple(cls.cab_values(run).items())
 
     @staticmethod
     def cab_values(run: dict) -> dict:

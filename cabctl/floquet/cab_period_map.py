@@ -20,14 +20,11 @@ steps, one call from Python a period (:func:`chained_calls`).
 
 The response the cab settles to from rest: :func:`settle` on the state map, for as many
 periods as the slowest linear mode needs to decay by :data:`SETTLE_DECAY`
-(:func:`settling_periods`), ending sooner once the measured transient has; or
-:func:`settled_state` (simulated) and :func:`settled_by_period_map` (on the variational
-map).
+(:func:`settling_periods`), ending sooner once the measured transient has.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import threading
@@ -38,15 +35,12 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.cab.vector import cab_vector, structure_key
-from cabctl.core.errors import SimulationError
 from cabctl.core.signals import AXES, MOUNT_NAMES, STATES
 from cabctl.excitation import Sine
 from cabctl.floquet.orbits import rk4_step, rk4_variational_step
 from cabctl.linear.modes import coupled_modes
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import compiled_chain
-from cabctl.sim.simulation import simulate
-from controllers import Passive
 
 __all__ = [
     "CHUNK_STEPS",
@@ -65,8 +59,6 @@ __all__ = [
     "run_outputs",
     "run_variational",
     "settle",
-    "settled_by_period_map",
-    "settled_state",
     "settling_periods",
     "state_chunk",
     "steps_for",
@@ -486,43 +478,3 @@ def settle(
         if early and quiet >= 2 and n >= MIN_SETTLE_PERIODS:
             break
     return Settling(x, n, int(budget), change / largest if largest > 0 else 0.0, False)
-
-
-def settled_by_period_map(period_map, period_s: float, forcing, periods: int) -> np.ndarray:
-    """The state after ``periods`` applications of ``period_map`` (:func:`compiled_period_map`,
-    the forcing ``p`` = ``forcing``) from the design pose, on the period map's own steps
-    (:func:`settle` does the same on the cheaper state map).
-
-    Raises
-    ------
-    SimulationError
-        The state went non-finite.
-    """
-    x = np.zeros(12)
-    for n in range(1, periods + 1):
-        x = period_map(x, period_s, forcing)[0]
-        if not np.all(np.isfinite(x)):
-            raise SimulationError(
-                f"settling from rest: the state went non-finite in forcing period {n} of "
-                f"{periods} (T = {period_s:.6g} s): no periodic response to analyse; try a "
-                "smaller amplitude or more damping"
-            )
-    return x
-
-
-def settled_state(
-    params: CabParams, sine: Sine, damping: np.ndarray, periods: int, bump_stops: bool = True
-) -> np.ndarray:
-    """The state after ``periods`` forcing periods simulated from rest (the design pose),
-    the sine without its ramp: a guess of the periodic response the cab settles to. The run
-    ends on the simulation's time grid nearest a whole number of periods."""
-    steady = dataclasses.replace(sine, ramp_s=0.0)
-    run = simulate(
-        params,
-        steady,
-        Passive(k_z=tuple(float(v) for v in damping)),
-        t_end=periods / sine.frequency_hz,
-        bump_stops=bump_stops,
-        record_every=1_000_000,
-    )
-    return np.array(run.x[-1])
