@@ -84,6 +84,9 @@ class Sensors:
         Vertical velocity of each frame point [m/s].
     time : SX (1)
         Simulated time at the step start [s].
+    frame_acceleration : SX (4)
+        Vertical acceleration of each frame point [m/s^2] (the frame velocity's difference
+        over the first half RK4 step: what a frame accelerometer reads).
     """
 
     x: Any
@@ -96,6 +99,7 @@ class Sensors:
     mount_acceleration: Any
     frame_velocity: Any
     time: Any
+    frame_acceleration: Any
 
     def __getitem__(self, name: str):
         if name in STATES:
@@ -119,6 +123,7 @@ class Sensors:
     def symbols(cls) -> Sensors:
         """Sensors as free CasADi symbols (for building a law's step on its own)."""
         sizes = {"x": 12, "xdot": 12, "frame": 24, "k_applied": 4, "time": 1}
+        sizes["frame_acceleration"] = 4
         sizes.update(dict.fromkeys(SENSORS, 4))
         return cls(**{name: ca.SX.sym(name, sizes[name]) for name in _SENSOR_FIELDS})
 
@@ -390,6 +395,29 @@ def build_step(
     return BuiltStep(state_next=state_next, command=command, target=target, signals=signals)
 
 
+def nested_step(law: ControlLaw, prefix: str, state, sensors, parameters, params, period):
+    """``law``'s step inside another law's: on the entries ``<prefix><name>`` of the outer
+    law's named ``state`` and ``parameters`` (packed in ``law``'s layouts), with ``sensors``.
+    Returns ``(k_command, next state by prefixed name, signals by name)``."""
+    states, layout = state_layout(law), parameter_layout(law, params)
+    z = _prefixed_column(state, states, prefix)
+    theta = _prefixed_column(parameters, layout, prefix)
+    step = structural_copy(law).symbolic_step(
+        NamedValues(states, z), sensors, NamedValues(layout, theta), params, period
+    )
+    if not isinstance(step, Step):
+        raise TypeError(f"{describe(law)}: symbolic_step returned {type(step).__name__}")
+    next_state = {prefix + n: v for n, v in (step.state or {}).items()}
+    return ca.SX(step.k_command), next_state, dict(step.signals or {})
+
+
+def _prefixed_column(values: NamedValues, layout: Layout, prefix: str):
+    """The entries ``<prefix><name>`` of named ``values``, packed in ``layout`` (column-major,
+    as :class:`Layout` packs)."""
+    parts = [ca.reshape(values[prefix + name], -1, 1) for name in layout.names]
+    return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
+
+
 def damping_range(params) -> tuple:
     """``(k_min, k_max)``, the semi-active range per mount as CasADi column vectors
     [N s/m], for a law's symbolic step: a cab's numbers, or the symbols a parametric step
@@ -485,6 +513,7 @@ __all__ = [
     "Step",
     "build_step",
     "law_function",
+    "nested_step",
     "parameter_layout",
     "parameter_vector",
     "state_layout",

@@ -60,16 +60,7 @@ from cabctl.linear.models import general_model
 from cabctl.linear.modes import coupled_modes
 from cabctl.model.lyapunov import LYAPUNOV_FUNCTIONS, SUBSYSTEMS, lyapunov_functions
 from controllers.common import bounds
-from controllers.protocol import (
-    ControlLaw,
-    Layout,
-    NamedValues,
-    Step,
-    describe,
-    parameter_layout,
-    state_layout,
-    structural_copy,
-)
+from controllers.protocol import ControlLaw, Step, describe, nested_step
 
 #: Units and checks of the numeric fields of :class:`LyapunovTriggered`.
 _CHECKS = {
@@ -346,20 +337,6 @@ class LyapunovTriggered(ControlLaw):
         return out
 
     # ------------------------------------------------------------------------ the step
-    def _base_command(self, state, sensors, parameters, params, period):
-        """The base law's step on its part of the state and parameters: (k, state, signals)."""
-        base = self.base
-        states, layout = state_layout(base), parameter_layout(base, params)
-        z = _column(state, states)
-        theta = _column(parameters, layout)
-        step = structural_copy(base).symbolic_step(
-            NamedValues(states, z), sensors, NamedValues(layout, theta), params, period
-        )
-        if not isinstance(step, Step):
-            raise TypeError(f"{describe(base)}: symbolic_step returned {type(step).__name__}")
-        next_state = {BASE_PREFIX + n: v for n, v in (step.state or {}).items()}
-        return ca.SX(step.k_command), next_state, dict(step.signals or {})
-
     def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
         p = parameters
         V_fun = lyapunov_functions(params, self.lyapunov)
@@ -396,8 +373,8 @@ class LyapunovTriggered(ControlLaw):
         if self.base is None:
             k_calm, base_signals = p["k_low"], {}
         else:
-            k_calm, next_state, base_signals = self._base_command(
-                state, sensors, parameters, params, period
+            k_calm, next_state, base_signals = nested_step(
+                self.base, BASE_PREFIX, state, sensors, parameters, params, period
             )
         signals = {f"V_{s}": V[i] for i, s in enumerate(SUBSYSTEMS)}
         signals.update({f"dV_dt_{s}": dV_dt[i] for i, s in enumerate(SUBSYSTEMS)})
@@ -417,13 +394,6 @@ class LyapunovTriggered(ControlLaw):
         return Step(
             k_command=k_calm + raised * (k_high - k_calm), state=next_state, signals=signals
         )
-
-
-def _column(values: NamedValues, layout: Layout):
-    """The base's entries (``base_<name>``) of a supervisor's named values, packed in the
-    base's layout (column-major, as :class:`Layout` packs)."""
-    parts = [ca.reshape(values[BASE_PREFIX + name], -1, 1) for name in layout.names]
-    return ca.vertcat(*parts) if parts else ca.SX.zeros(0)
 
 
 __all__ = ["SCALE_COORDINATES", "WATCHED", "LyapunovTriggered", "energy_scales"]

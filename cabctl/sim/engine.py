@@ -295,6 +295,7 @@ class Engine:
             frame=f0,
             k_applied=k,
             time=time,
+            frame_acceleration=(frames[14::3, 1] - frames[14::3, 0]) * (2 / h),
             **dict(zip(SENSORS, sensed, strict=True)),
         )
         if cab is None:

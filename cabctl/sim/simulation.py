@@ -21,6 +21,7 @@ from cabctl.sim.metrics import metric_names
 from cabctl.sim.result import SimulationResult
 from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import check_applied_damping, check_step
+from controllers.estimators import on_sensors
 
 
 def simulate(
@@ -39,6 +40,8 @@ def simulate(
     metrics=None,
     memory_limit_mb: float | None = None,
     progress=False,
+    sensors=None,
+    estimator=None,
 ) -> SimulationResult:
     """Simulate the nonlinear cab in closed loop.
 
@@ -80,6 +83,14 @@ def simulate(
         callable ``progress(done, total)``: called after each compiled chunk (1 s of
         simulated time by default) with the chunks done (:func:`cabctl.core.progress.
         progress_for`); default nothing.
+    sensors : SensorSet, optional
+        What the law measures (:class:`cabctl.SensorSet`): the law runs on the estimate made
+        from those channels (:func:`controllers.estimators.on_sensors`); None or the ideal
+        set: on the exact state (the same run, bit for bit). The measured channels are
+        recorded as ``signals["measured_<channel>"]``.
+    estimator : Estimator, optional
+        With ``sensors``: the estimator (default
+        :func:`controllers.estimators.default_estimator` of the law).
 
     Raises
     ------
@@ -106,7 +117,7 @@ def simulate(
     )
     dt = settings.dt
     check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
-    law = as_law(law)
+    law = on_sensors(as_law(law), sensors, estimator, settings.period)
     excitation = as_excitation(excitation)
     x0 = initial_state(x0, params)  # checked before anything is compiled
     check_step(params, dt, settings.bump_stops)

@@ -1,0 +1,105 @@
+"""Estimators (controllers.estimators): the Kalman filter against a second Riccati solver
+and on a road, the band-limited integration against its closed form, the wrapper."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+import cabctl
+from cabctl.core.errors import ParameterError
+from cabctl.model.nonlinear import CabModel
+from controllers import LyapunovTriggered, Passive, SkyhookOnOff, check_law
+from controllers.estimators import (
+    BandLimitedEstimator,
+    KalmanEstimator,
+    OnSensors,
+    default_estimator,
+    on_sensors,
+)
+from controllers.sensing import SensorSet
+
+P = cabctl.CabParams.default()
+PERIOD = 5e-3
+
+
+def test_kalman_gain_is_the_riccati_solution_scipy_finds_too():
+    # python-control's dlqe and scipy's DARE solve the same equation: 1e-8 relative
+    f = KalmanEstimator().design(SensorSet.default(), P, PERIOD)
+    A, C = f["A"], f["C"]
+    n = A.shape[0]
+    Q, R = f["Q"], f["R"]
+    X = solve_discrete_are(A.T, C.T, Q, R)
+    assert np.allclose(f["P"], X, rtol=1e-8, atol=1e-8 * np.abs(X).max())
+    # the filter's error dynamics are stable (every state observable or decaying)
+    closed = A @ (np.eye(n) - f["M"] @ C)
+    assert np.abs(np.linalg.eigvals(closed)).max() < 1
+
+
+def test_band_limited_integration_has_its_closed_form_response():
+    # s / (s + w_c)^2 on the acceleration is s^2 / (s + w_c)^2 on the velocity; the discrete
+    # filter (input held over a period) adds the hold's half-period delay; at 1.5 Hz and
+    # 200 Hz: amplitude to 0.1 %, phase to 0.1 deg
+    est = BandLimitedEstimator(corner_hz=0.05)
+    (Ai, Bi), _ = est.filters(PERIOD).values()
+    f, wc = 1.5, 2 * math.pi * 0.05
+    t = np.arange(int(60 / PERIOD)) * PERIOD
+    w = 2 * math.pi * f
+    a = -w * np.sin(w * t)  # the acceleration of v = cos(w t)
+    state, v_hat = np.zeros(2), []
+    for value in a:
+        v_hat.append(state[1])
+        state = Ai @ state + Bi[:, 0] * value
+    v_hat = np.array(v_hat)[t > 40]
+    s = 1j * w
+    h = s**2 / (s + wc) ** 2 * np.exp(-s * PERIOD / 2)  # the held input: half a period late
+    expected = np.real(h * np.exp(1j * w * t[t > 40]))
+    assert np.abs(v_hat - expected).max() < 2e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("estimator", [KalmanEstimator(), BandLimitedEstimator()])
+def test_absolute_velocity_estimate_on_a_class_c_road(estimator):
+    # the default sensors (noise, biases, 2 ms latency, quantisation) under on-off skyhook
+    # on a class C road at 60 km/h, after the start transient (the road starts the cab with
+    # a jolt). Measured RMS errors per mount: Kalman 16-24 % here (9-12 % on road seed 3),
+    # band-limited as printed by the test; the bounds catch a broken filter (a wrong
+    # frame model gave 70-98 %), they are not a design target
+    warnings.simplefilter("ignore")
+    road = cabctl.RoadExcitation("C", 60 / 3.6, seed=11)
+    r = cabctl.simulate(
+        P, road, SkyhookOnOff(), 30.0, sensors=SensorSet.default(seed=5), estimator=estimator
+    )
+    rows = np.arange(0, len(r.t) - 1, 5)
+    rows = rows[r.t[rows] > 5]
+    model = CabModel(P)
+    true = np.array(
+        model.sensors.map(len(rows))(
+            r.x[rows].T, r.k_z[rows].T, r.frame[rows].T, np.zeros((6, len(rows)))
+        )
+    ).T[:, 8:12]
+    est = np.array([r.signals[f"estimated_mount_velocity_{m}"][rows] for m in cabctl.MOUNT_NAMES]).T
+    error = np.sqrt(np.mean((est - true) ** 2, axis=0) / np.mean(true**2, axis=0))
+    bound = 0.3 if isinstance(estimator, KalmanEstimator) else 0.45
+    assert error.max() <= bound, error
+
+
+def test_a_law_reading_the_state_needs_the_kalman_filter():
+    with pytest.raises(TypeError, match=r"does not estimate.*KalmanEstimator"):
+        check_law(OnSensors(LyapunovTriggered(), SensorSet.default(), BandLimitedEstimator()), P)
+    assert isinstance(default_estimator(LyapunovTriggered()), KalmanEstimator)
+
+
+def test_wrapper_checks_and_the_ideal_set_needs_none():
+    law = SkyhookOnOff()
+    assert on_sensors(law, None) is law and on_sensors(law, SensorSet.ideal()) is law
+    wrapped = on_sensors(Passive(), SensorSet.default(), period=PERIOD)
+    check_law(wrapped, P)
+    with pytest.raises(ParameterError, match=r"period = 0.005 \[s\].*0.01"):
+        cabctl.simulate(P, None, wrapped, 0.1, control_period=0.01)
+    with pytest.raises(TypeError, match="expected a SensorSet"):
+        OnSensors(law, "default")
+    with pytest.raises(ParameterError, match="road_class = 'Z'"):
+        KalmanEstimator(road_class="Z")
