@@ -55,6 +55,7 @@ class ADD(OnOffLaw, on_field="k_on", signal_prefix="add_on"):
 
     k_on: float | tuple[float, ...] | None = None
     label = "ADD"
+    needs: ClassVar[tuple[str, ...]] = ("mount_acceleration", "stroke_rate")
 
     def condition(self, sensors, parameters):
         return sensors.mount_acceleration * sensors.stroke_rate > 0
@@ -94,6 +95,7 @@ class SHADD(ControlLaw):
         *mount_signal_names("shadd_on"),
         "shadd_add_fraction",
     )
+    needs: ClassVar[tuple[str, ...]] = ("mount_velocity", "mount_acceleration", "stroke_rate")
     label = "SH-ADD"
 
     def crossover(self, params: CabParams) -> float:

@@ -64,6 +64,7 @@ class LyapunovBangBang(ControlLaw):
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("Q", "k_on")
     signal_names: ClassVar[tuple[str, ...]] = (*mount_signal_names("lyapunov_on"), "lyapunov_V")
+    needs: ClassVar[tuple[str, ...]] = ("x", "stroke_rate")
     label = "Lyapunov bang-bang"
 
     def __post_init__(self) -> None:

@@ -80,6 +80,7 @@ class SkyhookOnOff(OnOffLaw, on_field="k_sky", signal_prefix="skyhook_on"):
 
     k_sky: float | tuple[float, ...] | None = None
     label = "skyhook on-off"
+    needs: ClassVar[tuple[str, ...]] = ("mount_velocity", "stroke_rate")
 
     def condition(self, sensors, parameters):
         return sensors.mount_velocity * sensors.stroke_rate > 0
@@ -113,6 +114,7 @@ class SkyhookContinuous(ControlLaw):
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_sky", "min_stroke_rate")
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("skyhook_on")
+    needs: ClassVar[tuple[str, ...]] = ("mount_velocity", "stroke_rate")
     label = "skyhook continuous"
 
     def parameters(self, params: CabParams) -> dict:
@@ -160,6 +162,7 @@ class Groundhook(ControlLaw):
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_ground", "min_stroke_rate")
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("groundhook_on")
+    needs: ClassVar[tuple[str, ...]] = ("frame_velocity", "stroke_rate")
 
     def parameters(self, params: CabParams) -> dict:
         """``{"k_ground": [N s/m] per mount, "min_stroke_rate": [m/s]}``."""

@@ -13,6 +13,11 @@ A control law is a frozen dataclass deriving from :class:`ControlLaw`. It declar
   k_max`` of each mount and passes it through the :class:`DamperActuator` (valve lag, rate
   limit); False: the command is applied as is (a passive damper);
 - ``label`` -- a short name for tables and plots;
+- ``needs`` -- the :class:`Sensors` fields its step reads (``"x"``, ``"xdot"``,
+  ``"frame"``, ``"stroke"``, ``"stroke_rate"``, ``"mount_velocity"``,
+  ``"mount_acceleration"``, ``"frame_velocity"``, ``"k_applied"``, ``"time"``), or None
+  (the default): unknown, it may read any of them. A sensor set or an estimator that
+  supplies only some channels compares them with it;
 
 and implements two methods:
 
@@ -202,6 +207,8 @@ class ControlLaw(ABC):
     state_sizes: ClassVar[Mapping[str, int]] = {}
     #: Whether the command passes through the clipping and the actuator.
     semi_active: ClassVar[bool] = True
+    #: The :class:`Sensors` fields the step reads; None: unknown (any of them).
+    needs: ClassVar[tuple[str, ...] | None] = None
 
     actuator: DamperActuator = field(default_factory=DamperActuator, kw_only=True)
 

@@ -280,6 +280,16 @@ class LyapunovTriggered(ControlLaw):
         base = () if self.base is None else tuple(self.base.signal_names)
         return (*self.own_signal_names, *base)
 
+    @property
+    def needs(self) -> tuple[str, ...] | None:  # type: ignore[override]
+        """The state, its derivative and the time, and what the base reads (None if the
+        base does not say)."""
+        own = ("x", "xdot", "time")
+        if self.base is None:
+            return own
+        base = self.base.needs
+        return None if base is None else tuple(dict.fromkeys((*own, *base)))
+
     def nested_laws(self) -> dict[str, ControlLaw]:
         """``{"base": the base law}`` in supervisor mode (:func:`controllers.check_law`
         checks its numeric fields too)."""
