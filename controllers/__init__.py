@@ -7,7 +7,9 @@ against it. ``import controllers`` works on its own, before or after ``import ca
 from controllers.acceleration import ADD, SHADD
 from controllers.bang_bang import LyapunovBangBang
 from controllers.check import LawReport, check_law
+from controllers.h2 import H2Law
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
+from controllers.optimal import ClippedLQ, PreviewLQ
 from controllers.passive import Passive, PassiveHard, PassiveSoft
 from controllers.protocol import ControlLaw, DamperActuator, Sensors, Step
 from controllers.spec import LAWS, law_spec, parse_law
@@ -17,15 +19,18 @@ __all__ = [
     "ADD",
     "LAWS",
     "SHADD",
+    "ClippedLQ",
     "ControlLaw",
     "DamperActuator",
     "Groundhook",
+    "H2Law",
     "LawReport",
     "LyapunovBangBang",
     "LyapunovTriggered",
     "Passive",
     "PassiveHard",
     "PassiveSoft",
+    "PreviewLQ",
     "Sensors",
     "SkyhookContinuous",
     "SkyhookOnOff",

@@ -35,7 +35,9 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_number, short_repr
 from controllers.acceleration import ADD, SHADD
 from controllers.bang_bang import LyapunovBangBang
+from controllers.h2 import H2Law
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
+from controllers.optimal import ClippedLQ, PreviewLQ
 from controllers.passive import Passive, PassiveHard, PassiveSoft
 from controllers.protocol import ControlLaw, DamperActuator
 from controllers.triggered import LyapunovTriggered
@@ -63,6 +65,9 @@ LAWS: dict[str, type[ControlLaw]] = {
     "sh_add": SHADD,
     "lyapunov_bang_bang": LyapunovBangBang,
     "lyapunov_triggered": LyapunovTriggered,
+    "clipped_lq": ClippedLQ,
+    "preview_lq": PreviewLQ,
+    "h2": H2Law,
 }
 
 #: Short names also read: ``skyhook`` is on-off skyhook, ``triggered`` the Lyapunov-
