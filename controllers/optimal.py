@@ -550,7 +550,7 @@ def preview_design(
     K_scaled, P, _ = control.dlqr(A_d, B_d * scale, Q, R_scaled)
     K_scaled, P = np.asarray(K_scaled), np.asarray(P)
     K = K_scaled * scale  # u = scale u_scaled
-    delay = wheelbase(params) / speed / period
+    delay = round(wheelbase(params) / speed / period, 9)  # whole steps stay whole
     gain = np.zeros((4, 2 * (n_history + 1)))
     if preview:
         if delay + 1 > n_history:
