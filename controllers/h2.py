@@ -55,13 +55,13 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_number
 from controllers.common import DEFAULT_MIN_STROKE_RATE, damping_range
 from controllers.optimal import (
+    _FORCE_SIGNALS,
     DEFAULT_FORCE_SCALE,
     DEFAULT_STROKE_SCALE,
-    _FORCE_SIGNALS,
     _check_min_stroke_rate,
     _force_step,
-    _zoh,
     _weights,
+    _zoh,
     design_model,
 )
 from controllers.protocol import ControlLaw, Step

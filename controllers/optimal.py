@@ -542,7 +542,6 @@ def preview_design(
     model = design_model(params)
     Q_c, R_c = cost_matrices(model, stroke_scale, force_scale, lateral_weight)
     scale = float(force_scale)
-    n = model.n_states
     inputs = np.hstack([model.B, model.E])
     A_d, BE = _zoh(model.A, inputs, period)
     B_d, E_d = BE[:, :4], BE[:, 4:]
@@ -565,15 +564,14 @@ def preview_design(
         T = front_to_rear(params)
         gain[:, 0:2] += M @ P @ E_d[:, 0:2]  # the front velocities now
         costate = P @ E_d[:, 2:4]  # (A_c')^j P E_rear
-        for j in range(int(math.floor(delay)) + 1):
+        for j in range(math.floor(delay) + 1):
             lag = delay - j  # rear at k + j = front at k - lag
-            i, f = int(math.floor(lag)), lag - math.floor(lag)
+            i, f = math.floor(lag), lag - math.floor(lag)
             block = M @ costate @ T
             gain[:, 2 * i : 2 * i + 2] += (1 - f) * block
             if f > 0:
                 gain[:, 2 * i + 2 : 2 * i + 4] += f * block
             costate = A_c.T @ costate
-    del n
     return PreviewDesign(
         model=model,
         A=A_d,

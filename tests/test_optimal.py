@@ -12,8 +12,8 @@ import scipy.linalg
 from cabctl import CabParams, RoadExcitation, simulate, sweep
 from cabctl.core.errors import ParameterError
 from cabctl.design.tune import tune
-from controllers import ClippedLQ, PreviewLQ, check_law, law_spec, parse_law
 from cabctl.linear.plant import plant_matrices
+from controllers import ClippedLQ, PreviewLQ, check_law, law_spec, parse_law
 from controllers.optimal import (
     FRAME_VZ,
     clipped_damping,
@@ -117,7 +117,7 @@ def _linear_active_cost(preview: bool, seed: int) -> float:
 
 def test_preview_beats_plain_lq_on_the_linear_model():
     """Same weights, forces unclipped: the preview lowers the design cost on a road it
-    was not designed on (by 28 % measured; asserted 15 %)."""
+    was not designed on (by 29 % measured; asserted 15 %)."""
     plain, preview = _linear_active_cost(False, 7), _linear_active_cost(True, 7)
     assert preview < 0.85 * plain
 
