@@ -12,12 +12,15 @@ from cabctl.core.errors import ParameterError
 from controllers import (
     ADD,
     SHADD,
+    ClippedLQ,
     Groundhook,
+    H2Law,
     LyapunovBangBang,
     LyapunovTriggered,
     Passive,
     PassiveHard,
     PassiveSoft,
+    PreviewLQ,
     SkyhookContinuous,
     SkyhookOnOff,
 )
@@ -93,7 +96,7 @@ def test_each_form_names_its_law_and_writes_back(spec, law):
 def test_every_law_of_the_package_has_a_name_and_round_trips_with_changed_fields():
     assert set(LAWS.values()) == {
         Passive, PassiveSoft, PassiveHard, SkyhookOnOff, SkyhookContinuous, Groundhook,
-        ADD, SHADD, LyapunovBangBang, LyapunovTriggered,
+        ADD, SHADD, LyapunovBangBang, LyapunovTriggered, ClippedLQ, PreviewLQ, H2Law,
     }  # fmt: skip
     assert set(LAW_ALIASES.values()) <= set(LAWS)
     for name, cls in LAWS.items():
