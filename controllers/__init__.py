@@ -9,6 +9,7 @@ from controllers.bang_bang import LyapunovBangBang
 from controllers.check import LawReport, check_law
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
 from controllers.passive import Passive, PassiveHard, PassiveSoft
+from controllers.predictive import ModelPredictive
 from controllers.protocol import ControlLaw, DamperActuator, Sensors, Step
 from controllers.spec import LAWS, law_spec, parse_law
 from controllers.triggered import LyapunovTriggered
@@ -23,6 +24,7 @@ __all__ = [
     "LawReport",
     "LyapunovBangBang",
     "LyapunovTriggered",
+    "ModelPredictive",
     "Passive",
     "PassiveHard",
     "PassiveSoft",

@@ -25,10 +25,14 @@ With the commands ``c_j = k_min + theta_j (k_max - k_min)``, ``theta_j`` in ``[0
 
     minimise   J(theta) = 1/2 sum_j ( sum_axes w_a a_j^2 + w_s |s_{j+1}|^2
                                       + w_dk |theta_j - theta_{j-1}|^2 )
+                          + 1/2 w_end x_N^T P x_N
 
 with ``a_j`` the predicted seat acceleration per axis (``w_a`` per axis, [-]) over step
 ``j``, ``s_{j+1}`` the predicted strokes at its end and ``theta_{-1}`` the previous
-command. ``J`` is a sum of squares of a residual ``r(theta)``; its unit is that of a squared
+command, and ``x_N^T P x_N`` the cost to go from the horizon's end with the dampers held
+at the cab's own rates (:func:`cost_to_go_factors`): without it a horizon of tens of
+milliseconds sees little of what damping does over the cab's periods of 0.6-1.5 s. ``J`` is a
+sum of squares of a residual ``r(theta)``; its unit is that of a squared
 seat acceleration, [m^2/s^4] (times the step count).
 
 The solver
@@ -182,7 +186,7 @@ class PredictiveProblem:
         ``(plan, x, frame, k_applied, previous, weights, k_min, k_max) -> r``: the residual
         whose half squared norm is the cost (module docstring). ``plan`` (4 N) the
         normalised commands ``theta`` [-], mount by mount within each step; ``previous`` the
-        normalised previous command [-]; ``weights`` ``(w_a (3), w_s, w_dk)``.
+        normalised previous command [-]; ``weights`` ``(w_a (3), w_s, w_dk, w_end)``.
     cost : casadi.Function
         The same inputs -> ``J`` [m^2/s^4].
     iteration : casadi.Function
@@ -217,7 +221,7 @@ def predictive_problem(
     frame = ca.SX.sym("frame", 24)
     k_applied = ca.SX.sym("k_applied", 4)
     previous = ca.SX.sym("previous", 4)
-    weights = ca.SX.sym("weights", 5)
+    weights = ca.SX.sym("weights", 6)
     k_min = ca.SX.sym("k_min", 4)
     k_max = ca.SX.sym("k_max", 4)
     inputs = [plan, x0, frame, k_applied, previous, weights, k_min, k_max]
@@ -243,7 +247,7 @@ def predictive_problem(
         return at + j * slope
 
     w_a = ca.sqrt(weights[:3])
-    w_s, w_dk = ca.sqrt(weights[3]), ca.sqrt(weights[4])
+    w_s, w_dk, w_end = ca.sqrt(weights[3]), ca.sqrt(weights[4]), ca.sqrt(weights[5])
     span = k_max - k_min
     x, k, before = x0, k_applied, previous
     parts = []
@@ -259,6 +263,10 @@ def predictive_problem(
         stroke = C_s @ x + frame_term("stroke", j + 1)
         parts += [w_a * seat, w_s * stroke, w_dk * (theta - before)]
         before = theta
+    # the cost to go from the horizon's end with the dampers held at the cab's own rates
+    weighted = ca.vertcat(w_a, w_s)
+    for i, factor in enumerate(cost_to_go_factors(params, model)):
+        parts.append(w_end * weighted[i] * (ca.DM(factor) @ x))
     r = ca.vertcat(*parts)
     cost = 0.5 * ca.dot(r, r)
     gradient = ca.gradient(cost, plan)
@@ -275,6 +283,28 @@ def predictive_problem(
         cost=ca.Function("mpc_cost", inputs, [cost], names, ["cost"]),
         iteration=ca.Function("mpc_iteration", inputs, [updated], names, ["plan_next"]),
     )
+
+
+def cost_to_go_factors(params: CabParams, model: PredictionModel) -> list[np.ndarray]:
+    """``L_i`` with ``L_i^T L_i = P_i``, the cost to go of the running cost's four state terms
+    (seat acceleration x, y, z, strokes) with the dampers held at the cab's own rates
+    (``params.damping``, clipped to the range) and the frame at rest:
+    ``P_i = A_c^T P_i A_c + Q_i`` (discrete Lyapunov equation, ``A_c`` the closed loop of
+    the prediction model). The terminal cost is ``1/2 sum_i w_i |L_i x_N|^2`` times the
+    terminal weight."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    k_ref = np.clip(params.damping, params.damping_min, params.damping_max) - model.k0
+    feedback = -np.diag(k_ref) @ model.stroke_rate  # u = feedback @ x
+    closed = model.A + model.B_u @ feedback
+    seat = model.seat + model.seat_force @ feedback
+    outputs = [seat[0:1], seat[1:2], seat[2:3], model.stroke]
+    factors = []
+    for C in outputs:
+        P = solve_discrete_lyapunov(closed.T, C.T @ C)
+        values, vectors = np.linalg.eigh(0.5 * (P + P.T))
+        factors.append(np.sqrt(np.clip(values, 0.0, None))[:, None] * vectors.T)
+    return factors
 
 
 def shifted(plan, horizon: int):
@@ -314,6 +344,9 @@ class ModelPredictive(ControlLaw):
     damping_change_weight : float
         Weight of the squared change of command per step, the change measured as a fraction
         of the mount's range ``k_max - k_min`` [m^2/s^4] (default 1e-3).
+    terminal_weight : float
+        Weight of the cost to go from the horizon's end with the dampers held at the cab's
+        own rates (:func:`cost_to_go_factors`) [-] (default 1: the whole of it; 0: none).
 
     Signals
     -------
@@ -326,11 +359,13 @@ class ModelPredictive(ControlLaw):
     acceleration_weight: float | tuple[float, ...] = 1.0
     stroke_weight: float = 1e3
     damping_change_weight: float = 1e-3
+    terminal_weight: float = 1.0
 
     numeric_fields: ClassVar[tuple[str, ...]] = (
         "acceleration_weight",
         "stroke_weight",
         "damping_change_weight",
+        "terminal_weight",
     )
     signal_names: ClassVar[tuple[str, ...]] = ("mpc_cost_start", "mpc_cost")
     #: The sensors the law reads.
@@ -354,7 +389,7 @@ class ModelPredictive(ControlLaw):
         return {"plan": np.tile(theta, self.horizon)}
 
     def parameters(self, params: CabParams) -> dict:
-        """``{"weights": (w_a x, y, z [-], w_s [1/s^4], w_dk [m^2/s^4])}``."""
+        """``{"weights": (w_a x, y, z [-], w_s [1/s^4], w_dk [m^2/s^4], w_end [-])}``."""
         try:
             w_a = np.broadcast_to(np.asarray(self.acceleration_weight, dtype=float), (3,))
         except (TypeError, ValueError):
@@ -368,7 +403,8 @@ class ModelPredictive(ControlLaw):
         w_dk = check_number(
             "damping_change_weight", self.damping_change_weight, "m^2/s^4", nonnegative=True
         )
-        return {"weights": np.array([*w_a, w_s, w_dk])}
+        w_end = check_number("terminal_weight", self.terminal_weight, "-", nonnegative=True)
+        return {"weights": np.array([*w_a, w_s, w_dk, w_end])}
 
     def problem(self, params: CabParams, period: float = 5e-3) -> PredictiveProblem:
         """The finite-horizon problem this law solves on ``params`` every ``period`` [s]."""

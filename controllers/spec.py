@@ -37,6 +37,7 @@ from controllers.acceleration import ADD, SHADD
 from controllers.bang_bang import LyapunovBangBang
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
 from controllers.passive import Passive, PassiveHard, PassiveSoft
+from controllers.predictive import ModelPredictive
 from controllers.protocol import ControlLaw, DamperActuator
 from controllers.triggered import LyapunovTriggered
 
@@ -63,6 +64,7 @@ LAWS: dict[str, type[ControlLaw]] = {
     "sh_add": SHADD,
     "lyapunov_bang_bang": LyapunovBangBang,
     "lyapunov_triggered": LyapunovTriggered,
+    "model_predictive": ModelPredictive,
 }
 
 #: Short names also read: ``skyhook`` is on-off skyhook, ``triggered`` the Lyapunov-
