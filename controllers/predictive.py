@@ -71,8 +71,8 @@ from controllers.common import bounds, damping_range
 from controllers.protocol import ControlLaw, Step
 
 #: Default horizon [control steps] and solver iterations per step.
-DEFAULT_HORIZON = 10
-DEFAULT_ITERATIONS = 6
+DEFAULT_HORIZON = 5
+DEFAULT_ITERATIONS = 4
 
 
 # ------------------------------------------------------------------------ the model
@@ -333,9 +333,9 @@ class ModelPredictive(ControlLaw):
     Parameters
     ----------
     horizon : int
-        Control steps predicted, ``N`` [-] (default 10: 50 ms at 5 ms); structural.
+        Control steps predicted, ``N`` [-] (default 5: 25 ms at 5 ms); structural.
     iterations : int
-        Solver iterations per control step [-] (default 6); structural.
+        Solver iterations per control step [-] (default 4); structural.
     acceleration_weight : float or tuple of 3 float
         Weight of the squared seat acceleration per axis x, y, z [-] (default 1 each).
     stroke_weight : float

@@ -31,6 +31,7 @@ ALL_LAWS = [
     controllers.LyapunovBangBang(),
     controllers.LyapunovTriggered(),
     controllers.LyapunovTriggered(lyapunov="paper"),
+    controllers.ModelPredictive(),
 ]
 
 

@@ -15,6 +15,7 @@ from controllers import (
     Groundhook,
     LyapunovBangBang,
     LyapunovTriggered,
+    ModelPredictive,
     Passive,
     PassiveHard,
     PassiveSoft,
@@ -93,7 +94,7 @@ def test_each_form_names_its_law_and_writes_back(spec, law):
 def test_every_law_of_the_package_has_a_name_and_round_trips_with_changed_fields():
     assert set(LAWS.values()) == {
         Passive, PassiveSoft, PassiveHard, SkyhookOnOff, SkyhookContinuous, Groundhook,
-        ADD, SHADD, LyapunovBangBang, LyapunovTriggered,
+        ADD, SHADD, LyapunovBangBang, LyapunovTriggered, ModelPredictive,
     }  # fmt: skip
     assert set(LAW_ALIASES.values()) <= set(LAWS)
     for name, cls in LAWS.items():
