@@ -64,7 +64,7 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
-from cabctl.core.signals import AXES
+from cabctl.core.signals import AXES, MOUNT_NAMES
 from cabctl.core.validation import check_number
 from cabctl.linear.plant import PLANT_OUTPUTS, plant_matrices
 from controllers.common import bounds, damping_range
@@ -128,8 +128,6 @@ def prediction_model(params: CabParams, period: float) -> PredictionModel:
     (module docstring): :func:`cabctl.linear.plant.plant_matrices` at ``k_0 = k_min``,
     discretised exactly for inputs held over the period."""
     from scipy.linalg import expm
-
-    from cabctl.core.signals import MOUNT_NAMES
 
     period = check_number("period", period, "s", positive=True)
     k0 = np.asarray(params.damping_min, dtype=float)
