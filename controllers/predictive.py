@@ -15,8 +15,11 @@ and the damping, and the problem below is nonconvex. The frame motion ``w`` over
 horizon is extrapolated from its measurement: velocities held, displacements advanced at
 them. The damper valve is part of the prediction: the command ``c_j`` reaches the damper
 through the actuator's first-order lag (time constant ``tau``), ``k_{j+1} = c_j + (k_j -
-c_j) e^{-T/tau}`` from the applied ``k_0 = sensors.k_applied``, and over step ``j`` the
-damper acts with the lag's mean ``c_j + (k_j - c_j) (tau/T)(1 - e^{-T/tau})``.
+c_j) e^{-T/tau}`` starting from the applied damping ``sensors.k_applied``, and over step
+``j`` the damper acts with the lag's mean ``c_j + (k_j - c_j) (tau/T)(1 - e^{-T/tau})``.
+The model's numbers are compiled into the step (the law reads the cab while its step is
+built), so a design sweep over several cabs runs one engine per design, with the warning
+of :func:`cabctl.sim.batch.sweep`; the weights are parameters.
 
 The problem
 -----------
