@@ -11,6 +11,7 @@ from controllers.h2 import H2Law
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
 from controllers.optimal import ClippedLQ, PreviewLQ
 from controllers.passive import Passive, PassiveHard, PassiveSoft
+from controllers.predictive import ModelPredictive
 from controllers.protocol import ControlLaw, DamperActuator, Sensors, Step
 from controllers.spec import LAWS, law_spec, parse_law
 from controllers.triggered import LyapunovTriggered
@@ -27,6 +28,7 @@ __all__ = [
     "LawReport",
     "LyapunovBangBang",
     "LyapunovTriggered",
+    "ModelPredictive",
     "Passive",
     "PassiveHard",
     "PassiveSoft",

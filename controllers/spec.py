@@ -39,6 +39,7 @@ from controllers.h2 import H2Law
 from controllers.hooks import Groundhook, SkyhookContinuous, SkyhookOnOff
 from controllers.optimal import ClippedLQ, PreviewLQ
 from controllers.passive import Passive, PassiveHard, PassiveSoft
+from controllers.predictive import ModelPredictive
 from controllers.protocol import ControlLaw, DamperActuator
 from controllers.triggered import LyapunovTriggered
 
@@ -68,6 +69,7 @@ LAWS: dict[str, type[ControlLaw]] = {
     "clipped_lq": ClippedLQ,
     "preview_lq": PreviewLQ,
     "h2": H2Law,
+    "model_predictive": ModelPredictive,
 }
 
 #: Short names also read: ``skyhook`` is on-off skyhook, ``triggered`` the Lyapunov-

@@ -17,6 +17,7 @@ from controllers import (
     H2Law,
     LyapunovBangBang,
     LyapunovTriggered,
+    ModelPredictive,
     Passive,
     PassiveHard,
     PassiveSoft,
@@ -97,6 +98,7 @@ def test_every_law_of_the_package_has_a_name_and_round_trips_with_changed_fields
     assert set(LAWS.values()) == {
         Passive, PassiveSoft, PassiveHard, SkyhookOnOff, SkyhookContinuous, Groundhook,
         ADD, SHADD, LyapunovBangBang, LyapunovTriggered, ClippedLQ, PreviewLQ, H2Law,
+        ModelPredictive,
     }  # fmt: skip
     assert set(LAW_ALIASES.values()) <= set(LAWS)
     for name, cls in LAWS.items():
