@@ -153,8 +153,10 @@ def _interconnection(p, pattern):
 def test_high_frequencies_warn_nothing_and_agree_with_python_control():
     """Up to 1e12 Hz no floating-point warning (they are errors here) and every point of
     every axis a pattern moves agrees with python-control's ``frequency_response`` of the
-    interconnection to 1e-9 relative (measured: 6e-11 at worst), the high-frequency tail
-    (|T| ~ 1e-13 at 1e12 Hz) included."""
+    interconnection to 1e-8 relative, the high-frequency tail (|T| ~ 1e-13 at 1e12 Hz)
+    included. Measured: 6e-11 at worst with python-control's own evaluation, 3e-9 with
+    slycot's (TB05AD, which python-control uses once slycot is installed: its Hessenberg
+    reduction rounds differently on the tail); 1e-8 holds both with a margin."""
     p = CabParams.default()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -168,7 +170,7 @@ def test_high_frequencies_warn_nothing_and_agree_with_python_control():
         for j in range(3):
             if np.abs(ref[j]).max() < ZERO_RESPONSE:  # an axis the pattern does not move
                 continue
-            np.testing.assert_allclose(got[j], ref[j], rtol=1e-9, atol=0.0)
+            np.testing.assert_allclose(got[j], ref[j], rtol=1e-8, atol=0.0)
 
 
 @pytest.mark.parametrize("model", ["general", "eq10"])
