@@ -90,6 +90,7 @@ class SHADD(ControlLaw):
     k_on: float | tuple[float, ...] | None = None
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("crossover_hz", "k_on")
+    switching: ClassVar[bool] = True
     signal_names: ClassVar[tuple[str, ...]] = (
         *mount_signal_names("shadd_on"),
         "shadd_add_fraction",

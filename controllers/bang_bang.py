@@ -63,6 +63,7 @@ class LyapunovBangBang(ControlLaw):
     k_on: float | tuple[float, ...] | None = None
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("Q", "k_on")
+    switching: ClassVar[bool] = True
     signal_names: ClassVar[tuple[str, ...]] = (*mount_signal_names("lyapunov_on"), "lyapunov_V")
     label = "Lyapunov bang-bang"
 

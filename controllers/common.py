@@ -77,6 +77,7 @@ class OnOffLaw(ControlLaw):
     """
 
     signal_prefix: ClassVar[str] = "on"
+    switching: ClassVar[bool] = True
 
     def __init_subclass__(
         cls, on_field: str | None = None, signal_prefix: str | None = None, **kwargs

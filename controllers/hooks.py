@@ -112,6 +112,9 @@ class SkyhookContinuous(ControlLaw):
     min_stroke_rate: float = DEFAULT_MIN_STROKE_RATE
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_sky", "min_stroke_rate")
+    #: The clipped ratio is continuous where ``v_abs`` crosses zero; where ``v_rel`` does,
+    #: the command jumps to ``k_min``, but the force ``k v_rel`` is zero there.
+    switching: ClassVar[bool] = False
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("skyhook_on")
     label = "skyhook continuous"
 
@@ -160,6 +163,11 @@ class Groundhook(ControlLaw):
 
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_ground", "min_stroke_rate")
     signal_names: ClassVar[tuple[str, ...]] = mount_signal_names("groundhook_on")
+
+    @property
+    def switching(self) -> bool:  # type: ignore[override]
+        """The on-off groundhook switches; the continuous one does not (as skyhook)."""
+        return bool(self.on_off)
 
     def parameters(self, params: CabParams) -> dict:
         """``{"k_ground": [N s/m] per mount, "min_stroke_rate": [m/s]}``."""

@@ -27,6 +27,7 @@ class Passive(ControlLaw):
     k_z: float | tuple[float, ...] | None = None
 
     semi_active: ClassVar[bool] = False
+    switching: ClassVar[bool] = False
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_z",)
 
     def parameters(self, params: CabParams) -> dict:

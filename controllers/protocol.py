@@ -202,6 +202,11 @@ class ControlLaw(ABC):
     state_sizes: ClassVar[Mapping[str, int]] = {}
     #: Whether the command passes through the clipping and the actuator.
     semi_active: ClassVar[bool] = True
+    #: Whether the step takes decisions that jump (``if_else`` between levels: on-off,
+    #: bang-bang, latches), so its derivative with every decision frozen is wrong at a
+    #: switching surface; True unless a law says otherwise (closed-loop Floquet analysis,
+    #: :mod:`cabctl.floquet.closed_loop`, then uses a method that holds there).
+    switching: ClassVar[bool] = True
 
     actuator: DamperActuator = field(default_factory=DamperActuator, kw_only=True)
 

@@ -217,6 +217,8 @@ class LyapunovTriggered(ControlLaw):
         "raised",
     )
     numeric_fields: ClassVar[tuple[str, ...]] = tuple(_CHECKS)
+    #: The latch raises k_z at a CUSUM level: a decision that jumps.
+    switching: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
