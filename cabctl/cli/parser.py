@@ -293,6 +293,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--a-span", default="0.005:0.04", metavar="LOW:HIGH", help="frame amplitudes [m]"
     )
     p.add_argument("--grid", default="40x30", metavar="NFxNA", help="points (default 40x30)")
+    p.add_argument(
+        "--law",
+        metavar="SPEC",
+        help="the closed loop under a damper law instead of fixed dampers, e.g. "
+        "skyhook_continuous or skyhook_on_off:k_sky=4000 (cabctl laws lists them)",
+    )
+    p.add_argument(
+        "--method",
+        default="auto",
+        choices=("auto", "ad", "lyapunov"),
+        help="with --law: Floquet multipliers by automatic differentiation (ad) or the "
+        "largest Lyapunov exponent of a perturbed pair (lyapunov); auto (default): "
+        "lyapunov for a switching law",
+    )
 
     p = sub.add_parser(
         "frequency-response",

@@ -28,10 +28,15 @@ from cabctl.floquet.cab_stability import (
     stability,
     stability_by_continuation,
 )
+from cabctl.floquet.closed_loop import AD, closed_loop_map, periodic_frequency, resolve_method
 from cabctl.floquet.verdict import NoVerdict
 from cabctl.linear.modes import coupled_modes
+from cabctl.sim.engine import as_law
+from cabctl.sim.settings import RunSettings
+from controllers.protocol import describe
 
 __all__ = [
+    "CLOSED_LOOP_SECONDS_PER_POINT",
     "MARKED_MODES",
     "MAX_CHART_POINTS",
     "SECONDS_PER_POINT",
@@ -48,6 +53,12 @@ MAX_CHART_POINTS = 40_000
 #: starts: 0.07 s a point on two workers, a 10 x 8 heave chart of the default cab on a
 #: loaded two-core machine.
 SECONDS_PER_POINT = 0.14
+#: The same of a closed-loop chart point, per method [s]: settling on the engine's step
+#: (about 18 ms a period of 150 control steps), then Newton's method (about 0.1 s an
+#: iteration) or the Lyapunov pair (2 x 60 periods, about 2.2 s); measured on the default
+#: cab on a loaded two-core machine. The first use of a law structure compiles its
+#: libraries too (about 10 s for the state step, one to two minutes for its derivative).
+CLOSED_LOOP_SECONDS_PER_POINT = {"ad": 1.0, "lyapunov": 2.6}
 
 
 #: Modes whose frequency and twice it a chart marks on its frequency axis.
@@ -92,8 +103,17 @@ class StabilityChart:
         How each point's orbit was found (``"settled N periods from rest"``, ``"continued
         from F Hz, A mm ..."``: from a neighbour, :func:`stability_chart`); ``""`` where
         there is no verdict.
+    law : str
+        The control law of a closed-loop chart (``""``: fixed dampers, :attr:`damping`);
+        its :attr:`damping` is then the applied k_z of the first point with a verdict.
+    method : str
+        A closed-loop chart's method (``"ad"`` or ``"lyapunov"``; ``""`` otherwise).
+    analysed_frequencies_hz : ndarray (n_f,) or None
+        A closed-loop chart's frequencies as analysed, each the nearest whose period is a
+        whole number of control periods (:func:`~cabctl.floquet.closed_loop.periodic_frequency`).
 
-    The last three default to what ``max_multiplier`` alone says (a chart built by hand).
+    The reason, kind and found-by default to what ``max_multiplier`` alone says (a chart
+    built by hand).
     """
 
     frequencies_hz: np.ndarray
@@ -110,6 +130,9 @@ class StabilityChart:
     reason: np.ndarray | None = None
     no_verdict_kind: np.ndarray | None = None
     found_by: np.ndarray | None = None
+    law: str = ""
+    method: str = ""
+    analysed_frequencies_hz: np.ndarray | None = None
 
     def __post_init__(self):
         missing = ~np.isfinite(self.max_multiplier)
@@ -192,6 +215,15 @@ class StabilityChart:
             "reason": words(self.reason),
             "no_verdict_kind": words(self.no_verdict_kind),
             "found_by": words(self.found_by),
+            **(
+                {
+                    "law": self.law,
+                    "method": self.method,
+                    "analysed_frequencies_hz": self.analysed_frequencies_hz.tolist(),
+                }
+                if self.law
+                else {}
+            ),
         }
 
     def no_verdict_lines(self, most: int | None = None) -> list[str]:
@@ -269,10 +301,11 @@ class StabilityChart:
             ax.plot(point[0], 1e3 * point[1], "k*", ms=14, label="scenario")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), fontsize=8, ncols=2)
-        k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
+        k = ", ".join(f"{v / 1e3:g}" for v in np.unique(np.round(self.damping, 1)))
+        under = f"law {self.law} ({self.method})" if self.law else f"k_z = {k} kN s/m"
         ax.set_title(
             f"Floquet stability, {self.cab} cab, frame {self.pattern} ({self.axis}), "
-            f"k_z = {k} kN s/m (black: |μ| = 1)"
+            f"{under} (black: |μ| = 1)"
         )
         ax.set_xlabel("excitation frequency [Hz]")
         ax.set_ylabel("excitation amplitude [mm]")
@@ -340,6 +373,9 @@ def stability_chart(
     bump_stops: bool = True,
     progress=False,
     on_plan=None,
+    law=None,
+    method: str = "auto",
+    settings: RunSettings | None = None,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
@@ -387,6 +423,15 @@ def stability_chart(
         Called with the :class:`~cabctl.core.work.WorkPlan` of the chart (its points, the
         time at :data:`SECONDS_PER_POINT`) once the inputs are checked, before any work;
         it may raise to refuse it (the command line's ``--max-hours`` and ``--dry-run``).
+    law : ControlLaw, optional
+        The closed loop under this law at every point (``damping`` must then be None):
+        :func:`stability` with ``law`` (:mod:`cabctl.floquet.closed_loop`), each frequency
+        analysed at the nearest one whose period is a whole number of control periods
+        (``analysed_frequencies_hz``). Its points are not continued from neighbours: a
+        point without a verdict is NaN with its reason.
+    method, settings
+        With ``law``: the method (``"auto"``, ``"ad"``, ``"lyapunov"``) and the run
+        settings, as :func:`stability` takes them.
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -397,6 +442,17 @@ def stability_chart(
             f"frequencies_hz x amplitudes_m: a grid of {f.size} x {a.size} = "
             f"{f.size * a.size} points, at most {MAX_CHART_POINTS}"
         )
+    if law is not None:
+        if damping is not None:
+            raise ParameterError(
+                f"damping = {damping!r} with law = {describe(law)}: the law sets the damping; "
+                "give one or the other"
+            )
+        workers = check_count("workers", workers)
+        return _closed_loop_chart(
+            params, pattern, axis, f, a, law, method, settings, bump_stops, workers,
+            settle_periods, progress, on_plan,
+        )  # fmt: skip
     k = resolve_damping(params, damping)
     workers = check_count("workers", workers)
     if workers > 256:
@@ -446,6 +502,91 @@ def stability_chart(
         marks_hz=mode_marks(params, k),
         cab=params.name,
         **{name: value.astype(str) for name, value in text.items()},
+    )
+
+
+def _closed_loop_chart(
+    params, pattern, axis, f, a, law, method, settings, bump_stops, workers, settle_periods,
+    progress, on_plan,
+) -> StabilityChart:  # fmt: skip
+    """:func:`stability_chart` under ``law``: every point's closed-loop verdict."""
+    law = as_law(law)
+    how = resolve_method(law, method)
+    settings = RunSettings(bump_stops=bump_stops) if settings is None else settings
+    settings = RunSettings.resolve(settings)
+    if workers > 256:
+        raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
+    if on_plan is not None:
+        workers_used = min(workers, f.size * a.size)
+        on_plan(
+            WorkPlan(
+                "closed-loop stability chart",
+                f.size * a.size,
+                "points",
+                f.size * a.size * CLOSED_LOOP_SECONDS_PER_POINT[how] / workers_used,
+                workers=workers_used,
+                libraries=2 if how == AD else 1,
+                basis="rate measured on a two-core machine "
+                "(cabctl.floquet.cab_chart.CLOSED_LOOP_SECONDS_PER_POINT)",
+            )
+        )
+    cl = closed_loop_map(params, law, settings)
+    cl.build(tangent=how == AD)  # once, before the workers
+    analysed = np.array([periodic_frequency(v, cl.engine.control_period)[0] for v in f])
+    case = (params, pattern, axis, law, how, settings)
+    points = [(i, j) for j in range(f.size) for i in range(a.size)]
+    tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
+    with progress_for(progress, len(tasks), label="closed-loop stability chart") as bar:
+        found = dict(zip(points, _run_points(_closed_point, tasks, workers, bar), strict=True))
+        bar.finish()
+    shape = (a.size, f.size)
+    mu, rate = np.full(shape, np.nan), np.full(shape, np.nan)
+    text = {name: np.full(shape, "", dtype=object) for name in _TEXT_FIELDS}
+    applied = None
+    for (i, j), point in found.items():
+        if isinstance(point, NoVerdict):
+            text["reason"][i, j], text["no_verdict_kind"][i, j] = point.reason, point.kind
+        else:
+            mu[i, j], rate[i, j] = point.max_multiplier, point.growth_rate_per_s
+            text["motion"][i, j], text["kind"][i, j] = point.motion, point.kind
+            text["found_by"][i, j] = point.found_by
+            applied = point.x0 if applied is None else applied
+    k = np.asarray(law.initial_damping(params), dtype=float) if applied is None else applied
+    return StabilityChart(
+        frequencies_hz=f,
+        amplitudes_m=a,
+        max_multiplier=mu,
+        growth_rate_per_s=rate,
+        pattern=pattern,
+        axis=axis,
+        damping=k,
+        marks_hz=mode_marks(params, np.asarray(law.initial_damping(params), dtype=float)),
+        cab=params.name,
+        law=describe(law),
+        method=how,
+        analysed_frequencies_hz=analysed,
+        **{name: value.astype(str) for name, value in text.items()},
+    )
+
+
+def _closed_point(task):
+    """One closed-loop chart point in a worker: a :class:`_Point` (its ``x0`` the applied
+    k_z) or the :class:`NoVerdict`."""
+    case, amplitude, frequency, settle_periods = task
+    params, _, _, law, how, settings = case
+    try:
+        s = stability(
+            params,
+            _sine(case, amplitude, frequency),
+            law=law,
+            method=how,
+            settings=settings,
+            settle_periods=settle_periods,
+        )
+    except NoVerdictError as e:
+        return e.reason
+    return _Point(
+        s.max_multiplier, s.growth_rate_per_s, s.motion, s.kind, s.found_by, s.damping.copy()
     )
 
 
@@ -537,7 +678,7 @@ def _chart_points(function, tasks: list) -> list:
 
 
 def _sine(case, amplitude: float, frequency: float) -> Sine:
-    _, pattern, axis, _, _ = case
+    pattern, axis = case[1], case[2]
     return Sine(amplitude_m=amplitude, frequency_hz=frequency, pattern=pattern, axis=axis)
 
 

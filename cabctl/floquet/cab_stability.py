@@ -52,6 +52,20 @@ from cabctl.floquet.cab_period_map import (
     settle,
     settling_periods,
 )
+from cabctl.floquet.closed_loop import (
+    AD,
+    LYAPUNOV,
+    LYAPUNOV_PERIODS,
+    PERTURBATION,
+    LyapunovEstimate,
+    closed_loop_map,
+    lyapunov_exponent,
+    lyapunov_multiplier,
+    periodic_frequency,
+    resolve_method,
+    settled,
+    shoot_orbit,
+)
 from cabctl.floquet.orbits import MAX_ITERATIONS, PeriodicOrbit, shoot
 from cabctl.floquet.verdict import (
     DIVERGED,
@@ -63,18 +77,24 @@ from cabctl.floquet.verdict import (
     recurrence,
 )
 from cabctl.linear.modes import motion_name
+from cabctl.sim.engine import as_law
+from cabctl.sim.settings import RunSettings
+from controllers.protocol import describe
 
 __all__ = [
     "CONTINUATION_ITERATIONS",
     "MAX_SETTLE_PERIODS",
     "ORBIT_SECONDS",
     "RECURRENCE_PERIODS",
+    "ClosedLoopStability",
     "Stability",
     "check_periodic",
+    "closed_loop_stability",
     "critical_motion",
     "resolve_damping",
     "stability",
     "stability_by_continuation",
+    "vector_motion",
 ]
 
 #: Wall-clock time of one stability verdict [s]: the settled start, the periodic orbit and
@@ -164,6 +184,152 @@ class Stability:
             "found_by": self.found_by,
         }
 
+    def plot(self, ax=None):
+        """The Floquet multipliers in the complex plane with the unit circle."""
+        fig, ax = _axes(ax)
+        circle = np.linspace(0.0, 2 * np.pi, 361)
+        ax.plot(np.cos(circle), np.sin(circle), color="0.5", lw=0.8)
+        mu = np.asarray(self.multipliers)
+        ax.plot(mu.real, mu.imag, "x", color="C3" if not self.stable else "C0")
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re μ [-]")
+        ax.set_ylabel("Im μ [-]")
+        ax.set_title(
+            f"{self.excitation.describe()}: |μ|max {self.max_multiplier:.4g}, "
+            f"{self.growth_rate_per_s:+.3g} 1/s ({'stable' if self.stable else 'unstable'})"
+        )
+        return fig
+
+
+def _axes(ax):
+    """``(figure, axes)``: ``ax``'s, or a new figure's."""
+    if ax is not None:
+        return ax.figure, ax
+    from cabctl.core.plotting import new_figure  # lazily: matplotlib, 0.1 s
+
+    fig = new_figure(6.0, 5.0)
+    return fig, fig.subplots()
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopStability(Stability):
+    """The verdict on the cab's response in closed loop under a control law
+    (:func:`stability` with ``law``; :mod:`cabctl.floquet.closed_loop`).
+
+    With ``method == "ad"``, :attr:`orbit` is the closed loop's periodic orbit, its state
+    :attr:`state_names` (the cab, the applied ``k_z`` [N s/m], the law's state) and its
+    multipliers all of the closed loop's; with ``"lyapunov"`` there is no orbit
+    (:attr:`orbit` None), :attr:`lyapunov` holds the measured exponent, and
+    :attr:`multipliers` is the one multiplier it stands for, ``exp(lambda T)`` (negative for
+    a disturbance that flips sign every period).
+
+    Attributes
+    ----------
+    law : str
+        The law (``label (ClassName)``).
+    method : str
+        ``"ad"`` (Floquet multipliers by automatic differentiation) or ``"lyapunov"``
+        (the largest Lyapunov exponent of a perturbed pair of runs).
+    requested_frequency_hz : float
+        The frequency asked for [Hz]; :attr:`excitation` is the sine analysed, at the
+        nearest frequency whose period is :attr:`control_steps` control periods.
+    control_period_s : float
+        The control period [s].
+    control_steps : int
+        Control steps per forcing period [-].
+    state_names : tuple of str
+        The map's state (``method == "ad"``).
+    lyapunov : LyapunovEstimate or None
+        The Lyapunov measurement (``method == "lyapunov"``).
+    """
+
+    law: str = ""
+    method: str = AD
+    requested_frequency_hz: float = math.nan
+    control_period_s: float = math.nan
+    control_steps: int = 0
+    state_names: tuple = ()
+    lyapunov: LyapunovEstimate | None = None
+
+    @property
+    def multipliers(self) -> np.ndarray:
+        """Floquet multipliers, largest modulus first (Lyapunov: the one estimated)."""
+        if self.orbit is not None:
+            return self.orbit.multipliers
+        return np.array([lyapunov_multiplier(self.lyapunov, self.period_s)])
+
+    @property
+    def max_multiplier(self) -> float:
+        """``|mu|_max`` [-] (Lyapunov: ``exp(lambda T)``)."""
+        return float(np.abs(self.multipliers[0]))
+
+    @property
+    def growth_rate_per_s(self) -> float:
+        """``ln|mu|_max / T`` [1/s], or the Lyapunov exponent [1/s]."""
+        if self.orbit is not None:
+            return self.orbit.growth_rate_per_s
+        return self.lyapunov.exponent_per_s
+
+    @property
+    def period_s(self) -> float:
+        """The forcing period analysed, ``control_steps * control_period_s`` [s]."""
+        return self.control_steps * self.control_period_s
+
+    @property
+    def stable(self) -> bool:
+        """Whether a disturbance decays (growth rate below zero)."""
+        return self.growth_rate_per_s < 0
+
+    @property
+    def kind(self) -> str:
+        """How the critical multiplier sits (Lyapunov: how the disturbance repeats)."""
+        return self.orbit.kind if self.orbit is not None else self.lyapunov.kind
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary."""
+        out = {
+            "law": self.law,
+            "method": self.method,
+            "excitation": self.excitation.describe(),
+            "requested_frequency_hz": self.requested_frequency_hz,
+            "frequency_hz": self.excitation.frequency_hz,
+            "control_period_s": self.control_period_s,
+            "control_steps": self.control_steps,
+            "damping_n_s_m": self.damping.tolist(),
+            "period_s": self.period_s,
+            "max_multiplier": self.max_multiplier,
+            "growth_rate_per_s": self.growth_rate_per_s,
+            "stable": self.stable,
+            "critical_motion": self.motion,
+            "critical_kind": self.kind,
+            "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
+            "settle_periods": self.settle_periods,
+            "found_by": self.found_by,
+        }
+        if self.orbit is not None:
+            out["orbit_residual"] = self.orbit.residual
+            out["state_names"] = list(self.state_names)
+        else:
+            out["growth_rate_standard_error_per_s"] = self.lyapunov.standard_error_per_s
+        return out
+
+    def plot(self, ax=None):
+        """The multipliers (``"ad"``), or the disturbance's growth each period of the
+        Lyapunov pair (``"lyapunov"``) with the fitted exponent."""
+        if self.orbit is not None:
+            return super().plot(ax)
+        fig, ax = _axes(ax)
+        g = self.lyapunov.growths
+        t = (np.arange(g.size) + 1) * self.period_s
+        ax.plot(t, g / self.period_s, ".", label="ln(|d_k| / d_0) / T, each period")
+        ax.axhline(self.growth_rate_per_s, color="C3", label="Lyapunov exponent")
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.set_xlabel("time after settling [s]")
+        ax.set_ylabel("growth rate [1/s]")
+        ax.set_title(f"{self.law}, {self.excitation.describe()}")
+        ax.legend()
+        return fig
+
 
 def check_periodic(excitation) -> Sine:
     """``excitation`` if it is a steady sine, else a ParameterError saying why."""
@@ -201,6 +367,11 @@ def stability(
     settle_periods: int | None = None,
     bump_stops: bool = True,
     parametric: bool = False,
+    law=None,
+    method: str = "auto",
+    settings: RunSettings | None = None,
+    perturbation: float = PERTURBATION,
+    lyapunov_periods: int = LYAPUNOV_PERIODS,
 ) -> Stability:
     """Floquet stability of the cab's periodic response to a steady sine.
 
@@ -240,12 +411,33 @@ def stability(
         vector of :mod:`cabctl.cab.vector`), so every cab of one
         :func:`~cabctl.cab.vector.structure_key` shares one library: a design sweep
         compiles once. The multipliers are the same to round-off.
+    law : ControlLaw, optional
+        The closed loop under this law instead of fixed dampers (``damping`` must then be
+        None): the simulation's discrete system (:mod:`cabctl.floquet.closed_loop`), its
+        state the cab, the applied ``k_z`` and the law's state. The sine runs at the
+        nearest frequency whose period is a whole number of control periods (the result
+        says which).
+    method : str
+        With ``law``: ``"auto"`` (default: ``"lyapunov"`` for a switching law,
+        :func:`~cabctl.floquet.closed_loop.is_switching`, else ``"ad"``), ``"ad"`` (the
+        periodic orbit by Newton's method, its multipliers by automatic differentiation)
+        or ``"lyapunov"`` (the largest Lyapunov exponent of the settled response from a
+        perturbed pair of runs).
+    settings : RunSettings, optional
+        With ``law``: the control period, RK4 step and end stops of the closed loop
+        (default :class:`~cabctl.sim.settings.RunSettings`; its ``bump_stops`` wins over
+        ``bump_stops``).
+    perturbation : float
+        The Lyapunov pair's distance [m, rad, m/s, rad/s: the cab state's 2-norm].
+    lyapunov_periods : int
+        The Lyapunov pair's periods [-] (the first
+        :data:`~cabctl.floquet.closed_loop.TRANSIENT_PERIODS` not averaged).
 
     Returns
     -------
     Stability
         With :attr:`~Stability.settle_periods` and :attr:`~Stability.found_by` saying how
-        the orbit was found.
+        the orbit was found; with ``law``, a :class:`ClosedLoopStability`.
 
     Raises
     ------
@@ -258,6 +450,23 @@ def stability(
         residual).
     """
     sine = check_periodic(excitation)
+    if law is not None:
+        if damping is not None:
+            raise ParameterError(
+                f"damping = {damping!r} with law = {describe(law)}: the law sets the damping; "
+                "give one or the other"
+            )
+        return closed_loop_stability(
+            params,
+            sine,
+            law,
+            method=method,
+            settings=RunSettings(bump_stops=bump_stops) if settings is None else settings,
+            settle_periods=settle_periods,
+            x_guess=x_guess,
+            perturbation=perturbation,
+            lyapunov_periods=lyapunov_periods,
+        )
     k = resolve_damping(params, damping)
     search = _Search(params, sine, k, bump_stops, parametric)
     if x_guess is not None:
@@ -460,7 +669,13 @@ def critical_motion(params: CabParams, orbit: PeriodicOrbit) -> str:
     """The motion of the critical multiplier's eigenvector: its displacement part weighted
     by mass and inertia, named as a mode is (:func:`cabctl.linear.modes.motion_name`)."""
     mu, vectors = np.linalg.eig(orbit.monodromy)
-    v = vectors[:, int(np.argmax(np.abs(mu)))]
+    return vector_motion(params, vectors[:, int(np.argmax(np.abs(mu)))])
+
+
+def vector_motion(params: CabParams, v) -> str:
+    """The motion of a disturbance ``v`` of the cab state (its first 12 entries, the rest
+    ignored): as :func:`critical_motion` names an eigenvector."""
+    v = np.asarray(v)
     q = v[: len(DOF)]
     weights = np.array([params.mass] * 3 + list(np.diag(params.inertia_matrix)))
     energy = weights * np.abs(q) ** 2
@@ -468,3 +683,85 @@ def critical_motion(params: CabParams, orbit: PeriodicOrbit) -> str:
         q = v[len(DOF) : len(STATES)]
         energy = weights * np.abs(q) ** 2
     return motion_name(q, energy / energy.sum())
+
+
+def closed_loop_stability(
+    params: CabParams,
+    sine: Sine,
+    law,
+    *,
+    method: str = "auto",
+    settings: RunSettings | None = None,
+    settle_periods: int | None = None,
+    x_guess=None,
+    perturbation: float = PERTURBATION,
+    lyapunov_periods: int = LYAPUNOV_PERIODS,
+) -> ClosedLoopStability:
+    """The verdict of the closed loop under ``law`` (:func:`stability` with ``law``)."""
+    law = as_law(law)
+    how = resolve_method(law, method)
+    settings = RunSettings.resolve(settings)
+    check_number("perturbation", perturbation, "m, rad, m/s, rad/s", positive=True, maximum=1e-2)
+    periods = check_number("lyapunov_periods", lyapunov_periods, "-", positive=True, maximum=1e4)
+    if periods != int(periods) or periods < 12:
+        raise ParameterError(
+            f"lyapunov_periods = {lyapunov_periods!r} [-]: expected a whole number of at "
+            "least 12 periods (10 are the transient)"
+        )
+    if settle_periods is not None:
+        n_settle = check_number(
+            "settle_periods", settle_periods, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
+        )
+        if n_settle != int(n_settle):
+            raise ParameterError(
+                f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"
+            )
+    cl = closed_loop_map(params, law, settings)
+    control_period = cl.engine.control_period
+    frequency, steps = periodic_frequency(sine.frequency_hz, control_period)
+    analysed = dataclasses.replace(sine, frequency_hz=frequency, ramp_s=0.0)
+    common = {
+        "law": describe(law),
+        "method": how,
+        "requested_frequency_hz": float(sine.frequency_hz),
+        "control_period_s": float(control_period),
+        "control_steps": steps,
+        "state_names": cl.state_names,
+    }
+    if x_guess is not None:
+        guess = np.asarray(x_guess, dtype=float).ravel()
+        size = len(cl.state_names)
+        if guess.shape != (size,) or not np.all(np.isfinite(guess)):
+            raise ParameterError(
+                f"x_guess: expected {size} finite numbers ({', '.join(cl.state_names)}), "
+                f"got {guess}"
+            )
+        periodic, z, n = settled(cl, law, analysed, steps, 0)
+        z, found_by = guess / cl.scale, "from the guess"
+    else:
+        periodic, z, n = settled(cl, law, analysed, steps, settle_periods)
+        found_by = f"settled {n} periods from rest"
+    if how == LYAPUNOV:
+        estimate = lyapunov_exponent(
+            periodic, z, perturbation=float(perturbation), periods=int(periods)
+        )
+        return ClosedLoopStability(
+            orbit=None,
+            damping=np.array(estimate.state[12:16]),
+            excitation=analysed,
+            motion=vector_motion(params, estimate.direction),
+            settle_periods=n,
+            found_by=f"{found_by}; Lyapunov pair over {int(periods)} periods",
+            lyapunov=estimate,
+            **common,
+        )
+    orbit = shoot_orbit(periodic, z)
+    return ClosedLoopStability(
+        orbit=orbit,
+        damping=np.array(orbit.x0[12:16]),
+        excitation=analysed,
+        motion=critical_motion(params, orbit),
+        settle_periods=n,
+        found_by=f"{found_by}; Newton's method",
+        **common,
+    )

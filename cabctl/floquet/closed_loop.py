@@ -200,6 +200,13 @@ class ClosedLoopMap:
                 self._tangent_step = self._build(f)
             return self._tangent_step
 
+    def build(self, tangent: bool = True) -> None:
+        """Build (or load from the cache) the compiled state step and, with ``tangent``,
+        its derivative: before worker processes start, so they load them."""
+        _ = self.state_step
+        if tangent:
+            _ = self.tangent_step
+
     # ---------------------------------------------------------------------- a period
     def frames(self, sine: Sine, steps: int) -> np.ndarray:
         """The frame inputs of ``steps`` control steps from ``t = 0`` at their stage times
@@ -308,7 +315,8 @@ class _Periodic:
         cols = cl.reduced.size + (-cl.reduced.size) % DIRECTIONS
         d0 = np.zeros((cl.n, cols))
         d0[cl.reduced, np.arange(cl.reduced.size)] = cl.scale
-        s, d = cl.tangent_period(self.steps)(cl.full(z, self.time), d0, self.frames, self.law_params)
+        period = cl.tangent_period(self.steps)
+        s, d = period(cl.full(z, self.time), d0, self.frames, self.law_params)
         s, d = np.asarray(s, dtype=float).ravel(), np.asarray(d, dtype=float)
         M = d[cl.reduced, : cl.reduced.size] / cl.scale[:, None]
         return cl.reduce(s), M
@@ -445,4 +453,3 @@ def lyapunov_multiplier(estimate: LyapunovEstimate, period_s: float) -> complex:
     doubling (the kind of :func:`cabctl.floquet.orbits.multiplier_kind`)."""
     mu = math.exp(estimate.exponent_per_s * period_s)
     return complex(-mu if estimate.kind == "period doubling" else mu)
-

@@ -15,6 +15,7 @@ from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.validation import check_number
 from cabctl.floquet import frequency_response, stability_chart
+from controllers import check_law, parse_law
 
 __all__ = ["NO_VERDICT_LINES", "cmd_frequency_response", "cmd_stability"]
 
@@ -63,6 +64,14 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
     f0, f1 = _span("--f-span", args.f_span, "Hz")
     a0, a1 = _span("--a-span", args.a_span, "m")
     nf, na = _grid(args.grid)
+    law = None
+    if getattr(args, "law", None) is not None:
+        if args.damping is not None:
+            raise UsageError("--law and --damping: the law sets the damping; give one or the other")
+        law = parse_law(args.law)
+        check_law(law, params)  # before anything is compiled: the defect, named
+    elif getattr(args, "method", "auto") != "auto":
+        raise UsageError(f"--method {args.method}: only with --law (fixed dampers: multipliers)")
     chart = stability_chart(
         params,
         args.pattern,
@@ -72,6 +81,7 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
         axis=args.axis,
         progress=args.progress,
         on_plan=work_hook(args),
+        **({} if law is None else {"law": law, "method": args.method}),
     )
     doc = chart.to_dict()
     out.figure("stability_chart.png", chart.plot())
@@ -79,7 +89,9 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
     missing = doc["no_orbit_points"]
     kinds = ", ".join(f"{n} {kind}" for kind, n in doc["no_verdict_points"].items())
     lines = [
-        f"Floquet stability, frame {chart.pattern} ({chart.axis}), {nf} x {na} points: "
+        f"Floquet stability, frame {chart.pattern} ({chart.axis}), {nf} x {na} points"
+        + (f", closed loop under {chart.law} ({chart.method})" if chart.law else "")
+        + ": "
         f"{doc['unstable_points']} unstable, {missing} without a verdict"
         + (f" ({kinds})" if kinds else "")
         + f", {doc['continued_points']} continued from a neighbour (no orbit from rest)",
