@@ -310,7 +310,7 @@ class ClosedLoopStability(Stability):
             out["orbit_residual"] = self.orbit.residual
             out["state_names"] = list(self.state_names)
         else:
-            out["growth_rate_standard_error_per_s"] = self.lyapunov.standard_error_per_s
+            out["growth_rate_convergence_per_s"] = self.lyapunov.convergence_per_s
         return out
 
     def plot(self, ax=None):
@@ -741,27 +741,35 @@ def closed_loop_stability(
     else:
         periodic, z, n = settled(cl, law, analysed, steps, settle_periods)
         found_by = f"settled {n} periods from rest"
-    if how == LYAPUNOV:
-        estimate = lyapunov_exponent(
-            periodic, z, perturbation=float(perturbation), periods=int(periods)
-        )
-        return ClosedLoopStability(
-            orbit=None,
-            damping=np.array(estimate.state[12:16]),
-            excitation=analysed,
-            motion=vector_motion(params, estimate.direction),
-            settle_periods=n,
-            found_by=f"{found_by}; Lyapunov pair over {int(periods)} periods",
-            lyapunov=estimate,
-            **common,
-        )
-    orbit = shoot_orbit(periodic, z)
+    if how == AD:
+        try:
+            orbit = shoot_orbit(periodic, z)
+        except NoVerdictError as e:
+            if method != "auto":
+                raise
+            # a law declared continuous may still kink (a clipped ratio's floor): measure
+            how, common["method"] = LYAPUNOV, LYAPUNOV
+            found_by += f"; Newton's method failed ({e.reason.residual:.3g} residual)"
+        else:
+            return ClosedLoopStability(
+                orbit=orbit,
+                damping=np.array(orbit.x0[12:16]),
+                excitation=analysed,
+                motion=critical_motion(params, orbit),
+                settle_periods=n,
+                found_by=f"{found_by}; Newton's method",
+                **common,
+            )
+    estimate = lyapunov_exponent(
+        periodic, z, perturbation=float(perturbation), periods=int(periods)
+    )
     return ClosedLoopStability(
-        orbit=orbit,
-        damping=np.array(orbit.x0[12:16]),
+        orbit=None,
+        damping=np.array(estimate.state[12:16]),
         excitation=analysed,
-        motion=critical_motion(params, orbit),
+        motion=vector_motion(params, estimate.direction),
         settle_periods=n,
-        found_by=f"{found_by}; Newton's method",
+        found_by=f"{found_by}; Lyapunov pair over {int(periods)} periods",
+        lyapunov=estimate,
         **common,
     )

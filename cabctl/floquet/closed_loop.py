@@ -34,8 +34,8 @@ Lyapunov exponent of the settled response is measured instead from a pair of run
 second moved by :data:`PERTURBATION` (in the cab state's 2-norm [m, rad, m/s, rad/s]) and
 renormalised to that distance every period; the exponent is the mean log growth per
 period after :data:`TRANSIENT_PERIODS` (the disturbance turning into the fastest-growing
-direction) over :data:`LYAPUNOV_PERIODS`, divided by the period, and its standard error
-the scatter of those periods' growths. It needs no periodic orbit (a chattering response
+direction) over :data:`LYAPUNOV_PERIODS`, divided by the period; how far that mean has
+converged is the later half's mean against it. It needs no periodic orbit (a chattering response
 need not have one of the forcing period).
 """
 
@@ -374,8 +374,9 @@ class LyapunovEstimate:
     ----------
     exponent_per_s : float
         The mean growth rate of the disturbance [1/s].
-    standard_error_per_s : float
-        Its standard error from the scatter of the periods' growths [1/s].
+    convergence_per_s : float
+        How far the mean has converged: the mean over the later half of the periods used
+        against the mean over all of them [1/s].
     growths : ndarray
         ``ln(|d_k| / PERTURBATION)`` of each period, the transient's included [-].
     direction : ndarray
@@ -388,7 +389,7 @@ class LyapunovEstimate:
     """
 
     exponent_per_s: float
-    standard_error_per_s: float
+    convergence_per_s: float
     growths: np.ndarray
     direction: np.ndarray
     kind: str
@@ -437,7 +438,10 @@ def lyapunov_exponent(
     used = g[int(transient) :]
     T = periodic.period
     exponent = float(np.mean(used) / T)
-    error = float(np.std(used, ddof=1) / math.sqrt(used.size) / T) if used.size > 1 else math.nan
+    # how far the mean has converged: the later half's mean against the whole's (the
+    # periods' growths oscillate where the critical multipliers are a complex pair, so
+    # their scatter overstates the error of the mean by far)
+    error = float(abs(np.mean(used[used.size // 2 :]) / T - exponent))
     dots = np.array(dots)
     if dots.size and np.all(dots < -0.5):
         kind = "period doubling"

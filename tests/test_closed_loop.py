@@ -1,0 +1,273 @@
+"""Closed-loop Floquet stability under a control law (cabctl.floquet.closed_loop and
+stability(..., law=...)) against the open loop, against each other and against long
+simulations (cabctl.simulate: the engine's compiled chunks, not the period map)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cabctl import CabParams, ParameterError, simulate
+from cabctl.excitation import Sine
+from cabctl.floquet import stability, stability_chart
+from cabctl.floquet.closed_loop import is_switching, periodic_frequency, resolve_method
+from controllers import (
+    ADD,
+    SHADD,
+    Groundhook,
+    LyapunovBangBang,
+    LyapunovTriggered,
+    Passive,
+    PassiveHard,
+    PassiveSoft,
+    SkyhookContinuous,
+    SkyhookOnOff,
+)
+
+CAB = CabParams.default()
+
+
+def roll_envelope(s, law, roll: float = 1e-3, t_end: float = 20.0, x0=None):
+    """The largest |theta_b - theta_a| in each forcing period [rad] and its times [s]: two
+    simulations of the analysed sine under ``law`` from the settled cab state (``x0``,
+    default the orbit's), the second with ``roll`` [rad] added."""
+    T = s.period_s
+    x = np.array(s.orbit.x0[:12] if x0 is None else x0, dtype=float)
+    a = simulate(CAB, s.excitation, law, t_end=t_end, x0=x)
+    x[3] += roll
+    b = simulate(CAB, s.excitation, law, t_end=t_end, x0=x)
+    d = np.abs(np.asarray(b.outputs["theta"]) - np.asarray(a.outputs["theta"]))
+    period = np.floor(np.asarray(a.t) / T).astype(int)
+    envelope = np.array([d[period == k].max() for k in range(period.max())])
+    return (np.arange(envelope.size) + 0.5) * T, envelope
+
+
+def settled_state(law, sine: Sine, seconds: float = 40.0) -> np.ndarray:
+    """The cab state after a simulation of ``seconds`` [s] (whole periods) from rest."""
+    periods = math.ceil(seconds * sine.frequency_hz)
+    return np.asarray(simulate(CAB, sine, law, t_end=periods / sine.frequency_hz).x)[-1]
+
+
+# ------------------------------------------------------------------------- declarations
+@pytest.mark.parametrize(
+    "law, switching",
+    [
+        (Passive(), False),
+        (PassiveSoft(), False),
+        (PassiveHard(), False),
+        (SkyhookContinuous(), False),
+        (Groundhook(), False),
+        (Groundhook(on_off=True), True),
+        (SkyhookOnOff(), True),
+        (ADD(), True),
+        (SHADD(), True),
+        (LyapunovBangBang(), True),
+        (LyapunovTriggered(), True),
+        (LyapunovTriggered(base=SkyhookContinuous()), True),
+    ],
+)
+def test_every_law_says_whether_it_switches_and_picks_its_method(law, switching):
+    assert is_switching(law) is switching
+    assert resolve_method(law, "auto") == ("lyapunov" if switching else "ad")
+    assert resolve_method(law, "ad") == "ad"
+
+
+def test_a_supervisor_switches_if_its_base_does():
+    """A wrapper that is itself continuous but supervises a switching law switches."""
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    @dataclass(frozen=True)
+    class Wrapper(SkyhookContinuous):
+        switching: ClassVar[bool] = False
+
+        def nested_laws(self):
+            return {"base": SkyhookOnOff()}
+
+    assert is_switching(Wrapper())
+
+
+def test_the_sine_runs_at_the_nearest_frequency_of_whole_control_periods():
+    for f in (0.3, 1.0, 1.3227, 2.7, 17.0):
+        fn, n = periodic_frequency(f, 5e-3)
+        assert n == round(1 / (f * 5e-3)) and fn * n * 5e-3 == pytest.approx(1.0, abs=1e-12)
+        assert abs(fn - f) / f <= 0.5 * f * 5e-3 * (1 + 1e-9) / (1 - 0.5 * f * 5e-3)
+    assert periodic_frequency(500.0, 5e-3) == (200.0, 1)  # at least one control period
+
+
+def test_bad_closed_loop_input_is_rejected_naming_it():
+    sine = Sine(amplitude_m=0.01, frequency_hz=1.2)
+    with pytest.raises(ParameterError, match=r"damping = 'soft' with law = passive"):
+        stability(CAB, sine, "soft", law=Passive())
+    with pytest.raises(ParameterError, match=r"method = 'newton': expected one of auto, ad"):
+        stability(CAB, sine, law=Passive(), method="newton")
+    with pytest.raises(ParameterError, match=r"perturbation = -1"):
+        stability(CAB, sine, law=SkyhookOnOff(), perturbation=-1.0)
+    with pytest.raises(ParameterError, match=r"lyapunov_periods = 5 \[-\]"):
+        stability(CAB, sine, law=SkyhookOnOff(), lyapunov_periods=5)
+    with pytest.raises(TypeError, match=r"law = 'skyhook'"):
+        stability(CAB, sine, law="skyhook")
+    with pytest.raises(ParameterError, match=r"x_guess: expected 16 finite numbers"):
+        stability(CAB, sine, law=Passive(), x_guess=[0.0] * 12)
+
+
+# ------------------------------------------------------------ the open loop, reproduced
+def test_passive_law_gives_the_open_loop_multipliers():
+    """``law=Passive(k_z=k)`` against ``damping=k`` at the analysed sine (off the end
+    stops): the twelve cab multipliers agree to 1e-6 (measured 2e-9: RK4 steps of 1 ms
+    against the open loop's T / 864, both O(h^4) accurate on a smooth orbit), and the four
+    of k_z are exactly 0 (a passive damper is set each step: its k_z does not depend on the
+    last). A semi-active law's k_z would add exp(-T / tau_valve), about 1e-22 here."""
+    sine = Sine(amplitude_m=0.012, frequency_hz=1.2, pattern="heave")
+    closed = stability(CAB, sine, law=Passive(k_z=1000.0))
+    assert closed.method == "ad" and closed.found_by.startswith("settled")
+    assert closed.excitation.frequency_hz == pytest.approx(1 / (167 * 5e-3))
+    assert closed.requested_frequency_hz == 1.2 and closed.control_steps == 167
+    opened = stability(CAB, closed.excitation, 1000.0)
+    mu = closed.multipliers
+    assert np.all(mu[12:] == 0)
+    np.testing.assert_allclose(np.abs(mu[:12]), np.abs(opened.multipliers), atol=1e-6)
+    assert closed.growth_rate_per_s == pytest.approx(opened.growth_rate_per_s, rel=1e-5)
+    assert closed.stable and closed.motion == opened.motion
+    np.testing.assert_allclose(closed.orbit.x0[:12], opened.orbit.x0, atol=1e-7)
+    np.testing.assert_allclose(closed.damping, 1000.0)
+    doc = closed.to_dict()
+    assert doc["method"] == "ad" and doc["control_steps"] == 167 and len(doc["state_names"]) == 16
+    closed.plot().savefig(__import__("io").BytesIO(), format="png")
+
+
+def test_the_lyapunov_pair_measures_the_ad_growth_rate_of_a_smooth_law():
+    """Both methods on the default cab's parametric roll under a passive k_min damper (a
+    real multiplier 1.46, through +1): the Lyapunov exponent of the pair equals ln|mu|/T
+    to 1e-4 relative (measured 3e-6)."""
+    sine = Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave")
+    law = Passive(k_z=float(CAB.damping_min[0]))
+    ad = stability(CAB, sine, law=law)
+    lyapunov = stability(CAB, sine, law=law, method="lyapunov")
+    assert lyapunov.method == "lyapunov" and lyapunov.orbit is None
+    assert not ad.stable and not lyapunov.stable and ad.kind == lyapunov.kind == "fold"
+    assert lyapunov.growth_rate_per_s == pytest.approx(ad.growth_rate_per_s, rel=1e-4)
+    assert lyapunov.max_multiplier == pytest.approx(ad.max_multiplier, rel=1e-4)
+    assert lyapunov.motion == "roll"
+    lyapunov.plot().savefig(__import__("io").BytesIO(), format="png")
+
+
+# ------------------------------------------------------------------------ simulation
+@pytest.mark.slow
+def test_a_smooth_law_unstable_growth_rate_is_what_simulation_shows():
+    """Continuous skyhook at a weak k_sky (300 N s/m) under 40 mm of heave at 1.45 Hz:
+    unstable in roll. The Floquet growth rate against the fit of ln of the envelope of a
+    1 mrad roll added to the orbit, in a 20 s simulation, over 3 s on (the other
+    multipliers' share gone) while the envelope is below 5 mrad (the roll saturates near
+    5 mrad): within 5 % (measured 2 %)."""
+    law = SkyhookContinuous(k_sky=300.0)
+    s = stability(CAB, Sine(amplitude_m=0.04, frequency_hz=1.45, pattern="heave"), law=law)
+    assert s.method == "ad" and not s.stable and s.motion == "roll"
+    t, envelope = roll_envelope(s, law)
+    use = (t > 3.0) & (np.maximum.accumulate(envelope) < 5e-3)
+    assert use.sum() >= 5
+    rate = np.polyfit(t[use], np.log(envelope[use]), 1)[0]
+    assert rate == pytest.approx(s.growth_rate_per_s, rel=0.05)
+
+
+def test_a_smooth_law_stable_case_decays_in_simulation():
+    """Continuous skyhook (default k_sky) where the soft passive cab rolls parametrically
+    (35 mm at 1.32 Hz): stable, and a 1 mrad roll decays in simulation at about the rate
+    the multiplier says (the envelope 20 s later below exp(0.5 rate 15 s) of its start;
+    the rate itself is checked above and by the Lyapunov pair)."""
+    law = SkyhookContinuous()
+    s = stability(CAB, Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave"), law=law)
+    assert s.stable and s.growth_rate_per_s < -0.3
+    assert not stability(CAB, s.excitation, "soft").stable  # the open loop at k_min rolls
+    t, envelope = roll_envelope(s, law)
+    assert envelope[t > 15].max() < 1e-3 * np.exp(0.5 * s.growth_rate_per_s * 15)
+
+
+#: On-off skyhook with a weak on state (650 N s/m, k_min 500): heave cases (amplitude
+#: [m], frequency [Hz]) and whether the response it settles to is stable.
+ON_OFF = SkyhookOnOff(k_sky=650.0)
+ON_OFF_CASES = [
+    (0.020, 1.0, True),
+    (0.020, 1.2, True),
+    (0.020, 1.3227, True),
+    (0.020, 1.45, True),
+    (0.030, 1.3227, True),
+    (0.030, 1.45, True),
+    (0.040, 1.0, False),
+    (0.040, 1.2, False),
+    (0.040, 1.3227, False),
+    (0.040, 1.45, False),
+]
+
+
+def on_off_simulation_grows(s, law) -> bool:
+    """Whether a 1 mrad roll added to the response settled from rest (a 40 s simulation)
+    grows: its envelope over the last 3 s of a 20 s run against 1 mrad (measured: 0.02 to
+    0.05 where it decays, 4 to 15 where it grows)."""
+    x = settled_state(law, s.excitation)
+    t, envelope = roll_envelope(s, law, x0=x)
+    late = envelope[t > t[-1] - 3.0].max() / 1e-3
+    assert late < 0.2 or late > 2.0, f"no clear growth or decay: {late:.3g}"
+    return bool(late > 2.0)
+
+
+def check_on_off_case(amplitude, frequency, stable):
+    s = stability(CAB, Sine(amplitude_m=amplitude, frequency_hz=frequency), law=ON_OFF)
+    assert s.method == "lyapunov" and s.stable is stable, s.growth_rate_per_s
+    assert abs(s.growth_rate_per_s) > 0.1  # the verdict is clear of zero
+    assert on_off_simulation_grows(s, ON_OFF) is (not stable)
+
+
+@pytest.mark.parametrize("amplitude, frequency, stable", [ON_OFF_CASES[2], ON_OFF_CASES[-1]])
+def test_on_off_skyhook_verdict_is_what_simulation_shows(amplitude, frequency, stable):
+    check_on_off_case(amplitude, frequency, stable)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("amplitude, frequency, stable", ON_OFF_CASES)
+def test_on_off_skyhook_verdicts_on_ten_heave_cases_are_what_simulation_shows(
+    amplitude, frequency, stable
+):
+    check_on_off_case(amplitude, frequency, stable)
+
+
+@pytest.mark.slow
+def test_a_finite_roll_can_leave_a_locally_stable_on_off_response():
+    """At 30 mm, 1.0 Hz the on-off response is locally stable (the Lyapunov exponent about
+    -0.2 1/s, and a 10 urad roll dies out in simulation after a transient growth), but a
+    1 mrad roll does not decay: it settles on a rolling response of its own (about 2.4
+    mrad), a finite-amplitude effect of the switching that no linearisation sees."""
+    s = stability(CAB, Sine(amplitude_m=0.03, frequency_hz=1.0), law=ON_OFF)
+    assert s.stable and s.growth_rate_per_s < -0.1
+    x = settled_state(ON_OFF, s.excitation)
+    t, small = roll_envelope(s, ON_OFF, roll=1e-5, t_end=30.0, x0=x)
+    assert small[t > 27].max() < 0.2e-5
+    t, large = roll_envelope(s, ON_OFF, roll=1e-3, t_end=30.0, x0=x)
+    assert large[t > 27].max() > 1.5e-3
+
+
+# ------------------------------------------------------------------------------ chart
+def test_a_closed_loop_chart_is_its_points_verdicts_and_plots(tmp_path):
+    chart = stability_chart(CAB, "heave", [1.3227], [0.02, 0.04], law=ON_OFF, workers=1)
+    assert chart.law.startswith("skyhook on-off") and chart.method == "lyapunov"
+    single = stability(CAB, Sine(amplitude_m=0.04, frequency_hz=1.3227), law=ON_OFF)
+    assert chart.growth_rate_per_s[1, 0] == pytest.approx(single.growth_rate_per_s, rel=1e-9)
+    assert chart.unstable[:, 0].tolist() == [False, True]
+    assert chart.analysed_frequencies_hz[0] == pytest.approx(single.excitation.frequency_hz)
+    doc = chart.to_dict()
+    assert doc["law"] == chart.law and doc["method"] == "lyapunov"
+    chart.plot().savefig(tmp_path / "chart.png")
+    with pytest.raises(ParameterError, match=r"damping = 'soft' with law"):
+        stability_chart(CAB, "heave", [1.3], [0.02], "soft", law=ON_OFF)
+    plans = []
+
+    def refuse(plan):
+        plans.append(plan)
+        raise RuntimeError("planned")
+
+    with pytest.raises(RuntimeError, match="planned"):
+        stability_chart(CAB, "heave", [1.0, 1.3], [0.02], law=ON_OFF, on_plan=refuse)
+    assert plans[0].count == 2 and plans[0].what == "closed-loop stability chart"
+    assert plans[0].seconds == pytest.approx(2 * 2.6 / 2)
