@@ -155,21 +155,45 @@ def test_the_lyapunov_pair_measures_the_ad_growth_rate_of_a_smooth_law():
 
 
 # ------------------------------------------------------------------------ simulation
-@pytest.mark.slow
-def test_a_smooth_law_unstable_growth_rate_is_what_simulation_shows():
-    """Continuous skyhook at a weak k_sky (300 N s/m) under 40 mm of heave at 1.45 Hz:
-    unstable in roll. The Floquet growth rate against the fit of ln of the envelope of a
-    1 mrad roll added to the orbit, in a 20 s simulation, over 3 s on (the other
-    multipliers' share gone) while the envelope is below 5 mrad (the roll saturates near
-    5 mrad): within 5 % (measured 2 %)."""
-    law = SkyhookContinuous(k_sky=300.0)
-    s = stability(CAB, Sine(amplitude_m=0.04, frequency_hz=1.45, pattern="heave"), law=law)
-    assert s.method == "ad" and not s.stable and s.motion == "roll"
-    t, envelope = roll_envelope(s, law)
-    use = (t > 3.0) & (np.maximum.accumulate(envelope) < 5e-3)
+def fitted_rate(t, envelope, linear: float) -> float:
+    """The slope of ln(envelope) over 3 s on (the other multipliers' share gone), while the
+    envelope has stayed below ``linear`` [rad] [1/s]."""
+    use = (t > 3.0) & (np.maximum.accumulate(envelope) < linear)
     assert use.sum() >= 5
-    rate = np.polyfit(t[use], np.log(envelope[use]), 1)[0]
-    assert rate == pytest.approx(s.growth_rate_per_s, rel=0.05)
+    return float(np.polyfit(t[use], np.log(envelope[use]), 1)[0])
+
+
+def test_a_smooth_law_unstable_growth_rate_is_what_simulation_shows():
+    """A passive k_min damper as a law, under 35 mm of heave at 1.32 Hz: unstable in roll
+    (|mu| 1.46, 0.504 1/s, checked by the Lyapunov pair). The growth rate against the fit
+    of ln of the roll envelope of a 1 urad roll added to the orbit in a 20 s simulation:
+    within 5 % (measured 0.3 %). A 1 mrad roll leaves the linear range within three
+    periods (it saturates near 9 mrad: measured envelopes 1, 2.8, 7.9, 9.1 mrad three
+    periods apart), so it measures no growth rate; 1 urad stays below 1 mrad for 14 s."""
+    law = Passive(k_z=float(CAB.damping_min[0]))
+    s = stability(CAB, Sine(amplitude_m=0.035, frequency_hz=1.3227, pattern="heave"), law=law)
+    assert s.method == "ad" and s.found_by.endswith("checked by the Lyapunov pair")
+    assert not s.stable and s.motion == "roll"
+    t, envelope = roll_envelope(s, law, roll=1e-6)
+    assert fitted_rate(t, envelope, 1e-3) == pytest.approx(s.growth_rate_per_s, rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_continuous_law_whose_orbit_is_not_its_settled_response_gets_the_measured_rate():
+    """Continuous skyhook at a weak k_sky (300 N s/m) under 40 mm of heave at 1.45 Hz:
+    Newton's method finds a periodic orbit (growth 0.225 1/s, its multipliers by AD equal
+    central differences of the map to 2e-8), but the response settled from rest does not
+    settle on it (it stays 0.017 kN s/m away in the rear k_z, changing by 0.008 a period):
+    the law's kink. ``"auto"`` checks the orbit against the settled response's Lyapunov
+    exponent (0.410 1/s) and gives that, which a 1 urad roll added to the response
+    settled in a 40 s simulation shows: within 5 % (measured 2 %)."""
+    law = SkyhookContinuous(k_sky=300.0)
+    sine = Sine(amplitude_m=0.04, frequency_hz=1.45, pattern="heave")
+    s = stability(CAB, sine, law=law)
+    assert s.method == "lyapunov" and "is not what the response settled" in s.found_by
+    assert stability(CAB, sine, law=law, method="ad").growth_rate_per_s < 0.8 * s.growth_rate_per_s
+    t, envelope = roll_envelope(s, law, roll=1e-6, x0=settled_state(law, s.excitation))
+    assert fitted_rate(t, envelope, 1e-3) == pytest.approx(s.growth_rate_per_s, rel=0.05)
 
 
 def test_a_smooth_law_stable_case_decays_in_simulation():

@@ -82,6 +82,8 @@ from cabctl.sim.settings import RunSettings
 from controllers.protocol import describe
 
 __all__ = [
+    "AD_CHECK_RELATIVE",
+    "AD_CHECK_TOLERANCE_PER_S",
     "CONTINUATION_ITERATIONS",
     "MAX_SETTLE_PERIODS",
     "ORBIT_SECONDS",
@@ -751,7 +753,7 @@ def closed_loop_stability(
             how, common["method"] = LYAPUNOV, LYAPUNOV
             found_by += f"; Newton's method failed ({e.reason.residual:.3g} residual)"
         else:
-            return ClosedLoopStability(
+            verdict = ClosedLoopStability(
                 orbit=orbit,
                 damping=np.array(orbit.x0[12:16]),
                 excitation=analysed,
@@ -760,9 +762,32 @@ def closed_loop_stability(
                 found_by=f"{found_by}; Newton's method",
                 **common,
             )
+            if method != "auto":
+                return verdict
+            # the check: the settled response's own Lyapunov exponent, which a kink of the
+            # law (a clipped ratio's floor, a sign change) can make differ from the orbit's
+            check = lyapunov_exponent(
+                periodic, z, perturbation=float(perturbation), periods=int(periods)
+            )
+            gap = abs(check.exponent_per_s - verdict.growth_rate_per_s)
+            if gap <= AD_CHECK_TOLERANCE_PER_S + AD_CHECK_RELATIVE * abs(check.exponent_per_s):
+                return dataclasses.replace(
+                    verdict, found_by=f"{verdict.found_by}; checked by the Lyapunov pair"
+                )
+            how, common["method"] = LYAPUNOV, LYAPUNOV
+            found_by += (
+                f"; the orbit Newton's method found ({verdict.growth_rate_per_s:+.3g} 1/s) is "
+                f"not what the response settled from rest does ({check.exponent_per_s:+.3g} 1/s)"
+            )
+            return _lyapunov_verdict(params, analysed, n, found_by, check, periods, common)
     estimate = lyapunov_exponent(
         periodic, z, perturbation=float(perturbation), periods=int(periods)
     )
+    return _lyapunov_verdict(params, analysed, n, found_by, estimate, periods, common)
+
+
+def _lyapunov_verdict(params, analysed, n, found_by, estimate, periods, common):
+    """The :class:`ClosedLoopStability` of a Lyapunov estimate."""
     return ClosedLoopStability(
         orbit=None,
         damping=np.array(estimate.state[12:16]),
@@ -773,3 +798,11 @@ def closed_loop_stability(
         lyapunov=estimate,
         **common,
     )
+
+
+#: How close the check of an ``"auto"`` verdict by automatic differentiation must come
+#: [1/s] and [-]: the settled response's Lyapunov exponent within 0.02 1/s and 5 % of the
+#: orbit's growth rate (measured agreement on smooth responses: 3e-6 relative on a real
+#: multiplier, 0.3 % on a complex pair over 60 periods), else the exponent is the verdict.
+AD_CHECK_TOLERANCE_PER_S = 0.02
+AD_CHECK_RELATIVE = 0.05
