@@ -185,15 +185,19 @@ def test_a_continuous_law_whose_orbit_is_not_its_settled_response_gets_the_measu
     central differences of the map to 2e-8), but the response settled from rest does not
     settle on it (it stays 0.017 kN s/m away in the rear k_z, changing by 0.008 a period):
     the law's kink. ``"auto"`` checks the orbit against the settled response's Lyapunov
-    exponent (0.410 1/s) and gives that, which a 1 urad roll added to the response
-    settled in a 40 s simulation shows: within 5 % (measured 2 %)."""
+    exponent (0.410 1/s) and gives that. A 1 urad roll added to the response settled in a
+    40 s simulation grows at 0.347 1/s, added to the orbit's state at 0.40 1/s: the settled
+    response is not periodic, so a 20 s run's growth depends on where on it the roll is
+    added (hence 20 %), and is in any case far from the orbit's 0.225 1/s."""
     law = SkyhookContinuous(k_sky=300.0)
     sine = Sine(amplitude_m=0.04, frequency_hz=1.45, pattern="heave")
     s = stability(CAB, sine, law=law)
     assert s.method == "lyapunov" and "is not what the response settled" in s.found_by
     assert stability(CAB, sine, law=law, method="ad").growth_rate_per_s < 0.8 * s.growth_rate_per_s
     t, envelope = roll_envelope(s, law, roll=1e-6, x0=settled_state(law, s.excitation))
-    assert fitted_rate(t, envelope, 1e-3) == pytest.approx(s.growth_rate_per_s, rel=0.05)
+    rate = fitted_rate(t, envelope, 1e-3)
+    assert rate == pytest.approx(s.growth_rate_per_s, rel=0.20)
+    assert abs(rate - s.growth_rate_per_s) < abs(rate - 0.225)
 
 
 def test_a_smooth_law_stable_case_decays_in_simulation():
