@@ -299,3 +299,29 @@ def test_a_closed_loop_chart_is_its_points_verdicts_and_plots(tmp_path):
         stability_chart(CAB, "heave", [1.0, 1.3], [0.02], law=ON_OFF, on_plan=refuse)
     assert plans[0].count == 2 and plans[0].what == "closed-loop stability chart"
     assert plans[0].seconds == pytest.approx(2 * 2.6 / 2)
+
+
+def test_the_stability_command_takes_a_law_and_sizes_its_work():
+    import json
+    import subprocess
+    import sys
+
+    def run(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "cabctl", "stability", *args],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+
+    res = run("--grid", "4x3", "--law", "skyhook_on_off:k_sky=650", "--dry-run", "--json")
+    assert res.returncode == 0, res.stderr
+    plan = json.loads(res.stdout)["plan"]
+    assert plan["count"] == 12 and plan["what"] == "closed-loop stability chart"
+    for args, message in (
+        (("--law", "skyhook_on_off", "--damping", "soft"), "--law and --damping"),
+        (("--method", "ad"), "--method ad: only with --law"),
+        (("--law", "no_such_law"), "no_such_law"),
+    ):
+        res = run(*args, "--dry-run")
+        assert res.returncode == 2 and res.stderr.startswith("error: ") and message in res.stderr
