@@ -28,6 +28,7 @@ class Passive(ControlLaw):
 
     semi_active: ClassVar[bool] = False
     needs: ClassVar[tuple[str, ...]] = ()
+    switching: ClassVar[bool] = False
     numeric_fields: ClassVar[tuple[str, ...]] = ("k_z",)
 
     def parameters(self, params: CabParams) -> dict:

@@ -214,6 +214,11 @@ class ControlLaw(ABC):
     semi_active: ClassVar[bool] = True
     #: The :class:`Sensors` fields the step reads; None: unknown (any of them).
     needs: ClassVar[tuple[str, ...] | None] = None
+    #: Whether the step takes decisions that jump (``if_else`` between levels: on-off,
+    #: bang-bang, latches), so its derivative with every decision frozen is wrong at a
+    #: switching surface; True unless a law says otherwise (closed-loop Floquet analysis,
+    #: :mod:`cabctl.floquet.closed_loop`, then uses a method that holds there).
+    switching: ClassVar[bool] = True
 
     actuator: DamperActuator = field(default_factory=DamperActuator, kw_only=True)
 
