@@ -153,10 +153,11 @@ def _interconnection(p, pattern):
 def test_high_frequencies_warn_nothing_and_agree_with_python_control():
     """Up to 1e12 Hz no floating-point warning (they are errors here) and every point of
     every axis a pattern moves agrees with python-control's ``frequency_response`` of the
-    interconnection to 1e-8 relative, the high-frequency tail (|T| ~ 1e-13 at 1e12 Hz)
-    included. Measured: 6e-11 at worst with python-control's own evaluation, 3e-9 with
-    slycot's (TB05AD, which python-control uses once slycot is installed: its Hessenberg
-    reduction rounds differently on the tail); 1e-8 holds both with a margin."""
+    interconnection to 1e-8 relative or 1e-15 of the axis's peak, the high-frequency tail
+    (|T| ~ 1e-13 at 1e12 Hz) included. Measured: 6e-11 relative at worst with
+    python-control's own evaluation; with slycot installed python-control evaluates through
+    TB05AD: 3.1e-9 relative on a small axis at 0.1 Hz, and entries far below the peak with
+    an absolute error of ~5e-20 (0.13 relative on a 4e-19 entry), hence both parts."""
     p = CabParams.default()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -170,7 +171,8 @@ def test_high_frequencies_warn_nothing_and_agree_with_python_control():
         for j in range(3):
             if np.abs(ref[j]).max() < ZERO_RESPONSE:  # an axis the pattern does not move
                 continue
-            np.testing.assert_allclose(got[j], ref[j], rtol=1e-8, atol=0.0)
+            peak = np.abs(ref[j]).max()
+            np.testing.assert_allclose(got[j], ref[j], rtol=1e-8, atol=1e-15 * peak)
 
 
 @pytest.mark.parametrize("model", ["general", "eq10"])
