@@ -50,6 +50,7 @@ _EXPORTS = {
     "SimulationResult": "cabctl.sim.result",
     "sweep": "cabctl.sim.batch",
     "SweepResult": "cabctl.sim.batch",
+    "SensorSet": "controllers.sensing",
     # stability
     "stability": "cabctl.floquet",
     "stability_chart": "cabctl.floquet",
