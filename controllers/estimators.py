@@ -67,6 +67,7 @@ __all__ = [
     "BandLimitedEstimator",
     "Estimator",
     "KalmanEstimator",
+    "NoEstimator",
     "OnSensors",
     "default_estimator",
     "on_sensors",
@@ -465,10 +466,26 @@ class _Unavailable:
     __getattr__ = _fail
 
 
+@dataclass(frozen=True)
+class NoEstimator(Estimator):
+    """For a law that reads no measurement (a passive damper): the damping and the time."""
+
+    provides: ClassVar[tuple[str, ...]] = ("k_applied", "time")
+
+    def state_sizes(self, sensors: SensorSet) -> dict[str, int]:
+        return {}
+
+    def symbolic_step(self, state, measured, sensors, sensor_set, params, period):
+        return {}, {}
+
+
 def default_estimator(law: ControlLaw) -> Estimator:
-    """The band-limited estimator for a law that declares (``needs``) it reads only the
-    mount signals, damping and time; the Kalman filter otherwise."""
+    """By what the law declares it reads (``needs``): nothing for one that reads only the
+    damping and the time, the band-limited estimator for one that reads only the mount
+    signals, the Kalman filter otherwise."""
     needs = getattr(law, "needs", None)
+    if needs is not None and set(needs) <= set(NoEstimator.provides):
+        return NoEstimator()
     if needs is not None and set(needs) <= set(MOUNT_FIELDS):
         return BandLimitedEstimator()
     return KalmanEstimator()

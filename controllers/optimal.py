@@ -77,7 +77,6 @@ from typing import ClassVar
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from cabctl.cab.params import CabParams
 from cabctl.comfort import SEAT_WEIGHTINGS, weighting_factors
@@ -160,7 +159,9 @@ def _zoh(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.nd
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = A, B
-    exp = scipy.linalg.expm(block * period)
+    from scipy.linalg import expm  # 0.15 s to import: not on `import controllers`
+
+    exp = expm(block * period)
     return exp[:n, :n], exp[:n, n:]
 
 
