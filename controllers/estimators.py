@@ -64,6 +64,7 @@ from controllers.protocol import (
 from controllers.sensing import SensorSet
 
 __all__ = [
+    "ESTIMATORS",
     "BandLimitedEstimator",
     "Estimator",
     "KalmanEstimator",
@@ -620,3 +621,7 @@ def on_sensors(law: ControlLaw, sensors: SensorSet | None, estimator=None, perio
     if sensors.is_ideal:
         return law
     return OnSensors(law, sensors, estimator, DEFAULT_PERIOD if period is None else float(period))
+
+
+#: The estimators by the names the command line takes (``--estimator kalman``).
+ESTIMATORS = {"kalman": KalmanEstimator, "band-limited": BandLimitedEstimator}

@@ -72,6 +72,7 @@ __all__ = [
     "SensorSet",
     "StrokeSensor",
     "mrg32k3a",
+    "parse_sensors",
 ]
 
 G = 9.80665  # standard gravity [m/s^2], for data-sheet values in g
@@ -708,3 +709,41 @@ _NUMPY = _Ops(
     np.sin,
     np.concatenate,
 )
+
+
+#: The named sensor sets of the command line (``--sensors default:seed=3``).
+SENSOR_SETS = {"ideal": SensorSet.ideal, "default": SensorSet.default}
+
+
+def parse_sensors(spec: str) -> SensorSet:
+    """A named sensor set, ``NAME`` or ``NAME:seed=N`` (:data:`SENSOR_SETS`: ``ideal``,
+    ``default``), as the command line's ``--sensors`` takes it.
+
+    Raises
+    ------
+    ParameterError
+        An unknown name, an option other than ``seed``, a seed that is not a whole number.
+    """
+    if not isinstance(spec, str):
+        raise TypeError(f"sensors = {spec!r}: expected a spec string such as 'default:seed=3'")
+    name, _, options = spec.strip().partition(":")
+    if name not in SENSOR_SETS:
+        raise ParameterError(
+            f"sensors = {spec!r}: unknown set {name!r}; sets are {', '.join(SENSOR_SETS)}"
+        )
+    seed = 0
+    for item in filter(None, (o.strip() for o in options.split(","))):
+        key, eq, value = item.partition("=")
+        if key.strip() != "seed" or not eq:
+            raise ParameterError(f"sensors = {spec!r}: {item!r}: the only option is seed=N")
+        try:
+            seed = int(value)
+        except ValueError:
+            raise ParameterError(
+                f"sensors = {spec!r}: seed = {value!r}: expected a whole number >= 0"
+            ) from None
+    if name == "ideal":
+        if options.strip():
+            raise ParameterError(f"sensors = {spec!r}: the ideal set has no noise to seed")
+        return SensorSet.ideal()
+    return SensorSet.default(seed=seed)

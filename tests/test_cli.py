@@ -202,6 +202,10 @@ def test_simulate_writes_histories_figure_and_summary(tmp_path, fmt):
         (["--x0", "theta"], "expected NAME=VALUE"),
         (["--x0", "psi=1.5"], "x0.psi = 1.5 [rad]: pitch beyond the cab's limit"),
         (["--damping", "-10"], "--damping = -10"),
+        (["--sensors", "nope"], "sensors = 'nope': unknown set 'nope'; sets are ideal, default"),
+        (["--sensors", "default:seed=x"], "seed = 'x': expected a whole number >= 0"),
+        (["--sensors", "default:gain=2"], "'gain=2': the only option is seed=N"),
+        (["--estimator", "kalman"], "--estimator: give --sensors too"),
     ],
 )
 def test_simulate_bad_input(tmp_path, args, message):
@@ -292,6 +296,16 @@ def test_simulate_runs_any_law_by_its_spec(tmp_path):
     assert "Lyapunov-triggered" in doc["controller"]
     plain = json.loads(run("simulate", "--t-end", "0.5", "--json").stdout)
     assert plain["law"] == "passive"  # the cab's own dampers
+
+
+def test_simulate_runs_a_law_on_sensors(tmp_path):
+    res = run(
+        "simulate", "--law", "skyhook_on_off", "--sensors", "default:seed=2", "--t-end", "0.1",
+        "--excitation", "sine:amplitude=0.005,frequency=1.2", "--out", str(tmp_path), "--json",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["sensors"] == "default:seed=2" and doc["controller"].endswith("on sensors")
 
 
 @pytest.mark.parametrize(

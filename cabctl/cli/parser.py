@@ -208,6 +208,19 @@ def build_parser() -> argparse.ArgumentParser:
         "triggered:base=skyhook_on_off, mypkg.laws:MyLaw(gain=3) (cabctl laws lists "
         "them; default: the cab's own passive dampers)",
     )
+    p.add_argument(
+        "--sensors",
+        metavar="SPEC",
+        help="what the law measures: default[:seed=N] (accelerometers over the mounts, a "
+        "rate gyro, stroke sensors, with data-sheet noise, bias and latency) or ideal "
+        "(the exact state; the default)",
+    )
+    p.add_argument(
+        "--estimator",
+        choices=("kalman", "band-limited"),
+        help="with --sensors: the estimator the law runs on (default: band-limited for a "
+        "law that reads the mount signals only, else kalman)",
+    )
     law.add_argument(
         "--damping",
         type=float,

@@ -13,6 +13,8 @@ from cabctl.excitation import parse_excitation
 from cabctl.sim.engine import get_engine
 from cabctl.sim.simulation import simulate
 from controllers import Passive, check_law, law_spec, parse_law
+from controllers.estimators import ESTIMATORS, on_sensors
+from controllers.sensing import parse_sensors
 
 __all__ = ["cmd_simulate", "parse_x0"]
 
@@ -85,7 +87,12 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         horizon = f"the excitation's length {t_end:g} s (give --t-end to shorten it)"
         if not DURATION.accepts(t_end):
             raise UsageError(f"{horizon}: must be {DURATION.describe()} ({DURATION.reason})")
-    _check_simulation_memory(params, law, horizon, t_end, every, args.memory_limit)
+    sensors = None if args.sensors is None else parse_sensors(args.sensors)
+    if args.estimator is not None and sensors is None:
+        raise UsageError("--estimator: give --sensors too (the ideal state needs none)")
+    estimator = None if args.estimator is None else ESTIMATORS[args.estimator]()
+    run = on_sensors(law or Passive(), sensors, estimator)  # the law the engine runs
+    _check_simulation_memory(params, run, horizon, t_end, every, args.memory_limit)
     result = simulate(
         params,
         excitation,
@@ -95,6 +102,8 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         record_every=every,
         memory_limit_mb=args.memory_limit,
         progress=args.progress,
+        sensors=sensors,
+        estimator=estimator,
     )
     summary = result.summary()
     doc = {
@@ -102,6 +111,7 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         "excitation": args.excitation,
         "controller": result.info["controller"],
         "law": law_spec(law if law is not None else Passive()),
+        "sensors": args.sensors or "ideal",
         "summary": summary,
     }
     out.figure("simulation.png", result.plot())
@@ -111,6 +121,6 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
     out.files[histories] = path
     out.text("simulation.json", dumps(doc))
     lines = [f"simulated {summary['t_end_s']:.3f} s of the {params.name} cab, {args.excitation}"]
-    lines.append(f"  law: {doc['law']}")
+    lines.append(f"  law: {doc['law']}, sensors: {doc['sensors']}")
     lines += [f"  {label:<30} {value:.6g}" for label, value in _displayed(summary)]
     return doc, "\n".join(lines)
