@@ -58,6 +58,7 @@ from controllers.protocol import (
     ControlLaw,
     Sensors,
     Step,
+    Unusable,
     describe,
     nested_step,
 )
@@ -446,25 +447,12 @@ def _linear_channels(channels, params, k0, model, plant, w, zeta):
 
 
 # ---------------------------------------------------------------------- the wrapper
-class _Unavailable:
+def _unavailable(name: str, estimator: Estimator) -> Unusable:
     """A Sensors field the estimator does not give: any use raises TypeError."""
-
-    __slots__ = ("_message",)
-
-    def __init__(self, name: str, estimator: Estimator):
-        self._message = (
-            f"sensors.{name}: {type(estimator).__name__} does not estimate it (it gives "
-            f"{', '.join(estimator.provides)}); run the law with KalmanEstimator()"
-        )
-
-    def _fail(self, *args, **kwargs):
-        raise TypeError(self._message)
-
-    __float__ = __bool__ = __array__ = __iter__ = __len__ = __getitem__ = _fail
-    __add__ = __radd__ = __sub__ = __rsub__ = __mul__ = __rmul__ = __neg__ = _fail
-    __truediv__ = __rtruediv__ = __matmul__ = __rmatmul__ = __lt__ = __gt__ = _fail
-    __le__ = __ge__ = __pow__ = __abs__ = _fail
-    __getattr__ = _fail
+    return Unusable(
+        f"sensors.{name}: {type(estimator).__name__} does not estimate it (it gives "
+        f"{', '.join(estimator.provides)}); run the law with KalmanEstimator()"
+    )
 
 
 @dataclass(frozen=True)
@@ -608,7 +596,7 @@ class OnSensors(ControlLaw):
         fields = {"k_applied": sensors.k_applied, "time": sensors.time, **estimate}
         view = Sensors(
             **{
-                name: fields[name] if name in fields else _Unavailable(name, estimator)
+                name: fields[name] if name in fields else _unavailable(name, estimator)
                 for name in ALL_FIELDS
             }
         )

@@ -293,18 +293,14 @@ def state_layout(law: ControlLaw) -> Layout:
 
 
 # ----------------------------------------------------------------- building the law's step
-class _Unreadable:
-    """Stands for a numeric field while the step is built: any use raises TypeError."""
+class Unusable:
+    """Stands for a value a law's step must not use (a numeric field read from ``self``, a
+    sensor its estimator does not give): any use raises TypeError with ``message``."""
 
     __slots__ = ("_message",)
 
-    def __init__(self, law: ControlLaw, name: str):
-        self._message = (
-            f"{law.label} ({type(law).__name__}).symbolic_step reads the numeric field "
-            f"{name!r} from self: it would be compiled in as a constant and shared by every "
-            f"law of the same structure; read parameters[{name!r}] instead (and return it "
-            "from parameters())"
-        )
+    def __init__(self, message: str):
+        self._message = message
 
     def _fail(self, *args, **kwargs):
         raise TypeError(self._message)
@@ -319,11 +315,20 @@ class _Unreadable:
         return "<numeric field: read parameters[...] instead>"
 
 
+def _unreadable_field(law: ControlLaw, name: str) -> str:
+    return (
+        f"{law.label} ({type(law).__name__}).symbolic_step reads the numeric field "
+        f"{name!r} from self: it would be compiled in as a constant and shared by every "
+        f"law of the same structure; read parameters[{name!r}] instead (and return it "
+        "from parameters())"
+    )
+
+
 def structural_copy(law: ControlLaw) -> ControlLaw:
     """A copy of ``law`` whose numeric fields raise ``TypeError`` when used."""
     twin = copy.copy(law)
     for name in law.numeric_fields:
-        object.__setattr__(twin, name, _Unreadable(law, name))
+        object.__setattr__(twin, name, Unusable(_unreadable_field(law, name)))
     return twin
 
 
@@ -523,6 +528,7 @@ __all__ = [
     "DamperActuator",
     "Sensors",
     "Step",
+    "Unusable",
     "build_step",
     "law_function",
     "nested_step",
