@@ -59,18 +59,18 @@ def test_band_limited_integration_has_its_closed_form_response():
     assert np.abs(v_hat - expected).max() < 2e-3
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("estimator", [KalmanEstimator(), BandLimitedEstimator()])
-def test_absolute_velocity_estimate_on_a_class_c_road(estimator):
-    # the default sensors (noise, biases, 2 ms latency, quantisation) under on-off skyhook
-    # on a class C road at 60 km/h, after the start transient (the road starts the cab with
-    # a jolt). Measured RMS errors per mount: Kalman 16-24 % here (9-12 % on road seed 3),
-    # band-limited as printed by the test; the bounds catch a broken filter (a wrong
-    # frame model gave 70-98 %), they are not a design target
+def _velocity_error(estimator, road_seed, sensor_seed, t_end, road_class="C", kmh=60):
+    """RMS error / RMS signal of each mount's absolute-velocity estimate after 5 s (the road
+    run starts with a jolt: the frame at a random height, the cab at its design pose)."""
     warnings.simplefilter("ignore")
-    road = cabctl.RoadExcitation("C", 60 / 3.6, seed=11)
+    road = cabctl.RoadExcitation(road_class, kmh / 3.6, seed=road_seed)
     r = cabctl.simulate(
-        P, road, SkyhookOnOff(), 30.0, sensors=SensorSet.default(seed=5), estimator=estimator
+        P,
+        road,
+        SkyhookOnOff(),
+        t_end,
+        sensors=SensorSet.default(seed=sensor_seed),
+        estimator=estimator,
     )
     rows = np.arange(0, len(r.t) - 1, 5)
     rows = rows[r.t[rows] > 5]
@@ -81,7 +81,39 @@ def test_absolute_velocity_estimate_on_a_class_c_road(estimator):
         )
     ).T[:, 8:12]
     est = np.array([r.signals[f"estimated_mount_velocity_{m}"][rows] for m in cabctl.MOUNT_NAMES]).T
-    error = np.sqrt(np.mean((est - true) ** 2, axis=0) / np.mean(true**2, axis=0))
+    return np.sqrt(np.mean((est - true) ** 2, axis=0) / np.mean(true**2, axis=0))
+
+
+def test_tracks_frame_model_rear_points_are_the_front_ones_delayed():
+    # the filter's rear frame points read the delay line: a front-frame state put in the
+    # line comes out at the rear after wheelbase / speed (21.6 periods at 60 km/h)
+    f = KalmanEstimator().design(SensorSet.default(), P, PERIOD)
+    delay = cabctl.excitation.wheelbase(P) / (60 / 3.6) / PERIOD
+    lag = np.flatnonzero(f["Tz"][2])
+    assert lag.size == 4  # c and d, two taps each (the fractional delay)
+    closed = f["A"] @ (np.eye(len(f["A"])) - f["M"] @ f["C"])
+    assert np.abs(np.linalg.eigvals(closed)).max() < 1
+    assert 21 < delay < 22
+
+
+@pytest.mark.slow
+def test_kalman_velocity_error_on_a_held_out_class_c_road():
+    # held-out seeds (the bias memory was chosen on road seeds 1-3, sensor seeds 5-6):
+    # road 11, sensors 21, class C at 60 km/h, 15 s run, t > 5 s. Measured per mount
+    # 11.9, 13.1, 15.0, 17.0 %; the bound is that worst one with a 15 % margin. The
+    # four-point frame model the filter had before gave 26-37 % on the same run
+    error = _velocity_error(KalmanEstimator(), 11, 21, 15.0)
+    assert error.max() <= 0.17 * 1.15, error
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("estimator", [KalmanEstimator(), BandLimitedEstimator()])
+def test_absolute_velocity_estimate_on_a_class_c_road(estimator):
+    # the default sensors (noise, biases, 2 ms latency, quantisation) under on-off skyhook
+    # on a class C road at 60 km/h, road seed 11, sensors 5, 30 s, t > 5 s. Measured:
+    # Kalman (tracks) as studies/estimation.py tabulates, band-limited 16-26 %; the bounds
+    # catch a broken filter (a wrong frame model gave 70-98 %), they are not the target
+    error = _velocity_error(estimator, 11, 5, 30.0)
     bound = 0.3 if isinstance(estimator, KalmanEstimator) else 0.45
     assert error.max() <= bound, error
 
@@ -103,3 +135,7 @@ def test_wrapper_checks_and_the_ideal_set_needs_none():
         OnSensors(law, "default")
     with pytest.raises(ParameterError, match="road_class = 'Z'"):
         KalmanEstimator(road_class="Z")
+    with pytest.raises(ParameterError, match="frame_model = 'x'"):
+        KalmanEstimator(frame_model="x")
+    with pytest.raises(ParameterError, match=r"max_delay = 0.05 \[s\]"):
+        KalmanEstimator(max_delay=0.05).design(SensorSet.default(), P, PERIOD)

@@ -116,6 +116,18 @@ def check_benchmark_sweep(out: Path) -> None:
     assert summary["cluster_of_100_nodes"]["predicted_runs_per_s"] > 0
 
 
+def check_estimation(out: Path) -> None:
+    """The quick run is on held-out seeds, class C at 60 km/h: the tracks model's worst
+    mount is within the bound tests/test_estimators.py measured (17 % with a 15 % margin),
+    and below the four-point model's."""
+    summary = json.loads((out / "estimation.json").read_text())
+    assert set(summary["road_seeds"]).isdisjoint(summary["tuning_seeds"]["road"])
+    assert set(summary["sensor_seeds"]).isdisjoint(summary["tuning_seeds"]["sensor"])
+    cases = summary["cases"]
+    assert cases["kalman_tracks/C/60"]["worst"] <= 0.17 * 1.15
+    assert cases["kalman_tracks/C/60"]["worst"] < cases["kalman_points/C/60"]["worst"]
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -123,6 +135,7 @@ CHECKS = {
     "suppression": check_suppression,
     "reference_laws": check_reference_laws,
     "road_coherence": check_road_coherence,
+    "estimation": check_estimation,
 }
 
 
