@@ -656,7 +656,7 @@ class NoEstimator(Estimator):
 
     provides: ClassVar[tuple[str, ...]] = ("k_applied", "time")
 
-    def state_sizes(self, sensors: SensorSet) -> dict[str, int]:
+    def state_sizes(self, sensors: SensorSet, period: float = DEFAULT_PERIOD) -> dict[str, int]:
         return {}
 
     def symbolic_step(self, state, measured, sensors, sensor_set, params, period):
