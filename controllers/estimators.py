@@ -500,6 +500,9 @@ class OnSensors(ControlLaw):
     sensors: SensorSet = None
     estimator: Estimator | None = None
     period: float = DEFAULT_PERIOD
+    #: Switching whatever the law: the noise stream's state (in this law's) never repeats, so
+    #: the map has no orbit of the forcing period; quantisation floors, the hold counter jumps.
+    switching: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.law, ControlLaw):

@@ -58,6 +58,7 @@ from controllers.optimal import (
     _FORCE_SIGNALS,
     DEFAULT_FORCE_SCALE,
     DEFAULT_STROKE_SCALE,
+    FORCE_LAWS_SWITCH,
     _check_min_stroke_rate,
     _force_step,
     _weights,
@@ -310,6 +311,10 @@ class H2Law(ControlLaw):
         "stroke_rate",
         "k_applied",
     )
+    #: As the clipped LQ laws (:data:`controllers.optimal.FORCE_LAWS_SWITCH`): the
+    #: controller is linear, its force clipped; the force it feeds back, ``-(k - k_min)
+    #: v_rel``, is continuous even where ``v_rel`` changes sign and ``k`` jumps.
+    switching: ClassVar[bool] = FORCE_LAWS_SWITCH
     label = "H2"
 
     def __post_init__(self) -> None:

@@ -92,6 +92,7 @@ from controllers.protocol import ControlLaw, Step
 
 __all__ = [
     "DESIGN_SECTIONS",
+    "FORCE_LAWS_SWITCH",
     "FRAME_LEAK_HZ",
     "ClippedLQ",
     "DesignModel",
@@ -384,6 +385,17 @@ def _check_min_stroke_rate(value) -> float:
 
 
 # ------------------------------------------------------------------------------- laws
+#: Whether the force laws' step switches (:attr:`controllers.protocol.ControlLaw.switching`):
+#: no. The demand ``u = -K xi`` is linear in the law's inputs and ``k = k_0 - u / v_rel``
+#: clipped to the range is continuous in them, with one exception: where ``v_rel`` changes
+#: sign (the guarded division's ``if_else``) the clipped command jumps between ``k_min`` and
+#: ``k_max``, but the force ``k v_rel`` it makes is zero there, as the continuous skyhook's
+#: (:class:`controllers.SkyhookContinuous`); no decision between levels, no floor, no
+#: latch. Closed-loop Floquet analysis takes them as continuous (its ``"auto"`` check by
+#: the Lyapunov pair catches an orbit that this kink makes wrong).
+FORCE_LAWS_SWITCH = False
+
+
 @dataclass(frozen=True)
 class ClippedLQ(ControlLaw):
     """Clipped-optimal LQ: the LQ force of the design model, clipped to what the damper gives.
@@ -429,6 +441,7 @@ class ClippedLQ(ControlLaw):
     signal_names: ClassVar[tuple[str, ...]] = (*_FORCE_SIGNALS, "clipped_fraction")
     state_sizes: ClassVar[dict[str, int]] = {"seat_filter": 14}
     needs: ClassVar[tuple[str, ...]] = ("x", "xdot", "frame", "stroke_rate")
+    switching: ClassVar[bool] = FORCE_LAWS_SWITCH  # a clipped continuous demand
     label = "clipped LQ"
 
     def design(self, params: CabParams) -> LQDesign:
@@ -642,6 +655,8 @@ class PreviewLQ(ControlLaw):
     )
     signal_names: ClassVar[tuple[str, ...]] = (*_FORCE_SIGNALS, "clipped_fraction")
     needs: ClassVar[tuple[str, ...]] = ("x", "xdot", "frame", "stroke_rate")
+    #: As :class:`ClippedLQ`: the delay line and the preview gains are linear.
+    switching: ClassVar[bool] = FORCE_LAWS_SWITCH
 
     def __post_init__(self) -> None:
         super().__post_init__()

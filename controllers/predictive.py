@@ -373,6 +373,17 @@ class ModelPredictive(ControlLaw):
     needs: ClassVar[tuple[str, ...] | None] = ("x", "frame", "k_applied")
     label = "model predictive"
 
+    @property
+    def switching(self) -> bool:  # type: ignore[override]
+        """Whether the step switches: with any solver iteration, yes. The projection's
+        ``if_else`` drops a variable from the descent direction once it sits on a bound
+        with the gradient pushing out, and the step length ``|d|^2 / |J_r d|^2`` along the
+        whole direction changes with it, so every other variable's update jumps where a
+        variable reaches a bound (measured: moving one plan entry off 0 by 1e-9 moved the
+        next iterate by 0.27 of the damping range). With no iteration the command is the
+        shifted plan, linear."""
+        return self.iterations > 0
+
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "horizon", _count("horizon", self.horizon))

@@ -16,15 +16,21 @@ from cabctl.floquet.closed_loop import is_switching, periodic_frequency, resolve
 from controllers import (
     ADD,
     SHADD,
+    ClippedLQ,
     Groundhook,
+    H2Law,
     LyapunovBangBang,
     LyapunovTriggered,
+    ModelPredictive,
     Passive,
     PassiveHard,
     PassiveSoft,
+    PreviewLQ,
     SkyhookContinuous,
     SkyhookOnOff,
 )
+from controllers.estimators import OnSensors
+from controllers.sensing import SensorSet
 
 CAB = CabParams.default()
 
@@ -66,12 +72,64 @@ def settled_state(law, sine: Sine, seconds: float = 40.0) -> np.ndarray:
         (LyapunovBangBang(), True),
         (LyapunovTriggered(), True),
         (LyapunovTriggered(base=SkyhookContinuous()), True),
+        (ClippedLQ(), False),
+        (PreviewLQ(), False),
+        (PreviewLQ(preview=False), False),
+        (H2Law(), False),
+        (ModelPredictive(), True),
+        (ModelPredictive(iterations=0), False),
+        (LyapunovTriggered(base=ClippedLQ()), True),
+        (OnSensors(law=SkyhookContinuous(), sensors=SensorSet.default()), True),
+        (OnSensors(law=SkyhookOnOff(), sensors=SensorSet.default()), True),
     ],
 )
 def test_every_law_says_whether_it_switches_and_picks_its_method(law, switching):
     assert is_switching(law) is switching
     assert resolve_method(law, "auto") == ("lyapunov" if switching else "ad")
     assert resolve_method(law, "ad") == "ad"
+
+
+def test_the_force_laws_command_jumps_only_where_its_force_is_zero():
+    """Why the clipped force laws (ClippedLQ, PreviewLQ, H2Law) count as continuous: their
+    command ``clip(k_0 - u / v_rel)`` jumps between k_min and k_max only across v_rel = 0
+    (the guarded division's sign), where the force ``k v_rel`` is zero on both sides; it is
+    continuous across a sign change of the demand ``u``."""
+    import casadi as ca
+
+    from controllers.optimal import clipped_damping
+
+    u, v = ca.SX.sym("u"), ca.SX.sym("v")
+    k = ca.Function("k", [u, v], [clipped_damping(u, v, 500.0, 500.0, 5000.0, 1e-4)[0]])
+    for force in (50.0, -50.0):
+        below, above = float(k(force, -1e-9)), float(k(force, 1e-9))
+        assert {below, above} == {500.0, 5000.0}  # a jump across v_rel = 0 ...
+        assert abs(below * -1e-9) < 1e-5 and abs(above * 1e-9) < 1e-5  # ... at no force
+    for rate in (-0.05, 0.05):  # across u = 0 at v_rel != 0: continuous
+        assert abs(float(k(1e-9, rate)) - float(k(-1e-9, rate))) < 1e-4
+
+
+def test_model_predictive_projection_jumps_where_a_variable_reaches_a_bound():
+    """Why ModelPredictive switches: an entry of the plan on its bound (0) with the gradient
+    pushing out leaves the descent direction, and the exact step along the rest changes
+    with it; the same entry 1e-9 off the bound moves the next iterate by a finite part of
+    the damping range (measured 0.27 on this draw)."""
+    law = ModelPredictive()
+    problem = law.problem(CAB)
+    k_min, k_max = np.array(CAB.damping_min), np.array(CAB.damping_max)
+    rng = np.random.default_rng(1)
+    jumps = []
+    for _ in range(20):
+        plan = rng.uniform(0, 1, 4 * law.horizon)
+        x = rng.normal(0, [0.01] * 6 + [0.1] * 6)
+        args = (x, np.zeros(24), k_min, plan[:4], np.array([1, 1, 1, 1e3, 1e-3, 1]), k_min, k_max)
+        iterate = np.array(problem.iteration(plan, *args)).ravel()
+        for i in np.flatnonzero(iterate == 0):
+            moved = iterate.copy()
+            moved[i] = 1e-9
+            a = np.array(problem.iteration(iterate, *args)).ravel()
+            b = np.array(problem.iteration(moved, *args)).ravel()
+            jumps.append(np.abs(a - b).max())
+    assert max(jumps) > 0.1
 
 
 def test_a_supervisor_switches_if_its_base_does():
