@@ -4,6 +4,8 @@
 (:func:`cabctl.floquet.continuation.trace_branch` on the cab's period map), through its
 folds and onto the branches crossing it at its branch points; :func:`stepped_sine_response`
 is the rig's view of the same case, a simulated sine stepped up and back down in frequency.
+With ``law``, :func:`frequency_response` is the closed loop's stepped sine, each point with
+its closed-loop verdict (:mod:`cabctl.floquet.closed_loop_response`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,12 @@ from cabctl.floquet.cab_period_map import (
     variational_chunk,
 )
 from cabctl.floquet.cab_stability import resolve_damping, stability
+from cabctl.floquet.closed_loop import resolve_method
+from cabctl.floquet.closed_loop_response import (
+    ClosedLoopPoints,
+    closed_loop_sweeps,
+    stepped_frequencies,
+)
 from cabctl.floquet.continuation import (
     Branch,
     BranchFailure,
@@ -42,8 +50,11 @@ from cabctl.floquet.continuation import (
     plot_branch,
     trace_branch,
 )
+from cabctl.sim.engine import as_law
+from cabctl.sim.settings import RunSettings
 from cabctl.sim.simulation import simulate
 from controllers import Passive
+from controllers.protocol import describe
 
 __all__ = [
     "CONTINUATION_STEP_S",
@@ -123,6 +134,21 @@ class FrequencyResponse:
         Mode frequencies and twice them [Hz].
     cab : str
         The cab's name.
+    law : str
+        The control law of a closed-loop response (``""``: fixed dampers, :attr:`damping`).
+        Its :attr:`branch` is then the sine stepped up through the span from rest, its one
+        secondary branch the sine stepped back down (no folds or branch points are located:
+        a jump shows as a step between neighbouring points), and :attr:`damping` the
+        law's initial damping.
+    method : str
+        A closed-loop response's verdict method (``"ad"`` or ``"lyapunov"``; ``""``
+        otherwise).
+    closed_loop : tuple of ClosedLoopPoints
+        A closed-loop response's account of each point, one per branch (up, down): how it
+        was found (continued or settled), by which method, its growth rate
+        (:class:`~cabctl.floquet.closed_loop_response.ClosedLoopPoints`); empty otherwise.
+    control_period_s : float
+        A closed-loop response's control period [s] (NaN otherwise).
     """
 
     branch: Branch
@@ -132,6 +158,10 @@ class FrequencyResponse:
     damping: np.ndarray
     marks_hz: dict
     cab: str
+    law: str = ""
+    method: str = ""
+    closed_loop: tuple[ClosedLoopPoints, ...] = ()
+    control_period_s: float = math.nan
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -158,6 +188,23 @@ class FrequencyResponse:
         main one, k: its k-th secondary branch)."""
         return self.branches[branch].amplitude[:, RESPONSE_ROWS.index(row)]
 
+    def stepped_sine(self) -> SteppedSine:
+        """A closed-loop response as a :class:`~cabctl.floquet.SteppedSine` (its up and down
+        sweeps; ``.jumps()`` finds the steps across which a row jumps).
+
+        Raises
+        ------
+        ParameterError
+            An open-loop response (its branches are continued, not stepped).
+        """
+        if not self.law:
+            raise ParameterError(
+                "stepped_sine(): an open-loop frequency response is continued, not stepped; "
+                "simulate the rig with stepped_sine_response"
+            )
+        up, down = self.branches[0], self.branches[1]
+        return SteppedSine(up.omega, up.amplitude, down.omega, down.amplitude)
+
     def largest_stroke_m(self, branch: int = 0) -> np.ndarray:
         """The largest mount's stroke amplitude along a branch [m]."""
         return np.max([self.response(f"stroke_{m}", branch) for m in MOUNT_NAMES], axis=0)
@@ -177,6 +224,7 @@ class FrequencyResponse:
                 a: self.response(f"seat_acceleration_{a}", k).tolist() for a in AXES
             },
             "largest_stroke_amplitude_m": self.largest_stroke_m(k).tolist(),
+            **({"closed_loop": self.closed_loop[k].to_dict()} if self.closed_loop else {}),
         }
 
     def to_dict(self) -> dict:
@@ -188,6 +236,11 @@ class FrequencyResponse:
             "axis": self.axis,
             "amplitude_m": self.amplitude_m,
             "damping_n_s_m": self.damping.tolist(),
+            **(
+                {"law": self.law, "method": self.method, "control_period_s": self.control_period_s}
+                if self.law
+                else {}
+            ),
             **self._branch_dict(0),
             "secondary": [self._branch_dict(k) for k in range(1, len(self.branches))],
             "marks_hz": dict(self.marks_hz),
@@ -218,15 +271,27 @@ class FrequencyResponse:
                 )
             stroke = 1e3 * self.largest_stroke_m(k)
             colour = "k" if k == 0 else f"C{k + 2}"
-            plot_branch(
-                bottom,
-                f,
-                stroke,
-                b.stable,
-                label=f"branch {k + 1}" if k else "main branch",
-                color=colour,
-                lw=lw,
-            )
+            if self.law:
+                name = "stepped up" if k == 0 else "stepped down"
+            else:
+                name = f"branch {k + 1}" if k else "main branch"
+            plot_branch(bottom, f, stroke, b.stable, label=name, color=colour, lw=lw)
+            if self.closed_loop:  # each point, marked by its verdict's method
+                points = self.closed_loop[k]
+                for method, marker in (("ad", "o"), ("lyapunov", "s"), ("", "x")):
+                    at = points.method == method
+                    if at.any():
+                        what = {"ad": "AD multipliers", "lyapunov": "Lyapunov pair"}
+                        bottom.plot(
+                            f[at],
+                            stroke[at],
+                            marker,
+                            ms=4,
+                            mfc="none" if k else colour,
+                            color=colour,
+                            ls="none",
+                            label=f"{name}: {what.get(method, 'no verdict')}",
+                        )
             for w in b.branch_points / (2 * math.pi):
                 i = int(np.argmin(np.abs(f - w)))
                 bottom.plot(w, stroke[i], "o", mfc="none", mec="k", ms=7)
@@ -271,11 +336,17 @@ class FrequencyResponse:
                     label=f"{name} (simulated)",
                 )
         if len(self.branches) > 1 or sweep is not None or failed.size:
-            bottom.legend(title="o: branch point", fontsize="small")
+            title = "dashed: unstable" if self.law else "o: branch point"
+            bottom.legend(title=title, fontsize="small")
         k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
+        under = (
+            f"closed loop under {self.law} (stepped sine)"
+            if self.law
+            else f"k_z = {k} kN s/m (grey lines: folds)"
+        )
         top.set_title(
             f"Frequency response, {self.cab} cab, frame {self.pattern} "
-            f"{1e3 * self.amplitude_m:g} mm, k_z = {k} kN s/m (grey lines: folds)"
+            f"{1e3 * self.amplitude_m:g} mm, {under}"
         )
         return fig
 
@@ -326,6 +397,10 @@ def frequency_response(
     switch: bool = True,
     progress=False,
     on_plan=None,
+    law=None,
+    method: str = "auto",
+    settings: RunSettings | None = None,
+    points: int | None = None,
 ) -> FrequencyResponse:
     """The cab's branch of periodic responses over ``f_span_hz = (f_start, f_end)`` [Hz]
     under a sine of ``amplitude_m`` [m] with the frame ``pattern``, by pseudo-arclength
@@ -352,9 +427,31 @@ def frequency_response(
     ``on_plan``: called with the :class:`~cabctl.core.work.WorkPlan` of the main branch
     (:func:`branch_plan`) once the inputs are checked, before any work; it may raise to
     refuse it (the command line's ``--max-hours`` and ``--dry-run``).
+
+    ``law``: the closed loop under this control law instead of fixed dampers (``damping``
+    must then be None): a stepped sine on the closed-loop period map up through the span
+    from rest and back down, ``points`` frequencies (default
+    :data:`~cabctl.floquet.closed_loop_response.CLOSED_LOOP_POINTS_PER_HZ` per hertz, at
+    least 3), each analysed at the nearest frequency of whole control periods, each
+    point's response continued from its neighbour's orbit (a continuous law, by AD) or
+    settled from the previous response, with its closed-loop verdict by ``method``
+    (``"auto"``, ``"ad"``, ``"lyapunov"``, as :func:`stability` takes it) under
+    ``settings`` (its ``bump_stops`` wins over ``bump_stops``;
+    :mod:`cabctl.floquet.closed_loop_response`). The result's ``law``, ``method`` and
+    ``closed_loop`` say so; ``ds`` and ``switch`` do not apply, ``on_plan`` gets the plan
+    of the sweep's points (:func:`~cabctl.floquet.closed_loop_response.closed_loop_plan`).
     """
     pattern, axis, amplitude = _check_sine_case(pattern, axis, amplitude_m)
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
+    if law is not None:
+        return _closed_loop_response(
+            params, pattern, axis, amplitude, (f0, f1), damping, law, method, settings,
+            bump_stops, points, progress, on_plan,
+        )  # fmt: skip
+    if points is not None or method != "auto" or settings is not None:
+        raise ParameterError(
+            "points, method, settings: only with law (fixed dampers: continuation through folds)"
+        )
     # a step below 1e-4 of the span's arclength would take a million points
     ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
     k = resolve_damping(params, damping)
@@ -377,6 +474,41 @@ def frequency_response(
         damping=k,
         marks_hz=marks,
         cab=params.name,
+    )
+
+
+def _closed_loop_response(
+    params, pattern, axis, amplitude, span, damping, law, method, settings, bump_stops, points,
+    progress, on_plan,
+) -> FrequencyResponse:  # fmt: skip
+    """:func:`frequency_response` under ``law``: the closed loop's stepped sine."""
+    if damping is not None:
+        raise ParameterError(
+            f"damping = {damping!r} with law = {describe(law)}: the law sets the damping; "
+            "give one or the other"
+        )
+    law = as_law(law)
+    resolve_method(law, method)  # a bad method named before any work
+    settings = RunSettings(bump_stops=bump_stops) if settings is None else settings
+    settings = RunSettings.resolve(settings)
+    f = stepped_frequencies(span, points, settings.period)
+    sine = Sine(amplitude_m=amplitude, frequency_hz=float(f[0]), pattern=pattern, axis=axis)
+    (up, up_points), (down, down_points), how = closed_loop_sweeps(
+        params, sine, law, f, method=method, settings=settings, progress=progress, on_plan=on_plan
+    )
+    k = np.asarray(law.initial_damping(params), dtype=float)
+    return FrequencyResponse(
+        branch=dataclasses.replace(up, secondary=(down,)),
+        pattern=pattern,
+        axis=axis,
+        amplitude_m=amplitude,
+        damping=k,
+        marks_hz=mode_marks(params, k),
+        cab=params.name,
+        law=describe(law),
+        method=how,
+        closed_loop=(up_points, down_points),
+        control_period_s=float(settings.period),
     )
 
 

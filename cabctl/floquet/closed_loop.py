@@ -152,7 +152,8 @@ class ClosedLoopMap:
         self.scale = np.ones(self.reduced.size)
         self.scale[12:16] = DAMPING_SCALE
         law_names = []
-        for name, size in state_layout(e.law).entries:
+        for name, shape in state_layout(e.law).entries:
+            size = math.prod(shape)  # the entries' shapes, e.g. (14,)
             law_names += [name] if size == 1 else [f"{name}_{i}" for i in range(size)]
         self.state_names = (*STATES, *(f"k_z_{m}" for m in MOUNT_NAMES), *law_names)
         self.width = 2 * e.substeps + 1
@@ -322,13 +323,17 @@ class _Periodic:
         return cl.reduce(s), M
 
 
-def settled(cl, law, sine, steps, settle_periods=None) -> tuple[_Periodic, np.ndarray, int]:
+def settled(
+    cl, law, sine, steps, settle_periods=None, start=None
+) -> tuple[_Periodic, np.ndarray, int]:
     """The response settled from rest: ``(periodic, z, periods)``, ``z`` the scaled reduced
     state after ``periods`` (as :func:`cabctl.floquet.cab_period_map.settle` settles the
     open loop: the slowest linear mode's decay at the law's softest damping, ending sooner
-    once the measured transient has decayed; ``settle_periods``: exactly that many)."""
+    once the measured transient has decayed; ``settle_periods``: exactly that many).
+    ``start``: the scaled reduced state to settle from instead of rest (a stepped sine's
+    previous frequency's response)."""
     periodic = _Periodic(cl, law, sine, steps)
-    z0 = cl.reduce(cl.initial_state(law))
+    z0 = cl.reduce(cl.initial_state(law)) if start is None else np.asarray(start, dtype=float)
     if settle_periods is not None and int(settle_periods) == 0:
         return periodic, z0, 0
     if settle_periods is None:
