@@ -321,6 +321,27 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="follow only the main branch, not the branches crossing it at its branch points",
     )
+    p.add_argument(
+        "--law",
+        metavar="SPEC",
+        help="the closed loop under a damper law instead of fixed dampers: a stepped sine up "
+        "and down, each point with its closed-loop verdict, e.g. skyhook_on_off (cabctl "
+        "laws lists them)",
+    )
+    p.add_argument(
+        "--method",
+        default="auto",
+        choices=("auto", "ad", "lyapunov"),
+        help="with --law: the verdict by Floquet multipliers by automatic differentiation "
+        "(ad) or the largest Lyapunov exponent of a perturbed pair (lyapunov); auto "
+        "(default): lyapunov for a switching law",
+    )
+    p.add_argument(
+        "--points",
+        type=int,
+        metavar="N",
+        help="with --law: stepped frequencies over --f-span (default 20 per Hz, at least 3)",
+    )
 
     p = sub.add_parser(
         "sweep",

@@ -205,6 +205,22 @@ class FrequencyResponse:
         up, down = self.branches[0], self.branches[1]
         return SteppedSine(up.omega, up.amplitude, down.omega, down.amplitude)
 
+    def hysteresis_hz(self, row: str = "seat_acceleration_z", relative: float = 0.05):
+        """A closed-loop response's frequencies [Hz] at which the sweeps up and down settle
+        to different responses: ``row``'s amplitudes (one of :data:`RESPONSE_ROWS`) differ
+        by more than ``relative`` [-] of the larger (coexisting responses, the sweep having
+        jumped between them on one way and not the other)."""
+        check_number("relative", relative, "-", positive=True)
+        sweep = self.stepped_sine()
+        i = RESPONSE_ROWS.index(row)
+        down = dict(zip(sweep.omega_down.tolist(), sweep.amplitude_down[:, i], strict=True))
+        out = []
+        for w, a in zip(sweep.omega_up.tolist(), sweep.amplitude_up[:, i], strict=True):
+            b = down.get(w)
+            if b is not None and abs(a - b) > relative * max(abs(a), abs(b)):
+                out.append(w / (2 * math.pi))
+        return np.array(out)
+
     def largest_stroke_m(self, branch: int = 0) -> np.ndarray:
         """The largest mount's stroke amplitude along a branch [m]."""
         return np.max([self.response(f"stroke_{m}", branch) for m in MOUNT_NAMES], axis=0)

@@ -352,7 +352,8 @@ def _point(params, sine, law, cl, how, method, settings, fk, z, history, sweep):
             settle=periods,
         )
         if verdict.orbit is not None and verdict.stable:
-            history = [*history[-1:], (fn, state_z)]
+            kept = [h for h in history[-1:] if h[0] != fn]  # a sweep turning: not twice
+            history = [*kept, (fn, state_z)]
         else:
             history = []
         if verdict.lyapunov is not None:  # the pair's reference run went on settling
@@ -384,7 +385,7 @@ def _continued(params, law, cl, method, settings, analysed, steps, fn, history):
     asks (``"auto"``: by the Lyapunov pair), or None (no convergence, an unstable orbit,
     or the check disagreeing)."""
     guess = history[-1][1]
-    if len(history) == 2:
+    if len(history) == 2 and history[0][0] != history[1][0]:
         (f_a, z_a), (f_b, z_b) = history
         guess = z_b + (fn - f_b) / (f_b - f_a) * (z_b - z_a)
     periodic = _Periodic(cl, law, analysed, steps)

@@ -132,6 +132,21 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
     ``frequency_response.png`` and ``frequency_response.json``."""
     params = load_params(args)
     f0, f1 = _span("--f-span", args.f_span, "Hz")
+    law = getattr(args, "law", None)
+    closed = {}
+    if law is not None:
+        if args.damping is not None:
+            raise UsageError("--law and --damping: the law sets the damping; give one or the other")
+        if args.main_only:
+            raise UsageError("--law and --main-only: a closed-loop response has no branch points")
+        law = parse_law(law)
+        check_law(law, params)  # before anything is compiled: the defect, named
+        closed = {"law": law, "method": args.method, "points": args.points}
+    else:
+        given = (("--method", args.method, "auto"), ("--points", args.points, None))
+        for option, value, default in given:
+            if value != default:
+                raise UsageError(f"{option} {value}: only with --law (fixed dampers: continuation)")
     fr = frequency_response(
         params,
         args.pattern,
@@ -142,10 +157,13 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
         switch=not args.main_only,
         progress=args.progress,
         on_plan=work_hook(args),
+        **closed,
     )
     doc = fr.to_dict()
     out.figure("frequency_response.png", fr.plot())
     out.text("frequency_response.json", dumps(doc))
+    if fr.law:
+        return doc, "\n".join(_closed_loop_lines(fr))
     lines = [
         f"frequency response, frame {fr.pattern} {1e3 * fr.amplitude_m:g} mm ({fr.axis}), "
         f"{len(fr.branches)} branch(es)"
@@ -172,3 +190,30 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
             *failures,
         ]
     return doc, "\n".join(lines)
+
+
+def _closed_loop_lines(fr) -> list[str]:
+    """The text of a closed-loop frequency response: each sweep's points and its jumps."""
+    lines = [
+        f"closed-loop frequency response, frame {fr.pattern} {1e3 * fr.amplitude_m:g} mm "
+        f"({fr.axis}) under {fr.law}, verdicts by {fr.method}: a stepped sine up and down",
+        f"{'sweep':<5}  {'f [Hz]':>7}  {'found':<9}  {'method':<8}  {'rate [1/s]':>10}  "
+        f"{'seat a_z [m/s^2]':>16}  {'stroke [mm]':>11}",
+    ]
+    for k, b in enumerate(fr.branches):
+        points = fr.closed_loop[k]
+        seat, stroke = fr.response("seat_acceleration_z", k), 1e3 * fr.largest_stroke_m(k)
+        for i, w in enumerate(b.omega):
+            rate = points.growth_rate_per_s[i]
+            verdict = "no verdict" if not np.isfinite(rate) else f"{rate:+.3f}"
+            lines.append(
+                f"{points.direction:<5}  {w / (2 * math.pi):>7.4f}  {points.found[i]:<9}  "
+                f"{points.method[i] or '-':<8}  {verdict:>10}  {seat[i]:>16.3f}  {stroke[i]:>11.1f}"
+            )
+        lines += [f"  {points.direction}: {x.reason}" for x in b.failures]
+    both = fr.hysteresis_hz("seat_acceleration_z")
+    lines.append(
+        "up and down differ (coexisting responses: a jump between them) [Hz]: "
+        + (", ".join(f"{f:.4f}" for f in both) or "nowhere")
+    )
+    return lines
