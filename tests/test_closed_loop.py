@@ -250,7 +250,7 @@ def test_a_continuous_law_whose_orbit_is_not_its_settled_response_gets_the_measu
     law = SkyhookContinuous(k_sky=300.0)
     sine = Sine(amplitude_m=0.04, frequency_hz=1.45, pattern="heave")
     s = stability(CAB, sine, law=law)
-    assert s.method == "lyapunov" and "is not what the response settled" in s.found_by
+    assert s.method == "lyapunov" and "is not what the settled response does" in s.found_by
     assert stability(CAB, sine, law=law, method="ad").growth_rate_per_s < 0.8 * s.growth_rate_per_s
     t, envelope = roll_envelope(s, law, roll=1e-6, x0=settled_state(law, s.excitation))
     rate = fitted_rate(t, envelope, 1e-3)
@@ -383,3 +383,41 @@ def test_the_stability_command_takes_a_law_and_sizes_its_work():
     ):
         res = run(*args, "--dry-run")
         assert res.returncode == 2 and res.stderr.startswith("error: ") and message in res.stderr
+
+
+def test_a_closed_loop_chart_point_without_a_verdict_is_tried_from_its_neighbours():
+    """Continuous skyhook under 35 mm of heave by AD alone: at 1.3158 Hz the law's kink
+    stalls Newton's method from the settled response (residual 2.6e-4), at 1.3245 Hz it
+    converges (-0.7466 1/s). The failed point is then tried from its neighbour's orbit,
+    which stalls too (9.4e-5): its reason says both."""
+    chart = stability_chart(
+        CAB, "heave", [1.3158, 1.3245], [0.035], law=SkyhookContinuous(), method="ad", workers=1
+    )
+    assert np.isnan(chart.growth_rate_per_s[0, 0]) and not chart.continued.any()
+    assert chart.growth_rate_per_s[0, 1] == pytest.approx(-0.7466, abs=1e-3)
+    assert "continuation from the neighbours failed too" in chart.reason[0, 0]
+
+
+@pytest.mark.parametrize(
+    "law, method, amplitude, start_hz, tolerance",
+    [(Passive(k_z=1000.0), "ad", 0.012, 1.25, 1e-9), (ON_OFF, "lyapunov", 0.02, 1.0, 0.02)],
+)
+def test_a_closed_loop_point_continued_from_a_neighbour_has_its_verdict_from_rest(
+    law, method, amplitude, start_hz, tolerance
+):
+    """The chart's continuation of a closed-loop point (its worker, on a point that has a
+    verdict from rest too, at 1.2 Hz): by AD, Newton's method from the neighbour's orbit
+    finds the same orbit (growth rates equal to round-off, measured 6e-16 relative); by
+    the Lyapunov pair, settling from the neighbour's response reaches the same response
+    (the exponents within 2 %, measured 0.3 %: the pair's convergence over 60 periods)."""
+    from cabctl.floquet.cab_chart import _closed_continued_point, _closed_point
+    from cabctl.sim.settings import RunSettings
+
+    case = (CAB, "heave", "z", law, method, RunSettings())
+    near = _closed_point((case, amplitude, start_hz, None))
+    here = _closed_point((case, amplitude, 1.2, None))
+    task = (case, amplitude, 1.2, [(amplitude, start_hz, near.state)], "no verdict (a test)")
+    continued = _closed_continued_point(task)
+    assert continued.growth_rate_per_s == pytest.approx(here.growth_rate_per_s, rel=tolerance)
+    assert continued.found_by.startswith(f"continued from {start_hz:g} Hz")
+    assert continued.found_by.endswith("; from rest, no verdict (a test)")

@@ -24,6 +24,7 @@ from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
 from cabctl.floquet.cab_period_map import state_chunk, variational_chunk
 from cabctl.floquet.cab_stability import (
+    closed_loop_stability,
     resolve_damping,
     stability,
     stability_by_continuation,
@@ -427,8 +428,10 @@ def stability_chart(
         The closed loop under this law at every point (``damping`` must then be None):
         :func:`stability` with ``law`` (:mod:`cabctl.floquet.closed_loop`), each frequency
         analysed at the nearest one whose period is a whole number of control periods
-        (``analysed_frequencies_hz``). Its points are not continued from neighbours: a
-        point without a verdict is NaN with its reason.
+        (``analysed_frequencies_hz``). A point without a verdict from rest is then tried
+        from each neighbour's state with one (its orbit, or where its Lyapunov pair
+        ended: Newton's method or the pair starting there, as :func:`stability` does from
+        ``x_guess``), in waves, as the open loop's; ``found_by`` says from where.
     method, settings
         With ``law``: the method (``"auto"``, ``"ad"``, ``"lyapunov"``) and the run
         settings, as :func:`stability` takes them.
@@ -539,6 +542,7 @@ def _closed_loop_chart(
     with progress_for(progress, len(tasks), label="closed-loop stability chart") as bar:
         found = dict(zip(points, _run_points(_closed_point, tasks, workers, bar), strict=True))
         bar.finish()
+    _continue_from_neighbours(found, case, a, f, workers, _closed_continued_point)
     shape = (a.size, f.size)
     mu, rate = np.full(shape, np.nan), np.full(shape, np.nan)
     text = {name: np.full(shape, "", dtype=object) for name in _TEXT_FIELDS}
@@ -585,9 +589,54 @@ def _closed_point(task):
         )
     except NoVerdictError as e:
         return e.reason
+    return _closed(s)
+
+
+def _closed(s) -> _Point:
+    """A closed-loop verdict as a chart point: its ``x0`` the applied k_z, its ``state`` the
+    map's state to continue a neighbour from (the orbit's, or the Lyapunov pair's end)."""
+    if s.orbit is not None:
+        state = np.array(s.orbit.x0)
+    else:
+        state = np.array(s.lyapunov.state)
+        state = np.delete(state, 16)  # the map's state: the clock left out
     return _Point(
-        s.max_multiplier, s.growth_rate_per_s, s.motion, s.kind, s.found_by, s.damping.copy()
+        s.max_multiplier,
+        s.growth_rate_per_s,
+        s.motion,
+        s.kind,
+        s.found_by,
+        s.damping.copy(),
+        state,
     )
+
+
+def _closed_continued_point(task):
+    """One closed-loop chart point from its neighbours' states ``(A, f, state)`` in turn
+    (``"ad"``: Newton's method from the neighbour's orbit; ``"lyapunov"``: settled from
+    the neighbour's response, then the pair): the first :class:`_Point` found,
+    ``found_by`` saying from where and why there was none from rest, else the last
+    :class:`NoVerdict`."""
+    case, amplitude, frequency, starts, from_rest = task
+    params, _, _, law, how, settings = case
+    failed = None
+    for a0, f0, state in starts:
+        start = {"x_guess": state} if how == AD else {"settle_from": state}
+        try:
+            s = closed_loop_stability(
+                params, _sine(case, amplitude, frequency), law, method=how, settings=settings,
+                **start,
+            )  # fmt: skip
+        except NoVerdictError as e:
+            failed = e.reason
+            continue
+        where = f"continued from {f0:g} Hz, {1e3 * a0:g} mm"
+        found_by = s.found_by.replace("from the guess", where)
+        found_by = found_by.replace("the given state", "its response")
+        if not found_by.startswith("continued"):
+            found_by = f"{where}: {found_by}"
+        return dataclasses.replace(_closed(s), found_by=f"{found_by}; from rest, {from_rest}")
+    return failed
 
 
 #: The chart's fields of text, one per point.
@@ -604,12 +653,16 @@ class _Point:
     kind: str
     found_by: str
     x0: np.ndarray
+    state: np.ndarray | None = None
 
 
-def _continue_from_neighbours(found: dict, case, a, f, workers: int) -> None:
+def _continue_from_neighbours(found: dict, case, a, f, workers: int, worker=None) -> None:
     """Replace, in ``found``, each :class:`NoVerdict` with a neighbour's continued orbit
     where one is found, in waves (a point found in one wave is a start for the next); a
-    point left without says so in its reason."""
+    point left without says so in its reason. ``worker``: the task of one point (default
+    :func:`_continued_point`, the open loop's); a closed-loop chart's starts from its
+    neighbours' :attr:`_Point.state`."""
+    worker = _continued_point if worker is None else worker
     tried: dict = {}
     while True:
         wave = []
@@ -623,11 +676,14 @@ def _continue_from_neighbours(found: dict, case, a, f, workers: int) -> None:
             ]
             if starts:
                 tried.setdefault((i, j), set()).update(n for n, _ in starts)
-                start = [(float(a[n[0]]), float(f[n[1]]), p.x0) for n, p in starts]
+                start = [
+                    (float(a[n[0]]), float(f[n[1]]), p.x0 if p.state is None else p.state)
+                    for n, p in starts
+                ]
                 wave.append(((i, j), (case, float(a[i]), float(f[j]), start, point.reason)))
         if not wave:
             break
-        results = _run_points(_continued_point, [t for _, t in wave], workers, None)
+        results = _run_points(worker, [t for _, t in wave], workers, None)
         for (ij, _), result in zip(wave, results, strict=True):
             if isinstance(result, _Point):
                 found[ij] = result

@@ -698,8 +698,13 @@ def closed_loop_stability(
     x_guess=None,
     perturbation: float = PERTURBATION,
     lyapunov_periods: int = LYAPUNOV_PERIODS,
+    settle_from=None,
 ) -> ClosedLoopStability:
-    """The verdict of the closed loop under ``law`` (:func:`stability` with ``law``)."""
+    """The verdict of the closed loop under ``law`` (:func:`stability` with ``law``).
+
+    ``settle_from``: a state of the map (:attr:`ClosedLoopStability.state_names`, as
+    ``x_guess``) to settle from instead of rest, e.g. a neighbouring point's response
+    (``found_by`` then says "settled N periods from the given state")."""
     law = as_law(law)
     how = resolve_method(law, method)
     settings = RunSettings.resolve(settings)
@@ -731,15 +736,13 @@ def closed_loop_stability(
         "state_names": cl.state_names,
     }
     if x_guess is not None:
-        guess = np.asarray(x_guess, dtype=float).ravel()
-        size = len(cl.state_names)
-        if guess.shape != (size,) or not np.all(np.isfinite(guess)):
-            raise ParameterError(
-                f"x_guess: expected {size} finite numbers ({', '.join(cl.state_names)}), "
-                f"got {guess}"
-            )
+        guess = _map_state(cl, "x_guess", x_guess)
         periodic, z, n = settled(cl, law, analysed, steps, 0)
         z, found_by = guess / cl.scale, "from the guess"
+    elif settle_from is not None:
+        start = _map_state(cl, "settle_from", settle_from) / cl.scale
+        periodic, z, n = settled(cl, law, analysed, steps, settle_periods, start=start)
+        found_by = f"settled {n} periods from the given state"
     else:
         periodic, z, n = settled(cl, law, analysed, steps, settle_periods)
         found_by = f"settled {n} periods from rest"
@@ -777,13 +780,25 @@ def closed_loop_stability(
             how, common["method"] = LYAPUNOV, LYAPUNOV
             found_by += (
                 f"; the orbit Newton's method found ({verdict.growth_rate_per_s:+.3g} 1/s) is "
-                f"not what the response settled from rest does ({check.exponent_per_s:+.3g} 1/s)"
+                f"not what the settled response does ({check.exponent_per_s:+.3g} 1/s)"
             )
             return _lyapunov_verdict(params, analysed, n, found_by, check, periods, common)
     estimate = lyapunov_exponent(
         periodic, z, perturbation=float(perturbation), periods=int(periods)
     )
     return _lyapunov_verdict(params, analysed, n, found_by, estimate, periods, common)
+
+
+def _map_state(cl, field: str, value) -> np.ndarray:
+    """``value`` as a state of the closed-loop map ``cl`` (its units), or a ParameterError
+    naming ``field``."""
+    state = np.asarray(value, dtype=float).ravel()
+    size = len(cl.state_names)
+    if state.shape != (size,) or not np.all(np.isfinite(state)):
+        raise ParameterError(
+            f"{field}: expected {size} finite numbers ({', '.join(cl.state_names)}), got {state}"
+        )
+    return state
 
 
 def _lyapunov_verdict(params, analysed, n, found_by, estimate, periods, common):
