@@ -176,3 +176,24 @@ def test_frequency_response_command_takes_a_law_and_sizes_its_work(tmp_path):
     assert doc["closed_loop"]["found"] == ["settled", "settled"]
     assert doc["stable"] == [True, True] and len(doc["secondary"]) == 1
     assert (out / "frequency_response.png").exists() and (out / "frequency_response.json").exists()
+
+
+def test_a_point_without_a_verdict_keeps_its_amplitude_and_says_why():
+    """Continuous skyhook under 35 mm of heave by AD alone: at 1.3158 Hz its kink stalls
+    Newton's method both from the settled response and from the neighbour's orbit, at
+    1.3245 Hz it converges. The point without a verdict keeps its settled amplitude (within
+    1 % of its neighbour's, 0.66 % away in frequency), its rate is NaN, its failure is on
+    the branch, and the JSON holds None for its multiplier."""
+    from cabctl.cli.document import dumps
+
+    fr = frequency_response(
+        CAB, "heave", 0.035, (1.3158, 1.3245), law=SkyhookContinuous(), method="ad", points=2
+    )
+    up = fr.closed_loop[0]
+    assert up.method.tolist() == ["", "ad"] and np.isnan(up.growth_rate_per_s[0])
+    assert "no verdict" in up.found_by[0] and "did not converge" in up.found_by[0]
+    z = fr.response("z", 0)
+    assert z[0] == pytest.approx(z[1], rel=0.01)
+    assert fr.branches[0].failures and not fr.branches[0].stable[0]
+    doc = json.loads(dumps(fr.to_dict()))
+    assert doc["max_multiplier"][0] is None and doc["closed_loop"]["growth_rate_per_s"][0] is None

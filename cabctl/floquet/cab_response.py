@@ -230,7 +230,9 @@ class FrequencyResponse:
         return {
             "frequencies_hz": (b.omega / (2 * math.pi)).tolist(),
             "stable": b.stable.tolist(),
-            "max_multiplier": np.abs(b.multipliers[:, 0]).tolist(),
+            "max_multiplier": [  # None: a closed-loop point without a verdict
+                float(v) if np.isfinite(v) else None for v in np.abs(b.multipliers[:, 0])
+            ],
             "folds_hz": (b.folds / (2 * math.pi)).tolist(),
             "branch_points_hz": (b.branch_points / (2 * math.pi)).tolist(),
             "start": b.start,

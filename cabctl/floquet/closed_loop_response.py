@@ -90,9 +90,11 @@ MAX_CLOSED_LOOP_POINTS = 400
 #: settling from the previous response (up to a few dozen periods at about 18 ms each),
 #: the verdict (the Lyapunov pair, 2 x 60 periods, about 2.2 s; Newton's method from the
 #: neighbour, a few 0.1 s iterations, plus the pair's check under "auto") and the recorded
-#: period; measured on the default cab on a loaded two-core machine. The first use of a law
-#: structure compiles its libraries too (as a closed-loop chart's).
-CLOSED_LOOP_RESPONSE_SECONDS_PER_POINT = {"ad": 3.0, "lyapunov": 3.0}
+#: period. Measured on the default cab on a loaded two-core machine, heave 0.6-2 Hz: the
+#: continuous skyhook 2.3 s a point, the cab's passive dampers 8.4 s (a more loaded run),
+#: the on-off skyhook 3.7 s. The first use of a law structure compiles its libraries too
+#: (as a closed-loop chart's).
+CLOSED_LOOP_RESPONSE_SECONDS_PER_POINT = {"ad": 4.0, "lyapunov": 3.7}
 
 
 @dataclass(frozen=True, eq=False)
