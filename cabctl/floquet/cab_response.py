@@ -327,7 +327,8 @@ class FrequencyResponse:
                 ms=8,
                 mew=2,
                 clip_on=False,
-                label=f"continuation failed ({failed.size}: reasons in the JSON)",
+                label=f"{'no verdict' if self.law else 'continuation failed'} "
+                f"({failed.size}: reasons in the JSON)",
             )
         reached = [b.omega for b in self.branches if b.omega.size] + [2 * math.pi * failed]
         low = min(w.min() for w in reached if w.size) / (2 * math.pi)
@@ -358,7 +359,7 @@ class FrequencyResponse:
             bottom.legend(title=title, fontsize="small")
         k = ", ".join(f"{v / 1e3:g}" for v in np.unique(self.damping))
         under = (
-            f"closed loop under {self.law} (stepped sine)"
+            f"stepped sine\nin closed loop under {self.law}"
             if self.law
             else f"k_z = {k} kN s/m (grey lines: folds)"
         )

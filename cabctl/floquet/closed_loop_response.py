@@ -268,8 +268,28 @@ def closed_loop_sweeps(
     ``((up branch, its points), (down branch, its points), method)``.
 
     A point whose response diverges ends its sweep there (the branch's ``end`` and
-    ``failures`` say where); a point whose verdict fails (no orbit by ``method="ad"``) keeps
-    its amplitude, without a verdict (NaN rate, ``found_by`` saying why).
+    ``failures`` say where; a sweep down after it starts from rest); a point whose verdict
+    fails (no orbit by ``method="ad"``) keeps its amplitude, without a verdict (NaN rate,
+    ``found_by`` saying why).
+
+    Parameters
+    ----------
+    params : CabParams
+        The cab.
+    sine : Sine
+        The frame pattern, axis and amplitude [m] (its frequency and ramp are replaced).
+    law : ControlLaw
+        The control law.
+    frequencies_hz : array_like
+        The stepped frequencies, increasing [Hz] (:func:`stepped_frequencies`).
+    method : str
+        ``"auto"``, ``"ad"`` or ``"lyapunov"`` (:func:`cabctl.floquet.stability`).
+    settings : RunSettings, optional
+        Control period, RK4 step and end stops of the closed loop.
+    progress : bool or callable
+        Points done out of both sweeps' (:func:`cabctl.core.progress.progress_for`).
+    on_plan : callable, optional
+        Called with the :func:`closed_loop_plan` before any work; it may raise to refuse it.
     """
     law = as_law(law)
     how = resolve_method(law, method)
@@ -282,7 +302,7 @@ def closed_loop_sweeps(
     size = len(cl.state_names)
     z = cl.reduce(cl.initial_state(law))
     history: list[tuple[float, np.ndarray]] = []  # (f [Hz], orbit z) of stable AD points
-    out = []
+    out, restarted = [], False
     with progress_for(progress, 2 * f.size, label="closed-loop frequency response") as bar:
         for direction, order in (("up", f), ("down", f[::-1])):
             sweep = _Sweep(direction)
@@ -293,15 +313,16 @@ def closed_loop_sweeps(
                 except SimulationError as e:  # diverged: no response to step on from
                     sweep.failures.append(BranchFailure(2 * math.pi * fk, str(e)))
                     sweep.end = f"diverged at {fk:.5g} Hz: {e}"
-                    z, history = cl.reduce(cl.initial_state(law)), []
+                    z, history, restarted = cl.reduce(cl.initial_state(law)), [], True
                     bar.advance(1)
                     break
                 bar.advance(1)
-            start = (
-                f"stepped up from rest at {f[0]:.5g} Hz"
-                if direction == "up"
-                else f"stepped down from the up sweep's response at {f[-1]:.5g} Hz"
-            )
+            if direction == "up":
+                start = f"stepped up from rest at {f[0]:.5g} Hz"
+            elif restarted:
+                start = f"stepped down from rest at {f[-1]:.5g} Hz (the sweep up diverged)"
+            else:
+                start = f"stepped down from the up sweep's response at {f[-1]:.5g} Hz"
             out.append(sweep.branch(start, size))
         bar.finish()
     return out[0], out[1], how
