@@ -308,8 +308,8 @@ def closed_loop_sweeps(
             sweep = _Sweep(direction)
             for fk in order:
                 try:
-                    z, history = _point(params, sine, law, cl, how, method, settings, fk, z,
-                                        history, sweep)  # fmt: skip
+                    case = (params, sine, law, cl, how, method, settings)
+                    z, history = _point(case, fk, z, history, sweep)
                 except SimulationError as e:  # diverged: no response to step on from
                     sweep.failures.append(BranchFailure(2 * math.pi * fk, str(e)))
                     sweep.end = f"diverged at {fk:.5g} Hz: {e}"
@@ -328,9 +328,11 @@ def closed_loop_sweeps(
     return out[0], out[1], how
 
 
-def _point(params, sine, law, cl, how, method, settings, fk, z, history, sweep):
+def _point(case, fk, z, history, sweep):
     """One step of a sweep at ``fk`` [Hz] from the scaled reduced state ``z``: the point
-    added to ``sweep``; returns ``(z, history)`` to step on from."""
+    added to ``sweep``; returns ``(z, history)`` to step on from. ``case``: ``(params,
+    sine, law, map, resolved method, method asked for, settings)``."""
+    params, sine, law, cl, how, method, settings = case
     fn, steps = periodic_frequency(fk, cl.engine.control_period)
     analysed = dataclasses.replace(sine, frequency_hz=fn, ramp_s=0.0)
     verdict, found, periods, start = None, SETTLED, 0, z
