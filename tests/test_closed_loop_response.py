@@ -197,3 +197,49 @@ def test_a_point_without_a_verdict_keeps_its_amplitude_and_says_why():
     assert fr.branches[0].failures and not fr.branches[0].stable[0]
     doc = json.loads(dumps(fr.to_dict()))
     assert doc["max_multiplier"][0] is None and doc["closed_loop"]["growth_rate_per_s"][0] is None
+
+
+def simulated_stepped_sine(law, amplitude, frequencies, periods: int = 100):
+    """A rig's stepped sine under ``law`` by simulation: up through ``frequencies`` [Hz]
+    from rest and back down, each step ``periods`` periods from the previous step's cab
+    state (the damper and the law restart from their initial state, a transient the
+    periods outlast); the heave amplitude over each step's last period [m]."""
+
+    def sweep(order, x):
+        amplitudes = []
+        for f in order:
+            sine = Sine(amplitude_m=amplitude, frequency_hz=f, pattern="heave", ramp_s=0.0)
+            run = simulate(CAB, sine, law, t_end=periods / f, x0=x)
+            t = np.asarray(run.t)
+            last = t >= t[-1] - 1.0 / f - 1e-9
+            amplitudes.append(0.5 * float(np.ptp(np.asarray(run.outputs["z"])[last])))
+            x = np.asarray(run.x)[-1]
+        return np.array(amplitudes), x
+
+    up, x = sweep(frequencies, None)
+    down, _ = sweep(frequencies[::-1], x)
+    return up, down[::-1]
+
+
+@pytest.mark.slow
+def test_a_weak_continuous_skyhook_jumps_where_a_simulated_rig_does():
+    """Continuous skyhook at a weak k_sky (300 N s/m) under 35 mm of heave, stepped over
+    1.20, 1.41 and 1.63 Hz: the bent heave resonance survives it, so up from rest the cab
+    stays on the large response at 1.41 Hz (68.9 mm of heave) and down on the small one
+    (58.6 mm). On its kink Newton's method stalls or its orbit fails the check (the
+    verdicts are the Lyapunov pair's), and the responses are not exactly periodic: a rig
+    simulated step by step (100 periods a step) gives the same hysteresis and every heave
+    amplitude within 3 % (measured 1.9 % at worst, at 1.20 Hz down, just past the jump;
+    0.6 % up, 0.3 % elsewhere)."""
+    law = SkyhookContinuous(k_sky=300.0)
+    fr = frequency_response(CAB, "heave", 0.035, (1.2, 1.62), law=law, points=3)
+    sweep = fr.stepped_sine()
+    z = RESPONSE_ROWS.index("z")
+    up, down = sweep.amplitude_up[:, z], sweep.amplitude_down[::-1, z]
+    f = sweep.omega_up / (2 * math.pi)
+    assert fr.hysteresis_hz("z").tolist() == pytest.approx([f[1]])
+    assert up[1] > 1.1 * down[1]
+    rig_up, rig_down = simulated_stepped_sine(law, 0.035, f)
+    assert rig_up[1] > 1.1 * rig_down[1]
+    np.testing.assert_allclose(up, rig_up, rtol=0.03)
+    np.testing.assert_allclose(down, rig_down, rtol=0.03)
