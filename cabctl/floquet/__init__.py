@@ -11,7 +11,11 @@ where it finds no orbit, a :class:`NoVerdictError` whose :class:`NoVerdict` says
 :func:`stability_chart` (:mod:`cabctl.floquet.cab_chart`), :func:`frequency_response` (with
 the branches crossing it at its branch points) and :func:`stepped_sine_response` (the rig's
 sweep, simulated; :mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
-(:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`).
+(:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`). In
+closed loop under a control law (``law=``): :func:`stability` and :func:`stability_chart`
+(:mod:`cabctl.floquet.closed_loop`) and :func:`frequency_response`, a stepped sine whose
+points say how each was found (:class:`ClosedLoopPoints`,
+:mod:`cabctl.floquet.closed_loop_response`).
 """
 
 from cabctl.core.lazy import lazy_exports
@@ -21,6 +25,7 @@ _EXPORTS = {
     "RESPONSE_ROWS": "cabctl.floquet.cab_period_map",
     "Branch": "cabctl.floquet.continuation",
     "BranchFailure": "cabctl.floquet.continuation",
+    "ClosedLoopPoints": "cabctl.floquet.closed_loop_response",
     "NoVerdict": "cabctl.floquet.verdict",
     "NoVerdictError": "cabctl.core.errors",
     "FrequencyResponse": "cabctl.floquet.cab_response",
