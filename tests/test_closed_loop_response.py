@@ -98,7 +98,11 @@ def test_a_smooth_law_jumps_where_a_stepped_simulation_does(tmp_path):
     other points within 1e-4). The symmetric cab's response at 1.2 Hz is unstable in roll
     (+1.02 1/s), but under pure heave its roll stays zero (to round-off), in both."""
     law = Passive(k_z=float(CAB.damping_min[0]))
-    fr = frequency_response(CAB, "heave", 0.035, (1.2, 1.62), law=law, points=3)
+    done = []
+    fr = frequency_response(
+        CAB, "heave", 0.035, (1.2, 1.62), law=law, points=3, progress=lambda *c: done.append(c)
+    )
+    assert done == [(k, 6) for k in range(1, 7)]  # both sweeps' points
     f = fr.branches[0].omega / (2 * math.pi)
     np.testing.assert_allclose(f, [1 / (167 * 5e-3), 1 / (142 * 5e-3), 1 / (123 * 5e-3)])
     rig = stepped_sine_response(CAB, "heave", 0.035, f, law.k_z, settle_periods=100)
@@ -127,6 +131,15 @@ def test_bad_closed_loop_response_input_is_rejected_naming_it():
         frequency_response(CAB, "heave", 0.01, (1.0, 1.2), law=Passive(), method="newton")
     with pytest.raises(ParameterError, match=r"points, method, settings: only with law"):
         frequency_response(CAB, "heave", 0.01, (1.0, 1.2), points=5)
+    plans = []
+
+    def refuse(plan):
+        plans.append(plan)
+        raise RuntimeError("planned")
+
+    with pytest.raises(RuntimeError, match="planned"):  # before any work
+        frequency_response(CAB, "heave", 0.01, (1.0, 1.5), law=SkyhookOnOff(), on_plan=refuse)
+    assert plans[0].count == 2 * 11 and plans[0].seconds == pytest.approx(22 * 3.7)
 
 
 def test_the_stepped_frequencies_are_distinct_periodic_ones():
