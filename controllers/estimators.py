@@ -55,7 +55,7 @@ from cabctl.excitation.road import (
     ROAD_CLASSES,
     track_weights,
 )
-from cabctl.linear.plant import PLANT_OUTPUTS, plant_matrices
+from cabctl.linear.plant import PLANT_OUTPUTS, held_input_discretization, plant_matrices
 from cabctl.model.nonlinear import CabModel
 from controllers.protocol import (
     ControlLaw,
@@ -87,17 +87,6 @@ DEFAULT_PERIOD = 5e-3
 #: ``z_c`` of the fit ``1 - gamma(z) ~ z^2 / (z^2 + z_c^2)`` of the isotropic coherence
 #: ``gamma(z) = z K_1(z)``, ``z = 2 pi n b`` (waviness 2): within 0.035 for every ``z`` [-].
 COHERENCE_CORNER = 1.2
-
-
-def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(A_d, B_d)``: ``x' = A x + B u`` over ``T`` [s] with ``u`` held (exact)."""
-    from scipy.linalg import expm
-
-    n, m = B.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    E = expm(block * T)
-    return E[:n, :n], E[:n, n:]
 
 
 # ------------------------------------------------------------------------- protocol
@@ -179,8 +168,10 @@ class BandLimitedEstimator(Estimator):
         ``(w, v)``, ``w' = -w_c w + a``, ``v' = -w_c v + a - w_c w``; ``derivative`` of
         ``q' = -w_d q + s``, the rate ``w_d (s - w_d q)``."""
         wc, wd = 2 * math.pi * self.corner_hz, 2 * math.pi * self.derivative_hz
-        Ai, Bi = _zoh(np.array([[-wc, 0.0], [-wc, -wc]]), np.array([[1.0], [1.0]]), period)
-        Ad, Bd = _zoh(np.array([[-wd]]), np.array([[1.0]]), period)
+        Ai, Bi = held_input_discretization(
+            np.array([[-wc, 0.0], [-wc, -wc]]), np.array([[1.0], [1.0]]), period
+        )
+        Ad, Bd = held_input_discretization(np.array([[-wd]]), np.array([[1.0]]), period)
         return {"integrate": (Ai, Bi), "derivative": (Ad, Bd)}
 
     def symbolic_step(self, state, measured, sensors, sensor_set, params, period):
@@ -488,7 +479,7 @@ class KalmanEstimator(Estimator):
         radii = np.sqrt(np.diag(params.inertia_matrix) / params.mass)
         cab = np.concatenate([np.ones(3), 1 / radii]) * self.model_error
         Qc[W, W] = 2 * beta * np.diag(cab**2)
-        Ac_d, Bc_d = _zoh(Ac, Bc, period)
+        Ac_d, Bc_d = held_input_discretization(Ac, Bc, period)
         Ad = np.zeros((n, n))
         Ad[:n_c, :n_c] = Ac_d
         Ad[:n_c] += Bc_d[:, 4:]

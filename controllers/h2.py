@@ -53,6 +53,7 @@ import numpy as np
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_number
+from cabctl.linear.plant import held_input_discretization
 from controllers.common import DEFAULT_MIN_STROKE_RATE, damping_range
 from controllers.optimal import (
     _FORCE_SIGNALS,
@@ -62,7 +63,6 @@ from controllers.optimal import (
     _check_min_stroke_rate,
     _force_step,
     _weights,
-    _zoh,
     design_model,
 )
 from controllers.protocol import ControlLaw, Step
@@ -245,7 +245,7 @@ def h2_design(
         raise RuntimeError(f"h2syn: the controller is not in observer form ({form:.2g})")
     force_scale = float(force_scale)
     inputs = np.hstack([B2 / force_scale, -H / noise[None, :]])  # physical u [N], y
-    Ad, Bd = _zoh(observer, inputs, period)
+    Ad, Bd = held_input_discretization(observer, inputs, period)
     return H2Design(plant, K, Ad, Bd[:, :4], Bd[:, 4:], F * force_scale, D22, h2, period)
 
 

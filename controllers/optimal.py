@@ -85,7 +85,7 @@ from cabctl.core.signals import AXES, FRAME_INPUTS, MOUNT_NAMES
 from cabctl.core.validation import check_number
 from cabctl.excitation.base import wheelbase
 from cabctl.linear.models import general_model
-from cabctl.linear.plant import plant_matrices
+from cabctl.linear.plant import held_input_discretization, plant_matrices
 from controllers.common import DEFAULT_MIN_STROKE_RATE, damping_range
 from controllers.protocol import ControlLaw, Step
 
@@ -153,17 +153,7 @@ def filter_step_matrices(period: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Phi, Gamma)``: the seat weighting filter over one control step of ``period`` [s],
     its input held (``x+ = Phi x + Gamma a_seat``; exact for a held input)."""
     A, B, _ = seat_weighting_filter()
-    return _zoh(A, B, period)
-
-
-def _zoh(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = B.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    from scipy.linalg import expm  # 0.15 s to import: not on `import controllers`
-
-    exp = expm(block * period)
-    return exp[:n, :n], exp[:n, n:]
+    return held_input_discretization(A, B, period)
 
 
 @dataclass(frozen=True)
@@ -557,7 +547,7 @@ def preview_design(
     Q_c, R_c = cost_matrices(model, stroke_scale, force_scale, lateral_weight)
     scale = float(force_scale)
     inputs = np.hstack([model.B, model.E])
-    A_d, BE = _zoh(model.A, inputs, period)
+    A_d, BE = held_input_discretization(model.A, inputs, period)
     B_d, E_d = BE[:, :4], BE[:, 4:]
     Q, R_scaled = Q_c * period, np.eye(4) * period  # the cost integral over one step
     K_scaled, P, _ = control.dlqr(A_d, B_d * scale, Q, R_scaled)

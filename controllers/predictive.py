@@ -69,7 +69,7 @@ from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.signals import AXES, MOUNT_NAMES
 from cabctl.core.validation import check_number
-from cabctl.linear.plant import PLANT_OUTPUTS, plant_matrices
+from cabctl.linear.plant import PLANT_OUTPUTS, held_input_discretization, plant_matrices
 from controllers.common import bounds, damping_range
 from controllers.protocol import ControlLaw, Step
 
@@ -130,17 +130,11 @@ def prediction_model(params: CabParams, period: float) -> PredictionModel:
     """The prediction model of :class:`ModelPredictive` on ``params`` at ``period`` [s]
     (module docstring): :func:`cabctl.linear.plant.plant_matrices` at ``k_0 = k_min``,
     discretised exactly for inputs held over the period."""
-    from scipy.linalg import expm
-
     period = check_number("period", period, "s", positive=True)
     k0 = np.asarray(params.damping_min, dtype=float)
     m = plant_matrices(params, k0)
     A, B, C, D = m["A"], m["B"], m["C"], m["D"]
-    n, n_in = A.shape[0], B.shape[1]
-    block = np.zeros((n + n_in, n + n_in))
-    block[:n, :n], block[:n, n:] = A * period, B * period
-    E = expm(block)
-    Ad, Bd = E[:n, :n], E[:n, n:]
+    Ad, Bd = held_input_discretization(A, B, period)
     rate_rows = _rows("stroke_rate", MOUNT_NAMES)
     stroke_rows = _rows("stroke", MOUNT_NAMES)
     seat_rows = _rows("seat_acceleration", AXES)

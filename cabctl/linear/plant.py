@@ -31,7 +31,13 @@ from cabctl.linear.models import general_model
 if TYPE_CHECKING:
     import control
 
-__all__ = ["FORCE_NAMES", "PLANT_OUTPUTS", "damper_plant", "plant_matrices"]
+__all__ = [
+    "FORCE_NAMES",
+    "PLANT_OUTPUTS",
+    "damper_plant",
+    "held_input_discretization",
+    "plant_matrices",
+]
 
 #: The plant's force inputs, one per mount [N] (positive: extending the mount).
 FORCE_NAMES = tuple(f"force_{m}" for m in MOUNT_NAMES)
@@ -142,3 +148,17 @@ def damper_plant(params: CabParams, damping=None) -> control.StateSpace:
         outputs=list(PLANT_OUTPUTS),
         name="damper_plant",
     )
+
+
+def held_input_discretization(A, B, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A_d, B_d)`` of ``x' = A x + B u`` over ``period`` [s] with ``u`` held (the exact
+    zero-order hold: the exponential of the block ``[[A, B], [0, 0]] T``)."""
+    from scipy.linalg import expm  # 0.15 s to import: not on `import cabctl`
+
+    A, B = np.atleast_2d(np.asarray(A, dtype=float)), np.asarray(B, dtype=float)
+    B = B.reshape(A.shape[0], -1)
+    n, m = B.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A, B
+    E = expm(block * period)
+    return E[:n, :n], E[:n, n:]
