@@ -323,6 +323,23 @@ _NO_VERDICT_MARKS = {
 }
 
 
+def _chart_plan(
+    what: str, points: int, seconds_per_point: float, workers: int, libraries: int, where: str
+) -> WorkPlan:
+    """The :class:`~cabctl.core.work.WorkPlan` of a chart of ``points`` on ``workers``
+    processes, at a rate measured here (``where`` names it)."""
+    used = min(workers, points)
+    return WorkPlan(
+        what,
+        points,
+        "points",
+        points * seconds_per_point / used,
+        workers=used,
+        libraries=libraries,
+        basis=f"rate measured on a two-core machine ({where})",
+    )
+
+
 def mode_marks(params: CabParams, damping: np.ndarray) -> dict[str, float]:
     """The frequencies of the :data:`MARKED_MODES` at ``damping`` and twice them [Hz]:
     ``{"f_roll": ..., "2 f_roll": ..., ...}``, the forced and the principal parametric
@@ -445,34 +462,27 @@ def stability_chart(
             f"frequencies_hz x amplitudes_m: a grid of {f.size} x {a.size} = "
             f"{f.size * a.size} points, at most {MAX_CHART_POINTS}"
         )
+    workers = check_count("workers", workers)
+    if workers > 256:
+        raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
     if law is not None:
         if damping is not None:
             raise ParameterError(
                 f"damping = {damping!r} with law = {describe(law)}: the law sets the damping; "
                 "give one or the other"
             )
-        workers = check_count("workers", workers)
         return _closed_loop_chart(
             params, pattern, axis, f, a, law, method, settings, bump_stops, workers,
             settle_periods, progress, on_plan,
         )  # fmt: skip
     k = resolve_damping(params, damping)
-    workers = check_count("workers", workers)
-    if workers > 256:
-        raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
     if on_plan is not None:
-        workers_used = min(workers, f.size * a.size)
         on_plan(
-            WorkPlan(
-                "stability chart",
-                f.size * a.size,
-                "points",
-                f.size * a.size * SECONDS_PER_POINT / workers_used,
-                workers=workers_used,
-                libraries=2,
-                basis="rate measured on a two-core machine (cabctl.floquet.cab_chart)",
+            _chart_plan(
+                "stability chart", f.size * a.size, SECONDS_PER_POINT, workers, 2,
+                "cabctl.floquet.cab_chart",
             )
-        )
+        )  # fmt: skip
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
     state_chunk(params, axis, bool(bump_stops))
 
@@ -517,22 +527,14 @@ def _closed_loop_chart(
     how = resolve_method(law, method)
     settings = RunSettings(bump_stops=bump_stops) if settings is None else settings
     settings = RunSettings.resolve(settings)
-    if workers > 256:
-        raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
     if on_plan is not None:
-        workers_used = min(workers, f.size * a.size)
         on_plan(
-            WorkPlan(
-                "closed-loop stability chart",
-                f.size * a.size,
-                "points",
-                f.size * a.size * CLOSED_LOOP_SECONDS_PER_POINT[how] / workers_used,
-                workers=workers_used,
-                libraries=2 if how == AD else 1,
-                basis="rate measured on a two-core machine "
-                "(cabctl.floquet.cab_chart.CLOSED_LOOP_SECONDS_PER_POINT)",
+            _chart_plan(
+                "closed-loop stability chart", f.size * a.size,
+                CLOSED_LOOP_SECONDS_PER_POINT[how], workers, 2 if how == AD else 1,
+                "cabctl.floquet.cab_chart.CLOSED_LOOP_SECONDS_PER_POINT",
             )
-        )
+        )  # fmt: skip
     cl = closed_loop_map(params, law, settings)
     cl.build(tangent=how == AD)  # once, before the workers
     analysed = np.array([periodic_frequency(v, cl.engine.control_period)[0] for v in f])

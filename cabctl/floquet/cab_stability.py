@@ -173,6 +173,15 @@ class Stability:
         """JSON-ready summary."""
         return {
             "excitation": self.excitation.describe(),
+            **self._verdict_dict(),
+            "orbit_residual": self.orbit.residual,
+            "settle_periods": self.settle_periods,
+            "found_by": self.found_by,
+        }
+
+    def _verdict_dict(self) -> dict:
+        """The verdict's entries of :meth:`to_dict`, open or closed loop."""
+        return {
             "damping_n_s_m": self.damping.tolist(),
             "period_s": self.period_s,
             "max_multiplier": self.max_multiplier,
@@ -181,9 +190,6 @@ class Stability:
             "critical_motion": self.motion,
             "critical_kind": self.kind,
             "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
-            "orbit_residual": self.orbit.residual,
-            "settle_periods": self.settle_periods,
-            "found_by": self.found_by,
         }
 
     def plot(self, ax=None):
@@ -297,14 +303,7 @@ class ClosedLoopStability(Stability):
             "frequency_hz": self.excitation.frequency_hz,
             "control_period_s": self.control_period_s,
             "control_steps": self.control_steps,
-            "damping_n_s_m": self.damping.tolist(),
-            "period_s": self.period_s,
-            "max_multiplier": self.max_multiplier,
-            "growth_rate_per_s": self.growth_rate_per_s,
-            "stable": self.stable,
-            "critical_motion": self.motion,
-            "critical_kind": self.kind,
-            "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
+            **self._verdict_dict(),
             "settle_periods": self.settle_periods,
             "found_by": self.found_by,
         }
