@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import design
 
-from cabctl import CabParams, ParameterError
+from cabctl import CabParams, ParameterError, SensorSet
 from cabctl.excitation import RoadExcitation, Sine
 from cabctl.sim.batch import sweep
 from cabctl.sim.metrics import SUMMARY_METRICS
@@ -151,3 +151,48 @@ def test_a_shared_excitation_of_another_kind_is_sampled_on_the_calling_thread():
         alone = sweep(d, road, t_end=0.5, parametric=True)
         for name, values in result.metrics.items():
             assert values[i] == pytest.approx(alone.metrics[name][0], rel=1e-12), name
+
+
+# ------------------------------------------------------------------------- on sensors
+def test_sweep_on_no_sensors_or_the_ideal_set_is_the_sweep_without_them():
+    """``sensors=None`` and ``SensorSet.ideal()`` leave the laws as they are: the same
+    compiled step on the same inputs, so the metrics are equal bit for bit."""
+    cab = CabParams.default()
+    exc = Sine(amplitude_m=0.004, frequency_hz=1.2)
+    laws = [SkyhookOnOff(k_sky=k) for k in (1500.0, 4000.0)]
+    plain = sweep(cab, exc, laws, t_end=0.4)
+    for sensors in (None, SensorSet.ideal(), [SensorSet.ideal(), None]):
+        other = sweep(cab, exc, laws, t_end=0.4, sensors=sensors)
+        for name, values in plain.metrics.items():
+            np.testing.assert_array_equal(other.metrics[name], values, err_msg=name)
+        np.testing.assert_array_equal(other.parameter_vectors, plain.parameter_vectors)
+        assert other.info["controller"] == "SkyhookOnOff"
+
+
+@pytest.mark.slow
+def test_sweep_on_sensors_equals_simulate_on_them_run_by_run():
+    """Each run's law runs on its own sensor set (one per run, seeds apart: one library):
+    the metrics are simulate's on those sensors (to 1e-12, the compiled and numpy sums),
+    and a run on other seeds is another run."""
+    cab = CabParams.default()
+    exc = RoadExcitation("C", 60 / 3.6, seed=4)
+    laws = [SkyhookOnOff(k_sky=k) for k in (2000.0, 2000.0, 5000.0)]
+    sets = [SensorSet.default(seed=s) for s in (1, 2, 1)]
+    result = sweep(cab, exc, laws, t_end=0.6, sensors=sets)
+    assert result.info["controller"] == "OnSensors" and result.info["libraries"] == 1
+    for i, (law, sensors) in enumerate(zip(laws, sets, strict=True)):
+        single = simulate(cab, exc, law, t_end=0.6, sensors=sensors).summary()
+        for name in SUMMARY_METRICS:
+            assert result.metrics[name][i] == pytest.approx(single[name], rel=1e-12), name
+    a_v = result.metrics["seat_rms_z_m_s2"]
+    assert a_v[0] != a_v[1]  # the noise and biases of another seed
+    one_set = sweep(cab, exc, laws[:2], t_end=0.6, sensors=sets[0])
+    assert one_set.metrics["seat_rms_z_m_s2"][1] == a_v[0]
+
+
+def test_sweep_rejects_what_is_not_a_sensor_set():
+    cab = CabParams.default()
+    with pytest.raises(TypeError, match=r"sensors\[1\] = 'default'"):
+        sweep(cab, None, [Passive(), Passive()], t_end=0.1, sensors=[None, "default"])
+    with pytest.raises(ParameterError, match="different lengths"):
+        sweep(cab, None, [Passive()] * 3, t_end=0.1, sensors=[SensorSet.default()] * 2)

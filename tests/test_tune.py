@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cabctl import CabParams, ParameterError, simulate
+from cabctl import CabParams, ParameterError, SensorSet, simulate
 from cabctl.design.scenarios import scenario
 from cabctl.design.tune import (
     TunedParameter,
@@ -33,6 +33,7 @@ from cabctl.design.tune import (
 )
 from cabctl.floquet import stability
 from controllers import (
+    ClippedLQ,
     ControlLaw,
     LyapunovBangBang,
     LyapunovTriggered,
@@ -41,6 +42,7 @@ from controllers import (
     SkyhookOnOff,
     Step,
 )
+from controllers.estimators import BandLimitedEstimator, KalmanEstimator
 
 CAB = CabParams.default()
 #: A short road for the cab tests [s]: a_w against k_z is still unimodal on it (one change
@@ -677,3 +679,76 @@ def test_tune_reports_its_evaluations_to_a_progress_callback():
     # a road run per point, no stability check: the coarse grid of 3 + 2 new + the default
     assert calls[0] == (3, 3 + 2 + 1)
     assert calls[-1] == (len(result.trace) + 1, len(result.trace) + 1)
+
+
+# ------------------------------------------------------------------------- on sensors
+def test_tune_on_no_sensors_or_the_ideal_set_is_the_search_without_them():
+    """None and the ideal set leave every candidate as it is: the same trace bit for bit."""
+    kwargs = dict(t_end=1.0, instability=None, method="grid", points=3)
+    bounds = {"k_sky": (1000.0, 5000.0)}
+    plain = tune(CAB, SkyhookOnOff(), bounds, **kwargs)
+    for sensors in (None, SensorSet.ideal()):
+        other = tune(CAB, SkyhookOnOff(), bounds, sensors=sensors, **kwargs)
+        np.testing.assert_array_equal(other.trace.objective, plain.trace.objective)
+        np.testing.assert_array_equal(other.stroke_m, plain.stroke_m)
+        assert other.optimum == plain.optimum and "sensors" not in other.info
+
+
+@pytest.mark.slow
+def test_tune_on_sensors_runs_every_candidate_on_them():
+    """Each candidate is the law itself (``dataclasses.replace``) run on the sensors and the
+    estimator: the optimum's numbers are simulate's on them, and the default estimator of
+    skyhook (band-limited) is what ran unless another is given."""
+    sensors = SensorSet.default(seed=9)
+    kwargs = dict(road="road:class=C,speed_kmh=60,seed=3", t_end=1.5, method="grid", points=3)
+    result = tune(
+        CAB,
+        SkyhookOnOff(),
+        {"k_sky": (1000.0, 5000.0)},
+        sensors=sensors,
+        instability=None,
+        **kwargs,
+    )
+    law = result.optimum.law
+    assert type(law) is SkyhookOnOff and law == dataclasses.replace(
+        SkyhookOnOff(), **result.optimum.values
+    )
+    assert result.info["sensors"] == {
+        "channels": list(sensors.channel_names()),
+        "seed": 9,
+        "estimator": "BandLimitedEstimator",
+    }
+    run = simulate(CAB, result.road[0].excitation, law, t_end=1.5, sensors=sensors)
+    m = run.metrics(["seat_weighted_rms_m_s2", "max_mount_stroke_m"])
+    assert result.optimum.seat_weighted_rms_m_s2 == pytest.approx(
+        m["seat_weighted_rms_m_s2"], rel=1e-12
+    )
+    assert result.optimum.max_mount_stroke_m == pytest.approx(m["max_mount_stroke_m"], rel=1e-12)
+    ideal = simulate(CAB, result.road[0].excitation, law, t_end=1.5).metrics(
+        ["seat_weighted_rms_m_s2"]
+    )
+    assert ideal["seat_weighted_rms_m_s2"] != m["seat_weighted_rms_m_s2"]
+    kalman = tune(
+        CAB,
+        SkyhookOnOff(),
+        {"k_sky": (1000.0, 5000.0)},
+        sensors=sensors,
+        estimator=KalmanEstimator(),
+        instability=None,
+        **kwargs,
+    )
+    assert kalman.info["sensors"]["estimator"] == "KalmanEstimator"
+    assert not np.array_equal(kalman.trace.objective, result.trace.objective)
+
+
+def test_tune_rejects_sensors_that_are_not_a_set_and_a_law_its_estimator_cannot_feed():
+    with pytest.raises(ParameterError, match=r"sensors = 'default': expected a cabctl\.SensorSet"):
+        tune(CAB, SkyhookOnOff(), {"k_sky": (1000.0, 5000.0)}, sensors="default")
+    with pytest.raises(TypeError, match="BandLimitedEstimator does not estimate"):
+        tune(
+            CAB,
+            ClippedLQ(),
+            {"stroke_scale": (0.01, 0.05)},
+            sensors=SensorSet.default(),
+            estimator=BandLimitedEstimator(),
+        )

@@ -265,6 +265,8 @@ def compare_laws(
     x0: dict | None = None,
     name: str | None = None,
     progress=False,
+    sensors=None,
+    estimator=None,
 ) -> Comparison:
     """Simulate one case with each law (default :func:`default_laws`).
 
@@ -289,6 +291,13 @@ def compare_laws(
         ``True``: a progress line on stderr (on a terminal); a callable
         ``progress(done, total)``: called after each law's run with the laws done
         (:func:`cabctl.core.progress.progress_for`); default nothing.
+    sensors : SensorSet, optional
+        What the laws read, as in :func:`cabctl.simulate`: each law runs on the estimate
+        made from these sensors (:func:`controllers.estimators.on_sensors`); None or the
+        ideal set: the exact state.
+    estimator : Estimator, optional
+        With ``sensors``: the estimator (default
+        :func:`controllers.estimators.default_estimator` of each law).
     """
     sc = as_scenario(case, params, name=name, t_end=t_end, x0=x0)
     laws = default_laws() if laws is None else laws
@@ -296,7 +305,15 @@ def compare_laws(
     results, metrics, labels = {}, {}, {}
     with progress_for(progress, len(laws), unit="laws", label=sc.name) as bar:
         for key, law in laws.items():
-            result = simulate(params, sc.excitation, law, t_end=sc.t_end, x0=sc.x0)
+            result = simulate(
+                params,
+                sc.excitation,
+                law,
+                t_end=sc.t_end,
+                x0=sc.x0,
+                sensors=sensors,
+                estimator=estimator,
+            )
             results[key] = result
             metrics[key] = run_metrics(result, params)
             labels[key] = law.label

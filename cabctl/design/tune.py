@@ -98,6 +98,7 @@ from cabctl.floquet.cab_stability import ORBIT_SECONDS, check_periodic, stabilit
 from cabctl.sim.batch import sweep
 from cabctl.sim.settings import DEFAULT_CONTROL_PERIOD
 from controllers import LyapunovTriggered, Passive, SkyhookOnOff
+from controllers.estimators import on_sensors
 from controllers.protocol import (
     ControlLaw,
     Sensors,
@@ -107,6 +108,7 @@ from controllers.protocol import (
     parameter_vector,
     state_layout,
 )
+from controllers.sensing import SensorSet
 
 #: The named problems of :func:`preset` (``cabctl tune LAW``).
 PRESETS = ("passive", "skyhook", "triggered")
@@ -872,7 +874,9 @@ def _constant_damping(law: ControlLaw, params: CabParams) -> ca.Function | None:
 class _Problem:
     """The batch evaluation of points: the road runs, the stability of each law."""
 
-    def __init__(self, space: _Space, road, stroke_limit, criterion, damping, threads):
+    def __init__(
+        self, space: _Space, road, stroke_limit, criterion, damping, threads, sensors, estimator
+    ):
         self.space = space
         self.params = space.params
         self.road = road
@@ -880,6 +884,8 @@ class _Problem:
         self.criterion = criterion
         self.damping = damping
         self.threads = threads
+        self.sensors = sensors
+        self.estimator = estimator
         self.counts = {"road_runs": 0, "instability_runs": 0, "floquet_orbits": 0}
         self.stroke: dict[tuple, float] = {}
         self.stability: dict[tuple, float] = {}
@@ -911,7 +917,8 @@ class _Problem:
         )
 
     def _sweep(self, case: Scenario, laws, metrics):
-        """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`."""
+        """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`, each law on
+        the sensors (if any)."""
         return sweep(
             self.params,
             case.excitation,
@@ -920,6 +927,8 @@ class _Problem:
             x0=case.x0 or None,
             threads=self.threads,
             metrics=metrics,
+            sensors=self.sensors,
+            estimator=self.estimator,
         )
 
     def run(self, laws) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
@@ -1091,6 +1100,8 @@ def tune(
     threads: int = 2,
     progress=False,
     on_plan=None,
+    sensors=None,
+    estimator=None,
 ) -> TuneResult:
     """Tune numeric fields of a damper law: the least seat a_w on a road, within a stroke
     limit, stable.
@@ -1162,6 +1173,20 @@ def tune(
         Called with the :class:`~cabctl.core.work.WorkPlan` of the search (its expected
         evaluations and time) once the inputs are checked, before any run; it may raise to
         refuse it (the command line's ``--max-hours`` and ``--dry-run``).
+    sensors : SensorSet, optional
+        What the law reads: every candidate (still ``dataclasses.replace(law, **values)``,
+        and so the result's laws) runs, on the road and on the instability run, on the
+        estimate made from these sensors,
+        :func:`controllers.estimators.on_sensors` ``(candidate, sensors, estimator,
+        period)``; their seed is the noise's and the biases' on every run. A law of
+        constant damping is still judged by Floquet (its command reads no sensor). None or
+        the ideal set: the law reads the exact state, the search is the one without
+        sensors, bit for bit.
+    estimator : Estimator, optional
+        With ``sensors``: the estimator (default
+        :func:`controllers.estimators.default_estimator` of the law: the band-limited one
+        for a law that reads the mount signals only, such as skyhook; the Kalman filter
+        otherwise).
 
     Returns
     -------
@@ -1211,8 +1236,15 @@ def tune(
     criterion, damping = _criterion(
         law, params, instability, instability_t_end, max_multiplier, roll_limit_rad
     )
+    if sensors is not None and not isinstance(sensors, SensorSet):
+        raise ParameterError(f"sensors = {short_repr(sensors)}: expected a cabctl.SensorSet")
+    if sensors is not None and sensors.is_ideal:
+        sensors = None
+    if sensors is not None:
+        # a law its estimator cannot feed is said now, before any run
+        on_sensors(law, sensors, estimator, DEFAULT_CONTROL_PERIOD)
     space = _Space(params, law, bounds, units)
-    problem = _Problem(space, cases, stroke_limit, criterion, damping, threads)
+    problem = _Problem(space, cases, stroke_limit, criterion, damping, threads, sensors, estimator)
     d = len(space.parameters)
     if points is None:
         points = DEFAULT_POINTS.get(d, DEFAULT_POINTS[3])
@@ -1255,6 +1287,13 @@ def tune(
         "points": points,
         "rounds": rounds if method != "grid" else 0,
     }
+    if sensors is not None:
+        wrapped = on_sensors(law, sensors, estimator, DEFAULT_CONTROL_PERIOD)
+        info["sensors"] = {
+            "channels": list(sensors.channel_names()),
+            "seed": sensors.seed,
+            "estimator": type(wrapped.estimator).__name__,
+        }
     return TuneResult(
         label=label,
         parameters=space.parameters,

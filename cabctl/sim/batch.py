@@ -29,7 +29,9 @@ from cabctl.sim.library_cache import compile_counts
 from cabctl.sim.metrics import metric_names
 from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import applied_extremes, check_design_steps
+from controllers.estimators import on_sensors
 from controllers.protocol import describe
+from controllers.sensing import SensorSet
 
 #: Wall-clock time of a run per simulated second on one worker [s/s], at the default step,
 #: for sizing work before it starts (:class:`cabctl.core.work.WorkPlan`): 10 s runs at
@@ -153,6 +155,8 @@ def sweep(
     threads: int = 2,
     metrics=None,
     parametric: bool | None = None,
+    sensors=None,
+    estimator=None,
 ) -> SweepResult:
     """Many simulations of one cab in parallel, keeping per-run metrics only.
 
@@ -193,11 +197,22 @@ def sweep(
     parametric : bool, optional
         Run on parametric engines (True) or one constant-folded engine per design (False);
         default: parametric when the runs have more than one cab.
+    sensors : SensorSet or list of SensorSet, optional
+        What the laws read, as in :func:`cabctl.simulate`: each run's law runs on the
+        estimate made from these sensors
+        (:func:`controllers.estimators.on_sensors` ``(law, sensors, estimator,
+        settings.period)``); one set for all runs or one per run (sets of one structure
+        that differ in their seed share one compiled library). None or the ideal set: the
+        laws read the exact state, the sweep is the one without sensors, bit for bit.
+    estimator : Estimator, optional
+        With ``sensors``: the estimator (default
+        :func:`controllers.estimators.default_estimator` of the law).
 
     Raises
     ------
     ParameterError, TypeError
-        As :func:`cabctl.simulate`; ``threads`` not an integer >= 1, unknown metrics.
+        As :func:`cabctl.simulate`; ``threads`` not an integer >= 1, unknown metrics,
+        ``sensors`` not a sensor set (or a list of another length than the runs').
     """
     designs = _as_list(params)
     if designs is None:
@@ -219,11 +234,16 @@ def sweep(
     else:
         exc_list = [as_excitation(e, f"excitations[{i}]") for i, e in enumerate(exc_list)]
     ctrl_list = _as_list(laws)
+    sensor_list = _as_list(sensors)
+    for i, s in enumerate([sensors] if sensor_list is None else sensor_list):
+        if s is not None and not isinstance(s, SensorSet):
+            where = "sensors" if sensor_list is None else f"sensors[{i}]"
+            raise TypeError(f"{where} = {s!r}: expected a cabctl.SensorSet or None")
     per_design = designs if len(designs) > 1 or isinstance(params, list | tuple) else None
-    sizes = {len(v) for v in (exc_list, ctrl_list, per_design) if v is not None}
+    sizes = {len(v) for v in (exc_list, ctrl_list, per_design, sensor_list) if v is not None}
     if len(sizes) > 1:
         raise ParameterError(
-            f"params, excitations and laws: lists of different lengths {sorted(sizes)}"
+            f"params, excitations, laws and sensors: lists of different lengths {sorted(sizes)}"
         )
     n_runs = sizes.pop() if sizes else 1
     if exc_list and all(e == exc_list[0] for e in exc_list):  # one excitation, given per run
@@ -235,6 +255,12 @@ def sweep(
         laws = [as_law(laws, "laws")] * n_runs
     else:
         laws = [as_law(c, f"laws[{i}]") for i, c in enumerate(ctrl_list)]
+    if sensor_list is None:
+        sensor_list = [sensors] * n_runs
+    laws = [
+        on_sensors(law, s, estimator, settings.period)
+        for law, s in zip(laws, sensor_list, strict=True)
+    ]
     # every design checked before anything is compiled, the step of all of them at once
     states0, labels = {}, {}
     for i, cab in enumerate(cabs):
