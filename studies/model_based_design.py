@@ -48,6 +48,9 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -55,6 +58,7 @@ import numpy as np
 
 from cabctl import CabParams, RoadExcitation, SensorSet, simulate
 from cabctl.core.plotting import new_figure
+from cabctl.design.scenarios import scenario
 from cabctl.design.tune import tune, tune_preset
 from cabctl.sim.batch import sweep
 from cabctl.sim.library_cache import compile_counts
@@ -81,7 +85,7 @@ EVAL_ROAD_SEEDS = (101, 202, 303)
 EVAL_SENSOR_SEEDS = (11, 22, 33)
 EVAL_T_END = 30.0
 #: The LQG weights' bounds: stroke_scale [m], force_scale [N].
-LQG_BOUNDS = {"stroke_scale": (0.005, 0.04), "force_scale": (500.0, 6000.0)}
+LQG_BOUNDS = {"stroke_scale": (0.005, 0.04), "force_scale": (100.0, 3000.0)}
 LQG_UNITS = {"stroke_scale": "m", "force_scale": "N"}
 #: The owner's targets: a_v at least this much below tuned skyhook's [-] (stroke no
 #: larger); the supervisor's raised share at most this [-]; the cost ratio at most this.
@@ -91,6 +95,9 @@ TARGET_COST_RATIO = 3.0
 #: The cost runs: horizon [s], repeats of each law.
 COST_T_END = 10.0
 METRICS = ["seat_weighted_rms_m_s2", "max_mount_stroke_m"]
+#: The full run also judges each law on the parametric-roll scenario as tune does: its peak
+#: roll within twice the initial 1 mrad [rad].
+ROLL_LIMIT = 2e-3
 
 
 def case_name(road_class: str, speed_kmh: float) -> str:
@@ -114,7 +121,7 @@ def tune_laws(params: CabParams, quick: bool) -> dict:
     grid = {"method": "grid", "points": 3} if quick else {}
     sky = tune_preset(params, "skyhook", **common, **grid).require_feasible()
     limit = sky.optimum.max_mount_stroke_m
-    grid = {"method": "grid", "points": 2} if quick else {"points": 5, "rounds": 4}
+    grid = {"method": "grid", "points": 2} if quick else {"points": 7, "rounds": 4}
     lqg = tune(
         params,
         ClippedLQ(),
@@ -162,6 +169,9 @@ def evaluate(params: CabParams, laws: dict, quick: bool) -> tuple[dict, list]:
     runs = [(c, v, r, s) for c in classes for v in speeds for r, s in pairs]
     roads = [RoadExcitation(c, v / 3.6, seed=r) for c, v, r, _ in runs]
     results: dict = {case_name(c, v): {} for c in classes for v in speeds}
+    metrics = METRICS if quick else [*METRICS, "peak_roll_rad"]
+    stability = {}
+    roll = scenario("parametric_roll", params)
     for name, (make, estimator, on_sensors) in laws.items():
         start = time.perf_counter()
         s = sweep(
@@ -169,10 +179,26 @@ def evaluate(params: CabParams, laws: dict, quick: bool) -> tuple[dict, list]:
             roads,
             [make(v / 3.6) for _, v, _, _ in runs],
             t_end=t_end,
-            metrics=METRICS,
+            metrics=metrics,
             sensors=[sensors_of(seed) if on_sensors else None for *_, seed in runs],
             estimator=estimator,
         )
+        if not quick:  # the same library: the same metrics
+            r = sweep(
+                params,
+                roll.excitation,
+                [make(60 / 3.6)] * len(pairs),
+                t_end=roll.t_end,
+                x0=roll.x0,
+                metrics=metrics,
+                sensors=[sensors_of(seed) if on_sensors else None for _, seed in pairs],
+                estimator=estimator,
+            )
+            peaks = np.where(r.diverged, np.inf, r.metrics["peak_roll_rad"])
+            stability[name] = {
+                "peak_roll_rad": [float(x) for x in peaks],
+                "stable": bool(np.all(peaks <= ROLL_LIMIT)),
+            }
         seconds = time.perf_counter() - start
         for c in classes:
             for v in speeds:
@@ -189,7 +215,8 @@ def evaluate(params: CabParams, laws: dict, quick: bool) -> tuple[dict, list]:
                     "diverged": int(np.sum(s.diverged[rows])),
                 }
         print(f"{name}: {len(runs)} runs in {seconds:.1f} s", flush=True)
-    return results, [{"class": c, "speed_kmh": v} for c in classes for v in speeds]
+    cases = [{"class": c, "speed_kmh": v} for c in classes for v in speeds]
+    return results, cases, stability
 
 
 def against_skyhook(results: dict, laws) -> dict:
@@ -225,34 +252,35 @@ def triggered_share(params: CabParams, tuned: dict, cases: list, quick: bool) ->
     law = LyapunovTriggered(base=ClippedLQ(**weights))
     pairs = list(zip(EVAL_ROAD_SEEDS, EVAL_SENSOR_SEEDS, strict=True))[: 1 if quick else None]
     t_end = 5.0 if quick else EVAL_T_END
-    shares, all_raised = {}, []
+    shares, all_raised, ideal_raised = {}, [], []
     for case in cases:
-        per_seed = []
+        per_seed, ideal = [], []
         for road_seed, sensor_seed in pairs:
             road = RoadExcitation(case["class"], case["speed_kmh"] / 3.6, seed=road_seed)
-            run = simulate(
-                params,
-                road,
-                law,
-                t_end=t_end,
-                sensors=sensors_of(sensor_seed),
-                estimator=KalmanEstimator(),
-            )
-            after = run.t > law.startup_s
-            raised = run.signals["raised"][after]
-            per_seed.append(float(np.mean(raised > 0.5)))
-            all_raised.append(raised > 0.5)
+            for sensors, into in ((sensors_of(sensor_seed), per_seed), (None, ideal)):
+                if sensors is None and quick:
+                    continue
+                run = simulate(
+                    params, road, law, t_end=t_end, sensors=sensors, estimator=KalmanEstimator()
+                )
+                after = run.t > law.startup_s
+                raised = run.signals["raised"][after] > 0.5
+                into.append(float(np.mean(raised)))
+                (all_raised if sensors is not None else ideal_raised).append(raised)
         shares[case_name(case["class"], case["speed_kmh"])] = {
             "raised_share": float(np.mean(per_seed)),
             "per_seed": per_seed,
+            "ideal_state_per_seed": ideal,
         }
     overall = float(np.mean(np.concatenate(all_raised)))
+    ideal_overall = float(np.mean(np.concatenate(ideal_raised))) if ideal_raised else None
     return {
         "law": "LyapunovTriggered(base=ClippedLQ(tuned weights)) on the Kalman estimate",
         "counted_after_s": law.startup_s,
         "t_end_s": t_end,
         "cases": shares,
         "overall_raised_share": overall,
+        "ideal_state_raised_share": ideal_overall,
         "target": TARGET_RAISED_SHARE,
         "target_met": bool(overall <= TARGET_RAISED_SHARE),
     }
@@ -283,6 +311,7 @@ def cost(params: CabParams, tuned: dict, quick: bool) -> dict:
             "seconds": time.perf_counter() - start,
             "compiled": after["compiles"] > before["compiles"],
         }
+    cold = None if quick else cold_compile()
     repeats = 3 if quick else 7
     times: dict = {name: [] for name in runs}
     for _ in range(repeats):
@@ -303,10 +332,44 @@ def cost(params: CabParams, tuned: dict, quick: bool) -> dict:
         "ratio_best": ratio_best,
         "ratio_median": ratio_median,
         "first_run": first,
+        "cold_cache_first_run_s": cold,
         "load_average_1min": os.getloadavg()[0],
         "target": TARGET_COST_RATIO,
         "target_met": bool(ratio_median <= TARGET_COST_RATIO),
     }
+
+
+#: The first runs of the cost comparison in a fresh process on an empty library cache.
+COLD_SCRIPT = """
+import json, sys, time
+from cabctl import CabParams, RoadExcitation, SensorSet, simulate
+from controllers import ClippedLQ, SkyhookOnOff
+from controllers.estimators import KalmanEstimator
+
+params, road = CabParams.default(), RoadExcitation("C", 60 / 3.6, seed=1)
+out = {}
+for name, law, sensors in (
+    ("skyhook_ideal", SkyhookOnOff(), None),
+    ("lqg_on_sensors", ClippedLQ(), SensorSet.default(seed=1)),
+):
+    start = time.perf_counter()
+    simulate(params, road, law, t_end=0.1, sensors=sensors, estimator=KalmanEstimator())
+    out[name] = time.perf_counter() - start
+print(json.dumps(out))
+"""
+
+
+def cold_compile() -> dict:
+    """The first 0.1 s run of each law in a fresh process on an empty cache [s]: the
+    code generation and the C compile, once per law structure (step 4)."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "CABCTL_CACHE": cache}
+        res = subprocess.run(
+            [sys.executable, "-c", COLD_SCRIPT], env=env, capture_output=True, text=True
+        )
+    if res.returncode != 0:
+        raise RuntimeError(res.stderr[-2000:])
+    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def plot_roads(results: dict, laws, path: Path) -> None:
@@ -365,7 +428,7 @@ def main(argv=None) -> dict:
     tuned = tune_laws(params, args.quick)
     print(tuned["skyhook"].table(), tuned["lqg"].table(), sep="\n\n", flush=True)
     laws = evaluation_laws(tuned, args.quick)
-    results, cases = evaluate(params, laws, args.quick)
+    results, cases, stability = evaluate(params, laws, args.quick)
     comparison = against_skyhook(results, laws)
     triggered = triggered_share(params, tuned, cases, args.quick)
     timing = cost(params, tuned, args.quick)
@@ -392,6 +455,12 @@ def main(argv=None) -> dict:
             "laws": list(laws),
         },
         "results": results,
+        "parametric_roll": {
+            "scenario": "parametric_roll",
+            "sensor_seeds": list(EVAL_SENSOR_SEEDS),
+            "roll_limit_rad": ROLL_LIMIT,
+            "laws": stability,
+        },
         "against_tuned_skyhook": comparison,
         "target_improvement": TARGET_IMPROVEMENT,
         "triggered": triggered,

@@ -143,6 +143,7 @@ SLOW_PAGES = (
     "README.md",
     "control-laws.md",
     "design-studies.md",
+    "design-workflow.md",
     "linear-analysis.md",
     "simulation.md",
     "stability.md",

@@ -116,10 +116,62 @@ def check_benchmark_sweep(out: Path) -> None:
     assert summary["cluster_of_100_nodes"]["predicted_runs_per_s"] > 0
 
 
+def check_model_based_design(out: Path) -> None:
+    """The quick run's numbers are the library's: the tuned LQG on the default sensors and
+    the Kalman estimate, simulated on the evaluation seeds, gives the reported a_v and
+    stroke (a sweep against simulate: 1e-12); the comparison is the ratio of the reported
+    numbers; the LQG was tuned within tuned skyhook's stroke; the supervisor's share is the
+    latch's mean of its own run."""
+    import numpy as np
+
+    from cabctl import CabParams, RoadExcitation, SensorSet, simulate
+    from controllers import ClippedLQ, LyapunovTriggered
+    from controllers.estimators import KalmanEstimator
+
+    summary = json.loads((out / "model_based_design.json").read_text())
+    params = CabParams.default()
+    tuning, evaluation = summary["tuning"], summary["evaluation"]
+    sky, lqg = tuning["skyhook"], tuning["lqg"]
+    assert lqg["stroke_limit_m"] == sky["optimum"]["max_mount_stroke_m"]
+    assert lqg["info"]["sensors"]["estimator"] == "KalmanEstimator"
+    assert sky["info"]["sensors"]["estimator"] == "BandLimitedEstimator"
+    assert set(evaluation["road_seeds"]).isdisjoint(tuning["road_seeds"])
+    assert tuning["sensor_seed"] not in evaluation["sensor_seeds"]
+    weights = lqg["optimum"]["values"]
+    road = RoadExcitation("C", 60 / 3.6, seed=evaluation["road_seeds"][0])
+    sensors = SensorSet.default(seed=evaluation["sensor_seeds"][0])
+    t_end = evaluation["t_end_s"]
+    run = simulate(
+        params,
+        road,
+        ClippedLQ(**weights),
+        t_end=t_end,
+        sensors=sensors,
+        estimator=KalmanEstimator(),
+    )
+    case = summary["results"]["C_60kmh"]
+    for name, value in run.metrics(["seat_weighted_rms_m_s2", "max_mount_stroke_m"]).items():
+        assert case["lqg_tuned"][name] == pytest.approx(value, rel=1e-12), name
+    row = summary["against_tuned_skyhook"]["lqg_tuned"]["cases"]["C_60kmh"]
+    a_v = {k: case[k]["seat_weighted_rms_m_s2"] for k in ("lqg_tuned", "skyhook_tuned")}
+    assert row["a_v_improvement"] == pytest.approx(1 - a_v["lqg_tuned"] / a_v["skyhook_tuned"])
+    law = LyapunovTriggered(base=ClippedLQ(**weights))
+    run = simulate(params, road, law, t_end=t_end, sensors=sensors, estimator=KalmanEstimator())
+    share = float(np.mean(run.signals["raised"][run.t > law.startup_s] > 0.5))
+    assert summary["triggered"]["cases"]["C_60kmh"]["raised_share"] == share
+    cost = summary["cost"]
+    assert cost["ratio_median"] > 0 and set(cost["first_run"]) == {
+        "lqg_on_sensors",
+        "skyhook_ideal",
+    }
+    assert len(list(out.glob("model_based_design_*.png"))) == 3
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
     "benchmark_sweep": check_benchmark_sweep,
+    "model_based_design": check_model_based_design,
     "suppression": check_suppression,
     "reference_laws": check_reference_laws,
     "road_coherence": check_road_coherence,
