@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from cabctl import CabParams, ParameterError
+from cabctl import CabParams, ParameterError, SensorSet
 from cabctl.core.signals import STATES
 from cabctl.design.scenarios import PARAMETRIC_RATIO, SCENARIOS, scenario
 from cabctl.design.suppress import BEST_IS_LEAST, TIE_TOLERANCE, compare_laws
@@ -17,7 +17,7 @@ from cabctl.excitation import parse_excitation
 from cabctl.linear.modes import coupled_modes
 from cabctl.sim.metrics import COMPARISON_METRICS, raised_fraction
 from cabctl.sim.simulation import simulate
-from controllers import PassiveHard, PassiveSoft
+from controllers import PassiveHard, PassiveSoft, SkyhookOnOff
 
 CAB = CabParams.default()
 
@@ -264,3 +264,20 @@ def test_compare_laws_reports_each_law_to_a_progress_callback():
     laws = {"soft": PassiveSoft(), "hard": PassiveHard()}
     compare_laws(CAB, "roll_resonance", laws, t_end=0.1, progress=lambda *c: calls.append(c))
     assert calls == [(1, 2), (2, 2)]
+
+
+@pytest.mark.slow
+def test_compare_laws_on_sensors_runs_each_law_on_them():
+    """``sensors=`` runs every law on the sensors, each on its default estimator: its
+    metrics are simulate's on them; None and the ideal set are the comparison without."""
+    case = "sine:amplitude=0.005,frequency=1.2"
+    laws = {"skyhook": SkyhookOnOff()}
+    sensors = SensorSet.default(seed=3)
+    plain = compare_laws(CAB, case, laws, t_end=0.5)
+    ideal = compare_laws(CAB, case, laws, t_end=0.5, sensors=SensorSet.ideal())
+    assert ideal.metrics == plain.metrics
+    on = compare_laws(CAB, case, laws, t_end=0.5, sensors=sensors)
+    run = simulate(CAB, parse_excitation(case), SkyhookOnOff(), t_end=0.5, sensors=sensors)
+    assert on.metrics["skyhook"] == pytest.approx(run.metrics(COMPARISON_METRICS), rel=1e-12)
+    assert "estimated_mount_velocity_front_left" in on.results["skyhook"].signals
+    assert on.metrics != plain.metrics
