@@ -25,13 +25,17 @@ model than on-off skyhook's, skyhook *tuned* on the same sensors, at a largest m
    estimate) and :class:`controllers.H2Law` (strokes and accelerations, on its default
    estimator). a_v is the mean over the seeds, the stroke the largest. The filters are
    the defaults (designed for class C at 60 km/h) on every road: one production filter.
+   Each law is also run on the parametric-roll scenario on each evaluation sensor seed
+   (its peak roll against the 2 mrad of the tuning's criterion).
 3. **The triggered supervisor** :class:`controllers.LyapunovTriggered` over the tuned LQG,
    on the same sensors (it reads the Kalman estimate of the state): the share of the time
-   after its start-up hold during which its latch (``raised``) is set on the road runs.
+   after its start-up hold during which its latch (``raised``) is set on the road runs;
+   and on the ideal state, for comparison.
 4. **Cost**: the wall-clock time of 10 s of :func:`cabctl.simulate` of the LQG on sensors
    against plain ``SkyhookOnOff()`` on the ideal state, alternated in one process, the
    compile excluded; the first run of each (the compile, or the load from the on-disk
-   cache, which the summary says).
+   cache, which the summary says) and, in the full run, the first run of each in a fresh
+   process on an empty library cache (the code generation and the C compile).
 
 Writes ``model_based_design.json`` (every number), ``model_based_design_roads.png`` (a_v
 and stroke of each law against tuned skyhook per road), ``model_based_design_tune.png``
