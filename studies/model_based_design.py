@@ -91,7 +91,7 @@ EVAL_T_END = 30.0
 #: The LQG weights' bounds: stroke_scale [m], force_scale [N].
 LQG_BOUNDS = {"stroke_scale": (0.005, 0.04), "force_scale": (100.0, 3000.0)}
 LQG_UNITS = {"stroke_scale": "m", "force_scale": "N"}
-#: The owner's targets: a_v at least this much below tuned skyhook's [-] (stroke no
+#: The design targets: a_v at least this much below tuned skyhook's [-] (stroke no
 #: larger); the supervisor's raised share at most this [-]; the cost ratio at most this.
 TARGET_IMPROVEMENT = 0.10
 TARGET_RAISED_SHARE = 0.05
