@@ -77,7 +77,6 @@ from typing import ClassVar
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from cabctl.cab.params import CabParams
 from cabctl.comfort import SEAT_WEIGHTINGS, weighting_factors
@@ -86,12 +85,13 @@ from cabctl.core.signals import AXES, FRAME_INPUTS, MOUNT_NAMES
 from cabctl.core.validation import check_number
 from cabctl.excitation.base import wheelbase
 from cabctl.linear.models import general_model
-from cabctl.linear.plant import plant_matrices
+from cabctl.linear.plant import held_input_discretization, plant_matrices
 from controllers.common import DEFAULT_MIN_STROKE_RATE, damping_range
 from controllers.protocol import ControlLaw, Step
 
 __all__ = [
     "DESIGN_SECTIONS",
+    "FORCE_LAWS_SWITCH",
     "FRAME_LEAK_HZ",
     "ClippedLQ",
     "DesignModel",
@@ -153,15 +153,7 @@ def filter_step_matrices(period: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Phi, Gamma)``: the seat weighting filter over one control step of ``period`` [s],
     its input held (``x+ = Phi x + Gamma a_seat``; exact for a held input)."""
     A, B, _ = seat_weighting_filter()
-    return _zoh(A, B, period)
-
-
-def _zoh(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = B.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    exp = scipy.linalg.expm(block * period)
-    return exp[:n, :n], exp[:n, n:]
+    return held_input_discretization(A, B, period)
 
 
 @dataclass(frozen=True)
@@ -384,6 +376,17 @@ def _check_min_stroke_rate(value) -> float:
 
 
 # ------------------------------------------------------------------------------- laws
+#: Whether the force laws' step switches (:attr:`controllers.protocol.ControlLaw.switching`):
+#: no. The demand ``u = -K xi`` is linear in the law's inputs and ``k = k_0 - u / v_rel``
+#: clipped to the range is continuous in them, with one exception: where ``v_rel`` changes
+#: sign (the guarded division's ``if_else``) the clipped command jumps between ``k_min`` and
+#: ``k_max``, but the force ``k v_rel`` it makes is zero there, as the continuous skyhook's
+#: (:class:`controllers.SkyhookContinuous`); no decision between levels, no floor, no
+#: latch. Closed-loop Floquet analysis takes them as continuous (its ``"auto"`` check by
+#: the Lyapunov pair catches an orbit that this kink makes wrong).
+FORCE_LAWS_SWITCH = False
+
+
 @dataclass(frozen=True)
 class ClippedLQ(ControlLaw):
     """Clipped-optimal LQ: the LQ force of the design model, clipped to what the damper gives.
@@ -429,6 +432,7 @@ class ClippedLQ(ControlLaw):
     signal_names: ClassVar[tuple[str, ...]] = (*_FORCE_SIGNALS, "clipped_fraction")
     state_sizes: ClassVar[dict[str, int]] = {"seat_filter": 14}
     needs: ClassVar[tuple[str, ...]] = ("x", "xdot", "frame", "stroke_rate")
+    switching: ClassVar[bool] = FORCE_LAWS_SWITCH  # a clipped continuous demand
     label = "clipped LQ"
 
     def design(self, params: CabParams) -> LQDesign:
@@ -543,7 +547,7 @@ def preview_design(
     Q_c, R_c = cost_matrices(model, stroke_scale, force_scale, lateral_weight)
     scale = float(force_scale)
     inputs = np.hstack([model.B, model.E])
-    A_d, BE = _zoh(model.A, inputs, period)
+    A_d, BE = held_input_discretization(model.A, inputs, period)
     B_d, E_d = BE[:, :4], BE[:, 4:]
     Q, R_scaled = Q_c * period, np.eye(4) * period  # the cost integral over one step
     K_scaled, P, _ = control.dlqr(A_d, B_d * scale, Q, R_scaled)
@@ -642,6 +646,8 @@ class PreviewLQ(ControlLaw):
     )
     signal_names: ClassVar[tuple[str, ...]] = (*_FORCE_SIGNALS, "clipped_fraction")
     needs: ClassVar[tuple[str, ...]] = ("x", "xdot", "frame", "stroke_rate")
+    #: As :class:`ClippedLQ`: the delay line and the preview gains are linear.
+    switching: ClassVar[bool] = FORCE_LAWS_SWITCH
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -16,15 +16,21 @@ from cabctl.floquet.closed_loop import is_switching, periodic_frequency, resolve
 from controllers import (
     ADD,
     SHADD,
+    ClippedLQ,
     Groundhook,
+    H2Law,
     LyapunovBangBang,
     LyapunovTriggered,
+    ModelPredictive,
     Passive,
     PassiveHard,
     PassiveSoft,
+    PreviewLQ,
     SkyhookContinuous,
     SkyhookOnOff,
 )
+from controllers.estimators import OnSensors
+from controllers.sensing import SensorSet
 
 CAB = CabParams.default()
 
@@ -66,12 +72,64 @@ def settled_state(law, sine: Sine, seconds: float = 40.0) -> np.ndarray:
         (LyapunovBangBang(), True),
         (LyapunovTriggered(), True),
         (LyapunovTriggered(base=SkyhookContinuous()), True),
+        (ClippedLQ(), False),
+        (PreviewLQ(), False),
+        (PreviewLQ(preview=False), False),
+        (H2Law(), False),
+        (ModelPredictive(), True),
+        (ModelPredictive(iterations=0), False),
+        (LyapunovTriggered(base=ClippedLQ()), True),
+        (OnSensors(law=SkyhookContinuous(), sensors=SensorSet.default()), True),
+        (OnSensors(law=SkyhookOnOff(), sensors=SensorSet.default()), True),
     ],
 )
 def test_every_law_says_whether_it_switches_and_picks_its_method(law, switching):
     assert is_switching(law) is switching
     assert resolve_method(law, "auto") == ("lyapunov" if switching else "ad")
     assert resolve_method(law, "ad") == "ad"
+
+
+def test_the_force_laws_command_jumps_only_where_its_force_is_zero():
+    """Why the clipped force laws (ClippedLQ, PreviewLQ, H2Law) count as continuous: their
+    command ``clip(k_0 - u / v_rel)`` jumps between k_min and k_max only across v_rel = 0
+    (the guarded division's sign), where the force ``k v_rel`` is zero on both sides; it is
+    continuous across a sign change of the demand ``u``."""
+    import casadi as ca
+
+    from controllers.optimal import clipped_damping
+
+    u, v = ca.SX.sym("u"), ca.SX.sym("v")
+    k = ca.Function("k", [u, v], [clipped_damping(u, v, 500.0, 500.0, 5000.0, 1e-4)[0]])
+    for force in (50.0, -50.0):
+        below, above = float(k(force, -1e-9)), float(k(force, 1e-9))
+        assert {below, above} == {500.0, 5000.0}  # a jump across v_rel = 0 ...
+        assert abs(below * -1e-9) < 1e-5 and abs(above * 1e-9) < 1e-5  # ... at no force
+    for rate in (-0.05, 0.05):  # across u = 0 at v_rel != 0: continuous
+        assert abs(float(k(1e-9, rate)) - float(k(-1e-9, rate))) < 1e-4
+
+
+def test_model_predictive_projection_jumps_where_a_variable_reaches_a_bound():
+    """Why ModelPredictive switches: an entry of the plan on its bound (0) with the gradient
+    pushing out leaves the descent direction, and the exact step along the rest changes
+    with it; the same entry 1e-9 off the bound moves the next iterate by a finite part of
+    the damping range (measured 0.27 on this draw)."""
+    law = ModelPredictive()
+    problem = law.problem(CAB)
+    k_min, k_max = np.array(CAB.damping_min), np.array(CAB.damping_max)
+    rng = np.random.default_rng(1)
+    jumps = []
+    for _ in range(20):
+        plan = rng.uniform(0, 1, 4 * law.horizon)
+        x = rng.normal(0, [0.01] * 6 + [0.1] * 6)
+        args = (x, np.zeros(24), k_min, plan[:4], np.array([1, 1, 1, 1e3, 1e-3, 1]), k_min, k_max)
+        iterate = np.array(problem.iteration(plan, *args)).ravel()
+        for i in np.flatnonzero(iterate == 0):
+            moved = iterate.copy()
+            moved[i] = 1e-9
+            a = np.array(problem.iteration(iterate, *args)).ravel()
+            b = np.array(problem.iteration(moved, *args)).ravel()
+            jumps.append(np.abs(a - b).max())
+    assert max(jumps) > 0.1
 
 
 def test_a_supervisor_switches_if_its_base_does():
@@ -192,7 +250,7 @@ def test_a_continuous_law_whose_orbit_is_not_its_settled_response_gets_the_measu
     law = SkyhookContinuous(k_sky=300.0)
     sine = Sine(amplitude_m=0.04, frequency_hz=1.45, pattern="heave")
     s = stability(CAB, sine, law=law)
-    assert s.method == "lyapunov" and "is not what the response settled" in s.found_by
+    assert s.method == "lyapunov" and "is not what the settled response does" in s.found_by
     assert stability(CAB, sine, law=law, method="ad").growth_rate_per_s < 0.8 * s.growth_rate_per_s
     t, envelope = roll_envelope(s, law, roll=1e-6, x0=settled_state(law, s.excitation))
     rate = fitted_rate(t, envelope, 1e-3)
@@ -325,3 +383,41 @@ def test_the_stability_command_takes_a_law_and_sizes_its_work():
     ):
         res = run(*args, "--dry-run")
         assert res.returncode == 2 and res.stderr.startswith("error: ") and message in res.stderr
+
+
+def test_a_closed_loop_chart_point_without_a_verdict_is_tried_from_its_neighbours():
+    """Continuous skyhook under 35 mm of heave by AD alone: at 1.3158 Hz the law's kink
+    stalls Newton's method from the settled response (residual 2.6e-4), at 1.3245 Hz it
+    converges (-0.7466 1/s). The failed point is then tried from its neighbour's orbit,
+    which stalls too (9.4e-5): its reason says both."""
+    chart = stability_chart(
+        CAB, "heave", [1.3158, 1.3245], [0.035], law=SkyhookContinuous(), method="ad", workers=1
+    )
+    assert np.isnan(chart.growth_rate_per_s[0, 0]) and not chart.continued.any()
+    assert chart.growth_rate_per_s[0, 1] == pytest.approx(-0.7466, abs=1e-3)
+    assert "continuation from the neighbours failed too" in chart.reason[0, 0]
+
+
+@pytest.mark.parametrize(
+    "law, method, amplitude, start_hz, tolerance",
+    [(Passive(k_z=1000.0), "ad", 0.012, 1.25, 1e-9), (ON_OFF, "lyapunov", 0.02, 1.0, 0.02)],
+)
+def test_a_closed_loop_point_continued_from_a_neighbour_has_its_verdict_from_rest(
+    law, method, amplitude, start_hz, tolerance
+):
+    """The chart's continuation of a closed-loop point (its worker, on a point that has a
+    verdict from rest too, at 1.2 Hz): by AD, Newton's method from the neighbour's orbit
+    finds the same orbit (growth rates equal to round-off, measured 6e-16 relative); by
+    the Lyapunov pair, settling from the neighbour's response reaches the same response
+    (the exponents within 2 %, measured 0.3 %: the pair's convergence over 60 periods)."""
+    from cabctl.floquet.cab_chart import _closed_continued_point, _closed_point
+    from cabctl.sim.settings import RunSettings
+
+    case = (CAB, "heave", "z", law, method, RunSettings())
+    near = _closed_point((case, amplitude, start_hz, None))
+    here = _closed_point((case, amplitude, 1.2, None))
+    task = (case, amplitude, 1.2, [(amplitude, start_hz, near.state)], "no verdict (a test)")
+    continued = _closed_continued_point(task)
+    assert continued.growth_rate_per_s == pytest.approx(here.growth_rate_per_s, rel=tolerance)
+    assert continued.found_by.startswith(f"continued from {start_hz:g} Hz")
+    assert continued.found_by.endswith("; from rest, no verdict (a test)")
