@@ -479,13 +479,14 @@ def _normals(state, n: int, lib):
     return out[:n], state
 
 
-def seed_state(seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(stream state (6), standard normals for the biases)`` from ``seed``."""
+def seed_state(seed: int, n_biases: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(stream state (6), n_biases standard normals for the channels' biases)`` from
+    ``seed``."""
     words = np.random.SeedSequence(seed).generate_state(6, dtype=np.uint32).astype(float)
     state = np.concatenate([np.fmod(words[:3], _M1), np.fmod(words[3:], _M2)])
     state[0] = state[0] or 1.0  # neither component all zero
     state[3] = state[3] or 1.0
-    return state, np.random.default_rng(seed).standard_normal
+    return state, np.random.default_rng(seed).standard_normal(n_biases)
 
 
 # ------------------------------------------------------------------------- the set
@@ -590,8 +591,8 @@ class SensorSet:
         the filters and held samples at the true value of the design pose (zero)."""
         plan = self._plan(period)
         n = plan["n"]
-        rng, normal = seed_state(self.seed)
-        bias = np.array([c.model.bias_std for c in plan["channels"]]) * normal(n)
+        rng, normal = seed_state(self.seed, n)
+        bias = np.array([c.model.bias_std for c in plan["channels"]]) * normal
         state = {
             "rng": rng,
             "bias": bias,
