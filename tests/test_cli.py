@@ -298,6 +298,14 @@ def test_simulate_runs_any_law_by_its_spec(tmp_path):
     assert plain["law"] == "passive"  # the cab's own dampers
 
 
+def test_tune_takes_sensors_and_refuses_an_estimator_without_them():
+    res = run("tune", "skyhook", "--sensors", "default:seed=1", "--dry-run", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["plan"]["count"] > 0
+    res = run("tune", "skyhook", "--estimator", "kalman", "--dry-run")
+    assert res.returncode == 2 and res.stderr.startswith("error: --estimator: give --sensors")
+
+
 def test_simulate_runs_a_law_on_sensors(tmp_path):
     res = run(
         "simulate", "--law", "skyhook_on_off", "--sensors", "default:seed=2", "--t-end", "0.1",

@@ -116,6 +116,20 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="check the inputs, print the plan (work, estimated time) and stop",
     )
+    sensing = _Parser(add_help=False)  # the commands whose laws may run on sensors
+    sensing.add_argument(
+        "--sensors",
+        metavar="SPEC",
+        help="what the law measures: default[:seed=N] (accelerometers over the mounts, a "
+        "rate gyro, stroke sensors, with data-sheet noise, bias and latency) or ideal "
+        "(the exact state; the default)",
+    )
+    sensing.add_argument(
+        "--estimator",
+        choices=("kalman", "band-limited"),
+        help="with --sensors: the estimator the law runs on (default: band-limited for a "
+        "law that reads the mount signals only, else kalman)",
+    )
     model = _Parser(add_help=False)
     model.add_argument(
         "--model",
@@ -165,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("poles", parents=[common], help="pole map of both linear models")
 
-    p = sub.add_parser("simulate", parents=[common], help="simulate the nonlinear cab")
+    p = sub.add_parser("simulate", parents=[common, sensing], help="simulate the nonlinear cab")
     p.add_argument(
         "--excitation",
         default="none",
@@ -208,19 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
         "triggered:base=skyhook_on_off, mypkg.laws:MyLaw(gain=3) (cabctl laws lists "
         "them; default: the cab's own passive dampers)",
     )
-    p.add_argument(
-        "--sensors",
-        metavar="SPEC",
-        help="what the law measures: default[:seed=N] (accelerometers over the mounts, a "
-        "rate gyro, stroke sensors, with data-sheet noise, bias and latency) or ideal "
-        "(the exact state; the default)",
-    )
-    p.add_argument(
-        "--estimator",
-        choices=("kalman", "band-limited"),
-        help="with --sensors: the estimator the law runs on (default: band-limited for a "
-        "law that reads the mount signals only, else kalman)",
-    )
+
     law.add_argument(
         "--damping",
         type=float,
@@ -391,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "tune",
-        parents=[common, work],
+        parents=[common, work, sensing],
         help="tune a damper law: least seat a_w on a road, within a stroke limit, stable",
     )
     p.add_argument(

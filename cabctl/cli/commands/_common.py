@@ -8,6 +8,7 @@ import re
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.cli.errors import UsageError
 from cabctl.core.errors import ParameterError
 from cabctl.core.progress import notice
 from cabctl.core.signals import DOF, MOTION
@@ -115,3 +116,15 @@ def sized(command):
             return {"plan": stop.plan.to_dict()}, stop.plan.describe()
 
     return run
+
+
+def sensors_of(args):
+    """``(sensors, estimator)`` of ``--sensors`` and ``--estimator`` (None, None without)."""
+    # lazily: the laws' package loads CasADi, which the commands without laws never need
+    from controllers.estimators import ESTIMATORS
+    from controllers.sensing import parse_sensors  # lazily, as above
+
+    sensors = None if args.sensors is None else parse_sensors(args.sensors)
+    if args.estimator is not None and sensors is None:
+        raise UsageError("--estimator: give --sensors too (the ideal state needs none)")
+    return sensors, None if args.estimator is None else ESTIMATORS[args.estimator]()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cabctl.cli.commands._common import load_params
+from cabctl.cli.commands._common import load_params, sensors_of
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
@@ -13,8 +13,7 @@ from cabctl.excitation import parse_excitation
 from cabctl.sim.engine import get_engine
 from cabctl.sim.simulation import simulate
 from controllers import Passive, check_law, law_spec, parse_law
-from controllers.estimators import ESTIMATORS, on_sensors
-from controllers.sensing import parse_sensors
+from controllers.estimators import on_sensors
 
 __all__ = ["cmd_simulate", "parse_x0"]
 
@@ -87,10 +86,7 @@ def cmd_simulate(args, out: Output) -> tuple[dict, str]:
         horizon = f"the excitation's length {t_end:g} s (give --t-end to shorten it)"
         if not DURATION.accepts(t_end):
             raise UsageError(f"{horizon}: must be {DURATION.describe()} ({DURATION.reason})")
-    sensors = None if args.sensors is None else parse_sensors(args.sensors)
-    if args.estimator is not None and sensors is None:
-        raise UsageError("--estimator: give --sensors too (the ideal state needs none)")
-    estimator = None if args.estimator is None else ESTIMATORS[args.estimator]()
+    sensors, estimator = sensors_of(args)
     run = on_sensors(law or Passive(), sensors, estimator)  # the law the engine runs
     _check_simulation_memory(params, run, horizon, t_end, every, args.memory_limit)
     result = simulate(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cabctl.cli.commands._common import load_params, sized, work_hook
+from cabctl.cli.commands._common import load_params, sensors_of, sized, work_hook
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
@@ -50,7 +50,10 @@ def _common_options(args) -> dict:
         check_number("--stroke-limit", args.stroke_limit, "m", positive=True)
     if args.roll_limit is not None:
         check_number("--roll-limit", args.roll_limit, "rad", positive=True)
+    sensors, estimator = sensors_of(args)
     return dict(
+        sensors=sensors,
+        estimator=estimator,
         road=args.road,
         seeds=_parse_seeds(args.seeds),
         t_end=args.t_end,
