@@ -37,7 +37,7 @@ import dataclasses
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -87,6 +87,9 @@ DEFAULT_PERIOD = 5e-3
 #: ``z_c`` of the fit ``1 - gamma(z) ~ z^2 / (z^2 + z_c^2)`` of the isotropic coherence
 #: ``gamma(z) = z K_1(z)``, ``z = 2 pi n b`` (waviness 2): within 0.035 for every ``z`` [-].
 COHERENCE_CORNER = 1.2
+#: The speed a :class:`KalmanEstimator` without one is designed for where the run's
+#: excitation has no speed [m/s] (60 km/h).
+DEFAULT_DESIGN_SPEED = 60 / 3.6
 
 
 # ------------------------------------------------------------------------- protocol
@@ -120,6 +123,11 @@ class Estimator(ABC):
         """``(estimate {field: SX}, next state {name: SX})`` of one control step from the
         ``measured`` channels of ``sensor_set``; of the true ``sensors`` it may read only
         ``k_applied`` and ``time`` (what the controller knows)."""
+
+    def for_excitation(self, excitation) -> Estimator:
+        """The estimator for a run on ``excitation`` (what a filter scheduled on the run's
+        conditions, such as the vehicle speed, is designed for); itself by default."""
+        return self
 
 
 def _channel(measured: Mapping, name: str, who: str):
@@ -241,8 +249,11 @@ class KalmanEstimator(Estimator):
         passive damping); the force of the damping beyond it is the filter's known input.
     road_class : str
         The ISO 8608 class the filter expects (``"A"`` .. ``"H"``).
-    speed : float
-        The vehicle speed the filter expects [m/s].
+    speed : float or None
+        The vehicle speed the filter is designed for [m/s]. None (default): the speed of
+        the road or bump the run drives (:meth:`for_excitation`, as a production filter is
+        scheduled on the vehicle speed it reads from the bus), and
+        :data:`DEFAULT_DESIGN_SPEED` where the excitation has no speed (a sine).
     chassis_hz : float
         The frame's natural frequency on the primary suspension [Hz].
     chassis_damping : float
@@ -272,7 +283,7 @@ class KalmanEstimator(Estimator):
 
     damping: Any = None
     road_class: str = "C"
-    speed: float = 60 / 3.6
+    speed: float | None = None
     chassis_hz: float = 1.8
     chassis_damping: float = 0.25
     model_error: float = 0.3
@@ -295,7 +306,8 @@ class KalmanEstimator(Estimator):
             raise ParameterError(
                 f"frame_model = {self.frame_model!r}: expected one of {', '.join(FRAME_MODELS)}"
             )
-        check_number("speed", self.speed, "m/s", positive=True)
+        if self.speed is not None:
+            check_number("speed", self.speed, "m/s", positive=True)
         check_number("chassis_hz", self.chassis_hz, "Hz", positive=True)
         check_number("chassis_damping", self.chassis_damping, "-", positive=True)
         check_number("model_error", self.model_error, "m/s^2", positive=True)
@@ -304,6 +316,17 @@ class KalmanEstimator(Estimator):
         check_number("stroke_bias_drift", self.stroke_bias_drift, "m/s/sqrt(Hz)", nonnegative=True)
         check_number("track", self.track, "m", positive=True)
         check_number("max_delay", self.max_delay, "s", positive=True)
+
+    @property
+    def design_speed(self) -> float:
+        """The speed the filter is designed for [m/s]: ``speed``, else the default."""
+        return DEFAULT_DESIGN_SPEED if self.speed is None else float(self.speed)
+
+    def for_excitation(self, excitation) -> KalmanEstimator:
+        """This filter with ``speed`` set from ``excitation`` (its ``speed_m_s``) where
+        ``speed`` is None; itself otherwise."""
+        v = getattr(excitation, "speed_m_s", None)
+        return self if self.speed is not None or v is None else replace(self, speed=float(v))
 
     def _biased(self, sensors: SensorSet) -> list[int]:
         """The channels with a bias state: accelerometers and gyros (m/s^2, rad/s), and for
@@ -330,9 +353,9 @@ class KalmanEstimator(Estimator):
         at the four frame points, read at the step), ``Tz_hold``, ``Tv_hold`` (the same
         half a period later: what the cab's held input is over the step), and ``taps``."""
         w, zeta = 2 * math.pi * self.chassis_hz, self.chassis_damping
-        eps = 2 * math.pi * MIN_SPATIAL_FREQUENCY * self.speed
+        eps = 2 * math.pi * MIN_SPATIAL_FREQUENCY * self.design_speed
         n0 = REFERENCE_SPATIAL_FREQUENCY
-        q = 2 * math.pi**2 * ROAD_CLASSES[self.road_class] * n0**2 * self.speed
+        q = 2 * math.pi**2 * ROAD_CLASSES[self.road_class] * n0**2 * self.design_speed
         if self.frame_model == "points":  # z (4), v (4), road height (4)
             I4 = np.eye(4)
             A = np.zeros((12, 12))
@@ -348,7 +371,7 @@ class KalmanEstimator(Estimator):
             Ta[:, 8:12] -= 2 * zeta * w * eps * I4
             return dict(A=A, G=G, q=np.full(4, q), Tz=Tz, Tv=Tv, Ta=Ta, Tz_hold=Tz, Tv_hold=Tv)
         # tracks: front (zc, vc, zd, vd), road (r_c, m_c, r_d), then the delay line
-        wd = COHERENCE_CORNER * self.speed / self.track
+        wd = COHERENCE_CORNER * self.design_speed / self.track
         h = 1 / math.sqrt(2)
         A = np.zeros((7, 7))
         G = np.zeros((7, 2))  # white road velocity of c (q) and d (q / 2)
@@ -371,11 +394,12 @@ class KalmanEstimator(Estimator):
         n = 7 + 4 * taps
         weights = track_weights(params.positions[:, 1], self.track)
         split = weights[:, 0] - weights[:, 1]  # the frame point: c + split d
-        delay = wheelbase(params) / self.speed / period
+        delay = wheelbase(params) / self.design_speed / period
         if delay > self.max_delay / period + 1e-9:
             raise ParameterError(
                 f"max_delay = {self.max_delay!r} [s]: the rear mounts see the front frame "
-                f"{delay * period:.4g} s later at speed = {self.speed!r} m/s; raise max_delay"
+                f"{delay * period:.4g} s later at speed = {self.design_speed:g} m/s; raise "
+                "max_delay"
             )
 
         def tap(d: float, j_of: int) -> np.ndarray:
@@ -807,15 +831,23 @@ class OnSensors(ControlLaw):
         return Step(k_command=k, state=next_state, signals=signals)
 
 
-def on_sensors(law: ControlLaw, sensors: SensorSet | None, estimator=None, period=None):
+def on_sensors(
+    law: ControlLaw, sensors: SensorSet | None, estimator=None, period=None, excitation=None
+):
     """``law`` run on ``sensors``: the law itself for None or the ideal set (the run is the
-    one without sensors, bit for bit), else :class:`OnSensors`."""
+    one without sensors, bit for bit), else :class:`OnSensors`, its estimator (default
+    :func:`default_estimator`) made for ``excitation`` (:meth:`Estimator.for_excitation`)
+    when one is given."""
     if sensors is None:
         return law
     if not isinstance(sensors, SensorSet):
         raise TypeError(f"sensors = {sensors!r}: expected a cabctl.SensorSet or None")
     if sensors.is_ideal:
         return law
+    if estimator is None and isinstance(law, ControlLaw):
+        estimator = default_estimator(law)
+    if excitation is not None and isinstance(estimator, Estimator):
+        estimator = estimator.for_excitation(excitation)
     return OnSensors(law, sensors, estimator, DEFAULT_PERIOD if period is None else float(period))
 
 

@@ -81,7 +81,7 @@ def test_sweep_table_names_the_parameters_and_rejects_other_kinds_of_input():
     assert set(SUMMARY_METRICS) <= set(df.columns) and "diverged" in df
     with pytest.raises(TypeError, match=r"laws\[1\] = 'skyhook': expected a control law"):
         sweep(CabParams.default(), None, [Passive(), "skyhook"], t_end=0.1)
-    with pytest.raises(ParameterError, match="one structure per sweep"):
+    with pytest.raises(ParameterError, match=r"one kind of law per sweep.*'Passive', 'Skyhook"):
         sweep(CabParams.default(), None, [Passive(), SkyhookOnOff()], t_end=0.1)
     with pytest.raises(ParameterError, match=r"metrics = \['peak_rol'\]: unknown"):
         sweep(CabParams.default(), None, Passive(), t_end=0.1, metrics=["peak_rol"])

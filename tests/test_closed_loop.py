@@ -416,7 +416,7 @@ def test_a_closed_loop_point_continued_from_a_neighbour_has_its_verdict_from_res
     case = (CAB, "heave", "z", law, method, RunSettings())
     near = _closed_point((case, amplitude, start_hz, None))
     here = _closed_point((case, amplitude, 1.2, None))
-    task = (case, amplitude, 1.2, [(amplitude, start_hz, near.state)], "no verdict (a test)")
+    task = (case, amplitude, 1.2, [(amplitude, start_hz, near.start)], "no verdict (a test)")
     continued = _closed_continued_point(task)
     assert continued.growth_rate_per_s == pytest.approx(here.growth_rate_per_s, rel=tolerance)
     assert continued.found_by.startswith(f"continued from {start_hz:g} Hz")

@@ -11,7 +11,7 @@ from scipy.linalg import solve_discrete_are
 import cabctl
 from cabctl.core.errors import ParameterError
 from cabctl.model.nonlinear import CabModel
-from controllers import LyapunovTriggered, Passive, SkyhookOnOff, check_law
+from controllers import ClippedLQ, LyapunovTriggered, Passive, SkyhookOnOff, check_law
 from controllers.estimators import (
     BandLimitedEstimator,
     KalmanEstimator,
@@ -94,6 +94,48 @@ def test_tracks_frame_model_rear_points_are_the_front_ones_delayed():
     closed = f["A"] @ (np.eye(len(f["A"])) - f["M"] @ f["C"])
     assert np.abs(np.linalg.eigvals(closed)).max() < 1
     assert 21 < delay < 22
+
+
+def test_kalman_filter_is_designed_for_the_speed_of_the_road_it_drives():
+    # speed=None: the filter takes the road's or the bump's speed (the rear delay is the
+    # mount spacing over it), 60 km/h where the excitation has none; a given speed stays
+    road = cabctl.RoadExcitation("C", 90 / 3.6, seed=1)
+    free, fixed = KalmanEstimator(), KalmanEstimator(speed=40 / 3.6)
+    assert free.for_excitation(road).speed == pytest.approx(25.0)
+    assert free.for_excitation(cabctl.Bump(0.04, 0.6, 8.0)).speed == 8.0
+    assert free.for_excitation(cabctl.Sine(0.01, 1.0)) is free
+    assert free.design_speed == pytest.approx(60 / 3.6)
+    assert fixed.for_excitation(road) is fixed
+    wrapped = on_sensors(ClippedLQ(), SensorSet.default(), None, PERIOD, road)
+    assert wrapped.estimator.speed == pytest.approx(25.0)
+    # the design: the rear frame points read the delay line at wheelbase / speed
+    base = cabctl.excitation.wheelbase(P)
+    for kmh in (40, 90):
+        f = KalmanEstimator(speed=kmh / 3.6).design(SensorSet.default(), P, PERIOD)
+        g = free.for_excitation(cabctl.RoadExcitation("C", kmh / 3.6)).design(
+            SensorSet.default(), P, PERIOD
+        )
+        assert np.array_equal(f["M"], g["M"]) and np.array_equal(f["Tz"], g["Tz"])
+        taps = np.flatnonzero(f["Tz"][2])
+        delay = base / (kmh / 3.6) / PERIOD  # periods
+        assert taps.size == 4 and np.floor(delay) < taps.max()
+
+
+@pytest.mark.slow
+def test_each_run_of_a_sweep_gets_the_filter_for_its_road():
+    # two roads at 40 and 90 km/h in one sweep: each run is the simulate of its road with
+    # the filter made for that road's speed (metrics to 1e-12: the compiled and numpy sums)
+    roads = [cabctl.RoadExcitation("C", v / 3.6, seed=3) for v in (40, 90)]
+    sensors = SensorSet.default(seed=4)
+    s = cabctl.sweep(P, roads, ClippedLQ(), t_end=0.4, sensors=sensors)
+    assert s.info["libraries"] == 2  # one filter per speed
+    for i, road in enumerate(roads):
+        for speed, same in ((None, True), (60 / 3.6, False)):
+            alone = cabctl.simulate(
+                P, road, ClippedLQ(), 0.4, sensors=sensors, estimator=KalmanEstimator(speed=speed)
+            ).summary()
+            a_v = s.metrics["seat_rms_z_m_s2"][i]
+            assert bool(a_v == pytest.approx(alone["seat_rms_z_m_s2"], rel=1e-12)) is same
 
 
 @pytest.mark.slow

@@ -205,6 +205,31 @@ def test_cli_suppress_any_laws_on_any_cases(tmp_path):
     ]
 
 
+def test_cli_suppress_runs_the_laws_on_sensors(tmp_path):
+    # --sensors: each law on the estimate from those sensors, the numbers of the library's
+    # compare_laws(sensors=...) to the last digit (the same compiled library)
+    from controllers.sensing import SensorSet
+
+    case = "sine:amplitude=0.003,frequency=1.5,pattern=heave"
+    out = tmp_path / "out"
+    args = ["--law", "sky=skyhook_on_off", "--excitation", f"c={case}", "--t-end", "0.5"]
+    args += ["--sensors", "default:seed=2", "--json", "--out", str(out)]
+    res = subprocess.run(
+        [sys.executable, "-m", "cabctl", "suppress", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["sensors"] == "default:seed=2"
+    got = doc["cases"]["c"]["runs"]["sky"]
+    want = compare_laws(CAB, case, {"sky": "skyhook_on_off"}, 0.5, sensors=SensorSet.default(2))
+    exact = compare_laws(CAB, case, {"sky": "skyhook_on_off"}, 0.5)
+    a_v = "seat_weighted_rms_m_s2"
+    assert got[a_v] == want.metrics["sky"][a_v] != exact.metrics["sky"][a_v]
+
+
 def test_the_comparison_figures_keep_many_runs_apart():
     """Twelve runs, two of one law: each named as given, in its own colour, the legend
     outside the axes, each triggered law's raised time shaded in its colour, the damper

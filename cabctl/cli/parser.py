@@ -237,7 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     p = sub.add_parser(
-        "suppress", parents=[common], help="compare damper laws on a scenario (the main job)"
+        "suppress",
+        parents=[common, sensing],
+        help="compare damper laws on a scenario (the main job)",
     )
     p.add_argument(
         "--scenario",

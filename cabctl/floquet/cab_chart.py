@@ -494,27 +494,15 @@ def stability_chart(
         bar.finish()
     _continue_from_neighbours(found, case, a, f, int(workers))
 
-    shape = (a.size, f.size)
-    mu, rate = np.full(shape, np.nan), np.full(shape, np.nan)
-    text = {name: np.full(shape, "", dtype=object) for name in _TEXT_FIELDS}
-    for (i, j), point in found.items():
-        if isinstance(point, NoVerdict):
-            text["reason"][i, j], text["no_verdict_kind"][i, j] = point.reason, point.kind
-        else:
-            mu[i, j], rate[i, j] = point.max_multiplier, point.growth_rate_per_s
-            text["motion"][i, j], text["kind"][i, j] = point.motion, point.kind
-            text["found_by"][i, j] = point.found_by
     return StabilityChart(
         frequencies_hz=f,
         amplitudes_m=a,
-        max_multiplier=mu,
-        growth_rate_per_s=rate,
         pattern=pattern,
         axis=axis,
         damping=k,
         marks_hz=mode_marks(params, k),
         cab=params.name,
-        **{name: value.astype(str) for name, value in text.items()},
+        **_gathered(found, (a.size, f.size)),
     )
 
 
@@ -545,24 +533,11 @@ def _closed_loop_chart(
         found = dict(zip(points, _run_points(_closed_point, tasks, workers, bar), strict=True))
         bar.finish()
     _continue_from_neighbours(found, case, a, f, workers, _closed_continued_point)
-    shape = (a.size, f.size)
-    mu, rate = np.full(shape, np.nan), np.full(shape, np.nan)
-    text = {name: np.full(shape, "", dtype=object) for name in _TEXT_FIELDS}
-    applied = None
-    for (i, j), point in found.items():
-        if isinstance(point, NoVerdict):
-            text["reason"][i, j], text["no_verdict_kind"][i, j] = point.reason, point.kind
-        else:
-            mu[i, j], rate[i, j] = point.max_multiplier, point.growth_rate_per_s
-            text["motion"][i, j], text["kind"][i, j] = point.motion, point.kind
-            text["found_by"][i, j] = point.found_by
-            applied = point.x0 if applied is None else applied
-    k = np.asarray(law.initial_damping(params), dtype=float) if applied is None else applied
+    applied = [p.damping for p in found.values() if isinstance(p, _Point)]
+    k = applied[0] if applied else np.asarray(law.initial_damping(params), dtype=float)
     return StabilityChart(
         frequencies_hz=f,
         amplitudes_m=a,
-        max_multiplier=mu,
-        growth_rate_per_s=rate,
         pattern=pattern,
         axis=axis,
         damping=k,
@@ -571,8 +546,28 @@ def _closed_loop_chart(
         law=describe(law),
         method=how,
         analysed_frequencies_hz=analysed,
-        **{name: value.astype(str) for name, value in text.items()},
+        **_gathered(found, (a.size, f.size)),
     )
+
+
+def _gathered(found: dict, shape: tuple[int, int]) -> dict:
+    """The chart's per-point fields from the points ``found`` ({(i, j): _Point or
+    NoVerdict}): ``max_multiplier``, ``growth_rate_per_s`` (NaN without a verdict) and the
+    text fields."""
+    mu, rate = np.full(shape, np.nan), np.full(shape, np.nan)
+    text = {name: np.full(shape, "", dtype=object) for name in _TEXT_FIELDS}
+    for (i, j), point in found.items():
+        if isinstance(point, NoVerdict):
+            text["reason"][i, j], text["no_verdict_kind"][i, j] = point.reason, point.kind
+        else:
+            mu[i, j], rate[i, j] = point.max_multiplier, point.growth_rate_per_s
+            text["motion"][i, j], text["kind"][i, j] = point.motion, point.kind
+            text["found_by"][i, j] = point.found_by
+    return {
+        "max_multiplier": mu,
+        "growth_rate_per_s": rate,
+        **{name: value.astype(str) for name, value in text.items()},
+    }
 
 
 def _closed_point(task):
@@ -595,8 +590,9 @@ def _closed_point(task):
 
 
 def _closed(s) -> _Point:
-    """A closed-loop verdict as a chart point: its ``x0`` the applied k_z, its ``state`` the
-    map's state to continue a neighbour from (the orbit's, or the Lyapunov pair's end)."""
+    """A closed-loop verdict as a chart point: its ``start`` the map's state to continue a
+    neighbour from (the orbit's, or the Lyapunov pair's end), its ``damping`` the applied
+    k_z."""
     if s.orbit is not None:
         state = np.array(s.orbit.x0)
     else:
@@ -608,8 +604,8 @@ def _closed(s) -> _Point:
         s.motion,
         s.kind,
         s.found_by,
-        s.damping.copy(),
         state,
+        s.damping.copy(),
     )
 
 
@@ -654,8 +650,11 @@ class _Point:
     motion: str
     kind: str
     found_by: str
-    x0: np.ndarray
-    state: np.ndarray | None = None
+    #: The state a neighbour is continued from: the orbit's start (open loop), the closed
+    #: loop map's state (its orbit's, or where the Lyapunov pair ended).
+    start: np.ndarray
+    #: The k_z the law applied [N s/m] (closed loop; None in the open loop).
+    damping: np.ndarray | None = None
 
 
 def _continue_from_neighbours(found: dict, case, a, f, workers: int, worker=None) -> None:
@@ -663,7 +662,7 @@ def _continue_from_neighbours(found: dict, case, a, f, workers: int, worker=None
     where one is found, in waves (a point found in one wave is a start for the next); a
     point left without says so in its reason. ``worker``: the task of one point (default
     :func:`_continued_point`, the open loop's); a closed-loop chart's starts from its
-    neighbours' :attr:`_Point.state`."""
+    neighbours' :attr:`_Point.start`."""
     worker = _continued_point if worker is None else worker
     tried: dict = {}
     while True:
@@ -678,10 +677,7 @@ def _continue_from_neighbours(found: dict, case, a, f, workers: int, worker=None
             ]
             if starts:
                 tried.setdefault((i, j), set()).update(n for n, _ in starts)
-                start = [
-                    (float(a[n[0]]), float(f[n[1]]), p.x0 if p.state is None else p.state)
-                    for n, p in starts
-                ]
+                start = [(float(a[n[0]]), float(f[n[1]]), p.start) for n, p in starts]
                 wave.append(((i, j), (case, float(a[i]), float(f[j]), start, point.reason)))
         if not wave:
             break

@@ -476,17 +476,23 @@ def stability(
             raise ParameterError(f"x_guess: expected 12 finite numbers (the state), got {guess}")
         return search.verdict(search.shoot(guess), 0, "Newton's method from the guess")
     if settle_periods is not None:
-        periods = check_number(
-            "settle_periods", settle_periods, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
-        )
-        if periods != int(periods):
-            raise ParameterError(
-                f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"
-            )
+        periods = check_settle_periods(settle_periods)
         if periods == 0:
             return search.verdict(search.shoot(np.zeros(12)), 0, "Newton's method from rest")
-        return search.settled(int(periods), early=False)
+        return search.settled(periods, early=False)
     return search.settled(settling_periods(params, k, search.period), early=True)
+
+
+def check_settle_periods(settle_periods) -> int:
+    """``settle_periods`` [-] as a whole number of periods, 0 .. :data:`MAX_SETTLE_PERIODS`."""
+    periods = check_number(
+        "settle_periods", settle_periods, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
+    )
+    if periods != int(periods):
+        raise ParameterError(
+            f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"
+        )
+    return int(periods)
 
 
 #: Periods run after a failed search from the settled state: the stroboscopic samples that
@@ -715,13 +721,7 @@ def closed_loop_stability(
             "least 12 periods (10 are the transient)"
         )
     if settle_periods is not None:
-        n_settle = check_number(
-            "settle_periods", settle_periods, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
-        )
-        if n_settle != int(n_settle):
-            raise ParameterError(
-                f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"
-            )
+        settle_periods = check_settle_periods(settle_periods)
     cl = closed_loop_map(params, law, settings)
     control_period = cl.engine.control_period
     frequency, steps = periodic_frequency(sine.frequency_hz, control_period)

@@ -30,7 +30,7 @@ from cabctl.sim.metrics import metric_names
 from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import applied_extremes, check_design_steps
 from controllers.estimators import on_sensors
-from controllers.protocol import describe
+from controllers.protocol import describe, parameter_layout
 from controllers.sensing import SensorSet
 
 #: Wall-clock time of a run per simulated second on one worker [s/s], at the default step,
@@ -120,6 +120,27 @@ def _engine_groups(cabs, law, names, settings, parametric):
     return [(get_engine(cab, law, settings), runs) for cab, runs in runs_of.items()]
 
 
+def _structure_groups(cabs, laws, names, settings, parametric):
+    """``[(engine, runs)]`` of :func:`_engine_groups` for each law structure among the
+    runs: laws of one kind whose structures differ only in what they fold in as constants
+    (a filter designed per road speed) share the parameter layout, and so one sweep;
+    laws of other layouts are refused."""
+    by_key: dict = {}
+    for r, law in enumerate(laws):
+        by_key.setdefault(law.structure_key(), []).append(r)
+    firsts = [laws[rows[0]] for rows in by_key.values()]
+    if len({parameter_layout(law, cabs[0]) for law in firsts}) > 1:  # before any compile
+        raise ParameterError(
+            "laws: one kind of law per sweep (their parameters in one table), got "
+            f"{sorted({type(law).__name__ for law in firsts})}"
+        )
+    groups = []
+    for rows in by_key.values():
+        found = _engine_groups([cabs[r] for r in rows], laws[rows[0]], names, settings, parametric)
+        groups += [(engine, [rows[i] for i in runs]) for engine, runs in found]
+    return groups
+
+
 #: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
 #: sampled block-wise by each run, as simulate does (64 MB: 159 s at the default steps).
 SHARED_SAMPLE_BYTES = 64 * 2**20
@@ -206,7 +227,8 @@ def sweep(
         laws read the exact state, the sweep is the one without sensors, bit for bit.
     estimator : Estimator, optional
         With ``sensors``: the estimator (default
-        :func:`controllers.estimators.default_estimator` of the law).
+        :func:`controllers.estimators.default_estimator` of the law), made for the run's
+        excitation (a ``KalmanEstimator`` without a speed takes the road's).
 
     Raises
     ------
@@ -257,9 +279,10 @@ def sweep(
         laws = [as_law(c, f"laws[{i}]") for i, c in enumerate(ctrl_list)]
     if sensor_list is None:
         sensor_list = [sensors] * n_runs
+    runs_on = exc_list if exc_list is not None else [excitations] * n_runs
     laws = [
-        on_sensors(law, s, estimator, settings.period)
-        for law, s in zip(laws, sensor_list, strict=True)
+        on_sensors(law, s, estimator, settings.period, e)
+        for law, s, e in zip(laws, sensor_list, runs_on, strict=True)
     ]
     # every design checked before anything is compiled, the step of all of them at once
     states0, labels = {}, {}
@@ -281,11 +304,8 @@ def sweep(
         applied=[applied_extremes(fixed.get(cab, [])) for cab in states0],
         labels=list(labels.values()),
     )
-    keys = {law.structure_key() for law in laws}
-    if len(keys) > 1:
-        raise ParameterError(f"laws: one structure per sweep, got {sorted(keys)}")
     counts_before = compile_counts()
-    groups = _engine_groups(cabs, laws[0], names, settings, parametric)
+    groups = _structure_groups(cabs, laws, names, settings, parametric)
     shared = exc_list is None
     n_acc = None
     acc_final = None

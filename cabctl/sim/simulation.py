@@ -90,7 +90,8 @@ def simulate(
         recorded as ``signals["measured_<channel>"]``.
     estimator : Estimator, optional
         With ``sensors``: the estimator (default
-        :func:`controllers.estimators.default_estimator` of the law).
+        :func:`controllers.estimators.default_estimator` of the law), made for the run's
+        excitation (a ``KalmanEstimator`` without a speed takes the road's).
 
     Raises
     ------
@@ -117,8 +118,8 @@ def simulate(
     )
     dt = settings.dt
     check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
-    law = on_sensors(as_law(law), sensors, estimator, settings.period)
     excitation = as_excitation(excitation)
+    law = on_sensors(as_law(law), sensors, estimator, settings.period, excitation)
     x0 = initial_state(x0, params)  # checked before anything is compiled
     check_step(params, dt, settings.bump_stops)
     check_applied_damping(params, dt, settings.bump_stops, [law])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cabctl.cli.commands._common import load_params, named_specs, slug
+from cabctl.cli.commands._common import load_params, named_specs, sensors_of, slug
 from cabctl.cli.commands.simulate import parse_x0
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
@@ -35,16 +35,18 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
     on each ``--excitation``; writes their figures and ``suppress.json``."""
     params = load_params(args)
     laws = _laws(args, params)
+    sensors, estimator = sensors_of(args)
+    on = {"progress": args.progress, "sensors": sensors, "estimator": estimator}
     if args.excitation:
         x0 = parse_x0(args.x0)
         cases = {
             name: as_scenario(spec, params, name=name, role="--excitation", x0=x0)
             for name, spec in named_specs(args.excitation, "--excitation").items()
         }
-        doc: dict = {"cab": params.name, "cases": {}}
+        doc: dict = {"cab": params.name, "sensors": args.sensors or "ideal", "cases": {}}
         texts = []
         for name, case in cases.items():  # every case built and checked before any run
-            comparison = compare_laws(params, case, laws, t_end=args.t_end, progress=args.progress)
+            comparison = compare_laws(params, case, laws, t_end=args.t_end, **on)
             doc["cases"][name] = comparison.to_dict()
             out.figure(f"suppress_{slug(name)}_histories.png", comparison.plot_histories())
             out.figure(f"suppress_{slug(name)}_metrics.png", comparison.plot_metrics())
@@ -56,13 +58,13 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
     as_scenario(args.scenario, params, role="--scenario")  # both checked before any run
     if args.road != "none":
         as_scenario(args.road, params, role="--road")
-    comparison = compare_laws(params, args.scenario, laws, t_end=args.t_end, progress=args.progress)
-    doc = {"cab": params.name, **comparison.to_dict()}
+    comparison = compare_laws(params, args.scenario, laws, t_end=args.t_end, **on)
+    doc = {"cab": params.name, "sensors": args.sensors or "ideal", **comparison.to_dict()}
     out.figure("suppress_histories.png", comparison.plot_histories())
     out.figure("suppress_metrics.png", comparison.plot_metrics())
     text = comparison.table()
     if args.road != "none":  # comfort where the cab is stable, next to suppression
-        road = compare_laws(params, args.road, laws, t_end=args.t_end, progress=args.progress)
+        road = compare_laws(params, args.road, laws, t_end=args.t_end, **on)
         doc["road"] = road.to_dict()
         out.figure("suppress_road_histories.png", road.plot_histories())
         out.figure("suppress_road_metrics.png", road.plot_metrics())
