@@ -11,15 +11,19 @@ and speed of each run (the controller knows its speed; the class is its design v
 
 The error is the RMS of estimate minus truth over the RMS of the truth, per mount, after
 the first :data:`SETTLE_S` seconds: a road run starts with a jolt (the frame at a random
-height, the cab at its design pose), left out. The seeds here are held out: the filter's
+height, the cab at its design pose), left out. Besides the whole band, the error in the
+band :data:`BAND_HZ` (both signals through one zero-phase Butterworth band-pass: the cab's
+modes and where ISO 2631-1 weights the seat), and on a longer drive (:data:`LONG_DRIVE_S`,
+class C at 60 km/h) after its first minute, when the filter has learnt the offsets the
+drive started with. The seeds here are held out: the filter's
 bias memory was chosen on road seeds 1-3 with sensor seeds 5-6, this study uses road seeds
 11-13 with sensor seeds 21-22.
 
-Writes ``estimation.json`` (the error table and its summary), ``estimation_table.txt``
-and ``estimation_trace.png`` (estimate against truth on one run).
+Writes ``estimation.json`` (the error table, its summary and the long drive),
+``estimation_table.txt`` and ``estimation_trace.png`` (estimate against truth on one run).
 
 Run: ``python studies/estimation.py [--out DIR] [--quick]`` (quick: one seed pair, class
-C at 60 km/h, 15 s runs, the two Kalman models only).
+C at 60 km/h, 15 s runs, the two Kalman models only, a 20 s long drive counted after 10 s).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from scipy import signal
 
 from cabctl import MOUNT_NAMES, CabParams, RoadExcitation, SensorSet, simulate
 from cabctl.core.plotting import new_figure
@@ -44,8 +49,12 @@ ROAD_SEEDS = (11, 12, 13)
 SENSOR_SEEDS = (21, 22)
 #: (class, speed [km/h]) cases.
 CASES = (("B", 60), ("C", 60), ("D", 60), ("C", 40), ("C", 90))
-#: The product owner's target: RMS error / RMS signal per mount, class C at 60 km/h.
-TARGET = 0.10
+#: The bound the results are read against: RMS error / RMS signal per mount [-].
+BOUND = 0.10
+#: The band of the band-limited error [Hz]: the cab's modes and the seat weighting.
+BAND_HZ = (0.5, 20.0)
+#: The long drive: its length and the start left out [s].
+LONG_DRIVE_S, LONG_DRIVE_FROM_S = 120.0, 60.0
 
 
 def estimators(road_class: str, speed_m_s: float, quick: bool) -> dict:
@@ -61,19 +70,26 @@ def estimators(road_class: str, speed_m_s: float, quick: bool) -> dict:
     return out
 
 
-def velocity_error(run, model: CabModel, settle_s: float = SETTLE_S) -> tuple:
+def velocity_error(run, model: CabModel, settle_s: float = SETTLE_S, band_hz=None) -> tuple:
     """``(error per mount [-], t [s], true (n, 4) [m/s], estimate (n, 4) [m/s])`` at the
-    control steps after ``settle_s``."""
+    control steps after ``settle_s``; with ``band_hz`` ``(low, high)`` [Hz], of both
+    signals band-passed (4th-order Butterworth, forward and back: no phase) over the
+    whole run before the start is cut."""
     rows = np.arange(0, len(run.t) - 1, 5)
-    rows = rows[run.t[rows] > settle_s]
     true = np.array(
         model.sensors.map(len(rows))(
             run.x[rows].T, run.k_z[rows].T, run.frame[rows].T, np.zeros((6, len(rows)))
         )
     ).T[:, 8:12]
     est = np.array([run.signals[f"estimated_mount_velocity_{m}"][rows] for m in MOUNT_NAMES]).T
+    if band_hz is not None:
+        fs = 1.0 / (run.t[rows[1]] - run.t[rows[0]])
+        sos = signal.butter(4, band_hz, btype="band", fs=fs, output="sos")
+        true, est = signal.sosfiltfilt(sos, true, axis=0), signal.sosfiltfilt(sos, est, axis=0)
+    kept = run.t[rows] > settle_s
+    true, est = true[kept], est[kept]
     error = np.sqrt(np.mean((est - true) ** 2, axis=0) / np.mean(true**2, axis=0))
-    return error, run.t[rows], true, est
+    return error, run.t[rows][kept], true, est
 
 
 def main(argv=None) -> dict:
@@ -109,6 +125,7 @@ def main(argv=None) -> dict:
                         estimator=estimator,
                     )
                     error, t, true, est = velocity_error(run, model)
+                    in_band, *_ = velocity_error(run, model, band_hz=BAND_HZ)
                     rows.append(
                         {
                             "estimator": name,
@@ -117,6 +134,7 @@ def main(argv=None) -> dict:
                             "road_seed": road_seed,
                             "sensor_seed": sensor_seed,
                             "error": dict(zip(MOUNT_NAMES, map(float, error), strict=True)),
+                            "band_error": dict(zip(MOUNT_NAMES, map(float, in_band), strict=True)),
                             "signal_rms_m_s": dict(
                                 zip(
                                     MOUNT_NAMES,
@@ -144,14 +162,16 @@ def main(argv=None) -> dict:
     summary_cases = {}
     for r in rows:
         key = f"{r['estimator']}/{r['road_class']}/{r['speed_kmh']}"
-        worst = max(r["error"].values())
-        entry = summary_cases.setdefault(key, {"worst": 0.0, "mean": [], "runs": 0})
-        entry["worst"] = max(entry["worst"], worst)
-        entry["mean"].extend(r["error"].values())
+        entry = summary_cases.setdefault(key, {"errors": [], "band_errors": [], "runs": 0})
+        entry["errors"].extend(r["error"].values())
+        entry["band_errors"].extend(r["band_error"].values())
         entry["runs"] += 1
     for entry in summary_cases.values():
-        entry["mean"] = float(np.mean(entry["mean"]))
+        errors, band = entry.pop("errors"), entry.pop("band_errors")
+        entry.update(worst=max(errors), mean=float(np.mean(errors)))
+        entry.update(band_worst=max(band), band_mean=float(np.mean(band)))
     c60 = summary_cases["kalman_tracks/C/60"]
+    long_drive = _long_drive(params, model, road_seeds, sensor_seeds, quick)
 
     t, true, est, rs, ss = trace
     fig = new_figure(9.0, 6.0)
@@ -175,13 +195,54 @@ def main(argv=None) -> dict:
         "road_seeds": list(road_seeds),
         "sensor_seeds": list(sensor_seeds),
         "tuning_seeds": {"road": [1, 2, 3], "sensor": [5, 6]},
-        "target": TARGET,
-        "target_met_class_c_60": bool(c60["worst"] <= TARGET),
+        "bound": BOUND,
+        "band_hz": list(BAND_HZ),
+        "class_c_60_within_bound": bool(c60["worst"] <= BOUND),
+        "class_c_60_band_within_bound": bool(c60["band_worst"] <= BOUND),
         "cases": summary_cases,
+        "long_drive": long_drive,
         "runs": rows,
     }
     (out / "estimation.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _long_drive(params, model, road_seeds, sensor_seeds, quick: bool) -> dict:
+    """The Kalman filter (tracks) on a longer class C drive at 60 km/h: the error per mount
+    after the first minute, when the offsets the drive started with are learnt."""
+    t_end, start = (20.0, 10.0) if quick else (LONG_DRIVE_S, LONG_DRIVE_FROM_S)
+    runs = []
+    for road_seed in road_seeds:
+        for sensor_seed in sensor_seeds:
+            run = simulate(
+                params,
+                RoadExcitation("C", 60 / 3.6, seed=road_seed),
+                SkyhookOnOff(),
+                t_end,
+                sensors=SensorSet.default(seed=sensor_seed),
+                estimator=KalmanEstimator(),
+            )
+            error, *_ = velocity_error(run, model, settle_s=start)
+            in_band, *_ = velocity_error(run, model, settle_s=start, band_hz=BAND_HZ)
+            runs.append(
+                {
+                    "road_seed": road_seed,
+                    "sensor_seed": sensor_seed,
+                    "error": [float(e) for e in error],
+                    "band_error": [float(e) for e in in_band],
+                }
+            )
+    errors = [e for r in runs for e in r["error"]]
+    band = [e for r in runs for e in r["band_error"]]
+    return {
+        "t_end_s": t_end,
+        "counted_after_s": start,
+        "worst": max(errors),
+        "mean": float(np.mean(errors)),
+        "band_worst": max(band),
+        "band_mean": float(np.mean(band)),
+        "runs": runs,
+    }
 
 
 if __name__ == "__main__":

@@ -177,6 +177,13 @@ def check_estimation(out: Path) -> None:
     cases = summary["cases"]
     assert cases["kalman_tracks/C/60"]["worst"] <= 0.17 * 1.15
     assert cases["kalman_tracks/C/60"]["worst"] < cases["kalman_points/C/60"]["worst"]
+    # in the cab's band (0.5-20 Hz) the error is smaller than over the whole band: what the
+    # band leaves out is the road's long waves (measured 4-5 % against 12-17 %)
+    tracks = cases["kalman_tracks/C/60"]
+    assert tracks["band_worst"] < tracks["worst"] and summary["band_hz"] == [0.5, 20.0]
+    drive = summary["long_drive"]
+    assert drive["counted_after_s"] == 10.0 and len(drive["runs"]) == 1
+    assert 0 < drive["band_worst"] < drive["worst"] < 1
 
 
 #: Study-specific checks of the quick run's output.

@@ -59,6 +59,7 @@ from cabctl.core.validation import check_number, short_repr
 from cabctl.excitation import Sine, parse_excitation
 from cabctl.floquet.cab_period_map import parametric_state_chunk, parametric_variational_chunk
 from cabctl.floquet.cab_stability import check_periodic, resolve_damping, stability
+from cabctl.floquet.cab_stability import check_settle_periods as check_periods
 from cabctl.floquet.verdict import SEARCH_FAILED, NoVerdict
 
 #: The words a case's damping can be: k_min, k_max, the cab's own k_z.
@@ -151,14 +152,7 @@ def check_settle_periods(value) -> int | None:
             f"settle_periods = {value!r}: expected {SETTLE_AUTO!r} or a whole number of "
             "forcing periods"
         )
-    periods = check_number(
-        "settle_periods", value, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
-    )
-    if periods != int(periods):
-        raise ParameterError(
-            f"settle_periods = {short_repr(value)} [-]: expected a whole number of forcing periods"
-        )
-    return int(periods)
+    return check_periods(value, maximum=MAX_SETTLE_PERIODS)
 
 
 def check_damping(field: str, value) -> str | float | tuple:

@@ -483,11 +483,10 @@ def stability(
     return search.settled(settling_periods(params, k, search.period), early=True)
 
 
-def check_settle_periods(settle_periods) -> int:
-    """``settle_periods`` [-] as a whole number of periods, 0 .. :data:`MAX_SETTLE_PERIODS`."""
-    periods = check_number(
-        "settle_periods", settle_periods, "-", nonnegative=True, maximum=MAX_SETTLE_PERIODS
-    )
+def check_settle_periods(settle_periods, maximum: int = MAX_SETTLE_PERIODS) -> int:
+    """``settle_periods`` [-] as a whole number of periods, 0 .. ``maximum`` (default
+    :data:`MAX_SETTLE_PERIODS`)."""
+    periods = check_number("settle_periods", settle_periods, "-", nonnegative=True, maximum=maximum)
     if periods != int(periods):
         raise ParameterError(
             f"settle_periods = {settle_periods!r} [-]: expected a whole number of periods"
