@@ -255,6 +255,13 @@ def test_a_periodic_case_without_an_orbit_is_nan_with_the_reason_and_the_runs_go
         ('[sweep]\n"mass" = [1000.0, -3.0]\n', "mass"),
         ('[laws]\nx = { law = "Skyhok" }\n', "law = 'Skyhok': unknown law"),
         ('[base]\nmetrics = ["floquet_growth_rate_per_s"]\n', "needs a [stability] table"),
+        ('[sensors]\nset = "defualt"\n', "[sensors] set: sensors = 'defualt': unknown set"),
+        ('[sensors]\nset = "default"\nestimator = "kalmann"\n', "estimator = 'kalmann'"),
+        ('[sweep]\n"sensors.seed" = [1, 2]\n', "needs a [sensors] table"),
+        (
+            '[sensors]\nset = "default"\nestimator = "band-limited"\n[laws]\nx = "clipped_lq"\n',
+            "does not estimate",
+        ),
     ],
 )
 def test_a_bad_spec_is_one_error_line_and_runs_nothing(tmp_path, text, match):
@@ -311,3 +318,37 @@ def test_a_band_of_frequencies_gives_the_worst_verdict():
     ]
     assert alone[0] < 0 < alone[1]
     assert floquet_verdict(cab, case).growth_rate_per_s == max(alone)
+
+
+@pytest.mark.slow
+def test_a_study_on_sensors_runs_each_law_on_them_and_keeps_its_runs_apart(tmp_path):
+    """``[sensors]``: every run's law on those sensors, its metrics the library sweep's on
+    the same sensor set (the swept seed) to 1e-12; the set is an input of each run, so the
+    same spec on the exact state in the same store is run anew, not reused."""
+    import numpy as np
+
+    from cabctl import CabParams, sweep
+    from cabctl.design.store import ResultStore
+    from controllers import SkyhookOnOff
+    from controllers.sensing import SensorSet
+
+    road = "road:class=C,speed_kmh=60,seed=1"
+    spec = {
+        "base": {"t_end": 0.4, "metrics": ["seat_weighted_rms_m_s2"]},
+        "scenarios": {"road": road},
+        "laws": {"sky": "skyhook_on_off"},
+        "sensors": {"set": "default"},
+        "sweep": {"sensors.seed": [1, 2]},
+    }
+    study = run_study(load_spec(spec), tmp_path, mode="threads", workers=1)
+    with ResultStore(study.store) as store:
+        rows = sorted(store.rows(), key=lambda r: r["in:sensors.seed"])
+    sets = [SensorSet.default(seed=k) for k in (1, 2)]
+    law, a_v = SkyhookOnOff(), ["seat_weighted_rms_m_s2"]
+    want = sweep(CabParams.default(), road, law, t_end=0.4, sensors=sets, metrics=a_v)
+    got = [r["out:seat_weighted_rms_m_s2"] for r in rows]
+    np.testing.assert_allclose(got, want.metrics["seat_weighted_rms_m_s2"], rtol=1e-12)
+    assert got[0] != got[1] and all(r["in:sensors"] == "default" for r in rows)
+    exact = {k: v for k, v in spec.items() if k != "sensors"} | {"sweep": {"mass": [1234.0]}}
+    again = run_study(load_spec(exact), tmp_path, mode="threads", workers=1)
+    assert (again.new, again.reused) == (1, 0)

@@ -104,6 +104,8 @@ def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:
                 threads=1,
                 metrics=run_metrics,
                 parametric=_parametric(spec),
+                sensors=[spec.sensors_of(run) for run in runs],
+                estimator=spec.estimator_object(),
             )
     except (ParameterError, SimulationError) as e:
         seconds = (time.perf_counter() - start) / len(runs)

@@ -27,6 +27,11 @@ A spec::
     n = 200                        # of the [sweep] bounds, { low = .., high = .. }
     seed = 1
 
+    [sensors]                      # optional: every law runs on these sensors
+    set = "default:seed=1"         # a sensor set, as cabctl --sensors takes it
+    estimator = "kalman"           # optional: kalman or band-limited (default by what
+                                   # each law reads)
+
     [stability]                    # the periodic case of a design metric (below)
     excitation = "sine:amplitude=0.035,frequency=1.32,pattern=heave"
     damping = "soft"               # k_min (default); "hard", "passive" or [N s/m]
@@ -47,7 +52,13 @@ Swept names (dotted):
   supervisor's base); at least one law must have it;
 - the excitation: ``excitation.<key>`` of its spec (``amplitude``, ``frequency``, ``class``,
   ``speed_kmh``, ``seed``, ...), for every scenario whose kind has the key; at least one
-  must have it.
+  must have it;
+- the sensors: ``sensors.seed`` (their noise and offsets), with a ``[sensors]`` table.
+
+With ``[sensors]`` each run's law runs on the estimate made from those sensors
+(:func:`cabctl.sim.batch.sweep`'s ``sensors=`` and ``estimator=``); the set and the
+estimator are inputs of every run (``sensors``, ``estimator``), so a store keeps runs on
+sensors apart from the same runs on the exact state.
 
 Values: a list, a range ``{start, stop, num}`` (``log = true`` for geometric spacing) or
 ``{start, stop, step}``; for ``[sample]``, bounds ``{low, high}``.
@@ -86,7 +97,9 @@ from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stabilit
 from cabctl.excitation import parse_excitation
 from cabctl.excitation.spec import KINDS, spec_keys
 from cabctl.sim.metrics import METRICS, metric_names
+from controllers.estimators import ESTIMATORS, on_sensors
 from controllers.protocol import parameter_vector
+from controllers.sensing import parse_sensors
 from controllers.spec import law_from_table
 
 __all__ = [
@@ -363,6 +376,12 @@ class StudySpec:
         Simulated time per run [s].
     stability : StabilityCase or None
         The periodic case of the design metrics (None: the spec asks for none).
+    sensors : str or None
+        The sensor set every law runs on, as ``cabctl --sensors`` takes it
+        (:func:`controllers.sensing.parse_sensors`); None: the exact state.
+    estimator : str or None
+        With ``sensors``: the estimator's name (:data:`controllers.estimators.ESTIMATORS`);
+        None: by what each law reads.
     """
 
     base: CabParams
@@ -372,6 +391,8 @@ class StudySpec:
     metrics: tuple
     t_end: float
     stability: StabilityCase | None = None
+    sensors: str | None = None
+    estimator: str | None = None
 
     def __post_init__(self):
         if self.design_metrics and self.stability is None:
@@ -394,12 +415,28 @@ class StudySpec:
     def runs(self) -> list[dict]:
         """Every run: each point on each scenario with each law, as the run's inputs
         ``{"scenario": .., "law": .., <swept name>: value, ...}``."""
+        on = {} if self.sensors is None else {"sensors": self.sensors}
+        if self.estimator is not None:
+            on["estimator"] = self.estimator
         return [
-            {"scenario": s, "law": law, **point}
+            {"scenario": s, "law": law, **on, **point}
             for point in self.points
             for s in self.scenarios
             for law in self.laws
         ]
+
+    def sensors_of(self, run: dict):
+        """The :class:`~controllers.sensing.SensorSet` a run's law reads (its swept
+        ``sensors.seed`` set), None for the exact state."""
+        if self.sensors is None:
+            return None
+        sensors = parse_sensors(self.sensors)
+        seed = run.get("sensors.seed")
+        return sensors if seed is None else sensors.with_seed(_whole_seed(seed))
+
+    def estimator_object(self):
+        """The estimator of ``estimator`` (None: by what each law reads)."""
+        return None if self.estimator is None else ESTIMATORS[self.estimator]()
 
     def realise(self, run: dict, params: CabParams | None = None):
         """``(params, excitation, law)`` of one run of :meth:`runs` (``params``, if given,
@@ -451,7 +488,9 @@ class StudySpec:
             for s in self.scenarios:
                 for name in self.laws:
                     run = {"scenario": s, "law": name, **point}
-                    _, _, law = self.realise(run, params)
+                    _, excitation, law = self.realise(run, params)
+                    # a law its estimator cannot feed is refused now
+                    on_sensors(law, self.sensors_of(run), self.estimator_object(), None, excitation)
                     if (law, key) not in laws:
                         laws.add((law, key))
                         parameter_vector(law, params)
@@ -474,7 +513,8 @@ class StudySpec:
         return {
             name: value
             for name, value in run.items()
-            if name not in ("scenario", "law") and not name.startswith(("law.", "excitation."))
+            if name not in ("scenario", "law", "sensors", "estimator")
+            and not name.startswith(("law.", "excitation.", "sensors."))
         }
 
 
@@ -596,8 +636,9 @@ def load_spec(source, *, max_runs: int | None = None, check: bool = True) -> Stu
         points = _sample(tables["sample"], sweep, per_point, limit)
     else:
         points = _grid(sweep, per_point, limit)
-    _check_swept_names(sweep, laws, scenarios)
-    spec = StudySpec(base, scenarios, laws, points, metrics, t_end, case)
+    sensors, estimator = _sensors_table(tables["sensors"], "sensors" in data)
+    _check_swept_names(sweep, laws, scenarios, sensors)
+    spec = StudySpec(base, scenarios, laws, points, metrics, t_end, case, sensors, estimator)
     if check:
         spec.check()
     return spec
@@ -610,6 +651,7 @@ _TABLES = {
     "laws": "name = law spec or {law = NAME, field = value}",
     "sweep": "quantity = a list or {start, stop, num}",
     "sample": "n, seed",
+    "sensors": "set, estimator",
     "stability": "excitation, damping, settle_periods, frequencies",
 }
 
@@ -728,10 +770,49 @@ def _sample(table: dict, sweep: dict, per_point: int, limit: int) -> tuple[dict,
     return tuple(latin_hypercube(bounds, int(n), seed))
 
 
-def _check_swept_names(sweep: dict, laws: dict, scenarios: dict) -> None:
+def _sensors_table(table: dict, given: bool) -> tuple[str | None, str | None]:
+    """The ``[sensors]`` table's set and estimator, checked (None, None without one)."""
+    if not given:
+        return None, None
+    reject_unknown_keys(table, ("set", "estimator"), "[sensors]")
+    if "set" not in table:
+        raise ParameterError('[sensors]: no set = "NAME[:seed=N]" (e.g. "default:seed=1")')
+    text = table["set"]
+    if not isinstance(text, str):
+        raise ParameterError(
+            f"[sensors] set = {short_repr(text)}: expected a sensor set name such as "
+            '"default:seed=1"'
+        )
+    try:
+        parse_sensors(text)
+    except ParameterError as e:
+        raise ParameterError(f"[sensors] set: {e}") from None
+    estimator = table.get("estimator")
+    if estimator is not None and estimator not in ESTIMATORS:
+        raise ParameterError(
+            f"[sensors] estimator = {short_repr(estimator)}: expected one of "
+            f"{', '.join(ESTIMATORS)}"
+        )
+    return text.strip(), estimator
+
+
+def _whole_seed(value) -> int:
+    """A swept ``sensors.seed`` as a whole number >= 0."""
+    if isinstance(value, bool) or not float(value).is_integer() or value < 0:
+        raise ParameterError(f"sensors.seed = {short_repr(value)}: expected a whole number >= 0")
+    return int(value)
+
+
+def _check_swept_names(sweep: dict, laws: dict, scenarios: dict, sensors=None) -> None:
     """Every ``law.*`` and ``excitation.*`` name is a number of at least one law or
-    scenario (cab names are checked with their values, :meth:`StudySpec.check`)."""
+    scenario, ``sensors.*`` is ``sensors.seed`` with a ``[sensors]`` table (cab names are
+    checked with their values, :meth:`StudySpec.check`)."""
     for name in sweep:
+        if name.startswith("sensors."):
+            if name != "sensors.seed":
+                raise ParameterError(f"sweep {name!r}: of the sensors only sensors.seed sweeps")
+            if sensors is None:
+                raise ParameterError(f"sweep {name!r}: needs a [sensors] table (the set)")
         if name.startswith("law.") and not any(_law_has(law, name[4:]) for law in laws.values()):
             raise ParameterError(
                 f"sweep {name!r}: no law of the spec has it; their numbers: "
