@@ -747,6 +747,11 @@ class OnSensors(ControlLaw):
         super().__post_init__()
 
     # ------------------------------------------------------------ composition
+    def for_analysis(self) -> OnSensors:
+        """The law on :meth:`SensorSet.for_analysis` of its sensors (no noise, no
+        quantisation), its estimator as it is."""
+        return replace(self, sensors=self.sensors.for_analysis())
+
     @property
     def semi_active(self) -> bool:  # type: ignore[override]
         return self.law.semi_active

@@ -264,6 +264,12 @@ class ControlLaw(ABC):
         check_law` checks them). None by default."""
         return {}
 
+    def for_analysis(self) -> ControlLaw:
+        """The law whose small-perturbation dynamics a stability analysis measures
+        (:mod:`cabctl.floquet`): the law itself; a law on sensors leaves out what is no
+        dynamics of the loop (the sensors' noise and quantisation)."""
+        return self
+
     def structure_key(self) -> str:
         """Class and every field that is not a numeric parameter: same key, same code."""
         numeric = set(self.numeric_fields)

@@ -542,6 +542,17 @@ class SensorSet:
         """The same sensors with another seed."""
         return replace(self, seed=seed)
 
+    def for_analysis(self) -> SensorSet:
+        """The same sensors without noise and quantisation: what a stability analysis of
+        the loop runs on. The noise is a forcing, not a dynamics of the loop; the
+        resolution's staircase makes two runs a perturbation apart read values one step
+        apart, which a perturbed pair takes for growth (a spurious positive exponent).
+        Bandwidth, sampling, latency, offsets and full scale stay."""
+        quiet = {"noise_density": None, "noise_rms": None, "resolution": None}
+        return replace(
+            self, sensors=tuple(replace(s, model=replace(s.model, **quiet)) for s in self.sensors)
+        )
+
     def structure_key(self) -> str:
         """The sensors, without the seed (which only sets the initial state)."""
         return repr(self.sensors)

@@ -380,6 +380,8 @@ def test_the_stability_command_takes_a_law_and_sizes_its_work():
         (("--law", "skyhook_on_off", "--damping", "soft"), "--law and --damping"),
         (("--method", "ad"), "--method ad: only with --law"),
         (("--law", "no_such_law"), "no_such_law"),
+        (("--sensors", "default"), "--sensors: only with --law"),
+        (("--law", "skyhook_on_off", "--sensors", "defualt"), "unknown set 'defualt'"),
     ):
         res = run(*args, "--dry-run")
         assert res.returncode == 2 and res.stderr.startswith("error: ") and message in res.stderr
@@ -421,3 +423,42 @@ def test_a_closed_loop_point_continued_from_a_neighbour_has_its_verdict_from_res
     assert continued.growth_rate_per_s == pytest.approx(here.growth_rate_per_s, rel=tolerance)
     assert continued.found_by.startswith(f"continued from {start_hz:g} Hz")
     assert continued.found_by.endswith("; from rest, no verdict (a test)")
+
+
+# ------------------------------------------------------------------- a law on sensors
+def test_a_law_on_sensors_is_analysed_without_their_noise_and_quantisation():
+    law = OnSensors(law=SkyhookOnOff(), sensors=SensorSet.default(seed=4))
+    analysed = law.for_analysis()
+    assert analysed.sensors.seed == 4 and analysed.estimator == law.estimator
+    for raw, quiet in zip(law.sensors.sensors, analysed.sensors.sensors, strict=True):
+        assert quiet.model.noise_density is None and quiet.model.noise_rms is None
+        assert quiet.model.resolution is None
+        kept = ("bias_std", "bandwidth_hz", "sample_rate_hz", "latency_s", "full_scale")
+        assert all(getattr(quiet.model, k) == getattr(raw.model, k) for k in kept)
+    assert SkyhookOnOff().for_analysis() == SkyhookOnOff()
+
+
+class _Unquiet(OnSensors):
+    """A law on sensors analysed as it runs, noise and quantisation in (the test's foil)."""
+
+    def for_analysis(self):
+        return self
+
+
+@pytest.mark.slow
+def test_skyhook_on_sensors_is_stable_as_its_noisy_simulation_says():
+    """On-off skyhook on the default sensors, heave 10 mm at 1.3 Hz (by the parametric-roll
+    band): the verdict is stable (measured -0.08 1/s, the slow estimator mode), as the full
+    noisy loop simulated from a 1 mrad roll says (its roll falls to the noise's 0.1 mrad in
+    60 s). Analysed with the noise and the quantisation in, the perturbed pair reads the
+    staircase as growth: +0.14 1/s (noise off, quantisation on), +0.28 with both; a
+    positive exponent here would be that artefact."""
+    sensors = SensorSet.default(seed=1)
+    sine = Sine(0.01, 1.3, pattern="heave")
+    s = stability(CAB, sine, law=OnSensors(law=SkyhookOnOff(), sensors=sensors))
+    assert s.stable and -0.5 < s.growth_rate_per_s < 0, s.growth_rate_per_s
+    run = simulate(CAB, sine, SkyhookOnOff(), 60.0, x0={"theta": 1e-3}, sensors=sensors)
+    roll = np.abs(run.x[:, 3])
+    assert roll[run.t > 50].max() < 0.3e-3
+    raw = stability(CAB, sine, law=_Unquiet(law=SkyhookOnOff(), sensors=sensors))
+    assert raw.growth_rate_per_s > 0

@@ -177,6 +177,8 @@ def test_frequency_response_command_takes_a_law_and_sizes_its_work(tmp_path):
         (("--method", "ad"), "--method ad: only with --law"),
         (("--points", "4"), "--points 4: only with --law"),
         (("--law", "no_such_law"), "no_such_law"),
+        (("--sensors", "default"), "--sensors: only with --law"),
+        (("--law", "skyhook_on_off", "--sensors", "defualt"), "unknown set 'defualt'"),
     ):
         res = run(*args, "--dry-run")
         assert res.returncode == 2 and res.stderr.startswith("error: ") and message in res.stderr

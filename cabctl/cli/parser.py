@@ -302,7 +302,9 @@ def build_parser() -> argparse.ArgumentParser:
         )
 
     p = sub.add_parser(
-        "stability", parents=[common, work], help="Floquet stability chart under a frame sine"
+        "stability",
+        parents=[common, work, sensing],
+        help="Floquet stability chart under a frame sine",
     )
     periodic(p)
     p.add_argument("--f-span", default="0.3:3", metavar="LOW:HIGH", help="frequencies [Hz]")
@@ -327,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "frequency-response",
-        parents=[common, work],
+        parents=[common, work, sensing],
         help="branches of periodic responses over frequency, with folds (jumps)",
     )
     periodic(p)

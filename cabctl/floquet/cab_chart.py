@@ -511,7 +511,7 @@ def _closed_loop_chart(
     progress, on_plan,
 ) -> StabilityChart:  # fmt: skip
     """:func:`stability_chart` under ``law``: every point's closed-loop verdict."""
-    law = as_law(law)
+    law = as_law(law).for_analysis()
     how = resolve_method(law, method)
     settings = RunSettings(bump_stops=bump_stops) if settings is None else settings
     settings = RunSettings.resolve(settings)

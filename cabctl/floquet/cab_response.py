@@ -506,7 +506,7 @@ def _closed_loop_response(
             f"damping = {damping!r} with law = {describe(law)}: the law sets the damping; "
             "give one or the other"
         )
-    law = as_law(law)
+    law = as_law(law).for_analysis()
     resolve_method(law, method)  # a bad method named before any work
     settings = RunSettings(bump_stops=bump_stops) if settings is None else settings
     settings = RunSettings.resolve(settings)

@@ -709,7 +709,7 @@ def closed_loop_stability(
     ``settle_from``: a state of the map (:attr:`ClosedLoopStability.state_names`, as
     ``x_guess``) to settle from instead of rest, e.g. a neighbouring point's response
     (``found_by`` then says "settled N periods from the given state")."""
-    law = as_law(law)
+    law = as_law(law).for_analysis()
     how = resolve_method(law, method)
     settings = RunSettings.resolve(settings)
     check_number("perturbation", perturbation, "m, rad, m/s, rad/s", positive=True, maximum=1e-2)

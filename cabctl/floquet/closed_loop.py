@@ -272,7 +272,7 @@ _MAPS_LOCK = threading.Lock()
 def closed_loop_map(params: CabParams, law, settings: RunSettings | None = None) -> ClosedLoopMap:
     """The :class:`ClosedLoopMap` of ``params`` and ``law``'s structure under ``settings``
     (default :class:`~cabctl.sim.settings.RunSettings`), built once per process."""
-    law = as_law(law)
+    law = as_law(law).for_analysis()
     settings = RunSettings.resolve(settings)
     key = (params, law.structure_key(), settings)
     with _MAPS_LOCK:

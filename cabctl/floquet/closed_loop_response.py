@@ -291,7 +291,7 @@ def closed_loop_sweeps(
     on_plan : callable, optional
         Called with the :func:`closed_loop_plan` before any work; it may raise to refuse it.
     """
-    law = as_law(law)
+    law = as_law(law).for_analysis()
     how = resolve_method(law, method)
     settings = RunSettings.resolve(settings)
     f = np.asarray(frequencies_hz, dtype=float)

@@ -9,13 +9,14 @@ import math
 import numpy as np
 
 from cabctl.cab.ranges import RANGES
-from cabctl.cli.commands._common import load_params, sized, work_hook
+from cabctl.cli.commands._common import load_params, sensors_of, sized, work_hook
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.validation import check_number
 from cabctl.floquet import frequency_response, stability_chart
 from controllers import check_law, parse_law
+from controllers.estimators import on_sensors
 
 __all__ = ["NO_VERDICT_LINES", "cmd_frequency_response", "cmd_stability"]
 
@@ -56,6 +57,20 @@ def _damping_choice(text: str | None):
     return check_number("--damping", value, "N s/m", nonnegative=True, limits=RANGES["damping"])
 
 
+def _law_on_sensors(law, args, params):
+    """``law`` on ``--sensors`` (with ``--estimator``), checked before anything is
+    compiled; fixed dampers (no ``--law``) read nothing, so ``--sensors`` needs a law."""
+    sensors, estimator = sensors_of(args)
+    law = on_sensors(law, sensors, estimator)
+    check_law(law, params)  # the defect, named
+    return law
+
+
+def _no_sensors_without_a_law(args) -> None:
+    if getattr(args, "sensors", None) is not None:
+        raise UsageError("--sensors: only with --law (fixed dampers read nothing)")
+
+
 @sized
 def cmd_stability(args, out: Output) -> tuple[dict, str]:
     """``cabctl stability``: the threshold amplitude per frequency; writes
@@ -68,10 +83,13 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
     if getattr(args, "law", None) is not None:
         if args.damping is not None:
             raise UsageError("--law and --damping: the law sets the damping; give one or the other")
-        law = parse_law(args.law)
-        check_law(law, params)  # before anything is compiled: the defect, named
-    elif getattr(args, "method", "auto") != "auto":
-        raise UsageError(f"--method {args.method}: only with --law (fixed dampers: multipliers)")
+        law = _law_on_sensors(parse_law(args.law), args, params)
+    else:
+        _no_sensors_without_a_law(args)
+        if getattr(args, "method", "auto") != "auto":
+            raise UsageError(
+                f"--method {args.method}: only with --law (fixed dampers: multipliers)"
+            )
     chart = stability_chart(
         params,
         args.pattern,
@@ -139,10 +157,10 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
             raise UsageError("--law and --damping: the law sets the damping; give one or the other")
         if args.main_only:
             raise UsageError("--law and --main-only: a closed-loop response has no branch points")
-        law = parse_law(law)
-        check_law(law, params)  # before anything is compiled: the defect, named
+        law = _law_on_sensors(parse_law(law), args, params)
         closed = {"law": law, "method": args.method, "points": args.points}
     else:
+        _no_sensors_without_a_law(args)
         given = (("--method", args.method, "auto"), ("--points", args.points, None))
         for option, value, default in given:
             if value != default:
