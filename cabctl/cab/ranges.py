@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from cabctl.core.validation import Range
 
-__all__ = ["MAX_AXIS_TILT_DEG", "RANGES", "ranges_table"]
+__all__ = ["MAX_AXIS_TILT_DEG", "RANGES", "TRUCK_RANGES", "ranges_table"]
 
 #: Physically plausible values of every parameter field: field -> Range(low, high, unit,
 #: reason, zero). Checked by CabParams, Mount and the springs; rendered by
@@ -91,10 +91,62 @@ RANGES: dict[str, Range] = {
 }
 
 
-def ranges_table() -> str:
-    """The plausible ranges of :data:`RANGES` as a Markdown table (field, range, unit, why)."""
+#: Physically plausible values of every field of a truck chassis (:mod:`cabctl.cab.truck`):
+#: field -> Range, as :data:`RANGES` for the cab. Longitudinal positions bound their magnitude.
+TRUCK_RANGES: dict[str, Range] = {
+    # axles
+    "x": Range(
+        1e-3, 20.0, "m", "an axle's position from the front axle (rear axles negative)", zero=True
+    ),
+    "track": Range(0.5, 3.5, "m", "a truck's tyre track, typically 1.8-2.1 m"),
+    "spring_track": Range(0.3, 3.0, "m", "lateral spacing of an axle's springs, about 0.9-1.3 m"),
+    "axle_mass": Range(50.0, 5000.0, "kg", "an axle with its wheels, typically 500-1500 kg"),
+    "tyre_stiffness": Range(
+        1e4,
+        1e8,
+        "N/m",
+        "a wheel side's tyres, 0.8-1 MN/m per tyre; write 0 for a rigid tyre (no wheel hop)",
+        zero=True,
+    ),
+    "tyre_damping": Range(
+        1e-6, 1e6, "N s/m", "a wheel side's tyres, about 1-3 kN s/m; write 0 for none", zero=True
+    ),
+    "suspension_stiffness": Range(
+        1e3, 1e8, "N/m", "one side of an axle's springs, typically 100-600 kN/m"
+    ),
+    "suspension_damping": Range(
+        1e-6,
+        1e7,
+        "N s/m",
+        "one side of an axle's dampers, about 5-30 kN s/m; 0 for none",
+        zero=True,
+    ),
+    "roll_stiffness": Range(
+        1e2,
+        1e8,
+        "N m/rad",
+        "an axle's anti-roll bar, typically 0.1-1 MN m/rad; 0 for none",
+        zero=True,
+    ),
+    # sprung frame
+    "frame_mass": Range(100.0, 100e3, "kg", "the sprung frame with its load, 5-30 t for a truck"),
+    "frame_inertia": Range(10.0, 5e6, "kg m^2", "the sprung frame's roll or pitch inertia"),
+    "position_x": Range(
+        1e-3, 20.0, "m", "a point's distance from the front axle along the truck", zero=True
+    ),
+    # frame modes
+    "mode_frequency": Range(0.5, 100.0, "Hz", "a frame's first torsion or bending mode, 3-15 Hz"),
+    "mode_damping": Range(1e-4, 0.5, "-", "a steel frame's modal damping, about 0.02-0.05"),
+    "modal_mass": Range(1.0, 1e6, "kg", "the generalized mass of a frame mode"),
+    "shape": Range(1e-12, 10.0, "-", "a mode-shape value at a point", zero=True),
+}
+
+
+def ranges_table(ranges: dict[str, Range] | None = None) -> str:
+    """The plausible ranges of :data:`RANGES` (or another such table, e.g.
+    :data:`TRUCK_RANGES`) as a Markdown table (field, range, unit, why)."""
     lines = ["| field | accepted | unit | why |", "|---|---|---|---|"]
-    for field, r in RANGES.items():
+    for field, r in (RANGES if ranges is None else ranges).items():
         accepted = f"{'0 or ' if r.zero else ''}{r.low:g} .. {r.high:g}"
         lines.append(f"| `{field}` | {accepted} | {r.unit} | {r.reason} |")
     return "\n".join(lines)
