@@ -416,8 +416,8 @@ class TruckParams:
             mass=750.0,
             tyre_stiffness=900e3,
             tyre_damping=1.5e3,
-            suspension_stiffness=300e3,
-            suspension_damping=15e3,
+            suspension_stiffness=450e3,
+            suspension_damping=10e3,
             track=2.05,
             spring_track=0.95,
             roll_stiffness=150e3,
@@ -430,8 +430,8 @@ class TruckParams:
                 mass=1100.0,
                 tyre_stiffness=1.8e6,
                 tyre_damping=3e3,
-                suspension_stiffness=330e3,
-                suspension_damping=14e3,
+                suspension_stiffness=450e3,
+                suspension_damping=15e3,
                 track=1.85,
                 spring_track=1.2,
                 roll_stiffness=200e3,
@@ -458,7 +458,7 @@ class TruckParams:
         bending 9.0 Hz."""
         base = cls.default()
         front, drive = base.axles[0], base.axles[1]
-        axles = (front, dataclasses.replace(drive, name="rear", x=-4.2, suspension_stiffness=380e3))
+        axles = (front, dataclasses.replace(drive, name="rear", x=-4.2, suspension_stiffness=500e3))
         return cls._uniform_frame(
             axles,
             frame_mass=11e3,

@@ -20,7 +20,7 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import AXES, MOUNT_NAMES
 from cabctl.core.validation import check_choice
-from cabctl.excitation.fields import to_spec
+from cabctl.excitation.fields import field_specs, to_spec
 
 __all__ = ["Excitation", "FrameMotion", "check_times", "inputs_out", "require_params", "wheelbase"]
 
@@ -264,8 +264,12 @@ class Excitation(ABC):
     def describe(self) -> dict:
         """JSON-ready description: ``kind``, every field, and the ``spec`` string."""
         out = {"kind": self.kind}
+        texts = {f.name: spec.text for f, spec in field_specs(type(self)) if spec.text}
         for f in dataclasses.fields(self):
-            out[f.name] = _jsonable(getattr(self, f.name))
+            value = getattr(self, f.name)
+            out[f.name] = (
+                texts[f.name](value) if f.name in texts and value is not None else _jsonable(value)
+            )
         out["duration_hint_s"] = self.duration_hint
         out["spec"] = self.to_spec()
         return out

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from cabctl.core.errors import ImplausibleValueWarning
@@ -88,11 +89,15 @@ class FieldSpec:
     spec_none: bool = False
     aliases: tuple[Alias, ...] = ()
     plausible: tuple[float, str] | None = None
+    convert: Callable | None = None
+    text: Callable | None = None
 
     def warn_if_implausible(self, owner: str, value) -> None:
         """A :class:`ImplausibleValueWarning` when ``|value|`` exceeds the plausible
         bound: a value in the wrong unit, most likely."""
         if self.plausible is None or value is None or isinstance(value, str):
+            return
+        if self.convert is not None:
             return
         bound, reason = self.plausible
         if abs(float(value)) > bound:
@@ -109,6 +114,8 @@ class FieldSpec:
         the value and the unit."""
         if value is None and self.optional:
             return None
+        if self.convert is not None:
+            return self.convert(name, value)
         if self.choices:
             return check_choice(name, value, self.choices)
         if self.seed:
@@ -150,6 +157,8 @@ def spec_field(
     spec_none: bool = False,
     aliases: tuple[Alias, ...] = (),
     plausible: tuple[float, str] | None = None,
+    convert: Callable | None = None,
+    text: Callable | None = None,
 ) -> dataclasses.Field:
     """A dataclass field with its unit, checks and spec key in the metadata.
 
@@ -181,6 +190,12 @@ def spec_field(
     plausible : (float, str), optional
         The largest plausible magnitude [``unit``] and why: a larger one is accepted
         with an :class:`ImplausibleValueWarning` (a value in another unit, most likely).
+    convert : callable, optional
+        ``convert(name, value)``: the field's value of a spec text or of what the
+        constructor was given (an object field, e.g. a truck from its name or file);
+        ParameterError if it cannot.
+    text : callable, optional
+        ``text(value)``: the spec text of such a value (the inverse of ``convert``).
 
     Returns
     -------
@@ -201,6 +216,8 @@ def spec_field(
         spec_none=spec_none,
         aliases=tuple(aliases),
         plausible=plausible,
+        convert=convert,
+        text=text,
     )
     return dataclasses.field(default=default, metadata={SPEC: spec})
 
@@ -233,7 +250,9 @@ def to_spec(excitation) -> str:
             if spec.spec_none:
                 parts.append(f"{spec.key}=none")
             continue
-        if isinstance(value, tuple):
+        if spec.text is not None:
+            text = spec.text(value)
+        elif isinstance(value, tuple):
             text = "/".join(repr(v) for v in value)
         elif isinstance(value, float):
             text = repr(value)

@@ -19,11 +19,20 @@ from typing import ClassVar
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.cab.truck import TruckParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
-from cabctl.excitation.chassis import frame_response
+from cabctl.excitation.chassis import (
+    chassis_matrices_at,
+    frame_response,
+    mount_road_offsets,
+    mount_spectra,
+    truck_of,
+    truck_text,
+)
 from cabctl.excitation.fields import PLAUSIBLE_SPEED, SPEED_KMH, check_fields, spec_field
+from cabctl.excitation.periodic import _ramp
 
 __all__ = [
     "DEFAULT_ROAD_UNIT_M",
@@ -344,6 +353,21 @@ class RoadExcitation(Excitation):
       ``lsim`` once its transient has decayed (tested). The frame velocity is the filter's
       state derivative ``j w Z``. With ``chassis_hz=None`` the frame follows the road
       directly, velocity ``v dh/dx``.
+    - **The truck** (``truck``, a :class:`~cabctl.cab.truck.TruckParams`; None, the
+      default, keeps the filter above). The frame under the mounts is the truck's chassis
+      model (:mod:`cabctl.excitation.chassis`): its wheels in the two road tracks (left
+      wheels in the left one), each axle meeting the road its ``x`` behind the front axle,
+      so the frame heaves, pitches with the axle delay, rolls, twists and bends; the
+      frame height at each mount point is computed exactly per Fourier harmonic,
+      ``Z_i = sum_w H_iw(j w_k) R_k exp(j 2 pi n_k x_w)``, the velocity ``j w_k Z_i``,
+      as for the filter. The truck's front axle starts at road position ``wheelbase`` (the
+      rearmost at 0). ``chassis_hz`` and ``chassis_damping`` then play no part; a
+      one-axle truck (:meth:`~cabctl.cab.truck.TruckParams.filter`) is that filter.
+    - **Ramp** (``ramp_s``). The frame motion is multiplied by the cosine ramp
+      ``r(t) = (1 - cos(pi t / ramp_s)) / 2`` up to ``ramp_s`` (1 after), the velocity
+      by the product rule, as a sine's ``ramp_s`` does: the frame starts at its design
+      pose at rest, where the cab starts, so a run has no start jolt; 0 is no ramp, the
+      frame starting wherever the road puts it.
     - **Between grid points** displacement and velocity come from a periodic cubic
       Hermite interpolant through the grid values and slopes (:class:`PeriodicHermite`),
       so the sampled velocity is the exact derivative of the sampled displacement and
@@ -376,6 +400,11 @@ class RoadExcitation(Excitation):
         Primary-suspension natural frequency [Hz]; None: no filter.
     chassis_damping : float
         Primary-suspension damping ratio [-], > 0.
+    truck : TruckParams, str or None
+        The truck under the cab (see The truck); text names a built-in truck (``6x4``,
+        ``4x2``, ``filter``) or a truck file ``FILE.toml``; None: the filter.
+    ramp_s : float
+        Length of the ramp-in [s], >= 0 (see Ramp).
     dx_m : float
         Road sample spacing [m] (0.05 m resolves 2 x 167 Hz at 60 km/h).
     waviness : float
@@ -401,6 +430,10 @@ class RoadExcitation(Excitation):
         "chassis_hz", "Hz", default=1.8, positive=True, optional=True, spec_none=True
     )
     chassis_damping: float = spec_field("chassis_damping", default=0.25, positive=True)
+    truck: TruckParams | None = spec_field(  # noqa: RUF009 - a frozen dataclass, or None
+        "truck", default=None, optional=True, convert=truck_of, text=truck_text
+    )
+    ramp_s: float = spec_field("ramp", "s", default=0.0, nonnegative=True)
     dx_m: float = spec_field("dx", "m", default=0.05, positive=True)
     waviness: float = spec_field("waviness", default=2.0, positive=True)
 
@@ -443,40 +476,67 @@ class RoadExcitation(Excitation):
         picks fixed, so that pieces of the horizon sample the same road (see Length)."""
         if self.length_m is not None:
             return self
-        base = wheelbase(require_params(params, "RoadExcitation"))
-        return dataclasses.replace(self, length_m=self._covering_length(base, t_end))
+        offsets = self._offsets(require_params(params, "RoadExcitation"))
+        return dataclasses.replace(self, length_m=self._covering_length(offsets.max(), t_end))
+
+    def _offsets(self, params: CabParams) -> np.ndarray:
+        """Road position of each mount's reference point at ``t = 0`` [m] (The truck)."""
+        base = wheelbase(params)
+        if self.truck is None:
+            return np.array([base, base, 0.0, 0.0])
+        return mount_road_offsets(self.truck, base)
 
     def _covering_length(self, base: float, t_max: float) -> float:
-        """Whole kilometres of road covering the trip ``wheelbase + v t_max`` [m]."""
+        """Whole kilometres of road covering the trip ``base + v t_max`` [m] (``base``: the
+        farthest starting point, the wheelbase of the mounts or the truck)."""
         trip = base + self.speed_m_s * max(float(t_max), 0.0)
         return DEFAULT_ROAD_UNIT_M * max(1, math.ceil(trip / DEFAULT_ROAD_UNIT_M))
 
     def sampling_key(self, params: CabParams | None) -> tuple:
-        """The wheelbase and the mounts' lateral positions [m]: all the motion reads of the
-        cab."""
+        """The wheelbase and the mounts' lateral positions [m] (with a truck: the mounts'
+        frame points, x and y): all the motion reads of the cab."""
         if params is None:
             return ()
+        if self.truck is not None:
+            return (wheelbase(params), *(float(v) for v in np.ravel(params.frame_points[:, :2])))
         return (wheelbase(params), *(float(y) for y in params.positions[:, 1]))
 
     def _axis_motion(self, t: np.ndarray, params: CabParams | None = None):
         """Frame motion at the times ``t`` [s]; ``params`` gives the wheelbase."""
         t = check_times(t)
-        base = wheelbase(require_params(params, "RoadExcitation"))
+        offsets = self._offsets(require_params(params, "RoadExcitation"))
         v = self.speed_m_s
-        length = self.length_m or self._covering_length(base, t.max())
-        spline = _frame_spline(self, length)
-        weights = track_weights(params.positions[:, 1], self.track_m)  # (4, 2): w_L, w_R
-        front = base + v * t
-        rear = front - base
+        length = self.length_m or self._covering_length(offsets.max(), t.max())
         d = np.empty((t.size, 4))
         dv = np.empty((t.size, 4))
-        for pair, x in ((slice(0, 2), front), (slice(2, 4), rear)):  # FL, FR; RL, RR
-            w_left, w_right = weights[pair, 0], weights[pair, 1]
-            z = spline(x)  # (n, 2): left, right track
-            d[:, pair] = z[:, :1] * w_left + z[:, 1:] * w_right
-            z = spline(x, 1)
-            dv[:, pair] = v * (z[:, :1] * w_left + z[:, 1:] * w_right)
-        filt = "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
+        if self.truck is None:
+            spline = _frame_spline(self, length)
+            weights = track_weights(params.positions[:, 1], self.track_m)  # (4, 2): w_L, w_R
+            for pair in (slice(0, 2), slice(2, 4)):  # FL, FR; RL, RR
+                x = offsets[pair.start] + v * t
+                w_left, w_right = weights[pair, 0], weights[pair, 1]
+                z = spline(x)  # (n, 2): left, right track
+                d[:, pair] = z[:, :1] * w_left + z[:, 1:] * w_right
+                z = spline(x, 1)
+                dv[:, pair] = v * (z[:, :1] * w_left + z[:, 1:] * w_right)
+            filt = (
+                "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
+            )
+        else:
+            points = tuple(map(tuple, self.truck.mount_points(params)))
+            spline = _truck_spline(self, length, points)
+            for offset in np.unique(offsets):
+                at = offsets == offset
+                x = offset + v * t
+                d[:, at] = spline(x)[:, at]
+                dv[:, at] = v * spline(x, 1)[:, at]
+            filt = f"frame on the {self.truck.name} truck"
+        if self.ramp_s > 0.0:
+            r, dr = _ramp(t, self.ramp_s)
+            dv *= r[:, None]
+            dv += dr[:, None] * d
+            d *= r[:, None]
+            filt += f", ramped in over {self.ramp_s:g} s"
         c = self.track_correlation
         tracks = f"tracks {self.track_m:g} m apart, " + (
             "isotropic" if c is None else f"correlated {c:g}"
@@ -551,3 +611,22 @@ def _frame_spline(road: RoadExcitation, length: float) -> PeriodicHermite:
         heights, road.dx_m, road.speed_m_s, road.chassis_hz, road.chassis_damping
     )
     return PeriodicHermite(road.dx_m, disp, vel / road.speed_m_s)
+
+
+@functools.lru_cache(maxsize=4)
+def _truck_spline(road: RoadExcitation, length: float, points: tuple) -> PeriodicHermite:
+    """Periodic interpolant of the frame height at the four cab-mount frame points
+    ``points`` (truck coordinates, (x, y) x 4 [m]) over the road distance of their
+    reference point (:func:`~cabctl.excitation.chassis.mount_road_offsets`); cached."""
+    left, right = road.profiles(length)
+    n_points, dx = left.height.size, road.dx_m
+    spectra = np.fft.rfft(np.column_stack([left.height, right.height]), axis=0)
+    del left, right
+    chassis = chassis_matrices_at(road.truck, points)
+    n = np.arange(spectra.shape[0]) / (n_points * dx)
+    z = mount_spectra(road.truck, chassis, spectra, n, road.speed_m_s)
+    if n_points % 2 == 0:
+        z[-1] = 0.0
+    disp = np.fft.irfft(z, n=n_points, axis=0)
+    slope = np.fft.irfft(2j * np.pi * n[:, None] * z, n=n_points, axis=0)
+    return PeriodicHermite(dx, disp, slope)

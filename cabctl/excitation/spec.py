@@ -76,6 +76,8 @@ def _convert(name: str, raw: str, key: SpecKey):
     spec = key.spec
     if spec.spec_none and raw.lower() in _NONE_WORDS:
         return None
+    if spec.convert is not None:
+        return spec.convert(name, raw)
     if spec.choices:
         return check_choice(name, raw, spec.choices)
     if spec.seed:
