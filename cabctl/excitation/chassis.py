@@ -53,6 +53,7 @@ __all__ = [
     "chassis_transfer",
     "check_truck",
     "frame_response",
+    "mount_profiles",
     "mount_road_offsets",
     "mount_spectra",
     "truck_of",
@@ -466,3 +467,44 @@ def frame_response(
         spectrum[-1] = 0.0
     velocity = np.fft.irfft(2j * np.pi * freq_hz.reshape(shape) * spectrum, n=n_points, axis=0)
     return np.fft.irfft(spectrum, n=n_points, axis=0), velocity
+
+
+def mount_profiles(
+    truck: TruckParams, chassis: ChassisMatrices, heights: np.ndarray, dx_m: float, speed_m_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state frame height and its slope at the cab mounts over a periodic road.
+
+    The road's two tracks ``heights`` (period ``N dx``) are passed at constant speed; the
+    frame height at each mount, over the road distance of its reference point
+    (:func:`mount_road_offsets`), is the inverse FFT of :func:`mount_spectra` (the Nyquist
+    harmonic of an even-length road dropped), its slope the inverse FFT of
+    ``j 2 pi n_k Z_k``: the velocity over the speed, exact on the grid.
+
+    Parameters
+    ----------
+    truck : TruckParams
+    chassis : ChassisMatrices
+        The truck's :func:`chassis_matrices` under the cab.
+    heights : ndarray, shape (N, 2)
+        Left and right road track on a uniform grid [m].
+    dx_m : float
+        Grid spacing [m].
+    speed_m_s : float
+        Vehicle speed [m/s].
+
+    Returns
+    -------
+    height, slope : ndarray, shape (N, 4)
+        Frame height [m] and its derivative over the distance [m/m], mount by mount.
+    """
+    dx = check_number("dx_m", dx_m, "m", positive=True)
+    n_points = heights.shape[0]
+    spectra = np.fft.rfft(heights, axis=0)
+    n = np.arange(spectra.shape[0]) / (n_points * dx)
+    z = mount_spectra(truck, chassis, spectra, n, speed_m_s)
+    del spectra
+    if n_points % 2 == 0:
+        z[-1] = 0.0
+    height = np.fft.irfft(z, n=n_points, axis=0)
+    z *= 2j * np.pi * n[:, None]
+    return height, np.fft.irfft(z, n=n_points, axis=0)

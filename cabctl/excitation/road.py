@@ -26,8 +26,8 @@ from cabctl.excitation.base import Excitation, check_times, require_params, whee
 from cabctl.excitation.chassis import (
     chassis_matrices_at,
     frame_response,
+    mount_profiles,
     mount_road_offsets,
-    mount_spectra,
     truck_of,
     truck_text,
 )
@@ -619,14 +619,8 @@ def _truck_spline(road: RoadExcitation, length: float, points: tuple) -> Periodi
     ``points`` (truck coordinates, (x, y) x 4 [m]) over the road distance of their
     reference point (:func:`~cabctl.excitation.chassis.mount_road_offsets`); cached."""
     left, right = road.profiles(length)
-    n_points, dx = left.height.size, road.dx_m
-    spectra = np.fft.rfft(np.column_stack([left.height, right.height]), axis=0)
+    heights = np.column_stack([left.height, right.height])
     del left, right
     chassis = chassis_matrices_at(road.truck, points)
-    n = np.arange(spectra.shape[0]) / (n_points * dx)
-    z = mount_spectra(road.truck, chassis, spectra, n, road.speed_m_s)
-    if n_points % 2 == 0:
-        z[-1] = 0.0
-    disp = np.fft.irfft(z, n=n_points, axis=0)
-    slope = np.fft.irfft(2j * np.pi * n[:, None] * z, n=n_points, axis=0)
-    return PeriodicHermite(dx, disp, slope)
+    disp, slope = mount_profiles(road.truck, chassis, heights, road.dx_m, road.speed_m_s)
+    return PeriodicHermite(road.dx_m, disp, slope)
