@@ -120,7 +120,7 @@ class ModeSet:
         rows = []
         for m in self.modes:
             shares = sorted(m.energy_fractions.items(), key=lambda kv: -kv[1])
-            part = ", ".join(f"{MOTION[k]} {v:.0%}" for k, v in shares if v >= 0.05)
+            part = ", ".join(f"{MOTION.get(k, k)} {v:.0%}" for k, v in shares if v >= 0.05)
             rows.append(
                 (m.motion, m.natural_frequency_hz, m.damped_frequency_hz, m.damping_ratio, part)
             )
