@@ -154,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=HZ",
         help="an excitation source; repeat for more (default: typical truck set)",
     )
+    p.add_argument(
+        "--truck",
+        metavar="6x4|4x2|FILE.toml",
+        help="the truck under the cab: its chassis modes (and with --speed its axle "
+        "passing frequencies) are the sources, with any --source added (default: none, "
+        "the typical truck set)",
+    )
     p.add_argument("--speed", type=float, metavar="KM/H", help="vehicle speed [km/h]")
     p.add_argument("--wavelength", type=float, metavar="M", help="road wavelength [m]")
     p.add_argument(

@@ -54,6 +54,7 @@ from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.text import Column, format_table
 from cabctl.core.validation import check_number, reject_unknown_keys
+from cabctl.linear.chassis import chassis_modes
 from cabctl.linear.models import natural_frequencies
 
 __all__ = [
@@ -65,6 +66,7 @@ __all__ = [
     "ExcitationSource",
     "RatioMatch",
     "adverse_ratios",
+    "chassis_sources",
     "check_frequencies",
     "check_sources",
     "check_tolerance",
@@ -179,6 +181,69 @@ DEFAULT_SOURCES: tuple[ExcitationSource, ...] = (
     ExcitationSource("frame_torsion", 5.5),
     ExcitationSource("frame_bending", 8.0),
 )
+
+
+#: Source name of each chassis mode motion (:func:`cabctl.linear.chassis.chassis_modes`),
+#: the names of :data:`DEFAULT_SOURCES`; an axle's modes are ``axle_hop_<axle>`` and
+#: ``axle_tramp_<axle>``, any other frame mode ``frame_<name>``.
+CHASSIS_SOURCE_NAMES = {
+    "bounce": "sprung_mass_vertical",
+    "pitch": "sprung_mass_pitch",
+    "roll": "sprung_mass_roll",
+    "torsion": "frame_torsion",
+    "bending": "frame_bending",
+}
+
+
+def chassis_sources(truck, params=None, speed_m_s: float | None = None):
+    """Table 1's excitation sources of a truck: its chassis modes, and at a speed the
+    frequencies at which its axles pass one point of the road.
+
+    Each mode of :func:`cabctl.linear.chassis.chassis_modes` is a source at its natural
+    frequency, named as in :data:`DEFAULT_SOURCES` (``sprung_mass_vertical`` for the
+    bounce mode, ``frame_torsion``, ...; :data:`CHASSIS_SOURCE_NAMES`), an axle's hop and
+    tramp ``axle_hop_<axle>`` and ``axle_tramp_<axle>``. With ``speed_m_s`` every pair of
+    axles ``d`` apart adds ``passing_<front>_<rear>`` at ``v / d``: a road feature (a
+    joint, a pothole) met by one axle is met by the other that much later, so a train of
+    them repeats at that frequency.
+
+    Parameters
+    ----------
+    truck : TruckParams
+        The truck.
+    params : CabParams, optional
+        The cab (where it sits does not change the truck's modes; default the built-in).
+    speed_m_s : float, optional
+        Vehicle speed [m/s].
+
+    Returns
+    -------
+    tuple of ExcitationSource
+        The modes by frequency, then the passing frequencies.
+    """
+    if params is None:
+        params = CabParams.default()
+    sources: list[ExcitationSource] = []
+    names: set[str] = set()
+    for mode in chassis_modes(truck, params):
+        motion = mode.motion
+        if motion.startswith(("hop_", "tramp_")):
+            name = f"axle_{motion}"
+        else:
+            name = CHASSIS_SOURCE_NAMES.get(motion, f"frame_{motion}")
+        base, k = name, 2
+        while name in names:
+            name, k = f"{base}_{k}", k + 1
+        names.add(name)
+        sources.append(ExcitationSource(name, mode.natural_frequency_hz))
+    if speed_m_s is not None:
+        v = check_number("speed_m_s", speed_m_s, "m/s", positive=True)
+        for i, front in enumerate(truck.axles):
+            for rear in truck.axles[i + 1 :]:
+                sources.append(
+                    ExcitationSource(f"passing_{front.name}_{rear.name}", v / (front.x - rear.x))
+                )
+    return tuple(sources)
 
 
 def parse_source(text: str) -> ExcitationSource:
@@ -524,11 +589,16 @@ class AdverseRatios:
 # -------------------------------------------------------------------------- functions
 def adverse_ratios(
     params: CabParams | Mapping[str, float],
-    sources: Iterable[ExcitationSource] = DEFAULT_SOURCES,
+    sources: Iterable[ExcitationSource] | None = None,
     tolerance_percent: float = 10.0,
     include_parametric: bool = True,
+    truck=None,
+    speed_m_s: float | None = None,
 ) -> AdverseRatios:
     """Find the Table 1 adverse frequency ratios that hold for a cab and its sources.
+
+    Without ``sources`` they are the truck's (:func:`chassis_sources`) when a ``truck``
+    is given, else the typical set :data:`DEFAULT_SOURCES`.
 
     Parameters
     ----------
@@ -536,12 +606,17 @@ def adverse_ratios(
         A cab (its Eq. 11 frequencies are used) or the natural frequencies
         ``{"lambda1": ..., ..., "lambda6": ...}`` [rad/s].
     sources : iterable of ExcitationSource or "NAME=HZ" text, optional
-        Excitation sources (default :data:`DEFAULT_SOURCES`).
+        Excitation sources (default: the truck's, or :data:`DEFAULT_SOURCES`).
     tolerance_percent : float, optional
         Detuning tolerance [%], in (0, 100); a relation holds when ``|delta| <= tol``.
     include_parametric : bool, optional
         Also check the parametric resonances ``2 lambda4 ≈ omega_s``,
         ``2 lambda5 ≈ omega_s`` (not in Table 1 as printed).
+    truck : TruckParams, optional
+        The truck under the cab: its chassis modes (and, with ``speed_m_s``, its axle
+        passing frequencies) are the sources unless ``sources`` is given.
+    speed_m_s : float, optional
+        Vehicle speed [m/s], for the truck's passing frequencies.
 
     Returns
     -------
@@ -555,6 +630,9 @@ def adverse_ratios(
         For bad frequencies, sources or tolerance.
     """
     lam = check_frequencies(params)
+    if sources is None:
+        cab = params if isinstance(params, CabParams) else None
+        sources = DEFAULT_SOURCES if truck is None else chassis_sources(truck, cab, speed_m_s)
     sources = check_sources(sources)
     tol = check_tolerance(tolerance_percent)
     matches = []
