@@ -47,6 +47,8 @@ EXCITATIONS = {
     "pothole half sine": Bump(-0.03, 0.5, 5.0, start_s=0.1, shape="half_sine", side="left"),
     "road chassis": RoadExcitation("D", seed=3),
     "road direct": RoadExcitation("C", seed=4, chassis_hz=None, track_correlation=0.5),
+    "road truck ramp": RoadExcitation("D", seed=3, truck="6x4", ramp_s=0.3),
+    "bump truck": Bump(0.04, 0.6, 8.0, start_s=0.2, truck="4x2"),
 }
 
 
@@ -593,6 +595,7 @@ NUMBER_KEYS = [
     ("road", "correlation", "track_correlation", "-", -0.1, "must be >= 0"),
     ("road", "chassis_hz", "chassis_hz", "Hz", 0.0, "must be positive"),
     ("road", "chassis_damping", "chassis_damping", "-", 0.0, "must be positive"),
+    ("road", "ramp", "ramp_s", "s", -1.0, "must not be negative"),
     ("road", "dx", "dx_m", "m", 0.0, "must be positive"),
     ("road", "waviness", "waviness", "-", -2.0, "must be positive"),
 ]
@@ -634,6 +637,18 @@ OTHER_KEYS = [
         -1,
         "'-1': expected a non-negative integer [-]",
         "-1: expected a non-negative integer [-]",
+    ),
+    *(
+        (
+            kind,
+            "truck",
+            "truck",
+            "8x8",
+            "8x8",
+            "'8x8': expected a built-in truck (6x4, 4x2, filter), none, or a truck file FILE.toml",
+            "'8x8': expected a built-in truck (6x4, 4x2, filter), none, or a truck file FILE.toml",
+        )
+        for kind in ("bump", "road")
     ),
     *(
         (

@@ -118,14 +118,16 @@ def parse_excitation(spec: str) -> Excitation:
       ``ramp`` [s]. Example ``chirp:amplitude=0.005,f_start=0.5,f_end=5,duration=20,law=log``.
     - ``bump`` (:class:`~cabctl.excitation.Bump`): ``height`` [m] (negative: pothole),
       ``length`` [m], ``speed`` [m/s] or ``speed_kmh`` [km/h], ``start`` [s], ``side``
-      (both, left, right), ``shape`` (cosine, half_sine).
+      (both, left, right), ``shape`` (cosine, half_sine), ``truck`` [-] (6x4, 4x2, filter, a
+      truck file FILE.toml, or none: the bump under the frame itself).
       Example ``bump:height=0.04,length=0.6,speed=8``.
     - ``road`` (:class:`~cabctl.excitation.RoadExcitation`): ``class`` (A..H), ``speed``
       [m/s] or ``speed_kmh`` [km/h], ``seed`` [-], ``length`` [m], ``track`` [m] (wheel
       track spacing, >= 0), ``correlation`` [-] (0..1, one correlation at every
       wavelength; left out: the isotropic road's coherence of tracks ``track`` apart),
-      ``chassis_hz`` [Hz] or ``none``, ``chassis_damping`` [-], ``dx`` [m], ``waviness``
-      [-]. Example ``road:class=C,speed_kmh=60,seed=1``.
+      ``chassis_hz`` [Hz] or ``none``, ``chassis_damping`` [-], ``truck`` [-] (6x4, 4x2,
+      filter, a truck file FILE.toml, or none: the ``chassis_hz`` filter), ``ramp`` [s],
+      ``dx`` [m], ``waviness`` [-]. Example ``road:class=C,speed_kmh=60,seed=1,truck=6x4``.
 
     Keys and choice values are case-insensitive. A number may carry its unit
     (``speed=60km/h``, ``amplitude=35mm``, ``ramp=500ms``; :mod:`cabctl.core.units`): it
