@@ -21,6 +21,7 @@ _EXPORTS = {
     # the cab
     "CabParams": "cabctl.cab.params",
     "Mount": "cabctl.cab.mount",
+    "TruckParams": "cabctl.cab.truck",
     "AirSpring": "cabctl.cab.springs",
     "CubicSpring": "cabctl.cab.springs",
     "LinearSpring": "cabctl.cab.springs",

@@ -53,7 +53,7 @@ def test_one_axle_truck_reproduces_the_filter_to_1e_12(hz, zeta, track):
     old = RoadExcitation("D", seed=5, chassis_hz=hz, chassis_damping=zeta, track_m=track).sample(
         t, P
     )
-    new = RoadExcitation("D", seed=5, track_m=track, truck=truck).sample(t, P)
+    new = RoadExcitation("D", seed=5, track_m=track, truck=truck, ramp_s=0.0).sample(t, P)
     for a, b in ((old.displacement, new.displacement), (old.velocity, new.velocity)):
         assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
 
@@ -369,7 +369,7 @@ def test_road_through_the_truck_delays_the_rear_axles():
     the per-harmonic sum over the wheels with each axle's phase, checked at the grid
     points against a direct sum of :func:`chassis_response` over the FFT harmonics (1e-10);
     and the spec names the truck and reads back."""
-    road = RoadExcitation("C", seed=2, length_m=100.0, track_m=0.0, truck=TRUCK)
+    road = RoadExcitation("C", seed=2, length_m=100.0, track_m=0.0, truck=TRUCK, ramp_s=0.0)
     dx, v = road.dx_m, road.speed_m_s
     t = np.arange(0, 40) * dx / v
     m = road.sample(t, P)
@@ -397,6 +397,30 @@ def test_road_ramp_starts_the_frame_at_rest_and_is_exact_after():
     after = t >= 2.0
     assert np.array_equal(a.displacement[after], b.displacement[after])
     assert np.abs(b.displacement[0]).max() > 1e-3  # the unramped road starts displaced
+
+
+def test_a_road_through_a_truck_ramps_in_by_default_and_the_filter_road_does_not():
+    assert RoadExcitation(truck="6x4").ramp_length_s == 2.0
+    assert RoadExcitation().ramp_length_s == 0.0
+    assert RoadExcitation(truck="6x4", ramp_s=0.5).ramp_length_s == 0.5
+
+
+@pytest.mark.parametrize("truck", ["6x4", "4x2"])
+def test_no_start_jolt_the_first_second_stroke_is_bounded_by_the_steady_ones(truck):
+    """A class C road at 60 km/h through the truck, 12 s, three seeds: the largest mount
+    stroke of the first second is below the largest of the steady part (after the 2 s
+    ramp and a second of settling); measured 4-11 mm against 46-55 mm over 30 s. Without
+    the ramp the frame starts up to 28 mm off the cab's design pose (seed 3, 6x4)."""
+    import cabctl
+
+    names = [f"stroke_{m}" for m in ("front_left", "front_right", "rear_left", "rear_right")]
+    for seed in (1, 2, 3):
+        run = cabctl.simulate(P, RoadExcitation("C", seed=seed, truck=truck), t_end=12.0)
+        stroke = np.abs(np.column_stack([run.outputs[n] for n in names])).max(axis=1)
+        assert stroke[0] == 0.0
+        assert stroke[run.t <= 1.0].max() < stroke[run.t >= 3.0].max()
+    unramped = RoadExcitation("C", seed=3, truck=truck, ramp_s=0.0).sample([0.0], P)
+    assert np.abs(unramped.displacement).max() > 0.01
 
 
 def test_bump_through_the_truck_arrives_axle_by_axle_and_settles():

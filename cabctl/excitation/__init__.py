@@ -27,9 +27,11 @@ Kinds
     ``wheelbase / speed`` after the front mounts.
 :class:`RoadExcitation`
     ISO 8608 random road (classes A-H), two wheel tracks with the coherence of an
-    isotropic road (:func:`isotropic_coherence`), the frame rigid between them, rear
-    mounts delayed, filtered by the truck's primary suspension (see its docstring for the
-    modelling choices).
+    isotropic road (:func:`isotropic_coherence`), through the truck's chassis model
+    (``truck=``, :class:`~cabctl.cab.truck.TruckParams`: the axles at their positions,
+    frame pitch, roll, torsion and bending) or, by default, a primary-suspension filter
+    per track with the frame rigid between them and the rear mounts delayed (see its
+    docstring for the modelling choices).
 
 :func:`parse_excitation` turns a command-line string (``"sine:amplitude=0.005,
 frequency=1.0,pattern=torsion"``) into one of these; ``exc.to_spec()`` is its inverse.
@@ -59,7 +61,8 @@ Modules
 :mod:`~cabctl.excitation.road`
     ISO 8608 PSD, profile generator and :class:`RoadExcitation`.
 :mod:`~cabctl.excitation.chassis`
-    The truck's primary-suspension filter from road to frame.
+    The truck's chassis model from the road to the frame under the cab, and the
+    primary-suspension filter.
 :mod:`~cabctl.excitation.spec`
     :func:`parse_excitation`; its inverse is :func:`~cabctl.excitation.fields.to_spec`.
 """
@@ -73,6 +76,12 @@ _EXPORTS = {
     "MIN_SPATIAL_FREQUENCY": "cabctl.excitation.road",
     "REFERENCE_SPATIAL_FREQUENCY": "cabctl.excitation.road",
     "ROAD_CLASSES": "cabctl.excitation.road",
+    "TRUCK_NAMES": "cabctl.excitation.chassis",
+    "TRUCK_RAMP_S": "cabctl.excitation.road",
+    "ChassisMatrices": "cabctl.excitation.chassis",
+    "chassis_matrices": "cabctl.excitation.chassis",
+    "chassis_response": "cabctl.excitation.chassis",
+    "truck_of": "cabctl.excitation.chassis",
     "Bump": "cabctl.excitation.bump",
     "Chirp": "cabctl.excitation.periodic",
     "Excitation": "cabctl.excitation.base",

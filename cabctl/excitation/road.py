@@ -40,6 +40,7 @@ __all__ = [
     "MIN_SPATIAL_FREQUENCY",
     "REFERENCE_SPATIAL_FREQUENCY",
     "ROAD_CLASSES",
+    "TRUCK_RAMP_S",
     "PeriodicHermite",
     "RoadExcitation",
     "RoadProfile",
@@ -63,6 +64,10 @@ MIN_SPATIAL_FREQUENCY = 0.011
 #: Default wheel-track spacing [m]: the lateral distance between the left and right wheel
 #: paths of a heavy truck (track widths of steer and drive axles are about 1.9 .. 2.1 m).
 DEFAULT_TRACK_M = 2.0
+
+#: Ramp-in [s] of a road through a truck unless ``ramp_s`` says otherwise: about 1.5
+#: periods of the cab's lowest (roll) mode, so the cab settles onto the moving frame.
+TRUCK_RAMP_S = 2.0
 
 #: Unit [m] to which the default road length is rounded up (see RoadExcitation).
 DEFAULT_ROAD_UNIT_M = 1000.0
@@ -367,7 +372,9 @@ class RoadExcitation(Excitation):
       ``r(t) = (1 - cos(pi t / ramp_s)) / 2`` up to ``ramp_s`` (1 after), the velocity
       by the product rule, as a sine's ``ramp_s`` does: the frame starts at its design
       pose at rest, where the cab starts, so a run has no start jolt; 0 is no ramp, the
-      frame starting wherever the road puts it.
+      frame starting wherever the road puts it. None (the default) is
+      :data:`TRUCK_RAMP_S` = 2 s through a truck and 0 through the filter, whose runs
+      stay those of earlier versions.
     - **Between grid points** displacement and velocity come from a periodic cubic
       Hermite interpolant through the grid values and slopes (:class:`PeriodicHermite`),
       so the sampled velocity is the exact derivative of the sampled displacement and
@@ -403,8 +410,8 @@ class RoadExcitation(Excitation):
     truck : TruckParams, str or None
         The truck under the cab (see The truck); text names a built-in truck (``6x4``,
         ``4x2``, ``filter``) or a truck file ``FILE.toml``; None: the filter.
-    ramp_s : float
-        Length of the ramp-in [s], >= 0 (see Ramp).
+    ramp_s : float or None
+        Length of the ramp-in [s], >= 0; None: 2 s with a truck, 0 without (see Ramp).
     dx_m : float
         Road sample spacing [m] (0.05 m resolves 2 x 167 Hz at 60 km/h).
     waviness : float
@@ -433,7 +440,7 @@ class RoadExcitation(Excitation):
     truck: TruckParams | None = spec_field(  # noqa: RUF009 - a frozen dataclass, or None
         "truck", default=None, optional=True, convert=truck_of, text=truck_text
     )
-    ramp_s: float = spec_field("ramp", "s", default=0.0, nonnegative=True)
+    ramp_s: float | None = spec_field("ramp", "s", default=None, nonnegative=True, optional=True)
     dx_m: float = spec_field("dx", "m", default=0.05, positive=True)
     waviness: float = spec_field("waviness", default=2.0, positive=True)
 
@@ -443,6 +450,14 @@ class RoadExcitation(Excitation):
         check_fields(self)
         if self.seed is None:  # drawn once, then kept: samples repeat
             object.__setattr__(self, "seed", int(np.random.SeedSequence().entropy))
+
+    @property
+    def ramp_length_s(self) -> float:
+        """The ramp-in length in effect [s]: ``ramp_s``, or when None :data:`TRUCK_RAMP_S`
+        with a truck and 0 without one (the road of earlier versions, unchanged)."""
+        if self.ramp_s is not None:
+            return self.ramp_s
+        return TRUCK_RAMP_S if self.truck is not None else 0.0
 
     @property
     def duration_hint(self) -> float | None:
@@ -531,12 +546,13 @@ class RoadExcitation(Excitation):
                 d[:, at] = spline(x)[:, at]
                 dv[:, at] = v * spline(x, 1)[:, at]
             filt = f"frame on the {self.truck.name} truck"
-        if self.ramp_s > 0.0:
-            r, dr = _ramp(t, self.ramp_s)
+        ramp_s = self.ramp_length_s
+        if ramp_s > 0.0:
+            r, dr = _ramp(t, ramp_s)
             dv *= r[:, None]
             dv += dr[:, None] * d
             d *= r[:, None]
-            filt += f", ramped in over {self.ramp_s:g} s"
+            filt += f", ramped in over {ramp_s:g} s"
         c = self.track_correlation
         tracks = f"tracks {self.track_m:g} m apart, " + (
             "isotropic" if c is None else f"correlated {c:g}"

@@ -5,7 +5,8 @@ and what is read off them.
 small-motion model of any layout with the preload), :mod:`~cabctl.linear.modes` (coupled
 modes), :mod:`~cabctl.linear.ratios` and :mod:`~cabctl.linear.adverse_map` (Table 1's
 adverse frequency ratios), :mod:`~cabctl.linear.response` (frame-to-seat transmissibility,
-Bode) and :mod:`~cabctl.linear.locus` (poles versus damping).
+Bode), :mod:`~cabctl.linear.locus` (poles versus damping) and :mod:`~cabctl.linear.chassis`
+(the truck chassis: road to the frame under the cab).
 """
 
 from cabctl.core.lazy import lazy_exports
@@ -17,6 +18,11 @@ _EXPORTS = {
     "DampingLocus": "cabctl.linear.locus",
     "ExcitationSource": "cabctl.linear.ratios",
     "Mode": "cabctl.linear.modes",
+    "RoadTransmissibility": "cabctl.linear.chassis",
+    "chassis_modes": "cabctl.linear.chassis",
+    "chassis_sources": "cabctl.linear.ratios",
+    "chassis_state_space": "cabctl.linear.chassis",
+    "road_transmissibility": "cabctl.linear.chassis",
     "ModeSet": "cabctl.linear.modes",
     "SecondOrderModel": "cabctl.linear.models",
     "Transmissibility": "cabctl.linear.response",
