@@ -417,7 +417,7 @@ def test_no_start_jolt_the_first_second_stroke_is_bounded_by_the_steady_ones(tru
     for seed in (1, 2, 3):
         run = cabctl.simulate(P, RoadExcitation("C", seed=seed, truck=truck), t_end=12.0)
         stroke = np.abs(np.column_stack([run.outputs[n] for n in names])).max(axis=1)
-        assert stroke[0] == 0.0
+        assert stroke[0] < 1e-12  # the cab at its design pose on the frame at rest
         assert stroke[run.t <= 1.0].max() < stroke[run.t >= 3.0].max()
     unramped = RoadExcitation("C", seed=3, truck=truck, ramp_s=0.0).sample([0.0], P)
     assert np.abs(unramped.displacement).max() > 0.01
