@@ -341,7 +341,8 @@ def test_periodic_road_through_the_truck_is_the_steady_state_of_a_time_simulatio
         return 0.01 * np.cos(2 * np.pi * s / 25.0 + 1.0) + 0.003 * np.cos(2 * np.pi * s / 10.0)
 
     ch = chassis_matrices(TRUCK, P)
-    height, slope = mount_profiles(TRUCK, ch, np.column_stack([left(x), right(x)]), L / N, v)
+    points = tuple(map(tuple, TRUCK.mount_points(P)))
+    height, slope = mount_profiles(TRUCK, points, np.column_stack([left(x), right(x)]), L / N, v)
     t = np.arange(0.0, 90.0, 5e-4)
     p_front = TRUCK.wheelbase + v * t
     u = np.array(

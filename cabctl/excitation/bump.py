@@ -194,5 +194,5 @@ def _bump_response(bump: Bump, points: tuple, start_offset: float) -> PeriodicHe
     h = np.where(on, h, 0.0)
     side = MOUNT_SIDES[bump.side]
     heights = np.column_stack([side[0] * h, side[1] * h])
-    height, slope = mount_profiles(truck, chassis, heights, dx, bump.speed_m_s)
+    height, slope = mount_profiles(truck, points, heights, dx, bump.speed_m_s)
     return PeriodicHermite(dx, height, slope)

@@ -56,6 +56,7 @@ __all__ = [
     "mount_profiles",
     "mount_road_offsets",
     "mount_spectra",
+    "track_transfer",
     "truck_of",
     "truck_text",
 ]
@@ -375,18 +376,54 @@ def mount_spectra(
         distance [m].
     """
     chassis = params if isinstance(params, ChassisMatrices) else chassis_matrices(truck, params)
+    transfer = track_transfer(truck, chassis, spatial_frequency, speed_m_s)
+    return np.einsum("kis,ks->ki", transfer, spectra)
+
+
+def track_transfer(
+    truck: TruckParams, chassis: ChassisMatrices, spatial_frequency, speed_m_s: float
+) -> np.ndarray:
+    """Frame height at each cab mount per harmonic of the left and of the right road track.
+
+    ``G_i,track(n_k) = sum_(wheels in the track) H_i,wheel(j 2 pi v n_k)
+    exp(j 2 pi n_k x_wheel)`` (:func:`mount_spectra`; no phase with one axle), from the
+    modal form of the state space (:func:`_modal_form`).
+
+    Returns
+    -------
+    ndarray of complex, shape (N, 4, 2)
+        ``G`` [-], mount by mount, left then right track.
+    """
     n = np.asarray(spatial_frequency, dtype=float)
     speed = check_number("speed_m_s", speed_m_s, "m/s", positive=True)
-    out = np.zeros((n.size, len(MOUNT_NAMES)), dtype=complex)
+    left_modes, poles, right_modes = _modal_form(chassis)
+    out = np.empty((n.size, len(MOUNT_NAMES), 2), dtype=complex)
     one_axle = len(truck.axles) == 1
     for start in range(0, n.size, _CHUNK):
         part = slice(start, start + _CHUNK)
-        h = chassis_response(chassis, speed * n[part])  # (m, 4, w)
-        inputs = spectra[part][:, chassis.wheel_side]  # (m, w)
+        phase = np.ones((n[part].size, len(chassis.wheels)), dtype=complex)
         if not one_axle:
-            inputs = inputs * np.exp(2j * np.pi * n[part, None] * chassis.wheel_x[None, :])
-        out[part] = np.einsum("miw,mw->mi", h, inputs)
+            phase = np.exp(2j * np.pi * n[part, None] * chassis.wheel_x[None, :])
+        gain = 1.0 / (2j * np.pi * speed * n[part, None] - poles)
+        for side in range(2):
+            inputs = np.where(chassis.wheel_side == side, phase, 0.0)
+            out[part, :, side] = ((inputs @ right_modes.T) * gain) @ left_modes.T
     return out
+
+
+def _modal_form(chassis: ChassisMatrices):
+    """``(C V, lambda, V^-1 B)`` of the state space ``x = (q, q' - M^-1 D_r r)``: the
+    displacement response ``H(s) = C V diag(1 / (s - lambda)) V^-1 B``, one division per
+    mode and harmonic instead of a solve (the chassis's modes are distinct and damped, the
+    eigenvector matrix well conditioned: the same to ~1e-13 as :func:`chassis_response`,
+    tested)."""
+    Minv = np.linalg.inv(chassis.mass)
+    E = Minv @ chassis.road_damping
+    A = chassis.state_matrix()
+    B = np.vstack([E, Minv @ (chassis.road_stiffness - chassis.damping @ E)])
+    poles, V = np.linalg.eig(A)
+    C = np.hstack([chassis.mount_map, np.zeros_like(chassis.mount_map)])
+    return C @ V, poles, np.linalg.solve(V, B)
 
 
 def chassis_transfer(frequency_hz, chassis_hz: float, chassis_damping: float) -> np.ndarray:
@@ -470,7 +507,7 @@ def frame_response(
 
 
 def mount_profiles(
-    truck: TruckParams, chassis: ChassisMatrices, heights: np.ndarray, dx_m: float, speed_m_s: float
+    truck: TruckParams, points: tuple, heights: np.ndarray, dx_m: float, speed_m_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Steady-state frame height and its slope at the cab mounts over a periodic road.
 
@@ -483,8 +520,9 @@ def mount_profiles(
     Parameters
     ----------
     truck : TruckParams
-    chassis : ChassisMatrices
-        The truck's :func:`chassis_matrices` under the cab.
+    points : tuple
+        The cab-mount frame points, four ``(x, y)`` in truck coordinates [m]
+        (:meth:`~cabctl.cab.truck.TruckParams.mount_points`).
     heights : ndarray, shape (N, 2)
         Left and right road track on a uniform grid [m].
     dx_m : float
@@ -498,13 +536,26 @@ def mount_profiles(
         Frame height [m] and its derivative over the distance [m/m], mount by mount.
     """
     dx = check_number("dx_m", dx_m, "m", positive=True)
+    speed = check_number("speed_m_s", speed_m_s, "m/s", positive=True)
     n_points = heights.shape[0]
     spectra = np.fft.rfft(heights, axis=0)
     n = np.arange(spectra.shape[0]) / (n_points * dx)
-    z = mount_spectra(truck, chassis, spectra, n, speed_m_s)
+    z = np.einsum("kis,ks->ki", _grid_transfer(truck, points, speed, n_points, dx), spectra)
     del spectra
     if n_points % 2 == 0:
         z[-1] = 0.0
     height = np.fft.irfft(z, n=n_points, axis=0)
     z *= 2j * np.pi * n[:, None]
     return height, np.fft.irfft(z, n=n_points, axis=0)
+
+
+@functools.lru_cache(maxsize=2)
+def _grid_transfer(
+    truck: TruckParams, points: tuple, speed: float, n_points: int, dx: float
+) -> np.ndarray:
+    """:func:`track_transfer` on the harmonics of an ``n_points`` road of spacing ``dx``;
+    cached, since a sweep over road seeds at one speed shares it."""
+    n = np.arange(n_points // 2 + 1) / (n_points * dx)
+    out = track_transfer(truck, chassis_matrices_at(truck, points), n, speed)
+    out.setflags(write=False)
+    return out

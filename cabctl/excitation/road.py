@@ -24,7 +24,6 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.validation import check_choice, check_number
 from cabctl.excitation.base import Excitation, check_times, require_params, wheelbase
 from cabctl.excitation.chassis import (
-    chassis_matrices_at,
     frame_response,
     mount_profiles,
     mount_road_offsets,
@@ -542,9 +541,9 @@ class RoadExcitation(Excitation):
             spline = _truck_spline(self, length, points)
             for offset in np.unique(offsets):
                 at = offsets == offset
-                x = offset + v * t
-                d[:, at] = spline(x)[:, at]
-                dv[:, at] = v * spline(x, 1)[:, at]
+                z, slope = spline(offset + v * t, (0, 1))
+                d[:, at] = z[:, at]
+                dv[:, at] = v * slope[:, at]
             filt = f"frame on the {self.truck.name} truck"
         ramp_s = self.ramp_length_s
         if ramp_s > 0.0:
@@ -588,9 +587,9 @@ class PeriodicHermite:
         for array in (self.values, self.slopes):
             array.setflags(write=False)
 
-    def __call__(self, x, nu: int = 0) -> np.ndarray:
+    def __call__(self, x, nu: int | tuple = 0):
         """The interpolant (``nu = 0``) or its derivative (``nu = 1``) at ``x`` [m],
-        shape ``x.shape + (m,)``.
+        shape ``x.shape + (m,)``; ``nu = (0, 1)``: both, from one cell look-up.
 
         As ``PPoly``: the cubic in the offset ``t`` [m] from the cell's left point,
         ``y0 + m0 t + c2 t^2 + c3 t^3``, so no precision is lost to a large ``x``.
@@ -611,7 +610,9 @@ class PeriodicHermite:
         c3 = (m0 + m1 - 2 * secant) / (h * h)
         if nu == 0:
             return y0 + t * (m0 + t * (c2 + t * c3))
-        return m0 + t * (2 * c2 + 3 * c3 * t)
+        if nu == 1:
+            return m0 + t * (2 * c2 + 3 * c3 * t)
+        return y0 + t * (m0 + t * (c2 + t * c3)), m0 + t * (2 * c2 + 3 * c3 * t)
 
 
 @functools.lru_cache(maxsize=4)
@@ -637,6 +638,5 @@ def _truck_spline(road: RoadExcitation, length: float, points: tuple) -> Periodi
     left, right = road.profiles(length)
     heights = np.column_stack([left.height, right.height])
     del left, right
-    chassis = chassis_matrices_at(road.truck, points)
-    disp, slope = mount_profiles(road.truck, chassis, heights, road.dx_m, road.speed_m_s)
+    disp, slope = mount_profiles(road.truck, points, heights, road.dx_m, road.speed_m_s)
     return PeriodicHermite(road.dx_m, disp, slope)
