@@ -46,3 +46,4 @@ clean:
 bench: $(STAMP)
 	$(BIN)/python studies/benchmark_engine.py --out out/benchmark
 	$(BIN)/python studies/benchmark_sweep.py --out out/benchmark
+	$(BIN)/python studies/truck_chassis.py --out out/truck_chassis

@@ -179,6 +179,25 @@ def check_estimation(out: Path) -> None:
     assert cases["kalman_tracks/C/60"]["worst"] < cases["kalman_points/C/60"]["worst"]
 
 
+def check_truck_chassis(out: Path) -> None:
+    """The road through a truck starts without a jolt: on every seed the first second's
+    largest stroke is below the rest's; the filter case is today's road (its spec has no
+    truck) and the modes are the library's."""
+    from cabctl import CabParams
+    from cabctl.cab.truck import TruckParams
+    from cabctl.linear.chassis import chassis_modes
+
+    summary = json.loads((out / "truck_chassis.json").read_text())
+    for name in ("6x4", "4x2"):
+        for r in summary["results"][name].values():
+            assert r["stroke_first_second_mm"] < r["stroke_after_3s_mm"]
+            assert "truck=" in r["road"]
+    assert all("truck=" not in r["road"] for r in summary["results"]["filter"].values())
+    bounce = chassis_modes(TruckParams.default(), CabParams.default()).by_motion("bounce")
+    assert summary["modes_hz"]["6x4"]["bounce"] == bounce.natural_frequency_hz
+    assert (out / "truck_transmissibility.png").exists()
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -188,6 +207,7 @@ CHECKS = {
     "reference_laws": check_reference_laws,
     "road_coherence": check_road_coherence,
     "estimation": check_estimation,
+    "truck_chassis": check_truck_chassis,
 }
 
 

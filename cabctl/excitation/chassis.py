@@ -397,17 +397,24 @@ def track_transfer(
     n = np.asarray(spatial_frequency, dtype=float)
     speed = check_number("speed_m_s", speed_m_s, "m/s", positive=True)
     left_modes, poles, right_modes = _modal_form(chassis)
+    n_modes = poles.size
+    # the wheels of one track, one per axle, axle by axle: (modes, 2 * axles) -> (axles, 2 modes)
+    sides = [np.flatnonzero(chassis.wheel_side == side) for side in range(2)]
+    per_axle = np.hstack([right_modes[:, w].T for w in sides])  # (axles, 2 * modes)
+    axle_x = chassis.wheel_x[sides[0]]
     out = np.empty((n.size, len(MOUNT_NAMES), 2), dtype=complex)
     one_axle = len(truck.axles) == 1
     for start in range(0, n.size, _CHUNK):
         part = slice(start, start + _CHUNK)
-        phase = np.ones((n[part].size, len(chassis.wheels)), dtype=complex)
-        if not one_axle:
-            phase = np.exp(2j * np.pi * n[part, None] * chassis.wheel_x[None, :])
-        gain = 1.0 / (2j * np.pi * speed * n[part, None] - poles)
-        for side in range(2):
-            inputs = np.where(chassis.wheel_side == side, phase, 0.0)
-            out[part, :, side] = ((inputs @ right_modes.T) * gain) @ left_modes.T
+        m = n[part].size
+        if one_axle:
+            modal = np.broadcast_to(per_axle, (m, 2 * n_modes)).copy()
+        else:
+            modal = np.exp(2j * np.pi * n[part, None] * axle_x[None, :]) @ per_axle
+        gain = 1.0 / (2j * np.pi * speed * n[part, None] - poles)  # (m, modes)
+        modal = modal.reshape(m, 2, n_modes)
+        modal *= gain[:, None, :]
+        out[part] = np.swapaxes(modal @ left_modes.T, 1, 2)  # (m, 4, 2)
     return out
 
 
