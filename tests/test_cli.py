@@ -119,6 +119,18 @@ def test_ratios_with_sources_and_speed():
     assert "matches" in doc
 
 
+def test_ratios_takes_its_sources_from_a_truck():
+    """``--truck`` replaces the typical sources with the truck's chassis modes, ``--speed``
+    alone adds its axle passing frequencies (``v / spacing``)."""
+    res = run("ratios", "--json", "--truck", "6x4", "--speed", "60")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["truck"] == "6x4"
+    sources = {s["name"]: s["frequency_hz"] for s in doc["sources"]}
+    assert "frame_torsion" in sources and sources["frame_torsion"] != 5.5
+    assert sources["passing_front_rear1"] == pytest.approx(60 / 3.6 / 3.8)
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -130,6 +142,8 @@ def test_ratios_with_sources_and_speed():
         (["locus", "--steps", "1"], "steps = 1"),
         (["ratios", "--source", "torsion:5"], "torsion:5"),
         (["ratios", "--speed", "60"], "--speed and --wavelength go together"),
+        (["ratios", "--truck", "8x8"], "--truck = '8x8': expected a built-in truck"),
+        (["simulate", "--excitation", "road:truck=8x8"], "road.truck = '8x8'"),
     ],
 )
 @pytest.mark.slow
