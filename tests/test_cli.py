@@ -119,6 +119,19 @@ def test_ratios_with_sources_and_speed():
     assert "matches" in doc
 
 
+def test_modes_and_bode_take_a_truck(tmp_path):
+    res = run("modes", "--json", "--truck", "4x2")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["truck"] == "4x2"
+    assert {m["motion"] for m in doc["chassis_modes"]} >= {"bounce", "torsion", "hop_rear"}
+    res = run("bode", "--json", "--truck", "6x4", "--speed", "80", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["truck"]["speed_m_s"] == pytest.approx(80 / 3.6)
+    assert (tmp_path / "truck_transmissibility.png").exists()
+
+
 def test_ratios_takes_its_sources_from_a_truck():
     """``--truck`` replaces the typical sources with the truck's chassis modes, ``--speed``
     alone adds its axle passing frequencies (``v / spacing``)."""
@@ -143,6 +156,7 @@ def test_ratios_takes_its_sources_from_a_truck():
         (["ratios", "--source", "torsion:5"], "torsion:5"),
         (["ratios", "--speed", "60"], "--speed and --wavelength go together"),
         (["ratios", "--truck", "8x8"], "--truck = '8x8': expected a built-in truck"),
+        (["bode", "--speed", "60"], "--speed is the truck's: give --truck with it"),
         (["simulate", "--excitation", "road:truck=8x8"], "road.truck = '8x8'"),
     ],
 )

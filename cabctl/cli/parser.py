@@ -146,6 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--template", action="store_true", help="print an annotated template")
 
     p = sub.add_parser("modes", parents=[common, model], help="natural frequencies and modes")
+    p.add_argument(
+        "--truck",
+        metavar="6x4|4x2|FILE.toml",
+        help="also the modes of the chassis of this truck under the cab",
+    )
 
     p = sub.add_parser("ratios", parents=[common], help="adverse frequency ratios (Table 1)")
     p.add_argument(
@@ -183,6 +188,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bode", parents=[common, model], help="frame-to-seat transmissibility")
     p.add_argument("--fmin", type=float, default=0.1, help="start frequency [Hz]")
     p.add_argument("--fmax", type=float, default=30.0, help="end frequency [Hz]")
+    p.add_argument(
+        "--truck",
+        metavar="6x4|4x2|FILE.toml",
+        help="also the road-to-cab-mount transmissibility of this truck at --speed "
+        "(truck_transmissibility.png)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        metavar="KM/H",
+        help="with --truck: vehicle speed [km/h] (default 60)",
+    )
 
     p = sub.add_parser("poles", parents=[common], help="pole map of both linear models")
 

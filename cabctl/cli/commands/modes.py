@@ -7,6 +7,8 @@ import numpy as np
 from cabctl.cli.commands._common import load_params
 from cabctl.cli.document import dumps
 from cabctl.cli.output import Output
+from cabctl.excitation.chassis import truck_of
+from cabctl.linear.chassis import chassis_modes
 from cabctl.linear.models import natural_frequencies
 from cabctl.linear.modes import coupled_modes
 
@@ -27,5 +29,11 @@ def cmd_modes(args, out: Output) -> tuple[dict, str]:
     lines = ["natural frequencies, Eq. 11:"]
     lines += [f"  {k} = {v:8.3f} rad/s = {v / (2 * np.pi):6.3f} Hz" for k, v in lam.items()]
     lines += ["", ms.table()]
+    truck = truck_of("--truck", args.truck) if args.truck else None
+    if truck is not None:
+        chassis = chassis_modes(truck, params)
+        doc["truck"] = truck.name
+        doc["chassis_modes"] = chassis.to_dict()
+        lines += ["", chassis.table()]
     out.text("modes.json", dumps(doc))
     return doc, "\n".join(lines)
