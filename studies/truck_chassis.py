@@ -53,19 +53,25 @@ def case_metrics(params: CabParams, truck, seed: int, t_end: float) -> dict:
 
 
 def timing(params: CabParams, repeats: int, t_end: float) -> dict:
-    """Median wall time of a road run [s] per case; the trucks with their per-harmonic
-    transfer cached (``warm``: a second seed at one speed) and computed (``cold``)."""
+    """Median wall time of a road run [s] per case, each on a road of its own seed: the
+    filter; a truck computing its per-harmonic transfer (``cold``, the first road at a
+    speed) and one reusing it (``warm``, a further seed at that speed)."""
+    from cabctl.excitation import road as road_module
+
     simulate(params, RoadExcitation("C", seed=99), t_end=1.0)  # the compiled library
-    times: dict[str, list[float]] = {"filter": [], "6x4 warm": [], "6x4 cold": []}
+    times: dict[str, list[float]] = {"filter": [], "6x4 cold": [], "6x4 warm": []}
     for rep in range(repeats):
-        for name in times:
-            if name.endswith("cold"):
+        for k, name in enumerate(times):
+            if name == "6x4 cold":
                 chassis_module._grid_transfer.cache_clear()
             truck = None if name == "filter" else "6x4"
-            road = RoadExcitation("C", speed_m_s=SPEED_M_S, seed=200 + rep, truck=truck)
+            seed = 200 + 3 * rep + k
+            road = RoadExcitation("C", speed_m_s=SPEED_M_S, seed=seed, truck=truck)
             start = time.perf_counter()
             simulate(params, road, t_end=t_end)
             times[name].append(time.perf_counter() - start)
+            road_module._frame_spline.cache_clear()
+            road_module._truck_spline.cache_clear()
     median = {k: float(np.median(v)) for k, v in times.items()}
     return {
         "t_end_s": t_end,
