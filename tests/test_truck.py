@@ -212,3 +212,13 @@ def test_frame_mode_shapes_are_refused_for_a_one_axle_truck():
     mode = FrameMode("torsion", 5.0, 0.03, 100.0, ((1.0, -1.0),), (1.0, -1.0, 1.0, -1.0))
     with pytest.raises(ParameterError, match="one-axle truck"):
         dataclasses.replace(f, modes=(mode,))
+
+
+def test_built_in_trucks_take_their_mode_shapes_at_a_given_cabs_mounts():
+    cab = CabParams.symmetric(x0=0.7)
+    truck = TruckParams.default(cab)
+    points = truck.mount_points(cab)
+    bending = truck.modes[1]
+    assert bending.mount_shapes == pytest.approx(uniform_bending_shape(points[:, 0], 1.4, 8.6))
+    assert truck.modes[0].axle_shapes == TruckParams.default().modes[0].axle_shapes
+    assert TruckParams.two_axle(CabParams.default()) == TruckParams.two_axle()

@@ -399,7 +399,7 @@ class TruckParams:
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def default(cls) -> TruckParams:
+    def default(cls, cab: CabParams | None = None) -> TruckParams:
         """The built-in 6x4 heavy rigid truck under the default cab (``docs/truck-chassis.md``
         lists the values and their sources).
 
@@ -408,7 +408,8 @@ class TruckParams:
         frame from 1.4 m ahead of the front axle; first frame torsion 5.0 Hz and first
         vertical bending 8.5 Hz, 3 % damped, with the shapes of a uniform free-free frame
         (:func:`uniform_torsion_shape`, :func:`uniform_bending_shape`) at the default cab's
-        mount points (cab centre of mass 0.2 m ahead of the front axle).
+        mount points (cab centre of mass 0.2 m ahead of the front axle), or at those of
+        ``cab`` when given (a cab whose mounts sit elsewhere on the frame).
         """
         front = Axle(
             name="front",
@@ -449,13 +450,14 @@ class TruckParams:
             bending_hz=8.5,
             modal_damping=0.03,
             name="6x4",
+            cab=cab,
         )
 
     @classmethod
-    def two_axle(cls) -> TruckParams:
+    def two_axle(cls, cab: CabParams | None = None) -> TruckParams:
         """A 4x2 heavy rigid truck: the default truck's front axle and one drive axle 4.2 m
         behind it, 11 t of sprung frame and load on a 7.2 m frame, torsion 5.5 Hz and
-        bending 9.0 Hz."""
+        bending 9.0 Hz; the mode shapes at the default cab's mount points, or ``cab``'s."""
         base = cls.default()
         front, drive = base.axles[0], base.axles[1]
         axles = (front, dataclasses.replace(drive, name="rear", x=-4.2, suspension_stiffness=500e3))
@@ -470,6 +472,7 @@ class TruckParams:
             bending_hz=9.0,
             modal_damping=0.03,
             name="4x2",
+            cab=cab,
         )
 
     @classmethod
@@ -527,12 +530,13 @@ class TruckParams:
         bending_hz,
         modal_damping,
         name,
+        cab=None,
     ) -> TruckParams:
         """A truck whose sprung mass is spread evenly along a frame ``length`` long from
         ``front_x``: centre of mass at its middle, pitch inertia ``m L^2 / 12``, and the
         uniform free-free torsion and bending shapes at the default cab's mount points
         and at the spring seats (torsion normalised 1 at the front end, 0.5 m left)."""
-        points = np.array(CabParams.default().frame_points[:, :2])
+        points = np.array((CabParams.default() if cab is None else cab).frame_points[:, :2])
         points[:, 0] += cab_x
         roll = frame_mass * frame_roll_radius**2
         ref_y = 0.5
