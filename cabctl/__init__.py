@@ -48,6 +48,8 @@ _EXPORTS = {
     "RunSettings": "cabctl.sim.settings",
     "simulate": "cabctl.sim.simulation",
     "SimulationResult": "cabctl.sim.result",
+    "classify": "cabctl.sim.classify",
+    "OscillationThresholds": "cabctl.core.oscillation",
     "sweep": "cabctl.sim.batch",
     "SweepResult": "cabctl.sim.batch",
     "SensorSet": "controllers.sensing",

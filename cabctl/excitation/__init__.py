@@ -31,6 +31,9 @@ Kinds
     mounts delayed, filtered by the truck's primary suspension (see its docstring for the
     modelling choices).
 
+:class:`Superposition`
+    The sum of several of these (``A + B`` in a spec): two tones, a sine on a road.
+
 :func:`parse_excitation` turns a command-line string (``"sine:amplitude=0.005,
 frequency=1.0,pattern=torsion"``) into one of these; ``exc.to_spec()`` is its inverse.
 Each parameter's unit, checks and spec key are declared once, on its dataclass field
@@ -80,6 +83,7 @@ _EXPORTS = {
     "RoadExcitation": "cabctl.excitation.road",
     "RoadProfile": "cabctl.excitation.road",
     "Sine": "cabctl.excitation.periodic",
+    "Superposition": "cabctl.excitation.superposition",
     "chassis_transfer": "cabctl.excitation.chassis",
     "frame_response": "cabctl.excitation.chassis",
     "iso8608_profile": "cabctl.excitation.road",

@@ -20,6 +20,7 @@ from cabctl.excitation.bump import Bump
 from cabctl.excitation.fields import MOUNT_VECTOR, FieldSpec, field_specs
 from cabctl.excitation.periodic import Chirp, Sine
 from cabctl.excitation.road import RoadExcitation
+from cabctl.excitation.superposition import SEPARATOR, Superposition
 
 __all__ = ["KINDS", "KIND_ALIASES", "SpecKey", "parse_excitation", "spec_keys"]
 
@@ -124,6 +125,9 @@ def parse_excitation(spec: str) -> Excitation:
       wavelength; left out: the isotropic road's coherence of tracks ``track`` apart),
       ``chassis_hz`` [Hz] or ``none``, ``chassis_damping`` [-], ``dx`` [m], ``waviness``
       [-]. Example ``road:class=C,speed_kmh=60,seed=1``.
+    - several of these joined by `` + `` (spaces around the plus): their sum
+      (:class:`~cabctl.excitation.superposition.Superposition`). Example
+      ``sine:amplitude=0.002,frequency=4.7,pattern=torsion + road:class=B,speed_kmh=40``.
 
     Keys and choice values are case-insensitive. A number may carry its unit
     (``speed=60km/h``, ``amplitude=35mm``, ``ramp=500ms``; :mod:`cabctl.core.units`): it
@@ -149,6 +153,8 @@ def parse_excitation(spec: str) -> Excitation:
     """
     if not isinstance(spec, str):
         raise ParameterError(f"excitation = {spec!r}: expected a string KIND:key=value,...")
+    if SEPARATOR.strip() in spec and SEPARATOR in spec:
+        return Superposition(tuple(parse_excitation(part) for part in spec.split(SEPARATOR)))
     kind, _, rest = spec.strip().partition(":")
     kind = kind.strip().lower()
     kind = KIND_ALIASES.get(kind, kind)
