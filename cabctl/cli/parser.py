@@ -237,6 +237,49 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     p = sub.add_parser(
+        "classify",
+        parents=[common],
+        help="oscillation type per degree of freedom: steady, classic resonance, rattle, beating",
+    )
+    p.add_argument(
+        "file",
+        nargs="?",
+        metavar="FILE.csv",
+        help="measured channels: a time column t [s], then one column per channel, "
+        "'name [unit]' (the histories of cabctl simulate --format csv read as they are)",
+    )
+    p.add_argument(
+        "--excitation",
+        metavar="SPEC",
+        help="simulate this frame motion instead of reading a file, e.g. "
+        "'sine:amplitude=0.002,frequency=5,axis=y + sine:amplitude=0.002,frequency=5.8,axis=y'",
+    )
+    p.add_argument(
+        "--t-end",
+        type=float,
+        metavar="S",
+        help="simulated time [s] (default 20 or the excitation's)",
+    )
+    p.add_argument("--law", metavar="SPEC", help="damper law of the simulation (cabctl laws)")
+    p.add_argument(
+        "--x0", action="append", metavar="NAME=VALUE", help="initial state offset, e.g. theta=0.001"
+    )
+    p.add_argument(
+        "--channels",
+        metavar="A,B,...",
+        help="channels to classify (default: x, y, z, theta, psi, phi when present, else all)",
+    )
+    p.add_argument("--start", type=float, metavar="S", help="analyse from this time [s]")
+    p.add_argument("--end", type=float, metavar="S", help="analyse up to this time [s]")
+    p.add_argument(
+        "--threshold",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a verdict threshold, e.g. beating_ratio=0.2 or high_frequency_hz=3; repeat for "
+        "more (docs/oscillation-types.md lists them)",
+    )
+
+    p = sub.add_parser(
         "suppress", parents=[common], help="compare damper laws on a scenario (the main job)"
     )
     p.add_argument(

@@ -22,6 +22,7 @@ COMMANDS = {
     "bode": "bode",
     "poles": "poles",
     "simulate": "simulate",
+    "classify": "classify",
     "suppress": "suppress",
     "locus": "locus",
     "stability": "floquet",
