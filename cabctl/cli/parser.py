@@ -90,6 +90,14 @@ def _study_folder(args) -> str:
     return str(spec.with_name(f"{spec.stem}_study"))
 
 
+def _study_out(args) -> str | None:
+    """A study's folder without ``--out``: ``out/NAME`` (``out/NAME_quick`` in quick mode),
+    where the scripts write when run by hand."""
+    if args.name is None or args.list:
+        return None
+    return f"out/{args.name}{'_quick' if args.quick else ''}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command (its name in ``command``; see :mod:`cabctl.cli.commands`)."""
     common = _Parser(add_help=False)
@@ -507,6 +515,16 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="refinement rounds, each halving the spacing (default 6, 5, 4)",
     )
+
+    p = sub.add_parser(
+        "study",
+        parents=[common],
+        help="run one of the repository's studies (studies/NAME.py): figures and a JSON summary",
+    )
+    p.add_argument("name", nargs="?", metavar="NAME", help="the study (--list names them)")
+    p.add_argument("--quick", action="store_true", help="the study's quick mode (seconds)")
+    p.add_argument("--list", action="store_true", help="list the studies and stop")
+    p.set_defaults(default_out=_study_out)
 
     sub.add_parser(
         "laws", parents=[common], help="the damper laws, their fields, defaults and units"

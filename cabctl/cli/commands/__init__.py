@@ -29,6 +29,7 @@ COMMANDS = {
     "frequency-response": "floquet",
     "sweep": "sweep",
     "tune": "tune",
+    "study": "study",
     "laws": "laws",
     "cache": "cache",
 }
