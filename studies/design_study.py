@@ -31,7 +31,6 @@ designs, two frequencies, 5 s roads, no linear-spring line).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import tempfile
 from pathlib import Path
@@ -39,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from cabctl import CabParams, LinearSpring
+from cabctl import CabParams
 from cabctl.core.plotting import new_figure
 from cabctl.design.pareto import pareto_front
 from cabctl.design.store import OUTPUT, ResultStore
@@ -103,13 +102,8 @@ def line_part(name: str, num: int) -> str:
 
 def linear_springs(params: CabParams) -> CabParams:
     """``params`` with each bellow replaced by a linear spring of its rate at the design load
-    (:attr:`CabParams.vertical_stiffness`): the same static deflection and small-motion
-    rate, without the bellows' progression."""
-    mounts = tuple(
-        dataclasses.replace(m, spring=LinearSpring(float(k)))
-        for m, k in zip(params.mounts, params.vertical_stiffness, strict=True)
-    )
-    return dataclasses.replace(params, mounts=mounts, name=f"{params.name}, linear springs")
+    (:meth:`CabParams.with_linear_springs`)."""
+    return params.with_linear_springs()
 
 
 def study(name: str, text: str, out: Path, work: Path, workers: int) -> list[dict]:

@@ -305,6 +305,16 @@ class CabParams:
         )
         return dataclasses.replace(self, mounts=mounts)
 
+    def with_linear_springs(self) -> CabParams:
+        """A copy with each mount's spring replaced by a linear spring of its tangent rate
+        at the design load (:attr:`vertical_stiffness`): the same static deflection and
+        small-motion rate, without the spring's progression."""
+        mounts = tuple(
+            dataclasses.replace(m, spring=LinearSpring(float(k)))
+            for m, k in zip(self.mounts, self.vertical_stiffness, strict=True)
+        )
+        return dataclasses.replace(self, mounts=mounts, name=f"{self.name}, linear springs")
+
     # ----------------------------------------------------------------------- constructors
     @classmethod
     def default(cls) -> CabParams:
