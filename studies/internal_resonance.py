@@ -291,8 +291,8 @@ def main(argv=None) -> dict:
     for i, plane in enumerate(PLANES):
         colour = run_style(i)["color"]
         b = bounds[plane]
-        ratios = [math.nan if r is None else r for r in b["swept_ratios"]]
-        left.semilogx(BUSHING_SWEEP, ratios, color=colour, label=f"{plane}, modes")
+        swept = [math.nan if r is None else r for r in b["swept_ratios"]]
+        left.semilogx(BUSHING_SWEEP, swept, color=colour, label=f"{plane}, modes")
         left.axhline(b["bound"], color=colour, ls=":", label=f"{plane}, bound r + sqrt(1 + r²)")
     left.set_xlabel("bushing stiffness / the default cab's [-]")
     left.set_title(f"default cab, mounts {mount_height(base):.2f} m below the CG")
@@ -315,10 +315,14 @@ def main(argv=None) -> dict:
         for i, ratio in enumerate(ratios):
             h = histories[f"ratio {ratio:g}, {amplitude:g} rad"]
             colour = run_style(i)["color"]
-            ax.plot(h["t"], h["share"], color=colour, lw=0.8, label=f"{ratio:g}:1, nonlinear")
+            every = slice(None, None, 20)  # 20 ms apart: the figure stays light
             ax.plot(
-                h["t"],
-                h["share_linear"],
+                h["t"][every], h["share"][every], color=colour, lw=0.8,
+                label=f"{ratio:g}:1, nonlinear",
+            )  # fmt: skip
+            ax.plot(
+                h["t"][every],
+                h["share_linear"][every],
                 color=colour,
                 lw=0.8,
                 ls=":",

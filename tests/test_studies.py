@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import subprocess
@@ -179,6 +180,126 @@ def check_estimation(out: Path) -> None:
     assert cases["kalman_tracks/C/60"]["worst"] < cases["kalman_points/C/60"]["worst"]
 
 
+def check_jump(out: Path) -> None:
+    """The quick run's folds and stepped sine are the library's (the same continuation and
+    simulations: 1e-12); the stops make the jump: with them the branch folds twice and the
+    stepped sine jumps, without them neither (strokes beyond the travel stop the rig)."""
+    from cabctl import CabParams
+    from cabctl.floquet import RESPONSE_ROWS, frequency_response, stepped_sine_response
+
+    summary = json.loads((out / "jump.json").read_text())
+    params = CabParams.default()
+    case = summary["cases"]["air bellows + stops, 35 mm"]
+    fr = frequency_response(
+        params, "heave", 0.035, summary["span_hz"], "soft", bump_stops=True, switch=False
+    )
+    assert case["folds_hz"] == pytest.approx(fr.folds_hz.tolist(), rel=1e-12)
+    assert len(case["folds_hz"]) == 2
+    rig = stepped_sine_response(
+        params, "heave", 0.035, case["stepped_sine"]["frequencies_hz"], "soft", bump_stops=True
+    )
+    z = RESPONSE_ROWS.index("z")
+    assert case["stepped_sine"]["heave_up_m"] == pytest.approx(
+        rig.amplitude_up[:, z].tolist(), rel=1e-12
+    )
+    assert case["stepped_sine"]["hysteresis_hz"]
+    for name in ("linear springs", "air bellows"):
+        assert "failed" in summary["cases"][f"{name}, 35 mm"]["stepped_sine"]
+    assert len(list(out.glob("jump_*.png"))) == 2
+
+
+def check_internal_resonance(out: Path) -> None:
+    """The tunings hold by the library's own frequencies: Eq. 11's 2:1 at the reported
+    bushing scale (1e-9) on a cab check_standing refuses; the tuned cab's roll-plane
+    coupled modes (cabctl.linear.modes) at 2:1 (1e-6); the bound is the closed form of the
+    cab's mass, roll inertia and mount height, and the modes never go below it."""
+    import math
+
+    from cabctl import CabParams, ParameterError, natural_frequencies
+    from cabctl.cli.commands._common import check_standing
+    from cabctl.linear.modes import coupled_modes
+
+    summary = json.loads((out / "internal_resonance.json").read_text())
+    base = CabParams.default()
+    roll = summary["partial_frequencies"]["roll_lateral"]
+    cab = dataclasses.replace(
+        base,
+        mounts=tuple(
+            dataclasses.replace(m, bushing_stiffness=k)
+            for m, k in zip(base.mounts, roll["bushing_stiffness_n_m"], strict=True)
+        ),
+    )
+    lam = natural_frequencies(cab)
+    assert lam["lambda4"] / lam["lambda2"] == pytest.approx(2.0, rel=1e-9)
+    assert roll["stands"] is False
+    with pytest.raises(ParameterError, match="cannot stand"):
+        check_standing(cab)
+    plane = summary["coupled_modes"]["roll_lateral"]
+    r = plane["mount_height_m"] * math.sqrt(base.mass / base.inertia[0][0])
+    assert plane["bound"] == pytest.approx(r + math.sqrt(1 + r * r), rel=1e-12)
+    assert plane["least_ratio_over_bushing_sweep"] >= plane["bound"]
+    tuned = summary["tuned_cabs"]["ratio 2, 0.02 rad"]
+    f_lo, f_hi = tuned["modes_hz"]
+    assert f_hi / f_lo == pytest.approx(2.0, rel=1e-6)
+    modes = coupled_modes(_tuned_cab(base, summary["raised_height_m"], tuned))
+    in_plane = sorted(
+        (m.natural_frequency_hz for m in modes
+         if m.energy_fractions["y"] + m.energy_fractions["theta"] > 0.5),
+    )  # fmt: skip
+    assert in_plane[-1] / in_plane[0] == pytest.approx(2.0, rel=1e-6)
+    assert tuned["largest_lower_share_linear"] < 1e-3
+    assert len(list(out.glob("internal_resonance_*.png"))) == 2
+
+
+def _tuned_cab(base, height, case):
+    """The undamped default cab with mounts ``height`` below the CG and the case's bars."""
+    from cabctl import AntiRollBar
+
+    mounts = tuple(
+        dataclasses.replace(
+            m, position=(m.position[0], m.position[1], -height), damping=0.0, bushing_damping=0.0
+        )
+        for m in base.mounts
+    )
+    k = case["bar_stiffness_n_m_rad"]
+    return dataclasses.replace(
+        base,
+        mounts=mounts,
+        rods=tuple(dataclasses.replace(r, damping=0.0) for r in base.rods),
+        anti_roll_bars=(AntiRollBar("front", k / 2, 0.3), AntiRollBar("rear", k / 2, 0.3)),
+    )
+
+
+def check_resonance_types(out: Path) -> None:
+    """Each type is shown by the case the docs name, and the numbers are the library's: the
+    two-tone case simulated and classified again (1e-12); the parametric roll's Floquet
+    growth rate is cabctl.stability's, and the envelope's is within 10 % of it."""
+    from cabctl import CabParams, classify, parse_excitation, simulate, stability
+    from cabctl.design.scenarios import scenario
+
+    summary = json.loads((out / "resonance_types.json").read_text())
+    cases = summary["cases"]
+    for kind, (name, channel) in summary["shown"].items():
+        assert cases[name]["kinds"][channel] == kind, (name, channel)
+    params = CabParams.default()
+    beating = cases["two_tones_beating"]
+    run = simulate(params, parse_excitation(beating["excitation"]), t_end=beating["t_end_s"])
+    again = classify(run, start_s=beating["window_s"][0]).to_dict()["channels"]
+    for dof, numbers in again.items():
+        for key, value in numbers.items():
+            reported = beating["channels"][dof][key]
+            if isinstance(value, float):
+                assert reported == pytest.approx(value, rel=1e-12), (dof, key)
+            else:
+                assert reported == value, (dof, key)
+    pr = cases["parametric_roll"]
+    growth = stability(params, scenario("parametric_roll", params).excitation, "soft")
+    assert pr["floquet_growth_rate_per_s"] == pytest.approx(growth.growth_rate_per_s, rel=1e-9)
+    envelope = pr["channels"]["theta"]["growth_rate_per_s"]
+    assert envelope == pytest.approx(growth.growth_rate_per_s, rel=0.1)
+    assert len(list(out.glob("resonance_types_*.png"))) == 5
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -188,6 +309,9 @@ CHECKS = {
     "reference_laws": check_reference_laws,
     "road_coherence": check_road_coherence,
     "estimation": check_estimation,
+    "jump": check_jump,
+    "internal_resonance": check_internal_resonance,
+    "resonance_types": check_resonance_types,
 }
 
 
