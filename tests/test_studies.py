@@ -300,6 +300,33 @@ def check_resonance_types(out: Path) -> None:
     assert len(list(out.glob("resonance_types_*.png"))) == 5
 
 
+def check_lyapunov_conditions(out: Path) -> None:
+    """The default cab's k_min case is the library's: the same run, dV4/dt by
+    lyapunov_derivative along it (the positive share exactly), and the Floquet growth rate
+    of cabctl.stability (1e-9); k_min is unstable there and k_max stable."""
+    import numpy as np
+
+    from cabctl import CabParams, parse_excitation, simulate, stability
+    from cabctl.model.lyapunov import lyapunov_derivative
+    from controllers import Passive
+
+    summary = json.loads((out / "lyapunov_conditions.json").read_text())
+    params = CabParams.default()
+    case = summary["cases"]["spread 1, k_min"]
+    sine = parse_excitation(summary["excitation"])
+    k = tuple(case["k_z_n_s_m"])
+    run = simulate(params, sine, Passive(k_z=k), t_end=summary["t_end_s"], x0=summary["x0"])
+    f = lyapunov_derivative(params).map(run.t.size)
+    _, rate = f(np.asarray(run.x).T, np.asarray(run.k_z).T, np.asarray(run.frame).T)
+    tail = run.t >= run.t[-1] - summary["tail_s"]
+    share = float(np.mean(np.asarray(rate)[0][tail] > 0))
+    assert case["lateral_roll_positive_share_energy"] == share
+    growth = stability(params, sine, k).growth_rate_per_s
+    assert case["floquet_growth_rate_per_s"] == pytest.approx(growth, rel=1e-9)
+    assert growth > 0 > summary["cases"]["spread 1, k_max"]["floquet_growth_rate_per_s"]
+    assert len(list(out.glob("lyapunov_conditions_*.png"))) == 2
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -312,6 +339,7 @@ CHECKS = {
     "jump": check_jump,
     "internal_resonance": check_internal_resonance,
     "resonance_types": check_resonance_types,
+    "lyapunov_conditions": check_lyapunov_conditions,
 }
 
 
