@@ -335,7 +335,7 @@ def main(argv=None) -> dict:
             fontsize=9,
         )
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncols=3)
+        ax.legend(fontsize=7, ncols=3, loc="upper right")
     axes[-1].set_xlabel("time [s]")
     fig.savefig(out / "internal_resonance_energy.png", dpi=100)
 
