@@ -159,3 +159,17 @@ def test_superposition_is_the_sum_of_its_parts():
         Superposition((a,))
     with pytest.raises(ParameterError, match=r"parts\[1\]"):
         Superposition((a, "sine"))
+
+
+def test_a_thinned_record_gives_the_same_verdict():
+    """A run recorded every 7th step (7 ms, the last step kept) classifies as the full
+    record: the same kind, the modulation frequency within 1e-4 (the envelope's samples
+    differ, not the motion)."""
+    excitation = parse_excitation(BEATING)
+    full = classify(simulate(P, excitation, t_end=12.0), channels=["theta"], start_s=2.0)
+    thin_run = simulate(P, excitation, t_end=12.0, record_every=7)
+    thin = classify(thin_run, channels=["theta"], start_s=2.0)
+    assert thin["theta"].kind == full["theta"].kind == "beating"
+    assert thin["theta"].modulation_frequency_hz == pytest.approx(
+        full["theta"].modulation_frequency_hz, rel=1e-4
+    )
