@@ -14,6 +14,7 @@ from cabctl.excitation import Sine, Superposition
 from cabctl.linear.modes import coupled_modes
 from cabctl.sim.classify import mode_frequencies
 from controllers import Passive
+from controllers.estimators import KalmanEstimator
 
 P = CabParams.default()
 
@@ -155,6 +156,11 @@ def test_superposition_is_the_sum_of_its_parts():
     np.testing.assert_allclose(m.velocity, a.sample(t, P).velocity + b.sample(t, P).velocity)
     assert parse_excitation(s.to_spec()) == s
     assert Superposition((s, a)).parts == (a, b, a)
+    assert s.speed_m_s is None  # two sines: no vehicle speed
+    road = parse_excitation("road:class=C,speed_kmh=72,seed=1")
+    assert Superposition((a, road)).speed_m_s == pytest.approx(20.0)
+    on_road = KalmanEstimator().for_excitation(Superposition((a, road)))
+    assert on_road.speed == pytest.approx(20.0)  # the filter is scheduled on the road's speed
     with pytest.raises(ParameterError, match="needs two or more"):
         Superposition((a,))
     with pytest.raises(ParameterError, match=r"parts\[1\]"):

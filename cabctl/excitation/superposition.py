@@ -90,6 +90,17 @@ class Superposition(Excitation):
         hints = [p.duration_hint for p in self.parts if p.duration_hint]
         return max(hints) if hints else None
 
+    @property
+    def speed_m_s(self) -> float | None:
+        """The vehicle speed of the first part that has one (a road, a bump) [m/s], or None
+        (a filter scheduled on the run's speed reads it: a sine on a road drives at the
+        road's speed)."""
+        for part in self.parts:
+            speed = getattr(part, "speed_m_s", None)
+            if speed is not None:
+                return float(speed)
+        return None
+
     def describe(self) -> dict:
         """JSON-ready: ``kind``, the parts' descriptions and the ``spec``."""
         return {
