@@ -90,6 +90,14 @@ def _study_folder(args) -> str:
     return str(spec.with_name(f"{spec.stem}_study"))
 
 
+def _study_out(args) -> str | None:
+    """A study's folder without ``--out``: ``out/NAME`` (``out/NAME_quick`` in quick mode),
+    where the scripts write when run by hand."""
+    if args.name is None or args.list:
+        return None
+    return f"out/{args.name}{'_quick' if args.quick else ''}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command (its name in ``command``; see :mod:`cabctl.cli.commands`)."""
     common = _Parser(add_help=False)
@@ -258,6 +266,49 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("npz", "csv"),
         default="npz",
         help="time-history file format (default npz)",
+    )
+
+    p = sub.add_parser(
+        "classify",
+        parents=[common],
+        help="oscillation type per degree of freedom: steady, classic resonance, rattle, beating",
+    )
+    p.add_argument(
+        "file",
+        nargs="?",
+        metavar="FILE.csv",
+        help="measured channels: a time column t [s], then one column per channel, "
+        "'name [unit]' (the histories of cabctl simulate --format csv read as they are)",
+    )
+    p.add_argument(
+        "--excitation",
+        metavar="SPEC",
+        help="simulate this frame motion instead of reading a file, e.g. "
+        "'sine:amplitude=0.002,frequency=5,axis=y + sine:amplitude=0.002,frequency=5.8,axis=y'",
+    )
+    p.add_argument(
+        "--t-end",
+        type=float,
+        metavar="S",
+        help="simulated time [s] (default 20 or the excitation's)",
+    )
+    p.add_argument("--law", metavar="SPEC", help="damper law of the simulation (cabctl laws)")
+    p.add_argument(
+        "--x0", action="append", metavar="NAME=VALUE", help="initial state offset, e.g. theta=0.001"
+    )
+    p.add_argument(
+        "--channels",
+        metavar="A,B,...",
+        help="channels to classify (default: x, y, z, theta, psi, phi when present, else all)",
+    )
+    p.add_argument("--start", type=float, metavar="S", help="analyse from this time [s]")
+    p.add_argument("--end", type=float, metavar="S", help="analyse up to this time [s]")
+    p.add_argument(
+        "--threshold",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a verdict threshold, e.g. beating_ratio=0.2 or high_frequency_hz=3; repeat for "
+        "more (docs/oscillation-types.md lists them)",
     )
 
     p = sub.add_parser(
@@ -492,6 +543,16 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="refinement rounds, each halving the spacing (default 6, 5, 4)",
     )
+
+    p = sub.add_parser(
+        "study",
+        parents=[common],
+        help="run one of the repository's studies (studies/NAME.py): figures and a JSON summary",
+    )
+    p.add_argument("name", nargs="?", metavar="NAME", help="the study (--list names them)")
+    p.add_argument("--quick", action="store_true", help="the study's quick mode (seconds)")
+    p.add_argument("--list", action="store_true", help="list the studies and stop")
+    p.set_defaults(default_out=_study_out)
 
     sub.add_parser(
         "laws", parents=[common], help="the damper laws, their fields, defaults and units"
