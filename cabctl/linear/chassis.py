@@ -36,7 +36,7 @@ from cabctl.excitation.chassis import (
     chassis_response,
     check_truck,
 )
-from cabctl.linear.modes import Mode, ModeSet
+from cabctl.linear.modes import ModeSet, second_order_modes
 
 __all__ = [
     "ROAD_PATTERNS",
@@ -138,32 +138,13 @@ def chassis_modes(truck: TruckParams, params) -> ModeSet:
     """
     truck = _truck(truck)
     ch = chassis_matrices(truck, params)
-    n = ch.mass.shape[0]
-    poles, vectors = np.linalg.eig(ch.state_matrix())
-    weights = np.diag(ch.mass)
-    modes = []
-    for s, v in zip(poles, vectors.T, strict=True):
-        if s.imag < -1e-9 * max(abs(s), 1.0):
-            continue
-        phi = v[:n]
-        energy = weights * np.abs(phi) ** 2
-        energy = energy / energy.sum()
-        k = int(np.argmax(energy))
-        wn = abs(s)
-        modes.append(
-            Mode(
-                pole=complex(s.real, max(s.imag, 0.0)),
-                natural_frequency_hz=float(wn / (2 * np.pi)),
-                damped_frequency_hz=float(max(s.imag, 0.0) / (2 * np.pi)),
-                damping_ratio=float(-s.real / wn) if wn > 0 else 1.0,
-                shape={c: complex(x) for c, x in zip(ch.coordinates, phi / phi[k], strict=True)},
-                energy_fractions={c: float(e) for c, e in zip(ch.coordinates, energy, strict=True)},
-                dominant=ch.coordinates[k],
-                motion=_motion(ch, phi, energy),
-            )
-        )
-    modes.sort(key=lambda m: (m.natural_frequency_hz, m.damping_ratio))
-    return ModeSet(modes=tuple(modes), model=f"chassis {truck.name}")
+    return second_order_modes(
+        ch.mass,
+        ch.state_matrix(),
+        ch.coordinates,
+        lambda phi, energy: _motion(ch, phi, energy),
+        f"chassis {truck.name}",
+    )
 
 
 @dataclass(frozen=True)

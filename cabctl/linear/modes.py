@@ -141,9 +141,31 @@ _MODE_COLUMNS = (
 
 def modes_of(model: SecondOrderModel) -> ModeSet:
     """Coupled modes of a second-order model (see the module docstring)."""
-    n = model.mass.shape[0]
-    poles, vectors = np.linalg.eig(model.state_matrix())
-    weights = np.diag(model.mass)
+    return second_order_modes(model.mass, model.state_matrix(), DOF, motion_name, model.label)
+
+
+def second_order_modes(mass, state_matrix, coordinates, motion_of, label: str) -> ModeSet:
+    """The modes of a second-order system from its state matrix (``[q, q']``): one of each
+    conjugate pair, each scaled so its dominant coordinate (the largest share of the
+    kinetic energy ``diag(mass) |phi|^2``) is 1, named by ``motion_of(phi, energy)``,
+    sorted by natural frequency.
+
+    Parameters
+    ----------
+    mass : ndarray, shape (n, n)
+        The mass matrix (its diagonal weighs the energy shares).
+    state_matrix : ndarray, shape (2n, 2n)
+        The first-order system matrix.
+    coordinates : sequence of str
+        The names of the ``n`` coordinates.
+    motion_of : callable
+        ``(phi, energy) -> str``: a mode's name.
+    label : str
+        The model's name, :attr:`ModeSet.model`.
+    """
+    n = mass.shape[0]
+    poles, vectors = np.linalg.eig(state_matrix)
+    weights = np.diag(mass)
     modes = []
     for s, v in zip(poles, vectors.T, strict=True):
         if s.imag < -1e-9 * max(abs(s), 1.0):
@@ -152,23 +174,21 @@ def modes_of(model: SecondOrderModel) -> ModeSet:
         energy = weights * np.abs(phi) ** 2
         energy = energy / energy.sum()
         k = int(np.argmax(energy))
-        shape = phi / phi[k]
         wn = abs(s)
-        motion = motion_name(phi, energy)
         modes.append(
             Mode(
                 pole=complex(s.real, max(s.imag, 0.0)),
                 natural_frequency_hz=float(wn / (2 * np.pi)),
                 damped_frequency_hz=float(max(s.imag, 0.0) / (2 * np.pi)),
                 damping_ratio=float(-s.real / wn) if wn > 0 else 1.0,
-                shape={d: complex(c) for d, c in zip(DOF, shape, strict=True)},
-                energy_fractions={d: float(e) for d, e in zip(DOF, energy, strict=True)},
-                dominant=DOF[k],
-                motion=motion,
+                shape={c: complex(x) for c, x in zip(coordinates, phi / phi[k], strict=True)},
+                energy_fractions={c: float(e) for c, e in zip(coordinates, energy, strict=True)},
+                dominant=coordinates[k],
+                motion=motion_of(phi, energy),
             )
         )
     modes.sort(key=lambda m: (m.natural_frequency_hz, m.damping_ratio))
-    return ModeSet(modes=tuple(modes), model=model.label)
+    return ModeSet(modes=tuple(modes), model=label)
 
 
 #: Coupled planes: (translation, rotation, sign) with the rotation centre height on the body
