@@ -200,20 +200,39 @@ def _chain_driver(step, n: int, carried: dict[int, int], constant, name: str) ->
         per_step = (i not in carried_by_out) if out else (i not in carried and i not in constant)
         return rows, cols * n if per_step else cols
 
-    for kind, count, out in (("in", n_in, False), ("out", n_out, True)):
-        for i in range(count):
-            rows, cols = shape(i, out)
-            lines.append(f"static const casadi_int {name}_s{kind}{i}[3] = {{{rows}, {cols}, 1}};")
-    names_in = " ".join(f'case {i}: return "{step.name_in(i)}";' for i in range(n_in))
-    names_out = " ".join(f'case {j}: return "{step.name_out(j)}";' for j in range(n_out))
-    sp_in = " ".join(f"case {i}: return {name}_sin{i};" for i in range(n_in))
-    sp_out = " ".join(f"case {j}: return {name}_sout{j};" for j in range(n_out))
     sizes = (
         n_in + step.sz_arg(),
         n_out + step.sz_res(),
         step.sz_iw(),
         step.sz_w() + 2 * n_carry,
     )
+    return (
+        "\n".join(lines)
+        + "\n"
+        + external_interface(
+            name,
+            [step.name_in(i) for i in range(n_in)],
+            [step.name_out(j) for j in range(n_out)],
+            [shape(i, False) for i in range(n_in)],
+            [shape(j, True) for j in range(n_out)],
+            sizes,
+        )
+    )
+
+
+def external_interface(name: str, names_in, names_out, shapes_in, shapes_out, sizes) -> str:
+    """C source of what ``casadi.external`` asks of a hand-written function ``name``:
+    names, dense sparsities ``(rows, cols)`` of its inputs and outputs, and the work
+    sizes ``(arg, res, iw, w)`` it needs (counts of pointers, integers, reals)."""
+    n_in, n_out = len(names_in), len(names_out)
+    lines = []
+    for kind, shapes in (("in", shapes_in), ("out", shapes_out)):
+        for i, (rows, cols) in enumerate(shapes):
+            lines.append(f"static const casadi_int {name}_s{kind}{i}[3] = {{{rows}, {cols}, 1}};")
+    cases_in = " ".join(f'case {i}: return "{n}";' for i, n in enumerate(names_in))
+    cases_out = " ".join(f'case {j}: return "{n}";' for j, n in enumerate(names_out))
+    sp_in = " ".join(f"case {i}: return {name}_sin{i};" for i in range(n_in))
+    sp_out = " ".join(f"case {j}: return {name}_sout{j};" for j in range(n_out))
     export = "CASADI_SYMBOL_EXPORT"
     lines += [
         f"{export} int {name}_checkout(void) {{ return 0; }}",
@@ -224,10 +243,10 @@ def _chain_driver(step, n: int, carried: dict[int, int], constant, name: str) ->
         f"{export} casadi_int {name}_n_out(void) {{ return {n_out}; }}",
         f"{export} casadi_real {name}_default_in(casadi_int i) {{ (void) i; return 0; }}",
         f"{export} const char* {name}_name_in(casadi_int i) {{",
-        f"  switch (i) {{ {names_in} default: return 0; }}",
+        f"  switch (i) {{ {cases_in} default: return 0; }}",
         "}",
         f"{export} const char* {name}_name_out(casadi_int i) {{",
-        f"  switch (i) {{ {names_out} default: return 0; }}",
+        f"  switch (i) {{ {cases_out} default: return 0; }}",
         "}",
         f"{export} const casadi_int* {name}_sparsity_in(casadi_int i) {{",
         f"  switch (i) {{ {sp_in} default: return 0; }}",

@@ -35,6 +35,7 @@ from cabctl.excitation import Excitation, parse_excitation
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import chain, compiled_chain
 from cabctl.sim.divergence import RowScan, divergence, limit_ratio
+from cabctl.sim.lanes import compiled_lanes
 from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
 from cabctl.sim.settings import RunSettings
 from controllers.check import check_law
@@ -185,6 +186,8 @@ class Engine:
         self._step = None
         self._record_chunk = None
         self._metrics: dict[tuple[str, ...], tuple] = {}
+        self._metric_steps: dict[tuple[str, ...], ca.Function] = {}
+        self._lane_chunks: dict[tuple, tuple] = {}
         self._row_metrics: dict[tuple[str, ...], tuple] = {}
         self._final_output = None
         self._block_times: dict[int, np.ndarray] = {}
@@ -439,7 +442,8 @@ class Engine:
         plan = self.metrics_plan(names)
         if plan.names not in self._metrics:
             how = PARAMETRIC_METRICS_CHAIN if self.parametric else METRICS_CHAIN
-            chunk = self._chain(self._metrics_step(plan), *how, "cab_metrics_chunk")
+            step = self._metric_steps[plan.names] = self._metrics_step(plan)
+            chunk = self._chain(step, *how, "cab_metrics_chunk")
             acc = ca.SX.sym("acc", plan.size + GUARD_SLOTS)
             frame = ca.SX.sym("frame", 24)
             cab = self._symbols()[3]
@@ -454,6 +458,38 @@ class Engine:
             )
             self._metrics[plan.names] = (plan, chunk, final)
         return self._metrics[plan.names]
+
+    def lane_chunk(self, names, lanes: int, shared_frames: bool = True):
+        """``(chunk, None)``: :meth:`metrics_chunk`'s chunk for ``lanes`` runs per call
+        (:func:`cabctl.sim.lanes.compiled_lanes`), built from the same step, its inputs and
+        outputs in struct-of-arrays layout -- ``s (lanes, n_states)``, ``acc (lanes,
+        n_acc)``, ``frames`` as :meth:`metrics_chunk`'s if ``shared_frames`` (every lane
+        reads the same), else ``(lanes, 24 (2 m + 1) chunk_steps)``, ``active`` as
+        :meth:`metrics_chunk`'s, ``law_params (lanes, size)`` and, if parametric, ``cab
+        (lanes, size)``; a lane that goes non-finite or past a limit is masked with its
+        accumulators flagged (their non-finite count or limit ratio). ``(None, why)``
+        where it cannot be built (fewer than 2 lanes, no C compiler, the virtual machine
+        asked for, a failed build): the caller then runs one run at a time."""
+        plan, _, _ = self.metrics_chunk(names)
+        key = (plan.names, int(lanes), bool(shared_frames))
+        if key not in self._lane_chunks:
+            if not self.settings.compiled:
+                self._lane_chunks[key] = (None, "the virtual machine asked for (compiled=False)")
+            else:
+                carried, _ = PARAMETRIC_METRICS_CHAIN if self.parametric else METRICS_CHAIN
+                shared = (2, 3) if shared_frames else (3,)
+                name = f"cab_metrics_lanes{lanes}" + ("_shared" if shared_frames else "")
+                self._lane_chunks[key] = compiled_lanes(
+                    self._metric_steps[plan.names],
+                    self.chunk_steps,
+                    int(lanes),
+                    carried,
+                    per_step=(2, 3),
+                    shared=shared,
+                    mask=(0, 1, plan.size, plan.size + 1),
+                    name=name,
+                )
+        return self._lane_chunks[key]
 
     def _chain(self, step: ca.Function, carried, constant, name: str) -> ca.Function:
         """``chunk_steps`` of ``step`` in one function (:func:`cabctl.sim.codegen.chain`):
