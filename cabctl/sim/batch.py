@@ -13,7 +13,7 @@ from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout
 from cabctl.core.resources import check_steps
-from cabctl.core.validation import check_count, check_number
+from cabctl.core.validation import check_count, check_flag, check_number
 from cabctl.excitation import Excitation
 from cabctl.sim.engine import (
     GUARD_SLOTS,
@@ -25,6 +25,7 @@ from cabctl.sim.engine import (
     initial_state,
     sample_frame,
 )
+from cabctl.sim.lanes import lane_width
 from cabctl.sim.library_cache import compile_counts
 from cabctl.sim.metrics import metric_names
 from cabctl.sim.settings import RunSettings
@@ -161,6 +162,76 @@ def _as_list(value) -> list | None:
     return list(value) if isinstance(value, list | tuple) else None
 
 
+@dataclass
+class _LaneRun:
+    """Runs of one engine, up to ``lanes`` at a time, in the lanes of its
+    :meth:`~cabctl.sim.engine.Engine.lane_chunk`; each call runs one batch of runs to the
+    horizon on its own CasADi buffer (it releases the GIL, so threads run batches in
+    parallel) and writes their accumulators, with the sample at the horizon's end, into
+    ``acc_final``."""
+
+    engine: object
+    chunk: object
+    final: object
+    lanes: int
+    n_acc: int
+    n_chunks: int
+    active: np.ndarray
+    width: int
+    end_chunk: int
+    end_row: int
+    shared: bool
+    frames_for: object
+    s0: dict
+    vectors: dict
+    cabs: list
+    acc_final: np.ndarray
+
+    def __call__(self, batch: list[int]) -> None:
+        def columns(rows):  # one lane per column: struct-of-arrays
+            return np.ascontiguousarray(np.array(rows).T)
+
+        lanes, engine = self.lanes, self.engine
+        runs = batch + [batch[-1]] * (lanes - len(batch))  # spare lanes repeat the last run
+        s_in = columns([self.s0[r] for r in runs])
+        acc_in = np.zeros((self.n_acc, lanes))
+        s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
+        law_params = columns([self.vectors[r] for r in runs])
+        buf, evaluate = self.chunk.buffer()
+        for i, array in ((0, s_in), (1, acc_in), (4, law_params)):
+            buf.set_arg(i, memoryview(array))
+        buf.set_res(0, memoryview(s_out))
+        buf.set_res(1, memoryview(acc_out))
+        cab_vectors = None
+        if engine.parametric:
+            cab_vectors = [engine.cab_vector(self.cabs[r]) for r in batch]
+            cab_columns = columns(cab_vectors + [cab_vectors[-1]] * (lanes - len(batch)))
+            buf.set_arg(5, memoryview(cab_columns))
+        samplers = [self.frames_for(r) for r in (batch[:1] if self.shared else batch)]
+        lane_frames = None if self.shared else np.empty((self.width * 24, lanes))
+        frame_end = np.empty((len(samplers), 24))
+        for c in range(self.n_chunks):
+            if self.shared:
+                frames = samplers[0](c)
+            else:
+                for lane, frames_of in enumerate(samplers):
+                    lane_frames[:, lane] = frames_of(c).ravel()
+                lane_frames[:, len(batch) :] = lane_frames[:, len(batch) - 1 : len(batch)]
+                frames = lane_frames
+            if c == self.end_chunk:
+                for lane, frames_of in enumerate(samplers):
+                    frame_end[lane] = frames_of(c)[self.end_row]
+            buf.set_arg(2, memoryview(frames))
+            buf.set_arg(3, memoryview(self.active[c]))
+            evaluate()
+            s_in[:], acc_in[:] = s_out, acc_out
+        for lane, r in enumerate(batch):  # the sample at the horizon's end
+            args = [acc_in[:, lane], frame_end[0 if self.shared else lane]]
+            if cab_vectors is not None:
+                args.append(cab_vectors[lane])
+            self.acc_final[r] = np.asarray(self.final(*args)).ravel()
+
+
 def sweep(
     params: CabParams,
     excitations=None,
@@ -178,6 +249,7 @@ def sweep(
     parametric: bool | None = None,
     sensors=None,
     estimator=None,
+    lanes: bool | int = False,
 ) -> SweepResult:
     """Many simulations of one cab in parallel, keeping per-run metrics only.
 
@@ -229,6 +301,15 @@ def sweep(
         With ``sensors``: the estimator (default
         :func:`controllers.estimators.default_estimator` of the law), made for the run's
         excitation (a ``KalmanEstimator`` without a speed takes the road's).
+    lanes : bool or int
+        Run several runs at once in the vector lanes of one compiled call
+        (:mod:`cabctl.sim.lanes`): True for as many as the processor's vectors hold (8
+        with AVX-512, 4 with AVX2), or a number of lanes; False (default) runs one run at
+        a time. Where lanes cannot be had (a processor without AVX2, no C compiler,
+        ``compiled=False``), the sweep runs one run at a time; ``info["lanes"]`` says how
+        many ran per call. The metrics equal the one-run-at-a-time sweep's within 1e-12
+        relative (the vector math library rounds some last bits differently); a run that
+        diverges is flagged the same, and its lane stops computing.
 
     Raises
     ------
@@ -249,6 +330,10 @@ def sweep(
     )
     check_steps(f"t_end = {t_end:g} s at dt = {settings.dt:g} s", t_end / settings.dt)
     threads = check_count("threads", threads)
+    if isinstance(lanes, bool) or lanes is None:
+        n_lanes = lane_width() if check_flag("lanes", lanes) else 1
+    else:
+        n_lanes = check_count("lanes", lanes)
     names = metric_names(metrics)
     exc_list = _as_list(excitations)
     if exc_list is None:
@@ -311,6 +396,7 @@ def sweep(
     acc_final = None
     law_params = None
     engine = None
+    used_lanes = 1
     for engine, runs in groups:
         m, n_chunk = engine.substeps, engine.chunk_steps
         n_control = engine.control_steps(t_end)
@@ -349,6 +435,50 @@ def sweep(
         if acc_final is None:
             acc_final = np.full((n_runs, n_acc), np.nan)
         parametric_group = engine.parametric
+        lane_chunk = None
+        if n_lanes > 1 and len(runs) > 1:
+            lane_chunk, _ = engine.lane_chunk(names, n_lanes, shared_frames is not None)
+        if lane_chunk is not None:
+            used_lanes = n_lanes
+
+            def frames_for(
+                r, shared_frames=shared_frames, own_frames=own_frames, width=width, times=times
+            ):
+                if shared_frames is not None:
+                    return cut(shared_frames, width)
+                if cabs[r] in own_frames:
+                    return cut(own_frames[cabs[r]], width)
+                excitation = excitations if shared else exc_list[r]
+                return chunk_sampler(excitation, times, width, cabs[r])
+
+            batches = [runs[i : i + n_lanes] for i in range(0, len(runs), n_lanes)]
+            n_threads = min(threads, len(batches))
+            lane_run = _LaneRun(
+                engine=engine,
+                chunk=lane_chunk,
+                final=final,
+                lanes=n_lanes,
+                n_acc=n_acc,
+                n_chunks=n_chunks,
+                active=active,
+                width=width,
+                end_chunk=end_chunk,
+                end_row=end_row,
+                shared=shared_frames is not None,
+                frames_for=frames_for,
+                s0=s0,
+                vectors=vectors,
+                cabs=cabs,
+                acc_final=acc_final,
+            )
+
+            def run_batches(first, batches=batches, n_threads=n_threads, lane_run=lane_run):
+                for batch in batches[first::n_threads]:
+                    lane_run(batch)
+
+            with ThreadPoolExecutor(max_workers=n_threads) as pool:
+                list(pool.map(run_batches, range(n_threads)))  # re-raises a thread's exception
+            continue
 
         def run_all(
             first: int,
@@ -439,6 +569,7 @@ def sweep(
             "libraries": len(groups),
             "compiles": counts_after["compiles"] - counts_before["compiles"],
             "library_loads": counts_after["loads"] - counts_before["loads"],
+            "lanes": used_lanes,
         },
     )
 
