@@ -22,11 +22,14 @@ are dropped, its state stays the last finite one (so the vector math never sees 
 its accumulators keep the step that flagged it; the other lanes go on. The chain stops
 early once every lane is masked.
 
-Accuracy: libmvec's functions and the vector code's own contraction of multiply-adds
-differ from the scalar library's in the last bits, so lanes agree with the one-run path to
-about 1e-15 relative per step (tested to 1e-12 over whole runs). ``exact=True`` builds the
-lanes with the scalar math library and the scalar build's flags instead: the same numbers
-to the bit (tested), at the scalar speed or a little better.
+Accuracy: libmvec's functions round some last bits differently from the scalar math
+library, so lanes agree with the one-run path to about 1e-15 relative per step and within
+1e-12 relative over whole runs (tested on sines, roads and end stops). The lanes contract
+no multiply-adds (``-ffp-contract=off``): vector code would fuse other ones than the scalar
+build does, which over a 2 s run moved a small seat-acceleration sum by 2.6e-12 relative,
+against 5e-13 without fusing (and no slower). ``exact=True`` puts the scalar math library
+in the lanes: with ``-ffp-contract=off`` on both sides the lanes then give the one-run
+path's numbers to the bit (tested), which shows the rewrite itself exact.
 """
 
 from __future__ import annotations
@@ -91,6 +94,7 @@ def lane_flags(lanes: int, exact: bool = False) -> tuple[str, ...]:
         "-fno-builtin-sin",
         "-fno-builtin-cos",
         "-fno-trapping-math",
+        "-ffp-contract=off",
         f"-mprefer-vector-width={64 * lanes}",
     )
 
