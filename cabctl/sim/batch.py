@@ -308,8 +308,11 @@ def sweep(
         a time. Where lanes cannot be had (a processor without AVX2, no C compiler,
         ``compiled=False``), the sweep runs one run at a time; ``info["lanes"]`` says how
         many ran per call. The metrics equal the one-run-at-a-time sweep's within 1e-12
-        relative (the vector math library rounds some last bits differently); a run that
-        diverges is flagged the same, and its lane stops computing.
+        relative (the vector math library rounds some last bits differently), or within
+        1e-12 of the largest metric of the same unit for a small one that is the residue
+        of a larger motion (the pitch of a torsion run), which rounds as differently
+        between the constant-folded and the parametric engine; a run that diverges is
+        flagged the same, and its lane stops computing.
 
     Raises
     ------
