@@ -233,6 +233,19 @@ def test_sweep_in_lanes_equals_the_sweep_one_run_at_a_time():
 
 @pytest.mark.slow
 @needs_compiler
+def test_eight_lanes_equal_one_run_at_a_time():
+    """The AVX-512 width, built for whatever this processor has: ten runs in two calls of
+    eight lanes, the second with six spare lanes."""
+    laws = [SkyhookOnOff(k_sky=k) for k in np.linspace(1000.0, 8000.0, 10)]
+    exc = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
+    lanes = sweep(CabParams.default(), exc, laws, t_end=T_END, lanes=8)
+    one = sweep(CabParams.default(), exc, laws, t_end=T_END)
+    assert lanes.info["lanes"] == 8 and not one.diverged.any()
+    _close_metrics(lanes.metrics, one.metrics)
+
+
+@pytest.mark.slow
+@needs_compiler
 def test_a_design_sweep_in_lanes_equals_it_one_run_at_a_time():
     """Five designs of one structure on the parametric engine: each lane reads its own cab
     vector; the metrics as :func:`_close_metrics` states."""
