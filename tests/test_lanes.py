@@ -12,7 +12,7 @@ from conftest import design, with_clearance
 
 import cabctl.sim.codegen as codegen
 import cabctl.sim.lanes as lanes_module
-from cabctl import CabParams, ParameterError
+from cabctl import CabParams, ParameterError, SensorSet
 from cabctl.excitation import RoadExcitation, Sine
 from cabctl.sim.batch import sweep
 from cabctl.sim.engine import GUARD_SLOTS, Engine, chunk_sampler
@@ -229,6 +229,20 @@ def test_sweep_in_lanes_equals_the_sweep_one_run_at_a_time():
         assert lanes.diverged.tolist() == one.diverged.tolist()
         _close_metrics(lanes.metrics, one.metrics)
     assert one.diverged[3] and (~one.diverged).sum() >= 4  # the crushed run, and others
+
+
+@pytest.mark.slow
+@needs_compiler
+def test_laws_on_sensors_in_lanes_equal_them_one_run_at_a_time():
+    """A law with state of its own (the default estimator on noisy sensors, a seed per
+    run): the law's state and noise are each lane's own."""
+    sensors = [SensorSet.default(seed=seed) for seed in range(6)]
+    exc = Sine(amplitude_m=0.005, frequency_hz=1.1, pattern="torsion")
+    lanes = sweep(CabParams.default(), exc, SkyhookOnOff(), t_end=T_END, sensors=sensors, lanes=4)
+    one = sweep(CabParams.default(), exc, SkyhookOnOff(), t_end=T_END, sensors=sensors)
+    assert lanes.info["lanes"] == 4 and not one.diverged.any()
+    assert len(set(one.metrics["seat_rms_z_m_s2"])) == 6  # the seeds make six runs
+    _close_metrics(lanes.metrics, one.metrics)
 
 
 @pytest.mark.slow
