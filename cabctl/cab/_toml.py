@@ -155,13 +155,13 @@ def _element_classes() -> dict:
 _ELEMENTS = ("anti_roll_bars", "rods")
 
 
-def _elements(key: str, value) -> tuple:
-    """Anti-roll bars or rods from an array of tables; it replaces the base cab's list."""
-    cls = _element_classes()[key]
+def checked_tables(cls, value, key: str):
+    """``(where, table)`` of each table of the TOML array of tables ``key`` whose entries
+    make ``cls`` (a frozen dataclass with a ``units`` map): the array and each table
+    checked, no unknown key, every field without a default given."""
     if not isinstance(value, list):
         raise ParameterError(f"{key} = {short_repr(value)}: expected an array of tables [[{key}]]")
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    out = []
     for i, table in enumerate(value):
         where = f"{key}[{i}]"
         if not isinstance(table, dict):
@@ -176,6 +176,14 @@ def _elements(key: str, value) -> tuple:
             raise ParameterError(
                 f"{where}: needs {', '.join(missing)} [{', '.join(cls.units[m] for m in missing)}]"
             )
+        yield where, table
+
+
+def _elements(key: str, value) -> tuple:
+    """Anti-roll bars or rods from an array of tables; it replaces the base cab's list."""
+    cls = _element_classes()[key]
+    out = []
+    for where, table in checked_tables(cls, value, key):
         kwargs = {}
         for name, item in table.items():
             unit = cls.units[name]

@@ -41,7 +41,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cabctl.cab._toml import _number, _value
+from cabctl.cab._toml import _number, _value, checked_tables
 from cabctl.cab.params import CabParams
 from cabctl.cab.ranges import TRUCK_RANGES
 from cabctl.core.errors import ParameterError
@@ -730,21 +730,7 @@ def _truck_line(key, value, unit, help_, range_key) -> str:
 
 def _tables(cls, value, key: str):
     """Axles or modes from an array of TOML tables."""
-    if not isinstance(value, list):
-        raise ParameterError(f"{key} = {short_repr(value)}: expected an array of tables [[{key}]]")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    for i, table in enumerate(value):
-        where = f"{key}[{i}]"
-        if not isinstance(table, dict):
-            raise ParameterError(f"{where} = {short_repr(table)}: expected a table")
-        reject_unknown_keys(table, fields, where)
-        missing = [
-            n for n, f in fields.items() if n not in table and f.default is dataclasses.MISSING
-        ]
-        if missing:
-            raise ParameterError(
-                f"{where}: needs {', '.join(missing)} [{', '.join(cls.units[m] for m in missing)}]"
-            )
+    for where, table in checked_tables(cls, value, key):
         kwargs = {}
         for name, item in table.items():
             if name == "name":
