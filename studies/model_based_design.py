@@ -41,9 +41,11 @@ Writes ``model_based_design.json`` (every number), ``model_based_design_roads.pn
 and stroke of each law against tuned skyhook per road), ``model_based_design_tune.png``
 (the LQG search), ``model_based_design_triggered.png`` (the supervisor's share per road).
 
-Run: ``python studies/model_based_design.py [--out DIR] [--quick]`` (quick: the tuning on a
-coarse grid without the stability check, one road, one seed pair, 5 s; passive, skyhook
-and the LQG only).
+Run: ``python studies/model_based_design.py [--out DIR] [--quick] [--truck NAME]`` (quick:
+the tuning on a coarse grid without the stability check, one road, one seed pair, 5 s;
+passive, skyhook and the LQG only; ``--truck``: every road, the tuning's too, through that
+truck (:class:`cabctl.cab.truck.TruckParams`: ``6x4``, ``4x2`` or a file), the cost not
+measured).
 """
 
 from __future__ import annotations
@@ -112,9 +114,11 @@ def sensors_of(seed: int) -> SensorSet:
     return SensorSet.default(seed=seed)
 
 
-def tune_laws(params: CabParams, quick: bool) -> dict:
+def tune_laws(params: CabParams, quick: bool, truck: str | None = None) -> dict:
     """Tuned skyhook on its estimator, then the LQG within skyhook's stroke (steps 1)."""
     road = f"road:class={TUNE_CLASS},speed_kmh={TUNE_SPEED_KMH:g},seed={TUNE_ROAD_SEEDS[0]}"
+    if truck is not None:
+        road += f",truck={truck}"
     common = {
         "road": road,
         "seeds": list(TUNE_ROAD_SEEDS[:1] if quick else TUNE_ROAD_SEEDS),
@@ -164,14 +168,16 @@ def evaluation_laws(tuned: dict, quick: bool) -> dict:
     return laws
 
 
-def evaluate(params: CabParams, laws: dict, quick: bool) -> tuple[dict, list]:
+def evaluate(
+    params: CabParams, laws: dict, quick: bool, truck: str | None = None
+) -> tuple[dict, list]:
     """Every law on every road and seed pair: one sweep per law (step 2)."""
     classes = ("C",) if quick else EVAL_CLASSES
     speeds = (60.0,) if quick else EVAL_SPEEDS_KMH
     pairs = list(zip(EVAL_ROAD_SEEDS, EVAL_SENSOR_SEEDS, strict=True))[: 1 if quick else None]
     t_end = 5.0 if quick else EVAL_T_END
     runs = [(c, v, r, s) for c in classes for v in speeds for r, s in pairs]
-    roads = [RoadExcitation(c, v / 3.6, seed=r) for c, v, r, _ in runs]
+    roads = [RoadExcitation(c, v / 3.6, seed=r, truck=truck) for c, v, r, _ in runs]
     results: dict = {case_name(c, v): {} for c in classes for v in speeds}
     metrics = METRICS if quick else [*METRICS, "peak_roll_rad"]
     stability = {}
@@ -250,7 +256,9 @@ def against_skyhook(results: dict, laws) -> dict:
     return out
 
 
-def triggered_share(params: CabParams, tuned: dict, cases: list, quick: bool) -> dict:
+def triggered_share(
+    params: CabParams, tuned: dict, cases: list, quick: bool, truck: str | None = None
+) -> dict:
     """The supervisor's latch over the tuned LQG on the sensors (step 3)."""
     weights = tuned["lqg"].optimum.values
     law = LyapunovTriggered(base=ClippedLQ(**weights))
@@ -260,7 +268,9 @@ def triggered_share(params: CabParams, tuned: dict, cases: list, quick: bool) ->
     for case in cases:
         per_seed, ideal = [], []
         for road_seed, sensor_seed in pairs:
-            road = RoadExcitation(case["class"], case["speed_kmh"] / 3.6, seed=road_seed)
+            road = RoadExcitation(
+                case["class"], case["speed_kmh"] / 3.6, seed=road_seed, truck=truck
+            )
             for sensors, into in ((sensors_of(sensor_seed), per_seed), (None, ideal)):
                 if sensors is None and quick:
                     continue
@@ -423,19 +433,23 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/model_based_design", help="output folder")
     parser.add_argument("--quick", action="store_true", help="coarse tuning, one road, 5 s")
+    parser.add_argument(
+        "--truck", default=None, help="every road through this truck (6x4, 4x2, FILE.toml)"
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
     params = CabParams.default()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
-    tuned = tune_laws(params, args.quick)
+    tuned = tune_laws(params, args.quick, args.truck)
     print(tuned["skyhook"].table(), tuned["lqg"].table(), sep="\n\n", flush=True)
     laws = evaluation_laws(tuned, args.quick)
-    results, cases, stability = evaluate(params, laws, args.quick)
+    results, cases, stability = evaluate(params, laws, args.quick, args.truck)
     comparison = against_skyhook(results, laws)
-    triggered = triggered_share(params, tuned, cases, args.quick)
-    timing = cost(params, tuned, args.quick)
+    triggered = triggered_share(params, tuned, cases, args.quick, args.truck)
+    # the cost is the filter's and the law's, measured on the default road
+    timing = cost(params, tuned, args.quick) if args.truck is None else None
 
     plot_roads(results, laws, out / "model_based_design_roads.png")
     tuned["lqg"].plot().savefig(out / "model_based_design_tune.png", dpi=100)
@@ -444,6 +458,7 @@ def main(argv=None) -> dict:
         "cab": params.name,
         "quick": args.quick,
         "sensors": "SensorSet.default(seed=...)",
+        "truck": args.truck,
         "tuning": {
             "road": {"class": TUNE_CLASS, "speed_kmh": TUNE_SPEED_KMH},
             "road_seeds": list(TUNE_ROAD_SEEDS[:1] if args.quick else TUNE_ROAD_SEEDS),
@@ -479,10 +494,10 @@ def main(argv=None) -> dict:
             f"{100 * row['max_a_v_improvement']:+.1f}); target met on "
             f"{row['cases_meeting_target']}/{len(row['cases'])} roads"
         )
+    cost_text = "" if timing is None else f"cost: {timing['ratio_median']:.2f}x skyhook (median), "
     print(
         f"triggered: raised {100 * triggered['overall_raised_share']:.2f} % of the time; "
-        f"cost: {timing['ratio_median']:.2f}x skyhook (median), "
-        f"{summary['seconds']:.0f} s in all"
+        f"{cost_text}{summary['seconds']:.0f} s in all"
     )
     return summary
 

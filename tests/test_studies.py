@@ -14,6 +14,21 @@ import pytest
 STUDIES = sorted((Path(__file__).parent.parent / "studies").glob("*.py"))
 
 
+def _study_module(script):
+    """A study script (a path, or the name of one in ``studies/``) imported as a module
+    without running it."""
+    if isinstance(script, str):
+        script = next(s for s in STUDIES if s.stem == script)
+    spec = importlib.util.spec_from_file_location(f"study_{script.stem}", script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # as a script's: its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[spec.name]
+    return module
+
+
 def check_benchmark(out: Path) -> None:
     """The speed comparison is between equal computations: peak roll of the solve_ivp
     baseline and the engine agree to 1e-4 passive (both integrate accurately) and to 2 %
@@ -206,6 +221,48 @@ def check_truck_chassis(out: Path) -> None:
     assert (out / "truck_transmissibility.png").exists()
 
 
+def check_truck_roads(out: Path) -> None:
+    """The quick run's numbers are the library's: the tuned LQG on the sensors through the
+    6x4 and tuned skyhook through the filter equal one ``simulate`` of the same road, seeds
+    and law (the sweep and simulate share the engine: 1e-9 relative); the truck-to-filter
+    ratios are those of the runs."""
+    from cabctl import CabParams, RoadExcitation, SensorSet, simulate
+    from controllers import ClippedLQ, SkyhookOnOff
+    from controllers.estimators import KalmanEstimator
+
+    module = _study_module("truck_roads")
+    summary = json.loads((out / "truck_roads.json").read_text())
+    sensors = summary["on_sensors"]
+    (road_seed,), (sensor_seed,) = sensors["road_seeds"], sensors["sensor_seeds"]
+    params = CabParams.default()
+    for path, law, estimator in (
+        ("6x4", ClippedLQ(**module.TUNED_LQG), KalmanEstimator()),
+        ("filter", SkyhookOnOff(k_sky=module.TUNED_K_SKY), None),
+    ):
+        truck = None if path == "filter" else path
+        run = simulate(
+            params,
+            RoadExcitation("C", 60 / 3.6, seed=road_seed, truck=truck),
+            law,
+            sensors["t_end_s"],
+            sensors=SensorSet.default(seed=sensor_seed),
+            estimator=estimator,
+        )
+        name = "lqg_tuned" if path == "6x4" else "skyhook_tuned"
+        stored = sensors["runs"][path]["C_60kmh"][name]
+        metrics = run.metrics(["seat_weighted_rms_m_s2", "max_mount_stroke_m"])
+        for metric, value in metrics.items():
+            assert stored[metric] == pytest.approx(value, rel=1e-9), metric
+    ratio = summary["truck_against_filter"]["on_sensors"]["C_60kmh"]["passive"]["a_v"]
+    by_path = sensors["runs"]
+    assert ratio == pytest.approx(
+        by_path["6x4"]["C_60kmh"]["passive"]["seat_weighted_rms_m_s2"]
+        / by_path["filter"]["C_60kmh"]["passive"]["seat_weighted_rms_m_s2"]
+    )
+    assert set(summary["six_laws"]["runs"]) == {"filter", "6x4"}
+    assert (out / "truck_roads.png").exists()
+
+
 def check_jump(out: Path) -> None:
     """The quick run's folds and stepped sine are the library's (the same continuation and
     simulations: 1e-12); the stops make the jump: with them the branch folds twice and the
@@ -363,6 +420,7 @@ CHECKS = {
     "road_coherence": check_road_coherence,
     "estimation": check_estimation,
     "truck_chassis": check_truck_chassis,
+    "truck_roads": check_truck_roads,
     "jump": check_jump,
     "internal_resonance": check_internal_resonance,
     "resonance_types": check_resonance_types,
@@ -374,13 +432,7 @@ CHECKS = {
 def test_every_study_imports_against_the_package_and_takes_quick_and_out(script):
     """The fast tier's check of the studies: each imports (every name it takes from cabctl
     and controllers exists) without running, and offers ``--quick`` and ``--out``."""
-    spec = importlib.util.spec_from_file_location(f"study_{script.stem}", script)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # as a script's: its dataclasses look their module up
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        del sys.modules[spec.name]
+    module = _study_module(script)
     assert callable(module.main)
     source = script.read_text(encoding="utf-8")
     assert '"--quick"' in source and '"--out"' in source

@@ -352,3 +352,38 @@ def test_a_study_on_sensors_runs_each_law_on_them_and_keeps_its_runs_apart(tmp_p
     exact = {k: v for k, v in spec.items() if k != "sensors"} | {"sweep": {"mass": [1234.0]}}
     again = run_study(load_spec(exact), tmp_path, mode="threads", workers=1)
     assert (again.new, again.reused) == (1, 0)
+
+
+def test_the_plan_counts_a_library_per_law_structure_a_speed_scheduled_filter_one_per_speed():
+    """The plan's libraries are the law structures the runs compile, as ``sweep`` groups
+    them: a Kalman filter designed for each road's speed makes one library per swept speed
+    (the sensors' seed and the cab's values do not); skyhook on its band-limited estimator,
+    which has no speed in it, one for both speeds. Checked against the structures of the
+    laws the runs read, built as ``sweep`` builds them."""
+    from cabctl import RoadExcitation, SensorSet
+    from cabctl.design.study import plan_study
+    from controllers import ClippedLQ, SkyhookOnOff
+    from controllers.estimators import on_sensors
+
+    def spec(law: str) -> dict:
+        return {
+            "base": {"t_end": 1.0, "metrics": ["seat_weighted_rms_m_s2"]},
+            "scenarios": {"road": "road:class=C,speed_kmh=60,seed=1"},
+            "laws": {"x": law},
+            "sensors": {"set": "default"},
+            "sweep": {
+                "excitation.speed_kmh": [40.0, 60.0, 40.0],
+                "sensors.seed": [1, 2],
+                "mounts.*.damping": [1500.0, 2500.0],
+            },
+        }
+
+    assert plan_study(load_spec(spec("clipped_lq"))).libraries == 2
+    assert plan_study(load_spec(spec("skyhook_on_off"))).libraries == 1
+    sensors = SensorSet.default(seed=1)
+
+    def structures(law) -> int:
+        roads = [RoadExcitation("C", v / 3.6, seed=1) for v in (40.0, 60.0)]
+        return len({on_sensors(law, sensors, None, None, r).structure_key() for r in roads})
+
+    assert (structures(ClippedLQ()), structures(SkyhookOnOff())) == (2, 1)

@@ -29,12 +29,14 @@ from cabctl.design.study_spec import StudySpec
 from cabctl.floquet.cab_stability import ORBIT_SECONDS
 from cabctl.sim.batch import RUN_SECONDS_PER_SIMULATED_S, sweep
 from cabctl.sim.engine import get_engine
+from controllers.estimators import on_sensors
 
 __all__ = [
     "BATCH_RUNS",
     "STORE_NAME",
     "StudyResult",
     "evaluate_runs",
+    "law_structures",
     "plan_study",
     "run_study",
 ]
@@ -62,7 +64,7 @@ def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
     runs = len(spec.points) * len(spec.scenarios) * len(spec.laws)
     rate = RUN_SECONDS_PER_SIMULATED_S["parametric" if _parametric(spec) else "shared"]
     seconds = runs * spec.t_end * rate if spec.run_metrics else 0.0
-    libraries = len(spec.laws) if spec.run_metrics else 0
+    libraries = law_structures(spec) if spec.run_metrics else 0
     if spec.design_metrics:
         seconds += spec.design_count() * ORBIT_SECONDS
         libraries += 1
@@ -77,6 +79,30 @@ def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
         store_bytes=runs * (_STORE_BYTES_PER_ROW + _STORE_BYTES_PER_COLUMN * columns),
         basis="rates measured on a two-core machine (cabctl.design.study)",
     )
+
+
+def law_structures(spec: StudySpec) -> int:
+    """The compiled libraries the runs of ``spec`` need: one per law structure among them
+    (:meth:`~controllers.base.ControlLaw.structure_key` of the law as the run reads: on
+    the spec's sensors, its estimator made for the run's excitation, so a Kalman filter
+    designed for each road's speed is one library per speed). The cab's swept values and
+    the sensors' seed are parameters of a library, not structure: each scenario and law
+    is built once on the base cab per distinct value of what else is swept (the law's and
+    the excitation's values)."""
+    points = spec.points or [{}]
+    names = [k for k in points[0] if k.startswith(("law.", "excitation."))]
+    swept = (tuple(point[k] for k in names) for point in points)
+    values = {repr(v): v for v in swept}.values() if names else [()]  # distinct, by text
+    estimator = spec.estimator_object()
+    structures = set()
+    for value in values:
+        for scenario in spec.scenarios:
+            for name in spec.laws:
+                run = {"scenario": scenario, "law": name, **dict(zip(names, value, strict=True))}
+                _, excitation, law = spec.realise(run, spec.base)
+                read = on_sensors(law, spec.sensors_of(run), estimator, None, excitation)
+                structures.add(read.structure_key())
+    return len(structures)
 
 
 def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:
