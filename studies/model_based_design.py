@@ -44,8 +44,9 @@ and stroke of each law against tuned skyhook per road), ``model_based_design_tun
 Run: ``python studies/model_based_design.py [--out DIR] [--quick] [--truck NAME]`` (quick:
 the tuning on a coarse grid without the stability check, one road, one seed pair, 5 s;
 passive, skyhook and the LQG only; ``--truck``: every road, the tuning's too, through that
-truck (:class:`cabctl.cab.truck.TruckParams`: ``6x4``, ``4x2`` or a file), the cost not
-measured).
+truck (:class:`cabctl.cab.truck.TruckParams`: ``6x4``, ``4x2`` or a file), skyhook's
+stroke limit the cab's own dampers' largest stroke on the tuning road (through the 6x4 no
+damping keeps this cab off its end stops), the cost not measured).
 """
 
 from __future__ import annotations
@@ -126,6 +127,15 @@ def tune_laws(params: CabParams, quick: bool, truck: str | None = None) -> dict:
         "sensors": sensors_of(TUNE_SENSOR_SEED),
         "instability": None if quick else "parametric_roll",
     }
+    if truck is not None:
+        # through a truck no damping keeps this cab off its end stops (47.5 mm at best on
+        # the 6x4's tuning road): the limit is the cab's own dampers' stroke there instead
+        roads = [
+            RoadExcitation(TUNE_CLASS, TUNE_SPEED_KMH / 3.6, seed=r, truck=truck)
+            for r in common["seeds"]
+        ]
+        own = sweep(params, roads, Passive(), t_end=common["t_end"], metrics=["max_mount_stroke_m"])
+        common["stroke_limit_m"] = float(np.max(own.metrics["max_mount_stroke_m"]))
     grid = {"method": "grid", "points": 3} if quick else {}
     sky = tune_preset(params, "skyhook", **common, **grid).require_feasible()
     limit = sky.optimum.max_mount_stroke_m
@@ -136,9 +146,8 @@ def tune_laws(params: CabParams, quick: bool, truck: str | None = None) -> dict:
         LQG_BOUNDS,
         units=LQG_UNITS,
         label="LQG (clipped LQ on the Kalman estimate)",
-        stroke_limit_m=limit,
         estimator=KalmanEstimator(),
-        **common,
+        **{**common, "stroke_limit_m": limit},
         **grid,
     )
     return {"skyhook": sky, "lqg": lqg}

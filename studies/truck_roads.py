@@ -16,8 +16,9 @@ over 2 s) and puts the two side by side, the same road profiles, seeds and laws:
    ``studies/model_based_design.py``), on roads B, C, D at 40, 60 and 90 km/h, on the
    held-out road and sensor seeds of that study; a_v is the mean over the seeds, the
    stroke the largest, both over the runs that kept within the state limits (a run past
-   one, diverged, is counted, and its road left out of the LQG-to-skyhook comparison). The laws are not re-tuned for the truck: the question is how far
-   a design made on the filter road carries over.
+   one, diverged, is counted, and its road left out of the LQG-to-skyhook comparison).
+   The laws are not re-tuned for the truck: the question is how far a design made on the
+   filter road carries over (``model_based_design.py --truck 6x4`` re-tunes them there).
 
 Writes ``truck_roads.json`` (every number) and ``truck_roads.png`` (seat a_v and the largest
 stroke of each law, filter against truck, per road).
@@ -253,7 +254,10 @@ def main(argv=None) -> dict:
     plot(sensors, out / "truck_roads.png")
     (out / "truck_roads.json").write_text(json.dumps(summary, indent=2))
     for road_path, by_case in sensors["lqg_below_skyhook"].items():
-        text = ", ".join(f"{case} {100 * v:+.1f} %" for case, v in by_case.items())
+        text = ", ".join(
+            f"{case} " + ("a run diverged" if v is None else f"{100 * v:+.1f} %")
+            for case, v in by_case.items()
+        )
         print(f"LQG a_v below tuned skyhook through the {road_path}: {text}")
     return summary
 
