@@ -36,6 +36,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import ScalarFormatter
 
 from cabctl import CabParams, RoadExcitation, SensorSet
 from cabctl.core.plotting import new_figure
@@ -220,6 +221,9 @@ def plot(sensors: dict, path: Path) -> None:
             )
     ax_s.axhline(1e3 * FREE_STROKE_M, color="k", lw=0.8, ls="--", label="end stops engage")
     ax_a.set_yscale("log")
+    ax_a.yaxis.set_major_formatter(ScalarFormatter())
+    ax_a.yaxis.set_minor_formatter(ScalarFormatter())
+    ax_a.tick_params(axis="y", which="minor", labelsize=7)
     ax_a.set_ylabel("seat a_v [m/s²] (log scale)")
     ax_s.set_ylabel("largest mount stroke [mm]")
     ax_s.set_xticks(x, [c.replace("_", " ").replace("kmh", " km/h") for c in cases])
