@@ -19,12 +19,18 @@ over 2 s) and puts the two side by side, the same road profiles, seeds and laws:
    one, diverged, is counted, and its road left out of the LQG-to-skyhook comparison).
    The laws are not re-tuned for the truck: the question is how far a design made on the
    filter road carries over (``model_based_design.py --truck 6x4`` re-tunes them there).
+3. **The triggered detector on the roads**: :class:`controllers.LyapunovTriggered` over
+   on-off skyhook on the exact state (the supervisor of the suppression table, whose runs
+   on the filter road are skyhook's), on step 2's roads and road seeds: the share of the
+   time after its start-up hold during which its latch is set.
+4. **Every reference law** of the docs' comparison on roads (:data:`REFERENCE_LAWS`, exact
+   state, class C and B at 60 km/h, seed 1, 20 s).
 
 Writes ``truck_roads.json`` (every number) and ``truck_roads.png`` (seat a_v and the largest
-stroke of each law, filter against truck, per road).
+stroke of each law of step 2, filter against truck, per road).
 
 Run: ``python studies/truck_roads.py [--out DIR] [--quick]`` (quick: 5 s runs, road C at
-60 km/h, one seed pair, three of the six laws).
+60 km/h, one seed pair, three of the six laws and of the reference laws).
 """
 
 from __future__ import annotations
@@ -38,13 +44,14 @@ from pathlib import Path
 import numpy as np
 from matplotlib.ticker import ScalarFormatter
 
-from cabctl import CabParams, RoadExcitation, SensorSet
+from cabctl import CabParams, RoadExcitation, SensorSet, simulate
 from cabctl.core.plotting import new_figure
 from cabctl.design.scenarios import scenario
 from cabctl.design.suppress import compare_laws, default_laws
 from cabctl.sim.batch import sweep
-from controllers import ClippedLQ, Passive, SkyhookOnOff
+from controllers import ClippedLQ, LyapunovTriggered, Passive, SkyhookOnOff
 from controllers.estimators import KalmanEstimator
+from controllers.spec import LAWS
 
 #: The truck the roads are re-measured through.
 TRUCK = "6x4"
@@ -58,6 +65,22 @@ SPEEDS_KMH = (40.0, 60.0, 90.0)
 ROAD_SEEDS = (101, 202, 303)
 SENSOR_SEEDS = (11, 22, 33)
 T_END = 30.0
+#: The laws of the docs' comparison of every law on roads (``studies/reference_laws.py``),
+#: by their names on the command line; and its roads: class, speed [km/h], seed; horizon [s].
+REFERENCE_LAWS = (
+    "passive_soft",
+    "passive_hard",
+    "passive",
+    "lyapunov_triggered",
+    "skyhook_on_off",
+    "skyhook_continuous",
+    "groundhook",
+    "add",
+    "sh_add",
+    "lyapunov_bang_bang",
+)
+REFERENCE_ROADS = (("C", 60.0, 1), ("B", 60.0, 1))
+REFERENCE_T_END = 20.0
 #: The end stops' free stroke of the default cab [m] (drawn on the stroke chart).
 FREE_STROKE_M = 0.035
 METRICS = ["seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad"]
@@ -163,6 +186,62 @@ def on_sensors(params: CabParams, quick: bool) -> dict:
     }
 
 
+def detector(params: CabParams, quick: bool) -> dict:
+    """Step 3: the supervisor over skyhook on step 2's roads, its latch's share of the time
+    after its start-up hold [-], per road (the mean over the seeds) and path."""
+    law = LyapunovTriggered(base=SkyhookOnOff())
+    classes = ("C",) if quick else CLASSES
+    speeds = (60.0,) if quick else SPEEDS_KMH
+    seeds = ROAD_SEEDS[: 1 if quick else None]
+    t_end = 5.0 if quick else T_END
+    out: dict = {}
+    for path, truck in paths().items():
+        out[path] = {}
+        for c in classes:
+            for v in speeds:
+                shares = []
+                for seed in seeds:
+                    run = simulate(
+                        params, RoadExcitation(c, v / 3.6, seed=seed, truck=truck), law, t_end
+                    )
+                    shares.append(
+                        float(np.mean(run.signals["raised"][run.t > law.startup_s] > 0.5))
+                    )
+                out[path][f"{c}_{v:g}kmh"] = {
+                    "raised_share": float(np.mean(shares)),
+                    "per_seed": shares,
+                }
+    return {
+        "law": "LyapunovTriggered(base=SkyhookOnOff()), exact state",
+        "counted_after_s": law.startup_s,
+        "t_end_s": t_end,
+        "road_seeds": list(seeds),
+        "roads": out,
+    }
+
+
+def reference(params: CabParams, quick: bool) -> dict:
+    """Step 4: every reference law on the reference roads, each path: a_v [m/s^2] and the
+    largest stroke [m]."""
+    names = REFERENCE_LAWS[:3] if quick else REFERENCE_LAWS
+    laws = {name: LAWS[name]() for name in names}
+    roads = REFERENCE_ROADS[:1] if quick else REFERENCE_ROADS
+    t_end = 5.0 if quick else REFERENCE_T_END
+    out: dict = {}
+    for path, truck in paths().items():
+        out[path] = {}
+        for c, v, seed in roads:
+            road = RoadExcitation(c, v / 3.6, seed=seed, truck=truck)
+            comparison = compare_laws(params, road, laws, t_end)
+            out[path][f"{c}_{v:g}kmh"] = {
+                name: {
+                    m: float(metrics[m]) for m in ("seat_weighted_rms_m_s2", "max_mount_stroke_m")
+                }
+                for name, metrics in comparison.metrics.items()
+            }
+    return {"t_end_s": t_end, "roads": out}
+
+
 def changes(six: dict, sensors: dict) -> dict:
     """Truck against filter: the ratio of each law's a_v and largest stroke [-]."""
 
@@ -247,12 +326,16 @@ def main(argv=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     six = six_laws(params, args.quick)
     sensors = on_sensors(params, args.quick)
+    latch = detector(params, args.quick)
+    every = reference(params, args.quick)
     summary = {
         "cab": params.name,
         "truck": TRUCK,
         "quick": args.quick,
         "six_laws": six,
         "on_sensors": sensors,
+        "detector": latch,
+        "reference_laws": every,
         "truck_against_filter": changes(six, sensors),
     }
     plot(sensors, out / "truck_roads.png")
