@@ -260,6 +260,20 @@ def check_truck_roads(out: Path) -> None:
         / by_path["filter"]["C_60kmh"]["passive"]["seat_weighted_rms_m_s2"]
     )
     assert set(summary["six_laws"]["runs"]) == {"filter", "6x4"}
+    # the detector's share: the latch of one run through the truck, after the start-up hold
+    import numpy as np
+
+    from controllers import LyapunovTriggered
+
+    latch = summary["detector"]
+    law = LyapunovTriggered(base=SkyhookOnOff())
+    road = RoadExcitation("C", 60 / 3.6, seed=latch["road_seeds"][0], truck="6x4")
+    run = simulate(params, road, law, latch["t_end_s"])
+    share = np.mean(run.signals["raised"][run.t > law.startup_s] > 0.5)
+    assert latch["roads"]["6x4"]["C_60kmh"]["per_seed"][0] == pytest.approx(share, abs=1e-12)
+    assert set(summary["reference_laws"]["roads"]["6x4"]["C_60kmh"]) == set(
+        module.REFERENCE_LAWS[:3]
+    )
     assert (out / "truck_roads.png").exists()
 
 
