@@ -73,6 +73,9 @@ ROLL_TYPE = ("roll", "torsion", "tramp")
 #: Largest mount stroke over the largest frame amplitude from which a stable response counts
 #: as resonant [-].
 RESONANT_STROKE_RATIO = 2.0
+#: The frequency grid above the cab's rigid-body modes [Hz] (full run; below 2.4 Hz it is
+#: 0.15 Hz apart from 0.6 Hz): the chassis's torsion, bending, hop and tramp.
+GRID_ABOVE_HZ = (3.0, 4.0, 5.2, 6.5, 8.5, 10.5, 12.5)
 #: The verdicts, and how the map marks them.
 VERDICTS = {
     "unstable": ("X", "tab:red"),
@@ -177,11 +180,9 @@ def main(argv=None) -> dict:
         speeds_kmh, classes, dampings = (40.0, 80.0), ("C",), ("k_min",)
         grid_hz = np.array([1.0, 1.4, 5.0])
     else:
-        speeds_kmh, classes, dampings = tuple(np.arange(20.0, 90.1, 10.0)), ("C", "D"), (
-            "k_min",
-            "own",
-        )
-        grid_hz = np.geomspace(0.5, 13.0, 26)
+        speeds_kmh = tuple(float(v) for v in np.arange(20.0, 90.1, 10.0))
+        classes, dampings = ("C", "D"), ("k_min", "own")
+        grid_hz = np.concatenate([np.arange(0.6, 2.41, 0.15), GRID_ABOVE_HZ])
     damping_of = {"k_min": "soft", "own": None}
     t_start = time.perf_counter()
     results: dict[str, dict] = {}
@@ -266,9 +267,7 @@ def summarise(rows: list[dict], classes, dampings) -> dict:
     for road_class in classes:
         for damping in dampings:
             key = f"{road_class}, {damping}"
-            counts = {
-                group: dict.fromkeys(VERDICTS, 0) for group in ("flagged", "not flagged")
-            }
+            counts = {group: dict.fromkeys(VERDICTS, 0) for group in ("flagged", "not flagged")}
             worst = {"flagged": -math.inf, "not flagged": -math.inf}
             missed = []
             for row in rows:

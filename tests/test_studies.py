@@ -353,6 +353,93 @@ def check_lyapunov_conditions(out: Path) -> None:
     assert len(list(out.glob("lyapunov_conditions_*.png"))) == 2
 
 
+def check_table1(out: Path) -> None:
+    """The quick run's numbers are the library's: each source's flags are
+    adverse_ratios's at that speed with the truck under the cab; the frame sine of a source
+    is the class-C band's amplitude (iso8608_psd) through the chassis's track transfer, the
+    tracks in phase or in antiphase as the source drives them (1e-9); its Floquet growth
+    rate is cabctl.stability's (1e-9), and the verdict follows from it and the stroke."""
+    import math
+
+    import numpy as np
+
+    from cabctl import CabParams, parse_excitation, stability
+    from cabctl.cab.truck import TruckParams
+    from cabctl.excitation.chassis import chassis_matrices, track_transfer
+    from cabctl.excitation.road import iso8608_psd
+    from cabctl.linear import adverse_ratios
+
+    summary = json.loads((out / "table1.json").read_text())
+    assert set(summary["cabs"]) == {"default", "paper"}
+    cabs = {"default": CabParams.default(), "paper": CabParams.symmetric()}
+    for name, result in summary["cabs"].items():
+        cab = cabs[name]
+        truck = TruckParams.default(cab)
+        for kmh in summary["speeds_kmh"]:
+            matches = adverse_ratios(cab, truck=truck, speed_m_s=kmh / 3.6).matches
+            rows = [r for r in result["sources"] if r["speed_kmh"] == kmh]
+            assert {r["source"] for r in rows if r["flagged"]} == {
+                m.source for m in matches if m.source is not None
+            }
+        row = next(r for r in result["sources"] if r["source"] == "frame_torsion")
+        case = row["cases"]["C, k_min"]
+        sine = parse_excitation(case["excitation"])
+        v = row["speed_kmh"] / 3.6
+        n = row["frequency_hz"] / v
+        transfer = track_transfer(truck, chassis_matrices(truck, cab), np.array([n]), v)[0]
+        assert row["track_pattern"] == "antiphase"
+        road = math.sqrt(2 * float(iso8608_psd(n, "C")) * n * summary["third_octave"])
+        expected = road * np.abs(transfer[:, 0] - transfer[:, 1])
+        assert np.allclose(np.abs(sine.amplitudes), expected, rtol=1e-9, atol=1e-15)
+        growth = stability(cab, sine, "soft").growth_rate_per_s
+        assert case["growth_rate_per_s"] == pytest.approx(growth, rel=1e-9)
+        for r in result["sources"]:
+            c = r["cases"]["C, k_min"]
+            if c["growth_rate_per_s"] is not None and c["growth_rate_per_s"] > 0:
+                assert c["verdict"] == "unstable"
+            elif c["growth_rate_per_s"] is not None:
+                resonant = c["stroke_ratio"] >= summary["resonant_stroke_ratio"]
+                assert c["verdict"] == ("resonant" if resonant else "harmless")
+    assert len(list(out.glob("table1_*.png"))) == 2
+
+
+def check_three_measures(out: Path) -> None:
+    """The reference (the default cab at k_min) is the library's: its parametric-roll
+    Floquet growth rate is cabctl.stability's (1e-9) and positive, k_max's negative; the
+    road run of k_max is simulate's (1e-12); the wider cab's mounts are the default's
+    times the spread."""
+    import numpy as np
+
+    from cabctl import CabParams, parse_excitation, simulate, stability
+    from controllers import Passive
+
+    summary = json.loads((out / "three_measures.json").read_text())
+    params = CabParams.default()
+    measures = summary["measures"]
+    reference = measures["default, k_min"]
+    sine = parse_excitation(summary["excitations"]["parametric_roll"]["excitation"])
+    steady = dataclasses.replace(sine, ramp_s=0.0)
+    k_min = tuple(float(k) for k in params.damping_min)
+    growth = stability(params, steady, k_min, parametric=True).growth_rate_per_s
+    assert reference["floquet"]["parametric_roll"]["growth_rate_per_s"] == pytest.approx(
+        growth, rel=1e-9
+    )
+    hard = measures["k_z raised: k_max"]["floquet"]["parametric_roll"]
+    assert growth > 0 > hard["growth_rate_per_s"]
+    road = summary["excitations"]["road"]
+    k_max = tuple(float(k) for k in params.damping_max)
+    run = simulate(params, parse_excitation(road["excitation"]), Passive(k_z=k_max),
+                   t_end=road["t_end_s"])  # fmt: skip
+    reported = measures["k_z raised: k_max"]["runs"]["road"]
+    for key, value in reported.items():
+        assert value == pytest.approx(float(run.metrics([key])[key]), rel=1e-12, abs=1e-15)
+    wide = next(v for k, v in measures.items() if k.startswith("mounts x"))
+    assert wide["cab"].endswith(f"mounts x{summary['spread']:g}")
+    assert reference["against_reference"]["parametric_roll_cured"] is False
+    assert np.isfinite(wide["band_worst_growth_rate_per_s"])
+    assert len(list(out.glob("three_measures_*.png"))) == 2
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -367,6 +454,8 @@ CHECKS = {
     "internal_resonance": check_internal_resonance,
     "resonance_types": check_resonance_types,
     "lyapunov_conditions": check_lyapunov_conditions,
+    "table1": check_table1,
+    "three_measures": check_three_measures,
 }
 
 
