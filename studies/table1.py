@@ -7,12 +7,14 @@ The screening is :func:`cabctl.linear.adverse_ratios` with the truck under the c
 bounce, pitch and roll, frame torsion and bending, axle hop and tramp) and, at a speed, the
 wheel-passing frequencies ``v / d`` of every pair of axles ``d`` apart. Each source becomes
 a steady frame sine at the four cab mounts, its direction and size the truck's own: one
-third-octave band of an ISO 8608 road around the source frequency (class C, average, and
-D, poor; the band's power as a sine of equal power, on each track) driven through the
-truck's linear chassis (:func:`cabctl.excitation.chassis.track_transfer`), the two tracks
-in phase for a vertical source (bounce, pitch, bending, hop, wheel-passing) and in
-antiphase for a roll-type one (sprung-mass roll, frame torsion, axle tramp): the amplitude
-and phase of the frame at each mount are those of that road harmonic. Its verdict, from the
+third-octave band of an isotropic ISO 8608 road around the source frequency (class C,
+average, and D, poor; the band's power as a sine of equal power) driven through the
+truck's linear chassis (:func:`cabctl.excitation.chassis.track_transfer`): for a vertical
+source (bounce, pitch, bending, hop, wheel-passing) the band's common part, the two tracks
+in phase, for a roll-type one (sprung-mass roll, frame torsion, axle tramp) its
+differential part, the tracks in antiphase (the tracks' coherence sets the split,
+:func:`cabctl.excitation.road.isotropic_coherence`, tracks 2 m apart); the amplitude and
+phase of the frame at each mount are those of that road harmonic. Its verdict, from the
 Floquet analysis of the cab's periodic response (:func:`cabctl.stability`), is
 
 - ``unstable``: growth rate > 0 (or no periodic response of the forcing period at all);
@@ -55,7 +57,7 @@ from cabctl.core.errors import NoVerdictError
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.excitation import Sine
 from cabctl.excitation.chassis import chassis_matrices, track_transfer
-from cabctl.excitation.road import iso8608_psd
+from cabctl.excitation.road import DEFAULT_TRACK_M, iso8608_psd, isotropic_coherence
 from cabctl.floquet import RESPONSE_ROWS
 from cabctl.floquet.cab_period_map import (
     CHUNK_STEPS,
@@ -84,12 +86,19 @@ VERDICTS = {
 }
 
 
-def road_amplitude(frequency_hz: float, speed_m_s: float, road_class: str) -> float:
-    """Amplitude [m] of the sine carrying the power of one third-octave band of an ISO 8608
-    road track around ``frequency_hz`` [Hz] at ``speed_m_s`` [m/s]: ``sqrt(2 Gd(n) n b)``,
-    ``n = f / v`` [cycles/m], ``b`` :data:`THIRD_OCTAVE`."""
+def road_amplitude(
+    frequency_hz: float, speed_m_s: float, road_class: str, antiphase: bool = False
+) -> float:
+    """Amplitude [m] on each track of the sine carrying the power of one third-octave band
+    of an isotropic ISO 8608 road around ``frequency_hz`` [Hz] at ``speed_m_s`` [m/s]: of
+    its common part (the tracks' mean, PSD ``Gd (1 + gamma) / 2``) or, ``antiphase``, of
+    its differential part (half their difference, ``Gd (1 - gamma) / 2``), ``gamma`` the
+    coherence of tracks :data:`~cabctl.excitation.road.DEFAULT_TRACK_M` apart: ``sqrt(2 S n
+    b)``, ``n = f / v`` [cycles/m], ``b`` :data:`THIRD_OCTAVE`."""
     n = frequency_hz / speed_m_s
-    return math.sqrt(2.0 * float(iso8608_psd(n, road_class)) * n * THIRD_OCTAVE)
+    gamma = float(isotropic_coherence(n, DEFAULT_TRACK_M))
+    share = 0.5 * (1.0 - gamma) if antiphase else 0.5 * (1.0 + gamma)
+    return math.sqrt(2.0 * float(iso8608_psd(n, road_class)) * share * n * THIRD_OCTAVE)
 
 
 def is_roll_type(source_name: str) -> bool:
@@ -99,12 +108,13 @@ def is_roll_type(source_name: str) -> bool:
 
 def road_sine(truck, chassis, frequency_hz, speed_m_s, road_class, antiphase) -> Sine:
     """The frame sine at the cab mounts of one road band through the truck's chassis:
-    per-mount amplitude [m] and phase [rad] of the frame height for the band's harmonic on
-    both tracks, in phase or (``antiphase``) left against right."""
+    per-mount amplitude [m] and phase [rad] of the frame height for the band's common
+    harmonic on both tracks or (``antiphase``) its differential one, left against right
+    (:func:`road_amplitude`)."""
     n = np.array([frequency_hz / speed_m_s])
     transfer = track_transfer(truck, chassis, n, speed_m_s)[0]  # (4 mounts, 2 tracks)
     mounts = transfer[:, 0] - transfer[:, 1] if antiphase else transfer[:, 0] + transfer[:, 1]
-    a = road_amplitude(frequency_hz, speed_m_s, road_class)
+    a = road_amplitude(frequency_hz, speed_m_s, road_class, antiphase)
     return Sine.per_mount(a * np.abs(mounts), np.angle(mounts), frequency_hz)
 
 
@@ -143,6 +153,7 @@ def judge(params: CabParams, sine: Sine, damping) -> dict:
         "critical_kind": result.kind,
         "largest_stroke_m": stroke,
         "stroke_ratio": ratio,
+        "into_stops": stroke > min(m.bump_stop.clearance for m in params.mounts),
     }
 
 

@@ -356,8 +356,8 @@ def check_lyapunov_conditions(out: Path) -> None:
 def check_table1(out: Path) -> None:
     """The quick run's numbers are the library's: each source's flags are
     adverse_ratios's at that speed with the truck under the cab; the frame sine of a source
-    is the class-C band's amplitude (iso8608_psd) through the chassis's track transfer, the
-    tracks in phase or in antiphase as the source drives them (1e-9); its Floquet growth
+    is the class-C band's differential part (iso8608_psd, isotropic_coherence) through the
+    chassis's track transfer for a roll-type source (1e-9); its Floquet growth
     rate is cabctl.stability's (1e-9), and the verdict follows from it and the stroke."""
     import math
 
@@ -366,7 +366,7 @@ def check_table1(out: Path) -> None:
     from cabctl import CabParams, parse_excitation, stability
     from cabctl.cab.truck import TruckParams
     from cabctl.excitation.chassis import chassis_matrices, track_transfer
-    from cabctl.excitation.road import iso8608_psd
+    from cabctl.excitation.road import iso8608_psd, isotropic_coherence
     from cabctl.linear import adverse_ratios
 
     summary = json.loads((out / "table1.json").read_text())
@@ -388,7 +388,9 @@ def check_table1(out: Path) -> None:
         n = row["frequency_hz"] / v
         transfer = track_transfer(truck, chassis_matrices(truck, cab), np.array([n]), v)[0]
         assert row["track_pattern"] == "antiphase"
-        road = math.sqrt(2 * float(iso8608_psd(n, "C")) * n * summary["third_octave"])
+        gamma = float(isotropic_coherence(n, 2.0))  # the differential part of the band
+        share = 0.5 * (1 - gamma)
+        road = math.sqrt(2 * float(iso8608_psd(n, "C")) * share * n * summary["third_octave"])
         expected = road * np.abs(transfer[:, 0] - transfer[:, 1])
         assert np.allclose(np.abs(sine.amplitudes), expected, rtol=1e-9, atol=1e-15)
         growth = stability(cab, sine, "soft").growth_rate_per_s
