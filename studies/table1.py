@@ -17,7 +17,8 @@ differential part, the tracks in antiphase (the tracks' coherence sets the split
 phase of the frame at each mount are those of that road harmonic. Its verdict, from the
 Floquet analysis of the cab's periodic response (:func:`cabctl.stability`), is
 
-- ``unstable``: growth rate > 0 (or no periodic response of the forcing period at all);
+- ``unstable``: growth rate > 0 (or no periodic response of the forcing period at all),
+  confirmed after :data:`CHECK_SETTLE_PERIODS` periods of settling from rest;
 - ``resonant``: stable, but the largest mount stroke of the periodic response is at least
   :data:`RESONANT_STROKE_RATIO` times the largest frame amplitude (a cab that follows the
   frame strokes about nothing, one isolated from it about the frame's amplitude);
@@ -78,6 +79,11 @@ RESONANT_STROKE_RATIO = 2.0
 #: The frequency grid above the cab's rigid-body modes [Hz] (full run; below 2.4 Hz it is
 #: 0.15 Hz apart from 0.6 Hz): the chassis's torsion, bending, hop and tramp.
 GRID_ABOVE_HZ = (3.0, 4.0, 5.2, 6.5, 8.5, 10.5, 12.5)
+#: Forcing periods an unstable verdict is checked with [-]: the cab settles this long from
+#: rest before the orbit search (the default settles until the slowest linear mode's
+#: transient has gone, which can leave it near the unstable middle orbit of a bent-over
+#: resonance); the longer settling's verdict stands.
+CHECK_SETTLE_PERIODS = 300
 #: The verdicts, and how the map marks them.
 VERDICTS = {
     "unstable": ("X", "tab:red"),
@@ -133,8 +139,12 @@ def orbit_stroke(params: CabParams, verdict) -> float:
 def judge(params: CabParams, sine: Sine, damping) -> dict:
     """The Floquet verdict on ``sine`` at ``damping`` (module docstring) and its numbers."""
     frame = float(np.max(np.abs(sine.amplitudes)))
+    first = None
     try:
         result = stability(params, sine, damping)
+        if not result.stable:
+            first = result.growth_rate_per_s
+            result = stability(params, sine, damping, settle_periods=CHECK_SETTLE_PERIODS)
     except NoVerdictError as exc:
         reason = getattr(exc.reason, "kind", None) or str(exc)
         return {"verdict": "unstable", "growth_rate_per_s": None, "no_periodic_response": reason}
@@ -154,6 +164,8 @@ def judge(params: CabParams, sine: Sine, damping) -> dict:
         "largest_stroke_m": stroke,
         "stroke_ratio": ratio,
         "into_stops": stroke > min(m.bump_stop.clearance for m in params.mounts),
+        "settle_periods": result.settle_periods,
+        "first_search_growth_rate_per_s": first,
     }
 
 

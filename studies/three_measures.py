@@ -8,7 +8,8 @@ its parametric roll lives), and every one meets the same three excitations:
 
 - *parametric roll*: the scenario's frame heave, 35 mm at 1.85 x the default cab's soft
   roll mode, from 1 mrad of roll;
-- *heave resonance*: frame heave 10 mm at the default cab's soft heave mode, from rest;
+- *heave resonance*: frame heave 10 mm at the default cab's soft heave mode, from the same
+  1 mrad of roll (without it a left-right symmetric cab never rolls, stable or not);
 - *road*: the scenario's ISO 8608 class C road at 60 km/h, coherent tracks.
 
 Measured for each: the Floquet margin (``cabctl.stability``: the largest growth rate of the
@@ -146,7 +147,7 @@ def excitations(base: CabParams, quick: bool) -> dict[str, dict]:
     t_end = 12.0 if quick else 30.0
     return {
         "parametric_roll": {"excitation": pr.excitation, "t_end": t_end, "x0": pr.x0},
-        "heave_resonance": {"excitation": heave, "t_end": t_end, "x0": {}},
+        "heave_resonance": {"excitation": heave, "t_end": t_end, "x0": dict(pr.x0)},
         "road": {"excitation": road.excitation, "t_end": t_end, "x0": {}},
     }
 
