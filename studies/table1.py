@@ -67,7 +67,7 @@ from cabctl.floquet.cab_period_map import (
     run_outputs,
     steps_for,
 )
-from cabctl.linear import ExcitationSource, adverse_ratios, chassis_sources
+from cabctl.linear import ExcitationSource, adverse_ratios, chassis_sources, coupled_modes
 
 #: Relative width of a one-third-octave band, ``2^(1/6) - 2^(-1/6)`` [-].
 THIRD_OCTAVE = 2.0 ** (1 / 6) - 2.0 ** (-1 / 6)
@@ -207,7 +207,7 @@ def main(argv=None) -> dict:
         classes, dampings = ("C", "D"), ("k_min", "own")
         grid_hz = np.concatenate([np.arange(0.6, 2.41, 0.15), GRID_ABOVE_HZ])
     damping_of = {"k_min": "soft", "own": None}
-    t_start = time.perf_counter()
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     results: dict[str, dict] = {}
     for cab_name, cab in cabs().items():
         truck = TruckParams.default(cab)
@@ -252,8 +252,14 @@ def main(argv=None) -> dict:
                     )
             print(f"{cab_name} {kmh:4.0f} km/h: {len(flagged)} sources flagged")
         summary_rows = summarise(rows, classes, dampings)
+        soft = cab.with_damping(cab.damping_min)
         results[cab_name] = {
             "cab": cab.name,
+            "natural_frequencies_hz": adverse_ratios(cab).to_dict()["natural_frequencies_hz"],
+            "coupled_modes_k_min_hz": {
+                m.motion: m.damped_frequency_hz for m in coupled_modes(soft)
+            },
+            "axle_x_m": {a.name: a.x for a in truck.axles},
             "sources": rows,
             "grid_hz": grid_hz.tolist(),
             "grid": grid,
@@ -276,6 +282,7 @@ def main(argv=None) -> dict:
         "resonant_stroke_ratio": RESONANT_STROKE_RATIO,
         "roll_type_sources": list(ROLL_TYPE),
         "seconds": time.perf_counter() - t_start,
+        "processor_seconds": time.process_time() - cpu_start,
         "cabs": results,
     }
     (out / "table1.json").write_text(json.dumps(summary, indent=2))
