@@ -353,6 +353,53 @@ def check_lyapunov_conditions(out: Path) -> None:
     assert len(list(out.glob("lyapunov_conditions_*.png"))) == 2
 
 
+def check_closed_loop_charts(out: Path) -> None:
+    """The charts are the library's: the k_min chart recomputed (the same computation:
+    1e-12), the skyhook point by ``stability`` (1e-9); at the parametric-roll point the
+    triggered law's detector does not fire in the analysis (its latch is down at the end of
+    the Lyapunov pair), so its growth rate is k_min's as a law (the same method: 1e-4, the
+    settling differs) and positive; the decision run is the library's simulation (its
+    raised share exactly), and where the roll fired the detector, the roll left is below
+    1e-3 of k_min's."""
+    import numpy as np
+
+    from cabctl import CabParams, simulate
+    from cabctl.excitation import Sine
+    from cabctl.floquet import stability, stability_chart
+    from controllers import LyapunovTriggered, PassiveSoft, SkyhookOnOff
+
+    summary = json.loads((out / "closed_loop_charts.json").read_text())
+    params = CabParams.default()
+    f, a = summary["frequencies_hz"], summary["amplitudes_m"]
+    assert set(summary["charts"]) == {"passive", "soft", "hard", "skyhook", "triggered", "lqg"}
+    soft = stability_chart(params, "heave", f, a, "soft", workers=1)
+    reported = np.array(summary["charts"]["soft"]["growth_rate_per_s"])
+    assert reported == pytest.approx(soft.growth_rate_per_s, rel=1e-12, nan_ok=True)
+    i, j = a.index(0.035), len(f) - 1  # 35 mm at 1.3158 Hz: where k_min rolls
+    sine = Sine(amplitude_m=a[i], frequency_hz=f[j], pattern="heave")
+    sky = stability(params, sine, law=SkyhookOnOff(), method="lyapunov")
+    reported = summary["charts"]["skyhook"]["growth_rate_per_s"][i][j]
+    assert reported == pytest.approx(sky.growth_rate_per_s, rel=1e-9)
+    trig = stability(params, sine, law=LyapunovTriggered(), method="lyapunov")
+    assert trig.lyapunov.state[trig.state_names.index("raised") + 1] == 0.0  # + the clock
+    calm = stability(params, sine, law=PassiveSoft(), method="lyapunov")
+    reported = summary["charts"]["triggered"]["growth_rate_per_s"][i][j]
+    assert reported == pytest.approx(trig.growth_rate_per_s, rel=1e-9)
+    assert reported == pytest.approx(calm.growth_rate_per_s, rel=1e-4) and reported > 0
+    run = simulate(
+        params,
+        Sine(amplitude_m=a[i], frequency_hz=f[j], pattern="heave", ramp_s=summary["ramp_s"]),
+        LyapunovTriggered(),
+        t_end=summary["run_s"],
+        x0={"theta": summary["roll_seed_rad"]},
+    )
+    share = float(np.mean(run.signals["raised"][run.t >= LyapunovTriggered().startup_s] > 0.5))
+    case = summary["runs"]["triggered"][i][j]
+    assert case["raised_share"] == share and case["first_fired_by"] == "lateral_roll"
+    assert case["tail_roll_rad"] < 1e-3 * summary["runs"]["soft"][i][j]["tail_roll_rad"]
+    assert len(list(out.glob("closed_loop_charts*.png"))) == 2
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -367,6 +414,7 @@ CHECKS = {
     "internal_resonance": check_internal_resonance,
     "resonance_types": check_resonance_types,
     "lyapunov_conditions": check_lyapunov_conditions,
+    "closed_loop_charts": check_closed_loop_charts,
 }
 
 
