@@ -15,7 +15,17 @@ default cab (the parametric roll on soft dampers, as its scenario has it):
 - ``two_tones_rattle``: lateral frame tones at 5.3 and 5.6 Hz;
 - ``sine_on_road``: the roll-mode torsion on an ISO 8608 class C road at 60 km/h;
 - ``random_road``: the road alone;
-- ``accelerating``: frame torsion swept 0.2 -> 3 Hz (a vehicle accelerating).
+- ``accelerating``: frame torsion swept 0.2 -> 3 Hz (a vehicle accelerating);
+
+and through the truck's chassis (``TruckParams.default(cab)``, the 6x4, whose free frame's
+first torsion and bending modes are at :func:`chassis_frequencies`):
+
+- ``road_6x4``: the same road through the 6x4 (tyres, axles, primary suspension, frame);
+- ``bump_6x4``: a 40 mm, 0.6 m bump at 30 km/h under both tracks, through the 6x4;
+- ``frame_torsion_sine``: a frame torsion sine (left/right antiphase) 2 mm at the 6x4's
+  frame-torsion frequency, as that mode puts it under the mounts;
+- ``frame_torsion_bending``: that sine with a frame bending sine (front/rear antiphase)
+  2 mm at the frame-bending frequency, the two frame modes together.
 
 Writes ``resonance_types_<kind>.png`` (the history of the case that shows each type, in the
 style of Figs. 7-9: the degree of freedom, its envelope and trend), one
@@ -30,6 +40,7 @@ Run: ``python studies/resonance_types.py [--out DIR] [--quick]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
@@ -37,15 +48,21 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from cabctl import CabParams, classify, parse_excitation, simulate, stability
+from cabctl.cab.truck import TruckParams
 from cabctl.core.oscillation import KINDS
 from cabctl.core.signals import DOF
 from cabctl.design.scenarios import scenario
-from cabctl.excitation import Superposition
+from cabctl.excitation import Bump, Sine, Superposition
+from cabctl.linear.chassis import chassis_modes
 from controllers import Passive
 
 #: The two-tone combinations: lateral frame tones [m, Hz].
 BEATING = "sine:amplitude=0.002,frequency=5.0,axis=y + sine:amplitude=0.002,frequency=5.8,axis=y"
 RATTLE = "sine:amplitude=0.002,frequency=5.3,axis=y + sine:amplitude=0.0015,frequency=5.6,axis=y"
+#: The frame modes of the truck whose frequencies the chassis sines take.
+FRAME_MODES = ("torsion", "bending")
+#: The chassis sines' amplitude at the mounts [m].
+FRAME_SINE_M = 0.002
 #: The figure's case and channel for each type.
 SHOWN = {
     "classic_resonance": ("parametric_roll", "theta"),
@@ -53,6 +70,41 @@ SHOWN = {
     "rattle": ("two_tones_rattle", "theta"),
     "beating": ("two_tones_beating", "theta"),
 }
+
+
+def chassis_frequencies(params: CabParams) -> dict[str, float]:
+    """The 6x4's frame-torsion and frame-bending frequencies under ``params`` [Hz] (its
+    coupled chassis modes, :func:`cabctl.linear.chassis.chassis_modes`)."""
+    modes = chassis_modes(TruckParams.default(params), params)
+    return {m: modes.by_motion(m).natural_frequency_hz for m in FRAME_MODES}
+
+
+def chassis_cases(params: CabParams, quick: bool) -> dict[str, dict]:
+    """The cases excited through the truck's chassis (module docstring)."""
+    truck = TruckParams.default(params)
+    road = dataclasses.replace(scenario("random_road", params).excitation, truck=truck)
+    bump = Bump(height_m=0.04, length_m=0.6, speed_m_s=30 / 3.6, start_s=1.0, truck=truck)
+    f = chassis_frequencies(params)
+    torsion = Sine(amplitude_m=FRAME_SINE_M, frequency_hz=f["torsion"], pattern="torsion")
+    bending = Sine(amplitude_m=FRAME_SINE_M, frequency_hz=f["bending"], pattern="bending")
+    long = not quick
+    return {
+        "road_6x4": {
+            "excitation": road, "law": None, "t_end": 30.0 if long else 12.0, "x0": {},
+            "window": (5.0, None),
+        },
+        "bump_6x4": {
+            "excitation": bump, "law": None, "t_end": 10.0, "x0": {}, "window": (1.0, None),
+        },
+        "frame_torsion_sine": {
+            "excitation": torsion, "law": None, "t_end": 20.0 if long else 10.0, "x0": {},
+            "window": (2.0, None),
+        },
+        "frame_torsion_bending": {
+            "excitation": Superposition((torsion, bending)), "law": None,
+            "t_end": 20.0 if long else 10.0, "x0": {}, "window": (2.0, None),
+        },
+    }  # fmt: skip
 
 
 def cases(params: CabParams, quick: bool) -> dict[str, dict]:
@@ -112,6 +164,7 @@ def cases(params: CabParams, quick: bool) -> dict[str, dict]:
             if long
             else {}
         ),
+        **chassis_cases(params, quick),
     }  # fmt: skip
 
 
@@ -177,7 +230,15 @@ def main(argv=None) -> dict:
         f"parametric roll: envelope growth {theta['growth_rate_per_s']:.4f} 1/s, Floquet "
         f"{floquet.growth_rate_per_s:.4f} 1/s"
     )
-    summary = {"cab": params.name, "quick": args.quick, "shown": SHOWN, "cases": results}
+    summary = {
+        "cab": params.name,
+        "quick": args.quick,
+        "shown": SHOWN,
+        "truck": TruckParams.default(params).name,
+        "chassis_frequencies_hz": chassis_frequencies(params),
+        "chassis_cases": list(chassis_cases(params, args.quick)),
+        "cases": results,
+    }
     (out / "resonance_types.json").write_text(json.dumps(summary, indent=2))
     return summary
 

@@ -324,6 +324,40 @@ def check_resonance_types(out: Path) -> None:
     envelope = pr["channels"]["theta"]["growth_rate_per_s"]
     assert envelope == pytest.approx(growth.growth_rate_per_s, rel=0.1)
     assert len(list(out.glob("resonance_types_*.png"))) == 5
+    _check_chassis_cases(summary, params)
+
+
+def _check_chassis_cases(summary: dict, params) -> None:
+    """The chassis cases run through the 6x4 and at its frame modes (the library's
+    chassis_modes); the frame-torsion sine simulated and classified again gives the same
+    verdicts (1e-12), steady in roll at the torsion frequency; the road through the truck
+    is none of the three types in roll."""
+    from cabctl import classify, parse_excitation, simulate
+    from cabctl.cab.truck import TruckParams
+    from cabctl.linear.chassis import chassis_modes
+
+    cases = summary["cases"]
+    modes = chassis_modes(TruckParams.default(params), params)
+    f = summary["chassis_frequencies_hz"]
+    for name in ("torsion", "bending"):
+        assert f[name] == modes.by_motion(name).natural_frequency_hz
+    for name in summary["chassis_cases"]:
+        spec = cases[name]["excitation"]
+        assert "truck=6x4" in spec or f"frequency={f['torsion']!r}" in spec, name
+    sine = cases["frame_torsion_sine"]
+    run = simulate(params, parse_excitation(sine["excitation"]), t_end=sine["t_end_s"])
+    again = classify(run, start_s=sine["window_s"][0]).to_dict()["channels"]
+    for dof, numbers in again.items():
+        for key, value in numbers.items():
+            reported = sine["channels"][dof][key]
+            if isinstance(value, float):
+                assert reported == pytest.approx(value, rel=1e-12, nan_ok=True), (dof, key)
+            else:
+                assert reported == value, (dof, key)
+    theta = sine["channels"]["theta"]
+    assert sine["kinds"]["theta"] == "steady"
+    assert theta["carrier_frequency_hz"] == pytest.approx(f["torsion"], rel=0.01)
+    assert cases["road_6x4"]["kinds"]["theta"] == "unclassified"
 
 
 def check_lyapunov_conditions(out: Path) -> None:
