@@ -28,7 +28,9 @@ and how long the detector raised k_z and the roll it leaves.
 Writes ``closed_loop_charts.png`` (the six charts, the triggered law's decisions marked on
 its own), ``closed_loop_charts_decisions.png`` (the share of time raised, the first trigger
 time and the roll left at the end of the runs, triggered against k_min) and
-``closed_loop_charts.json`` (every chart, every run's numbers, the timings).
+``closed_loop_charts.json`` (every chart, every run's numbers, the timings). Every point
+a closed-loop chart calls unstable is judged again by a pair ten times closer
+(:data:`RECHECK_PERTURBATION`), and the figure marks those it finds stable.
 
 Run: ``python studies/closed_loop_charts.py [--out DIR] [--quick]``.
 """
@@ -47,8 +49,8 @@ from matplotlib.figure import Figure
 from cabctl import CabParams, simulate
 from cabctl.design.scenarios import scenario
 from cabctl.excitation import Sine
-from cabctl.floquet import stability_chart
-from cabctl.floquet.closed_loop import periodic_frequency
+from cabctl.floquet import stability, stability_chart
+from cabctl.floquet.closed_loop import PERTURBATION, periodic_frequency
 from cabctl.sim.settings import RunSettings
 from controllers import ClippedLQ, LyapunovTriggered, PassiveSoft, SkyhookOnOff
 
@@ -63,8 +65,14 @@ ROLL_SEED_RAD = 1e-3
 TAIL_S = 10.0
 #: Frame ramp of each decision run [s] (the scenario's).
 RAMP_S = 2.0
+#: The smaller perturbation of the second verdict at a point a closed-loop chart calls
+#: unstable [m, rad, m/s, rad/s]: a switching law's pair of runs 1e-5 apart can straddle a
+#: switching surface and measure the jump as growth.
+RECHECK_PERTURBATION = PERTURBATION / 10
 #: The watched subsystems whose CUSUM may raise k_z, as the detector names them.
 WATCHED = ("lateral_roll", "longitudinal_pitch")
+#: The letter the decisions figure writes for the subsystem that fired first.
+LETTERS = {"lateral_roll": "R", "longitudinal_pitch": "P"}
 #: The charts, in the order drawn: name -> fixed damping or the law.
 FIXED = {"passive": None, "soft": "soft", "hard": "hard"}
 
@@ -94,7 +102,7 @@ def grid(quick: bool) -> tuple[np.ndarray, np.ndarray]:
     if quick:
         asked, amplitudes = np.array([1.2, 1.32]), np.array([0.02, 0.035])
     else:
-        asked, amplitudes = np.linspace(0.9, 1.6, 12), np.arange(0.010, 0.0451, 0.005)
+        asked, amplitudes = np.linspace(0.9, 1.6, 10), np.arange(0.010, 0.0451, 0.005)
     period = RunSettings().control_period
     frequencies = np.unique([periodic_frequency(float(f), period)[0] for f in asked])
     return frequencies, amplitudes
@@ -129,6 +137,33 @@ def decision_run(params: CabParams, law, amplitude: float, frequency: float) -> 
     return out
 
 
+def recheck(params: CabParams, chart, law) -> list[dict]:
+    """Every point ``chart`` (a closed-loop chart of ``law``) calls unstable, judged again
+    by the Lyapunov pair :data:`RECHECK_PERTURBATION` apart: the amplitude [m], the
+    frequency [Hz] as analysed, both growth rates [1/s]."""
+    out = []
+    for i, j in zip(*np.nonzero(chart.unstable), strict=True):
+        sine = Sine(
+            amplitude_m=float(chart.amplitudes_m[i]),
+            frequency_hz=float(chart.analysed_frequencies_hz[j]),
+            pattern="heave",
+        )
+        again = stability(
+            params, sine, law=law, method="lyapunov", perturbation=RECHECK_PERTURBATION
+        )
+        out.append(
+            {
+                "row": int(i),
+                "column": int(j),
+                "amplitude_m": sine.amplitude_m,
+                "frequency_hz": sine.frequency_hz,
+                "growth_rate_per_s": float(chart.growth_rate_per_s[i, j]),
+                "growth_rate_smaller_perturbation_per_s": again.growth_rate_per_s,
+            }
+        )
+    return out
+
+
 def field(runs: list[list[dict]], key: str) -> np.ndarray:
     """``key`` of every run as an (amplitudes, frequencies) array (None as NaN)."""
     return np.array([[np.nan if r[key] is None else r[key] for r in row] for row in runs])
@@ -153,6 +188,63 @@ def draw_decisions(ax, f: np.ndarray, a: np.ndarray, runs: list[list[dict]]) -> 
             )  # fmt: skip
 
 
+def _span(values: np.ndarray) -> list[float] | None:
+    """``[least, largest]`` of the finite ``values``, None if there are none."""
+    values = values[np.isfinite(values)]
+    return [float(values.min()), float(values.max())] if values.size else None
+
+
+def decision_summary(f, a, trig, soft, unstable_soft, chart) -> dict:
+    """What the triggered law's detector did over the chart: where it fired against where
+    k_min is unstable, which subsystem fired it first, how late (time, roll), and where the
+    runs' roll was suppressed (left below 1e-3 of k_min's over the last :data:`TAIL_S`)."""
+    share = field(trig, "raised_share")
+    fired = share > 0
+    by = np.array([[r["first_fired_by"] for r in row] for row in trig], dtype=object)
+    roll_first, pitch_first = by == "lateral_roll", by == "longitudinal_pitch"
+    ratio = field(trig, "tail_roll_rad") / field(soft, "tail_roll_rad")
+    suppressed = unstable_soft & (ratio < 1e-3)
+    peak = field(trig, "peak_roll_rad") / field(soft, "peak_roll_rad")
+    left = [
+        {
+            "amplitude_m": float(a[i]),
+            "frequency_hz": float(f[j]),
+            "raised_share": trig[i][j]["raised_share"],
+            "first_fired_by": trig[i][j]["first_fired_by"],
+            "tail_roll_rad": trig[i][j]["tail_roll_rad"],
+            "tail_roll_soft_rad": soft[i][j]["tail_roll_rad"],
+        }
+        for i, j in zip(*np.nonzero(unstable_soft & ~suppressed), strict=True)
+    ]
+    return {
+        "soft_unstable_points": int(unstable_soft.sum()),
+        "fired_points": int(fired.sum()),
+        "fired_where_soft_unstable": int((fired & unstable_soft).sum()),
+        "fired_where_soft_stable": int((fired & ~unstable_soft).sum()),
+        "roll_first_points": int(roll_first.sum()),
+        "pitch_first_points": int(pitch_first.sum()),
+        "pitch_first_where_soft_stable": int((pitch_first & ~unstable_soft).sum()),
+        "suppressed_points": int(suppressed.sum()),
+        "not_suppressed": left,
+        "roll_at_first_trigger_rad": _span(
+            np.where(roll_first, field(trig, "roll_at_first_trigger_rad"), np.nan)
+        ),
+        "first_trigger_s_roll_first": _span(
+            np.where(roll_first, field(trig, "first_trigger_s"), np.nan)
+        ),
+        "first_trigger_s_pitch_first": _span(
+            np.where(pitch_first, field(trig, "first_trigger_s"), np.nan)
+        ),
+        "peak_roll_over_soft_where_soft_unstable": _span(np.where(unstable_soft, peak, np.nan)),
+        "raised_share_where_soft_stable": _span(np.where(fired & ~unstable_soft, share, np.nan)),
+        "raises_where_soft_stable": _span(
+            np.where(fired & ~unstable_soft, field(trig, "raises"), np.nan)
+        ),
+        "chart_unstable_where_soft_unstable": int((chart.unstable & unstable_soft).sum()),
+        "chart_unstable_where_soft_stable": int((chart.unstable & ~unstable_soft).sum()),
+    }
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/closed_loop_charts", help="output folder")
@@ -168,11 +260,19 @@ def main(argv=None) -> dict:
         charts[name] = stability_chart(params, "heave", f, a, damping)
         seconds[name] = time.perf_counter() - t0
         print(f"{name}: {int(charts[name].unstable.sum())} unstable, {seconds[name]:.1f} s")
+    rechecked = {}
     for name, law in laws().items():
         t0 = time.perf_counter()
         charts[name] = stability_chart(params, "heave", f, a, law=law, method="lyapunov")
         seconds[name] = time.perf_counter() - t0
-        print(f"{name}: {int(charts[name].unstable.sum())} unstable, {seconds[name]:.1f} s")
+        t0 = time.perf_counter()
+        rechecked[name] = recheck(params, charts[name], law)
+        seconds[f"{name}_recheck"] = time.perf_counter() - t0
+        held = sum(r["growth_rate_smaller_perturbation_per_s"] > 0 for r in rechecked[name])
+        print(
+            f"{name}: {int(charts[name].unstable.sum())} unstable ({held} at the smaller "
+            f"perturbation too), {seconds[name]:.1f} s"
+        )
     t0 = time.perf_counter()
     runs = {
         name: [[decision_run(params, law, float(ai), float(fj)) for fj in f] for ai in a]
@@ -188,6 +288,16 @@ def main(argv=None) -> dict:
         chart.plot(ax=ax, point=point)
         if name == "triggered":
             draw_decisions(ax, f, a, runs["triggered"])
+        gone = [
+            r for r in rechecked.get(name, ()) if r["growth_rate_smaller_perturbation_per_s"] < 0
+        ]
+        if gone:
+            ax.scatter(
+                [f[r["column"]] for r in gone], [1e3 * a[r["row"]] for r in gone], marker="X",
+                s=60, color="w", edgecolors="k",
+                label=f"stable at {RECHECK_PERTURBATION:g} apart ({len(gone)})",
+            )  # fmt: skip
+        if name == "triggered" or gone:
             ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), fontsize=7, ncols=2)
         how = "open loop, AD" if name in FIXED else "closed loop, Lyapunov pair"
         ax.set_title(
@@ -213,8 +323,14 @@ def main(argv=None) -> dict:
          field(trig, "tail_roll_rad") / field(soft, "tail_roll_rad"),
          {"norm": LogNorm(1e-16, 10.0), "cmap": "magma"}),
     )  # fmt: skip
-    for ax, (label, values, style) in zip(axes, panels, strict=True):
+    for k, (ax, (label, values, style)) in enumerate(zip(axes, panels, strict=True)):
         mesh = ax.pcolormesh(f, 1e3 * a, values, shading="nearest", **style)
+        if k == 0:  # which subsystem's CUSUM fired first: R roll, P pitch
+            for i, row in enumerate(trig):
+                for j, r in enumerate(row):
+                    if r["first_fired_by"]:
+                        ax.text(f[j], 1e3 * a[i], LETTERS[r["first_fired_by"]],
+                                ha="center", va="center", fontsize=8, color="w")  # fmt: skip
         fig.colorbar(mesh, ax=ax, label=label)
         unstable = charts["soft"].max_multiplier
         if min(unstable.shape) >= 2 and np.nanmax(unstable) > 1 > np.nanmin(unstable):
@@ -225,12 +341,12 @@ def main(argv=None) -> dict:
         ax.set_title(label, fontsize=10)
     fig.suptitle(
         f"Lyapunov-triggered law, {RUN_S:g} s runs from a {1e3 * ROLL_SEED_RAD:g} mrad roll "
-        "(white line: where k_min is unstable; grey: never fired)"
+        "(white line: where k_min is unstable; blank: never fired; R/P: the roll's or the "
+        "pitch's CUSUM fired first)"
     )
     fig.savefig(out / "closed_loop_charts_decisions.png", dpi=90)
 
     unstable_soft = charts["soft"].unstable
-    fired = field(trig, "raised_share") > 0
     summary = {
         "cab": params.name,
         "quick": args.quick,
@@ -246,13 +362,14 @@ def main(argv=None) -> dict:
         "charts": {name: chart.to_dict() for name, chart in charts.items()},
         "unstable_points": {name: int(chart.unstable.sum()) for name, chart in charts.items()},
         "no_verdict_points": {name: int(chart.no_orbit.sum()) for name, chart in charts.items()},
+        "recheck_perturbation": RECHECK_PERTURBATION,
+        "rechecked": rechecked,
         "runs": runs,
-        "triggered": {
-            "fired_points": int(fired.sum()),
-            "fired_where_soft_unstable": int((fired & unstable_soft).sum()),
-            "fired_where_soft_stable": int((fired & ~unstable_soft).sum()),
-            "soft_unstable_points": int(unstable_soft.sum()),
+        "growth_rate_range_per_s": {
+            name: [float(np.nanmin(c.growth_rate_per_s)), float(np.nanmax(c.growth_rate_per_s))]
+            for name, c in charts.items()
         },
+        "triggered": decision_summary(f, a, trig, soft, unstable_soft, charts["triggered"]),
         "seconds": seconds,
     }
     (out / "closed_loop_charts.json").write_text(json.dumps(summary, indent=2))
