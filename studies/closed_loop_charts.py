@@ -318,7 +318,7 @@ def main(argv=None) -> dict:
         ("share of time k_z raised after the start-up hold [-]", field(trig, "raised_share"),
          {"vmin": 0.0, "vmax": 1.0, "cmap": "viridis"}),
         ("first trigger time [s]", field(trig, "first_trigger_s"),
-         {"vmin": 0.0, "vmax": RUN_S, "cmap": "viridis"}),
+         {"vmin": 0.0, "cmap": "viridis"}),
         (f"roll left over the last {TAIL_S:g} s, triggered / k_min [-]",
          field(trig, "tail_roll_rad") / field(soft, "tail_roll_rad"),
          {"norm": LogNorm(1e-16, 10.0), "cmap": "magma"}),
@@ -341,7 +341,7 @@ def main(argv=None) -> dict:
         ax.set_title(label, fontsize=10)
     fig.suptitle(
         f"Lyapunov-triggered law, {RUN_S:g} s runs from a {1e3 * ROLL_SEED_RAD:g} mrad roll "
-        "(white line: where k_min is unstable; blank: never fired; R/P: the roll's or the "
+        "(white line: where k_min is unstable; blank or zero: never fired; R/P: the roll's or the "
         "pitch's CUSUM fired first)"
     )
     fig.savefig(out / "closed_loop_charts_decisions.png", dpi=90)
