@@ -50,7 +50,7 @@ from cabctl import CabParams, simulate
 from cabctl.design.scenarios import scenario
 from cabctl.excitation import Sine
 from cabctl.floquet import stability, stability_chart
-from cabctl.floquet.closed_loop import PERTURBATION, periodic_frequency
+from cabctl.floquet.closed_loop import LYAPUNOV_PERIODS, PERTURBATION, periodic_frequency
 from cabctl.sim.settings import RunSettings
 from controllers import ClippedLQ, LyapunovTriggered, PassiveSoft, SkyhookOnOff
 
@@ -124,6 +124,9 @@ def decision_run(params: CabParams, law, amplitude: float, frequency: float) -> 
         armed = run.t >= law.startup_s
         out["raised_share"] = float(np.mean(raised[armed]))
         out["raises"] = int(rises.size)
+        out["largest_cusum"] = {
+            w: float(np.max(np.asarray(run.signals[f"cusum_{w}"])[armed])) for w in WATCHED
+        }
         by = [max(WATCHED, key=lambda w, i=i: run.signals[f"cusum_{w}"][i]) for i in rises]
         out["raises_by"] = {w: by.count(w) for w in WATCHED}
         if rises.size:
@@ -186,6 +189,33 @@ def draw_decisions(ax, f: np.ndarray, a: np.ndarray, runs: list[list[dict]]) -> 
                 edgecolors="k", linewidths=1.0,
                 label=f"raised (size: share of time), {who.replace('_', '-')} fired first",
             )  # fmt: skip
+
+
+def latch_states(params: CabParams, chart, points) -> list[dict]:
+    """The triggered law's latch at the end of the Lyapunov pair of each of ``points``
+    (``(row, column)`` of ``chart``): raised or not and the time since its last switch [s]
+    (a latch that switched within the pair's periods was cycling while it ran)."""
+    law = laws()["triggered"]
+    out = []
+    for i, j in points:
+        sine = Sine(
+            amplitude_m=float(chart.amplitudes_m[i]),
+            frequency_hz=float(chart.analysed_frequencies_hz[j]),
+            pattern="heave",
+        )
+        s = stability(params, sine, law=law, method="lyapunov")
+        state = dict(zip(s.state_names, np.delete(s.lyapunov.state, 16), strict=True))
+        out.append(
+            {
+                "amplitude_m": sine.amplitude_m,
+                "frequency_hz": sine.frequency_hz,
+                "growth_rate_per_s": s.growth_rate_per_s,
+                "raised": bool(state["raised"] > 0.5),
+                "time_since_switch_s": float(state["time_since_switch"]),
+                "pair_s": float(s.period_s * LYAPUNOV_PERIODS),
+            }
+        )
+    return out
 
 
 def _span(values: np.ndarray) -> list[float] | None:
@@ -370,6 +400,11 @@ def main(argv=None) -> dict:
             for name, c in charts.items()
         },
         "triggered": decision_summary(f, a, trig, soft, unstable_soft, charts["triggered"]),
+        "triggered_latch_where_stable_and_soft_unstable": latch_states(
+            params,
+            charts["triggered"],
+            list(zip(*np.nonzero(unstable_soft & ~charts["triggered"].unstable), strict=True)),
+        ),
         "seconds": seconds,
     }
     (out / "closed_loop_charts.json").write_text(json.dumps(summary, indent=2))
