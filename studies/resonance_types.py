@@ -21,7 +21,7 @@ and through the truck's chassis (``TruckParams.default(cab)``, the 6x4, whose fr
 first torsion and bending modes are at :func:`chassis_frequencies`):
 
 - ``road_6x4``: the same road through the 6x4 (tyres, axles, primary suspension, frame);
-- ``bump_6x4``: a 40 mm, 0.6 m bump at 30 km/h under both tracks, through the 6x4;
+- ``bump_6x4``: a 40 mm, 0.6 m bump at 30 km/h under the left track, through the 6x4;
 - ``frame_torsion_sine``: a frame torsion sine (left/right antiphase) 2 mm at the 6x4's
   frame-torsion frequency, as that mode puts it under the mounts;
 - ``frame_torsion_bending``: that sine with a frame bending sine (front/rear antiphase)
@@ -83,7 +83,9 @@ def chassis_cases(params: CabParams, quick: bool) -> dict[str, dict]:
     """The cases excited through the truck's chassis (module docstring)."""
     truck = TruckParams.default(params)
     road = dataclasses.replace(scenario("random_road", params).excitation, truck=truck)
-    bump = Bump(height_m=0.04, length_m=0.6, speed_m_s=30 / 3.6, start_s=1.0, truck=truck)
+    bump = Bump(
+        height_m=0.04, length_m=0.6, speed_m_s=30 / 3.6, start_s=1.0, side="left", truck=truck
+    )
     f = chassis_frequencies(params)
     torsion = Sine(amplitude_m=FRAME_SINE_M, frequency_hz=f["torsion"], pattern="torsion")
     bending = Sine(amplitude_m=FRAME_SINE_M, frequency_hz=f["bending"], pattern="bending")
