@@ -395,6 +395,40 @@ def check_resonance_types(out: Path) -> None:
     envelope = pr["channels"]["theta"]["growth_rate_per_s"]
     assert envelope == pytest.approx(growth.growth_rate_per_s, rel=0.1)
     assert len(list(out.glob("resonance_types_*.png"))) == 5
+    _check_chassis_cases(summary, params)
+
+
+def _check_chassis_cases(summary: dict, params) -> None:
+    """The chassis cases run through the 6x4 and at its frame modes (the library's
+    chassis_modes); the frame-torsion sine simulated and classified again gives the same
+    verdicts (1e-12), steady in roll at the torsion frequency; the road through the truck
+    is none of the three types in roll."""
+    from cabctl import classify, parse_excitation, simulate
+    from cabctl.cab.truck import TruckParams
+    from cabctl.linear.chassis import chassis_modes
+
+    cases = summary["cases"]
+    modes = chassis_modes(TruckParams.default(params), params)
+    f = summary["chassis_frequencies_hz"]
+    for name in ("torsion", "bending"):
+        assert f[name] == modes.by_motion(name).natural_frequency_hz
+    for name in summary["chassis_cases"]:
+        spec = cases[name]["excitation"]
+        assert "truck=6x4" in spec or f"frequency={f['torsion']!r}" in spec, name
+    sine = cases["frame_torsion_sine"]
+    run = simulate(params, parse_excitation(sine["excitation"]), t_end=sine["t_end_s"])
+    again = classify(run, start_s=sine["window_s"][0]).to_dict()["channels"]
+    for dof, numbers in again.items():
+        for key, value in numbers.items():
+            reported = sine["channels"][dof][key]
+            if isinstance(value, float):
+                assert reported == pytest.approx(value, rel=1e-12, nan_ok=True), (dof, key)
+            else:
+                assert reported == value, (dof, key)
+    theta = sine["channels"]["theta"]
+    assert sine["kinds"]["theta"] == "steady"
+    assert theta["carrier_frequency_hz"] == pytest.approx(f["torsion"], rel=0.01)
+    assert cases["road_6x4"]["kinds"]["theta"] == "unclassified"
 
 
 def check_lyapunov_conditions(out: Path) -> None:
@@ -513,6 +547,53 @@ def check_three_measures(out: Path) -> None:
     assert len(list(out.glob("three_measures_*.png"))) == 2
 
 
+def check_closed_loop_charts(out: Path) -> None:
+    """The charts are the library's: the k_min chart recomputed (the same computation:
+    1e-12), the skyhook point by ``stability`` (1e-9); at the parametric-roll point the
+    triggered law's detector does not fire in the analysis (its latch is down at the end of
+    the Lyapunov pair), so its growth rate is k_min's as a law (the same method: 1e-4, the
+    settling differs) and positive; the decision run is the library's simulation (its
+    raised share exactly), and where the roll fired the detector, the roll left is below
+    1e-3 of k_min's."""
+    import numpy as np
+
+    from cabctl import CabParams, simulate
+    from cabctl.excitation import Sine
+    from cabctl.floquet import stability, stability_chart
+    from controllers import LyapunovTriggered, PassiveSoft, SkyhookOnOff
+
+    summary = json.loads((out / "closed_loop_charts.json").read_text())
+    params = CabParams.default()
+    f, a = summary["frequencies_hz"], summary["amplitudes_m"]
+    assert set(summary["charts"]) == {"passive", "soft", "hard", "skyhook", "triggered", "lqg"}
+    soft = stability_chart(params, "heave", f, a, "soft", workers=1)
+    reported = np.array(summary["charts"]["soft"]["growth_rate_per_s"])
+    assert reported == pytest.approx(soft.growth_rate_per_s, rel=1e-12, nan_ok=True)
+    i, j = a.index(0.035), len(f) - 1  # 35 mm at 1.3158 Hz: where k_min rolls
+    sine = Sine(amplitude_m=a[i], frequency_hz=f[j], pattern="heave")
+    sky = stability(params, sine, law=SkyhookOnOff(), method="lyapunov")
+    reported = summary["charts"]["skyhook"]["growth_rate_per_s"][i][j]
+    assert reported == pytest.approx(sky.growth_rate_per_s, rel=1e-9)
+    trig = stability(params, sine, law=LyapunovTriggered(), method="lyapunov")
+    assert trig.lyapunov.state[trig.state_names.index("raised") + 1] == 0.0  # + the clock
+    calm = stability(params, sine, law=PassiveSoft(), method="lyapunov")
+    reported = summary["charts"]["triggered"]["growth_rate_per_s"][i][j]
+    assert reported == pytest.approx(trig.growth_rate_per_s, rel=1e-9)
+    assert reported == pytest.approx(calm.growth_rate_per_s, rel=1e-4) and reported > 0
+    run = simulate(
+        params,
+        Sine(amplitude_m=a[i], frequency_hz=f[j], pattern="heave", ramp_s=summary["ramp_s"]),
+        LyapunovTriggered(),
+        t_end=summary["run_s"],
+        x0={"theta": summary["roll_seed_rad"]},
+    )
+    share = float(np.mean(run.signals["raised"][run.t >= LyapunovTriggered().startup_s] > 0.5))
+    case = summary["runs"]["triggered"][i][j]
+    assert case["raised_share"] == share and case["first_fired_by"] == "lateral_roll"
+    assert case["tail_roll_rad"] < 1e-3 * summary["runs"]["soft"][i][j]["tail_roll_rad"]
+    assert len(list(out.glob("closed_loop_charts*.png"))) == 2
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -530,6 +611,7 @@ CHECKS = {
     "lyapunov_conditions": check_lyapunov_conditions,
     "table1": check_table1,
     "three_measures": check_three_measures,
+    "closed_loop_charts": check_closed_loop_charts,
 }
 
 
