@@ -11,8 +11,13 @@ parametric engine;
 processes, cold (each worker builds its engine) and warm (a second study on the same
 workers); (4) a Dask task's round trip and its payload, the scheduler's rate for empty tasks,
 and the result store's write rate; (5) from those, what a cluster of 100 two-core nodes would
-give. Checks that every path stores the same numbers, bit for bit. Writes
-``benchmark_sweep.json`` and ``benchmark_sweep.png``.
+give; (6) runs in vector lanes (:mod:`cabctl.sim.lanes`): 10 s closed-loop skyhook runs of
+one cab under a shared sine and under a road each, and the design sweep of (1), with
+``sweep(..., lanes=False)`` (one run per compiled call) and ``lanes=True`` timed in
+alternating pairs in this process, runs/s of each and the ratio's median and range. Checks
+that every path stores the same numbers, bit for bit, and that lanes agree with one run at
+a time within their stated accuracy. Writes ``benchmark_sweep.json`` and
+``benchmark_sweep.png``.
 
 Run: ``python studies/benchmark_sweep.py [--out DIR] [--quick]``.
 """
@@ -31,12 +36,15 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from cabctl import CabParams
 from cabctl.design.store import OUTPUT, ResultStore, point_key
 from cabctl.design.study import BATCH_RUNS, STORE_NAME, evaluate_runs, run_study
 from cabctl.design.study_spec import load_spec
+from cabctl.excitation import RoadExcitation, Sine
 from cabctl.sim.batch import sweep
+from cabctl.sim.lanes import lane_width
 from cabctl.sim.library_cache import compile_counts
-from controllers import Passive
+from controllers import Passive, SkyhookOnOff
 
 SCENARIO = "sine:amplitude=0.005,frequency=0.9,pattern=torsion"
 METRICS = ("seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad")
@@ -139,6 +147,61 @@ def store_rate(rows: list[dict], batches: int) -> float:
         return batches * len(rows) / (time.perf_counter() - start)
 
 
+def _largest_difference(lanes, one) -> float:
+    """The largest difference between two sweeps' metrics, relative to the largest value
+    of the same metric (the scale :func:`cabctl.sim.batch.sweep` states its lanes'
+    accuracy on)."""
+    worst = 0.0
+    for name, values in one.metrics.items():
+        scale = np.nanmax(np.abs(values))
+        if scale > 0:
+            worst = max(worst, float(np.nanmax(np.abs(lanes.metrics[name] - values)) / scale))
+    return worst
+
+
+def lane_timings(designs, quick: bool) -> dict:
+    """Runs/s of :func:`sweep` with ``lanes=False`` and ``lanes=True``, timed in alternating
+    pairs (so both see the same machine): 10 s on-off skyhook runs of the default cab (the
+    gain varied) under one torsion sine and under a class C road each (its own seed), and
+    the design sweep ``designs`` (passive, the torsion sine). Each first call builds (or
+    loads) its library, untimed."""
+    n_runs = 16 if quick else 200
+    pairs = 1 if quick else 5
+    cab = CabParams.default()
+    laws = [SkyhookOnOff(k_sky=k) for k in np.linspace(1000.0, 8000.0, n_runs)]
+    sine = Sine(amplitude_m=0.005, frequency_hz=0.9, pattern="torsion")
+    roads = [RoadExcitation(road_class="C", speed_m_s=20.0, seed=s) for s in range(n_runs)]
+    cases = {
+        "skyhook, shared sine": (lambda lanes: sweep(cab, sine, laws, lanes=lanes), n_runs),
+        "skyhook, a road per run": (lambda lanes: sweep(cab, roads, laws, lanes=lanes), n_runs),
+        "design sweep, passive": (
+            lambda lanes: sweep(designs, SCENARIO, metrics=METRICS, lanes=lanes),
+            len(designs),
+        ),
+    }
+    out = {"lane_width": lane_width(), "pairs": pairs}
+    for name, (run, n) in cases.items():
+        one, lanes = run(False), run(True)  # compile or load, untimed
+        rates = {False: [], True: []}
+        for _ in range(pairs):
+            for on in (False, True):
+                start = time.perf_counter()
+                run(on)
+                rates[on].append(n / (time.perf_counter() - start))
+        ratios = np.array(rates[True]) / np.array(rates[False])
+        out[name] = {
+            "runs": n,
+            "lanes": lanes.info["lanes"],
+            "runs_per_s_lanes_off": rates[False],
+            "runs_per_s_lanes_on": rates[True],
+            "ratio_median": float(np.median(ratios)),
+            "ratio_range": [float(ratios.min()), float(ratios.max())],
+            "same_divergence": bool(np.array_equal(lanes.diverged, one.diverged)),
+            "largest_relative_difference": _largest_difference(lanes, one),
+        }
+    return out
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/benchmark", help="output folder")
@@ -209,6 +272,7 @@ def main(argv=None) -> dict:
         task_bytes = len(pickle.dumps((functools.partial(evaluate_runs, spec), batch)))
         result_bytes = len(pickle.dumps(rows))
         writes = store_rate(rows, 5 if args.quick else 50)
+        lanes = lane_timings(designs, args.quick)
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
@@ -267,6 +331,7 @@ def main(argv=None) -> dict:
             "predicted_runs_per_s": predicted,
         },
         "sweep_equals_study": library == reference,
+        "lanes": lanes,
     }
     (out / "benchmark_sweep.json").write_text(json.dumps(result, indent=2))
 
@@ -280,6 +345,19 @@ def main(argv=None) -> dict:
         print(f"  one cab, {n} k_z, {name:<10} : {r:7.1f} runs/s (2 threads)")
     for name, r in rate.items():
         print(f"  study, {name:<20}: {r:7.1f} runs/s  (same numbers: {identical[name]})")
+    print(
+        f"  vector lanes ({lanes['lane_width']} per call), lanes off -> on, "
+        f"{lanes['pairs']} pair(s):"
+    )
+    for name, case in lanes.items():
+        if not isinstance(case, dict):
+            continue
+        off, on = (float(np.median(case[f"runs_per_s_lanes_{k}"])) for k in ("off", "on"))
+        low, high = case["ratio_range"]
+        print(
+            f"    {name:<24}: {off:7.1f} -> {on:7.1f} runs/s, x{case['ratio_median']:.2f} "
+            f"({low:.2f}-{high:.2f}); largest difference {case['largest_relative_difference']:.1e}"
+        )
     c = result["cluster_of_100_nodes"]
     print(
         f"  Dask: round trip {dask[2]['round_trip_s'] * 1e3:.1f} ms, "

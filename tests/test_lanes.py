@@ -12,10 +12,10 @@ from conftest import design, with_clearance
 
 import cabctl.sim.codegen as codegen
 import cabctl.sim.lanes as lanes_module
-from cabctl import CabParams, ParameterError, SensorSet
+from cabctl import CabParams, ParameterError, SensorSet, TruckParams
 from cabctl.excitation import RoadExcitation, Sine
 from cabctl.sim.batch import sweep
-from cabctl.sim.engine import GUARD_SLOTS, Engine, chunk_sampler
+from cabctl.sim.engine import GUARD_SLOTS, Engine, LaneFrames, chunk_sampler, lane_sampler
 from cabctl.sim.lanes import compiled_lanes, lane_flags, lane_width, lanes_source
 from cabctl.sim.library_cache import _key
 from cabctl.sim.metrics import metric_names
@@ -61,6 +61,43 @@ def test_the_lane_width_is_in_the_cache_key():
     assert "-mprefer-vector-width=512" in lane_flags(8)
     assert "-mprefer-vector-width=256" in lane_flags(4)
     assert "-ffast-math" not in lane_flags(8)  # NaN and inf must survive
+
+
+def test_runs_are_sampled_straight_into_their_lanes_bit_for_bit():
+    """Per-run excitations in the lane layout: roads of one kind sampled together, others
+    (a road with another ramp, one on a truck, a lateral sine, none) one by one, across two
+    blocks of chunks; every lane holds what chunk_sampler gives its run, to the bit. A
+    second batch in the same buffer puts roads where a sine was (its lateral columns cleared)."""
+    cab = CabParams.default()
+    engine = Engine(cab, Passive(), chunk_steps=20)
+    n_control = engine.control_steps(T_END)  # 20 chunks: two sampled blocks
+    n_chunks = engine.padded(n_control) // engine.chunk_steps
+    width = (2 * engine.substeps + 1) * engine.chunk_steps
+    times = engine.block_times(n_control)
+    frames = LaneFrames(10 * width, 8)
+    scratch = np.empty((10 * width, 24))
+    road = RoadExcitation(road_class="C", speed_m_s=20.0, seed=1)
+    batches = (
+        [
+            road,
+            Sine(amplitude_m=0.004, frequency_hz=1.3, axis="y"),
+            dataclasses.replace(road, seed=2, ramp_s=0.5),
+            dataclasses.replace(road, seed=3, road_class="D"),
+            RoadExcitation(speed_m_s=15.0, seed=4, truck=TruckParams.default(cab)),
+            None,
+        ],
+        [dataclasses.replace(road, seed=5), dataclasses.replace(road, seed=6)],
+    )
+    for excitations in batches:
+        cabs = [cab] * len(excitations)
+        frames_of = lane_sampler(excitations, times, width, cabs, frames, scratch)
+        alone = [chunk_sampler(e, times, width, cab) for e in excitations]
+        for c in range(n_chunks):
+            lanes = frames_of(c)
+            assert lanes.shape == (24 * width, 8) and lanes.flags.c_contiguous
+            for lane, frames_alone in enumerate(alone):
+                got = lanes.reshape(width, 24, 8)[:, :, lane]
+                assert np.array_equal(got, frames_alone(c)), (lane, c)
 
 
 def _close_metrics(lanes: dict, one: dict) -> None:

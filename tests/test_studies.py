@@ -115,6 +115,12 @@ def check_benchmark_sweep(out: Path) -> None:
     assert summary["sweep_equals_study"] is True
     assert set(summary["one_cab_runs_per_s"]) == {"constant", "parametric"}
     assert summary["cluster_of_100_nodes"]["predicted_runs_per_s"] > 0
+    lanes = summary["lanes"]  # lanes on against off: the same runs flagged, the same metrics
+    cases = [case for case in lanes.values() if isinstance(case, dict)]
+    assert len(cases) == 3
+    for case in cases:
+        assert case["same_divergence"] and case["largest_relative_difference"] < 1e-10
+        assert case["ratio_median"] > 0 and case["lanes"] == lanes["lane_width"]
 
 
 def check_model_based_design(out: Path) -> None:

@@ -503,14 +503,28 @@ def frame_response(
     speed = check_number("speed_m_s", speed_m_s, "m/s", positive=True)
     n_points = h.shape[0]
     spectrum = np.fft.rfft(h, axis=0)
-    freq_hz = speed * np.arange(spectrum.shape[0]) / (n_points * dx)
+    freq_hz, transfer = _harmonics(n_points, dx, speed, chassis_hz, chassis_damping)
     shape = (-1,) + (1,) * (h.ndim - 1)
     if chassis_hz is not None:
-        spectrum = spectrum * chassis_transfer(freq_hz, chassis_hz, chassis_damping).reshape(shape)
+        spectrum = spectrum * transfer.reshape(shape)
     if n_points % 2 == 0:
         spectrum[-1] = 0.0
     velocity = np.fft.irfft(2j * np.pi * freq_hz.reshape(shape) * spectrum, n=n_points, axis=0)
     return np.fft.irfft(spectrum, n=n_points, axis=0), velocity
+
+
+@functools.lru_cache(maxsize=8)
+def _harmonics(n_points: int, dx: float, speed: float, chassis_hz, chassis_damping):
+    """``(frequencies [Hz], chassis transfer or None)`` of :func:`frame_response`'s
+    harmonics: the same for every road of one length, spacing and speed, so made once for
+    a sweep of roads that differ in their seeds (read-only)."""
+    freq_hz = speed * np.arange(n_points // 2 + 1) / (n_points * dx)
+    transfer = None
+    if chassis_hz is not None:
+        transfer = chassis_transfer(freq_hz, chassis_hz, chassis_damping)
+        transfer.setflags(write=False)
+    freq_hz.setflags(write=False)
+    return freq_hz, transfer
 
 
 def mount_profiles(

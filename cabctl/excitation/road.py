@@ -42,10 +42,12 @@ __all__ = [
     "TRUCK_RAMP_S",
     "PeriodicHermite",
     "RoadExcitation",
+    "RoadLanes",
     "RoadProfile",
     "iso8608_profile",
     "iso8608_psd",
     "isotropic_coherence",
+    "lane_key",
     "track_weights",
 ]
 
@@ -208,10 +210,23 @@ def _iso8608_spectrum(road_class, length_m, dx_m, seed, waviness):
             f"the ISO 8608 long-wave end {MIN_SPATIAL_FREQUENCY:g} cycles/m"
         )
     phases = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=k.size)
-    amplitude = np.where(keep, np.sqrt(2.0 * iso8608_psd(n, road_class, w) / period), 0.0)
     spectrum = np.zeros(n_points // 2 + 1, dtype=complex)
-    spectrum[k] = 0.5 * n_points * amplitude * np.exp(1j * phases)
+    spectrum[k] = _half_amplitudes(n_points, dx, road_class, w) * np.exp(1j * phases)
     return spectrum, n_points, dx, road_class, w
+
+
+@functools.lru_cache(maxsize=8)
+def _half_amplitudes(n_points: int, dx: float, road_class: str, w: float) -> np.ndarray:
+    """``0.5 N a_k`` of :func:`_iso8608_spectrum`'s harmonics ``k = 1 ..`` (the amplitudes
+    ``a_k`` of the class PSD, 0 below the long-wave end): the same for every seed, so
+    made once for a sweep of roads that differ in their seeds (read-only)."""
+    period = n_points * dx
+    n = np.arange(1, (n_points - 1) // 2 + 1) / period
+    keep = n >= MIN_SPATIAL_FREQUENCY
+    amplitude = np.where(keep, np.sqrt(2.0 * iso8608_psd(n, road_class, w) / period), 0.0)
+    half = 0.5 * n_points * amplitude
+    half.setflags(write=False)
+    return half
 
 
 def _profile(spectrum, n_points: int, dx: float, road_class: str, waviness: float) -> RoadProfile:
@@ -279,6 +294,17 @@ def isotropic_coherence(n, track_m: float, waviness: float = 2.0) -> np.ndarray:
     log_scale = (1.0 - nu) * math.log(2.0) - special.gammaln(nu)
     gamma[pos] = np.exp(log_scale + nu * np.log(zp) - zp) * special.kve(nu, zp)
     return np.clip(gamma, 0.0, 1.0).reshape(freq.shape)
+
+
+@functools.lru_cache(maxsize=8)
+def _track_coherence(size: int, period: float, track_m: float, w: float):
+    """``(gamma, sqrt(1 - gamma^2))`` of :func:`isotropic_coherence` at the harmonics
+    ``k / period``, ``k = 0 .. size - 1``: the same for every seed (read-only)."""
+    gamma = isotropic_coherence(np.arange(size) / period, track_m, w)
+    rest = np.sqrt(1.0 - gamma * gamma)
+    for array in (gamma, rest):
+        array.setflags(write=False)
+    return gamma, rest
 
 
 def track_weights(y_m, track_m: float) -> np.ndarray:
@@ -479,8 +505,8 @@ class RoadExcitation(Excitation):
         if self.track_m == 0.0:  # gamma = 1 at every harmonic: the same track
             return left, left
         other, *_ = _iso8608_spectrum(*args, other_seed, self.waviness)
-        gamma = isotropic_coherence(np.arange(spectrum.size) / (n_points * dx), self.track_m, w)
-        other *= np.sqrt(1.0 - gamma * gamma)
+        gamma, rest = _track_coherence(spectrum.size, n_points * dx, self.track_m, w)
+        other *= rest
         other += gamma * spectrum
         del spectrum
         return left, _profile(other, n_points, dx, road_class, w)
@@ -529,10 +555,9 @@ class RoadExcitation(Excitation):
             for pair in (slice(0, 2), slice(2, 4)):  # FL, FR; RL, RR
                 x = offsets[pair.start] + v * t
                 w_left, w_right = weights[pair, 0], weights[pair, 1]
-                z = spline(x)  # (n, 2): left, right track
+                z, slope = spline(x, (0, 1))  # (n, 2) each: left, right track
                 d[:, pair] = z[:, :1] * w_left + z[:, 1:] * w_right
-                z = spline(x, 1)
-                dv[:, pair] = v * (z[:, :1] * w_left + z[:, 1:] * w_right)
+                dv[:, pair] = v * (slope[:, :1] * w_left + slope[:, 1:] * w_right)
             filt = (
                 "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
             )
@@ -558,6 +583,77 @@ class RoadExcitation(Excitation):
         )
         label = f"ISO 8608 class {self.road_class} road at {3.6 * v:g} km/h ({tracks}; {filt})"
         return t, "z", d, dv, label
+
+
+def lane_key(road: RoadExcitation, params: CabParams):
+    """What roads sampled together by :func:`lane_inputs` must share (speed, spacing,
+    length, ramp, track and what they read of the cab), or None for a road that is not
+    (one on a truck)."""
+    if not isinstance(road, RoadExcitation) or road.truck is not None or road.length_m is None:
+        return None
+    return (
+        road.speed_m_s,
+        road.dx_m,
+        road.length_m,
+        road.ramp_length_s,
+        road.track_m,
+        road.sampling_key(params),
+    )
+
+
+class RoadLanes:
+    """Roads of one :func:`lane_key`, each fixed for the horizon
+    (:meth:`RoadExcitation.for_horizon`), sampled together into lanes: their tracks'
+    interpolants stacked column-wise (made once, kept for every block of the horizon) and
+    evaluated in one cell look-up for every lane, element by element as
+    :meth:`RoadExcitation.inputs` evaluates one road, so each lane gets its road's inputs
+    bit for bit.
+
+    Parameters
+    ----------
+    roads : sequence of RoadExcitation
+        One per lane.
+    params : CabParams
+        The cab they run under (its mounts' positions).
+    """
+
+    def __init__(self, roads, params: CabParams):
+        road = roads[0]
+        self.n_lanes = len(roads)
+        self.speed = road.speed_m_s
+        self.ramp_s = road.ramp_length_s
+        self.offsets = road._offsets(params)
+        self.weights = track_weights(params.positions[:, 1], road.track_m)  # (4, 2)
+        splines = [_frame_spline(r, r.length_m) for r in roads]
+        self.spline = PeriodicHermite(
+            road.dx_m,
+            np.hstack([s.values for s in splines]),
+            np.hstack([s.slopes for s in splines]),
+        )
+
+    def write(self, t: np.ndarray, out: np.ndarray, lanes: slice) -> None:
+        """The frame inputs at the times ``t`` [s] into the lanes ``lanes`` of ``out``, an
+        ``(n, 24, n_lanes)`` array (the input ``j`` of lane ``l`` at ``out[:, j, l]``): the
+        vertical displacements and velocities only, the other columns left as they are."""
+        t = check_times(t)
+        n, v = t.size, self.speed
+        d = np.empty((n, 4, self.n_lanes))
+        dv = np.empty((n, 4, self.n_lanes))
+        for pair in (slice(0, 2), slice(2, 4)):
+            z, slope = self.spline(self.offsets[pair.start] + v * t, (0, 1))
+            z = z.reshape(n, self.n_lanes, 2)  # (n, lane, track)
+            slope = slope.reshape(n, self.n_lanes, 2)
+            for i in range(pair.start, pair.stop):
+                w_left, w_right = self.weights[i]
+                d[:, i] = z[:, :, 0] * w_left + z[:, :, 1] * w_right
+                dv[:, i] = v * (slope[:, :, 0] * w_left + slope[:, :, 1] * w_right)
+        if self.ramp_s > 0.0:
+            r, dr = _ramp(t, self.ramp_s)
+            dv *= r[:, None, None]
+            dv += dr[:, None, None] * d
+            d *= r[:, None, None]
+        out[:, 2:12:3, lanes] = d
+        out[:, 14:24:3, lanes] = dv
 
 
 class PeriodicHermite:

@@ -23,6 +23,7 @@ from cabctl.sim.engine import (
     cut,
     get_engine,
     initial_state,
+    lane_sampler,
     sample_frame,
 )
 from cabctl.sim.lanes import lane_width
@@ -168,68 +169,84 @@ class _LaneRun:
     :meth:`~cabctl.sim.engine.Engine.lane_chunk`; each call runs one batch of runs to the
     horizon on its own CasADi buffer (it releases the GIL, so threads run batches in
     parallel) and writes their accumulators, with the sample at the horizon's end, into
-    ``acc_final``."""
+    ``acc_final``. Per-run excitations are sampled straight into the lane layout
+    (:func:`~cabctl.sim.engine.lane_sampler`); spare lanes of a last, partial batch are
+    masked from the start (their numbers are never read)."""
 
     engine: object
     chunk: object
     final: object
     lanes: int
     n_acc: int
+    bad_slot: int
     n_chunks: int
     active: np.ndarray
     width: int
     end_chunk: int
     end_row: int
-    shared: bool
-    frames_for: object
+    times: np.ndarray
+    shared_frames: np.ndarray | None
+    excitation_of: object
     s0: dict
     vectors: dict
     cabs: list
     acc_final: np.ndarray
 
     def __call__(self, batch: list[int]) -> None:
-        def columns(rows):  # one lane per column: struct-of-arrays
-            return np.ascontiguousarray(np.array(rows).T)
-
-        lanes, engine = self.lanes, self.engine
-        runs = batch + [batch[-1]] * (lanes - len(batch))  # spare lanes repeat the last run
-        s_in = columns([self.s0[r] for r in runs])
+        lanes, engine, k = self.lanes, self.engine, len(batch)
+        runs = batch + [batch[-1]] * (lanes - k)  # spare lanes: the last run's, masked
+        s_in = np.empty((engine.n_states, lanes))  # one lane per column: struct-of-arrays
+        law_params = np.empty((engine.layout.size, lanes))
+        for lane, r in enumerate(runs):
+            s_in[:, lane] = self.s0[r]
+            law_params[:, lane] = self.vectors[r]
         acc_in = np.zeros((self.n_acc, lanes))
+        acc_in[self.bad_slot, k:] = 1.0
         s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
-        law_params = columns([self.vectors[r] for r in runs])
         buf, evaluate = self.chunk.buffer()
         for i, array in ((0, s_in), (1, acc_in), (4, law_params)):
             buf.set_arg(i, memoryview(array))
         buf.set_res(0, memoryview(s_out))
         buf.set_res(1, memoryview(acc_out))
+        end_buf, end_evaluate = self.final.buffer()
+        acc_lane, frame_end = np.empty(self.n_acc), np.empty((k, 24))
+        end_buf.set_arg(0, memoryview(acc_lane))
         cab_vectors = None
         if engine.parametric:
             cab_vectors = [engine.cab_vector(self.cabs[r]) for r in batch]
-            cab_columns = columns(cab_vectors + [cab_vectors[-1]] * (lanes - len(batch)))
+            cab_columns = np.empty((len(cab_vectors[0]), lanes))
+            for lane in range(lanes):
+                cab_columns[:, lane] = cab_vectors[min(lane, k - 1)]
             buf.set_arg(5, memoryview(cab_columns))
-        samplers = [self.frames_for(r) for r in (batch[:1] if self.shared else batch)]
-        lane_frames = None if self.shared else np.empty((self.width * 24, lanes))
-        frame_end = np.empty((len(samplers), 24))
+        if self.shared_frames is None:
+            frames_of = lane_sampler(
+                [self.excitation_of(r) for r in batch],
+                self.times,
+                self.width,
+                [self.cabs[r] for r in batch],
+                engine._lane_frames(lanes),
+                engine._sample_buffer(),
+            )
+        else:
+            frames_of = cut(self.shared_frames, self.width)
         for c in range(self.n_chunks):
-            if self.shared:
-                frames = samplers[0](c)
-            else:
-                for lane, frames_of in enumerate(samplers):
-                    lane_frames[:, lane] = frames_of(c).ravel()
-                lane_frames[:, len(batch) :] = lane_frames[:, len(batch) - 1 : len(batch)]
-                frames = lane_frames
+            frames = frames_of(c)
             if c == self.end_chunk:
-                for lane, frames_of in enumerate(samplers):
-                    frame_end[lane] = frames_of(c)[self.end_row]
+                if self.shared_frames is None:
+                    frame_end[:] = frames.reshape(self.width, 24, lanes)[self.end_row, :, :k].T
+                else:
+                    frame_end[:] = frames[self.end_row]
             buf.set_arg(2, memoryview(frames))
             buf.set_arg(3, memoryview(self.active[c]))
             evaluate()
             s_in[:], acc_in[:] = s_out, acc_out
         for lane, r in enumerate(batch):  # the sample at the horizon's end
-            args = [acc_in[:, lane], frame_end[0 if self.shared else lane]]
+            acc_lane[:] = acc_in[:, lane]
+            end_buf.set_arg(1, memoryview(frame_end[lane]))
             if cab_vectors is not None:
-                args.append(cab_vectors[lane])
-            self.acc_final[r] = np.asarray(self.final(*args)).ravel()
+                end_buf.set_arg(2, memoryview(cab_vectors[lane]))
+            end_buf.set_res(0, memoryview(self.acc_final[r]))
+            end_evaluate()
 
 
 def sweep(
@@ -444,15 +461,10 @@ def sweep(
         if lane_chunk is not None:
             used_lanes = n_lanes
 
-            def frames_for(
-                r, shared_frames=shared_frames, own_frames=own_frames, width=width, times=times
-            ):
-                if shared_frames is not None:
-                    return cut(shared_frames, width)
-                if cabs[r] in own_frames:
-                    return cut(own_frames[cabs[r]], width)
-                excitation = excitations if shared else exc_list[r]
-                return chunk_sampler(excitation, times, width, cabs[r])
+            def excitation_of(r, own_frames=own_frames):
+                if cabs[r] in own_frames:  # sampled here, once per cab
+                    return own_frames[cabs[r]]
+                return excitations if shared else exc_list[r]
 
             batches = [runs[i : i + n_lanes] for i in range(0, len(runs), n_lanes)]
             n_threads = min(threads, len(batches))
@@ -462,13 +474,15 @@ def sweep(
                 final=final,
                 lanes=n_lanes,
                 n_acc=n_acc,
+                bad_slot=plan.size,
                 n_chunks=n_chunks,
                 active=active,
                 width=width,
                 end_chunk=end_chunk,
                 end_row=end_row,
-                shared=shared_frames is not None,
-                frames_for=frames_for,
+                times=times,
+                shared_frames=shared_frames,
+                excitation_of=excitation_of,
                 s0=s0,
                 vectors=vectors,
                 cabs=cabs,

@@ -698,6 +698,14 @@ class Engine:
             buffer = self._buffers.samples = np.empty((rows, 24))
         return buffer
 
+    def _lane_frames(self, lanes: int) -> LaneFrames:
+        """This thread's :class:`LaneFrames` for ``lanes`` lanes (kept between batches)."""
+        rows = SAMPLED_CHUNKS * (2 * self.substeps + 1) * self.chunk_steps
+        frames = getattr(self._buffers, "lanes", None)
+        if frames is None or frames.buffer.shape != (rows, 24, lanes):
+            frames = self._buffers.lanes = LaneFrames(rows, lanes)
+        return frames
+
     def _final_outputs(self, row: np.ndarray, frame: np.ndarray, cab: np.ndarray) -> None:
         """Fill the outputs and the limit ratio of a record ``row`` from its state and k_z
         (in place); ``cab`` the cab vector (:meth:`cab_vector`)."""
@@ -859,6 +867,88 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams, 
     return frames_of
 
 
+class LaneFrames:
+    """A thread's buffer of frame inputs for runs in lanes (:func:`lane_sampler`): a block
+    of :data:`SAMPLED_CHUNKS` chunks, ``(rows, 24, lanes)`` -- input ``j`` of lane ``l`` at
+    ``[row, j, l]``, so a chunk of it is the ``(24 width, lanes)`` struct-of-arrays input of
+    a lane chunk as it stands -- and which lanes hold zeros outside their vertical
+    columns (a road writes only those). Made zero, so a spare lane always reads finite
+    numbers."""
+
+    def __init__(self, rows: int, lanes: int):
+        self.buffer = np.zeros((rows, 24, lanes))
+        self.clean = [True] * lanes
+
+
+def lane_sampler(excitations, times: np.ndarray, width: int, cabs, frames: LaneFrames, scratch):
+    """``frames_of(c)``: chunk ``c`` of the frame inputs of ``len(excitations)`` runs in the
+    lanes of ``frames`` (run ``l`` in lane ``l``, under ``cabs[l]``), ``(24 width, lanes)``,
+    C-contiguous, a view of ``frames.buffer``: sampled straight into the lane layout.
+
+    Roads of one :func:`cabctl.excitation.road.lane_key` are sampled together, one look-up
+    of their stacked interpolants for all their lanes (:class:`~cabctl.excitation.road.RoadLanes`);
+    any other :class:`~cabctl.excitation.Excitation` is sampled as :func:`chunk_sampler`
+    samples it, into ``scratch`` (a ``(rows, 24)`` array), then put in its lane; another
+    object is sampled over the whole horizon first, as there. Every lane gets the inputs
+    :func:`chunk_sampler` gives its run, bit for bit; an array in ``excitations`` is a
+    run's inputs sampled for the whole horizon already. Spare lanes are not written. Call
+    with ``c`` in increasing order.
+    """
+    from cabctl.excitation.road import RoadLanes, lane_key
+
+    t_max = float(times.max())
+    sources = [
+        e.for_horizon(t_max, cab) if isinstance(e, Excitation) else e
+        for e, cab in zip(excitations, cabs, strict=True)
+    ]
+    together: dict = {}
+    for lane, (source, cab) in enumerate(zip(sources, cabs, strict=True)):
+        key = lane_key(source, cab)
+        if key is not None:
+            together.setdefault(key, []).append(lane)
+    roads = []
+    for lanes in together.values():
+        for lane in lanes:
+            if not frames.clean[lane]:
+                frames.buffer[:, :, lane] = 0.0
+                frames.clean[lane] = True
+        run = range(lanes[0], lanes[0] + len(lanes))
+        where = slice(run.start, run.stop) if lanes == list(run) else lanes
+        roads.append((RoadLanes([sources[lane] for lane in lanes], cabs[lanes[0]]), where))
+    alone = [lane for lane in range(len(sources)) if not any(lane in g for g in together.values())]
+    whole = {}
+    for lane in alone:
+        frames.clean[lane] = False
+        if isinstance(sources[lane], np.ndarray):
+            whole[lane] = sources[lane]
+        elif sources[lane] is not None and not isinstance(sources[lane], Excitation):
+            whole[lane] = sample_frame(sources[lane], times, cabs[lane])
+    span = SAMPLED_CHUNKS * width
+    n_lanes = frames.buffer.shape[2]
+    held: dict[int, np.ndarray] = {}  # the block of chunks sampled last
+
+    def frames_of(c: int) -> np.ndarray:
+        block, first = divmod(c * width, span)
+        if block not in held:
+            held.clear()
+            t = times[block * span : (block + 1) * span]
+            out = frames.buffer[: len(t)]
+            for road_lanes, where in roads:
+                road_lanes.write(t, out, where)
+            for lane in alone:
+                source = sources[lane]
+                if source is None:
+                    out[:, :, lane] = 0.0
+                elif lane in whole:
+                    out[:, :, lane] = whole[lane][block * span : block * span + len(t)]
+                else:
+                    out[:, :, lane] = source.inputs(t, cabs[lane], out=scratch[: len(t)])
+            held[block] = out.reshape(len(t) * 24, n_lanes)
+        return held[block][first * 24 : (first + width) * 24]
+
+    return frames_of
+
+
 def cut(frames: np.ndarray, width: int):
     """``frames_of(c)``: chunk ``c`` of frame inputs sampled for the whole horizon."""
     return lambda c: frames[c * width : (c + 1) * width]
@@ -880,10 +970,12 @@ __all__ = [
     "CHUNK_STEPS",
     "SAMPLED_CHUNKS",
     "Engine",
+    "LaneFrames",
     "as_excitation",
     "as_law",
     "chunk_sampler",
     "get_engine",
     "initial_state",
+    "lane_sampler",
     "sample_frame",
 ]
