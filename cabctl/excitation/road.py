@@ -555,7 +555,7 @@ class RoadExcitation(Excitation):
             for pair in (slice(0, 2), slice(2, 4)):  # FL, FR; RL, RR
                 x = offsets[pair.start] + v * t
                 w_left, w_right = weights[pair, 0], weights[pair, 1]
-                z, slope = spline(x, (0, 1))  # (n, 2) each: left, right track
+                z, slope = spline.values_and_slopes(x)  # (n, 2) each: left, right track
                 d[:, pair] = z[:, :1] * w_left + z[:, 1:] * w_right
                 dv[:, pair] = v * (slope[:, :1] * w_left + slope[:, 1:] * w_right)
             filt = (
@@ -625,35 +625,52 @@ class RoadLanes:
         self.offsets = road._offsets(params)
         self.weights = track_weights(params.positions[:, 1], road.track_m)  # (4, 2)
         splines = [_frame_spline(r, r.length_m) for r in roads]
-        self.spline = PeriodicHermite(
-            road.dx_m,
-            np.hstack([s.values for s in splines]),
-            np.hstack([s.slopes for s in splines]),
+        self.dx, self.period = splines[0].dx, splines[0].period
+        # rows: the lanes' left tracks, then their right ones, the grid along each row
+        self.values = np.vstack(
+            [s.values[:, 0] for s in splines] + [s.values[:, 1] for s in splines]
+        )
+        self.slopes = np.vstack(
+            [s.slopes[:, 0] for s in splines] + [s.slopes[:, 1] for s in splines]
         )
 
-    def write(self, t: np.ndarray, out: np.ndarray, lanes: slice) -> None:
-        """The frame inputs at the times ``t`` [s] into the lanes ``lanes`` of ``out``, an
-        ``(n, 24, n_lanes)`` array (the input ``j`` of lane ``l`` at ``out[:, j, l]``): the
-        vertical displacements and velocities only, the other columns left as they are."""
+    def write(self, t: np.ndarray, out: np.ndarray, lanes) -> None:
+        """The frame inputs at the times ``t`` [s] into the lanes ``lanes`` (a slice or a
+        list) of ``out``, an ``(n, 24, n_lanes)`` array (the input ``j`` of lane ``l`` at
+        ``out[:, j, l]``): the vertical displacements and velocities only, the other
+        columns left as they are."""
         t = check_times(t)
-        n, v = t.size, self.speed
-        d = np.empty((n, 4, self.n_lanes))
-        dv = np.empty((n, 4, self.n_lanes))
-        for pair in (slice(0, 2), slice(2, 4)):
-            z, slope = self.spline(self.offsets[pair.start] + v * t, (0, 1))
-            z = z.reshape(n, self.n_lanes, 2)  # (n, lane, track)
-            slope = slope.reshape(n, self.n_lanes, 2)
-            for i in range(pair.start, pair.stop):
-                w_left, w_right = self.weights[i]
-                d[:, i] = z[:, :, 0] * w_left + z[:, :, 1] * w_right
-                dv[:, i] = v * (slope[:, :, 0] * w_left + slope[:, :, 1] * w_right)
-        if self.ramp_s > 0.0:
-            r, dr = _ramp(t, self.ramp_s)
-            dv *= r[:, None, None]
-            dv += dr[:, None, None] * d
-            d *= r[:, None, None]
-        out[:, 2:12:3, lanes] = d
-        out[:, 14:24:3, lanes] = dv
+        v, m = self.speed, self.n_lanes
+        for a in range(0, t.size, LANE_ROWS):  # row blocks that stay in cache
+            b = min(a + LANE_ROWS, t.size)
+            ta = t[a:b]
+            d = np.empty((4, m, b - a))  # mount, lane, time: contiguous rows
+            dv = np.empty((4, m, b - a))
+            work = np.empty((m, b - a))
+            for pair in (slice(0, 2), slice(2, 4)):
+                x = self.offsets[pair.start] + v * ta
+                z, slope = hermite(self.values, self.slopes, self.dx, self.period, x, axis=1)
+                for i in range(pair.start, pair.stop):
+                    w_left, w_right = self.weights[i]
+                    np.multiply(z[:m], w_left, out=d[i])
+                    np.multiply(z[m:], w_right, out=work)
+                    d[i] += work
+                    np.multiply(slope[:m], w_left, out=dv[i])
+                    np.multiply(slope[m:], w_right, out=work)
+                    dv[i] += work
+                    dv[i] *= v
+            if self.ramp_s > 0.0:
+                r, dr = _ramp(ta, self.ramp_s)
+                dv *= r
+                dv += dr * d
+                d *= r
+            out[a:b, 2:12:3, lanes] = d.transpose(2, 0, 1)
+            out[a:b, 14:24:3, lanes] = dv.transpose(2, 0, 1)
+
+
+#: Rows of a block :meth:`RoadLanes.write` evaluates at once: its temporaries stay in the
+#: processor's cache.
+LANE_ROWS = 2048
 
 
 class PeriodicHermite:
@@ -709,6 +726,58 @@ class PeriodicHermite:
         if nu == 1:
             return m0 + t * (2 * c2 + 3 * c3 * t)
         return y0 + t * (m0 + t * (c2 + t * c3)), m0 + t * (2 * c2 + 3 * c3 * t)
+
+    def values_and_slopes(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """``self(x, (0, 1))``, bit for bit (the same operations in the same order), in
+        fewer temporaries."""
+        return hermite(self.values, self.slopes, self.dx, self.period, x, axis=0)
+
+
+def hermite(values, slopes, dx: float, period: float, x, axis: int = 0):
+    """Values and slopes of the :class:`PeriodicHermite` of ``(dx, values, slopes)`` at
+    ``x``, as ``PeriodicHermite(dx, values, slopes)(x, (0, 1))`` computes them, bit for bit
+    (the same operations in the same order), in fewer temporaries. ``axis``: where the grid
+    runs in ``values`` and ``slopes`` -- 0, ``(N, m)`` arrays, results ``x.shape + (m,)``;
+    1, ``(m, N)`` arrays, results ``(m,) + x.shape``, every operation on contiguous rows
+    (several roads' tracks sampled together, :class:`RoadLanes`)."""
+    n = values.shape[axis]
+    x = np.mod(np.asarray(x, dtype=float), period)
+    i = np.minimum((x / dx).astype(np.intp), n - 1)
+    i += (i + 1) * dx <= x
+    i -= i * dx > x
+    i[i == n] = 0
+    t = x - i * dx
+    t = t[..., None] if axis == 0 else t[None]
+    j = i + 1
+    j[j == n] = 0
+    y0 = np.take(values, i, axis=axis)
+    m0 = np.take(slopes, i, axis=axis)
+    m1 = np.take(slopes, j, axis=axis)
+    secant = np.take(values, j, axis=axis)
+    secant -= y0
+    secant /= dx
+    work = np.multiply(m0, 2)
+    c2 = np.multiply(secant, 3)
+    c2 -= work
+    c2 -= m1
+    c2 /= dx
+    c3 = np.add(m0, m1, out=m1)
+    np.multiply(secant, 2, out=work)
+    c3 -= work
+    c3 /= dx * dx
+    value = np.multiply(t, c3, out=secant)  # y0 + t (m0 + t (c2 + t c3))
+    value += c2
+    value *= t
+    value += m0
+    value *= t
+    value += y0
+    slope = np.multiply(c3, 3, out=y0)  # m0 + t (2 c2 + 3 c3 t)
+    slope *= t
+    np.multiply(c2, 2, out=work)
+    slope += work
+    slope *= t
+    slope += m0
+    return value, slope
 
 
 @functools.lru_cache(maxsize=4)
