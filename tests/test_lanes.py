@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 from conftest import design, with_clearance
 
+import cabctl.sim.batch as batch_module
 import cabctl.sim.codegen as codegen
+import cabctl.sim.engine as engine_module
 import cabctl.sim.lanes as lanes_module
 from cabctl import CabParams, ParameterError, SensorSet, TruckParams
 from cabctl.excitation import RoadExcitation, Sine
 from cabctl.sim.batch import sweep
 from cabctl.sim.engine import GUARD_SLOTS, Engine, LaneFrames, chunk_sampler, lane_sampler
 from cabctl.sim.lanes import compiled_lanes, lane_flags, lane_width, lanes_source
-from cabctl.sim.library_cache import _key
+from cabctl.sim.library_cache import NOT_CACHED, _key
 from cabctl.sim.metrics import metric_names
 from controllers import Passive, SkyhookOnOff
 
@@ -322,7 +324,7 @@ def test_sweep_without_lanes_on_this_processor_runs_one_run_at_a_time(monkeypatc
     cab, exc = CabParams.default(), Sine(amplitude_m=0.004, frequency_hz=1.1)
     laws = [Passive(k_z=k) for k in (1500.0, 3000.0)]
     asked = sweep(cab, exc, laws, t_end=0.2, lanes=True)
-    plain = sweep(cab, exc, laws, t_end=0.2)
+    plain = sweep(cab, exc, laws, t_end=0.2, lanes=False)
     assert asked.info["lanes"] == 1
     for name, values in plain.metrics.items():
         assert np.array_equal(asked.metrics[name], values, equal_nan=True), name
@@ -336,3 +338,60 @@ def test_sweep_without_lanes_on_this_processor_runs_one_run_at_a_time(monkeypatc
 def test_sweep_rejects_a_lane_count_that_is_not_one(lanes, error):
     with pytest.raises(error, match="lanes"):
         sweep(CabParams.default(), None, Passive(), t_end=0.1, lanes=lanes)
+
+
+@pytest.mark.parametrize(
+    ("runs", "t_end", "asked"),
+    [
+        (2, 0.1, None),  # 0.2 run-seconds: one run at a time, no lane library looked for
+        (1, 30.0, None),  # one run: one run at a time
+        (4, 1.0, False),  # 4 run-seconds: the library loaded only if cached
+        (4, 30.0, True),  # 120: built
+    ],
+)
+def test_lanes_by_default_where_they_pay(monkeypatch, runs, t_end, asked):
+    """sweep(lanes=None) asks for a lane library only past the work that loading one
+    pays for, and builds one only past the work that compiling it pays for; where it is
+    not cached below that, the sweep runs one run at a time (thresholds scaled down here,
+    the lane library's loading recorded instead of done)."""
+    monkeypatch.setattr(batch_module, "LANES_LOAD_PAYS_S", 3.0)
+    monkeypatch.setattr(batch_module, "LANES_BUILD_PAYS_S", 100.0)
+    monkeypatch.setattr(batch_module, "lane_width", lambda: 4)
+    seen = []
+
+    def recorded(*args, build=True, **kwargs):
+        seen.append(build)
+        return None, NOT_CACHED
+
+    monkeypatch.setattr(engine_module, "compiled_lanes", recorded)
+    laws = [Passive(k_z=k) for k in np.linspace(1500.0, 3000.0, runs)]
+    # a t_end of its own: the engine's memo of lane libraries keyed by its metrics
+    names = ("peak_roll_rad", "max_mount_stroke_m")
+    result = sweep(CabParams.default(), None, laws, t_end=t_end, metrics=names, dt=0.005)
+    assert result.info["lanes"] == 1
+    assert seen == ([] if asked is None else [asked])
+
+
+@pytest.mark.slow
+@needs_compiler
+def test_a_run_computes_the_same_in_any_lane_and_batch():
+    """Lanes asked for: a run's metrics are the same to the bit whichever lane it runs in,
+    whatever runs beside it, and alone in a call (three lanes spare); and sweep(lanes=None)
+    runs lanes once the library is cached and the work pays for loading it."""
+    laws = [SkyhookOnOff(k_sky=k) for k in (1000.0, 2500.0, 4000.0, 5500.0, 7000.0)]
+    exc = Sine(amplitude_m=0.005, frequency_hz=1.2, pattern="torsion")
+    cab = CabParams.default()
+    every = sweep(cab, exc, laws, t_end=T_END, lanes=LANES)
+    mixed = sweep(cab, exc, [laws[4], laws[2], laws[0]], t_end=T_END, lanes=LANES)
+    alone = sweep(cab, exc, laws[3], t_end=T_END, lanes=LANES)
+    assert alone.info["lanes"] == LANES
+    for name, values in every.metrics.items():
+        assert mixed.metrics[name].tolist() == values[[4, 2, 0]].tolist(), name
+        assert alone.metrics[name][0] == values[3], name
+    auto = sweep(cab, exc, laws * 40, t_end=T_END)  # 400 run-seconds, the library cached
+    assert auto.info["lanes"] == lane_width()
+    if lane_width() == LANES:
+        assert (
+            auto.metrics["seat_rms_z_m_s2"][:5].tolist()
+            == every.metrics["seat_rms_z_m_s2"].tolist()
+        )

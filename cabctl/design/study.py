@@ -20,6 +20,7 @@ import numpy as np
 
 from cabctl.core.errors import CabDependentError, ParameterError, SimulationError
 from cabctl.core.progress import progress_for
+from cabctl.core.validation import check_flag
 from cabctl.core.work import WorkPlan
 from cabctl.design.design_metrics import design_values, load_period_map
 from cabctl.design.execution import batches, run_batches
@@ -79,10 +80,12 @@ def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
     )
 
 
-def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:
+def evaluate_runs(spec: StudySpec, runs: list[dict], lanes: bool = False) -> list[dict]:
     """One batch: the runs (of one law) in one :func:`cabctl.sim.batch.sweep`; a row per run
     with its inputs, metrics and status (``"diverged"`` with the reason, or ``"failed"``
-    for all the batch's runs with the error if the batch could not run).
+    for all the batch's runs with the error if the batch could not run). ``lanes``: the
+    sweep's, True or False (never its automatic choice, which depends on the batch's
+    size: a run's numbers must not depend on the batch it falls in).
 
     The spec's design metrics (:mod:`cabctl.design.design_metrics`) are computed once per distinct
     design of the batch (and kept for the process's later batches) and written into each
@@ -106,6 +109,7 @@ def evaluate_runs(spec: StudySpec, runs: list[dict]) -> list[dict]:
                 parametric=_parametric(spec),
                 sensors=[spec.sensors_of(run) for run in runs],
                 estimator=spec.estimator_object(),
+                lanes=check_flag("lanes", lanes),
             )
     except (ParameterError, SimulationError) as e:
         seconds = (time.perf_counter() - start) / len(runs)
@@ -241,13 +245,20 @@ def run_study(
     cluster: str | None = None,
     batch_runs: int = BATCH_RUNS,
     progress=False,
+    lanes: bool = False,
 ) -> StudyResult:
     """Run every run of ``spec`` not yet stored in ``folder`` (:data:`STORE_NAME`), store
     each batch as it finishes, and find the Pareto fronts (module docstring).
 
     ``progress``: ``True`` for a progress line on stderr (on a terminal), or a callable
     ``progress(done, total)`` called with the runs done after each batch
-    (:func:`cabctl.core.progress.progress_for`); default nothing."""
+    (:func:`cabctl.core.progress.progress_for`); default nothing. ``lanes``: True runs
+    every batch in vector lanes (:func:`cabctl.sim.batch.sweep` ``lanes=True``; the first
+    batch to need a lane library builds it, 12-26 s on this machine, the others wait for
+    it);
+    False (default) one run at a time, the metrics equal to each run's recorded one to
+    round-off. Either way every execution path stores the same numbers, bit for bit."""
+    lanes = check_flag("lanes", lanes)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / STORE_NAME
@@ -263,7 +274,7 @@ def run_study(
         with progress_for(progress, len(todo), unit="runs", label="sweep") as bar:
             info = run_batches(
                 work,
-                functools.partial(evaluate_runs, spec),
+                functools.partial(evaluate_runs, spec, lanes=lanes),
                 store.write,
                 mode=mode,
                 workers=workers,

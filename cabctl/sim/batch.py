@@ -143,6 +143,15 @@ def _structure_groups(cabs, laws, names, settings, parametric):
     return groups
 
 
+#: ``sweep(lanes=None)``: the least work [simulated run-seconds] of one engine's runs for
+#: which lanes pay where their library is cached already (making its code and loading it
+#: take about 0.2 s; lanes save about 1 ms of wall time per simulated run-second on two
+#: threads of this 2-core machine, docs/performance.md), and for which they pay where it
+#: has to be compiled first (12-26 s here, against 1-2 s for the one-run library).
+LANES_LOAD_PAYS_S = 200.0
+LANES_BUILD_PAYS_S = 20_000.0
+
+
 #: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
 #: sampled block-wise by each run, as simulate does (64 MB: 159 s at the default steps).
 SHARED_SAMPLE_BYTES = 64 * 2**20
@@ -266,7 +275,7 @@ def sweep(
     parametric: bool | None = None,
     sensors=None,
     estimator=None,
-    lanes: bool | int = False,
+    lanes: bool | int | None = None,
 ) -> SweepResult:
     """Many simulations of one cab in parallel, keeping per-run metrics only.
 
@@ -318,13 +327,21 @@ def sweep(
         With ``sensors``: the estimator (default
         :func:`controllers.estimators.default_estimator` of the law), made for the run's
         excitation (a ``KalmanEstimator`` without a speed takes the road's).
-    lanes : bool or int
+    lanes : bool, int or None
         Run several runs at once in the vector lanes of one compiled call
         (:mod:`cabctl.sim.lanes`): True for as many as the processor's vectors hold (8
-        with AVX-512, 4 with AVX2), or a number of lanes; False (default) runs one run at
-        a time. Where lanes cannot be had (a processor without AVX2, no C compiler,
-        ``compiled=False``), the sweep runs one run at a time; ``info["lanes"]`` says how
-        many ran per call. The metrics equal the one-run-at-a-time sweep's within 1e-12
+        with AVX-512, 4 with AVX2), or a number of lanes; False runs one run at a time,
+        the exact one-run path (every metric equal to the recorded run's to round-off).
+        None (default): lanes where they pay, per engine of the sweep -- the processor has
+        vectors of 2 or more doubles, the step is compiled, the engine has 2 runs or more,
+        and they amount to at least :data:`LANES_LOAD_PAYS_S` simulated run-seconds with
+        the lane library in the disk cache already, or :data:`LANES_BUILD_PAYS_S` where it
+        must be compiled first; else one run at a time. Where lanes cannot be had (a
+        processor without AVX2, no C compiler, ``compiled=False``), the sweep runs one run
+        at a time; ``info["lanes"]`` says how many ran per call. Lanes asked for (True or a
+        number) run even a single run in them, so a run's numbers do not depend on how
+        many others share its sweep (a lane computes the same whichever lane it is and
+        whatever runs beside it). The metrics equal the one-run-at-a-time sweep's within 1e-12
         relative (the vector math library rounds some last bits differently), or within
         1e-12 of the largest metric of the same unit for a small one that is the residue
         of a larger motion (the pitch of a torsion run), which rounds as differently
@@ -350,7 +367,10 @@ def sweep(
     )
     check_steps(f"t_end = {t_end:g} s at dt = {settings.dt:g} s", t_end / settings.dt)
     threads = check_count("threads", threads)
-    if isinstance(lanes, bool) or lanes is None:
+    auto = lanes is None
+    if auto:
+        n_lanes = lane_width() if settings.compiled else 1
+    elif isinstance(lanes, bool | np.bool_):
         n_lanes = lane_width() if check_flag("lanes", lanes) else 1
     else:
         n_lanes = check_count("lanes", lanes)
@@ -456,8 +476,10 @@ def sweep(
             acc_final = np.full((n_runs, n_acc), np.nan)
         parametric_group = engine.parametric
         lane_chunk = None
-        if n_lanes > 1 and len(runs) > 1:
-            lane_chunk, _ = engine.lane_chunk(names, n_lanes, shared_frames is not None)
+        work = len(runs) * n_control * engine.control_period  # simulated run-seconds
+        if n_lanes > 1 and (not auto or (len(runs) > 1 and work >= LANES_LOAD_PAYS_S)):
+            build = not auto or work >= LANES_BUILD_PAYS_S
+            lane_chunk, _ = engine.lane_chunk(names, n_lanes, shared_frames is not None, build)
         if lane_chunk is not None:
             used_lanes = n_lanes
 
@@ -591,4 +613,10 @@ def sweep(
     )
 
 
-__all__ = ["RUN_SECONDS_PER_SIMULATED_S", "SweepResult", "sweep"]
+__all__ = [
+    "LANES_BUILD_PAYS_S",
+    "LANES_LOAD_PAYS_S",
+    "RUN_SECONDS_PER_SIMULATED_S",
+    "SweepResult",
+    "sweep",
+]

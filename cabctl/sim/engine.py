@@ -36,6 +36,7 @@ from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import chain, compiled_chain
 from cabctl.sim.divergence import RowScan, divergence, limit_ratio
 from cabctl.sim.lanes import compiled_lanes
+from cabctl.sim.library_cache import NOT_CACHED
 from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
 from cabctl.sim.settings import RunSettings
 from controllers.check import check_law
@@ -459,7 +460,7 @@ class Engine:
             self._metrics[plan.names] = (plan, chunk, final)
         return self._metrics[plan.names]
 
-    def lane_chunk(self, names, lanes: int, shared_frames: bool = True):
+    def lane_chunk(self, names, lanes: int, shared_frames: bool = True, build: bool = True):
         """``(chunk, None)``: :meth:`metrics_chunk`'s chunk for ``lanes`` runs per call
         (:func:`cabctl.sim.lanes.compiled_lanes`), built from the same step, its inputs and
         outputs in struct-of-arrays layout -- ``s (lanes, n_states)``, ``acc (lanes,
@@ -469,9 +470,13 @@ class Engine:
         (lanes, size)``; a lane that goes non-finite or past a limit is masked with its
         accumulators flagged (their non-finite count or limit ratio). ``(None, why)``
         where it cannot be built (fewer than 2 lanes, no C compiler, the virtual machine
-        asked for, a failed build): the caller then runs one run at a time."""
+        asked for, a failed build): the caller then runs one run at a time. ``build=False``:
+        loaded only where the disk cache holds it (else ``why`` is
+        :data:`cabctl.sim.library_cache.NOT_CACHED`, and a later call may build it)."""
         plan, _, _ = self.metrics_chunk(names)
         key = (plan.names, int(lanes), bool(shared_frames))
+        if build and self._lane_chunks.get(key, (None, None))[1] == NOT_CACHED:
+            del self._lane_chunks[key]
         if key not in self._lane_chunks:
             if not self.settings.compiled:
                 self._lane_chunks[key] = (None, "the virtual machine asked for (compiled=False)")
@@ -488,6 +493,7 @@ class Engine:
                     shared=shared,
                     mask=(0, 1, plan.size, plan.size + 1),
                     name=name,
+                    build=build,
                 )
         return self._lane_chunks[key]
 

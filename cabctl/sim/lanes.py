@@ -296,12 +296,14 @@ def compiled_lanes(
     mask=None,
     exact: bool = False,
     name: str | None = None,
+    build: bool = True,
 ) -> tuple[ca.Function | None, str | None]:
     """:func:`lanes_source` compiled with :func:`lane_flags` and cached on disk
     (:mod:`cabctl.sim.library_cache`: the lane width is in the name, the code and the
     flags, so in the key). Returns ``(function, None)``, or ``(None, why)`` where there is
     no C compiler, fewer than 2 lanes, or the build fails -- the caller's cue to run one
-    run at a time."""
+    run at a time. ``build=False``: loaded only where the cache holds it already (else
+    ``why`` is :data:`cabctl.sim.library_cache.NOT_CACHED`)."""
     if lanes < 2:
         return None, f"{lanes} lane: no vector unit to fill"
     cc = c_compiler()
@@ -313,4 +315,4 @@ def compiled_lanes(
         cache_dir()
     except OSError as exc:
         return None, f"no folder for compiled libraries ({exc})"
-    return load_library(name, source, cc, lane_flags(lanes, exact))
+    return load_library(name, source, cc, lane_flags(lanes, exact), build=build)

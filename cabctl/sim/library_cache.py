@@ -989,9 +989,17 @@ def _warn(message: str) -> None:
     warnings.warn(f"cabctl: {message}", RuntimeWarning, stacklevel=6)
 
 
-def load_library(name: str, source: str, cc: str, flags) -> tuple[ca.Function | None, str | None]:
+#: Why :func:`load_library` with ``build=False`` returned no function.
+NOT_CACHED = "not in the cache (and not built: build=False)"
+
+
+def load_library(
+    name: str, source: str, cc: str, flags, build: bool = True
+) -> tuple[ca.Function | None, str | None]:
     """The external function ``name`` of the C ``source``, built with ``cc`` and ``flags``
-    where the cache does not hold it yet (module docstring).
+    where the cache does not hold it yet (module docstring); with ``build=False``, only
+    loaded where the cache holds it (else ``(None, NOT_CACHED)``: the caller's choice
+    whether a build pays).
 
     A read-only cache folder's library is loaded where it verifies; else it is built in
     the temporary folder. A build the cache folder refuses (a full disk, permissions) is
@@ -1009,6 +1017,12 @@ def load_library(name: str, source: str, cc: str, flags) -> tuple[ca.Function | 
     """
     place = _place()
     stem = f"{name}-{_key(source.encode(), cc, flags)}"
+    if not build:
+        for folder in dict.fromkeys(f for f in (place.read, place.write) if f is not None):
+            function, _ = _load_read_only(_Entry(folder, stem))
+            if function is not None:
+                return function, None
+        return None, NOT_CACHED
     if place.read is not None and place.read != place.write:
         function, problem = _load_read_only(_Entry(place.read, stem))
         if function is not None:
