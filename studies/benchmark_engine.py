@@ -238,12 +238,12 @@ def design_sweep_timings(params: CabParams, quick: bool) -> dict:
 
     designs = spread_and_stiffness(params, 4 if quick else 10)
     before = compile_counts()
-    first = sweep(designs, EXCITATION, t_end=10.0)
+    first = sweep(designs, EXCITATION, t_end=10.0, lanes=False)
     compiles_first = compile_counts()["compiles"] - before["compiles"]
     times = []
     for _ in range(2 if quick else 5):
         start = time.perf_counter()
-        again = sweep(designs, EXCITATION, t_end=10.0)
+        again = sweep(designs, EXCITATION, t_end=10.0, lanes=False)
         times.append(time.perf_counter() - start)
     constant, parametric = get_engine(params), get_engine(params, parametric=True)
     frames = EXCITATION.inputs(constant.block_times(constant.control_steps(10.0)), params)
@@ -389,8 +389,24 @@ def main(argv=None) -> dict:
     timer.seconds(nested)
     identical = bool(np.array_equal(loop_record, timer.record))  # same operations, same order
     controllers = [Passive(k_z=k) for k in np.linspace(500.0, 8000.0, n_sweep)]
-    sweep(params, EXCITATION, controllers, t_end=t_end)  # build the threaded map once
-    sweep_s = median_time(lambda: sweep(params, EXCITATION, controllers, t_end=t_end), repeats)
+    # one run per compiled call (the exact path), and sweep's default (vector lanes where
+    # they pay: sweep(lanes=None)), alternating
+    sweep(params, EXCITATION, controllers, t_end=t_end, lanes=False)  # build once
+    default = sweep(params, EXCITATION, controllers, t_end=t_end)
+    sweep_runs, default_runs = [], []
+    for _ in range(1 if quick else 3):
+        sweep_runs.append(
+            median_time(
+                lambda: sweep(params, EXCITATION, controllers, t_end=t_end, lanes=False),
+                max(1, repeats // 3),
+            )
+        )
+        default_runs.append(
+            median_time(
+                lambda: sweep(params, EXCITATION, controllers, t_end=t_end), max(1, repeats // 3)
+            )
+        )
+    sweep_s, default_s = float(np.median(sweep_runs)), float(np.median(default_runs))
     cached_first = first_run_in_new_process(os.environ.get("CABCTL_CACHE", ""))
     with tempfile.TemporaryDirectory() as empty:
         cold_first = first_run_in_new_process(empty)
@@ -415,6 +431,8 @@ def main(argv=None) -> dict:
         "sweep_runs": n_sweep,
         "sweep_s": sweep_s,
         "sweep_sims_per_s": n_sweep / sweep_s,
+        "sweep_default_sims_per_s": n_sweep / default_s,
+        "sweep_default_lanes": default.info["lanes"],
         "new_process_first_simulation_cached_s": cached_first,
         "new_process_first_simulation_empty_cache_s": cold_first,
         "compile_cost_s": cold_first - cached_first,
@@ -445,7 +463,8 @@ def main(argv=None) -> dict:
     )
     print(
         f"  sweep of {n_sweep} runs, 2 threads                      : "
-        f"{n_sweep / sweep_s:9.0f} sims/s"
+        f"{n_sweep / sweep_s:9.0f} sims/s one per call, {n_sweep / default_s:.0f} by "
+        f"default ({default.info['lanes']} lane(s) per call)"
     )
     print(
         f"  first simulation in a new process, cache warm/empty : "

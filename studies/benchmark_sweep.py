@@ -202,6 +202,34 @@ def lane_timings(designs, quick: bool) -> dict:
     return out
 
 
+def study_lane_timings(spec, folder: Path, designs, quick: bool) -> dict:
+    """Designs/s of ``run_study`` on 2 processes with ``lanes=False`` and ``lanes=True``,
+    alternating, and whether the study in lanes stores the numbers of one ``sweep`` in
+    lanes over all its designs, bit for bit (a run computes the same in any lane and
+    batch)."""
+    n = len(spec.runs())
+    rates = {False: [], True: []}
+    values = {}
+    for _ in range(1 if quick else 3):
+        for on in (False, True):
+            seconds, values[on] = time_study(spec, folder, mode="processes", workers=2, lanes=on)
+            rates[on].append(n / seconds)
+    ratios = np.array(rates[True]) / np.array(rates[False])
+    whole = sweep(designs, SCENARIO, t_end=spec.t_end, metrics=METRICS, lanes=True)
+    in_lanes = {
+        point_key(r): tuple(float(whole.metrics[m][i]) for m in METRICS)
+        for i, r in enumerate(spec.runs())
+    }
+    return {
+        "runs": n,
+        "runs_per_s_lanes_off": rates[False],
+        "runs_per_s_lanes_on": rates[True],
+        "ratio_median": float(np.median(ratios)),
+        "ratio_range": [float(ratios.min()), float(ratios.max())],
+        "study_in_lanes_equals_sweep_in_lanes": values[True] == in_lanes,
+    }
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/benchmark", help="output folder")
@@ -220,14 +248,21 @@ def main(argv=None) -> dict:
         # (1) the library call: one compile on a cold in-process engine cache
         designs = [spec.cab(r) for r in runs]
         before = compile_counts()
-        first = sweep(designs, SCENARIO, t_end=spec.t_end, metrics=METRICS)
+        first = sweep(designs, SCENARIO, t_end=spec.t_end, metrics=METRICS, lanes=False)
         compiles = compile_counts()["compiles"] - before["compiles"]
         direct = {}
         for threads in (1, 2):
             times = []
             for _ in range(1 if args.quick else 2):
                 start = time.perf_counter()
-                sweep(designs, SCENARIO, t_end=spec.t_end, metrics=METRICS, threads=threads)
+                sweep(
+                    designs,
+                    SCENARIO,
+                    t_end=spec.t_end,
+                    metrics=METRICS,
+                    threads=threads,
+                    lanes=False,
+                )
                 times.append(time.perf_counter() - start)
             direct[threads] = min(times)
         # the baseline in the same run: as many runs of one cab (passive k_z varied), on
@@ -236,7 +271,13 @@ def main(argv=None) -> dict:
         one_cab = {}
         for name, parametric in (("constant", False), ("parametric", True)):
             sweep(
-                spec.base, SCENARIO, laws, t_end=spec.t_end, metrics=METRICS, parametric=parametric
+                spec.base,
+                SCENARIO,
+                laws,
+                t_end=spec.t_end,
+                metrics=METRICS,
+                parametric=parametric,
+                lanes=False,
             )
             times = []
             for _ in range(1 if args.quick else 2):
@@ -248,6 +289,7 @@ def main(argv=None) -> dict:
                     t_end=spec.t_end,
                     metrics=METRICS,
                     parametric=parametric,
+                    lanes=False,
                 )
                 times.append(time.perf_counter() - start)
             one_cab[name] = n / min(times)
@@ -273,6 +315,9 @@ def main(argv=None) -> dict:
         result_bytes = len(pickle.dumps(rows))
         writes = store_rate(rows, 5 if args.quick else 50)
         lanes = lane_timings(designs, args.quick)
+        lanes["design study, 2 processes"] = study_lane_timings(
+            spec, work / "lanes", designs, args.quick
+        )
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
@@ -354,9 +399,14 @@ def main(argv=None) -> dict:
             continue
         off, on = (float(np.median(case[f"runs_per_s_lanes_{k}"])) for k in ("off", "on"))
         low, high = case["ratio_range"]
+        check = (
+            f"largest difference {case['largest_relative_difference']:.1e}"
+            if "largest_relative_difference" in case
+            else f"same as one sweep in lanes: {case['study_in_lanes_equals_sweep_in_lanes']}"
+        )
         print(
-            f"    {name:<24}: {off:7.1f} -> {on:7.1f} runs/s, x{case['ratio_median']:.2f} "
-            f"({low:.2f}-{high:.2f}); largest difference {case['largest_relative_difference']:.1e}"
+            f"    {name:<26}: {off:7.1f} -> {on:7.1f} runs/s, x{case['ratio_median']:.2f} "
+            f"({low:.2f}-{high:.2f}); {check}"
         )
     c = result["cluster_of_100_nodes"]
     print(

@@ -116,6 +116,8 @@ def check_benchmark_sweep(out: Path) -> None:
     assert set(summary["one_cab_runs_per_s"]) == {"constant", "parametric"}
     assert summary["cluster_of_100_nodes"]["predicted_runs_per_s"] > 0
     lanes = summary["lanes"]  # lanes on against off: the same runs flagged, the same metrics
+    study = lanes.pop("design study, 2 processes")
+    assert study["study_in_lanes_equals_sweep_in_lanes"] is True and study["ratio_median"] > 0
     cases = [case for case in lanes.values() if isinstance(case, dict)]
     assert len(cases) == 3
     for case in cases:

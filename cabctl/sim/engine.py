@@ -900,6 +900,7 @@ def lane_sampler(excitations, times: np.ndarray, width: int, cabs, frames: LaneF
     run's inputs sampled for the whole horizon already. Spare lanes are not written. Call
     with ``c`` in increasing order.
     """
+    # loaded lazily: the road module only where runs in lanes sample their own motion
     from cabctl.excitation.road import RoadLanes, lane_key
 
     t_max = float(times.max())
