@@ -511,12 +511,10 @@ def sweep(
                 acc_final=acc_final,
             )
 
-            def run_batches(first, batches=batches, n_threads=n_threads, lane_run=lane_run):
-                for batch in batches[first::n_threads]:
-                    lane_run(batch)
-
+            # each thread takes the next batch when it is done with one: a batch whose lanes
+            # all diverge early ends early
             with ThreadPoolExecutor(max_workers=n_threads) as pool:
-                list(pool.map(run_batches, range(n_threads)))  # re-raises a thread's exception
+                list(pool.map(lane_run, batches))  # list(): re-raises a thread's exception
             continue
 
         def run_all(
