@@ -388,7 +388,7 @@ def test_a_run_computes_the_same_in_any_lane_and_batch():
     for name, values in every.metrics.items():
         assert mixed.metrics[name].tolist() == values[[4, 2, 0]].tolist(), name
         assert alone.metrics[name][0] == values[3], name
-    auto = sweep(cab, exc, laws * 40, t_end=T_END)  # 400 run-seconds, the library cached
+    auto = sweep(cab, exc, laws * 100, t_end=T_END)  # 1000 run-seconds, the library cached
     assert auto.info["lanes"] == lane_width()
     if lane_width() == LANES:
         assert (

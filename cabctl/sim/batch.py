@@ -145,11 +145,12 @@ def _structure_groups(cabs, laws, names, settings, parametric):
 
 #: ``sweep(lanes=None)``: the least work [simulated run-seconds] of one engine's runs for
 #: which lanes pay where their library is cached already (making its code and loading it
-#: take about 0.2 s; lanes save about 1 ms of wall time per simulated run-second on two
-#: threads of this 2-core machine, docs/performance.md), and for which they pay where it
-#: has to be compiled first (12-26 s here, against 1-2 s for the one-run library).
-LANES_LOAD_PAYS_S = 200.0
-LANES_BUILD_PAYS_S = 20_000.0
+#: take about 0.2 s; 4 lanes save about 0.2 ms of wall time per simulated run-second on
+#: two threads of this 2-core machine, 2.5x on about 320 runs/s of 10 s,
+#: docs/performance.md), and for which they pay where it has to be compiled first (12-26 s
+#: here, against 1-2 s for the one-run library).
+LANES_LOAD_PAYS_S = 1_000.0
+LANES_BUILD_PAYS_S = 100_000.0
 
 
 #: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
