@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from cabctl.design.study import STORE_NAME, run_study
+from cabctl.design.store import OUTPUT, ResultStore, point_key
+from cabctl.design.study import STORE_NAME, evaluate_runs, run_study
 from cabctl.design.study_spec import load_spec
 
 SPEC = {
@@ -352,3 +353,31 @@ def test_a_study_on_sensors_runs_each_law_on_them_and_keeps_its_runs_apart(tmp_p
     exact = {k: v for k, v in spec.items() if k != "sensors"} | {"sweep": {"mass": [1234.0]}}
     again = run_study(load_spec(exact), tmp_path, mode="threads", workers=1)
     assert (again.new, again.reused) == (1, 0)
+
+
+@pytest.mark.slow
+def test_a_study_in_lanes_stores_the_numbers_of_one_batch_in_lanes(tmp_path):
+    """``cabctl sweep --lanes`` with a run per batch (each alone in its call, the other
+    lanes spare) stores, bit for bit, what one batch of all the runs in lanes gives: a
+    run's numbers do not depend on its batch."""
+    spec_file = tmp_path / "designs.toml"
+    spec_file.write_text(
+        '[base]\nt_end = 0.3\n[sweep]\n"mounts.*.damping" = [900.0, 1800.0, 2700.0]\n'
+    )
+    out = tmp_path / "study"
+    res = subprocess.run(
+        sweep_command(spec_file, out, "--lanes", "--batch", "1", "--threads"),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    spec = load_spec(spec_file)
+    together = evaluate_runs(spec, spec.runs(), lanes=True)
+    want = {point_key(r["inputs"]): r["metrics"] for r in together}
+    with ResultStore(out / STORE_NAME) as store:
+        rows = store.rows()
+    assert len(rows) == len(want) == 3
+    for row in rows:
+        for name, value in want[row["key"]].items():
+            assert row[OUTPUT + name] == value, name

@@ -462,6 +462,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--batch", type=float, default=32, help="runs per task (default 32)")
     p.add_argument(
+        "--lanes",
+        action="store_true",
+        help="run several runs per compiled call in the processor's vector lanes (AVX2: 4; "
+        "compiles a lane library once, 12-26 s)",
+    )
+    p.add_argument(
         "--max-runs",
         type=float,
         default=MAX_RUNS,

@@ -53,6 +53,7 @@ def cmd_sweep(args, out: Output) -> tuple[dict, str]:
         cluster=args.cluster,
         batch_runs=int(batch),
         progress=args.progress,
+        lanes=args.lanes,
     )
     doc = study.to_dict()
     for (scenario, law), front in study.fronts.items():
