@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from cabctl.design.study import STORE_NAME, run_study
+from cabctl.design.store import OUTPUT, ResultStore, point_key
+from cabctl.design.study import STORE_NAME, evaluate_runs, run_study
 from cabctl.design.study_spec import load_spec
 
 SPEC = {
@@ -387,3 +388,31 @@ def test_the_plan_counts_a_library_per_law_structure_a_speed_scheduled_filter_on
         return len({on_sensors(law, sensors, None, None, r).structure_key() for r in roads})
 
     assert (structures(ClippedLQ()), structures(SkyhookOnOff())) == (2, 1)
+
+
+@pytest.mark.slow
+def test_a_study_in_lanes_stores_the_numbers_of_one_batch_in_lanes(tmp_path):
+    """``cabctl sweep --lanes`` with a run per batch (each alone in its call, the other
+    lanes spare) stores, bit for bit, what one batch of all the runs in lanes gives: a
+    run's numbers do not depend on its batch."""
+    spec_file = tmp_path / "designs.toml"
+    spec_file.write_text(
+        '[base]\nt_end = 0.3\n[sweep]\n"mounts.*.damping" = [900.0, 1800.0, 2700.0]\n'
+    )
+    out = tmp_path / "study"
+    res = subprocess.run(
+        sweep_command(spec_file, out, "--lanes", "--batch", "1", "--threads"),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    spec = load_spec(spec_file)
+    together = evaluate_runs(spec, spec.runs(), lanes=True)
+    want = {point_key(r["inputs"]): r["metrics"] for r in together}
+    with ResultStore(out / STORE_NAME) as store:
+        rows = store.rows()
+    assert len(rows) == len(want) == 3
+    for row in rows:
+        for name, value in want[row["key"]].items():
+            assert row[OUTPUT + name] == value, name

@@ -42,10 +42,12 @@ __all__ = [
     "TRUCK_RAMP_S",
     "PeriodicHermite",
     "RoadExcitation",
+    "RoadLanes",
     "RoadProfile",
     "iso8608_profile",
     "iso8608_psd",
     "isotropic_coherence",
+    "lane_key",
     "track_weights",
 ]
 
@@ -208,10 +210,23 @@ def _iso8608_spectrum(road_class, length_m, dx_m, seed, waviness):
             f"the ISO 8608 long-wave end {MIN_SPATIAL_FREQUENCY:g} cycles/m"
         )
     phases = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=k.size)
-    amplitude = np.where(keep, np.sqrt(2.0 * iso8608_psd(n, road_class, w) / period), 0.0)
     spectrum = np.zeros(n_points // 2 + 1, dtype=complex)
-    spectrum[k] = 0.5 * n_points * amplitude * np.exp(1j * phases)
+    spectrum[k] = _half_amplitudes(n_points, dx, road_class, w) * np.exp(1j * phases)
     return spectrum, n_points, dx, road_class, w
+
+
+@functools.lru_cache(maxsize=8)
+def _half_amplitudes(n_points: int, dx: float, road_class: str, w: float) -> np.ndarray:
+    """``0.5 N a_k`` of :func:`_iso8608_spectrum`'s harmonics ``k = 1 ..`` (the amplitudes
+    ``a_k`` of the class PSD, 0 below the long-wave end): the same for every seed, so
+    made once for a sweep of roads that differ in their seeds (read-only)."""
+    period = n_points * dx
+    n = np.arange(1, (n_points - 1) // 2 + 1) / period
+    keep = n >= MIN_SPATIAL_FREQUENCY
+    amplitude = np.where(keep, np.sqrt(2.0 * iso8608_psd(n, road_class, w) / period), 0.0)
+    half = 0.5 * n_points * amplitude
+    half.setflags(write=False)
+    return half
 
 
 def _profile(spectrum, n_points: int, dx: float, road_class: str, waviness: float) -> RoadProfile:
@@ -279,6 +294,17 @@ def isotropic_coherence(n, track_m: float, waviness: float = 2.0) -> np.ndarray:
     log_scale = (1.0 - nu) * math.log(2.0) - special.gammaln(nu)
     gamma[pos] = np.exp(log_scale + nu * np.log(zp) - zp) * special.kve(nu, zp)
     return np.clip(gamma, 0.0, 1.0).reshape(freq.shape)
+
+
+@functools.lru_cache(maxsize=8)
+def _track_coherence(size: int, period: float, track_m: float, w: float):
+    """``(gamma, sqrt(1 - gamma^2))`` of :func:`isotropic_coherence` at the harmonics
+    ``k / period``, ``k = 0 .. size - 1``: the same for every seed (read-only)."""
+    gamma = isotropic_coherence(np.arange(size) / period, track_m, w)
+    rest = np.sqrt(1.0 - gamma * gamma)
+    for array in (gamma, rest):
+        array.setflags(write=False)
+    return gamma, rest
 
 
 def track_weights(y_m, track_m: float) -> np.ndarray:
@@ -479,8 +505,8 @@ class RoadExcitation(Excitation):
         if self.track_m == 0.0:  # gamma = 1 at every harmonic: the same track
             return left, left
         other, *_ = _iso8608_spectrum(*args, other_seed, self.waviness)
-        gamma = isotropic_coherence(np.arange(spectrum.size) / (n_points * dx), self.track_m, w)
-        other *= np.sqrt(1.0 - gamma * gamma)
+        gamma, rest = _track_coherence(spectrum.size, n_points * dx, self.track_m, w)
+        other *= rest
         other += gamma * spectrum
         del spectrum
         return left, _profile(other, n_points, dx, road_class, w)
@@ -529,10 +555,9 @@ class RoadExcitation(Excitation):
             for pair in (slice(0, 2), slice(2, 4)):  # FL, FR; RL, RR
                 x = offsets[pair.start] + v * t
                 w_left, w_right = weights[pair, 0], weights[pair, 1]
-                z = spline(x)  # (n, 2): left, right track
+                z, slope = spline.values_and_slopes(x)  # (n, 2) each: left, right track
                 d[:, pair] = z[:, :1] * w_left + z[:, 1:] * w_right
-                z = spline(x, 1)
-                dv[:, pair] = v * (z[:, :1] * w_left + z[:, 1:] * w_right)
+                dv[:, pair] = v * (slope[:, :1] * w_left + slope[:, 1:] * w_right)
             filt = (
                 "frame" if self.chassis_hz is None else f"frame via {self.chassis_hz:g} Hz chassis"
             )
@@ -558,6 +583,94 @@ class RoadExcitation(Excitation):
         )
         label = f"ISO 8608 class {self.road_class} road at {3.6 * v:g} km/h ({tracks}; {filt})"
         return t, "z", d, dv, label
+
+
+def lane_key(road: RoadExcitation, params: CabParams):
+    """What roads sampled together by :func:`lane_inputs` must share (speed, spacing,
+    length, ramp, track and what they read of the cab), or None for a road that is not
+    (one on a truck)."""
+    if not isinstance(road, RoadExcitation) or road.truck is not None or road.length_m is None:
+        return None
+    return (
+        road.speed_m_s,
+        road.dx_m,
+        road.length_m,
+        road.ramp_length_s,
+        road.track_m,
+        road.sampling_key(params),
+    )
+
+
+class RoadLanes:
+    """Roads of one :func:`lane_key`, each fixed for the horizon
+    (:meth:`RoadExcitation.for_horizon`), sampled together into lanes: their tracks'
+    interpolants stacked column-wise (made once, kept for every block of the horizon) and
+    evaluated in one cell look-up for every lane, element by element as
+    :meth:`RoadExcitation.inputs` evaluates one road, so each lane gets its road's inputs
+    bit for bit.
+
+    Parameters
+    ----------
+    roads : sequence of RoadExcitation
+        One per lane.
+    params : CabParams
+        The cab they run under (its mounts' positions).
+    """
+
+    def __init__(self, roads, params: CabParams):
+        road = roads[0]
+        self.n_lanes = len(roads)
+        self.speed = road.speed_m_s
+        self.ramp_s = road.ramp_length_s
+        self.offsets = road._offsets(params)
+        self.weights = track_weights(params.positions[:, 1], road.track_m)  # (4, 2)
+        splines = [_frame_spline(r, r.length_m) for r in roads]
+        self.dx, self.period = splines[0].dx, splines[0].period
+        # rows: the lanes' left tracks, then their right ones, the grid along each row
+        self.values = np.vstack(
+            [s.values[:, 0] for s in splines] + [s.values[:, 1] for s in splines]
+        )
+        self.slopes = np.vstack(
+            [s.slopes[:, 0] for s in splines] + [s.slopes[:, 1] for s in splines]
+        )
+
+    def write(self, t: np.ndarray, out: np.ndarray, lanes) -> None:
+        """The frame inputs at the times ``t`` [s] into the lanes ``lanes`` (a slice or a
+        list) of ``out``, an ``(n, 24, n_lanes)`` array (the input ``j`` of lane ``l`` at
+        ``out[:, j, l]``): the vertical displacements and velocities only, the other
+        columns left as they are."""
+        t = check_times(t)
+        v, m = self.speed, self.n_lanes
+        for a in range(0, t.size, LANE_ROWS):  # row blocks that stay in cache
+            b = min(a + LANE_ROWS, t.size)
+            ta = t[a:b]
+            d = np.empty((4, m, b - a))  # mount, lane, time: contiguous rows
+            dv = np.empty((4, m, b - a))
+            work = np.empty((m, b - a))
+            for pair in (slice(0, 2), slice(2, 4)):
+                x = self.offsets[pair.start] + v * ta
+                z, slope = hermite(self.values, self.slopes, self.dx, self.period, x, axis=1)
+                for i in range(pair.start, pair.stop):
+                    w_left, w_right = self.weights[i]
+                    np.multiply(z[:m], w_left, out=d[i])
+                    np.multiply(z[m:], w_right, out=work)
+                    d[i] += work
+                    np.multiply(slope[:m], w_left, out=dv[i])
+                    np.multiply(slope[m:], w_right, out=work)
+                    dv[i] += work
+                    dv[i] *= v
+            if self.ramp_s > 0.0:
+                r, dr = _ramp(ta, self.ramp_s)
+                dv *= r
+                dv += dr * d
+                d *= r
+            out[a:b, 2:12:3, lanes] = d.transpose(2, 0, 1)
+            out[a:b, 14:24:3, lanes] = dv.transpose(2, 0, 1)
+
+
+#: Rows of a block :meth:`RoadLanes.write` evaluates at once: its temporaries stay in the
+#: processor's cache.
+LANE_ROWS = 2048
 
 
 class PeriodicHermite:
@@ -613,6 +726,58 @@ class PeriodicHermite:
         if nu == 1:
             return m0 + t * (2 * c2 + 3 * c3 * t)
         return y0 + t * (m0 + t * (c2 + t * c3)), m0 + t * (2 * c2 + 3 * c3 * t)
+
+    def values_and_slopes(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """``self(x, (0, 1))``, bit for bit (the same operations in the same order), in
+        fewer temporaries."""
+        return hermite(self.values, self.slopes, self.dx, self.period, x, axis=0)
+
+
+def hermite(values, slopes, dx: float, period: float, x, axis: int = 0):
+    """Values and slopes of the :class:`PeriodicHermite` of ``(dx, values, slopes)`` at
+    ``x``, as ``PeriodicHermite(dx, values, slopes)(x, (0, 1))`` computes them, bit for bit
+    (the same operations in the same order), in fewer temporaries. ``axis``: where the grid
+    runs in ``values`` and ``slopes`` -- 0, ``(N, m)`` arrays, results ``x.shape + (m,)``;
+    1, ``(m, N)`` arrays, results ``(m,) + x.shape``, every operation on contiguous rows
+    (several roads' tracks sampled together, :class:`RoadLanes`)."""
+    n = values.shape[axis]
+    x = np.mod(np.asarray(x, dtype=float), period)
+    i = np.minimum((x / dx).astype(np.intp), n - 1)
+    i += (i + 1) * dx <= x
+    i -= i * dx > x
+    i[i == n] = 0
+    t = x - i * dx
+    t = t[..., None] if axis == 0 else t[None]
+    j = i + 1
+    j[j == n] = 0
+    y0 = np.take(values, i, axis=axis)
+    m0 = np.take(slopes, i, axis=axis)
+    m1 = np.take(slopes, j, axis=axis)
+    secant = np.take(values, j, axis=axis)
+    secant -= y0
+    secant /= dx
+    work = np.multiply(m0, 2)
+    c2 = np.multiply(secant, 3)
+    c2 -= work
+    c2 -= m1
+    c2 /= dx
+    c3 = np.add(m0, m1, out=m1)
+    np.multiply(secant, 2, out=work)
+    c3 -= work
+    c3 /= dx * dx
+    value = np.multiply(t, c3, out=secant)  # y0 + t (m0 + t (c2 + t c3))
+    value += c2
+    value *= t
+    value += m0
+    value *= t
+    value += y0
+    slope = np.multiply(c3, 3, out=y0)  # m0 + t (2 c2 + 3 c3 t)
+    slope *= t
+    np.multiply(c2, 2, out=work)
+    slope += work
+    slope *= t
+    slope += m0
+    return value, slope
 
 
 @functools.lru_cache(maxsize=4)

@@ -23,6 +23,7 @@ from cabctl.sim.engine import (
     cut,
     get_engine,
     initial_state,
+    lane_sampler,
     sample_frame,
 )
 from cabctl.sim.lanes import lane_width
@@ -142,6 +143,16 @@ def _structure_groups(cabs, laws, names, settings, parametric):
     return groups
 
 
+#: ``sweep(lanes=None)``: the least work [simulated run-seconds] of one engine's runs for
+#: which lanes pay where their library is cached already (making its code and loading it
+#: take about 0.2 s; 4 lanes save about 0.2 ms of wall time per simulated run-second on
+#: two threads of this 2-core machine, 2.5x on about 320 runs/s of 10 s,
+#: docs/performance.md), and for which they pay where it has to be compiled first (12-26 s
+#: here, against 1-2 s for the one-run library).
+LANES_LOAD_PAYS_S = 1_000.0
+LANES_BUILD_PAYS_S = 100_000.0
+
+
 #: Largest sample of a shared excitation held for a whole horizon [bytes]; a longer one is
 #: sampled block-wise by each run, as simulate does (64 MB: 159 s at the default steps).
 SHARED_SAMPLE_BYTES = 64 * 2**20
@@ -168,68 +179,84 @@ class _LaneRun:
     :meth:`~cabctl.sim.engine.Engine.lane_chunk`; each call runs one batch of runs to the
     horizon on its own CasADi buffer (it releases the GIL, so threads run batches in
     parallel) and writes their accumulators, with the sample at the horizon's end, into
-    ``acc_final``."""
+    ``acc_final``. Per-run excitations are sampled straight into the lane layout
+    (:func:`~cabctl.sim.engine.lane_sampler`); spare lanes of a last, partial batch are
+    masked from the start (their numbers are never read)."""
 
     engine: object
     chunk: object
     final: object
     lanes: int
     n_acc: int
+    bad_slot: int
     n_chunks: int
     active: np.ndarray
     width: int
     end_chunk: int
     end_row: int
-    shared: bool
-    frames_for: object
+    times: np.ndarray
+    shared_frames: np.ndarray | None
+    excitation_of: object
     s0: dict
     vectors: dict
     cabs: list
     acc_final: np.ndarray
 
     def __call__(self, batch: list[int]) -> None:
-        def columns(rows):  # one lane per column: struct-of-arrays
-            return np.ascontiguousarray(np.array(rows).T)
-
-        lanes, engine = self.lanes, self.engine
-        runs = batch + [batch[-1]] * (lanes - len(batch))  # spare lanes repeat the last run
-        s_in = columns([self.s0[r] for r in runs])
+        lanes, engine, k = self.lanes, self.engine, len(batch)
+        runs = batch + [batch[-1]] * (lanes - k)  # spare lanes: the last run's, masked
+        s_in = np.empty((engine.n_states, lanes))  # one lane per column: struct-of-arrays
+        law_params = np.empty((engine.layout.size, lanes))
+        for lane, r in enumerate(runs):
+            s_in[:, lane] = self.s0[r]
+            law_params[:, lane] = self.vectors[r]
         acc_in = np.zeros((self.n_acc, lanes))
+        acc_in[self.bad_slot, k:] = 1.0
         s_out, acc_out = np.empty_like(s_in), np.empty_like(acc_in)
-        law_params = columns([self.vectors[r] for r in runs])
         buf, evaluate = self.chunk.buffer()
         for i, array in ((0, s_in), (1, acc_in), (4, law_params)):
             buf.set_arg(i, memoryview(array))
         buf.set_res(0, memoryview(s_out))
         buf.set_res(1, memoryview(acc_out))
+        end_buf, end_evaluate = self.final.buffer()
+        acc_lane, frame_end = np.empty(self.n_acc), np.empty((k, 24))
+        end_buf.set_arg(0, memoryview(acc_lane))
         cab_vectors = None
         if engine.parametric:
             cab_vectors = [engine.cab_vector(self.cabs[r]) for r in batch]
-            cab_columns = columns(cab_vectors + [cab_vectors[-1]] * (lanes - len(batch)))
+            cab_columns = np.empty((len(cab_vectors[0]), lanes))
+            for lane in range(lanes):
+                cab_columns[:, lane] = cab_vectors[min(lane, k - 1)]
             buf.set_arg(5, memoryview(cab_columns))
-        samplers = [self.frames_for(r) for r in (batch[:1] if self.shared else batch)]
-        lane_frames = None if self.shared else np.empty((self.width * 24, lanes))
-        frame_end = np.empty((len(samplers), 24))
+        if self.shared_frames is None:
+            frames_of = lane_sampler(
+                [self.excitation_of(r) for r in batch],
+                self.times,
+                self.width,
+                [self.cabs[r] for r in batch],
+                engine._lane_frames(lanes),
+                engine._sample_buffer(),
+            )
+        else:
+            frames_of = cut(self.shared_frames, self.width)
         for c in range(self.n_chunks):
-            if self.shared:
-                frames = samplers[0](c)
-            else:
-                for lane, frames_of in enumerate(samplers):
-                    lane_frames[:, lane] = frames_of(c).ravel()
-                lane_frames[:, len(batch) :] = lane_frames[:, len(batch) - 1 : len(batch)]
-                frames = lane_frames
+            frames = frames_of(c)
             if c == self.end_chunk:
-                for lane, frames_of in enumerate(samplers):
-                    frame_end[lane] = frames_of(c)[self.end_row]
+                if self.shared_frames is None:
+                    frame_end[:] = frames.reshape(self.width, 24, lanes)[self.end_row, :, :k].T
+                else:
+                    frame_end[:] = frames[self.end_row]
             buf.set_arg(2, memoryview(frames))
             buf.set_arg(3, memoryview(self.active[c]))
             evaluate()
             s_in[:], acc_in[:] = s_out, acc_out
         for lane, r in enumerate(batch):  # the sample at the horizon's end
-            args = [acc_in[:, lane], frame_end[0 if self.shared else lane]]
+            acc_lane[:] = acc_in[:, lane]
+            end_buf.set_arg(1, memoryview(frame_end[lane]))
             if cab_vectors is not None:
-                args.append(cab_vectors[lane])
-            self.acc_final[r] = np.asarray(self.final(*args)).ravel()
+                end_buf.set_arg(2, memoryview(cab_vectors[lane]))
+            end_buf.set_res(0, memoryview(self.acc_final[r]))
+            end_evaluate()
 
 
 def sweep(
@@ -249,7 +276,7 @@ def sweep(
     parametric: bool | None = None,
     sensors=None,
     estimator=None,
-    lanes: bool | int = False,
+    lanes: bool | int | None = None,
 ) -> SweepResult:
     """Many simulations of one cab in parallel, keeping per-run metrics only.
 
@@ -301,13 +328,21 @@ def sweep(
         With ``sensors``: the estimator (default
         :func:`controllers.estimators.default_estimator` of the law), made for the run's
         excitation (a ``KalmanEstimator`` without a speed takes the road's).
-    lanes : bool or int
+    lanes : bool, int or None
         Run several runs at once in the vector lanes of one compiled call
         (:mod:`cabctl.sim.lanes`): True for as many as the processor's vectors hold (8
-        with AVX-512, 4 with AVX2), or a number of lanes; False (default) runs one run at
-        a time. Where lanes cannot be had (a processor without AVX2, no C compiler,
-        ``compiled=False``), the sweep runs one run at a time; ``info["lanes"]`` says how
-        many ran per call. The metrics equal the one-run-at-a-time sweep's within 1e-12
+        with AVX-512, 4 with AVX2), or a number of lanes; False runs one run at a time,
+        the exact one-run path (every metric equal to the recorded run's to round-off).
+        None (default): lanes where they pay, per engine of the sweep -- the processor has
+        vectors of 2 or more doubles, the step is compiled, the engine has 2 runs or more,
+        and they amount to at least :data:`LANES_LOAD_PAYS_S` simulated run-seconds with
+        the lane library in the disk cache already, or :data:`LANES_BUILD_PAYS_S` where it
+        must be compiled first; else one run at a time. Where lanes cannot be had (a
+        processor without AVX2, no C compiler, ``compiled=False``), the sweep runs one run
+        at a time; ``info["lanes"]`` says how many ran per call. Lanes asked for (True or a
+        number) run even a single run in them, so a run's numbers do not depend on how
+        many others share its sweep (a lane computes the same whichever lane it is and
+        whatever runs beside it). The metrics equal the one-run-at-a-time sweep's within 1e-12
         relative (the vector math library rounds some last bits differently), or within
         1e-12 of the largest metric of the same unit for a small one that is the residue
         of a larger motion (the pitch of a torsion run), which rounds as differently
@@ -333,7 +368,10 @@ def sweep(
     )
     check_steps(f"t_end = {t_end:g} s at dt = {settings.dt:g} s", t_end / settings.dt)
     threads = check_count("threads", threads)
-    if isinstance(lanes, bool) or lanes is None:
+    auto = lanes is None
+    if auto:
+        n_lanes = lane_width() if settings.compiled else 1
+    elif isinstance(lanes, bool | np.bool_):
         n_lanes = lane_width() if check_flag("lanes", lanes) else 1
     else:
         n_lanes = check_count("lanes", lanes)
@@ -439,20 +477,17 @@ def sweep(
             acc_final = np.full((n_runs, n_acc), np.nan)
         parametric_group = engine.parametric
         lane_chunk = None
-        if n_lanes > 1 and len(runs) > 1:
-            lane_chunk, _ = engine.lane_chunk(names, n_lanes, shared_frames is not None)
+        work = len(runs) * n_control * engine.control_period  # simulated run-seconds
+        if n_lanes > 1 and (not auto or (len(runs) > 1 and work >= LANES_LOAD_PAYS_S)):
+            build = not auto or work >= LANES_BUILD_PAYS_S
+            lane_chunk, _ = engine.lane_chunk(names, n_lanes, shared_frames is not None, build)
         if lane_chunk is not None:
             used_lanes = n_lanes
 
-            def frames_for(
-                r, shared_frames=shared_frames, own_frames=own_frames, width=width, times=times
-            ):
-                if shared_frames is not None:
-                    return cut(shared_frames, width)
-                if cabs[r] in own_frames:
-                    return cut(own_frames[cabs[r]], width)
-                excitation = excitations if shared else exc_list[r]
-                return chunk_sampler(excitation, times, width, cabs[r])
+            def excitation_of(r, own_frames=own_frames):
+                if cabs[r] in own_frames:  # sampled here, once per cab
+                    return own_frames[cabs[r]]
+                return excitations if shared else exc_list[r]
 
             batches = [runs[i : i + n_lanes] for i in range(0, len(runs), n_lanes)]
             n_threads = min(threads, len(batches))
@@ -462,25 +497,25 @@ def sweep(
                 final=final,
                 lanes=n_lanes,
                 n_acc=n_acc,
+                bad_slot=plan.size,
                 n_chunks=n_chunks,
                 active=active,
                 width=width,
                 end_chunk=end_chunk,
                 end_row=end_row,
-                shared=shared_frames is not None,
-                frames_for=frames_for,
+                times=times,
+                shared_frames=shared_frames,
+                excitation_of=excitation_of,
                 s0=s0,
                 vectors=vectors,
                 cabs=cabs,
                 acc_final=acc_final,
             )
 
-            def run_batches(first, batches=batches, n_threads=n_threads, lane_run=lane_run):
-                for batch in batches[first::n_threads]:
-                    lane_run(batch)
-
+            # each thread takes the next batch when it is done with one: a batch whose lanes
+            # all diverge early ends early
             with ThreadPoolExecutor(max_workers=n_threads) as pool:
-                list(pool.map(run_batches, range(n_threads)))  # re-raises a thread's exception
+                list(pool.map(lane_run, batches))  # list(): re-raises a thread's exception
             continue
 
         def run_all(
@@ -577,4 +612,10 @@ def sweep(
     )
 
 
-__all__ = ["RUN_SECONDS_PER_SIMULATED_S", "SweepResult", "sweep"]
+__all__ = [
+    "LANES_BUILD_PAYS_S",
+    "LANES_LOAD_PAYS_S",
+    "RUN_SECONDS_PER_SIMULATED_S",
+    "SweepResult",
+    "sweep",
+]
