@@ -331,7 +331,7 @@ def main(argv=None) -> dict:
             ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), fontsize=7, ncols=2)
         how = "open loop, AD" if name in FIXED else "closed loop, Lyapunov pair"
         ax.set_title(
-            f"{TITLES[name]}: {int(chart.unstable.sum())} of {chart.unstable.size} unstable "
+            f"{TITLES[name]}\n{int(chart.unstable.sum())} of {chart.unstable.size} unstable "
             f"({how})",
             fontsize=10,
         )
