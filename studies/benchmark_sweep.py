@@ -270,17 +270,8 @@ def main(argv=None) -> dict:
         laws = [Passive(k_z=k) for k in np.linspace(500.0, 8000.0, n)]
         one_cab = {}
         for name, parametric in (("constant", False), ("parametric", True)):
-            sweep(
-                spec.base,
-                SCENARIO,
-                laws,
-                t_end=spec.t_end,
-                metrics=METRICS,
-                parametric=parametric,
-                lanes=False,
-            )
             times = []
-            for _ in range(1 if args.quick else 2):
+            for _ in range(1 + (1 if args.quick else 2)):  # the first loads the library
                 start = time.perf_counter()
                 sweep(
                     spec.base,
@@ -292,7 +283,7 @@ def main(argv=None) -> dict:
                     lanes=False,
                 )
                 times.append(time.perf_counter() - start)
-            one_cab[name] = n / min(times)
+            one_cab[name] = n / min(times[1:])
         # (2) the study, as cabctl sweep runs it
         paths, values = {}, {}
         for mode in ("threads", "processes"):

@@ -206,17 +206,19 @@ def _chain_driver(step, n: int, carried: dict[int, int], constant, name: str) ->
         step.sz_iw(),
         step.sz_w() + 2 * n_carry,
     )
-    return (
-        "\n".join(lines)
-        + "\n"
-        + external_interface(
-            name,
-            [step.name_in(i) for i in range(n_in)],
-            [step.name_out(j) for j in range(n_out)],
-            [shape(i, False) for i in range(n_in)],
-            [shape(j, True) for j in range(n_out)],
-            sizes,
-        )
+    return "\n".join(lines) + "\n" + step_interface(name, step, shape, sizes)
+
+
+def step_interface(name: str, step: ca.Function, shape, sizes) -> str:
+    """:func:`external_interface` of a chained ``step``: its inputs' and outputs' names,
+    their shapes ``shape(index, is_output)`` in the chained function, and ``sizes``."""
+    return external_interface(
+        name,
+        [step.name_in(i) for i in range(step.n_in())],
+        [step.name_out(j) for j in range(step.n_out())],
+        [shape(i, False) for i in range(step.n_in())],
+        [shape(j, True) for j in range(step.n_out())],
+        sizes,
     )
 
 

@@ -858,6 +858,17 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams, 
     if not isinstance(excitation, Excitation):
         return cut(sample_frame(excitation, times, params), width)
     source = excitation.for_horizon(float(times.max()), params)
+
+    def sample(start: int, t: np.ndarray) -> np.ndarray:
+        return source.inputs(t, params, out=None if buffer is None else buffer[: len(t)])
+
+    return block_sampler(times, width, 1, sample)
+
+
+def block_sampler(times: np.ndarray, width: int, rows: int, sample):
+    """``frames_of(c)``: chunk ``c`` of blocks of :data:`SAMPLED_CHUNKS` chunks, each block
+    made by ``sample(start, t)`` (its first index into ``times`` and its times; ``rows``
+    rows per time) when a chunk of it is first asked for; only the last block is held."""
     span = SAMPLED_CHUNKS * width
     held: dict[int, np.ndarray] = {}  # the block of chunks sampled last
 
@@ -865,10 +876,9 @@ def chunk_sampler(excitation, times: np.ndarray, width: int, params: CabParams, 
         block, first = divmod(c * width, span)
         if block not in held:
             held.clear()
-            t = times[block * span : (block + 1) * span]
-            out = None if buffer is None else buffer[: len(t)]
-            held[block] = source.inputs(t, params, out=out)
-        return held[block][first : first + width]
+            start = block * span
+            held[block] = sample(start, times[start : start + span])
+        return held[block][first * rows : (first + width) * rows]
 
     return frames_of
 
@@ -930,30 +940,23 @@ def lane_sampler(excitations, times: np.ndarray, width: int, cabs, frames: LaneF
             whole[lane] = sources[lane]
         elif sources[lane] is not None and not isinstance(sources[lane], Excitation):
             whole[lane] = sample_frame(sources[lane], times, cabs[lane])
-    span = SAMPLED_CHUNKS * width
     n_lanes = frames.buffer.shape[2]
-    held: dict[int, np.ndarray] = {}  # the block of chunks sampled last
 
-    def frames_of(c: int) -> np.ndarray:
-        block, first = divmod(c * width, span)
-        if block not in held:
-            held.clear()
-            t = times[block * span : (block + 1) * span]
-            out = frames.buffer[: len(t)]
-            for road_lanes, where in roads:
-                road_lanes.write(t, out, where)
-            for lane in alone:
-                source = sources[lane]
-                if source is None:
-                    out[:, :, lane] = 0.0
-                elif lane in whole:
-                    out[:, :, lane] = whole[lane][block * span : block * span + len(t)]
-                else:
-                    out[:, :, lane] = source.inputs(t, cabs[lane], out=scratch[: len(t)])
-            held[block] = out.reshape(len(t) * 24, n_lanes)
-        return held[block][first * 24 : (first + width) * 24]
+    def sample(start: int, t: np.ndarray) -> np.ndarray:
+        out = frames.buffer[: len(t)]
+        for road_lanes, where in roads:
+            road_lanes.write(t, out, where)
+        for lane in alone:
+            source = sources[lane]
+            if source is None:
+                out[:, :, lane] = 0.0
+            elif lane in whole:
+                out[:, :, lane] = whole[lane][start : start + len(t)]
+            else:
+                out[:, :, lane] = source.inputs(t, cabs[lane], out=scratch[: len(t)])
+        return out.reshape(len(t) * 24, n_lanes)
 
-    return frames_of
+    return block_sampler(times, width, 24, sample)
 
 
 def cut(frames: np.ndarray, width: int):

@@ -41,7 +41,7 @@ import subprocess
 import casadi as ca
 
 from cabctl.sim import codegen
-from cabctl.sim.codegen import _generated, c_compiler, external_interface
+from cabctl.sim.codegen import _generated, c_compiler, step_interface
 from cabctl.sim.library_cache import cache_dir, load_library
 
 __all__ = ["LANE_WIDTHS", "compiled_lanes", "lane_flags", "lane_width", "lanes_source"]
@@ -272,18 +272,7 @@ def lanes_source(
         return (lanes, nnz * (n if not out and i in per_step else 1))
 
     sizes = (n_in, n_out, 0, size + lanes)
-    return (
-        "\n".join(lines)
-        + "\n"
-        + external_interface(
-            name,
-            [step.name_in(i) for i in range(n_in)],
-            [step.name_out(j) for j in range(n_out)],
-            [shape(i, False) for i in range(n_in)],
-            [shape(j, True) for j in range(n_out)],
-            sizes,
-        )
-    )
+    return "\n".join(lines) + "\n" + step_interface(name, step, shape, sizes)
 
 
 def compiled_lanes(
