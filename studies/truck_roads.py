@@ -48,6 +48,7 @@ from cabctl import CabParams, RoadExcitation, SensorSet, simulate
 from cabctl.core.plotting import new_figure
 from cabctl.design.scenarios import scenario
 from cabctl.design.suppress import compare_laws, default_laws
+from cabctl.design.tune import default_stroke_limit
 from cabctl.sim.batch import sweep
 from controllers import ClippedLQ, LyapunovTriggered, Passive, SkyhookOnOff
 from controllers.estimators import KalmanEstimator
@@ -81,8 +82,6 @@ REFERENCE_LAWS = (
 )
 REFERENCE_ROADS = (("C", 60.0, 1), ("B", 60.0, 1))
 REFERENCE_T_END = 20.0
-#: The end stops' free stroke of the default cab [m] (drawn on the stroke chart).
-FREE_STROKE_M = 0.035
 METRICS = ["seat_weighted_rms_m_s2", "max_mount_stroke_m", "peak_roll_rad"]
 #: The six laws' metrics reported (the suppression table's columns).
 SUPPRESSION_METRICS = (
@@ -268,9 +267,9 @@ def changes(six: dict, sensors: dict) -> dict:
     }
 
 
-def plot(sensors: dict, path: Path) -> None:
+def plot(sensors: dict, path: Path, free_stroke_m: float) -> None:
     """Seat a_v and the largest stroke per road, each law, through the filter (light) and
-    the truck (dark)."""
+    the truck (dark); the end stops drawn at ``free_stroke_m`` [m]."""
     runs = sensors["runs"]
     cases = list(runs["filter"])
     laws = list(sensor_laws())
@@ -298,7 +297,7 @@ def plot(sensors: dict, path: Path) -> None:
                 va="bottom",
                 fontsize=7,
             )
-    ax_s.axhline(1e3 * FREE_STROKE_M, color="k", lw=0.8, ls="--", label="end stops engage")
+    ax_s.axhline(1e3 * free_stroke_m, color="k", lw=0.8, ls="--", label="end stops engage")
     ax_a.set_yscale("log")
     ax_a.yaxis.set_major_formatter(ScalarFormatter())
     ax_a.yaxis.set_minor_formatter(ScalarFormatter())
@@ -338,7 +337,7 @@ def main(argv=None) -> dict:
         "reference_laws": every,
         "truck_against_filter": changes(six, sensors),
     }
-    plot(sensors, out / "truck_roads.png")
+    plot(sensors, out / "truck_roads.png", default_stroke_limit(params))
     (out / "truck_roads.json").write_text(json.dumps(summary, indent=2))
     for road_path, by_case in sensors["lqg_below_skyhook"].items():
         text = ", ".join(
