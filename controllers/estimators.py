@@ -59,6 +59,7 @@ from cabctl.linear.plant import PLANT_OUTPUTS, held_input_discretization, plant_
 from cabctl.model.nonlinear import CabModel
 from controllers.protocol import (
     ControlLaw,
+    Estimate,
     Sensors,
     Step,
     Unusable,
@@ -814,7 +815,7 @@ class OnSensors(ControlLaw):
             est_state, measured, sensors, self.sensors, params, period
         )
         fields = {"k_applied": sensors.k_applied, "time": sensors.time, **estimate}
-        view = Sensors(
+        view = Estimate(
             **{
                 name: fields[name] if name in fields else _unavailable(name, estimator)
                 for name in ALL_FIELDS

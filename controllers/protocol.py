@@ -92,7 +92,13 @@ class Sensors:
     frame_acceleration : SX (4)
         Vertical acceleration of each frame point [m/s^2] (the frame velocity's difference
         over the first half RK4 step: what a frame accelerometer reads).
+    estimated : bool (class attribute)
+        False: the true state of the model; True on :class:`Estimate`, what a law run on
+        sensors reads (an estimator's output). A law whose step rests on the state
+        evolving by the model (a derivative along it) can tell the two apart.
     """
+
+    estimated: ClassVar[bool] = False
 
     x: Any
     xdot: Any
@@ -134,6 +140,15 @@ class Sensors:
 
 
 _SENSOR_FIELDS = tuple(f.name for f in dataclasses.fields(Sensors))
+
+
+@dataclass(frozen=True)
+class Estimate(Sensors):
+    """:class:`Sensors` made by an estimator from measured channels (``estimated`` True):
+    the same fields, but ``xdot`` is the model's derivative *at the estimate*, which is not
+    the rate at which the estimate itself moves (the filter's corrections move it too)."""
+
+    estimated: ClassVar[bool] = True
 
 
 @dataclass(frozen=True)
@@ -532,6 +547,7 @@ __all__ = [
     "BuiltStep",
     "ControlLaw",
     "DamperActuator",
+    "Estimate",
     "Sensors",
     "Step",
     "Unusable",

@@ -17,11 +17,14 @@ Detector, every control period ``T_c``:
    ``T_w / 2`` (the ripple of a steady oscillation at 2 x its frequency is cut about 6x more
    than by one filter of ``T_w``, with the same lag);
 3. growth rate of the *normalised* log-energy, ``g_s = <dV_s/dt> / (<V_s> + E_s)``
-   [1/s], which is ``d/dt ln(1 + <V_s>/E_s)``. ``E_s``, the subsystem's energy scale, is its
-   energy when its motion alone strokes the most-levered mount by ``stroke_fraction`` of
-   the free stroke to the end stop (:func:`energy_scales`): growth of motions far below
-   that scale hardly moves ``ln(1 + V/E)``, so the start from rest and sensor-size motion
-   do not count;
+   [1/s], which is ``d/dt ln(1 + <V_s>/E_s)``. On an estimate (a law run on sensors)
+   ``<dV_s/dt>`` is instead the rate of ``<V_s>`` itself, its change over the control
+   step (``energy_rate``): the model's derivative at the estimate is not the rate at
+   which the estimated energy moves, and its average is biased. ``E_s``, the
+   subsystem's energy scale, is its energy when its motion alone strokes the
+   most-levered mount by ``stroke_fraction`` of the free stroke to the end stop
+   (:func:`energy_scales`): growth of motions far below that scale hardly moves
+   ``ln(1 + V/E)``, so the start from rest and sensor-size motion do not count;
 4. a one-sided CUSUM (Page test) per subsystem, ``S_s <- max(0, S_s + (min(g_s, g_max) -
    nu) T_c)`` with the drift ``nu`` (``drift_per_s``) and the rate cap ``g_max``
    (``max_rate_per_s``): ``S_s`` is how far the normalised log-energy has risen above its
@@ -76,6 +79,10 @@ _CHECKS = {
     "hold_s": ("s", {"nonnegative": True}),
 }
 _N = len(SUBSYSTEMS)
+#: How the detector takes the rate of the averaged energy ``<dV_s/dt>``: ``"model"``, the
+#: average of ``dV_s/dt`` along the model at the state read; ``"difference"``, the change
+#: of ``<V_s>`` over the control step divided by it.
+ENERGY_RATES = ("model", "difference")
 #: The coordinate whose stroke sets each subsystem's energy scale (its slow mode's).
 SCALE_COORDINATES = {"lateral_roll": "theta", "longitudinal_pitch": "psi", "vertical": "z"}
 #: The subsystems the detector watches by default: roll and pitch, the ones a frame heave
@@ -164,6 +171,14 @@ class LyapunovTriggered(ControlLaw):
     watch : tuple of str
         The subsystems whose CUSUM raises k_z (:data:`cabctl.model.lyapunov.SUBSYSTEMS`); default
         :data:`WATCHED`.
+    energy_rate : str or None
+        ``<dV_s/dt>`` of the growth rate (:data:`ENERGY_RATES`): ``"model"``, ``dV_s/dt``
+        along the model averaged like ``V_s``; ``"difference"``, the change of ``<V_s>``
+        over the control step over its length [J/s]. The two are the same rate where the
+        law reads the true state (in continuous time exactly, the averages being linear
+        filters). None (default): ``"model"`` on the true state, ``"difference"`` on an
+        estimate (:class:`controllers.protocol.Estimate`), where the model's derivative at
+        the estimate leaves out the filter's corrections and is biased.
 
     Defaults were chosen by measurement (``studies/detector.py``; docs/results.md).
 
@@ -187,6 +202,7 @@ class LyapunovTriggered(ControlLaw):
     hold_s: float | None = None
     lyapunov: str = "energy"
     watch: tuple[str, ...] = WATCHED
+    energy_rate: str | None = None
 
     own_state_sizes: ClassVar[dict[str, int]] = {
         "rate_stage_1": _N,  # <dV/dt>, first filter stage
@@ -231,6 +247,10 @@ class LyapunovTriggered(ControlLaw):
         if len(set(watch)) != len(watch):
             raise ParameterError(f"watch = {watch!r}: a subsystem given twice")
         object.__setattr__(self, "watch", watch)
+        if self.energy_rate is not None:
+            object.__setattr__(
+                self, "energy_rate", check_choice("energy_rate", self.energy_rate, ENERGY_RATES)
+            )
         if self.release_level > self.alarm_level:
             raise ParameterError(
                 f"release_level = {self.release_level:g} [-] exceeds alarm_level = "
@@ -349,6 +369,13 @@ class LyapunovTriggered(ControlLaw):
         return out
 
     # ------------------------------------------------------------------------ the step
+    def rate_of(self, sensors) -> str:
+        """The :data:`ENERGY_RATES` entry the step uses on ``sensors``: ``energy_rate``, or
+        when None ``"difference"`` on an estimate and ``"model"`` on the true state."""
+        if self.energy_rate is not None:
+            return self.energy_rate
+        return "difference" if sensors.estimated else "model"
+
     def symbolic_step(self, state, sensors, parameters, params, period) -> Step:
         p = parameters
         V_fun = lyapunov_functions(params, self.lyapunov)
@@ -366,7 +393,11 @@ class LyapunovTriggered(ControlLaw):
         rate_avg = smooth(state["rate_average"], rate_1)
         energy_1 = smooth(state["energy_stage_1"], V)
         energy_avg = smooth(state["energy_average"], energy_1)
-        g = rate_avg / (ca.fmax(energy_avg, 0) + p["energy_scale"])
+        if self.rate_of(sensors) == "model":
+            rate = rate_avg
+        else:
+            rate = (energy_avg - state["energy_average"]) / period
+        g = rate / (ca.fmax(energy_avg, 0) + p["energy_scale"])
         armed = sensors.time >= p["startup_s"] - 0.5 * period  # the step nearest startup_s
         increment = (ca.fmin(g, p["max_rate_per_s"]) - p["drift_per_s"]) * period
         cusum = ca.if_else(armed, ca.fmax(0, state["cusum"] + increment), ca.SX.zeros(_N))
@@ -408,4 +439,4 @@ class LyapunovTriggered(ControlLaw):
         )
 
 
-__all__ = ["SCALE_COORDINATES", "WATCHED", "LyapunovTriggered", "energy_scales"]
+__all__ = ["ENERGY_RATES", "SCALE_COORDINATES", "WATCHED", "LyapunovTriggered", "energy_scales"]

@@ -34,9 +34,11 @@ def test_energy_scale_is_the_energy_at_the_stroke_fraction():
     np.testing.assert_allclose(energy_scales(CAB, 0.04), 4 * E, rtol=1e-12)
 
 
-def _run_detector(law, theta, omega_x, period=5e-3):
+def _run_detector(law, theta, omega_x, period=5e-3, rate_bias_per_s=0.0):
     """Step the compiled law (law_function) on a prescribed roll history; returns the
-    CUSUM of the roll subsystem and the latch per step."""
+    CUSUM of the roll subsystem and the latch per step. ``rate_bias_per_s`` adds ``b x``
+    to the roll coordinates of the ``xdot`` the law is given (an estimate whose model
+    derivative is not the rate of its own history: ``dV/dt`` along it is ``2 b V`` more)."""
     f = law_function(law, CAB, period)
     z = state_vector(law, CAB)
     theta_par = parameter_vector(law, CAB)
@@ -49,6 +51,7 @@ def _run_detector(law, theta, omega_x, period=5e-3):
         xdot = np.zeros(12)
         xdot[i_theta] = omega_x[k]
         xdot[i_w] = (omega_x[k + 1] - omega_x[k]) / period  # consistent with the history
+        xdot[[i_theta, i_w]] += rate_bias_per_s * x[[i_theta, i_w]]
         out = f(state=z, x=x, xdot=xdot, time=k * period, parameters=theta_par)
         z = np.asarray(out["state_next"]).ravel()
         values = layout.unpack(z)
@@ -81,6 +84,49 @@ def test_cusum_grows_at_the_energy_growth_rate_less_the_drift_and_stays_quiet_on
         else:
             assert S.max() < 0.05
         assert np.all(S[: round(law.startup_s / period) - 1] == 0)  # held during start-up
+
+
+def test_energy_rate_by_difference_grows_as_the_models_and_ignores_a_biased_derivative():
+    """``energy_rate="difference"`` takes <dV/dt> as the change of <V> over the step. On a
+    history consistent with its derivative it is the model rate: the same growth slope
+    2 sigma - nu within 5 % (as above). Given a steady oscillation with a derivative biased
+    by b x (b = 0.5 1/s: dV/dt along that "model" is 2 b V more, a growth rate of 1 1/s
+    though the energy is constant), the model rate accumulates it at up to g_max - nu =
+    0.8 1/s (S > 4 by t = 10 s; 5.6 if at once at the cap), while the difference stays
+    below the 0.05 of the steady ripple: it reads what the energy does."""
+    period, w, sigma = 5e-3, 2 * np.pi * 0.7, 0.3
+    t = np.arange(0, 10.0 + period, period)
+    A = 0.05 * np.exp(sigma * (t - 10.0))
+    theta = A * np.sin(w * t)
+    omega = sigma * A * np.sin(w * t) + A * w * np.cos(w * t)
+    difference = LyapunovTriggered(alarm_level=1e6, window_s=1.4, energy_rate="difference")
+    S, _ = _run_detector(difference, theta, omega, period)
+    k6, k10 = round(6.0 / period), len(S) - 1
+    assert (S[k10] - S[k6]) / (t[k10] - t[k6]) == pytest.approx(2 * sigma - 0.2, rel=0.05)
+
+    steady = 0.05 * np.sin(w * t), 0.05 * w * np.cos(w * t)
+    S_model, _ = _run_detector(
+        LyapunovTriggered(alarm_level=1e6, window_s=1.4, energy_rate="model"),
+        *steady, period, rate_bias_per_s=0.5,
+    )  # fmt: skip
+    S_difference, _ = _run_detector(difference, *steady, period, rate_bias_per_s=0.5)
+    assert S_model[-1] > 4.0
+    assert S_difference.max() < 0.05
+
+
+def test_energy_rate_default_is_the_model_on_the_true_state_and_the_difference_on_an_estimate():
+    import dataclasses
+
+    from controllers.protocol import Estimate, Sensors
+
+    true = Sensors.symbols()
+    estimate = Estimate(**{f.name: getattr(true, f.name) for f in dataclasses.fields(true)})
+    assert LyapunovTriggered().rate_of(true) == "model"
+    assert LyapunovTriggered().rate_of(estimate) == "difference"
+    assert LyapunovTriggered(energy_rate="model").rate_of(estimate) == "model"
+    assert LyapunovTriggered(energy_rate="difference").rate_of(true) == "difference"
+    with pytest.raises(ParameterError, match="energy_rate"):
+        LyapunovTriggered(energy_rate="finite")
 
 
 def test_supervised_law_equals_its_base_exactly_when_never_triggered():
@@ -148,9 +194,8 @@ def test_invalid_supervisor_and_detector_values(kwargs, match):
         LyapunovTriggered(**kwargs)
 
 
-def test_replay_of_the_harness_equals_the_compiled_detector():
-    """studies/detector.py replays variants on recorded V, dV/dt: its numpy twin gives the
-    compiled law's CUSUM to round-off (1e-9 of the alarm level)."""
+def _detector_study():
+    """``studies/detector.py`` as a module (its numpy replay of the detector)."""
     import importlib.util
     import sys
     from pathlib import Path
@@ -160,6 +205,13 @@ def test_replay_of_the_harness_equals_the_compiled_detector():
     study = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = study  # its dataclasses look their module up
     spec.loader.exec_module(study)
+    return study
+
+
+def test_replay_of_the_harness_equals_the_compiled_detector():
+    """studies/detector.py replays variants on recorded V, dV/dt: its numpy twin gives the
+    compiled law's CUSUM to round-off (1e-9 of the alarm level)."""
+    study = _detector_study()
     law = LyapunovTriggered(alarm_level=1e9)
     r = simulate(CAB, ROAD, law, t_end=8.0)
     V = np.column_stack([r.signals[f"V_{s}"][:-1:5] for s in SUBSYSTEMS])
@@ -178,3 +230,44 @@ def test_replay_of_the_harness_equals_the_compiled_detector():
     recorded = np.column_stack([r.signals[f"cusum_{s}"][:-1:5] for s in SUBSYSTEMS])
     assert S.max() > 0.1  # the comparison is not vacuous
     np.testing.assert_allclose(S, recorded, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_on_sensors_the_detector_reads_the_energy_the_true_state_has():
+    """The supervisor over an LQG on the default sensors and the Kalman estimate, class C
+    road at 90 km/h (road seed 303, sensor seed 33), 20 s, never raising. Its CUSUM (the
+    energy rate by difference, the default on an estimate) is within 0.15 (a sixth of the
+    0.9 alarm) of the detector replayed on the true state of the same run; measured 0.13
+    for roll, 0.05 for pitch, whose peaks are 0.45 and 0.97. Replayed with the model's
+    derivative at the estimate instead (the recorded ``dV_dt``), the pitch CUSUM is 2.1
+    off and reaches 2.25: a false alarm the true state does not have."""
+    from cabctl import SensorSet
+    from cabctl.model.lyapunov import lyapunov_functions
+    from controllers import ClippedLQ
+    from controllers.estimators import KalmanEstimator
+
+    study = _detector_study()
+    law = LyapunovTriggered(
+        base=ClippedLQ(stroke_scale=0.0152, force_scale=1067.0), alarm_level=1e9
+    )
+    r = simulate(
+        CAB,
+        RoadExcitation("C", 90 / 3.6, seed=303),
+        law,
+        t_end=20.0,
+        sensors=SensorSet.default(seed=33),
+        estimator=KalmanEstimator(),
+    )
+    p = law.parameters(CAB)
+    args = (p["energy_scale"], p["window_s"], p["drift_per_s"], p["max_rate_per_s"])
+    args = (*args, p["startup_s"], 5e-3)
+    V_true = np.asarray(lyapunov_functions(CAB)(r.x[:-1:5].T)).T
+    _, S_true = study.replay_cusum(V_true, np.gradient(V_true, 5e-3, axis=0), *args)
+    V_estimate = np.column_stack([r.signals[f"V_{s}"][:-1:5] for s in SUBSYSTEMS])
+    model_rate = np.column_stack([r.signals[f"dV_dt_{s}"][:-1:5] for s in SUBSYSTEMS])
+    _, S_model = study.replay_cusum(V_estimate, model_rate, *args)
+    S = np.column_stack([r.signals[f"cusum_{s}"][:-1:5] for s in SUBSYSTEMS])
+    watched = [list(SUBSYSTEMS).index(w) for w in law.watch]
+    assert np.abs(S - S_true)[:, watched].max() < 0.15
+    assert S_true[:, watched].max() > 0.5  # not vacuous: the road moves the statistic
+    assert np.abs(S_model - S_true)[:, watched].max() > 1.0
