@@ -350,6 +350,20 @@ def test_rk4_region_on_the_axes():
     assert step_limit.rk4_amplification(-2.7) < 1 < step_limit.rk4_amplification(-2.8)
 
 
+def test_rk4_radius_bounds_over_the_left_half_plane_hold():
+    """The bounds that let a design sweep's check skip the poles that cannot set a limit
+    (``_RADIUS_BOUNDS``) hold on 40 001 directions from the imaginary axis to the negative
+    real one (measured 2.6156-2.9601), and the pruned batch gives each cab's own limit."""
+    angles = np.linspace(np.pi / 2, np.pi, 40_001)
+    r = step_limit.rk4_radius(np.exp(1j * angles))
+    low, high = step_limit._RADIUS_BOUNDS
+    assert low < r.min() and r.max() < high
+    cabs = [CabParams.default(), CabParams.default().with_damping(9000.0)]
+    matrices = [step_limit._system_matrix(c, True, c.damping) for c in cabs]
+    own = [step_limit.rk4_step_limit(c, True, c.damping).dt_max for c in cabs]
+    np.testing.assert_allclose(step_limit._batch_step_limits(matrices), own, rtol=1e-12)
+
+
 def _stable(cab, dt, bump_stops, x0, n=400):
     """Whether ``n`` RK4 steps of ``dt`` from ``x0`` (free vibration) end smaller than they
     started (an unstable mode grows by |R| per step: e^4 over 400 steps for |R| = 1.01)."""

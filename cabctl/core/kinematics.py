@@ -21,7 +21,14 @@ def skew(r) -> np.ndarray:
 
 def point_jacobian(r) -> np.ndarray:
     """Map ``q`` to the small displacement of the cab point ``r`` [m]: ``[I, -[r]x]`` (3x6)."""
-    return np.hstack([np.eye(3), -skew(r)])
+    x, y, z = np.asarray(r, dtype=float)
+    return np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0, z, -y],
+            [0.0, 1.0, 0.0, -z, 0.0, x],
+            [0.0, 0.0, 1.0, y, -x, 0.0],
+        ]
+    )
 
 
 def rigid_body_mass_matrix(mass: float, inertia) -> np.ndarray:

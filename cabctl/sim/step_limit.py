@@ -117,19 +117,30 @@ def rk4_radius(direction) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=32)
-def _linear_parts(params: CabParams, bump_stops: bool):
-    """``(M^-1, K with the stops, D without the axial dampers, a_i, elements)`` of the
-    design-pose linearisation (:func:`cabctl.linear.models.general_model`): ``a_i`` (4, 6) maps
-    ``q`` to mount ``i``'s axial stroke, ``elements`` the stiffness matrix of each element
-    by (kind, mount) for naming a mode."""
-
+def _linear_system(params: CabParams, bump_stops: bool):
+    """``(M^-1 K, M^-1 D, M^-1 a_i, a_i)`` of the design-pose linearisation
+    (:func:`cabctl.linear.models.general_model`), ``K`` with the end stops (if
+    ``bump_stops``), ``D`` without the axial dampers: ``a_i`` (4, 6) maps ``q`` to mount
+    ``i``'s axial stroke, so the damping ``k`` adds ``M^-1 sum_i k_i a_i a_i^T``."""
     model = general_model(params)
-    horizontal = np.diag([1.0, 1.0, 0.0])
     axial = model.stroke_map
     K = np.array(model.stiffness)
     D = np.array(model.damping) - sum(
         k * np.outer(a, a) for k, a in zip(params.damping, axial, strict=True)
     )
+    if bump_stops:
+        for i in range(len(params.mounts)):
+            K = K + _stop_stiffness(params, i) * np.outer(axial[i], axial[i])
+    Minv = np.linalg.inv(model.mass)
+    return Minv @ K, Minv @ D, Minv @ axial.T, axial
+
+
+@functools.lru_cache(maxsize=32)
+def _elements(params: CabParams, bump_stops: bool) -> dict:
+    """The stiffness matrix of each element of the linearisation by (kind, mount), for
+    naming the mode that sets a limit (:func:`_name_mode`)."""
+    axial = general_model(params).stroke_map
+    horizontal = np.diag([1.0, 1.0, 0.0])
     elements = {}
     for i, mount in enumerate(params.mounts):
         J = point_jacobian(params.positions[i])
@@ -138,16 +149,14 @@ def _linear_parts(params: CabParams, bump_stops: bool):
         elements[("bushings", mount.name)] = mount.bushing_stiffness * (J.T @ horizontal @ J)
         stiffness = _stop_stiffness(params, i) if bump_stops else 0.0
         if stiffness > 0:
-            stop = stiffness * a
-            elements[("end stops", mount.name)] = stop
-            K = K + stop
+            elements[("end stops", mount.name)] = stiffness * a
     for bar in params.anti_roll_bars:
         s = axial[bar.mounts[0]] - axial[bar.mounts[1]]
         elements[("anti-roll bars", f"the {bar.axle} axle")] = bar.rate * np.outer(s, s)
     for rod in params.rods:
         s = rod.direction @ point_jacobian(rod.cab_point)
         elements[("rods", rod.name)] = rod.stiffness * np.outer(s, s)
-    return np.linalg.inv(model.mass), K, D, axial, elements
+    return elements
 
 
 def _stop_stiffness(params: CabParams, i: int) -> float:
@@ -203,7 +212,7 @@ def _range_step_limit(params: CabParams, bump_stops: bool) -> StepLimit:
 @functools.lru_cache(maxsize=256)
 def _step_limit(params: CabParams, bump_stops: bool, k: tuple[float, ...]) -> StepLimit:
     """:func:`rk4_step_limit` for one damping setting ``k`` [N s/m] (4)."""
-    *_, axial, elements = _linear_parts(params, bump_stops)
+    axial = _linear_system(params, bump_stops)[3]
     poles, vectors = np.linalg.eig(_system_matrix(params, bump_stops, k))
     steps = _pole_step_limits(poles)
     if not np.isfinite(steps).any():
@@ -213,17 +222,20 @@ def _step_limit(params: CabParams, bump_stops: bool, k: tuple[float, ...]) -> St
     lam = complex(poles[j])
     if abs(lam.imag) < 1e-9 * abs(lam):
         lam = complex(lam.real, 0.0)
-    mode = _name_mode(lam, vectors[:n, j], elements, k, axial)
+    mode = _name_mode(lam, vectors[:n, j], _elements(params, bump_stops), k, axial)
     return StepLimit(dt_max=float(steps[j]), pole=lam, mode=mode)
 
 
 def _system_matrix(params: CabParams, bump_stops: bool, k) -> np.ndarray:
     """``[[0, I], [-M^-1 K, -M^-1 D]]`` of the design-pose linearisation
-    (:func:`_linear_parts`) with the axial damping ``k`` [N s/m] (4)."""
-    Minv, K, D0, axial, _ = _linear_parts(params, bool(bump_stops))
-    n = K.shape[0]
-    D = D0 + np.einsum("i,ij,ik->jk", np.asarray(k, dtype=float), axial, axial)
-    return np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
+    (:func:`_linear_system`) with the axial damping ``k`` [N s/m] (4)."""
+    MK, MD0, Ma, axial = _linear_system(params, bool(bump_stops))
+    n = MK.shape[0]
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -MK
+    A[n:, n:] = -(MD0 + (Ma * np.asarray(k, dtype=float)) @ axial)
+    return A
 
 
 def _pole_step_limits(poles: np.ndarray) -> np.ndarray:
@@ -284,10 +296,27 @@ def check_step(
 _BATCH = 2048
 
 
+#: Bounds of :func:`rk4_radius` over the closed left half-plane's directions [-]: 2.6156 at
+#: its least (about 123 degrees from the positive real axis), 2.9601 at its largest (about
+#: 98 degrees), measured on 20 001 directions; rounded outwards.
+_RADIUS_BOUNDS = (2.6, 3.0)
+
+
 def _batch_step_limits(matrices: list) -> np.ndarray:
     """The RK4 step limit [s] of each first-order system matrix (:func:`rk4_step_limit`'s
-    rule), in one batched eigenvalue solve."""
-    return _pole_step_limits(np.linalg.eigvals(np.array(matrices))).min(axis=1)
+    rule), in one batched eigenvalue solve. Only the poles that can set a matrix's limit
+    get their radius: a pole's limit is at least ``2.6 / |lambda|`` and the largest pole's
+    at most ``3.0 / |lambda_max|`` (:data:`_RADIUS_BOUNDS`), so one with ``|lambda|`` below
+    ``2.6 / 3.0`` of the largest cannot be the least; the result is the same."""
+    poles = np.linalg.eigvals(np.array(matrices))
+    size = np.abs(poles)
+    eligible = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    largest = np.where(eligible, size, 0.0).max(axis=1, keepdims=True)
+    low, high = _RADIUS_BOUNDS
+    candidates = eligible & (size >= (low / high) * largest)
+    steps = np.full(poles.shape, np.inf)
+    steps[candidates] = _pole_step_limits(poles[candidates])
+    return steps.min(axis=1)
 
 
 def applied_extremes(dampings) -> tuple:
