@@ -566,7 +566,7 @@ class RoadExcitation(Excitation):
             spline = _truck_spline(self, length, points)
             for offset in np.unique(offsets):
                 at = offsets == offset
-                z, slope = spline(offset + v * t, (0, 1))
+                z, slope = spline.values_and_slopes(offset + v * t)
                 d[:, at] = z[:, at]
                 dv[:, at] = v * slope[:, at]
             filt = f"frame on the {self.truck.name} truck"
