@@ -41,6 +41,7 @@ from cabctl.floquet.orbits import rk4_step, rk4_variational_step
 from cabctl.linear.modes import coupled_modes
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import compiled_chain
+from cabctl.sim.lanes import compiled_lanes
 
 __all__ = [
     "CHUNK_STEPS",
@@ -142,7 +143,8 @@ def variational_chunk(params: CabParams, axis: str, bump_stops: bool):
     variational equations (exactly the derivative of the RK4 map), ``J Phi`` with the
     sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions.
     The cab's numbers are constants of the code: one library per cab."""
-    return _variational_chain(forced_rhs(params, axis, bump_stops), f"cab_variational_{axis}")
+    step = variational_step(params, axis, bump_stops)
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
 
 
 #: The parametric variational chunks built in this process, by ``(structure key, axis,
@@ -184,6 +186,14 @@ def _variational_chain(rhs: ca.Function, name: str):
     """The compiled :data:`CHUNK_STEPS`-step variational chain of ``rhs`` ``(x, t, p[,
     cab]) -> dx/dt`` (:func:`variational_chunk`); inputs after ``p`` are constant over the
     chunk, as ``p`` and ``h`` are."""
+    step = _variational_step(rhs, name)
+    constant = tuple(range(2, step.n_in()))
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
+
+
+def _variational_step(rhs: ca.Function, name: str) -> ca.Function:
+    """One RK4 step of ``rhs`` with its sensitivity matrix, ``(z, t, p, h[, cab]) -> (z,
+    t)``: the step :func:`_variational_chain` chains."""
     x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
     extra_names = [rhs.name_in(i) for i in range(3, rhs.n_in())]
     extra = [ca.SX.sym(n, rhs.size_in(i)) for i, n in enumerate(extra_names, start=3)]
@@ -202,7 +212,7 @@ def _variational_chain(rhs: ca.Function, name: str):
     )
     z = ca.vertcat(x, ca.reshape(phi, 144, 1))
     z_next = ca.vertcat(x_next, ca.reshape(phi_next, 144, 1))
-    step = ca.Function(
+    return ca.Function(
         name,
         [z, t, p, h, *extra],
         [z_next, t + h],
@@ -210,8 +220,6 @@ def _variational_chain(rhs: ca.Function, name: str):
         ["z_next", "t_next"],
         {"cse": True},
     )
-    constant = (2, 3, *range(4, 4 + len(extra)))
-    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
 
 
 @functools.lru_cache(maxsize=16)
@@ -221,7 +229,8 @@ def state_chunk(params: CabParams, axis: str, bump_stops: bool):
     without its sensitivity matrix, so the same discrete period map, at about a tenth of
     its cost: what settling and the stroboscopic samples of
     :func:`~cabctl.floquet.cab_stability.stability` step with."""
-    return _state_chain(forced_rhs(params, axis, bump_stops), f"cab_state_{axis}")
+    step = state_step(params, axis, bump_stops)
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
 
 
 #: The parametric state chunks built in this process (as :data:`_PARAMETRIC_CHUNKS`).
@@ -239,11 +248,19 @@ def parametric_state_chunk(params: CabParams, axis: str, bump_stops: bool):
 def _state_chain(rhs: ca.Function, name: str):
     """The compiled :data:`CHUNK_STEPS`-step chain of ``rhs`` ``(x, t, p[, cab]) -> dx/dt``,
     the state alone: ``(x, t, p, h[, cab]) -> (x, t)``."""
+    step = _state_step(rhs, name)
+    constant = tuple(range(2, step.n_in()))
+    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
+
+
+def _state_step(rhs: ca.Function, name: str) -> ca.Function:
+    """One RK4 step of ``rhs``, the state alone, ``(x, t, p, h[, cab]) -> (x, t)``: the
+    step :func:`_state_chain` chains."""
     x, t, p, h = ca.SX.sym("x", 12), ca.SX.sym("t"), ca.SX.sym("p", 13), ca.SX.sym("h")
     extra_names = [rhs.name_in(i) for i in range(3, rhs.n_in())]
     extra = [ca.SX.sym(n, rhs.size_in(i)) for i, n in enumerate(extra_names, start=3)]
     x_next = rk4_step(lambda xi, ti: rhs(xi, ti, p, *extra), x, t, h)
-    step = ca.Function(
+    return ca.Function(
         name,
         [x, t, p, h, *extra],
         [x_next, t + h],
@@ -251,8 +268,152 @@ def _state_chain(rhs: ca.Function, name: str):
         ["x_next", "t_next"],
         {"cse": True},
     )
-    constant = (2, 3, *range(4, 4 + len(extra)))
-    return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=constant)
+
+
+@functools.lru_cache(maxsize=16)
+def variational_step(params: CabParams, axis: str, bump_stops: bool) -> ca.Function:
+    """The one RK4 step of the forced cab with its sensitivity matrix that
+    :func:`variational_chunk` chains, ``(z, t, p, h) -> (z, t)``."""
+    return _variational_step(forced_rhs(params, axis, bump_stops), f"cab_variational_{axis}")
+
+
+@functools.lru_cache(maxsize=16)
+def state_step(params: CabParams, axis: str, bump_stops: bool) -> ca.Function:
+    """The one RK4 step of the forced cab, the state alone, that :func:`state_chunk`
+    chains, ``(x, t, p, h) -> (x, t)``."""
+    return _state_step(forced_rhs(params, axis, bump_stops), f"cab_state_{axis}")
+
+
+#: The period maps a :class:`LaneMaps` evaluates: the state alone on the period map's
+#: steps, the state alone on the settling steps, the state and its monodromy.
+LANE_KINDS = ("states", "coarse", "variational")
+
+
+class LaneMaps:
+    """The cab's period maps at one forcing period for up to :attr:`lanes` forcings per
+    call: :data:`CHUNK_STEPS`-step chunks compiled for ``lanes`` runs at once in the
+    processor's vector lanes (:func:`cabctl.sim.lanes.compiled_lanes`, from the steps that
+    :func:`state_chunk` and :func:`variational_chunk` chain: the same RK4 of the same
+    equations), a period one CasADi call. Each lane computes what the one-run map does, to
+    rounding: the vector math library rounds some last bits of ``sin`` and ``cos``
+    differently (about 1e-15 relative a step); ``exact=True`` puts the scalar math library
+    in the lanes.
+
+    Build with :func:`lane_maps`, which says why where no lane library can be had.
+
+    Attributes
+    ----------
+    lanes : int
+        Forcings per call [-].
+    steps, coarse_steps : int
+        RK4 steps per period of the period map and of the settling map [-] (as
+        :func:`compiled_period_map` and :func:`compiled_state_map` with
+        ``SETTLE_STEP_S``-sized steps take them).
+    """
+
+    def __init__(self, state_lanes, variational_lanes, lanes: int, period_s: float, settle_step_s):
+        self.lanes, self.period = int(lanes), float(period_s)
+        self._calls = {
+            "states": math.ceil(steps_for(period_s) / CHUNK_STEPS),
+            "coarse": math.ceil(steps_for(period_s, settle_step_s) / CHUNK_STEPS),
+        }
+        self._calls["variational"] = self._calls["states"]
+        self.steps = self._calls["states"] * CHUNK_STEPS
+        self.coarse_steps = self._calls["coarse"] * CHUNK_STEPS
+        self._chunks = {
+            "states": state_lanes,
+            "coarse": state_lanes,
+            "variational": variational_lanes,
+        }
+
+    def evaluate(self, kind: str, states, forcings) -> list:
+        """The map ``kind`` (:data:`LANE_KINDS`) over one period from each of ``states``
+        (up to :attr:`lanes` of them, 12 each, phase zero) under the matching
+        ``forcings`` (``p`` of :func:`forced_rhs`): a list of end states, or with
+        ``"variational"`` of ``(end state, monodromy (12, 12))``."""
+        n = len(states)
+        if not 1 <= n <= self.lanes or len(forcings) != n:
+            raise ValueError(f"{n} states, {len(forcings)} forcings: 1 to {self.lanes} of each")
+        x = np.empty((self.lanes, 12))
+        p = np.empty((self.lanes, 13))
+        x[:n], p[:n] = states, forcings
+        x[n:], p[n:] = x[0], p[0]  # the spare lanes repeat the first: finite, unused
+        calls = self._calls[kind]
+        h = self.period / (calls * CHUNK_STEPS)
+        chunk = self._chunks[kind]
+        if kind == "variational":
+            z = np.hstack([x, np.tile(np.eye(12).ravel(order="F"), (self.lanes, 1))])
+            z = np.asarray(_lane_calls(chunk, calls, self.lanes)(z, p, h), dtype=float)
+            return [(z[i, :12].copy(), z[i, 12:].reshape(12, 12, order="F")) for i in range(n)]
+        z = np.asarray(_lane_calls(chunk, calls, self.lanes)(x, p, h), dtype=float)
+        return [z[i].copy() for i in range(n)]
+
+
+@functools.lru_cache(maxsize=256)
+def _lane_calls(chunk: ca.Function, calls: int, lanes: int) -> ca.Function:
+    """``calls`` calls of a lane chunk ``(z (lanes, n), t (lanes, 1), p (lanes, 13), h) ->
+    (z, t)`` from ``t = 0`` as one function ``(z0, p, h) -> z`` (as :func:`chained_calls`)."""
+    z0 = ca.MX.sym("z0", chunk.size_in(0))
+    rest = [ca.MX.sym(chunk.name_in(i), chunk.size_in(i)) for i in range(2, chunk.n_in())]
+    z, t = z0, ca.MX.zeros(lanes, 1)
+    for _ in range(int(calls)):
+        z, t = chunk(z, t, *rest)
+    return ca.Function(f"{chunk.name()}_x{calls}", [z0, *rest], [z])
+
+
+def lane_maps(
+    params: CabParams,
+    axis: str,
+    bump_stops: bool,
+    period_s: float,
+    lanes: int,
+    settle_step_s: float,
+    *,
+    exact: bool = False,
+    build: bool = True,
+) -> tuple[LaneMaps | None, str | None]:
+    """``(maps, None)``: the :class:`LaneMaps` of the cab at ``period_s`` [s] for ``lanes``
+    forcings per call, settling on steps of at most ``settle_step_s`` [s]; ``(None, why)``
+    where the lane libraries cannot be had (fewer than 2 lanes, no C compiler, a failed
+    build; ``build=False``: not in the disk cache yet). The two libraries are compiled
+    once per cab, axis, end stops, lane width and ``exact`` and kept in the disk cache
+    (:mod:`cabctl.sim.library_cache`)."""
+    chunks = _lane_chunks(params, axis, bool(bump_stops), int(lanes), bool(exact), bool(build))
+    if chunks[0] is None:
+        return None, chunks[1]
+    return LaneMaps(*chunks, int(lanes), float(period_s), float(settle_step_s)), None
+
+
+@functools.lru_cache(maxsize=16)
+def _lane_chunks_cached(params, axis, bump_stops, lanes, exact):
+    return _lane_chunks_built(params, axis, bump_stops, lanes, exact, True)
+
+
+def _lane_chunks(params, axis, bump_stops, lanes, exact, build):
+    """``(state lanes, variational lanes)`` or ``(None, why)``; a success is kept for the
+    process."""
+    if build:
+        return _lane_chunks_cached(params, axis, bump_stops, lanes, exact)
+    return _lane_chunks_built(params, axis, bump_stops, lanes, exact, False)
+
+
+def _lane_chunks_built(params, axis, bump_stops, lanes, exact, build):
+    built = []
+    for step in (state_step(params, axis, bump_stops), variational_step(params, axis, bump_stops)):
+        function, why = compiled_lanes(
+            step,
+            CHUNK_STEPS,
+            lanes,
+            {0: 0, 1: 1},
+            shared=(3,),
+            exact=exact,
+            name=f"{step.name()}_lanes{lanes}" + ("_exact" if exact else ""),
+            build=build,
+        )
+        if function is None:
+            return None, why
+        built.append(function)
+    return tuple(built)
 
 
 def compiled_period_map(
