@@ -37,7 +37,7 @@ from cabctl.cab.params import CabParams
 from cabctl.cab.vector import cab_vector, structure_key
 from cabctl.core.signals import AXES, MOUNT_NAMES, STATES
 from cabctl.excitation import Sine
-from cabctl.floquet.orbits import rk4_step, rk4_variational_step
+from cabctl.floquet.orbits import answered, rk4_step, rk4_variational_step
 from cabctl.linear.modes import coupled_modes
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import compiled_chain
@@ -45,25 +45,32 @@ from cabctl.sim.lanes import compiled_lanes
 
 __all__ = [
     "CHUNK_STEPS",
+    "LANE_KINDS",
     "MAX_SETTLE_PERIODS",
     "MAX_STEP_S",
     "MIN_SETTLE_PERIODS",
     "RESPONSE_ROWS",
     "SETTLE_DECAY",
+    "LaneMaps",
     "compiled_period_map",
     "compiled_state_map",
     "forced_rhs",
     "forcing_parameters",
+    "lane_maps",
     "output_chunk",
     "parametric_state_chunk",
     "parametric_variational_chunk",
     "run_outputs",
     "run_variational",
     "settle",
+    "settle_requests",
     "settling_periods",
     "state_chunk",
+    "state_step",
     "steps_for",
+    "strobe_requests",
     "variational_chunk",
+    "variational_step",
 ]
 
 
@@ -462,14 +469,7 @@ class StateMap:
         """The stroboscopic samples: the state at phase zero after each of ``periods``
         periods from ``x0``, ``x0`` first (``(periods + 1, 12)``); ending early, with it,
         at the first state that is not finite."""
-        x = np.asarray(x0, dtype=float)
-        samples = [x]
-        for _ in range(int(periods)):
-            x = self.advance(x, period_s, p)
-            samples.append(x)
-            if not np.all(np.isfinite(x)):
-                break
-        return np.array(samples)
+        return answered(strobe_requests(x0, periods), lambda x: self.advance(x, period_s, p))
 
     def within_period(self, x0, period_s: float, p) -> np.ndarray:
         """The states at the end of each compiled call over one period from ``x0``,
@@ -481,6 +481,19 @@ class StateMap:
             x, t = np.asarray(x_dm, dtype=float).ravel(), float(t_dm)
             states.append(x)
         return np.array(states)
+
+
+def strobe_requests(x0, periods: int):
+    """:meth:`StateMap.strobe` as a generator: it yields each state to advance one period,
+    is sent the state a period later, and returns the samples."""
+    x = np.asarray(x0, dtype=float)
+    samples = [x]
+    for _ in range(int(periods)):
+        x = yield x
+        samples.append(x)
+        if not np.all(np.isfinite(x)):
+            break
+    return np.array(samples)
 
 
 def compiled_state_map(
@@ -627,10 +640,20 @@ def settle(
     transient has decayed by that much, measured, in the modes the forcing excites (a
     mode it does not excite, such as the roll of a left-right symmetric cab under heave,
     need not be waited for)."""
+    return answered(
+        settle_requests(budget, decay=decay, early=early, x0=x0),
+        lambda x: state_map.advance(x, period_s, forcing),
+    )
+
+
+def settle_requests(budget: int, *, decay: float = SETTLE_DECAY, early: bool = True, x0=None):
+    """:func:`settle` as a generator: it yields each state to advance one period, is sent
+    the state a period later, and returns the :class:`Settling`
+    (:func:`~cabctl.floquet.orbits.answered` runs it on a :class:`StateMap`)."""
     x = np.zeros(12) if x0 is None else np.asarray(x0, dtype=float)
     largest, change, quiet, n = 0.0, 0.0, 0, 0
     for n in range(1, int(budget) + 1):
-        x_new = state_map.advance(x, period_s, forcing)
+        x_new = yield x
         if not np.all(np.isfinite(x_new)):
             return Settling(x, n - 1, int(budget), math.nan, True)
         change = float(np.abs(x_new - x).max())

@@ -49,8 +49,9 @@ from cabctl.floquet.cab_period_map import (
     compiled_period_map,
     compiled_state_map,
     forcing_parameters,
-    settle,
+    settle_requests,
     settling_periods,
+    strobe_requests,
 )
 from cabctl.floquet.closed_loop import (
     AD,
@@ -66,7 +67,7 @@ from cabctl.floquet.closed_loop import (
     settled,
     shoot_orbit,
 )
-from cabctl.floquet.orbits import MAX_ITERATIONS, PeriodicOrbit, shoot
+from cabctl.floquet.orbits import MAX_ITERATIONS, PeriodicOrbit, answered, shoot_requests
 from cabctl.floquet.verdict import (
     DIVERGED,
     NOT_PERIODIC,
@@ -522,9 +523,7 @@ class _Search:
         )
 
     def shoot(self, x0, max_iterations: int = MAX_ITERATIONS) -> PeriodicOrbit:
-        return shoot(
-            self.map, self.period, x0, self.forcing, self.steps, max_iterations=max_iterations
-        )
+        return answered(self.shoot_requests(x0, max_iterations), self.answer)
 
     def verdict(self, orbit: PeriodicOrbit, periods: int, found_by: str) -> Stability:
         motion = critical_motion(self.params, orbit)
@@ -533,30 +532,58 @@ class _Search:
     def settled(self, budget: int, early: bool) -> Stability:
         """Settle from rest for ``budget`` periods (``early``: until settled), then search;
         on failure the recurrence evidence and a second search (:func:`stability`)."""
-        settling = settle(self.coarse, self.period, self.forcing, budget, early=early)
+        return answered(self.settled_requests(budget, early), self.answer)
+
+    def answer(self, request):
+        """The answer to one request of :meth:`settled_requests`, by the one-run maps."""
+        kind, x = request
+        if kind == "coarse":
+            return self.coarse.advance(x, self.period, self.forcing)
+        if kind == "states":
+            return self.states.advance(x, self.period, self.forcing)
+        if kind == "variational":
+            return self.map(x, self.period, self.forcing)
+        return self.states.within_period(x, self.period, self.forcing)
+
+    def settled_requests(self, budget: int, early: bool):
+        """:meth:`settled` as a generator of its period maps: it yields ``(kind, x)``, one
+        period from the state ``x`` (phase zero) under this search's forcing -- ``kind``
+        ``"coarse"`` (the settling map), ``"states"`` (the period map, the state alone),
+        ``"variational"`` (the period map and its monodromy, ``(x(T), M)``) or
+        ``"within"`` (:meth:`~cabctl.floquet.cab_period_map.StateMap.within_period`) --
+        is sent the answer, and returns the :class:`Stability` (or raises the
+        :class:`~cabctl.core.errors.NoVerdictError`). One search, whoever answers it:
+        :meth:`answer` one request at a time, a chart many searches' requests together
+        in vector lanes (:mod:`cabctl.floquet.cab_chart`)."""
+        settling = yield from _tagged("coarse", settle_requests(budget, early=early))
         if settling.diverged:
             self.diverged(settling.periods + 1, f"of at most {budget} from rest")
         try:
-            orbit = self.shoot(settling.state)
+            orbit = yield from self.shoot_requests(settling.state)
         except NoVerdictError:
             pass
         else:
             return self.verdict(
                 orbit, settling.periods, f"settled {settling.periods} periods from rest"
             )
-        samples = self.states.strobe(settling.state, self.period, self.forcing, RECURRENCE_PERIODS)
+        samples = yield from _tagged("states", strobe_requests(settling.state, RECURRENCE_PERIODS))
         if not np.all(np.isfinite(samples[-1])):
             self.diverged(settling.periods + len(samples) - 1, "from rest")
-        amplitude = 0.5 * np.ptp(
-            self.states.within_period(samples[-1], self.period, self.forcing), axis=0
-        )
+        amplitude = 0.5 * np.ptp((yield ("within", samples[-1])), axis=0)
         evidence = recurrence(samples[1:], amplitude)
         periods = settling.periods + RECURRENCE_PERIODS
         try:
-            orbit = self.shoot(samples[-1])
+            orbit = yield from self.shoot_requests(samples[-1])
         except NoVerdictError as e:
             raise self.no_orbit(evidence, periods, e.reason) from None
         return self.verdict(orbit, periods, f"settled {periods} periods from rest")
+
+    def shoot_requests(self, x0, max_iterations: int = MAX_ITERATIONS):
+        """:meth:`shoot` as requests of kind ``"variational"`` (:meth:`settled_requests`)."""
+        return _tagged(
+            "variational",
+            shoot_requests(self.period, x0, self.steps, max_iterations=max_iterations),
+        )
 
     def diverged(self, period: int, budget: str):
         f, a = self.sine.frequency_hz, self.sine.amplitude_m
@@ -599,6 +626,17 @@ class _Search:
             f"residual |x(T) - x(0)| = {residual:.3g}"
         )
         return NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason, residual, evidence))
+
+
+def _tagged(kind: str, requests):
+    """The generator ``requests`` with each request it yields tagged ``(kind, request)``;
+    it returns (or raises) what ``requests`` does."""
+    try:
+        request = next(requests)
+        while True:
+            request = requests.send((yield (kind, request)))
+    except StopIteration as done:
+        return done.value
 
 
 def stability_by_continuation(

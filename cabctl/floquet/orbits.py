@@ -40,6 +40,7 @@ __all__ = [
     "MAX_ITERATIONS",
     "MIN_STEP",
     "PeriodicOrbit",
+    "answered",
     "floquet_multipliers",
     "multiplier_kind",
     "period_map",
@@ -47,6 +48,7 @@ __all__ = [
     "rk4_step",
     "rk4_variational_step",
     "shoot",
+    "shoot_requests",
 ]
 
 #: RK4 steps per forcing period by default [-].
@@ -292,11 +294,40 @@ def shoot(
         Newton's direction lowers the residual (a local minimum of ``|r|``, or a singular
         ``M - I`` at a fold), or the map is not finite at the guess.
     """
+    return answered(
+        shoot_requests(period, x_guess, steps, tol, max_iterations),
+        lambda x0: evaluate(x0, period, parameters),
+    )
+
+
+def answered(requests, answer):
+    """What the generator ``requests`` returns when each request it yields is sent back
+    ``answer(request)``: a search run one request at a time (its errors raised as they
+    are)."""
+    try:
+        request = next(requests)
+        while True:
+            request = requests.send(answer(request))
+    except StopIteration as done:
+        return done.value
+
+
+def shoot_requests(
+    period: float,
+    x_guess: np.ndarray,
+    steps: int,
+    tol: float = 1e-10,
+    max_iterations: int = MAX_ITERATIONS,
+):
+    """:func:`shoot` as a generator: it yields each ``x0`` whose period map it needs, is
+    sent ``(x(T), M)`` for it, and returns the :class:`PeriodicOrbit` (or raises
+    :func:`shoot`'s error), so a caller can evaluate the maps of several searches
+    together (:func:`answered` runs it one map at a time)."""
     x = np.array(x_guess, dtype=float)
     n, T = x.size, period
     trials = 1 + round(-math.log2(MIN_STEP))  # one whole line search
     evaluations, most = 1, EVALUATIONS_PER_ITERATION * max_iterations + trials
-    xT, M = evaluate(x, T, parameters)
+    xT, M = yield x
     r = xT - x
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(M))):
         _search_failed(
@@ -319,7 +350,7 @@ def shoot(
         norm, s, accepted = float(np.linalg.norm(r)), 1.0, False
         while s >= MIN_STEP and evaluations < most:
             x_try = x + s * dx
-            xT_try, M_try = evaluate(x_try, T, parameters)
+            xT_try, M_try = yield x_try
             evaluations += 1
             r_try = xT_try - x_try
             finite = np.all(np.isfinite(r_try)) and np.all(np.isfinite(M_try))
