@@ -22,8 +22,16 @@ from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.core.validation import check_choice, check_count, check_number
 from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
-from cabctl.floquet.cab_period_map import state_chunk, variational_chunk
+from cabctl.floquet.cab_period_map import (
+    LANE_KINDS,
+    LaneMaps,
+    lane_maps,
+    state_chunk,
+    variational_chunk,
+)
 from cabctl.floquet.cab_stability import (
+    SETTLE_STEP_S,
+    OrbitSearch,
     closed_loop_stability,
     resolve_damping,
     stability,
@@ -33,16 +41,21 @@ from cabctl.floquet.closed_loop import AD, closed_loop_map, periodic_frequency, 
 from cabctl.floquet.verdict import NoVerdict
 from cabctl.linear.modes import coupled_modes
 from cabctl.sim.engine import as_law
+from cabctl.sim.lanes import lane_width
 from cabctl.sim.settings import RunSettings
 from controllers.protocol import describe
 
 __all__ = [
     "CLOSED_LOOP_SECONDS_PER_POINT",
+    "LANES_RTOL",
     "MARKED_MODES",
     "MAX_CHART_POINTS",
+    "SEARCHES_PER_LANE",
     "SECONDS_PER_POINT",
     "StabilityChart",
+    "chart_lanes",
     "draw_marks",
+    "lane_searches",
     "mode_marks",
     "stability_chart",
 ]
@@ -394,6 +407,7 @@ def stability_chart(
     law=None,
     method: str = "auto",
     settings: RunSettings | None = None,
+    lanes: bool | None = None,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
@@ -452,6 +466,25 @@ def stability_chart(
     method, settings
         With ``law``: the method (``"auto"``, ``"ad"``, ``"lyapunov"``) and the run
         settings, as :func:`stability` takes them.
+    lanes : bool, optional
+        Run the points of one frequency in the processor's vector lanes (fixed dampers
+        only): every point's search is :func:`stability`'s, step for step, but the period
+        maps that up to :func:`~cabctl.sim.lanes.lane_width` points of a column need next
+        are evaluated in one compiled call (:class:`~cabctl.floquet.cab_period_map.LaneMaps`),
+        a column to a worker process. None (default): lanes where the processor has
+        vectors of 2 or more doubles and the lane libraries can be built (compiled once
+        per cab, axis and end stops, then kept in the disk cache); True: the same (where
+        lanes cannot be had, one point at a time); False: one point at a time, each point
+        bit for bit what :func:`stability` gives. Accuracy (:data:`LANES_RTOL`): with
+        lanes, every point has the same verdict as without -- stable or not, the critical
+        multiplier's kind and motion, how it was found, the kind of a missing verdict --
+        and its ``max_multiplier`` and growth rate within :data:`LANES_RTOL` relative of
+        the one-point path's (the vector math library rounds some last bits differently,
+        so settling takes the same periods and Newton's method converges to the same
+        orbit, within its tolerance, from a start that differs by rounding). A point within
+        that tolerance of ``|mu| = 1``, or whose settling ends within rounding of the
+        settling test, could in principle differ; none did in the charts measured
+        (``docs/stability.md``).
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -485,12 +518,20 @@ def stability_chart(
         )  # fmt: skip
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
     state_chunk(params, axis, bool(bump_stops))
+    width = chart_lanes(params, axis, bump_stops, lanes)
 
     case = (params, pattern, axis, tuple(k), bump_stops)
     points = [(i, j) for j in range(f.size) for i in range(a.size)]
-    tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
-    with progress_for(progress, len(tasks), label="stability chart") as bar:
-        found = dict(zip(points, _run_points(_chart_point, tasks, int(workers), bar), strict=True))
+    with progress_for(progress, len(points), label="stability chart") as bar:
+        if width > 1:  # a column of points to a task
+            amplitudes = tuple(float(v) for v in a)
+            tasks = [(case, amplitudes, float(v), settle_periods, width) for v in f]
+            columns = _run_points(_chart_column, tasks, int(workers), bar, a.size)
+            results = [point for column in columns for point in column]
+        else:
+            tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
+            results = _run_points(_chart_point, tasks, int(workers), bar)
+        found = dict(zip(points, results, strict=True))
         bar.finish()
     _continue_from_neighbours(found, case, a, f, int(workers))
 
@@ -699,16 +740,16 @@ def _with_continuation(first: NoVerdict, failed: NoVerdict) -> NoVerdict:
     )
 
 
-def _run_points(function, tasks: list, workers: int, bar) -> list:
+def _run_points(function, tasks: list, workers: int, bar, points: int = 1) -> list:
     """``function(task)`` of every task, in order: in ``workers`` processes, in chunks of
     about a 64th of the tasks (at most 8, so the bar moves), each chunk reported to
-    ``bar`` (if any) as it finishes."""
+    ``bar`` (if any) as it finishes, ``points`` grid points a task."""
     if workers <= 1 or len(tasks) <= 1:
         results = []
         for task in tasks:
             results.append(function(task))
             if bar is not None:
-                bar.advance(1)
+                bar.advance(points)
         return results
     size = min(8, max(1, len(tasks) // 64))
     chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
@@ -722,7 +763,7 @@ def _run_points(function, tasks: list, workers: int, bar) -> list:
                 rows = future.result()
                 results[k : k + len(rows)] = rows
                 if bar is not None:
-                    bar.advance(len(rows))
+                    bar.advance(points * len(rows))
     return results
 
 
@@ -757,6 +798,95 @@ def _chart_point(task):
     except NoVerdictError as e:
         return e.reason
     return _point(s)
+
+
+def chart_lanes(params: CabParams, axis: str, bump_stops: bool, lanes: bool | None) -> int:
+    """The points per compiled call of a chart with fixed dampers (``lanes`` as
+    :func:`stability_chart` takes it): :func:`~cabctl.sim.lanes.lane_width`, with the lane
+    libraries built (or loaded) here, before the workers; 1 where lanes are off or cannot
+    be had."""
+    if lanes is not None and not isinstance(lanes, bool | np.bool_):
+        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
+    if lanes is False:
+        return 1
+    width = lane_width()
+    if width < 2:
+        return 1
+    maps, _ = lane_maps(params, axis, bool(bump_stops), 1.0, width, SETTLE_STEP_S)
+    return width if maps is not None else 1
+
+
+def _chart_column(task) -> list:
+    """The points of one frequency column from rest in a worker, their searches'
+    period maps evaluated in vector lanes (:func:`lane_searches`): per amplitude a
+    :class:`_Point` or the :class:`NoVerdict`; one point at a time where the lane
+    libraries are not in the cache."""
+    case, amplitudes, frequency, settle_periods, width = task
+    params, _, axis, k, bump_stops = case
+    maps, _ = lane_maps(
+        params, axis, bool(bump_stops), 1.0 / frequency, width, SETTLE_STEP_S, build=False
+    )
+    if maps is None:
+        return [_chart_point((case, a, frequency, settle_periods)) for a in amplitudes]
+    damping = resolve_damping(params, np.array(k))
+    searches = [
+        OrbitSearch(params, _sine(case, a, frequency), damping, bump_stops, False)
+        for a in amplitudes
+    ]
+    done = lane_searches(maps, searches, [s.from_rest_requests(settle_periods) for s in searches])
+    return [r if isinstance(r, NoVerdict) else _point(r) for r in done]
+
+
+#: How close a chart's points in vector lanes come to the one-point path's
+#: ``max_multiplier`` and growth rate, relative [-] (:func:`stability_chart`'s ``lanes``).
+LANES_RTOL = 1e-6
+
+#: Searches in flight per lane of :func:`lane_searches` [-]: with more searches than
+#: lanes, the map most of them wait for fills more of the lanes.
+SEARCHES_PER_LANE = 2
+
+
+def lane_searches(maps: LaneMaps, searches: list, requests: list) -> list:
+    """Run the generators ``requests`` of the :class:`OrbitSearch` ``searches`` (one each,
+    e.g. :meth:`OrbitSearch.from_rest_requests`), evaluating their period maps in the
+    vector lanes of ``maps``: of the searches in flight (:data:`SEARCHES_PER_LANE` per
+    lane), those waiting for the map most of them wait for are answered together, up to
+    :attr:`LaneMaps.lanes` per call, lowest first; a search that ends frees its place for
+    the next. Requests of kind ``"within"`` (rare: a failed search's evidence) are
+    answered one at a time. Returns per search its :class:`Stability` or, where it raised
+    a :class:`~cabctl.core.errors.NoVerdictError`, the :class:`NoVerdict`."""
+    results: list = [None] * len(searches)
+    waiting: dict[int, tuple] = {}
+    queue = list(range(len(searches)))[::-1]
+
+    def resume(i: int, answer=None, first: bool = False) -> None:
+        try:
+            request = next(requests[i]) if first else requests[i].send(answer)
+        except StopIteration as done:
+            results[i] = done.value
+        except NoVerdictError as e:
+            results[i] = e.reason
+        else:
+            waiting[i] = request
+
+    for s in searches:
+        if s.steps != maps.steps:
+            raise ValueError(f"{s.steps} steps a period against the lanes' {maps.steps}")
+    while queue or waiting:
+        while queue and len(waiting) < SEARCHES_PER_LANE * maps.lanes:
+            resume(queue.pop(), first=True)
+        for i in [i for i, (kind, _) in waiting.items() if kind == "within"]:
+            resume(i, searches[i].answer(waiting.pop(i)))
+        if not waiting:
+            continue
+        kinds = [kind for kind, _ in waiting.values()]
+        kind = max(LANE_KINDS, key=kinds.count)
+        batch = sorted(i for i, (k, _) in waiting.items() if k == kind)[: maps.lanes]
+        states = [waiting.pop(i)[1] for i in batch]
+        answers = maps.evaluate(kind, states, [searches[i].forcing for i in batch])
+        for i, answer in zip(batch, answers, strict=True):
+            resume(i, answer)
+    return results
 
 
 def _continued_point(task):

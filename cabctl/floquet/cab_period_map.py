@@ -391,17 +391,22 @@ def lane_maps(
     return LaneMaps(*chunks, int(lanes), float(period_s), float(settle_step_s)), None
 
 
-@functools.lru_cache(maxsize=16)
-def _lane_chunks_cached(params, axis, bump_stops, lanes, exact):
-    return _lane_chunks_built(params, axis, bump_stops, lanes, exact, True)
+#: The lane libraries loaded in this process, by cab, axis, end stops, lanes and exactness.
+_LANE_CHUNKS: dict[tuple, tuple] = {}
 
 
 def _lane_chunks(params, axis, bump_stops, lanes, exact, build):
     """``(state lanes, variational lanes)`` or ``(None, why)``; a success is kept for the
     process."""
-    if build:
-        return _lane_chunks_cached(params, axis, bump_stops, lanes, exact)
-    return _lane_chunks_built(params, axis, bump_stops, lanes, exact, False)
+    key = (params, axis, bump_stops, lanes, exact)
+    with _PARAMETRIC_LOCK:
+        chunks = _LANE_CHUNKS.get(key)
+    if chunks is None:
+        chunks = _lane_chunks_built(params, axis, bump_stops, lanes, exact, build)
+        if chunks[0] is not None:
+            with _PARAMETRIC_LOCK:
+                chunks = _LANE_CHUNKS.setdefault(key, chunks)
+    return chunks
 
 
 def _lane_chunks_built(params, axis, bump_stops, lanes, exact, build):

@@ -89,7 +89,9 @@ __all__ = [
     "MAX_SETTLE_PERIODS",
     "ORBIT_SECONDS",
     "RECURRENCE_PERIODS",
+    "SETTLE_STEP_S",
     "ClosedLoopStability",
+    "OrbitSearch",
     "Stability",
     "check_periodic",
     "closed_loop_stability",
@@ -470,18 +472,13 @@ def stability(
             lyapunov_periods=lyapunov_periods,
         )
     k = resolve_damping(params, damping)
-    search = _Search(params, sine, k, bump_stops, parametric)
+    search = OrbitSearch(params, sine, k, bump_stops, parametric)
     if x_guess is not None:
         guess = np.asarray(x_guess, dtype=float).ravel()
         if guess.shape != (12,) or not np.all(np.isfinite(guess)):
             raise ParameterError(f"x_guess: expected 12 finite numbers (the state), got {guess}")
         return search.verdict(search.shoot(guess), 0, "Newton's method from the guess")
-    if settle_periods is not None:
-        periods = check_settle_periods(settle_periods)
-        if periods == 0:
-            return search.verdict(search.shoot(np.zeros(12)), 0, "Newton's method from rest")
-        return search.settled(periods, early=False)
-    return search.settled(settling_periods(params, k, search.period), early=True)
+    return answered(search.from_rest_requests(settle_periods), search.answer)
 
 
 def check_settle_periods(settle_periods, maximum: int = MAX_SETTLE_PERIODS) -> int:
@@ -505,8 +502,25 @@ RECURRENCE_PERIODS = 64
 SETTLE_STEP_S = 2e-3
 
 
-class _Search:
-    """The orbit search of :func:`stability` for one cab, sine and damping."""
+class OrbitSearch:
+    """The orbit search of :func:`stability` for one cab, sine and damping (``k`` [N s/m],
+    four), on the compiled period maps at the sine's period.
+
+    Its steps are generators of the period maps they need
+    (:meth:`from_rest_requests`, :meth:`settled_requests`, :meth:`shoot_requests`), so
+    the same search runs whoever evaluates the maps: :meth:`answer`, one map at a time
+    (:func:`stability`), or a chart's vector lanes, several searches' maps in one call
+    (:func:`~cabctl.floquet.cab_chart.stability_chart`).
+
+    Attributes
+    ----------
+    period : float
+        The forcing period [s].
+    forcing : ndarray (13,)
+        ``p`` of :func:`~cabctl.floquet.cab_period_map.forced_rhs`.
+    steps : int
+        RK4 steps per period of the period map [-].
+    """
 
     def __init__(self, params, sine: Sine, k, bump_stops: bool, parametric: bool):
         self.params, self.sine, self.k = params, sine, k
@@ -529,10 +543,17 @@ class _Search:
         motion = critical_motion(self.params, orbit)
         return Stability(orbit, self.k, self.sine, motion, periods, found_by)
 
-    def settled(self, budget: int, early: bool) -> Stability:
-        """Settle from rest for ``budget`` periods (``early``: until settled), then search;
-        on failure the recurrence evidence and a second search (:func:`stability`)."""
-        return answered(self.settled_requests(budget, early), self.answer)
+    def from_rest_requests(self, settle_periods: int | None):
+        """The search of :func:`stability` from rest with its ``settle_periods``, as a
+        generator of its period maps (:meth:`settled_requests`)."""
+        if settle_periods is None:
+            budget = settling_periods(self.params, self.k, self.period)
+            return (yield from self.settled_requests(budget, early=True))
+        periods = check_settle_periods(settle_periods)
+        if periods == 0:
+            orbit = yield from self.shoot_requests(np.zeros(12))
+            return self.verdict(orbit, 0, "Newton's method from rest")
+        return (yield from self.settled_requests(periods, early=False))
 
     def answer(self, request):
         """The answer to one request of :meth:`settled_requests`, by the one-run maps."""
@@ -546,7 +567,9 @@ class _Search:
         return self.states.within_period(x, self.period, self.forcing)
 
     def settled_requests(self, budget: int, early: bool):
-        """:meth:`settled` as a generator of its period maps: it yields ``(kind, x)``, one
+        """Settle from rest for ``budget`` periods (``early``: until settled), then search;
+        on failure the recurrence evidence and a second search (:func:`stability`); as a
+        generator of its period maps: it yields ``(kind, x)``, one
         period from the state ``x`` (phase zero) under this search's forcing -- ``kind``
         ``"coarse"`` (the settling map), ``"states"`` (the period map, the state alone),
         ``"variational"`` (the period map and its monodromy, ``(x(T), M)``) or
@@ -679,7 +702,7 @@ def stability_by_continuation(
         if len(known) > 1:  # the secant of the last two orbits
             (s_a, x_a), (s_b, x_b) = known[-2], known[-1]
             guess = x_b + (s_next - s_b) / (s_b - s_a) * (x_b - x_a)
-        search = _Search(params, sine, k, bump_stops, parametric)
+        search = OrbitSearch(params, sine, k, bump_stops, parametric)
         try:
             orbit = search.shoot(guess, max_iterations=CONTINUATION_ITERATIONS)
         except NoVerdictError as e:
