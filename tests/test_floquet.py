@@ -468,13 +468,13 @@ def test_floquet_verdicts_of_many_designs_share_one_library(monkeypatch):
 
 
 def test_stability_chart_points_are_the_single_verdicts_and_it_plots():
-    """A small chart on two worker processes equals stability() (its defaults: settled from
-    rest) at each point, bit for bit (the same computation), and draws its labelled
-    figure."""
+    """A small chart on two worker processes, one point at a time, equals stability() (its
+    defaults: settled from rest) at each point, bit for bit (the same computation), and
+    draws its labelled figure (in vector lanes: tests/test_chart_lanes.py)."""
     from cabctl.floquet import stability_chart
 
     f, a = [1.2, 1.3227], [0.01, 0.035]
-    chart = stability_chart(CAB, "heave", f, a, "soft", workers=2)
+    chart = stability_chart(CAB, "heave", f, a, "soft", workers=2, lanes=False)
     for i, amplitude in enumerate(a):
         for j, frequency in enumerate(f):
             single = stability(
@@ -537,7 +537,8 @@ def test_a_chart_marks_points_without_a_verdict_and_describes_every_unstable_ban
 
 def _failing_from_rest(monkeypatch, frequency_hz: float):
     """Make every chart point at ``frequency_hz`` find no orbit from rest (a search that
-    failed there, residual 0.25), as a point whose settled response is not periodic does."""
+    failed there, residual 0.25), as a point whose settled response is not periodic does
+    (in a chart that runs its points one at a time, ``lanes=False``)."""
     import cabctl.floquet.cab_chart as cab_chart
     from cabctl.core.errors import NoVerdictError
     from cabctl.floquet.verdict import NoVerdict
@@ -564,7 +565,7 @@ def test_a_chart_point_without_an_orbit_from_rest_is_continued_from_its_neighbou
     from cabctl.floquet import stability_chart
 
     _failing_from_rest(monkeypatch, 1.25)
-    chart = stability_chart(CAB, "heave", **CHART_CASE, workers=1)
+    chart = stability_chart(CAB, "heave", **CHART_CASE, workers=1, lanes=False)
     direct = stability(CAB, Sine(amplitude_m=0.03, frequency_hz=1.25, pattern="heave"), "soft")
     assert chart.max_multiplier[0, 1] == pytest.approx(direct.max_multiplier, abs=1e-9)
     assert not chart.no_orbit.any() and chart.continued.tolist() == [[False, True, False]]
@@ -597,7 +598,7 @@ def test_a_chart_point_without_any_orbit_carries_its_reason_everywhere(monkeypat
         raise NoVerdictError(why, NoVerdict("search failed", why, 0.5))
 
     monkeypatch.setattr(cab_chart, "stability_by_continuation", stalls)
-    chart = stability_chart(CAB, "heave", **CHART_CASE, workers=1)
+    chart = stability_chart(CAB, "heave", **CHART_CASE, workers=1, lanes=False)
     assert chart.no_orbit.tolist() == [[False, True, False]]
     assert chart.no_verdict_kind.tolist() == [["", "search failed", ""]]
     reason = (
