@@ -48,13 +48,15 @@ def test_lane_maps_give_the_one_run_maps_to_rounding():
     states = [1e-3 * rng.normal(size=12) for _ in forcings]
     evaluate, steps = compiled_period_map(CAB, "z", True, period)
     assert maps.steps == steps
-    for (xT, M), x, p in zip(maps.evaluate("variational", states, forcings), states, forcings):
+    for (xT, M), x, p in zip(
+        maps.evaluate("variational", states, forcings), states, forcings, strict=True
+    ):
         one_xT, one_M = evaluate(x, period, p)
         assert np.abs(xT - one_xT).max() <= 1e-12 * np.abs(one_xT).max()
         assert np.abs(M - one_M).max() <= 1e-12 * np.abs(one_M).max()
     for kind, step in (("states", 1e-3), ("coarse", SETTLE_STEP_S)):
         one = compiled_state_map(CAB, "z", True, period, max_step_s=step)
-        for y, x, p in zip(maps.evaluate(kind, states, forcings), states, forcings):
+        for y, x, p in zip(maps.evaluate(kind, states, forcings), states, forcings, strict=True):
             expected = one.advance(x, period, p)
             assert np.abs(y - expected).max() <= 1e-12 * np.abs(expected).max(), kind
 
@@ -87,7 +89,7 @@ def test_searches_in_lanes_end_as_stability_does_without_a_verdict_too():
     assert maps is not None, why
     results = lane_searches(maps, searches, [s.from_rest_requests(None) for s in searches])
     kinds = []
-    for a, result in zip(amplitudes, results):
+    for a, result in zip(amplitudes, results, strict=True):
         try:
             single = stability(CAB, _sine(a, 1.7), "soft")
         except NoVerdictError as e:
