@@ -10,8 +10,9 @@ skyhook (an ideal valve, so both sides hold each command over its control period
 process with the compiled library cached, and with an empty cache (compile cost); (5) the
 compiled calls alone, the chunk as the engine's C loop against CasADi's ``mapaccum``; (6)
 Floquet verdicts against simulated ones: a periodic orbit with its multipliers against the
-60 s simulation the parametric-roll scenario needs, a stability chart against one such
-simulation per point; (7) a design sweep (mount spread and bellow stiffness) on the
+60 s simulation the parametric-roll scenario needs (and where the orbit's time goes), a
+stability chart against one such simulation per point, its points in vector lanes and one
+at a time, alternating in pairs; (7) a design sweep (mount spread and bellow stiffness) on the
 parametric step, designs/s and its compile count, and the metrics chunk of the parametric
 step against the constant-folded one, alternating in one process; (8) the Floquet period
 map on the parametric chunk against the constant-folded one, alternating in one process,
@@ -142,33 +143,112 @@ def first_run_in_new_process(cache: str) -> float:
 def floquet_timings(params: CabParams, quick: bool) -> dict:
     """Floquet verdicts against simulated ones, in this run: one periodic orbit with its
     multipliers (the parametric-roll point, k_min, from the state 10 periods into a
-    simulation) against the 60 s simulation that scenario needs, and the command line's
-    40 x 30 stability chart on two worker processes against one such simulation per
-    point."""
+    simulation) against the 60 s simulation that scenario needs, with where its time goes
+    (settling, the period maps with sensitivities, the rest); and the command line's
+    40 x 30 stability chart on two worker processes, its points in vector lanes and one at
+    a time, alternating in pairs, against one such simulation per point."""
     from cabctl.design.scenarios import scenario
     from cabctl.floquet import stability, stability_chart
+    from cabctl.floquet.cab_chart import chart_lanes
 
     sc = scenario("parametric_roll", params)
     stability(params, sc.excitation, "soft", settle_periods=10)  # build and load once
     orbit_s = median_time(
         lambda: stability(params, sc.excitation, "soft", settle_periods=10), 3 if quick else 7
     )
+    profile = orbit_profile(params, sc.excitation, 3 if quick else 7)
     law = Passive(k_z=float(params.damping_min[0]))
     simulate(params, sc.excitation, law, t_end=60.0)
     sim_s = median_time(lambda: simulate(params, sc.excitation, law, t_end=60.0), 3)
     # the command line's default chart: 40 x 30 points over 0.3-3 Hz and 5-40 mm
     nf, na = (3, 2) if quick else (40, 30)
     f, a = np.linspace(0.3, 3.0, nf), np.linspace(0.005, 0.04, na)
-    t0 = time.perf_counter()
-    stability_chart(params, "heave", f, a, "soft", workers=2)
-    chart_s = time.perf_counter() - t0
+    width = chart_lanes(params, "z", True, None)  # the lane libraries built, before timing
+    times: dict[bool, list[float]] = {True: [], False: []}
+    charts = {}
+    for _ in range(1 if quick else PAIRS):
+        for lanes in (True, False):
+            t0 = time.perf_counter()
+            charts[lanes] = stability_chart(params, "heave", f, a, "soft", workers=2, lanes=lanes)
+            times[lanes].append(time.perf_counter() - t0)
+    ratios = [one / lanes for lanes, one in zip(times[True], times[False], strict=True)]
+    chart_s = float(np.median(times[True]))
     return {
         "orbit_s": orbit_s,
+        "orbit_profile_s": profile,
         "simulation_60s_s": sim_s,
         "orbit_speedup_vs_simulation": sim_s / orbit_s,
         "chart_points": nf * na,
+        "chart_lanes": width,
         "chart_s": chart_s,
+        "chart_lanes_s": times[True],
+        "chart_one_point_at_a_time_s": times[False],
+        "chart_one_point_at_a_time_over_lanes": {
+            "median_of_pairs": float(np.median(ratios)),
+            "min": float(min(ratios)),
+            "max": float(max(ratios)),
+        },
+        "chart_lanes_agree": chart_agreement(charts[True], charts[False]),
         "chart_speedup_vs_simulation": sim_s * nf * na / chart_s,
+    }
+
+
+#: Pairs of 40 x 30 charts (in lanes, one point at a time) the benchmark times [-].
+PAIRS = 2
+
+
+def orbit_profile(params: CabParams, sine, repeats: int) -> dict:
+    """Where one orbit's time goes (:func:`floquet_timings`' orbit): the settling (10
+    periods of the settling map), one period map with sensitivities, how many the search
+    evaluated, and the rest (Newton's linear algebra, the multipliers, Python) [s]."""
+    from cabctl.floquet import stability
+    from cabctl.floquet.cab_period_map import settle
+    from cabctl.floquet.cab_stability import OrbitSearch, resolve_damping
+
+    k = resolve_damping(params, "soft")
+    search = OrbitSearch(params, sine, k, True, False)
+    settling = settle(search.coarse, search.period, search.forcing, 10, early=False)
+    settle_s = median_time(
+        lambda: settle(search.coarse, search.period, search.forcing, 10, early=False), repeats
+    )
+    map_s = median_time(lambda: search.map(settling.state, search.period, search.forcing), repeats)
+    counted = {"maps": 0}
+    answer = search.answer
+
+    def counting(request):
+        counted["maps"] += request[0] == "variational"
+        return answer(request)
+
+    search.answer = counting
+    search.shoot(settling.state)
+    total = median_time(lambda: stability(params, sine, "soft", settle_periods=10), repeats)
+    maps = counted["maps"]
+    return {
+        "total": total,
+        "settling_10_periods": settle_s,
+        "period_map_with_sensitivities": map_s,
+        "period_maps": maps,
+        "rest": total - settle_s - maps * map_s,
+    }
+
+
+def chart_agreement(lanes, one) -> dict:
+    """How the chart in lanes agrees with the one-point-at-a-time chart: points whose
+    verdict texts differ, and the largest relative difference of ``max_multiplier`` and
+    of the growth rate where both have one."""
+    differ = 0
+    for name in ("found_by", "kind", "motion", "no_verdict_kind"):
+        differ += int((getattr(lanes, name) != getattr(one, name)).sum())
+    both = np.isfinite(lanes.max_multiplier) & np.isfinite(one.max_multiplier)
+    mu = np.abs(lanes.max_multiplier - one.max_multiplier)[both] / one.max_multiplier[both]
+    rate = np.abs(lanes.growth_rate_per_s - one.growth_rate_per_s)[both]
+    rate = rate / np.abs(one.growth_rate_per_s[both])
+    return {
+        "text_fields_differing": differ,
+        "verdicts_differing": int((lanes.no_orbit != one.no_orbit).sum())
+        + int((lanes.unstable != one.unstable).sum()),
+        "max_multiplier_relative": float(mu.max()) if mu.size else 0.0,
+        "growth_rate_relative": float(rate.max()) if rate.size else 0.0,
     }
 
 
@@ -474,10 +554,20 @@ def main(argv=None) -> dict:
         f"  Floquet: one orbit (settled guess) / 60 s simulation : "
         f"{floquet['orbit_s'] * 1e3:.0f} ms / {floquet['simulation_60s_s'] * 1e3:.0f} ms"
     )
+    op = floquet["orbit_profile_s"]
+    print(
+        f"  Floquet: the orbit's time, settling / period maps   : "
+        f"{op['settling_10_periods'] * 1e3:.1f} ms / {op['period_maps']} x "
+        f"{op['period_map_with_sensitivities'] * 1e3:.1f} ms, the rest "
+        f"{op['rest'] * 1e3:.1f} ms"
+    )
+    ratio = floquet["chart_one_point_at_a_time_over_lanes"]
     print(
         f"  Floquet: {floquet['chart_points']}-point chart on 2 processes    : "
-        f"{floquet['chart_s']:.1f} s, {floquet['chart_speedup_vs_simulation']:.0f} x faster "
-        "than a 60 s simulation per point"
+        f"{floquet['chart_s']:.1f} s in {floquet['chart_lanes']} lanes, "
+        f"{floquet['chart_speedup_vs_simulation']:.0f} x faster than a 60 s simulation per "
+        f"point; one point at a time {ratio['median_of_pairs']:.2f} x as long (median of "
+        f"pairs, {ratio['min']:.2f}-{ratio['max']:.2f})"
     )
 
     ratio = designs["parametric_over_constant"]
