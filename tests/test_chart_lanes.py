@@ -72,7 +72,8 @@ def test_a_chart_in_lanes_has_the_one_point_verdicts():
     for name in ("found_by", "kind", "motion", "no_verdict_kind", "unstable", "no_orbit"):
         assert getattr(lanes, name).tolist() == getattr(one, name).tolist(), name
     np.testing.assert_allclose(lanes.max_multiplier, one.max_multiplier, rtol=LANES_RTOL)
-    np.testing.assert_allclose(lanes.growth_rate_per_s, one.growth_rate_per_s, rtol=LANES_RTOL)
+    rate_tolerance = LANES_RTOL * np.array(f)[None, :]  # LANES_RTOL over the period
+    assert np.all(np.abs(lanes.growth_rate_per_s - one.growth_rate_per_s) <= rate_tolerance)
     assert lanes.unstable[2, 1] and not lanes.unstable[0, 0]
 
 

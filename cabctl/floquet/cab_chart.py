@@ -475,16 +475,20 @@ def stability_chart(
         vectors of 2 or more doubles and the lane libraries can be built (compiled once
         per cab, axis and end stops, then kept in the disk cache); True: the same (where
         lanes cannot be had, one point at a time); False: one point at a time, each point
-        bit for bit what :func:`stability` gives. Accuracy (:data:`LANES_RTOL`): with
-        lanes, every point has the same verdict as without -- stable or not, the critical
-        multiplier's kind and motion, how it was found, the kind of a missing verdict --
-        and its ``max_multiplier`` and growth rate within :data:`LANES_RTOL` relative of
-        the one-point path's (the vector math library rounds some last bits differently,
-        so settling takes the same periods and Newton's method converges to the same
-        orbit, within its tolerance, from a start that differs by rounding). A point within
-        that tolerance of ``|mu| = 1``, or whose settling ends within rounding of the
-        settling test, could in principle differ; none did in the charts measured
-        (``docs/stability.md``).
+        bit for bit what :func:`stability` gives. Accuracy: a lane computes what the
+        one-point path does but for the vector math library's rounding of some last bits
+        (about 1e-15 relative a step), so where the search from rest is well conditioned a
+        point has the same verdict as without lanes -- stable or not, the critical
+        multiplier's kind and motion, how it was found (the same settling periods), the
+        kind of a missing verdict -- and its ``max_multiplier`` within
+        :data:`LANES_RTOL` relative, its growth rate within :data:`LANES_RTOL` over the
+        period. Where it is not -- a settling transient sensitive to rounding among
+        coexisting responses, as deep in the end stops (on the default 40 x 30 heave
+        chart at k_min, 24 of 1200 points at 2.5-3 Hz and 25-39 mm) -- a change of
+        rounding may settle on another of the coexisting responses, with another verdict:
+        lanes there, as the ``parametric`` period map of :func:`stability` does (which
+        rounds differently too); the one-point path is then one of those responses, not
+        the right one.
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -837,9 +841,14 @@ def _chart_column(task) -> list:
     return [r if isinstance(r, NoVerdict) else _point(r) for r in done]
 
 
-#: How close a chart's points in vector lanes come to the one-point path's
-#: ``max_multiplier`` and growth rate, relative [-] (:func:`stability_chart`'s ``lanes``).
-LANES_RTOL = 1e-6
+#: How close a chart's point in vector lanes comes to the one-point path's, where the search
+#: from rest is well conditioned (:func:`stability_chart`'s ``lanes``): ``max_multiplier``
+#: within this relative [-], the growth rate within this over the period [1/s]. Newton's
+#: method stops at a residual of 1e-10 of the state, from starts that differ by rounding,
+#: so the two orbits differ by that residual times ``|(M - I)^-1|`` and the multipliers by
+#: that times their sensitivity to the state (large for an orbit that strikes the stops);
+#: measured on the command line's 40 x 30 chart: up to 2e-11 relative.
+LANES_RTOL = 1e-9
 
 #: Searches in flight per lane of :func:`lane_searches` [-]: with more searches than
 #: lanes, the map most of them wait for fills more of the lanes.
