@@ -1,7 +1,9 @@
 """Stability charts of the cab: the largest Floquet multiplier over frequency and amplitude.
 
-:func:`stability_chart` runs :func:`~cabctl.floquet.cab_stability.stability` from rest at
-each point of a grid of sine frequencies and amplitudes, in worker processes;
+:func:`stability_chart` runs the search of :func:`~cabctl.floquet.cab_stability.stability`
+from rest at each point of a grid of sine frequencies and amplitudes, in worker processes,
+the points of one frequency together in the processor's vector lanes
+(:func:`lane_searches`: their period maps evaluated in one call);
 :func:`mode_marks` and :func:`draw_marks` give and draw the mode frequencies and twice them
 (the forced and the principal parametric resonances) a chart or a frequency response marks.
 """
@@ -52,6 +54,7 @@ __all__ = [
     "MAX_CHART_POINTS",
     "SEARCHES_PER_LANE",
     "SECONDS_PER_POINT",
+    "SECONDS_PER_POINT_IN_LANES",
     "StabilityChart",
     "chart_lanes",
     "draw_marks",
@@ -67,6 +70,10 @@ MAX_CHART_POINTS = 40_000
 #: starts: 0.07 s a point on two workers, a 10 x 8 heave chart of the default cab on a
 #: loaded two-core machine.
 SECONDS_PER_POINT = 0.14
+#: The same with the points of a frequency in vector lanes (:func:`stability_chart`'s
+#: ``lanes``) [s]: the command line's 40 x 30 heave chart at k_min on two workers, on a
+#: loaded two-core machine.
+SECONDS_PER_POINT_IN_LANES = 0.06
 #: The same of a closed-loop chart point, per method [s]: settling on the engine's step
 #: (about 18 ms a period of 150 control steps), then Newton's method (about 0.1 s an
 #: iteration) or the Lyapunov pair (2 x 60 periods, about 2.2 s); measured on the default
@@ -513,11 +520,15 @@ def stability_chart(
             settle_periods, progress, on_plan,
         )  # fmt: skip
     k = resolve_damping(params, damping)
+    if lanes is not None and not isinstance(lanes, bool | np.bool_):
+        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
     if on_plan is not None:
+        in_lanes = lanes is not False and lane_width() > 1
         on_plan(
             _chart_plan(
-                "stability chart", f.size * a.size, SECONDS_PER_POINT, workers, 2,
-                "cabctl.floquet.cab_chart",
+                "stability chart", f.size * a.size,
+                SECONDS_PER_POINT_IN_LANES if in_lanes else SECONDS_PER_POINT, workers,
+                4 if in_lanes else 2, "cabctl.floquet.cab_chart",
             )
         )  # fmt: skip
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
