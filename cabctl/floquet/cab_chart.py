@@ -49,6 +49,7 @@ from controllers.protocol import describe
 
 __all__ = [
     "CLOSED_LOOP_SECONDS_PER_POINT",
+    "LANES_BUILD_PAYS_POINTS",
     "LANES_RTOL",
     "MARKED_MODES",
     "MAX_CHART_POINTS",
@@ -479,9 +480,11 @@ def stability_chart(
         maps that up to :func:`~cabctl.sim.lanes.lane_width` points of a column need next
         are evaluated in one compiled call (:class:`~cabctl.floquet.cab_period_map.LaneMaps`),
         a column to a worker process. None (default): lanes where the processor has
-        vectors of 2 or more doubles and the lane libraries can be built (compiled once
-        per cab, axis and end stops, then kept in the disk cache); True: the same (where
-        lanes cannot be had, one point at a time); False: one point at a time, each point
+        vectors of 2 or more doubles and the lane libraries are in the disk cache, or can
+        be built and the chart has :data:`LANES_BUILD_PAYS_POINTS` points or more (they
+        are compiled once per cab, axis and end stops, about 70 s, then kept in the
+        cache); True: lanes, building the libraries if need be (where lanes cannot be had,
+        one point at a time); False: one point at a time, each point
         bit for bit what :func:`stability` gives. Accuracy: a lane computes what the
         one-point path does but for the vector math library's rounding of some last bits
         (about 1e-15 relative a step), so where the search from rest is well conditioned a
@@ -533,7 +536,7 @@ def stability_chart(
         )  # fmt: skip
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
     state_chunk(params, axis, bool(bump_stops))
-    width = chart_lanes(params, axis, bump_stops, lanes)
+    width = chart_lanes(params, axis, bump_stops, lanes, f.size * a.size)
 
     case = (params, pattern, axis, tuple(k), bump_stops)
     points = [(i, j) for j in range(f.size) for i in range(a.size)]
@@ -815,11 +818,20 @@ def _chart_point(task):
     return _point(s)
 
 
-def chart_lanes(params: CabParams, axis: str, bump_stops: bool, lanes: bool | None) -> int:
-    """The points per compiled call of a chart with fixed dampers (``lanes`` as
-    :func:`stability_chart` takes it): :func:`~cabctl.sim.lanes.lane_width`, with the lane
-    libraries built (or loaded) here, before the workers; 1 where lanes are off or cannot
-    be had."""
+#: Points of a chart from which ``lanes=None`` builds the lane libraries where the disk
+#: cache does not hold them yet [-]: building them takes about 70 s, once, and lanes save
+#: about 0.04 s a point on two workers.
+LANES_BUILD_PAYS_POINTS = 1000
+
+
+def chart_lanes(
+    params: CabParams, axis: str, bump_stops: bool, lanes: bool | None, points: int = 0
+) -> int:
+    """The points per compiled call of a chart of ``points`` with fixed dampers (``lanes``
+    as :func:`stability_chart` takes it): :func:`~cabctl.sim.lanes.lane_width`, with the
+    lane libraries loaded here, before the workers (built where ``lanes`` is True, or None
+    and the chart has :data:`LANES_BUILD_PAYS_POINTS` or more); 1 where lanes are off or
+    cannot be had."""
     if lanes is not None and not isinstance(lanes, bool | np.bool_):
         raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
     if lanes is False:
@@ -827,7 +839,8 @@ def chart_lanes(params: CabParams, axis: str, bump_stops: bool, lanes: bool | No
     width = lane_width()
     if width < 2:
         return 1
-    maps, _ = lane_maps(params, axis, bool(bump_stops), 1.0, width, SETTLE_STEP_S)
+    build = lanes is not None or points >= LANES_BUILD_PAYS_POINTS
+    maps, _ = lane_maps(params, axis, bool(bump_stops), 1.0, width, SETTLE_STEP_S, build=build)
     return width if maps is not None else 1
 
 
