@@ -479,7 +479,7 @@ def stability_chart(
         only): every point's search is :func:`stability`'s, step for step, but the period
         maps that up to :func:`~cabctl.sim.lanes.lane_width` points of a column need next
         are evaluated in one compiled call (:class:`~cabctl.floquet.cab_period_map.LaneMaps`),
-        a column to a worker process. None (default): lanes where the processor has
+        a column (or a block of one) to a task. None (default): lanes where the processor has
         vectors of 2 or more doubles and the lane libraries are in the disk cache, or can
         be built and the chart has :data:`LANES_BUILD_PAYS_POINTS` points or more (they
         are compiled once per cab, axis and end stops, about 70 s, then kept in the
@@ -541,11 +541,16 @@ def stability_chart(
     case = (params, pattern, axis, tuple(k), bump_stops)
     points = [(i, j) for j in range(f.size) for i in range(a.size)]
     with progress_for(progress, len(points), label="stability chart") as bar:
-        if width > 1:  # a column of points to a task
-            amplitudes = tuple(float(v) for v in a)
-            tasks = [(case, amplitudes, float(v), settle_periods, width) for v in f]
-            columns = _run_points(_chart_column, tasks, int(workers), bar, a.size)
-            results = [point for column in columns for point in column]
+        if width > 1:  # a column of points to a task, or a block of one
+            size = a.size if f.size >= 2 * workers else -(-a.size * f.size // (2 * workers))
+            size = max(size, 2 * width)
+            tasks = [
+                (case, tuple(float(v) for v in a[i : i + size]), float(v), settle_periods, width)
+                for v in f
+                for i in range(0, a.size, size)
+            ]
+            blocks = _run_points(_chart_column, tasks, int(workers), bar, lambda t: len(t[1]))
+            results = [point for block in blocks for point in block]
         else:
             tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
             results = _run_points(_chart_point, tasks, int(workers), bar)
@@ -758,16 +763,17 @@ def _with_continuation(first: NoVerdict, failed: NoVerdict) -> NoVerdict:
     )
 
 
-def _run_points(function, tasks: list, workers: int, bar, points: int = 1) -> list:
+def _run_points(function, tasks: list, workers: int, bar, points=None) -> list:
     """``function(task)`` of every task, in order: in ``workers`` processes, in chunks of
     about a 64th of the tasks (at most 8, so the bar moves), each chunk reported to
-    ``bar`` (if any) as it finishes, ``points`` grid points a task."""
+    ``bar`` (if any) as it finishes, ``points(task)`` grid points a task (default 1)."""
+    points = (lambda task: 1) if points is None else points
     if workers <= 1 or len(tasks) <= 1:
         results = []
         for task in tasks:
             results.append(function(task))
             if bar is not None:
-                bar.advance(points)
+                bar.advance(points(task))
         return results
     size = min(8, max(1, len(tasks) // 64))
     chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
@@ -781,7 +787,7 @@ def _run_points(function, tasks: list, workers: int, bar, points: int = 1) -> li
                 rows = future.result()
                 results[k : k + len(rows)] = rows
                 if bar is not None:
-                    bar.advance(points * len(rows))
+                    bar.advance(sum(points(task) for task in tasks[k : k + len(rows)]))
     return results
 
 
@@ -845,8 +851,8 @@ def chart_lanes(
 
 
 def _chart_column(task) -> list:
-    """The points of one frequency column from rest in a worker, their searches'
-    period maps evaluated in vector lanes (:func:`lane_searches`): per amplitude a
+    """The points of one frequency column (or a block of it) from rest in a worker, their
+    searches' period maps evaluated in vector lanes (:func:`lane_searches`): per amplitude a
     :class:`_Point` or the :class:`NoVerdict`; one point at a time where the lane
     libraries are not in the cache."""
     case, amplitudes, frequency, settle_periods, width = task
