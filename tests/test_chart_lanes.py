@@ -113,3 +113,26 @@ def test_lanes_off_or_unavailable_is_the_one_point_path(monkeypatch):
     assert chart_lanes(CAB, "z", True, True) == 1
     chart = stability_chart(CAB, "heave", [1.2], [0.01], "soft", workers=1)
     assert chart.max_multiplier[0, 0] == stability(CAB, _sine(0.01, 1.2), "soft").max_multiplier
+
+
+@needs_lanes
+def test_a_chart_of_one_frequency_splits_its_column_between_the_workers():
+    """One frequency, ten amplitudes, two workers: the column runs as two blocks (at least
+    two searches a lane each), every point reported to the progress callback once, the
+    verdicts those of the one-point path."""
+    calls = []
+    a = np.linspace(0.005, 0.035, 10)
+    lanes = stability_chart(
+        CAB,
+        "heave",
+        [1.3227],
+        a,
+        "soft",
+        workers=2,
+        lanes=True,
+        progress=lambda *c: calls.append(c),
+    )
+    one = stability_chart(CAB, "heave", [1.3227], a, "soft", workers=2, lanes=False)
+    assert len(calls) == 2 and calls[0][0] in (2, 8) and calls[-1] == (10, 10)  # two blocks
+    assert lanes.found_by.tolist() == one.found_by.tolist()
+    np.testing.assert_allclose(lanes.max_multiplier, one.max_multiplier, rtol=LANES_RTOL)
