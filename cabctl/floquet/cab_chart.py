@@ -72,9 +72,9 @@ MAX_CHART_POINTS = 40_000
 #: loaded two-core machine.
 SECONDS_PER_POINT = 0.14
 #: The same with the points of a frequency in vector lanes (:func:`stability_chart`'s
-#: ``lanes``) [s]: the command line's 40 x 30 heave chart at k_min on two workers, on a
-#: loaded two-core machine.
-SECONDS_PER_POINT_IN_LANES = 0.06
+#: ``lanes``) [s]: the command line's 40 x 30 heave chart at k_min took 1.5-1.9 times as
+#: long one point at a time, on a loaded two-core machine.
+SECONDS_PER_POINT_IN_LANES = 0.08
 #: The same of a closed-loop chart point, per method [s]: settling on the engine's step
 #: (about 18 ms a period of 150 control steps), then Newton's method (about 0.1 s an
 #: iteration) or the Lyapunov pair (2 x 60 periods, about 2.2 s); measured on the default
