@@ -136,3 +136,46 @@ def test_a_chart_of_one_frequency_splits_its_column_between_the_workers():
     assert len(calls) == 2 and calls[0][0] in (2, 8) and calls[-1] == (10, 10)  # two blocks
     assert lanes.found_by.tolist() == one.found_by.tolist()
     np.testing.assert_allclose(lanes.max_multiplier, one.max_multiplier, rtol=LANES_RTOL)
+
+
+@pytest.fixture
+def contraction_off(monkeypatch):
+    """Both sides built without contracting multiply-adds (the lanes always are): the
+    one-run chunks rebuilt for the test and dropped after it."""
+    import cabctl.floquet.cab_period_map as cab_period_map
+    import cabctl.sim.codegen as codegen
+
+    def clear():
+        cab_period_map.variational_chunk.cache_clear()
+        cab_period_map.state_chunk.cache_clear()
+        cab_period_map._LANE_CHUNKS.clear()
+
+    monkeypatch.setattr(codegen, "CFLAGS", (*codegen.CFLAGS, "-ffp-contract=off"))
+    clear()
+    yield
+    clear()
+
+
+@pytest.mark.slow
+@needs_lanes
+def test_searches_in_exact_lanes_are_stability_to_the_bit(contraction_off):
+    """With the scalar math library in the lanes (``exact=True``) and no contraction of
+    multiply-adds on either side, searches run together in lanes give stability()'s
+    results to the bit, a subharmonic point's reason included: the scheduling of the
+    searches changes nothing, only the vector math library's rounding does."""
+    k = resolve_damping(CAB, "soft")
+    amplitudes = (0.03, 0.05, 0.045, 0.01, 0.02)
+    maps, why = lane_maps(CAB, "z", True, 1 / 1.7, lane_width(), SETTLE_STEP_S, exact=True)
+    assert maps is not None, why
+    searches = [OrbitSearch(CAB, _sine(a, 1.7), k, True, False) for a in amplitudes]
+    results = lane_searches(maps, searches, [s.from_rest_requests(None) for s in searches])
+    for a, result in zip(amplitudes, results, strict=True):
+        try:
+            single = stability(CAB, _sine(a, 1.7), "soft")
+        except NoVerdictError as e:
+            assert result.reason == e.reason.reason and result.residual == e.reason.residual
+        else:
+            assert result.found_by == single.found_by
+            assert np.array_equal(result.orbit.x0, single.orbit.x0)
+            assert np.array_equal(result.orbit.monodromy, single.orbit.monodromy)
+    assert isinstance(results[1], cab_chart.NoVerdict)
