@@ -1,7 +1,9 @@
 """Stability charts of the cab: the largest Floquet multiplier over frequency and amplitude.
 
-:func:`stability_chart` runs :func:`~cabctl.floquet.cab_stability.stability` from rest at
-each point of a grid of sine frequencies and amplitudes, in worker processes;
+:func:`stability_chart` runs the search of :func:`~cabctl.floquet.cab_stability.stability`
+from rest at each point of a grid of sine frequencies and amplitudes, in worker processes,
+the points of one frequency together in the processor's vector lanes
+(:func:`lane_searches`: their period maps evaluated in one call);
 :func:`mode_marks` and :func:`draw_marks` give and draw the mode frequencies and twice them
 (the forced and the principal parametric resonances) a chart or a frequency response marks.
 """
@@ -22,8 +24,16 @@ from cabctl.core.signals import AXES, MOUNT_PATTERNS
 from cabctl.core.validation import check_choice, check_count, check_number
 from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
-from cabctl.floquet.cab_period_map import state_chunk, variational_chunk
+from cabctl.floquet.cab_period_map import (
+    LANE_KINDS,
+    LaneMaps,
+    lane_maps,
+    state_chunk,
+    variational_chunk,
+)
 from cabctl.floquet.cab_stability import (
+    SETTLE_STEP_S,
+    OrbitSearch,
     closed_loop_stability,
     resolve_damping,
     stability,
@@ -33,16 +43,23 @@ from cabctl.floquet.closed_loop import AD, closed_loop_map, periodic_frequency, 
 from cabctl.floquet.verdict import NoVerdict
 from cabctl.linear.modes import coupled_modes
 from cabctl.sim.engine import as_law
+from cabctl.sim.lanes import lane_width
 from cabctl.sim.settings import RunSettings
 from controllers.protocol import describe
 
 __all__ = [
     "CLOSED_LOOP_SECONDS_PER_POINT",
+    "LANES_BUILD_PAYS_POINTS",
+    "LANES_RTOL",
     "MARKED_MODES",
     "MAX_CHART_POINTS",
+    "SEARCHES_PER_LANE",
     "SECONDS_PER_POINT",
+    "SECONDS_PER_POINT_IN_LANES",
     "StabilityChart",
+    "chart_lanes",
     "draw_marks",
+    "lane_searches",
     "mode_marks",
     "stability_chart",
 ]
@@ -54,6 +71,10 @@ MAX_CHART_POINTS = 40_000
 #: starts: 0.07 s a point on two workers, a 10 x 8 heave chart of the default cab on a
 #: loaded two-core machine.
 SECONDS_PER_POINT = 0.14
+#: The same with the points of a frequency in vector lanes (:func:`stability_chart`'s
+#: ``lanes``) [s]: the command line's 40 x 30 heave chart at k_min took 1.5-1.9 times as
+#: long one point at a time, on a loaded two-core machine.
+SECONDS_PER_POINT_IN_LANES = 0.08
 #: The same of a closed-loop chart point, per method [s]: settling on the engine's step
 #: (about 18 ms a period of 150 control steps), then Newton's method (about 0.1 s an
 #: iteration) or the Lyapunov pair (2 x 60 periods, about 2.2 s); measured on the default
@@ -394,6 +415,7 @@ def stability_chart(
     law=None,
     method: str = "auto",
     settings: RunSettings | None = None,
+    lanes: bool | None = None,
 ) -> StabilityChart:
     """The largest Floquet multiplier over a grid of sine frequencies and amplitudes.
 
@@ -452,6 +474,31 @@ def stability_chart(
     method, settings
         With ``law``: the method (``"auto"``, ``"ad"``, ``"lyapunov"``) and the run
         settings, as :func:`stability` takes them.
+    lanes : bool, optional
+        Run the points of one frequency in the processor's vector lanes (fixed dampers
+        only): every point's search is :func:`stability`'s, step for step, but the period
+        maps that up to :func:`~cabctl.sim.lanes.lane_width` points of a column need next
+        are evaluated in one compiled call (:class:`~cabctl.floquet.cab_period_map.LaneMaps`),
+        a column (or a block of one) to a task. None (default): lanes where the processor has
+        vectors of 2 or more doubles and the lane libraries are in the disk cache, or can
+        be built and the chart has :data:`LANES_BUILD_PAYS_POINTS` points or more (they
+        are compiled once per cab, axis and end stops, about 70 s, then kept in the
+        cache); True: lanes, building the libraries if need be (where lanes cannot be had,
+        one point at a time); False: one point at a time, each point
+        bit for bit what :func:`stability` gives. Accuracy: a lane computes what the
+        one-point path does but for the vector math library's rounding of some last bits
+        (about 1e-15 relative a step), so where the search from rest is well conditioned a
+        point has the same verdict as without lanes -- stable or not, the critical
+        multiplier's kind and motion, how it was found (the same settling periods), the
+        kind of a missing verdict -- and its ``max_multiplier`` within
+        :data:`LANES_RTOL` relative, its growth rate within :data:`LANES_RTOL` over the
+        period. Where it is not -- a settling transient sensitive to rounding among
+        coexisting responses, as deep in the end stops (on the default 40 x 30 heave
+        chart at k_min, 24 of 1200 points at 2.5-3 Hz and 25-39 mm) -- a change of
+        rounding may settle on another of the coexisting responses, with another verdict:
+        lanes there, as the ``parametric`` period map of :func:`stability` does (which
+        rounds differently too); the one-point path is then one of those responses, not
+        the right one.
     """
     pattern = check_choice("pattern", pattern, MOUNT_PATTERNS)
     axis = check_choice("axis", axis, AXES)
@@ -476,21 +523,38 @@ def stability_chart(
             settle_periods, progress, on_plan,
         )  # fmt: skip
     k = resolve_damping(params, damping)
+    if lanes is not None and not isinstance(lanes, bool | np.bool_):
+        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
     if on_plan is not None:
+        in_lanes = lanes is not False and lane_width() > 1
         on_plan(
             _chart_plan(
-                "stability chart", f.size * a.size, SECONDS_PER_POINT, workers, 2,
-                "cabctl.floquet.cab_chart",
+                "stability chart", f.size * a.size,
+                SECONDS_PER_POINT_IN_LANES if in_lanes else SECONDS_PER_POINT, workers,
+                4 if in_lanes else 2, "cabctl.floquet.cab_chart",
             )
         )  # fmt: skip
     variational_chunk(params, axis, bool(bump_stops))  # build once, before the workers
     state_chunk(params, axis, bool(bump_stops))
+    width = chart_lanes(params, axis, bump_stops, lanes, f.size * a.size)
 
     case = (params, pattern, axis, tuple(k), bump_stops)
     points = [(i, j) for j in range(f.size) for i in range(a.size)]
-    tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
-    with progress_for(progress, len(tasks), label="stability chart") as bar:
-        found = dict(zip(points, _run_points(_chart_point, tasks, int(workers), bar), strict=True))
+    with progress_for(progress, len(points), label="stability chart") as bar:
+        if width > 1:  # a column of points to a task, or a block of one
+            size = a.size if f.size >= 2 * workers else -(-a.size * f.size // (2 * workers))
+            size = max(size, 2 * width)
+            tasks = [
+                (case, tuple(float(v) for v in a[i : i + size]), float(v), settle_periods, width)
+                for v in f
+                for i in range(0, a.size, size)
+            ]
+            blocks = _run_points(_chart_column, tasks, int(workers), bar, lambda t: len(t[1]))
+            results = [point for block in blocks for point in block]
+        else:
+            tasks = [(case, float(a[i]), float(f[j]), settle_periods) for i, j in points]
+            results = _run_points(_chart_point, tasks, int(workers), bar)
+        found = dict(zip(points, results, strict=True))
         bar.finish()
     _continue_from_neighbours(found, case, a, f, int(workers))
 
@@ -699,16 +763,17 @@ def _with_continuation(first: NoVerdict, failed: NoVerdict) -> NoVerdict:
     )
 
 
-def _run_points(function, tasks: list, workers: int, bar) -> list:
+def _run_points(function, tasks: list, workers: int, bar, points=None) -> list:
     """``function(task)`` of every task, in order: in ``workers`` processes, in chunks of
     about a 64th of the tasks (at most 8, so the bar moves), each chunk reported to
-    ``bar`` (if any) as it finishes."""
+    ``bar`` (if any) as it finishes, ``points(task)`` grid points a task (default 1)."""
+    points = (lambda task: 1) if points is None else points
     if workers <= 1 or len(tasks) <= 1:
         results = []
         for task in tasks:
             results.append(function(task))
             if bar is not None:
-                bar.advance(1)
+                bar.advance(points(task))
         return results
     size = min(8, max(1, len(tasks) // 64))
     chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
@@ -722,7 +787,7 @@ def _run_points(function, tasks: list, workers: int, bar) -> list:
                 rows = future.result()
                 results[k : k + len(rows)] = rows
                 if bar is not None:
-                    bar.advance(len(rows))
+                    bar.advance(sum(points(task) for task in tasks[k : k + len(rows)]))
     return results
 
 
@@ -757,6 +822,110 @@ def _chart_point(task):
     except NoVerdictError as e:
         return e.reason
     return _point(s)
+
+
+#: Points of a chart from which ``lanes=None`` builds the lane libraries where the disk
+#: cache does not hold them yet [-]: building them takes about 70 s, once, and lanes save
+#: about 0.04 s a point on two workers.
+LANES_BUILD_PAYS_POINTS = 1000
+
+
+def chart_lanes(
+    params: CabParams, axis: str, bump_stops: bool, lanes: bool | None, points: int = 0
+) -> int:
+    """The points per compiled call of a chart of ``points`` with fixed dampers (``lanes``
+    as :func:`stability_chart` takes it): :func:`~cabctl.sim.lanes.lane_width`, with the
+    lane libraries loaded here, before the workers (built where ``lanes`` is True, or None
+    and the chart has :data:`LANES_BUILD_PAYS_POINTS` or more); 1 where lanes are off or
+    cannot be had."""
+    if lanes is not None and not isinstance(lanes, bool | np.bool_):
+        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
+    if lanes is False:
+        return 1
+    width = lane_width()
+    if width < 2:
+        return 1
+    build = lanes is not None or points >= LANES_BUILD_PAYS_POINTS
+    maps, _ = lane_maps(params, axis, bool(bump_stops), 1.0, width, SETTLE_STEP_S, build=build)
+    return width if maps is not None else 1
+
+
+def _chart_column(task) -> list:
+    """The points of one frequency column (or a block of it) from rest in a worker, their
+    searches' period maps evaluated in vector lanes (:func:`lane_searches`): per amplitude a
+    :class:`_Point` or the :class:`NoVerdict`; one point at a time where the lane
+    libraries are not in the cache."""
+    case, amplitudes, frequency, settle_periods, width = task
+    params, _, axis, k, bump_stops = case
+    maps, _ = lane_maps(
+        params, axis, bool(bump_stops), 1.0 / frequency, width, SETTLE_STEP_S, build=False
+    )
+    if maps is None:
+        return [_chart_point((case, a, frequency, settle_periods)) for a in amplitudes]
+    damping = resolve_damping(params, np.array(k))
+    searches = [
+        OrbitSearch(params, _sine(case, a, frequency), damping, bump_stops, False)
+        for a in amplitudes
+    ]
+    done = lane_searches(maps, searches, [s.from_rest_requests(settle_periods) for s in searches])
+    return [r if isinstance(r, NoVerdict) else _point(r) for r in done]
+
+
+#: How close a chart's point in vector lanes comes to the one-point path's, where the search
+#: from rest is well conditioned (:func:`stability_chart`'s ``lanes``): ``max_multiplier``
+#: within this relative [-], the growth rate within this over the period [1/s]. Newton's
+#: method stops at a residual of 1e-10 of the state, from starts that differ by rounding,
+#: so the two orbits differ by that residual times ``|(M - I)^-1|`` and the multipliers by
+#: that times their sensitivity to the state (large for an orbit that strikes the stops);
+#: measured on the command line's 40 x 30 chart: up to 2e-11 relative.
+LANES_RTOL = 1e-9
+
+#: Searches in flight per lane of :func:`lane_searches` [-]: with more searches than
+#: lanes, the map most of them wait for fills more of the lanes.
+SEARCHES_PER_LANE = 2
+
+
+def lane_searches(maps: LaneMaps, searches: list, requests: list) -> list:
+    """Run the generators ``requests`` of the :class:`OrbitSearch` ``searches`` (one each,
+    e.g. :meth:`OrbitSearch.from_rest_requests`), evaluating their period maps in the
+    vector lanes of ``maps``: of the searches in flight (:data:`SEARCHES_PER_LANE` per
+    lane), those waiting for the map most of them wait for are answered together, up to
+    :attr:`LaneMaps.lanes` per call, lowest first; a search that ends frees its place for
+    the next. Requests of kind ``"within"`` (rare: a failed search's evidence) are
+    answered one at a time. Returns per search its :class:`Stability` or, where it raised
+    a :class:`~cabctl.core.errors.NoVerdictError`, the :class:`NoVerdict`."""
+    results: list = [None] * len(searches)
+    waiting: dict[int, tuple] = {}
+    queue = list(range(len(searches)))[::-1]
+
+    def resume(i: int, answer=None, first: bool = False) -> None:
+        try:
+            request = next(requests[i]) if first else requests[i].send(answer)
+        except StopIteration as done:
+            results[i] = done.value
+        except NoVerdictError as e:
+            results[i] = e.reason
+        else:
+            waiting[i] = request
+
+    for s in searches:
+        if s.steps != maps.steps:
+            raise ValueError(f"{s.steps} steps a period against the lanes' {maps.steps}")
+    while queue or waiting:
+        while queue and len(waiting) < SEARCHES_PER_LANE * maps.lanes:
+            resume(queue.pop(), first=True)
+        for i in [i for i, (kind, _) in waiting.items() if kind == "within"]:
+            resume(i, searches[i].answer(waiting.pop(i)))
+        if not waiting:
+            continue
+        kinds = [kind for kind, _ in waiting.values()]
+        kind = max(LANE_KINDS, key=kinds.count)
+        batch = sorted(i for i, (k, _) in waiting.items() if k == kind)[: maps.lanes]
+        states = [waiting.pop(i)[1] for i in batch]
+        answers = maps.evaluate(kind, states, [searches[i].forcing for i in batch])
+        for i, answer in zip(batch, answers, strict=True):
+            resume(i, answer)
+    return results
 
 
 def _continued_point(task):

@@ -49,8 +49,9 @@ from cabctl.floquet.cab_period_map import (
     compiled_period_map,
     compiled_state_map,
     forcing_parameters,
-    settle,
+    settle_requests,
     settling_periods,
+    strobe_requests,
 )
 from cabctl.floquet.closed_loop import (
     AD,
@@ -66,7 +67,7 @@ from cabctl.floquet.closed_loop import (
     settled,
     shoot_orbit,
 )
-from cabctl.floquet.orbits import MAX_ITERATIONS, PeriodicOrbit, shoot
+from cabctl.floquet.orbits import MAX_ITERATIONS, PeriodicOrbit, answered, shoot_requests
 from cabctl.floquet.verdict import (
     DIVERGED,
     NOT_PERIODIC,
@@ -88,7 +89,9 @@ __all__ = [
     "MAX_SETTLE_PERIODS",
     "ORBIT_SECONDS",
     "RECURRENCE_PERIODS",
+    "SETTLE_STEP_S",
     "ClosedLoopStability",
+    "OrbitSearch",
     "Stability",
     "check_periodic",
     "closed_loop_stability",
@@ -469,18 +472,13 @@ def stability(
             lyapunov_periods=lyapunov_periods,
         )
     k = resolve_damping(params, damping)
-    search = _Search(params, sine, k, bump_stops, parametric)
+    search = OrbitSearch(params, sine, k, bump_stops, parametric)
     if x_guess is not None:
         guess = np.asarray(x_guess, dtype=float).ravel()
         if guess.shape != (12,) or not np.all(np.isfinite(guess)):
             raise ParameterError(f"x_guess: expected 12 finite numbers (the state), got {guess}")
         return search.verdict(search.shoot(guess), 0, "Newton's method from the guess")
-    if settle_periods is not None:
-        periods = check_settle_periods(settle_periods)
-        if periods == 0:
-            return search.verdict(search.shoot(np.zeros(12)), 0, "Newton's method from rest")
-        return search.settled(periods, early=False)
-    return search.settled(settling_periods(params, k, search.period), early=True)
+    return answered(search.from_rest_requests(settle_periods), search.answer)
 
 
 def check_settle_periods(settle_periods, maximum: int = MAX_SETTLE_PERIODS) -> int:
@@ -504,8 +502,25 @@ RECURRENCE_PERIODS = 64
 SETTLE_STEP_S = 2e-3
 
 
-class _Search:
-    """The orbit search of :func:`stability` for one cab, sine and damping."""
+class OrbitSearch:
+    """The orbit search of :func:`stability` for one cab, sine and damping (``k`` [N s/m],
+    four), on the compiled period maps at the sine's period.
+
+    Its steps are generators of the period maps they need
+    (:meth:`from_rest_requests`, :meth:`settled_requests`, :meth:`shoot_requests`), so
+    the same search runs whoever evaluates the maps: :meth:`answer`, one map at a time
+    (:func:`stability`), or a chart's vector lanes, several searches' maps in one call
+    (:func:`~cabctl.floquet.cab_chart.stability_chart`).
+
+    Attributes
+    ----------
+    period : float
+        The forcing period [s].
+    forcing : ndarray (13,)
+        ``p`` of :func:`~cabctl.floquet.cab_period_map.forced_rhs`.
+    steps : int
+        RK4 steps per period of the period map [-].
+    """
 
     def __init__(self, params, sine: Sine, k, bump_stops: bool, parametric: bool):
         self.params, self.sine, self.k = params, sine, k
@@ -522,41 +537,76 @@ class _Search:
         )
 
     def shoot(self, x0, max_iterations: int = MAX_ITERATIONS) -> PeriodicOrbit:
-        return shoot(
-            self.map, self.period, x0, self.forcing, self.steps, max_iterations=max_iterations
-        )
+        return answered(self.shoot_requests(x0, max_iterations), self.answer)
 
     def verdict(self, orbit: PeriodicOrbit, periods: int, found_by: str) -> Stability:
         motion = critical_motion(self.params, orbit)
         return Stability(orbit, self.k, self.sine, motion, periods, found_by)
 
-    def settled(self, budget: int, early: bool) -> Stability:
+    def from_rest_requests(self, settle_periods: int | None):
+        """The search of :func:`stability` from rest with its ``settle_periods``, as a
+        generator of its period maps (:meth:`settled_requests`)."""
+        if settle_periods is None:
+            budget = settling_periods(self.params, self.k, self.period)
+            return (yield from self.settled_requests(budget, early=True))
+        periods = check_settle_periods(settle_periods)
+        if periods == 0:
+            orbit = yield from self.shoot_requests(np.zeros(12))
+            return self.verdict(orbit, 0, "Newton's method from rest")
+        return (yield from self.settled_requests(periods, early=False))
+
+    def answer(self, request):
+        """The answer to one request of :meth:`settled_requests`, by the one-run maps."""
+        kind, x = request
+        if kind == "coarse":
+            return self.coarse.advance(x, self.period, self.forcing)
+        if kind == "states":
+            return self.states.advance(x, self.period, self.forcing)
+        if kind == "variational":
+            return self.map(x, self.period, self.forcing)
+        return self.states.within_period(x, self.period, self.forcing)
+
+    def settled_requests(self, budget: int, early: bool):
         """Settle from rest for ``budget`` periods (``early``: until settled), then search;
-        on failure the recurrence evidence and a second search (:func:`stability`)."""
-        settling = settle(self.coarse, self.period, self.forcing, budget, early=early)
+        on failure the recurrence evidence and a second search (:func:`stability`); as a
+        generator of its period maps: it yields ``(kind, x)``, one
+        period from the state ``x`` (phase zero) under this search's forcing -- ``kind``
+        ``"coarse"`` (the settling map), ``"states"`` (the period map, the state alone),
+        ``"variational"`` (the period map and its monodromy, ``(x(T), M)``) or
+        ``"within"`` (:meth:`~cabctl.floquet.cab_period_map.StateMap.within_period`) --
+        is sent the answer, and returns the :class:`Stability` (or raises the
+        :class:`~cabctl.core.errors.NoVerdictError`). One search, whoever answers it:
+        :meth:`answer` one request at a time, a chart many searches' requests together
+        in vector lanes (:mod:`cabctl.floquet.cab_chart`)."""
+        settling = yield from _tagged("coarse", settle_requests(budget, early=early))
         if settling.diverged:
             self.diverged(settling.periods + 1, f"of at most {budget} from rest")
         try:
-            orbit = self.shoot(settling.state)
+            orbit = yield from self.shoot_requests(settling.state)
         except NoVerdictError:
             pass
         else:
             return self.verdict(
                 orbit, settling.periods, f"settled {settling.periods} periods from rest"
             )
-        samples = self.states.strobe(settling.state, self.period, self.forcing, RECURRENCE_PERIODS)
+        samples = yield from _tagged("states", strobe_requests(settling.state, RECURRENCE_PERIODS))
         if not np.all(np.isfinite(samples[-1])):
             self.diverged(settling.periods + len(samples) - 1, "from rest")
-        amplitude = 0.5 * np.ptp(
-            self.states.within_period(samples[-1], self.period, self.forcing), axis=0
-        )
+        amplitude = 0.5 * np.ptp((yield ("within", samples[-1])), axis=0)
         evidence = recurrence(samples[1:], amplitude)
         periods = settling.periods + RECURRENCE_PERIODS
         try:
-            orbit = self.shoot(samples[-1])
+            orbit = yield from self.shoot_requests(samples[-1])
         except NoVerdictError as e:
             raise self.no_orbit(evidence, periods, e.reason) from None
         return self.verdict(orbit, periods, f"settled {periods} periods from rest")
+
+    def shoot_requests(self, x0, max_iterations: int = MAX_ITERATIONS):
+        """:meth:`shoot` as requests of kind ``"variational"`` (:meth:`settled_requests`)."""
+        return _tagged(
+            "variational",
+            shoot_requests(self.period, x0, self.steps, max_iterations=max_iterations),
+        )
 
     def diverged(self, period: int, budget: str):
         f, a = self.sine.frequency_hz, self.sine.amplitude_m
@@ -601,6 +651,17 @@ class _Search:
         return NoVerdictError(reason, NoVerdict(SEARCH_FAILED, reason, residual, evidence))
 
 
+def _tagged(kind: str, requests):
+    """The generator ``requests`` with each request it yields tagged ``(kind, request)``;
+    it returns (or raises) what ``requests`` does."""
+    try:
+        request = next(requests)
+        while True:
+            request = requests.send((yield (kind, request)))
+    except StopIteration as done:
+        return done.value
+
+
 def stability_by_continuation(
     params: CabParams,
     excitation: Sine,
@@ -641,7 +702,7 @@ def stability_by_continuation(
         if len(known) > 1:  # the secant of the last two orbits
             (s_a, x_a), (s_b, x_b) = known[-2], known[-1]
             guess = x_b + (s_next - s_b) / (s_b - s_a) * (x_b - x_a)
-        search = _Search(params, sine, k, bump_stops, parametric)
+        search = OrbitSearch(params, sine, k, bump_stops, parametric)
         try:
             orbit = search.shoot(guess, max_iterations=CONTINUATION_ITERATIONS)
         except NoVerdictError as e:
