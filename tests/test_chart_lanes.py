@@ -12,7 +12,12 @@ from cabctl import CabParams, ParameterError
 from cabctl.core.errors import NoVerdictError
 from cabctl.excitation import Sine
 from cabctl.floquet import stability, stability_chart
-from cabctl.floquet.cab_chart import LANES_RTOL, chart_lanes, lane_searches
+from cabctl.floquet.cab_chart import (
+    LANES_BUILD_PAYS_POINTS,
+    LANES_RTOL,
+    chart_lanes,
+    lane_searches,
+)
 from cabctl.floquet.cab_period_map import (
     compiled_period_map,
     compiled_state_map,
@@ -107,6 +112,8 @@ def test_lanes_off_or_unavailable_is_the_one_point_path(monkeypatch):
     """``lanes=False``, or a processor without vectors of two doubles: one point at a
     time, bit for bit stability(); ``lanes`` other than a flag or None is refused."""
     assert chart_lanes(CAB, "z", True, False) == 1
+    # the default decides by the grid, not by the cache: a small chart, one point at a time
+    assert chart_lanes(CAB, "z", True, None, LANES_BUILD_PAYS_POINTS - 1) == 1
     with pytest.raises(ParameterError, match="lanes"):
         stability_chart(CAB, "heave", [1.2], [0.01], "soft", lanes="yes")
     monkeypatch.setattr(cab_chart, "lane_width", lambda: 1)

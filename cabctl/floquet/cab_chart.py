@@ -479,13 +479,14 @@ def stability_chart(
         only): every point's search is :func:`stability`'s, step for step, but the period
         maps that up to :func:`~cabctl.sim.lanes.lane_width` points of a column need next
         are evaluated in one compiled call (:class:`~cabctl.floquet.cab_period_map.LaneMaps`),
-        a column (or a block of one) to a task. None (default): lanes where the processor has
-        vectors of 2 or more doubles and the lane libraries are in the disk cache, or can
-        be built and the chart has :data:`LANES_BUILD_PAYS_POINTS` points or more (they
-        are compiled once per cab, axis and end stops, about 70 s, then kept in the
-        cache); True: lanes, building the libraries if need be (where lanes cannot be had,
-        one point at a time); False: one point at a time, each point
-        bit for bit what :func:`stability` gives. Accuracy: a lane computes what the
+        a column (or a block of one) to a task. None (default): lanes for a chart of
+        :data:`LANES_BUILD_PAYS_POINTS` points or more where the processor has vectors of 2
+        or more doubles (the lane libraries are compiled once per cab, axis and end stops,
+        about 70 s, then kept in the disk cache), one point at a time for a smaller chart --
+        by the grid alone, so a chart's numbers do not depend on what the cache holds;
+        True: lanes, building the libraries if need be (where lanes cannot be had, one
+        point at a time); False: one point at a time, each point bit for bit what
+        :func:`stability` gives. Accuracy: a lane computes what the
         one-point path does but for the vector math library's rounding of some last bits
         (about 1e-15 relative a step), so where the search from rest is well conditioned a
         point has the same verdict as without lanes -- stable or not, the critical
@@ -840,13 +841,12 @@ def chart_lanes(
     cannot be had."""
     if lanes is not None and not isinstance(lanes, bool | np.bool_):
         raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
-    if lanes is False:
+    if lanes is False or (lanes is None and points < LANES_BUILD_PAYS_POINTS):
         return 1
     width = lane_width()
     if width < 2:
         return 1
-    build = lanes is not None or points >= LANES_BUILD_PAYS_POINTS
-    maps, _ = lane_maps(params, axis, bool(bump_stops), 1.0, width, SETTLE_STEP_S, build=build)
+    maps, _ = lane_maps(params, axis, bool(bump_stops), 1.0, width, SETTLE_STEP_S, build=True)
     return width if maps is not None else 1
 
 
