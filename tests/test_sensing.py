@@ -1,6 +1,8 @@
 """Sensor sets (controllers.sensing): the random stream against its published values, the
 compiled chain against its numpy twin, the channels against the model, the ideal set."""
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -34,12 +36,16 @@ def test_stream_is_lecuyers_mrg32k3a():
     assert first == [0.12701112204657714, 0.3185275653967945]
 
 
+#: The fields of Sensors, in order (its class attributes, such as ``estimated``, are not).
+_FIELDS = tuple(f.name for f in dataclasses.fields(Sensors))
+
+
 def _chain_function(sensors: SensorSet):
     """(chain state, Sensors fields) -> (measured, next chain state), and the true values."""
     sizes = sensors.state_sizes(PERIOD)
     state = {n: ca.SX.sym(n, k) for n, k in sizes.items()}
     s = Sensors.symbols()
-    fields = [getattr(s, f) for f in Sensors.__dataclass_fields__]
+    fields = [getattr(s, f) for f in _FIELDS]
     measured, nxt = sensors.symbolic_step(state, s, P, PERIOD)
     truth = ca.vertcat(*(c.truth(s, P) for c in sensors.channels()))
     packed = ca.vertcat(*(state[n] for n in sizes))
@@ -53,7 +59,7 @@ def _chain_function(sensors: SensorSet):
 
 def _random_sensors(rng, n):
     """n random values of every Sensors field (a cab moving a few cm, rad and m/s)."""
-    sizes = {f: Sensors.symbols().__getattribute__(f).numel() for f in Sensors.__dataclass_fields__}
+    sizes = {f: Sensors.symbols().__getattribute__(f).numel() for f in _FIELDS}
     return [{f: 0.05 * rng.standard_normal(k) for f, k in sizes.items()} for _ in range(n)]
 
 
@@ -71,7 +77,7 @@ def test_compiled_chain_equals_its_numpy_twin(seed):
     state = np.concatenate([np.atleast_1d(init[n]) for n in sizes])
     measured, true = [], []
     for values in inputs:
-        args = [values[f] for f in Sensors.__dataclass_fields__]
+        args = [values[f] for f in _FIELDS]
         out, state = fast(state, *args)
         measured.append(np.asarray(out).ravel())
         true.append(np.asarray(truth(*args)).ravel())
