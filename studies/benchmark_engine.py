@@ -163,7 +163,7 @@ def floquet_timings(params: CabParams, quick: bool) -> dict:
     # the command line's default chart: 40 x 30 points over 0.3-3 Hz and 5-40 mm
     nf, na = (3, 2) if quick else (40, 30)
     f, a = np.linspace(0.3, 3.0, nf), np.linspace(0.005, 0.04, na)
-    width = chart_lanes(params, "z", True, None)  # the lane libraries built, before timing
+    width = chart_lanes(params, "z", True, True)  # the lane libraries built, before timing
     times: dict[bool, list[float]] = {True: [], False: []}
     charts = {}
     for _ in range(1 if quick else PAIRS):
@@ -559,7 +559,7 @@ def main(argv=None) -> dict:
         f"  Floquet: the orbit's time, settling / period maps   : "
         f"{op['settling_10_periods'] * 1e3:.1f} ms / {op['period_maps']} x "
         f"{op['period_map_with_sensitivities'] * 1e3:.1f} ms, the rest "
-        f"{op['rest'] * 1e3:.1f} ms"
+        + (f"{op['rest'] * 1e3:.1f} ms" if op["rest"] > 0 else "about 0 (medians timed apart)")
     )
     ratio = floquet["chart_one_point_at_a_time_over_lanes"]
     print(
