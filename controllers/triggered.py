@@ -184,7 +184,8 @@ class LyapunovTriggered(ControlLaw):
 
     Signals
     -------
-    ``V_<subsystem>``, ``dV_dt_<subsystem>``, ``growth_rate_<subsystem>`` (``g_s`` [1/s]),
+    ``V_<subsystem>``, ``dV_dt_<subsystem>`` (along the model at the state read, whatever
+    ``energy_rate``), ``growth_rate_<subsystem>`` (``g_s`` [1/s]),
     ``cusum_<subsystem>`` (``S_s`` [-]), ``growth_rate`` and ``cusum`` (``max g_s``
     and ``S`` over the watched subsystems), ``raised`` (0/1), then the base law's signals.
     """
