@@ -107,16 +107,22 @@ def test_a_thinned_record_is_the_full_record_s_rows_and_its_metrics_are_full_res
 def test_one_hour_of_class_c_road_streams_in_under_500_mb():
     """3.6 million steps, recorded every 100th: the peak resident memory of the whole
     process (interpreter, numpy, CasADi, the 61 km road and the record) stays under
-    500 MB."""
+    500 MB (measured 297 MB). The peak is the process's own (``VmHWM`` of
+    ``/proc/self/status`` on Linux): ``getrusage``'s ``ru_maxrss`` keeps, across the exec, the
+    resident size of the process that started it, here a test worker that may hold more."""
     code = textwrap.dedent(
         """
         import resource
+        from pathlib import Path
         from cabctl import CabParams, simulate
         from cabctl.excitation import RoadExcitation
         r = simulate(CabParams.default(), RoadExcitation("C", seed=1), t_end=3600.0,
                      record_every=100)
         assert r.t.size == 36001 and r.summary()["max_mount_stroke_m"] > 0
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+        status = Path("/proc/self/status")
+        lines = status.read_text().splitlines() if status.exists() else []
+        peak = [int(line.split()[1]) for line in lines if line.startswith("VmHWM:")]
+        print(peak[0] if peak else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
         """
     )
     out = subprocess.run(
