@@ -524,10 +524,9 @@ def stability_chart(
             settle_periods, progress, on_plan,
         )  # fmt: skip
     k = resolve_damping(params, damping)
-    if lanes is not None and not isinstance(lanes, bool | np.bool_):
-        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
+    asked = _asks_for_lanes(lanes, f.size * a.size)  # checks lanes before any work
     if on_plan is not None:
-        in_lanes = lanes is not False and lane_width() > 1
+        in_lanes = asked and lane_width() > 1
         on_plan(
             _chart_plan(
                 "stability chart", f.size * a.size,
@@ -831,6 +830,15 @@ def _chart_point(task):
 LANES_BUILD_PAYS_POINTS = 1000
 
 
+def _asks_for_lanes(lanes: bool | None, points: int) -> bool:
+    """Whether a chart of ``points`` runs in lanes where the processor has them (``lanes``
+    as :func:`stability_chart` takes it, checked): True, or None and at least
+    :data:`LANES_BUILD_PAYS_POINTS` points."""
+    if lanes is not None and not isinstance(lanes, bool | np.bool_):
+        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
+    return bool(lanes) if lanes is not None else points >= LANES_BUILD_PAYS_POINTS
+
+
 def chart_lanes(
     params: CabParams, axis: str, bump_stops: bool, lanes: bool | None, points: int = 0
 ) -> int:
@@ -839,9 +847,7 @@ def chart_lanes(
     lane libraries loaded here, before the workers (built where ``lanes`` is True, or None
     and the chart has :data:`LANES_BUILD_PAYS_POINTS` or more); 1 where lanes are off or
     cannot be had."""
-    if lanes is not None and not isinstance(lanes, bool | np.bool_):
-        raise ParameterError(f"lanes = {lanes!r}: expected True, False or None")
-    if lanes is False or (lanes is None and points < LANES_BUILD_PAYS_POINTS):
+    if not _asks_for_lanes(lanes, points):
         return 1
     width = lane_width()
     if width < 2:

@@ -238,11 +238,18 @@ def _system_matrix(params: CabParams, bump_stops: bool, k) -> np.ndarray:
     return A
 
 
+def _limiting(poles: np.ndarray) -> np.ndarray:
+    """The poles that can limit the step: neither rigid nor unstable (no step matters
+    there), the upper one of a conjugate pair."""
+    size = np.abs(poles)
+    return (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+
+
 def _pole_step_limits(poles: np.ndarray) -> np.ndarray:
     """The RK4 step limit [s] of each pole (:func:`rk4_radius` over ``|lambda|``; inf for
     a rigid or unstable mode, no step matter, and for the lower of a conjugate pair)."""
     size = np.abs(poles)
-    keep = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    keep = _limiting(poles)
     steps = np.full(poles.shape, np.inf)
     steps[keep] = rk4_radius(poles[keep] / size[keep]) / size[keep]
     return steps
@@ -310,7 +317,7 @@ def _batch_step_limits(matrices: list) -> np.ndarray:
     ``2.6 / 3.0`` of the largest cannot be the least; the result is the same."""
     poles = np.linalg.eigvals(np.array(matrices))
     size = np.abs(poles)
-    eligible = (size > 1e-9) & (poles.real <= 1e-9 * size) & (poles.imag >= 0)
+    eligible = _limiting(poles)
     largest = np.where(eligible, size, 0.0).max(axis=1, keepdims=True)
     low, high = _RADIUS_BOUNDS
     candidates = eligible & (size >= (low / high) * largest)
