@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -602,6 +603,48 @@ def check_closed_loop_charts(out: Path) -> None:
     assert len(list(out.glob("closed_loop_charts*.png"))) == 2
 
 
+def check_speed_against_revision(out: Path) -> None:
+    """Every workload timed on both trees in each pair, against the commit exported, and
+    its speed-up the ratio of the pair's figures, the faster way round."""
+    summary = json.loads((out / "speed_against_revision.json").read_text())
+    module = _study_module("speed_against_revision")
+    assert re.fullmatch(r"[0-9a-f]{40}", summary["revision"])
+    assert list(summary["workloads"]) == list(module.WORKLOADS)
+    for name, w in summary["workloads"].items():
+        assert len(w["baseline"]) == len(w["checkout"]) == summary["pairs"] == 1
+        _, _, higher_is_faster, _ = module.WORKLOADS[name]
+        (b,), (c,) = w["baseline"], w["checkout"]
+        assert b > 0 and c > 0
+        assert w["speedup_median"] == pytest.approx(c / b if higher_is_faster else b / c)
+
+
+def test_speed_against_revision_speedups_and_budgets():
+    """A speed-up is checkout over baseline for a rate, baseline over checkout for a time;
+    a budget's speed-up is the budget over the baseline's figure when it was set."""
+    module = _study_module("speed_against_revision")
+    rate = module.summarise("sweep", [100.0, 120.0, 110.0], [300.0, 240.0, 330.0])
+    assert rate["speedup_median"] == pytest.approx(3.0)
+    assert rate["speedup_range"] == pytest.approx([2.0, 3.0])
+    assert rate["speedup_budgeted"] == pytest.approx(1000.0 / 320.0)
+    assert rate["within_budget"] is False
+    time_ = module.summarise("chart", [50.0, 60.0], [20.0, 30.0])
+    assert time_["speedup_median"] == pytest.approx((2.5 + 2.0) / 2)
+    assert time_["speedup_budgeted"] == pytest.approx(2.0) and time_["within_budget"] is True
+    same = module.summarise("simulate", [10.0], [10.2])
+    assert same["speedup_budgeted"] is None and same["within_budget"] is True
+
+
+def test_speed_against_revision_refuses_what_it_cannot_compare(tmp_path):
+    """A revision the checkout does not hold and a number of pairs below one are refused
+    with one error line, before any work."""
+    module = _study_module("speed_against_revision")
+    with pytest.raises(SystemExit, match=r"^error: revision = 'no-such-rev': not a commit"):
+        module.export("no-such-rev", tmp_path)
+    with pytest.raises(SystemExit, match=r"^error: pairs = 0: expected at least 1"):
+        module.main(["--pairs", "0", "--out", str(tmp_path)])
+    assert not list(tmp_path.iterdir())
+
+
 #: Study-specific checks of the quick run's output.
 CHECKS = {
     "benchmark_engine": check_benchmark,
@@ -620,6 +663,7 @@ CHECKS = {
     "table1": check_table1,
     "three_measures": check_three_measures,
     "closed_loop_charts": check_closed_loop_charts,
+    "speed_against_revision": check_speed_against_revision,
 }
 
 
