@@ -7,7 +7,7 @@ OUT    ?= out/demo
 # pytest worker processes (pytest-xdist): both cores of a two-core machine
 WORKERS ?= 2
 
-.PHONY: demo test check bench format venv clean
+.PHONY: demo test check bench bench-revision format venv clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -47,3 +47,9 @@ bench: $(STAMP)
 	$(BIN)/python studies/benchmark_engine.py --out out/benchmark
 	$(BIN)/python studies/benchmark_sweep.py --out out/benchmark
 	$(BIN)/python studies/truck_chassis.py --out out/truck_chassis
+
+# this checkout's speed against an earlier revision, both timed in one run (REV=<revision>;
+# default: the last revision before vector lanes)
+bench-revision: $(STAMP)
+	$(BIN)/python studies/speed_against_revision.py $(if $(REV),--revision $(REV)) \
+		--out out/speed_against_revision

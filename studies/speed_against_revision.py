@@ -37,6 +37,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -112,10 +113,8 @@ def run_workload(name: str, quick: bool, spec_path: str) -> float:
 
         def study():
             shutil.rmtree(folder / "store", ignore_errors=True)
-            run_study(
-                spec, folder / "store", mode="processes", workers=2, progress=False,
-                **_fastest(run_study),
-            )  # fmt: skip
+            how = {"mode": "processes", "workers": 2, "progress": False}
+            run_study(spec, folder / "store", **how, **_fastest(run_study))
 
         try:
             return len(spec.runs()) / _median_time(study, 2)
@@ -220,14 +219,13 @@ def plot(result: dict, path: Path) -> None:
         low, high = w["speedup_range"]
         ax.bar(i, w["speedup_median"], color="tab:blue" if w["within_budget"] else "tab:orange")
         ax.vlines(i, low, high, color="k", lw=1.5)
-        ax.annotate(
-            f"{w['speedup_median']:.2f}x", (i, w["speedup_median"]), xytext=(0, 4),
-            textcoords="offset points", ha="center", fontsize=9,
-        )  # fmt: skip
+        label = f"{w['speedup_median']:.3f}x"
+        ax.annotate(label, (i, high), xytext=(0, 4), textcoords="offset points", ha="center")
         needed = w["speedup_budgeted"] or 1.0
         ax.hlines(needed, i - 0.4, i + 0.4, color="tab:red", ls="--", lw=1.5)
     ax.axhline(1.0, color="0.5", lw=0.8)
-    ax.set_xticks(x, [f"{n}\n{result['workloads'][n]['what']}" for n in names], fontsize=8)
+    what = [textwrap.fill(result["workloads"][n]["what"], 20) for n in names]
+    ax.set_xticks(x, [f"{n}\n{w}" for n, w in zip(names, what, strict=True)], fontsize=8)
     ax.set_ylabel("speed-up against the baseline [-]")
     ax.set_title(
         f"This checkout against {result['revision'][:7]}, {result['pairs']} alternating "
