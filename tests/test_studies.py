@@ -677,6 +677,12 @@ def test_every_study_imports_against_the_package_and_takes_quick_and_out(script)
     assert '"--quick"' in source and '"--out"' in source
 
 
+#: Seconds a study's quick run may take: 600, and more for the one that runs every
+#: workload on two trees, whose libraries a cold cache builds first (4 min 42 s measured on
+#: a busy 2-core machine).
+QUICK_TIMEOUT_S = {"speed_against_revision": 1200}
+
+
 @pytest.mark.parametrize("script", STUDIES, ids=[s.stem for s in STUDIES])
 @pytest.mark.slow
 def test_study_runs_in_quick_mode(tmp_path, script):
@@ -684,7 +690,7 @@ def test_study_runs_in_quick_mode(tmp_path, script):
         [sys.executable, str(script), "--quick", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=QUICK_TIMEOUT_S.get(script.stem, 600),
     )
     assert res.returncode == 0, res.stderr[-2000:]
     summaries = list(tmp_path.glob("*.json"))
