@@ -147,8 +147,9 @@ def test_a_chart_of_one_frequency_splits_its_column_between_the_workers():
 
 @pytest.fixture
 def contraction_off(monkeypatch):
-    """Both sides built without contracting multiply-adds (the lanes always are): the
-    one-run chunks rebuilt for the test and dropped after it."""
+    """Both sides built without contracting multiply-adds (the lanes always are), the
+    one-run period map on the fused step (the lane maps' step): the one-run chunks rebuilt
+    for the test and dropped after it."""
     import cabctl.floquet.cab_period_map as cab_period_map
     import cabctl.sim.codegen as codegen
 
@@ -158,6 +159,7 @@ def contraction_off(monkeypatch):
         cab_period_map._LANE_CHUNKS.clear()
 
     monkeypatch.setattr(codegen, "CFLAGS", (*codegen.CFLAGS, "-ffp-contract=off"))
+    monkeypatch.setattr(cab_period_map, "STAGE_LANES", False)
     clear()
     yield
     clear()

@@ -38,6 +38,7 @@ from cabctl.cab.vector import cab_vector, structure_key
 from cabctl.core.signals import AXES, MOUNT_NAMES, STATES
 from cabctl.excitation import Sine
 from cabctl.floquet.orbits import answered, rk4_step, rk4_variational_step
+from cabctl.floquet.stage_lanes import stage_lanes_chunk
 from cabctl.linear.modes import coupled_modes
 from cabctl.model.nonlinear import CabModel
 from cabctl.sim.codegen import compiled_chain
@@ -51,6 +52,7 @@ __all__ = [
     "MIN_SETTLE_PERIODS",
     "RESPONSE_ROWS",
     "SETTLE_DECAY",
+    "STAGE_LANES",
     "LaneMaps",
     "compiled_period_map",
     "compiled_state_map",
@@ -142,14 +144,33 @@ def output_chunk(params: CabParams, axis: str, bump_stops: bool):
     return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
 
 
+#: Whether :func:`variational_chunk` is by default the chunk with the four Jacobians of a
+#: step in vector lanes (:mod:`cabctl.floquet.stage_lanes`) where it can be built; else the
+#: fused step's.
+STAGE_LANES = True
+
+
 @functools.lru_cache(maxsize=16)
-def variational_chunk(params: CabParams, axis: str, bump_stops: bool):
+def variational_chunk(params: CabParams, axis: str, bump_stops: bool, exact: bool | None = None):
     """:data:`CHUNK_STEPS` RK4 steps of the forced cab with its sensitivity matrix, one
-    compiled C loop (:mod:`cabctl.sim.codegen`) for every forcing and step size:
-    ``(z = [x; vec(Phi)], t, p, h) -> (z, t)`` with ``Phi = dx/dx0`` stepped by RK4 of the
-    variational equations (exactly the derivative of the RK4 map), ``J Phi`` with the
-    sparse Jacobian ``J``: 27 % faster than differentiating the step in 12 directions.
-    The cab's numbers are constants of the code: one library per cab."""
+    compiled C loop for every forcing and step size: ``(z = [x; vec(Phi)], t, p, h) -> (z,
+    t)`` with ``Phi = dx/dx0`` stepped by RK4 of the variational equations (exactly the
+    derivative of the RK4 map), ``J Phi`` with the sparse Jacobian ``J``. The cab's numbers
+    are constants of the code: one library per cab.
+
+    By default (``exact`` None: not :data:`STAGE_LANES`; False) the state's step scalar, the
+    step's four Jacobians in vector lanes and ``Phi``'s update vectorized across its columns
+    (:func:`cabctl.floquet.stage_lanes.stage_lanes_chunk`): 0.57x the fused step's time,
+    the same numbers to rounding (measured within 1e-14 of the monodromy's norm over a
+    period). ``exact=True``, or where that chunk cannot be built: the fused step
+    (:func:`variational_step`) chained by :func:`cabctl.sim.codegen.compiled_chain`, 27 %
+    faster than differentiating the step in 12 directions."""
+    if not (not STAGE_LANES if exact is None else exact):
+        chunk, _ = stage_lanes_chunk(
+            forced_rhs(params, axis, bump_stops), CHUNK_STEPS, f"cab_variational_{axis}_staged"
+        )
+        if chunk is not None:
+            return chunk
     step = variational_step(params, axis, bump_stops)
     return compiled_chain(step, CHUNK_STEPS, {0: 0, 1: 1}, constant=(2, 3))
 
@@ -429,16 +450,22 @@ def _lane_chunks_built(params, axis, bump_stops, lanes, exact, build):
 
 
 def compiled_period_map(
-    params, axis: str, bump_stops: bool, period_s: float, parametric: bool = False
+    params,
+    axis: str,
+    bump_stops: bool,
+    period_s: float,
+    parametric: bool = False,
+    exact: bool | None = None,
 ):
     """``(evaluate(x0, T, p) -> (x(T), M), steps)``: the cab's period map, steps of at
-    most :data:`MAX_STEP_S`, a whole number of compiled :data:`CHUNK_STEPS`-step calls;
-    ``parametric``: on the structure's parametric chunk, fed ``params``'s cab vector."""
+    most :data:`MAX_STEP_S`, a whole number of compiled :data:`CHUNK_STEPS`-step calls
+    (:func:`variational_chunk`, ``exact`` as there); ``parametric``: on the structure's
+    parametric chunk, fed ``params``'s cab vector."""
     if parametric:
         chunk, layout = parametric_variational_chunk(params, axis, bool(bump_stops))
         cab = (cab_vector(params, layout),)
     else:
-        chunk, cab = variational_chunk(params, axis, bool(bump_stops)), ()
+        chunk, cab = variational_chunk(params, axis, bool(bump_stops), exact), ()
     calls = math.ceil(steps_for(period_s) / CHUNK_STEPS)
     steps = calls * CHUNK_STEPS
 
