@@ -129,6 +129,8 @@ def stage_lanes_source(rhs: ca.Function, n: int, name: str, exact: bool = False)
     source = _generated_unit([stages, jacobian])
     for call, selected in _SELECTIONS.items():  # calls of libm that block the vectorizer
         source = source.replace(call, selected)
+    scalar = _body(source, 0)  # the state's step: sin and cos of one angle as one sincos
+    source = source.replace(scalar, re.sub(r"\b(sin|cos)\(", r"__builtin_\1(", scalar))
     body = _body(source, 1)
     lanes = (True, True, False)  # x and t per stage, p shared
 
