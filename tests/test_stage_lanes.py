@@ -101,6 +101,22 @@ def test_staged_period_map_is_the_fused_one_under_parametric_roll():
     _compare(scenario("parametric_roll", CAB).excitation, True)
 
 
+def test_without_vector_lanes_the_fused_chunk_is_used(monkeypatch):
+    """Where the processor has fewer than 2 lanes, no staged chunk, and why; the default
+    variational chunk is then the fused step's."""
+    import cabctl.floquet.stage_lanes as stage_lanes
+
+    monkeypatch.setattr(stage_lanes, "lane_width", lambda cc=None: 1)
+    chunk, why = stage_lanes_chunk(forced_rhs(CAB, "z", True), 32, "cab_variational_z_staged")
+    assert chunk is None and "vector" in why
+    variational_chunk.cache_clear()
+    try:
+        fused = variational_chunk(CAB, "z", True, True).name()
+        assert variational_chunk(CAB, "z", True).name() == fused
+    finally:
+        variational_chunk.cache_clear()
+
+
 def test_a_stage_lanes_chunk_says_why_not_for_other_inputs():
     """A right-hand side with inputs past ``(x, t, p)`` (the parametric one) is the fused
     step's: no chunk, and why."""

@@ -146,7 +146,8 @@ def output_chunk(params: CabParams, axis: str, bump_stops: bool):
 
 #: Whether :func:`variational_chunk` is by default the chunk with the four Jacobians of a
 #: step in vector lanes (:mod:`cabctl.floquet.stage_lanes`) where it can be built; else the
-#: fused step's.
+#: fused step's. Read when a chunk is first built (the chunks are cached: clear
+#: ``variational_chunk``'s cache after changing it).
 STAGE_LANES = True
 
 
@@ -160,8 +161,9 @@ def variational_chunk(params: CabParams, axis: str, bump_stops: bool, exact: boo
 
     By default (``exact`` None: not :data:`STAGE_LANES`; False) the state's step scalar, the
     step's four Jacobians in vector lanes and ``Phi``'s update vectorized across its columns
-    (:func:`cabctl.floquet.stage_lanes.stage_lanes_chunk`): 0.57x the fused step's time,
-    the same numbers to rounding (measured within 1e-14 of the monodromy's norm over a
+    (:func:`cabctl.floquet.stage_lanes.stage_lanes_chunk`): 0.53x the fused step's time
+    (median of 11 pairs, 0.46-0.60, the parametric roll's period map on an AMD EPYC core),
+    the same numbers to rounding (measured up to 4e-14 of the monodromy's norm over a
     period). ``exact=True``, or where that chunk cannot be built: the fused step
     (:func:`variational_step`) chained by :func:`cabctl.sim.codegen.compiled_chain`, 27 %
     faster than differentiating the step in 12 directions."""

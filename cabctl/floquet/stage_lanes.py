@@ -33,7 +33,15 @@ from pathlib import Path
 import casadi as ca
 
 from cabctl.sim.codegen import c_compiler, external_interface
-from cabctl.sim.lanes import _READ, _SELECTIONS, _WRITE, VECTOR_MATH, lane_flags, lane_width
+from cabctl.sim.lanes import (
+    _READ,
+    _SELECTIONS,
+    _WRITE,
+    GCC_SCHEDULING,
+    VECTOR_MATH,
+    lane_flags,
+    lane_width,
+)
 from cabctl.sim.library_cache import cache_dir, load_library
 
 __all__ = ["STAGES", "stage_functions", "stage_lanes_chunk", "stage_lanes_source"]
@@ -212,9 +220,12 @@ def stage_lanes_chunk(
     rhs: ca.Function, n: int, name: str, exact: bool = False, build: bool = True
 ) -> tuple[ca.Function | None, str | None]:
     """``(chunk, None)``: :func:`stage_lanes_source` compiled with
-    :func:`cabctl.sim.lanes.lane_flags` and cached on disk
-    (:mod:`cabctl.sim.library_cache`); ``(None, why)`` where it cannot be had (fewer than
-    2 vector lanes, no C compiler, a failed build): the caller's cue to use the fused step.
+    :func:`cabctl.sim.lanes.lane_flags` but without gcc's
+    :data:`~cabctl.sim.lanes.GCC_SCHEDULING` (with it, the chunk took 1.11x the time:
+    0.556x the fused step's against 0.501x, medians of 9 runs; the same numbers) and cached
+    on disk (:mod:`cabctl.sim.library_cache`); ``(None, why)`` where it cannot be had
+    (fewer than 2 vector lanes, no C compiler, a failed build): the caller's cue to use
+    the fused step.
     ``rhs``: ``(x (12), t [s], p (13)) -> dx/dt``, no further inputs."""
     if rhs.n_in() != 3:
         return None, f"{rhs.name()}: {rhs.n_in()} inputs, the stage lanes take (x, t, p)"
@@ -228,4 +239,7 @@ def stage_lanes_chunk(
         cache_dir()
     except OSError as exc:
         return None, f"cannot write or keep the generated C code ({exc})"
-    return load_library(name, source, cc, lane_flags(STAGES, exact, cc), build=build)
+    except ValueError as exc:  # generated code of another form than the rewrite expects
+        return None, str(exc)
+    flags = tuple(f for f in lane_flags(STAGES, exact, cc) if f not in GCC_SCHEDULING)
+    return load_library(name, source, cc, flags, build=build)
