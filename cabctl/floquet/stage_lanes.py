@@ -14,13 +14,19 @@ code for the step in three parts, one C loop over the chunk's steps:
    that each of ``J``'s nonzeros multiplies a row of 12 contiguous columns: unrolled code
    over the nonzeros, vectorized across the columns.
 
-Both CasADi functions are generated as one code generation unit (one set of helpers). The
-arithmetic is that of the fused step (:func:`~cabctl.floquet.orbits.rk4_variational_step`),
-in the same order -- each product ``J P`` summed over ``J``'s columns in turn, the stages
-combined as ``g1 + 2 g2 + 2 g3 + g4`` -- so the numbers differ from it by rounding only:
-the vector math library's last bits of ``sin`` and ``cos`` and multiply-adds not contracted
-(:func:`cabctl.sim.lanes.lane_flags`), measured within 1e-13 of the monodromy's norm over a
-period.
+Both CasADi functions are generated as one code generation unit (one set of helpers); the
+state's step calls ``sin`` and ``cos`` as builtins, so gcc takes each angle's pair as one
+``sincos`` (the lanes keep the vector math library's). The arithmetic is that of the fused
+step (:func:`~cabctl.floquet.orbits.rk4_variational_step`): each product ``J P`` summed
+over ``J``'s columns in increasing order, the stages combined as ``g1 + 2 g2 + 2 g3 +
+g4``. The numbers differ from it by rounding only: the vector math library's last bits of
+``sin`` and ``cos``, multiply-adds not contracted (:func:`cabctl.sim.lanes.lane_flags`)
+and some sums of ``Phi``'s update in another order (with ``exact=True`` and no contraction
+on either side, the state is the fused step's to the bit and ``Phi`` within 3e-16 over a
+period). Measured against the fused chunk: up to 4e-14 of the monodromy's norm over a
+period (heave, roll, pitch, lateral and fore-aft, on and off the end stops). Time: 0.53x
+the fused chunk's (median of 11 pairs, 0.46-0.60, the parametric roll's period map on an
+AMD EPYC core).
 """
 
 from __future__ import annotations
