@@ -992,3 +992,88 @@ def test_frequency_response_reports_the_span_covered_to_a_progress_callback():
     frequency_response(CAB, "heave", 0.005, (1.5, 1.6), "soft", switch=False, progress=record)
     _check_progress_calls(calls, total=100)
     assert len(calls) > 2  # after each continuation step
+
+
+@pytest.mark.slow
+def test_branch_lane_maps_are_the_one_run_maps_each_lane_at_its_own_frequency():
+    """Three forcings at 1.1, 1.3 and 1.7 Hz on the same steps per period, so three step
+    sizes, in one call of the lanes: each lane's end state and monodromy are the one-run
+    map's to 1e-13 of their size (the vector math library's last bits, about 1e-15 a step,
+    over 640 steps; measured 8e-15)."""
+    from cabctl.floquet.cab_period_map import (
+        branch_lane_maps,
+        forcing_parameters,
+        run_variational,
+        variational_chunk,
+    )
+    from cabctl.floquet.cab_stability import resolve_damping
+    from cabctl.sim.lanes import lane_width
+
+    if lane_width() < 2:
+        pytest.skip("no vector lanes on this processor")
+    k = resolve_damping(CAB, "soft")
+    maps, why = branch_lane_maps(CAB, "z", True, 640, lane_width())
+    assert why is None
+    rng = np.random.default_rng(3)
+    xs = [1e-3 * rng.normal(size=12) for _ in range(3)]
+    ps = [
+        forcing_parameters(Sine(amplitude_m=0.02, frequency_hz=f, pattern="heave"), k)
+        for f in (1.1, 1.3, 1.7)
+    ]
+    chunk = variational_chunk(CAB, "z", True)
+    for (xT, M), x, p in zip(maps.evaluate("variational", xs, ps), xs, ps, strict=True):
+        x_one, M_one = run_variational(chunk, 20, x, 2 * math.pi / p[0] / 640, p)
+        assert np.abs(xT - x_one).max() <= 1e-13 * np.abs(x_one).max()
+        assert np.abs(M - M_one).max() <= 1e-13 * np.abs(M_one).max()
+    with pytest.raises(ValueError, match="1 to"):
+        maps.evaluate("states", [], [])
+
+
+@pytest.mark.slow
+def test_frequency_responses_in_lanes_are_the_one_by_one_responses():
+    """Three amplitudes of heave at k_min through the resonance, traced side by side in
+    vector lanes: each is the branch frequency_response() gives -- the same points, folds
+    and branch points -- to the continuation's tolerance (its Newton stops at residuals of
+    1e-9, and the lanes' last bits move the iterates within it: measured 7e-9 relative in
+    frequency and 2e-8 in amplitude on wider spans; allowed 1e-7), the leading multiplier's
+    modulus to 1e-6 away from the folds and branch points; and lanes=False gives those
+    responses to the bit. At a fold or branch point a multiplier is 1 by definition and the
+    monodromy of an orbit on the end stops is not smooth: measured at the lower fold of
+    35 mm, two orbits 4e-13 apart (one by lanes, one by the one-run map, both converged)
+    have 1.016 and 0.998 as their largest multiplier, so there neither the multipliers nor
+    the stability flag are compared."""
+    from cabctl.floquet import frequency_response, frequency_responses
+
+    amplitudes, span = (0.02, 0.03, 0.035), (1.2, 1.6)
+    together = frequency_responses(CAB, "heave", amplitudes, span, "soft", switch=False)
+    apart = frequency_responses(CAB, "heave", amplitudes, span, "soft", switch=False, lanes=False)
+    for a, lane, one_by_one in zip(amplitudes, together, apart, strict=True):
+        alone = frequency_response(CAB, "heave", a, span, "soft", switch=False)
+        assert lane.amplitude_m == alone.amplitude_m == a
+        np.testing.assert_array_equal(one_by_one.branch.omega, alone.branch.omega)
+        np.testing.assert_array_equal(one_by_one.branch.multipliers, alone.branch.multipliers)
+        b, o = lane.branch, alone.branch
+        assert b.omega.size == o.omega.size and b.end == o.end
+        np.testing.assert_allclose(b.omega, o.omega, rtol=1e-7)
+        np.testing.assert_allclose(
+            b.amplitude, o.amplitude, rtol=1e-7, atol=1e-7 * np.abs(o.amplitude).max()
+        )
+        special = np.concatenate([o.folds, o.branch_points])
+        away = np.all(np.abs(o.omega[:, None] - special[None, :]) > 1e-6 * o.omega[:, None], 1)
+        assert away.sum() >= o.omega.size - 2 * special.size
+        np.testing.assert_allclose(
+            np.abs(b.multipliers[away, 0]), np.abs(o.multipliers[away, 0]), rtol=1e-6
+        )
+        np.testing.assert_array_equal(b.stable[away], o.stable[away])
+        np.testing.assert_allclose(b.folds, o.folds, rtol=1e-7)
+        np.testing.assert_allclose(b.branch_points, o.branch_points, rtol=1e-7)
+    assert together[2].folds_hz.size == 2  # 35 mm folds over in the span
+
+
+def test_frequency_responses_refuses_no_amplitude_and_a_bad_one():
+    from cabctl.floquet import frequency_responses
+
+    with pytest.raises(ParameterError, match=r"amplitudes_m = \[\] \[m\]"):
+        frequency_responses(CAB, "heave", [], (1.2, 1.6))
+    with pytest.raises(ParameterError, match="amplitude"):
+        frequency_responses(CAB, "heave", [0.01, -0.02], (1.2, 1.6))

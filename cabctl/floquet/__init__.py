@@ -9,7 +9,8 @@ For the cab under a steady sine: :func:`stability` (:mod:`cabctl.floquet.cab_sta
 where it finds no orbit, a :class:`NoVerdictError` whose :class:`NoVerdict` says why,
 :mod:`cabctl.floquet.verdict`), :func:`stability_by_continuation`,
 :func:`stability_chart` (:mod:`cabctl.floquet.cab_chart`), :func:`frequency_response` (with
-the branches crossing it at its branch points) and :func:`stepped_sine_response` (the rig's
+the branches crossing it at its branch points; :func:`frequency_responses` at several
+amplitudes, traced side by side in vector lanes) and :func:`stepped_sine_response` (the rig's
 sweep, simulated; :mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
 (:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`). In
 closed loop under a control law (``law=``): :func:`stability` and :func:`stability_chart`
@@ -38,6 +39,7 @@ _EXPORTS = {
     "duffing_harmonic_balance": "cabctl.floquet.continuation",
     "floquet_multipliers": "cabctl.floquet.orbits",
     "frequency_response": "cabctl.floquet.cab_response",
+    "frequency_responses": "cabctl.floquet.cab_response",
     "multiplier_kind": "cabctl.floquet.orbits",
     "period_map": "cabctl.floquet.orbits",
     "periodic_orbit": "cabctl.floquet.orbits",

@@ -51,7 +51,9 @@ __all__ = [
     "MIN_SETTLE_PERIODS",
     "RESPONSE_ROWS",
     "SETTLE_DECAY",
+    "BranchLaneMaps",
     "LaneMaps",
+    "branch_lane_maps",
     "compiled_period_map",
     "compiled_state_map",
     "forced_rhs",
@@ -391,35 +393,103 @@ def lane_maps(
     return LaneMaps(*chunks, int(lanes), float(period_s), float(settle_step_s)), None
 
 
+class BranchLaneMaps:
+    """The cab's period maps for up to :attr:`lanes` forcings per call, each at its own
+    forcing frequency on the same number of steps per period (so each lane its own step
+    size): the lane libraries of :class:`LaneMaps` with the step size a lane input, for
+    continuations traced side by side (:func:`~cabctl.floquet.cab_response.frequency_responses`).
+    Each lane computes what the one-run map does, to the vector math library's rounding
+    (:class:`LaneMaps`).
+
+    Build with :func:`branch_lane_maps`.
+
+    Attributes
+    ----------
+    lanes : int
+        Forcings per call [-].
+    steps : int
+        RK4 steps per period [-], a whole number of :data:`CHUNK_STEPS`-step calls.
+    """
+
+    def __init__(self, state_lanes, variational_lanes, lanes: int, steps: int):
+        if steps % CHUNK_STEPS:
+            raise ValueError(f"steps = {steps}: expected a multiple of {CHUNK_STEPS}")
+        self.lanes, self.steps = int(lanes), int(steps)
+        self._chunks = {"states": state_lanes, "variational": variational_lanes}
+
+    def evaluate(self, kind: str, states, forcings) -> list:
+        """The map ``kind`` (``"states"`` or ``"variational"``) over one period ``2 pi /
+        p[0]`` of each forcing ``p`` of ``forcings`` (:func:`forced_rhs`), from the matching
+        state of ``states`` (phase zero), up to :attr:`lanes` of each: a list of end states,
+        or with ``"variational"`` of ``(end state, monodromy (12, 12))``."""
+        n = len(states)
+        if not 1 <= n <= self.lanes or len(forcings) != n:
+            raise ValueError(f"{n} states, {len(forcings)} forcings: 1 to {self.lanes} of each")
+        x = np.empty((self.lanes, 12))
+        p = np.empty((self.lanes, 13))
+        x[:n], p[:n] = states, forcings
+        x[n:], p[n:] = x[0], p[0]  # the spare lanes repeat the first: finite, unused
+        h = (2 * math.pi / p[:, 0] / self.steps)[:, None]
+        calls = self.steps // CHUNK_STEPS
+        run = _lane_calls(self._chunks[kind], calls, self.lanes)
+        if kind == "variational":
+            z = np.hstack([x, np.tile(np.eye(12).ravel(order="F"), (self.lanes, 1))])
+            z = np.asarray(run(z, p, h), dtype=float)
+            return [(z[i, :12].copy(), z[i, 12:].reshape(12, 12, order="F")) for i in range(n)]
+        z = np.asarray(run(x, p, h), dtype=float)
+        return [z[i].copy() for i in range(n)]
+
+
+def branch_lane_maps(
+    params: CabParams,
+    axis: str,
+    bump_stops: bool,
+    steps: int,
+    lanes: int,
+    *,
+    build: bool = True,
+) -> tuple[BranchLaneMaps | None, str | None]:
+    """``(maps, None)``: the :class:`BranchLaneMaps` of the cab on ``steps`` RK4 steps per
+    period for ``lanes`` forcings per call; ``(None, why)`` where the lane libraries cannot
+    be had (as :func:`lane_maps`). Compiled once per cab, axis, end stops and lane width,
+    and kept in the disk cache."""
+    chunks = _lane_chunks(params, axis, bool(bump_stops), int(lanes), False, bool(build), True)
+    if chunks[0] is None:
+        return None, chunks[1]
+    return BranchLaneMaps(*chunks, int(lanes), int(steps)), None
+
+
 #: The lane libraries loaded in this process, by cab, axis, end stops, lanes and exactness.
 _LANE_CHUNKS: dict[tuple, tuple] = {}
 
 
-def _lane_chunks(params, axis, bump_stops, lanes, exact, build):
+def _lane_chunks(params, axis, bump_stops, lanes, exact, build, lane_steps=False):
     """``(state lanes, variational lanes)`` or ``(None, why)``; a success is kept for the
-    process."""
-    key = (params, axis, bump_stops, lanes, exact)
+    process. ``lane_steps``: each lane its own step size ``h`` (``(lanes, 1)``), else one
+    for all."""
+    key = (params, axis, bump_stops, lanes, exact, lane_steps)
     with _PARAMETRIC_LOCK:
         chunks = _LANE_CHUNKS.get(key)
     if chunks is None:
-        chunks = _lane_chunks_built(params, axis, bump_stops, lanes, exact, build)
+        chunks = _lane_chunks_built(params, axis, bump_stops, lanes, exact, build, lane_steps)
         if chunks[0] is not None:
             with _PARAMETRIC_LOCK:
                 chunks = _LANE_CHUNKS.setdefault(key, chunks)
     return chunks
 
 
-def _lane_chunks_built(params, axis, bump_stops, lanes, exact, build):
+def _lane_chunks_built(params, axis, bump_stops, lanes, exact, build, lane_steps):
     built = []
     for step in (state_step(params, axis, bump_stops), variational_step(params, axis, bump_stops)):
+        suffix = ("_exact" if exact else "") + ("_steps" if lane_steps else "")
         function, why = compiled_lanes(
             step,
             CHUNK_STEPS,
             lanes,
             {0: 0, 1: 1},
-            shared=(3,),
+            shared=() if lane_steps else (3,),
             exact=exact,
-            name=f"{step.name()}_lanes{lanes}" + ("_exact" if exact else ""),
+            name=f"{step.name()}_lanes{lanes}{suffix}",
             build=build,
         )
         if function is None:

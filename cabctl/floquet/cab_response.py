@@ -11,6 +11,7 @@ its closed-loop verdict (:mod:`cabctl.floquet.closed_loop_response`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -27,6 +28,7 @@ from cabctl.floquet.cab_chart import draw_marks, mode_marks
 from cabctl.floquet.cab_period_map import (
     CHUNK_STEPS,
     RESPONSE_ROWS,
+    branch_lane_maps,
     forcing_parameters,
     output_chunk,
     run_outputs,
@@ -50,7 +52,9 @@ from cabctl.floquet.continuation import (
     plot_branch,
     trace_branch,
 )
+from cabctl.floquet.lockstep import Lockstep, run_in_lockstep
 from cabctl.sim.engine import as_law
+from cabctl.sim.lanes import lane_width
 from cabctl.sim.settings import RunSettings
 from cabctl.sim.simulation import simulate
 from controllers import Passive
@@ -65,6 +69,7 @@ __all__ = [
     "FrequencyResponse",
     "branch_plan",
     "frequency_response",
+    "frequency_responses",
     "stepped_sine_response",
 ]
 
@@ -477,23 +482,153 @@ def frequency_response(
     if on_plan is not None:
         on_plan(branch_plan((f0, f1)))
     sine = Sine(amplitude_m=amplitude, frequency_hz=f0, pattern=pattern, axis=axis)
-    # the same steps all along, so the map is smooth in w: the lowest frequency's, each at
-    # most CONTINUATION_STEP_S long
-    low = min(f0, f1)
-    steps = CHUNK_STEPS * max(4, math.ceil(1.0 / low / CONTINUATION_STEP_S / CHUNK_STEPS))
-    P = _CabBranchMap(params, sine, k, steps, bool(bump_stops))
+    P = _CabBranchMap(params, sine, k, _branch_steps(f0, f1), bool(bump_stops))
     search = _Starts(params, sine, k, bool(bump_stops), P, (f0, f1))
-    branch = search.trace(f0, ds, switch, progress)
-    marks = mode_marks(params, k)
+    return _response(params, sine, k, search.trace(f0, ds, switch, progress))
+
+
+def _branch_steps(f0: float, f1: float) -> int:
+    """RK4 steps per period along a frequency response over ``(f0, f1)`` [Hz]: the same
+    all along, so the map is smooth in w -- the lowest frequency's, each at most
+    :data:`CONTINUATION_STEP_S` long."""
+    low = min(f0, f1)
+    return CHUNK_STEPS * max(4, math.ceil(1.0 / low / CONTINUATION_STEP_S / CHUNK_STEPS))
+
+
+def _response(params, sine: Sine, k, branch: Branch) -> FrequencyResponse:
     return FrequencyResponse(
         branch=branch,
-        pattern=pattern,
-        axis=axis,
-        amplitude_m=amplitude,
+        pattern=sine.pattern,
+        axis=sine.axis,
+        amplitude_m=sine.amplitude_m,
         damping=k,
-        marks_hz=marks,
+        marks_hz=mode_marks(params, k),
         cab=params.name,
     )
+
+
+def frequency_responses(
+    params: CabParams,
+    pattern: str,
+    amplitudes_m,
+    f_span_hz,
+    damping=None,
+    *,
+    axis: str = "z",
+    ds: float = 0.02,
+    bump_stops: bool = True,
+    switch: bool = True,
+    lanes: bool = True,
+) -> tuple[FrequencyResponse, ...]:
+    """:func:`frequency_response` at each of ``amplitudes_m`` [m] (same cab, pattern,
+    axis, span and damping), the continuations traced side by side in the processor's
+    vector lanes: each runs as :func:`frequency_response` does, in its own thread, and the
+    period maps they ask for are evaluated together (:mod:`cabctl.floquet.lockstep`), up
+    to :func:`~cabctl.sim.lanes.lane_width` per call, each lane at its own frequency
+    (:class:`~cabctl.floquet.cab_period_map.BranchLaneMaps`). Each response is the one
+    :func:`frequency_response` gives, to the vector math library's rounding (about 1e-15
+    relative a step; where the continuation's decisions -- a step's acceptance, a branch
+    test's sign -- sit on such a margin, a point can differ). ``lanes=False``, or where no
+    lane library can be had (one lane, no C compiler, a failed build): one
+    :func:`frequency_response` after another.
+
+    Returns
+    -------
+    tuple of FrequencyResponse
+        In the order of ``amplitudes_m``.
+    """
+    amplitudes = np.atleast_1d(np.asarray(amplitudes_m, dtype=float))
+    if amplitudes.ndim != 1 or amplitudes.size == 0:
+        raise ParameterError(
+            f"amplitudes_m = {amplitudes_m!r} [m]: expected one amplitude or a list of them"
+        )
+    cases = [_check_sine_case(pattern, axis, a) for a in amplitudes]
+    f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
+    ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
+    k = resolve_damping(params, damping)
+    width = lane_width() if lanes else 1
+    steps = _branch_steps(f0, f1)
+    maps = None
+    if width > 1 and len(cases) > 1:
+        maps, _ = branch_lane_maps(params, cases[0][1], bool(bump_stops), steps, width)
+    if maps is None:
+        return tuple(
+            frequency_response(
+                params,
+                pattern,
+                a,
+                (f0, f1),
+                k,
+                axis=axis,
+                ds=ds,
+                bump_stops=bump_stops,
+                switch=switch,
+            )
+            for a in amplitudes
+        )
+    sines = [
+        Sine(amplitude_m=a, frequency_hz=f0, pattern=pattern_, axis=axis_)
+        for pattern_, axis_, a in cases
+    ]
+    scalar = [_CabBranchMap(params, sine, k, steps, bool(bump_stops)) for sine in sines]
+    lockstep = Lockstep(functools.partial(_evaluate_branch_maps, maps), len(sines))
+    searches = [
+        functools.partial(
+            _Starts(
+                params, sine, k, bool(bump_stops), _LockstepBranchMap(P, lockstep), (f0, f1)
+            ).trace,
+            f0,
+            ds,
+            switch,
+            False,
+        )
+        for sine, P in zip(sines, scalar, strict=True)
+    ]
+    branches = run_in_lockstep(searches, lockstep)
+    return tuple(_response(params, s, k, b) for s, b in zip(sines, branches, strict=True))
+
+
+class _LockstepBranchMap:
+    """A :class:`_CabBranchMap` whose period maps are asked of a
+    :class:`~cabctl.floquet.lockstep.Lockstep` (:func:`frequency_responses`)."""
+
+    def __init__(self, scalar: _CabBranchMap, lockstep: Lockstep):
+        self.scalar, self.lockstep = scalar, lockstep
+        self.n, self.steps = scalar.n, scalar.steps
+
+    def __call__(self, x0, w):
+        return self.lockstep.ask(("map", self.scalar, np.asarray(x0, dtype=float), float(w)))
+
+    def amplitude(self, x0, w):
+        return self.lockstep.ask(("amplitude", self.scalar, np.asarray(x0, dtype=float), float(w)))
+
+
+def _evaluate_branch_maps(maps, requests) -> list:
+    """The answers to :class:`_LockstepBranchMap` requests: the period maps with their
+    monodromy and ``dx(T)/dw`` (as :meth:`_CabBranchMap.__call__`: a one-sided difference
+    on the state map) in lanes, :attr:`~BranchLaneMaps.lanes` at a time -- a map asked for
+    alone by the one-run map, which costs half a call of the lanes on this kind of
+    processor; amplitudes one by one."""
+    answers: list = [None] * len(requests)
+    wanted = [i for i, r in enumerate(requests) if r[0] == "map"]
+    if len(wanted) == 1:
+        (i,) = wanted
+        answers[i] = requests[i][1](requests[i][2], requests[i][3])
+        wanted = []
+    for a in range(0, len(wanted), maps.lanes):
+        group = wanted[a : a + maps.lanes]
+        xs = [requests[i][2] for i in group]
+        ps = [requests[i][1]._p(requests[i][3]) for i in group]
+        dws = [1e-7 * requests[i][3] for i in group]
+        shifted = [requests[i][1]._p(requests[i][3] + dw) for i, dw in zip(group, dws, strict=True)]
+        variational = maps.evaluate("variational", xs, ps)
+        moved = maps.evaluate("states", xs, shifted)
+        for i, (xT, M), xd, dw in zip(group, variational, moved, dws, strict=True):
+            answers[i] = (xT, M, (xd - xT) / dw)
+    for i, (kind, scalar, x0, w) in enumerate(requests):
+        if kind == "amplitude":
+            answers[i] = scalar.amplitude(x0, w)
+    return answers
 
 
 def _closed_loop_response(

@@ -1,0 +1,110 @@
+"""Several searches in lock-step: each runs as written, in its own thread, and the
+evaluations they ask for are made together, once every search still running has asked.
+
+A continuation (or any search) is a loop whose every step waits for one expensive
+evaluation -- a period map -- and whose next request depends on the last answer, so one
+search cannot fill the processor's vector lanes. Several independent ones can:
+:class:`Lockstep` runs each search's unchanged code in a thread of its own; a search asks
+through :meth:`Lockstep.ask`, which blocks; when every live search is waiting, the
+thread that asked last evaluates all the pending requests in one call of ``evaluate``
+(vector lanes) and wakes the others. ``evaluate`` runs in one thread at a time, and
+each search sees the answers to its own requests in its own order, so the results do not
+depend on how the threads are scheduled (between requests the searches run as threads
+do: each on its own objects).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+
+__all__ = ["Lockstep", "run_in_lockstep"]
+
+
+class _Request:
+    __slots__ = ("answer", "done", "error", "payload")
+
+    def __init__(self, payload):
+        self.payload, self.done, self.answer, self.error = payload, False, None, None
+
+
+class Lockstep:
+    """The meeting point of ``live`` searches (module docstring).
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(payloads) -> answers``: the answers to a list of requests, in order.
+    live : int
+        Searches taking part; each calls :meth:`leave` when it ends.
+    """
+
+    def __init__(self, evaluate: Callable[[list], Sequence], live: int):
+        self._evaluate, self._live = evaluate, int(live)
+        self._pending: list[_Request] = []
+        self._turn = threading.Condition()
+        self.batches: list[int] = []  # requests per evaluation, in order
+
+    def ask(self, payload):
+        """The answer to ``payload``, once every live search has asked (blocks)."""
+        request = _Request(payload)
+        with self._turn:
+            self._pending.append(request)
+            while not request.done:
+                if len(self._pending) >= self._live:
+                    self._run()
+                else:
+                    self._turn.wait()
+        if request.error is not None:
+            raise request.error
+        return request.answer
+
+    def leave(self) -> None:
+        """A search has ended: the others no longer wait for it."""
+        with self._turn:
+            self._live -= 1
+            if self._pending and len(self._pending) >= self._live:
+                self._run()
+
+    def _run(self) -> None:
+        """Evaluate every pending request (the caller holds the lock) and wake their
+        searches; an error of ``evaluate`` is raised in each of them."""
+        batch, self._pending = self._pending, []
+        self.batches.append(len(batch))
+        try:
+            answers = list(self._evaluate([r.payload for r in batch]))
+            if len(answers) != len(batch):
+                raise RuntimeError(f"{len(answers)} answers to {len(batch)} requests")
+        except BaseException as exc:  # handed to every search that asked
+            for r in batch:
+                r.error, r.done = exc, True
+        else:
+            for r, answer in zip(batch, answers, strict=True):
+                r.answer, r.done = answer, True
+        self._turn.notify_all()
+
+
+def run_in_lockstep(searches: Sequence[Callable[[], object]], lockstep: Lockstep) -> list:
+    """Run each of ``searches`` (callables of no argument that ask ``lockstep``) in its own
+    thread; their results in order. The first search's error, if any, is raised once all
+    have ended."""
+    results: list = [None] * len(searches)
+    errors: list = [None] * len(searches)
+
+    def run(i: int) -> None:
+        try:
+            results[i] = searches[i]()
+        except BaseException as exc:  # re-raised in the caller below
+            errors[i] = exc
+        finally:
+            lockstep.leave()
+
+    threads = [threading.Thread(target=run, args=(i,), daemon=True) for i in range(len(searches))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for error in errors:
+        if error is not None:
+            raise error
+    return results
