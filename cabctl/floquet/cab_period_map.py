@@ -363,22 +363,31 @@ class LaneMaps:
         (up to :attr:`lanes` of them, 12 each, phase zero) under the matching
         ``forcings`` (``p`` of :func:`forced_rhs`): a list of end states, or with
         ``"variational"`` of ``(end state, monodromy (12, 12))``."""
-        n = len(states)
-        if not 1 <= n <= self.lanes or len(forcings) != n:
-            raise ValueError(f"{n} states, {len(forcings)} forcings: 1 to {self.lanes} of each")
-        x = np.empty((self.lanes, 12))
-        p = np.empty((self.lanes, 13))
-        x[:n], p[:n] = states, forcings
-        x[n:], p[n:] = x[0], p[0]  # the spare lanes repeat the first: finite, unused
         calls = self._calls[kind]
         h = self.period / (calls * CHUNK_STEPS)
-        chunk = self._chunks[kind]
-        if kind == "variational":
-            z = np.hstack([x, np.tile(np.eye(12).ravel(order="F"), (self.lanes, 1))])
-            z = np.asarray(_lane_calls(chunk, calls, self.lanes)(z, p, h), dtype=float)
-            return [(z[i, :12].copy(), z[i, 12:].reshape(12, 12, order="F")) for i in range(n)]
-        z = np.asarray(_lane_calls(chunk, calls, self.lanes)(x, p, h), dtype=float)
-        return [z[i].copy() for i in range(n)]
+        return _lane_evaluate(
+            self._chunks[kind], calls, self.lanes, kind, states, forcings, lambda p: h
+        )
+
+
+def _lane_evaluate(chunk, calls: int, lanes: int, kind: str, states, forcings, step) -> list:
+    """:meth:`LaneMaps.evaluate` and :meth:`BranchLaneMaps.evaluate` on the lane chunk
+    ``chunk``, ``calls`` calls a period, the step size ``step(p)`` of the padded forcings
+    ``p (lanes, 13)`` (a number, or a column of one per lane)."""
+    n = len(states)
+    if not 1 <= n <= lanes or len(forcings) != n:
+        raise ValueError(f"{n} states, {len(forcings)} forcings: 1 to {lanes} of each")
+    x = np.empty((lanes, 12))
+    p = np.empty((lanes, 13))
+    x[:n], p[:n] = states, forcings
+    x[n:], p[n:] = x[0], p[0]  # the spare lanes repeat the first: finite, unused
+    run = _lane_calls(chunk, calls, lanes)
+    if kind == "variational":
+        z = np.hstack([x, np.tile(np.eye(12).ravel(order="F"), (lanes, 1))])
+        z = np.asarray(run(z, p, step(p)), dtype=float)
+        return [(z[i, :12].copy(), z[i, 12:].reshape(12, 12, order="F")) for i in range(n)]
+    z = np.asarray(run(x, p, step(p)), dtype=float)
+    return [z[i].copy() for i in range(n)]
 
 
 @functools.lru_cache(maxsize=256)
@@ -445,22 +454,12 @@ class BranchLaneMaps:
         p[0]`` of each forcing ``p`` of ``forcings`` (:func:`forced_rhs`), from the matching
         state of ``states`` (phase zero), up to :attr:`lanes` of each: a list of end states,
         or with ``"variational"`` of ``(end state, monodromy (12, 12))``."""
-        n = len(states)
-        if not 1 <= n <= self.lanes or len(forcings) != n:
-            raise ValueError(f"{n} states, {len(forcings)} forcings: 1 to {self.lanes} of each")
-        x = np.empty((self.lanes, 12))
-        p = np.empty((self.lanes, 13))
-        x[:n], p[:n] = states, forcings
-        x[n:], p[n:] = x[0], p[0]  # the spare lanes repeat the first: finite, unused
-        h = (2 * math.pi / p[:, 0] / self.steps)[:, None]
+
+        def step(p):  # each lane its forcing's period over the same steps
+            return (2 * math.pi / p[:, 0] / self.steps)[:, None]
+
         calls = self.steps // CHUNK_STEPS
-        run = _lane_calls(self._chunks[kind], calls, self.lanes)
-        if kind == "variational":
-            z = np.hstack([x, np.tile(np.eye(12).ravel(order="F"), (self.lanes, 1))])
-            z = np.asarray(run(z, p, h), dtype=float)
-            return [(z[i, :12].copy(), z[i, 12:].reshape(12, 12, order="F")) for i in range(n)]
-        z = np.asarray(run(x, p, h), dtype=float)
-        return [z[i].copy() for i in range(n)]
+        return _lane_evaluate(self._chunks[kind], calls, self.lanes, kind, states, forcings, step)
 
 
 def branch_lane_maps(

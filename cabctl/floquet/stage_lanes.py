@@ -40,11 +40,10 @@ import casadi as ca
 
 from cabctl.sim.codegen import c_compiler, external_interface
 from cabctl.sim.lanes import (
-    _READ,
     _SELECTIONS,
-    _WRITE,
     GCC_SCHEDULING,
     VECTOR_MATH,
+    lane_body,
     lane_flags,
     lane_width,
 )
@@ -147,15 +146,7 @@ def stage_lanes_source(rhs: ca.Function, n: int, name: str, exact: bool = False)
     source = source.replace(scalar, re.sub(r"\b(sin|cos)\(", r"__builtin_\1(", scalar))
     body = _body(source, 1)
     lanes = (True, True, False)  # x and t per stage, p shared
-
-    def read(match):
-        i, j = int(match.group(1)), int(match.group(2))
-        return f"A{i}[{j}*{STAGES}+l]" if lanes[i] else f"A{i}[{j}]"
-
-    body = _READ.sub(read, body)
-    body = _WRITE.sub(lambda m: f"J[{m.group(2)}*{STAGES}+l]=", body)
-    if re.search(r"\b(arg|res|w|iw)\[", body):
-        raise ValueError(f"{jacobian.name()}: its generated code reads more than its inputs")
+    body = lane_body(body, STAGES, lanes, lambda o, j: f"J[{j}*{STAGES}+l]", jacobian.name())
     nnz = len(nonzeros)
     lines = [source]
     if not exact:

@@ -48,6 +48,7 @@ __all__ = [
     "GCC_SCHEDULING",
     "LANE_WIDTHS",
     "compiled_lanes",
+    "lane_body",
     "lane_flags",
     "lane_width",
     "lanes_source",
@@ -147,6 +148,24 @@ def _split(source: str) -> tuple[str, str]:
     return source[:start], source[open_at:close_at]
 
 
+def lane_body(body: str, lanes: int, in_lanes, write, name: str) -> str:
+    """The statements ``body`` of a generated SX function (:func:`_split`) as the body of a
+    loop over lanes ``l``: element ``j`` of input ``i`` read as ``A<i>[j * lanes + l]``
+    where ``in_lanes[i]`` (struct-of-arrays), else ``A<i>[j]``; element ``j`` of output
+    ``o`` written as ``write(o, j)``. Raises ``ValueError`` (naming the function ``name``)
+    where the code reads anything else."""
+
+    def read(match):
+        i, j = int(match.group(1)), int(match.group(2))
+        return f"A{i}[{j}*{lanes}+l]" if in_lanes[i] else f"A{i}[{j}]"
+
+    body = _READ.sub(read, body)
+    body = _WRITE.sub(lambda m: write(int(m.group(1)), int(m.group(2))) + "=", body)
+    if re.search(r"\b(arg|res|w|iw)\[", body):
+        raise ValueError(f"{name}: its generated code reads more than its inputs")
+    return body
+
+
 def lanes_source(
     step: ca.Function,
     n: int,
@@ -195,15 +214,7 @@ def lanes_source(
         if i in shared or i in per_step:
             raise ValueError(f"input {i} ({step.name_in(i)}) is carried: per lane, not per step")
     lane = [i not in shared for i in range(n_in)]
-
-    def read(match):
-        i, j = int(match.group(1)), int(match.group(2))
-        return f"A{i}[{j}*{lanes}+l]" if lane[i] else f"A{i}[{j}]"
-
-    body = _READ.sub(read, body)
-    body = _WRITE.sub(lambda m: f"R{m.group(1)}[{m.group(2)}*{lanes}+l]=", body)
-    if re.search(r"\b(arg|res|w|iw)\[", body):
-        raise ValueError(f"{step.name()}: its generated code reads more than its inputs")
+    body = lane_body(body, lanes, lane, lambda o, j: f"R{o}[{j}*{lanes}+l]", step.name())
     by_out = {j: i for i, j in carried.items()}
     offsets, size = {}, 0  # where each carried output's current and next values live
     for j in sorted(by_out):
