@@ -40,12 +40,12 @@ import casadi as ca
 
 from cabctl.sim.codegen import c_compiler, external_interface
 from cabctl.sim.lanes import (
-    _SELECTIONS,
     GCC_SCHEDULING,
-    VECTOR_MATH,
     lane_body,
     lane_flags,
     lane_width,
+    vector_math_declarations,
+    without_blocking_calls,
 )
 from cabctl.sim.library_cache import cache_dir, load_library
 
@@ -140,21 +140,14 @@ def stage_lanes_source(rhs: ca.Function, n: int, name: str, exact: bool = False)
     column by column; ``exact``: the scalar math library in the lanes."""
     stages, jacobian, nonzeros = stage_functions(rhs, name)
     source = _generated_unit([stages, jacobian])
-    for call, selected in _SELECTIONS.items():  # calls of libm that block the vectorizer
-        source = source.replace(call, selected)
+    source = without_blocking_calls(source)
     scalar = _body(source, 0)  # the state's step: sin and cos of one angle as one sincos
     source = source.replace(scalar, re.sub(r"\b(sin|cos)\(", r"__builtin_\1(", scalar))
     body = _body(source, 1)
     lanes = (True, True, False)  # x and t per stage, p shared
     body = lane_body(body, STAGES, lanes, lambda o, j: f"J[{j}*{STAGES}+l]", jacobian.name())
     nnz = len(nonzeros)
-    lines = [source]
-    if not exact:
-        for f in VECTOR_MATH:
-            lines += [
-                "#pragma omp declare simd notinbranch",
-                f"extern double {f}(double) __attribute__((const));",
-            ]
+    lines = [source, *vector_math_declarations(exact)]
     lines += [
         "",
         f"/* {name}: {n} variational RK4 steps, the Jacobians in {STAGES} lanes"

@@ -52,6 +52,8 @@ __all__ = [
     "lane_flags",
     "lane_width",
     "lanes_source",
+    "vector_math_declarations",
+    "without_blocking_calls",
 ]
 
 #: Lane widths of doubles by the instruction set ``-march=native`` enables: the compiler's
@@ -148,6 +150,28 @@ def _split(source: str) -> tuple[str, str]:
     return source[:start], source[open_at:close_at]
 
 
+def without_blocking_calls(source: str) -> str:
+    """Generated C ``source`` with CasADi's helpers' ``fmax``/``fmin`` calls, which block
+    the vectorizer, as selections with their IEEE results (:data:`_SELECTIONS`)."""
+    for call, selected in _SELECTIONS.items():
+        source = source.replace(call, selected)
+    return source
+
+
+def vector_math_declarations(exact: bool = False) -> list[str]:
+    """The C lines declaring :data:`VECTOR_MATH`'s vector forms (libmvec) to the
+    vectorizer; none with ``exact`` (the scalar math library in the lanes)."""
+    if exact:
+        return []
+    lines = []
+    for f in VECTOR_MATH:
+        lines += [
+            "#pragma omp declare simd notinbranch",
+            f"extern double {f}(double) __attribute__((const));",
+        ]
+    return lines
+
+
 def lane_body(body: str, lanes: int, in_lanes, write, name: str) -> str:
     """The statements ``body`` of a generated SX function (:func:`_split`) as the body of a
     loop over lanes ``l``: element ``j`` of input ``i`` read as ``A<i>[j * lanes + l]``
@@ -207,8 +231,7 @@ def lanes_source(
     """
     name = name or f"{step.name()}_lanes{lanes}"
     prologue, body = _split(_generated(step))
-    for call, selected in _SELECTIONS.items():  # calls of libm that block the vectorizer
-        prologue = prologue.replace(call, selected)
+    prologue = without_blocking_calls(prologue)
     n_in, n_out = step.n_in(), step.n_out()
     for i in carried:
         if i in shared or i in per_step:
@@ -220,13 +243,7 @@ def lanes_source(
     for j in sorted(by_out):
         offsets[j] = size
         size += 2 * step.nnz_out(j) * lanes
-    lines = [prologue]
-    if not exact:
-        for f in VECTOR_MATH:
-            lines += [
-                "#pragma omp declare simd notinbranch",
-                f"extern double {f}(double) __attribute__((const));",
-            ]
+    lines = [prologue, *vector_math_declarations(exact)]
     lines += [
         "",
         f"/* {name}: {step.name()} repeated {n} times in {lanes} lanes (cabctl.sim.lanes) */",
