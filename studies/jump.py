@@ -5,8 +5,9 @@ end stops.
 Four cabs under the same frame heave at k_min (soft dampers, where the resonance is
 sharpest): the default cab's air bellows with and without its end stops, and the same cab
 on linear springs of the bellows' rate at the design load, with and without the stops.
-For each: the branch of periodic responses over frequency (continued through its folds:
-``cabctl.floquet.frequency_response``, main branch only) and a simulated stepped sine up
+For each: the branch of periodic responses over frequency at each amplitude (continued
+through its folds: ``cabctl.floquet.frequency_responses``, the amplitudes side by side,
+main branch only) and a simulated stepped sine up
 from rest and back down (``cabctl.floquet.stepped_sine_response``), the rig's view; a cab
 without stops whose stroke passes the mount's travel (four clearances) cannot be run on
 the rig, and the summary says so.
@@ -15,7 +16,8 @@ Writes ``jump_branches.png`` (the cab's heave amplitude and the largest mount st
 against frequency, every cab and amplitude, the free stroke marked),
 ``jump_stepped_sine.png`` (the stepped sines' heave at the largest amplitude) and
 ``jump.json`` (per case: folds, the largest heave and stroke, the frequencies where the
-stepped sine's heave jumped, up and down, and where the two sweeps disagree).
+stepped sine's heave jumped, up and down, and where the two sweeps disagree; the time of
+the cab's continuations at every amplitude).
 
 Run: ``python studies/jump.py [--out DIR] [--quick]``.
 """
@@ -35,7 +37,7 @@ from cabctl import CabParams
 from cabctl.core.errors import SimulationError
 from cabctl.core.plotting import run_style
 from cabctl.core.signals import MOUNT_NAMES
-from cabctl.floquet import RESPONSE_ROWS, frequency_response, stepped_sine_response
+from cabctl.floquet import RESPONSE_ROWS, frequency_responses, stepped_sine_response
 from cabctl.floquet.continuation import plot_branch
 
 #: Change of the cab's heave amplitude between neighbouring steps that counts as a jump
@@ -106,16 +108,18 @@ def main(argv=None) -> dict:
         amplitudes, span, steps = (0.01, 0.035), (0.9, 1.8), np.arange(0.9, 1.8001, 0.02)
     clearance = min(m.bump_stop.clearance for m in params.mounts)
     results: dict[str, dict] = {}
-    responses, rigs = {}, {}
-    for amplitude in amplitudes:
+    responses, rigs, families = {}, {}, {}
+    for name, (cab, stops) in cabs(params).items():  # each cab's amplitudes side by side
+        t0 = time.perf_counter()
+        family = frequency_responses(
+            cab, "heave", amplitudes, span, "soft", bump_stops=stops, switch=False
+        )
+        families[name] = (family, time.perf_counter() - t0)
+    for index, amplitude in enumerate(amplitudes):
         for name, (cab, stops) in cabs(params).items():
             key = f"{name}, {1e3 * amplitude:g} mm"
-            t0 = time.perf_counter()
-            fr = frequency_response(
-                cab, "heave", amplitude, span, "soft", bump_stops=stops, switch=False
-            )
-            seconds = time.perf_counter() - t0
-            responses[key] = fr
+            family, seconds = families[name]
+            fr = responses[key] = family[index]
             case = {
                 "cab": name,
                 "end_stops": stops,
@@ -126,7 +130,7 @@ def main(argv=None) -> dict:
                 "unstable_points": int((~fr.branch.stable).sum()),
                 "points": int(fr.branch.omega.size),
                 "branch_end": fr.branch.end,
-                "continuation_s": seconds,
+                "continuations_s": seconds,  # the cab's every amplitude, side by side
             }
             if amplitude == max(amplitudes):
                 t0 = time.perf_counter()

@@ -282,11 +282,27 @@ def test_stability_and_frequency_response_commands(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     assert "folds (jumps) [Hz]" in res.stdout and (out / "frequency_response.json").exists()
+    out = tmp_path / "family"
+    res = run(
+        "frequency-response", "--f-span", "1.5:1.6", "--amplitude", "0.005,0.01", "--damping",
+        "soft", "--main-only", "--out", str(out),
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "5 mm: 1 branch(es)" in res.stdout and "10 mm: 1 branch(es)" in res.stdout
+    doc = _json.loads((out / "frequency_response.json").read_text())
+    assert doc["amplitudes_m"] == [0.005, 0.01] and len(doc["responses"]) == 2
+    assert (out / "frequency_response.png").exists()
     for args, message in (
         (("stability", "--f-span", "3:1"), "--f-span = '3:1' [Hz]: expected 0 < LOW < HIGH"),
         (("stability", "--grid", "40"), "--grid = '40': expected NFxNA"),
         (("stability", "--damping", "firm"), "--damping = 'firm': expected soft, hard"),
         (("frequency-response", "--amplitude", "-1"), "--amplitude = -1.0 [m]: must be between"),
+        (("frequency-response", "--amplitude", "0.01,2"), "--amplitude = 2.0 [m]: must be"),
+        (("frequency-response", "--amplitude", "0.01,x"), "argument --amplitude: '0.01,x': "),
+        (
+            ("frequency-response", "--amplitude", "0.01,0.02", "--law", "skyhook"),
+            "--amplitude 0.01,0.02 with --law: a closed-loop response takes one amplitude",
+        ),
     ):
         res = run(*args)
         assert res.returncode == 2 and res.stderr.startswith(f"error: {message}"), res.stderr

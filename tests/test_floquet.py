@@ -994,6 +994,61 @@ def test_frequency_response_reports_the_span_covered_to_a_progress_callback():
     assert len(calls) > 2  # after each continuation step
 
 
+@pytest.mark.parametrize("lanes", [True, False])
+def test_frequency_responses_report_the_spans_covered_and_their_plan_before_work(lanes):
+    """Two amplitudes side by side (or one after the other): the plan of both main
+    branches comes before any work (an on_plan that raises stops everything, nothing
+    traced), and the progress is the two continuations' shares of the span summed (100
+    each, no branch point switched to), never going back."""
+    from cabctl.floquet import FrequencyResponses, frequency_responses
+
+    class RefusedError(Exception):
+        pass
+
+    plans = []
+
+    def refuse(plan):
+        plans.append(plan)
+        raise RefusedError
+
+    calls, record = _recorder()
+    with pytest.raises(RefusedError):
+        frequency_responses(
+            CAB, "heave", [0.005, 0.01], (1.5, 1.6), on_plan=refuse, progress=record
+        )
+    assert calls == [] and plans[0].what == "frequency responses"
+    one = frequency_responses(CAB, "heave", [0.005], (1.5, 1.6), on_plan=plans.append)
+    assert plans[0].count == 2 * plans[1].count
+    assert plans[0].seconds == pytest.approx(2 * plans[1].seconds)
+    both = frequency_responses(
+        CAB, "heave", [0.005, 0.01], (1.5, 1.6), "soft", switch=False, lanes=lanes, progress=record
+    )
+    _check_progress_calls(calls, total=200)
+    assert len(calls) > 4  # after each continuation step of either
+    assert isinstance(both, FrequencyResponses) and len(both) == 2 and len(one) == 1
+    np.testing.assert_array_equal(both.amplitudes_m, [0.005, 0.01])
+    assert [r.amplitude_m for r in both] == [0.005, 0.01] and both[1] is both.responses[1]
+
+
+def test_frequency_responses_summary_and_figure_hold_every_amplitude():
+    """The document lists what the responses share and each response's own document; the
+    figure has a line of each amplitude in its legend, labelled axes with units."""
+    from cabctl.floquet import frequency_responses
+
+    family = frequency_responses(CAB, "heave", [0.005, 0.01], (1.5, 1.6), "soft", switch=False)
+    doc = family.to_dict()
+    assert doc["amplitudes_m"] == [0.005, 0.01] and doc["pattern"] == "heave"
+    assert [r["amplitude_m"] for r in doc["responses"]] == [0.005, 0.01]
+    assert doc["responses"][1] == family[1].to_dict()
+    top, bottom = family.plot().axes
+    assert [t.get_text() for t in top.get_legend().get_texts()] == ["5 mm", "10 mm"]
+    assert "[m/s²]" in top.get_ylabel() and "[mm]" in bottom.get_ylabel()
+    assert "[Hz]" in bottom.get_xlabel()
+    seat = family[1].largest_seat_acceleration_m_s2()
+    axes = [family[1].response(f"seat_acceleration_{a}") for a in "xyz"]
+    np.testing.assert_array_equal(seat, np.max(axes, axis=0))
+
+
 @pytest.mark.slow
 def test_branch_lane_maps_are_the_one_run_maps_each_lane_at_its_own_frequency():
     """Three forcings at 1.1, 1.3 and 1.7 Hz on the same steps per period, so three step

@@ -10,6 +10,7 @@ from cabctl.core import progress as progress_module
 from cabctl.core.errors import ParameterError
 from cabctl.core.progress import (
     Progress,
+    ProgressParts,
     enable_notices,
     notice,
     notices_enabled,
@@ -135,3 +136,29 @@ def test_progress_line_fits_the_terminal_width():
     assert f"[{'#' * 12}{'.' * 18}]" in wide
     assert len(narrow) <= 59 and "[" in narrow  # the bar shortened, then the text cut
     assert bar.line(80).endswith("left") and len(bar.line(80)) <= 79
+
+
+def test_progress_parts_report_the_sum_of_every_part_from_any_thread():
+    """Each part's last (done, total) counts; the sum goes to the reporter, once per
+    change; parts reported from many threads at once lose nothing."""
+    import threading
+
+    calls = []
+    bar = progress_for(lambda done, total: calls.append((done, total)), 300)
+    parts = ProgressParts(bar, 3, 100)
+    parts.part(1)(40, 100)
+    parts.part(0)(10, 100)
+    parts.part(1)(100, 200)  # a part found more to do
+    assert calls == [(40, 300), (50, 300), (110, 400)]
+    many = ProgressParts(progress_for(None, 0), 8, 1000)
+
+    def count(i):
+        for done in range(1, 1001):
+            many.part(i)(done, 1000)
+
+    threads = [threading.Thread(target=count, args=(i,)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert many.reporter.done == 8000 and many.reporter.total == 8000

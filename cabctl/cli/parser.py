@@ -57,6 +57,18 @@ _OPTION_RANGES = {
 }
 
 
+def _amplitudes(text: str) -> tuple[float, ...]:
+    """``--amplitude``'s value: one number or several apart by commas [m] (their ranges are
+    :func:`check_options`')."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected an amplitude [m] or several apart by commas, e.g. 0.01,0.02"
+        ) from None
+    return values
+
+
 def check_options(args) -> None:
     """Reject numeric options outside :data:`_OPTION_RANGES` (zero and negative values
     too) with the option, the range and why."""
@@ -65,12 +77,13 @@ def check_options(args) -> None:
         value = getattr(args, attr, None)
         if value is None:
             continue
-        number = check_number(option, value, unit)  # finite
-        if not low <= number <= high:
-            limits = Range(low, high, unit, reason)
-            raise UsageError(
-                f"{option} = {value!r} [{unit}]: must be {limits.describe()} ({reason})"
-            )
+        for one in value if isinstance(value, tuple) else (value,):  # a list: each of it
+            number = check_number(option, one, unit)  # finite
+            if not low <= number <= high:
+                limits = Range(low, high, unit, reason)
+                raise UsageError(
+                    f"{option} = {one!r} [{unit}]: must be {limits.describe()} ({reason})"
+                )
     if isinstance(getattr(args, "damping", None), float):
         check_number("--damping", args.damping, "N s/m", nonnegative=True, limits=RANGES["damping"])
     # --x0 values are checked by the library against the cab's limits (cabctl.cab.state_limits)
@@ -408,7 +421,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="branches of periodic responses over frequency, with folds (jumps)",
     )
     periodic(p)
-    p.add_argument("--amplitude", type=float, default=0.005, help="frame amplitude [m]")
+    p.add_argument(
+        "--amplitude",
+        type=_amplitudes,
+        default=(0.005,),
+        metavar="A[,A...]",
+        help="frame amplitude [m]; several apart by commas (e.g. 0.01,0.02,0.035): their "
+        "responses traced side by side, in one figure",
+    )
     p.add_argument("--f-span", default="0.2:2", metavar="LOW:HIGH", help="frequencies [Hz]")
     p.add_argument(
         "--main-only",

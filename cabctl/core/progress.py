@@ -38,6 +38,7 @@ from cabctl.core.validation import short_repr
 __all__ = [
     "Progress",
     "ProgressCallback",
+    "ProgressParts",
     "Reporter",
     "enable_notices",
     "notice",
@@ -271,6 +272,39 @@ def progress_for(
         f"progress = {short_repr(progress)}: expected True, False, a Progress or a callable "
         "progress(done, total)"
     )
+
+
+class ProgressParts:
+    """Several pieces of work, running side by side, reported as one: :meth:`part` ``i``
+    is a ``progress(done, total)`` callable for piece ``i``, and each call reports the sum
+    of every piece's last ``done`` over the sum of their last ``total`` to ``reporter``.
+    Safe to call from several threads.
+
+    Parameters
+    ----------
+    reporter : Reporter
+        Where the sum goes (:func:`progress_for`).
+    parts : int
+        The pieces [-].
+    total_each : int
+        Each piece's total until it says its own.
+    """
+
+    def __init__(self, reporter: Reporter, parts: int, total_each: int):
+        self.reporter = reporter
+        self._done = [0] * int(parts)
+        self._total = [max(int(total_each), 0)] * int(parts)
+        self._lock = threading.Lock()
+
+    def part(self, i: int) -> ProgressCallback:
+        """The ``progress(done, total)`` of piece ``i``."""
+
+        def report(done: int, total: int) -> None:
+            with self._lock:
+                self._done[i], self._total[i] = int(done), int(total)
+                self.reporter.update(sum(self._done), sum(self._total))
+
+        return report
 
 
 def enable_notices(enabled: bool = True) -> bool:

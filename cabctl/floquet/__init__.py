@@ -10,8 +10,9 @@ where it finds no orbit, a :class:`NoVerdictError` whose :class:`NoVerdict` says
 :mod:`cabctl.floquet.verdict`), :func:`stability_by_continuation`,
 :func:`stability_chart` (:mod:`cabctl.floquet.cab_chart`), :func:`frequency_response` (with
 the branches crossing it at its branch points; :func:`frequency_responses` at several
-amplitudes, traced side by side in vector lanes) and :func:`stepped_sine_response` (the rig's
-sweep, simulated; :mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
+amplitudes, traced side by side in vector lanes, a :class:`FrequencyResponses`) and
+:func:`stepped_sine_response` (the rig's sweep, simulated;
+:mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
 (:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`). In
 closed loop under a control law (``law=``): :func:`stability` and :func:`stability_chart`
 (:mod:`cabctl.floquet.closed_loop`) and :func:`frequency_response`, a stepped sine whose
@@ -30,6 +31,7 @@ _EXPORTS = {
     "NoVerdict": "cabctl.floquet.verdict",
     "NoVerdictError": "cabctl.core.errors",
     "FrequencyResponse": "cabctl.floquet.cab_response",
+    "FrequencyResponses": "cabctl.floquet.cab_response",
     "PeriodicOrbit": "cabctl.floquet.orbits",
     "Stability": "cabctl.floquet.cab_stability",
     "StabilityChart": "cabctl.floquet.cab_chart",

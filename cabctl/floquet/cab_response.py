@@ -19,7 +19,8 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import NoVerdictError, ParameterError
-from cabctl.core.plotting import new_figure
+from cabctl.core.plotting import new_figure, run_style
+from cabctl.core.progress import ProgressParts, progress_for
 from cabctl.core.signals import AXES, MOUNT_NAMES, MOUNT_PATTERNS, STATES
 from cabctl.core.validation import check_choice, check_number
 from cabctl.core.work import WorkPlan
@@ -67,6 +68,7 @@ __all__ = [
     "SECONDS_HZ_PER_POINT",
     "START_TRIES",
     "FrequencyResponse",
+    "FrequencyResponses",
     "branch_plan",
     "frequency_response",
     "frequency_responses",
@@ -230,6 +232,11 @@ class FrequencyResponse:
         """The largest mount's stroke amplitude along a branch [m]."""
         return np.max([self.response(f"stroke_{m}", branch) for m in MOUNT_NAMES], axis=0)
 
+    def largest_seat_acceleration_m_s2(self, branch: int = 0) -> np.ndarray:
+        """The seat's acceleration amplitude along a branch, the largest of its three axes
+        [m/s^2]."""
+        return np.max([self.response(f"seat_acceleration_{a}", branch) for a in AXES], axis=0)
+
     def _branch_dict(self, k: int) -> dict:
         b = self.branches[k]
         return {
@@ -375,6 +382,99 @@ class FrequencyResponse:
         return fig
 
 
+@dataclass(frozen=True, eq=False)
+class FrequencyResponses:
+    """The frequency responses of one cab at several amplitudes of one sine
+    (:func:`frequency_responses`): a sequence of :class:`FrequencyResponse`, in the order
+    of the amplitudes.
+
+    Attributes
+    ----------
+    responses : tuple of FrequencyResponse
+        One per amplitude, same cab, pattern, axis, span and damping.
+    """
+
+    responses: tuple[FrequencyResponse, ...]
+
+    def __len__(self) -> int:
+        return len(self.responses)
+
+    def __iter__(self):
+        return iter(self.responses)
+
+    def __getitem__(self, i):
+        return self.responses[i]
+
+    @property
+    def amplitudes_m(self) -> np.ndarray:
+        """The frame amplitudes [m]."""
+        return np.array([r.amplitude_m for r in self.responses])
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: what the responses share, then each one's
+        :meth:`FrequencyResponse.to_dict` under ``"responses"``."""
+        first = self.responses[0]
+        return {
+            "cab": first.cab,
+            "pattern": first.pattern,
+            "axis": first.axis,
+            "damping_n_s_m": first.damping.tolist(),
+            "amplitudes_m": self.amplitudes_m.tolist(),
+            "responses": [r.to_dict() for r in self.responses],
+        }
+
+    def plot(self):
+        """The seat's acceleration amplitude (the largest of its three axes) and the
+        largest stroke amplitude against frequency, one colour per amplitude: every branch,
+        the main one thicker, stable parts solid, unstable dashed, folds (diamonds: where a
+        stepped sine jumps) and branch points (circles) marked, mode frequencies dotted."""
+        from matplotlib.lines import Line2D
+
+        fig = new_figure(9.0, 7.0)
+        top, bottom = fig.subplots(2, 1, sharex=True)
+        reached = []
+        for i, fr in enumerate(self.responses):
+            colour = run_style(i)["color"]
+            for k, b in enumerate(fr.branches):
+                f = b.omega / (2 * math.pi)
+                if not f.size:
+                    continue
+                reached.append(f)
+                for ax, y in (
+                    (top, fr.largest_seat_acceleration_m_s2(k)),
+                    (bottom, 1e3 * fr.largest_stroke_m(k)),
+                ):
+                    plot_branch(ax, f, y, b.stable, color=colour, lw=1.8 if k == 0 else 0.9)
+                    for marks, marker in ((b.folds, "D"), (b.branch_points, "o")):
+                        for w in marks / (2 * math.pi):
+                            j = int(np.argmin(np.abs(f - w)))
+                            ax.plot(w, y[j], marker, mfc="none", mec=colour, ms=6)
+        first = self.responses[0]
+        if reached:
+            low = min(f.min() for f in reached)
+            high = max(f.max() for f in reached)
+            draw_marks(top, first.marks_hz, low, high, label_at=top.get_ylim()[1])
+            draw_marks(bottom, first.marks_hz, low, high)
+        for ax in (top, bottom):
+            ax.grid(True, alpha=0.3)
+        top.set_ylabel("seat acceleration amplitude,\nlargest axis [m/s²]")
+        # the legend's own lines: a branch's first run may be an unstable (dashed) one
+        amplitudes = [
+            Line2D([], [], color=run_style(i)["color"], lw=1.8, label=f"{1e3 * a:g} mm")
+            for i, a in enumerate(self.amplitudes_m)
+        ]
+        top.legend(handles=amplitudes, title="frame amplitude", fontsize="small")
+        bottom.set_ylabel("largest stroke amplitude [mm]")
+        bottom.set_xlabel("excitation frequency [Hz]")
+        k = ", ".join(f"{v / 1e3:g}" for v in np.unique(first.damping))
+        top.set_title(
+            f"Frequency responses, {first.cab} cab, frame {first.pattern} ({first.axis}), "
+            f"k_z = {k} kN s/m\n◇ fold (a stepped sine jumps), ○ branch point, "
+            "dashed: unstable"
+        )
+        return fig
+
+
 def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
     """The frame pattern, its direction and a positive amplitude [m], checked."""
     return (
@@ -391,18 +491,20 @@ def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
 POINTS_PER_HZ, SECONDS_HZ_PER_POINT = 30.0, 0.05
 
 
-def branch_plan(f_span_hz) -> WorkPlan:
-    """The :class:`~cabctl.core.work.WorkPlan` of a main branch over ``f_span_hz`` [Hz]
-    (:data:`POINTS_PER_HZ`, :data:`SECONDS_HZ_PER_POINT`); each branch switched to at a
-    branch point adds about as much again."""
+def branch_plan(f_span_hz, responses: int = 1) -> WorkPlan:
+    """The :class:`~cabctl.core.work.WorkPlan` of the main branches of ``responses``
+    frequency responses over ``f_span_hz`` [Hz] (:data:`POINTS_PER_HZ`,
+    :data:`SECONDS_HZ_PER_POINT`), one after another; each branch switched to at a branch
+    point adds about as much again. :func:`frequency_responses` traces them side by side,
+    faster than this (1.35-1.71x for four, measured)."""
     low, high = sorted(float(f) for f in f_span_hz)
-    points = max(2, math.ceil(POINTS_PER_HZ * (high - low)))
+    points = max(2, math.ceil(POINTS_PER_HZ * (high - low))) * int(responses)
     return WorkPlan(
-        "frequency response",
+        "frequency response" if responses == 1 else "frequency responses",
         points,
-        "branch points (main branch)",
+        "points of the main branch" if responses == 1 else "points of the main branches",
         points * SECONDS_HZ_PER_POINT / low,
-        libraries=1,
+        libraries=1 if responses == 1 else 2,
         basis="rates measured on a two-core machine; each branch switched to adds about "
         "as much again (cabctl.floquet.cab_response)",
     )
@@ -519,7 +621,9 @@ def frequency_responses(
     bump_stops: bool = True,
     switch: bool = True,
     lanes: bool = True,
-) -> tuple[FrequencyResponse, ...]:
+    progress=False,
+    on_plan=None,
+) -> FrequencyResponses:
     """:func:`frequency_response` at each of ``amplitudes_m`` [m] (same cab, pattern,
     axis, span and damping), the continuations traced side by side in the processor's
     vector lanes: each runs as :func:`frequency_response` does, in its own thread, and the
@@ -532,10 +636,15 @@ def frequency_responses(
     lane library can be had (one lane, no C compiler, a failed build): one
     :func:`frequency_response` after another.
 
+    ``progress``: as :func:`frequency_response`'s, the shares of the spans covered summed
+    over the amplitudes (100 for each main branch, 100 more for each way off each branch
+    point). ``on_plan``: called with the :class:`~cabctl.core.work.WorkPlan` of the main
+    branches (:func:`branch_plan`) once the inputs are checked, before any work.
+
     Returns
     -------
-    tuple of FrequencyResponse
-        In the order of ``amplitudes_m``.
+    FrequencyResponses
+        The responses in the order of ``amplitudes_m``.
     """
     amplitudes = np.atleast_1d(np.asarray(amplitudes_m, dtype=float))
     if amplitudes.ndim != 1 or amplitudes.size == 0:
@@ -546,43 +655,60 @@ def frequency_responses(
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
     k = resolve_damping(params, damping)
+    if on_plan is not None:
+        on_plan(branch_plan((f0, f1), responses=len(cases)))
+    with progress_for(
+        progress, 100 * len(cases), unit="% of the spans", label="frequency responses"
+    ) as bar:
+        parts = ProgressParts(bar, len(cases), 100)
+        responses = _responses_side_by_side(
+            params, cases, (f0, f1), k, ds, bool(bump_stops), switch, lanes, parts
+        )
+        bar.finish()
+    return FrequencyResponses(responses)
+
+
+def _responses_side_by_side(params, cases, span, k, ds, bump_stops, switch, lanes, parts):
+    """The responses of :func:`frequency_responses`: in lock-step on lane maps, or one
+    after another where there are none; piece ``i`` of ``parts`` gets case ``i``'s
+    progress."""
+    f0, f1 = span
     width = lane_width() if lanes else 1
     steps = _branch_steps(f0, f1)
     maps = None
     if width > 1 and len(cases) > 1:
-        maps, _ = branch_lane_maps(params, cases[0][1], bool(bump_stops), steps, width)
-    if maps is None:
-        return tuple(
-            frequency_response(
-                params,
-                pattern,
-                a,
-                (f0, f1),
-                k,
-                axis=axis,
-                ds=ds,
-                bump_stops=bump_stops,
-                switch=switch,
-            )
-            for a in amplitudes
-        )
+        maps, _ = branch_lane_maps(params, cases[0][1], bump_stops, steps, width)
     sines = [
         Sine(amplitude_m=a, frequency_hz=f0, pattern=pattern_, axis=axis_)
         for pattern_, axis_, a in cases
     ]
-    scalar = [_CabBranchMap(params, sine, k, steps, bool(bump_stops)) for sine in sines]
+    if maps is None:
+        return tuple(
+            frequency_response(
+                params,
+                s.pattern,
+                s.amplitude_m,
+                span,
+                k,
+                axis=s.axis,
+                ds=ds,
+                bump_stops=bump_stops,
+                switch=switch,
+                progress=parts.part(i),
+            )
+            for i, s in enumerate(sines)
+        )
+    scalar = [_CabBranchMap(params, sine, k, steps, bump_stops) for sine in sines]
     lockstep = Lockstep(functools.partial(_evaluate_branch_maps, maps), len(sines))
     searches = [
         functools.partial(
-            _Starts(
-                params, sine, k, bool(bump_stops), _LockstepBranchMap(P, lockstep), (f0, f1)
-            ).trace,
+            _Starts(params, sine, k, bump_stops, _LockstepBranchMap(P, lockstep), span).trace,
             f0,
             ds,
             switch,
-            False,
+            parts.part(i),
         )
-        for sine, P in zip(sines, scalar, strict=True)
+        for i, (sine, P) in enumerate(zip(sines, scalar, strict=True))
     ]
     branches = run_in_lockstep(searches, lockstep)
     return tuple(_response(params, s, k, b) for s, b in zip(sines, branches, strict=True))

@@ -14,7 +14,7 @@ from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.validation import check_number
-from cabctl.floquet import frequency_response, stability_chart
+from cabctl.floquet import frequency_response, frequency_responses, stability_chart
 from controllers import check_law, parse_law
 from controllers.estimators import on_sensors
 
@@ -147,9 +147,11 @@ def _hz_list(omega) -> str:
 @sized
 def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
     """``cabctl frequency-response``: each branch, its folds and branch points; writes
-    ``frequency_response.png`` and ``frequency_response.json``."""
+    ``frequency_response.png`` and ``frequency_response.json`` (with several amplitudes,
+    every amplitude's responses in one figure and one document)."""
     params = load_params(args)
     f0, f1 = _span("--f-span", args.f_span, "Hz")
+    amplitudes = args.amplitude
     law = getattr(args, "law", None)
     closed = {}
     if law is not None:
@@ -157,6 +159,11 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
             raise UsageError("--law and --damping: the law sets the damping; give one or the other")
         if args.main_only:
             raise UsageError("--law and --main-only: a closed-loop response has no branch points")
+        if len(amplitudes) > 1:
+            raise UsageError(
+                f"--amplitude {','.join(f'{a:g}' for a in amplitudes)} with --law: a "
+                "closed-loop response takes one amplitude at a time"
+            )
         law = _law_on_sensors(parse_law(law), args, params)
         closed = {"law": law, "method": args.method, "points": args.points}
     else:
@@ -165,16 +172,35 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
         for option, value, default in given:
             if value != default:
                 raise UsageError(f"{option} {value}: only with --law (fixed dampers: continuation)")
+    options = {
+        "axis": args.axis,
+        "switch": not args.main_only,
+        "progress": args.progress,
+        "on_plan": work_hook(args),
+    }
+    if len(amplitudes) > 1:
+        family = frequency_responses(
+            params, args.pattern, amplitudes, (f0, f1), _damping_choice(args.damping), **options
+        )
+        doc = family.to_dict()
+        out.figure("frequency_response.png", family.plot())
+        out.text("frequency_response.json", dumps(doc))
+        lines = [
+            f"frequency responses, frame {family[0].pattern} "
+            f"{', '.join(f'{1e3 * a:g}' for a in family.amplitudes_m)} mm ({family[0].axis}), "
+            "traced side by side"
+        ]
+        for fr in family:
+            lines += [f"{1e3 * fr.amplitude_m:g} mm: {len(fr.branches)} branch(es)"]
+            lines += ["  " + line for line in _branch_lines(fr)]
+        return doc, "\n".join(lines)
     fr = frequency_response(
         params,
         args.pattern,
-        args.amplitude,
+        amplitudes[0],
         (f0, f1),
         _damping_choice(args.damping),
-        axis=args.axis,
-        switch=not args.main_only,
-        progress=args.progress,
-        on_plan=work_hook(args),
+        **options,
         **closed,
     )
     doc = fr.to_dict()
@@ -184,8 +210,16 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
         return doc, "\n".join(_closed_loop_lines(fr))
     lines = [
         f"frequency response, frame {fr.pattern} {1e3 * fr.amplitude_m:g} mm ({fr.axis}), "
-        f"{len(fr.branches)} branch(es)"
+        f"{len(fr.branches)} branch(es)",
+        *_branch_lines(fr),
     ]
+    return doc, "\n".join(lines)
+
+
+def _branch_lines(fr) -> list[str]:
+    """The text of an open-loop frequency response: each branch, its folds, branch points,
+    largest seat acceleration and stroke, where it is unstable and where it failed."""
+    lines = []
     for k, b in enumerate(fr.branches):
         f = b.omega / (2 * math.pi)
         failures = [f"  failed at {x.omega / (2 * math.pi):.3f} Hz: {x.reason}" for x in b.failures]
@@ -193,7 +227,7 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
             lines += [f"branch {k + 1}{' (main)' if k == 0 else ''}: no points, ends: {b.end}"]
             lines += failures
             continue
-        seat = np.max([fr.response(f"seat_acceleration_{a}", k) for a in "xyz"], axis=0)
+        seat = fr.largest_seat_acceleration_m_s2(k)
         i = int(np.argmax(seat))
         unstable = f[~b.stable]
         lines += [
@@ -207,7 +241,7 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
             + (f"{unstable.min():.3f} .. {unstable.max():.3f}" if unstable.size else "none"),
             *failures,
         ]
-    return doc, "\n".join(lines)
+    return lines
 
 
 def _closed_loop_lines(fr) -> list[str]:
