@@ -8,7 +8,7 @@ import threading
 
 import pytest
 
-from cabctl.floquet.lockstep import Lockstep, run_in_lockstep
+from cabctl.floquet.lockstep import CancelledError, Lockstep, run_in_lockstep
 
 
 def _squares(payloads):
@@ -67,3 +67,38 @@ def test_a_wrong_number_of_answers_is_an_error():
     lockstep = Lockstep(lambda payloads: [], 1)
     with pytest.raises(RuntimeError, match="0 answers to 1 requests"):
         run_in_lockstep([lambda: lockstep.ask(1)], lockstep)
+
+
+def test_an_interrupt_of_the_caller_cancels_the_searches_at_their_next_request():
+    """Ctrl-C while the caller waits: it gets the KeyboardInterrupt at once, and the
+    searches, which would ask forever, end at their next request by CancelledError (nothing
+    goes on computing in the background)."""
+    import signal
+    import time
+
+    lockstep = Lockstep(_squares, 2)
+    ended = []
+
+    def forever():
+        try:
+            while True:
+                lockstep.ask(3)
+                time.sleep(0.001)
+        except CancelledError:
+            ended.append(threading.current_thread())
+
+    main = threading.main_thread().ident  # a real SIGINT, as a terminal sends it
+    timer = threading.Timer(0.2, signal.pthread_kill, (main, signal.SIGINT))
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            run_in_lockstep([forever, forever], lockstep)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    deadline = time.monotonic() + 5.0
+    while len(ended) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert len(ended) == 2 and lockstep.batches  # both asked, then both were cancelled
+    with pytest.raises(CancelledError):
+        lockstep.ask(1)  # and so is any request after

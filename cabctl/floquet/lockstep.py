@@ -18,7 +18,12 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Sequence
 
-__all__ = ["Lockstep", "run_in_lockstep"]
+__all__ = ["CancelledError", "Lockstep", "run_in_lockstep"]
+
+
+class CancelledError(Exception):
+    """The searches of a :class:`Lockstep` were cancelled (by an interrupt of the caller
+    of :func:`run_in_lockstep`); raised in each search at its next request."""
 
 
 class _Request:
@@ -43,12 +48,30 @@ class Lockstep:
         self._evaluate, self._live = evaluate, int(live)
         self._pending: list[_Request] = []
         self._turn = threading.Condition()
+        self._cancelled: BaseException | None = None
         self.batches: list[int] = []  # requests per evaluation, in order
 
+    def cancel(self, reason: BaseException) -> None:
+        """End the searches: every request waiting, and every one asked from now on, raises
+        :class:`CancelledError` (from ``reason``) instead of being evaluated."""
+        with self._turn:
+            self._cancelled = reason
+            for r in self._pending:
+                r.error, r.done = CancelledError(reason), True
+            self._pending = []
+            self._turn.notify_all()
+
     def ask(self, payload):
-        """The answer to ``payload``, once every live search has asked (blocks)."""
+        """The answer to ``payload``, once every live search has asked (blocks).
+
+        Raises
+        ------
+        CancelledError
+            The searches were cancelled (:meth:`cancel`)."""
         request = _Request(payload)
         with self._turn:
+            if self._cancelled is not None:
+                raise CancelledError(self._cancelled)
             self._pending.append(request)
             while not request.done:
                 if len(self._pending) >= self._live:
@@ -87,7 +110,9 @@ class Lockstep:
 def run_in_lockstep(searches: Sequence[Callable[[], object]], lockstep: Lockstep) -> list:
     """Run each of ``searches`` (callables of no argument that ask ``lockstep``) in its own
     thread; their results in order. The first search's error, if any, is raised once all
-    have ended."""
+    have ended. An interrupt of the wait (``KeyboardInterrupt``) cancels the searches
+    (:meth:`Lockstep.cancel`: each ends at its next request, in the background) and is
+    raised at once."""
     results: list = [None] * len(searches)
     errors: list = [None] * len(searches)
 
@@ -102,8 +127,12 @@ def run_in_lockstep(searches: Sequence[Callable[[], object]], lockstep: Lockstep
     threads = [threading.Thread(target=run, args=(i,), daemon=True) for i in range(len(searches))]
     for thread in threads:
         thread.start()
-    for thread in threads:
-        thread.join()
+    try:
+        for thread in threads:
+            thread.join()
+    except BaseException as exc:  # an interrupt: the searches must not go on computing
+        lockstep.cancel(exc)
+        raise
     for error in errors:
         if error is not None:
             raise error
