@@ -24,6 +24,33 @@ def slow_batch(batch):
     return square_batch(batch)
 
 
+def marked_batch(batch):
+    """A slow batch that leaves a file for each point it starts on (batch: folder, ids)."""
+    folder, ids = batch[0], batch[1:]
+    for i in ids:
+        (folder / f"started-{i}").touch()
+    time.sleep(0.2)
+    return square_batch(ids)
+
+
+@pytest.mark.parametrize("mode", ["threads", "processes"])
+def test_an_interrupt_drops_the_batches_not_started(tmp_path, mode):
+    """Ctrl-C as the first batch comes back (``on_result`` raising KeyboardInterrupt, as
+    the signal handler does): raised at once, and of the 40 batches only those already
+    running on the two workers ever start, not all of them (the executor's own shutdown
+    would run every queued batch first)."""
+    work = [[tmp_path, i] for i in range(40)]
+
+    def interrupted(rows):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batches(work, marked_batch, interrupted, mode=mode, workers=2)
+    time.sleep(1.0)  # what was running has ended by now
+    started = len(list(tmp_path.glob("started-*")))
+    assert 1 <= started <= 6, started  # two running, a few handed to the workers' queue
+
+
 def collect(mode, **kw):
     got = []
     info = run_batches(batches(list(range(100)), 7), square_batch, got.extend, mode=mode, **kw)

@@ -24,10 +24,11 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 from cabctl.core.errors import ParameterError
 from cabctl.core.progress import Progress, Reporter
+from cabctl.core.tasks import Tasks
 
 # Progress lives in cabctl.core.progress; the name stays importable from here
 __all__ = ["MODES", "Progress", "batches", "check_cluster", "run_batches"]
@@ -74,6 +75,11 @@ def run_batches(
     -------
     dict
         ``{"mode", "workers", "batches", "seconds"}`` and, for Dask, the scheduler address.
+
+    An interrupt (``KeyboardInterrupt``) or an error while the batches run, ``on_result``'s
+    included, is raised at once: the batches not yet started are dropped, those running
+    end in the background (threads and processes: a batch's time at most;
+    :class:`~cabctl.core.tasks.Tasks`).
     """
     if mode not in MODES:
         raise ParameterError(f"mode = {mode!r}: expected one of {', '.join(MODES)}")
@@ -96,12 +102,9 @@ def run_batches(
             pool = ProcessPoolExecutor(
                 max_workers=workers, initializer=_die_with_parent, initargs=(os.getpid(),)
             )
-        with pool as executor:
-            pending = {executor.submit(evaluate, batch): len(batch) for batch in work}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    finished(future.result(), pending.pop(future))
+        with Tasks(pool, evaluate, work) as tasks:
+            for i, rows in tasks.finished():
+                finished(rows, len(work[i]))
     info["seconds"] = time.perf_counter() - start
     return info
 

@@ -11,7 +11,8 @@ the points of one frequency together in the processor's vector lanes
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import functools
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,7 @@ from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.progress import progress_for
 from cabctl.core.signals import AXES, MOUNT_PATTERNS
+from cabctl.core.tasks import Tasks
 from cabctl.core.validation import check_choice, check_count, check_number
 from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
@@ -778,16 +780,14 @@ def _run_points(function, tasks: list, workers: int, bar, points=None) -> list:
     size = min(8, max(1, len(tasks) // 64))
     chunks = [(k, tasks[k : k + size]) for k in range(0, len(tasks), size)]
     results: list = [None] * len(tasks)
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(_chart_points, function, chunk): k for k, chunk in chunks}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                k = pending.pop(future)
-                rows = future.result()
-                results[k : k + len(rows)] = rows
-                if bar is not None:
-                    bar.advance(sum(points(task) for task in tasks[k : k + len(rows)]))
+    pool = ProcessPoolExecutor(max_workers=workers)
+    work = functools.partial(_chart_points, function)
+    with Tasks(pool, work, [chunk for _, chunk in chunks]) as running:
+        for j, rows in running.finished():
+            k = chunks[j][0]
+            results[k : k + len(rows)] = rows
+            if bar is not None:
+                bar.advance(sum(points(task) for task in tasks[k : k + len(rows)]))
     return results
 
 

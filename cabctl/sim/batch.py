@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -13,6 +14,7 @@ from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout
 from cabctl.core.resources import check_steps
+from cabctl.core.tasks import Tasks
 from cabctl.core.validation import check_count, check_flag, check_number
 from cabctl.excitation import Excitation
 from cabctl.sim.engine import (
@@ -438,6 +440,7 @@ def sweep(
     law_params = None
     engine = None
     used_lanes = 1
+    cancelled = threading.Event()  # set by an interrupt: each thread stops between runs
     for engine, runs in groups:
         m, n_chunk = engine.substeps, engine.chunk_steps
         n_control = engine.control_steps(t_end)
@@ -514,8 +517,8 @@ def sweep(
 
             # each thread takes the next batch when it is done with one: a batch whose lanes
             # all diverge early ends early
-            with ThreadPoolExecutor(max_workers=n_threads) as pool:
-                list(pool.map(lane_run, batches))  # list(): re-raises a thread's exception
+            with Tasks(ThreadPoolExecutor(max_workers=n_threads), lane_run, batches) as tasks:
+                tasks.results()  # re-raises a thread's exception
             continue
 
         def run_all(
@@ -555,6 +558,8 @@ def sweep(
             end_buf.set_arg(0, memoryview(acc_in))
             end_buf.set_arg(1, memoryview(frame_end))
             for r in runs[first::n_threads]:
+                if cancelled.is_set():  # an interrupt: the runs not started never start
+                    return
                 if shared_frames is not None:
                     frames_of = cut(shared_frames, width)
                 elif cabs[r] in own_frames:
@@ -579,8 +584,9 @@ def sweep(
                 end_buf.set_res(0, memoryview(acc_final[r]))
                 end_evaluate()  # the sample at the horizon's end
 
-        with ThreadPoolExecutor(max_workers=n_threads) as pool:
-            list(pool.map(run_all, range(n_threads)))  # list(): re-raises a thread's exception
+        pool = ThreadPoolExecutor(max_workers=n_threads)
+        with Tasks(pool, run_all, range(n_threads), cancelled) as tasks:
+            tasks.results()  # re-raises a thread's exception
     counts_after = compile_counts()
     n_samples = n_control * m + 1
     values = [plan.finish(acc, n_samples) for acc in acc_final]
