@@ -102,3 +102,22 @@ def test_an_interrupt_of_the_caller_cancels_the_searches_at_their_next_request()
     assert len(ended) == 2 and lockstep.batches  # both asked, then both were cancelled
     with pytest.raises(CancelledError):
         lockstep.ask(1)  # and so is any request after
+
+
+def test_more_searches_than_threads_run_a_few_at_a_time_each_with_its_own_answers():
+    """Ten searches on three threads: never more than three requests at once, no more
+    threads than three, and every search's answers are its own, in order."""
+    lockstep = Lockstep(_squares, 3)
+    base = threading.active_count()
+    seen = []
+
+    def search(k):
+        def run():
+            seen.append(threading.active_count() - base)
+            return [lockstep.ask(10 * k + j) for j in range(k % 4 + 1)]
+
+        return run
+
+    results = run_in_lockstep([search(k) for k in range(10)], lockstep)
+    assert results == [[(10 * k + j) ** 2 for j in range(k % 4 + 1)] for k in range(10)]
+    assert max(lockstep.batches) <= 3 and max(seen) <= 3

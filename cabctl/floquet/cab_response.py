@@ -626,9 +626,10 @@ def frequency_responses(
 ) -> FrequencyResponses:
     """:func:`frequency_response` at each of ``amplitudes_m`` [m] (same cab, pattern,
     axis, span and damping), the continuations traced side by side in the processor's
-    vector lanes: each runs as :func:`frequency_response` does, in its own thread, and the
-    period maps they ask for are evaluated together (:mod:`cabctl.floquet.lockstep`), up
-    to :func:`~cabctl.sim.lanes.lane_width` per call, each lane at its own frequency
+    vector lanes: each runs as :func:`frequency_response` does, in a thread (twice the
+    lane width of them at once, each taking the next amplitude when its own is done), and
+    the period maps they ask for are evaluated together (:mod:`cabctl.floquet.lockstep`),
+    up to :func:`~cabctl.sim.lanes.lane_width` per call, each lane at its own frequency
     (:class:`~cabctl.floquet.cab_period_map.BranchLaneMaps`). Each response is the one
     :func:`frequency_response` gives, to the vector math library's rounding (about 1e-15
     relative a step; where the continuation's decisions -- a step's acceptance, a branch
@@ -699,7 +700,9 @@ def _responses_side_by_side(params, cases, span, k, ds, bump_stops, switch, lane
             for i, s in enumerate(sines)
         )
     scalar = [_CabBranchMap(params, sine, k, steps, bump_stops) for sine in sines]
-    lockstep = Lockstep(functools.partial(_evaluate_branch_maps, maps), len(sines))
+    # twice the lanes at once: a lane call's every lane filled while the others finish
+    at_once = min(len(sines), 2 * maps.lanes)
+    lockstep = Lockstep(functools.partial(_evaluate_branch_maps, maps), at_once)
     searches = [
         functools.partial(
             _Starts(params, sine, k, bump_stops, _LockstepBranchMap(P, lockstep), span).trace,

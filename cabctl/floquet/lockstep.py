@@ -1,11 +1,12 @@
-"""Several searches in lock-step: each runs as written, in its own thread, and the
-evaluations they ask for are made together, once every search still running has asked.
+"""Several searches in lock-step: each runs as written, in a thread, and the evaluations
+they ask for are made together, once every search still running has asked.
 
 A continuation (or any search) is a loop whose every step waits for one expensive
 evaluation -- a period map -- and whose next request depends on the last answer, so one
 search cannot fill the processor's vector lanes. Several independent ones can:
-:class:`Lockstep` runs each search's unchanged code in a thread of its own; a search asks
-through :meth:`Lockstep.ask`, which blocks; when every live search is waiting, the
+:func:`run_in_lockstep` runs each search's unchanged code in a thread (a bounded number
+of them, each taking the next search when its last one ends); a search asks through
+:meth:`Lockstep.ask`, which blocks; when every live search is waiting, the
 thread that asked last evaluates all the pending requests in one call of ``evaluate``
 (vector lanes) and wakes the others. ``evaluate`` runs in one thread at a time, and
 each search sees the answers to its own requests in its own order, so the results do not
@@ -41,7 +42,8 @@ class Lockstep:
     evaluate : callable
         ``evaluate(payloads) -> answers``: the answers to a list of requests, in order.
     live : int
-        Searches taking part; each calls :meth:`leave` when it ends.
+        Searches taking part at once (:func:`run_in_lockstep`: its threads); each calls
+        :meth:`leave` when it ends.
     """
 
     def __init__(self, evaluate: Callable[[list], Sequence], live: int):
@@ -50,6 +52,7 @@ class Lockstep:
         self._turn = threading.Condition()
         self._cancelled: BaseException | None = None
         self.batches: list[int] = []  # requests per evaluation, in order
+        self.at_once = int(live)  # as made: the threads of run_in_lockstep
 
     def cancel(self, reason: BaseException) -> None:
         """End the searches: every request waiting, and every one asked from now on, raises
@@ -108,23 +111,33 @@ class Lockstep:
 
 
 def run_in_lockstep(searches: Sequence[Callable[[], object]], lockstep: Lockstep) -> list:
-    """Run each of ``searches`` (callables of no argument that ask ``lockstep``) in its own
-    thread; their results in order. The first search's error, if any, is raised once all
-    have ended. An interrupt of the wait (``KeyboardInterrupt``) cancels the searches
-    (:meth:`Lockstep.cancel`: each ends at its next request, in the background) and is
-    raised at once."""
+    """Run ``searches`` (callables of no argument that ask ``lockstep``) on as many threads
+    as ``lockstep`` has live searches, each thread taking the next search not yet started
+    when its last one ends (so the threads, and the requests waiting at once, are bounded
+    however many searches there are); their results in order. The first search's error,
+    if any, is raised once all have ended. An interrupt of the wait (``KeyboardInterrupt``)
+    cancels the searches (:meth:`Lockstep.cancel`: each ends at its next request, in the
+    background) and is raised at once."""
     results: list = [None] * len(searches)
     errors: list = [None] * len(searches)
+    queue = iter(range(len(searches)))
+    taking = threading.Lock()
 
-    def run(i: int) -> None:
+    def run() -> None:
         try:
-            results[i] = searches[i]()
-        except BaseException as exc:  # re-raised in the caller below
-            errors[i] = exc
+            while True:
+                with taking:
+                    i = next(queue, None)
+                if i is None:
+                    return
+                try:
+                    results[i] = searches[i]()
+                except BaseException as exc:  # re-raised in the caller below
+                    errors[i] = exc
         finally:
             lockstep.leave()
 
-    threads = [threading.Thread(target=run, args=(i,), daemon=True) for i in range(len(searches))]
+    threads = [threading.Thread(target=run, daemon=True) for _ in range(lockstep.at_once)]
     for thread in threads:
         thread.start()
     try:
