@@ -647,13 +647,26 @@ def chained_calls(chunk: ca.Function, calls: int) -> ca.Function:
 
 def run_outputs(chunk, calls: int, x0, h: float, p) -> tuple[np.ndarray, np.ndarray]:
     """``calls`` compiled :func:`output_chunk` calls from ``x0``: the end state and the
-    :data:`RESPONSE_ROWS` at each step's start (rows x steps)."""
-    x, t, rows = np.asarray(x0, dtype=float), 0.0, []
-    for _ in range(calls):
-        x_dm, t_dm, r = chunk(x, t, p, h)
-        x, t = np.asarray(x_dm, dtype=float).ravel(), float(t_dm)
-        rows.append(np.asarray(r, dtype=float))
-    return x, np.hstack(rows)
+    :data:`RESPONSE_ROWS` at each step's start (rows x steps), in one call from Python
+    (:func:`chained_outputs`)."""
+    x, rows = chained_outputs(chunk, calls)(np.asarray(x0, dtype=float), p, h)
+    return np.asarray(x, dtype=float).ravel(), np.asarray(rows, dtype=float)
+
+
+@functools.lru_cache(maxsize=256)
+def chained_outputs(chunk: ca.Function, calls: int) -> ca.Function:
+    """``calls`` calls of a compiled :func:`output_chunk` ``(x, t, p, h) -> (x, t, rows)``
+    from ``t = 0`` as one CasADi function ``(x0, p, h) -> (x, rows)``, the rows of every
+    call side by side: one call and one conversion from Python a period instead of one a
+    chunk (a period's outputs took 1.8x its variational map that way). The same arithmetic
+    in the same order, so the numbers of calling the chunk in a loop, to the bit."""
+    x0 = ca.MX.sym("x0", chunk.size_in(0))
+    p, h = ca.MX.sym("p", chunk.size_in(2)), ca.MX.sym("h", chunk.size_in(3))
+    x, t, rows = x0, ca.MX(0.0), []
+    for _ in range(int(calls)):
+        x, t, r = chunk(x, t, p, h)
+        rows.append(r)
+    return ca.Function(f"{chunk.name()}_x{calls}", [x0, p, h], [x, ca.horzcat(*rows)])
 
 
 def forcing_parameters(excitation: Sine, damping: np.ndarray) -> np.ndarray:

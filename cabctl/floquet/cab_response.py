@@ -732,20 +732,26 @@ class _LockstepBranchMap:
         return self.lockstep.ask(("amplitude", self.scalar, np.asarray(x0, dtype=float), float(w)))
 
 
+#: The fewest period maps worth one call of the lanes [-]: a call of 4 lanes (the fused
+#: variational step and the state map at ``w + dw``) costs 2.15x a map of the one-run path
+#: (its four Jacobians of a step in lanes, the outputs' map in one call), measured at 512
+#: steps on an AMD EPYC core; fewer go one by one.
+LANES_PAY_FROM = 3
+
+
 def _evaluate_branch_maps(maps, requests) -> list:
     """The answers to :class:`_LockstepBranchMap` requests: the period maps with their
     monodromy and ``dx(T)/dw`` (as :meth:`_CabBranchMap.__call__`: a one-sided difference
-    on the state map) in lanes, :attr:`~BranchLaneMaps.lanes` at a time -- a map asked for
-    alone by the one-run map, which costs half a call of the lanes on this kind of
-    processor; amplitudes one by one."""
+    on the state map) in lanes, :attr:`~BranchLaneMaps.lanes` at a time -- a group of fewer
+    than :data:`LANES_PAY_FROM` by the one-run map, one by one; amplitudes one by one."""
     answers: list = [None] * len(requests)
     wanted = [i for i, r in enumerate(requests) if r[0] == "map"]
-    if len(wanted) == 1:
-        (i,) = wanted
-        answers[i] = requests[i][1](requests[i][2], requests[i][3])
-        wanted = []
     for a in range(0, len(wanted), maps.lanes):
         group = wanted[a : a + maps.lanes]
+        if len(group) < LANES_PAY_FROM:
+            for i in group:
+                answers[i] = requests[i][1](requests[i][2], requests[i][3])
+            continue
         xs = [requests[i][2] for i in group]
         ps = [requests[i][1]._p(requests[i][3]) for i in group]
         dws = [1e-7 * requests[i][3] for i in group]
