@@ -30,10 +30,12 @@ from cabctl.floquet.cab_period_map import (
     CHUNK_STEPS,
     RESPONSE_ROWS,
     branch_lane_maps,
+    chained_calls,
     forcing_parameters,
     output_chunk,
     run_outputs,
     run_variational,
+    state_chunk,
     variational_chunk,
 )
 from cabctl.floquet.cab_stability import resolve_damping, stability
@@ -84,11 +86,15 @@ CONTINUATION_STEP_S = 2e-3
 
 class _CabBranchMap:
     """The cab's period map over the forcing frequency for :func:`trace_branch`: a fixed
-    number of steps (so the map is smooth in ``w``), ``dx(T)/dw`` by a one-sided difference."""
+    number of steps (so the map is smooth in ``w``), ``dx(T)/dw`` by a one-sided difference
+    on the state-only map."""
 
     def __init__(self, params, sine: Sine, k, steps: int, bump_stops: bool):
         self.chunk = variational_chunk(params, sine.axis, bump_stops)
         self.outputs = output_chunk(params, sine.axis, bump_stops)
+        self.states = chained_calls(
+            state_chunk(params, sine.axis, bump_stops), steps // CHUNK_STEPS
+        )
         self.forcing = forcing_parameters(sine, k)
         self.calls = steps // CHUNK_STEPS
         self.steps = steps
@@ -105,8 +111,9 @@ class _CabBranchMap:
     def __call__(self, x0, w):
         xT, M = self.advance(x0, w)
         dw = 1e-7 * w  # one-sided: the truncation error 1e-7 relative is below Newton's tol
-        dxdw = (self._states(x0, w + dw)[0] - xT) / dw
-        return xT, M, dxdw
+        h = 2 * math.pi / (w + dw) / self.steps
+        moved = np.asarray(self.states(np.asarray(x0, dtype=float), self._p(w + dw), h))
+        return xT, M, (moved.ravel() - xT) / dw  # the state-only map: half the outputs' cost
 
     def _states(self, x0, w):
         """The end state and the recorded rows over one period (no sensitivities)."""
@@ -733,9 +740,9 @@ class _LockstepBranchMap:
 
 
 #: The fewest period maps worth one call of the lanes [-]: a call of 4 lanes (the fused
-#: variational step and the state map at ``w + dw``) costs 2.15x a map of the one-run path
-#: (its four Jacobians of a step in lanes, the outputs' map in one call), measured at 512
-#: steps on an AMD EPYC core; fewer go one by one.
+#: variational step and the state map at ``w + dw``) costs 2.6-2.7x a map of the one-run
+#: path (its four Jacobians of a step in lanes, the state-only map at ``w + dw``),
+#: measured at 512 steps on an AMD EPYC core; fewer go one by one.
 LANES_PAY_FROM = 3
 
 
