@@ -994,13 +994,16 @@ def test_frequency_response_reports_the_span_covered_to_a_progress_callback():
     assert len(calls) > 2  # after each continuation step
 
 
-@pytest.mark.parametrize("lanes", [True, False])
-def test_frequency_responses_report_the_spans_covered_and_their_plan_before_work(lanes):
-    """Two amplitudes side by side (or one after the other): the plan of both main
-    branches comes before any work (an on_plan that raises stops everything, nothing
-    traced), and the progress is the two continuations' shares of the span summed (100
-    each, no branch point switched to), never going back."""
-    from cabctl.floquet import FrequencyResponses, frequency_responses
+@pytest.mark.parametrize(("lanes", "workers"), [(True, 1), (False, 1), (True, 2)])
+def test_frequency_responses_report_the_spans_covered_and_their_plan_before_work(lanes, workers):
+    """Three amplitudes side by side, one after the other, or dealt out over two worker
+    processes: the plan of the three main branches comes before any work (an on_plan that
+    raises stops everything, nothing traced), its time that of the branches one process
+    traces one after another; the progress is the continuations' shares of the span summed
+    (100 each, no branch point switched to) -- on workers, 100 a response as its process
+    ends -- never going back. Traced one by one (no lanes, or on workers, where each
+    process has fewer than three), each response is frequency_response's to the bit."""
+    from cabctl.floquet import FrequencyResponses, frequency_response, frequency_responses
 
     class RefusedError(Exception):
         pass
@@ -1011,23 +1014,29 @@ def test_frequency_responses_report_the_spans_covered_and_their_plan_before_work
         plans.append(plan)
         raise RefusedError
 
+    amplitudes, span = [0.005, 0.0075, 0.01], (1.5, 1.6)
     calls, record = _recorder()
     with pytest.raises(RefusedError):
-        frequency_responses(
-            CAB, "heave", [0.005, 0.01], (1.5, 1.6), on_plan=refuse, progress=record
-        )
+        frequency_responses(CAB, "heave", amplitudes, span, on_plan=refuse, progress=record)
     assert calls == [] and plans[0].what == "frequency responses"
-    one = frequency_responses(CAB, "heave", [0.005], (1.5, 1.6), on_plan=plans.append)
-    assert plans[0].count == 2 * plans[1].count
-    assert plans[0].seconds == pytest.approx(2 * plans[1].seconds)
-    both = frequency_responses(
-        CAB, "heave", [0.005, 0.01], (1.5, 1.6), "soft", switch=False, lanes=lanes, progress=record
+    one = frequency_responses(CAB, "heave", [0.005], span, on_plan=plans.append)
+    assert plans[0].count == 3 * plans[1].count and plans[1].workers == 1
+    options = {"switch": False, "lanes": lanes, "workers": workers}
+    family = frequency_responses(
+        CAB, "heave", amplitudes, span, "soft", **options, on_plan=plans.append, progress=record
     )
-    _check_progress_calls(calls, total=200)
-    assert len(calls) > 4  # after each continuation step of either
-    assert isinstance(both, FrequencyResponses) and len(both) == 2 and len(one) == 1
-    np.testing.assert_array_equal(both.amplitudes_m, [0.005, 0.01])
-    assert [r.amplitude_m for r in both] == [0.005, 0.01] and both[1] is both.responses[1]
+    assert plans[2].workers == workers
+    assert plans[2].seconds == pytest.approx(-(-3 // workers) * plans[1].seconds)
+    _check_progress_calls(calls, total=300)
+    assert len(calls) > 4 if workers == 1 else len(calls) == 2  # a step, or a process
+    assert isinstance(family, FrequencyResponses) and len(family) == 3 and len(one) == 1
+    np.testing.assert_array_equal(family.amplitudes_m, amplitudes)
+    assert [r.amplitude_m for r in family] == amplitudes and family[1] is family.responses[1]
+    if not lanes or workers > 1:
+        for a, response in zip(amplitudes, family, strict=True):
+            alone = frequency_response(CAB, "heave", a, span, "soft", switch=False)
+            np.testing.assert_array_equal(response.branch.amplitude, alone.branch.amplitude)
+            np.testing.assert_array_equal(response.branch.multipliers, alone.branch.multipliers)
 
 
 def test_frequency_responses_summary_and_figure_hold_every_amplitude():
@@ -1086,22 +1095,23 @@ def test_branch_lane_maps_are_the_one_run_maps_each_lane_at_its_own_frequency():
 
 @pytest.mark.slow
 def test_frequency_responses_in_lanes_are_the_one_by_one_responses():
-    """Three amplitudes of heave at k_min through the resonance, traced side by side in
-    vector lanes: each is the branch frequency_response() gives -- the same points, folds
-    and branch points -- to the continuation's tolerance (its Newton stops at residuals of
-    1e-9, and the lanes' last bits move the iterates within it: measured 7e-9 relative in
-    frequency and 2e-8 in amplitude on wider spans; allowed 1e-7), the leading multiplier's
-    modulus to 1e-6 away from the folds and branch points; and lanes=False gives those
-    responses to the bit. At a fold or branch point a multiplier is 1 by definition and the
-    monodromy of an orbit on the end stops is not smooth: measured at the lower fold of
-    35 mm, two orbits 4e-13 apart (one by lanes, one by the one-run map, both converged)
-    have 1.016 and 0.998 as their largest multiplier, so there neither the multipliers nor
-    the stability flag are compared."""
+    """Three amplitudes of heave at k_min through the resonance, traced side by side in vector
+    lanes in this process: each is the branch frequency_response() gives -- the same points,
+    folds and branch points -- to the continuation's tolerance (its Newton stops at
+    residuals of 1e-9, and the lanes' last bits move the iterates within it: measured 7e-9
+    relative in frequency and 2e-8 in amplitude on wider spans; allowed 1e-7), the leading
+    multiplier's modulus to 1e-6 away from the folds and branch points; and lanes=False
+    gives those responses to the bit. At a fold or branch point a multiplier is 1 by
+    definition and the monodromy of an orbit on the end stops is not smooth: measured at the
+    lower fold of 35 mm, two orbits 4e-13 apart (one by lanes, one by the one-run map, both
+    converged) have 1.016 and 0.998 as their largest multiplier, so there neither the
+    multipliers nor the stability flag are compared."""
     from cabctl.floquet import frequency_response, frequency_responses
 
     amplitudes, span = (0.02, 0.03, 0.035), (1.2, 1.6)
-    together = frequency_responses(CAB, "heave", amplitudes, span, "soft", switch=False)
-    apart = frequency_responses(CAB, "heave", amplitudes, span, "soft", switch=False, lanes=False)
+    options = {"switch": False, "workers": 1}
+    together = frequency_responses(CAB, "heave", amplitudes, span, "soft", **options)
+    apart = frequency_responses(CAB, "heave", amplitudes, span, "soft", **options, lanes=False)
     for a, lane, one_by_one in zip(amplitudes, together, apart, strict=True):
         alone = frequency_response(CAB, "heave", a, span, "soft", switch=False)
         assert lane.amplitude_m == alone.amplitude_m == a

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,8 @@ from cabctl.core.errors import NoVerdictError, ParameterError
 from cabctl.core.plotting import new_figure, run_style
 from cabctl.core.progress import ProgressParts, progress_for
 from cabctl.core.signals import AXES, MOUNT_NAMES, MOUNT_PATTERNS, STATES
-from cabctl.core.validation import check_choice, check_number
+from cabctl.core.tasks import Tasks
+from cabctl.core.validation import check_choice, check_count, check_number
 from cabctl.core.work import WorkPlan
 from cabctl.excitation import Sine
 from cabctl.floquet.cab_chart import draw_marks, mode_marks
@@ -498,19 +500,20 @@ def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
 POINTS_PER_HZ, SECONDS_HZ_PER_POINT = 30.0, 0.05
 
 
-def branch_plan(f_span_hz, responses: int = 1) -> WorkPlan:
+def branch_plan(f_span_hz, responses: int = 1, workers: int = 1) -> WorkPlan:
     """The :class:`~cabctl.core.work.WorkPlan` of the main branches of ``responses``
     frequency responses over ``f_span_hz`` [Hz] (:data:`POINTS_PER_HZ`,
-    :data:`SECONDS_HZ_PER_POINT`), one after another; each branch switched to at a branch
-    point adds about as much again. :func:`frequency_responses` traces them side by side,
-    faster than this (1.35-1.71x for four, measured)."""
+    :data:`SECONDS_HZ_PER_POINT`), dealt out over ``workers`` processes and one after
+    another on each; each branch switched to at a branch point adds about as much again."""
     low, high = sorted(float(f) for f in f_span_hz)
-    points = max(2, math.ceil(POINTS_PER_HZ * (high - low))) * int(responses)
+    per_branch = max(2, math.ceil(POINTS_PER_HZ * (high - low)))
+    workers = max(1, min(int(workers), int(responses)))
     return WorkPlan(
         "frequency response" if responses == 1 else "frequency responses",
-        points,
+        per_branch * int(responses),
         "points of the main branch" if responses == 1 else "points of the main branches",
-        points * SECONDS_HZ_PER_POINT / low,
+        per_branch * math.ceil(responses / workers) * SECONDS_HZ_PER_POINT / low,
+        workers=workers,
         libraries=1 if responses == 1 else 2,
         basis="rates measured on a two-core machine; each branch switched to adds about "
         "as much again (cabctl.floquet.cab_response)",
@@ -628,6 +631,7 @@ def frequency_responses(
     bump_stops: bool = True,
     switch: bool = True,
     lanes: bool = True,
+    workers: int = 2,
     progress=False,
     on_plan=None,
 ) -> FrequencyResponses:
@@ -644,10 +648,15 @@ def frequency_responses(
     lane library can be had (one lane, no C compiler, a failed build): one
     :func:`frequency_response` after another.
 
+    ``workers``: the amplitudes are dealt out over this many worker processes (the
+    ``i``-th to process ``i mod workers``), each tracing its own side by side as above
+    (the compiled libraries built before they start); 1 runs everything in this process.
+
     ``progress``: as :func:`frequency_response`'s, the shares of the spans covered summed
     over the amplitudes (100 for each main branch, 100 more for each way off each branch
-    point). ``on_plan``: called with the :class:`~cabctl.core.work.WorkPlan` of the main
-    branches (:func:`branch_plan`) once the inputs are checked, before any work.
+    point); on worker processes, 100 for each response as its process ends.
+    ``on_plan``: called with the :class:`~cabctl.core.work.WorkPlan` of the main branches
+    (:func:`branch_plan`) once the inputs are checked, before any work.
 
     Returns
     -------
@@ -663,28 +672,62 @@ def frequency_responses(
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
     k = resolve_damping(params, damping)
+    workers = min(check_count("workers", workers), len(cases))
+    if workers > 256:
+        raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
     if on_plan is not None:
-        on_plan(branch_plan((f0, f1), responses=len(cases)))
+        on_plan(branch_plan((f0, f1), responses=len(cases), workers=workers))
+    how = (params, (f0, f1), k, ds, bool(bump_stops), bool(switch), bool(lanes))
     with progress_for(
         progress, 100 * len(cases), unit="% of the spans", label="frequency responses"
     ) as bar:
-        parts = ProgressParts(bar, len(cases), 100)
-        responses = _responses_side_by_side(
-            params, cases, (f0, f1), k, ds, bool(bump_stops), switch, lanes, parts
-        )
+        if workers > 1:
+            responses = _responses_in_processes(how, cases, workers, bar)
+        else:
+            responses = _responses_side_by_side(how, cases, ProgressParts(bar, len(cases), 100))
         bar.finish()
     return FrequencyResponses(responses)
 
 
-def _responses_side_by_side(params, cases, span, k, ds, bump_stops, switch, lanes, parts):
-    """The responses of :func:`frequency_responses`: in lock-step on lane maps, or one
-    after another where there are none; piece ``i`` of ``parts`` gets case ``i``'s
-    progress."""
+def _responses_in_processes(how, cases, workers: int, bar) -> tuple:
+    """The responses of :func:`frequency_responses` on ``workers`` processes, case ``i`` on
+    process ``i mod workers``, each process's cases side by side; ``bar`` advanced by 100
+    for each response as its process ends."""
+    params, span, k, _, bump_stops, _, lanes = how
+    groups = [list(range(j, len(cases), workers)) for j in range(workers)]
+    # the libraries, built here once: the forked processes inherit them loaded
+    first = Sine(
+        amplitude_m=cases[0][2], frequency_hz=span[0], pattern=cases[0][0], axis=cases[0][1]
+    )
+    _CabBranchMap(params, first, k, _branch_steps(*span), bump_stops)
+    if lanes and lane_width() > 1 and max(map(len, groups)) >= LANES_PAY_FROM:
+        branch_lane_maps(params, first.axis, bump_stops, _branch_steps(*span), lane_width())
+    out: list = [None] * len(cases)
+    work = functools.partial(_group_responses, how)
+    pool = ProcessPoolExecutor(max_workers=workers)
+    with Tasks(pool, work, [[cases[i] for i in g] for g in groups]) as tasks:
+        for j, responses in tasks.finished():
+            for i, response in zip(groups[j], responses, strict=True):
+                out[i] = response
+            bar.advance(100 * len(groups[j]))
+    return tuple(out)
+
+
+def _group_responses(how, cases) -> tuple:
+    """A worker process's cases of :func:`frequency_responses`, side by side."""
+    return _responses_side_by_side(how, cases, ProgressParts(progress_for(None, 0), len(cases), 0))
+
+
+def _responses_side_by_side(how, cases, parts) -> tuple:
+    """The responses of :func:`frequency_responses` in this process, ``how`` its ``(params,
+    span, k, ds, bump_stops, switch, lanes)``: in lock-step on lane maps, or one after
+    another where there are none; piece ``i`` of ``parts`` gets case ``i``'s progress."""
+    params, span, k, ds, bump_stops, switch, lanes = how
     f0, f1 = span
     width = lane_width() if lanes else 1
     steps = _branch_steps(f0, f1)
     maps = None
-    if width > 1 and len(cases) > 1:
+    if width > 1 and len(cases) >= LANES_PAY_FROM:  # fewer: never a call of lanes that pays
         maps, _ = branch_lane_maps(params, cases[0][1], bump_stops, steps, width)
     sines = [
         Sine(amplitude_m=a, frequency_hz=f0, pattern=pattern_, axis=axis_)
