@@ -611,17 +611,27 @@ def test_the_batched_check_gives_every_cabs_limit_and_its_error():
 
 
 def test_the_batched_checks_system_matrices_are_the_single_checks_bit_for_bit():
-    """check_design_steps builds each cab's matrices from one linearisation for all its
-    damping settings: the same matrices as rk4_step_limit's, one setting at a time, and
-    the linearisation's stroke map is the general model's."""
-    for cab in CABS.values():
-        settings = [cab.damping, cab.damping_min, cab.damping_max, np.full(4, 1e4)]
-        for bump_stops in (True, False):
-            system = step_limit._linear_system(cab, bump_stops)
-            assert np.array_equal(system[3], general_model(cab).stroke_map)
-            batched = step_limit._system_matrices(system, settings)
-            for k, matrix in zip(settings, batched, strict=True):
-                assert np.array_equal(matrix, step_limit._system_matrix(cab, bump_stops, k))
+    """check_design_steps linearises all its cabs at once and builds the matrices of all
+    their damping settings at once: the same matrices as rk4_step_limit's, one cab and one
+    setting at a time, and each linearisation's stroke map is the general model's."""
+    cabs = list(CABS.values())
+    settings = [
+        (i, k)
+        for i, cab in enumerate(cabs)
+        for k in (cab.damping, cab.damping_min, cab.damping_max, np.full(4, 1e4))
+    ]
+    owner = [i for i, _ in settings]
+    for bump_stops in (True, False):
+        systems = step_limit._linear_systems(cabs, bump_stops)
+        for i, cab in enumerate(cabs):
+            one = step_limit._linear_system(cab, bump_stops)
+            assert all(np.array_equal(a[i], b) for a, b in zip(systems, one, strict=True))
+            assert np.array_equal(one[3], general_model(cab).stroke_map)
+        batched = step_limit._system_matrices(
+            *(part[owner] for part in systems), np.array([k for _, k in settings])
+        )
+        for (i, k), matrix in zip(settings, batched, strict=True):
+            assert np.array_equal(matrix, step_limit._system_matrix(cabs[i], bump_stops, k))
 
 
 def test_a_sweep_names_the_design_whose_step_is_too_large():

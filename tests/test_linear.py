@@ -324,3 +324,15 @@ def test_general_matrices_are_the_general_models_numbers_bit_for_bit(cab):
     assert set(coordinates) == {"K", "D"}
     for name in ("K", "D"):
         assert np.array_equal(full[name], coordinates[name])
+
+
+def test_design_matrices_are_each_cabs_own_bit_for_bit():
+    """design_matrices of cabs of different linkages (bars, rods, none), mixed, stack each
+    cab's general_matrices and stroke map to the bit, in the order given."""
+    cabs = [linked_cab(), CabParams.default(), bare_cab(), mixed_cab(), paper_cab(9.81)]
+    cabs += [dataclasses.replace(c, mass=1.1 * c.mass) for c in cabs]
+    stacked = models.design_matrices(cabs)
+    for i, cab in enumerate(cabs):
+        own = (*models.general_matrices(cab), models.stroke_maps(cab)[0])
+        for got, expected in zip(stacked, own, strict=True):
+            assert np.array_equal(got[i], expected)

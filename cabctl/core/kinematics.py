@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["point_jacobian", "rigid_body_mass_matrix", "rotation", "skew"]
+__all__ = ["point_jacobian", "point_jacobians", "rigid_body_mass_matrix", "rotation", "skew"]
 
 
 def skew(r) -> np.ndarray:
@@ -21,14 +21,21 @@ def skew(r) -> np.ndarray:
 
 def point_jacobian(r) -> np.ndarray:
     """Map ``q`` to the small displacement of the cab point ``r`` [m]: ``[I, -[r]x]`` (3x6)."""
-    x, y, z = np.asarray(r, dtype=float)
-    return np.array(
-        [
-            [1.0, 0.0, 0.0, 0.0, z, -y],
-            [0.0, 1.0, 0.0, -z, 0.0, x],
-            [0.0, 0.0, 1.0, y, -x, 0.0],
-        ]
-    )
+    return point_jacobians(r)
+
+
+def point_jacobians(points) -> np.ndarray:
+    """:func:`point_jacobian` of each point of ``points`` [m], shape ``(..., 3)``: the
+    Jacobians stacked, ``(..., 3, 6)`` (the same numbers, for many cabs at once)."""
+    r = np.asarray(points, dtype=float)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    J = np.zeros((*r.shape[:-1], 3, 6))
+    for i in range(3):
+        J[..., i, i] = 1.0
+    J[..., 0, 4], J[..., 0, 5] = z, -y
+    J[..., 1, 3], J[..., 1, 5] = -z, x
+    J[..., 2, 3], J[..., 2, 4] = y, -x
+    return J
 
 
 def rigid_body_mass_matrix(mass: float, inertia) -> np.ndarray:

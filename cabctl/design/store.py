@@ -18,6 +18,7 @@ metrics are numbers or text. A point's key is :func:`point_key` of its inputs.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import numbers
@@ -43,6 +44,8 @@ def point_key(inputs: dict) -> str:
     JSON (sorted names, numbers as ``repr`` of their float value, so 1 and 1.0 agree)."""
 
     def canonical(value):
+        if type(value) is float:  # the common case, without the abstract classes' checks
+            return repr(value)
         if isinstance(value, bool) or value is None or isinstance(value, str):
             return value
         if isinstance(value, numbers.Real):
@@ -82,6 +85,9 @@ class ResultStore:
             "CREATE TABLE IF NOT EXISTS points (key TEXT PRIMARY KEY, status TEXT NOT NULL, "
             "reason TEXT, seconds REAL, finished_unix_s REAL)"
         )
+        # columns known to be in the table (which only ever gains columns): a write whose
+        # columns are all known reads no schema
+        self._known: set[str] = set()
 
     def close(self) -> None:
         self._db.close()
@@ -96,11 +102,15 @@ class ResultStore:
         return [row[1] for row in self._db.execute("PRAGMA table_info(points)")]
 
     def _ensure_columns(self, names) -> None:
-        have = set(self.columns())
+        """Add the columns of ``names`` the table lacks (in a write's transaction)."""
+        if names <= self._known:
+            return
+        have = set(self.columns())  # another writer may have added some
         for name in names:
             if name not in have:
                 self._db.execute(f"ALTER TABLE points ADD COLUMN {_quoted(name)}")
                 have.add(name)
+        self._known = have
 
     def finished(self) -> set[str]:
         """The keys of every point already written (any status)."""
@@ -136,18 +146,20 @@ class ResultStore:
         self._db.execute("BEGIN IMMEDIATE")
         try:
             self._ensure_columns({n for values in prepared for n in values} - set(_FIXED))
-            before = self._count()
-            for values in prepared:
-                names = ", ".join(_quoted(n) for n in values)
-                marks = ", ".join("?" for _ in values)
-                self._db.execute(
+            before = self._db.total_changes  # rows this connection inserted, not ignored
+            # consecutive rows of the same columns in one statement, in the order given
+            for columns, group in itertools.groupby(prepared, key=tuple):
+                names = ", ".join(_quoted(n) for n in columns)
+                marks = ", ".join("?" for _ in columns)
+                self._db.executemany(
                     f"INSERT OR IGNORE INTO points ({names}) VALUES ({marks})",
-                    list(values.values()),
+                    [list(values.values()) for values in group],
                 )
-            added = self._count() - before
+            added = self._db.total_changes - before
             self._db.execute("COMMIT")
         except BaseException:
             self._db.execute("ROLLBACK")
+            self._known = set()  # the columns this transaction added are gone with it
             raise
         return added
 
@@ -177,6 +189,8 @@ class ResultStore:
 
 def _storable(value):
     """A number (NaN as NULL) or text for a column."""
+    if type(value) is float:  # the common case, without the abstract classes' checks
+        return None if math.isnan(value) else value
     if isinstance(value, bool):
         return int(value)
     if hasattr(value, "item") and not hasattr(value, "__len__"):  # a numpy scalar

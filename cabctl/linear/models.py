@@ -34,13 +34,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cabctl.cab.params import CabParams
-from cabctl.core.kinematics import point_jacobian, rigid_body_mass_matrix
+from cabctl.core.kinematics import point_jacobian, point_jacobians, rigid_body_mass_matrix
 from cabctl.core.signals import AXES, DOF, FORCE_INPUTS, MOUNT_NAMES, RATES, frame_input_names
 
 __all__ = [
     "BLOCKS",
     "MODELS",
     "SecondOrderModel",
+    "design_matrices",
     "eq10_model",
     "general_matrices",
     "general_model",
@@ -186,43 +187,43 @@ def _frame_inputs(
     params: CabParams, with_preload: bool, axes=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """``B_g``, ``B_v``: mount point stiffness/damping mapped to generalized forces."""
-    Kp, Dp = _mount_point_matrices(params, with_preload, axes)
-    Jt = _mount_jacobians(params).transpose(0, 2, 1)
+    Kp, Dp = (m[0] for m in _mount_point_matrices((params,), with_preload, axes))
+    Jt = _mount_jacobians((params,))[0].transpose(0, 2, 1)
     # mount i's columns 3 i .. 3 i + 2: (6, 4, 3) laid out as (6, 12)
     Bg = (Jt @ Kp).transpose(1, 0, 2).reshape(6, 12)
     Bv = (Jt @ Dp).transpose(1, 0, 2).reshape(6, 12)
     return Bg, Bv
 
 
-def _mount_jacobians(params: CabParams) -> np.ndarray:
-    """:func:`~cabctl.core.kinematics.point_jacobian` of each mount's cab point, (4, 3, 6)."""
-    return np.array([point_jacobian(r) for r in params.positions])
+def _per_cab(cabs, name: str) -> np.ndarray:
+    """The attribute ``name`` of each of ``cabs``, stacked: shape ``(n, *its shape)``."""
+    return np.array([getattr(cab, name) for cab in cabs], dtype=float)
 
 
-def _mount_point_matrices(params: CabParams, with_preload: bool, axes=None):
-    """``(K_p, D_p)``, each (4, 3, 3): per mount, the stiffness and damping of the cab
-    point relative to the frame.
+def _mount_jacobians(cabs) -> np.ndarray:
+    """:func:`~cabctl.core.kinematics.point_jacobian` of each mount's cab point of each of
+    ``cabs``, (n, 4, 3, 6)."""
+    return point_jacobians(_per_cab(cabs, "positions"))
+
+
+def _mount_point_matrices(cabs, with_preload: bool, axes=None):
+    """``(K_p, D_p)``, each (n, 4, 3, 3): per cab of ``cabs`` and mount, the stiffness and
+    damping of the cab point relative to the frame.
 
     ``K_p = c n n^T + c_xy P_h - (F0 / L) (I - n n^T)``, ``D_p = k n n^T + k_xy P_h``: axial
-    element along its axis ``n`` (``axes``, default the mounts'), bushings in X and Y, and
-    the pendulum stiffness of the preloaded element (negative: a strut under compression
-    below the cab tips over). All four mounts at once, each element as one mount's own
-    products.
+    element along its axis ``n`` (``axes`` (4, 3), default the mounts'), bushings in X and
+    Y, and the pendulum stiffness of the preloaded element (negative: a strut under
+    compression below the cab tips over). All mounts at once, each element as one mount's
+    own products.
     """
-    axes = params.axes if axes is None else np.asarray(axes, dtype=float)
-    loads = params.static_loads if with_preload else np.zeros(4)
+    axes = _per_cab(cabs, "axes") if axes is None else np.asarray(axes, dtype=float)
+    loads = _per_cab(cabs, "static_loads") if with_preload else np.zeros((len(cabs), 4))
+    names = ("vertical_stiffness", "damping", "bushing_stiffness", "bushing_damping")
     c, k, cxy, kxy, f0, length = (
-        np.asarray(v, dtype=float)[:, None, None]
-        for v in (
-            params.vertical_stiffness,
-            params.damping,
-            params.bushing_stiffness,
-            params.bushing_damping,
-            loads,
-            params.lengths,
-        )
+        v[..., None, None]
+        for v in (*(_per_cab(cabs, name) for name in names), loads, _per_cab(cabs, "lengths"))
     )
-    nn = axes[:, :, None] * axes[:, None, :]
+    nn = axes[..., :, None] * axes[..., None, :]
     Kp = c * nn + cxy * _HORIZONTAL - (f0 / length) * (_EYE3 - nn)
     Dp = k * nn + kxy * _HORIZONTAL
     return Kp, Dp
@@ -233,11 +234,18 @@ def stroke_maps(params: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray]:
     coordinate, ``n_i^T J_i``; ``S_g`` (4, 12) per frame displacement, ``-n_i^T`` on the
     mount's own frame point (``axes`` default the mounts')."""
     axes = params.axes if axes is None else axes
-    S = np.array([n @ point_jacobian(r) for r, n in zip(params.positions, axes, strict=True)])
     S_g = np.zeros((4, 12))
     for i, n in enumerate(axes):
         S_g[i, 3 * i : 3 * i + 3] = -n
-    return S, S_g
+    return _axial_maps((params,), axes)[0], S_g
+
+
+def _axial_maps(cabs, axes=None) -> np.ndarray:
+    """``S`` of :func:`stroke_maps` of each of ``cabs``, (n, 4, 6): ``n_i^T J_i``, each
+    mount's row-vector product (``axes`` (4, 3), default each cab's mounts')."""
+    axes = _per_cab(cabs, "axes") if axes is None else np.asarray(axes, dtype=float)
+    J = _mount_jacobians(cabs)
+    return (np.broadcast_to(axes, (*J.shape[:-2], 3))[..., None, :] @ J)[..., 0, :]
 
 
 def _output_maps(params: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -260,28 +268,55 @@ def linkage_matrices(params: CabParams) -> dict[str, np.ndarray]:
 
 def _linkage(params: CabParams, frame: bool) -> dict[str, np.ndarray]:
     """:func:`linkage_matrices`; without ``frame``, ``K`` and ``D`` only (the same numbers)."""
-    out = {"K": np.zeros((6, 6)), "D": np.zeros((6, 6))}
+    return {name: m[0] for name, m in _linkages((params,), frame).items()}
+
+
+def _linkages(cabs, frame: bool) -> dict[str, np.ndarray]:
+    """:func:`_linkage` of each of ``cabs``, stacked ((n, 6, 6), (n, 6, 12)); the cabs
+    share their linkage's layout (:func:`_linkage_layout`)."""
+    n = len(cabs)
+    out = {"K": np.zeros((n, 6, 6)), "D": np.zeros((n, 6, 6))}
     if frame:
-        out["Bg"], out["Bv"] = np.zeros((6, 12)), np.zeros((6, 12))
+        out["Bg"], out["Bv"] = np.zeros((n, 6, 12)), np.zeros((n, 6, 12))
 
     def add(stiffness, damping, s, s_g):
-        ss = _outer(s, s)
+        ss = s[:, :, None] * s[:, None, :]
+        stiffness, damping = (
+            np.asarray(v, dtype=float)[:, None, None] for v in (stiffness, damping)
+        )
         out["K"] += stiffness * ss
         out["D"] += damping * ss
         if frame:
-            out["Bg"] -= stiffness * _outer(s, s_g)
-            out["Bv"] -= damping * _outer(s, s_g)
+            out["Bg"] -= stiffness * (s[:, :, None] * s_g[:, None, :])
+            out["Bv"] -= damping * (s[:, :, None] * s_g[:, None, :])
 
-    if not (params.anti_roll_bars or params.rods):
+    first = cabs[0]
+    if not (first.anti_roll_bars or first.rods):
         return out
-    S, S_g = stroke_maps(params)
-    for bar in params.anti_roll_bars:
+    S = _axial_maps(cabs)
+    S_g = np.array([stroke_maps(cab)[1] for cab in cabs]) if frame else None
+    for j, bar in enumerate(first.anti_roll_bars):
         left, right = bar.mounts
-        add(bar.rate, 0.0, S[left] - S[right], S_g[left] - S_g[right])
-    for rod, weights in zip(params.rods, params.rod_frame_weights, strict=True):
-        d = rod.direction
-        add(rod.stiffness, rod.damping, d @ point_jacobian(rod.cab_point), -np.kron(weights, d))
+        s_g = S_g[:, left] - S_g[:, right] if frame else None
+        add(
+            [cab.anti_roll_bars[j].rate for cab in cabs], np.zeros(n), S[:, left] - S[:, right], s_g
+        )
+    for j in range(len(first.rods)):
+        rods = [cab.rods[j] for cab in cabs]
+        d = np.array([rod.direction for rod in rods])
+        J = point_jacobians([rod.cab_point for rod in rods])
+        s_g = None
+        if frame:
+            weights = np.array([cab.rod_frame_weights[j] for cab in cabs])
+            s_g = -(weights[:, :, None] * d[:, None, :]).reshape(n, 12)  # np.kron of each
+        add([r.stiffness for r in rods], [r.damping for r in rods], (d[:, None, :] @ J)[:, 0], s_g)
     return out
+
+
+def _linkage_layout(params: CabParams) -> tuple:
+    """What the stacked linkage terms (:func:`_linkages`) need the same in their cabs: the
+    mounts each anti-roll bar joins, and the number of rods."""
+    return tuple(bar.mounts for bar in params.anti_roll_bars), len(params.rods)
 
 
 def eq10_model(params: CabParams) -> SecondOrderModel:
@@ -316,62 +351,88 @@ def geometric_stiffness(params: CabParams) -> np.ndarray:
     sideways (see ``tests/test_linear.py``). Zero when gravity is zero.
     """
 
-    r, n = params.positions, params.axes
-    f0 = params.static_loads
-    J = _mount_jacobians(params)
-    tilt = _EYE3 - n[:, :, None] * n[:, None, :]
-    pendulum = f0[:, None, None] * (
-        J.transpose(0, 2, 1) @ tilt @ J / np.asarray(params.lengths)[:, None, None]
+    return _geometric_stiffness((params,))[0]
+
+
+def _geometric_stiffness(cabs) -> np.ndarray:
+    """:func:`geometric_stiffness` of each of ``cabs``, (n, 6, 6)."""
+    r, n = _per_cab(cabs, "positions"), _per_cab(cabs, "axes")
+    f0 = _per_cab(cabs, "static_loads")
+    J = _mount_jacobians(cabs)
+    tilt = _EYE3 - n[..., :, None] * n[..., None, :]
+    pendulum = f0[..., None, None] * (
+        J.swapaxes(-1, -2) @ tilt @ J / _per_cab(cabs, "lengths")[..., None, None]
     )
-    shear = np.zeros((4, 3))
-    shear[:, :2] = params.static_bushing_loads
-    levers = _levers(f0[:, None] * n, r) + _levers(shear, r)
-    K = np.zeros((6, 6))
-    for i in range(len(r)):  # mount by mount, in order
-        K -= pendulum[i]
-        K[3:, 3:] -= levers[i]
+    shear = np.zeros((*r.shape[:-1], 3))
+    shear[..., :2] = _per_cab(cabs, "static_bushing_loads")
+    levers = _levers(f0[..., None] * n, r) + _levers(shear, r)
+    K = np.zeros((len(cabs), 6, 6))
+    for i in range(r.shape[1]):  # mount by mount, in order
+        K -= pendulum[:, i]
+        K[:, 3:, 3:] -= levers[:, i]
     return K
 
 
 def _levers(f: np.ndarray, r: np.ndarray) -> np.ndarray:
     """``S(f_i, r_i) = (f_i r_i^T + r_i f_i^T) / 2 - (f_i . r_i) I`` of each row pair of
-    ``f`` and ``r`` (n, 3): the stiffness of a force ``f_i`` turning with its lever arm
-    ``r_i`` (:func:`geometric_stiffness`), (n, 3, 3)."""
-    dots = np.array([a @ b for a, b in zip(f, r, strict=True)])
-    fr = f[:, :, None] * r[:, None, :]
-    rf = r[:, :, None] * f[:, None, :]
-    return 0.5 * (fr + rf) - dots[:, None, None] * _EYE3
+    ``f`` and ``r`` (..., 3): the stiffness of a force ``f_i`` turning with its lever arm
+    ``r_i`` (:func:`geometric_stiffness`), (..., 3, 3)."""
+    dots = (f[..., None, :] @ r[..., :, None])[..., 0, 0]
+    fr = f[..., :, None] * r[..., None, :]
+    rf = r[..., :, None] * f[..., None, :]
+    return 0.5 * (fr + rf) - dots[..., None, None] * _EYE3
 
 
 def general_matrices(params: CabParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(M, K, D)`` of :func:`general_model`, the same numbers, without its frame inputs
     and output maps: mass [kg, kg m^2], stiffness [N/m ...] and damping [N s/m ...] in
-    the coordinates ``q`` (6, 6) (what the RK4 step check of a design sweep reads)."""
-    M, K, D, _ = _general(params, frame=False)
-    return M, K, D
+    the coordinates ``q`` (6, 6)."""
+    M, K, D, _ = _general((params,), frame=False)
+    return M[0], K[0], D[0]
 
 
-def _general(params: CabParams, frame: bool):
-    """``(M, K, D, links)`` of the general model, ``links`` the :func:`_linkage` terms (with
-    their frame inputs if ``frame``)."""
-    Kp, Dp = _mount_point_matrices(params, with_preload=False)
-    J = _mount_jacobians(params)
-    Jt = J.transpose(0, 2, 1)
+def design_matrices(designs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`general_matrices` and the stroke map ``S`` (:func:`stroke_maps`) of many cabs
+    at once (a design sweep's, what its RK4 step check reads), the same numbers as one cab
+    at a time: ``(M, K, D)`` (n, 6, 6) [kg, kg m^2; N/m ...; N s/m ...] and ``S`` (n, 4, 6)
+    [m per unit of ``q``], stacked in the order of ``designs``. Cabs whose anti-roll bars
+    and rods are laid out alike are assembled together, array by array."""
+    designs = list(designs)
+    groups: dict = {}
+    for i, params in enumerate(designs):
+        groups.setdefault(_linkage_layout(params), []).append(i)
+    out = tuple(np.empty((len(designs), *shape)) for shape in ((6, 6), (6, 6), (6, 6), (4, 6)))
+    for rows in groups.values():
+        cabs = [designs[i] for i in rows]
+        M, K, D, _ = _general(cabs, frame=False)
+        for array, part in zip(out, (M, K, D, _axial_maps(cabs)), strict=True):
+            array[rows] = part
+    return out
+
+
+def _general(cabs, frame: bool):
+    """``(M, K, D, links)`` of the general model of each of ``cabs`` (stacked, (n, 6, 6)),
+    ``links`` the :func:`_linkages` terms (with their frame inputs if ``frame``); the cabs
+    share their linkage's layout."""
+    Kp, Dp = _mount_point_matrices(cabs, with_preload=False)
+    J = _mount_jacobians(cabs)
+    Jt = J.swapaxes(-1, -2)
     mounts_K, mounts_D = Jt @ Kp @ J, Jt @ Dp @ J
-    K = np.zeros((6, 6))
-    D = np.zeros((6, 6))
-    for i in range(len(J)):  # mount by mount, in order
-        K += mounts_K[i]
-        D += mounts_D[i]
-    K += geometric_stiffness(params)  # the pendulum part of K_p with preload, plus the lever arms
-    links = _linkage(params, frame)
-    M = rigid_body_mass_matrix(params.mass, params.inertia_matrix)
+    K = np.zeros((len(cabs), 6, 6))
+    D = np.zeros((len(cabs), 6, 6))
+    for i in range(J.shape[1]):  # mount by mount, in order
+        K += mounts_K[:, i]
+        D += mounts_D[:, i]
+    K += _geometric_stiffness(cabs)  # the pendulum part of K_p with preload, plus the lever arms
+    links = _linkages(cabs, frame)
+    M = np.array([rigid_body_mass_matrix(cab.mass, cab.inertia_matrix) for cab in cabs])
     return M, K + links["K"], D + links["D"], links
 
 
 def general_model(params: CabParams) -> SecondOrderModel:
     """The exact small-motion model of the layout, with preload, in second-order form."""
-    M, K, D, links = _general(params, frame=True)
+    M, K, D, links = _general((params,), frame=True)
+    M, K, D, links = M[0], K[0], D[0], {name: m[0] for name, m in links.items()}
     Bg, Bv = _frame_inputs(params, with_preload=True)
     seat, strokes, stroke_frame = _output_maps(params)
     return SecondOrderModel(

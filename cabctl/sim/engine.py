@@ -37,7 +37,7 @@ from cabctl.sim.codegen import chain, compiled_chain
 from cabctl.sim.divergence import RowScan, divergence, limit_ratio
 from cabctl.sim.lanes import compiled_lanes
 from cabctl.sim.library_cache import NOT_CACHED
-from cabctl.sim.metrics import AccumulatorPlan, Context, Sample
+from cabctl.sim.metrics import AccumulatorPlan, Context, Sample, metric_names
 from cabctl.sim.settings import RunSettings
 from controllers.check import check_law
 from controllers.passive import Passive
@@ -440,6 +440,9 @@ class Engine:
         (s, acc, frames, active, law_params) -> (s, acc), compiled and cached like :attr:`chunk`,
         and ``final`` (acc, frame) -> acc, which adds the sample at the horizon's end (both
         with the cab vector as their last input, if parametric)."""
+        built = self._metrics.get(metric_names(names))  # keyed by the plan's names
+        if built is not None:
+            return built
         plan = self.metrics_plan(names)
         if plan.names not in self._metrics:
             how = PARAMETRIC_METRICS_CHAIN if self.parametric else METRICS_CHAIN

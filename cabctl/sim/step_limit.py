@@ -24,7 +24,7 @@ from cabctl.core.errors import ParameterError
 from cabctl.core.kinematics import point_jacobian
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_number
-from cabctl.linear.models import general_matrices, stroke_maps
+from cabctl.linear.models import design_matrices, stroke_maps
 
 __all__ = [
     "RK4_IMAGINARY_LIMIT",
@@ -123,19 +123,27 @@ def _linear_system(params: CabParams, bump_stops: bool):
     :func:`~cabctl.linear.models.general_model`), ``K`` with the end stops (if
     ``bump_stops``), ``D`` without the axial dampers: ``a_i`` (4, 6) maps ``q`` to mount
     ``i``'s axial stroke, so the damping ``k`` adds ``M^-1 sum_i k_i a_i a_i^T``."""
-    mass, stiffness, damping = general_matrices(params)
-    axial = stroke_maps(params)[0]
-    K = np.array(stiffness)
-    # a[:, None] * a: np.outer's products, without its argument handling
-    D = np.array(damping) - sum(
-        k * (a[:, None] * a) for k, a in zip(params.damping, axial, strict=True)
-    )
+    return tuple(part[0] for part in _linear_systems([params], bump_stops))
+
+
+def _linear_systems(designs: list, bump_stops: bool) -> tuple:
+    """:func:`_linear_system` of each of ``designs``, stacked: ``(n, 6, 6)``, ``(n, 6, 6)``,
+    ``(n, 6, 4)``, ``(n, 4, 6)`` (:func:`cabctl.linear.models.design_matrices`; the same
+    numbers as one cab at a time)."""
+    mass, K, damping, axial = design_matrices(designs)
+    k = np.array([params.damping for params in designs])
+    # a[:, None] * a of each mount: np.outer's products, without its argument handling
+    aa = axial[:, :, :, None] * axial[:, :, None, :]
+    D = damping - sum(k[:, i, None, None] * aa[:, i] for i in range(axial.shape[1]))
     if bump_stops:
-        b = bounds(params)
-        for i in range(len(params.mounts)):
-            K = K + _stop_stiffness(params, i, b) * (axial[i][:, None] * axial[i])
+        stops = np.empty((len(designs), 4))
+        for row, params in zip(stops, designs, strict=True):
+            b = bounds(params)
+            row[:] = [_stop_stiffness(params, i, b) for i in range(4)]
+        for i in range(axial.shape[1]):
+            K = K + stops[:, i, None, None] * aa[:, i]
     Minv = np.linalg.inv(mass)
-    return Minv @ K, Minv @ D, Minv @ axial.T, axial
+    return Minv @ K, Minv @ D, Minv @ axial.swapaxes(-1, -2), axial
 
 
 @functools.lru_cache(maxsize=32)
@@ -232,22 +240,19 @@ def _step_limit(params: CabParams, bump_stops: bool, k: tuple[float, ...]) -> St
 def _system_matrix(params: CabParams, bump_stops: bool, k) -> np.ndarray:
     """``[[0, I], [-M^-1 K, -M^-1 D]]`` of the design-pose linearisation
     (:func:`_linear_system`) with the axial damping ``k`` [N s/m] (4)."""
-    return _system_matrices(_linear_system(params, bool(bump_stops)), [k])[0]
+    system = (part[None] for part in _linear_system(params, bool(bump_stops)))
+    return _system_matrices(*system, np.asarray(k, dtype=float)[None])[0]
 
 
-def _system_matrices(system, dampings) -> list[np.ndarray]:
-    """:func:`_system_matrix` of one linearisation ``system`` (:func:`_linear_system`) for
-    each damping setting of ``dampings`` [N s/m] (arrays of 4)."""
-    MK, MD0, Ma, axial = system
-    n = MK.shape[0]
-    out = []
-    for k in dampings:
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -MK
-        A[n:, n:] = -(MD0 + (Ma * np.asarray(k, dtype=float)) @ axial)
-        out.append(A)
-    return out
+def _system_matrices(MK, MD0, Ma, axial, k) -> np.ndarray:
+    """:func:`_system_matrix` of each row of stacked linearisations (:func:`_linear_systems`,
+    ``(m, ...)``) with its damping setting ``k`` (m, 4) [N s/m]: (m, 12, 12)."""
+    m, n = MK.shape[:2]
+    A = np.zeros((m, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -MK
+    A[:, n:, n:] = -(MD0 + (Ma * k[:, None, :]) @ axial)
+    return A
 
 
 def _limiting(poles: np.ndarray) -> np.ndarray:
@@ -321,13 +326,13 @@ _BATCH = 2048
 _RADIUS_BOUNDS = (2.6, 3.0)
 
 
-def _batch_step_limits(matrices: list) -> np.ndarray:
+def _batch_step_limits(matrices: np.ndarray) -> np.ndarray:
     """The RK4 step limit [s] of each first-order system matrix (:func:`rk4_step_limit`'s
     rule), in one batched eigenvalue solve. Only the poles that can set a matrix's limit
     get their radius: a pole's limit is at least ``2.6 / |lambda|`` and the largest pole's
     at most ``3.0 / |lambda_max|`` (:data:`_RADIUS_BOUNDS`), so one with ``|lambda|`` below
     ``2.6 / 3.0`` of the largest cannot be the least; the result is the same."""
-    poles = np.linalg.eigvals(np.array(matrices))
+    poles = np.linalg.eigvals(matrices)
     size = np.abs(poles)
     eligible = _limiting(poles)
     largest = np.where(eligible, size, 0.0).max(axis=1, keepdims=True)
@@ -388,17 +393,20 @@ def check_design_steps(
     applied = [()] * len(designs) if applied is None else list(applied)
     if labels is None:
         labels = [f"params[{i}] ({params.name!r}): " for i, params in enumerate(designs)]
-    matrices, owner, settings = [], [], []
+    owner, settings = [], []
     for i, (params, extra) in enumerate(zip(designs, applied, strict=True)):
-        ks = [
-            np.broadcast_to(np.asarray(k, dtype=float), (4,))
-            for k in (params.damping, params.damping_min, params.damping_max, *extra)
-        ]
-        matrices += _system_matrices(_linear_system(params, bool(bump_stops)), ks)
-        owner += [i] * len(ks)
-        settings += ks
-    if not matrices:
+        seen = set()  # a setting met twice (a passive law's own damping) is solved once
+        for k in (params.damping, params.damping_min, params.damping_max, *extra):
+            k = np.asarray(k, dtype=float)
+            k = k if k.shape == (4,) else np.broadcast_to(k, (4,))
+            if k.tobytes() not in seen:
+                seen.add(k.tobytes())
+                owner.append(i)
+                settings.append(k)
+    if not settings:
         return dt
+    system = [part[owner] for part in _linear_systems(designs, bool(bump_stops))]
+    matrices = _system_matrices(*system, np.array(settings))
     limit = np.concatenate(
         [_batch_step_limits(matrices[a : a + _BATCH]) for a in range(0, len(matrices), _BATCH)]
     )
