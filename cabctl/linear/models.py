@@ -75,12 +75,6 @@ for _constant in (_VERTICAL, _HORIZONTAL, _EYE3):
     _constant.setflags(write=False)
 
 
-def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.outer`` of two 1-D arrays, the same products without its argument handling
-    (the models assemble a few dozen per cab)."""
-    return a[:, None] * b
-
-
 @dataclass(frozen=True)
 class SecondOrderModel:
     """``M q'' + D q' + K q = B_f f + B_g g + B_v g'`` with the output maps of the cab.
@@ -234,10 +228,15 @@ def stroke_maps(params: CabParams, axes=None) -> tuple[np.ndarray, np.ndarray]:
     coordinate, ``n_i^T J_i``; ``S_g`` (4, 12) per frame displacement, ``-n_i^T`` on the
     mount's own frame point (``axes`` default the mounts')."""
     axes = params.axes if axes is None else axes
+    return _axial_maps((params,), axes)[0], _frame_stroke_map(axes)
+
+
+def _frame_stroke_map(axes) -> np.ndarray:
+    """``S_g`` of :func:`stroke_maps` for the mount axes ``axes`` (4, 3), (4, 12)."""
     S_g = np.zeros((4, 12))
     for i, n in enumerate(axes):
         S_g[i, 3 * i : 3 * i + 3] = -n
-    return _axial_maps((params,), axes)[0], S_g
+    return S_g
 
 
 def _axial_maps(cabs, axes=None) -> np.ndarray:
@@ -294,7 +293,7 @@ def _linkages(cabs, frame: bool) -> dict[str, np.ndarray]:
     if not (first.anti_roll_bars or first.rods):
         return out
     S = _axial_maps(cabs)
-    S_g = np.array([stroke_maps(cab)[1] for cab in cabs]) if frame else None
+    S_g = np.array([_frame_stroke_map(cab.axes) for cab in cabs]) if frame else None
     for j, bar in enumerate(first.anti_roll_bars):
         left, right = bar.mounts
         s_g = S_g[:, left] - S_g[:, right] if frame else None
@@ -350,7 +349,6 @@ def geometric_stiffness(params: CabParams) -> np.ndarray:
     the symmetric cab this is ``-M g (z0 + z0^2 / L)`` in roll and pitch, ``-M g / L``
     sideways (see ``tests/test_linear.py``). Zero when gravity is zero.
     """
-
     return _geometric_stiffness((params,))[0]
 
 

@@ -405,10 +405,14 @@ def check_design_steps(
                 settings.append(k)
     if not settings:
         return dt
-    system = [part[owner] for part in _linear_systems(designs, bool(bump_stops))]
-    matrices = _system_matrices(*system, np.array(settings))
+    system = _linear_systems(designs, bool(bump_stops))
+    owner, settings = np.array(owner), np.array(settings)
+    chunks = [slice(a, a + _BATCH) for a in range(0, len(settings), _BATCH)]
     limit = np.concatenate(
-        [_batch_step_limits(matrices[a : a + _BATCH]) for a in range(0, len(matrices), _BATCH)]
+        [
+            _batch_step_limits(_system_matrices(*(m[owner[c]] for m in system), settings[c]))
+            for c in chunks
+        ]
     )
     for j in np.flatnonzero(dt > STEP_MARGIN * limit):
         i = owner[j]
