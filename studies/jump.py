@@ -6,9 +6,8 @@ Four cabs under the same frame heave at k_min (soft dampers, where the resonance
 sharpest): the default cab's air bellows with and without its end stops, and the same cab
 on linear springs of the bellows' rate at the design load, with and without the stops.
 For each: the branch of periodic responses over frequency at each amplitude (continued
-through its folds: ``cabctl.floquet.frequency_responses``, the amplitudes side by side,
-main branch only) and a simulated stepped sine up
-from rest and back down (``cabctl.floquet.stepped_sine_response``), the rig's view; a cab
+through its folds: ``cabctl.floquet.frequency_responses``, the amplitudes on two
+processes, main branch only) and a simulated stepped sine up from rest and back down (``cabctl.floquet.stepped_sine_response``), the rig's view; a cab
 without stops whose stroke passes the mount's travel (four clearances) cannot be run on
 the rig, and the summary says so.
 
@@ -109,7 +108,7 @@ def main(argv=None) -> dict:
     clearance = min(m.bump_stop.clearance for m in params.mounts)
     results: dict[str, dict] = {}
     responses, rigs, families = {}, {}, {}
-    for name, (cab, stops) in cabs(params).items():  # each cab's amplitudes side by side
+    for name, (cab, stops) in cabs(params).items():  # each cab's amplitudes on two processes
         t0 = time.perf_counter()
         family = frequency_responses(
             cab, "heave", amplitudes, span, "soft", bump_stops=stops, switch=False
@@ -130,7 +129,7 @@ def main(argv=None) -> dict:
                 "unstable_points": int((~fr.branch.stable).sum()),
                 "points": int(fr.branch.omega.size),
                 "branch_end": fr.branch.end,
-                "continuations_s": seconds,  # the cab's every amplitude, side by side
+                "continuations_s": seconds,  # the cab's every amplitude, on two processes
             }
             if amplitude == max(amplitudes):
                 t0 = time.perf_counter()

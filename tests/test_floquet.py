@@ -1110,7 +1110,7 @@ def test_frequency_responses_in_lanes_are_the_one_by_one_responses():
 
     amplitudes, span = (0.02, 0.03, 0.035), (1.2, 1.6)
     options = {"switch": False, "workers": 1}
-    together = frequency_responses(CAB, "heave", amplitudes, span, "soft", **options)
+    together = frequency_responses(CAB, "heave", amplitudes, span, "soft", **options, lanes=True)
     apart = frequency_responses(CAB, "heave", amplitudes, span, "soft", **options, lanes=False)
     for a, lane, one_by_one in zip(amplitudes, together, apart, strict=True):
         alone = frequency_response(CAB, "heave", a, span, "soft", switch=False)

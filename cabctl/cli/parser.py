@@ -427,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=(0.005,),
         metavar="A[,A...]",
         help="frame amplitude [m]; several apart by commas (e.g. 0.01,0.02,0.035): their "
-        "responses traced side by side, in one figure",
+        "responses traced on two processes, in one figure",
     )
     p.add_argument("--f-span", default="0.2:2", metavar="LOW:HIGH", help="frequencies [Hz]")
     p.add_argument(

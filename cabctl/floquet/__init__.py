@@ -10,7 +10,7 @@ where it finds no orbit, a :class:`NoVerdictError` whose :class:`NoVerdict` says
 :mod:`cabctl.floquet.verdict`), :func:`stability_by_continuation`,
 :func:`stability_chart` (:mod:`cabctl.floquet.cab_chart`), :func:`frequency_response` (with
 the branches crossing it at its branch points; :func:`frequency_responses` at several
-amplitudes, traced side by side in vector lanes, a :class:`FrequencyResponses`) and
+amplitudes, on worker processes, a :class:`FrequencyResponses`) and
 :func:`stepped_sine_response` (the rig's sweep, simulated;
 :mod:`cabctl.floquet.cab_response`), all on the cab's compiled period map
 (:mod:`cabctl.floquet.cab_period_map`, which also names the :data:`RESPONSE_ROWS`). In

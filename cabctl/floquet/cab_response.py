@@ -630,27 +630,30 @@ def frequency_responses(
     ds: float = 0.02,
     bump_stops: bool = True,
     switch: bool = True,
-    lanes: bool = True,
+    lanes: bool = False,
     workers: int = 2,
     progress=False,
     on_plan=None,
 ) -> FrequencyResponses:
     """:func:`frequency_response` at each of ``amplitudes_m`` [m] (same cab, pattern,
-    axis, span and damping), the continuations traced side by side in the processor's
-    vector lanes: each runs as :func:`frequency_response` does, in a thread (twice the
-    lane width of them at once, each taking the next amplitude when its own is done), and
-    the period maps they ask for are evaluated together (:mod:`cabctl.floquet.lockstep`),
-    up to :func:`~cabctl.sim.lanes.lane_width` per call, each lane at its own frequency
-    (:class:`~cabctl.floquet.cab_period_map.BranchLaneMaps`). Each response is the one
-    :func:`frequency_response` gives, to the vector math library's rounding (about 1e-15
-    relative a step; where the continuation's decisions -- a step's acceptance, a branch
-    test's sign -- sit on such a margin, a point can differ). ``lanes=False``, or where no
-    lane library can be had (one lane, no C compiler, a failed build): one
-    :func:`frequency_response` after another.
+    axis, span and damping), dealt out over ``workers`` processes (the ``i``-th amplitude
+    to process ``i mod workers``, the compiled libraries built before they start; 1: all
+    in this process), each process tracing its amplitudes one after another: each response
+    is :func:`frequency_response`'s, to the bit.
 
-    ``workers``: the amplitudes are dealt out over this many worker processes (the
-    ``i``-th to process ``i mod workers``), each tracing its own side by side as above
-    (the compiled libraries built before they start); 1 runs everything in this process.
+    ``lanes=True``: each process traces its amplitudes side by side in the processor's
+    vector lanes instead, where it has three or more (:data:`LANES_PAY_FROM`): each in a
+    thread (twice the lane width of them at once, each taking the next amplitude when its
+    own is done), the period maps they ask for evaluated together
+    (:mod:`cabctl.floquet.lockstep`), up to :func:`~cabctl.sim.lanes.lane_width` per call,
+    each lane at its own frequency (:class:`~cabctl.floquet.cab_period_map.BranchLaneMaps`).
+    Each response is then :func:`frequency_response`'s to the vector math library's
+    rounding (about 1e-15 relative a step; where the continuation's decisions -- a step's
+    acceptance, a branch test's sign -- sit on such a margin, a point can differ). On an
+    AMD EPYC core this no longer pays: a call of 4 lanes costs 2.6-2.7x a map of the
+    one-run path, and four amplitudes took 0.90-1.06x the time of one after another
+    (docs/performance.md); where no lane library can be had (one lane, no C compiler, a
+    failed build), one after another.
 
     ``progress``: as :func:`frequency_response`'s, the shares of the spans covered summed
     over the amplitudes (100 for each main branch, 100 more for each way off each branch

@@ -188,7 +188,7 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
         lines = [
             f"frequency responses, frame {family[0].pattern} "
             f"{', '.join(f'{1e3 * a:g}' for a in family.amplitudes_m)} mm ({family[0].axis}), "
-            "traced side by side"
+            "on two processes"
         ]
         for fr in family:
             lines += [f"{1e3 * fr.amplitude_m:g} mm: {len(fr.branches)} branch(es)"]
