@@ -7,9 +7,10 @@ sharpest): the default cab's air bellows with and without its end stops, and the
 on linear springs of the bellows' rate at the design load, with and without the stops.
 For each: the branch of periodic responses over frequency at each amplitude (continued
 through its folds: ``cabctl.floquet.frequency_responses``, the amplitudes on two
-processes, main branch only) and a simulated stepped sine up from rest and back down (``cabctl.floquet.stepped_sine_response``), the rig's view; a cab
-without stops whose stroke passes the mount's travel (four clearances) cannot be run on
-the rig, and the summary says so.
+processes, main branch only) and a simulated stepped sine up from rest and back down
+(``cabctl.floquet.stepped_sine_response``), the rig's view; a cab without stops whose
+stroke passes the mount's travel (four clearances) cannot be run on the rig, and the
+summary says so.
 
 Writes ``jump_branches.png`` (the cab's heave amplitude and the largest mount stroke
 against frequency, every cab and amplitude, the free stroke marked),

@@ -694,8 +694,8 @@ def frequency_responses(
 
 def _responses_in_processes(how, cases, workers: int, bar) -> tuple:
     """The responses of :func:`frequency_responses` on ``workers`` processes, case ``i`` on
-    process ``i mod workers``, each process's cases side by side; ``bar`` advanced by 100
-    for each response as its process ends."""
+    process ``i mod workers``, each process's cases as :func:`_responses_side_by_side`
+    traces them; ``bar`` advanced by 100 for each response as its process ends."""
     params, span, k, _, bump_stops, _, lanes = how
     groups = [list(range(j, len(cases), workers)) for j in range(workers)]
     # the libraries, built here once: the forked processes inherit them loaded
@@ -717,7 +717,8 @@ def _responses_in_processes(how, cases, workers: int, bar) -> tuple:
 
 
 def _group_responses(how, cases) -> tuple:
-    """A worker process's cases of :func:`frequency_responses`, side by side."""
+    """A worker process's cases of :func:`frequency_responses`
+    (:func:`_responses_side_by_side`, no progress)."""
     return _responses_side_by_side(how, cases, ProgressParts(progress_for(None, 0), len(cases), 0))
 
 
