@@ -36,9 +36,10 @@ def marked_batch(batch):
 @pytest.mark.parametrize("mode", ["threads", "processes"])
 def test_an_interrupt_drops_the_batches_not_started(tmp_path, mode):
     """Ctrl-C as the first batch comes back (``on_result`` raising KeyboardInterrupt, as
-    the signal handler does): raised at once, and of the 40 batches only those already
-    running on the two workers ever start, not all of them (the executor's own shutdown
-    would run every queued batch first)."""
+    the signal handler does): raised at once, and of the 40 batches only those done
+    before it, running on the two workers or in a worker process's queue ever start (at
+    most ten under load, measured 5-7), not all of them (the executor's own shutdown would
+    run every queued batch first)."""
     work = [[tmp_path, i] for i in range(40)]
 
     def interrupted(rows):
@@ -48,7 +49,7 @@ def test_an_interrupt_drops_the_batches_not_started(tmp_path, mode):
         run_batches(work, marked_batch, interrupted, mode=mode, workers=2)
     time.sleep(1.0)  # what was running has ended by now
     started = len(list(tmp_path.glob("started-*")))
-    assert 1 <= started <= 6, started  # two running, a few handed to the workers' queue
+    assert 1 <= started <= 10, started  # those done, two running, three in the queue
 
 
 def collect(mode, **kw):
