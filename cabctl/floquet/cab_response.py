@@ -495,9 +495,10 @@ def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
 
 #: Points of a branch per hertz of its span [1/Hz] and the time of a point per hertz of
 #: the span's lowest frequency [s Hz], for sizing a branch before it starts: 62 points over
-#: 0.2-2 Hz at 5 mm in 14-15 s, 41 over 0.5-2.5 Hz at 20 mm in 3.9 s (the period map's
-#: steps grow as the lowest frequency falls), default cab, loaded two-core machine.
-POINTS_PER_HZ, SECONDS_HZ_PER_POINT = 30.0, 0.05
+#: 0.2-2 Hz at 5 mm of heave in 3.7 s, 41 over 0.5-2.5 Hz at 20 mm in 1.1 s (0.012 and
+#: 0.0135 s Hz a point; the period map's steps grow as the lowest frequency falls), default
+#: cab and damping, on a two-core machine whose speed drifts by 2-3x.
+POINTS_PER_HZ, SECONDS_HZ_PER_POINT = 30.0, 0.015
 
 
 def branch_plan(f_span_hz, responses: int = 1, workers: int = 1) -> WorkPlan:
