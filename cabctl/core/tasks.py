@@ -5,9 +5,9 @@ waiting for every task submitted, so a Ctrl-C during a sweep of thousands of run
 for all of them. :class:`Tasks` submits the work, hands the results back as they finish,
 and, when its block is left by an exception (``KeyboardInterrupt`` included), cancels
 every task not yet started -- by hand, since a process pool cancels its queue only if it
-is still alive when its manager thread looks -- and shuts the pool down without waiting:
-what is running ends in the background, one task's time at most. A task that runs long
-in a thread may watch :attr:`Tasks.cancelled` to end sooner.
+is still alive when its manager thread looks -- and shuts the pool down waiting only for
+what is running: one task's time at most. A task that runs long in a thread may watch
+:attr:`Tasks.cancelled` to end sooner.
 """
 
 from __future__ import annotations
@@ -75,7 +75,9 @@ class Tasks:
         self.cancelled.set()
         for future in self._pending:
             future.cancel()
-        self.pool.shutdown(wait=False, cancel_futures=True)
+        # waiting here for what runs (one task's time) while the pool is alive, not at the
+        # interpreter's exit for a pool already collected: that exit path once hung
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
     def __exit__(self, kind, value, traceback) -> None:
         if kind is not None:

@@ -77,8 +77,8 @@ def run_batches(
         ``{"mode", "workers", "batches", "seconds"}`` and, for Dask, the scheduler address.
 
     An interrupt (``KeyboardInterrupt``) or an error while the batches run, ``on_result``'s
-    included, is raised at once: the batches not yet started are dropped, those running
-    end in the background (threads and processes: a batch's time at most;
+    included, is raised once the batches running have ended (a batch's time at most): those
+    not yet started are dropped (threads and processes;
     :class:`~cabctl.core.tasks.Tasks`).
     """
     if mode not in MODES:

@@ -94,7 +94,7 @@ class _CabBranchMap:
     def __init__(self, params, sine: Sine, k, steps: int, bump_stops: bool):
         self.chunk = variational_chunk(params, sine.axis, bump_stops)
         self.outputs = output_chunk(params, sine.axis, bump_stops)
-        self.states = chained_calls(
+        self.state_map = chained_calls(
             state_chunk(params, sine.axis, bump_stops), steps // CHUNK_STEPS
         )
         self.forcing = forcing_parameters(sine, k)
@@ -114,7 +114,7 @@ class _CabBranchMap:
         xT, M = self.advance(x0, w)
         dw = 1e-7 * w  # one-sided: the truncation error 1e-7 relative is below Newton's tol
         h = 2 * math.pi / (w + dw) / self.steps
-        moved = np.asarray(self.states(np.asarray(x0, dtype=float), self._p(w + dw), h))
+        moved = np.asarray(self.state_map(np.asarray(x0, dtype=float), self._p(w + dw), h))
         return xT, M, (moved.ravel() - xT) / dw  # the state-only map: half the outputs' cost
 
     def _states(self, x0, w):
@@ -501,11 +501,13 @@ def _check_sine_case(pattern, axis, amplitude_m) -> tuple[str, str, float]:
 POINTS_PER_HZ, SECONDS_HZ_PER_POINT = 30.0, 0.015
 
 
-def branch_plan(f_span_hz, responses: int = 1, workers: int = 1) -> WorkPlan:
+def branch_plan(f_span_hz, responses: int = 1, workers: int = 1, lanes: bool = False) -> WorkPlan:
     """The :class:`~cabctl.core.work.WorkPlan` of the main branches of ``responses``
     frequency responses over ``f_span_hz`` [Hz] (:data:`POINTS_PER_HZ`,
     :data:`SECONDS_HZ_PER_POINT`), dealt out over ``workers`` processes and one after
-    another on each; each branch switched to at a branch point adds about as much again."""
+    another on each; each branch switched to at a branch point adds about as much again.
+    Its libraries: the variational, state-only and outputs' chunks, and with ``lanes``
+    (:func:`frequency_responses`) the two lane libraries."""
     low, high = sorted(float(f) for f in f_span_hz)
     per_branch = max(2, math.ceil(POINTS_PER_HZ * (high - low)))
     workers = max(1, min(int(workers), int(responses)))
@@ -515,7 +517,7 @@ def branch_plan(f_span_hz, responses: int = 1, workers: int = 1) -> WorkPlan:
         "points of the main branch" if responses == 1 else "points of the main branches",
         per_branch * math.ceil(responses / workers) * SECONDS_HZ_PER_POINT / low,
         workers=workers,
-        libraries=1 if responses == 1 else 2,
+        libraries=3 + (2 if lanes and responses > 1 else 0),
         basis="rates measured on a two-core machine; each branch switched to adds about "
         "as much again (cabctl.floquet.cab_response)",
     )
@@ -676,11 +678,12 @@ def frequency_responses(
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
     k = resolve_damping(params, damping)
-    workers = min(check_count("workers", workers), len(cases))
+    workers = check_count("workers", workers)
     if workers > 256:
         raise ParameterError(f"workers = {workers} [-]: at most 256 processes")
+    workers = min(workers, len(cases))
     if on_plan is not None:
-        on_plan(branch_plan((f0, f1), responses=len(cases), workers=workers))
+        on_plan(branch_plan((f0, f1), responses=len(cases), workers=workers, lanes=lanes))
     how = (params, (f0, f1), k, ds, bool(bump_stops), bool(switch), bool(lanes))
     with progress_for(
         progress, 100 * len(cases), unit="% of the spans", label="frequency responses"
