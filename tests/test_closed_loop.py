@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cabctl import CabParams, ParameterError, simulate
+from cabctl.core.signals import MOUNT_NAMES
 from cabctl.excitation import Sine
 from cabctl.floquet import stability, stability_chart
 from cabctl.floquet.closed_loop import is_switching, periodic_frequency, resolve_method
@@ -462,3 +463,39 @@ def test_skyhook_on_sensors_is_stable_as_its_noisy_simulation_says():
     assert roll[run.t > 50].max() < 0.3e-3
     raw = stability(CAB, sine, law=_Unquiet(law=SkyhookOnOff(), sensors=sensors))
     assert raw.growth_rate_per_s > 0
+
+
+def test_closed_loop_monodromy_is_the_simulations_own_period_map():
+    """The closed loop's period map is the simulation's discrete system: under a passive
+    law of four different k_z, 30 mm of frame bending at 1.1976 Hz (167 control periods,
+    835 RK4 steps of 1 ms) with the strokes on the bump stops, the orbit found closes in
+    ``cabctl.simulate`` and the cab block of its monodromy by AD equals central differences
+    of ``simulate`` over one period. Tolerance 1e-5 of max |M|: the two are one map, so
+    what differs is the differences' error (measured 5e-9; first order in the 1e-7 step
+    where a perturbed stroke crosses a stop's kink); a map of other steps differs by
+    about 4e-3 here (the open loop's T/768, 0.36 % in |mu|)."""
+    law = Passive(k_z=(500.0, 650.0, 800.0, 550.0))
+    s = stability(CAB, Sine(amplitude_m=0.03, frequency_hz=1.2, pattern="bending"), law=law)
+    assert s.method == "ad" and s.control_steps == 167
+    period, steps = s.period_s, 835
+    x_star = np.asarray(s.orbit.x0)[:12]
+    orbit = simulate(CAB, s.excitation, law=law, t_end=period, x0=x_star)
+    assert orbit.t[steps] == pytest.approx(period, abs=1e-12)
+    np.testing.assert_allclose(orbit.x[steps], x_star, rtol=0, atol=1e-10)
+    clearance = min(m.bump_stop.clearance for m in CAB.mounts)
+    strokes = [orbit.outputs[f"stroke_{name}"] for name in MOUNT_NAMES]
+    assert min(np.min(u) for u in strokes) < -clearance  # on the bump stops
+    columns = []
+    for j in range(12):
+        h = 1e-7 if j < 6 else 1e-6  # [m, rad] and [m/s, rad/s]
+        ends = []
+        for sign in (1.0, -1.0):
+            x0 = x_star.copy()
+            x0[j] += sign * h
+            ends.append(simulate(CAB, s.excitation, law=law, t_end=period, x0=x0).x[steps])
+        columns.append((ends[0] - ends[1]) / (2 * h))
+    by_simulation = np.array(columns).T
+    monodromy = np.asarray(s.orbit.monodromy)[:12, :12]
+    np.testing.assert_allclose(
+        monodromy, by_simulation, rtol=0, atol=1e-5 * np.abs(by_simulation).max()
+    )

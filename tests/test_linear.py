@@ -336,3 +336,51 @@ def test_design_matrices_are_each_cabs_own_bit_for_bit():
         own = (*models.general_matrices(cab), models.stroke_maps(cab)[0])
         for got, expected in zip(stacked, own, strict=True):
             assert np.array_equal(got[i], expected)
+
+
+def _cross_matrix(r) -> np.ndarray:
+    """``[r]x``: ``[r]x v = r x v``."""
+    x, y, z = r
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def test_general_state_matrix_equals_the_documented_assembly_by_hand():
+    """Without gravity (no preload) the general model is ``M q'' + D q' + K q = 0`` with
+    ``K = sum J_i^T (c n n^T + c_xy P_h) J_i`` and ``D = sum J_i^T (k_z n n^T + k_xy P_h)
+    J_i``, ``J_i = [I, -[r_i]x]``, plus ``k s s^T`` for each bar (``s`` the axle's stroke
+    difference) and rod (``s`` its elongation): assembled here mount by mount from the
+    documented formulas, on the linked cab (tilted mounts, two bars, damped rods, mixed
+    springs) given a product of inertia. The state matrix and python-control's poles agree
+    to round-off (1e-12 relative: a few operations on entries of 1e2..1e4 per kg)."""
+    base = linked_cab()
+    inertia = ((1490.0, 0.0, -120.0), (0.0, 1273.0, 15.0), (-120.0, 15.0, 1476.4))
+    cab = dataclasses.replace(base, gravity=0.0, inertia=inertia)
+    mass = np.zeros((6, 6))
+    mass[:3, :3] = cab.mass * np.eye(3)
+    mass[3:, 3:] = np.array(inertia)
+    K, D = np.zeros((6, 6)), np.zeros((6, 6))
+    horizontal = np.diag([1.0, 1.0, 0.0])
+    strokes = []
+    for mount, load in zip(cab.mounts, cab.static_loads, strict=True):
+        n = np.asarray(mount.axis) / np.linalg.norm(mount.axis)
+        J = np.hstack([np.eye(3), -_cross_matrix(mount.position)])
+        c = mount.spring.tangent_stiffness(load)
+        K += J.T @ (c * np.outer(n, n) + mount.bushing_stiffness * horizontal) @ J
+        D += J.T @ (mount.damping * np.outer(n, n) + mount.bushing_damping * horizontal) @ J
+        strokes.append(n @ J)
+    for bar in cab.anti_roll_bars:
+        left, right = (0, 1) if bar.axle == "front" else (2, 3)
+        s = strokes[left] - strokes[right]
+        K += bar.torsional_stiffness / bar.arm_length**2 * np.outer(s, s)
+    for rod in cab.rods:
+        a, b = np.asarray(rod.cab_point), np.asarray(rod.frame_point)
+        s = (a - b) / np.linalg.norm(a - b) @ np.hstack([np.eye(3), -_cross_matrix(a)])
+        K += rod.stiffness * np.outer(s, s)
+        D += rod.damping * np.outer(s, s)
+    inverse = np.linalg.inv(mass)
+    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-inverse @ K, -inverse @ D]])
+    plant = linear.general_state_space(cab)
+    np.testing.assert_allclose(plant.A, A, rtol=0, atol=1e-12 * np.abs(A).max())
+    np.testing.assert_allclose(
+        np.sort_complex(control.poles(plant)), np.sort_complex(np.linalg.eigvals(A)), rtol=1e-9
+    )
