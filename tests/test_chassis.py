@@ -521,3 +521,16 @@ def test_table1_sources_come_from_the_truck():
     assert {s.name for s in result.sources} == set(sources)
     assert "frame_torsion" in {s.name for s in adverse_ratios(P).sources}  # the typical set
     assert 5.5 not in {s.frequency_hz for s in result.sources}
+
+
+def test_road_transmissibility_checks_its_grid_patterns_and_cab_by_name():
+    truck = TruckParams.default()
+    with pytest.raises(ParameterError, match=r"n = 0.0 \[-\]: must be >= 1"):
+        road_transmissibility(truck, P, n=0)
+    with pytest.raises(ParameterError, match=r"patterns = \[\]: name at least one of in_phase"):
+        road_transmissibility(truck, P, patterns=())
+    with pytest.raises(TypeError, match=r"params = None: expected a CabParams"):
+        road_transmissibility(truck, None)
+    assert list(road_transmissibility(truck, P, patterns="antiphase", n=4).response) == [
+        "antiphase"
+    ]

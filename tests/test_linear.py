@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import bare_cab, linked_cab, mixed_cab
 
-from cabctl import CabParams, linear
+from cabctl import CabParams, ParameterError, linear
 from cabctl.core.signals import DOF
 from cabctl.linear import models
 
@@ -336,3 +336,34 @@ def test_design_matrices_are_each_cabs_own_bit_for_bit():
         own = (*models.general_matrices(cab), models.stroke_maps(cab)[0])
         for got, expected in zip(stacked, own, strict=True):
             assert np.array_equal(got[i], expected)
+
+
+@pytest.mark.parametrize(
+    "function",
+    [
+        models.natural_frequencies,
+        models.state_space,
+        models.subsystems,
+        models.general_state_space,
+        linear.coupled_modes,
+        linear.damping_locus,
+        linear.transmissibility,
+    ],
+    ids=lambda f: f.__name__,
+)
+@pytest.mark.parametrize("params", [None, "default", {}], ids=["None", "str", "dict"])
+def test_the_linear_cab_refuses_what_is_not_a_cab_by_name(function, params):
+    with pytest.raises(TypeError, match=r"params = .*: expected a CabParams"):
+        function(params)
+
+
+def test_an_unknown_linear_model_is_a_parameter_error_listing_the_models():
+    p = CabParams.default()
+    for call in (
+        lambda: linear.coupled_modes(p, "eq11"),
+        lambda: linear.damping_locus(p, 3, model="eq11"),
+        lambda: linear.transmissibility(p, n=3, model=["general"]),
+    ):
+        with pytest.raises(ParameterError, match=r"model = .*: must be one of general, eq10"):
+            call()
+    assert linear.coupled_modes(p, "Eq10").to_dict() == linear.coupled_modes(p, "eq10").to_dict()

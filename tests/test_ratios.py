@@ -400,3 +400,15 @@ def test_invalid_input(call, match):
 def test_parameter_error_is_value_error():
     with pytest.raises(ValueError):
         parse_source("nonsense")
+
+
+def test_a_speed_is_checked_and_taken_only_with_a_truck():
+    from cabctl import TruckParams
+
+    cab = CabParams.default()
+    with pytest.raises(ParameterError, match=r"speed_m_s = 10.0 \[m/s\]: only with truck"):
+        adverse_ratios(cab, speed_m_s=10.0)
+    with pytest.raises(ParameterError, match=r"speed_m_s = -1.0 \[m/s\]: must be positive"):
+        adverse_ratios(cab, truck=TruckParams.default(), speed_m_s=-1.0)
+    with_speed = adverse_ratios(cab, truck=TruckParams.default(), speed_m_s=16.7)
+    assert with_speed.to_dict()["matches"] != adverse_ratios(cab).to_dict()["matches"]

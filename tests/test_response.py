@@ -214,3 +214,31 @@ def test_a_frequency_beyond_the_float_range_of_omega_is_refused(field):
         kwargs = {"f_min_hz": 1e308, "f_max_hz": 1.5e308}
     with pytest.raises(ParameterError, match=rf"{field} = 1e\+308 \[Hz\]: must be <= 2\.86"):
         transmissibility(CabParams.default(), **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("n", "match"),
+    [
+        (0, r"n = 0.0 \[-\]: must be >= 1"),
+        (-5, r"n = -5.0 \[-\]: must be >= 1"),
+        (2.5, r"n = 2.5: expected a whole number of frequencies \[-\]"),
+        (True, r"n = True: expected a whole number"),
+        (10**9, r"n = 1000000000.0 \[-\]: must be <= 100000"),
+    ],
+)
+def test_the_number_of_frequencies_is_checked_by_name(n, match):
+    with pytest.raises(ParameterError, match=match):
+        transmissibility(CabParams.default(), n=n)
+
+
+def test_patterns_are_one_name_or_a_sequence_of_at_least_one():
+    p = CabParams.default()
+    one = transmissibility(p, patterns="torsion", n=5)
+    assert list(one.response) == ["torsion"]
+    np.testing.assert_array_equal(
+        one.response["torsion"], transmissibility(p, patterns=["torsion"], n=5).response["torsion"]
+    )
+    with pytest.raises(ParameterError, match=r"patterns = \[\]: name at least one of heave"):
+        transmissibility(p, patterns=())
+    with pytest.raises(TypeError, match=r"patterns = 5: expected a pattern name"):
+        transmissibility(p, patterns=5)

@@ -14,12 +14,15 @@ from dataclasses import dataclass
 from cabctl.core.errors import ParameterError
 
 __all__ = [
+    "MAX_POINTS",
     "Range",
     "check_choice",
     "check_count",
     "check_flag",
     "check_magnitudes",
     "check_number",
+    "check_patterns",
+    "check_points",
     "check_seed",
     "check_vector",
     "reject_unknown_keys",
@@ -202,6 +205,33 @@ def check_choice(field: str, value, choices) -> str:
     raise ParameterError(
         f"{field} = {short_repr(value)}: must be one of {', '.join(choices)}{hint}"
     )
+
+
+#: Most frequencies [-] a frequency response is evaluated at (a transmissibility solves a
+#: complex 6x6 system at each: 100 000 of them take about 60 MB).
+MAX_POINTS = 100_000
+
+
+def check_points(n) -> int:
+    """``n``, a number of frequencies, checked to be a whole number 1 .. :data:`MAX_POINTS`,
+    else :class:`~cabctl.core.errors.ParameterError` naming it."""
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral):
+        raise ParameterError(f"n = {n!r}: expected a whole number of frequencies [-]")
+    return int(check_number("n", n, "-", minimum=1, maximum=MAX_POINTS))
+
+
+def check_patterns(patterns, choices) -> list[str]:
+    """``patterns`` (one name or a sequence of them) checked against ``choices``: their
+    canonical spellings, in order; :class:`~cabctl.core.errors.ParameterError` for an
+    unknown one or none, TypeError for a value that is neither."""
+    if isinstance(patterns, str):
+        patterns = (patterns,)
+    if not isinstance(patterns, Iterable):
+        raise TypeError(f"patterns = {patterns!r}: expected a pattern name or a sequence of them")
+    checked = [check_choice("pattern", pattern, choices) for pattern in patterns]
+    if not checked:
+        raise ParameterError(f"patterns = []: name at least one of {', '.join(choices)}")
+    return checked
 
 
 def reject_unknown_keys(keys: Iterable[str], allowed: Iterable[str], where: str) -> None:

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cabctl.cab.params import check_params
 from cabctl.cab.truck import SIDES, TruckParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.memo import byte_bounded_cache
@@ -205,6 +206,7 @@ def chassis_matrices(truck: TruckParams, params) -> ChassisMatrices:
     truck = check_truck(truck, "truck")
     if truck is None:
         raise ParameterError("truck = None: expected a TruckParams")
+    params = check_params(params)
     return chassis_matrices_at(truck, tuple(map(tuple, truck.mount_points(params))))
 
 

@@ -29,7 +29,7 @@ from cabctl.cab.truck import TruckParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import new_figure
 from cabctl.core.signals import MOUNT_NAMES
-from cabctl.core.validation import check_choice, check_number
+from cabctl.core.validation import check_number, check_patterns, check_points
 from cabctl.excitation.chassis import (
     ChassisMatrices,
     chassis_matrices,
@@ -237,12 +237,12 @@ def road_transmissibility(
     params : CabParams
     speed_m_s : float
         Vehicle speed [m/s].
-    patterns : sequence of str
-        Names from :data:`ROAD_PATTERNS`.
+    patterns : str or sequence of str
+        Names from :data:`ROAD_PATTERNS` (at least one).
     f_min_hz, f_max_hz : float
         Frequency range [Hz], log-spaced.
     n : int
-        Number of frequencies.
+        Number of frequencies [-], 1 .. :data:`~cabctl.core.validation.MAX_POINTS`.
     """
     truck = _truck(truck)
     v = check_number("speed_m_s", speed_m_s, "m/s", positive=True)
@@ -250,7 +250,9 @@ def road_transmissibility(
     f_max = check_number("f_max_hz", f_max_hz, "Hz", positive=True)
     if f_min >= f_max:
         raise ParameterError(f"f_min_hz = {f_min:g} [Hz] must be below f_max_hz = {f_max:g} [Hz]")
-    freq = np.logspace(np.log10(f_min), np.log10(f_max), int(n))
+    n = check_points(n)
+    patterns = check_patterns(patterns, ROAD_PATTERNS)
+    freq = np.logspace(np.log10(f_min), np.log10(f_max), n)
     ch = chassis_matrices(truck, params)
     h = chassis_response(ch, freq)  # (n, 4, w)
     phase = np.exp(2j * np.pi * freq[:, None] * ch.wheel_x[None, :] / v)
@@ -258,7 +260,7 @@ def road_transmissibility(
         phase = np.ones_like(phase)
     response = {}
     for pattern in patterns:
-        sign = ROAD_PATTERNS[check_choice("pattern", pattern, ROAD_PATTERNS)]
+        sign = ROAD_PATTERNS[pattern]
         side = np.where(ch.wheel_side == 0, 1.0, sign)
         response[pattern] = np.einsum("fiw,fw->if", h, phase * side[None, :])
     return RoadTransmissibility(frequency_hz=freq, response=response, speed_m_s=v, truck=truck.name)

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import MODEL_NAMES, MOTION_COLOURS, damping_ratio_rays, new_figure
 from cabctl.core.validation import check_number
 from cabctl.core.work import WorkPlan
-from cabctl.linear.models import second_order
+from cabctl.linear.models import check_model, second_order
 from cabctl.linear.modes import modes_of
 
 __all__ = ["MAX_STEPS", "SECONDS_PER_STEP", "DampingLocus", "damping_locus"]
@@ -172,6 +172,8 @@ def damping_locus(
         before any work; it may raise to refuse it (the command line's ``--max-hours`` and
         ``--dry-run``).
     """
+    params = check_params(params)
+    model = check_model(model)
     if isinstance(steps, float) and steps.is_integer():
         steps = int(steps)
     if isinstance(steps, bool) or not isinstance(steps, numbers.Integral):

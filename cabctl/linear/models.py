@@ -33,14 +33,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.core.kinematics import point_jacobian, point_jacobians, rigid_body_mass_matrix
 from cabctl.core.signals import AXES, DOF, FORCE_INPUTS, MOUNT_NAMES, RATES, frame_input_names
+from cabctl.core.validation import check_choice
 
 __all__ = [
     "BLOCKS",
     "MODELS",
     "SecondOrderModel",
+    "check_model",
     "design_matrices",
     "eq10_model",
     "general_matrices",
@@ -127,6 +129,7 @@ def natural_frequencies(params: CabParams) -> dict[str, float]:
     ``4 (...)`` for a layout that is not symmetric. ``c_z`` is each mount's tangent
     stiffness at the design pose.
     """
+    params = check_params(params)
     K = _eq10_stiffness(params)
     lam = np.sqrt(np.diag(K) / _eq10_mass(params))
     return {f"lambda{i + 1}": float(v) for i, v in enumerate(lam)}
@@ -321,6 +324,7 @@ def _linkage_layout(params: CabParams) -> tuple:
 def eq10_model(params: CabParams) -> SecondOrderModel:
     """The paper's Eq. 10 (typo fixed) in second-order form (vertical mounts: the axes,
     anti-roll bars and rods of ``p`` are left out)."""
+    params = check_params(params)
     vertical = np.tile(_VERTICAL, (4, 1))
     Bg, Bv = _frame_inputs(params, with_preload=False, axes=vertical)
     seat, strokes, stroke_frame = _output_maps(params, vertical)
@@ -429,6 +433,7 @@ def _general(cabs, frame: bool):
 
 def general_model(params: CabParams) -> SecondOrderModel:
     """The exact small-motion model of the layout, with preload, in second-order form."""
+    params = check_params(params)
     M, K, D, links = _general((params,), frame=True)
     M, K, D, links = M[0], K[0], D[0], {name: m[0] for name, m in links.items()}
     Bg, Bv = _frame_inputs(params, with_preload=True)
@@ -548,8 +553,19 @@ MODELS = {"general": general_model, "eq10": eq10_model}
 
 
 def second_order(params: CabParams, model: str = "general") -> SecondOrderModel:
-    """The second-order form of ``model`` (``"general"`` or ``"eq10"``) for ``p``."""
-    try:
-        return MODELS[model](params)
-    except KeyError:
-        raise ValueError(f"model = {model!r}: must be one of {', '.join(MODELS)}") from None
+    """The second-order form of ``model`` (``"general"`` or ``"eq10"``) for ``p``.
+
+    Raises
+    ------
+    ParameterError
+        ``model`` is not one of :data:`MODELS`.
+    TypeError
+        ``params`` is not a :class:`~cabctl.cab.params.CabParams`.
+    """
+    return MODELS[check_model(model)](params)
+
+
+def check_model(model) -> str:
+    """``model`` checked to be one of :data:`MODELS` (case-insensitive), else
+    :class:`~cabctl.core.errors.ParameterError` listing them."""
+    return check_choice("model", model, MODELS)

@@ -616,7 +616,7 @@ def adverse_ratios(
         The truck under the cab: its chassis modes (and, with ``speed_m_s``, its axle
         passing frequencies) are the sources unless ``sources`` is given.
     speed_m_s : float, optional
-        Vehicle speed [m/s], for the truck's passing frequencies.
+        Vehicle speed [m/s], for the truck's passing frequencies (only with ``truck``).
 
     Returns
     -------
@@ -627,9 +627,15 @@ def adverse_ratios(
     Raises
     ------
     ParameterError
-        For bad frequencies, sources or tolerance.
+        For bad frequencies, sources, tolerance or speed, or a speed without a truck.
     """
     lam = check_frequencies(params)
+    if speed_m_s is not None:
+        if truck is None:
+            raise ParameterError(
+                f"speed_m_s = {speed_m_s!r} [m/s]: only with truck (its axles' passing frequencies)"
+            )
+        check_number("speed_m_s", speed_m_s, "m/s", positive=True)
     if sources is None:
         cab = params if isinstance(params, CabParams) else None
         sources = DEFAULT_SOURCES if truck is None else chassis_sources(truck, cab, speed_m_s)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import MODEL_NAMES, new_figure
 from cabctl.core.signals import (
@@ -33,11 +33,18 @@ from cabctl.core.signals import (
     SEAT_OUTPUTS,
     frame_input_names,
 )
-from cabctl.core.validation import check_choice, check_number
-from cabctl.linear.models import SecondOrderModel, second_order
+from cabctl.core.validation import (
+    MAX_POINTS,
+    check_choice,
+    check_number,
+    check_patterns,
+    check_points,
+)
+from cabctl.linear.models import SecondOrderModel, check_model, second_order
 
 __all__ = [
     "MAX_FREQUENCY_HZ",
+    "MAX_POINTS",
     "ZERO_RESPONSE",
     "Transmissibility",
     "pattern_weights",
@@ -191,27 +198,33 @@ def transmissibility(
     ----------
     p : CabParams
         The cab.
-    patterns : sequence of str
-        Names from :data:`cabctl.core.signals.FRAME_PATTERNS`.
+    patterns : str or sequence of str
+        Names from :data:`cabctl.core.signals.FRAME_PATTERNS` (at least one).
     f_min_hz, f_max_hz : float
         Frequency range [Hz], log-spaced, positive and at most :data:`MAX_FREQUENCY_HZ`.
     n : int
-        Number of frequencies.
+        Number of frequencies [-], 1 .. :data:`MAX_POINTS`.
     model : str
         ``"general"`` or ``"eq10"``.
 
     Raises
     ------
     ParameterError
-        For an unknown pattern or a frequency range that is not positive, finite, increasing
-        and at most :data:`MAX_FREQUENCY_HZ`.
+        For an unknown pattern, no pattern, a number of frequencies out of range, an unknown
+        model, or a frequency range that is not positive, finite, increasing and at most
+        :data:`MAX_FREQUENCY_HZ`.
+    TypeError
+        ``p`` is not a :class:`~cabctl.cab.params.CabParams`.
     """
+    p = check_params(p)
+    model = check_model(model)
+    n = check_points(n)
+    patterns = check_patterns(patterns, FRAME_PATTERNS)
     f_min = check_number("f_min_hz", f_min_hz, "Hz", positive=True, maximum=MAX_FREQUENCY_HZ)
     f_max = check_number("f_max_hz", f_max_hz, "Hz", positive=True, maximum=MAX_FREQUENCY_HZ)
     if f_min >= f_max:
         raise ParameterError(f"f_min_hz = {f_min:g} [Hz] must be below f_max_hz = {f_max:g} [Hz]")
-    patterns = [check_choice("pattern", pattern, FRAME_PATTERNS) for pattern in patterns]
-    freq = np.logspace(np.log10(f_min), np.log10(f_max), int(n))
+    freq = np.logspace(np.log10(f_min), np.log10(f_max), n)
     # logspace's last point can round a hair past f_max, which overflows 2 pi f at the top
     freq = np.clip(freq, f_min, f_max)
     sm = second_order(p, model)
