@@ -10,6 +10,7 @@ import numpy as np
 
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
+from cabctl.core.validation import short_repr
 from cabctl.model.lyapunov import LyapunovDesign, lyapunov_design, mount_force_input_matrix
 from controllers.common import (
     bounds,
@@ -71,7 +72,12 @@ class LyapunovBangBang(ControlLaw):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.Q is not None:
-            Q = np.asarray(self.Q, dtype=float)
+            try:
+                Q = np.asarray(self.Q, dtype=float)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"Q = {short_repr(self.Q)}: expected a finite 12x12 matrix of numbers"
+                ) from None
             if Q.shape != (12, 12) or not np.all(np.isfinite(Q)):
                 raise ParameterError(f"Q: expected a finite 12x12 matrix, got shape {Q.shape}")
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.core.errors import ParameterError
 from controllers.protocol import (
     _SENSOR_FIELDS,
@@ -95,6 +95,7 @@ def check_law(law, params: CabParams, period: float = 5e-3) -> LawReport:
     ------
     TypeError
         The law does not follow the protocol; the message names the law and the defect.
+        Or ``params`` is not a :class:`~cabctl.cab.params.CabParams`.
     ParameterError
         The law's own validation rejected its values for this cab.
     """
@@ -103,6 +104,7 @@ def check_law(law, params: CabParams, period: float = 5e-3) -> LawReport:
             f"{law!r} is not a control law: subclass controllers.ControlLaw (a frozen "
             "dataclass) and implement parameters() and symbolic_step()"
         )
+    params = check_params(params)
     who = describe(law)
     _check_declarations(law, who)
     layout = parameter_layout(law, params)

@@ -843,7 +843,13 @@ def on_sensors(
     """``law`` run on ``sensors``: the law itself for None or the ideal set (the run is the
     one without sensors, bit for bit), else :class:`OnSensors`, its estimator (default
     :func:`default_estimator`) made for ``excitation`` (:meth:`Estimator.for_excitation`)
-    when one is given."""
+    when one is given. An ``estimator`` that is not an :class:`Estimator` is a TypeError
+    even where no sensors use it."""
+    if estimator is not None and not isinstance(estimator, Estimator):
+        raise TypeError(
+            f"estimator = {estimator!r}: expected an Estimator (KalmanEstimator(), "
+            "BandLimitedEstimator()) or None"
+        )
     if sensors is None:
         return law
     if not isinstance(sensors, SensorSet):

@@ -8,6 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError
 from controllers.common import bounds, per_mount
 from controllers.protocol import ControlLaw, Step
 
@@ -49,7 +50,12 @@ class Passive(ControlLaw):
 
     @property
     def label(self) -> str:
-        return "passive" if self.k_z is None else f"passive {np.mean(self.k_z):.0f} N s/m"
+        if self.k_z is None:
+            return "passive"
+        try:
+            return f"passive {float(np.mean(self.k_z)):.0f} N s/m"
+        except (TypeError, ValueError):  # not numbers: parameters() says what is wrong
+            return "passive"
 
 
 class _RangeEnd(Passive):
@@ -57,6 +63,15 @@ class _RangeEnd(Passive):
 
     numeric_fields: ClassVar[tuple[str, ...]] = ()
     end: ClassVar[int] = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.k_z is not None:  # the field of Passive, which this law does not read
+            bound = ("k_min", "k_max")[self.end]
+            raise ParameterError(
+                f"k_z = {self.k_z!r} [N s/m]: {type(self).__name__} applies each mount's "
+                f"{bound}; for a damping of your own use Passive(k_z=...)"
+            )
 
     def parameters(self, params: CabParams) -> dict:
         return {"k_z": bounds(params)[self.end]}

@@ -240,7 +240,13 @@ class ControlLaw(ABC):
     def __post_init__(self) -> None:
         for name in self.numeric_fields:
             value = getattr(self, name, None)
-            if value is not None and not isinstance(value, str) and np.ndim(value) > 0:
+            if value is None or isinstance(value, str):
+                continue
+            try:
+                sequence = np.ndim(value) > 0
+            except ValueError:  # ragged: left for the law's own check to reject
+                sequence = False
+            if sequence:
                 object.__setattr__(self, name, _frozen_numbers(value))
 
     @property

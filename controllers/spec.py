@@ -460,7 +460,18 @@ def _spec_value(value) -> str:
 
 def law_spec(law: ControlLaw, nested: bool = False) -> str:
     """The spec string of ``law``: the fields that differ from their defaults, so that
-    ``parse_law(law_spec(law)) == law`` for the laws of the package."""
+    ``parse_law(law_spec(law)) == law`` for the laws of the package.
+
+    Raises
+    ------
+    TypeError
+        ``law`` is not a :class:`~controllers.protocol.ControlLaw`.
+    """
+    if not isinstance(law, ControlLaw):
+        raise TypeError(
+            f"law = {short_repr(law)}: expected a control law (a controllers.ControlLaw, "
+            "e.g. SkyhookOnOff())"
+        )
     names = {cls: name for name, cls in LAWS.items()}
     cls = type(law)
     source = getattr(sys.modules.get(cls.__module__), "__law_source__", cls.__module__)

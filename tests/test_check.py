@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import controllers
-from cabctl import CabParams, simulate
+from cabctl import CabParams, ParameterError, simulate
 from cabctl.core.signals import MOUNT_NAMES
 from controllers import ControlLaw, DamperActuator, Step, check_law
 
@@ -236,3 +236,32 @@ def test_sensors_by_name():
     with pytest.raises(KeyError, match=r"sensors\['roll'\]: not a state"):
         sensors["roll"]
     assert len(MOUNT_NAMES) == sensors.stroke.numel()
+
+
+def test_check_law_refuses_what_is_not_a_cab_by_name():
+    with pytest.raises(TypeError, match=r"params = None: expected a CabParams"):
+        check_law(controllers.SkyhookOnOff(), None)
+
+
+def test_a_passive_law_of_values_that_are_not_numbers_is_refused_by_name():
+    with pytest.raises(ParameterError, match=r"k_z = 'x' \[N s/m\]: expected a number"):
+        check_law(controllers.Passive(k_z="x"), DEFAULT)
+    assert controllers.Passive(k_z="x").label == "passive"
+    assert controllers.Passive(k_z=(1000.0, 2000.0, 3000.0, 4000.0)).label == "passive 2500 N s/m"
+
+
+def test_a_ragged_per_mount_value_is_refused_by_the_laws_own_check():
+    with pytest.raises(ParameterError, match=r"k_sky = \[\[1, 2\], \[3\]\] \[N s/m\]: expected"):
+        check_law(controllers.SkyhookOnOff(k_sky=[[1, 2], [3]]), DEFAULT)
+    with pytest.raises(ParameterError, match=r"Q = \[\[1, 2\], \[3\]\]: expected a finite 12x12"):
+        controllers.LyapunovBangBang(Q=[[1, 2], [3]])
+    with pytest.raises(ParameterError, match=r"Q = 'x': expected a finite 12x12 matrix"):
+        controllers.LyapunovBangBang(Q="x")
+
+
+@pytest.mark.parametrize("law", [controllers.PassiveSoft, controllers.PassiveHard])
+def test_the_ends_of_the_range_take_no_damping_of_their_own(law):
+    """PassiveSoft and PassiveHard inherit Passive's k_z but apply k_min / k_max."""
+    with pytest.raises(ParameterError, match=rf"k_z = 7000.0 \[N s/m\]: {law.__name__} applies"):
+        law(k_z=7000.0)
+    assert law().k_z is None

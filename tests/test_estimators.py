@@ -181,3 +181,12 @@ def test_wrapper_checks_and_the_ideal_set_needs_none():
         KalmanEstimator(frame_model="x")
     with pytest.raises(ParameterError, match=r"max_delay = 0.05 \[s\]"):
         KalmanEstimator(max_delay=0.05).design(SensorSet.default(), P, PERIOD)
+
+
+def test_an_estimator_of_the_wrong_kind_is_refused_with_or_without_sensors():
+    from controllers.estimators import on_sensors
+
+    for sensors in (None, SensorSet.ideal(), SensorSet.default(seed=1)):
+        with pytest.raises(TypeError, match=r"estimator = 'kalman': expected an Estimator"):
+            on_sensors(SkyhookOnOff(), sensors, "kalman")
+    assert on_sensors(SkyhookOnOff(), None, KalmanEstimator()) == SkyhookOnOff()

@@ -267,3 +267,8 @@ def test_energy_is_zero_at_the_design_pose_and_positive_nearby():
     for _ in range(10):
         x = np.concatenate([rng.normal(0, 0.01, 6), rng.normal(0, 0.1, 6)])
         assert model.energy(x) > 0
+
+
+def test_the_model_refuses_what_is_not_a_cab_by_name():
+    with pytest.raises(TypeError, match=r"params = None: expected a CabParams"):
+        CabModel(None)

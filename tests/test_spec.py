@@ -223,3 +223,8 @@ def test_the_docstring_parser_reads_numpydoc_entries():
     docs = _field_docs(Law)
     assert set(docs) == {"a", "b"}
     assert docs["a"] == "The first [m]. More text."
+
+
+def test_law_spec_of_what_is_not_a_law_names_it():
+    with pytest.raises(TypeError, match=r"law = 'skyhook': expected a control law"):
+        law_spec("skyhook")

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from cabctl.cab.params import CabParams
+from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.vector import CabNumbers, cab_layout, cab_vector
 from cabctl.core.signals import (
     AXES,
@@ -142,7 +142,7 @@ class CabModel:
     """
 
     def __init__(self, params: CabParams, bump_stops: bool = True, parametric: bool = False):
-        self.params = params
+        self.params = check_params(params)
         self.bump_stops = bool(bump_stops)
         self.parametric = bool(parametric)
         x = ca.SX.sym("x", 12)
