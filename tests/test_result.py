@@ -69,3 +69,12 @@ def test_plot_draws_angles_strokes_seat_and_damping_with_units(run):
     assert [t.get_text() for t in axes[1].get_legend().get_texts()] == [
         m.replace("_", " ") for m in MOUNT_NAMES
     ]
+
+
+def test_a_state_is_read_by_name_and_an_unknown_one_named():
+    from cabctl import ParameterError
+
+    r = simulate(CabParams.default(), None, t_end=0.05, x0={"theta": 0.01})
+    np.testing.assert_array_equal(r.state("theta"), r.x[:, STATES.index("theta")])
+    with pytest.raises(ParameterError, match=r"state = 'roll': must be one of x, y, z, theta"):
+        r.state("roll")

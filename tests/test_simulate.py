@@ -295,3 +295,13 @@ def test_a_simulation_reports_each_chunk_to_a_progress_callback():
     assert calls == [(1, 3), (2, 3), (3, 3)]
     plain = simulate(cab, t_end=2.5, x0={"theta": 0.01})
     np.testing.assert_array_equal(with_progress.x, plain.x)
+
+
+def test_metrics_are_checked_whether_or_not_the_run_is_thinned():
+    """An unknown metric is refused before anything runs, also where every step is kept
+    (the metrics are then reduced from the histories, and were not looked at)."""
+    for every in (1, 10):
+        with pytest.raises(ParameterError, match=r"metrics = \['peak_roll'\]: unknown"):
+            simulate(
+                CabParams.default(), None, t_end=0.05, record_every=every, metrics=["peak_roll"]
+            )

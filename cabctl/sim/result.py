@@ -11,6 +11,7 @@ from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import simulation_figure
 from cabctl.core.signals import MOUNT_NAMES, STATES
+from cabctl.core.validation import check_choice
 from cabctl.sim.metrics import evaluate, metric_names
 
 
@@ -55,8 +56,14 @@ class SimulationResult:
     accumulated: dict[str, float] = field(default_factory=dict)
 
     def state(self, name: str) -> np.ndarray:
-        """One state's history, by name (``"theta"``, ``"v_z"``, ...)."""
-        return self.x[:, STATES.index(name)]
+        """One state's history, by name (``"theta"``, ``"v_z"``, ...).
+
+        Raises
+        ------
+        ParameterError
+            ``name`` is not one of :data:`cabctl.core.signals.STATES`.
+        """
+        return self.x[:, STATES.index(check_choice("state", name, STATES))]
 
     def summary(self) -> dict[str, float]:
         """The simulated time [s] and :data:`cabctl.sim.metrics.SUMMARY_METRICS`: peak angles

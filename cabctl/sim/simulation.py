@@ -75,6 +75,7 @@ def simulate(
     metrics : sequence of str, optional
         With ``record_every`` > 1: the metrics (:data:`cabctl.sim.metrics.METRICS`) to
         accumulate at full resolution; default :data:`cabctl.sim.metrics.SUMMARY_METRICS`.
+        Checked against the registry whatever ``record_every`` is.
     memory_limit_mb : float, optional
         Refuse a run whose record would exceed this [MB] (default: half the available
         memory, or ``$CABCTL_MEMORY_LIMIT_MB``; :mod:`cabctl.core.resources`).
@@ -97,8 +98,9 @@ def simulate(
     ------
     ParameterError
         A value out of range: ``t_end``, ``dt`` (beyond RK4's stability limit), ``x0``
-        (beyond the cab's limits), ``record_every``, an excitation spec that does not
-        parse; or a run that would exceed the step or memory limits (:mod:`cabctl.core.resources`).
+        (beyond the cab's limits), ``record_every``, an unknown metric, an excitation spec
+        that does not parse; or a run that would exceed the step or memory limits
+        (:mod:`cabctl.core.resources`).
     SimulationError
         The run left the cab's limits (:func:`cabctl.sim.divergence.divergence`: non-finite, roll or
         pitch beyond 30 deg, a rate, a strut through the frame, a stroke beyond the mount's
@@ -117,6 +119,7 @@ def simulate(
         settings, dt=dt, control_period=control_period, bump_stops=bump_stops, compiled=compiled
     )
     dt = settings.dt
+    metrics = metric_names(metrics)  # checked whether or not the run is thinned
     check_steps(f"t_end = {t_end:g} s at dt = {dt:g} s", t_end / dt)
     excitation = as_excitation(excitation)
     law = on_sensors(as_law(law), sensors, estimator, settings.period, excitation)
@@ -131,7 +134,7 @@ def simulate(
         memory_limit_mb,
         "record every N-th step (record_every, --record-every) or shorten the run",
     )
-    plan = engine.metrics_plan(metric_names(metrics)) if record_every > 1 else None
+    plan = engine.metrics_plan(metrics) if record_every > 1 else None
     law_params = engine.parameter_vector(law)
     s0 = engine.initial_state(x0, law)
     chunks = engine.padded(n_control) // engine.chunk_steps
