@@ -1142,3 +1142,35 @@ def test_frequency_responses_refuses_no_amplitude_and_a_bad_one():
         frequency_responses(CAB, "heave", [], (1.2, 1.6))
     with pytest.raises(ParameterError, match="amplitude"):
         frequency_responses(CAB, "heave", [0.01, -0.02], (1.2, 1.6))
+
+
+def test_the_closed_loop_options_without_a_law_are_refused_by_name():
+    """method, settings, perturbation and lyapunov_periods choose how a law's closed loop
+    is analysed; with fixed dampers they would be ignored."""
+    from cabctl import RunSettings
+    from cabctl.floquet import stability_chart
+
+    sine = Sine(amplitude_m=0.035, frequency_hz=1.32, pattern="heave")
+    for given in (
+        {"method": "lyapunov"},
+        {"settings": RunSettings()},
+        {"perturbation": 1e-6},
+        {"lyapunov_periods": 30},
+    ):
+        (name,) = given
+        with pytest.raises(ParameterError, match=rf"^{name}: only with law"):
+            stability(CAB, sine, "soft", **given)
+    for given in ({"method": "ad"}, {"settings": RunSettings()}):
+        with pytest.raises(ParameterError, match=r"method, settings: only with law"):
+            stability_chart(CAB, "heave", [1.3], [0.03], "soft", **given)
+
+
+def test_the_multiplier_plot_is_titled_by_the_sine_in_words():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    sine = Sine(amplitude_m=0.035, frequency_hz=1.32, pattern="heave")
+    fig = stability(CAB, sine, "soft", settle_periods=5).plot()
+    title = fig.axes[0].get_title()
+    assert title.startswith("frame heave (z), 35 mm at 1.32 Hz\n|μ|max 1.4"), title
+    assert "{" not in title

@@ -475,7 +475,7 @@ def stability_chart(
         ``x_guess``), in waves, as the open loop's; ``found_by`` says from where.
     method, settings
         With ``law``: the method (``"auto"``, ``"ad"``, ``"lyapunov"``) and the run
-        settings, as :func:`stability` takes them.
+        settings, as :func:`stability` takes them (without ``law``: a ParameterError).
     lanes : bool, optional
         Run the points of one frequency in the processor's vector lanes (fixed dampers
         only): every point's search is :func:`stability`'s, step for step, but the period
@@ -525,6 +525,10 @@ def stability_chart(
             params, pattern, axis, f, a, law, method, settings, bump_stops, workers,
             settle_periods, progress, on_plan,
         )  # fmt: skip
+    if method != "auto" or settings is not None:
+        raise ParameterError(
+            "method, settings: only with law (fixed dampers: the orbits' Floquet multipliers)"
+        )
     k = resolve_damping(params, damping)
     asked = _asks_for_lanes(lanes, f.size * a.size)  # checks lanes before any work
     if on_plan is not None:

@@ -206,10 +206,20 @@ class Stability:
         ax.set_xlabel("Re μ [-]")
         ax.set_ylabel("Im μ [-]")
         ax.set_title(
-            f"{self.excitation.describe()}: |μ|max {self.max_multiplier:.4g}, "
-            f"{self.growth_rate_per_s:+.3g} 1/s ({'stable' if self.stable else 'unstable'})"
+            f"{sine_title(self.excitation)}\n|μ|max {self.max_multiplier:.4g}, "
+            f"{self.growth_rate_per_s:+.3g} 1/s ({'stable' if self.stable else 'unstable'})",
+            fontsize=10,
         )
         return fig
+
+
+def sine_title(sine: Sine) -> str:
+    """A figure title's words for the sine ``sine``: its pattern, axis, amplitude [mm] and
+    frequency [Hz]."""
+    return (
+        f"frame {sine.pattern} ({sine.axis}), {1e3 * sine.amplitude_m:.3g} mm at "
+        f"{sine.frequency_hz:.4g} Hz"
+    )
 
 
 def _axes(ax):
@@ -330,7 +340,7 @@ class ClosedLoopStability(Stability):
         ax.axhline(0.0, color="0.5", lw=0.8)
         ax.set_xlabel("time after settling [s]")
         ax.set_ylabel("growth rate [1/s]")
-        ax.set_title(f"{self.law}, {self.excitation.describe()}")
+        ax.set_title(f"{self.law}\n{sine_title(self.excitation)}", fontsize=10)
         ax.legend()
         return fig
 
@@ -426,7 +436,9 @@ def stability(
         :func:`~cabctl.floquet.closed_loop.is_switching`, else ``"ad"``), ``"ad"`` (the
         periodic orbit by Newton's method, its multipliers by automatic differentiation)
         or ``"lyapunov"`` (the largest Lyapunov exponent of the settled response from a
-        perturbed pair of runs).
+        perturbed pair of runs). Without ``law``, ``method``, ``settings``,
+        ``perturbation`` and ``lyapunov_periods`` do not apply: giving one is a
+        ParameterError.
     settings : RunSettings, optional
         With ``law``: the control period, RK4 step and end stops of the closed loop
         (default :class:`~cabctl.sim.settings.RunSettings`; its ``bump_stops`` wins over
@@ -446,7 +458,9 @@ def stability(
     Raises
     ------
     ParameterError
-        The excitation is not a steady sine, or the damping or the guess is invalid.
+        The excitation is not a steady sine, or the damping or the guess is invalid; or
+        ``method``, ``settings``, ``perturbation`` or ``lyapunov_periods`` is given without
+        ``law``.
     NoVerdictError
         No periodic orbit found (a :class:`~cabctl.core.errors.SimulationError`); its
         ``reason`` (:class:`~cabctl.floquet.verdict.NoVerdict`) says why: the response is
@@ -470,6 +484,17 @@ def stability(
             x_guess=x_guess,
             perturbation=perturbation,
             lyapunov_periods=lyapunov_periods,
+        )
+    given = {
+        "method": method != "auto",
+        "settings": settings is not None,
+        "perturbation": perturbation != PERTURBATION,
+        "lyapunov_periods": lyapunov_periods != LYAPUNOV_PERIODS,
+    }
+    if any(given.values()):
+        raise ParameterError(
+            f"{', '.join(name for name, set_ in given.items() if set_)}: only with law "
+            "(fixed dampers: the orbit's Floquet multipliers)"
         )
     k = resolve_damping(params, damping)
     search = OrbitSearch(params, sine, k, bump_stops, parametric)
