@@ -306,3 +306,10 @@ def test_compare_laws_on_sensors_runs_each_law_on_them():
     assert on.metrics["skyhook"] == pytest.approx(run.metrics(COMPARISON_METRICS), rel=1e-12)
     assert "estimated_mount_velocity_front_left" in on.results["skyhook"].signals
     assert on.metrics != plain.metrics
+
+
+def test_the_laws_are_a_mapping_of_at_least_one():
+    with pytest.raises(TypeError, match=r"laws = \[.*\]: expected a mapping name -> control law"):
+        compare_laws(CAB, "random_road", [SkyhookOnOff()], t_end=0.1)
+    with pytest.raises(ParameterError, match=r"laws = \{\}: name at least one law"):
+        compare_laws(CAB, "random_road", {}, t_end=0.1)

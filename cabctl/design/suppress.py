@@ -8,15 +8,18 @@ share of time the dampers were raised.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.core.errors import ParameterError
 from cabctl.core.plotting import new_figure, run_style
 from cabctl.core.progress import progress_for
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
+from cabctl.core.validation import short_repr
 from cabctl.design.scenarios import Scenario, as_scenario
 from cabctl.sim.metrics import COMPARISON_METRICS, evaluate
 from cabctl.sim.result import SimulationResult
@@ -279,7 +282,8 @@ def compare_laws(
         (``"sine:amplitude=0.01,frequency=1.2,pattern=torsion"``), an excitation or a
         scenario (:func:`cabctl.design.scenarios.as_scenario`).
     laws : dict, optional
-        Name -> control law, or law spec string (:func:`controllers.spec.parse_law`).
+        Name -> control law, or law spec string (:func:`controllers.spec.parse_law`); at
+        least one.
     t_end : float, optional
         Override the case's horizon [s] (a bare excitation: default its natural length or
         10 s).
@@ -301,6 +305,13 @@ def compare_laws(
     """
     sc = as_scenario(case, params, name=name, t_end=t_end, x0=x0)
     laws = default_laws() if laws is None else laws
+    if not isinstance(laws, Mapping):
+        raise TypeError(
+            f"laws = {short_repr(laws)}: expected a mapping name -> control law or law spec "
+            "({'sky': SkyhookOnOff(), 'design': 'passive'}) or None for the six laws"
+        )
+    if not laws:
+        raise ParameterError("laws = {}: name at least one law, or None for the six laws")
     laws = {key: parse_law(law) if isinstance(law, str) else law for key, law in laws.items()}
     results, metrics, labels = {}, {}, {}
     with progress_for(progress, len(laws), unit="laws", label=sc.name) as bar:
