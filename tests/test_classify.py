@@ -179,3 +179,19 @@ def test_a_thinned_record_gives_the_same_verdict():
     assert thin["theta"].modulation_frequency_hz == pytest.approx(
         full["theta"].modulation_frequency_hz, rel=1e-4
     )
+
+
+def test_an_unclassified_channel_plots_its_reason_without_a_warning():
+    import warnings
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    verdicts = classify(simulate(P, None, t_end=0.5, x0={"theta": 0.01}), channels=["theta"])
+    assert verdicts["theta"].kind == "unclassified"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = verdicts.plot()
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert texts == [verdicts["theta"].reason]
+    assert fig.axes[0].get_title() == "theta: unclassified"

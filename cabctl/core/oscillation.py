@@ -280,8 +280,16 @@ class OscillationVerdict:
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"{self.channel} [{self.unit}]")
         ax.grid(True, alpha=0.3)
+        kind = self.kind.replace("_", " ")
+        if not self.t.size:  # no analysis to draw: the reason, in the panel
+            ax.set_title(f"{self.channel}: {kind}", fontsize=9)
+            ax.text(
+                0.5, 0.5, self.reason, transform=ax.transAxes, ha="center", va="center",
+                fontsize=9, wrap=True,
+            )  # fmt: skip
+            return fig
         ax.set_title(
-            f"{self.channel}: {self.kind.replace('_', ' ')} (f_c {self.carrier_frequency_hz:.2f}"
+            f"{self.channel}: {kind} (f_c {self.carrier_frequency_hz:.2f}"
             f" Hz, sigma {self.growth_rate_per_s:+.3f} 1/s, f_mod "
             f"{self.modulation_frequency_hz:.2f} Hz, depth {self.modulation_depth:.2f})",
             fontsize=9,
