@@ -743,11 +743,13 @@ def parse_sensors(spec: str) -> SensorSet:
         raise ParameterError(
             f"sensors = {spec!r}: unknown set {name!r}; sets are {', '.join(SENSOR_SETS)}"
         )
-    seed = 0
+    seed = None
     for item in filter(None, (o.strip() for o in options.split(","))):
         key, eq, value = item.partition("=")
         if key.strip() != "seed" or not eq:
             raise ParameterError(f"sensors = {spec!r}: {item!r}: the only option is seed=N")
+        if seed is not None:
+            raise ParameterError(f"sensors = {spec!r}: seed given twice")
         try:
             seed = int(value)
         except ValueError:
@@ -758,4 +760,4 @@ def parse_sensors(spec: str) -> SensorSet:
         if options.strip():
             raise ParameterError(f"sensors = {spec!r}: the ideal set has no noise to seed")
         return SensorSet.ideal()
-    return SensorSet.default(seed=seed)
+    return SensorSet.default(seed=0 if seed is None else seed)

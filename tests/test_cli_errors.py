@@ -461,6 +461,53 @@ def test_nonsense_options(out, args, match):
     check_failure(args, out, match=match)
 
 
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["simulate", "--x0", "theta=0.01", "--x0", "theta=0.02"], r"theta given twice"),
+        (
+            [
+                "classify",
+                "--excitation",
+                "sine:amplitude=0.001,frequency=1",
+                "--x0",
+                "z=0.001",
+                "--x0",
+                "z=0.002",
+            ],
+            r"--x0 'z=0.002': z given twice",
+        ),
+        (
+            [
+                "classify",
+                "x.csv",
+                "--threshold",
+                "beating_ratio=0.2",
+                "--threshold",
+                "beating_ratio=0.3",
+            ],
+            r"--threshold 'beating_ratio=0.3': beating_ratio given twice",
+        ),
+        (
+            ["simulate", "--sensors", "default:seed=1,seed=2"],
+            r"'default:seed=1,seed=2': seed given",
+        ),
+        (["simulate", "--sensors", "ideal", "--estimator", "kalman"], r"^error: --estimator: give"),
+        (["params", "--template", "--params", "cab.toml"], r"--template and --params 'cab\.toml'"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_repeated_and_contradicting_options(out, args, match):
+    """What a user gave twice, or an option the others make void, is refused, not dropped."""
+    check_failure(args, out, match=match)
+
+
+def test_the_template_is_written_to_out(tmp_path):
+    res = run("params", "--template", "--out", tmp_path / "D")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "D" / "params.toml").read_text() == res.stdout.split("\nwrote ")[0] + "\n"
+
+
 # --------------------------------------------------------------- 4. paths and files
 @pytest.mark.parametrize(
     ("args", "match"),

@@ -125,6 +125,6 @@ def sensors_of(args):
     from controllers.sensing import parse_sensors  # lazily, as above
 
     sensors = None if args.sensors is None else parse_sensors(args.sensors)
-    if args.estimator is not None and sensors is None:
+    if args.estimator is not None and (sensors is None or sensors.is_ideal):
         raise UsageError("--estimator: give --sensors too (the ideal state needs none)")
     return sensors, None if args.estimator is None else ESTIMATORS[args.estimator]()

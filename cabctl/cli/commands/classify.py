@@ -32,6 +32,8 @@ def parse_thresholds(items) -> OscillationThresholds:
             raise UsageError(
                 f"--threshold {text!r}: unknown name {name!r} (known: {', '.join(names)})"
             )
+        if name in values:
+            raise UsageError(f"--threshold {text!r}: {name} given twice")
         try:
             values[name] = int(value) if name == "trend_degree" else float(value)
         except ValueError:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from cabctl.cab.params import CabParams
+from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 
 __all__ = ["cmd_params"]
@@ -12,8 +13,14 @@ def cmd_params(args, out: Output) -> tuple[dict, str]:
     """``cabctl params``: the parameters with their static loads and stiffness, or the
     template; writes ``params.toml``."""
     if args.template:
+        if args.params:
+            raise UsageError(
+                f"--template and --params {args.params!r}: the template is the default cab; "
+                "give one or the other"
+            )
         text = CabParams.default().to_toml()
         doc = {"template": text}
+        out.text("params.toml", text)
         return doc, text.rstrip("\n")
     # shown as it is: a cab that cannot stand is not refused here (see load_params)
     params = CabParams.from_toml(args.params) if args.params else CabParams.default()

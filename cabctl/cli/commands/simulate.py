@@ -19,11 +19,15 @@ __all__ = ["cmd_simulate", "parse_x0"]
 
 
 def parse_x0(items) -> dict[str, float]:
+    """``NAME=VALUE`` items of ``--x0`` as ``{state: offset}`` (the library checks the
+    names and the values); a state given twice is refused."""
     x0 = {}
     for text in items or []:
         name, sep, value = text.partition("=")
         if not sep:
             raise UsageError(f"--x0 {text!r}: expected NAME=VALUE, e.g. theta=0.01")
+        if name.strip() in x0:
+            raise UsageError(f"--x0 {text!r}: {name.strip()} given twice")
         try:
             x0[name.strip()] = float(value)
         except ValueError:
