@@ -502,6 +502,24 @@ def test_repeated_and_contradicting_options(out, args, match):
     check_failure(args, out, match=match)
 
 
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (
+            ["tune", "skyhook", "--per-axle", "--method", "brent"],
+            r"method = 'brent': tunes one parameter, here 2",
+        ),
+        (["tune", "skyhook", "--method", "brent", "--points", "2"], r"'brent' needs at least 3"),
+        (["sweep", "spec.toml", "--threads", "--cluster", "local"], r"exclude each other"),
+        (["sweep", "spec.toml", "--cluster", "scheduler:8786"], r"cluster = 'scheduler:8786'"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_a_dry_run_checks_what_the_run_would_refuse(tmp_path, out, args, match):
+    (tmp_path / "spec.toml").write_text('[laws]\np = "passive"\n')
+    check_failure([*args, "--dry-run"], out, match=match, cwd=tmp_path)
+
+
 def test_the_template_is_written_to_out(tmp_path):
     res = run("params", "--template", "--out", tmp_path / "D")
     assert res.returncode == 0, res.stderr

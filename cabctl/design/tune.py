@@ -1256,6 +1256,14 @@ def tune(
         rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:
         raise ParameterError(f"points = {points}: {points}^{d} grid points, at most 20000")
+    if method == "brent":  # before the plan: a dry run checks what the search would refuse
+        if d != 1:
+            raise ParameterError(
+                f"method = 'brent': tunes one parameter, here {d} "
+                f"({', '.join(p.name for p in space.parameters)}); use 'refine'"
+            )
+        if points < 3:
+            raise ParameterError(f"points = {points}: 'brent' needs at least 3 grid points")
     evaluations = _expected_points(method, d, points, rounds)
     expected = evaluations * problem.runs_per_point
     if on_plan is not None:
@@ -1325,16 +1333,8 @@ def _expected_points(method: str, d: int, points: int, rounds: int) -> int:
 
 def _search(problem: _Problem, space: _Space, law, method: str, points: int, rounds: int):
     """The search's :class:`~cabctl.design.search.Trace`."""
-    d = len(space.parameters)
     try:
-        if method == "brent":
-            if d != 1:
-                raise ParameterError(
-                    f"method = 'brent': tunes one parameter, here {d} "
-                    f"({', '.join(p.name for p in space.parameters)}); use 'refine'"
-                )
-            if points < 3:
-                raise ParameterError(f"points = {points}: 'brent' needs at least 3 grid points")
+        if method == "brent":  # one parameter, three points at least (checked by tune)
             p = space.parameters[0]
             xatol = (p.high - p.low) / ((points - 1) * 2**rounds)
             trace = brent_search(

@@ -27,13 +27,6 @@ def cmd_sweep(args, out: Output) -> tuple[dict, str]:
     max_runs = check_number("--max-runs", args.max_runs, "runs", positive=True, maximum=1e12)
     if max_runs != int(max_runs):
         raise UsageError(f"--max-runs {max_runs:g}: expected a whole number")
-    # the size first: a million-run spec is refused before its points are made
-    spec = load_spec(args.spec, max_runs=int(max_runs), check=False)
-    plan = plan_study(spec, int(workers))
-    start_work(plan, args)
-    spec.check()  # every name and value checked before any run
-    if args.dry_run:
-        raise DryRun(plan)
     if args.threads and args.cluster is not None:
         raise UsageError("sweep: --threads and --cluster exclude each other")
     # processes by default: a run's Python preparation on one thread holds up the compiled
@@ -45,6 +38,13 @@ def cmd_sweep(args, out: Output) -> tuple[dict, str]:
         if args.threads
         else "processes"
     )
+    # the size first: a million-run spec is refused before its points are made
+    spec = load_spec(args.spec, max_runs=int(max_runs), check=False)
+    plan = plan_study(spec, int(workers))
+    start_work(plan, args)
+    spec.check()  # every name and value checked before any run
+    if args.dry_run:
+        raise DryRun(plan)
     study = run_study(
         spec,
         args.out,
