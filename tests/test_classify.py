@@ -123,7 +123,13 @@ def test_arrays_and_modes():
         ("t\n0\n", "no channel besides the time"),
         ("t,x\n0,1\n1,2,3\n", "line 3: 3 values, the header names 2"),
         ("t,x\n0,abc\n", "line 2: 'abc' is not a number"),
-        ("t,x\n0,nan\n", "line 2, column 'x'"),
+        ("t,x\n0,nan\n", r"line 2, column 'x': nan is not finite"),
+        # a window of the record (up to its last time) would have dropped the rows after
+        (
+            "t,x\n" + "".join(f"{k / 10},{k % 3}\n" for k in range(40)) + "1.05,0\n",
+            r"line 42, column 't': 1.05 \[s\] is not after the time before it, 3.9 s",
+        ),
+        ("t,x\n0,1\n0.1,2\n0.1,3\n", r"line 4, column 't': 0.1 \[s\] is not after"),
     ],
 )
 def test_bad_channel_files(tmp_path, text, match):

@@ -207,6 +207,12 @@ def test_invalid_thresholds(kwargs, match):
         (T, np.zeros(T.size - 1), "values against"),
         (T[::-1], tone(1.0), r"times must increase"),
         (T, np.where(T > 3, np.nan, 0.0), "must be finite"),
+        (T[::-1], tone(1.0), r"t\[1\] = 19\.998 \[s\]: times must increase \(t\[0\] = 19\.999 s\)"),
+        (
+            T * 1e-300,
+            tone(1.0),
+            r"sampling step 1e-303 \[s\] \(the median\): must be at least 1e-09 s",
+        ),
     ],
 )
 def test_invalid_histories(t, y, match):

@@ -131,7 +131,15 @@ def read_channels(path) -> MeasuredChannels:
     if not np.all(np.isfinite(rows)):
         r, c = np.argwhere(~np.isfinite(rows))[0]
         raise ParameterError(
-            f"{where}: line {lines[r + 1][0]}, column {names[c]!r}: {rows[r, c]!r} is not finite"
+            f"{where}: line {lines[r + 1][0]}, column {names[c]!r}: {float(rows[r, c])!r} is "
+            "not finite"
+        )
+    back = np.flatnonzero(np.diff(rows[:, 0]) <= 0)
+    if back.size:  # a window of the record would silently drop what follows such a row
+        r = int(back[0]) + 1
+        raise ParameterError(
+            f"{where}: line {lines[r + 1][0]}, column {names[0]!r}: {float(rows[r, 0])!r} [s] "
+            f"is not after the time before it, {float(rows[r - 1, 0])!r} s: times must increase"
         )
     values = {name: rows[:, k] for k, name in enumerate(names) if k > 0}
     return MeasuredChannels(

@@ -70,6 +70,9 @@ __all__ = [
 KINDS = ("steady", "classic_resonance", "rattle", "beating", "unclassified")
 #: Fewest samples of a channel [-].
 MIN_SAMPLES = 32
+#: Shortest sampling step [s]: 1 ns (a 1 GHz record); below it the fits of the record's
+#: trend and growth lose their precision.
+MIN_STEP_S = 1e-9
 #: Most of the record dropped at each end of the envelope [-] (a low carrier's
 #: ``trim_periods`` may ask for more).
 MAX_TRIM = 0.15
@@ -421,7 +424,14 @@ def _check_history(name: str, t, y) -> tuple[np.ndarray, np.ndarray]:
     if np.any(np.diff(t) <= 0):
         k = int(np.argmax(np.diff(t) <= 0))
         raise ParameterError(
-            f"time t[{k + 1}] = {t[k + 1]!r} [s]: times must increase (t[{k}] = {t[k]!r} s)"
+            f"time t[{k + 1}] = {float(t[k + 1])!r} [s]: times must increase "
+            f"(t[{k}] = {float(t[k])!r} s)"
+        )
+    step = float(np.median(np.diff(t)))
+    if step < MIN_STEP_S:
+        raise ParameterError(
+            f"channel {name!r}: sampling step {step:.6g} [s] (the median): must be at least "
+            f"{MIN_STEP_S:g} s (a record sampled at up to 1 GHz)"
         )
     return t, y
 
