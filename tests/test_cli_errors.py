@@ -494,6 +494,19 @@ def test_nonsense_options(out, args, match):
         ),
         (["simulate", "--sensors", "ideal", "--estimator", "kalman"], r"^error: --estimator: give"),
         (["params", "--template", "--params", "cab.toml"], r"--template and --params 'cab\.toml'"),
+        (
+            ["suppress", "--law", "skyhook=passive_hard", "--law", "defaults", "--road", "none"],
+            r"--law skyhook=\.\.\.: 'skyhook' names one of the default laws",
+        ),
+        (
+            ["suppress", "--law", "defaults", "--law", "passive_soft=passive_hard"],
+            r"--law passive_soft=\.\.\.: 'passive_soft' names one of the default laws",
+        ),
+        (
+            ["suppress", "--excitation", "random_road", "--scenario", "roll_resonance"],
+            r"--excitation and --scenario or --road: the --excitation cases replace",
+        ),
+        (["suppress", "--excitation", "random_road", "--road", "none"], r"--excitation and"),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )

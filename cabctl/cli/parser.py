@@ -329,15 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[common, sensing],
         help="compare damper laws on a scenario (the main job)",
     )
-    p.add_argument(
+    p.add_argument(  # no default here: cmd_suppress refuses it beside --excitation
         "--scenario",
-        default="parametric_roll",
         help="parametric_roll (default), roll_resonance, pitch_resonance, "
         "accelerating, random_road",
     )
     p.add_argument(
         "--road",
-        default="random_road",
         help="a second scenario run alongside, for comfort where the cab is stable "
         "(default random_road; none: skip)",
     )

@@ -19,10 +19,21 @@ def _laws(args, params) -> dict | None:
     before any run; None without ``--law``."""
     if not args.law:
         return None
-    laws = {}
+    laws, defaults, added = {}, default_laws(), False
     for name, spec in named_specs(args.law, "--law").items():
+        # a law of the user's named as a default law: 'defaults' would replace it, or it
+        # would replace the default
         if spec == "defaults":
-            laws.update(default_laws())
+            clash, added = sorted(defaults.keys() & laws.keys()), True
+        else:
+            clash = [name] if added and name in defaults else []
+        if clash:
+            raise UsageError(
+                f"--law {clash[0]}=...: {clash[0]!r} names one of the default laws that "
+                "'defaults' adds; give your law another name"
+            )
+        if spec == "defaults":
+            laws.update(defaults)
             continue
         law = parse_law(spec)
         check_law(law, params)
@@ -38,6 +49,11 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
     sensors, estimator = sensors_of(args)
     on = {"progress": args.progress, "sensors": sensors, "estimator": estimator}
     if args.excitation:
+        if args.scenario is not None or args.road is not None:
+            raise UsageError(
+                "--excitation and --scenario or --road: the --excitation cases replace the "
+                "scenario and the road; give one or the other"
+            )
         x0 = parse_x0(args.x0)
         cases = {
             name: as_scenario(spec, params, name=name, role="--excitation", x0=x0)
@@ -55,19 +71,21 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
         return doc, "\n\n".join(texts)
     if args.x0:
         raise UsageError("--x0 is for --excitation cases: a named scenario has its own")
-    as_scenario(args.scenario, params, role="--scenario")  # both checked before any run
-    if args.road != "none":
-        as_scenario(args.road, params, role="--road")
-    comparison = compare_laws(params, args.scenario, laws, t_end=args.t_end, **on)
+    scenario = "parametric_roll" if args.scenario is None else args.scenario
+    road = "random_road" if args.road is None else args.road
+    as_scenario(scenario, params, role="--scenario")  # both checked before any run
+    if road != "none":
+        as_scenario(road, params, role="--road")
+    comparison = compare_laws(params, scenario, laws, t_end=args.t_end, **on)
     doc = {"cab": params.name, "sensors": args.sensors or "ideal", **comparison.to_dict()}
     out.figure("suppress_histories.png", comparison.plot_histories())
     out.figure("suppress_metrics.png", comparison.plot_metrics())
     text = comparison.table()
-    if args.road != "none":  # comfort where the cab is stable, next to suppression
-        road = compare_laws(params, args.road, laws, t_end=args.t_end, **on)
-        doc["road"] = road.to_dict()
-        out.figure("suppress_road_histories.png", road.plot_histories())
-        out.figure("suppress_road_metrics.png", road.plot_metrics())
-        text = f"{text}\n\n{road.table()}"
+    if road != "none":  # comfort where the cab is stable, next to suppression
+        comfort = compare_laws(params, road, laws, t_end=args.t_end, **on)
+        doc["road"] = comfort.to_dict()
+        out.figure("suppress_road_histories.png", comfort.plot_histories())
+        out.figure("suppress_road_metrics.png", comfort.plot_metrics())
+        text = f"{text}\n\n{comfort.table()}"
     out.text("suppress.json", dumps(doc))
     return doc, text
