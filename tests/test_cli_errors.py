@@ -454,6 +454,16 @@ def test_nonsense_parameters(tmp_path, out, text, match):
         (["bode", "--fmin", "1e-300"], r"--fmin = 1e-300 \[Hz\]: must be between"),
         (["locus", "--steps", "100000000"], r"--steps = 100000000 \[-\]: must be between 2"),
         (["ratios", "--speed", "1e300", "--wavelength", "5"], r"--speed = 1e\+300 \[km/h\]"),
+        # a point's time grows as its period: a microhertz chart was hours of work
+        (
+            ["stability", "--f-span", "1e-6:2e-6", "--grid", "2x2", "--dry-run"],
+            r"--f-span = '1e-6:2e-6' \[Hz\]: 1e-06 Hz is not between 0\.001 Hz and 1000 Hz",
+        ),
+        (
+            ["stability", "--a-span", "0.01:1e9", "--dry-run"],
+            r"--a-span = '0\.01:1e9' \[m\]: 1e\+09 m is not between 1e-06 m and 0\.5 m",
+        ),
+        (["frequency-response", "--f-span", "0.3:1e9"], r"--f-span = '0\.3:1e9' \[Hz\]: 1e\+09"),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )

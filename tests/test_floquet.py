@@ -994,6 +994,30 @@ def test_frequency_response_reports_the_span_covered_to_a_progress_callback():
     assert len(calls) > 2  # after each continuation step
 
 
+def test_a_chart_plan_grows_with_the_period_below_the_measured_rates():
+    """A point's time grows as its period below SLOW_BELOW_HZ (its settling and Newton's
+    periods take as many more steps): a chart at 1 microhertz, a million-second period, is
+    sized as such, not at the rate of a point at 1 Hz; above, the measured rate as it was."""
+    from cabctl.floquet import stability_chart
+    from cabctl.floquet.cab_chart import SECONDS_PER_POINT, SLOW_BELOW_HZ
+
+    class RefusedError(Exception):
+        pass
+
+    plans = []
+
+    def refuse(plan):
+        plans.append(plan)
+        raise RefusedError
+
+    for f in ([1.0, 2.0], [1e-6, 2e-6]):
+        with pytest.raises(RefusedError):
+            stability_chart(CAB, "heave", f, [0.005, 0.01], on_plan=refuse, lanes=False)
+    assert plans[0].seconds == pytest.approx(4 * SECONDS_PER_POINT / 2)
+    slow = (SLOW_BELOW_HZ / 1e-6 + SLOW_BELOW_HZ / 2e-6) * 2 * SECONDS_PER_POINT / 2
+    assert plans[1].seconds == pytest.approx(slow)  # 5.8 h, --max-hours can refuse it
+
+
 @pytest.mark.parametrize(("lanes", "workers"), [(True, 1), (False, 1), (True, 2)])
 def test_frequency_responses_report_the_spans_covered_and_their_plan_before_work(lanes, workers):
     """Three amplitudes side by side, one after the other, or dealt out over two worker

@@ -15,7 +15,7 @@ from cabctl.core.resources import DURATION
 from cabctl.core.validation import Range, check_number
 from cabctl.core.work import MAX_RUNS, MAX_WORK_HOURS
 
-__all__ = ["build_parser", "check_options", "check_paths"]
+__all__ = ["build_parser", "check_options", "check_paths", "option_range"]
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -55,6 +55,13 @@ _OPTION_RANGES = {
     "amplitude": ("--amplitude", 1e-6, 0.5, "m", "a frame motion at the cab mounts"),
     "max_hours": ("--max-hours", 1e-4, 1e4, "h", "from a second to a year of work"),
 }
+
+
+def option_range(attr: str) -> Range:
+    """The plausible range of a numeric option of :data:`_OPTION_RANGES` (``"fmin"``), for
+    the options that hold several such numbers (``--f-span LOW:HIGH``)."""
+    _, low, high, unit, reason = _OPTION_RANGES[attr]
+    return Range(low, high, unit, reason)
 
 
 def _amplitudes(text: str) -> tuple[float, ...]:

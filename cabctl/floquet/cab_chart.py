@@ -58,6 +58,7 @@ __all__ = [
     "SEARCHES_PER_LANE",
     "SECONDS_PER_POINT",
     "SECONDS_PER_POINT_IN_LANES",
+    "SLOW_BELOW_HZ",
     "StabilityChart",
     "chart_lanes",
     "draw_marks",
@@ -83,6 +84,11 @@ SECONDS_PER_POINT_IN_LANES = 0.08
 #: cab on a loaded two-core machine. The first use of a law structure compiles its
 #: libraries too (about 10 s for the state step, one to two minutes for its derivative).
 CLOSED_LOOP_SECONDS_PER_POINT = {"ad": 1.0, "lyapunov": 2.6}
+#: The frequency below which a point's time grows as its forcing period [Hz]: the settling
+#: then takes its fewest periods and every period more steps (measured, four points on one
+#: worker: 0.05 s a point at 0.3 Hz, 0.11 s at 0.1 Hz, 0.41 s at 0.03 Hz); the rates above
+#: hold from here up.
+SLOW_BELOW_HZ = 0.1
 
 
 #: Modes whose frequency and twice it a chart marks on its frequency axis.
@@ -347,16 +353,25 @@ _NO_VERDICT_MARKS = {
 
 
 def _chart_plan(
-    what: str, points: int, seconds_per_point: float, workers: int, libraries: int, where: str
+    what: str,
+    frequencies_hz: np.ndarray,
+    amplitudes: int,
+    seconds_per_point: float,
+    workers: int,
+    libraries: int,
+    where: str,
 ) -> WorkPlan:
-    """The :class:`~cabctl.core.work.WorkPlan` of a chart of ``points`` on ``workers``
-    processes, at a rate measured here (``where`` names it)."""
+    """The :class:`~cabctl.core.work.WorkPlan` of a chart of ``amplitudes`` points at each
+    of ``frequencies_hz`` on ``workers`` processes, at a rate measured here (``where``
+    names it), each point below :data:`SLOW_BELOW_HZ` as much longer as its period."""
+    points = len(frequencies_hz) * amplitudes
     used = min(workers, points)
+    slow = np.maximum(1.0, SLOW_BELOW_HZ / np.asarray(frequencies_hz, dtype=float))
     return WorkPlan(
         what,
         points,
         "points",
-        points * seconds_per_point / used,
+        float(np.sum(slow)) * amplitudes * seconds_per_point / used,
         workers=used,
         libraries=libraries,
         basis=f"rate measured on a two-core machine ({where})",
@@ -531,7 +546,7 @@ def stability_chart(
         in_lanes = asked and lane_width() > 1
         on_plan(
             _chart_plan(
-                "stability chart", f.size * a.size,
+                "stability chart", f, a.size,
                 SECONDS_PER_POINT_IN_LANES if in_lanes else SECONDS_PER_POINT, workers,
                 4 if in_lanes else 2, "cabctl.floquet.cab_chart",
             )
@@ -584,7 +599,7 @@ def _closed_loop_chart(
     if on_plan is not None:
         on_plan(
             _chart_plan(
-                "closed-loop stability chart", f.size * a.size,
+                "closed-loop stability chart", f, a.size,
                 CLOSED_LOOP_SECONDS_PER_POINT[how], workers, 2 if how == AD else 1,
                 "cabctl.floquet.cab_chart.CLOSED_LOOP_SECONDS_PER_POINT",
             )

@@ -13,7 +13,8 @@ from cabctl.cli.commands._common import load_params, sensors_of, sized, work_hoo
 from cabctl.cli.document import dumps
 from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
-from cabctl.core.validation import check_number
+from cabctl.cli.parser import option_range
+from cabctl.core.validation import Range, check_number
 from cabctl.floquet import frequency_response, frequency_responses, stability_chart
 from controllers import check_law, parse_law
 from controllers.estimators import on_sensors
@@ -21,8 +22,11 @@ from controllers.estimators import on_sensors
 __all__ = ["NO_VERDICT_LINES", "cmd_frequency_response", "cmd_stability"]
 
 
-def _span(option: str, text: str, unit: str) -> tuple[float, float]:
-    """``LOW:HIGH`` as two increasing positive numbers, or a UsageError naming the option."""
+def _span(option: str, text: str, limits: Range) -> tuple[float, float]:
+    """``LOW:HIGH`` as two increasing positive numbers within ``limits`` (those of the
+    options of one such number: ``--fmin``, ``--amplitude``), or a UsageError naming the
+    option."""
+    unit = limits.unit
     parts = text.split(":")
     try:
         low, high = (float(v) for v in parts)
@@ -30,6 +34,12 @@ def _span(option: str, text: str, unit: str) -> tuple[float, float]:
         raise UsageError(f"{option} = {text!r}: expected LOW:HIGH [{unit}], e.g. 0.3:3") from None
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
         raise UsageError(f"{option} = {text!r} [{unit}]: expected 0 < LOW < HIGH")
+    for value in (low, high):
+        if not limits.accepts(value):
+            raise UsageError(
+                f"{option} = {text!r} [{unit}]: {value:g} {unit} is not {limits.describe()} "
+                f"({limits.reason})"
+            )
     return low, high
 
 
@@ -76,8 +86,8 @@ def cmd_stability(args, out: Output) -> tuple[dict, str]:
     """``cabctl stability``: the threshold amplitude per frequency; writes
     ``stability_chart.png`` and ``stability.json``."""
     params = load_params(args)
-    f0, f1 = _span("--f-span", args.f_span, "Hz")
-    a0, a1 = _span("--a-span", args.a_span, "m")
+    f0, f1 = _span("--f-span", args.f_span, option_range("fmin"))
+    a0, a1 = _span("--a-span", args.a_span, option_range("amplitude"))
     nf, na = _grid(args.grid)
     law = None
     if getattr(args, "law", None) is not None:
@@ -150,7 +160,7 @@ def cmd_frequency_response(args, out: Output) -> tuple[dict, str]:
     ``frequency_response.png`` and ``frequency_response.json`` (with several amplitudes,
     every amplitude's responses in one figure and one document)."""
     params = load_params(args)
-    f0, f1 = _span("--f-span", args.f_span, "Hz")
+    f0, f1 = _span("--f-span", args.f_span, option_range("fmin"))
     amplitudes = args.amplitude
     law = getattr(args, "law", None)
     closed = {}
