@@ -355,6 +355,35 @@ def test_a_study_on_sensors_runs_each_law_on_them_and_keeps_its_runs_apart(tmp_p
     assert (again.new, again.reused) == (1, 0)
 
 
+def test_a_store_refuses_a_spec_whose_names_stand_for_other_laws_scenarios_or_cab(tmp_path):
+    """A run's inputs name its law and scenario, not what they are: the same folder with a
+    law, a scenario or the base redefined under the same names would have taken the stored
+    runs for the new ones (a passive run reused as passive_hard's). The store keeps what
+    each name stood for and refuses another, before any run; the same spec, or one that
+    adds a law, reuses its runs."""
+    from cabctl.core.errors import ParameterError
+
+    spec = {
+        "base": {"t_end": 0.2, "metrics": ["seat_weighted_rms_m_s2"]},
+        "scenarios": {"road": "road:class=C,speed_kmh=60,seed=1"},
+        "laws": {"p": "passive"},
+    }
+    first = run_study(load_spec(spec), tmp_path, workers=1)
+    assert (first.new, first.reused) == (1, 0)
+    changed = {
+        "law p": {**spec, "laws": {"p": "passive_hard"}},
+        "scenario road": {**spec, "scenarios": {"road": "road:class=D,speed_kmh=60,seed=1"}},
+        "base": {**spec, "base": {**spec["base"], "t_end": 0.3}},
+    }
+    for name, other in changed.items():
+        with pytest.raises(ParameterError, match=f"its runs of {name} are of '"):
+            run_study(load_spec(other), tmp_path, workers=1)
+    more = run_study(load_spec({**spec, "laws": {"p": "passive", "h": "passive_hard"}}), tmp_path)
+    assert (more.new, more.reused) == (1, 1)
+    with ResultStore(tmp_path / STORE_NAME) as store:
+        assert len(store) == 2
+
+
 def test_the_plan_counts_a_library_per_law_structure_a_speed_scheduled_filter_one_per_speed():
     """The plan's libraries are the law structures the runs compile, as ``sweep`` groups
     them: a Kalman filter designed for each road's speed makes one library per swept speed

@@ -112,6 +112,42 @@ class ResultStore:
                 have.add(name)
         self._known = have
 
+    def check_definitions(self, definitions: dict[str, str]) -> None:
+        """Refuse runs whose names stand for something else than in this store's runs.
+
+        A run's inputs name its law and scenario (``"law": "sky"``), not what they are:
+        the store records what each name stood for (``definitions``, name -> text, e.g.
+        ``{"law sky": "skyhook_on_off:k_sky=3000.0"}``) and keeps them; a name already
+        recorded with another text is refused, before any run, so that no stored run is
+        taken for one of another law, scenario or cab.
+
+        Raises
+        ------
+        ParameterError
+            A name of ``definitions`` is recorded here with another text (both named).
+        """
+        self._db.execute(
+            "CREATE TABLE IF NOT EXISTS definitions (name TEXT PRIMARY KEY, text TEXT NOT NULL)"
+        )
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            stored = dict(self._db.execute("SELECT name, text FROM definitions"))
+            for name, text in definitions.items():
+                if stored.get(name, text) != text:
+                    rename = f" or the {name} another name" if " " in name else ""
+                    raise ParameterError(
+                        f"{self.path}: its runs of {name} are of {stored[name]!r}, the spec's "
+                        f"{name} is {text!r}; give the spec another folder{rename}"
+                    )
+            self._db.executemany(
+                "INSERT OR IGNORE INTO definitions (name, text) VALUES (?, ?)",
+                list(definitions.items()),
+            )
+            self._db.execute("COMMIT")
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+
     def finished(self) -> set[str]:
         """The keys of every point already written (any status)."""
         return {row[0] for row in self._db.execute("SELECT key FROM points")}

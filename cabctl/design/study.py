@@ -292,6 +292,7 @@ def run_study(
     path = folder / STORE_NAME
     runs = spec.runs()
     with ResultStore(path) as store:
+        store.check_definitions(spec.definitions())  # no stored run of another law taken
         done = store.finished()
         todo = [r for r in runs if point_key(r) not in done]
         work = []

@@ -73,6 +73,7 @@ scenarios, not it; its damping is resolved per design (``"soft"``: that design's
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import itertools
 import math
 from collections.abc import Mapping
@@ -101,7 +102,7 @@ from cabctl.sim.metrics import METRICS, metric_names
 from controllers.estimators import ESTIMATORS, on_sensors
 from controllers.protocol import parameter_vector
 from controllers.sensing import parse_sensors
-from controllers.spec import law_from_table
+from controllers.spec import law_from_table, law_spec
 
 __all__ = [
     "CHECK_ALL_DESIGNS",
@@ -472,6 +473,18 @@ class StudySpec:
         """The cab of one run of :meth:`runs` (or of a point): the base with the run's cab
         values set (:func:`set_cab_values`)."""
         return set_cab_values(self.base, self.cab_values(run))
+
+    def definitions(self) -> dict[str, str]:
+        """What the names a run's inputs hold stand for: each law's spec, each scenario's
+        excitation, and the base (the cab, ``t_end`` and the stability case), as text; a
+        store's runs are those of these definitions
+        (:meth:`cabctl.design.store.ResultStore.check_definitions`)."""
+        cab = hashlib.sha256(repr(self.base).encode()).hexdigest()[:24]
+        return {
+            **{f"law {name}": law_spec(law) for name, law in self.laws.items()},
+            **{f"scenario {name}": spec for name, spec in self.scenarios.items()},
+            "base": f"t_end = {self.t_end!r} s, cab {cab}, stability {self.stability!r}",
+        }
 
     def check(self) -> None:
         """Build runs' cabs, excitations and laws once, and each law's parameters on its
