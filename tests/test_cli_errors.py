@@ -454,11 +454,99 @@ def test_nonsense_parameters(tmp_path, out, text, match):
         (["bode", "--fmin", "1e-300"], r"--fmin = 1e-300 \[Hz\]: must be between"),
         (["locus", "--steps", "100000000"], r"--steps = 100000000 \[-\]: must be between 2"),
         (["ratios", "--speed", "1e300", "--wavelength", "5"], r"--speed = 1e\+300 \[km/h\]"),
+        # a point's time grows as its period: a microhertz chart was hours of work
+        (
+            ["stability", "--f-span", "1e-6:2e-6", "--grid", "2x2", "--dry-run"],
+            r"--f-span = '1e-6:2e-6' \[Hz\]: 1e-06 Hz is not between 0\.001 Hz and 1000 Hz",
+        ),
+        (
+            ["stability", "--a-span", "0.01:1e9", "--dry-run"],
+            r"--a-span = '0\.01:1e9' \[m\]: 1e\+09 m is not between 1e-06 m and 0\.5 m",
+        ),
+        (["frequency-response", "--f-span", "0.3:1e9"], r"--f-span = '0\.3:1e9' \[Hz\]: 1e\+09"),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )
 def test_nonsense_options(out, args, match):
     check_failure(args, out, match=match)
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["simulate", "--x0", "theta=0.01", "--x0", "theta=0.02"], r"theta given twice"),
+        (
+            [
+                "classify",
+                "--excitation",
+                "sine:amplitude=0.001,frequency=1",
+                "--x0",
+                "z=0.001",
+                "--x0",
+                "z=0.002",
+            ],
+            r"--x0 'z=0.002': z given twice",
+        ),
+        (
+            [
+                "classify",
+                "x.csv",
+                "--threshold",
+                "beating_ratio=0.2",
+                "--threshold",
+                "beating_ratio=0.3",
+            ],
+            r"--threshold 'beating_ratio=0.3': beating_ratio given twice",
+        ),
+        (
+            ["simulate", "--sensors", "default:seed=1,seed=2"],
+            r"'default:seed=1,seed=2': seed given",
+        ),
+        (["simulate", "--sensors", "ideal", "--estimator", "kalman"], r"^error: --estimator: give"),
+        (["params", "--template", "--params", "cab.toml"], r"--template and --params 'cab\.toml'"),
+        (
+            ["suppress", "--law", "skyhook=passive_hard", "--law", "defaults", "--road", "none"],
+            r"--law skyhook=\.\.\.: 'skyhook' names one of the default laws",
+        ),
+        (
+            ["suppress", "--law", "defaults", "--law", "passive_soft=passive_hard"],
+            r"--law passive_soft=\.\.\.: 'passive_soft' names one of the default laws",
+        ),
+        (
+            ["suppress", "--excitation", "random_road", "--scenario", "roll_resonance"],
+            r"--excitation and --scenario or --road: the --excitation cases replace",
+        ),
+        (["suppress", "--excitation", "random_road", "--road", "none"], r"--excitation and"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_repeated_and_contradicting_options(out, args, match):
+    """What a user gave twice, or an option the others make void, is refused, not dropped."""
+    check_failure(args, out, match=match)
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (
+            ["tune", "skyhook", "--per-axle", "--method", "brent"],
+            r"method = 'brent': tunes one parameter, here 2",
+        ),
+        (["tune", "skyhook", "--method", "brent", "--points", "2"], r"'brent' needs at least 3"),
+        (["sweep", "spec.toml", "--threads", "--cluster", "local"], r"exclude each other"),
+        (["sweep", "spec.toml", "--cluster", "scheduler:8786"], r"cluster = 'scheduler:8786'"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_a_dry_run_checks_what_the_run_would_refuse(tmp_path, out, args, match):
+    (tmp_path / "spec.toml").write_text('[laws]\np = "passive"\n')
+    check_failure([*args, "--dry-run"], out, match=match, cwd=tmp_path)
+
+
+def test_the_template_is_written_to_out(tmp_path):
+    res = run("params", "--template", "--out", tmp_path / "D")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "D" / "params.toml").read_text() == res.stdout.split("\nwrote ")[0] + "\n"
 
 
 # --------------------------------------------------------------- 4. paths and files
