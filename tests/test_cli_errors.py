@@ -517,6 +517,15 @@ def test_nonsense_options(out, args, match):
             r"--excitation and --scenario or --road: the --excitation cases replace",
         ),
         (["suppress", "--excitation", "random_road", "--road", "none"], r"--excitation and"),
+        (["ratios", "--truck", ""], r"--truck = '': expected a built-in truck"),
+        (["modes", "--truck", ""], r"--truck = '': expected a built-in truck"),
+        (["bode", "--truck", ""], r"--truck = '': expected a built-in truck"),
+        (["study", "jump", "--list"], r"--list lists the studies: NAME would do nothing"),
+        (["study", "--list", "--quick"], r"--list lists the studies: --quick would do nothing"),
+        (
+            ["frequency-response", "--amplitude", "0.01,0.02,0.01"],
+            r"0\.01 m is given more than once",
+        ),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )
@@ -533,6 +542,15 @@ def test_repeated_and_contradicting_options(out, args, match):
             r"method = 'brent': tunes one parameter, here 2",
         ),
         (["tune", "skyhook", "--method", "brent", "--points", "2"], r"'brent' needs at least 3"),
+        (
+            ["tune", "passive", "--roll-limit", "0.01"],
+            r"roll_limit_rad = 0\.01 \[rad\]: .* this law's damping is constant",
+        ),
+        (
+            ["tune", "skyhook", "--no-stability", "--roll-limit", "0.01"],
+            r"roll_limit_rad = 0\.01 \[rad\]: .* stability is not judged",
+        ),
+        (["tune", "skyhook", "--method", "grid", "--rounds", "3"], r"'grid' has no refinement"),
         (["sweep", "spec.toml", "--threads", "--cluster", "local"], r"exclude each other"),
         (["sweep", "spec.toml", "--cluster", "scheduler:8786"], r"cluster = 'scheduler:8786'"),
     ],
@@ -541,6 +559,27 @@ def test_repeated_and_contradicting_options(out, args, match):
 def test_a_dry_run_checks_what_the_run_would_refuse(tmp_path, out, args, match):
     (tmp_path / "spec.toml").write_text('[laws]\np = "passive"\n')
     check_failure([*args, "--dry-run"], out, match=match, cwd=tmp_path)
+
+
+def test_a_sweeps_dry_run_checks_the_folders_store(tmp_path):
+    """The dry run refuses what the run would refuse of the runs already in ``--out``: a
+    metric they lack, or a law redefined under its name; it leaves the store as it was."""
+    spec = tmp_path / "spec.toml"
+    metrics = 'metrics = ["seat_weighted_rms_m_s2"]\n'
+    laws = '[laws]\np = "passive"\n'
+    spec.write_text(f"[base]\nt_end = 0.1\n{metrics}{laws}")
+    store = tmp_path / "study"
+    res = run("sweep", spec, "--out", store, "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    more = 'metrics = ["seat_weighted_rms_m_s2", "max_mount_stroke_m"]\n'
+    spec.write_text(f"[base]\nt_end = 0.1\n{more}{laws}")
+    before = snapshot(store)
+    res = run("sweep", spec, "--out", store, "--dry-run")
+    assert_one_error(res, 2, r"its runs have no max_mount_stroke_m")
+    spec.write_text(f'[base]\nt_end = 0.1\n{metrics}[laws]\np = "passive_hard"\n')
+    res = run("sweep", spec, "--out", store, "--dry-run")
+    assert_one_error(res, 2, r"its runs of law p are of 'passive'")
+    assert snapshot(store) == before
 
 
 def test_the_template_is_written_to_out(tmp_path):

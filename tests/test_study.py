@@ -384,6 +384,44 @@ def test_a_store_refuses_a_spec_whose_names_stand_for_other_laws_scenarios_or_ca
         assert len(store) == 2
 
 
+def test_a_store_refuses_a_metric_its_runs_lack_and_a_dry_run_checks_it_writing_nothing(tmp_path):
+    """A stored run has no value of a metric added to the spec later: reusing it would
+    leave the new metric empty. Such a spec is refused, before any run, by the run and by
+    the dry run's check (which writes nothing); a spec asking for fewer metrics reuses the
+    runs, and the runs it adds count: their missing metric is refused afterwards. A store
+    from before the metrics were recorded is judged by its columns."""
+    import sqlite3
+
+    from cabctl.core.errors import ParameterError
+    from cabctl.design.study import check_stored
+
+    a_v, stroke = "seat_weighted_rms_m_s2", "max_mount_stroke_m"
+    spec = {
+        "base": {"t_end": 0.2, "metrics": [a_v, stroke]},
+        "scenarios": {"road": "road:class=C,speed_kmh=60,seed=1"},
+        "laws": {"p": "passive"},
+    }
+    run_study(load_spec(spec), tmp_path, workers=1)
+    fewer = {**spec, "base": {"t_end": 0.2, "metrics": [a_v]}}
+    assert run_study(load_spec(fewer), tmp_path, workers=1).reused == 1
+    check_stored(load_spec(spec), tmp_path)  # every metric the runs have: nothing refused
+    more_laws = {**fewer, "laws": {"p": "passive", "h": "passive_hard"}}
+    assert run_study(load_spec(more_laws), tmp_path, workers=1).new == 1
+    path = tmp_path / STORE_NAME
+    before = path.read_bytes()
+    for check in (check_stored, lambda s, f: run_study(s, f, workers=1)):
+        with pytest.raises(ParameterError, match=f"its runs have no {stroke} "):
+            check(load_spec(spec), tmp_path)  # the passive_hard run has no stroke
+    assert path.read_bytes() == before
+    with sqlite3.connect(path) as db:  # as a store written before the definitions were kept
+        db.execute("DROP TABLE definitions")
+    with pytest.raises(ParameterError, match="its runs have no peak_roll_rad"):
+        check_stored(
+            load_spec({**spec, "base": {"t_end": 0.2, "metrics": ["peak_roll_rad"]}}), tmp_path
+        )
+    check_stored(load_spec(spec), tmp_path)  # its columns: both metrics
+
+
 def test_the_plan_counts_a_library_per_law_structure_a_speed_scheduled_filter_one_per_speed():
     """The plan's libraries are the law structures the runs compile, as ``sweep`` groups
     them: a Kalman filter designed for each road's speed makes one library per swept speed

@@ -429,7 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--amplitude",
         type=_amplitudes,
-        default=(0.005,),
+        default="0.005",  # a string: argparse converts it with _amplitudes
         metavar="A[,A...]",
         help="frame amplitude [m]; several apart by commas (e.g. 0.01,0.02,0.035): their "
         "responses traced on two processes, in one figure",

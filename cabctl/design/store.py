@@ -35,6 +35,8 @@ STATUSES = ("ok", "diverged", "failed")
 
 #: Prefixes of the input and metric columns.
 INPUT, OUTPUT = "in:", "out:"
+#: The recorded definition of the metrics every stored run has (a JSON list).
+METRICS = "metrics"
 
 _FIXED = ("key", "status", "reason", "seconds", "finished_unix_s")
 
@@ -112,41 +114,88 @@ class ResultStore:
                 have.add(name)
         self._known = have
 
-    def check_definitions(self, definitions: dict[str, str]) -> None:
-        """Refuse runs whose names stand for something else than in this store's runs.
+    def check_definitions(self, definitions: dict[str, str], metrics=()) -> None:
+        """Refuse runs whose names stand for something else than in this store's runs, or
+        that ask for a metric its runs lack; writes nothing (:meth:`record_definitions`
+        keeps them).
 
         A run's inputs name its law and scenario (``"law": "sky"``), not what they are:
         the store records what each name stood for (``definitions``, name -> text, e.g.
-        ``{"law sky": "skyhook_on_off:k_sky=3000.0"}``) and keeps them; a name already
-        recorded with another text is refused, before any run, so that no stored run is
-        taken for one of another law, scenario or cab.
+        ``{"law sky": "skyhook_on_off:k_sky=3000.0"}``); a name already recorded with
+        another text is refused, before any run, so that no stored run is taken for one of
+        another law, scenario or cab. Likewise the metrics its runs were computed with: a
+        stored run has no value of a metric added to the spec later, so such a spec is
+        refused too (one asking for fewer metrics reuses the runs).
+
+        Parameters
+        ----------
+        definitions : dict of str to str
+            What each name of the runs' inputs stands for.
+        metrics : sequence of str
+            The metrics the runs are asked for.
 
         Raises
         ------
         ParameterError
-            A name of ``definitions`` is recorded here with another text (both named).
+            A name of ``definitions`` is recorded here with another text (both named), or
+            the store has runs and one of ``metrics`` is not among their metrics.
         """
+        stored = self._definitions()
+        for name, text in definitions.items():
+            if stored.get(name, text) != text:
+                rename = f" or the {name} another name" if " " in name else ""
+                raise ParameterError(
+                    f"{self.path}: its runs of {name} are of {stored[name]!r}, the spec's "
+                    f"{name} is {text!r}; give the spec another folder{rename}"
+                )
+        if self._count():
+            computed = self._computed(stored)
+            missing = [m for m in metrics if m not in computed]
+            if missing:
+                raise ParameterError(
+                    f"{self.path}: its runs have no {', '.join(missing)} (their metrics: "
+                    f"{', '.join(sorted(computed)) or 'none'}); give the spec another folder "
+                    "to compute every metric it names"
+                )
+
+    def record_definitions(self, definitions: dict[str, str], metrics, new_runs: bool) -> None:
+        """Keep what the names of the runs about to be written stand for, and the metrics
+        every stored run has (:meth:`check_definitions`): ``metrics`` where the store has
+        no run yet, those of them all stored runs had where ``new_runs`` adds some."""
         self._db.execute(
             "CREATE TABLE IF NOT EXISTS definitions (name TEXT PRIMARY KEY, text TEXT NOT NULL)"
         )
         self._db.execute("BEGIN IMMEDIATE")
         try:
-            stored = dict(self._db.execute("SELECT name, text FROM definitions"))
-            for name, text in definitions.items():
-                if stored.get(name, text) != text:
-                    rename = f" or the {name} another name" if " " in name else ""
-                    raise ParameterError(
-                        f"{self.path}: its runs of {name} are of {stored[name]!r}, the spec's "
-                        f"{name} is {text!r}; give the spec another folder{rename}"
-                    )
+            stored = self._definitions()
             self._db.executemany(
                 "INSERT OR IGNORE INTO definitions (name, text) VALUES (?, ?)",
                 list(definitions.items()),
             )
+            if new_runs:
+                kept = set(metrics) & self._computed(stored) if self._count() else set(metrics)
+                self._db.execute(
+                    "INSERT OR REPLACE INTO definitions (name, text) VALUES (?, ?)",
+                    (METRICS, json.dumps(sorted(kept))),
+                )
             self._db.execute("COMMIT")
         except BaseException:
             self._db.execute("ROLLBACK")
             raise
+
+    def _definitions(self) -> dict[str, str]:
+        """The recorded definitions (none before the first :meth:`record_definitions`)."""
+        tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
+        if "definitions" not in tables:
+            return {}
+        return dict(self._db.execute("SELECT name, text FROM definitions"))
+
+    def _computed(self, stored: dict[str, str]) -> set[str]:
+        """The metrics every stored run has: as recorded, or for runs stored before the
+        metrics were recorded, the metric columns."""
+        if METRICS in stored:
+            return set(json.loads(stored[METRICS]))
+        return {c[len(OUTPUT) :] for c in self.columns() if c.startswith(OUTPUT)}
 
     def finished(self) -> set[str]:
         """The keys of every point already written (any status)."""

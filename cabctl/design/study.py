@@ -36,6 +36,7 @@ __all__ = [
     "BATCH_RUNS",
     "STORE_NAME",
     "StudyResult",
+    "check_stored",
     "evaluate_runs",
     "law_structures",
     "plan_study",
@@ -53,6 +54,18 @@ BATCH_RUNS = 32
 #: Bytes a stored run takes, per column (its inputs and metrics), and for the row itself
 #: (a 400-run study of 6 columns: 174 bytes a run).
 _STORE_BYTES_PER_COLUMN, _STORE_BYTES_PER_ROW = 22.0, 40.0
+
+
+def check_stored(spec: StudySpec, folder) -> None:
+    """What :func:`run_study` refuses of ``spec`` in ``folder`` before any run, checked
+    without running or writing anything (a dry run's check): a law, scenario or base whose
+    name stands for something else in the store's runs, or a metric they lack
+    (:meth:`~cabctl.design.store.ResultStore.check_definitions`). Nothing to check where the
+    folder holds no store yet."""
+    path = Path(folder) / STORE_NAME
+    if path.is_file():
+        with ResultStore(path) as store:
+            store.check_definitions(spec.definitions(), spec.metrics)
 
 
 def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
@@ -292,9 +305,11 @@ def run_study(
     path = folder / STORE_NAME
     runs = spec.runs()
     with ResultStore(path) as store:
-        store.check_definitions(spec.definitions())  # no stored run of another law taken
+        definitions = spec.definitions()
+        store.check_definitions(definitions, spec.metrics)  # no run of another law taken
         done = store.finished()
         todo = [r for r in runs if point_key(r) not in done]
+        store.record_definitions(definitions, spec.metrics, new_runs=bool(todo))
         work = []
         for law in spec.laws:
             work += batches([r for r in todo if r["law"] == law], batch_runs)

@@ -1054,11 +1054,22 @@ def _road_cases(params: CabParams, road, seeds, t_end) -> tuple[Scenario, ...]:
 
 def _criterion(law, params, instability, t_end, max_multiplier, roll_limit_rad):
     """How stability is judged (module docstring), and the constant damping's function."""
+    unused = (
+        f"roll_limit_rad = {roll_limit_rad!r} [rad]: the roll limit judges stability by "
+        "simulation, for a law whose damping changes with the motion; "
+    )
     if instability is None:
+        if roll_limit_rad is not None:
+            raise ParameterError(unused + "here stability is not judged (instability=None)")
         return StabilityCriterion("none"), None
     case = resolve_case(instability, params, "instability", t_end)
     damping = _constant_damping(law, params)
     if damping is not None:
+        if roll_limit_rad is not None:
+            raise ParameterError(
+                unused + "this law's damping is constant, judged by its Floquet multipliers "
+                "(max_multiplier)"
+            )
         try:
             check_periodic(case.excitation)
         except ParameterError as exc:
@@ -1151,7 +1162,8 @@ def tune(
         max_multiplier`` [-] (default 1: stable).
     roll_limit_rad : float, optional
         Simulated laws: the largest peak roll allowed on the instability run [rad];
-        default twice the initial roll (2 mrad).
+        default twice the initial roll (2 mrad). Refused where it would not be used (a
+        constant damping, judged by its multipliers, or ``instability=None``).
     method : str
         ``"refine"`` (default), ``"brent"`` (one parameter) or ``"grid"`` (module
         docstring).
@@ -1159,7 +1171,8 @@ def tune(
         Coarse grid points per parameter (default :data:`DEFAULT_POINTS`).
     rounds : int, optional
         Refinement rounds of ``"refine"`` (default :data:`DEFAULT_ROUNDS`); for
-        ``"brent"`` Brent's tolerance is the range over ``(points - 1) 2^rounds``.
+        ``"brent"`` Brent's tolerance is the range over ``(points - 1) 2^rounds``; refused
+        with ``"grid"``.
     threads : int
         Threads of each sweep.
     progress : bool or callable
@@ -1252,6 +1265,8 @@ def tune(
         points = _check_count("points", points, 2, MAX_POINTS)
     if rounds is None:
         rounds = DEFAULT_ROUNDS.get(d, DEFAULT_ROUNDS[3])
+    elif method == "grid":
+        raise ParameterError(f"rounds = {rounds!r}: method 'grid' has no refinement rounds")
     else:
         rounds = _check_count("rounds", rounds, 0, MAX_ROUNDS)
     if points**d > 20_000:

@@ -675,6 +675,12 @@ def frequency_responses(
             f"amplitudes_m = {amplitudes_m!r} [m]: expected one amplitude or a list of them"
         )
     cases = [_check_sine_case(pattern, axis, a) for a in amplitudes]
+    repeated = sorted({a for a in amplitudes.tolist() if (amplitudes == a).sum() > 1})
+    if repeated:
+        raise ParameterError(
+            f"amplitudes_m = {amplitudes.tolist()!r} [m]: {repeated[0]!r} m is given more "
+            "than once (the same response would be traced again)"
+        )
     f0, f1 = check_span("f_span_hz", f_span_hz, "Hz")
     ds = check_number("ds", ds, "-", minimum=1e-4, maximum=1.0)
     k = resolve_damping(params, damping)

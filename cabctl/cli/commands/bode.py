@@ -19,7 +19,7 @@ def cmd_bode(args, out: Output) -> tuple[dict, str]:
     """``cabctl bode``: the peak transmissibility per pattern; writes ``bode.png`` and
     ``bode.json``."""
     params = load_params(args)
-    truck = truck_of("--truck", args.truck) if args.truck else None
+    truck = truck_of("--truck", args.truck) if args.truck is not None else None
     if args.speed is not None and truck is None:
         raise UsageError("--speed is the truck's: give --truck with it")
     tr = transmissibility(params, f_min_hz=args.fmin, f_max_hz=args.fmax, model=args.model)

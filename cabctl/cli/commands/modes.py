@@ -29,7 +29,7 @@ def cmd_modes(args, out: Output) -> tuple[dict, str]:
     lines = ["natural frequencies, Eq. 11:"]
     lines += [f"  {k} = {v:8.3f} rad/s = {v / (2 * np.pi):6.3f} Hz" for k, v in lam.items()]
     lines += ["", ms.table()]
-    truck = truck_of("--truck", args.truck) if args.truck else None
+    truck = truck_of("--truck", args.truck) if args.truck is not None else None
     if truck is not None:
         chassis = chassis_modes(truck, params)
         doc["truck"] = truck.name

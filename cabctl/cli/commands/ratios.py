@@ -22,7 +22,7 @@ __all__ = ["cmd_ratios"]
 
 
 def _parse_sources(args, params):
-    truck = truck_of("--truck", args.truck) if getattr(args, "truck", None) else None
+    truck = truck_of("--truck", args.truck) if getattr(args, "truck", None) is not None else None
     sources = [parse_source(text) for text in args.source or []]
     speed = None
     if args.speed is not None:

@@ -58,6 +58,11 @@ def _load(name: str):
 def cmd_study(args, out: Output) -> tuple[dict, str]:
     """``cabctl study NAME``: the study's JSON summary; its files in ``--out``."""
     if args.list:
+        given = [
+            o for o, set_ in (("NAME", args.name is not None), ("--quick", args.quick)) if set_
+        ]
+        if given:
+            raise UsageError(f"--list lists the studies: {' and '.join(given)} would do nothing")
         names = study_names()
         return {"studies": names}, "\n".join(names)
     if args.name is None:

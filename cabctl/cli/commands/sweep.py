@@ -8,7 +8,7 @@ from cabctl.cli.errors import UsageError
 from cabctl.cli.output import Output
 from cabctl.core.validation import check_number
 from cabctl.design.execution import check_cluster
-from cabctl.design.study import STORE_NAME, plan_study, run_study
+from cabctl.design.study import STORE_NAME, check_stored, plan_study, run_study
 from cabctl.design.study_spec import load_spec
 
 __all__ = ["cmd_sweep"]
@@ -44,6 +44,7 @@ def cmd_sweep(args, out: Output) -> tuple[dict, str]:
     start_work(plan, args)
     spec.check()  # every name and value checked before any run
     if args.dry_run:
+        check_stored(spec, args.out)  # what the run would refuse of the folder's store
         raise DryRun(plan)
     study = run_study(
         spec,
