@@ -124,11 +124,13 @@ def test_lanes_off_or_unavailable_is_the_one_point_path(monkeypatch):
 
 @needs_lanes
 def test_a_chart_of_one_frequency_splits_its_column_between_the_workers():
-    """One frequency, ten amplitudes, two workers: the column runs as two blocks (at least
-    two searches a lane each), every point reported to the progress callback once, the
-    verdicts those of the one-point path."""
+    """One frequency, two workers, two searches a lane and two more amplitudes (10 with 4
+    lanes, 18 with 8): the column runs as two blocks (at least two searches a lane each),
+    every point reported to the progress callback once, the verdicts those of the
+    one-point path."""
     calls = []
-    a = np.linspace(0.005, 0.035, 10)
+    width = lane_width()
+    a = np.linspace(0.005, 0.035, 2 * width + 2)
     lanes = stability_chart(
         CAB,
         "heave",
@@ -140,7 +142,8 @@ def test_a_chart_of_one_frequency_splits_its_column_between_the_workers():
         progress=lambda *c: calls.append(c),
     )
     one = stability_chart(CAB, "heave", [1.3227], a, "soft", workers=2, lanes=False)
-    assert len(calls) == 2 and calls[0][0] in (2, 8) and calls[-1] == (10, 10)  # two blocks
+    n = a.size
+    assert len(calls) == 2 and calls[0][0] in (2, 2 * width) and calls[-1] == (n, n)  # 2 blocks
     assert lanes.found_by.tolist() == one.found_by.tolist()
     np.testing.assert_allclose(lanes.max_multiplier, one.max_multiplier, rtol=LANES_RTOL)
 

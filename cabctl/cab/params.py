@@ -706,8 +706,11 @@ _HASHED_FIELDS = tuple(
 
 
 def check_params(params) -> CabParams:
-    """``params`` checked to be a :class:`CabParams`, else TypeError."""
+    """``params`` checked to be a :class:`CabParams`, else TypeError (a stand-in that may
+    not be read, the cab of a parametric step, raises its own
+    :class:`~cabctl.core.errors.CabDependentError`)."""
     if not isinstance(params, CabParams):
+        getattr(params, "damping_min", None)  # a stand-in says why it may not be read
         raise TypeError(
             f"params = {params!r}: expected a CabParams (CabParams.default(), "
             "CabParams.from_toml(path), CabParams.symmetric(...))"
