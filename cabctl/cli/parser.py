@@ -489,8 +489,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--lanes",
         action="store_true",
-        help="run several runs per compiled call in the processor's vector lanes (AVX2: 4; "
-        "compiles a lane library once, 12-26 s)",
+        help="run several runs per compiled call in the processor's vector lanes (AVX2: 4, "
+        "AVX-512: 8; compiles a lane library once, 6-26 s)",
     )
     p.add_argument(
         "--max-runs",

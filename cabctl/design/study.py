@@ -295,8 +295,8 @@ def run_study(
     ``progress(done, total)`` called with the runs done after each batch
     (:func:`cabctl.core.progress.progress_for`); default nothing. ``lanes``: True runs
     every batch in vector lanes (:func:`cabctl.sim.batch.sweep` ``lanes=True``; the first
-    batch to need a lane library builds it, 12-26 s on this machine, the others wait for
-    it);
+    batch to need a lane library builds it, 12-26 s on an AVX2 machine, 6-8 s on an AVX-512
+    one, the others wait for it);
     False (default) one run at a time, the metrics equal to each run's recorded one to
     round-off. Either way every execution path stores the same numbers, bit for bit."""
     lanes = check_flag("lanes", lanes)

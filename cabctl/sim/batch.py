@@ -148,9 +148,10 @@ def _structure_groups(cabs, laws, names, settings, parametric):
 #: ``sweep(lanes=None)``: the least work [simulated run-seconds] of one engine's runs for
 #: which lanes pay where their library is cached already (making its code and loading it
 #: take about 0.2 s; 4 lanes save about 0.2 ms of wall time per simulated run-second on
-#: two threads of this 2-core machine, 2.5x on about 320 runs/s of 10 s,
-#: docs/performance.md), and for which they pay where it has to be compiled first (12-26 s
-#: here, against 1-2 s for the one-run library).
+#: two threads of a 2-core AVX2 machine, 2.5x on about 320 runs/s of 10 s, 8 lanes of an
+#: AVX-512 one about 0.28 ms, 5x; docs/performance.md), and for which they pay where it has
+#: to be compiled first (12-26 s with AVX2, 6-8 s with AVX-512, against 1-3 s for the
+#: one-run library).
 LANES_LOAD_PAYS_S = 1_000.0
 LANES_BUILD_PAYS_S = 100_000.0
 
