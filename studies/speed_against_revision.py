@@ -220,10 +220,12 @@ def plot(result: dict, path: Path) -> None:
         ax.bar(i, w["speedup_median"], color="tab:blue" if w["within_budget"] else "tab:orange")
         ax.vlines(i, low, high, color="k", lw=1.5)
         label = f"{w['speedup_median']:.3f}x"
-        ax.annotate(label, (i, high), xytext=(0, 4), textcoords="offset points", ha="center")
+        ax.annotate(label, (i, high), xytext=(0, 6), textcoords="offset points", ha="center")
         needed = w["speedup_budgeted"] or 1.0
         ax.hlines(needed, i - 0.4, i + 0.4, color="tab:red", ls="--", lw=1.5)
     ax.axhline(1.0, color="0.5", lw=0.8)
+    tops = [result["workloads"][n]["speedup_range"][1] for n in names]
+    ax.set_ylim(0.0, 1.15 * max(tops))  # room for the labels above the ranges
     what = [textwrap.fill(result["workloads"][n]["what"], 20) for n in names]
     ax.set_xticks(x, [f"{n}\n{w}" for n, w in zip(names, what, strict=True)], fontsize=8)
     ax.set_ylabel("speed-up against the baseline [-]")
