@@ -965,6 +965,22 @@ def _recorder():
     return calls, lambda done, total: calls.append((done, total))
 
 
+class PlanRefusedError(Exception):
+    """Raised by :func:`_refusing_plan`'s callback."""
+
+
+def _refusing_plan():
+    """``(plans, on_plan)``: an ``on_plan`` that keeps the plan it is given and refuses the
+    work (:class:`PlanRefusedError`), before any is done."""
+    plans = []
+
+    def refuse(plan):
+        plans.append(plan)
+        raise PlanRefusedError
+
+    return plans, refuse
+
+
 def _check_progress_calls(calls, total=None):
     """Done counts never decrease, never pass the total, and end at the total."""
     assert calls
@@ -1001,17 +1017,10 @@ def test_a_chart_plan_grows_with_the_period_below_the_measured_rates():
     from cabctl.floquet import stability_chart
     from cabctl.floquet.cab_chart import SECONDS_PER_POINT, SLOW_BELOW_HZ
 
-    class RefusedError(Exception):
-        pass
-
-    plans = []
-
-    def refuse(plan):
-        plans.append(plan)
-        raise RefusedError
+    plans, refuse = _refusing_plan()
 
     for f in ([1.0, 2.0], [1e-6, 2e-6]):
-        with pytest.raises(RefusedError):
+        with pytest.raises(PlanRefusedError):
             stability_chart(CAB, "heave", f, [0.005, 0.01], on_plan=refuse, lanes=False)
     assert plans[0].seconds == pytest.approx(4 * SECONDS_PER_POINT / 2)
     slow = (SLOW_BELOW_HZ / 1e-6 + SLOW_BELOW_HZ / 2e-6) * 2 * SECONDS_PER_POINT / 2
@@ -1029,18 +1038,11 @@ def test_frequency_responses_report_the_spans_covered_and_their_plan_before_work
     process has fewer than three), each response is frequency_response's to the bit."""
     from cabctl.floquet import FrequencyResponses, frequency_response, frequency_responses
 
-    class RefusedError(Exception):
-        pass
-
-    plans = []
-
-    def refuse(plan):
-        plans.append(plan)
-        raise RefusedError
+    plans, refuse = _refusing_plan()
 
     amplitudes, span = [0.005, 0.0075, 0.01], (1.5, 1.6)
     calls, record = _recorder()
-    with pytest.raises(RefusedError):
+    with pytest.raises(PlanRefusedError):
         frequency_responses(CAB, "heave", amplitudes, span, on_plan=refuse, progress=record)
     assert calls == [] and plans[0].what == "frequency responses"
     one = frequency_responses(CAB, "heave", [0.005], span, on_plan=plans.append)
