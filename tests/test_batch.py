@@ -196,3 +196,31 @@ def test_sweep_rejects_what_is_not_a_sensor_set():
         sweep(cab, None, [Passive(), Passive()], t_end=0.1, sensors=[None, "default"])
     with pytest.raises(ParameterError, match="different lengths"):
         sweep(cab, None, [Passive()] * 3, t_end=0.1, sensors=[SensorSet.default()] * 2)
+
+
+def test_a_sweeps_result_as_a_dict_and_a_figure():
+    """``to_dict`` is plain JSON (a diverged run's metrics None); ``plot`` draws each metric
+    against the parameter that varies, with its unit, a diverged run as a cross; a
+    parameter the runs do not have is named."""
+    import json
+
+    laws = [SkyhookOnOff(k_sky=k) for k in (1000.0, 3000.0, 5000.0)]
+    result = sweep(CabParams.default(), "sine:amplitude=0.005,frequency=1.2", laws, t_end=0.5)
+    result.diverged[1] = True  # as a run past a limit is reported
+    result.metrics["max_mount_stroke_m"][1] = np.nan
+    doc = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert doc["runs"] == 3 and doc["diverged"] == [False, True, False]
+    assert doc["metrics"]["max_mount_stroke_m"][1] is None
+    assert doc["parameters"]["k_sky[0]"] == [1000.0, 3000.0, 5000.0]
+    fig = result.plot()
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == len(result.metrics)
+    stroke = shown[list(result.metrics).index("max_mount_stroke_m")]
+    assert stroke.get_ylabel() == "max_mount_stroke_m [m]"
+    assert stroke.get_xlabel() == "k_sky[0] [SI]"
+    runs, crosses = stroke.get_lines()
+    assert runs.get_xdata().tolist() == [1000.0, 5000.0] and crosses.get_xdata().tolist() == [
+        3000.0
+    ]
+    with pytest.raises(ParameterError, match=r"parameter = 'gain': not a parameter .* k_sky\[0\]"):
+        result.plot(parameter="gain")

@@ -147,3 +147,11 @@ def test_pole_map_draws_every_pole_at_its_place():
     assert [t.get_text() for t in full.texts if " Hz, " in t.get_text()] == labels
     legend = [t.get_text() for t in full.get_legend().get_texts()]
     assert legend == ["general (with preload)", "Eq. 10", *MOTION_COLOURS]
+
+
+def test_a_mode_sets_plot_is_its_pole_map():
+    """``ModeSet.plot`` is the pole map of its modes, titled by the model."""
+    modes = coupled_modes(CabParams.default(), "eq10")
+    fig = modes.plot()
+    assert fig.get_suptitle() == "Pole map, eq10 model"
+    assert [ax.get_xlabel() for ax in fig.axes] == ["Re s [1/s]"] * 2

@@ -412,3 +412,20 @@ def test_a_speed_is_checked_and_taken_only_with_a_truck():
         adverse_ratios(cab, truck=TruckParams.default(), speed_m_s=-1.0)
     with_speed = adverse_ratios(cab, truck=TruckParams.default(), speed_m_s=16.7)
     assert with_speed.to_dict()["matches"] != adverse_ratios(cab).to_dict()["matches"]
+
+
+def test_the_ratios_figure_draws_each_match_at_its_detuning():
+    """One bar a match at its detuning [%], the closest at the top, in the tolerance band;
+    no match: the figure says so."""
+    from cabctl.cab.truck import TruckParams
+
+    ratios = adverse_ratios(CabParams.default(), truck=TruckParams.default())
+    assert ratios.matches
+    ax = ratios.plot().axes[0]
+    bars = sorted(ax.patches[1:], key=lambda b: -b.get_y())  # [0]: the tolerance band
+    assert [b.get_width() for b in bars] == [m.detuning_percent for m in ratios.matches]
+    assert ax.get_xlabel().startswith("detuning δ [%]")
+    none = adverse_ratios(CabParams.default(), tolerance_percent=1e-6, include_parametric=False)
+    assert not none.matches
+    texts = [t.get_text() for t in none.plot().axes[0].texts]
+    assert texts == ["no adverse frequency ratio within ±1e-06 %"]

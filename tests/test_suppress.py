@@ -71,6 +71,7 @@ def test_comparison_metrics_and_figures(tmp_path):
     )
     bars = c.plot_metrics().axes
     assert len(bars) == len(COMPARISON_METRICS)
+    assert [a.get_ylabel() for a in c.plot().axes] == [a.get_ylabel() for a in bars]
     heights = [p.get_height() for p in bars[0].patches]
     expected = [np.degrees(c.metrics[n]["peak_roll_rad"]) for n in laws]
     np.testing.assert_allclose(heights, expected)

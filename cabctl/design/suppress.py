@@ -197,6 +197,11 @@ class Comparison:
         )
         return fig
 
+    def plot(self):
+        """The comparison's figure: :meth:`plot_metrics` (the histories:
+        :meth:`plot_histories`)."""
+        return self.plot_metrics()
+
     def plot_metrics(self):
         """Bar chart of every metric, per law (named as given), the least value's bar
         outlined on the metrics where less is better."""

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cabctl.cab.params import CabParams
+from cabctl.core.plotting import pole_map
 from cabctl.core.signals import DOF, MOTION
 from cabctl.core.text import Column, format_table
 from cabctl.linear.models import SecondOrderModel, second_order
@@ -113,6 +114,11 @@ class ModeSet:
     def to_dict(self) -> list[dict]:
         """JSON-ready list of the modes."""
         return [{"model": self.model, **m.to_dict()} for m in self.modes]
+
+    def plot(self, zoom_hz: float = 2.0):
+        """The s-plane map of these modes (:func:`cabctl.core.plotting.pole_map`; the right
+        panel zoomed on the modes below ``zoom_hz`` [Hz])."""
+        return pole_map(self, title=f"Pole map, {self.model} model", zoom_hz=zoom_hz)
 
     def table(self) -> str:
         """Plain-text table of the modes: motion, natural and damped frequency [Hz], damping

@@ -46,12 +46,16 @@ This module imports no plotting library; the figure lives in :mod:`cabctl.linear
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+
 from cabctl.cab.params import CabParams
 from cabctl.core.errors import ParameterError
+from cabctl.core.plotting import new_figure
 from cabctl.core.text import Column, format_table
 from cabctl.core.validation import check_number, reject_unknown_keys
 from cabctl.linear.chassis import chassis_modes
@@ -584,6 +588,49 @@ class AdverseRatios:
         ]
         lines.append(format_table(_MATCH_COLUMNS, rows, sep="  ", rule="columns", strip=True))
         return "\n".join(lines)
+
+    def plot(self, ax=None):
+        """The matches' detuning [%], one bar a relation and source (closest at the top,
+        coloured by kind), inside the ``±tolerance`` band shaded; the natural frequencies
+        and the sources in the title."""
+        if ax is None:
+            fig = new_figure(9.0, 2.0 + 0.32 * max(len(self.matches), 3))
+            ax = fig.subplots()
+        else:
+            fig = ax.figure
+        tol = self.tolerance_percent
+        ax.axvspan(-tol, tol, color="0.92", zorder=0, label=f"±{tol:g} % (the tolerance)")
+        ax.axvline(0.0, color="0.5", lw=0.8)
+        labels = [
+            m.relation if m.source is None else f"{m.relation}, {m.source}" for m in self.matches
+        ]
+        y = np.arange(len(self.matches))[::-1]  # closest first, at the top
+        colours = {"external": "tab:blue", "internal": "tab:orange", "parametric": "tab:red"}
+        for kind, colour in colours.items():
+            rows = [i for i, m in enumerate(self.matches) if m.kind == kind]
+            if rows:
+                widths = [self.matches[i].detuning_percent for i in rows]
+                ax.barh(y[rows], widths, color=colour, label=kind)
+        ax.set_yticks(y, labels, fontsize=8)
+        ax.set_xlim(-1.1 * tol, 1.1 * tol)
+        ax.set_xlabel("detuning δ [%] (combination of natural frequencies against the target)")
+        if not self.matches:
+            ax.set_yticks([])
+            ax.text(0, 0.5, f"no adverse frequency ratio within ±{tol:g} %", ha="center",
+                    va="center", transform=ax.get_xaxis_transform(),
+                    bbox={"facecolor": "white", "edgecolor": "none"})  # fmt: skip
+        ax.legend(fontsize=8, loc="lower right")
+        sources = ", ".join(f"{s.name} {s.frequency_hz:.3g}" for s in self.sources) or "none"
+        lines = (
+            f"natural frequencies [Hz]: {_format_frequencies(self.natural_frequencies)}",
+            f"sources [Hz]: {sources}",
+        )
+        ax.set_title(
+            f"Adverse frequency ratios: {len(self.matches)} within ±{tol:g} %\n"
+            + "\n".join(textwrap.fill(line, 88) for line in lines),
+            fontsize=8,
+        )
+        return fig
 
 
 # -------------------------------------------------------------------------- functions

@@ -13,6 +13,7 @@ from cabctl.cab.params import CabParams, check_params
 from cabctl.cab.vector import structure_key
 from cabctl.core.errors import CabDependentError, ParameterError
 from cabctl.core.layout import Layout
+from cabctl.core.plotting import new_figure
 from cabctl.core.resources import check_steps
 from cabctl.core.tasks import Tasks
 from cabctl.core.validation import check_count, check_flag, check_number
@@ -30,7 +31,7 @@ from cabctl.sim.engine import (
 )
 from cabctl.sim.lanes import lane_width
 from cabctl.sim.library_cache import compile_counts
-from cabctl.sim.metrics import metric_names
+from cabctl.sim.metrics import METRICS, metric_names
 from cabctl.sim.settings import RunSettings
 from cabctl.sim.step_limit import applied_extremes, check_design_steps
 from controllers.estimators import on_sensors
@@ -90,6 +91,80 @@ class SweepResult:
         data.update(self.metrics)
         data["diverged"] = self.diverged
         return pd.DataFrame(data)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: per run each metric (None for a diverged run), whether it
+        diverged and each parameter element (:meth:`to_pandas`' columns), and ``info``."""
+        names = self.layout.element_names()
+        return {
+            "runs": len(self),
+            "metrics": {name: _plain_list(v) for name, v in self.metrics.items()},
+            "diverged": [bool(d) for d in self.diverged],
+            "parameters": {
+                n: _plain_list(self.parameter_vectors[:, j]) for j, n in enumerate(names)
+            },
+            "info": _plain_info(self.info),
+        }
+
+    def plot(self, parameter: str | None = None):
+        """Each metric against the law parameter that varies over the runs (an element
+        name of :meth:`to_pandas`, ``"k_sky[0]"``; default the first that varies, else the
+        run's index), one panel a metric; a diverged run is a red cross on the axis."""
+        names = self.layout.element_names()
+        columns = dict(zip(names, self.parameter_vectors.T, strict=True))
+        if parameter is None:
+            varying = [n for n in names if np.ptp(columns[n]) > 0]
+            parameter = varying[0] if varying else None
+        elif parameter not in columns:
+            raise ParameterError(
+                f"parameter = {parameter!r}: not a parameter of these runs (they have "
+                f"{', '.join(names) or 'none'})"
+            )
+        x = np.arange(len(self)) if parameter is None else columns[parameter]
+        n = max(len(self.metrics), 1)
+        cols = min(n, 3)
+        fig = new_figure(4.2 * cols, 3.4 * (-(-n // cols)))
+        axes = np.atleast_1d(fig.subplots(-(-n // cols), cols)).ravel()
+        for ax, (name, values) in zip(axes, self.metrics.items(), strict=False):
+            ok = ~self.diverged
+            ax.plot(x[ok], values[ok], "o", ms=4, label="runs")
+            if self.diverged.any():
+                ax.plot(x[self.diverged], np.zeros(self.diverged.sum()), "x", color="tab:red",
+                        transform=ax.get_xaxis_transform(), clip_on=False,
+                        label="diverged")  # fmt: skip
+                ax.legend(fontsize=8)
+            ax.set_ylabel(f"{name} [{METRICS[name].unit}]", fontsize=9)
+            ax.set_xlabel("run [-]" if parameter is None else f"{parameter} [SI]", fontsize=9)
+            ax.grid(alpha=0.3)
+        for ax in axes[len(self.metrics) :]:
+            ax.set_visible(False)
+        fig.suptitle(
+            f"Sweep of {len(self)} runs ({self.info.get('controller', 'law')}, "
+            f"{self.info.get('t_end_s', float('nan')):g} s each), "
+            f"{int(self.diverged.sum())} diverged",
+            fontsize=10,
+        )
+        return fig
+
+
+def _plain_list(values) -> list:
+    """``values`` as a list of floats, None where not finite."""
+    return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
+
+
+def _plain_info(value):
+    """``value`` (``SweepResult.info``) with numpy numbers, arrays and tuples made plain."""
+    if isinstance(value, dict):
+        return {str(k): _plain_info(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain_info(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain_info(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
 
 
 def _engine_groups(cabs, law, names, settings, parametric):
