@@ -639,6 +639,8 @@ def test_stability_chart_rejects_bad_grids():
         stability_chart(CAB, "heave", [-1.0, 1.0], [0.01])
     with pytest.raises(ParameterError, match=r"^amplitudes_m: values must increase \[m\]"):
         stability_chart(CAB, "heave", [1.0], [0.02, 0.01])
+    with pytest.raises(ParameterError, match=r"^frequencies_hz: an array of shape \(2, 2\)"):
+        stability_chart(CAB, "heave", [[1.0, 1.5], [2.0, 2.5]], [0.01])
     with pytest.raises(ParameterError, match=r"^pattern = 'twist': must be one of"):
         stability_chart(CAB, "twist", [1.0], [0.01])
     with pytest.raises(ParameterError, match=r"a grid of .* points, at most 40000"):

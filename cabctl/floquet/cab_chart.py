@@ -402,10 +402,18 @@ def draw_marks(ax, marks: dict, low: float, high: float, label_at=None, ha="left
 
 
 def _check_grid(name: str, values, unit: str, positive: bool) -> np.ndarray:
+    """``values``, one axis of a chart: one number or a 1-D sequence, increasing, finite,
+    positive (or not negative), else :class:`~cabctl.core.errors.ParameterError`."""
     try:
-        items = [float(v) for v in np.asarray(values, dtype=float).ravel()]
+        array = np.asarray(values, dtype=float)
+        items = [float(v) for v in array.ravel()]
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name}: expected finite numbers [{unit}]") from None
+    if array.ndim > 1:
+        raise ParameterError(
+            f"{name}: an array of shape {array.shape}: expected one axis of the chart, a "
+            f"1-D sequence [{unit}] (the chart is their grid)"
+        )
     if not items:
         raise ParameterError(f"{name}: expected at least one value [{unit}]")
     for i, v in enumerate(items):
