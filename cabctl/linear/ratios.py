@@ -40,7 +40,8 @@ so the coupled modal frequencies can differ a lot from ``lambda4`` and ``lambda5
 :func:`adverse_ratios` (and the map) also take a dict of frequencies, so coupled modal
 values (:func:`cabctl.linear.modes.modal_frequencies`) can be checked as well.
 
-This module imports no plotting library; the figure lives in :mod:`cabctl.linear.adverse_map`.
+Matplotlib is loaded only when a figure is drawn (:meth:`AdverseRatios.plot`, the matches;
+the map over frequency ratios lives in :mod:`cabctl.linear.adverse_map`).
 """
 
 from __future__ import annotations
