@@ -156,6 +156,25 @@ def test_skyhook_stability_by_simulation():
     assert isinstance(result.optimum.law, SkyhookOnOff)
 
 
+def test_skyhook_tuned_in_vector_lanes_finds_the_one_run_paths_points():
+    """``lanes=True`` runs every point's road and instability runs in the processor's
+    vector lanes: the same points, their values within the lanes' 1e-12, the same
+    optimum; ``info["lanes"]`` says how many ran per call."""
+    from cabctl.sim.codegen import c_compiler
+    from cabctl.sim.lanes import lane_width
+
+    if c_compiler() is None or lane_width() < 2:
+        pytest.skip("no vector lanes on this machine")
+    how = {"t_end": 2.0, "instability_t_end": 4.0, "method": "grid", "points": 5}
+    one = tune_preset(CAB, "skyhook", lanes=False, **how)
+    lanes = tune_preset(CAB, "skyhook", lanes=True, **how)
+    assert (one.info["lanes"], lanes.info["lanes"]) == (1, lane_width())
+    np.testing.assert_array_equal(lanes.trace.points, one.trace.points)
+    np.testing.assert_allclose(lanes.trace.objective, one.trace.objective, rtol=1e-12)
+    np.testing.assert_allclose(lanes.stability_values, one.stability_values, rtol=1e-12)
+    assert lanes.optimum.values == one.optimum.values
+
+
 @pytest.mark.slow
 def test_triggered_thresholds_keep_release_below_alarm():
     """The triggered law's three thresholds: every point evaluated has release <= alarm

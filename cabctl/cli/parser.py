@@ -574,6 +574,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="refinement rounds, each halving the spacing (default 6, 5, 4)",
     )
+    p.add_argument(
+        "--lanes",
+        action="store_true",
+        default=None,
+        help="run the points' runs several per compiled call in the processor's vector lanes "
+        "(AVX2: 4, AVX-512: 8; compiles a lane library once, 6-26 s); default: lanes where "
+        "their library is cached and a sweep of points is large enough",
+    )
 
     p = sub.add_parser(
         "study",

@@ -89,7 +89,7 @@ from cabctl.core.plotting import new_figure
 from cabctl.core.progress import progress_for
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.text import Column, format_table
-from cabctl.core.validation import check_choice, check_number, short_repr
+from cabctl.core.validation import check_choice, check_flag, check_number, short_repr
 from cabctl.core.work import WorkPlan
 from cabctl.design.scenarios import Scenario, as_scenario
 from cabctl.design.search import NoValidPointError, Trace, brent_search, refine_search
@@ -875,7 +875,16 @@ class _Problem:
     """The batch evaluation of points: the road runs, the stability of each law."""
 
     def __init__(
-        self, space: _Space, road, stroke_limit, criterion, damping, threads, sensors, estimator
+        self,
+        space: _Space,
+        road,
+        stroke_limit,
+        criterion,
+        damping,
+        threads,
+        sensors,
+        estimator,
+        lanes=None,
     ):
         self.space = space
         self.params = space.params
@@ -886,6 +895,8 @@ class _Problem:
         self.threads = threads
         self.sensors = sensors
         self.estimator = estimator
+        self.lanes = lanes
+        self.lanes_used = 1  # the most runs a sweep ran per compiled call
         self.counts = {"road_runs": 0, "instability_runs": 0, "floquet_orbits": 0}
         self.stroke: dict[tuple, float] = {}
         self.stability: dict[tuple, float] = {}
@@ -919,7 +930,7 @@ class _Problem:
     def _sweep(self, case: Scenario, laws, metrics):
         """The laws on the cab in ``case``: one :func:`cabctl.sim.batch.sweep`, each law on
         the sensors (if any)."""
-        return sweep(
+        result = sweep(
             self.params,
             case.excitation,
             list(laws),
@@ -929,7 +940,10 @@ class _Problem:
             metrics=metrics,
             sensors=self.sensors,
             estimator=self.estimator,
+            lanes=self.lanes,
         )
+        self.lanes_used = max(self.lanes_used, result.info["lanes"])
+        return result
 
     def run(self, laws) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
         """a_w (mean over seeds), largest stroke (over seeds), the stability quantity and
@@ -1113,6 +1127,7 @@ def tune(
     on_plan=None,
     sensors=None,
     estimator=None,
+    lanes: bool | None = None,
 ) -> TuneResult:
     """Tune numeric fields of a damper law: the least seat a_w on a road, within a stroke
     limit, stable.
@@ -1175,6 +1190,13 @@ def tune(
         with ``"grid"``.
     threads : int
         Threads of each sweep.
+    lanes : bool or None
+        Each sweep's ``lanes`` (:func:`cabctl.sim.batch.sweep`): True runs the points'
+        road and instability runs in the processor's vector lanes (the lane library
+        compiled once), False one run at a time, None (default) lanes where they pay for
+        a sweep (the lane library cached and 1 000 simulated run-seconds in it). The
+        points' values agree within 1e-12 relative either way, so a search may only take
+        another path where two points tie to that.
     progress : bool or callable
         ``True``: a progress line on stderr (on a terminal); a callable
         ``progress(done, total)``: called as the runs of each batch finish (a road run per
@@ -1257,7 +1279,11 @@ def tune(
         # a law its estimator cannot feed is said now, before any run
         on_sensors(law, sensors, estimator, DEFAULT_CONTROL_PERIOD)
     space = _Space(params, law, bounds, units)
-    problem = _Problem(space, cases, stroke_limit, criterion, damping, threads, sensors, estimator)
+    if lanes is not None:
+        lanes = check_flag("lanes", lanes)
+    problem = _Problem(
+        space, cases, stroke_limit, criterion, damping, threads, sensors, estimator, lanes
+    )
     d = len(space.parameters)
     if points is None:
         points = DEFAULT_POINTS.get(d, DEFAULT_POINTS[3])
@@ -1309,6 +1335,7 @@ def tune(
         "spacing": [float(v) for v in trace.spacing],
         "points": points,
         "rounds": rounds if method != "grid" else 0,
+        "lanes": problem.lanes_used,
     }
     if sensors is not None:
         wrapped = on_sensors(law, sensors, estimator, DEFAULT_CONTROL_PERIOD)

@@ -63,6 +63,7 @@ def _common_options(args) -> dict:
         method=args.method,
         points=args.points,
         rounds=args.rounds,
+        lanes=args.lanes,
         progress=args.progress,
         on_plan=work_hook(args),
     )
