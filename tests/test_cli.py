@@ -233,7 +233,7 @@ def test_simulate_writes_histories_figure_and_summary(tmp_path, fmt):
         (["--sensors", "nope"], "sensors = 'nope': unknown set 'nope'; sets are ideal, default"),
         (["--sensors", "default:seed=x"], "seed = 'x': expected a whole number >= 0"),
         (["--sensors", "default:gain=2"], "'gain=2': the only option is seed=N"),
-        (["--estimator", "kalman"], "--estimator: give --sensors too"),
+        (["--estimator", "kalman"], "--estimator: give --sensors with it"),
     ],
 )
 def test_simulate_bad_input(tmp_path, args, message):

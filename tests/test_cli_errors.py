@@ -8,6 +8,7 @@ before and after; files that existed keep their content). The temporary folders
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -506,17 +507,17 @@ def test_nonsense_options(out, args, match):
         (["params", "--template", "--params", "cab.toml"], r"--template and --params 'cab\.toml'"),
         (
             ["suppress", "--law", "skyhook=passive_hard", "--law", "defaults", "--road", "none"],
-            r"--law skyhook=\.\.\.: 'skyhook' names one of the default laws",
+            r"--law skyhook: 'skyhook' names one of the default laws .* yours is another law",
         ),
         (
             ["suppress", "--law", "defaults", "--law", "passive_soft=passive_hard"],
-            r"--law passive_soft=\.\.\.: 'passive_soft' names one of the default laws",
+            r"--law passive_soft: 'passive_soft' names one of the default laws",
         ),
         (
             ["suppress", "--excitation", "random_road", "--scenario", "roll_resonance"],
             r"--excitation and --scenario or --road: the --excitation cases replace",
         ),
-        (["suppress", "--excitation", "random_road", "--road", "none"], r"--excitation and"),
+        (["suppress", "--excitation", "random_road", "--road", "random_road"], r"--excitation and"),
         (["ratios", "--truck", ""], r"--truck = '': expected a built-in truck"),
         (["modes", "--truck", ""], r"--truck = '': expected a built-in truck"),
         (["bode", "--truck", ""], r"--truck = '': expected a built-in truck"),
@@ -532,6 +533,19 @@ def test_nonsense_options(out, args, match):
 def test_repeated_and_contradicting_options(out, args, match):
     """What a user gave twice, or an option the others make void, is refused, not dropped."""
     check_failure(args, out, match=match)
+
+
+def test_a_default_law_given_beside_defaults_as_itself_is_no_clash(tmp_path):
+    """``--law passive_soft --law defaults``: the law named as a default law is that default
+    law, so the six laws run; ``--road none`` beside ``--excitation`` only says "no road"."""
+    res = run(
+        "suppress", "--law", "passive_soft", "--law", "defaults", "--excitation",
+        "sine:amplitude=0.001,frequency=1", "--road", "none", "--t-end", "0.05", "--json",
+        "--out", tmp_path / "out",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert len(next(iter(doc["cases"].values()))["labels"]) == 6
 
 
 @pytest.mark.parametrize(

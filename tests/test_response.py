@@ -231,6 +231,15 @@ def test_the_number_of_frequencies_is_checked_by_name(n, match):
         transmissibility(CabParams.default(), n=n)
 
 
+def test_a_whole_number_of_frequencies_may_be_a_float():
+    """``n = 400.0`` or ``np.float64(400)`` (what ``np.ceil`` gives) is 400 frequencies."""
+    p = CabParams.default()
+    for n in (40.0, np.float64(40.0)):
+        assert transmissibility(p, n=n).frequency_hz.size == 40
+    with pytest.raises(ParameterError, match=r"n = nan: expected a whole number"):
+        transmissibility(p, n=float("nan"))
+
+
 def test_patterns_are_one_name_or_a_sequence_of_at_least_one():
     p = CabParams.default()
     one = transmissibility(p, patterns="torsion", n=5)

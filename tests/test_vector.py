@@ -257,3 +257,21 @@ def test_a_layout_packs_as_its_entries_say_however_often_and_after_pickling():
         layout.pack({**values, "extra": 1.0})
     with pytest.raises(TypeError, match="shape"):
         layout.pack({**values, "mass": np.ones(2)})
+
+
+def test_a_parametric_steps_cab_given_to_a_function_of_the_whole_cab_says_why():
+    """``check_params`` (every function of a whole cab) tells a parametric step's stand-in
+    cab from a wrong argument: CabDependentError for the former (the fallback to an engine
+    per design reads it), TypeError naming ``params`` for the latter; no attribute of the
+    stand-in is read."""
+    import casadi as ca
+
+    from cabctl.cab.params import check_params
+    from cabctl.cab.vector import DampingRangeCab
+    from cabctl.core.errors import CabDependentError
+
+    stand_in = DampingRangeCab(ca.SX.sym("k_min", 4), ca.SX.sym("k_max", 4))
+    with pytest.raises(CabDependentError, match=r"^reads the cab's numbers \(a function of"):
+        check_params(stand_in)
+    with pytest.raises(TypeError, match=r"^params = None: expected a CabParams"):
+        check_params(None)

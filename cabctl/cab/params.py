@@ -49,7 +49,7 @@ from cabctl.cab.springs import (
     spring_to_mapping,
 )
 from cabctl.cab.stops import stop_to_mapping
-from cabctl.core.errors import ImplausibleValueWarning, ParameterError
+from cabctl.core.errors import CabDependentError, ImplausibleValueWarning, ParameterError
 from cabctl.core.files import MAX_DEPTH, read_toml_file
 from cabctl.core.signals import MOUNT_NAMES
 from cabctl.core.validation import check_number, check_vector, short_repr
@@ -710,7 +710,12 @@ def check_params(params) -> CabParams:
     not be read, the cab of a parametric step, raises its own
     :class:`~cabctl.core.errors.CabDependentError`)."""
     if not isinstance(params, CabParams):
-        getattr(params, "damping_min", None)  # a stand-in says why it may not be read
+        if getattr(type(params), "unreadable_cab", False):
+            raise CabDependentError(
+                "reads the cab's numbers (a function of the whole cab, given a parametric "
+                "step's cab) while its step is built: a parametric step shares one code "
+                "among designs, so the cab's numbers must come from the cab vector"
+            )
         raise TypeError(
             f"params = {params!r}: expected a CabParams (CabParams.default(), "
             "CabParams.from_toml(path), CabParams.symmetric(...))"

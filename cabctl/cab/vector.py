@@ -121,6 +121,9 @@ class _UnreadableCab:
     """Stands for the cab while a parametric step's law and metrics are built."""
 
     __slots__ = ()
+    #: What :func:`cabctl.cab.params.check_params` recognises it by (read on the class: an
+    #: instance refuses every attribute).
+    unreadable_cab = True
 
     def __getattr__(self, name):
         raise CabDependentError(

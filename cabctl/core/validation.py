@@ -215,7 +215,10 @@ MAX_POINTS = 100_000
 def check_points(n) -> int:
     """``n``, a number of frequencies, checked to be a whole number 1 .. :data:`MAX_POINTS`,
     else :class:`~cabctl.core.errors.ParameterError` naming it."""
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral):
+    whole = isinstance(n, numbers.Integral) or (
+        isinstance(n, numbers.Real) and math.isfinite(n) and float(n).is_integer()
+    )
+    if isinstance(n, bool) or not whole:
         raise ParameterError(f"n = {n!r}: expected a whole number of frequencies [-]")
     return int(check_number("n", n, "-", minimum=1, maximum=MAX_POINTS))
 

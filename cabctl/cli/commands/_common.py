@@ -126,5 +126,8 @@ def sensors_of(args):
 
     sensors = None if args.sensors is None else parse_sensors(args.sensors)
     if args.estimator is not None and (sensors is None or sensors.is_ideal):
-        raise UsageError("--estimator: give --sensors too (the ideal state needs none)")
+        raise UsageError(
+            "--estimator: give --sensors with it (real sensors; the ideal set, the exact state, "
+            "needs no estimator)"
+        )
     return sensors, None if args.estimator is None else ESTIMATORS[args.estimator]()

@@ -21,24 +21,28 @@ def _laws(args, params) -> dict | None:
         return None
     laws, defaults, added = {}, default_laws(), False
     for name, spec in named_specs(args.law, "--law").items():
-        # a law of the user's named as a default law: 'defaults' would replace it, or it
-        # would replace the default
         if spec == "defaults":
-            clash, added = sorted(defaults.keys() & laws.keys()), True
-        else:
-            clash = [name] if added and name in defaults else []
-        if clash:
-            raise UsageError(
-                f"--law {clash[0]}=...: {clash[0]!r} names one of the default laws that "
-                "'defaults' adds; give your law another name"
-            )
-        if spec == "defaults":
+            added = True
+            for default, law in defaults.items():
+                _refuse_a_clash(default, laws.get(default, law), law)
             laws.update(defaults)
             continue
         law = parse_law(spec)
         check_law(law, params)
+        if added and name in defaults:
+            _refuse_a_clash(name, law, defaults[name])
         laws[name] = law
     return laws
+
+
+def _refuse_a_clash(name: str, law, default) -> None:
+    """A law of the user's under the name of a default law (``name``) that is another law:
+    ``defaults`` would replace it, or it the default."""
+    if law != default:
+        raise UsageError(
+            f"--law {name}: {name!r} names one of the default laws that 'defaults' adds, "
+            "and yours is another law; give it another name"
+        )
 
 
 def cmd_suppress(args, out: Output) -> tuple[dict, str]:
@@ -49,7 +53,7 @@ def cmd_suppress(args, out: Output) -> tuple[dict, str]:
     sensors, estimator = sensors_of(args)
     on = {"progress": args.progress, "sensors": sensors, "estimator": estimator}
     if args.excitation:
-        if args.scenario is not None or args.road is not None:
+        if args.scenario is not None or args.road not in (None, "none"):
             raise UsageError(
                 "--excitation and --scenario or --road: the --excitation cases replace the "
                 "scenario and the road; give one or the other"
