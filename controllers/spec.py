@@ -26,6 +26,7 @@ import dataclasses
 import difflib
 import importlib
 import importlib.util
+import numbers
 import re
 import sys
 from dataclasses import dataclass
@@ -453,8 +454,10 @@ def _spec_value(value) -> str:
         return str(value).lower()
     if isinstance(value, tuple):
         return "/".join(_spec_value(v) for v in value)
-    if isinstance(value, float):
-        return repr(value)
+    if isinstance(value, float):  # a numpy float too, written as a plain one
+        return repr(float(value))
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
     return str(value)
 
 

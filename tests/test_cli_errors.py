@@ -589,7 +589,7 @@ def test_a_sweeps_dry_run_checks_the_folders_store(tmp_path):
     spec.write_text(f"[base]\nt_end = 0.1\n{more}{laws}")
     before = snapshot(store)
     res = run("sweep", spec, "--out", store, "--dry-run")
-    assert_one_error(res, 2, r"its runs have no max_mount_stroke_m")
+    assert_one_error(res, 2, r"1 of the runs this spec would reuse have no max_mount_stroke_m")
     spec.write_text(f'[base]\nt_end = 0.1\n{metrics}[laws]\np = "passive_hard"\n')
     res = run("sweep", spec, "--out", store, "--dry-run")
     assert_one_error(res, 2, r"its runs of law p are of 'passive'")

@@ -384,12 +384,16 @@ def test_a_store_refuses_a_spec_whose_names_stand_for_other_laws_scenarios_or_ca
         assert len(store) == 2
 
 
-def test_a_store_refuses_a_metric_its_runs_lack_and_a_dry_run_checks_it_writing_nothing(tmp_path):
+def test_a_store_refuses_a_metric_its_reused_runs_lack_and_a_dry_run_checks_it_read_only(
+    tmp_path,
+):
     """A stored run has no value of a metric added to the spec later: reusing it would
-    leave the new metric empty. Such a spec is refused, before any run, by the run and by
-    the dry run's check (which writes nothing); a spec asking for fewer metrics reuses the
-    runs, and the runs it adds count: their missing metric is refused afterwards. A store
-    from before the metrics were recorded is judged by its columns."""
+    leave the new metric empty. Each run records the metrics it was computed with; a spec
+    that would reuse runs lacking one of its metrics is refused, before any run, by the run
+    and by the dry run's check (which opens the store read-only); a spec asking for fewer
+    metrics reuses the runs, and a spec whose reused runs all have its metrics is not
+    refused for runs it does not reuse. A store from before the metrics were recorded is
+    judged by its columns."""
     import sqlite3
 
     from cabctl.core.errors import ParameterError
@@ -404,22 +408,60 @@ def test_a_store_refuses_a_metric_its_runs_lack_and_a_dry_run_checks_it_writing_
     run_study(load_spec(spec), tmp_path, workers=1)
     fewer = {**spec, "base": {"t_end": 0.2, "metrics": [a_v]}}
     assert run_study(load_spec(fewer), tmp_path, workers=1).reused == 1
-    check_stored(load_spec(spec), tmp_path)  # every metric the runs have: nothing refused
     more_laws = {**fewer, "laws": {"p": "passive", "h": "passive_hard"}}
-    assert run_study(load_spec(more_laws), tmp_path, workers=1).new == 1
+    assert run_study(load_spec(more_laws), tmp_path, workers=1).new == 1  # h without stroke
+    assert run_study(load_spec(spec), tmp_path, workers=1).reused == 1  # p has both
+    both = {**spec, "laws": more_laws["laws"]}
     path = tmp_path / STORE_NAME
     before = path.read_bytes()
     for check in (check_stored, lambda s, f: run_study(s, f, workers=1)):
-        with pytest.raises(ParameterError, match=f"its runs have no {stroke} "):
-            check(load_spec(spec), tmp_path)  # the passive_hard run has no stroke
+        with pytest.raises(
+            ParameterError, match=f"1 of the runs this spec would reuse have no {stroke} "
+        ):
+            check(load_spec(both), tmp_path)  # the passive_hard run has no stroke
     assert path.read_bytes() == before
-    with sqlite3.connect(path) as db:  # as a store written before the definitions were kept
-        db.execute("DROP TABLE definitions")
-    with pytest.raises(ParameterError, match="its runs have no peak_roll_rad"):
+    with sqlite3.connect(path) as db:  # as a store written before the metrics were recorded
+        db.execute("DROP TABLE computed")
+    with pytest.raises(ParameterError, match=r"2 of the runs .* have no peak_roll_rad"):
         check_stored(
-            load_spec({**spec, "base": {"t_end": 0.2, "metrics": ["peak_roll_rad"]}}), tmp_path
+            load_spec({**both, "base": {"t_end": 0.2, "metrics": ["peak_roll_rad"]}}), tmp_path
         )
-    check_stored(load_spec(spec), tmp_path)  # its columns: both metrics
+    check_stored(load_spec(both), tmp_path)  # by its columns: both metrics
+
+
+def test_a_name_without_stored_runs_may_be_redefined_and_a_second_writer_may_not(tmp_path):
+    """A definition counts where runs of it are stored: a law recorded but never run (a
+    study interrupted before its batches) may be given another spec; a writer that
+    redefined a law meanwhile is refused in its write, nothing written. One excitation
+    spelt two ways, or a law's number as numpy's float, is the same definition."""
+    import sqlite3
+
+    import numpy as np
+
+    from cabctl.core.errors import ParameterError
+    from cabctl.design.store import ResultStore
+    from controllers import SkyhookOnOff, law_spec
+
+    spec = {
+        "base": {"t_end": 0.2, "metrics": ["seat_weighted_rms_m_s2"]},
+        "scenarios": {"road": "road:class=C,speed_kmh=60,seed=1"},
+        "laws": {"p": "passive"},
+    }
+    run_study(load_spec(spec), tmp_path, workers=1)
+    path = tmp_path / STORE_NAME
+    with sqlite3.connect(path) as db:  # recorded, no run of it
+        db.execute("INSERT INTO definitions VALUES ('law h', 'passive_hard')")
+    other = {**spec, "laws": {"p": "passive", "h": "passive_soft"}}
+    assert run_study(load_spec(other), tmp_path, workers=1).new == 1
+    spelt = {**spec, "scenarios": {"road": "road:speed_kmh=60, class=C, seed=1"}}
+    assert run_study(load_spec(spelt), tmp_path, workers=1).reused == 1
+    assert law_spec(SkyhookOnOff(k_sky=np.float64(3000.0))) == law_spec(SkyhookOnOff(k_sky=3000.0))
+    row = {"inputs": {"scenario": "road", "law": "p", "x": 1.0}, "metrics": {}, "status": "ok"}
+    with ResultStore(path) as store:
+        count = len(store)
+        with pytest.raises(ParameterError, match="its runs of law p are of 'passive'"):
+            store.write([row], definitions={"law p": "passive_hard"})
+        assert len(store) == count
 
 
 def test_the_plan_counts_a_library_per_law_structure_a_speed_scheduled_filter_one_per_speed():

@@ -35,8 +35,6 @@ STATUSES = ("ok", "diverged", "failed")
 
 #: Prefixes of the input and metric columns.
 INPUT, OUTPUT = "in:", "out:"
-#: The recorded definition of the metrics every stored run has (a JSON list).
-METRICS = "metrics"
 
 _FIXED = ("key", "status", "reason", "seconds", "finished_unix_s")
 
@@ -75,10 +73,22 @@ class ResultStore:
         The SQLite file; created (with its folder) if missing.
     timeout_s : float
         How long a writer waits for another's lock [s].
+    read_only : bool
+        An existing store, opened to read: nothing is written beside it where no writer
+        has it open (a dry run's check); else it is opened as a writer would.
     """
 
-    def __init__(self, path, timeout_s: float = 60.0):
+    def __init__(self, path, timeout_s: float = 60.0, read_only: bool = False):
         self.path = Path(path)
+        # columns known to be in the table (which only ever gains columns): a write whose
+        # columns are all known reads no schema
+        self._known: set[str] = set()
+        wal = self.path.with_name(self.path.name + "-wal")
+        if read_only and not wal.exists():  # a closed store, as it is (a dry run's check):
+            # immutable, so that SQLite makes no shared-memory file beside it either
+            uri = f"{self.path.resolve().as_uri()}?mode=ro&immutable=1"
+            self._db = sqlite3.connect(uri, uri=True, timeout=timeout_s, isolation_level=None)
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")
@@ -87,9 +97,6 @@ class ResultStore:
             "CREATE TABLE IF NOT EXISTS points (key TEXT PRIMARY KEY, status TEXT NOT NULL, "
             "reason TEXT, seconds REAL, finished_unix_s REAL)"
         )
-        # columns known to be in the table (which only ever gains columns): a write whose
-        # columns are all known reads no schema
-        self._known: set[str] = set()
 
     def close(self) -> None:
         self._db.close()
@@ -114,101 +121,141 @@ class ResultStore:
                 have.add(name)
         self._known = have
 
-    def check_definitions(self, definitions: dict[str, str], metrics=()) -> None:
-        """Refuse runs whose names stand for something else than in this store's runs, or
-        that ask for a metric its runs lack; writes nothing (:meth:`record_definitions`
-        keeps them).
+    def check_definitions(self, definitions: dict[str, str], metrics=(), keys=()) -> None:
+        """Refuse to reuse runs of another law, scenario or cab under the same name, or runs
+        that lack a metric; reads only.
 
-        A run's inputs name its law and scenario (``"law": "sky"``), not what they are:
-        the store records what each name stood for (``definitions``, name -> text, e.g.
-        ``{"law sky": "skyhook_on_off:k_sky=3000.0"}``); a name already recorded with
-        another text is refused, before any run, so that no stored run is taken for one of
-        another law, scenario or cab. Likewise the metrics its runs were computed with: a
-        stored run has no value of a metric added to the spec later, so such a spec is
-        refused too (one asking for fewer metrics reuses the runs).
-
-        Parameters
-        ----------
-        definitions : dict of str to str
-            What each name of the runs' inputs stands for.
-        metrics : sequence of str
-            The metrics the runs are asked for.
+        A run's inputs name its law and scenario (``"law": "sky"``), not what they are. So
+        :meth:`write` keeps what each name stood for (``definitions``, name -> text: ``"law
+        sky"`` for the runs whose input ``law`` is ``sky``, a name of one word such as
+        ``"base"`` for all runs), and the metrics each run was computed with. Refused here,
+        before any run: a name recorded with another text while runs of it are stored; and
+        among the stored runs of ``keys`` (those a study would reuse), one that was not
+        computed with a metric of ``metrics`` (a failed run has none, and is not counted).
 
         Raises
         ------
         ParameterError
-            A name of ``definitions`` is recorded here with another text (both named), or
-            the store has runs and one of ``metrics`` is not among their metrics.
+            Naming the name and both texts, or the metric and how many runs lack it.
         """
         stored = self._definitions()
         for name, text in definitions.items():
-            if stored.get(name, text) != text:
-                rename = f" or the {name} another name" if " " in name else ""
-                raise ParameterError(
-                    f"{self.path}: its runs of {name} are of {stored[name]!r}, the spec's "
-                    f"{name} is {text!r}; give the spec another folder{rename}"
-                )
-        if self._count():
-            computed = self._computed(stored)
-            missing = [m for m in metrics if m not in computed]
-            if missing:
-                raise ParameterError(
-                    f"{self.path}: its runs have no {', '.join(missing)} (their metrics: "
-                    f"{', '.join(sorted(computed)) or 'none'}); give the spec another folder "
-                    "to compute every metric it names"
-                )
-
-    def record_definitions(self, definitions: dict[str, str], metrics, new_runs: bool) -> None:
-        """Keep what the names of the runs about to be written stand for, and the metrics
-        every stored run has (:meth:`check_definitions`): ``metrics`` where the store has
-        no run yet, those of them all stored runs had where ``new_runs`` adds some."""
-        self._db.execute(
-            "CREATE TABLE IF NOT EXISTS definitions (name TEXT PRIMARY KEY, text TEXT NOT NULL)"
-        )
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
-            stored = self._definitions()
-            self._db.executemany(
-                "INSERT OR IGNORE INTO definitions (name, text) VALUES (?, ?)",
-                list(definitions.items()),
+            if stored.get(name, text) != text and self._has_runs_of(name):
+                raise ParameterError(self._redefined(name, stored[name], text))
+        lacking = self._lacking(keys, metrics)
+        if lacking:
+            metric, count = next(iter(lacking.items()))
+            raise ParameterError(
+                f"{self.path}: {count} of the runs this spec would reuse have no {metric} "
+                f"(they were computed without it); give the spec another folder to compute "
+                "every metric it names"
             )
-            if new_runs:
-                kept = set(metrics) & self._computed(stored) if self._count() else set(metrics)
-                self._db.execute(
-                    "INSERT OR REPLACE INTO definitions (name, text) VALUES (?, ?)",
-                    (METRICS, json.dumps(sorted(kept))),
-                )
-            self._db.execute("COMMIT")
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
+
+    def _redefined(self, name: str, stored: str, text: str) -> str:
+        rename = f" or the {name} another name" if " " in name else ""
+        return (
+            f"{self.path}: its runs of {name} are of {stored!r}, the spec's {name} is "
+            f"{text!r}; give the spec another folder{rename}"
+        )
 
     def _definitions(self) -> dict[str, str]:
-        """The recorded definitions (none before the first :meth:`record_definitions`)."""
-        tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
-        if "definitions" not in tables:
+        """The recorded definitions (none before the first write that records them)."""
+        if "definitions" not in self._tables():
             return {}
         return dict(self._db.execute("SELECT name, text FROM definitions"))
 
-    def _computed(self, stored: dict[str, str]) -> set[str]:
-        """The metrics every stored run has: as recorded, or for runs stored before the
-        metrics were recorded, the metric columns."""
-        if METRICS in stored:
-            return set(json.loads(stored[METRICS]))
-        return {c[len(OUTPUT) :] for c in self.columns() if c.startswith(OUTPUT)}
+    def _tables(self) -> set[str]:
+        return {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
+
+    def _has_runs_of(self, name: str) -> bool:
+        """Whether a stored run is one of ``name`` (``"law sky"``: input ``law`` = ``sky``;
+        one word: any run)."""
+        kind, _, value = name.partition(" ")
+        if not value:
+            return self._db.execute("SELECT 1 FROM points LIMIT 1").fetchone() is not None
+        column = INPUT + kind
+        if column not in self.columns():
+            return False
+        query = f"SELECT 1 FROM points WHERE {_quoted(column)} = ? LIMIT 1"
+        return self._db.execute(query, (value,)).fetchone() is not None
+
+    def _lacking(self, keys, metrics) -> dict[str, int]:
+        """Per metric of ``metrics``, how many stored runs of ``keys`` (not failed) were not
+        computed with it: by the metrics recorded with each run, or for a run stored before
+        they were recorded, by the metric's column."""
+        metrics = list(metrics)
+        if not metrics:
+            return {}
+        status = dict(self._db.execute("SELECT key, status FROM points"))
+        computed = {}
+        if "computed" in self._tables():
+            computed = dict(self._db.execute("SELECT key, metrics FROM computed"))
+        columns = {c[len(OUTPUT) :] for c in self.columns() if c.startswith(OUTPUT)}
+        lacking: dict[str, int] = {}
+        for key in keys:
+            if status.get(key, "failed") == "failed":
+                continue
+            had = set(json.loads(computed[key])) if key in computed else columns
+            for metric in metrics:
+                if metric not in had:
+                    lacking[metric] = lacking.get(metric, 0) + 1
+        return lacking
+
+    def _record(self, prepared: list[dict], rows, definitions: dict[str, str] | None) -> None:
+        """In :meth:`write`'s transaction: the definitions its rows use (refused where
+        another text is recorded while runs of the name are stored) and, for each new
+        point, the metrics it was computed with."""
+        self._db.execute(
+            "CREATE TABLE IF NOT EXISTS definitions (name TEXT PRIMARY KEY, text TEXT NOT NULL)"
+        )
+        self._db.execute(
+            "CREATE TABLE IF NOT EXISTS computed (key TEXT PRIMARY KEY, metrics TEXT NOT NULL)"
+        )
+        if definitions:
+            stored = self._definitions()
+            for name, text in definitions.items():
+                kind, _, value = name.partition(" ")
+                if value and not any(row["inputs"].get(kind) == value for row in rows):
+                    continue  # no run of this batch is one of it
+                if stored.get(name, text) != text and self._has_runs_of(name):
+                    raise ParameterError(self._redefined(name, stored[name], text))
+                if stored.get(name) != text:
+                    self._db.execute(
+                        "INSERT OR REPLACE INTO definitions (name, text) VALUES (?, ?)",
+                        (name, text),
+                    )
+        keys = [values["key"] for values in prepared]
+        have = set()
+        for i in range(0, len(keys), 500):
+            part = keys[i : i + 500]
+            marks = ", ".join("?" for _ in part)
+            query = f"SELECT key FROM points WHERE key IN ({marks})"
+            have.update(row[0] for row in self._db.execute(query, part))
+        self._db.executemany(
+            "INSERT OR IGNORE INTO computed (key, metrics) VALUES (?, ?)",
+            [
+                (values["key"], json.dumps(sorted(row.get("metrics", {}))))
+                for values, row in zip(prepared, rows, strict=True)
+                if values["key"] not in have
+            ],
+        )
 
     def finished(self) -> set[str]:
         """The keys of every point already written (any status)."""
         return {row[0] for row in self._db.execute("SELECT key FROM points")}
 
-    def write(self, rows) -> int:
+    def write(self, rows, definitions: dict[str, str] | None = None) -> int:
         """Write finished points in one transaction; returns how many were new.
 
         Each row is a dict with ``inputs`` (dict), ``metrics`` (dict, may be empty),
         ``status`` (:data:`STATUSES`), and optionally ``reason`` (text) and ``seconds``. A
         point whose key is already stored is left as it is (a retried batch duplicates
-        nothing).
+        nothing). Recorded with them: the metrics each new point was computed with, and
+        the ``definitions`` its inputs' names use (:meth:`check_definitions`); a name
+        recorded with another text while runs of it are stored is refused, nothing
+        written (a second writer that redefined it meanwhile).
         """
+        rows = list(rows)
         prepared = []
         for row in rows:
             status = row.get("status", "ok")
@@ -231,6 +278,7 @@ class ResultStore:
         self._db.execute("BEGIN IMMEDIATE")
         try:
             self._ensure_columns({n for values in prepared for n in values} - set(_FIXED))
+            self._record(prepared, rows, definitions)
             before = self._db.total_changes  # rows this connection inserted, not ignored
             # consecutive rows of the same columns in one statement, in the order given
             for columns, group in itertools.groupby(prepared, key=tuple):

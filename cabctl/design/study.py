@@ -64,8 +64,10 @@ def check_stored(spec: StudySpec, folder) -> None:
     folder holds no store yet."""
     path = Path(folder) / STORE_NAME
     if path.is_file():
-        with ResultStore(path) as store:
-            store.check_definitions(spec.definitions(), spec.metrics)
+        with ResultStore(path, read_only=True) as store:
+            done = store.finished()
+            reused = [k for k in map(point_key, spec.runs()) if k in done]
+            store.check_definitions(spec.definitions(), spec.metrics, reused)
 
 
 def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
@@ -306,10 +308,11 @@ def run_study(
     runs = spec.runs()
     with ResultStore(path) as store:
         definitions = spec.definitions()
-        store.check_definitions(definitions, spec.metrics)  # no run of another law taken
         done = store.finished()
-        todo = [r for r in runs if point_key(r) not in done]
-        store.record_definitions(definitions, spec.metrics, new_runs=bool(todo))
+        keys = [point_key(r) for r in runs]
+        # no stored run of another law, scenario or cab taken, none without a metric
+        store.check_definitions(definitions, spec.metrics, [k for k in keys if k in done])
+        todo = [r for r, k in zip(runs, keys, strict=True) if k not in done]
         work = []
         for law in spec.laws:
             work += batches([r for r in todo if r["law"] == law], batch_runs)
@@ -319,7 +322,7 @@ def run_study(
             info = run_batches(
                 work,
                 functools.partial(evaluate_runs, spec, lanes=lanes),
-                store.write,
+                functools.partial(store.write, definitions=definitions),
                 mode=mode,
                 workers=workers,
                 cluster=cluster,

@@ -97,6 +97,7 @@ from cabctl.core.validation import (
 from cabctl.core.work import MAX_RUNS, format_count
 from cabctl.design.design_metrics import DESIGN_METRICS, StabilityCase, stability_case
 from cabctl.excitation import parse_excitation
+from cabctl.excitation.fields import to_spec
 from cabctl.excitation.spec import KINDS, spec_keys
 from cabctl.sim.metrics import METRICS, metric_names
 from controllers.estimators import ESTIMATORS, on_sensors
@@ -479,10 +480,11 @@ class StudySpec:
         excitation, and the base (the cab, ``t_end`` and the stability case), as text; a
         store's runs are those of these definitions
         (:meth:`cabctl.design.store.ResultStore.check_definitions`)."""
-        cab = hashlib.sha256(repr(self.base).encode()).hexdigest()[:24]
+        unnamed = dataclasses.replace(self.base, name="")  # the cab's label is not its numbers
+        cab = hashlib.sha256(repr(unnamed).encode()).hexdigest()[:24]
         return {
             **{f"law {name}": law_spec(law) for name, law in self.laws.items()},
-            **{f"scenario {name}": spec for name, spec in self.scenarios.items()},
+            **{f"scenario {name}": _canonical(spec) for name, spec in self.scenarios.items()},
             "base": f"t_end = {self.t_end!r} s, cab {cab}, stability {self.stability!r}",
         }
 
@@ -832,6 +834,16 @@ def _whole_seed(value) -> int:
     if isinstance(value, bool) or not float(value).is_integer() or value < 0:
         raise ParameterError(f"sensors.seed = {short_repr(value)}: expected a whole number >= 0")
     return int(value)
+
+
+def _canonical(scenario: str) -> str:
+    """An excitation spec as :func:`cabctl.excitation.fields.to_spec` writes it (keys in
+    order, numbers as floats, defaults filled in), so that spellings of one excitation agree;
+    a scenario's name as it is."""
+    try:
+        return to_spec(parse_excitation(scenario))
+    except ParameterError:
+        return scenario
 
 
 def _check_swept_names(sweep: dict, laws: dict, scenarios: dict, sensors=None) -> None:
