@@ -421,7 +421,7 @@ def test_a_store_refuses_a_metric_its_reused_runs_lack_and_a_dry_run_checks_it_r
             check(load_spec(both), tmp_path)  # the passive_hard run has no stroke
     assert path.read_bytes() == before
     with sqlite3.connect(path) as db:  # as a store written before the metrics were recorded
-        db.execute("DROP TABLE computed")
+        db.execute("UPDATE points SET computed_metrics = NULL")
     with pytest.raises(ParameterError, match=r"2 of the runs .* have no peak_roll_rad"):
         check_stored(
             load_spec({**both, "base": {"t_end": 0.2, "metrics": ["peak_roll_rad"]}}), tmp_path

@@ -11,12 +11,16 @@ sweep converts to it in one line (``store.to_pandas().to_parquet(...)``).
 
 Layout: one table ``points`` with the key, the status (``"ok"``, ``"diverged"``,
 ``"failed"``), the reason of a failure, the seconds the point took, then one column per input
-(``in:<name>``) and per metric (``out:<name>``), added as they first appear; inputs and
-metrics are numbers or text. A point's key is :func:`point_key` of its inputs.
+(``in:<name>``) and per metric (``out:<name>``), added as they first appear, and the
+metrics the run was computed with (``computed_metrics``, a JSON list); inputs and metrics
+are numbers or text. A point's key is :func:`point_key` of its inputs. A table
+``definitions`` keeps what the names of the runs' inputs stood for
+(:meth:`ResultStore.check_definitions`).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -35,6 +39,9 @@ STATUSES = ("ok", "diverged", "failed")
 
 #: Prefixes of the input and metric columns.
 INPUT, OUTPUT = "in:", "out:"
+#: The column of the metrics each run was computed with (a JSON list; NULL for a run
+#: stored before it was kept).
+COMPUTED = "computed_metrics"
 
 _FIXED = ("key", "status", "reason", "seconds", "finished_unix_s")
 
@@ -83,6 +90,7 @@ class ResultStore:
         # columns known to be in the table (which only ever gains columns): a write whose
         # columns are all known reads no schema
         self._known: set[str] = set()
+        self._recording = False  # the definitions table exists
         wal = self.path.with_name(self.path.name + "-wal")
         if read_only and not wal.exists():  # a closed store, as it is (a dry run's check):
             # immutable, so that SQLite makes no shared-memory file beside it either
@@ -186,59 +194,43 @@ class ResultStore:
         metrics = list(metrics)
         if not metrics:
             return {}
-        status = dict(self._db.execute("SELECT key, status FROM points"))
-        computed = {}
-        if "computed" in self._tables():
-            computed = dict(self._db.execute("SELECT key, metrics FROM computed"))
-        columns = {c[len(OUTPUT) :] for c in self.columns() if c.startswith(OUTPUT)}
+        names = self.columns()
+        recorded = _quoted(COMPUTED) if COMPUTED in names else "NULL"
+        query = f"SELECT key, status, {recorded} FROM points"
+        stored = {key: (status, had) for key, status, had in self._db.execute(query)}
+        columns = {c[len(OUTPUT) :] for c in names if c.startswith(OUTPUT)}
         lacking: dict[str, int] = {}
         for key in keys:
-            if status.get(key, "failed") == "failed":
+            status, had = stored.get(key, ("failed", None))
+            if status == "failed":
                 continue
-            had = set(json.loads(computed[key])) if key in computed else columns
+            had = columns if had is None else set(json.loads(had))
             for metric in metrics:
                 if metric not in had:
                     lacking[metric] = lacking.get(metric, 0) + 1
         return lacking
 
-    def _record(self, prepared: list[dict], rows, definitions: dict[str, str] | None) -> None:
+    def _record(self, rows, definitions: dict[str, str] | None) -> None:
         """In :meth:`write`'s transaction: the definitions its rows use (refused where
-        another text is recorded while runs of the name are stored) and, for each new
-        point, the metrics it was computed with."""
-        self._db.execute(
-            "CREATE TABLE IF NOT EXISTS definitions (name TEXT PRIMARY KEY, text TEXT NOT NULL)"
-        )
-        self._db.execute(
-            "CREATE TABLE IF NOT EXISTS computed (key TEXT PRIMARY KEY, metrics TEXT NOT NULL)"
-        )
-        if definitions:
-            stored = self._definitions()
-            for name, text in definitions.items():
-                kind, _, value = name.partition(" ")
-                if value and not any(row["inputs"].get(kind) == value for row in rows):
-                    continue  # no run of this batch is one of it
-                if stored.get(name, text) != text and self._has_runs_of(name):
-                    raise ParameterError(self._redefined(name, stored[name], text))
-                if stored.get(name) != text:
-                    self._db.execute(
-                        "INSERT OR REPLACE INTO definitions (name, text) VALUES (?, ?)",
-                        (name, text),
-                    )
-        keys = [values["key"] for values in prepared]
-        have = set()
-        for i in range(0, len(keys), 500):
-            part = keys[i : i + 500]
-            marks = ", ".join("?" for _ in part)
-            query = f"SELECT key FROM points WHERE key IN ({marks})"
-            have.update(row[0] for row in self._db.execute(query, part))
-        self._db.executemany(
-            "INSERT OR IGNORE INTO computed (key, metrics) VALUES (?, ?)",
-            [
-                (values["key"], json.dumps(sorted(row.get("metrics", {}))))
-                for values, row in zip(prepared, rows, strict=True)
-                if values["key"] not in have
-            ],
-        )
+        another text is recorded while runs of the name are stored)."""
+        if not definitions:
+            return
+        if not self._recording:  # once a connection (again after a rolled-back write)
+            self._db.execute(
+                "CREATE TABLE IF NOT EXISTS definitions (name TEXT PRIMARY KEY, text TEXT NOT NULL)"
+            )
+            self._recording = True
+        stored = dict(self._db.execute("SELECT name, text FROM definitions"))
+        for name, text in definitions.items():
+            kind, _, value = name.partition(" ")
+            if value and not any(row["inputs"].get(kind) == value for row in rows):
+                continue  # no run of this batch is one of it
+            if stored.get(name, text) != text and self._has_runs_of(name):
+                raise ParameterError(self._redefined(name, stored[name], text))
+            if stored.get(name) != text:
+                self._db.execute(
+                    "INSERT OR REPLACE INTO definitions (name, text) VALUES (?, ?)", (name, text)
+                )
 
     def finished(self) -> set[str]:
         """The keys of every point already written (any status)."""
@@ -267,6 +259,7 @@ class ResultStore:
                 "reason": row.get("reason"),
                 "seconds": row.get("seconds"),
                 "finished_unix_s": time.time(),
+                COMPUTED: _metric_names(tuple(row.get("metrics", {}))),
             }
             for name, value in row["inputs"].items():
                 values[INPUT + name] = _storable(value)
@@ -278,7 +271,7 @@ class ResultStore:
         self._db.execute("BEGIN IMMEDIATE")
         try:
             self._ensure_columns({n for values in prepared for n in values} - set(_FIXED))
-            self._record(prepared, rows, definitions)
+            self._record(rows, definitions)
             before = self._db.total_changes  # rows this connection inserted, not ignored
             # consecutive rows of the same columns in one statement, in the order given
             for columns, group in itertools.groupby(prepared, key=tuple):
@@ -293,6 +286,7 @@ class ResultStore:
         except BaseException:
             self._db.execute("ROLLBACK")
             self._known = set()  # the columns this transaction added are gone with it
+            self._recording = False
             raise
         return added
 
@@ -318,6 +312,13 @@ class ResultStore:
                 "SweepResult.to_pandas needs pandas: pip install 'cabctl[pandas]'"
             ) from e
         return pd.read_sql_query("SELECT * FROM points ORDER BY rowid", self._db)
+
+
+@functools.lru_cache(maxsize=64)
+def _metric_names(names: tuple) -> str:
+    """The metrics a run was computed with, as its :data:`COMPUTED` column keeps them: a
+    JSON list, sorted (one text for the many rows of one spec)."""
+    return json.dumps(sorted(names))
 
 
 def _storable(value):
