@@ -65,9 +65,18 @@ def check_stored(spec: StudySpec, folder) -> None:
     path = Path(folder) / STORE_NAME
     if path.is_file():
         with ResultStore(path, read_only=True) as store:
-            done = store.finished()
-            reused = [k for k in map(point_key, spec.runs()) if k in done]
-            store.check_definitions(spec.definitions(), spec.metrics, reused)
+            _runs_to_do(store, spec, spec.runs(), spec.definitions())
+
+
+def _runs_to_do(store: ResultStore, spec: StudySpec, runs: list[dict], definitions) -> list:
+    """The runs of ``runs`` not yet in ``store``, once it is checked that the stored ones
+    it would reuse are of ``definitions`` (the spec's) and have the spec's metrics
+    (:meth:`~cabctl.design.store.ResultStore.check_definitions`)."""
+    done = store.finished()
+    keys = [point_key(r) for r in runs]
+    reused = [k for k in keys if k in done]
+    store.check_definitions(definitions, spec.metrics, reused)
+    return [r for r, k in zip(runs, keys, strict=True) if k not in done]
 
 
 def plan_study(spec: StudySpec, workers: int = 2) -> WorkPlan:
@@ -308,11 +317,7 @@ def run_study(
     runs = spec.runs()
     with ResultStore(path) as store:
         definitions = spec.definitions()
-        done = store.finished()
-        keys = [point_key(r) for r in runs]
-        # no stored run of another law, scenario or cab taken, none without a metric
-        store.check_definitions(definitions, spec.metrics, [k for k in keys if k in done])
-        todo = [r for r, k in zip(runs, keys, strict=True) if k not in done]
+        todo = _runs_to_do(store, spec, runs, definitions)
         work = []
         for law in spec.laws:
             work += batches([r for r in todo if r["law"] == law], batch_runs)

@@ -675,7 +675,8 @@ def frequency_responses(
             f"amplitudes_m = {amplitudes_m!r} [m]: expected one amplitude or a list of them"
         )
     cases = [_check_sine_case(pattern, axis, a) for a in amplitudes]
-    repeated = sorted({a for a in amplitudes.tolist() if (amplitudes == a).sum() > 1})
+    values, counts = np.unique(amplitudes, return_counts=True)
+    repeated = values[counts > 1].tolist()
     if repeated:
         raise ParameterError(
             f"amplitudes_m = {amplitudes.tolist()!r} [m]: {repeated[0]!r} m is given more "

@@ -616,7 +616,6 @@ class AdverseRatios:
         ax.set_xlim(-1.1 * tol, 1.1 * tol)
         ax.set_xlabel("detuning δ [%] (combination of natural frequencies against the target)")
         if not self.matches:
-            ax.set_yticks([])
             ax.text(0, 0.5, f"no adverse frequency ratio within ±{tol:g} %", ha="center",
                     va="center", transform=ax.get_xaxis_transform(),
                     bbox={"facecolor": "white", "edgecolor": "none"})  # fmt: skip

@@ -103,7 +103,7 @@ class SweepResult:
             "parameters": {
                 n: _plain_list(self.parameter_vectors[:, j]) for j, n in enumerate(names)
             },
-            "info": _plain_info(self.info),
+            "info": dict(self.info),  # plain numbers, text and lists (sweep's)
         }
 
     def plot(self, parameter: str | None = None):
@@ -125,8 +125,8 @@ class SweepResult:
         cols = min(n, 3)
         fig = new_figure(4.2 * cols, 3.4 * (-(-n // cols)))
         axes = np.atleast_1d(fig.subplots(-(-n // cols), cols)).ravel()
+        ok = ~self.diverged
         for ax, (name, values) in zip(axes, self.metrics.items(), strict=False):
-            ok = ~self.diverged
             ax.plot(x[ok], values[ok], "o", ms=4, label="runs")
             if self.diverged.any():
                 ax.plot(x[self.diverged], np.zeros(self.diverged.sum()), "x", color="tab:red",
@@ -150,21 +150,6 @@ class SweepResult:
 def _plain_list(values) -> list:
     """``values`` as a list of floats, None where not finite."""
     return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
-
-
-def _plain_info(value):
-    """``value`` (``SweepResult.info``) with numpy numbers, arrays and tuples made plain."""
-    if isinstance(value, dict):
-        return {str(k): _plain_info(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain_info(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain_info(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
 
 
 def _engine_groups(cabs, law, names, settings, parametric):
